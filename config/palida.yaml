@@ -156,6 +156,17 @@ motion:
     jerk: 200.0                    # tangential [m/s^3]
     full_speed_turns: 1.0          # turns at full speed [-] >= 1
 
+# Fault thresholds of the running machine (all optional; these are the defaults). Crossing
+# one is a fault with a defined stop (README, "Faults and reactions").
+supervision:
+  max_missing_tpdos: 3        # position TPDOs extrapolated in a row; one more is a fault [1]
+  enable_timeout: 2.0         # from enable to every drive in operation enabled [s]
+  stop_time: 0.25             # controlled stop: the path's speed ramped to zero [s]
+  max_saturation_time: 0.05   # current saturated without a break [s]
+  max_overruns_in_a_row: 10   # RT cycles overrun or missed in a row (5 ms; drives' watchdog 10) [1]
+  stroke_guard: 0.005         # a controlled stop begun now must end this far from the stroke ends [m]
+  sdo_timeout: 0.05           # one SDO transfer while bringing the drives up [s]
+
 # CANopen buses (CiA 402 drives). The default: three 1 Mbit/s buses of two drives each, a
 # 4-byte position TPDO per drive, one RPDO per bus carrying both drives' currents (dummy
 # mapping), statusword event-driven: 55 + 2 x 95 + 95 = 340 bit times per 500 us = 68 %.
@@ -167,3 +178,4 @@ can:
     - {name: can0, spec: "loopback:can0", bitrate: 1.0e6, load_limit: 0.70}
     - {name: can1, spec: "loopback:can1", bitrate: 1.0e6, load_limit: 0.70}
     - {name: can2, spec: "loopback:can2", bitrate: 1.0e6, load_limit: 0.70}
+

@@ -309,8 +309,10 @@ int run(const Options& o) {
       mt.push_back(opened.transport.get());
       io.master_ports.push_back(std::move(opened.transport));
     }
-    canopen::Master master(layout, mt);
-    core::CoreOptions co;
+    canopen::MasterOptions mo;
+    mo.sdo_timeout_ns = cfg.supervision.sdo_timeout_ns;
+    canopen::Master master(layout, mt, mo);
+    core::CoreOptions co = cfg.supervision.core;
     co.period = ro.period;
     core::MotionCore mc(master, make_model(cfg.base.machine), cfg.controller, co);
     const auto period = static_cast<std::int64_t>(std::llround(ro.period * 1e9));

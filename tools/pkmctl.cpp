@@ -208,7 +208,7 @@ void print_status(const json& reply) {
   row("state", s.state);
   row("mode", mode_name(s.mode));
   row("standstill", s.standstill ? "yes" : "no");
-  row("fault", s.fault ? s.fault->code + ": " + s.fault->message : "none");
+  row("fault", s.fault ? s.fault->code + ": " + s.fault->message + " (stop: " + s.fault->stop + ")" : "none");
   row("motion", s.motion ? motion_text(*s.motion) : "none");
   if (s.last_motion) {
     const auto& l = *s.last_motion;

@@ -422,6 +422,10 @@ bool Master::any_faulted() const noexcept {
   return false;
 }
 
+drivers::ControllerState Master::bus_state(std::size_t b) const noexcept {
+  return buses_[b].transport->bus_status().state;
+}
+
 BusHealth Master::bus_health(std::size_t b) const noexcept {
   BusHealth h = buses_[b].health;
   h.transport = buses_[b].transport->counters();

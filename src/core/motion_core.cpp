@@ -29,8 +29,30 @@ const char* to_string(FaultCause c) noexcept {
     case FaultCause::enable_timeout: return "drives did not reach operation enabled in time";
     case FaultCause::bus: return "bus failure";
     case FaultCause::current_saturated: return "current saturated too long";
+    case FaultCause::stroke_ahead: return "stroke end ahead closer than the braking distance";
+    case FaultCause::overruns: return "RT loop overran too many cycles in a row";
   }
   return "unknown";
+}
+
+const char* to_string(StopCategory c) noexcept {
+  switch (c) {
+    case StopCategory::none: return "none";
+    case StopCategory::immediate: return "immediate";
+    case StopCategory::controlled: return "controlled";
+  }
+  return "unknown";
+}
+
+StopCategory stop_category(FaultCause c, ControllerStatus cs) noexcept {
+  (void)cs;  // every controller fault is about the measurement or the tracking: immediate
+  switch (c) {
+    case FaultCause::none: return StopCategory::none;
+    case FaultCause::stroke_ahead:
+    case FaultCause::overruns:
+    case FaultCause::current_saturated: return StopCategory::controlled;
+    default: return StopCategory::immediate;
+  }
 }
 
 MotionCore::MotionCore(canopen::Master& master, const Model& model, const ControllerConfig& cc,
@@ -92,28 +114,104 @@ void MotionCore::end_motion(const Pose& at, bool completed) noexcept {
   e.motion_id = motion_id_;
   e.completed = completed;
   emit(e);
-  set_state(MachineState::holding);
+  if (!fault_stop_) set_state(MachineState::holding);  // a fault's stop goes on to faulted
 }
 
 void MotionCore::hold_here() noexcept {
   set_at_rest(model_, controller_.measured_pose(), hold_);
 }
 
-void MotionCore::trip(FaultCause c, int drive, ControllerStatus cs) noexcept {
+void MotionCore::trip(FaultCause c, int drive, ControllerStatus cs, int bus) noexcept {
   if (state_ == MachineState::faulted) return;
+  const StopCategory cat = stop_category(c, cs);
+  // A controlled stop already under way for a fault: only an immediate cause overrides it.
+  if (fault_stop_ && cat == StopCategory::controlled) return;
   fault_ = c;
   tel_.fault_drive = static_cast<std::int8_t>(drive);
+  tel_.fault_bus = static_cast<std::int8_t>(bus);
   tel_.controller_status = cs;
-  master_.set_target(Cia402Target::kSwitchOnDisabled, t_ns_);  // torque off at once
-  retire(motion_);
-  motion_ = nullptr;
+  tel_.stop = cat;
   Event e{Event::Kind::fault};
   e.cycle = cycle_;
   e.fault = c;
   e.controller_status = cs;
   e.drive = static_cast<std::int8_t>(drive);
+  e.bus = static_cast<std::int8_t>(bus);
+  e.stop = cat;
   emit(e);
+  if (cat == StopCategory::controlled && (state_ == MachineState::moving || state_ == MachineState::stopping)) {
+    // Category 1: brake on the path first (the stop's time scaling), disable at rest.
+    if (state_ == MachineState::moving) stop_elapsed_ = 0;
+    fault_stop_ = true;
+    set_state(MachineState::stopping);
+    return;
+  }
+  disable_for_fault();
+}
+
+void MotionCore::disable_for_fault() noexcept {
+  fault_stop_ = false;
+  master_.set_target(Cia402Target::kSwitchOnDisabled, t_ns_);  // torque off at once
+  retire(motion_);
+  motion_ = nullptr;
   set_state(MachineState::faulted);
+}
+
+void MotionCore::note_wake(bool overrun, std::uint64_t missed) noexcept {
+  if (!overrun && missed == 0) {
+    overruns_in_a_row_ = 0;
+  } else {
+    const std::uint64_t n = overruns_in_a_row_ + 1 + missed;
+    overruns_in_a_row_ = n > 0xFFFFFFFFu ? 0xFFFFFFFFu : static_cast<std::uint32_t>(n);
+  }
+  tel_.overruns_in_a_row = overruns_in_a_row_;
+  const bool active = state_ == MachineState::holding || state_ == MachineState::moving ||
+                      state_ == MachineState::stopping;
+  if (active && options_.max_overruns_in_a_row > 0 && overruns_in_a_row_ > options_.max_overruns_in_a_row)
+    trip(FaultCause::overruns, -1);
+}
+
+// Where would a controlled stop begun now come to rest? The stop's rate ramps from 1 to 0
+// as (1 + cos(pi s / t_stop)) / 2, whose integral is t_stop / 2: the path ends exactly
+// t_stop / 2 of path time ahead (plus this cycle). One trajectory sample (an IK) per cycle.
+bool MotionCore::stroke_ahead(int& drive) const noexcept {
+  if (!motion_ || options_.stroke_guard < 0) return false;
+  motion_->sample(tau_ + options_.period + 0.5 * options_.stop_time, ahead_);
+  const double lo = model_.machine.stroke_min + options_.stroke_guard;
+  const double hi = model_.machine.stroke_max - options_.stroke_guard;
+  for (int j = 0; j < kNumStruts; ++j) {
+    const double q = ahead_.q(j);
+    if (!(q >= lo && q <= hi)) {  // also catches NaN from an unreachable pose
+      drive = j;
+      return true;
+    }
+  }
+  return false;
+}
+
+// Bus-off is a fault (immediate: the bus carries no more frames); error-warning and
+// error-passive are events and telemetry only: frames still flow, and a stop for every
+// burst of errors would make a noisy bus unusable. Missing frames are judged on their own.
+void MotionCore::watch_buses() noexcept {
+  for (std::size_t b = 0; b < master_.bus_count() && b < 8; ++b) {
+    const drivers::ControllerState st = master_.bus_state(b);
+    const auto bit = static_cast<std::uint8_t>(1u << b);
+    const bool degraded = st == drivers::ControllerState::kErrorWarning || st == drivers::ControllerState::kErrorPassive;
+    const bool was = (bus_degraded_ & bit) != 0;
+    if (degraded != was || (degraded && st != bus_states_[b])) {
+      Event e{Event::Kind::bus_state};
+      e.cycle = cycle_;
+      e.bus = static_cast<std::int8_t>(b);
+      e.bus_state = st;
+      emit(e);
+      bus_degraded_ = static_cast<std::uint8_t>(degraded ? (bus_degraded_ | bit) : (bus_degraded_ & ~bit));
+    }
+    bus_states_[b] = st;
+    const bool active = state_ == MachineState::holding || state_ == MachineState::moving ||
+                        state_ == MachineState::stopping;
+    if (st == drivers::ControllerState::kBusOff && active) trip(FaultCause::bus, -1, ControllerStatus::ok, static_cast<int>(b));
+  }
+  tel_.bus_degraded_mask = bus_degraded_;
 }
 
 void MotionCore::handle(const Command& c) noexcept {
@@ -124,8 +222,12 @@ void MotionCore::handle(const Command& c) noexcept {
           if (master_.drive(j).faulted()) master_.fault_reset(j, t_ns_);
         fault_ = FaultCause::none;
         tel_.fault_drive = -1;
+        tel_.fault_bus = -1;
+        tel_.stop = StopCategory::none;
         tel_.controller_status = ControllerStatus::ok;
         saturated_for_ = 0;
+        overruns_in_a_row_ = 0;
+        fault_stop_ = false;
         controller_ready_ = false;
         master_.set_target(Cia402Target::kOperationEnabled, t_ns_);
         enable_since_ns_ = t_ns_;
@@ -136,7 +238,11 @@ void MotionCore::handle(const Command& c) noexcept {
       retire(motion_);
       motion_ = nullptr;
       master_.set_target(Cia402Target::kSwitchOnDisabled, t_ns_);
-      if (state_ != MachineState::faulted) set_state(MachineState::disabling);
+      if (fault_stop_) {
+        disable_for_fault();  // the fault stays latched: disabling ends its braking early
+      } else if (state_ != MachineState::faulted) {
+        set_state(MachineState::disabling);
+      }
       break;
     case Command::Kind::motion:
       if (state_ == MachineState::holding && c.trajectory && !motion_) {
@@ -210,6 +316,7 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
   // is judged at the enable timeout, not on the first cycle after the reset was sent.
   const bool active = state_ == MachineState::holding || state_ == MachineState::moving ||
                       state_ == MachineState::stopping;
+  watch_buses();
   if (active) {
     if (master_.phase() == canopen::MasterPhase::kFailed) trip(FaultCause::bus, -1);
     for (std::size_t j = 0; j < master_.drive_count(); ++j)
@@ -242,11 +349,18 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
           trip(FaultCause::enable_timeout, -1);
       }
       break;
-    case MachineState::moving:
-      tau_ += T;
-      motion_->sample(tau_, d);
-      if (tau_ >= motion_->duration()) end_motion(d.pose, true);
-      break;
+    case MachineState::moving: {
+      int j = -1;
+      if (stroke_ahead(j)) {
+        trip(FaultCause::stroke_ahead, j);  // -> stopping (controlled), handled below
+      } else {
+        tau_ += T;
+        motion_->sample(tau_, d);
+        if (tau_ >= motion_->duration()) end_motion(d.pose, true);
+        break;
+      }
+    }
+      [[fallthrough]];
     case MachineState::stopping: {
       // Time scaling tau(t) with rate r = (1 + cos(pi s / t_stop)) / 2: r and dr/dt are
       // continuous at both ends, so the desired motion stays on the path, jerk-bounded.
@@ -260,7 +374,10 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
       d.q_ddot = rate_ * rate_ * d.q_ddot + rate_dot * d.q_dot;
       d.twist *= rate_;
       d.q_dot *= rate_;
-      if (x >= 1.0 || tau_ >= motion_->duration()) end_motion(d.pose, tau_ >= motion_->duration());
+      if (x >= 1.0 || tau_ >= motion_->duration()) {
+        end_motion(d.pose, tau_ >= motion_->duration());
+        if (fault_stop_) disable_for_fault();  // category 1: at rest, now torque off
+      }
       break;
     }
     case MachineState::disabling:
@@ -298,6 +415,7 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
   tel_.t = static_cast<double>(t_ns_ - start_ns_) * 1e-9;
   tel_.state = state_;
   tel_.fault = fault_;
+  tel_.fault_stop_pending = fault_stop_;
   tel_.mode = controller_.mode();
   tel_.motion_id = motion_ ? motion_id_ : 0;
   tel_.motion_t = motion_ ? tau_ : 0;

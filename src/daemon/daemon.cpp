@@ -100,6 +100,8 @@ std::string fault_code(const core::Telemetry& t) {
     case core::FaultCause::enable_timeout: return "enable_timeout";
     case core::FaultCause::bus: return "bus";
     case core::FaultCause::current_saturated: return "current_saturated";
+    case core::FaultCause::stroke_ahead: return "stroke_ahead";
+    case core::FaultCause::overruns: return "rt_overruns";
     default: return "none";
   }
 }
@@ -107,6 +109,7 @@ std::string fault_code(const core::Telemetry& t) {
 std::string fault_message(const core::Telemetry& t) {
   std::string m = t.fault == core::FaultCause::controller ? to_string(t.controller_status) : core::to_string(t.fault);
   if (t.fault_drive >= 0) m += " (drive " + std::to_string(t.fault_drive + 1) + ")";
+  if (t.fault_bus >= 0) m += " (bus " + std::to_string(t.fault_bus) + ")";
   return m;
 }
 
@@ -163,7 +166,9 @@ StatusReport Daemon::status() const {
   s.state = wire_state(last_.state);
   s.mode = last_.mode;
   s.standstill = last_.state != MachineState::moving && last_.state != MachineState::stopping;
-  if (last_.state == MachineState::faulted) s.fault = FaultInfo{fault_code(last_), fault_message(last_)};
+  // Also while a fault's controlled stop is still braking (state "stopping").
+  if (last_.fault != core::FaultCause::none)
+    s.fault = FaultInfo{fault_code(last_), fault_message(last_), core::to_string(last_.stop)};
   if (motions_.current) {
     MotionProgress m = *motions_.current;
     m.t = last_.motion_t;
@@ -337,7 +342,12 @@ void Daemon::on_event(const core::Event& e) {
       t.fault = e.fault;
       t.controller_status = e.controller_status;
       t.fault_drive = e.drive;
-      log_->error("FAULT: {}; drives disabled, latched until enable", fault_message(t));
+      t.fault_bus = e.bus;
+      if (e.stop == core::StopCategory::controlled)
+        log_->error("FAULT: {}; controlled stop on the path, then drives disabled; latched until enable",
+                    fault_message(t));
+      else
+        log_->error("FAULT: {}; drives disabled at once; latched until enable", fault_message(t));
       if (motions_.current)
         motions_.last = MotionOutcome{motions_.current->id, motions_.current->name, "faulted", last_.motion_t,
                                       motions_.current->duration, motions_.max_error_um};
@@ -365,6 +375,18 @@ void Daemon::on_event(const core::Event& e) {
                  active_gains_.decoupled.kd);
       break;
     case core::Event::Kind::mode_changed: log_->info("mode changed"); break;
+    case core::Event::Kind::bus_state: {
+      const std::string name = e.bus >= 0 && static_cast<std::size_t>(e.bus) < rt_.cfg.can.buses.size()
+                                   ? rt_.cfg.can.buses[static_cast<std::size_t>(e.bus)].name
+                                   : std::to_string(e.bus);
+      if (e.bus_state == drivers::ControllerState::kErrorActive)
+        log_->info("bus {}: CAN controller error-active again", name);
+      else
+        log_->warn("bus {}: CAN controller {} (error counters high: frames are being lost or repeated; "
+                   "motion goes on, missing TPDOs are supervised)",
+                   name, drivers::to_string(e.bus_state));
+      break;
+    }
   }
 }
 
@@ -462,7 +484,7 @@ int Daemon::run() {
     log_->flush();
     return rc;
   }
-  core::CoreOptions co;
+  core::CoreOptions co = rt_.cfg.supervision.core;
   co.period = 1.0 / rt_.cfg.base.control.rate_hz;
   rt_.core = std::make_unique<core::MotionCore>(*rt_.master, rt_.model, rt_.cfg.controller, co);
   active_gains_ = rt_.cfg.controller.gains;

@@ -520,7 +520,8 @@ json to_json(const StatusReport& s) {
   j["state"] = s.state;
   j["mode"] = mode_name(s.mode);
   j["standstill"] = s.standstill;
-  j["fault"] = s.fault ? json{{"code", s.fault->code}, {"message", s.fault->message}} : json(nullptr);
+  j["fault"] = s.fault ? json{{"code", s.fault->code}, {"message", s.fault->message}, {"stop", s.fault->stop}}
+                       : json(nullptr);
   if (s.motion) {
     j["motion"] = {{"id", s.motion->id},
                    {"name", s.motion->name},
@@ -552,7 +553,8 @@ StatusReport status_from_json(const json& j) {
   s.state = str_or(j, "state", s.state);
   s.mode = mode_from_string(str_or(j, "mode", "")).value_or(s.mode);
   s.standstill = bool_or(j, "standstill", s.standstill);
-  if (const json* f = object_at(j, "fault")) s.fault = FaultInfo{str_or(*f, "code", ""), str_or(*f, "message", "")};
+  if (const json* f = object_at(j, "fault"))
+    s.fault = FaultInfo{str_or(*f, "code", ""), str_or(*f, "message", ""), str_or(*f, "stop", "")};
   if (const json* m = object_at(j, "motion")) {
     s.motion = MotionProgress{uint_or(*m, "id", 0), str_or(*m, "name", ""), num_or(*m, "t", 0.0),
                               num_or(*m, "duration", 0.0), num_or(*m, "progress", 0.0)};

@@ -40,9 +40,12 @@ std::string open_rt_buses(RtSide& s, std::string& info) {
     ro.faults = s.cfg.faults;  // plant.faults: injected from power-on, on machine time
     s.rig = std::make_unique<rig::PlantRig>(s.cfg.base.machine, s.cfg.plant, layout, dt, ro);
     s.lockstep = true;
+    s.supervise_overruns = false;
     info = "buses: " + std::to_string(loopback) + " loopback buses with the in-process plant (lockstep on SYNC)";
   }
-  s.master = std::make_unique<canopen::Master>(layout, mt);
+  canopen::MasterOptions mo;
+  mo.sdo_timeout_ns = s.cfg.supervision.sdo_timeout_ns;
+  s.master = std::make_unique<canopen::Master>(layout, mt, mo);
   return {};
 }
 

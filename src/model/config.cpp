@@ -212,7 +212,7 @@ Config parse_config(const std::string& yaml_text, const std::string& name) {
     // whole file) are passed over here, so that a machine-only reader (pkm-model, this
     // floor's tests) takes the project's full config file; any other top-level key is still
     // refused as unknown.
-    for (const char* upper : {"controller", "plant", "motion", "can"}) {
+    for (const char* upper : {"controller", "plant", "motion", "can", "supervision"}) {
       if (root.has(upper)) (void)root.optional_map(upper);
     }
     root.finish();

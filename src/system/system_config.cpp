@@ -1,5 +1,6 @@
 #include "pkmd/system/system_config.hpp"
 
+#include <cmath>
 #include <numbers>
 
 #include "pkmd/canopen/bus_config_yaml.hpp"
@@ -85,6 +86,25 @@ BenchmarkCircleConfig parse_benchmark(yaml::MapReader& b) {
   return c;
 }
 
+Supervision parse_supervision(yaml::MapReader& m, double rate_hz) {
+  Supervision s;
+  core::CoreOptions& c = s.core;
+  c.period = 1.0 / rate_hz;
+  c.max_missing_tpdos = static_cast<std::uint32_t>(
+      m.integer_or("max_missing_tpdos", c.max_missing_tpdos, "", yaml::Range::closed(0, 100)));
+  c.enable_timeout = m.number_or("enable_timeout", c.enable_timeout, "s", yaml::Range::open(0.0, 60.0));
+  c.stop_time = m.number_or("stop_time", c.stop_time, "s", yaml::Range::closed(0.01, 5.0));
+  c.max_saturation_time =
+      m.number_or("max_saturation_time", c.max_saturation_time, "s", yaml::Range::closed(0.0, 10.0));
+  c.max_overruns_in_a_row = static_cast<std::uint32_t>(
+      m.integer_or("max_overruns_in_a_row", c.max_overruns_in_a_row, "", yaml::Range::closed(0, 100000)));
+  c.stroke_guard = m.number_or("stroke_guard", c.stroke_guard, "m", yaml::Range::closed(0.0, 0.1));
+  s.sdo_timeout_ns = static_cast<std::int64_t>(
+      std::llround(1e9 * m.number_or("sdo_timeout", 1e-9 * static_cast<double>(s.sdo_timeout_ns), "s",
+                                     yaml::Range::closed(1e-3, 10.0))));
+  return s;
+}
+
 SystemConfig read_system(const YAML::Node& doc, const std::string& file) {
   yaml::MapReader root = yaml::MapReader::document(doc, file);
   SystemConfig s;
@@ -103,6 +123,11 @@ SystemConfig read_system(const YAML::Node& doc, const std::string& file) {
       b->finish();
     }
     mo->finish();
+  }
+  s.supervision.core.period = 1.0 / rate;
+  if (auto sv = root.optional_map("supervision")) {
+    s.supervision = parse_supervision(*sv, rate);
+    sv->finish();
   }
   // The bus section has its own parser (canopen floor), reading the raw node.
   if (root.optional_map("can")) {

@@ -98,7 +98,7 @@ class FakeDaemon {
       s.max_error_um = 10.0 * m.t;
       if (fault_at && m.t >= *fault_at) {
         s.last_motion = MotionOutcome{m.id, m.name, "faulted", m.t, m.duration, s.max_error_um};
-        s.fault = FaultInfo{"following_error", "drive 3: 5.2 mm > 5.0 mm"};
+        s.fault = FaultInfo{"following_error", "drive 3: 5.2 mm > 5.0 mm", "immediate"};
         s.state = "faulted";
         s.motion.reset();
       } else if (m.t >= m.duration) {

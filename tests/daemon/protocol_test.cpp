@@ -403,7 +403,7 @@ TEST(Protocol, StatusRoundTripAndTolerance) {
   s.state = "moving";
   s.mode = ControlMode::decoupled;
   s.standstill = false;
-  s.fault = FaultInfo{"following_error", "drive 3: 5.2 mm > 5 mm"};
+  s.fault = FaultInfo{"following_error", "drive 3: 5.2 mm > 5 mm", "immediate"};
   s.motion = MotionProgress{7, "benchmark", 1.28, 2.03, 0.63};
   s.last_motion = MotionOutcome{6, "home", "completed", 1.5, 1.5, 12.5};
   s.pose = {0.1, 0.2, 0.9, 0.01, 0.02, 0.03};

@@ -155,6 +155,8 @@ class Master {
   std::int32_t position(std::size_t j) const noexcept { return drives_[j].status.position_counts; }
   bool all_fresh() const noexcept;
   BusHealth bus_health(std::size_t b) const noexcept;
+  // The CAN controller's state on bus b, from the error frames its transport has seen.
+  drivers::ControllerState bus_state(std::size_t b) const noexcept;
   std::uint64_t cycles() const noexcept { return cycles_; }
 
   // Off the RT path: a sentence on why drive j failed start-up (or "" if it did not).

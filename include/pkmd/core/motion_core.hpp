@@ -15,8 +15,12 @@
 //   holding   (at rest at the measured pose)  -> (motion) -> moving -> holding
 //   moving    -> (stop)     -> stopping: the path is slowed to rest (time scaling), then holding
 //   any       -> (disable)  -> disabling -> disabled (drives switched on, no torque)
-//   any       -> (fault)    -> faulted: drives disabled at once (no torque), latched until
-//                              enable after the cause is gone.
+//   any       -> (fault)    -> faulted, by the fault's stop category (stop_category()):
+//                              immediate: drives disabled at once (no torque);
+//                              controlled: a moving machine is first brought to rest on its
+//                              path (as by stop), then disabled. Latched until enable after
+//                              the cause is gone; the cause is in the telemetry from the
+//                              moment it is detected.
 // No allocation, exception, lock, log or system call beyond the master's CAN I/O.
 #include <array>
 #include <cstdint>
@@ -38,10 +42,23 @@ enum class FaultCause : std::uint8_t {
   drive,             // a drive faulted (EMCY, fault state, heartbeat lost, start-up): see drive index
   tpdo_missing,      // too many position TPDOs missing in a row
   enable_timeout,    // drives did not reach operation enabled in time
-  bus,               // bus-off or master failure
-  current_saturated  // current saturated longer than allowed
+  bus,               // a bus went bus-off, or the master failed (bus index in fault_bus)
+  current_saturated, // current saturated longer than allowed
+  stroke_ahead,      // the path reaches a stroke end sooner than a controlled stop can brake
+  overruns           // the RT loop overran (or missed) too many cycles in a row
 };
 const char* to_string(FaultCause c) noexcept;
+
+// How a fault stops the machine (IEC 60204-1 stop categories).
+enum class StopCategory : std::uint8_t {
+  none,
+  immediate,   // category 0: torque off at once (the measurements or drives are not trusted)
+  controlled,  // category 1: brought to rest on the path by the controller, then torque off
+};
+const char* to_string(StopCategory c) noexcept;
+// The category of each cause: controlled only where the drives, their positions and the
+// controller are still sound (stroke_ahead, overruns, current_saturated); immediate otherwise.
+StopCategory stop_category(FaultCause c, ControllerStatus cs) noexcept;
 
 struct CoreOptions {
   double period = 5e-4;                      // [s]
@@ -50,6 +67,13 @@ struct CoreOptions {
   double stop_time = 0.25;                   // [s] controlled stop: path speed ramped to zero
   double max_saturation_time = 0.05;         // [s] continuous current saturation allowed
   double standstill_speed = 1e-3;            // [m/s] max |q_dot_d| that counts as standstill
+  // Overrun supervision (see note_wake): cycles overrun or missed in a row before a fault
+  // (controlled stop). 10 = 5 ms at 2 kHz, half the drives' SYNC watchdog. 0: off.
+  std::uint32_t max_overruns_in_a_row = 10;
+  // The stroke look-ahead: while moving, the pose a controlled stop begun now would come to
+  // rest at must keep this distance from both stroke ends [m]; else the stop begins now.
+  // Below the motion check's planning margin (10 mm), so a checked motion never trips it.
+  double stroke_guard = 0.005;
 };
 
 // Commands from the supervisor (wait-free ring); trajectories are built and checked there.
@@ -80,6 +104,9 @@ struct Telemetry {
   ControllerStatus controller_status = ControllerStatus::ok;
   ControlMode mode = ControlMode::decoupled;
   std::int8_t fault_drive = -1;
+  std::int8_t fault_bus = -1;
+  StopCategory stop = StopCategory::none;  // of the latched fault
+  bool fault_stop_pending = false;     // a controlled stop of a fault is still braking
   std::uint32_t motion_id = 0;
   double motion_t = 0;                 // [s] into the running motion
   double motion_duration = 0;          // [s]
@@ -92,17 +119,25 @@ struct Telemetry {
   std::uint8_t fresh_mask = 0;         // bit j: drive j's TPDO arrived this cycle
   std::uint8_t saturated = 0;
   std::uint16_t missing_tpdos = 0;     // extrapolated this cycle
+  std::uint32_t overruns_in_a_row = 0; // as note_wake() counts them
+  std::uint8_t bus_degraded_mask = 0;  // bit b: bus b error-warning or error-passive
   canopen::MasterPhase master_phase = canopen::MasterPhase::kIdle;  // CANopen start-up
 };
 
 // Events worth a log line (state changes, faults): rare, from the RT thread to the logger.
 struct Event {
-  enum class Kind : std::uint8_t { state, fault, motion_done, motion_refused, gains_applied, mode_changed } kind;
+  enum class Kind : std::uint8_t {
+    state, fault, motion_done, motion_refused, gains_applied, mode_changed,
+    bus_state,  // a bus's controller entered error-warning/passive or back to active (bus index)
+  } kind;
   std::uint64_t cycle = 0;
   MachineState state = MachineState::disabled;
   FaultCause fault = FaultCause::none;
   ControllerStatus controller_status = ControllerStatus::ok;
   std::int8_t drive = -1;
+  std::int8_t bus = -1;                // bus_state, bus faults
+  StopCategory stop = StopCategory::none;  // fault
+  drivers::ControllerState bus_state = drivers::ControllerState::kErrorActive;  // bus_state
   std::uint32_t motion_id = 0;
   bool completed = false;  // motion_done: reached its end (false: ended by a controlled stop)
 };
@@ -117,6 +152,11 @@ class MotionCore {
   void begin(std::int64_t t_ns) noexcept;             // SYNC
   bool collect(std::int64_t now_ns) noexcept;         // true once every TPDO of this cycle is in
   void finish(std::int64_t now_ns) noexcept;          // compute and send
+  // The RT loop's wake-up of this cycle (before finish): overrun = it came back after the
+  // next slot, missed = slots skipped. Counted in a row (missed slots count too); more than
+  // max_overruns_in_a_row is a fault. Not called with an in-process lockstep plant, whose
+  // machine time does not depend on the host's latency.
+  void note_wake(bool overrun, std::uint64_t missed) noexcept;
   const Telemetry& telemetry() const noexcept { return tel_; }
   // Events since the last clear_events() (at most kMaxEvents, more are dropped): handle()
   // and finish() add them, the RT loop forwards and clears them once per cycle.
@@ -132,7 +172,10 @@ class MotionCore {
 
  private:
   void set_state(MachineState s) noexcept;
-  void trip(FaultCause c, int drive, ControllerStatus cs = ControllerStatus::ok) noexcept;
+  void trip(FaultCause c, int drive, ControllerStatus cs = ControllerStatus::ok, int bus = -1) noexcept;
+  void disable_for_fault() noexcept;
+  bool stroke_ahead(int& drive) const noexcept;
+  void watch_buses() noexcept;
   void emit(const Event& e) noexcept;
   void retire(const Trajectory* t) noexcept;
   void hold_here() noexcept;
@@ -164,6 +207,11 @@ class MotionCore {
   EncoderCounts last_counts_{};
   std::array<std::int32_t, kNumStruts> last_delta_{};
   double saturated_for_ = 0;  // [s]
+  std::uint32_t overruns_in_a_row_ = 0;
+  bool fault_stop_ = false;    // the stopping state is a fault's controlled stop
+  std::uint8_t bus_degraded_ = 0;
+  std::array<drivers::ControllerState, 8> bus_states_{};
+  mutable TrajectorySample ahead_{};  // scratch of the stroke look-ahead
 
   Telemetry tel_;
   std::array<Event, kMaxEvents> events_{};

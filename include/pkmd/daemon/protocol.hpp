@@ -256,6 +256,7 @@ struct MotionOutcome {
 struct FaultInfo {
   std::string code;  // the kind, e.g. "following_error"
   std::string message;
+  std::string stop;  // its stop category: "immediate" (torque off at once) or "controlled" (braked on the path, then off)
 };
 
 struct StatusReport {

@@ -30,6 +30,10 @@ struct RtSide {
   std::unique_ptr<canopen::Master> master;
   std::unique_ptr<core::MotionCore> core;
   bool lockstep = false;  // machine time = cycle index x period (in-process plant)
+  // Overruns are a fault only where the drives run on wall time: with the in-process
+  // lockstep plant the machine's time is the cycle count, whatever the host's latency.
+  // open_rt_buses sets it to !lockstep; tests may set it.
+  bool supervise_overruns = true;
   double receive_deadline_ns = 300e3;  // TPDO window after SYNC [ns] (real buses)
 
   // Supervisor side: push commands, pop the rest; the RT thread does the opposite.
@@ -56,6 +60,7 @@ void rt_cycle(RtSide& s, Clock& clock, const rt::CycleTick& tick, std::int64_t t
   const std::int64_t begin_ns = clock.now_ns();
   core::Command cmd;
   while (s.commands.try_pop(cmd)) s.core->handle(cmd);
+  if (s.supervise_overruns) s.core->note_wake(tick.overrun, tick.missed);
   s.core->begin(t_k);
   if (s.rig) s.rig->step(t_k + 20'000);
   bool complete = s.core->collect(s.lockstep ? t_k + 100'000 : clock.now_ns());

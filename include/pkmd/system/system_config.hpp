@@ -7,11 +7,19 @@
 #include "pkmd/canopen/bus_config.hpp"
 #include "pkmd/control/benchmark_circle.hpp"
 #include "pkmd/control/controller_config.hpp"
+#include "pkmd/core/motion_core.hpp"
 #include "pkmd/model/config.hpp"
 #include "pkmd/plant/plant_config.hpp"
 #include "pkmd/rig/fault_schedule.hpp"
 
 namespace pkmd {
+
+// supervision: (optional; these defaults when absent) the running machine's fault thresholds.
+// Looser values are for emulated timing only (the qemu test); each one says what it trades.
+struct Supervision {
+  core::CoreOptions core;                   // period is control.rate_hz's; the rest from YAML
+  std::int64_t sdo_timeout_ns = 50'000'000; // one SDO transfer of the drives' start-up [ns]
+};
 
 struct SystemConfig {
   Config base;                      // machine:, control:
@@ -20,6 +28,7 @@ struct SystemConfig {
   rig::FaultSchedule faults;        // plant.faults: (optional; none) for the emulated drives' rig
   BenchmarkCircleConfig benchmark;  // motion.benchmark: (optional)
   canopen::BusLayout can;           // can: (optional; the default three-bus loopback layout)
+  Supervision supervision;          // supervision: (optional)
 };
 
 // Throws ConfigError naming file, line and key; nothing is returned from a bad file.
