@@ -18,7 +18,7 @@ function(pkmd_add_test name)
   gtest_discover_tests(${name} PROPERTIES LABELS "${label}" DISCOVERY_TIMEOUT 60)
 endfunction()
 
-foreach(area support oracle model kinematics dynamics control controller plant sim system canopen drivers rig core rt daemon loop tools service process fuzz vm)
+foreach(area support oracle model kinematics dynamics control controller plant sim system canopen drivers rig core faults rt daemon loop tools service process fuzz vm)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
     add_subdirectory(${area})
   endif()

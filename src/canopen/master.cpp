@@ -128,8 +128,13 @@ void Master::send(BusRt& bus, const Frame& f) noexcept {
 }
 
 void Master::begin_cycle(std::int64_t now_ns) noexcept {
-  (void)now_ns;
   ++cycles_;
+  // What arrived since the last end_cycle() belongs to earlier cycles: TPDOs past their
+  // receive deadline are counted late (dispatch, outside a cycle) and never used as this
+  // cycle's positions, which would add a cycle of delay unseen. Heartbeats, EMCY and SDO
+  // answers are taken as usual.
+  in_cycle_ = false;
+  (void)poll(now_ns);
   in_cycle_ = true;
   sync_sent_ = phase_ == MasterPhase::kStarting || phase_ == MasterPhase::kOperational;
   for (DriveRt& d : drives_) d.status.position_fresh = false;

@@ -5,8 +5,7 @@ pkmd_add_test(rig_fault_schedule_test SOURCES fault_schedule_test.cpp LIBS pkmd:
 target_compile_definitions(rig_fault_schedule_test PRIVATE PKMD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 pkmd_add_test(rig_faults_test SOURCES rig_faults_test.cpp
-  LIBS pkmd::rig pkmd::core pkmd::system pkmd::test_support LABELS unit closed_loop)
-target_compile_definitions(rig_faults_test PRIVATE PKMD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  LIBS pkmd::test_machine pkmd::test_support LABELS unit closed_loop)
 
 if(TARGET pkm-plant)
   pkmd_add_test(pkm_plant_cli_test SOURCES pkm_plant_cli_test.cpp LIBS nlohmann_json::nlohmann_json LABELS unit tools)

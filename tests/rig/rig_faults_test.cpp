@@ -3,12 +3,12 @@
 #include <gtest/gtest.h>
 
 #include "alloc_counter.hpp"
-#include "rig_machine.hpp"
+#include "bus_machine.hpp"
 
 using namespace pkmd;
 using canopen::Cia402State;
 using core::MachineState;
-using test::RigMachine;
+using RigMachine = test::BusMachine;
 
 namespace {
 

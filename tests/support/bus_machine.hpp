@@ -1,22 +1,35 @@
 #pragma once
-// The master and the motion core against the rig over loopback buses, in lockstep, with a
-// fault schedule: tests/core/bus_machine.hpp with RigOptions.
+// The whole machine over loopback CAN buses, in lockstep, in one thread: the master and the
+// motion core on one side, the emulated drives and the plant (the rig, with an optional fault
+// schedule) on the other, wired exactly as pkmd's embedded default is. The fixture of the
+// bus-level closed-loop tests and of the fault matrix. Deterministic: machine time is the
+// cycle count, whatever the host's latency.
+#include <array>
+#include <initializer_list>
 #include <memory>
+#include <stdexcept>
 #include <vector>
 
 #include "pkmd/canopen/master.hpp"
 #include "pkmd/core/motion_core.hpp"
 #include "pkmd/drivers/loopback.hpp"
+#include "pkmd/rig/fault_schedule.hpp"
 #include "pkmd/rig/plant_rig.hpp"
 #include "pkmd/system/system_config.hpp"
 
+#ifndef PKMD_SOURCE_DIR
+#error "define PKMD_SOURCE_DIR (the project's source directory) for the default config"
+#endif
+
 namespace pkmd::test {
 
+// The project's default config file, loaded once.
 inline const SystemConfig& palida() {
   static const SystemConfig c = load_system_config(PKMD_SOURCE_DIR "/config/palida.yaml");
   return c;
 }
 
+// A fault schedule from pkm-plant's --fault forms ("KIND[:DRIVE][=VALUE]@T").
 inline rig::FaultSchedule schedule(std::initializer_list<const char*> specs) {
   rig::FaultSchedule s;
   for (const char* spec : specs) {
@@ -27,7 +40,7 @@ inline rig::FaultSchedule schedule(std::initializer_list<const char*> specs) {
   return s;
 }
 
-struct RigMachine {
+struct BusMachine {
   static constexpr std::int64_t kPeriod = 500'000;  // [ns]
   SystemConfig cfg;
   canopen::BusLayout layout = canopen::default_bus_layout();
@@ -36,10 +49,19 @@ struct RigMachine {
   std::unique_ptr<rig::PlantRig> rig;
   std::unique_ptr<canopen::Master> master;
   std::unique_ptr<core::MotionCore> core;
-  std::int64_t now = 0;
-  std::int64_t k = 0;  // cycles run
+  std::int64_t now = 0;  // [ns] start of the next cycle
+  std::int64_t k = 0;    // cycles run
+  // The last cycle's events, as the RT loop forwards them (fixed storage: cycle() allocates
+  // nothing, for the tests that count).
+  struct Events {
+    std::array<core::Event, core::MotionCore::kMaxEvents> e{};
+    int n = 0;
+    const core::Event* begin() const { return e.data(); }
+    const core::Event* end() const { return e.data() + n; }
+  } events;
 
-  explicit RigMachine(const rig::RigOptions& ro, SystemConfig c = palida()) : cfg(std::move(c)) {
+  // The core's thresholds are the config's supervision: section.
+  explicit BusMachine(SystemConfig c = palida(), const rig::RigOptions& ro = {}) : cfg(std::move(c)) {
     std::vector<drivers::Transport*> mt, dt;
     for (std::size_t b = 0; b < layout.buses.size(); ++b) {
       auto& bus = registry.bus(layout.buses[b].name);
@@ -53,14 +75,20 @@ struct RigMachine {
       dt.push_back(drive_ports.back().get());
     }
     rig = std::make_unique<rig::PlantRig>(cfg.base.machine, cfg.plant, layout, dt, ro);
-    master = std::make_unique<canopen::Master>(layout, mt);
-    core::CoreOptions o;
+    canopen::MasterOptions mo;
+    mo.sdo_timeout_ns = cfg.supervision.sdo_timeout_ns;
+    master = std::make_unique<canopen::Master>(layout, mt, mo);
+    core::CoreOptions o = cfg.supervision.core;
     o.period = 1.0 / cfg.base.control.rate_hz;
     core = std::make_unique<core::MotionCore>(*master, make_model(cfg.base.machine), cfg.controller, o);
     rig->power_on(now);
     master->start(now);
   }
 
+  explicit BusMachine(const rig::RigOptions& ro, SystemConfig c = palida()) : BusMachine(std::move(c), ro) {}
+
+  // One lockstep cycle: SYNC at t_k, the drives answer at once, the controller computes by
+  // t_k + 300 us; RPDOs, SDOs and NMT reach the drives before the next SYNC.
   void cycle() {
     core->begin(now);
     rig->step(now + 20'000);
@@ -69,6 +97,9 @@ struct RigMachine {
     rig->step(now + 400'000);
     now += kPeriod;
     ++k;
+    events.n = core->event_count();
+    for (int i = 0; i < events.n; ++i) events.e[static_cast<std::size_t>(i)] = core->event(i);
+    core->clear_events();
   }
   void cycles(int n) {
     for (int i = 0; i < n; ++i) cycle();
@@ -88,6 +119,7 @@ struct RigMachine {
   bool operational(int max_cycles = 2000) {
     return run_until([&] { return master->phase() == canopen::MasterPhase::kOperational; }, max_cycles);
   }
+  // Operational, then enable and wait for holding.
   bool enable(int max_cycles = 4000) {
     if (!operational()) return false;
     core::Command c;
@@ -95,6 +127,10 @@ struct RigMachine {
     core->handle(c);
     return run_until([&] { return core->state() == core::MachineState::holding; }, max_cycles);
   }
+
+  void command(const core::Command& c) { core->handle(c); }
+  core::MachineState state() const { return core->state(); }
+  const core::Telemetry& tel() const { return core->telemetry(); }
 };
 
 }  // namespace pkmd::test
