@@ -95,3 +95,48 @@ TEST(RtLoop, TenThousandCyclesWithoutAllocationOrLock) {
   EXPECT_GE(s.cycles.load(), 13000u);
   EXPECT_NE(s.core->state(), core::MachineState::faulted) << to_string(s.core->telemetry().fault);
 }
+
+// The loop's cycle hands each wake-up to the core's overrun supervision where the drives run
+// on wall time (supervise_overruns), and not with the in-process lockstep plant, whose
+// machine time is the cycle count (open_rt_buses turns it off there).
+TEST(RtLoop, OverrunsReachTheCoreOnlyWhereSupervised) {
+  for (bool supervised : {false, true}) {
+    SCOPED_TRACE(supervised ? "supervised" : "lockstep default");
+    daemon::RtSide s;
+    s.cfg = load_system_config(PKMD_SOURCE_DIR "/config/palida.yaml");
+    s.model = make_model(s.cfg.base.machine);
+    std::string info;
+    ASSERT_EQ(daemon::open_rt_buses(s, info), "");
+    EXPECT_FALSE(s.supervise_overruns) << "lockstep plant: overruns are counted, not a fault";
+    core::CoreOptions co = s.cfg.supervision.core;
+    s.core = std::make_unique<core::MotionCore>(*s.master, s.model, s.cfg.controller, co);
+    s.stats = std::make_unique<rt::TimingStats>(500'000);
+    s.rig->power_on(0);
+    s.master->start(0);
+    s.supervise_overruns = supervised;
+    InstantClock clock;
+    core::Command c;
+    c.kind = core::Command::Kind::enable;
+    ASSERT_TRUE(s.commands.try_push(c));
+    std::int64_t t = 0;
+    rt::CycleTick tick;
+    for (int k = 0; k < 4000 && s.core->state() != core::MachineState::holding; ++k, t += 500'000) {
+      tick.scheduled_ns = t;
+      daemon::rt_cycle(s, clock, tick, t);
+    }
+    ASSERT_EQ(s.core->state(), core::MachineState::holding);
+    tick.overrun = true;  // every cycle from now on ran past the next slot
+    const std::uint32_t n = co.max_overruns_in_a_row;
+    for (std::uint32_t k = 0; k <= n + 1; ++k, t += 500'000) {
+      tick.scheduled_ns = t;
+      daemon::rt_cycle(s, clock, tick, t);
+    }
+    if (supervised) {
+      EXPECT_EQ(s.core->telemetry().fault, core::FaultCause::overruns);
+      EXPECT_EQ(s.core->state(), core::MachineState::faulted) << "at rest already: disabled at once";
+    } else {
+      EXPECT_EQ(s.core->telemetry().fault, core::FaultCause::none);
+      EXPECT_EQ(s.core->telemetry().overruns_in_a_row, 0u);
+    }
+  }
+}

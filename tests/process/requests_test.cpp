@@ -206,5 +206,33 @@ TEST_F(PkmdRequests, EnableTwiceIsOkAndChangesNothing) {
   EXPECT_EQ(essential(raw_status()), essential(dis));
 }
 
+// Motions that the checks refuse before anything moves: a target outside the workspace, one
+// at a singular (flat) pose, and a trajectory file with a bad row. Each gets `refused` with
+// the reason (the file's with its line), and the machine holds where it was.
+TEST_F(PkmdRequests, MotionsOutsideTheWorkspaceOrFromABadFileAreRefusedWithTheReason) {
+  ASSERT_NO_FATAL_FAILURE(enable());
+  const json before = essential(raw_status());
+  const CtlResult far = ctl("move 0 0 2.0 0 0 0", 15);  // 1.2 m above home: past every stroke
+  EXPECT_EQ(far.exit_code, 1) << far.describe();
+  EXPECT_NE(far.err.find("[refused]"), std::string::npos) << far.describe();
+  EXPECT_NE(far.err.find("target pose refused"), std::string::npos) << far.describe();
+  const CtlResult tilted = ctl("move 0 0 0.8 1.5 0 0", 15);  // tilted 86 deg about x
+  EXPECT_EQ(tilted.exit_code, 1) << tilted.describe();
+  EXPECT_NE(tilted.err.find("[refused]"), std::string::npos) << tilted.describe();
+
+  const std::string csv = dir_.file("bad.csv");
+  {
+    std::ofstream f(csv);
+    f << "t,x,y,z,a,b,c\n0,0,0,0.8,0,0,0\n0.5,0.01,0,0.8,0,0,zero\n1.0,0.02,0,0.8,0,0,0\n";
+  }
+  const CtlResult bad = ctl("run --file " + csv, 15);
+  EXPECT_EQ(bad.exit_code, 1) << bad.describe();
+  EXPECT_NE(bad.err.find("[refused]"), std::string::npos) << bad.describe();
+  EXPECT_NE(bad.err.find("bad.csv:3:"), std::string::npos) << "names the line: " << bad.describe();
+  std::this_thread::sleep_for(200ms);
+  EXPECT_EQ(essential(raw_status()), before);
+  EXPECT_EQ(raw_status().value("state", ""), "enabled");
+}
+
 }  // namespace
 }  // namespace pkmd::process_test
