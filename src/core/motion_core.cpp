@@ -131,6 +131,10 @@ void MotionCore::trip(FaultCause c, int drive, ControllerStatus cs, int bus) noe
   tel_.fault_bus = static_cast<std::int8_t>(bus);
   tel_.controller_status = cs;
   tel_.stop = cat;
+  const bool drive_cause = c == FaultCause::drive && drive >= 0 && static_cast<std::size_t>(drive) < master_.drive_count();
+  tel_.fault_emcy = drive_cause ? master_.drive(static_cast<std::size_t>(drive)).emcy_code : 0;
+  // Timed out, or not heard again since the enable's fault reset restarted its monitoring.
+  tel_.fault_heartbeat = drive_cause && master_.drive(static_cast<std::size_t>(drive)).heartbeat != canopen::HeartbeatStatus::kAlive;
   Event e{Event::Kind::fault};
   e.cycle = cycle_;
   e.fault = c;
@@ -223,6 +227,8 @@ void MotionCore::handle(const Command& c) noexcept {
         fault_ = FaultCause::none;
         tel_.fault_drive = -1;
         tel_.fault_bus = -1;
+        tel_.fault_emcy = 0;
+        tel_.fault_heartbeat = false;
         tel_.stop = StopCategory::none;
         tel_.controller_status = ControllerStatus::ok;
         saturated_for_ = 0;

@@ -110,6 +110,12 @@ std::string fault_message(const core::Telemetry& t) {
   std::string m = t.fault == core::FaultCause::controller ? to_string(t.controller_status) : core::to_string(t.fault);
   if (t.fault_drive >= 0) m += " (drive " + std::to_string(t.fault_drive + 1) + ")";
   if (t.fault_bus >= 0) m += " (bus " + std::to_string(t.fault_bus) + ")";
+  if (t.fault_emcy != 0) {
+    char code[32];
+    std::snprintf(code, sizeof code, ": EMCY 0x%04X", static_cast<unsigned>(t.fault_emcy));
+    m += code;
+  }
+  if (t.fault_heartbeat) m += ": no heartbeat";
   return m;
 }
 
@@ -343,6 +349,8 @@ void Daemon::on_event(const core::Event& e) {
       t.controller_status = e.controller_status;
       t.fault_drive = e.drive;
       t.fault_bus = e.bus;
+      t.fault_emcy = last_.fault_emcy;  // the event carries no code; the telemetry of its cycle, popped first, does
+      t.fault_heartbeat = last_.fault_heartbeat;
       if (e.stop == core::StopCategory::controlled)
         log_->error("FAULT: {}; controlled stop on the path, then drives disabled; latched until enable",
                     fault_message(t));

@@ -230,6 +230,7 @@ TEST_F(FaultMatrix, DriveFaultWithEmcyIsAnImmediateStop) {
   EXPECT_LE(w.fault_cycle, 1);
   EXPECT_LE(w.torque_off_cycle, w.fault_cycle + 2);
   EXPECT_EQ(m->master->drive(3).emcy_code, 0x2310);
+  EXPECT_EQ(m->tel().fault_emcy, 0x2310) << "the status message names the code";
   expect_latched_then_recovers();  // enable sends the fault reset
 }
 
@@ -250,6 +251,7 @@ TEST_F(FaultMatrix, HeartbeatLostAtRestRefusesTheEnable) {
   ASSERT_TRUE(m->run_until([&] { return m->state() == MachineState::faulted; }, 5000));
   EXPECT_EQ(m->tel().fault, FaultCause::drive);
   EXPECT_EQ(m->tel().fault_drive, 5);
+  EXPECT_TRUE(m->tel().fault_heartbeat) << "the status message says the heartbeat was lost";
   m->run_to(3.1);  // the drive talks again
   m->command(c);
   EXPECT_TRUE(m->run_until([&] { return m->state() == MachineState::holding; }, 6000)) << to_string(m->tel().fault);

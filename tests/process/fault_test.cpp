@@ -65,6 +65,8 @@ class PkmdFault : public PkmdTest {
     EXPECT_EQ(s["fault"].value("code", ""), "drive_fault") << s.dump();
     EXPECT_EQ(s["fault"].value("stop", ""), "immediate") << s.dump();  // stop category 0
     EXPECT_NE(s["fault"].value("message", "").find("drive " + drive), std::string::npos) << s.dump();
+    const std::string emcy = std::string("EMCY 0x") + (fault().value + 2);  // the injected code
+    EXPECT_NE(s["fault"].value("message", "").find(emcy), std::string::npos) << s.dump();
     EXPECT_TRUE(s["motion"].is_null()) << s.dump();
   }
 
@@ -83,9 +85,8 @@ class PkmdFault : public PkmdTest {
     json s = raw_status();
     EXPECT_EQ(s.value("state", ""), "faulted") << s.dump();
     EXPECT_EQ(s["fault"], faulted["fault"]) << s.dump();
-    EXPECT_NE(pkmd_->log().find("FAULT: drive fault (drive " + drive_name() + "); drives disabled at once"),
-              std::string::npos)
-        << log_excerpt();
+    EXPECT_NE(pkmd_->log().find("FAULT: drive fault (drive " + drive_name() + ")"), std::string::npos) << log_excerpt();
+    EXPECT_NE(pkmd_->log().find("drives disabled at once; latched until enable"), std::string::npos) << log_excerpt();
     ASSERT_NO_FATAL_FAILURE(enable());
     s = raw_status();
     EXPECT_TRUE(s["fault"].is_null()) << s.dump();

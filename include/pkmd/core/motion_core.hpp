@@ -105,6 +105,8 @@ struct Telemetry {
   ControlMode mode = ControlMode::decoupled;
   std::int8_t fault_drive = -1;
   std::int8_t fault_bus = -1;
+  std::uint16_t fault_emcy = 0;        // drive faults: the drive's EMCY error code (0: none)
+  bool fault_heartbeat = false;        // drive faults: no heartbeat from it (lost, or silent since reset)
   StopCategory stop = StopCategory::none;  // of the latched fault
   bool fault_stop_pending = false;     // a controlled stop of a fault is still braking
   std::uint32_t motion_id = 0;
