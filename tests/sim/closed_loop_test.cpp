@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdio>
+
 #include <Eigen/Eigenvalues>
 
 #include "pkmd/system/system_config.hpp"
@@ -108,7 +110,7 @@ TEST(ClosedLoop, ConfiguredGainsFollowTheStatedRule) {
   const Model model = make_model(config().base.machine);
   auto motion = make_benchmark_motion(model, model.machine.home_pose, config().benchmark);
   ASSERT_TRUE(motion);
-  double lambda_min = 1e300;
+  double lambda_min = 1e300, lambda_max = 0;
   TrajectorySample s;
   for (double t = 0; t < motion->duration(); t += 0.01) {
     motion->sample(t, s);
@@ -118,7 +120,9 @@ TEST(ClosedLoop, ConfiguredGainsFollowTheStatedRule) {
     mass_matrix(model, ik, M);
     ActuatorSpace as;
     ASSERT_EQ(as.compute(actuator_jacobian(ik), 1e-3), KinStatus::ok);
-    lambda_min = std::min(lambda_min, Eigen::SelfAdjointEigenSolver<Mat6>(as.mass_matrix(M)).eigenvalues()(0));
+    const Vec6 ev = Eigen::SelfAdjointEigenSolver<Mat6>(as.mass_matrix(M)).eigenvalues();
+    lambda_min = std::min(lambda_min, ev(0));
+    lambda_max = std::max(lambda_max, ev(5));
   }
   EXPECT_LE(c.gains.nominal_inertia, lambda_min);
   EXPECT_GE(c.gains.nominal_inertia, 0.95 * lambda_min);
@@ -126,6 +130,16 @@ TEST(ClosedLoop, ConfiguredGainsFollowTheStatedRule) {
   const LoopMargins m = loop_margins(c.design, c.gains.feedforward, c.gains.nominal_inertia / lambda_min);
   EXPECT_GT(m.phase_margin_deg, c.design.phase_margin_deg - 2.0);
   EXPECT_GT(m.gain_margin_db, 10.0);
+  // The other end: the heaviest coupled mode sees the constant gains 12 times too weak. It
+  // crosses over low, where the PD's lead is small: stable, but with the thin margins the
+  // README states (the price of one constant gain on a 12:1 inertia range).
+  const LoopMargins heavy_pd = loop_margins(c.design, c.gains.feedforward, c.gains.nominal_inertia / lambda_max);
+  const LoopMargins heavy_pid = loop_margins(c.design, c.gains.pid, c.gains.nominal_inertia / lambda_max);
+  std::printf("heaviest mode %.1f kg: PD %.1f Hz %.1f deg %.1f dB; PID %.1f Hz %.1f deg %.1f dB\n", lambda_max,
+              heavy_pd.crossover_hz, heavy_pd.phase_margin_deg, heavy_pd.gain_margin_db, heavy_pid.crossover_hz,
+              heavy_pid.phase_margin_deg, heavy_pid.gain_margin_db);
+  EXPECT_GT(heavy_pd.phase_margin_deg, 15.0);
+  EXPECT_GT(heavy_pid.phase_margin_deg, 10.0);
 }
 
 // Deterministic: the same run twice gives the same numbers to the bit.
