@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 
 #include "pkmd/canopen/cob_id.hpp"
 #include "pkmd/canopen/emcy.hpp"
@@ -156,6 +157,7 @@ void EmulatedDrive::flush_delayed(std::int64_t now_ns) noexcept {
 }
 
 void EmulatedDrive::step(std::int64_t now_ns) noexcept {
+  last_step_ns_ = now_ns;
   Frame f;
   // Bounded: a flood cannot keep the drive from its timers.
   for (int i = 0; i < 1024 && bus_.receive(f) == IoResult::kOk; ++i) on_frame(f, now_ns);
@@ -190,6 +192,32 @@ void EmulatedDrive::step(std::int64_t now_ns) noexcept {
     send_status(now_ns);
   }
   flush_delayed(now_ns);
+}
+
+std::int64_t EmulatedDrive::next_due_ns() const noexcept {
+  std::int64_t due = INT64_MAX;
+  const auto at = [&due](std::int64_t t) { due = std::min(due, t); };
+  // A transition step() would take now: the fault reaction's end, a controlword level not
+  // yet acted on ("switch on + enable operation" takes two steps).
+  if (state_ == Cia402State::kFaultReactionActive) at(last_step_ns_);
+  const canopen::Cia402Command cmd = canopen::decode_controlword(controlword_, previous_controlword_);
+  if (state_ == Cia402State::kFault ? cmd == canopen::Cia402Command::kFaultReset
+                                    : canopen::device_transition(state_, cmd) != state_) {
+    at(last_step_ns_);
+  }
+  if (state_ == Cia402State::kQuickStopActive) at(state_since_ns_ + config_.quick_stop_ns);
+  if (state_ == Cia402State::kOperationEnabled && config_.sync_timeout_periods > 0) {
+    at(last_sync_ns_ + static_cast<std::int64_t>(config_.sync_timeout_periods) * config_.sync_period_ns + 1);
+  }
+  if (heartbeat_ms_ != 0 && nmt_ != NmtState::kBootUp) {
+    at(last_heartbeat_ns_ + static_cast<std::int64_t>(heartbeat_ms_) * 1'000'000);
+  }
+  if (nmt_ == NmtState::kOperational) {
+    if (statusword() != last_status_sent_) at(last_step_ns_);
+    if (config_.status_event_ns > 0) at(last_status_ns_ + config_.status_event_ns);
+  }
+  if (delayed_size_ > 0) at(delayed_[delayed_head_].due_ns);
+  return due;
 }
 
 void EmulatedDrive::on_frame(const Frame& f, std::int64_t now_ns) noexcept {

@@ -2,7 +2,10 @@
 // the configured buses (normally SocketCAN: vcan for tests, or a bench's real bus), for a pkmd
 // running elsewhere. The core is rig::PlantRig, the same rig pkmd embeds for loopback buses.
 //
-// Loop: ppoll() on the drives' sockets with a 100 us timeout, then rig.step(monotonic now).
+// Loop: ppoll() on the drives' sockets until a frame arrives or the rig's next due time (a
+// drive's watchdog, heartbeat or status timer, a scheduled fault, with the wall clock the next
+// period boundary; rig.next_due_ns()), then rig.step(monotonic now). No busy polling: an
+// emulated CPU (the qemu test) is not spent on idle wake-ups.
 // Clocks: lockstep (the plant advances one period per SYNC received: a late or lost SYNC
 // stretches simulated time) or wall (the plant advances with the monotonic clock, one period
 // per period elapsed, SYNC or not). Faults from the config's plant.faults and from --fault.
@@ -12,8 +15,10 @@
 #include <time.h>
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
@@ -59,6 +64,7 @@ struct Options {
   double duration = 0.0;
   std::string summary_json;
   bool self_test = false;
+  std::uint32_t sync_timeout_periods = 10;
 };
 
 const char* kHelpFooter = R"(Clocks:
@@ -232,6 +238,7 @@ int run(const Options& o) {
   rig::RigOptions ro;
   ro.period = 1.0 / cfg.base.control.rate_hz;
   ro.faults = cfg.faults;
+  ro.sync_timeout_periods = o.sync_timeout_periods;
   for (const auto& spec : o.faults) {
     const auto f = rig::parse_fault_spec(spec);
     if (!f.ok) {
@@ -352,7 +359,12 @@ int run(const Options& o) {
       }
       const std::int64_t now = monotonic_ns();
       if (end_ns && now >= end_ns) break;
-      timespec to{0, 100'000};
+      // Until the next due time or a frame; at most 100 ms (SIGTERM also ends the wait).
+      constexpr std::int64_t kMaxWaitNs = 100'000'000;
+      const std::int64_t due = rig.next_due_ns();
+      std::int64_t wait = due == INT64_MAX ? kMaxWaitNs : std::clamp<std::int64_t>(due - now, 0, kMaxWaitNs);
+      if (end_ns) wait = std::min(wait, std::max<std::int64_t>(end_ns - now, 0));
+      timespec to{static_cast<time_t>(wait / 1'000'000'000), static_cast<long>(wait % 1'000'000'000)};
       const int n = ppoll(io.fds.data(), io.fds.size(), &to, nullptr);
       if (n < 0 && errno != EINTR) {
         std::fprintf(stderr, "pkm-plant: ppoll: %s\n", std::strerror(errno));
@@ -393,6 +405,11 @@ int main(int argc, char** argv) {
   app.add_option("--duration", o.duration, "exit after S seconds (0: until SIGTERM/SIGINT)")
       ->check(CLI::NonNegativeNumber);
   app.add_option("--summary-json", o.summary_json, "also write the summary as JSON to FILE");
+  app.add_option("--sync-timeout-periods", o.sync_timeout_periods,
+                 "the drives' watchdog: SYNC periods without a SYNC (or SYNCs without an RPDO) before a drive "
+                 "disables its output; 0: off")
+      ->check(CLI::Range(0u, 100000u))
+      ->capture_default_str();
   app.add_flag("--self-test", o.self_test, "loopback buses, with a master and the motion core in this process");
   try {
     app.parse(argc, argv);

@@ -1,6 +1,8 @@
 #include "pkmd/rig/plant_rig.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 
 #include "pkmd/canopen/emcy.hpp"
 
@@ -206,6 +208,17 @@ void PlantRig::step(std::int64_t now_ns) noexcept {
   // Lockstep: at least one drive acted on a SYNC: the encoders are latched, the new currents
   // apply from now on.
   if (syncs_after != syncs_before) advance_period();
+}
+
+std::int64_t PlantRig::next_due_ns() const noexcept {
+  std::int64_t due = INT64_MAX;
+  for (const auto& d : drives_) due = std::min(due, d->next_due_ns());
+  const FaultSchedule& fs = options_.faults;
+  if (next_fault_ < fs.size()) {
+    due = std::min(due, power_on_ns_ + static_cast<std::int64_t>(std::llround(fs[next_fault_].at * 1e9)));
+  }
+  if (options_.clock == RigClock::kWall && period_ns_ > 0) due = std::min(due, advanced_to_ns_ + period_ns_);
+  return due;
 }
 
 }  // namespace pkmd::rig

@@ -373,5 +373,36 @@ TEST(EmulatedDrive, NmtResetNodeRestarts) {
   EXPECT_TRUE(boot_up);
 }
 
+// next_due_ns: a process that blocks until then (pkm-plant) runs the watchdog and the
+// heartbeat on time, and a pending state transition at once.
+TEST(EmulatedDrive, NextDueTimeCoversTheWatchdogAndTheHeartbeat) {
+  EmulatedDriveConfig c;
+  c.heartbeat_period_ms = 10;
+  c.status_event_ns = 0;
+  Bench b(c);
+  b.step(0);
+  EXPECT_EQ(b.drive->next_due_ns(), b.now + 10'000'000);  // the next heartbeat
+  b.bring_up();
+  b.send(canopen::encode_sync());
+  b.current_ma(0);
+  b.step();
+  const std::int64_t last_sync = b.now;
+  // Enabled: the watchdog expires 10 periods after the last SYNC, before the next heartbeat.
+  EXPECT_EQ(b.drive->next_due_ns(), last_sync + 10 * kPeriod + 1);
+  b.now = b.drive->next_due_ns() - 1;
+  b.step(0);
+  EXPECT_EQ(b.drive->state(), Cia402State::kOperationEnabled);
+  b.step(1);  // exactly at the due time: output off, fault reaction
+  EXPECT_FALSE(b.drive->output_enabled());
+  EXPECT_FALSE(b.hw.enabled);
+  EXPECT_EQ(b.drive->counters().sync_timeouts, 1U);
+  // A transition still to take (fault reaction -> fault): due at once.
+  ASSERT_EQ(b.drive->state(), Cia402State::kFaultReactionActive);
+  EXPECT_EQ(b.drive->next_due_ns(), b.now);
+  b.step(0);
+  EXPECT_EQ(b.drive->state(), Cia402State::kFault);
+  EXPECT_GT(b.drive->next_due_ns(), b.now);  // only the heartbeat now
+}
+
 }  // namespace
 }  // namespace pkmd::drivers

@@ -69,10 +69,12 @@
 #                            during: SIGTERM mid-motion (a controlled stop from speed)
 #   SCENARIO_SIGKILL         1: phase 2 (the VM test sets it)
 #   SCENARIO_KILL_AFTER_S    motion time reached before the SIGKILL [s] (default: 1.0)
-#   SCENARIO_DRIVE_TIMEOUT_MS the drives' watchdog (default: 5: pkm-plant's 10 SYNC periods
-#                            of 500 us, rig::RigOptions::sync_timeout_periods)
+#   SCENARIO_PLANT_SYNC_TIMEOUT_PERIODS  the drives' watchdog in SYNC periods, pkm-plant
+#                            --sync-timeout-periods (default: 10, the drives' default)
+#   SCENARIO_DRIVE_TIMEOUT_MS the drives' watchdog time (default: those periods at the config's
+#                            control.rate_hz: 5 ms at 2 kHz, 20 ms at the VM test's 500 Hz)
 #   SCENARIO_KILL_SLACK_MS   allowance for the plant process's own scheduling (default: 50;
-#                            its poll is 100 us, but an emulated CPU runs it late)
+#                            it wakes up at the watchdog's expiry, but an emulated CPU runs it late)
 #   SCENARIO_STARTUP_ATTEMPTS pkmd starts tried when the drives' start-up fails on an SDO
 #                            timeout (default: 3; 1: no retry). Retries are reported.
 #   SCENARIO_TIMING_LABEL    how the loop statistics are labelled (default: "host timing";
@@ -89,7 +91,8 @@ set -u
 
 # =============================================================================================
 # THE INTERFACE of the binaries this script uses (one place to adapt):
-#   pkm-plant --config F --bus socketcan:vcanI ... --clock lockstep|wall --summary-json F
+#   pkm-plant --config F --bus socketcan:vcanI ... --clock lockstep|wall --sync-timeout-periods N
+#             --summary-json F
 #             runs until SIGTERM/SIGINT, then prints its summary (stdout) and writes the JSON:
 #             per drive "state" (CiA 402, "operation-enabled" ...), "output_enabled",
 #             "sync_timeouts", "rpdo_timeouts", "emcy_sent", "last_emcy"
@@ -107,7 +110,7 @@ plant_start() { # $1: tag (log plant-TAG.log, summary plant-TAG.json)
   tag=$1
   shift
   [ -n "$PLANT_CHRT" ] && set -- $PLANT_CHRT "$PKM_PLANT" "$@" || set -- "$PKM_PLANT" "$@"
-  "$@" --clock "$SCENARIO_PLANT_CLOCK" --summary-json "$WORK/plant-$tag.json" >"$WORK/plant-$tag.log" 2>&1 &
+  "$@" --clock "$SCENARIO_PLANT_CLOCK" --sync-timeout-periods "$SCENARIO_PLANT_SYNC_TIMEOUT_PERIODS" --summary-json "$WORK/plant-$tag.json" >"$WORK/plant-$tag.log" 2>&1 &
   PLANT_PID=$!
 }
 pkmd_start() { # $1: log file
@@ -139,7 +142,11 @@ SCENARIO_CAPTURE_FRAMES=${SCENARIO_CAPTURE_FRAMES:-6000}
 SCENARIO_STOP=${SCENARIO_STOP:-after}
 SCENARIO_SIGKILL=${SCENARIO_SIGKILL:-0}
 SCENARIO_KILL_AFTER_S=${SCENARIO_KILL_AFTER_S:-1.0}
-SCENARIO_DRIVE_TIMEOUT_MS=${SCENARIO_DRIVE_TIMEOUT_MS:-5}
+SCENARIO_PLANT_SYNC_TIMEOUT_PERIODS=${SCENARIO_PLANT_SYNC_TIMEOUT_PERIODS:-10}
+# The cycle rate of the config (control.rate_hz), for the drives' watchdog time.
+RATE_HZ=$(sed -n 's/^  rate_hz: *\([0-9][0-9.]*\).*/\1/p' "$PKMD_CONFIG" 2>/dev/null | head -n 1)
+RATE_HZ=${RATE_HZ:-2000}
+SCENARIO_DRIVE_TIMEOUT_MS=${SCENARIO_DRIVE_TIMEOUT_MS:-$(awk -v n="$SCENARIO_PLANT_SYNC_TIMEOUT_PERIODS" -v r="$RATE_HZ" 'BEGIN { printf "%d", n * 1000 / r + 0.5 }')}
 SCENARIO_KILL_SLACK_MS=${SCENARIO_KILL_SLACK_MS:-50}
 SCENARIO_TIMING_LABEL=${SCENARIO_TIMING_LABEL:-host timing}
 SCENARIO_STARTUP_ATTEMPTS=${SCENARIO_STARTUP_ATTEMPTS:-3}
@@ -271,6 +278,7 @@ wait_state() {
     ctl_json status >"$3" 2>&1
     ST=$(json_string state "$3")
     [ "$ST" = "$1" ] && return 0
+    [ "$ST" = faulted ] && return 1
     alive "$PKMD_PID" || return 1
     le "$until_t" "$(now)" && return 1
     sleep 0.3
@@ -350,7 +358,7 @@ bring_up() {
   if wait_state enabled 20 "$WORK/$tag-status1.json"; then
     pass "[$tag] drives in operation enabled (state enabled)"
   else
-    fail "[$tag] drives not enabled within 20 s (state: ${ST:-none})"
+    fail "[$tag] drives not enabled within 20 s (state: ${ST:-none}$(tr -d '\n' <"$WORK/$tag-status1.json" | sed -n 's/.*\("fault"[[:space:]]*:[[:space:]]*{[^}]*}\).*/; \1/p'))"
     return 1
   fi
   if ctl_json mode "$SCENARIO_MODE" >"$WORK/$tag-mode.json" 2>&1; then
@@ -381,7 +389,7 @@ plant_stop() { # $1: tag
 # The frame checks on a candump -L capture of every bus (phase 1). Prints a table per bus and
 # returns the problems, one a line, on stdout after a line "PROBLEMS".
 analyse_frames() { # capture
-  awk -v buses="$PKMD_BUSES" -v min_exact="$SCENARIO_MIN_EXACT_CYCLES" '
+  awk -v buses="$PKMD_BUSES" -v min_exact="$SCENARIO_MIN_EXACT_CYCLES" -v rate="$RATE_HZ" -v label="$SCENARIO_TIMING_LABEL" '
     function hex(n) { return sprintf("%03X", n) }
     BEGIN {
       nb = split(buses, B, " ")
@@ -404,6 +412,9 @@ analyse_frames() { # capture
       if (!((b, id) in allowed)) { bad[b] = bad[b] " " id "(" len ")"; nbad[b]++ }
       else if (allowed[b, id] != len) { badlen[b] = badlen[b] " " id "(" len ")"; nbadlen[b]++ }
       if (id == "080") {
+        t = $1; gsub(/[()]/, "", t)
+        if (!started[b]) t_first[b] = t
+        t_last[b] = t
         if (started[b]) {
           cycles[b]++
           if (c1[b] == 1 && c2[b] == 1 && cr[b] == 1) exact[b]++
@@ -422,6 +433,8 @@ analyse_frames() { # capture
         printf "%s: %d SYNCs, %d whole cycles, %d with exactly one %s, one %s, one %s (%.1f %%); frames after the first SYNC: %s %d, %s %d, %s %d\n",
           b, syncs[b], cycles[b], exact[b], t1[b], t2[b], r[b], cycles[b] ? 100 * exact[b] / cycles[b] : 0,
           t1[b], n1[b], t2[b], n2[b], r[b], nr[b]
+        if (cycles[b] > 0 && t_last[b] > t_first[b])
+          printf "  %s: %.0f SYNCs/s over %.2f s (control.rate_hz %s; %s)\n", b, cycles[b] / (t_last[b] - t_first[b]), t_last[b] - t_first[b], rate, label
         for (k in shape) { split(k, s, SUBSEP); if (s[1] == b) printf "  %d cycles with %s/%s/%s = %s\n", shape[k], t1[b], t2[b], r[b], s[2] }
         for (k in count) { split(k, s, SUBSEP); if (s[1] == b) printf "  %s %s [%d bytes]: %d frames\n", b, s[2], s[3], count[k] }
       }
@@ -477,7 +490,7 @@ WORK=${SCENARIO_WORKDIR:-$(mktemp -d "${TMPDIR:-/tmp}/pkmd-scenario.XXXXXX")}
 mkdir -p "$WORK" || cannot_run "cannot create $WORK"
 rm -f "$WORK/failed.txt"
 SOCK=$WORK/pkmd.sock
-say "buses: $PKMD_BUSES; config: $PKMD_CONFIG; mode: $SCENARIO_MODE; require-rt: $PKMD_REQUIRE_RT; work: $WORK"
+say "buses: $PKMD_BUSES; config: $PKMD_CONFIG (control.rate_hz $RATE_HZ); mode: $SCENARIO_MODE; require-rt: $PKMD_REQUIRE_RT; drives' watchdog $SCENARIO_PLANT_SYNC_TIMEOUT_PERIODS periods = $SCENARIO_DRIVE_TIMEOUT_MS ms; work: $WORK"
 [ -n "$CANDUMP" ] || say "no candump: the frame checks are skipped"
 
 # --- phase 1: plant and daemon up, enabled -----------------------------------------------------

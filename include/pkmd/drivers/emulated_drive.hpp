@@ -97,6 +97,12 @@ class EmulatedDrive {
   void step(std::int64_t now_ns) noexcept;
   // One received frame (step() calls this; public for tests that feed frames directly).
   void on_frame(const canopen::Frame& f, std::int64_t now_ns) noexcept;
+  // The earliest time at which step() has something to do without a frame arriving: a
+  // state transition still pending (then the time of the last step: at once), the end of a
+  // quick stop, the watchdog's expiry, the next heartbeat, the statusword's event timer, a
+  // delayed frame. INT64_MAX when nothing is pending. A process that owns the drive may
+  // block until then, or until a frame arrives (pkm-plant).
+  std::int64_t next_due_ns() const noexcept;
 
   // --- fault injection ---
   // A drive fault: fault reaction -> fault, output off, EMCY(code, error register).
@@ -152,6 +158,7 @@ class EmulatedDrive {
   canopen::NmtState nmt_ = canopen::NmtState::kBootUp;
   canopen::Cia402State state_ = canopen::Cia402State::kNotReadyToSwitchOn;
   std::int64_t state_since_ns_ = 0;
+  std::int64_t last_step_ns_ = 0;
   std::uint16_t controlword_ = 0;
   std::uint16_t previous_controlword_ = 0;
   std::int8_t mode_ = 0;

@@ -83,6 +83,11 @@ class PlantRig {
   // at time now; lockstep: if a SYNC was among it, advance the plant one period; wall: advance
   // it by the periods elapsed. RT-safe: no allocation.
   void step(std::int64_t now_ns) noexcept;
+  // The earliest time at which step() has work without a frame arriving: a drive's timer
+  // (EmulatedDrive::next_due_ns), the next scheduled fault, and with the wall clock the next
+  // period boundary (the plant integrates every period). A process may block on its sockets
+  // until then (pkm-plant). INT64_MAX when nothing is due.
+  std::int64_t next_due_ns() const noexcept;
 
   // The schedule, and how many of its entries (in order) have been applied.
   const FaultSchedule& faults() const noexcept { return options_.faults; }
