@@ -1,5 +1,5 @@
 // advance() and the drive interface allocate nothing: malloc and operator new are counted
-// over thousands of cycles of a moving, sticking and slipping plant, with fault injection.
+// (tests/support's counter, this thread) over thousands of cycles of a moving, sticking and slipping plant, with fault injection.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -12,7 +12,6 @@ namespace pkmd {
 namespace {
 
 TEST(PlantAllocations, CycleAllocatesNothing) {
-  if (!test::kAllocCounterAvailable) GTEST_SKIP() << "allocation counter unavailable under AddressSanitizer";
   const Machine nom = default_machine();
   Plant p(nom, PlantConfig{});
   ASSERT_EQ(p.status(), PlantStatus::ok);
@@ -24,17 +23,19 @@ TEST(PlantAllocations, CycleAllocatesNothing) {
     // The counter itself is checked first: an allocation must be seen.
     // The pointers escape through a volatile so the compiler cannot elide the pairs.
     static void* volatile sink = nullptr;
-    test::AllocCounting probe;
+    test::AllocationScope probe;
     sink = new double[4];
     delete[] static_cast<double*>(sink);
-    ASSERT_EQ(probe.count(), 1);
-    sink = std::malloc(16);
-    std::free(sink);
-    ASSERT_EQ(probe.count(), 2);
+    ASSERT_EQ(probe.count(), 1u);
+    if (test::counts_malloc()) {  // not under AddressSanitizer, which owns malloc
+      sink = std::malloc(16);
+      std::free(sink);
+      ASSERT_EQ(probe.count(), 2u);
+    }
   }
-  long n = 0;
+  std::uint64_t n = 0;
   {
-    test::AllocCounting counting;
+    test::AllocationScope counting;
     for (int k = 0; k < 4000; ++k) {
       p.latch_and_apply();
       // Joint-space PD on the counts: every strut moves +-10 mm at 1 Hz, reversing and sticking.
@@ -57,7 +58,7 @@ TEST(PlantAllocations, CycleAllocatesNothing) {
     }
     n = counting.count();
   }
-  EXPECT_EQ(n, 0);
+  EXPECT_EQ(n, 0u);
 }
 
 }  // namespace
