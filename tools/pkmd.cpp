@@ -20,8 +20,9 @@ int main(int argc, char** argv) {
   app.add_option("--socket-group", o.socket_group, "group allowed to use the socket besides root and pkmd's user");
   app.add_option("--rt-priority", o.rt_priority, "SCHED_FIFO priority of the RT thread")->check(CLI::Range(1, 99))->capture_default_str();
   app.add_option("--rt-cpu", o.rt_cpu, "CPU to pin the RT thread to (-1: none)")->capture_default_str();
-  app.add_option("--receive-deadline-us", o.receive_deadline_us, "TPDO collection window after SYNC [us]")
-      ->check(CLI::Range(50.0, 450.0))->capture_default_str();
+  app.add_option("--receive-deadline-us", o.receive_deadline_us,
+                 "TPDO collection window after SYNC [us], overrides supervision.receive_deadline (20 us .. 90 % of the period)")
+      ->check(CLI::Range(20.0, 1e6));
   app.add_option("--log-level", o.log_level, "trace|debug|info|warn|error")->capture_default_str();
   CLI11_PARSE(app, argc, argv);
   if (check) return pkmd::daemon::check_config(o.config_path, json);

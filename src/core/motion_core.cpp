@@ -101,6 +101,12 @@ const Trajectory* MotionCore::take_retired() noexcept {
   return nullptr;
 }
 
+bool MotionCore::all_positions_seen() const noexcept {
+  for (std::size_t j = 0; j < master_.drive_count() && j < kNumStruts; ++j)
+    if (!(positions_seen_ & (1u << j))) return false;
+  return true;
+}
+
 bool MotionCore::at_standstill() const noexcept {
   return state_ == MachineState::holding || state_ == MachineState::disabled || state_ == MachineState::faulted;
 }
@@ -234,6 +240,7 @@ void MotionCore::handle(const Command& c) noexcept {
         saturated_for_ = 0;
         overruns_in_a_row_ = 0;
         fault_stop_ = false;
+        positions_seen_ = 0;  // fresh ones from now on
         controller_ready_ = false;
         master_.set_target(Cia402Target::kOperationEnabled, t_ns_);
         enable_since_ns_ = t_ns_;
@@ -307,6 +314,7 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
     if (d.position_fresh) {
       counts_[j] = master_.position(j);
       fresh = static_cast<std::uint8_t>(fresh | (1u << j));
+      positions_seen_ = static_cast<std::uint8_t>(positions_seen_ | (1u << j));
     } else {
       counts_[j] = last_counts_[j] + last_delta_[j];
       ++missing;
@@ -335,7 +343,9 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
   TrajectorySample d = hold_;
   switch (state_) {
     case MachineState::enabling:
-      if (master_.all_reached()) {
+      // The controller starts from measured positions only: FK from counts never received
+      // would start it from nonsense. Until every drive has sent one in time, keep waiting.
+      if (master_.all_reached() && all_positions_seen()) {
         const Pose guess = controller_ready_ ? controller_.measured_pose() : model_.machine.home_pose;
         if (controller_.reset(counts_, guess) != ControllerStatus::ok) {
           trip(FaultCause::controller, -1, ControllerStatus::fk_failed);
@@ -349,8 +359,13 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
         int faulted = -1;
         for (std::size_t j = 0; j < master_.drive_count() && faulted < 0; ++j)
           if (master_.drive(j).faulted()) faulted = static_cast<int>(j);
+        int unseen = -1;
+        for (std::size_t j = 0; j < master_.drive_count() && unseen < 0; ++j)
+          if (!(positions_seen_ & (1u << j))) unseen = static_cast<int>(j);
         if (faulted >= 0)
           trip(FaultCause::drive, faulted);
+        else if (master_.all_reached() && unseen >= 0)
+          trip(FaultCause::tpdo_missing, unseen);  // enabled, but its positions never arrived in time
         else
           trip(FaultCause::enable_timeout, -1);
       }

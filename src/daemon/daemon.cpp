@@ -496,7 +496,17 @@ int Daemon::run() {
   co.period = 1.0 / rt_.cfg.base.control.rate_hz;
   rt_.core = std::make_unique<core::MotionCore>(*rt_.master, rt_.model, rt_.cfg.controller, co);
   active_gains_ = rt_.cfg.controller.gains;
-  rt_.receive_deadline_ns = opt_.receive_deadline_us * 1e3;
+  rt_.receive_deadline_ns = static_cast<double>(rt_.cfg.supervision.receive_deadline_ns);
+  if (opt_.receive_deadline_us > 0) {
+    const double period_us = 1e6 / rt_.cfg.base.control.rate_hz;
+    if (opt_.receive_deadline_us > 0.9 * period_us) {
+      log_->error("--receive-deadline-us {}: must be at most 90 % of the period ({:.0f} us)", opt_.receive_deadline_us,
+                  0.9 * period_us);
+      log_->flush();
+      return kExitConfig;
+    }
+    rt_.receive_deadline_ns = opt_.receive_deadline_us * 1e3;
+  }
   rt_.stats = std::make_unique<rt::TimingStats>(static_cast<std::int64_t>(std::llround(1e9 / rt_.cfg.base.control.rate_hz)));
   // Start-up of the drives (SDOs, NMT) runs inside the cycles from here on. Everything the
   // RT thread owns is touched here for the last time before it starts.

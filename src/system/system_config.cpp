@@ -102,6 +102,10 @@ Supervision parse_supervision(yaml::MapReader& m, double rate_hz) {
   s.sdo_timeout_ns = static_cast<std::int64_t>(
       std::llround(1e9 * m.number_or("sdo_timeout", 1e-9 * static_cast<double>(s.sdo_timeout_ns), "s",
                                      yaml::Range::closed(1e-3, 10.0))));
+  const double period = 1.0 / rate_hz;
+  s.receive_deadline_ns = static_cast<std::int64_t>(std::llround(
+      1e9 * m.number_or("receive_deadline", 1e-9 * static_cast<double>(s.receive_deadline_ns), "s",
+                        yaml::Range::closed(20e-6, 0.9 * period))));
   return s;
 }
 

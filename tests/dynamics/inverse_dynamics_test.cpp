@@ -71,7 +71,8 @@ TEST(InverseDynamics, MatchesOracleForAsymmetricBodies) {
 // Gravity alone: Q(lambda, 0, 0)_i = dV/d eps along theta_dot = e_i, V the potential energy
 // of all 19 bodies, by 4th-order central differences of the oracle's V (error ~1e-12).
 TEST(InverseDynamics, GravityTermIsThePotentialGradient) {
-  for (const auto& [name, machine] : test::test_machines()) {
+  for (const auto& [name, machine_of_name] : test::test_machines()) {
+    const Machine& machine = machine_of_name;  // a plain reference: lambdas below capture it (clang 14)
     const Model model = make_model(machine);
     PoseSampler rng(machine, 321);
     double worst = 0;

@@ -182,6 +182,23 @@ TEST_F(FaultMatrix, LateFramesInARowAreAnImmediateStop) {
   expect_latched_then_recovers();
 }
 
+// Positions that never arrive in time while enabling (every TPDO late): the controller is
+// not started from counts it never received; the enable ends in tpdo_missing at its timeout.
+TEST_F(FaultMatrix, LateFramesWhileEnablingDoNotStartTheController) {
+  m = std::make_unique<BusMachine>(with({"delay_tx:3=300@0.0"}));
+  ASSERT_TRUE(m->operational());
+  core::Command c;
+  c.kind = core::Command::Kind::enable;
+  m->command(c);
+  const double t_enable = static_cast<double>(m->now) * 1e-9;
+  ASSERT_TRUE(m->run_until([&] { return m->state() != MachineState::enabling; }, 6000));
+  EXPECT_EQ(m->state(), MachineState::faulted);
+  EXPECT_EQ(m->tel().fault, FaultCause::tpdo_missing);
+  EXPECT_EQ(m->tel().fault_drive, 3);
+  EXPECT_NEAR(static_cast<double>(m->now) * 1e-9 - t_enable, m->cfg.supervision.core.enable_timeout, 0.01);
+  EXPECT_GT(m->master->drive(3).tpdo_late, 1000u);
+}
+
 // A corrupted frame (wrong length on a TPDO's identifier): counted malformed, ignored.
 TEST_F(FaultMatrix, CorruptedFrameIsCountedAndIgnored) {
   start(with({"corrupt_tx:4=1@1.0", "clear:4=corrupt_tx@1.0003"}));

@@ -14,7 +14,7 @@ struct DaemonOptions {
   std::string socket_group;       // group allowed on the socket besides root and our uid
   int rt_priority = 80;           // SCHED_FIFO priority of the RT thread [1..99]
   int rt_cpu = -1;                // CPU the RT thread is pinned to; -1: none
-  double receive_deadline_us = 300;  // TPDO collection ends this long after SYNC [us]
+  double receive_deadline_us = 0;  // TPDO collection window after SYNC [us]; 0: supervision.receive_deadline
   std::string log_level = "info";
 };
 

@@ -19,6 +19,9 @@ namespace pkmd {
 struct Supervision {
   core::CoreOptions core;                   // period is control.rate_hz's; the rest from YAML
   std::int64_t sdo_timeout_ns = 50'000'000; // one SDO transfer of the drives' start-up [ns]
+  // TPDOs are collected until this long after SYNC (real buses); later ones are counted late
+  // and the cycle extrapolates [ns]. At most 90 % of the period.
+  std::int64_t receive_deadline_ns = 300'000;
 };
 
 struct SystemConfig {
