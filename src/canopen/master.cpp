@@ -1,5 +1,11 @@
 #include "pkmd/canopen/master.hpp"
 
+#include <poll.h>
+
+#include <array>
+#include <cerrno>
+#include <ctime>
+
 #include <cstdio>
 
 #include "pkmd/canopen/cob_id.hpp"
@@ -149,6 +155,21 @@ bool Master::poll(std::int64_t now_ns) noexcept {
     for (int i = 0; i < 256 && bus.transport->receive(f) == IoResult::kOk; ++i) dispatch(bus, f, now_ns);
   }
   return all_fresh();
+}
+
+int Master::wait_for_frames(std::int64_t timeout_ns) noexcept {
+  std::array<pollfd, 16> fds{};
+  nfds_t n = 0;
+  for (const BusRt& bus : buses_) {
+    const int fd = bus.transport->poll_fd();
+    if (fd >= 0 && n < fds.size()) fds[n++] = pollfd{fd, POLLIN, 0};
+  }
+  if (n == 0) return -1;
+  if (timeout_ns < 0) timeout_ns = 0;
+  const timespec ts{static_cast<time_t>(timeout_ns / 1'000'000'000), static_cast<long>(timeout_ns % 1'000'000'000)};
+  const int r = ::ppoll(fds.data(), n, &ts, nullptr);
+  if (r < 0) return errno == EINTR ? 0 : -errno;
+  return r > 0 ? 1 : 0;
 }
 
 bool Master::all_fresh() const noexcept {

@@ -86,22 +86,24 @@ StrutVec Controller::friction_estimate(const StrutVec& v) const noexcept {
 }
 
 ControllerStatus Controller::step(const EncoderCounts& counts, const TrajectorySample& d,
-                                  ControllerOutput& out) noexcept {
+                                  ControllerOutput& out, double periods) noexcept {
   out.fault_drive = -1;
   if (!initialised_) return trip(ControllerStatus::not_initialised, -1, out);
   if (fault_ != ControllerStatus::ok) return trip(fault_, out.fault_drive, out);
   const Machine& m = model_.machine;
+  if (!(periods >= 1.0 && periods <= 1e6)) periods = 1.0;
+  const double dt = period_ * periods;  // [s] since the last measurement
 
   // Measurement and the checks that need nothing but the measurement.
   const StrutVec q = counts_to_q(counts, m.drives.encoder_resolution);
   out.q = q;
   for (int j = 0; j < kNumStruts; ++j) {
     if (!std::isfinite(q(j))) return trip(ControllerStatus::encoder_invalid, j, out);
-    if (std::abs(q(j) - q_prev_(j)) > limits_.encoder_jump) return trip(ControllerStatus::encoder_jump, j, out);
+    if (std::abs(q(j) - q_prev_(j)) > limits_.encoder_jump * periods) return trip(ControllerStatus::encoder_jump, j, out);
     if (q(j) < m.stroke_min - limits_.stroke_margin || q(j) > m.stroke_max + limits_.stroke_margin)
       return trip(ControllerStatus::stroke_limit, j, out);
   }
-  q_dot_ += filter_alpha_ * ((q - q_prev_) / period_ - q_dot_);
+  q_dot_ += filter_alpha_ * ((q - q_prev_) / dt - q_dot_);
   q_prev_ = q;
   out.q_dot = q_dot_;
   for (int j = 0; j < kNumStruts; ++j)
@@ -126,7 +128,7 @@ ControllerStatus Controller::step(const EncoderCounts& counts, const TrajectoryS
   const PidGains& g = gains_.of(mode_);
   StrutVec f;
   if (mode_ == ControlMode::pid) {
-    integral_ = (integral_ + out.error * period_).cwiseMax(-gains_.integral_limit).cwiseMin(gains_.integral_limit);
+    integral_ = (integral_ + out.error * dt).cwiseMax(-gains_.integral_limit).cwiseMin(gains_.integral_limit);
     f = gains_.nominal_inertia * (g.kp * out.error + g.ki * integral_ + g.kd * e_dot);
     out.feedforward.setZero();
   } else {

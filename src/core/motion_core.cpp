@@ -347,6 +347,7 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
       // would start it from nonsense. Until every drive has sent one in time, keep waiting.
       if (master_.all_reached() && all_positions_seen()) {
         const Pose guess = controller_ready_ ? controller_.measured_pose() : model_.machine.home_pose;
+        last_step_ns_ = -1;  // the first step after a reset spans one period
         if (controller_.reset(counts_, guess) != ControllerStatus::ok) {
           trip(FaultCause::controller, -1, ControllerStatus::fk_failed);
         } else {
@@ -418,7 +419,15 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
     emit(e);
   }
   if (controlling) {
-    const ControllerStatus s = controller_.step(counts_, d, out_);
+    // Machine time since the last step in periods: more than one after skipped slots (real
+    // buses, where machine time is the cycle grid's clock); always one in lockstep.
+    double periods = 1.0;
+    if (last_step_ns_ >= 0) {
+      periods = static_cast<double>(t_ns_ - last_step_ns_) / (T * 1e9);
+      periods = std::max(1.0, std::round(periods));
+    }
+    last_step_ns_ = t_ns_;
+    const ControllerStatus s = controller_.step(counts_, d, out_, periods);
     if (s != ControllerStatus::ok) {
       trip(FaultCause::controller, out_.fault_drive, s);
     } else {

@@ -1,6 +1,9 @@
 #include "pkmd/canopen/master.hpp"
 
 #include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <array>
 
 #include <random>
 
@@ -251,4 +254,48 @@ TEST(Master, WrongTransportCountFails) {
 }
 
 }  // namespace
+}  // namespace pkmd::canopen
+
+namespace pkmd::canopen {
+namespace {
+// A transport whose descriptor is a pipe's read end: readable when the test writes a byte.
+class PipeTransport final : public pkmd::drivers::Transport {
+ public:
+  PipeTransport() { EXPECT_EQ(::pipe(fds_), 0); }
+  ~PipeTransport() override {
+    ::close(fds_[0]);
+    ::close(fds_[1]);
+  }
+  void make_readable() { ASSERT_EQ(::write(fds_[1], "x", 1), 1); }
+  pkmd::drivers::IoResult send(const pkmd::canopen::Frame&) noexcept override { return pkmd::drivers::IoResult::kOk; }
+  pkmd::drivers::IoResult receive(pkmd::canopen::Frame&) noexcept override { return pkmd::drivers::IoResult::kWouldBlock; }
+  pkmd::drivers::IoResult set_filters(std::span<const pkmd::drivers::CanFilter>) noexcept override {
+    return pkmd::drivers::IoResult::kOk;
+  }
+  pkmd::drivers::TransportCounters counters() const noexcept override { return {}; }
+  pkmd::drivers::BusStatus bus_status() const noexcept override { return {}; }
+  bool fd_enabled() const noexcept override { return false; }
+  const char* kind() const noexcept override { return "pipe"; }
+  int poll_fd() const noexcept override { return fds_[0]; }
+
+ private:
+  int fds_[2] = {-1, -1};
+};
+}  // namespace
+
+// The RT loop sleeps on the buses' descriptors until a frame or the deadline instead of
+// spinning: a readable descriptor on any bus ends the wait; none times out; loopback buses
+// (no descriptor) say so and the caller polls.
+TEST(Master, WaitForFramesSleepsOnTheDescriptors) {
+  const BusLayout layout = default_bus_layout();
+  PipeTransport a, b, c;
+  std::array<pkmd::drivers::Transport*, 3> t{&a, &b, &c};
+  Master m(layout, t);
+  EXPECT_EQ(m.wait_for_frames(1'000'000), 0) << "nothing pending: timeout";
+  c.make_readable();
+  EXPECT_EQ(m.wait_for_frames(10'000'000'000), 1) << "the third bus has a frame: no 10 s wait";
+
+  CanRig rig(default_bus_layout());
+  EXPECT_EQ(rig.master->wait_for_frames(1'000'000), -1) << "loopback: no descriptors";
+}
 }  // namespace pkmd::canopen

@@ -136,6 +136,45 @@ TEST_F(Fixture, SupervisionTripsAndLatches) {
   EXPECT_EQ(ctrl.step(moved, follow, out), ControllerStatus::velocity_limit);
 }
 
+// After skipped slots the measurement spans several periods: the velocity estimate divides by
+// the real interval, so a strut at 0.4 m/s over 4 periods is not taken for 1.6 m/s (over the
+// 1.5 m/s limit), and the jump check allows four periods' travel.
+TEST_F(Fixture, ALateCycleIsNotMistakenForAFastStrut) {
+  ControllerOutput out;
+  ControllerLimits lim;
+  ctrl.set_limits(lim);
+  TrajectorySample d = rest;
+  EncoderCounts c = home;
+  const int step_counts = 800;  // 0.8 mm per 4 periods (2 ms) = 0.4 m/s
+  double v_one = 0, v_four = 0;
+  for (int k = 1; k <= 40; ++k) {  // a steady 0.4 m/s, one measurement every 4 periods
+    c[2] += step_counts;
+    d.q(2) += step_counts * model().machine.drives.encoder_resolution;
+    d.q_dot(2) = 0.4;
+    ASSERT_EQ(ctrl.step(c, d, out, 4.0), ControllerStatus::ok) << k;
+    v_four = out.q_dot(2);
+  }
+  EXPECT_NEAR(v_four, 0.4, 0.01);
+  // The same measurements taken as one period apart would be 1.6 m/s: the limit.
+  ASSERT_EQ(ctrl.reset(home, model().machine.home_pose), ControllerStatus::ok);
+  c = home;
+  d = rest;
+  ControllerStatus st = ControllerStatus::ok;
+  for (int k = 1; k <= 40 && st == ControllerStatus::ok; ++k) {
+    c[2] += step_counts;
+    d.q(2) += step_counts * model().machine.drives.encoder_resolution;
+    st = ctrl.step(c, d, out);
+    v_one = out.q_dot(2);
+  }
+  EXPECT_EQ(st, ControllerStatus::velocity_limit);
+  EXPECT_GT(v_one, lim.strut_velocity);
+  // The jump check: 3 mm over 2 periods is 1.5 mm per period, under the 2 mm limit.
+  ASSERT_EQ(ctrl.reset(home, model().machine.home_pose), ControllerStatus::ok);
+  EncoderCounts far = home;
+  far[1] += 3000;
+  EXPECT_NE(ctrl.step(far, rest, out, 2.0), ControllerStatus::encoder_jump);
+}
+
 TEST(Controller, RefusesToRunBeforeReset) {
   Controller c(model(), ControlMode::pid, default_gains(), ControllerLimits{}, 5e-4);
   TrajectorySample rest;

@@ -139,6 +139,10 @@ class Master {
 
   void begin_cycle(std::int64_t now_ns) noexcept;
   bool poll(std::int64_t now_ns) noexcept;
+  // Block until a frame is pending on some bus or timeout_ns passed: ppoll on the transports'
+  // descriptors (RT-safe: no allocation, bounded). Returns 1 (frames pending), 0 (timeout),
+  // -1 (no bus has a descriptor: the caller polls instead) or -errno.
+  int wait_for_frames(std::int64_t timeout_ns) noexcept;
   void set_current(std::size_t drive, double amps) noexcept;  // [A]
   void end_cycle(std::int64_t now_ns) noexcept;
 

@@ -64,7 +64,11 @@ class Controller {
   ControllerStatus reset(const EncoderCounts& counts, const Pose& pose_guess);
 
   // One cycle. RT-safe. Faulted: zero currents, status repeats the latched fault.
-  ControllerStatus step(const EncoderCounts& counts, const TrajectorySample& desired, ControllerOutput& out) noexcept;
+  // periods: time since the previous step's measurement, in control periods (1 normally; more
+  // after the RT loop skipped slots): the velocity estimate, the encoder-jump check and the
+  // integrator use it, so a late cycle is not mistaken for a fast strut.
+  ControllerStatus step(const EncoderCounts& counts, const TrajectorySample& desired, ControllerOutput& out,
+                        double periods = 1.0) noexcept;
 
   // Swapped in whole between cycles (the daemon only does so at standstill).
   void set_gains(const ControllerGains& g) noexcept { gains_ = g; update_filter(); }

@@ -213,6 +213,7 @@ class MotionCore {
   std::uint32_t overruns_in_a_row_ = 0;
   bool fault_stop_ = false;    // the stopping state is a fault's controlled stop
   std::uint8_t bus_degraded_ = 0;
+  std::int64_t last_step_ns_ = -1;   // machine time of the last controller step [ns]
   std::uint8_t positions_seen_ = 0;  // bit j: drive j sent a position in time since enable
   std::array<drivers::ControllerState, 8> bus_states_{};
   mutable TrajectorySample ahead_{};  // scratch of the stroke look-ahead

@@ -69,7 +69,12 @@ void rt_cycle(RtSide& s, Clock& clock, const rt::CycleTick& tick, std::int64_t t
   const bool expect_tpdos = s.core->telemetry().master_phase == canopen::MasterPhase::kOperational;
   if (!s.lockstep && expect_tpdos) {
     const auto deadline = tick.scheduled_ns + static_cast<std::int64_t>(s.receive_deadline_ns);
-    while (!complete && clock.now_ns() < deadline) complete = s.core->collect(clock.now_ns());
+    // Sleep on the sockets until a frame or the deadline rather than spin: the CPU stays free
+    // for the rest of the controller (and, in an emulated guest, for the emulated drives).
+    for (std::int64_t now = clock.now_ns(); !complete && now < deadline; now = clock.now_ns()) {
+      (void)s.master->wait_for_frames(deadline - now);  // -1 (no descriptors): poll again at once
+      complete = s.core->collect(clock.now_ns());
+    }
   }
   if (!complete && expect_tpdos) s.stats->recordReceiveDeadlineMissFromRT();
   s.core->finish(s.lockstep ? t_k + 300'000 : clock.now_ns());

@@ -65,6 +65,7 @@ class SocketCanTransport final : public Transport {
   bool fd_enabled() const noexcept override { return fd_; }
   int last_errno() const noexcept override { return last_errno_; }
   const char* kind() const noexcept override { return "socketcan"; }
+  int poll_fd() const noexcept override { return fd_handle_.get(); }
 
   const std::string& ifname() const noexcept { return ifname_; }
   int fd() const noexcept { return fd_handle_.get(); }

@@ -74,6 +74,9 @@ class Transport {
   virtual bool fd_enabled() const noexcept = 0;  // CAN FD frames may be sent and received
   virtual int last_errno() const noexcept { return 0; }
   virtual const char* kind() const noexcept = 0;  // "socketcan" or "loopback"
+  // A descriptor that polls readable (POLLIN) when a frame is pending, or -1 (loopback: there
+  // is none; its user polls receive()). For waiting without spinning (Master::wait_for_frames).
+  virtual int poll_fd() const noexcept { return -1; }
 };
 
 }  // namespace pkmd::drivers
