@@ -347,6 +347,8 @@ bring_up() {
     fail "[$tag] pkmd did not answer 'status' within ${READY_TIMEOUT}s"
     return 1
   fi
+  # Telemetry from the enable on: printed (t, state, q, currents) if the drives do not hold.
+  ctl_json record start "$WORK/$tag-telemetry.csv" >/dev/null 2>&1 || true
   ctl_json enable >"$WORK/$tag-enable.json" 2>&1
   if grep -q '"ok"[[:space:]]*:[[:space:]]*true' "$WORK/$tag-enable.json"; then
     pass "[$tag] enable accepted"
@@ -359,6 +361,11 @@ bring_up() {
     pass "[$tag] drives in operation enabled (state enabled)"
   else
     fail "[$tag] drives not enabled within 20 s (state: ${ST:-none}$(tr -d '\n' <"$WORK/$tag-status1.json" | sed -n 's/.*\("fault"[[:space:]]*:[[:space:]]*{[^}]*}\).*/; \1/p'))"
+    ctl_json record stop >/dev/null 2>&1 || true
+    if [ -s "$WORK/$tag-telemetry.csv" ]; then
+      echo "----- telemetry before the fault (t, state, q1..q6 [m], i1..i6 [A])"
+      cut -d, -f1,2,10-15,22-27 "$WORK/$tag-telemetry.csv" | grep -v ',faulted,' | tail -n 30
+    fi
     return 1
   fi
   if ctl_json mode "$SCENARIO_MODE" >"$WORK/$tag-mode.json" 2>&1; then
