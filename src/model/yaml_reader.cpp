@@ -10,6 +10,9 @@
 #include <sstream>
 #include <system_error>
 
+#include <yaml-cpp/eventhandler.h>
+#include <yaml-cpp/parser.h>
+
 namespace pkmd::yaml {
 namespace {
 
@@ -167,20 +170,47 @@ std::string read_text_file(const std::string& path) {
   return text.str();
 }
 
+namespace {
+// Counts the documents of a YAML stream without building them (yaml-cpp's public event
+// interface), remembering where the second one starts.
+class DocumentCounter final : public YAML::EventHandler {
+ public:
+  int documents = 0;
+  int second_line = 0;  // 1-based
+  void OnDocumentStart(const YAML::Mark& mark) override {
+    if (++documents == 2) second_line = mark.is_null() ? 0 : mark.line + 1;
+  }
+  void OnDocumentEnd() override {}
+  void OnNull(const YAML::Mark&, YAML::anchor_t) override {}
+  void OnAlias(const YAML::Mark&, YAML::anchor_t) override {}
+  void OnScalar(const YAML::Mark&, const std::string&, YAML::anchor_t, const std::string&) override {}
+  void OnSequenceStart(const YAML::Mark&, const std::string&, YAML::anchor_t, YAML::EmitterStyle::value) override {}
+  void OnSequenceEnd() override {}
+  void OnMapStart(const YAML::Mark&, const std::string&, YAML::anchor_t, YAML::EmitterStyle::value) override {}
+  void OnMapEnd() override {}
+};
+}  // namespace
+
 YAML::Node parse_text(const std::string& text, const std::string& file) {
-  std::vector<YAML::Node> docs;
+  // The configuration is one document. Not YAML::LoadAll: on some malformed input (found by
+  // fuzz_config, e.g. "!)t,rne") yaml-cpp 0.7's parser reports empty documents without end,
+  // and LoadAll collects them until memory runs out. At most two documents are looked at.
   try {
-    docs = YAML::LoadAll(text);
+    std::istringstream in(text);
+    YAML::Parser parser(in);
+    DocumentCounter counter;
+    while (counter.documents < 2 && parser.HandleNextDocument(counter)) {
+    }
+    if (counter.documents > 1) {
+      // yaml-cpp's Load would silently drop the second document and everything in it.
+      throw ConfigError(file, counter.second_line, "",
+                        "a second YAML document starts here ('---'): the configuration is one document");
+    }
+    if (counter.documents == 0) return YAML::Node(YAML::NodeType::Null);
+    return YAML::Load(text);
   } catch (const YAML::Exception& e) {
     throw to_config_error(e, file);
   }
-  if (docs.empty()) return YAML::Node(YAML::NodeType::Null);
-  if (docs.size() > 1) {
-    // yaml-cpp's Load would silently drop the second document and everything in it.
-    throw ConfigError(file, node_line(docs[1], 0), "",
-                      "a second YAML document starts here ('---'): the configuration is one document");
-  }
-  return docs.front();
 }
 
 ConfigError to_config_error(const YAML::Exception& e, const std::string& file) {

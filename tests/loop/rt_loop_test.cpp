@@ -90,7 +90,9 @@ TEST(RtLoop, TenThousandCyclesWithoutAllocationOrLock) {
   }
   rt.join();
   EXPECT_EQ(allocations.load(), 0u);
-  EXPECT_EQ(locks.load(), 0u);
+  if (test::counts_locks()) {  // (not countable under ASan)
+    EXPECT_EQ(locks.load(), 0u);
+  }
   EXPECT_GT(moving_cycles, 3000u);  // the counted window covered the motion
   EXPECT_GE(s.cycles.load(), 13000u);
   EXPECT_NE(s.core->state(), core::MachineState::faulted) << to_string(s.core->telemetry().fault);

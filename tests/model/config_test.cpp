@@ -213,7 +213,7 @@ TEST(ConfigRejects, SyntaxError) {
 
 TEST(ConfigRejects, SecondDocument) {
   const std::string text = good_text() + "---\nmachine: {}\n";
-  expect_rejected(text, "", line_of(text, "machine: {}"), {"second YAML document"});
+  expect_rejected(text, "", line_of(text, "---\nmachine: {}"), {"second YAML document"});  // the "---" line
 }
 
 TEST(ConfigRejects, NegativeMass) {

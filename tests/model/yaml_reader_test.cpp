@@ -210,3 +210,15 @@ TEST(ConfigYamlReader, HigherFloorAddsASection) {
 
 }  // namespace
 }  // namespace pkmd::yaml
+
+// Found by fuzz_config: on this text yaml-cpp 0.7's parser reports empty documents without
+// end, and YAML::LoadAll collected them until memory ran out. parse_text looks at two at most:
+// a clear error, at once.
+TEST(ConfigYamlReader, EndlessDocumentsAreRefusedNotCollected) {
+  try {
+    (void)pkmd::yaml::parse_text("!)t,rne\n", "fuzz.yaml");
+    SUCCEED() << "parsed as one document";
+  } catch (const pkmd::ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("fuzz.yaml"), std::string::npos) << e.what();
+  }
+}

@@ -7,6 +7,8 @@
 
 #include <gtest/gtest.h>
 
+#include "../support/sanitizer.hpp"
+
 #include <fcntl.h>
 #include <pthread.h>
 #include <sched.h>
@@ -248,6 +250,7 @@ TEST(PreemptRt, ThisKernelIsReportedConsistently) {
 }
 
 TEST(PrefaultStack, TouchesWhatFitsAndRefusesWhatDoesNot) {
+  if (pkmd::test::kAddressSanitizer) GTEST_SKIP() << "ASan runs frames on fake stacks: the stack left is not measurable";
   EXPECT_TRUE(prefault_stack(0).ok());
   const RtResult r = prefault_stack(128 * 1024);
   EXPECT_TRUE(r.ok()) << r.text();
@@ -258,6 +261,7 @@ TEST(PrefaultStack, TouchesWhatFitsAndRefusesWhatDoesNot) {
 }
 
 TEST(PrefaultStack, RespectsASmallThreadStack) {
+  if (pkmd::test::kAddressSanitizer) GTEST_SKIP() << "ASan runs frames on fake stacks: the stack left is not measurable";
   struct Out {
     RtResult small;
     RtResult too_big;
@@ -300,6 +304,7 @@ TEST(LockMemory, InAForkedChildSucceedsOrSaysWhy) {
 }
 
 TEST(PrefaultHeap, InAForkedChild) {
+  if (pkmd::test::kAddressSanitizer) GTEST_SKIP() << "ASan's allocator ignores mallopt";
   // mallopt changes the allocator for the rest of the process: a child again.
   const std::string out = in_child([] { return encode(prefault_heap(4 * 1024 * 1024)); });
   ASSERT_FALSE(out.empty());

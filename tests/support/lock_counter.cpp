@@ -6,6 +6,7 @@
 #include <cstdint>
 
 #include "lock_counter.hpp"
+#include "sanitizer.hpp"
 
 namespace {
 thread_local std::uint64_t t_locks = 0;
@@ -13,7 +14,12 @@ thread_local std::uint64_t t_locks = 0;
 
 namespace pkmd::test {
 std::uint64_t thread_locks() noexcept { return t_locks; }
+bool counts_locks() noexcept { return !kAddressSanitizer; }
 }  // namespace pkmd::test
+
+// Not under AddressSanitizer: with its pthread interceptors the wrappers below end in a null
+// call (clang 14); counts_locks() says the counter is off there.
+#if !PKMD_TEST_ASAN
 
 // glibc's own entry points, exported only as versioned compatibility symbols: bound by
 // .symver so that the wrappers need no dlsym (which itself locks and allocates).
@@ -30,3 +36,4 @@ extern "C" int pthread_mutex_trylock(pthread_mutex_t* m) {
   ++t_locks;
   return pkmd_real_mutex_trylock(m);
 }
+#endif

@@ -5,6 +5,8 @@ namespace pkmd::test {
 
 // pthread mutex lock/trylock calls made by this thread since it started.
 std::uint64_t thread_locks() noexcept;
+// False where the counter cannot work (AddressSanitizer builds): thread_locks() stays 0.
+bool counts_locks() noexcept;
 
 class LockScope {
  public:
