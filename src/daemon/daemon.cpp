@@ -149,6 +149,7 @@ class Daemon {
   RtSide rt_;
   std::shared_ptr<spdlog::logger> log_;
   core::Telemetry last_{};
+  double last_motion_t_ = 0;  // [s] into the running motion, from its last sample
   MotionBook motions_;
   std::ofstream record_;
   std::string record_path_;
@@ -199,6 +200,7 @@ json Daemon::start_motion(std::unique_ptr<const Trajectory> t, const std::string
   if (!send(c)) return error_reply(ErrorCode::internal, "command queue full");
   motions_.owned.emplace(t.get(), std::move(t));
   motions_.current = MotionProgress{c.motion_id, name, 0.0, duration, 0.0};
+  last_motion_t_ = 0;
   motions_.max_error_um = 0;
   log_->info("motion {} '{}' accepted: {:.3f} s", c.motion_id, name, duration);
   return ok_reply(to_json(MotionAccepted{c.motion_id, name, duration}));
@@ -357,7 +359,7 @@ void Daemon::on_event(const core::Event& e) {
       else
         log_->error("FAULT: {}; drives disabled at once; latched until enable", fault_message(t));
       if (motions_.current)
-        motions_.last = MotionOutcome{motions_.current->id, motions_.current->name, "faulted", last_.motion_t,
+        motions_.last = MotionOutcome{motions_.current->id, motions_.current->name, "faulted", last_motion_t_,
                                       motions_.current->duration, motions_.max_error_um};
       motions_.current.reset();
       break;
@@ -365,7 +367,7 @@ void Daemon::on_event(const core::Event& e) {
     case core::Event::Kind::motion_done:
       if (motions_.current && motions_.current->id == e.motion_id) {
         motions_.last = MotionOutcome{e.motion_id, motions_.current->name, e.completed ? "completed" : "stopped",
-                                      e.completed ? motions_.current->duration : last_.motion_t,
+                                      e.completed ? motions_.current->duration : last_motion_t_,
                                       motions_.current->duration, motions_.max_error_um};
         log_->info("motion {} '{}' {}: max error {:.1f} um", e.motion_id, motions_.current->name,
                    motions_.last->outcome, motions_.max_error_um);
@@ -414,6 +416,9 @@ void Daemon::drain() {
     if (t.state == MachineState::moving || t.state == MachineState::stopping)
       motions_.max_error_um = std::max(motions_.max_error_um, core::as_vec(t.error).cwiseAbs().maxCoeff() * 1e6);
     last_ = t;
+    // The motion's time as last seen running: the sample of the cycle that ends it (fault,
+    // stop) no longer carries the motion, and its event may come before or after it.
+    if (t.motion_id != 0) last_motion_t_ = t.motion_t;
     // Events refer to the state of their cycle; handle them in order with the samples.
     core::Event e;
     while (rt_.events.try_pop(e)) on_event(e);
