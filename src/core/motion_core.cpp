@@ -101,10 +101,14 @@ const Trajectory* MotionCore::take_retired() noexcept {
   return nullptr;
 }
 
-bool MotionCore::all_positions_seen() const noexcept {
+int MotionCore::first_drive_without_position() const noexcept {
   for (std::size_t j = 0; j < master_.drive_count() && j < kNumStruts; ++j)
-    if (!(positions_seen_ & (1u << j))) return false;
-  return true;
+    if (!(positions_seen_ & (1u << j))) return static_cast<int>(j);
+  return -1;
+}
+
+bool MotionCore::under_control() const noexcept {
+  return state_ == MachineState::holding || state_ == MachineState::moving || state_ == MachineState::stopping;
 }
 
 bool MotionCore::at_standstill() const noexcept {
@@ -175,8 +179,7 @@ void MotionCore::note_wake(bool overrun, std::uint64_t missed) noexcept {
     overruns_in_a_row_ = n > 0xFFFFFFFFu ? 0xFFFFFFFFu : static_cast<std::uint32_t>(n);
   }
   tel_.overruns_in_a_row = overruns_in_a_row_;
-  const bool active = state_ == MachineState::holding || state_ == MachineState::moving ||
-                      state_ == MachineState::stopping;
+  const bool active = under_control();
   if (active && options_.max_overruns_in_a_row > 0 && overruns_in_a_row_ > options_.max_overruns_in_a_row)
     trip(FaultCause::overruns, -1);
 }
@@ -203,25 +206,26 @@ bool MotionCore::stroke_ahead(int& drive) const noexcept {
 // error-passive are events and telemetry only: frames still flow, and a stop for every
 // burst of errors would make a noisy bus unusable. Missing frames are judged on their own.
 void MotionCore::watch_buses() noexcept {
-  for (std::size_t b = 0; b < master_.bus_count() && b < 8; ++b) {
+  auto degraded = [](drivers::ControllerState st) {
+    return st == drivers::ControllerState::kErrorWarning || st == drivers::ControllerState::kErrorPassive;
+  };
+  std::uint8_t mask = 0;
+  for (std::size_t b = 0; b < master_.bus_count() && b < bus_states_.size(); ++b) {
     const drivers::ControllerState st = master_.bus_state(b);
-    const auto bit = static_cast<std::uint8_t>(1u << b);
-    const bool degraded = st == drivers::ControllerState::kErrorWarning || st == drivers::ControllerState::kErrorPassive;
-    const bool was = (bus_degraded_ & bit) != 0;
-    if (degraded != was || (degraded && st != bus_states_[b])) {
+    // An event on entering, changing within and leaving the degraded states (bus-off is the fault below).
+    if (st != bus_states_[b] && (degraded(st) || degraded(bus_states_[b]))) {
       Event e{Event::Kind::bus_state};
       e.cycle = cycle_;
       e.bus = static_cast<std::int8_t>(b);
       e.bus_state = st;
       emit(e);
-      bus_degraded_ = static_cast<std::uint8_t>(degraded ? (bus_degraded_ | bit) : (bus_degraded_ & ~bit));
     }
     bus_states_[b] = st;
-    const bool active = state_ == MachineState::holding || state_ == MachineState::moving ||
-                        state_ == MachineState::stopping;
-    if (st == drivers::ControllerState::kBusOff && active) trip(FaultCause::bus, -1, ControllerStatus::ok, static_cast<int>(b));
+    if (degraded(st)) mask = static_cast<std::uint8_t>(mask | (1u << b));
+    if (st == drivers::ControllerState::kBusOff && under_control())
+      trip(FaultCause::bus, -1, ControllerStatus::ok, static_cast<int>(b));
   }
-  tel_.bus_degraded_mask = bus_degraded_;
+  tel_.bus_degraded_mask = mask;
 }
 
 void MotionCore::handle(const Command& c) noexcept {
@@ -328,8 +332,7 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
 
   // While enabling, drives are being fault-reset and walked up: a fault they still report
   // is judged at the enable timeout, not on the first cycle after the reset was sent.
-  const bool active = state_ == MachineState::holding || state_ == MachineState::moving ||
-                      state_ == MachineState::stopping;
+  const bool active = under_control();
   watch_buses();
   if (active) {
     if (master_.phase() == canopen::MasterPhase::kFailed) trip(FaultCause::bus, -1);
@@ -345,7 +348,7 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
     case MachineState::enabling:
       // The controller starts from measured positions only: FK from counts never received
       // would start it from nonsense. Until every drive has sent one in time, keep waiting.
-      if (master_.all_reached() && all_positions_seen()) {
+      if (master_.all_reached() && first_drive_without_position() < 0) {
         const Pose guess = controller_ready_ ? controller_.measured_pose() : model_.machine.home_pose;
         last_step_ns_ = -1;  // the first step after a reset spans one period
         if (controller_.reset(counts_, guess) != ControllerStatus::ok) {
@@ -360,9 +363,7 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
         int faulted = -1;
         for (std::size_t j = 0; j < master_.drive_count() && faulted < 0; ++j)
           if (master_.drive(j).faulted()) faulted = static_cast<int>(j);
-        int unseen = -1;
-        for (std::size_t j = 0; j < master_.drive_count() && unseen < 0; ++j)
-          if (!(positions_seen_ & (1u << j))) unseen = static_cast<int>(j);
+        const int unseen = first_drive_without_position();
         if (faulted >= 0)
           trip(FaultCause::drive, faulted);
         else if (master_.all_reached() && unseen >= 0)
@@ -409,8 +410,7 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
       break;
   }
 
-  const bool controlling =
-      state_ == MachineState::holding || state_ == MachineState::moving || state_ == MachineState::stopping;
+  const bool controlling = under_control();
   if (controlling && gains_pending_ && state_ == MachineState::holding) {
     controller_.set_gains(pending_gains_);
     gains_pending_ = false;
@@ -435,8 +435,7 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
       if (saturated_for_ > options_.max_saturation_time) trip(FaultCause::current_saturated, -1);
     }
   }
-  const bool torque = state_ == MachineState::holding || state_ == MachineState::moving ||
-                      state_ == MachineState::stopping;
+  const bool torque = under_control();
   for (std::size_t j = 0; j < master_.drive_count(); ++j)
     master_.set_current(j, torque ? out_.current(static_cast<Eigen::Index>(j)) : 0.0);
   master_.end_cycle(now_ns);

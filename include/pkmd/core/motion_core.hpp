@@ -178,7 +178,8 @@ class MotionCore {
   void disable_for_fault() noexcept;
   bool stroke_ahead(int& drive) const noexcept;
   void watch_buses() noexcept;
-  bool all_positions_seen() const noexcept;
+  int first_drive_without_position() const noexcept;  // -1: every drive sent one
+  bool under_control() const noexcept;  // holding, moving or stopping: torque on
   void emit(const Event& e) noexcept;
   void retire(const Trajectory* t) noexcept;
   void hold_here() noexcept;
@@ -212,10 +213,9 @@ class MotionCore {
   double saturated_for_ = 0;  // [s]
   std::uint32_t overruns_in_a_row_ = 0;
   bool fault_stop_ = false;    // the stopping state is a fault's controlled stop
-  std::uint8_t bus_degraded_ = 0;
   std::int64_t last_step_ns_ = -1;   // machine time of the last controller step [ns]
   std::uint8_t positions_seen_ = 0;  // bit j: drive j sent a position in time since enable
-  std::array<drivers::ControllerState, 8> bus_states_{};
+  std::array<drivers::ControllerState, 8> bus_states_{};  // as last seen, per bus
   mutable TrajectorySample ahead_{};  // scratch of the stroke look-ahead
 
   Telemetry tel_;
