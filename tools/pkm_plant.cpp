@@ -98,7 +98,9 @@ Exit codes: 0 ok (duration reached or SIGTERM/SIGINT), 1 self-test failed, 2 bad
 
 // ---- summary --------------------------------------------------------------------------
 
-json drive_json(const rig::PlantRig& rig, const canopen::BusLayout& layout, std::size_t j) {
+// rx_dropped: frames the kernel dropped because this drive's socket queue was full (SO_RXQ_OVFL):
+// a plant process starved of CPU loses SYNCs and RPDOs there, not in the drive's logic.
+json drive_json(const rig::PlantRig& rig, const canopen::BusLayout& layout, std::size_t j, std::uint64_t rx_dropped) {
   const auto& d = const_cast<rig::PlantRig&>(rig).drive(j);
   const auto& c = d.counters();
   const auto& f = rig.axis_faults(j);
@@ -123,6 +125,7 @@ json drive_json(const rig::PlantRig& rig, const canopen::BusLayout& layout, std:
           {"tx_delayed", c.tx_delayed},
           {"tx_failed", c.tx_failed},
           {"malformed", c.malformed},
+          {"rx_dropped", rx_dropped},
           {"faults",
            {{"silent", f.silent},
             {"encoder_stuck", f.encoder_stuck},
@@ -132,10 +135,12 @@ json drive_json(const rig::PlantRig& rig, const canopen::BusLayout& layout, std:
             {"delay_us", f.tx.delay_ns / 1000}}}};
 }
 
-json summary_json(const rig::PlantRig& rig, const canopen::BusLayout& layout, const std::string& clock,
+json summary_json(const rig::PlantRig& rig, const canopen::BusLayout& layout,
+                  const std::vector<std::unique_ptr<drivers::Transport>>& ports, const std::string& clock,
                   double wall_s, const std::string& ended_by) {
   json drives = json::array();
-  for (std::size_t j = 0; j < rig.drive_count(); ++j) drives.push_back(drive_json(rig, layout, j));
+  for (std::size_t j = 0; j < rig.drive_count(); ++j)
+    drives.push_back(drive_json(rig, layout, j, j < ports.size() ? ports[j]->counters().rx_dropped : 0));
   const auto& rc = rig.counters();
   json applied = json::array(), pending = json::array();
   for (std::size_t i = 0; i < rig.faults().size(); ++i)
@@ -168,10 +173,10 @@ void print_summary(const json& s, std::FILE* out) {
   const json& p = s["plant"];
   std::fprintf(out, "plant: %s%s, %llu advance faults\n", p["status"].get<std::string>().c_str(),
                p["blocked"].get<bool>() ? ", blocked" : "", static_cast<unsigned long long>(p["faults"].get<std::uint64_t>()));
-  std::fprintf(out, "%-5s %-4s %-5s %-24s %-15s %8s %8s %5s %5s %5s %7s %7s %7s %6s\n", "drive", "node", "bus", "state",
-               "nmt", "syncs", "rpdos", "sto", "rto", "emcy", "last", "dropped", "corrupt", "txfail");
+  std::fprintf(out, "%-5s %-4s %-5s %-24s %-15s %8s %8s %5s %5s %5s %7s %7s %7s %6s %6s\n", "drive", "node", "bus",
+               "state", "nmt", "syncs", "rpdos", "sto", "rto", "emcy", "last", "dropped", "corrupt", "txfail", "rxdrop");
   for (const json& d : s["drives"]) {
-    std::fprintf(out, "%-5d %-4d %-5s %-24s %-15s %8llu %8llu %5llu %5llu %5llu %7s %7llu %7llu %6llu\n",
+    std::fprintf(out, "%-5d %-4d %-5s %-24s %-15s %8llu %8llu %5llu %5llu %5llu %7s %7llu %7llu %6llu %6llu\n",
                  d["drive"].get<int>(), d["node_id"].get<int>(), d["bus"].get<std::string>().c_str(),
                  d["state"].get<std::string>().c_str(), d["nmt"].get<std::string>().c_str(),
                  static_cast<unsigned long long>(d["syncs"].get<std::uint64_t>()),
@@ -182,7 +187,8 @@ void print_summary(const json& s, std::FILE* out) {
                  d["last_emcy"].get<std::string>().c_str(),
                  static_cast<unsigned long long>(d["tx_dropped"].get<std::uint64_t>()),
                  static_cast<unsigned long long>(d["tx_corrupted"].get<std::uint64_t>()),
-                 static_cast<unsigned long long>(d["tx_failed"].get<std::uint64_t>()));
+                 static_cast<unsigned long long>(d["tx_failed"].get<std::uint64_t>()),
+                 static_cast<unsigned long long>(d["rx_dropped"].get<std::uint64_t>()));
   }
   const json& f = s["faults"];
   std::fprintf(out, "faults: %llu applied, %llu could not act, %zu pending\n",
@@ -375,7 +381,7 @@ int run(const Options& o) {
   }
 
   const double wall_s = static_cast<double>(monotonic_ns() - wall0) * 1e-9;
-  const json s = summary_json(rig, layout, rig::to_string(ro.clock), wall_s, ended_by);
+  const json s = summary_json(rig, layout, io.drive_ports, rig::to_string(ro.clock), wall_s, ended_by);
   print_summary(s, stdout);
   std::fflush(stdout);
   if (!o.summary_json.empty()) {
