@@ -383,9 +383,13 @@ void Master::send_rpdos(BusRt& bus) noexcept {
     for (std::size_t j : bus.drives) {
       DriveRt& d = drives_[j];
       if (d.config.rpdo.cob_id != r.cob_id || !d.current_slot.valid()) continue;
-      // Zero unless the drive is enabled and meant to be: a stale command must not act on enable.
-      const bool live = d.cia402.state() == Cia402State::kOperationEnabled &&
-                        d.cia402.target() == Cia402Target::kOperationEnabled;
+      // Zero unless the drive is meant to be enabled and is, or is being enabled by this very
+      // cycle's controlword (switched on + "enable operation"): then the current it applies at
+      // the next SYNC, the one that may open the brake, is this cycle's (the core's holding
+      // current on enable), never a command left over from before.
+      const Cia402State s = d.cia402.state();
+      const bool live = d.cia402.target() == Cia402Target::kOperationEnabled &&
+                        (s == Cia402State::kOperationEnabled || s == Cia402State::kSwitchedOn);
       bool saturated = false;
       const std::int16_t raw = live ? current_to_raw(d.config, d.current, &saturated) : 0;
       if (saturated) ++d.status.current_saturations;

@@ -111,6 +111,10 @@ bool MotionCore::under_control() const noexcept {
   return state_ == MachineState::holding || state_ == MachineState::moving || state_ == MachineState::stopping;
 }
 
+bool MotionCore::commanding_torque() const noexcept {
+  return under_control() || (state_ == MachineState::enabling && controller_ready_);
+}
+
 bool MotionCore::at_standstill() const noexcept {
   return state_ == MachineState::holding || state_ == MachineState::disabled || state_ == MachineState::faulted;
 }
@@ -348,17 +352,24 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
     case MachineState::enabling:
       // The controller starts from measured positions only: FK from counts never received
       // would start it from nonsense. Until every drive has sent one in time, keep waiting.
-      if (master_.all_reached() && first_drive_without_position() < 0) {
-        const Pose guess = controller_ready_ ? controller_.measured_pose() : model_.machine.home_pose;
+      // Bumpless enable: from then on the controller holds the measured pose and its current
+      // (gravity, in the model modes) is commanded while the drives are still being walked up.
+      // A drive applies it once enabled; the brake opens when the last one is, so the first
+      // SYNC after that already carries the holding current and a vertical machine does not
+      // drop for as long as the first non-zero command takes (one cycle, or a late wake-up).
+      if (!controller_ready_ && first_drive_without_position() < 0) {
+        const Pose guess = controller_started_ ? controller_.measured_pose() : model_.machine.home_pose;
         last_step_ns_ = -1;  // the first step after a reset spans one period
         if (controller_.reset(counts_, guess) != ControllerStatus::ok) {
           trip(FaultCause::controller, -1, ControllerStatus::fk_failed);
-        } else {
-          controller_ready_ = true;
-          hold_here();
-          d = hold_;
-          set_state(MachineState::holding);
+          break;
         }
+        controller_ready_ = controller_started_ = true;
+        hold_here();
+      }
+      if (controller_ready_) d = hold_;
+      if (controller_ready_ && master_.all_reached()) {
+        set_state(MachineState::holding);
       } else if (static_cast<double>(t_ns_ - enable_since_ns_) * 1e-9 > options_.enable_timeout) {
         int faulted = -1;
         for (std::size_t j = 0; j < master_.drive_count() && faulted < 0; ++j)
@@ -410,7 +421,7 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
       break;
   }
 
-  const bool controlling = under_control();
+  const bool controlling = commanding_torque();
   if (controlling && gains_pending_ && state_ == MachineState::holding) {
     controller_.set_gains(pending_gains_);
     gains_pending_ = false;
@@ -435,7 +446,7 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
       if (saturated_for_ > options_.max_saturation_time) trip(FaultCause::current_saturated, -1);
     }
   }
-  const bool torque = under_control();
+  const bool torque = commanding_torque();
   for (std::size_t j = 0; j < master_.drive_count(); ++j)
     master_.set_current(j, torque ? out_.current(static_cast<Eigen::Index>(j)) : 0.0);
   master_.end_cycle(now_ns);

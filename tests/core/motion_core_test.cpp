@@ -75,6 +75,42 @@ TEST(MotionCore, StartsUpOverCanopenAndEnables) {
   EXPECT_LT((m.rig->plant().pose() - p0).head<3>().norm(), 20e-6);
 }
 
+// Bumpless enable: the brake opens at the first SYNC at which every drive is enabled, and
+// the current that SYNC applies must already hold the machine. Here the master then misses
+// 8 cycles (4 ms: a late wake-up, below the drives' 5 ms SYNC watchdog) while the plant runs
+// on the wall clock. Starting with zero current, the platform would fall freely for those
+// 4.5 ms: g t^2 / 2 = 99 um along the vertical struts. With the holding current commanded
+// from the first measured positions on, what is left is the plant's model error, held by
+// the loop: a few um.
+TEST(MotionCore, EnableIsBumplessWhenTheFirstCyclesAfterTheBrakeOpensAreLate) {
+  for (ControlMode mode : {ControlMode::feedforward, ControlMode::decoupled}) {
+    rig::RigOptions ro;
+    ro.clock = rig::RigClock::kWall;
+    test::BusMachine m(config(), ro);
+    core::Command c;
+    c.kind = core::Command::Kind::mode;
+    c.mode = mode;
+    m.command(c);
+    ASSERT_TRUE(m.operational());
+    const StrutVec q0 = m.rig->plant().q();
+    c.kind = core::Command::Kind::enable;
+    m.command(c);
+    ASSERT_TRUE(m.run_until([&] { return !m.rig->plant().blocked(); }, 4000)) << "the brake never opened";
+    for (int i = 0; i < 8; ++i) {  // the master asleep: SYNC, RPDOs and the controller skip
+      m.rig->step(m.now + 20'000);
+      m.rig->step(m.now + 400'000);
+      m.now += test::BusMachine::kPeriod;
+    }
+    double sag = 0;
+    for (int k = 0; k < 400; ++k) {
+      m.cycle();
+      sag = std::max(sag, (q0 - m.rig->plant().q()).cwiseAbs().maxCoeff());
+    }
+    EXPECT_EQ(m.state(), MachineState::holding) << to_string(mode) << ": " << to_string(m.tel().fault);
+    EXPECT_LT(sag, 10e-6) << to_string(mode);
+  }
+}
+
 // The acceptance test of the bus layer: the same controller over CANopen tracks as it does
 // in the in-process simulation. Tolerance: RMS per drive within 5 % + 2 um of pkm-sim's.
 // (They differ in the start: the bus run enables from a braked machine and holds first.)

@@ -180,6 +180,9 @@ class MotionCore {
   void watch_buses() noexcept;
   int first_drive_without_position() const noexcept;  // -1: every drive sent one
   bool under_control() const noexcept;  // holding, moving or stopping: torque on
+  // under_control(), or enabling with the controller started (the bumpless enable's
+  // holding current): the controller steps and its current is sent.
+  bool commanding_torque() const noexcept;
   void emit(const Event& e) noexcept;
   void retire(const Trajectory* t) noexcept;
   void hold_here() noexcept;
@@ -197,7 +200,8 @@ class MotionCore {
   FaultCause fault_ = FaultCause::none;
   std::uint64_t cycle_ = 0;
   std::int64_t t_ns_ = 0, start_ns_ = -1, enable_since_ns_ = 0;
-  bool controller_ready_ = false;
+  bool controller_ready_ = false;   // reset from this enable's measured positions
+  bool controller_started_ = false; // reset at least once: measured_pose() is a real pose
 
   const Trajectory* motion_ = nullptr;
   std::uint32_t motion_id_ = 0;
