@@ -23,7 +23,7 @@ struct Run {
   std::vector<std::array<double, 7>> trace;  // t, e1..e6 [s, um] while moving
 };
 
-// Reads pkmd's recording: t_s,state,mode,qd1..6,q1..6,e1..6,i1..6. Only cycles in state
+// Reads pkmd's recording: t_s,state,mode,qd1..6,q1..6,e1..6,i1..6[,fresh]. Only cycles in state
 // "moving" count: the motion itself, as pkm-sim measures it.
 bool read_run(const std::string& path, Run& r, std::string& err) {
   std::ifstream f(path);

@@ -288,7 +288,9 @@ json Daemon::handle(const Request& r) {
           record_ << "t_s,state,mode";
           for (const char* k : {"qd", "q", "e", "i"})
             for (int j = 1; j <= 6; ++j) record_ << "," << k << j;
-          record_ << "\n";
+          // fresh: bit j-1 set when drive j's position TPDO arrived within the receive window
+          // (else its position was extrapolated this cycle).
+          record_ << ",fresh\n";
           return ok_reply({{"message", "recording to " + c.file}});
         } else {
           if (auto refusal = need_enabled()) return *refusal;
@@ -404,7 +406,7 @@ void Daemon::write_record(const core::Telemetry& t) {
   record_ << t.t << "," << core::to_string(t.state) << "," << to_string(t.mode);
   for (const core::Six* v : {&t.q_d, &t.q, &t.error, &t.current})
     for (double x : *v) record_ << "," << x;
-  record_ << "\n";
+  record_ << "," << static_cast<unsigned>(t.fresh_mask) << "\n";
 }
 
 void Daemon::drain() {

@@ -45,18 +45,28 @@ class PkmdFault : public PkmdTest {
     }
     const auto i1 = std::find(cols.begin(), cols.end(), "i1") - cols.begin();
     const auto st = std::find(cols.begin(), cols.end(), "state") - cols.begin();
+    const auto fresh = std::find(cols.begin(), cols.end(), "fresh") - cols.begin();
     ASSERT_LT(static_cast<std::size_t>(i1 + 5), cols.size()) << header;
-    int faulted_rows = 0;
+    ASSERT_LT(static_cast<std::size_t>(fresh), cols.size()) << header;
+    int faulted_rows = 0, controlled_rows = 0;
     while (std::getline(in, line)) {
       std::vector<std::string> f;
       std::istringstream l(line);
       for (std::string c; std::getline(l, c, ',');) f.push_back(c);
-      if (f.size() != cols.size() || f[static_cast<std::size_t>(st)] != "faulted") continue;
+      if (f.size() != cols.size()) continue;
+      const std::string& state = f[static_cast<std::size_t>(st)];
+      if (state == "holding" || state == "moving") {
+        // The in-process plant is lockstep: every drive's TPDO is in time (bits 0..5 set).
+        ++controlled_rows;
+        EXPECT_EQ(f[static_cast<std::size_t>(fresh)], "63") << line;
+      }
+      if (state != "faulted") continue;
       ++faulted_rows;
       for (int j = 0; j < 6; ++j)
         ASSERT_EQ(std::stod(f[static_cast<std::size_t>(i1 + j)]), 0.0) << "current " << j + 1 << " in: " << line;
     }
     EXPECT_GT(faulted_rows, 0) << "no faulted rows recorded in " << csv_path;
+    EXPECT_GT(controlled_rows, 0) << "no holding or moving rows recorded in " << csv_path;
   }
 
   void expect_faulted(const json& s, const std::string& drive) {
