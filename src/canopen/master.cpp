@@ -154,6 +154,10 @@ bool Master::poll(std::int64_t now_ns) noexcept {
     // Bounded per call: a babbling node must not hold the RT thread past its deadline.
     for (int i = 0; i < 256 && bus.transport->receive(f) == IoResult::kOk; ++i) dispatch(bus, f, now_ns);
   }
+  // What just arrived (an EMCY, a fault statusword, a boot-up) is visible to this cycle's
+  // decisions, not only after end_cycle(): a fault reported during a late wake-up must be
+  // seen before the controller judges the gap's following error.
+  for (DriveRt& d : drives_) refresh_status(d, now_ns);
   return all_fresh();
 }
 

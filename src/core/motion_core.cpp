@@ -313,6 +313,14 @@ bool MotionCore::collect(std::int64_t now_ns) noexcept { return master_.poll(now
 void MotionCore::finish(std::int64_t now_ns) noexcept {
   const double T = options_.period;
   ++cycle_;
+  // Machine time since the previous cycle: one period in lockstep; more after skipped slots
+  // on real buses (machine time is the cycle grid's clock). The motion's time follows it: the
+  // drives kept applying the last current through the skipped slots and the machine moved on,
+  // so a trajectory that advanced by one period only would now lie behind the machine.
+  double dt = T;
+  if (prev_cycle_ns_ >= 0 && t_ns_ > prev_cycle_ns_)
+    dt = T * std::max(1.0, std::round(static_cast<double>(t_ns_ - prev_cycle_ns_) / (T * 1e9)));
+  prev_cycle_ns_ = t_ns_;
 
   // Positions: fresh ones, or extrapolated by the last cycle's step when a TPDO is missing.
   std::uint16_t missing = 0;
@@ -388,7 +396,7 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
       if (stroke_ahead(j)) {
         trip(FaultCause::stroke_ahead, j);  // -> stopping (controlled), handled below
       } else {
-        tau_ += T;
+        tau_ += dt;
         motion_->sample(tau_, d);
         if (tau_ >= motion_->duration()) end_motion(d.pose, true);
         break;
@@ -398,11 +406,11 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
     case MachineState::stopping: {
       // Time scaling tau(t) with rate r = (1 + cos(pi s / t_stop)) / 2: r and dr/dt are
       // continuous at both ends, so the desired motion stays on the path, jerk-bounded.
-      stop_elapsed_ += T;
+      stop_elapsed_ += dt;
       const double x = std::min(stop_elapsed_ / options_.stop_time, 1.0);
       rate_ = 0.5 * (1 + std::cos(std::numbers::pi * x));
       const double rate_dot = -0.5 * std::numbers::pi / options_.stop_time * std::sin(std::numbers::pi * x);
-      tau_ += rate_ * T;
+      tau_ += rate_ * dt;
       motion_->sample(tau_, d);
       d.accel = rate_ * rate_ * d.accel + rate_dot * d.twist;
       d.q_ddot = rate_ * rate_ * d.q_ddot + rate_dot * d.q_dot;
@@ -442,7 +450,7 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
     if (s != ControllerStatus::ok) {
       trip(FaultCause::controller, out_.fault_drive, s);
     } else {
-      saturated_for_ = out_.saturated ? saturated_for_ + T : 0.0;
+      saturated_for_ = out_.saturated ? saturated_for_ + dt : 0.0;
       if (saturated_for_ > options_.max_saturation_time) trip(FaultCause::current_saturated, -1);
     }
   }

@@ -111,6 +111,55 @@ TEST(MotionCore, EnableIsBumplessWhenTheFirstCyclesAfterTheBrakeOpensAreLate) {
   }
 }
 
+// Skipped slots (a late wake-up on real buses, where machine time is the cycle grid's clock):
+// the drives keep applying the last current and the machine moves on, so the motion's time
+// must advance by the slots skipped, not by one period. The rig runs on the wall clock (the
+// plant integrates every period, SYNC or not); every 100th cycle the master sleeps through 4
+// slots (2 ms). Had the trajectory paused there, the machine would run ahead of it by
+// 1.5 ms at up to 1 m/s each time: errors of about 1.5 mm. Bound: the run without skips plus
+// what 2.5 ms on the last current can add (0.2 mm).
+TEST(MotionCore, MotionTimeAdvancesBySkippedSlots) {
+  auto run = [](bool skip) {
+    rig::RigOptions ro;
+    ro.clock = rig::RigClock::kWall;
+    test::BusMachine m(config(), ro);
+    core::Command c;
+    c.kind = core::Command::Kind::mode;
+    c.mode = ControlMode::decoupled;
+    m.command(c);
+    EXPECT_TRUE(m.enable());
+    const Model model = make_model(m.cfg.base.machine);
+    auto motion = make_benchmark_motion(model, Pose(core::as_vec(m.tel().pose)), m.cfg.benchmark);
+    EXPECT_TRUE(motion) << motion.error();
+    c.kind = core::Command::Kind::motion;
+    c.trajectory = &*motion;
+    c.motion_id = 1;
+    m.command(c);
+    double worst = 0;
+    int skips = 0;
+    for (int k = 0; k < 40000 && m.state() == MachineState::moving; ++k) {
+      if (skip && k % 100 == 99) {
+        for (int i = 0; i < 4; ++i) {  // the master asleep: the plant runs on
+          m.rig->step(m.now + 20'000);
+          m.rig->step(m.now + 400'000);
+          m.now += test::BusMachine::kPeriod;
+        }
+        ++skips;
+      }
+      m.cycle();
+      if (m.state() == MachineState::moving) worst = std::max(worst, core::as_vec(m.tel().error).cwiseAbs().maxCoeff());
+    }
+    EXPECT_EQ(m.state(), MachineState::holding) << to_string(m.tel().fault);
+    EXPECT_EQ(m.core->take_retired(), &*motion);
+    if (skip) {
+      EXPECT_GT(skips, 30);
+    }
+    return worst;
+  };
+  const double plain = run(false), skipped = run(true);
+  EXPECT_LT(skipped, plain + 200e-6) << "without skips " << plain * 1e6 << " um";
+}
+
 // The acceptance test of the bus layer: the same controller over CANopen tracks as it does
 // in the in-process simulation. Tolerance: RMS per drive within 5 % + 2 um of pkm-sim's.
 // (They differ in the start: the bus run enables from a braked machine and holds first.)

@@ -200,6 +200,7 @@ class MotionCore {
   FaultCause fault_ = FaultCause::none;
   std::uint64_t cycle_ = 0;
   std::int64_t t_ns_ = 0, start_ns_ = -1, enable_since_ns_ = 0;
+  std::int64_t prev_cycle_ns_ = -1;  // t_ns_ of the previous finish(): the elapsed machine time
   bool controller_ready_ = false;   // reset from this enable's measured positions
   bool controller_started_ = false; // reset at least once: measured_pose() is a real pose
 
