@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <ctime>
 
 #include "pkmd/canopen/cob_id.hpp"
 #include "pkmd/canopen/emcy.hpp"
@@ -235,7 +236,7 @@ void EmulatedDrive::on_frame(const Frame& f, std::int64_t now_ns) noexcept {
       ++counters_.malformed;
       return;
     }
-    if (nmt_ == NmtState::kOperational) on_sync(now_ns);
+    if (nmt_ == NmtState::kOperational) on_sync(now_ns, config_.latch_at_bus_time ? age_of(f) : 0);
   } else if (f.id == c.rpdo.cob_id) {
     if (nmt_ != NmtState::kOperational) return;
     const std::uint8_t expected = f.fd() ? canopen::fd_padded_len(c.rpdo.length_bytes()) : c.rpdo.length_bytes();
@@ -291,7 +292,16 @@ void EmulatedDrive::on_nmt(const Frame& f, std::int64_t now_ns) noexcept {
   }
 }
 
-void EmulatedDrive::on_sync(std::int64_t now_ns) noexcept {
+std::int64_t EmulatedDrive::age_of(const Frame& f) const noexcept {
+  if (f.timestamp_ns <= 0) return 0;
+  timespec ts{};
+  ::clock_gettime(CLOCK_REALTIME, &ts);
+  const std::int64_t age = static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec - f.timestamp_ns;
+  // A clock step or a stale frame must not turn into a huge extrapolation: at most 10 periods.
+  return std::clamp<std::int64_t>(age, 0, 10 * config_.sync_period_ns);
+}
+
+void EmulatedDrive::on_sync(std::int64_t now_ns, std::int64_t sync_age_ns) noexcept {
   ++counters_.syncs;
   last_sync_ns_ = now_ns;
   if (state_ == Cia402State::kOperationEnabled) {
@@ -316,7 +326,7 @@ void EmulatedDrive::on_sync(std::int64_t now_ns) noexcept {
     active_current_ = 0.0;
     hw_.apply_current(0.0, true);
   }
-  if (!encoder_stuck_) latched_ = hw_.position_counts();
+  if (!encoder_stuck_) latched_ = sync_age_ns > 0 ? hw_.position_counts_at_age(sync_age_ns) : hw_.position_counts();
   if (tpdo_slot_.valid()) {
     Frame f = canopen::make_frame(config_.can.tpdo.cob_id, {});
     f.len = config_.can.tpdo.length_bytes();

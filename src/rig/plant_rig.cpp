@@ -24,13 +24,23 @@ std::vector<drivers::CanFilter> drive_receive_filters(const canopen::DriveConfig
           {0x600U + d.node_id, 0x7FF}};  // SDO requests
 }
 
-std::int32_t PlantRig::Axis::position_counts() {
-  // The truth at this instant (the plant has not advanced since SYNC), quantised, plus the
-  // scheduled encoder jumps (wrapping as a 32-bit position counter does).
-  const double res = rig->plant_.drives().encoder_resolution;
-  const auto counts = static_cast<std::int64_t>(std::lround(rig->plant_.q()(index) / res)) +
+std::int32_t PlantRig::Axis::counts_of(double q) const {
+  // Quantised, plus the scheduled encoder jumps (wrapping as a 32-bit position counter does).
+  const auto counts = static_cast<std::int64_t>(std::lround(q / rig->plant_.drives().encoder_resolution)) +
                       rig->fault_state_[static_cast<std::size_t>(index)].encoder_offset;
   return static_cast<std::int32_t>(static_cast<std::uint32_t>(counts));
+}
+
+// The truth at this instant (the plant has not advanced since SYNC).
+std::int32_t PlantRig::Axis::position_counts() { return counts_of(rig->plant_.q()(index)); }
+
+std::int32_t PlantRig::Axis::position_counts_at_age(std::int64_t sync_age_ns) {
+  // Wall clock: the plant stands at advanced_to_ns_ (a period boundary); the SYNC arrived at
+  // step_now - age. Within the few periods a late process spans, the strut moves at its
+  // current speed (the acceleration term is below 0.1 mm for 4 ms at 10 m/s^2).
+  const PlantRig& r = *rig;
+  const double dt = static_cast<double>(r.step_now_ns_ - sync_age_ns - r.advanced_to_ns_) * 1e-9;
+  return counts_of(r.plant_.q()(index) + r.plant_.q_dot()(index) * dt);
 }
 
 PlantRig::PlantRig(const Machine& nominal, const PlantConfig& plant, const canopen::BusLayout& layout,
@@ -47,6 +57,9 @@ PlantRig::PlantRig(const Machine& nominal, const PlantConfig& plant, const canop
     c.heartbeat_period_ms = options.heartbeat_period_ms;
     c.current_limit = nominal.drives.current_limit;
     c.serial = static_cast<std::uint32_t>(j + 1);
+    // A kernel bus (not a loopback endpoint) under the wall clock: the process may reach a
+    // SYNC late, so the encoder is latched at the frame's receive time.
+    c.latch_at_bus_time = options.clock == RigClock::kWall && !dynamic_cast<drivers::LoopbackEndpoint*>(transports[j]);
     drives_.push_back(std::make_unique<drivers::EmulatedDrive>(c, axes_[j], *transports[j]));
     // bus_off needs the bus object behind a loopback endpoint; other transports have none.
     if (auto* ep = dynamic_cast<drivers::LoopbackEndpoint*>(transports[j])) buses_[j] = &ep->bus();
@@ -188,6 +201,7 @@ void PlantRig::advance_period() noexcept {
 }
 
 void PlantRig::step(std::int64_t now_ns) noexcept {
+  step_now_ns_ = now_ns;
   apply_due_faults(now_ns);
   std::uint64_t syncs_before = 0, syncs_after = 0;
   for (auto& d : drives_) syncs_before += d->counters().syncs;

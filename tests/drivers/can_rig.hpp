@@ -18,7 +18,13 @@ struct FakeHardware final : drivers::DriveHardware {
   double amps = 0.0;          // [A] last applied
   bool enabled = false;
   int applies = 0;
+  std::int64_t last_age_ns = -1;  // [ns] the last position_counts_at_age() request
   std::int32_t position_counts() override { return position; }
+  // A strut moving at 1 count per us: the latched value shows the age the drive asked for.
+  std::int32_t position_counts_at_age(std::int64_t age_ns) override {
+    last_age_ns = age_ns;
+    return position - static_cast<std::int32_t>(age_ns / 1000);
+  }
   void apply_current(double a, bool e) override {
     amps = a;
     enabled = e;

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <chrono>
+#include <thread>
 #include <vector>
 
 #include "can_rig.hpp"
@@ -206,6 +208,39 @@ TEST(EmulatedDrive, SynchronousCommandsAndEncoderLatch) {
   b.send(canopen::encode_sync());
   b.step();
   EXPECT_DOUBLE_EQ(b.hw.amps, 25.0);
+}
+
+// latch_at_bus_time (pkm-plant on a kernel bus under the wall clock): the encoder is the one
+// of the instant the SYNC reached the bus (its receive timestamp), not of the later instant
+// the process got to it. Here the drive steps 3 ms after the SYNC was sent; the fake strut
+// moves 1 count per us, so the TPDO shows the age asked for: at least 3 ms, at most the
+// clamp of 10 periods (5 ms). Without the option: the position at the step, no age.
+TEST(EmulatedDrive, EncoderLatchedAtTheSyncsBusTimeWhenAsked) {
+  for (bool at_bus_time : {false, true}) {
+    EmulatedDriveConfig c;
+    c.latch_at_bus_time = at_bus_time;
+    Bench b(c);
+    b.bring_up();
+    b.hw.position = 100000;
+    b.send(canopen::encode_sync());
+    std::this_thread::sleep_for(std::chrono::milliseconds(3));
+    std::int32_t latched = 0;
+    bool tpdo = false;
+    for (const Frame& f : b.step()) {
+      if (f.id != 0x181) continue;
+      tpdo = true;
+      latched = static_cast<std::int32_t>(canopen::get_le(f, 0, 4));
+    }
+    ASSERT_TRUE(tpdo);
+    if (at_bus_time) {
+      EXPECT_GE(b.hw.last_age_ns, 3'000'000);
+      EXPECT_LE(b.hw.last_age_ns, 10 * kPeriod);
+      EXPECT_EQ(latched, 100000 - static_cast<std::int32_t>(b.hw.last_age_ns / 1000));
+    } else {
+      EXPECT_EQ(b.hw.last_age_ns, -1);
+      EXPECT_EQ(latched, 100000);
+    }
+  }
 }
 
 TEST(EmulatedDrive, SyncTimeoutDisablesTheOutput) {

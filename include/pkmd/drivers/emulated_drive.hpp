@@ -41,6 +41,9 @@ class DriveHardware {
  public:
   virtual ~DriveHardware() = default;
   virtual std::int32_t position_counts() = 0;                // [encoder counts]
+  // The position sync_age_ns before now: a real drive latches its encoder when SYNC arrives;
+  // an emulated one may get to the frame later (EmulatedDriveConfig::latch_at_bus_time).
+  virtual std::int32_t position_counts_at_age(std::int64_t /*sync_age_ns*/) { return position_counts(); }
   virtual void apply_current(double amps, bool enabled) = 0;  // [A]; enabled false: output off, amps 0
 };
 
@@ -57,6 +60,10 @@ struct EmulatedDriveConfig {
   double current_limit = 25.0;                 // [A], peak; commands beyond are clamped
   std::uint32_t revision = 1;                  // 0x1018:3
   std::uint32_t serial = 1;                    // 0x1018:4
+  // Latch the encoder at the SYNC frame's kernel receive time (Frame::timestamp_ns,
+  // CLOCK_REALTIME) rather than when step() gets to it: for a process standing in for drives
+  // on a kernel bus, whose scheduling delays it by up to milliseconds under emulation.
+  bool latch_at_bus_time = false;
 };
 
 // Transmit-side fault injection. Counting is over every frame the drive sends.
@@ -135,7 +142,8 @@ class EmulatedDrive {
   void emit(const canopen::Frame& f, std::int64_t now_ns) noexcept;
   void flush_delayed(std::int64_t now_ns) noexcept;
   void transmit(const canopen::Frame& f) noexcept;
-  void on_sync(std::int64_t now_ns) noexcept;
+  void on_sync(std::int64_t now_ns, std::int64_t sync_age_ns = 0) noexcept;
+  std::int64_t age_of(const Frame& f) const noexcept;  // [ns] since f reached the bus, 0..10 periods
   void on_nmt(const canopen::Frame& f, std::int64_t now_ns) noexcept;
   void on_sdo(const canopen::Frame& f, std::int64_t now_ns) noexcept;
   void on_controlword(std::uint16_t cw, std::int64_t now_ns) noexcept;

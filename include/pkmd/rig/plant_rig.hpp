@@ -113,6 +113,8 @@ class PlantRig {
     double amps = 0.0;     // [A] applied at the last SYNC
     bool enabled = false;
     std::int32_t position_counts() override;
+    std::int32_t position_counts_at_age(std::int64_t sync_age_ns) override;
+    std::int32_t counts_of(double q) const;  // q [m] -> encoder counts with the scheduled jumps
     void apply_current(double a, bool e) override {
       amps = a;
       enabled = e;
@@ -129,6 +131,7 @@ class PlantRig {
   std::int64_t period_ns_ = 500'000;
   std::int64_t power_on_ns_ = 0;
   std::int64_t advanced_to_ns_ = 0;  // wall clock: the plant's time on the `now` axis
+  std::int64_t step_now_ns_ = 0;     // the `now` of the step() in progress
   std::size_t next_fault_ = 0;
   std::array<AxisFaultState, kNumStruts> fault_state_{};
   std::array<drivers::LoopbackBus*, kNumStruts> buses_{};
