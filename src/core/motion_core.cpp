@@ -322,7 +322,11 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
     dt = T * std::max(1.0, std::round(static_cast<double>(t_ns_ - prev_cycle_ns_) / (T * 1e9)));
   prev_cycle_ns_ = t_ns_;
 
-  // Positions: fresh ones, or extrapolated by the last cycle's step when a TPDO is missing.
+  // Positions: fresh ones, or extrapolated at the last measured rate over the machine time
+  // elapsed when a TPDO is missing (after skipped slots that is more than one period: one
+  // period's step would leave the estimate behind by the rest, and the next fresh sample would
+  // show up as a jump in position and speed).
+  const double elapsed = dt / T;  // [periods]
   std::uint16_t missing = 0;
   std::uint8_t fresh = 0;
   for (std::size_t j = 0; j < kNumStruts && j < master_.drive_count(); ++j) {
@@ -331,14 +335,18 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
       counts_[j] = master_.position(j);
       fresh = static_cast<std::uint8_t>(fresh | (1u << j));
       positions_seen_ = static_cast<std::uint8_t>(positions_seen_ | (1u << j));
+      // The wrapped difference: a 32-bit position counter may roll over.
+      const auto step = static_cast<std::int32_t>(static_cast<std::uint32_t>(counts_[j]) -
+                                                  static_cast<std::uint32_t>(last_counts_[j]));
+      last_rate_[j] = static_cast<double>(step) / elapsed;
     } else {
-      counts_[j] = last_counts_[j] + last_delta_[j];
+      counts_[j] = static_cast<std::int32_t>(static_cast<std::uint32_t>(last_counts_[j]) +
+                                             static_cast<std::uint32_t>(std::llround(last_rate_[j] * elapsed)));
       ++missing;
       // This cycle's miss is not yet in the master's counter (end_cycle counts it).
       if (controller_ready_ && d.tpdo_missed_in_a_row + 1 > options_.max_missing_tpdos)
         trip(FaultCause::tpdo_missing, static_cast<int>(j));
     }
-    last_delta_[j] = counts_[j] - last_counts_[j];
     last_counts_[j] = counts_[j];
   }
 

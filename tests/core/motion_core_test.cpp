@@ -117,9 +117,12 @@ TEST(MotionCore, EnableIsBumplessWhenTheFirstCyclesAfterTheBrakeOpensAreLate) {
 // plant integrates every period, SYNC or not); every 100th cycle the master sleeps through 4
 // slots (2 ms). Had the trajectory paused there, the machine would run ahead of it by
 // 1.5 ms at up to 1 m/s each time: errors of about 1.5 mm. Bound: the run without skips plus
-// what 2.5 ms on the last current can add (0.2 mm).
+// what 2.5 ms on the last current can add (0.2 mm). Second variant: the first cycle after
+// each skip also gets no TPDO in time (the drives answer after its deadline), so the position
+// is extrapolated over the 5 periods elapsed: at the last measured rate times the elapsed time,
+// not by one period's step (that would lag 4 periods behind: up to 2 mm).
 TEST(MotionCore, MotionTimeAdvancesBySkippedSlots) {
-  auto run = [](bool skip) {
+  auto run = [](bool skip, bool late_after_skip = false) {
     rig::RigOptions ro;
     ro.clock = rig::RigClock::kWall;
     test::BusMachine m(config(), ro);
@@ -145,6 +148,15 @@ TEST(MotionCore, MotionTimeAdvancesBySkippedSlots) {
           m.now += test::BusMachine::kPeriod;
         }
         ++skips;
+        if (late_after_skip) {  // SYNC, deadline, controller; the drives answer only then
+          m.core->begin(m.now);
+          m.core->collect(m.now + 100'000);
+          m.core->finish(m.now + 300'000);
+          m.rig->step(m.now + 400'000);
+          m.now += test::BusMachine::kPeriod;
+          ++m.k;
+          continue;
+        }
       }
       m.cycle();
       if (m.state() == MachineState::moving) worst = std::max(worst, core::as_vec(m.tel().error).cwiseAbs().maxCoeff());
@@ -156,8 +168,9 @@ TEST(MotionCore, MotionTimeAdvancesBySkippedSlots) {
     }
     return worst;
   };
-  const double plain = run(false), skipped = run(true);
+  const double plain = run(false), skipped = run(true), late = run(true, true);
   EXPECT_LT(skipped, plain + 200e-6) << "without skips " << plain * 1e6 << " um";
+  EXPECT_LT(late, plain + 200e-6) << "without skips " << plain * 1e6 << " um";
 }
 
 // The acceptance test of the bus layer: the same controller over CANopen tracks as it does

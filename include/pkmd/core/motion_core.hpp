@@ -214,7 +214,7 @@ class MotionCore {
 
   EncoderCounts counts_{};
   EncoderCounts last_counts_{};
-  std::array<std::int32_t, kNumStruts> last_delta_{};
+  std::array<double, kNumStruts> last_rate_{};  // [counts per period] of the last fresh sample
   double saturated_for_ = 0;  // [s]
   std::uint32_t overruns_in_a_row_ = 0;
   bool fault_stop_ = false;    // the stopping state is a fault's controlled stop
