@@ -145,6 +145,13 @@ void Master::begin_cycle(std::int64_t now_ns) noexcept {
   sync_sent_ = phase_ == MasterPhase::kStarting || phase_ == MasterPhase::kOperational;
   for (DriveRt& d : drives_) d.status.position_fresh = false;
   if (!sync_sent_) return;
+  // The receive timestamps' clock (SO_TIMESTAMPNS, and the loopback bus's) just before SYNC:
+  // a TPDO stamped earlier answered the previous SYNC, however late, even if it reaches us
+  // between the drain above and this SYNC. (A backward clock step can make one cycle's TPDOs
+  // look stale: they are extrapolated, not misattributed.)
+  timespec ts{};
+  ::clock_gettime(CLOCK_REALTIME, &ts);
+  sync_realtime_ns_ = static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
   for (BusRt& bus : buses_) send(bus, encode_sync(bus.sync_counter.next()));
 }
 
@@ -198,6 +205,10 @@ void Master::dispatch(BusRt& bus, const Frame& f, std::int64_t now_ns) noexcept 
     if (f.id == c.tpdo.cob_id) {
       const std::uint8_t expected = f.fd() ? fd_padded_len(c.tpdo.length_bytes()) : c.tpdo.length_bytes();
       if (f.len != expected || !d.position_slot.valid()) break;
+      if (in_cycle_ && f.timestamp_ns > 0 && f.timestamp_ns < sync_realtime_ns_) {
+        ++d.status.tpdo_late;  // the previous SYNC's answer: not this cycle's position
+        return;
+      }
       d.status.position_counts = read_slot_signed(f, d.position_slot);
       d.status.position_timestamp_ns = f.timestamp_ns;
       d.status.position_fresh = true;

@@ -55,6 +55,29 @@ TEST(Master, StartsUpEnablesAndCommandsCurrents) {
   }
 }
 
+// A TPDO stamped before this cycle's SYNC answered the previous one, however late; read after
+// the SYNC (past the drain of begin_cycle) it must not count as this cycle's position.
+TEST(Master, ATpdoStampedBeforeTheSyncIsLateNotFresh) {
+  CanRig rig;
+  ASSERT_TRUE(rig.start_up());
+  const std::uint64_t late0 = rig.master->drive(0).tpdo_late;
+  rig.master_view[0]->id = 0x181;  // drive 0 (node 1, bus 0)
+  rig.master_view[0]->by_ns = 5'000'000;
+  rig.master->begin_cycle(rig.now);
+  for (auto& d : rig.drives) d->step(rig.now);
+  rig.master->poll(rig.now + 100'000);
+  EXPECT_FALSE(rig.master->drive(0).position_fresh);
+  EXPECT_EQ(rig.master->drive(0).tpdo_late, late0 + 1);
+  for (std::size_t j = 1; j < 6; ++j) EXPECT_TRUE(rig.master->drive(j).position_fresh) << j;
+  rig.master->end_cycle(rig.now + 300'000);
+  rig.now += CanRig::kPeriod;
+  rig.master_view[0]->id = 0;  // stamped as sent: fresh again
+  rig.cycle();
+  rig.master->begin_cycle(rig.now);
+  for (auto& d : rig.drives) d->step(rig.now);
+  EXPECT_TRUE(rig.master->poll(rig.now + 100'000));
+}
+
 TEST(Master, DisableAndQuickStop) {
   CanRig rig;
   ASSERT_TRUE(rig.start_up());

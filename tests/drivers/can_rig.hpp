@@ -32,6 +32,26 @@ struct FakeHardware final : drivers::DriveHardware {
   }
 };
 
+// The master's side of a loopback bus, able to back-date the receive timestamp of one
+// identifier's frames (a frame sent before the SYNC that reaches the master after it).
+struct BackdatingPort final : drivers::Transport {
+  drivers::Transport* inner = nullptr;
+  std::uint32_t id = 0;         // the identifier to back-date; 0: none
+  std::int64_t by_ns = 0;       // [ns]
+  explicit BackdatingPort(drivers::Transport* t) : inner(t) {}
+  drivers::IoResult send(const drivers::Frame& f) noexcept override { return inner->send(f); }
+  drivers::IoResult receive(drivers::Frame& f) noexcept override {
+    const drivers::IoResult r = inner->receive(f);
+    if (r == drivers::IoResult::kOk && id != 0 && f.id == id) f.timestamp_ns -= by_ns;
+    return r;
+  }
+  drivers::IoResult set_filters(std::span<const drivers::CanFilter> fl) noexcept override { return inner->set_filters(fl); }
+  drivers::TransportCounters counters() const noexcept override { return inner->counters(); }
+  drivers::BusStatus bus_status() const noexcept override { return inner->bus_status(); }
+  bool fd_enabled() const noexcept override { return inner->fd_enabled(); }
+  const char* kind() const noexcept override { return inner->kind(); }
+};
+
 inline std::vector<drivers::CanFilter> drive_filters(const canopen::DriveConfig& d) {
   return {{0x000, 0x7FF}, {0x080, 0x7FF}, {d.rpdo.cob_id, 0x7FF}, {d.control_rpdo.cob_id, 0x7FF},
           {0x600U + d.node_id, 0x7FF}};
@@ -43,6 +63,7 @@ struct CanRig {
   canopen::BusLayout layout;
   drivers::LoopbackRegistry registry;
   std::vector<std::unique_ptr<drivers::LoopbackEndpoint>> master_ports;
+  std::vector<std::unique_ptr<BackdatingPort>> master_view;  // what the master reads through
   std::vector<std::unique_ptr<drivers::LoopbackEndpoint>> drive_ports;
   std::array<FakeHardware, 6> hw{};
   std::vector<std::unique_ptr<drivers::EmulatedDrive>> drives;
@@ -57,7 +78,8 @@ struct CanRig {
       auto& bus = registry.bus(layout.buses[b].name);
       master_ports.push_back(bus.open());
       if (filters) master_ports.back()->set_filters(canopen::master_receive_filters(layout, b));
-      transports.push_back(master_ports.back().get());
+      master_view.push_back(std::make_unique<BackdatingPort>(master_ports.back().get()));
+      transports.push_back(master_view.back().get());
     }
     for (std::size_t j = 0; j < layout.drives.size(); ++j) {
       auto& bus = registry.bus(layout.buses[layout.drives[j].bus].name);

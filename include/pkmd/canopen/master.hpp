@@ -210,6 +210,7 @@ class Master {
   MasterPhase phase_ = MasterPhase::kIdle;
   bool in_cycle_ = false;  // between begin_cycle and end_cycle: TPDOs arriving now are on time
   bool sync_sent_ = false;
+  std::int64_t sync_realtime_ns_ = 0;  // [ns] CLOCK_REALTIME just before this cycle's SYNC
   std::uint64_t cycles_ = 0;
 };
 
