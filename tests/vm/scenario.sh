@@ -55,7 +55,7 @@
 #                            slots it wakes up too late for; a lockstep plant advances one period
 #                            per SYNC and would fall behind the trajectory by every skipped slot)
 #   SCENARIO_PLANT_PRIORITY  SCHED_FIFO priority of pkm-plant, through chrt; 0: normal
-#                            scheduling (default: 70 as root with chrt, else 0)
+#                            scheduling (default: 90, above pkmd's 80, as root with chrt; else 0)
 #   SCENARIO_MAX_TRACKING_UM bound on the run's largest tracking error [um] (default: 1000;
 #                            the simulation gives 76 um in mode decoupled. Under emulation a
 #                            cycle is often late, the TPDOs miss the receive deadline and are
@@ -154,10 +154,13 @@ STARTUP_RETRIES=0
 READY_TIMEOUT=${READY_TIMEOUT:-60}
 RUN_TIMEOUT=${RUN_TIMEOUT:-300}
 STOP_TIMEOUT=${STOP_TIMEOUT:-30}
-# pkm-plant stands in for drives with CPUs of their own: as root it runs under SCHED_FIFO
-# below pkmd's RT thread (80), so that an emulated or loaded CPU does not starve it.
+# pkm-plant stands in for drives with CPUs of their own, which answer a SYNC within
+# microseconds whatever the master does: as root it runs under SCHED_FIFO above pkmd's RT
+# thread (80). Measured in the qemu guest: below it (or at normal priority) the emulated drives
+# answered only after pkmd's receive deadline in most cycles, the master saw one TPDO in six.
 if [ -z "${SCENARIO_PLANT_PRIORITY:-}" ]; then
   SCENARIO_PLANT_PRIORITY=0
+  [ "$(id -u)" = 0 ] && command -v chrt >/dev/null 2>&1 && SCENARIO_PLANT_PRIORITY=90
 fi
 PLANT_CHRT=
 [ "$SCENARIO_PLANT_PRIORITY" -gt 0 ] && PLANT_CHRT="chrt -f $SCENARIO_PLANT_PRIORITY"
@@ -304,7 +307,7 @@ bring_up() {
   tag=$1
   plant_start "$tag"
   sleep 1
-  check "[$tag] pkm-plant runs on $PKMD_BUSES (clock $SCENARIO_PLANT_CLOCK)" alive "$PLANT_PID" || return 1
+  check "[$tag] pkm-plant runs on $PKMD_BUSES (clock $SCENARIO_PLANT_CLOCK, ${PLANT_CHRT:-normal scheduling})" alive "$PLANT_PID" || return 1
   # The drives come up over CANopen (SDO configuration, NMT start) inside pkmd's cycles; pkmd
   # logs "ready" then. A start-up that fails on an SDO timeout (50 ms per transfer) is retried
   # with a fresh pkmd up to SCENARIO_STARTUP_ATTEMPTS times: an emulated CPU stalls for tens of
@@ -363,9 +366,11 @@ bring_up() {
     fail "[$tag] drives not enabled within 20 s (state: ${ST:-none}$(tr -d '\n' <"$WORK/$tag-status1.json" | sed -n 's/.*\("fault"[[:space:]]*:[[:space:]]*{[^}]*}\).*/; \1/p'))"
     ctl_json record stop >/dev/null 2>&1 || true
     if [ -s "$WORK/$tag-telemetry.csv" ]; then
-      echo "----- telemetry before the fault (t, state, q1..q6 [m], i1..i6 [A])"
-      cut -d, -f1,2,10-15,22-27 "$WORK/$tag-telemetry.csv" | grep -v ',faulted,' | tail -n 30
+      echo "----- telemetry before the fault (t, state, q1..q6 [m], i1..i6 [A], fresh: bit j-1 = drive j's TPDO in time)"
+      cut -d, -f1,2,10-15,22-28 "$WORK/$tag-telemetry.csv" | grep -v ',faulted,' | tail -n 60
     fi
+    echo "----- loop statistics until the fault ($SCENARIO_TIMING_LABEL)"
+    ctl stats 2>&1 || true
     return 1
   fi
   if ctl_json mode "$SCENARIO_MODE" >"$WORK/$tag-mode.json" 2>&1; then
@@ -539,6 +544,12 @@ if bring_up run; then
       pass "no fault latched"
     else
       fail "fault latched: $(tr -d '\n' <"$WORK/status2.json" | sed -n 's/.*\("fault"[^}]*}\).*/\1/p')"
+      ctl_json record stop >/dev/null 2>&1 || true
+      if [ -s "$WORK/run-telemetry.csv" ]; then
+        echo "----- telemetry before the fault (t, state, e1..e6 [um], fresh: bit j-1 = drive j's TPDO in time)"
+        grep -v ',faulted,' "$WORK/run-telemetry.csv" | tail -n 40 |
+          awk -F, '{ printf "%s %s", $1, $2; for (i = 16; i <= 21; i++) printf " %.0f", $i * 1e6; printf " %s\n", $28 }'
+      fi
     fi
     st=$(json_string state "$WORK/status2.json")
     check "back at standstill, drives still enabled (state: ${st:-none})" [ "$st" = enabled ]
