@@ -77,6 +77,9 @@
 #                            it wakes up at the watchdog's expiry, but an emulated CPU runs it late)
 #   SCENARIO_STARTUP_ATTEMPTS pkmd starts tried when the drives' start-up fails on an SDO
 #                            timeout (default: 3; 1: no retry). Retries are reported.
+#   SCENARIO_CTL_TIMEOUT     pkmctl --timeout: seconds for each reply (default: 5, pkmctl's; the
+#                            VM test gives 30: pkmd's control thread runs at normal priority
+#                            under the RT load of an emulated CPU and answered late by > 5 s)
 #   SCENARIO_TIMING_LABEL    how the loop statistics are labelled (default: "host timing";
 #                            the VM test says "emulated timing ... NOT real-time figures")
 #   SCENARIO_WORKDIR         logs, replies, captures, the control socket (default: mktemp -d)
@@ -121,8 +124,8 @@ pkmd_start() { # $1: log file
   "$PKMD" "$@" ${PKMD_EXTRA_ARGS:-} >"$log" 2>&1 &
   PKMD_PID=$!
 }
-ctl() { "$PKMCTL" --socket "$SOCK" "$@"; }
-ctl_json() { "$PKMCTL" --socket "$SOCK" --json "$@"; }
+ctl() { "$PKMCTL" --socket "$SOCK" --timeout "$SCENARIO_CTL_TIMEOUT" "$@"; }
+ctl_json() { "$PKMCTL" --socket "$SOCK" --timeout "$SCENARIO_CTL_TIMEOUT" --json "$@"; }
 # =============================================================================================
 
 PKMD=${PKMD:-pkmd}
@@ -153,6 +156,7 @@ SCENARIO_STARTUP_ATTEMPTS=${SCENARIO_STARTUP_ATTEMPTS:-3}
 STARTUP_RETRIES=0
 READY_TIMEOUT=${READY_TIMEOUT:-60}
 RUN_TIMEOUT=${RUN_TIMEOUT:-300}
+SCENARIO_CTL_TIMEOUT=${SCENARIO_CTL_TIMEOUT:-5}
 STOP_TIMEOUT=${STOP_TIMEOUT:-30}
 # pkm-plant stands in for drives with CPUs of their own, which answer a SYNC within
 # microseconds whatever the master does: as root it runs under SCHED_FIFO above pkmd's RT
@@ -164,6 +168,11 @@ if [ -z "${SCENARIO_PLANT_PRIORITY:-}" ]; then
 fi
 PLANT_CHRT=
 [ "$SCENARIO_PLANT_PRIORITY" -gt 0 ] && PLANT_CHRT="chrt -f $SCENARIO_PLANT_PRIORITY"
+# candump records what the checks judge: a normal process starved by the RT ones lost frames
+# from its receive queue (measured in the guest: 72 of 505 RPDOs missing from a capture). It
+# runs at SCHED_FIFO 70 (below pkmd and the drives) with a 4 MiB receive buffer (-r).
+DUMP_CHRT=
+[ "$SCENARIO_PLANT_PRIORITY" -gt 0 ] && DUMP_CHRT="chrt -f 70"
 CANDUMP=${CANDUMP:-$(command -v candump 2>/dev/null || true)}
 [ "$CANDUMP" = none ] && CANDUMP=
 
@@ -511,7 +520,7 @@ if bring_up run; then
   if [ -n "$CANDUMP" ]; then
     # -L: log format "(time) bus ID#DATA", one frame a line; -n: stop after that many frames.
     # shellcheck disable=SC2086 # the bus list
-    "$CANDUMP" -L -n "$SCENARIO_CAPTURE_FRAMES" $PKMD_BUSES >"$WORK/candump-run.log" 2>"$WORK/candump-run.err" &
+    $DUMP_CHRT "$CANDUMP" -L -r 4194304 -n "$SCENARIO_CAPTURE_FRAMES" $PKMD_BUSES >"$WORK/candump-run.log" 2>"$WORK/candump-run.err" &
     DUMP_PID=$!
   fi
   t_run=$(now)
@@ -614,28 +623,32 @@ if [ "$SCENARIO_SIGKILL" = 1 ] && [ -z "$PLANT_PID" ] && [ -z "$PKMD_PID" ]; the
   if bring_up kill; then
     if [ -n "$CANDUMP" ]; then
       # shellcheck disable=SC2086
-      "$CANDUMP" -L $PKMD_BUSES >"$WORK/candump-kill.log" 2>"$WORK/candump-kill.err" &
+      $DUMP_CHRT "$CANDUMP" -L -r 4194304 $PKMD_BUSES >"$WORK/candump-kill.log" 2>"$WORK/candump-kill.err" &
       DUMP_PID=$!
     fi
-    ctl_json run benchmark >"$WORK/kill-run.json" 2>&1
-    check "[kill] benchmark accepted" grep -q '"ok"[[:space:]]*:[[:space:]]*true' "$WORK/kill-run.json"
-    # Well into the motion: moving, motion time >= SCENARIO_KILL_AFTER_S.
+    # One client follows the motion (pkmctl run --wait: a progress line per 10 %, "t=T/D s"):
+    # a pkmctl started every 0.1 s to poll the status stalled the emulated guest enough to
+    # fault the motion (every attempt, measured), where one client in phase 1 did not.
+    ctl run benchmark --wait >"$WORK/kill-progress.txt" 2>&1 &
+    WAIT_PID=$!
+    # Well into the motion: motion time >= SCENARIO_KILL_AFTER_S, the client still waiting.
     n=$((RUN_TIMEOUT * 10))
-    t=0
-    while [ "$n" -gt 0 ]; do
-      ctl_json status >"$WORK/kill-status.json" 2>&1
-      st=$(json_string state "$WORK/kill-status.json")
-      t=$(sed -n 's/.*"motion"[[:space:]]*:[[:space:]]*{[^}]*"t"[[:space:]]*:[[:space:]]*\([0-9.eE+-]*\).*/\1/p' "$WORK/kill-status.json")
-      [ "$st" = moving ] && [ -n "$t" ] && le "$SCENARIO_KILL_AFTER_S" "$t" && break
-      [ "$st" = moving ] || [ "$st" = enabled ] || break
+    t=
+    while [ "$n" -gt 0 ] && alive "$WAIT_PID"; do
+      t=$(sed -n 's/.* t=\([0-9.]*\)\/.*/\1/p' "$WORK/kill-progress.txt" | tail -n 1)
+      [ -n "$t" ] && le "$SCENARIO_KILL_AFTER_S" "$t" && break
       sleep 0.1
       n=$((n - 1))
     done
-    check "[kill] moving at motion time ${t:-?} s when SIGKILL is sent (state ${st:-none})" [ "$st" = moving ]
+    last=$(tail -n 1 "$WORK/kill-progress.txt" 2>/dev/null)
+    check "[kill] benchmark accepted" grep -q "accepted as motion" "$WORK/kill-progress.txt"
+    check "[kill] moving at motion time ${t:-?} s when SIGKILL is sent (${last:-no progress line})" alive "$WAIT_PID"
     kill -KILL "$PKMD_PID" 2>/dev/null
     wait_exit "$PKMD_PID" 10
     check "pkmd died of SIGKILL (exit $EXIT_CODE)" [ "$EXIT_CODE" = 137 ]
     PKMD_PID=
+    wait_exit "$WAIT_PID" 10 || stop_process "$WAIT_PID"  # its server is gone: it ends
+    WAIT_PID=
     sleep 2 # the drives' watchdog is milliseconds; the capture sees the EMCYs and the silence
     if [ -n "$DUMP_PID" ]; then
       stop_process "$DUMP_PID"
