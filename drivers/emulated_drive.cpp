@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
-#include <ctime>
 
 #include "pkmd/canopen/cob_id.hpp"
 #include "pkmd/canopen/emcy.hpp"
@@ -294,9 +293,7 @@ void EmulatedDrive::on_nmt(const Frame& f, std::int64_t now_ns) noexcept {
 
 std::int64_t EmulatedDrive::age_of(const Frame& f) const noexcept {
   if (f.timestamp_ns <= 0) return 0;
-  timespec ts{};
-  ::clock_gettime(CLOCK_REALTIME, &ts);
-  const std::int64_t age = static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec - f.timestamp_ns;
+  const std::int64_t age = canopen::frame_clock_ns() - f.timestamp_ns;
   // A clock step or a stale frame must not turn into a huge extrapolation: at most 10 periods.
   return std::clamp<std::int64_t>(age, 0, 10 * config_.sync_period_ns);
 }

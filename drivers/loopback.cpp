@@ -1,7 +1,5 @@
 #include "pkmd/drivers/loopback.hpp"
 
-#include <time.h>
-
 #include <array>
 
 namespace pkmd::drivers {
@@ -16,14 +14,6 @@ struct LoopbackBus::Port {
       error_frames{0};
   BusStatus status;  // receiving thread only
 };
-
-namespace {
-std::int64_t realtime_ns() noexcept {
-  timespec ts{};
-  clock_gettime(CLOCK_REALTIME, &ts);  // vDSO: no system call, as SO_TIMESTAMPNS's clock
-  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
-}  // namespace
 
 LoopbackBus::LoopbackBus(std::string name, LoopbackOptions options)
     : name_(std::move(name)), options_(options) {
@@ -68,7 +58,7 @@ std::size_t LoopbackBus::open_endpoints() const noexcept {
 void LoopbackBus::deliver(std::size_t from, const Frame& f) noexcept {
   const std::uint64_t seq = seq_.fetch_add(1, std::memory_order_relaxed);
   Entry e{seq, f};
-  e.frame.timestamp_ns = realtime_ns();
+  e.frame.timestamp_ns = canopen::frame_clock_ns();
   for (std::size_t r = 0; r < options_.max_endpoints; ++r) {
     if (r == from) continue;  // never to the sender (no CAN_RAW_RECV_OWN_MSGS)
     Port& port = ports_[r];

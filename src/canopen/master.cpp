@@ -149,9 +149,7 @@ void Master::begin_cycle(std::int64_t now_ns) noexcept {
   // a TPDO stamped earlier answered the previous SYNC, however late, even if it reaches us
   // between the drain above and this SYNC. (A backward clock step can make one cycle's TPDOs
   // look stale: they are extrapolated, not misattributed.)
-  timespec ts{};
-  ::clock_gettime(CLOCK_REALTIME, &ts);
-  sync_realtime_ns_ = static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+  sync_realtime_ns_ = frame_clock_ns();
   for (BusRt& bus : buses_) send(bus, encode_sync(bus.sync_counter.next()));
 }
 

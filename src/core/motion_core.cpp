@@ -375,7 +375,7 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
       // drop for as long as the first non-zero command takes (one cycle, or a late wake-up).
       if (!controller_ready_ && first_drive_without_position() < 0) {
         const Pose guess = controller_started_ ? controller_.measured_pose() : model_.machine.home_pose;
-        last_step_ns_ = -1;  // the first step after a reset spans one period
+        controller_stepped_ = false;
         if (controller_.reset(counts_, guess) != ControllerStatus::ok) {
           trip(FaultCause::controller, -1, ControllerStatus::fk_failed);
           break;
@@ -446,15 +446,10 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
     emit(e);
   }
   if (controlling) {
-    // Machine time since the last step in periods: more than one after skipped slots (real
-    // buses, where machine time is the cycle grid's clock); always one in lockstep.
-    double periods = 1.0;
-    if (last_step_ns_ >= 0) {
-      periods = static_cast<double>(t_ns_ - last_step_ns_) / (T * 1e9);
-      periods = std::max(1.0, std::round(periods));
-    }
-    last_step_ns_ = t_ns_;
-    const ControllerStatus s = controller_.step(counts_, d, out_, periods);
+    // The interval since its last step: the cycle's (it steps in every cycle from its reset
+    // on), one period for the first step after a reset.
+    const ControllerStatus s = controller_.step(counts_, d, out_, controller_stepped_ ? elapsed : 1.0);
+    controller_stepped_ = true;
     if (s != ControllerStatus::ok) {
       trip(FaultCause::controller, out_.fault_drive, s);
     } else {

@@ -57,12 +57,13 @@ PlantRig::PlantRig(const Machine& nominal, const PlantConfig& plant, const canop
     c.heartbeat_period_ms = options.heartbeat_period_ms;
     c.current_limit = nominal.drives.current_limit;
     c.serial = static_cast<std::uint32_t>(j + 1);
+    auto* ep = dynamic_cast<drivers::LoopbackEndpoint*>(transports[j]);
     // A kernel bus (not a loopback endpoint) under the wall clock: the process may reach a
     // SYNC late, so the encoder is latched at the frame's receive time.
-    c.latch_at_bus_time = options.clock == RigClock::kWall && !dynamic_cast<drivers::LoopbackEndpoint*>(transports[j]);
+    c.latch_at_bus_time = options.clock == RigClock::kWall && !ep;
     drives_.push_back(std::make_unique<drivers::EmulatedDrive>(c, axes_[j], *transports[j]));
     // bus_off needs the bus object behind a loopback endpoint; other transports have none.
-    if (auto* ep = dynamic_cast<drivers::LoopbackEndpoint*>(transports[j])) buses_[j] = &ep->bus();
+    if (ep) buses_[j] = &ep->bus();
   }
 }
 

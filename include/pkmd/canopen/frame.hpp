@@ -8,6 +8,7 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <ctime>
 #include <initializer_list>
 
 namespace pkmd::canopen {
@@ -26,6 +27,14 @@ inline constexpr std::uint8_t kBrs = 1U << 3;  // FD bit-rate switch: data phase
 inline constexpr std::uint8_t kEsi = 1U << 4;  // FD error-state indicator of the sender (received only)
 inline constexpr std::uint8_t kEff = 1U << 5;  // 29-bit (extended) identifier
 }  // namespace frame_flags
+
+// The clock of Frame::timestamp_ns [ns, CLOCK_REALTIME, as SO_TIMESTAMPNS stamps kernel
+// frames]: what a receive time is compared with. vDSO: no system call.
+inline std::int64_t frame_clock_ns() noexcept {
+  timespec ts{};
+  ::clock_gettime(CLOCK_REALTIME, &ts);
+  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+}
 
 struct Frame {
   std::uint32_t id = 0;      // identifier without flags (11 bits, 29 with kEff); error class if kErr

@@ -218,7 +218,7 @@ class MotionCore {
   double saturated_for_ = 0;  // [s]
   std::uint32_t overruns_in_a_row_ = 0;
   bool fault_stop_ = false;    // the stopping state is a fault's controlled stop
-  std::int64_t last_step_ns_ = -1;   // machine time of the last controller step [ns]
+  bool controller_stepped_ = false;  // the controller has stepped since its last reset
   std::uint8_t positions_seen_ = 0;  // bit j: drive j sent a position in time since enable
   std::array<drivers::ControllerState, 8> bus_states_{};  // as last seen, per bus
   mutable TrajectorySample ahead_{};  // scratch of the stroke look-ahead
