@@ -96,11 +96,7 @@ TEST(MotionCore, EnableIsBumplessWhenTheFirstCyclesAfterTheBrakeOpensAreLate) {
     c.kind = core::Command::Kind::enable;
     m.command(c);
     ASSERT_TRUE(m.run_until([&] { return !m.rig->plant().blocked(); }, 4000)) << "the brake never opened";
-    for (int i = 0; i < 8; ++i) {  // the master asleep: SYNC, RPDOs and the controller skip
-      m.rig->step(m.now + 20'000);
-      m.rig->step(m.now + 400'000);
-      m.now += test::BusMachine::kPeriod;
-    }
+    m.master_asleep(8);
     double sag = 0;
     for (int k = 0; k < 400; ++k) {
       m.cycle();
@@ -142,19 +138,10 @@ TEST(MotionCore, MotionTimeAdvancesBySkippedSlots) {
     int skips = 0;
     for (int k = 0; k < 40000 && m.state() == MachineState::moving; ++k) {
       if (skip && k % 100 == 99) {
-        for (int i = 0; i < 4; ++i) {  // the master asleep: the plant runs on
-          m.rig->step(m.now + 20'000);
-          m.rig->step(m.now + 400'000);
-          m.now += test::BusMachine::kPeriod;
-        }
+        m.master_asleep(4);  // the plant runs on
         ++skips;
-        if (late_after_skip) {  // SYNC, deadline, controller; the drives answer only then
-          m.core->begin(m.now);
-          m.core->collect(m.now + 100'000);
-          m.core->finish(m.now + 300'000);
-          m.rig->step(m.now + 400'000);
-          m.now += test::BusMachine::kPeriod;
-          ++m.k;
+        if (late_after_skip) {
+          m.cycle_answered_late();
           continue;
         }
       }

@@ -479,10 +479,8 @@ TEST_F(FaultMatrix, ControllerKilledDrivesTimeOut) {
   ASSERT_FALSE(all_outputs_off());
   const std::uint32_t n = m->rig->options().sync_timeout_periods;
   std::uint32_t off_after = 0;
-  for (std::uint32_t i = 1; i <= n + 5 && !all_outputs_off(); ++i) {  // only the drives' side runs
-    m->rig->step(m->now + 20'000);
-    m->rig->step(m->now + 400'000);
-    m->now += BusMachine::kPeriod;
+  for (std::uint32_t i = 1; i <= n + 5 && !all_outputs_off(); ++i) {
+    m->master_asleep(1);
     off_after = i;
   }
   EXPECT_TRUE(all_outputs_off());
@@ -496,11 +494,7 @@ TEST_F(FaultMatrix, ControllerKilledDrivesTimeOut) {
 TEST_F(FaultMatrix, TheFaultedDrivesAreSeenAndResetAfterwards) {
   start(with({}));
   m->run_to(kT);
-  for (int i = 0; i < 40; ++i) {
-    m->rig->step(m->now + 20'000);
-    m->rig->step(m->now + 400'000);
-    m->now += BusMachine::kPeriod;
-  }
+  m->master_asleep(40);
   const Watch w = run(200);
   EXPECT_EQ(w.cause, FaultCause::drive);
   EXPECT_EQ(w.stop, StopCategory::immediate);

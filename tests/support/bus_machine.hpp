@@ -95,6 +95,27 @@ struct BusMachine {
     core->collect(now + 100'000);
     core->finish(now + 300'000);
     rig->step(now + 400'000);
+    end_cycle();
+  }
+  // A cycle whose TPDOs miss the deadline: SYNC, collection, controller, and only then do the
+  // drives answer (counted late in the next cycle).
+  void cycle_answered_late() {
+    core->begin(now);
+    core->collect(now + 100'000);
+    core->finish(now + 300'000);
+    rig->step(now + 400'000);
+    end_cycle();
+  }
+  // n slots in which the master does not run (a late wake-up, a stall, a killed pkmd): no
+  // SYNC, no RPDO, no controller; the drives' side steps on (watchdogs, a wall-clock plant).
+  void master_asleep(int n) {
+    for (int i = 0; i < n; ++i) {
+      rig->step(now + 20'000);
+      rig->step(now + 400'000);
+      now += kPeriod;
+    }
+  }
+  void end_cycle() {
     now += kPeriod;
     ++k;
     events.n = core->event_count();
