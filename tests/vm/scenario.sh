@@ -32,7 +32,7 @@
 #   counts of each TPDO1/RPDO1 within 2 of the SYNC count: a frame late past the next SYNC
 #   moves to the next cycle, none may be missing).
 # Phase 2 (SCENARIO_SIGKILL=1). A fresh pkm-plant and pkmd; enable; the benchmark; once the
-# motion is under way (status "moving", t >= SCENARIO_KILL_AFTER_S), SIGKILL pkmd. Every drive
+# motion is under way (the progress of `pkmctl run --wait` past t = SCENARIO_KILL_AFTER_S), SIGKILL pkmd. Every drive
 # must disable its output by itself: in pkm-plant's summary every drive is out of operation
 # enabled with a SYNC or RPDO watchdog trip; on the buses each drive's EMCY (0x8100 SYNC lost,
 # 0x8250 RPDO lost) follows its bus's last SYNC by no more than its watchdog time
