@@ -72,7 +72,7 @@
 #   SCENARIO_PLANT_SYNC_TIMEOUT_PERIODS  the drives' watchdog in SYNC periods, pkm-plant
 #                            --sync-timeout-periods (default: 10, the drives' default)
 #   SCENARIO_DRIVE_TIMEOUT_MS the drives' watchdog time (default: those periods at the config's
-#                            control.rate_hz: 5 ms at 2 kHz, 20 ms at the VM test's 500 Hz)
+#                            control.rate_hz: 5 ms at 2 kHz, 40 ms at the VM test's 250 Hz)
 #   SCENARIO_KILL_SLACK_MS   allowance for the plant process's own scheduling (default: 50;
 #                            it wakes up at the watchdog's expiry, but an emulated CPU runs it late)
 #   SCENARIO_STARTUP_ATTEMPTS pkmd starts tried when the drives' start-up fails on an SDO
