@@ -7,5 +7,7 @@
 namespace pkmd {
 template void mass_matrix<double>(const Model&, const IkData<double>&, MassMatrixData<double>&, Mat6&);
 template void direct_mass_matrix<double>(const Model&, const IkData<double>&, Mat6&);
+template void mass_matrix<double>(const Model&, const IkData<double>&, Mat6&);
 template Vec6 inverse_dynamics<double>(const Model&, const IkData<double>&, const Twist&, const Vec6&);
+template Vec6 gravity_force<double>(const Model&, const IkData<double>&);
 }  // namespace pkmd

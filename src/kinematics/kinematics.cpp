@@ -5,6 +5,10 @@
 
 namespace pkmd {
 
+// The double instantiations the header declares extern.
+template void inverse_kinematics<double>(const Model&, const Pose&, IkData<double>&);
+template Mat6 actuator_jacobian<double>(const IkData<double>&);
+
 const char* to_string(KinStatus s) {
   switch (s) {
     case KinStatus::ok: return "ok";

@@ -10,31 +10,25 @@
 
 namespace pkmd {
 
+// The member functions are compiled once, in the dynamics library (actuator_space.cpp): as
+// inline bodies, Eigen's LU solve and rcond machinery cost every including translation unit
+// about 4.5 s of compilation.
 class ActuatorSpace {
  public:
   // Factorises J_q^T. Returns jacobian_singular when rcond(J_q) < min_rcond.
-  KinStatus compute(const Mat6& Jq, double min_rcond) {
-    lu_.compute(Jq.transpose());
-    rcond_ = lu_.rcond();
-    if (!(rcond_ >= min_rcond)) return KinStatus::jacobian_singular;  // also catches NaN
-    return KinStatus::ok;
-  }
+  KinStatus compute(const Mat6& Jq, double min_rcond);
 
   // Reciprocal condition estimate of J_q (1-norm), valid after compute().
   double rcond() const { return rcond_; }
 
   // M_q = J_q^-T M J_q^-1 [kg] (symmetrised against round-off).
-  Mat6 mass_matrix(const Mat6& M) const {
-    const Mat6 X = lu_.solve(M);                   // J_q^-T M
-    const Mat6 Mq = lu_.solve(X.transpose());      // J_q^-T (J_q^-T M)^T = J_q^-T M J_q^-1
-    return 0.5 * (Mq + Mq.transpose());
-  }
+  Mat6 mass_matrix(const Mat6& M) const;
 
   // f = J_q^-T Q: strut forces [N] that produce the generalised force Q.
-  StrutVec strut_forces(const Vec6& Q) const { return lu_.solve(Q); }
+  StrutVec strut_forces(const Vec6& Q) const;
 
   // Q = J_q^T f.
-  Vec6 generalized_force(const Mat6& Jq, const StrutVec& f) const { return Jq.transpose() * f; }
+  Vec6 generalized_force(const Mat6& Jq, const StrutVec& f) const;
 
  private:
   Eigen::PartialPivLU<Mat6> lu_{6};

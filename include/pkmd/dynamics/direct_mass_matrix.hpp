@@ -61,4 +61,9 @@ void direct_mass_matrix(const Model& k, const IkData<S>& ik, Mat6T<S>& M) {
   }
 }
 
+// Compiled once for double in the dynamics library (src/dynamics/dynamics.cpp): a user calls it there instead of
+// instantiating and optimising it again in every translation unit. Other scalars (the op
+// counter) still instantiate from this header.
+extern template void direct_mass_matrix<double>(const Model&, const IkData<double>&, Mat6&);
+
 }  // namespace pkmd

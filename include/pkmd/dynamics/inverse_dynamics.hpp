@@ -108,4 +108,10 @@ Vec6T<S> gravity_force(const Model& k, const IkData<S>& ik) {
   return inverse_dynamics(k, ik, TwistT<S>::Zero().eval(), Vec6T<S>::Zero().eval());
 }
 
+// Compiled once for double in the dynamics library (src/dynamics/dynamics.cpp): a user calls it there instead of
+// instantiating and optimising it again in every translation unit. Other scalars (the op
+// counter) still instantiate from this header.
+extern template Vec6 inverse_dynamics<double>(const Model&, const IkData<double>&, const Twist&, const Vec6&);
+extern template Vec6 gravity_force<double>(const Model&, const IkData<double>&);
+
 }  // namespace pkmd

@@ -104,4 +104,10 @@ void mass_matrix(const Model& k, const IkData<S>& ik, Mat6T<S>& M) {
   mass_matrix(k, ik, data, M);
 }
 
+// Compiled once for double in the dynamics library (src/dynamics/dynamics.cpp): a user calls it there instead of
+// instantiating and optimising it again in every translation unit. Other scalars (the op
+// counter) still instantiate from this header.
+extern template void mass_matrix<double>(const Model&, const IkData<double>&, MassMatrixData<double>&, Mat6&);
+extern template void mass_matrix<double>(const Model&, const IkData<double>&, Mat6&);
+
 }  // namespace pkmd

@@ -84,6 +84,12 @@ Vec3T<S> strut_velocity(const IkData<S>& d, int j, const TwistT<S>& tw) {
   return tw.template head<3>() + tw.template tail<3>().cross(d.b[j]);
 }
 
+// Compiled once for double in the kinematics library (src/kinematics/kinematics.cpp): a user calls it there instead of
+// instantiating and optimising it again in every translation unit. Other scalars (the op
+// counter) still instantiate from this header.
+extern template void inverse_kinematics<double>(const Model&, const Pose&, IkData<double>&);
+extern template Mat6 actuator_jacobian<double>(const IkData<double>&);
+
 // Workspace checks on an IK result, in double: stroke, cardan singularity, finite values.
 // J_q's conditioning is checked where J_q is factorised (dynamics/actuator_space.hpp).
 KinStatus check_pose(const Model& model, const IkData<double>& d);
