@@ -1,13 +1,15 @@
 #include "pkmd/drivers/loopback.hpp"
 
+#include <algorithm>
 #include <array>
+#include <bit>
 
 namespace pkmd::drivers {
 
 struct LoopbackBus::Port {
   std::atomic<bool> open{false};
   // rings[s]: frames from sender port s; the last one is the fault injector's.
-  std::vector<std::unique_ptr<SpscRing<Entry>>> rings;
+  std::vector<std::unique_ptr<rt::SpscRing<Entry>>> rings;
   std::array<CanFilter, kMaxFilters> filters{};
   std::size_t filter_count = 0;
   std::atomic<std::uint64_t> tx_frames{0}, rx_frames{0}, tx_dropped{0}, rx_dropped{0}, tx_errors{0},
@@ -29,12 +31,13 @@ std::unique_ptr<LoopbackEndpoint> LoopbackBus::open() {
     if (port.open.load(std::memory_order_acquire)) continue;
     if (port.rings.empty()) {
       for (std::size_t s = 0; s <= options_.max_endpoints; ++s) {
-        port.rings.push_back(std::make_unique<SpscRing<Entry>>(options_.queue_capacity));
+        const std::size_t capacity = std::bit_ceil(std::max<std::size_t>(options_.queue_capacity, 2));
+        port.rings.push_back(std::make_unique<rt::SpscRing<Entry>>(capacity));
       }
     } else {  // a reused port starts empty: frames for its previous owner are not its own
       Entry e;
       for (auto& r : port.rings) {
-        while (r->pop(e)) {
+        while (r->try_pop(e)) {
         }
       }
     }
@@ -64,7 +67,7 @@ void LoopbackBus::deliver(std::size_t from, const Frame& f) noexcept {
     Port& port = ports_[r];
     if (!port.open.load(std::memory_order_acquire)) continue;
     if (!f.err() && !filters_accept({port.filters.data(), port.filter_count}, f)) continue;
-    if (!port.rings[from]->push(e)) port.rx_dropped.fetch_add(1, std::memory_order_relaxed);
+    if (!port.rings[from]->try_push(e)) port.rx_dropped.fetch_add(1, std::memory_order_relaxed);
   }
 }
 
@@ -85,7 +88,7 @@ IoResult LoopbackBus::send_from(std::size_t port, const Frame& f) noexcept {
 
 IoResult LoopbackBus::receive_at(std::size_t port, Frame& f) noexcept {
   Port& p = ports_[port];
-  SpscRing<Entry>* best = nullptr;
+  rt::SpscRing<Entry>* best = nullptr;
   const Entry* best_entry = nullptr;
   for (auto& ring : p.rings) {
     const Entry* e = ring->front();

@@ -76,6 +76,17 @@ TEST(Loopback, OverflowIsCountedAsADropAtTheReceiver) {
   EXPECT_EQ(tx->counters().tx_frames, 20U);
 }
 
+// A capacity that is not a power of two is rounded up (the ring masks its indices): 5 holds 8.
+TEST(Loopback, QueueCapacityIsRoundedUpToAPowerOfTwo) {
+  LoopbackOptions o;
+  o.queue_capacity = 5;
+  LoopbackBus bus("odd", o);
+  auto tx = bus.open(), rx = bus.open();
+  for (int i = 0; i < 10; ++i) ASSERT_EQ(tx->send(make_frame(0x100 + static_cast<std::uint32_t>(i), {})), IoResult::kOk);
+  EXPECT_EQ(rx->counters().rx_dropped, 2U);
+  EXPECT_EQ(drain(*rx).size(), 8U);
+}
+
 TEST(Loopback, InvalidFramesAreRefused) {
   LoopbackBus bus;
   auto a = bus.open(), b = bus.open();

@@ -50,6 +50,33 @@ TEST(SpscRing, WrapsAroundManyTimes) {
   EXPECT_EQ(r.overflows(), 0U);
 }
 
+// The consumer's peek (the loopback bus merges its senders' rings by the head's sequence
+// number): front() shows the oldest value and leaves it, pop_front() frees exactly that one,
+// and the freed slot is the producer's again. peek(): the head's value, -1 when empty.
+int peek(SpscRing<int>& r) {
+  const int* f = r.front();
+  return f != nullptr ? *f : -1;
+}
+
+TEST(SpscRing, FrontPeeksWithoutTakingAndPopFrontFreesTheSlot) {
+  SpscRing<int> r(2);
+  EXPECT_EQ(peek(r), -1);
+  ASSERT_TRUE(r.try_push(10));
+  ASSERT_TRUE(r.try_push(11));
+  EXPECT_FALSE(r.try_push(12));                          // full
+  for (int i = 0; i < 3; ++i) EXPECT_EQ(peek(r), 10);  // peeking takes nothing
+  EXPECT_EQ(r.size_approx(), 2U);
+  r.pop_front();
+  EXPECT_EQ(peek(r), 11);
+  EXPECT_TRUE(r.try_push(12));  // the freed slot
+  r.pop_front();
+  EXPECT_EQ(peek(r), 12);
+  int v = 0;
+  ASSERT_TRUE(r.try_pop(v));
+  EXPECT_EQ(v, 12);
+  EXPECT_EQ(peek(r), -1);
+}
+
 TEST(SpscRing, CountsOverflowsAndKeepsTheOldest) {
   SpscRing<int> r(2);
   EXPECT_TRUE(r.try_push(1));

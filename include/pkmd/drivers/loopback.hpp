@@ -24,14 +24,14 @@
 #include <string>
 #include <vector>
 
-#include "pkmd/drivers/spsc_ring.hpp"
+#include "pkmd/rt/spsc_ring.hpp"
 #include "pkmd/drivers/transport.hpp"
 
 namespace pkmd::drivers {
 
 struct LoopbackOptions {
   std::size_t max_endpoints = 8;     // endpoints open at once
-  std::size_t queue_capacity = 128;  // frames per (sender, receiver) pair, rounded to a power of 2
+  std::size_t queue_capacity = 128;  // frames per (sender, receiver) pair, rounded up to a power of 2 (>= 2)
   bool fd = false;                   // the bus carries CAN FD frames (else they are refused)
 };
 

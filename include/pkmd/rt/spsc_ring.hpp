@@ -1,6 +1,8 @@
 #pragma once
 // Bounded single-producer single-consumer ring of plain values: the RT thread's exchange with
-// the rest of the process (telemetry and events out of it, commands into it). Exactly one
+// the rest of the process (telemetry and events out of it, commands into it), and the loopback
+// CAN bus's queue per (sender, receiver) pair (drivers/loopback.cpp; header-only, std only, so
+// the drivers floor uses it without linking the rt library). Exactly one
 // thread calls try_push (the producer) and exactly one calls try_pop (the consumer); either may
 // be the RT thread. Both are wait-free (a bounded number of steps, never a retry loop), never
 // allocate, never lock, never throw: the storage is allocated once, at construction.
@@ -69,6 +71,21 @@ class SpscRing {
     tail_.store(tail + 1, std::memory_order_release);
     return true;
   }
+
+  // Consumer thread. The oldest value without taking it, or nullptr when empty; valid until
+  // pop_front() (the producer never writes a slot the consumer has not freed). The loopback
+  // bus peeks at the head of every sender's ring to merge them in send order.
+  const T* front() noexcept {
+    const std::size_t tail = tail_.load(std::memory_order_relaxed);
+    if (tail == head_cache_) {
+      head_cache_ = head_.load(std::memory_order_acquire);
+      if (tail == head_cache_) return nullptr;
+    }
+    return &slots_[tail & mask_];
+  }
+
+  // Consumer thread. Frees the value front() returned; only after a non-null front().
+  void pop_front() noexcept { tail_.store(tail_.load(std::memory_order_relaxed) + 1, std::memory_order_release); }
 
   // Any thread. Pushes refused because the ring was full, since construction [items].
   std::uint64_t overflows() const noexcept { return overflows_.load(std::memory_order_relaxed); }
