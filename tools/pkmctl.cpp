@@ -1,8 +1,6 @@
 // pkmctl: the command-line client of pkmd's control socket. One connection per invocation,
 // one JSON request per line (daemon/protocol.hpp); human-readable output by default, the raw
 // replies with --json, and a progress line while a motion runs (--wait).
-#include <poll.h>
-#include <sys/socket.h>
 #include <sys/un.h>
 #include <unistd.h>
 
@@ -24,6 +22,7 @@
 #include <system_error>
 #include <thread>
 
+#include "pkmd/daemon/line_client.hpp"
 #include "pkmd/daemon/protocol.hpp"
 
 namespace {
@@ -41,6 +40,7 @@ constexpr int kExitInterrupted = 130;
 
 constexpr const char* kDefaultSocket = "/run/pkmd/pkmd.sock";
 constexpr std::size_t kMaxReplyBytes = 16 * 1024 * 1024;  // a bogus peer cannot exhaust memory
+constexpr std::size_t kMaxSocketPath = sizeof(sockaddr_un::sun_path) - 1;  // [bytes]
 constexpr auto kPollInterval = std::chrono::milliseconds(100);
 
 volatile std::sig_atomic_t g_interrupted = 0;
@@ -51,22 +51,19 @@ struct CommError {
   std::string message;
 };
 
+// One connection to pkmd; the framing is daemon::LineClient's, the messages say what to check.
 class Connection {
  public:
   // Connects or throws CommError with a message that says what to check.
   explicit Connection(const std::string& path) {
-    sockaddr_un addr{};
-    addr.sun_family = AF_UNIX;
-    if (path.empty() || path.size() >= sizeof addr.sun_path)
-      throw CommError{"socket path '" + path + "' is empty or longer than " + std::to_string(sizeof addr.sun_path - 1) +
+    client_.set_max_line_bytes(kMaxReplyBytes);
+    client_.set_interrupt_flag(&g_interrupted);
+    const int e = client_.connect(path);
+    if (e == ENAMETOOLONG) {
+      throw CommError{"socket path '" + path + "' is empty or longer than " + std::to_string(kMaxSocketPath) +
                       " bytes"};
-    std::memcpy(addr.sun_path, path.data(), path.size());
-    fd_ = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
-    if (fd_ < 0) throw CommError{"socket(): " + std::generic_category().message(errno)};
-    if (::connect(fd_, reinterpret_cast<const sockaddr*>(&addr), sizeof addr) != 0) {
-      const int e = errno;
-      ::close(fd_);
-      fd_ = -1;
+    }
+    if (e != 0) {
       std::string m = "cannot connect to " + path + ": " + std::generic_category().message(e);
       if (e == ENOENT) {
         m += "\n  Is pkmd running (systemctl status pkmd)? Is the socket path right (--socket, $PKMD_SOCKET)?";
@@ -79,61 +76,28 @@ class Connection {
       throw CommError{m};
     }
   }
-  ~Connection() {
-    if (fd_ >= 0) ::close(fd_);
-  }
-  Connection(const Connection&) = delete;
-  Connection& operator=(const Connection&) = delete;
 
   // Sends one request, returns the reply line; throws CommError.
   std::string exchange(const json& request, int timeout_ms) {
-    const std::string line = request.dump() + "\n";
-    std::size_t off = 0;
-    while (off < line.size()) {
-      // MSG_NOSIGNAL: a server that refused us and closed must not kill us with SIGPIPE
-      // before we read its reason.
-      const ssize_t n = ::send(fd_, line.data() + off, line.size() - off, MSG_NOSIGNAL);
-      if (n < 0 && errno == EINTR) {
-        if (g_interrupted) throw CommError{"interrupted"};
-        continue;
-      }
-      if (n <= 0) break;  // EPIPE and co: read what the server said before closing
-      off += static_cast<std::size_t>(n);
+    // A failed send is not reported on its own: a server that refused us and closed has
+    // usually said why, and the read below returns that line.
+    if (client_.send_all(request.dump() + "\n") == EINTR) throw CommError{"interrupted"};
+    std::string line;
+    switch (client_.read_line(line, std::chrono::milliseconds(timeout_ms))) {
+      case LineClient::Read::line: return line;
+      case LineClient::Read::timeout:
+        throw CommError{"no reply from pkmd within " + std::to_string(timeout_ms / 1000.0) + " s"};
+      case LineClient::Read::closed: throw CommError{"pkmd closed the connection without a reply"};
+      case LineClient::Read::too_long: throw CommError{"reply longer than 16 MiB; not pkmd?"};
+      case LineClient::Read::interrupted: throw CommError{"interrupted"};
+      case LineClient::Read::error: break;
     }
-    return read_line(timeout_ms);
+    const int e = client_.last_errno();
+    throw CommError{"reading the reply: " + std::generic_category().message(e)};
   }
 
  private:
-  std::string read_line(int timeout_ms) {
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms);
-    for (;;) {
-      const auto nl = buf_.find('\n');
-      if (nl != std::string::npos) {
-        std::string line = buf_.substr(0, nl);
-        buf_.erase(0, nl + 1);
-        return line;
-      }
-      if (buf_.size() > kMaxReplyBytes) throw CommError{"reply longer than 16 MiB; not pkmd?"};
-      const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
-      if (left.count() <= 0) throw CommError{"no reply from pkmd within " + std::to_string(timeout_ms / 1000.0) + " s"};
-      pollfd p{fd_, POLLIN, 0};
-      const int r = ::poll(&p, 1, static_cast<int>(left.count()));
-      if (r < 0) {
-        if (errno == EINTR && !g_interrupted) continue;
-        throw CommError{errno == EINTR ? "interrupted" : "poll: " + std::generic_category().message(errno)};
-      }
-      if (r == 0) continue;
-      char tmp[8192];
-      const ssize_t n = ::recv(fd_, tmp, sizeof tmp, 0);
-      if (n < 0 && errno == EINTR) continue;
-      if (n < 0) throw CommError{"reading the reply: " + std::generic_category().message(errno)};
-      if (n == 0) throw CommError{"pkmd closed the connection without a reply"};
-      buf_.append(tmp, static_cast<std::size_t>(n));
-    }
-  }
-
-  int fd_ = -1;
-  std::string buf_;
+  LineClient client_;
 };
 
 struct Session {

@@ -1,12 +1,13 @@
 # Daemon floor: the supervisor side of pkmd. Libraries, each as small as its users need:
-#   pkmd::daemon_protocol  the control-socket wire format (nlohmann-json only: the fuzz target
-#                          and pkmctl link it without the model or the RT floor)
+#   pkmd::daemon_protocol  the control-socket wire format and its line client (nlohmann-json
+#                          only: the fuzz target and pkmctl link it without the model or the
+#                          RT floor)
 #   pkmd::daemon_server    the Unix-socket server that frames, authorises and answers requests
 # Further daemon libraries (supervisor, recorder, ...) join below.
 find_package(nlohmann_json 3 REQUIRED)
 set(PKMD_INCLUDE_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../../include)
 
-add_library(pkmd_daemon_protocol protocol.cpp)
+add_library(pkmd_daemon_protocol protocol.cpp line_client.cpp)
 add_library(pkmd::daemon_protocol ALIAS pkmd_daemon_protocol)
 target_include_directories(pkmd_daemon_protocol PUBLIC
   $<BUILD_INTERFACE:${PKMD_INCLUDE_DIR}> $<INSTALL_INTERFACE:include>)

@@ -1,7 +1,9 @@
-# Daemon floor tests: the protocol (pure), the control server (sockets in a temp dir, the
-# server on a thread of the test), pkmctl end to end (the binary against an in-process server).
+# Daemon floor tests: the protocol (pure), its line client (against a socket of the test), the
+# control server (sockets in a temp dir, the server on a thread of the test), pkmctl end to end
+# (the binary against an in-process server).
 find_package(nlohmann_json 3 REQUIRED)
 pkmd_add_test(daemon_protocol_tests SOURCES protocol_test.cpp LIBS pkmd::daemon_protocol LABELS unit daemon)
+pkmd_add_test(daemon_line_client_tests SOURCES line_client_test.cpp LIBS pkmd::daemon_server Threads::Threads LABELS unit daemon)
 pkmd_add_test(daemon_server_tests SOURCES control_server_test.cpp LIBS pkmd::daemon_server Threads::Threads LABELS unit daemon)
 pkmd_add_test(daemon_pkmctl_tests SOURCES pkmctl_test.cpp LIBS pkmd::daemon_server Threads::Threads LABELS unit daemon tools)
 target_compile_definitions(daemon_pkmctl_tests PRIVATE PKMCTL="$<TARGET_FILE:pkmctl>")

@@ -53,7 +53,7 @@ TEST(ControlServer, RequestAndReplyWithIdEcho) {
   TempDir dir;
   FakeDaemon d;
   ServerThread s(config_at(dir), d.handler());
-  LineClient c(dir.file("pkmd.sock"));
+  TimedClient c(dir.file("pkmd.sock"));
   ASSERT_TRUE(c.connected()) << std::strerror(c.connect_errno());
   const json r = c.request(R"({"cmd":"status","id":17})");
   EXPECT_EQ(r["ok"], true);
@@ -74,7 +74,7 @@ TEST(ControlServer, InvalidRequestsAreAnsweredWithoutTheHandler) {
   TempDir dir;
   FakeDaemon d;
   ServerThread s(config_at(dir), d.handler());
-  LineClient c(dir.file("pkmd.sock"));
+  TimedClient c(dir.file("pkmd.sock"));
   ASSERT_TRUE(c.connected());
   EXPECT_EQ(c.request("not json")["error"]["code"], "bad_request");
   EXPECT_EQ(c.request(R"({"cmd":"fly","id":3})")["error"]["code"], "unknown_command");
@@ -93,7 +93,7 @@ TEST(ControlServer, HandlerFailuresBecomeInternalErrors) {
   FakeDaemon d;
   EventLog log;
   ServerThread s(config_at(dir), d.handler(), log.sink());
-  LineClient c(dir.file("pkmd.sock"));
+  TimedClient c(dir.file("pkmd.sock"));
   ASSERT_TRUE(c.connected());
   const json thrown = c.request(R"({"cmd":"reload","id":1})");
   EXPECT_EQ(thrown["error"]["code"], "internal");
@@ -110,7 +110,7 @@ TEST(ControlServer, PartialLinesSplitOverSeveralWrites) {
   TempDir dir;
   FakeDaemon d;
   ServerThread s(config_at(dir), d.handler());
-  LineClient c(dir.file("pkmd.sock"));
+  TimedClient c(dir.file("pkmd.sock"));
   ASSERT_TRUE(c.connected());
   const std::string line = R"({"cmd":"status","id":"split"})";
   for (char ch : line) {
@@ -131,7 +131,7 @@ TEST(ControlServer, PipelinedRequestsAreAnsweredInOrder) {
   TempDir dir;
   FakeDaemon d;
   ServerThread s(config_at(dir), d.handler());
-  LineClient c(dir.file("pkmd.sock"));
+  TimedClient c(dir.file("pkmd.sock"));
   ASSERT_TRUE(c.connected());
   std::string batch;
   constexpr int kN = 500;
@@ -150,7 +150,7 @@ TEST(ControlServer, FinalLineWithoutNewlineIsAnsweredAtEof) {
   TempDir dir;
   FakeDaemon d;
   ServerThread s(config_at(dir), d.handler());
-  LineClient c(dir.file("pkmd.sock"));
+  TimedClient c(dir.file("pkmd.sock"));
   ASSERT_TRUE(c.connected());
   ASSERT_TRUE(c.send(R"({"cmd":"status","id":9})"));
   ASSERT_EQ(::shutdown(c.fd(), SHUT_WR), 0);
@@ -167,7 +167,7 @@ TEST(ControlServer, OversizedLineGetsLineTooLongAndIsClosed) {
   ServerThread s(config_at(dir), d.handler(), log.sink());
   {
     // No newline at all: refused once the buffered partial line passes the limit.
-    LineClient c(dir.file("pkmd.sock"));
+    TimedClient c(dir.file("pkmd.sock"));
     ASSERT_TRUE(c.connected());
     c.send(R"({"cmd":"status","id":")" + std::string(kMaxLineBytes + 100, 'a'));  // may fail once closed
     const auto line = c.read_line();
@@ -180,7 +180,7 @@ TEST(ControlServer, OversizedLineGetsLineTooLongAndIsClosed) {
   {
     // A complete line over the limit, arriving in one write with a valid request after it:
     // the valid one is never answered.
-    LineClient c(dir.file("pkmd.sock"));
+    TimedClient c(dir.file("pkmd.sock"));
     ASSERT_TRUE(c.connected());
     c.send(std::string(kMaxLineBytes + 1, ' ') + "\n{\"cmd\":\"status\"}\n");
     const auto line = c.read_line();
@@ -190,7 +190,7 @@ TEST(ControlServer, OversizedLineGetsLineTooLongAndIsClosed) {
   }
   {
     // Exactly at the limit is fine.
-    LineClient c(dir.file("pkmd.sock"));
+    TimedClient c(dir.file("pkmd.sock"));
     ASSERT_TRUE(c.connected());
     const std::string req = R"({"cmd":"status","id":1})";
     c.send(req + std::string(kMaxLineBytes - req.size(), ' ') + "\n");
@@ -208,7 +208,7 @@ TEST(ControlServer, SmallerConfiguredLineLimit) {
   ControlServerConfig cfg = config_at(dir);
   cfg.max_line_bytes = 64;
   ServerThread s(cfg, d.handler());
-  LineClient c(dir.file("pkmd.sock"));
+  TimedClient c(dir.file("pkmd.sock"));
   ASSERT_TRUE(c.connected());
   EXPECT_EQ(c.request(R"({"cmd":"status","id":")" + std::string(60, 'x') + "\"}")["error"]["code"], "line_too_long");
   EXPECT_TRUE(c.closed_by_server());
@@ -225,7 +225,7 @@ TEST(ControlServer, TwentyConcurrentClientsAllServed) {
   std::vector<std::thread> threads;
   for (int t = 0; t < kClients; ++t) {
     threads.emplace_back([&, t] {
-      LineClient c(dir.file("pkmd.sock"));
+      TimedClient c(dir.file("pkmd.sock"));
       if (!c.connected()) return;
       for (int i = 0; i < kRequests; ++i) {
         const int id = t * 1000 + i;
@@ -243,9 +243,9 @@ TEST(ControlServer, ClientsOverTheLimitAreToldBusyAndClosed) {
   FakeDaemon d;
   EventLog log;
   ServerThread s(config_at(dir), d.handler(), log.sink());  // 16 clients
-  std::vector<std::unique_ptr<LineClient>> clients;
+  std::vector<std::unique_ptr<TimedClient>> clients;
   for (int i = 0; i < 20; ++i) {
-    clients.push_back(std::make_unique<LineClient>(dir.file("pkmd.sock")));
+    clients.push_back(std::make_unique<TimedClient>(dir.file("pkmd.sock")));
     ASSERT_TRUE(clients.back()->connected());
     // One at a time, so that accept order is connect order.
     if (i < 16) {
@@ -267,7 +267,7 @@ TEST(ControlServer, ClientsOverTheLimitAreToldBusyAndClosed) {
   // A slot freed is a slot for the next client.
   clients[0].reset();
   ASSERT_TRUE(log.wait_for(ServerEventKind::closed, 1));  // turned-away ones were never clients
-  LineClient late(dir.file("pkmd.sock"));
+  TimedClient late(dir.file("pkmd.sock"));
   EXPECT_EQ(late.request(R"({"cmd":"status"})")["ok"], true);
 }
 
@@ -277,8 +277,8 @@ TEST(ControlServer, AClientThatNeverReadsDoesNotBlockOthersAndIsDropped) {
   d.padding = std::string(2000, 'p');  // ~2 KB per status reply
   EventLog log;
   ServerThread s(config_at(dir), d.handler(), log.sink());
-  LineClient hog(dir.file("pkmd.sock"));
-  LineClient other(dir.file("pkmd.sock"));
+  TimedClient hog(dir.file("pkmd.sock"));
+  TimedClient other(dir.file("pkmd.sock"));
   ASSERT_TRUE(hog.connected() && other.connected());
   ASSERT_EQ(::fcntl(hog.fd(), F_SETFL, O_NONBLOCK), 0);
   // 4000 requests, never reading: 8 MB of replies, far beyond the kernel buffer and the
@@ -373,7 +373,7 @@ TEST(ControlServer, HandlerSeesThePeer) {
   auto server = std::move(r).value();
   raw = server.get();
   EXPECT_EQ(server->current_peer(), nullptr);
-  LineClient c(server->path());
+  TimedClient c(server->path());
   ASSERT_TRUE(c.send("{\"cmd\":\"status\"}\n"));
   std::size_t answered = 0;
   for (int i = 0; i < 100 && answered == 0; ++i) answered += server->run_once(20);
@@ -472,14 +472,14 @@ TEST(ControlServer, StaleSocketIsReplacedLiveOneAndOtherFilesAreNot) {
   ASSERT_TRUE(std::filesystem::exists(path));
   {
     ServerThread s(config_at(dir), d.handler());
-    LineClient c(path);
+    TimedClient c(path);
     EXPECT_EQ(c.request(R"({"cmd":"status"})")["ok"], true);
     // A second server on the same path is refused while the first one listens.
     auto second = ControlServer::open(config_at(dir), d.handler());
     ASSERT_FALSE(second.ok());
     EXPECT_NE(second.error().find("another server is listening"), std::string::npos) << second.error();
     // ... and the first one still works and still owns the file.
-    LineClient c2(path);
+    TimedClient c2(path);
     EXPECT_EQ(c2.request(R"({"cmd":"status"})")["ok"], true);
   }
   {
@@ -514,7 +514,7 @@ TEST(ControlServer, CleanShutdownUnlinksOnlyItsOwnSocket) {
   const std::string path = dir.file("pkmd.sock");
   {
     ServerThread s(config_at(dir), d.handler());
-    LineClient c(path);
+    TimedClient c(path);
     ASSERT_TRUE(c.connected());
     EXPECT_EQ(c.request(R"({"cmd":"status"})")["ok"], true);
     s.stop();

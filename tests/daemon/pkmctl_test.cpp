@@ -256,7 +256,7 @@ TEST(Pkmctl, ServerRefusalsAreErrorReplies) {
   cfg.max_clients = 1;
   EventLog log;
   ServerThread s(cfg, [](const Request&) { return ok_reply(); }, log.sink());
-  LineClient holder(cfg.path);  // takes the only slot
+  TimedClient holder(cfg.path);  // takes the only slot
   ASSERT_TRUE(log.wait_for(ServerEventKind::accepted));
   const Proc p = pkmctl(dir, "--socket " + cfg.path + " status");
   EXPECT_EQ(p.status, 1);

@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "pkmd/daemon/control_server.hpp"
+#include "pkmd/daemon/line_client.hpp"
 
 namespace pkmd::daemon::test {
 
@@ -106,57 +107,27 @@ inline sockaddr_un address_of(const std::string& path) {
   return a;
 }
 
-// A blocking client with a receive timeout, so that a broken server fails a test rather than
-// hanging it.
-class LineClient {
+// pkmd's own line client (daemon/line_client.hpp) with a timeout on every wait, so that a
+// broken server fails a test rather than hanging it (sends too: SO_SNDTIMEO).
+class TimedClient {
  public:
-  explicit LineClient(const std::string& path, int timeout_ms = 5000) {
-    fd_ = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
-    if (fd_ < 0) return;
+  explicit TimedClient(const std::string& path, int timeout_ms = 5000) : timeout_(timeout_ms) {
+    connect_errno_ = c_.connect(path);
+    if (connect_errno_ != 0) return;
     timeval tv{timeout_ms / 1000, (timeout_ms % 1000) * 1000};
-    ::setsockopt(fd_, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
-    ::setsockopt(fd_, SOL_SOCKET, SO_SNDTIMEO, &tv, sizeof tv);
-    const sockaddr_un a = address_of(path);
-    if (::connect(fd_, reinterpret_cast<const sockaddr*>(&a), sizeof a) != 0) {
-      connect_errno_ = errno;
-      ::close(fd_);
-      fd_ = -1;
-    }
+    ::setsockopt(c_.fd(), SOL_SOCKET, SO_SNDTIMEO, &tv, sizeof tv);
   }
-  ~LineClient() {
-    if (fd_ >= 0) ::close(fd_);
-  }
-  LineClient(const LineClient&) = delete;
-  LineClient& operator=(const LineClient&) = delete;
 
-  bool connected() const { return fd_ >= 0; }
+  bool connected() const { return c_.connected(); }
   int connect_errno() const { return connect_errno_; }
-  int fd() const { return fd_; }
+  int fd() const { return c_.fd(); }
 
-  bool send(std::string_view s) {
-    while (!s.empty()) {
-      const ssize_t n = ::send(fd_, s.data(), s.size(), MSG_NOSIGNAL);
-      if (n < 0 && errno == EINTR) continue;
-      if (n <= 0) return false;
-      s.remove_prefix(static_cast<std::size_t>(n));
-    }
-    return true;
-  }
+  bool send(std::string_view s) { return c_.send_all(s) == 0; }
   // The next line without its '\n'; nullopt on EOF, reset or timeout.
   std::optional<std::string> read_line() {
-    for (;;) {
-      const auto nl = buf_.find('\n');
-      if (nl != std::string::npos) {
-        std::string line = buf_.substr(0, nl);
-        buf_.erase(0, nl + 1);
-        return line;
-      }
-      char tmp[4096];
-      const ssize_t n = ::recv(fd_, tmp, sizeof tmp, 0);
-      if (n < 0 && errno == EINTR) continue;
-      if (n <= 0) return std::nullopt;
-      buf_.append(tmp, static_cast<std::size_t>(n));
-    }
+    std::string line;
+    if (c_.read_line(line, timeout_) != LineClient::Read::line) return std::nullopt;
+    return line;
   }
   nlohmann::json request(std::string_view line) {
     if (!send(std::string(line) + "\n")) return nullptr;
@@ -165,20 +136,12 @@ class LineClient {
     return nlohmann::json::parse(*reply, nullptr, false);
   }
   // True when the server closed the connection (EOF or reset) with no further line.
-  bool closed_by_server() {
-    if (!buf_.empty()) return false;
-    char c;
-    for (;;) {
-      const ssize_t n = ::recv(fd_, &c, 1, 0);
-      if (n < 0 && errno == EINTR) continue;
-      return n == 0 || (n < 0 && (errno == ECONNRESET || errno == EPIPE));
-    }
-  }
+  bool closed_by_server() { return c_.buffered() == 0 && c_.closed_by_peer(timeout_) && c_.buffered() == 0; }
 
  private:
-  int fd_ = -1;
+  LineClient c_;
+  std::chrono::milliseconds timeout_;
   int connect_errno_ = 0;
-  std::string buf_;
 };
 
 }  // namespace pkmd::daemon::test

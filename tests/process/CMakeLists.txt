@@ -8,7 +8,7 @@ find_package(Threads REQUIRED)
 pkmd_add_test(pkmd_process_tests
   SOURCES motion_test.cpp reload_test.cpp shutdown_test.cpp requests_test.cpp socket_security_test.cpp
           fault_test.cpp
-  LIBS nlohmann_json::nlohmann_json Threads::Threads
+  LIBS pkmd::daemon_protocol nlohmann_json::nlohmann_json Threads::Threads
   LABELS unit process)
 target_compile_definitions(pkmd_process_tests PRIVATE
   PKMD_BIN="$<TARGET_FILE:pkmd>" PKMCTL_BIN="$<TARGET_FILE:pkmctl>" PKMD_CONFIG="${PROJECT_SOURCE_DIR}/config/palida.yaml")

@@ -35,6 +35,8 @@
 #include <thread>
 #include <vector>
 
+#include "pkmd/daemon/line_client.hpp"
+
 #ifndef PKMD_BIN
 #error "PKMD_BIN (the pkmd binary) must be defined by the build"
 #endif
@@ -115,80 +117,31 @@ class TempDir {
 
 // ---- a raw client --------------------------------------------------------------------------
 
+// pkmd's own line client (daemon/line_client.hpp) with the test's defaults: optional lines,
+// bool sends, a 10 s timeout on every wait.
 class RawClient {
  public:
   RawClient() = default;
   explicit RawClient(const std::string& path) { connect_to(path); }
-  ~RawClient() { close(); }
-  RawClient(RawClient&& o) noexcept : fd_(o.fd_), buf_(std::move(o.buf_)) { o.fd_ = -1; }
-  RawClient& operator=(RawClient&& o) noexcept {
-    if (this != &o) {
-      close();
-      fd_ = o.fd_;
-      buf_ = std::move(o.buf_);
-      o.fd_ = -1;
-    }
-    return *this;
-  }
-  RawClient(const RawClient&) = delete;
-  RawClient& operator=(const RawClient&) = delete;
 
   // errno of a failed connect, 0 on success.
-  int connect_to(const std::string& path) {
-    close();
-    fd_ = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
-    if (fd_ < 0) return errno;
-    sockaddr_un a{};
-    a.sun_family = AF_UNIX;
-    std::snprintf(a.sun_path, sizeof a.sun_path, "%s", path.c_str());
-    if (::connect(fd_, reinterpret_cast<const sockaddr*>(&a), sizeof a) != 0) {
-      const int e = errno;
-      close();
-      return e;
-    }
-    return 0;
-  }
-  bool connected() const { return fd_ >= 0; }
-  void close() {
-    if (fd_ >= 0) ::close(fd_);
-    fd_ = -1;
-  }
+  int connect_to(const std::string& path) { return c_.connect(path); }
+  bool connected() const { return c_.connected(); }
+  void close() { c_.close(); }
 
   // Sends everything (false if the peer went away first).
-  bool send_all(const std::string& data) {
-    std::size_t off = 0;
-    while (off < data.size()) {
-      const ssize_t n = ::send(fd_, data.data() + off, data.size() - off, MSG_NOSIGNAL);
-      if (n < 0 && errno == EINTR) continue;
-      if (n <= 0) return false;
-      off += static_cast<std::size_t>(n);
-    }
-    return true;
-  }
+  bool send_all(const std::string& data) { return c_.send_all(data) == 0; }
 
   // The next line (without '\n'), or nullopt on timeout or when the peer closed first.
   std::optional<std::string> read_line(std::chrono::milliseconds timeout = 10s) {
-    const auto end = Clock::now() + timeout;
-    for (;;) {
-      const auto nl = buf_.find('\n');
-      if (nl != std::string::npos) {
-        std::string line = buf_.substr(0, nl);
-        buf_.erase(0, nl + 1);
-        return line;
-      }
-      if (!fill(end)) return std::nullopt;
-    }
+    std::string line;
+    if (c_.read_line(line, timeout) != daemon::LineClient::Read::line) return std::nullopt;
+    return line;
   }
 
   // True when the peer closes the connection (EOF or reset) within `timeout`; data that
   // arrives first is kept for read_line.
-  bool closed_by_peer(std::chrono::milliseconds timeout = 10s) {
-    const auto end = Clock::now() + timeout;
-    while (Clock::now() < end) {
-      if (!fill(end)) return eof_;
-    }
-    return eof_;
-  }
+  bool closed_by_peer(std::chrono::milliseconds timeout = 10s) { return c_.closed_by_peer(timeout); }
 
   // One request line, one reply parsed (discarded JSON when the line is not JSON; null when
   // no line came).
@@ -200,28 +153,7 @@ class RawClient {
   }
 
  private:
-  // Reads what is there within `end`; false on timeout, EOF or error (eof_ set on EOF/reset).
-  bool fill(Clock::time_point end) {
-    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(end - Clock::now()).count();
-    if (left <= 0 || fd_ < 0) return false;
-    pollfd p{fd_, POLLIN, 0};
-    const int r = ::poll(&p, 1, static_cast<int>(left));
-    if (r < 0 && errno == EINTR) return true;
-    if (r <= 0) return false;
-    char tmp[65536];
-    const ssize_t n = ::recv(fd_, tmp, sizeof tmp, 0);
-    if (n < 0 && errno == EINTR) return true;
-    if (n <= 0) {
-      eof_ = true;
-      return false;
-    }
-    buf_.append(tmp, static_cast<std::size_t>(n));
-    return true;
-  }
-
-  int fd_ = -1;
-  std::string buf_;
-  bool eof_ = false;
+  daemon::LineClient c_;
 };
 
 // ---- pkmctl --------------------------------------------------------------------------------
