@@ -30,8 +30,8 @@ std::unique_ptr<LoopbackEndpoint> LoopbackBus::open() {
     Port& port = ports_[p];
     if (port.open.load(std::memory_order_acquire)) continue;
     if (port.rings.empty()) {
+      const std::size_t capacity = std::bit_ceil(std::max<std::size_t>(options_.queue_capacity, 2));
       for (std::size_t s = 0; s <= options_.max_endpoints; ++s) {
-        const std::size_t capacity = std::bit_ceil(std::max<std::size_t>(options_.queue_capacity, 2));
         port.rings.push_back(std::make_unique<rt::SpscRing<Entry>>(capacity));
       }
     } else {  // a reused port starts empty: frames for its previous owner are not its own

@@ -5,7 +5,9 @@
 #include <sys/un.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
+#include <climits>
 #include <cstring>
 #include <utility>
 
@@ -13,21 +15,21 @@ namespace pkmd::daemon {
 
 LineClient::LineClient(LineClient&& o) noexcept
     : fd_(std::exchange(o.fd_, -1)),
-      buf_(std::move(o.buf_)),
+      buf_(std::exchange(o.buf_, std::string())),
       max_line_(o.max_line_),
       interrupt_(o.interrupt_),
       errno_(o.errno_),
-      eof_(o.eof_) {}
+      eof_(std::exchange(o.eof_, false)) {}
 
 LineClient& LineClient::operator=(LineClient&& o) noexcept {
   if (this != &o) {
     close();
     fd_ = std::exchange(o.fd_, -1);
-    buf_ = std::move(o.buf_);
+    buf_ = std::exchange(o.buf_, std::string());
     max_line_ = o.max_line_;
     interrupt_ = o.interrupt_;
     errno_ = o.errno_;
-    eof_ = o.eof_;
+    eof_ = std::exchange(o.eof_, false);
   }
   return *this;
 }
@@ -70,16 +72,30 @@ int LineClient::send_all(std::string_view data) {
   return 0;
 }
 
+namespace {
+
+// now + timeout, saturating: milliseconds::max() must not wrap into the past.
+std::chrono::steady_clock::time_point deadline_after(std::chrono::milliseconds timeout) {
+  const auto now = std::chrono::steady_clock::now();
+  const auto room = std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::steady_clock::time_point::max() - now);
+  return timeout >= room ? std::chrono::steady_clock::time_point::max() : now + timeout;
+}
+
+bool past(std::chrono::steady_clock::time_point deadline) { return std::chrono::steady_clock::now() >= deadline; }
+
+}  // namespace
+
 LineClient::Fill LineClient::fill(std::chrono::steady_clock::time_point deadline) {
   if (fd_ < 0) return Fill::closed;
   if (eof_) return Fill::closed;
+  if (interrupted()) return Fill::interrupted;  // a Ctrl-C just before the wait still ends it
   for (;;) {
     // A deadline already past still looks once (poll with 0): "is it closed yet?" with no wait.
-    auto left =
+    const auto left_ms =
         std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now()).count();
-    if (left < 0) left = 0;
+    const int left = static_cast<int>(std::clamp<decltype(left_ms)>(left_ms, 0, INT_MAX));
     pollfd p{fd_, POLLIN, 0};
-    const int r = ::poll(&p, 1, static_cast<int>(left));
+    const int r = ::poll(&p, 1, left);
     if (r < 0) {
       if (errno == EINTR) {
         if (interrupted()) return Fill::interrupted;
@@ -96,6 +112,7 @@ LineClient::Fill LineClient::fill(std::chrono::steady_clock::time_point deadline
         if (interrupted()) return Fill::interrupted;
         continue;
       }
+      if (errno == EAGAIN || errno == EWOULDBLOCK) continue;  // a non-blocking fd: poll again
       if (errno == ECONNRESET) {
         eof_ = true;
         return Fill::closed;
@@ -113,17 +130,22 @@ LineClient::Fill LineClient::fill(std::chrono::steady_clock::time_point deadline
 }
 
 LineClient::Read LineClient::read_line(std::string& out, std::chrono::milliseconds timeout) {
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  const auto deadline = deadline_after(timeout);
+  std::size_t scanned = 0;  // bytes of buf_ known to hold no '\n': each byte is searched once
+  bool read_any = false;
   for (;;) {
-    const auto nl = buf_.find('\n');
+    const auto nl = buf_.find('\n', scanned);
     if (nl != std::string::npos) {
       out.assign(buf_, 0, nl);
       buf_.erase(0, nl + 1);
       return Read::line;
     }
+    scanned = buf_.size();
     if (buf_.size() > max_line_) return Read::too_long;
+    // Checked after each read as well: a peer that keeps sending never stretches the wait.
+    if (read_any && past(deadline)) return Read::timeout;
     switch (fill(deadline)) {
-      case Fill::data: break;
+      case Fill::data: read_any = true; break;
       case Fill::timeout: return Read::timeout;
       case Fill::closed: return Read::closed;
       case Fill::interrupted: return Read::interrupted;
@@ -133,10 +155,14 @@ LineClient::Read LineClient::read_line(std::string& out, std::chrono::millisecon
 }
 
 bool LineClient::closed_by_peer(std::chrono::milliseconds timeout) {
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  const auto deadline = deadline_after(timeout);
   for (;;) {
     switch (fill(deadline)) {
-      case Fill::data: continue;
+      case Fill::data:
+        // A peer that keeps sending is not closing: the deadline and the line limit bound
+        // both the wait and the buffer.
+        if (past(deadline) || buf_.size() > max_line_) return false;
+        continue;
       case Fill::closed: return true;
       case Fill::timeout:
       case Fill::interrupted:

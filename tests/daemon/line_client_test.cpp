@@ -123,12 +123,28 @@ TEST_F(LineClientTest, ClosedByPeerKeepsWhatArrivedFirst) {
   EXPECT_EQ(line, "last words");
 }
 
-TEST_F(LineClientTest, ALineLongerThanTheLimitIsRefusedNotBuffered) {
+TEST_F(LineClientTest, ALineLongerThanTheLimitIsTooLongAndStaysSo) {
   c_.set_max_line_bytes(16);
   peer_->write(std::string(40, 'x'));
   std::string line;
   EXPECT_EQ(c_.read_line(line, 5s), Read::too_long);
-  EXPECT_LE(c_.buffered(), 16U + 8192U);  // at most one receive past the limit
+  EXPECT_EQ(c_.read_line(line, 0ms), Read::too_long);  // the caller closes; nothing is dropped silently
+}
+
+// A peer that keeps sending without a '\n' (or without closing) cannot stretch a wait: the
+// deadline is checked after every receive, not only when the socket runs dry. Shown with a
+// wait of 0 ms on 64 KiB already queued: it takes one receive and returns, it does not drain
+// the socket (which, from a peer that never stops, would never end).
+TEST_F(LineClientTest, DataKeptComingDoesNotStretchTheWait) {
+  peer_->write(std::string(65536, 'x'));
+  std::string line;
+  EXPECT_EQ(c_.read_line(line, 0ms), Read::timeout);
+  EXPECT_GT(c_.buffered(), 0U);
+  EXPECT_LT(c_.buffered(), 65536U);
+  const std::size_t after_read = c_.buffered();
+  EXPECT_FALSE(c_.closed_by_peer(0ms));
+  EXPECT_LT(c_.buffered(), 65536U);
+  EXPECT_GT(c_.buffered(), after_read);  // it did look, and kept what came
 }
 
 TEST_F(LineClientTest, SendingToAClosedPeerIsEpipeNotSigpipe) {

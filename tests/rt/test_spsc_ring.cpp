@@ -117,8 +117,18 @@ TEST(SpscRing, TwoThreadStressMillionItems) {
   std::uint64_t sum = 0;
   std::uint64_t bad = 0;
   while (expected <= kItems) {
+    // Every other item through the peek (front() then pop_front(), the loopback bus's way):
+    // the slot must be whole while the producer refills the others.
     Item it{};
-    if (!r.try_pop(it)) {
+    if (expected % 2 == 0) {
+      const Item* head = r.front();
+      if (head == nullptr) {
+        std::this_thread::yield();
+        continue;
+      }
+      it = *head;
+      r.pop_front();
+    } else if (!r.try_pop(it)) {
       std::this_thread::yield();
       continue;
     }

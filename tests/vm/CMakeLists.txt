@@ -2,8 +2,8 @@
 # tests/vm/run-vm-test. It installs qemu and busybox-static if missing and downloads Debian's
 # linux-image-rt-amd64 into a cache outside the tree (${XDG_CACHE_HOME:-~/.cache}/pkmd-vm).
 # Fails with a clear message if qemu cannot be installed; PKMD_SKIP_VM=1 skips it (exit 77).
-# RUN_SERIAL: a software-emulated guest running a 2 kHz loop must not share the host's CPUs
-# with the rest of the suite.
+# RUN_SERIAL: a software-emulated guest running a 250 Hz control loop must not share the
+# host's CPUs with the rest of the suite.
 if(TARGET pkmd AND TARGET pkmctl AND TARGET pkm-plant)
   add_test(NAME vm_end_to_end
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/run-vm-test $<TARGET_FILE:pkmd> $<TARGET_FILE:pkmctl>

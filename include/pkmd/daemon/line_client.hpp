@@ -18,7 +18,7 @@ class LineClient {
     line,         // a whole line, without its '\n'
     timeout,      // no whole line within the time given
     closed,       // the peer closed (EOF or reset) before a whole line
-    too_long,     // more than max_line_bytes() without a '\n'
+    too_long,     // more than max_line_bytes() without a '\n' (they stay buffered: close)
     interrupted,  // a signal arrived and the interrupt flag was set
     error         // poll()/recv() failed: last_errno()
   };
@@ -31,7 +31,9 @@ class LineClient {
   LineClient& operator=(const LineClient&) = delete;
 
   // Connects to the socket at `path`: 0, or the errno of socket()/connect() (ENAMETOOLONG
-  // when the path does not fit sockaddr_un). Closes any previous connection first.
+  // when the path does not fit sockaddr_un). Closes any previous connection first. The one
+  // wait without a deadline: a Unix connect to a server whose backlog is full blocks until
+  // it accepts (pkmd's listen backlog is larger than its client limit).
   int connect(const std::string& path);
   bool connected() const noexcept { return fd_ >= 0; }
   void close() noexcept;
@@ -41,7 +43,8 @@ class LineClient {
   // so that is never a SIGPIPE). EINTR is retried unless the interrupt flag is set.
   int send_all(std::string_view data);
 
-  // The next line into `out`, waiting at most `timeout` in total.
+  // The next line into `out`, waiting at most `timeout` in total, however the peer trickles.
+  // (A line over the limit whose '\n' comes in the same receive is still returned whole.)
   Read read_line(std::string& out, std::chrono::milliseconds timeout);
 
   // Waits up to `timeout` for the peer to close (EOF or reset): true if it did (or had
