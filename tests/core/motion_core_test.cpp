@@ -160,6 +160,46 @@ TEST(MotionCore, MotionTimeAdvancesBySkippedSlots) {
   EXPECT_LT(late, plain + 200e-6) << "without skips " << plain * 1e6 << " um";
 }
 
+// Every other cycle's TPDOs late for the whole benchmark (a drive or a bus answering right at
+// the deadline): each missing position is extrapolated at the last measured rate, so the
+// controller tracks as if every position had come (77.5 um against 76.1 um; holding the last
+// position instead, half a millimetre behind at 1 m/s on every other cycle, faults the run).
+TEST(MotionCore, EveryOtherTpdoLateStillTracks) {
+  auto run = [](bool alternate) {
+    test::BusMachine m(config());
+    core::Command c;
+    c.kind = core::Command::Kind::mode;
+    c.mode = ControlMode::decoupled;
+    m.command(c);
+    EXPECT_TRUE(m.enable());
+    const Model model = make_model(m.cfg.base.machine);
+    auto motion = make_benchmark_motion(model, Pose(core::as_vec(m.tel().pose)), m.cfg.benchmark);
+    EXPECT_TRUE(motion) << motion.error();
+    c.kind = core::Command::Kind::motion;
+    c.trajectory = &*motion;
+    c.motion_id = 1;
+    m.command(c);
+    double worst = 0;
+    int late = 0;
+    for (int k = 0; k < 40000 && m.state() == MachineState::moving; ++k) {
+      if (alternate && k % 2 == 1) {
+        m.cycle_answered_late();
+        ++late;
+      } else {
+        m.cycle();
+      }
+      if (m.state() == MachineState::moving) worst = std::max(worst, core::as_vec(m.tel().error).cwiseAbs().maxCoeff());
+    }
+    EXPECT_EQ(m.state(), MachineState::holding) << to_string(m.tel().fault);
+    if (alternate) {
+      EXPECT_GT(late, 1000);
+    }
+    return worst;
+  };
+  const double plain = run(false), alternate = run(true);
+  EXPECT_LT(alternate, plain + 100e-6) << "every TPDO in time: " << plain * 1e6 << " um";
+}
+
 // The acceptance test of the bus layer: the same controller over CANopen tracks as it does
 // in the in-process simulation. Tolerance: RMS per drive within 5 % + 2 um of pkm-sim's.
 // (They differ in the start: the bus run enables from a braked machine and holds first.)
