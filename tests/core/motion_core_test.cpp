@@ -117,39 +117,51 @@ TEST(MotionCore, EnableIsBumplessWhenTheFirstCyclesAfterTheBrakeOpensAreLate) {
 // each skip also gets no TPDO in time (the drives answer after its deadline), so the position
 // is extrapolated over the 5 periods elapsed: at the last measured rate times the elapsed time,
 // not by one period's step (that would lag 4 periods behind: up to 2 mm).
+// The benchmark in mode decoupled over the bus, from enabling to holding; step(m, k) runs
+// the k-th cycle of the motion (a test's pattern of sleeps and late answers). Returns the
+// largest tracking error while moving [m].
+template <class Step>
+double benchmark_worst_error(test::BusMachine& m, Step step) {
+  core::Command c;
+  c.kind = core::Command::Kind::mode;
+  c.mode = ControlMode::decoupled;
+  m.command(c);
+  EXPECT_TRUE(m.enable());
+  const Model model = make_model(m.cfg.base.machine);
+  auto motion = make_benchmark_motion(model, Pose(core::as_vec(m.tel().pose)), m.cfg.benchmark);
+  EXPECT_TRUE(motion) << motion.error();
+  if (!motion) return 1.0;
+  c.kind = core::Command::Kind::motion;
+  c.trajectory = &*motion;
+  c.motion_id = 1;
+  m.command(c);
+  double worst = 0;
+  for (int k = 0; k < 40000 && m.state() == MachineState::moving; ++k) {
+    step(m, k);
+    if (m.state() == MachineState::moving) worst = std::max(worst, core::as_vec(m.tel().error).cwiseAbs().maxCoeff());
+  }
+  EXPECT_EQ(m.state(), MachineState::holding) << to_string(m.tel().fault);
+  EXPECT_EQ(m.core->take_retired(), &*motion);
+  return worst;
+}
+
 TEST(MotionCore, MotionTimeAdvancesBySkippedSlots) {
   auto run = [](bool skip, bool late_after_skip = false) {
     rig::RigOptions ro;
     ro.clock = rig::RigClock::kWall;
     test::BusMachine m(config(), ro);
-    core::Command c;
-    c.kind = core::Command::Kind::mode;
-    c.mode = ControlMode::decoupled;
-    m.command(c);
-    EXPECT_TRUE(m.enable());
-    const Model model = make_model(m.cfg.base.machine);
-    auto motion = make_benchmark_motion(model, Pose(core::as_vec(m.tel().pose)), m.cfg.benchmark);
-    EXPECT_TRUE(motion) << motion.error();
-    c.kind = core::Command::Kind::motion;
-    c.trajectory = &*motion;
-    c.motion_id = 1;
-    m.command(c);
-    double worst = 0;
     int skips = 0;
-    for (int k = 0; k < 40000 && m.state() == MachineState::moving; ++k) {
+    const double worst = benchmark_worst_error(m, [&](test::BusMachine& bm, int k) {
       if (skip && k % 100 == 99) {
-        m.master_asleep(4);  // the plant runs on
+        bm.master_asleep(4);  // the plant runs on
         ++skips;
         if (late_after_skip) {
-          m.cycle_answered_late();
-          continue;
+          bm.cycle_answered_late();
+          return;
         }
       }
-      m.cycle();
-      if (m.state() == MachineState::moving) worst = std::max(worst, core::as_vec(m.tel().error).cwiseAbs().maxCoeff());
-    }
-    EXPECT_EQ(m.state(), MachineState::holding) << to_string(m.tel().fault);
-    EXPECT_EQ(m.core->take_retired(), &*motion);
+      bm.cycle();
+    });
     if (skip) {
       EXPECT_GT(skips, 30);
     }
@@ -167,30 +179,15 @@ TEST(MotionCore, MotionTimeAdvancesBySkippedSlots) {
 TEST(MotionCore, EveryOtherTpdoLateStillTracks) {
   auto run = [](bool alternate) {
     test::BusMachine m(config());
-    core::Command c;
-    c.kind = core::Command::Kind::mode;
-    c.mode = ControlMode::decoupled;
-    m.command(c);
-    EXPECT_TRUE(m.enable());
-    const Model model = make_model(m.cfg.base.machine);
-    auto motion = make_benchmark_motion(model, Pose(core::as_vec(m.tel().pose)), m.cfg.benchmark);
-    EXPECT_TRUE(motion) << motion.error();
-    c.kind = core::Command::Kind::motion;
-    c.trajectory = &*motion;
-    c.motion_id = 1;
-    m.command(c);
-    double worst = 0;
     int late = 0;
-    for (int k = 0; k < 40000 && m.state() == MachineState::moving; ++k) {
+    const double worst = benchmark_worst_error(m, [&](test::BusMachine& bm, int k) {
       if (alternate && k % 2 == 1) {
-        m.cycle_answered_late();
+        bm.cycle_answered_late();
         ++late;
       } else {
-        m.cycle();
+        bm.cycle();
       }
-      if (m.state() == MachineState::moving) worst = std::max(worst, core::as_vec(m.tel().error).cwiseAbs().maxCoeff());
-    }
-    EXPECT_EQ(m.state(), MachineState::holding) << to_string(m.tel().fault);
+    });
     if (alternate) {
       EXPECT_GT(late, 1000);
     }
