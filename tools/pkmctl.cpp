@@ -297,6 +297,9 @@ int wait_for_motion(Session& s, const std::string& label, const json& accepted_r
       return kExitInterrupted;
     }
     std::this_thread::sleep_for(kPollInterval);
+    // A Ctrl-C in the pause: say what happens to the motion (above), rather than let the next
+    // request end with a bare "interrupted" (the line client gives up at once on the flag).
+    if (g_interrupted) continue;
     auto [reply, line] = s.call(to_json(Request{cmd::Status{}, nullptr}));
     const Reply r = read_reply(reply);
     if (!r.ok) return print_error("status", r);

@@ -1,7 +1,9 @@
 // pkmctl end to end: the real binary (popen) against a ControlServer with a fake daemon in
 // this process. Checks what it sends, what it prints and its exit codes.
+#include <fcntl.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <fstream>
 #include <numbers>
@@ -48,6 +50,7 @@ class FakeDaemon {
  public:
   std::optional<double> fault_at;  // the motion faults when t reaches this
   bool enabled = true;
+  double step_s = 0.5;  // motion time per status request [s]; 0: the motion never ends
 
   ControlServer::Handler handler() {
     return [this](const Request& r) { return answer(r); };
@@ -93,7 +96,7 @@ class FakeDaemon {
     StatusReport& s = status_;
     if (s.motion) {
       auto& m = *s.motion;
-      m.t += 0.5;
+      m.t += step_s;
       m.progress = m.t / m.duration;
       s.max_error_um = 10.0 * m.t;
       if (fault_at && m.t >= *fault_at) {
@@ -281,6 +284,50 @@ TEST(Pkmctl, RunBenchmarkWaitShowsProgressAndEnds) {
   const Proc q = rig.run("home --wait");
   ASSERT_EQ(q.status, 0) << q.err;
   EXPECT_TRUE(contains(q.out, "home  completed")) << q.out;
+}
+
+// Ctrl-C while --wait follows a motion stops the waiting, not the machine: exit 130 and a
+// message saying the motion goes on (and how to stop it); nothing is sent to stop it. SIGINT
+// is sent once pkmctl is polling (its third status request), so its handler is in place.
+TEST(Pkmctl, CtrlCDuringWaitStopsWaitingNotTheMotion) {
+  Rig rig;
+  rig.daemon.step_s = 0.0;
+  const std::string out_file = rig.dir.file("out.txt"), err_file = rig.dir.file("err.txt");
+  const pid_t pid = ::fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {  // only async-signal-safe calls here: the server thread runs in the parent
+    const int out = ::open(out_file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0600);
+    const int err = ::open(err_file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0600);
+    if (out < 0 || err < 0 || ::dup2(out, STDOUT_FILENO) < 0 || ::dup2(err, STDERR_FILENO) < 0) ::_exit(126);
+    ::execl(PKMCTL, PKMCTL, "--socket", rig.sock.c_str(), "run", "benchmark", "--wait", static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  auto statuses = [&] {
+    int n = 0;
+    for (const Request& r : rig.daemon.requests()) n += std::holds_alternative<cmd::Status>(r.command) ? 1 : 0;
+    return n;
+  };
+  for (int i = 0; i < 1000 && statuses() < 3; ++i) std::this_thread::sleep_for(10ms);
+  ASSERT_GE(statuses(), 3) << "pkmctl did not poll";
+  ASSERT_EQ(::kill(pid, SIGINT), 0);
+  int status = 0;
+  pid_t done = 0;
+  for (int i = 0; i < 1000 && done == 0; ++i) {
+    done = ::waitpid(pid, &status, WNOHANG);
+    if (done == 0) std::this_thread::sleep_for(10ms);
+  }
+  if (done == 0) {
+    ::kill(pid, SIGKILL);
+    ::waitpid(pid, &status, 0);
+  }
+  ASSERT_EQ(done, pid) << "pkmctl still waiting 10 s after SIGINT";
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 130);
+  std::ifstream e(err_file);
+  std::stringstream ss;
+  ss << e.rdbuf();
+  EXPECT_TRUE(contains(ss.str(), "stopped waiting; the motion goes on (pkmctl stop stops it)")) << ss.str();
+  for (const Request& r : rig.daemon.requests()) EXPECT_FALSE(std::holds_alternative<cmd::Stop>(r.command));
 }
 
 TEST(Pkmctl, WaitReportsAFaultAndExitsOne) {
