@@ -289,18 +289,25 @@ int wait_for_motion(Session& s, const std::string& label, const json& accepted_r
       std::fflush(stdout);
     }
   };
+  auto stopped_waiting = [&] {
+    if (tty && !raw) std::printf("\n");
+    std::fprintf(stderr, "pkmctl: stopped waiting; the motion goes on (pkmctl stop stops it)\n");
+    return kExitInterrupted;
+  };
   bool seen = false;
   for (;;) {
-    if (g_interrupted) {
-      if (tty && !raw) std::printf("\n");
-      std::fprintf(stderr, "pkmctl: stopped waiting; the motion goes on (pkmctl stop stops it)\n");
-      return kExitInterrupted;
-    }
+    if (g_interrupted) return stopped_waiting();
     std::this_thread::sleep_for(kPollInterval);
-    // A Ctrl-C in the pause: say what happens to the motion (above), rather than let the next
-    // request end with a bare "interrupted" (the line client gives up at once on the flag).
-    if (g_interrupted) continue;
-    auto [reply, line] = s.call(to_json(Request{cmd::Status{}, nullptr}));
+    // A Ctrl-C in the pause or in the request ends the request at once (the line client
+    // watches the flag); say what happens to the motion rather than a bare "interrupted".
+    std::pair<json, std::string> got;
+    try {
+      got = s.call(to_json(Request{cmd::Status{}, nullptr}));
+    } catch (const CommError&) {
+      if (g_interrupted) return stopped_waiting();
+      throw;
+    }
+    auto& [reply, line] = got;
     const Reply r = read_reply(reply);
     if (!r.ok) return print_error("status", r);
     const StatusReport st = status_from_json(reply);
