@@ -32,9 +32,9 @@
 #   counts of each TPDO1/RPDO1 within 2 of the SYNC count: a frame late past the next SYNC
 #   moves to the next cycle, none may be missing).
 # Phase 2 (SCENARIO_SIGKILL=1). A fresh pkm-plant and pkmd; enable; the benchmark; once the
-# motion is under way (the progress of `pkmctl run --wait` past t = SCENARIO_KILL_AFTER_S), SIGKILL pkmd. Every drive
-# must disable its output by itself: in pkm-plant's summary every drive is out of operation
-# enabled with a SYNC or RPDO watchdog trip; on the buses each drive's EMCY (0x8100 SYNC lost,
+# motion is under way (the progress of `pkmctl run --wait` past t = SCENARIO_KILL_AFTER_S),
+# SIGKILL pkmd. Every drive must disable its output by itself: in pkm-plant's summary every
+# drive is out of operation enabled with a SYNC or RPDO watchdog trip; on the buses each drive's EMCY (0x8100 SYNC lost,
 # 0x8250 RPDO lost) follows its bus's last SYNC by no more than its watchdog time
 # (SCENARIO_DRIVE_TIMEOUT_MS) plus SCENARIO_KILL_SLACK_MS.
 #
@@ -123,6 +123,15 @@ pkmd_start() { # $1: log file
   # shellcheck disable=SC2086 # extra options, split on spaces
   "$PKMD" "$@" ${PKMD_EXTRA_ARGS:-} >"$log" 2>&1 &
   PKMD_PID=$!
+}
+# candump of the buses into $WORK/candump-$1.log (-L: "(time) bus ID#DATA" a line), at
+# $DUMP_CHRT with a 4 MiB receive buffer; further candump options after the tag. DUMP_PID set.
+dump_start() { # $1: tag
+  dump_tag=$1
+  shift
+  # shellcheck disable=SC2086 # $DUMP_CHRT and the bus list split on purpose
+  $DUMP_CHRT "$CANDUMP" -L -r 4194304 "$@" $PKMD_BUSES >"$WORK/candump-$dump_tag.log" 2>"$WORK/candump-$dump_tag.err" &
+  DUMP_PID=$!
 }
 ctl() { "$PKMCTL" --socket "$SOCK" --timeout "$SCENARIO_CTL_TIMEOUT" "$@"; }
 ctl_json() { "$PKMCTL" --socket "$SOCK" --timeout "$SCENARIO_CTL_TIMEOUT" --json "$@"; }
@@ -518,10 +527,7 @@ say "buses: $PKMD_BUSES; config: $PKMD_CONFIG (control.rate_hz $RATE_HZ); mode: 
 if bring_up run; then
   # --- the benchmark circle, a capture of every bus ------------------------------------------
   if [ -n "$CANDUMP" ]; then
-    # -L: log format "(time) bus ID#DATA", one frame a line; -n: stop after that many frames.
-    # shellcheck disable=SC2086 # the bus list
-    $DUMP_CHRT "$CANDUMP" -L -r 4194304 -n "$SCENARIO_CAPTURE_FRAMES" $PKMD_BUSES >"$WORK/candump-run.log" 2>"$WORK/candump-run.err" &
-    DUMP_PID=$!
+    dump_start run -n "$SCENARIO_CAPTURE_FRAMES"  # -n: stop after that many frames
   fi
   t_run=$(now)
   ctl_json run benchmark --wait >"$WORK/run.json" 2>&1 &
@@ -622,9 +628,7 @@ if [ "$SCENARIO_SIGKILL" = 1 ] && [ -z "$PLANT_PID" ] && [ -z "$PKMD_PID" ]; the
   rm -f "$SOCK"
   if bring_up kill; then
     if [ -n "$CANDUMP" ]; then
-      # shellcheck disable=SC2086
-      $DUMP_CHRT "$CANDUMP" -L -r 4194304 $PKMD_BUSES >"$WORK/candump-kill.log" 2>"$WORK/candump-kill.err" &
-      DUMP_PID=$!
+      dump_start kill
     fi
     # One client follows the motion (pkmctl run --wait: a progress line per 10 %, "t=T/D s"):
     # a pkmctl started every 0.1 s to poll the status stalled the emulated guest enough to
