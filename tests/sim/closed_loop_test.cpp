@@ -4,7 +4,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdio>
+#include <numeric>
 
 #include <Eigen/Eigenvalues>
 
@@ -35,6 +37,21 @@ const SimResult& run(ControlMode mode) {
   auto it = cache.find(mode);
   if (it == cache.end()) it = cache.emplace(mode, run_benchmark(config().base.machine, options(mode))).first;
   return it->second;
+}
+
+// Spearman's rank correlation of two samples without ties.
+double spearman(const StrutVec& a, const StrutVec& b) {
+  auto ranks = [](const StrutVec& v) {
+    std::array<int, kNumStruts> idx{};
+    std::iota(idx.begin(), idx.end(), 0);
+    std::sort(idx.begin(), idx.end(), [&](int i, int j) { return v(i) < v(j); });
+    StrutVec r;
+    for (int k = 0; k < kNumStruts; ++k) r(idx[static_cast<std::size_t>(k)]) = k;
+    return r;
+  };
+  const StrutVec d = ranks(a) - ranks(b);
+  const double n = kNumStruts;
+  return 1.0 - 6.0 * d.squaredNorm() / (n * (n * n - 1.0));
 }
 
 }  // namespace
@@ -91,6 +108,72 @@ TEST(ClosedLoop, BlockedPlantRaisesFollowingError) {
   // At ~1 m/s strut speeds the 5 mm limit is crossed within about 10 ms.
   EXPECT_GT(r.fault_time, 1.2);
   EXPECT_LT(r.fault_time, 1.2 + 0.02);
+}
+
+// Why the paper's per-drive observation (decoupling helps most where diag M_q varies most,
+// its drives 1 and 3 vs 6) does not appear on this machine, as the README states, checked
+// against an oracle independent of the decoupled run. The benchmark is slow against the
+// loops, so the error is quasi-static: the PD supplies the model's force error Delta f. In
+// feedforward mode its stiffness is m_nom * kp on every drive, so e_ff = Delta f / (m_nom kp);
+// decoupled it is M_q kp, so e_dec = M_q^-1 Delta f / kp = m_nom M_q^-1 e_ff. That prediction,
+// from the feedforward run and the mass matrix alone, must match the decoupled run per drive.
+// The ratio per drive is then set by how e_ff projects onto the coupled modes of M_q (off-
+// diagonal terms up to 70 % of the diagonal), not by one diagonal entry's variation: the
+// rank correlation between the two is negative (the README's rho), and stays so as long as
+// this explanation is the README's. Were the drives weakly coupled, each would be stiffened
+// by its own diagonal entry; that prediction misses the decoupled run by a factor 2.
+TEST(ClosedLoop, DecoupledErrorIsTheFeedforwardErrorThroughTheCoupledInertia) {
+  SimOptions of = options(ControlMode::feedforward), od = options(ControlMode::decoupled);
+  of.record = od.record = true;
+  const SimResult ff = run_benchmark(config().base.machine, of);
+  const SimResult dec = run_benchmark(config().base.machine, od);
+  ASSERT_TRUE(ff.faults.empty() && dec.faults.empty());
+  ASSERT_EQ(ff.trace.size(), dec.trace.size());
+
+  const Model model = make_model(config().base.machine);
+  auto motion = make_benchmark_motion(model, model.machine.home_pose, config().benchmark, of.approach);
+  ASSERT_TRUE(motion);
+  const double m_nom = config().controller.gains.nominal_inertia;
+  StrutVec sum_pred = StrutVec::Zero(), sum_diag = StrutVec::Zero(), sum_dec = StrutVec::Zero(), sum_ff = StrutVec::Zero();
+  TrajectorySample s;
+  for (std::size_t i = 0; i < ff.trace.size(); ++i) {
+    ASSERT_EQ(ff.trace[i].t, dec.trace[i].t);
+    motion->sample(ff.trace[i].t, s);
+    IkData<double> ik;
+    inverse_kinematics(model, s.pose, ik);
+    Mat6 M;
+    mass_matrix(model, ik, M);
+    ActuatorSpace as;
+    ASSERT_EQ(as.compute(actuator_jacobian(ik), 1e-3), KinStatus::ok);
+    const Mat6 Mq = as.mass_matrix(M);
+    const StrutVec pred = m_nom * Mq.ldlt().solve(ff.trace[i].error);
+    // What weakly coupled drives would give: each drive stiffened by its own diag entry.
+    const StrutVec pred_diag = m_nom * ff.trace[i].error.cwiseQuotient(Mq.diagonal());
+    sum_pred += pred.cwiseAbs2();
+    sum_diag += pred_diag.cwiseAbs2();
+    sum_dec += dec.trace[i].error.cwiseAbs2();
+    sum_ff += ff.trace[i].error.cwiseAbs2();
+  }
+  const auto n = static_cast<double>(ff.trace.size());
+  const StrutVec rms_pred = (sum_pred / n).cwiseSqrt(), rms_diag = (sum_diag / n).cwiseSqrt();
+  const StrutVec rms_dec = (sum_dec / n).cwiseSqrt();
+  const StrutVec ratio = (sum_ff / n).cwiseSqrt().cwiseQuotient(rms_dec);
+  const StrutVec variation = ff.inertia_max.cwiseQuotient(ff.inertia_min).array() - 1.0;
+  for (int j = 0; j < kNumStruts; ++j) {
+    std::printf("drive %d: decoupled RMS %.1f um, predicted %.1f um (diagonal only: %.1f um); ff/dec %.2f; "
+                "diag M_q varies %.0f %%\n",
+                j + 1, rms_dec(j) * 1e6, rms_pred(j) * 1e6, rms_diag(j) * 1e6, ratio(j), variation(j) * 100);
+  }
+  // Measured: the coupled prediction within 3-9 % per drive; the diagonal-only one 37-59 %
+  // of the decoupled error (it stands for the weakly coupled drives the paper's argument
+  // assumes); rho = -0.83.
+  for (int j = 0; j < kNumStruts; ++j) {
+    EXPECT_NEAR(rms_pred(j), rms_dec(j), 0.15 * rms_dec(j)) << "drive " << j + 1;
+    EXPECT_LT(rms_diag(j), 0.7 * rms_dec(j)) << "drive " << j + 1;
+  }
+  const double rho = spearman(variation, ratio);
+  std::printf("rank correlation (variation, ff/dec) = %.2f\n", rho);
+  EXPECT_LT(rho, 0.0);
 }
 
 // The gains in the config are the design rule's, and m_nom obeys the rule: it is no larger
