@@ -39,6 +39,20 @@ const SimResult& run(ControlMode mode) {
   return it->second;
 }
 
+// M_q [kg] at the desired pose of `motion` at time t [s]; false where J_q is singular.
+bool actuator_mass_matrix(const Model& model, const Trajectory& motion, double t, Mat6& Mq) {
+  TrajectorySample s;
+  motion.sample(t, s);
+  IkData<double> ik;
+  inverse_kinematics(model, s.pose, ik);
+  Mat6 M;
+  mass_matrix(model, ik, M);
+  ActuatorSpace as;
+  if (as.compute(actuator_jacobian(ik), 1e-3) != KinStatus::ok) return false;
+  Mq = as.mass_matrix(M);
+  return true;
+}
+
 // Spearman's rank correlation of two samples without ties.
 double spearman(const StrutVec& a, const StrutVec& b) {
   auto ranks = [](const StrutVec& v) {
@@ -134,18 +148,12 @@ TEST(ClosedLoop, DecoupledErrorIsTheFeedforwardErrorThroughTheCoupledInertia) {
   auto motion = make_benchmark_motion(model, model.machine.home_pose, config().benchmark, of.approach);
   ASSERT_TRUE(motion);
   const double m_nom = config().controller.gains.nominal_inertia;
-  StrutVec sum_pred = StrutVec::Zero(), sum_diag = StrutVec::Zero(), sum_dec = StrutVec::Zero(), sum_ff = StrutVec::Zero();
-  TrajectorySample s;
+  StrutVec sum_pred = StrutVec::Zero(), sum_diag = StrutVec::Zero();
+  StrutVec sum_dec = StrutVec::Zero(), sum_ff = StrutVec::Zero();
   for (std::size_t i = 0; i < ff.trace.size(); ++i) {
     ASSERT_EQ(ff.trace[i].t, dec.trace[i].t);
-    motion->sample(ff.trace[i].t, s);
-    IkData<double> ik;
-    inverse_kinematics(model, s.pose, ik);
-    Mat6 M;
-    mass_matrix(model, ik, M);
-    ActuatorSpace as;
-    ASSERT_EQ(as.compute(actuator_jacobian(ik), 1e-3), KinStatus::ok);
-    const Mat6 Mq = as.mass_matrix(M);
+    Mat6 Mq;
+    ASSERT_TRUE(actuator_mass_matrix(model, *motion, ff.trace[i].t, Mq));
     const StrutVec pred = m_nom * Mq.ldlt().solve(ff.trace[i].error);
     // What weakly coupled drives would give: each drive stiffened by its own diag entry.
     const StrutVec pred_diag = m_nom * ff.trace[i].error.cwiseQuotient(Mq.diagonal());
@@ -194,16 +202,10 @@ TEST(ClosedLoop, ConfiguredGainsFollowTheStatedRule) {
   auto motion = make_benchmark_motion(model, model.machine.home_pose, config().benchmark);
   ASSERT_TRUE(motion);
   double lambda_min = 1e300, lambda_max = 0;
-  TrajectorySample s;
   for (double t = 0; t < motion->duration(); t += 0.01) {
-    motion->sample(t, s);
-    IkData<double> ik;
-    inverse_kinematics(model, s.pose, ik);
-    Mat6 M;
-    mass_matrix(model, ik, M);
-    ActuatorSpace as;
-    ASSERT_EQ(as.compute(actuator_jacobian(ik), 1e-3), KinStatus::ok);
-    const Vec6 ev = Eigen::SelfAdjointEigenSolver<Mat6>(as.mass_matrix(M)).eigenvalues();
+    Mat6 Mq;
+    ASSERT_TRUE(actuator_mass_matrix(model, *motion, t, Mq));
+    const Vec6 ev = Eigen::SelfAdjointEigenSolver<Mat6>(Mq).eigenvalues();
     lambda_min = std::min(lambda_min, ev(0));
     lambda_max = std::max(lambda_max, ev(5));
   }
