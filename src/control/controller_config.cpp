@@ -1,5 +1,9 @@
 #include "pkmd/control/controller_config.hpp"
 
+#include <cstdio>
+#include <string>
+#include <tuple>
+
 #include "pkmd/model/yaml_reader.hpp"
 
 namespace pkmd {
@@ -35,6 +39,21 @@ ControllerConfig parse_controller(yaml::MapReader& c, double drive_current_limit
     g.pid = gs.section("pid", [](yaml::MapReader& r) { return read_gains(r, true); });
     g.feedforward = gs.section("feedforward", [](yaml::MapReader& r) { return read_gains(r, false); });
     g.decoupled = gs.section("decoupled", [](yaml::MapReader& r) { return read_gains(r, false); });
+    // A mistyped gain moves the machine: refuse one whose loop is unstable at the inertia it
+    // is designed for (m_ctrl = m_eff; for pid and feedforward that is nominal_inertia).
+    for (const auto& [key, gains, integral] : {std::tuple{"pid", g.pid, true}, std::tuple{"feedforward", g.feedforward, false},
+                                               std::tuple{"decoupled", g.decoupled, false}}) {
+      if (const std::string why = instability(cfg.design, gains, 1.0); !why.empty()) {
+        const PidGains ok = design_gains(cfg.design, integral);
+        char hint[160];
+        if (integral)
+          std::snprintf(hint, sizeof hint, "; the design rule (controller.design) gives kp %.1f, ki %.1f, kd %.3f", ok.kp,
+                        ok.ki, ok.kd);
+        else
+          std::snprintf(hint, sizeof hint, "; the design rule (controller.design) gives kp %.1f, kd %.3f", ok.kp, ok.kd);
+        throw ConfigError(gs.file(), gs.line_of(key), gs.key_path(key), "these gains make the drive loop " + why + hint + " (pkm-sim --design)");
+      }
+    }
   });
   c.section("friction_estimate", [&](yaml::MapReader& f) {
     g.friction_coulomb = f.number("coulomb", "N", yaml::Range::non_negative());
@@ -50,6 +69,14 @@ ControllerConfig parse_controller(yaml::MapReader& c, double drive_current_limit
   });
   cfg.limits.current = drive_current_limit;
   return cfg;
+}
+
+bool reloadable_key(std::string_view key) {
+  for (std::string_view k : {"controller.gains", "controller.nominal_inertia", "controller.velocity_filter_hz",
+                             "controller.integral_limit", "controller.friction_estimate", "controller.design"}) {
+    if (key == k || (key.size() > k.size() && key.substr(0, k.size()) == k && key[k.size()] == '.')) return true;
+  }
+  return false;
 }
 
 }  // namespace pkmd

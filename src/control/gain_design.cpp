@@ -1,6 +1,7 @@
 #include "pkmd/control/gain_design.hpp"
 
 #include <cmath>
+#include <cstdio>
 #include <numbers>
 
 namespace pkmd {
@@ -66,6 +67,22 @@ LoopMargins loop_margins(const LoopDesign& d, const PidGains& g, double ratio) {
     prev_mag = mag;
   }
   return m;
+}
+
+std::string instability(const LoopDesign& d, const PidGains& g, double ratio) {
+  char b[160];
+  const double f_nyq = 0.5 / d.period;
+  if (std::abs(open_loop(d, g, ratio, 2 * kPi * 0.999 * f_nyq)) >= 1.0) {
+    std::snprintf(b, sizeof b, "unstable: the loop gain is still above 1 at the Nyquist frequency (%.0f Hz)", f_nyq);
+    return b;
+  }
+  const LoopMargins m = loop_margins(d, g, ratio);
+  if (m.crossover_hz > 0 && (m.phase_margin_deg <= 0 || m.gain_margin_db <= 0)) {
+    std::snprintf(b, sizeof b, "unstable: phase margin %.1f deg at the %.1f Hz crossover, gain margin %.1f dB",
+                  m.phase_margin_deg, m.crossover_hz, m.gain_margin_db);
+    return b;
+  }
+  return {};
 }
 
 }  // namespace pkmd

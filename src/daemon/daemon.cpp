@@ -4,6 +4,7 @@
 #include <sys/signalfd.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -37,6 +38,8 @@
 #include "pkmd/rt/spsc_ring.hpp"
 #include "pkmd/rt/timing_report.hpp"
 #include "pkmd/rt/timing_stats.hpp"
+#include "pkmd/model/yaml_diff.hpp"
+#include "pkmd/model/yaml_reader.hpp"
 #include "pkmd/system/system_config.hpp"
 
 namespace pkmd::daemon {
@@ -156,6 +159,7 @@ class Daemon {
   ControllerGains active_gains_{};   // what the RT side runs (after gains_applied)
   ControllerGains pending_gains_{};  // sent, waiting for standstill
   bool gains_pending_ = false;
+  YAML::Node running_doc_;           // the file as the daemon started with it (for reload)
 };
 
 int Daemon::open_buses() {
@@ -208,19 +212,42 @@ json Daemon::start_motion(std::unique_ptr<const Trajectory> t, const std::string
 
 json Daemon::do_reload(const std::string& why) {
   try {
-    SystemConfig fresh = load_system_config(opt_.config_path);
+    const std::string text = yaml::read_text_file(opt_.config_path);
+    const SystemConfig fresh = parse_system_config(text, opt_.config_path);
+    // Only the gains are applied; every other changed key is named, so that "reloaded" never
+    // hides a stroke limit or a bus that still runs with the value the daemon started with.
+    std::vector<std::string> not_applied;
+    for (std::string& k : yaml::changed_keys(running_doc_, yaml::parse_text(text, opt_.config_path)))
+      if (!reloadable_key(k)) not_applied.push_back(std::move(k));
     core::Command c;
     c.kind = core::Command::Kind::gains;
     c.gains = fresh.controller.gains;
     if (!send(c)) return error_reply(ErrorCode::internal, "command queue full");
-    rt_.cfg.controller = fresh.controller;
+    rt_.cfg.controller.gains = fresh.controller.gains;
+    rt_.cfg.controller.design = fresh.controller.design;
     pending_gains_ = fresh.controller.gains;
     gains_pending_ = true;
-    const bool moving = last_.state == MachineState::moving || last_.state == MachineState::stopping;
-    const std::string msg = "gains reloaded from " + opt_.config_path +
-                            (moving ? "; they take effect when the motion has ended (standstill)" : "; in effect");
-    log_->info("reload ({}): {}", why, msg);
-    return ok_reply({{"message", msg}});
+    const MachineState st = last_.state;
+    const char* when = st == MachineState::holding ? "in effect"
+                       : st == MachineState::moving || st == MachineState::stopping
+                           ? "they take effect when the motion has ended (standstill)"
+                           : "they take effect when the drives are next enabled";
+    std::string msg = "gains reloaded from " + opt_.config_path + "; " + when;
+    if (!not_applied.empty()) {
+      std::string keys;
+      for (const std::string& k : not_applied) keys += (keys.empty() ? "" : ", ") + k;
+      msg += "; changed but NOT applied (a reload applies controller gains only; restart pkmd for these";
+      msg += std::find(not_applied.begin(), not_applied.end(), "controller.mode") != not_applied.end()
+                 ? ", or `pkmctl mode` for the mode): "
+                 : "): ";
+      msg += keys;
+      log_->warn("reload ({}): {}", why, msg);
+    } else {
+      log_->info("reload ({}): {}", why, msg);
+    }
+    json reply{{"message", msg}};
+    if (!not_applied.empty()) reply["not_applied"] = not_applied;
+    return ok_reply(reply);
   } catch (const ConfigError& e) {
     log_->error("reload ({}) refused, nothing changed: {}", why, e.what());
     return error_reply(ErrorCode::config_error, std::string("nothing changed: ") + e.what());
@@ -482,7 +509,9 @@ int Daemon::run() {
   log_->flush_on(spdlog::level::warn);
 
   try {
-    rt_.cfg = load_system_config(opt_.config_path);
+    const std::string text = yaml::read_text_file(opt_.config_path);
+    rt_.cfg = parse_system_config(text, opt_.config_path);
+    running_doc_ = yaml::parse_text(text, opt_.config_path);
   } catch (const ConfigError& e) {
     log_->error("invalid config: {}", e.what());
     log_->flush();

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 
@@ -55,4 +56,67 @@ TEST(GainDesign, ExcessLoopGainErodesMargins) {
   EXPECT_GT(heavy.crossover_hz, 2.5 * nominal.crossover_hz);
   EXPECT_LT(heavy.phase_margin_deg, nominal.phase_margin_deg - 20.0);
   EXPECT_LT(heavy.gain_margin_db, nominal.gain_margin_db - 10.0);
+}
+
+namespace {
+// The loop of one drive stepped in the time domain, independently of the frequency sweep:
+// a mass m_eff = m_ctrl / ratio driven by the force of the previous cycle (synchronous
+// drives), held over the period (exact for a double integrator); the controller sees the
+// position sampled each cycle and differentiates it through the first-order filter.
+// Returns max |x| over the last 0.1 s after 1.5 s, from an initial offset of 1 mm.
+double simulated_residual(const LoopDesign& d, const PidGains& g, double ratio) {
+  const double T = d.period, m_ctrl = 1.0, m_eff = m_ctrl / ratio;
+  const double alpha = 1.0 - std::exp(-2.0 * std::numbers::pi * d.velocity_filter_hz * T);
+  double x = 1e-3, v = 0, x_prev = x, v_est = 0, integral = 0, force_pending = 0, residual = 0;
+  const int n = static_cast<int>(1.6 / T);
+  for (int k = 0; k < n; ++k) {
+    const double force = force_pending;  // commanded last cycle, active now
+    v_est += alpha * ((x - x_prev) / T - v_est);
+    x_prev = x;
+    const double e = -x;
+    integral += e * T;
+    force_pending = m_ctrl * (g.kp * e + g.ki * integral - g.kd * v_est);
+    const double a = force / m_eff;
+    x += v * T + 0.5 * a * T * T;
+    v += a * T;
+    if (k * T > 1.5) residual = std::max(residual, std::abs(x));
+    if (!std::isfinite(x) || std::abs(x) > 1.0) return 1.0;  // diverged
+  }
+  return residual;
+}
+}  // namespace
+
+// instability() says "stable" exactly where the time-domain loop settles: for PD and PID
+// gains of the design, from a heavy mode (ratio 0.1) to 30 times the loop gain. Ratios near
+// the stability limit (the 14 dB gain margin: 5x) are left out, where the sweep's
+// continuous-delay model and the sampled loop may differ by a little.
+TEST(GainDesign, InstabilityAgreesWithATimeDomainSimulationOfTheLoop) {
+  for (bool integral : {false, true}) {
+    LoopDesign d;
+    d.integral_ratio = 40;
+    const PidGains g = design_gains(d, integral);
+    for (double ratio : {0.1, 0.3, 1.0, 2.0, 3.0, 8.0, 15.0, 30.0}) {
+      const double residual = simulated_residual(d, g, ratio);
+      const bool settles = residual < 1e-6;  // 1 mm decayed below 1 um
+      const bool diverges = residual > 1e-3;
+      ASSERT_TRUE(settles || diverges) << "ratio " << ratio << ": residual " << residual;
+      EXPECT_EQ(instability(d, g, ratio).empty(), settles) << "integral " << integral << ", ratio " << ratio << ": "
+                                                           << instability(d, g, ratio);
+    }
+  }
+}
+
+TEST(GainDesign, InstabilitySaysWhy) {
+  LoopDesign d;
+  const PidGains g = design_gains(d, false);
+  EXPECT_EQ(instability(d, g, 1.0), "");
+  EXPECT_NE(instability(d, g, 8.0).find("unstable: phase margin"), std::string::npos) << instability(d, g, 8.0);
+  PidGains huge = g;
+  huge.kp *= 1e4;
+  EXPECT_NE(instability(d, huge, 1.0).find("Nyquist"), std::string::npos) << instability(d, huge, 1.0);
+  // Soft is not unstable: a loop far below the design (crossover under the sweep's 0.5 Hz).
+  PidGains soft = g;
+  soft.kp = 1.0;
+  soft.kd = 1.0;
+  EXPECT_EQ(instability(d, soft, 1.0), "");
 }

@@ -5,3 +5,6 @@ target_compile_definitions(config_test PRIVATE PKMD_SOURCE_DIR="${PROJECT_SOURCE
 # The reader is used directly by other floors' loaders, with yaml-cpp in their interface.
 pkmd_add_test(yaml_reader_test SOURCES yaml_reader_test.cpp LIBS pkmd::model yaml-cpp)
 target_compile_definitions(yaml_reader_test PRIVATE PKMD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+pkmd_add_test(yaml_diff_test SOURCES yaml_diff_test.cpp LIBS pkmd::model yaml-cpp)
+target_compile_definitions(yaml_diff_test PRIVATE PKMD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

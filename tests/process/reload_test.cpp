@@ -79,6 +79,7 @@ TEST_F(PkmdReload, GoodFileChangesGainsAtStandstill) {
   const CtlResult r = ctl("reload", 15);
   ASSERT_EQ(r.exit_code, 0) << r.describe() << "\n" << log_excerpt();
   EXPECT_NE(r.out.find("in effect"), std::string::npos) << r.describe();
+  EXPECT_EQ(r.out.find("NOT applied"), std::string::npos) << r.describe();
 
   const json after = wait_kp(kp);
   EXPECT_NEAR(decoupled_kp(after), kp, 1e-6 * kp) << after.dump() << "\n" << log_excerpt();
@@ -95,6 +96,39 @@ TEST_F(PkmdReload, GoodFileChangesGainsAtStandstill) {
   EXPECT_EQ(run.exit_code, 0) << run.describe() << "\n" << log_excerpt();
   const json s = status();
   EXPECT_EQ(s.value("last_motion", json::object()).value("outcome", ""), "completed") << s.dump();
+}
+
+// A reload applies the gains only. Any other key the file changed is named in the reply
+// (and its JSON "not_applied") and in a log warning, and keeps its start-up value: here the
+// mode and the following-error limit.
+TEST_F(PkmdReload, ChangedKeysOtherThanGainsAreNamedAndNotApplied) {
+  // Disabled: the new gains wait for the next enable, and the reply says so.
+  const double kp = 0.8 * kKp;
+  std::string text = with_decoupled_kp(config_text_, kp);
+  text = replace_once(text, "  mode: decoupled ", "  mode: pid       ");
+  text = replace_once(text, "    following_error: 0.005 ", "    following_error: 0.00001 ");
+  write_file(config_, text);
+  const CtlResult j = ctl("--json reload", 15);
+  ASSERT_EQ(j.exit_code, 0) << j.describe() << "\n" << log_excerpt();
+  const json reply = j.out_json();
+  EXPECT_EQ(reply.value("not_applied", json::array()), (json{"controller.mode", "controller.limits.following_error"}))
+      << j.describe();
+  const std::string msg = reply.value("message", "");
+  EXPECT_NE(msg.find("when the drives are next enabled"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("NOT applied"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("pkmctl mode"), std::string::npos) << msg;
+  const auto end = Clock::now() + 10s;
+  while (Clock::now() < end && pkmd_->log().find("[warning] reload") == std::string::npos) std::this_thread::sleep_for(20ms);
+  EXPECT_NE(pkmd_->log().find("controller.limits.following_error"), std::string::npos) << log_excerpt();
+
+  // Enabled: the gains are in effect, the mode and the limit are the start-up ones.
+  ASSERT_NO_FATAL_FAILURE(enable());
+  const json s = wait_kp(kp);
+  EXPECT_NEAR(decoupled_kp(s), kp, 1e-6 * kp) << s.dump();
+  EXPECT_EQ(s.value("mode", ""), "decoupled") << s.dump();
+  // The limit too: applied, 10 um would fault the benchmark (decoupled error up to ~80 um).
+  const CtlResult run = ctl("run benchmark --wait", 60);
+  EXPECT_EQ(run.exit_code, 0) << run.describe() << "\n" << log_excerpt();
 }
 
 TEST_F(PkmdReload, GoodFileDuringMotionWaitsForStandstill) {

@@ -1,6 +1,8 @@
 #pragma once
 // The `controller:` section of the config file: mode, gains (with the design rule they came
 // from, which a test re-checks), friction estimate and supervision limits.
+#include <string_view>
+
 #include "pkmd/control/gain_design.hpp"
 #include "pkmd/control/gains.hpp"
 
@@ -20,5 +22,11 @@ struct ControllerConfig {
 // Reads `controller:` (the reader of that mapping). The current limit of the supervision is
 // the drives' (machine.drives.current_limit), passed in. Throws ConfigError.
 ControllerConfig parse_controller(yaml::MapReader& section, double drive_current_limit, double rate_hz);
+
+// Whether a reload applies this dotted key of the file: the keys that make up
+// ControllerGains (gains, nominal_inertia, velocity_filter_hz, integral_limit,
+// friction_estimate) and controller.design, which only documents the gains. Any other
+// changed key takes a restart (controller.mode: `pkmctl mode` at standstill).
+bool reloadable_key(std::string_view dotted_key);
 
 }  // namespace pkmd

@@ -13,6 +13,7 @@
 // smallest (the loop gain, hence the crossover, is highest there and the delay eats the
 // margin), so m_nom is set to the smallest effective inertia of the workspace in use.
 #include <complex>
+#include <string>
 
 #include "pkmd/control/gains.hpp"
 
@@ -40,5 +41,10 @@ struct LoopMargins {
 
 // Margins by a dense frequency sweep (1 Hz .. Nyquist).
 LoopMargins loop_margins(const LoopDesign& d, const PidGains& g, double inertia_ratio);
+
+// Empty when the loop with gains g is stable at this inertia ratio: its gain falls below 1
+// before the Nyquist frequency, with positive phase and gain margins (a loop softer than
+// the sweep's 0.5 Hz passes: soft, not unstable). Otherwise why not, for an error message.
+std::string instability(const LoopDesign& d, const PidGains& g, double inertia_ratio);
 
 }  // namespace pkmd
