@@ -109,6 +109,13 @@ void EmulatedDrive::inject_fault(std::uint16_t emcy_code, std::uint8_t error_reg
   fault(emcy_code, error_register, now_ns);
 }
 
+void EmulatedDrive::set_safe_torque_off(bool active, std::int64_t now_ns) noexcept {
+  sto_ = active;
+  if (active && state_ != Cia402State::kFault && state_ != Cia402State::kFaultReactionActive &&
+      state_ != Cia402State::kNotReadyToSwitchOn)
+    set_state(Cia402State::kSwitchOnDisabled, now_ns);
+}
+
 void EmulatedDrive::send_status(std::int64_t now_ns) noexcept {
   if (nmt_ != NmtState::kOperational || !status_slot_.valid()) return;
   Frame f = canopen::make_frame(config_.can.status_tpdo.cob_id, {});
@@ -347,7 +354,12 @@ void EmulatedDrive::evaluate_controlword(std::int64_t now_ns) noexcept {
     send_emcy(canopen::emcy_code::kNoError, now_ns);
     return;
   }
-  set_state(canopen::device_transition(state_, cmd), now_ns);
+  const Cia402State next = canopen::device_transition(state_, cmd);
+  // Under safe torque off the drive cannot leave switch on disabled (no power stage).
+  if (sto_ && (next == Cia402State::kReadyToSwitchOn || next == Cia402State::kSwitchedOn ||
+               next == Cia402State::kOperationEnabled || next == Cia402State::kQuickStopActive))
+    return;
+  set_state(next, now_ns);
 }
 
 void EmulatedDrive::on_sdo(const Frame& f, std::int64_t now_ns) noexcept {

@@ -85,6 +85,7 @@ Faults (--fault KIND[:DRIVE][=VALUE]@T, T in seconds since the drives powered on
   silence           the drive sends nothing
   bus_off           the drive's bus goes bus-off (loopback buses only)
   block             the platform is clamped (a collision), no DRIVE
+  safe_torque_off   the drive's STO input: power stage off, switch on disabled, no fault, no EMCY
   clear[=KIND]      undo KIND (or every kind) on the drive(s)
   e.g. --fault drive_fault:3=0x2310@1.5 --fault silence:2@0.8 --fault clear:2=silence@1.2
 Buses: --bus overrides can.buses[i].spec in order (socketcan:IFNAME, loopback[:NAME]). Loopback

@@ -49,6 +49,19 @@ StrutVec counts_to_q(const EncoderCounts& c, double res) {
 }
 }  // namespace
 
+void Controller::set_mode(ControlMode m) noexcept {
+  if (m == mode_) return;
+  mode_ = m;
+  integral_.setZero();
+  if (m != ControlMode::pid) return;
+  const PidGains& g = gains_.pid;
+  if (!(g.ki > 0) || !(gains_.nominal_inertia > 0)) return;
+  const StrutVec pd = gains_.nominal_inertia * (g.kp * last_error_ + g.kd * last_e_dot_);
+  integral_ = ((last_force_ - pd) / (gains_.nominal_inertia * g.ki))
+                  .cwiseMax(-gains_.integral_limit)
+                  .cwiseMin(gains_.integral_limit);
+}
+
 ControllerStatus Controller::reset(const EncoderCounts& counts, const Pose& pose_guess) {
   const StrutVec q = counts_to_q(counts, model_.machine.drives.encoder_resolution);
   pose_ = pose_guess;
@@ -56,7 +69,12 @@ ControllerStatus Controller::reset(const EncoderCounts& counts, const Pose& pose
   q_prev_ = q;
   q_dot_.setZero();
   integral_.setZero();
+  last_error_.setZero();
+  last_e_dot_.setZero();
+  last_force_.setZero();
   if (fk.status != KinStatus::ok) {
+    // Not the diverged iterate: the next reset starts from the guess, not from nonsense.
+    pose_ = pose_guess;
     initialised_ = false;
     fault_ = ControllerStatus::fk_failed;
     return fault_;
@@ -109,15 +127,24 @@ ControllerStatus Controller::step(const EncoderCounts& counts, const TrajectoryS
   for (int j = 0; j < kNumStruts; ++j)
     if (std::abs(q_dot_(j)) > limits_.strut_velocity) return trip(ControllerStatus::velocity_limit, j, out);
 
+  // A non-finite desired motion would pass std::clamp as a NaN current (sent as 0 A, with
+  // the drive counted as saturated): a trajectory bug, stopped here.
+  if (!d.q.allFinite() || !d.q_dot.allFinite() || !d.pose.allFinite() || !d.twist.allFinite() || !d.accel.allFinite())
+    return trip(ControllerStatus::desired_invalid, -1, out);
   out.error = d.q - q;
   for (int j = 0; j < kNumStruts; ++j)
     if (!(std::abs(out.error(j)) <= limits_.following_error)) return trip(ControllerStatus::following_error, j, out);
   const StrutVec e_dot = d.q_dot - q_dot_;
 
-  // Measured pose (warm start: last cycle's), its M and M_q.
+  // Measured pose (warm start: last cycle's), its M and M_q. A failed solve keeps the last
+  // good pose: it is what the telemetry shows and where the next enable starts from.
+  const Pose last_pose = pose_;
   const FkResult fk = forward_kinematics(model_, q, pose_, ik_meas_);
   out.fk_iterations = fk.iterations;
-  if (fk.status != KinStatus::ok) return trip(ControllerStatus::fk_failed, -1, out);
+  if (fk.status != KinStatus::ok) {
+    pose_ = last_pose;
+    return trip(ControllerStatus::fk_failed, -1, out);
+  }
   out.pose = pose_;
   if (as_meas_.compute(actuator_jacobian(ik_meas_), m.min_jacobian_rcond) != KinStatus::ok)
     return trip(ControllerStatus::fk_failed, -1, out);
@@ -141,7 +168,11 @@ ControllerStatus Controller::step(const EncoderCounts& counts, const TrajectoryS
     f = out.feedforward + (mode_ == ControlMode::decoupled ? StrutVec(Mq * a_pd) : StrutVec(gains_.nominal_inertia * a_pd));
   }
 
+  if (!f.allFinite()) return trip(ControllerStatus::desired_invalid, -1, out);
   out.force = f;
+  last_error_ = out.error;
+  last_e_dot_ = e_dot;
+  last_force_ = f;
   out.saturated = 0;
   const double kF = m.drives.force_constant;
   for (int j = 0; j < kNumStruts; ++j) {

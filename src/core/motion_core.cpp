@@ -31,6 +31,7 @@ const char* to_string(FaultCause c) noexcept {
     case FaultCause::current_saturated: return "current saturated too long";
     case FaultCause::stroke_ahead: return "stroke end ahead closer than the braking distance";
     case FaultCause::overruns: return "RT loop overran too many cycles in a row";
+    case FaultCause::drive_dropped: return "drive left operation enabled without a fault (stopped at the drive)";
   }
   return "unknown";
 }
@@ -334,11 +335,14 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
     if (d.position_fresh) {
       counts_[j] = master_.position(j);
       fresh = static_cast<std::uint8_t>(fresh | (1u << j));
+      const bool had_sample = (positions_seen_ & (1u << j)) != 0;
       positions_seen_ = static_cast<std::uint8_t>(positions_seen_ | (1u << j));
-      // The wrapped difference: a 32-bit position counter may roll over.
+      // The wrapped difference: a 32-bit position counter may roll over. A drive's first
+      // sample has no previous one: its rate is unknown, taken as 0 (against the 0 the
+      // counts start from, one late TPDO would extrapolate to twice the absolute position).
       const auto step = static_cast<std::int32_t>(static_cast<std::uint32_t>(counts_[j]) -
                                                   static_cast<std::uint32_t>(last_counts_[j]));
-      last_rate_[j] = static_cast<double>(step) / elapsed;
+      last_rate_[j] = had_sample ? static_cast<double>(step) / elapsed : 0.0;
     } else {
       counts_[j] = static_cast<std::int32_t>(static_cast<std::uint32_t>(last_counts_[j]) +
                                              static_cast<std::uint32_t>(std::llround(last_rate_[j] * elapsed)));
@@ -361,6 +365,15 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
         trip(FaultCause::drive, static_cast<int>(j));
         break;
       }
+    // Once every drive was enabled, one that reports another state without a fault was
+    // stopped at the drive (safe torque off, a local disable or quick stop). The master would
+    // walk it straight back up, under torque: that is a restart nobody asked for.
+    if (state_ == MachineState::holding || state_ == MachineState::moving || state_ == MachineState::stopping)
+      for (std::size_t j = 0; j < master_.drive_count(); ++j)
+        if (master_.drive(j).state != canopen::Cia402State::kOperationEnabled) {
+          trip(FaultCause::drive_dropped, static_cast<int>(j));
+          break;
+        }
   }
 
   TrajectorySample d = hold_;

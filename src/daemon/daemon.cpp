@@ -105,6 +105,7 @@ std::string fault_code(const core::Telemetry& t) {
     case core::FaultCause::current_saturated: return "current_saturated";
     case core::FaultCause::stroke_ahead: return "stroke_ahead";
     case core::FaultCause::overruns: return "rt_overruns";
+    case core::FaultCause::drive_dropped: return "drive_dropped";
     default: return "none";
   }
 }

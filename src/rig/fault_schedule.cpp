@@ -8,8 +8,8 @@ namespace pkmd::rig {
 namespace {
 
 constexpr std::array<const char*, kFaultKindCount> kNames = {
-    "drive_fault", "stuck_encoder", "encoder_jump", "drop_tx", "delay_tx",
-    "corrupt_tx",  "silence",       "bus_off",      "block",   "clear"};
+    "drive_fault", "stuck_encoder", "encoder_jump", "drop_tx",         "delay_tx", "corrupt_tx",
+    "silence",     "bus_off",       "block",        "safe_torque_off", "clear"};
 
 std::string quoted(std::string_view s) {
   std::string q;
@@ -104,6 +104,7 @@ std::string check_fault(const FaultEntry& e) {
     case FaultKind::stuck_encoder:
     case FaultKind::silence:
     case FaultKind::bus_off:
+    case FaultKind::safe_torque_off:
       if (e.value != 0) return kind + ": takes no value";
       break;
     case FaultKind::clear:
@@ -111,7 +112,7 @@ std::string check_fault(const FaultEntry& e) {
         if (e.value < 0 || e.value >= static_cast<std::int64_t>(kFaultKindCount) ||
             e.value == static_cast<std::int64_t>(FaultKind::clear))
           return "clear: value must be a kind to undo (stuck_encoder, encoder_jump, drop_tx, delay_tx, corrupt_tx, "
-                 "silence, bus_off, block) or omitted for all of them";
+                 "silence, bus_off, block, safe_torque_off) or omitted for all of them";
         if (e.value == static_cast<std::int64_t>(FaultKind::drive_fault))
           return "clear: a drive fault is latched in the drive until the master's fault reset; it cannot be cleared "
                  "by the rig";

@@ -123,6 +123,9 @@ bool PlantRig::apply_to_drive(const FaultEntry& e, std::size_t j, std::int64_t n
       buses_[j]->set_bus_off(true);
       return true;
     case FaultKind::block: return true;  // not per drive
+    case FaultKind::safe_torque_off:
+      d.set_safe_torque_off(true, now_ns);
+      return true;
     case FaultKind::clear: {
       const bool all = e.value < 0;
       auto is = [&](FaultKind k) { return all || e.value == static_cast<std::int64_t>(k); };
@@ -137,6 +140,7 @@ bool PlantRig::apply_to_drive(const FaultEntry& e, std::size_t j, std::int64_t n
       if (is(FaultKind::corrupt_tx)) s.tx.corrupt_every = 0;
       if (is(FaultKind::silence)) s.silent = false;
       if (is(FaultKind::bus_off) && buses_[j] && buses_[j]->bus_off()) buses_[j]->set_bus_off(false);
+      if (is(FaultKind::safe_torque_off)) d.set_safe_torque_off(false, now_ns);
       break;
     }
   }

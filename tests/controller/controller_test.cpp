@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <limits>
+
 #include "alloc_counter.hpp"
 #include "pkmd/control/gain_design.hpp"
 #include "pkmd/plant/plant.hpp"
@@ -173,6 +175,54 @@ TEST_F(Fixture, ALateCycleIsNotMistakenForAFastStrut) {
   EncoderCounts far = home;
   far[1] += 3000;
   EXPECT_NE(ctrl.step(far, rest, out, 2.0), ControllerStatus::encoder_jump);
+}
+
+// A mode change at rest is bumpless. Before, decoupled -> pid dropped every current from
+// the gravity-holding 0.52 A to 0 in one cycle (the integrator was zeroed and pid has no
+// feedforward) and the platform sagged 390 um; pid -> pid did the same to a settled PID.
+TEST_F(Fixture, ModeChangeAtRestKeepsTheForce) {
+  ControllerOutput out;
+  for (int i = 0; i < 10; ++i) ASSERT_EQ(ctrl.step(home, rest, out), ControllerStatus::ok);
+  const StrutVec holding = out.current;
+  ASSERT_GT(holding.cwiseAbs().minCoeff(), 0.3);  // gravity, from the feedforward
+  for (ControlMode m : {ControlMode::pid, ControlMode::pid, ControlMode::feedforward, ControlMode::pid,
+                        ControlMode::decoupled}) {
+    ctrl.set_mode(m);
+    ASSERT_EQ(ctrl.step(home, rest, out), ControllerStatus::ok);
+    // The PD terms and quantisation differ by a few mA; the load stays carried.
+    EXPECT_LT((out.current - holding).cwiseAbs().maxCoeff(), 0.01) << to_string(m) << "\n" << out.current.transpose();
+    for (int i = 0; i < 200; ++i) ASSERT_EQ(ctrl.step(home, rest, out), ControllerStatus::ok);
+    EXPECT_LT((out.current - holding).cwiseAbs().maxCoeff(), 0.01) << to_string(m) << " settled";
+  }
+}
+
+// Inconsistent counts at enable (one drive off by 30 %) fail forward kinematics. The pose
+// left behind is the guess, not the diverged iterate: the next reset with good counts from
+// measured_pose() succeeds (before, it kept failing until the daemon was restarted).
+TEST_F(Fixture, AFailedResetLeavesTheGuessNotTheDivergedPose) {
+  EncoderCounts bad = home;
+  bad[2] = static_cast<std::int32_t>(1.3 * bad[2]);
+  const Pose guess = ctrl.measured_pose();
+  EXPECT_EQ(ctrl.reset(bad, guess), ControllerStatus::fk_failed);
+  EXPECT_EQ(ctrl.measured_pose(), guess);
+  EXPECT_EQ(ctrl.reset(home, ctrl.measured_pose()), ControllerStatus::ok);
+  EXPECT_LT((ctrl.measured_pose() - model().machine.home_pose).norm(), 1e-5);
+}
+
+// A non-finite desired motion (a trajectory bug) is a fault with zero currents, not a NaN
+// current that the drive link would send as 0 A while the controller reports ok.
+TEST_F(Fixture, ANonFiniteDesiredMotionIsAFault) {
+  for (int what = 0; what < 3; ++what) {
+    ASSERT_EQ(ctrl.reset(home, model().machine.home_pose), ControllerStatus::ok);
+    TrajectorySample d = rest;
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    if (what == 0) d.accel(2) = nan;
+    if (what == 1) d.twist(4) = std::numeric_limits<double>::infinity();
+    if (what == 2) d.q_dot(1) = nan;
+    ControllerOutput out;
+    EXPECT_EQ(ctrl.step(home, d, out), ControllerStatus::desired_invalid) << what;
+    EXPECT_TRUE(out.current.isZero()) << what;
+  }
 }
 
 TEST(Controller, RefusesToRunBeforeReset) {

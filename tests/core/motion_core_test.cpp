@@ -7,6 +7,8 @@
 #include "alloc_counter.hpp"
 #include "bus_machine.hpp"
 #include "pkmd/sim/closed_loop.hpp"
+#include "pkmd/canopen/pdo.hpp"
+#include "pkmd/canopen/objects.hpp"
 
 using namespace pkmd;
 using core::MachineState;
@@ -265,6 +267,51 @@ TEST(MotionCore, DriveFaultDisablesAtOnceAndLatchesUntilEnable) {
   c.kind = core::Command::Kind::enable;
   m.command(c);
   EXPECT_TRUE(m.run_until([&] { return m.state() == MachineState::holding; }, 4000));
+}
+
+// A drive that leaves operation enabled without a fault while holding (here a controlword
+// "disable voltage" from elsewhere on the bus: another master, a service tool) is a fault at
+// once. Before, the master walked it back up within 3 cycles and it carried the load again
+// with no fault and no event.
+TEST(MotionCore, ADriveThatLeavesOperationEnabledIsAFaultNotWalkedBackUp) {
+  test::BusMachine m(config());
+  ASSERT_TRUE(m.enable());
+  m.cycles(200);
+  drivers::EmulatedDrive& d = m.rig->drive(2);
+  const auto& rpdo = d.config().can.control_rpdo;
+  canopen::Frame f = canopen::make_frame(rpdo.cob_id, {});
+  f.len = rpdo.length_bytes();
+  canopen::write_slot(f, canopen::find_slot(rpdo, canopen::object::kControlword, 0), 0x0000);
+  d.on_frame(f, m.now);
+  ASSERT_EQ(d.state(), canopen::Cia402State::kSwitchOnDisabled);
+  ASSERT_TRUE(m.run_until([&] { return m.state() == MachineState::faulted; }, 3));
+  EXPECT_EQ(m.core->telemetry().fault, core::FaultCause::drive_dropped);
+  EXPECT_EQ(m.core->telemetry().fault_drive, 2);
+  EXPECT_EQ(m.core->telemetry().stop, core::StopCategory::immediate);
+  for (int k = 0; k < 200; ++k) m.cycle();
+  EXPECT_EQ(m.state(), MachineState::faulted);
+  for (std::size_t j = 0; j < 6; ++j) EXPECT_FALSE(m.rig->drive(j).output_enabled()) << j;
+  core::Command c;
+  c.kind = core::Command::Kind::enable;
+  m.command(c);
+  EXPECT_TRUE(m.run_until([&] { return m.state() == MachineState::holding; }, 4000));
+}
+
+// Enable sent while the master is still starting up: the first TPDOs arrive while enabling.
+// A drive's first sample has no rate; were it taken against the zero the counts start from,
+// one late TPDO right after it would extrapolate to twice the absolute position (q 0.92 m ->
+// 1.84 m), an encoder jump at enable. Now the enable goes through.
+TEST(MotionCore, ALateTpdoRightAfterTheFirstSampleIsHeldNotExtrapolatedFromZero) {
+  test::BusMachine m(config());
+  core::Command c;
+  c.kind = core::Command::Kind::enable;
+  m.command(c);
+  ASSERT_TRUE(m.run_until([&] { return m.tel().fresh_mask == 0x3f; }, 4000));
+  const StrutVec q_first = core::as_vec(m.tel().q);
+  m.cycle_answered_late();
+  EXPECT_NE(m.state(), MachineState::faulted) << to_string(m.tel().fault) << " " << to_string(m.tel().controller_status);
+  EXPECT_LT((core::as_vec(m.tel().q) - q_first).cwiseAbs().maxCoeff(), 1e-4);
+  EXPECT_TRUE(m.run_until([&] { return m.state() == MachineState::holding; }, 4000)) << to_string(m.tel().fault);
 }
 
 TEST(MotionCore, MotionRefusedUnlessHolding) {

@@ -320,6 +320,32 @@ TEST(EmulatedDrive, InjectedFaultAndReset) {
   EXPECT_EQ(b.drive->last_emcy_code(), canopen::emcy_code::kNoError);
 }
 
+// Safe torque off: power stage off, switch on disabled, no fault and no EMCY; the drive
+// refuses to be walked up until the input is released, then follows the controlword again.
+TEST(EmulatedDrive, SafeTorqueOffHoldsSwitchOnDisabledWithoutAFault) {
+  Bench b;
+  b.bring_up();
+  b.drive->set_safe_torque_off(true, b.now);
+  std::vector<Frame> out = b.step();
+  EXPECT_EQ(b.drive->state(), Cia402State::kSwitchOnDisabled);
+  EXPECT_FALSE(b.hw.enabled);
+  for (const Frame& f : out) EXPECT_NE(f.id, canopen::emcy_id(1)) << "no EMCY";
+  EXPECT_EQ(b.drive->statusword() & canopen::statusword::kFault, 0);
+  for (std::uint16_t cw : {std::uint16_t{0x06}, std::uint16_t{0x07}, std::uint16_t{0x0F}}) {
+    b.controlword(cw);
+    b.step();
+    EXPECT_EQ(b.drive->state(), Cia402State::kSwitchOnDisabled) << cw;
+  }
+  b.drive->set_safe_torque_off(false, b.now);
+  for (std::uint16_t cw : {std::uint16_t{0x06}, std::uint16_t{0x07}, std::uint16_t{0x0F}}) {
+    b.controlword(cw);
+    b.send(canopen::encode_sync());
+    b.current_ma(0);
+    b.step();
+  }
+  EXPECT_EQ(b.drive->state(), Cia402State::kOperationEnabled);
+}
+
 TEST(EmulatedDrive, StuckEncoderAndTxFaults) {
   Bench b;
   b.bring_up();

@@ -251,6 +251,23 @@ TEST_F(FaultMatrix, DriveFaultWithEmcyIsAnImmediateStop) {
   expect_latched_then_recovers();  // enable sends the fault reset
 }
 
+// A drive stopped at the drive: its safe-torque-off input (or a local stop) takes it to
+// switch on disabled with no fault and no EMCY. Before, the master walked it straight back
+// to operation enabled under the running motion: an automatic restart. Now it is a fault at
+// once, naming the drive; enable works again once the input is released.
+TEST_F(FaultMatrix, DriveStoppedAtTheDriveIsAnImmediateStopNotARestart) {
+  start(with({"safe_torque_off:2@1.0", "clear:2=safe_torque_off@1.3"}));
+  const Watch w = run();
+  EXPECT_EQ(w.cause, FaultCause::drive_dropped);
+  EXPECT_EQ(w.drive, 2);
+  EXPECT_EQ(w.stop, StopCategory::immediate);
+  EXPECT_LE(w.fault_cycle, 2);
+  EXPECT_LE(w.torque_off_cycle, w.fault_cycle + 2);
+  EXPECT_EQ(m->tel().fault_emcy, 0) << "no EMCY: only the statusword told";
+  EXPECT_NE(m->rig->drive(2).state(), canopen::Cia402State::kOperationEnabled);
+  expect_latched_then_recovers();  // the input is released at 1.3 s, within the enable timeout
+}
+
 // A drive's heartbeat lost: while moving its TPDOs stop with it and trip first (above); at
 // rest (disabled) the consumer times out after 60 ms and the next enable fails on that drive.
 TEST_F(FaultMatrix, HeartbeatLostAtRestRefusesTheEnable) {

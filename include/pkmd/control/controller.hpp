@@ -31,7 +31,8 @@ enum class ControllerStatus {
   encoder_jump,       // measured length moved more in one cycle than physically possible
   encoder_invalid,    // non-finite measurement
   fk_failed,          // forward kinematics did not converge or the pose is singular
-  desired_invalid     // the desired pose is unreachable or singular (a trajectory bug)
+  desired_invalid     // the desired pose is unreachable or singular, or the desired motion is
+                      // not finite (a trajectory bug)
 };
 
 const char* to_string(ControllerStatus s);
@@ -73,7 +74,11 @@ class Controller {
   // Swapped in whole between cycles (the daemon only does so at standstill).
   void set_gains(const ControllerGains& g) noexcept { gains_ = g; update_filter(); }
   void set_limits(const ControllerLimits& l) noexcept { limits_ = l; }
-  void set_mode(ControlMode m) noexcept { mode_ = m; integral_.setZero(); }
+  // Bumpless: the first cycle in the new mode commands the force of the last one in the old
+  // (into pid: the integrator is preloaded with it, within integral_limit; out of pid the
+  // feedforward takes over the load, so the step is the model's error). The same mode again
+  // changes nothing.
+  void set_mode(ControlMode m) noexcept;
 
   ControlMode mode() const { return mode_; }
   const ControllerGains& gains() const { return gains_; }
@@ -101,6 +106,8 @@ class Controller {
   StrutVec q_dot_ = StrutVec::Zero();
   StrutVec integral_ = StrutVec::Zero();
   Pose pose_ = Pose::Zero();
+  // The last ok step's PD inputs and force, for a bumpless mode change.
+  StrutVec last_error_ = StrutVec::Zero(), last_e_dot_ = StrutVec::Zero(), last_force_ = StrutVec::Zero();
 
   // Preallocated workspaces.
   IkData<double> ik_meas_, ik_des_;

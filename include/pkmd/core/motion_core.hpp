@@ -45,7 +45,9 @@ enum class FaultCause : std::uint8_t {
   bus,               // a bus went bus-off, or the master failed (bus index in fault_bus)
   current_saturated, // current saturated longer than allowed
   stroke_ahead,      // the path reaches a stroke end sooner than a controlled stop can brake
-  overruns           // the RT loop overran (or missed) too many cycles in a row
+  overruns,          // the RT loop overran (or missed) too many cycles in a row
+  drive_dropped      // a drive left operation enabled without reporting a fault (disabled or
+                     // quick-stopped at the drive: safe torque off, a local stop): see drive index
 };
 const char* to_string(FaultCause c) noexcept;
 

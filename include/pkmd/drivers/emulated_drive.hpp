@@ -115,6 +115,11 @@ class EmulatedDrive {
   // A drive fault: fault reaction -> fault, output off, EMCY(code, error register).
   void inject_fault(std::uint16_t emcy_code, std::uint8_t error_register = 0x01, std::int64_t now_ns = 0) noexcept;
   void set_encoder_stuck(bool stuck) noexcept { encoder_stuck_ = stuck; }
+  // Safe torque off (the drive's STO input, or a stop at the drive's own panel): the power
+  // stage goes off and the drive stays in switch on disabled whatever the controlword asks,
+  // with no fault and no EMCY, until released. What a master sees is only the statusword.
+  void set_safe_torque_off(bool active, std::int64_t now_ns) noexcept;
+  bool safe_torque_off() const noexcept { return sto_; }
   void set_tx_faults(const TxFaults& f) noexcept { tx_faults_ = f; }
 
   // --- observers ---
@@ -179,6 +184,7 @@ class EmulatedDrive {
   double active_current_ = 0.0;   // [A]
   std::int32_t latched_ = 0;      // [counts]
   bool encoder_stuck_ = false;
+  bool sto_ = false;
   std::uint8_t error_register_ = 0;
   std::uint16_t last_emcy_ = 0;
   std::uint16_t last_status_sent_ = 0xFFFF;

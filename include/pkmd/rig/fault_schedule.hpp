@@ -48,9 +48,10 @@ enum class FaultKind : std::uint8_t {
   silence,
   bus_off,
   block,
+  safe_torque_off,
   clear,
 };
-inline constexpr std::size_t kFaultKindCount = 10;
+inline constexpr std::size_t kFaultKindCount = 11;
 inline constexpr int kAllDrives = -1;
 inline constexpr int kMaxDrive = 5;
 
