@@ -68,7 +68,9 @@ BudgetReport compute_budget(const BusLayout& layout, double rate_hz) {
 }
 
 std::string format_budget(const BudgetReport& r) {
-  std::string s = "bus budget at " + fixed(r.rate_hz, 0) + " Hz (worst case, cyclic frames):\n";
+  char hz[32];
+  std::snprintf(hz, sizeof hz, "%g", r.rate_hz);  // 2000, or 2000.5 as configured
+  std::string s = "bus budget at " + std::string(hz) + " Hz (worst case, cyclic frames):\n";
   for (const BusBudget& b : r.buses) {
     s += "  " + b.name + ": " + std::to_string(b.frames_per_cycle) + " frames, " + bits_text(b.bits_per_cycle) +
          " bit times per cycle, load " + fixed(100.0 * b.load, 1) + " % (limit " + fixed(100.0 * b.load_limit, 0) +

@@ -63,7 +63,7 @@ std::string describe(const Violation& v, double t, const Pose& p) {
                         t, p(0), p(1), p(2), p(3), p(4), p(5), to_string(v.fault));
   if (n < 0) return "motion refused";
   std::string s(buf);
-  if (v.strut >= 0) s += ", strut " + std::to_string(v.strut);
+  if (v.strut >= 0) s += ", strut " + std::to_string(v.strut + 1);  // 1..6, as drives are named
   if (v.unit != nullptr) {
     std::snprintf(buf, sizeof buf, ": %.6g %s, limit %.6g %s", v.value, v.unit, v.limit, v.unit);
     s += buf;

@@ -157,6 +157,8 @@ void MotionCore::trip(FaultCause c, int drive, ControllerStatus cs, int bus) noe
   e.drive = static_cast<std::int8_t>(drive);
   e.bus = static_cast<std::int8_t>(bus);
   e.stop = cat;
+  e.emcy = tel_.fault_emcy;
+  e.heartbeat_lost = tel_.fault_heartbeat;
   emit(e);
   if (cat == StopCategory::controlled && (state_ == MachineState::moving || state_ == MachineState::stopping)) {
     // Category 1: brake on the path first (the stop's time scaling), disable at rest.

@@ -499,6 +499,12 @@ Result<std::unique_ptr<ControlServer>, std::string> ControlServer::open(ControlS
 
   auto do_bind = [&] { return ::bind(fd.get(), reinterpret_cast<const sockaddr*>(&addr), sizeof addr); };
   if (do_bind() != 0) {
+    if (errno == ENOENT || errno == EACCES) {
+      const int err = errno;
+      // The usual first-run mistake: /run/pkmd is made by systemd (RuntimeDirectory=pkmd).
+      return sys_error("bind", cfg.path, err) + " (the socket's directory must exist and be writable: under " +
+             "systemd RuntimeDirectory= makes it; otherwise choose one with --socket PATH)";
+    }
     if (errno != EADDRINUSE) return sys_error("bind", cfg.path, errno);
     struct stat st {};
     if (::lstat(cfg.path.c_str(), &st) != 0) return sys_error("bind", cfg.path, EADDRINUSE);

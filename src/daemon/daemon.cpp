@@ -110,10 +110,19 @@ std::string fault_code(const core::Telemetry& t) {
   }
 }
 
-std::string fault_message(const core::Telemetry& t) {
+// Drives are named 1..6 as on the machine, with their node and bus: what the person at the
+// cabinet looks for. (Fault injection, plant.faults / pkm-plant --fault, counts them 0..5.)
+std::string fault_message(const core::Telemetry& t, const canopen::BusLayout& layout) {
   std::string m = t.fault == core::FaultCause::controller ? to_string(t.controller_status) : core::to_string(t.fault);
-  if (t.fault_drive >= 0) m += " (drive " + std::to_string(t.fault_drive + 1) + ")";
-  if (t.fault_bus >= 0) m += " (bus " + std::to_string(t.fault_bus) + ")";
+  const auto bus_name = [&](std::size_t b) { return b < layout.buses.size() ? layout.buses[b].name : std::to_string(b); };
+  if (t.fault_drive >= 0) {
+    const auto j = static_cast<std::size_t>(t.fault_drive);
+    m += " (drive " + std::to_string(t.fault_drive + 1);
+    if (j < layout.drives.size())
+      m += ": node " + std::to_string(layout.drives[j].node_id) + " on " + bus_name(layout.drives[j].bus);
+    m += ")";
+  }
+  if (t.fault_bus >= 0) m += " (bus " + bus_name(static_cast<std::size_t>(t.fault_bus)) + ")";
   if (t.fault_emcy != 0) {
     char code[32];
     std::snprintf(code, sizeof code, ": EMCY 0x%04X", static_cast<unsigned>(t.fault_emcy));
@@ -180,7 +189,7 @@ StatusReport Daemon::status() const {
   s.standstill = last_.state != MachineState::moving && last_.state != MachineState::stopping;
   // Also while a fault's controlled stop is still braking (state "stopping").
   if (last_.fault != core::FaultCause::none)
-    s.fault = FaultInfo{fault_code(last_), fault_message(last_), core::to_string(last_.stop)};
+    s.fault = FaultInfo{fault_code(last_), fault_message(last_, rt_.cfg.can), core::to_string(last_.stop)};
   if (motions_.current) {
     MotionProgress m = *motions_.current;
     m.t = last_.motion_t;
@@ -196,7 +205,10 @@ StatusReport Daemon::status() const {
 
 json Daemon::start_motion(std::unique_ptr<const Trajectory> t, const std::string& name) {
   const MotionCheckResult chk = check_motion(rt_.model, *t, motion_limits_for(rt_.model));
-  if (!chk.ok()) return error_reply(ErrorCode::refused, name + " refused: " + chk.message);
+  if (!chk.ok()) {
+    log_->warn("motion '{}' refused: {}", name, chk.message);
+    return error_reply(ErrorCode::refused, name + " refused: " + chk.message);
+  }
   core::Command c;
   c.kind = core::Command::Kind::motion;
   c.trajectory = t.get();
@@ -260,7 +272,7 @@ json Daemon::handle(const Request& r) {
   const bool enabled = st == MachineState::holding;
   auto need_enabled = [&]() -> std::optional<json> {
     if (st == MachineState::faulted)
-      return error_reply(ErrorCode::faulted, "faulted: " + fault_message(last_) + "; enable after the cause is gone");
+      return error_reply(ErrorCode::faulted, "faulted: " + fault_message(last_, rt_.cfg.can) + "; enable after the cause is gone");
     if (st == MachineState::moving || st == MachineState::stopping || motions_.current)
       return error_reply(ErrorCode::busy, "a motion is running");
     if (!enabled) return error_reply(ErrorCode::not_enabled, std::string("drives not enabled (state ") + wire_state(st) + ")");
@@ -281,13 +293,17 @@ json Daemon::handle(const Request& r) {
         } else if constexpr (std::is_same_v<T, cmd::Enable>) {
           if (st == MachineState::holding) return ok_reply({{"message", "already enabled"}});
           if (!send(command(core::Command::Kind::enable))) return error_reply(ErrorCode::internal, "command queue full");
+          log_->info("request: enable{}", st == MachineState::faulted ? " (resets the latched fault)" : "");
           return ok_reply({{"message", "enabling"}});
         } else if constexpr (std::is_same_v<T, cmd::Disable>) {
+          if (st == MachineState::disabled) return ok_reply({{"message", "already disabled"}});
           send(command(core::Command::Kind::disable));
+          log_->info("request: disable (state {})", wire_state(st));
           return ok_reply({{"message", "disabling"}});
         } else if constexpr (std::is_same_v<T, cmd::Stop>) {
           if (st != MachineState::moving) return ok_reply({{"message", "no motion to stop"}});
           send(command(core::Command::Kind::stop));
+          log_->info("request: stop (controlled, on the path)");
           return ok_reply({{"message", "stopping on the path"}});
         } else if constexpr (std::is_same_v<T, cmd::Stats>) {
           json j = rt::make_timing_report(rt_.stats->snapshotFromNonRT());
@@ -302,6 +318,7 @@ json Daemon::handle(const Request& r) {
           core::Command k = command(core::Command::Kind::mode);
           k.mode = c.mode;
           send(k);
+          log_->info("request: mode {} (was {})", mode_name(c.mode), mode_name(last_.mode));
           return ok_reply({{"message", std::string("mode ") + mode_name(c.mode)}});
         } else if constexpr (std::is_same_v<T, cmd::Record>) {
           if (c.action == cmd::Record::Action::stop) {
@@ -372,7 +389,8 @@ json Daemon::handle(const Request& r) {
 void Daemon::on_event(const core::Event& e) {
   switch (e.kind) {
     case core::Event::Kind::state:
-      log_->info("state: {}", core::to_string(e.state));
+      // The status reply calls holding "enabled": the log names both.
+      log_->info("state: {}{}", core::to_string(e.state), e.state == MachineState::holding ? " (enabled)" : "");
       if (e.state == MachineState::holding) notify_status("enabled");
       break;
     case core::Event::Kind::fault: {
@@ -381,13 +399,13 @@ void Daemon::on_event(const core::Event& e) {
       t.controller_status = e.controller_status;
       t.fault_drive = e.drive;
       t.fault_bus = e.bus;
-      t.fault_emcy = last_.fault_emcy;  // the event carries no code; the telemetry of its cycle, popped first, does
-      t.fault_heartbeat = last_.fault_heartbeat;
+      t.fault_emcy = e.emcy;
+      t.fault_heartbeat = e.heartbeat_lost;
       if (e.stop == core::StopCategory::controlled)
         log_->error("FAULT: {}; controlled stop on the path, then drives disabled; latched until enable",
-                    fault_message(t));
+                    fault_message(t, rt_.cfg.can));
       else
-        log_->error("FAULT: {}; drives disabled at once; latched until enable", fault_message(t));
+        log_->error("FAULT: {}; drives disabled at once; latched until enable", fault_message(t, rt_.cfg.can));
       if (motions_.current)
         motions_.last = MotionOutcome{motions_.current->id, motions_.current->name, "faulted", last_motion_t_,
                                       motions_.current->duration, motions_.max_error_um};
@@ -414,7 +432,7 @@ void Daemon::on_event(const core::Event& e) {
       log_->info("new gains in effect (decoupled kp {:.1f}, kd {:.3f})", active_gains_.decoupled.kp,
                  active_gains_.decoupled.kd);
       break;
-    case core::Event::Kind::mode_changed: log_->info("mode changed"); break;
+    case core::Event::Kind::mode_changed: log_->info("mode changed (in effect from cycle {})", e.cycle); break;
     case core::Event::Kind::bus_state: {
       const std::string name = e.bus >= 0 && static_cast<std::size_t>(e.bus) < rt_.cfg.can.buses.size()
                                    ? rt_.cfg.can.buses[static_cast<std::size_t>(e.bus)].name

@@ -289,6 +289,10 @@ MapReader::Entry& MapReader::require(std::string_view key, const std::string& ex
     if (e->value.IsNull()) fail_at(e->key_line, key_path(key), "has no value; expected " + expected);
     return *e;
   }
+  fail_missing(key, expected);
+}
+
+void MapReader::fail_missing(std::string_view key, const std::string& expected) const {
   std::string message = "missing; expected " + expected;
   for (const Entry& e : entries_) {
     const bool unclaimed = !e.read && std::find(known_.begin(), known_.end(), e.name) == known_.end();
@@ -449,7 +453,7 @@ void MapReader::read_vec3_list(std::string_view key, std::size_t n, std::string_
 
 MapReader MapReader::map(std::string_view key) {
   const Entry* e = lookup(key);
-  if (!e) fail_at(line_, key_path(key), "missing; expected a section (indented 'key: value' lines)");
+  if (!e) fail_missing(key, "a section (indented 'key: value' lines)");
   return MapReader(e->value, file_, key_path(key), e->key_line);
 }
 

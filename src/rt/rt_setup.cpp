@@ -309,7 +309,7 @@ std::string RtSetupReport::summary() const {
   } else {
     std::snprintf(line, sizeof line,
                   "real-time set-up: %zu of %zu steps failed: running WITHOUT real-time guarantees "
-                  "(require real time to refuse instead)\n",
+                  "(with pkmd --require-rt it refuses to start instead)\n",
                   failed, total);
   }
   out += line;

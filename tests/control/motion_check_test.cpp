@@ -90,7 +90,7 @@ TEST(MotionCheck, RefusesAnOutOfStrokeTargetAtTheFirstViolation) {
   EXPECT_LE(q_before.maxCoeff(), r.limit);
   EXPECT_LT((r.pose - test::pose_at(*m, r.time)).norm(), 1e-15);
   EXPECT_CONTAINS(r.message, "strut longer than its stroke limit");
-  EXPECT_CONTAINS(r.message, "strut " + std::to_string(r.strut));
+  EXPECT_CONTAINS(r.message, "strut " + std::to_string(r.strut + 1));  // named 1..6 like the drives
   EXPECT_CONTAINS(r.message, "limit 1.14 m");
   EXPECT_CONTAINS(r.message, "motion refused at t = ");
   // The margin alone refuses too: 5 mm inside the hard limit is not 10 mm.

@@ -69,6 +69,18 @@ TEST(ConfigYamlReader, MisspeltOptionalKeyIsCaughtByFinish) {
   EXPECT_TRUE(contains(e, "'gains' takes: kp, kd")) << e.what();
 }
 
+// A misspelt section is named like a misspelt value: the missing key, and the unread one
+// that looks like it, with its line (before, a section had no hint).
+TEST(ConfigYamlReader, MisspeltSectionIsNamedWithItsLine) {
+  const ConfigError e = error_of("machine: {}\ncontroll:\n  mode: pid\n", [](MapReader& r) {
+    (void)r.optional_map("machine");
+    (void)r.map("controller");
+  });
+  EXPECT_EQ(e.key(), "controller");
+  EXPECT_TRUE(contains(e, "expected a section")) << e.what();
+  EXPECT_TRUE(contains(e, "'controll' on line 2 a misspelling?")) << e.what();
+}
+
 TEST(ConfigYamlReader, IntegersDecimalAndHex) {
   const YAML::Node doc = parse_text("node_id: 5\ncob_id: 0x181\nbad: 2.0\n", kFile);
   MapReader r = root_of(doc);

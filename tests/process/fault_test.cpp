@@ -95,7 +95,9 @@ class PkmdFault : public PkmdTest {
     json s = raw_status();
     EXPECT_EQ(s.value("state", ""), "faulted") << s.dump();
     EXPECT_EQ(s["fault"], faulted["fault"]) << s.dump();
-    EXPECT_NE(pkmd_->log().find("FAULT: drive fault (drive " + drive_name() + ")"), std::string::npos) << log_excerpt();
+    EXPECT_NE(pkmd_->log().find("FAULT: drive fault (drive " + drive_name() + ": node "), std::string::npos) << log_excerpt();
+    // The log line carries the drive's EMCY code, as the status does.
+    EXPECT_NE(pkmd_->log().find("): EMCY 0x" + std::string(fault().value + 2)), std::string::npos) << log_excerpt();
     EXPECT_NE(pkmd_->log().find("drives disabled at once; latched until enable"), std::string::npos) << log_excerpt();
     ASSERT_NO_FATAL_FAILURE(enable());
     s = raw_status();

@@ -87,7 +87,7 @@ struct MotionFigures {
 
 struct MotionCheckResult {
   MotionFault fault = MotionFault::none;
-  int strut = -1;             // 0..5, or -1 when the fault is not a strut's
+  int strut = -1;             // 0..5, or -1 when the fault is not a strut's (the message says 1..6)
   double time = 0.0;          // of the first violation [s]
   Pose pose = Pose::Zero();   // desired pose then [m, rad]
   double value = 0.0;         // the offending value, in the limit's unit

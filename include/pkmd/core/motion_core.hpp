@@ -141,6 +141,8 @@ struct Event {
   std::int8_t drive = -1;
   std::int8_t bus = -1;                // bus_state, bus faults
   StopCategory stop = StopCategory::none;  // fault
+  std::uint16_t emcy = 0;                  // drive faults: the drive's EMCY error code (0: none)
+  bool heartbeat_lost = false;             // drive faults: no heartbeat from it
   drivers::ControllerState bus_state = drivers::ControllerState::kErrorActive;  // bus_state
   std::uint32_t motion_id = 0;
   bool completed = false;  // motion_done: reached its end (false: ended by a controlled stop)

@@ -175,6 +175,8 @@ class MapReader {
   void read_numbers(std::string_view key, std::size_t n, std::string_view unit, Range range, double* out);
   void read_vec3_list(std::string_view key, std::size_t n, std::string_view unit, Range range, Vec3* out);
   [[noreturn]] void fail_at(int line, const std::string& path, const std::string& message) const;
+  // "missing; expected ...", naming an unread key of this mapping that looks like a misspelling.
+  [[noreturn]] void fail_missing(std::string_view key, const std::string& expected) const;
 
   std::string file_;
   std::string path_;
