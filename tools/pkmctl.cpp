@@ -408,7 +408,11 @@ int main(int argc, char** argv) {
   });
 
   auto* move = app.add_subcommand("move", "jerk-limited move to a pose X Y Z A B C (m, rad)");
-  move->add_option("pose", pose, "X Y Z [m] A B C [rad] (cardan angles)")->expected(6)->required();
+  move->add_option("pose", pose,
+                   "absolute TCP pose in the base frame: X Y Z [m] A B C [rad] (R = Rz(C) Ry(B) Rx(A)); "
+                   "the default machine's home is 0 0 0.8 0 0 0")
+      ->expected(6)
+      ->required();
   move->add_option("--speed-scale", speed_scale, "fraction of the configured limits, (0, 1]")
       ->check(CLI::Range(1e-6, 1.0))
       ->capture_default_str();
@@ -426,7 +430,10 @@ int main(int argc, char** argv) {
 
   auto* run = app.add_subcommand("run", "run a trajectory: 'run benchmark' or 'run --file F.csv'");
   auto* traj_opt = run->add_option("trajectory", trajectory, "built-in trajectory")->check(CLI::IsMember({"benchmark"}));
-  auto* file_opt = run->add_option("--file", file, "trajectory CSV file (made absolute)");
+  auto* file_opt = run->add_option("--file", file,
+                                   "trajectory CSV file (made absolute): rows t,x,y,z,a,b,c (time [s] from 0, "
+                                   "absolute TCP pose [m, rad]); # comments; an optional header row; it is "
+                                   "interpolated C2 and checked before it starts");
   traj_opt->excludes(file_opt);
   run->add_flag("--wait", wait, "wait for the end of the motion, showing progress");
   run->callback([&] {
