@@ -179,7 +179,7 @@ void print_status(const json& reply) {
     row("last motion", l.name + ": " + l.outcome + "  t=" + fixed(l.t, 2) + "/" + fixed(l.duration, 2) +
                            " s  e_max=" + fixed(l.max_error_um, 0) + " um");
   }
-  row("pose", pose_text(s.pose));
+  row("pose", s.pose ? pose_text(*s.pose) : "not measured yet (forward kinematics runs from the first enable on)");
   row("max error", fixed(s.max_error_um, 1) + " um");
   row("cycles", std::to_string(s.cycles));
   // Fields of a newer daemon: shown, not interpreted.

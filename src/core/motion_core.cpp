@@ -492,6 +492,7 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
   tel_.current = torque ? to_six(out_.current) : Six{};
   tel_.inertia = to_six(out_.effective_inertia);
   tel_.pose = to_six(controller_.measured_pose());
+  tel_.pose_measured = controller_started_;
   tel_.fresh_mask = fresh;
   tel_.saturated = torque ? out_.saturated : 0;
   tel_.missing_tpdos = missing;

@@ -197,7 +197,7 @@ StatusReport Daemon::status() const {
     s.motion = m;
   }
   s.last_motion = motions_.last;
-  s.pose = last_.pose;
+  if (last_.pose_measured) s.pose = last_.pose;
   s.max_error_um = motions_.max_error_um;
   s.cycles = last_.cycle;
   return s;

@@ -541,7 +541,10 @@ json to_json(const StatusReport& s) {
   } else {
     j["last_motion"] = nullptr;
   }
-  j["pose"] = s.pose;
+  if (s.pose)
+    j["pose"] = *s.pose;
+  else
+    j["pose"] = nullptr;
   j["max_error_um"] = s.max_error_um;
   j["cycles"] = s.cycles;
   return j;
@@ -565,7 +568,9 @@ StatusReport status_from_json(const json& j) {
                                   num_or(*m, "duration", 0.0), num_or(*m, "max_error_um", 0.0)};
   }
   if (const auto p = j.find("pose"); p != j.end() && p->is_array() && p->size() == 6) {
-    for (std::size_t i = 0; i < 6; ++i) s.pose[i] = (*p)[i].is_number() ? (*p)[i].get<double>() : 0.0;
+    std::array<double, 6> pose{};
+    for (std::size_t i = 0; i < 6; ++i) pose[i] = (*p)[i].is_number() ? (*p)[i].get<double>() : 0.0;
+    s.pose = pose;
   }
   s.max_error_um = num_or(j, "max_error_um", 0.0);
   s.cycles = uint_or(j, "cycles", 0);

@@ -115,7 +115,7 @@ class FakeDaemon {
 
   std::mutex m_;
   std::vector<Request> requests_;
-  StatusReport status_{"enabled", ControlMode::decoupled, true, {}, {}, {}, {0.0, 0.0, 0.82, 0.0, 0.0, 0.0}, 0.0, 1234};
+  StatusReport status_{"enabled", ControlMode::decoupled, true, {}, {}, {}, std::array<double, 6>{0.0, 0.0, 0.82, 0.0, 0.0, 0.0}, 0.0, 1234};
   std::uint64_t next_motion_ = 0;
 };
 

@@ -406,7 +406,7 @@ TEST(Protocol, StatusRoundTripAndTolerance) {
   s.fault = FaultInfo{"following_error", "drive 3: 5.2 mm > 5 mm", "immediate"};
   s.motion = MotionProgress{7, "benchmark", 1.28, 2.03, 0.63};
   s.last_motion = MotionOutcome{6, "home", "completed", 1.5, 1.5, 12.5};
-  s.pose = {0.1, 0.2, 0.9, 0.01, 0.02, 0.03};
+  s.pose = std::array<double, 6>{0.1, 0.2, 0.9, 0.01, 0.02, 0.03};
   s.max_error_um = 41.0;
   s.cycles = 123456;
   const json j = ok_reply(to_json(s), 1);
@@ -430,11 +430,14 @@ TEST(Protocol, StatusRoundTripAndTolerance) {
   EXPECT_TRUE(ij["fault"].is_null());
   EXPECT_TRUE(ij["motion"].is_null());
   EXPECT_TRUE(ij["last_motion"].is_null());
+  EXPECT_TRUE(ij["pose"].is_null()) << "no pose before one was measured";
+  EXPECT_FALSE(status_from_json(ij).pose);
 
   // Ill-typed or missing fields keep their defaults; nothing throws.
   const StatusReport junk = status_from_json(json{{"state", 3}, {"motion", "x"}, {"pose", {1, 2}}, {"cycles", -1}});
   EXPECT_EQ(junk.state, "disabled");
   EXPECT_FALSE(junk.motion);
+  EXPECT_FALSE(junk.pose);
   EXPECT_EQ(junk.cycles, 0u);
   EXPECT_NO_THROW((void)status_from_json(json::array()));
 

@@ -146,6 +146,14 @@ TEST_F(PkmdRequests, MotionBeforeEnableIsNotEnabled) {
   EXPECT_EQ(r.value("error", json::object()).value("code", ""), "not_enabled") << r.dump();
   std::this_thread::sleep_for(200ms);
   EXPECT_EQ(essential(raw_status()), before);
+  // Never enabled: no pose was measured, and the status says so rather than show 0 0 0.
+  EXPECT_TRUE(raw_status()["pose"].is_null()) << raw_status().dump();
+  const CtlResult st = ctl("status", 15);
+  EXPECT_NE(st.out.find("not measured yet"), std::string::npos) << st.describe();
+  ASSERT_NO_FATAL_FAILURE(enable());
+  const json s = raw_status();
+  ASSERT_TRUE(s["pose"].is_array()) << s.dump();
+  EXPECT_NEAR(s["pose"][2].get<double>(), 0.8, 1e-3) << s.dump();  // home
 }
 
 TEST_F(PkmdRequests, RequestsWhileMovingAreRefusedAndTheMotionGoesOn) {

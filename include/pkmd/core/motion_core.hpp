@@ -120,6 +120,7 @@ struct Telemetry {
   Six current{}; // [A] commanded
   Six inertia{}; // [kg] diag M_q
   Six pose{};                          // measured [m, rad]
+  bool pose_measured = false;          // pose is a measurement (the controller has started once)
   std::uint8_t fresh_mask = 0;         // bit j: drive j's TPDO arrived this cycle
   std::uint8_t saturated = 0;
   std::uint16_t missing_tpdos = 0;     // extrapolated this cycle

@@ -61,7 +61,8 @@
 //                motion running now ("home", "move", "benchmark" or the file's path)
 //   last_motion  null, or {"id", "name", "outcome": "completed" | "stopped" | "faulted",
 //                "t" [s] reached, "duration" [s], "max_error_um"}
-//   pose         [x, y, z, a, b, c] measured [m, rad]
+//   pose         [x, y, z, a, b, c] measured [m, rad]; null until the drives have been enabled
+//                once (the pose comes from forward kinematics, which runs from then on)
 //   max_error_um max |q_d - q| over the six drives since the current motion started, or over
 //                the last one when none runs [um]
 //   cycles       RT cycles since start
@@ -266,7 +267,7 @@ struct StatusReport {
   std::optional<FaultInfo> fault;
   std::optional<MotionProgress> motion;
   std::optional<MotionOutcome> last_motion;
-  std::array<double, 6> pose{};  // measured [m, rad]
+  std::optional<std::array<double, 6>> pose;  // measured [m, rad]; none before the first enable
   double max_error_um = 0.0;
   std::uint64_t cycles = 0;
 };
