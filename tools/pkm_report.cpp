@@ -1,6 +1,7 @@
 // pkm-report: the comparison table (RMS and maximum tracking error per drive) and figures from
 // telemetry recordings of pkmd (`pkmctl record start FILE` around each run).
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdio>
@@ -102,7 +103,7 @@ int main(int argc, char** argv) {
   } else {
     std::printf("Tracking error per drive while moving (from pkmd's telemetry):\n%-12s %-7s", "mode", "");
     for (int j = 1; j <= 6; ++j) std::printf("  drive %d", j);
-    std::printf("      sum\n");
+    std::printf("  sum|max\n");  // RMS rows: the sum over the drives; max rows: the largest
     for (const auto& r : runs) {
       double srms = 0, smax = 0;
       std::printf("%-12s %-7s", r.mode.c_str(), "RMS um");
@@ -113,7 +114,7 @@ int main(int argc, char** argv) {
       }
       std::printf(" %8.1f\n%-12s %-7s", srms, "", "max um");
       for (int j = 0; j < 6; ++j) {
-        smax += r.max[static_cast<std::size_t>(j)];
+        smax = std::max(smax, r.max[static_cast<std::size_t>(j)]);
         std::printf(" %8.1f", r.max[static_cast<std::size_t>(j)]);
       }
       std::printf(" %8.1f\n", smax);

@@ -61,13 +61,13 @@ void print_table(const std::vector<SimResult>& runs) {
   std::printf("Tracking error per drive on the benchmark motion (approach + circle at 1 m/s):\n");
   std::printf("%-12s %-8s", "mode", "");
   for (int i = 0; i < kNumStruts; ++i) std::printf("  drive %d", i + 1);
-  std::printf("    sum\n");
+  std::printf("  sum|max\n");  // RMS rows: the sum (the paper's comparison); max rows: the largest
   for (const auto& r : runs) {
     for (int k = 0; k < 2; ++k) {
       const StrutVec& v = k == 0 ? r.rms_error : r.max_error;
       std::printf("%-12s %-8s", k == 0 ? to_string(r.mode) : "", k == 0 ? "RMS um" : "max um");
       for (int i = 0; i < kNumStruts; ++i) std::printf(" %8.1f", v(i) * 1e6);
-      std::printf(" %8.1f\n", v.sum() * 1e6);
+      std::printf(" %8.1f\n", (k == 0 ? v.sum() : v.maxCoeff()) * 1e6);
     }
     std::printf("%-12s %-8s %s; max current %.2f A\n", "", "", r.faults.empty() ? "fault-free" : r.faults[0].c_str(),
                 r.max_current.maxCoeff());
