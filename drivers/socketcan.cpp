@@ -17,8 +17,12 @@
 namespace pkmd::drivers {
 namespace {
 
-constexpr can_err_mask_t kErrorMask = CAN_ERR_TX_TIMEOUT | CAN_ERR_LOSTARB | CAN_ERR_CRTL | CAN_ERR_PROT |
-                                      CAN_ERR_TRX | CAN_ERR_ACK | CAN_ERR_BUSOFF | CAN_ERR_RESTARTED | CAN_ERR_CNT;
+// The kernel delivers an error frame when its class bits meet this mask. Bus-error frames
+// (berr-reporting) carry CAN_ERR_PROT | CAN_ERR_BUSERROR, arbitration losses CAN_ERR_LOSTARB:
+// on a noisy bus they come by the thousand and would take the receive budget the TPDOs need.
+// The controller state (warning, passive, bus-off, restart) is all pkmd acts on.
+constexpr can_err_mask_t kErrorMask =
+    CAN_ERR_TX_TIMEOUT | CAN_ERR_CRTL | CAN_ERR_TRX | CAN_ERR_ACK | CAN_ERR_BUSOFF | CAN_ERR_RESTARTED | CAN_ERR_CNT;
 
 SocketCanError failure(SocketCanErrorKind kind, std::string_view call, int err, std::string_view hint = {}) {
   std::string m = errno_message(call, err);
@@ -123,7 +127,8 @@ SocketCanTransport::Opened SocketCanTransport::open(std::string_view ifname, con
   const int ifindex = ifr.ifr_ifindex;
 
   if (::ioctl(fd.get(), SIOCGIFMTU, &ifr) < 0) {
-    out.error = failure(SocketCanErrorKind::kSystem, "ioctl(SIOCGIFMTU, " + name + ")", errno);
+    const int err = errno;  // before the message's string is built (it may allocate)
+    out.error = failure(SocketCanErrorKind::kSystem, "ioctl(SIOCGIFMTU, " + name + ")", err);
     return out;
   }
   const int mtu = ifr.ifr_mtu;
@@ -161,7 +166,8 @@ SocketCanTransport::Opened SocketCanTransport::open(std::string_view ifname, con
   addr.can_family = AF_CAN;
   addr.can_ifindex = ifindex;
   if (::bind(sock, reinterpret_cast<const sockaddr*>(&addr), sizeof addr) < 0) {
-    out.error = failure(SocketCanErrorKind::kSystem, "bind(" + name + ")", errno);
+    const int err = errno;
+    out.error = failure(SocketCanErrorKind::kSystem, "bind(" + name + ")", err);
     return out;
   }
   out.transport = std::move(t);
@@ -169,7 +175,10 @@ SocketCanTransport::Opened SocketCanTransport::open(std::string_view ifname, con
 }
 
 IoResult SocketCanTransport::set_filters(std::span<const CanFilter> filters) noexcept {
-  if (filters.size() > kMaxFilters) return IoResult::kInvalidFrame;
+  if (filters.size() > kMaxFilters) {
+    last_errno_ = E2BIG;  // more identifiers than one socket's filter list holds here
+    return IoResult::kInvalidFrame;
+  }
   std::array<can_filter, kMaxFilters> k{};
   for (std::size_t i = 0; i < filters.size(); ++i) {
     // Match standard frames only: CAN_EFF_FLAG in the mask with a clear flag in the id.

@@ -22,9 +22,8 @@ std::string bits_text(double bits) {
 }  // namespace
 
 double frame_nominal_bits(const BusConfig& bus, std::uint32_t n) noexcept {
-  const bool switching = bus.fd && bus.data_bitrate > 0.0 && bus.data_bitrate > bus.bitrate;
-  if (bus.fd && (n > kClassicalMaxLen || switching)) {
-    return fd_frame_nominal_bits(n, bus.bitrate, switching ? bus.data_bitrate : 0.0);
+  if (bus.fd && n > kClassicalMaxLen) {
+    return fd_frame_nominal_bits(n, bus.bitrate, switches_bit_rate(bus) ? bus.data_bitrate : 0.0);
   }
   return static_cast<double>(classical_frame_bits(n));
 }

@@ -8,6 +8,7 @@
 
 #include <cstdio>
 
+#include "pkmd/canopen/bus_budget.hpp"
 #include "pkmd/canopen/cob_id.hpp"
 #include "pkmd/canopen/objects.hpp"
 
@@ -49,6 +50,7 @@ const char* to_string(StartupError e) noexcept {
     case StartupError::kProductMismatch: return "product code mismatch";
     case StartupError::kModeNotAccepted: return "mode of operation not accepted";
     case StartupError::kSendFailed: return "send failed";
+    case StartupError::kRebooting: return "the drive kept resetting itself (boot-up) while being configured";
   }
   return "?";
 }
@@ -114,6 +116,7 @@ void Master::start(std::int64_t now_ns) noexcept {
     d.status.startup_error = StartupError::kNone;
     d.status.failed_step = StartupStep::kIdle;
     d.status.boot_ups = 0;
+    d.status.startup_restarts = 0;
     d.sdo.reset();
     d.cia402.reset();
     d.heartbeat.reset();
@@ -232,6 +235,17 @@ void Master::dispatch(BusRt& bus, const Frame& f, std::int64_t now_ns) noexcept 
       d.heartbeat.on_heartbeat(s, now_ns);
       // A boot-up once running means the drive reset itself and lost its configuration.
       if (s == NmtState::kBootUp && phase_ == MasterPhase::kOperational) ++d.status.boot_ups;
+      // While configuring (also once this drive is ready and others are not) it means the
+      // same: what it was told is gone (its mode is back to the power-on one), so it is
+      // configured again from the first step; a drive that keeps resetting fails start-up.
+      if (s == NmtState::kBootUp && phase_ == MasterPhase::kStarting && d.status.startup != StartupStep::kFailed) {
+        d.sdo.reset();
+        if (++d.status.startup_restarts > kMaxStartupRestarts) {
+          startup_fail(d, StartupError::kRebooting);
+        } else {
+          d.status.startup = StartupStep::kReadVendor;
+        }
+      }
       return;
     }
     if (f.id == sdo_response_id(c.node_id)) {
@@ -300,7 +314,10 @@ void Master::startup_step(DriveRt& d, BusRt& bus, std::int64_t now_ns) noexcept 
           }
           s.startup = StartupStep::kWriteHeartbeat;
           break;
-        case StartupStep::kWriteHeartbeat: s.startup = StartupStep::kWriteMode; break;
+        case StartupStep::kWriteHeartbeat:
+          if (d.config.heartbeat_period_ms != 0) d.heartbeat.arm(now_ns);  // it produces them from now on
+          s.startup = StartupStep::kWriteMode;
+          break;
         case StartupStep::kWriteMode: s.startup = StartupStep::kReadMode; break;
         case StartupStep::kReadMode:
           if (static_cast<std::int8_t>(v) != static_cast<std::int8_t>(kModeCyclicSyncTorque)) {
@@ -392,7 +409,8 @@ void Master::send_rpdos(BusRt& bus) noexcept {
   for (const RpdoFrame& r : bus.rpdos) {
     Frame f = make_frame(r.cob_id, {});
     f.len = r.len;
-    if (r.fd) f.flags = frame_flags::kFd;
+    // The budget prices FD frames with the switch where the bus has a data bit rate.
+    if (r.fd) f.flags = switches_bit_rate(bus.config) ? frame_flags::kFd | frame_flags::kBrs : frame_flags::kFd;
     for (std::size_t j : bus.drives) {
       DriveRt& d = drives_[j];
       if (d.config.rpdo.cob_id != r.cob_id || !d.current_slot.valid()) continue;
@@ -447,7 +465,12 @@ void Master::fault_reset(std::size_t drive, std::int64_t now_ns) noexcept {
   DriveRt& d = drives_[drive];
   d.cia402.request_fault_reset(now_ns);
   d.emcy.clear();
-  if (d.heartbeat.timed_out()) d.heartbeat.reset();  // monitoring restarts with the next heartbeat
+  if (d.heartbeat.timed_out()) {
+    // Monitoring restarts, armed: a node still silent one consumer time from now is lost
+    // again (before, it stayed "not seen" and unsupervised for good).
+    d.heartbeat.reset();
+    if (d.config.heartbeat_period_ms != 0) d.heartbeat.arm(now_ns);
+  }
   refresh_status(d, now_ns);
 }
 

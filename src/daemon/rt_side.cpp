@@ -18,6 +18,7 @@ std::string open_rt_buses(RtSide& s, std::string& info) {
   for (std::size_t b = 0; b < layout.buses.size(); ++b) {
     drivers::TransportOptions to;
     to.filters = canopen::master_receive_filters(layout, b);
+    to.fd = to.loopback.fd = layout.buses[b].fd;  // a bus configured FD carries FD frames
     auto opened = drivers::open_transport(layout.buses[b].spec, to, s.registry);
     if (!opened.transport) return "bus '" + layout.buses[b].name + "' (" + layout.buses[b].spec + "): " + opened.error;
     mt.push_back(opened.transport.get());
@@ -30,6 +31,7 @@ std::string open_rt_buses(RtSide& s, std::string& info) {
     for (const auto& d : layout.drives) {
       drivers::TransportOptions to;
       to.filters = rig::drive_receive_filters(d);
+      to.fd = to.loopback.fd = layout.buses[d.bus].fd;
       auto opened = drivers::open_transport(layout.buses[d.bus].spec, to, s.registry);
       if (!opened.transport) return "drive " + std::to_string(d.node_id) + ": " + opened.error;
       dt.push_back(opened.transport.get());

@@ -90,12 +90,20 @@ TEST(BusBudget, SyncCounterAndFdAndRate) {
   BusLayout l = default_bus_layout();
   l.buses[0].sync_counter_overflow = 10;  // SYNC with a counter byte: 65 instead of 55
   l.buses[1].fd = true;
-  l.buses[1].data_bitrate = 5e6;  // every frame FD with bit-rate switch
+  l.buses[1].data_bitrate = 5e6;
   const BudgetReport r = compute_budget(l, 2000.0);
   EXPECT_DOUBLE_EQ(r.buses[0].bits_per_cycle, 350.0);
-  const double fd4 = fd_frame_nominal_bits(4, 1e6, 5e6);
-  EXPECT_NEAR(r.buses[1].bits_per_cycle, 55.0 + 3.0 * fd4, 1e-9);
-  EXPECT_LT(r.buses[1].bits_per_cycle, 340.0);
+  // Frames of up to 8 bytes are sent classical on an FD bus too (the master's RPDO, the
+  // drives' 4-byte TPDOs): priced as classical, not as the faster FD+BRS frame they are not.
+  EXPECT_DOUBLE_EQ(r.buses[1].bits_per_cycle, 340.0);
+  // A 12-byte PDO is FD, with the bit-rate switch.
+  BusLayout big = l;
+  for (auto& d : big.drives)
+    if (d.bus == 1) d.tpdo = make_pdo(d.tpdo.cob_id, {PdoEntry::object(0x6064, 0, 32), PdoEntry::dummy(64)});
+  ASSERT_EQ(big.drives[2].tpdo.length_bytes(), 12U);
+  const double fd12 = fd_frame_nominal_bits(12, 1e6, 5e6);
+  EXPECT_NEAR(compute_budget(big, 2000.0).buses[1].bits_per_cycle, 55.0 + 95.0 + 2.0 * fd12, 1e-9);
+  EXPECT_LT(fd12, static_cast<double>(classical_frame_bits(8)) + 20.0);
   // At 4 kHz the default layout no longer fits (136 %).
   EXPECT_NE(check_budget(default_bus_layout(), 4000.0), "");
   EXPECT_NE(check_budget(default_bus_layout(), 0.0), "");

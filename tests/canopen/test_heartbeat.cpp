@@ -48,5 +48,21 @@ TEST(Heartbeat, ConsumerTimesOutAndLatches) {
   EXPECT_EQ(c.state(), NmtState::kOperational);
 }
 
+// Armed (the master wrote the node's producer time, or reset a lost one): silence for the
+// consumer time is a loss even before the first heartbeat. Unarmed it is "not seen".
+TEST(Heartbeat, AnArmedConsumerTimesOutWithoutAFirstHeartbeat) {
+  HeartbeatConsumer c(60'000'000);
+  c.arm(1'000'000'000);
+  EXPECT_EQ(c.check(1'060'000'000), HeartbeatStatus::kNotSeen);
+  EXPECT_EQ(c.check(1'060'000'001), HeartbeatStatus::kTimedOut);
+  EXPECT_EQ(c.check(1'100'000'000), HeartbeatStatus::kTimedOut);  // latched
+  c.reset();
+  EXPECT_EQ(c.check(5'000'000'000), HeartbeatStatus::kNotSeen);  // reset disarms
+  c.arm(5'000'000'000);
+  c.on_heartbeat(NmtState::kOperational, 5'030'000'000);
+  EXPECT_EQ(c.check(5'080'000'000), HeartbeatStatus::kAlive);  // from then on the usual rule
+  EXPECT_EQ(c.check(5'090'000'001), HeartbeatStatus::kTimedOut);
+}
+
 }  // namespace
 }  // namespace pkmd::canopen

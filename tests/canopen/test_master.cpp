@@ -151,6 +151,25 @@ TEST(Master, HeartbeatLossIsDetected) {
   EXPECT_EQ(rig.master->drive(5).tpdo_missed, 0U);
 }
 
+// After the fault reset of a lost node its monitoring restarts armed: still silent one
+// consumer time later, it is lost again. Before, it stayed "not seen", unsupervised for good.
+TEST(Master, ALostHeartbeatIsSupervisedAgainAfterTheFaultReset) {
+  CanRig rig;
+  ASSERT_TRUE(rig.start_up());
+  ASSERT_TRUE(rig.enable());
+  rig.drives[4]->set_tx_faults({1, 0, 0});  // drive 4 falls silent
+  ASSERT_TRUE(rig.run_until([&] { return rig.master->drive(4).heartbeat == HeartbeatStatus::kTimedOut; }, 200));
+  rig.master->fault_reset(4, rig.now);
+  EXPECT_EQ(rig.master->drive(4).heartbeat, HeartbeatStatus::kNotSeen);
+  // 60 ms consumer time = 120 cycles from the reset.
+  EXPECT_TRUE(rig.run_until([&] { return rig.master->drive(4).heartbeat == HeartbeatStatus::kTimedOut; }, 130));
+  EXPECT_TRUE(rig.master->drive(4).faulted());
+  rig.drives[4]->set_tx_faults({});  // talking again: a reset then brings it back
+  rig.cycle();
+  rig.master->fault_reset(4, rig.now);
+  EXPECT_TRUE(rig.run_until([&] { return rig.master->drive(4).heartbeat == HeartbeatStatus::kAlive; }, 100));
+}
+
 TEST(Master, ADriveThatResetsItselfIsAFault) {
   CanRig rig;
   ASSERT_TRUE(rig.start_up());
@@ -161,6 +180,47 @@ TEST(Master, ADriveThatResetsItselfIsAFault) {
   EXPECT_EQ(rig.master->drive(1).boot_ups, 1U);
   EXPECT_TRUE(rig.master->drive(1).faulted());
   EXPECT_FALSE(rig.master->drive(0).faulted());
+}
+
+// A drive that resets after it was configured but before NMT start (a brown-out while a
+// slower drive is still on its SDOs) has lost its mode of operation. Before, the master
+// started and enabled it as configured and commanded current to a drive in mode 0. Now it is
+// configured again from the first step; one that keeps resetting fails start-up.
+TEST(Master, ADriveThatResetsWhileOthersAreConfiguredIsConfiguredAgain) {
+  CanRig rig;
+  rig.drives[5]->set_tx_faults({0, 0, 5'000'000});  // drive 5 answers 5 ms late: start-up takes long
+  rig.master->start(rig.now);
+  bool reset = false;
+  std::uint32_t restarts = 0;  // its power-on boot-up, when it arrives after start()
+  for (int k = 0; k < 400 && rig.master->phase() == MasterPhase::kStarting; ++k) {
+    if (!reset && rig.master->drive(0).startup == StartupStep::kReady) {
+      ASSERT_NE(rig.master->drive(5).startup, StartupStep::kReady) << "drive 5 must still be configuring";
+      restarts = rig.master->drive(0).startup_restarts;
+      rig.drives[0]->power_on(rig.now);
+      reset = true;
+    }
+    rig.cycle();
+  }
+  ASSERT_TRUE(reset);
+  ASSERT_EQ(rig.master->phase(), MasterPhase::kOperational) << to_string(rig.master->drive(0).startup_error);
+  EXPECT_EQ(rig.master->drive(0).startup_restarts, restarts + 1);
+  EXPECT_EQ(rig.drives[0]->mode(), 10) << "cyclic synchronous torque again";
+  rig.drives[5]->set_tx_faults({});
+  EXPECT_TRUE(rig.enable());
+  EXPECT_FALSE(rig.master->any_faulted());
+}
+
+TEST(Master, ADriveThatKeepsResettingFailsStartUp) {
+  CanRig rig;
+  rig.drives[5]->set_tx_faults({0, 0, 5'000'000});
+  rig.master->start(rig.now);
+  for (int k = 0; k < 2000 && rig.master->phase() == MasterPhase::kStarting; ++k) {
+    if (k % 20 == 10) rig.drives[0]->power_on(rig.now);
+    rig.cycle();
+  }
+  EXPECT_EQ(rig.master->phase(), MasterPhase::kFailed);
+  EXPECT_EQ(rig.master->drive(0).startup_error, StartupError::kRebooting);
+  EXPECT_NE(rig.master->describe_startup_error(0).find("kept resetting"), std::string::npos);
 }
 
 TEST(Master, IdentityMismatchFailsStartUp) {

@@ -142,3 +142,18 @@ TEST(RtLoop, OverrunsReachTheCoreOnlyWhereSupervised) {
     }
   }
 }
+
+// A bus configured `fd: true` is opened FD, for the master and the in-process drives alike:
+// before, the daemon opened every bus classical, and every PDO longer than 8 bytes was
+// refused by the transport each cycle (counted, never a fault) until a watchdog tripped.
+TEST(RtLoop, AnFdBusIsOpenedFd) {
+  daemon::RtSide s;
+  s.cfg = load_system_config(PKMD_SOURCE_DIR "/config/palida.yaml");
+  for (auto& b : s.cfg.can.buses) b.fd = true;
+  s.model = make_model(s.cfg.base.machine);
+  std::string info;
+  ASSERT_EQ(daemon::open_rt_buses(s, info), "");
+  ASSERT_EQ(s.master_ports.size(), s.cfg.can.buses.size());
+  for (const auto& p : s.master_ports) EXPECT_TRUE(p->fd_enabled());
+  for (const auto& p : s.drive_ports) EXPECT_TRUE(p->fd_enabled());
+}

@@ -53,9 +53,14 @@ constexpr double fd_frame_nominal_bits(std::uint32_t n, double bitrate, double d
   const double ratio = data_bitrate > 0.0 ? bitrate / data_bitrate : 1.0;
   return static_cast<double>(b.nominal) + static_cast<double>(b.data) * ratio;
 }
-// A frame of n data bytes on this bus: FD format when the bus has FD and n > 8, or always
-// when the bus switches bit rate (then FD is the faster choice for every frame).
+// A frame of n data bytes on this bus, priced as the master sends it: classical up to 8
+// bytes (also on an FD bus: the drives' TPDOs of that size are classical too), FD above,
+// with the bit-rate switch when the bus has a data bit rate above its nominal one.
 double frame_nominal_bits(const BusConfig& bus, std::uint32_t n) noexcept;
+// Whether FD frames on this bus are sent with the bit-rate switch (BRS).
+constexpr bool switches_bit_rate(const BusConfig& bus) noexcept {
+  return bus.fd && bus.data_bitrate > 0.0 && bus.data_bitrate > bus.bitrate;
+}
 
 // One bus's budget; the field names are the JSON keys of `pkmd --check --json`.
 struct BusBudget {

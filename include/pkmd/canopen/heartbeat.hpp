@@ -27,7 +27,8 @@ constexpr DecodeResult decode_heartbeat(const Frame& f, std::uint8_t& node, NmtS
 }
 
 enum class HeartbeatStatus : std::uint8_t {
-  kNotSeen,   // no heartbeat yet: monitoring starts with the first one (CiA 301)
+  kNotSeen,   // no heartbeat yet: monitoring starts with the first one (CiA 301), or at
+              // arm() where the master itself has just told the node to produce them
   kAlive,
   kTimedOut,  // latched until reset(): a node that fell silent once is not trusted silently again
 };
@@ -46,13 +47,24 @@ class HeartbeatConsumer {
   }
   // Evaluate the timeout at now_ns; cheap, call every cycle.
   HeartbeatStatus check(std::int64_t now_ns) noexcept {
-    if (!seen_) return HeartbeatStatus::kNotSeen;
+    if (!seen_) {
+      // Armed and still silent one consumer time later: as lost as a node that stopped.
+      if (!timed_out_ && armed_ && timeout_ns_ > 0 && now_ns - armed_ns_ > timeout_ns_) timed_out_ = true;
+      return timed_out_ ? HeartbeatStatus::kTimedOut : HeartbeatStatus::kNotSeen;
+    }
     if (!timed_out_ && timeout_ns_ > 0 && now_ns - last_ns_ > timeout_ns_) timed_out_ = true;
     return timed_out_ ? HeartbeatStatus::kTimedOut : HeartbeatStatus::kAlive;
+  }
+  // Expect a heartbeat within the consumer time from now_ns even before the first one: the
+  // node was configured to produce them (0x1017), so silence is a loss, not "not started".
+  void arm(std::int64_t now_ns) noexcept {
+    armed_ = true;
+    armed_ns_ = now_ns;
   }
   void reset() noexcept {
     seen_ = false;
     timed_out_ = false;
+    armed_ = false;
   }
   void set_timeout(std::int64_t timeout_ns) noexcept { timeout_ns_ = timeout_ns; }
 
@@ -69,6 +81,8 @@ class HeartbeatConsumer {
   NmtState state_ = NmtState::kBootUp;
   bool seen_ = false;
   bool timed_out_ = false;
+  bool armed_ = false;
+  std::int64_t armed_ns_ = 0;
   std::uint32_t count_ = 0;
   std::uint32_t boot_ups_ = 0;
 };

@@ -59,6 +59,10 @@ enum class StartupStep : std::uint8_t {
 };
 const char* to_string(StartupStep s) noexcept;
 
+// Boot-ups of one drive accepted while the master configures it (each restarts its
+// configuration): one is a drive powered on late; more than 3 is a drive that keeps resetting.
+inline constexpr std::uint32_t kMaxStartupRestarts = 3;
+
 enum class StartupError : std::uint8_t {
   kNone,
   kSdoTimeout,
@@ -68,6 +72,7 @@ enum class StartupError : std::uint8_t {
   kProductMismatch,
   kModeNotAccepted,  // 0x6061 read back something else than 10
   kSendFailed,       // the transport refused the request
+  kRebooting,        // the drive reset itself again and again while it was being configured
 };
 const char* to_string(StartupError e) noexcept;
 
@@ -90,6 +95,7 @@ struct DriveStatus {
   NmtState nmt = NmtState::kBootUp;   // from the last heartbeat
   HeartbeatStatus heartbeat = HeartbeatStatus::kNotSeen;
   std::uint32_t boot_ups = 0;         // boot-ups while operational: the drive reset itself
+  std::uint32_t startup_restarts = 0; // boot-ups while being configured: configured again from the start
   bool emcy_latched = false;
   std::uint16_t emcy_code = 0;        // latched (last non-zero) code
   std::uint32_t emcy_count = 0;

@@ -3,9 +3,9 @@
 // non-blocking CAN_RAW socket per bus with
 //  - CAN_RAW_FILTER on the identifiers the bus uses (given by the caller),
 //  - CAN_RAW_ERR_FILTER: error frames for bus-off, controller state (warning/passive),
-//    lost arbitration, protocol and transceiver errors, missing ACK, restarts, decoded by
-//    bus_error.hpp and folded into bus_status(); bus errors (CAN_ERR_BUSERROR) stay off
-//    because they may flood,
+//    transceiver errors, missing ACK, TX timeouts, restarts, decoded by bus_error.hpp and
+//    folded into bus_status(); protocol/bus errors (CAN_ERR_PROT, which bus-error frames
+//    carry) and lost arbitration stay off because they may flood,
 //  - SO_TIMESTAMPNS: the kernel's receive time of every frame (CLOCK_REALTIME) via recvmsg,
 //  - SO_RXQ_OVFL: the kernel's count of frames dropped for a full socket buffer (rx_dropped),
 //  - CAN_RAW_FD_FRAMES when the caller wants FD and the interface MTU is CANFD_MTU.
