@@ -153,7 +153,8 @@ class Daemon {
   json do_reload(const std::string& why);
   void drain();
   void on_event(const core::Event& e);
-  bool send(const core::Command& c) { return rt_.commands.try_push(c); }
+  bool send(const core::Command& c) { return rt_.sendFromSupervisor(c); }
+  void send_always(core::Command::Kind k) { rt_.sendAlwaysFromSupervisor(k); }
   StatusReport status() const;
   void controlled_shutdown();
   void write_record(const core::Telemetry& t);
@@ -297,12 +298,12 @@ json Daemon::handle(const Request& r) {
           return ok_reply({{"message", "enabling"}});
         } else if constexpr (std::is_same_v<T, cmd::Disable>) {
           if (st == MachineState::disabled) return ok_reply({{"message", "already disabled"}});
-          send(command(core::Command::Kind::disable));
+          send_always(core::Command::Kind::disable);
           log_->info("request: disable (state {})", wire_state(st));
           return ok_reply({{"message", "disabling"}});
         } else if constexpr (std::is_same_v<T, cmd::Stop>) {
           if (st != MachineState::moving) return ok_reply({{"message", "no motion to stop"}});
-          send(command(core::Command::Kind::stop));
+          send_always(core::Command::Kind::stop);
           log_->info("request: stop (controlled, on the path)");
           return ok_reply({{"message", "stopping on the path"}});
         } else if constexpr (std::is_same_v<T, cmd::Stats>) {
@@ -317,7 +318,7 @@ json Daemon::handle(const Request& r) {
             return error_reply(ErrorCode::not_at_standstill, "the mode changes only at standstill");
           core::Command k = command(core::Command::Kind::mode);
           k.mode = c.mode;
-          send(k);
+          if (!send(k)) return error_reply(ErrorCode::internal, "command queue full; the mode is unchanged");
           log_->info("request: mode {} (was {})", mode_name(c.mode), mode_name(last_.mode));
           return ok_reply({{"message", std::string("mode ") + mode_name(c.mode)}});
         } else if constexpr (std::is_same_v<T, cmd::Record>) {
@@ -493,12 +494,12 @@ void Daemon::controlled_shutdown() {
   };
   drain();
   if (last_.state == MachineState::moving) {
-    send(command(core::Command::Kind::stop));
+    send_always(core::Command::Kind::stop);
     if (!wait_for([&] { return last_.state == MachineState::holding || last_.state == MachineState::faulted; }, 5.0))
       log_->warn("controlled stop did not finish in time");
   }
   wait_for([&] { return last_.state != MachineState::stopping && last_.state != MachineState::moving; }, 1.0);
-  send(command(core::Command::Kind::disable));
+  send_always(core::Command::Kind::disable);
   wait_for([&] { return last_.state == MachineState::disabled || last_.state == MachineState::faulted; }, 1.0);
   rt_.stop.store(true, std::memory_order_release);
 }

@@ -157,3 +157,38 @@ TEST(RtLoop, AnFdBusIsOpenedFd) {
   for (const auto& p : s.master_ports) EXPECT_TRUE(p->fd_enabled());
   for (const auto& p : s.drive_ports) EXPECT_TRUE(p->fd_enabled());
 }
+
+// The command queue full (64 mode requests the RT thread has not taken yet): a disable is
+// still carried out, by the urgent bit the cycle reads after the queue. Before, the
+// supervisor replied "disabling" and the disable was dropped.
+TEST(RtLoop, ADisableIsNeverLostToAFullCommandQueue) {
+  daemon::RtSide s;
+  s.cfg = load_system_config(PKMD_SOURCE_DIR "/config/palida.yaml");
+  s.model = make_model(s.cfg.base.machine);
+  std::string info;
+  ASSERT_EQ(daemon::open_rt_buses(s, info), "");
+  core::CoreOptions co;
+  co.period = 1.0 / s.cfg.base.control.rate_hz;
+  s.core = std::make_unique<core::MotionCore>(*s.master, s.model, s.cfg.controller, co);
+  s.stats = std::make_unique<rt::TimingStats>(500'000);
+  s.rig->power_on(0);
+  s.master->start(0);
+  InstantClock clock;
+  core::Command c;
+  c.kind = core::Command::Kind::enable;
+  ASSERT_TRUE(s.sendFromSupervisor(c));
+  for (int k = 0; k < 40 && s.core->state() != core::MachineState::holding; ++k) {
+    s.max_cycles = s.cycles.load() + 100;
+    daemon::rt_loop(s, clock);
+  }
+  ASSERT_EQ(s.core->state(), core::MachineState::holding);
+  c.kind = core::Command::Kind::mode;
+  c.mode = ControlMode::decoupled;
+  int queued = 0;
+  while (s.sendFromSupervisor(c)) ++queued;
+  EXPECT_GE(queued, 63);
+  s.sendAlwaysFromSupervisor(core::Command::Kind::disable);
+  s.max_cycles = s.cycles.load() + 200;
+  daemon::rt_loop(s, clock);
+  EXPECT_EQ(s.core->state(), core::MachineState::disabled);
+}

@@ -196,6 +196,33 @@ TEST_F(PkmdRequests, RequestsWhileMovingAreRefusedAndTheMotionGoesOn) {
   EXPECT_LT(s["last_motion"].value("max_error_um", 1e9), 150.0) << s.dump();  // undisturbed
 }
 
+// A disable behind a flood of requests: it is acknowledged and it happens, and every mode
+// request is either queued or refused ("command queue full"), none dropped silently. (Whether
+// the queue fills here depends on the host; RtLoop.ADisableIsNeverLostToAFullCommandQueue
+// fills it deterministically. A reviewer saw the disable lost in 8 of 11 runs before.)
+TEST_F(PkmdRequests, ADisableBehindAFullCommandQueueIsNeverLost) {
+  ASSERT_NO_FATAL_FAILURE(enable());
+  RawClient c(socket_);
+  std::string burst;
+  for (int i = 0; i < 3000; ++i) burst += R"({"cmd":"mode","mode":"decoupled"})" "\n";
+  burst += R"({"cmd":"disable"})" "\n";
+  ASSERT_TRUE(c.send_all(burst));
+  int ok = 0, full = 0;
+  json last;
+  for (int i = 0; i < 3001; ++i) {
+    const auto line = c.read_line(30s);
+    ASSERT_TRUE(line) << "reply " << i << " missing";
+    last = json::parse(*line, nullptr, false);
+    if (i == 3000) break;
+    if (last.value("ok", false)) ++ok;
+    if (last.value("error", json::object()).value("message", "").find("command queue full") != std::string::npos) ++full;
+  }
+  EXPECT_TRUE(last.value("ok", false)) << last.dump();
+  EXPECT_EQ(ok + full, 3000) << "every mode request either queued or refused, none dropped silently";
+  const json s = wait_status([](const json& j) { return is_state(j, "disabled"); }, 10s);
+  EXPECT_TRUE(is_state(s, "disabled")) << s.dump() << "\nqueued " << ok << ", refused " << full;
+}
+
 TEST_F(PkmdRequests, EnableTwiceIsOkAndChangesNothing) {
   ASSERT_NO_FATAL_FAILURE(enable());
   const json before = essential(raw_status());

@@ -44,6 +44,22 @@ struct RtSide {
   std::unique_ptr<rt::TimingStats> stats;  // snapshotFromNonRT() from the supervisor
   std::atomic<std::uint64_t> cycles{0};    // RT loop progress (the watchdog reads it)
   std::atomic<bool> stop{false};           // set by the supervisor to end the loop
+  // Stop and disable are never lost to a full command queue: the supervisor then sets these
+  // bits (kUrgentStop | kUrgentDisable), and the RT thread acts on them every cycle after
+  // the queue, so at worst they win over a command queued in the same cycle.
+  static constexpr std::uint8_t kUrgentStop = 1, kUrgentDisable = 2;
+  std::atomic<std::uint8_t> urgent{0};
+
+  // Supervisor side: false when the queue is full (nothing was sent).
+  bool sendFromSupervisor(const core::Command& c) noexcept { return commands.try_push(c); }
+  // Supervisor side: a stop or a disable (other kinds: as sendFromSupervisor), never lost.
+  void sendAlwaysFromSupervisor(core::Command::Kind k) noexcept {
+    core::Command c;
+    c.kind = k;
+    if (commands.try_push(c)) return;
+    if (k == core::Command::Kind::disable) urgent.fetch_or(kUrgentDisable, std::memory_order_acq_rel);
+    if (k == core::Command::Kind::stop) urgent.fetch_or(kUrgentStop, std::memory_order_acq_rel);
+  }
   std::uint64_t max_cycles = 0;            // the loop ends by itself after this many; 0 = never
 };
 
@@ -60,6 +76,11 @@ void rt_cycle(RtSide& s, Clock& clock, const rt::CycleTick& tick, std::int64_t t
   const std::int64_t begin_ns = clock.now_ns();
   core::Command cmd;
   while (s.commands.try_pop(cmd)) s.core->handle(cmd);
+  if (const std::uint8_t u = s.urgent.exchange(0, std::memory_order_acq_rel); u != 0) {
+    cmd = core::Command{};
+    cmd.kind = (u & RtSide::kUrgentDisable) != 0 ? core::Command::Kind::disable : core::Command::Kind::stop;
+    s.core->handle(cmd);
+  }
   if (s.supervise_overruns) s.core->note_wake(tick.overrun, tick.missed);
   s.core->begin(t_k);
   if (s.rig) s.rig->step(t_k + 20'000);
