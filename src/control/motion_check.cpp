@@ -17,6 +17,7 @@ const char* to_string(MotionFault f) {
     case MotionFault::bad_trajectory: return "bad trajectory";
     case MotionFault::non_finite: return "non-finite value";
     case MotionFault::inconsistent: return "strut length inconsistent with the pose";
+    case MotionFault::too_long: return "motion longer than a motion may last";
     case MotionFault::stroke_below_min: return "strut shorter than its stroke limit";
     case MotionFault::stroke_above_max: return "strut longer than its stroke limit";
     case MotionFault::cardan_singular: return "strut too close to its first cardan axis";
@@ -81,6 +82,16 @@ MotionCheckResult check_motion(const Model& model, const Trajectory& traj, const
   if (!std::isfinite(T) || T < 0.0 || !std::isfinite(dt) || dt <= 0.0) {
     res.fault = MotionFault::bad_trajectory;
     res.message = "motion refused: duration must be finite and >= 0 s, sample period finite and > 0 s";
+    return res;
+  }
+  if (T > lim.max_duration) {
+    res.fault = MotionFault::too_long;
+    res.value = T;
+    res.limit = lim.max_duration;
+    char buf[160];
+    std::snprintf(buf, sizeof buf, "motion refused: %.1f s long, more than the %.0f s a motion may last (split it)",
+                  T, lim.max_duration);
+    res.message = buf;
     return res;
   }
   const double q_lo = m.stroke_min + lim.stroke_margin;

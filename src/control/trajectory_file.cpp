@@ -1,12 +1,16 @@
 #include "pkmd/control/trajectory_file.hpp"
 
+#include <sys/stat.h>
+
 #include <algorithm>
 #include <array>
+#include <cerrno>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
+#include <system_error>
 
 #include "pkmd/kinematics/inverse_kinematics.hpp"
 
@@ -67,8 +71,26 @@ std::string f4(double v) {
 
 Expected<TrajectoryFile> TrajectoryFile::load(const Model& model, const std::string& path,
                                               const FileLimits& limits) {
+  // The supervisor reads it between requests: a FIFO or a device would stall it (and its
+  // watchdog) until someone writes, and /dev/zero would fill memory locked by mlockall.
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) {
+    const int err = errno;
+    return Expected<TrajectoryFile>::failure(path + ": cannot open the trajectory file: " +
+                                             std::generic_category().message(err));
+  }
+  if (!S_ISREG(st.st_mode))
+    return Expected<TrajectoryFile>::failure(path + ": not a regular file (a FIFO, a device or a directory): refused");
+  if (st.st_size > static_cast<off_t>(kMaxFileBytes))
+    return Expected<TrajectoryFile>::failure(path + ": " + std::to_string(st.st_size / (1024 * 1024)) +
+                                             " MiB, more than a trajectory file may have (" +
+                                             std::to_string(kMaxFileBytes / (1024 * 1024)) + " MiB)");
   std::ifstream in(path, std::ios::binary);
-  if (!in) return Expected<TrajectoryFile>::failure(path + ": cannot open the trajectory file");
+  if (!in) {
+    const int err = errno;
+    return Expected<TrajectoryFile>::failure(path + ": cannot open the trajectory file: " +
+                                             std::generic_category().message(err));
+  }
   std::ostringstream ss;
   ss << in.rdbuf();
   if (in.bad()) return Expected<TrajectoryFile>::failure(path + ": read error");

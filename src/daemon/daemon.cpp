@@ -2,6 +2,7 @@
 
 #include <signal.h>
 #include <sys/signalfd.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -18,6 +19,7 @@
 #include <spdlog/pattern_formatter.h>
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
+#include <system_error>
 #include <thread>
 
 #include "pkmd/canopen/bus_budget.hpp"
@@ -167,6 +169,7 @@ class Daemon {
   MotionBook motions_;
   std::ofstream record_;
   std::string record_path_;
+  std::string record_error_;  // why the last recording stopped by itself ("" if it did not)
   ControllerGains active_gains_{};   // what the RT side runs (after gains_applied)
   ControllerGains pending_gains_{};  // sent, waiting for standstill
   bool gains_pending_ = false;
@@ -323,13 +326,35 @@ json Daemon::handle(const Request& r) {
           return ok_reply({{"message", std::string("mode ") + mode_name(c.mode)}});
         } else if constexpr (std::is_same_v<T, cmd::Record>) {
           if (c.action == cmd::Record::Action::stop) {
-            if (!record_.is_open()) return ok_reply({{"message", "not recording"}});
+            if (!record_.is_open()) {
+              if (!record_error_.empty()) {
+                const std::string m = record_error_;
+                record_error_.clear();
+                return error_reply(ErrorCode::io_error, m);
+              }
+              return ok_reply({{"message", "not recording"}});
+            }
+            record_.flush();
+            const bool written = static_cast<bool>(record_);
             record_.close();
+            if (!written || record_.fail())
+              return error_reply(ErrorCode::io_error, "recording to " + record_path_ +
+                                                          " ended with a write error (disk full?): the file is incomplete");
             return ok_reply({{"message", "recording to " + record_path_ + " stopped"}});
           }
-          record_.close();
+          // A FIFO would block the supervisor in open(); a device is no place for a recording.
+          struct stat info {};
+          if (::stat(c.file.c_str(), &info) == 0 && !S_ISREG(info.st_mode))
+            return error_reply(ErrorCode::io_error, "cannot record to " + c.file + ": not a regular file");
+          if (record_.is_open()) record_.close();
+          record_.clear();
+          record_error_.clear();
           record_.open(c.file);
-          if (!record_) return error_reply(ErrorCode::io_error, "cannot write " + c.file);
+          if (!record_) {
+            const int err = errno;
+            return error_reply(ErrorCode::io_error,
+                               "cannot write " + c.file + ": " + std::generic_category().message(err));
+          }
           record_path_ = c.file;
           record_ << "t_s,state,mode";
           for (const char* k : {"qd", "q", "e", "i"})
@@ -461,7 +486,15 @@ void Daemon::drain() {
   bool any = false;
   while (rt_.telemetry.try_pop(t)) {
     any = true;
-    if (record_.is_open()) write_record(t);
+    if (record_.is_open()) {
+      write_record(t);
+      if (!record_) {  // disk full, I/O error: stop, say so now and at `record stop`
+        record_error_ =
+            "recording to " + record_path_ + " failed (disk full or I/O error): stopped, the file is incomplete";
+        log_->error("{}", record_error_);
+        record_.close();
+      }
+    }
     if (t.state == MachineState::moving || t.state == MachineState::stopping)
       motions_.max_error_um = std::max(motions_.max_error_um, core::as_vec(t.error).cwiseAbs().maxCoeff() * 1e6);
     last_ = t;

@@ -174,9 +174,9 @@ TEST(MotionCheck, RefusesNearSingularities) {
 // Trajectories that break the contract: a jump in q_d, a q that is not IK(pose), NaN.
 class Faulty final : public Trajectory {
  public:
-  enum Kind { jump, wrong_q, nan_twist, bad_duration };
+  enum Kind { jump, wrong_q, nan_twist, bad_duration, hour_long };
   explicit Faulty(Kind k) : kind_(k) {}
-  double duration() const override { return kind_ == bad_duration ? -1.0 : 1.0; }
+  double duration() const override { return kind_ == bad_duration ? -1.0 : kind_ == hour_long ? 3600.0 : 1.0; }
   void sample(double t, TrajectorySample& out) const noexcept override {
     Pose p = model().machine.home_pose;
     if (kind_ == jump && t >= 0.5) p(0) += 0.01;  // 10 mm step
@@ -205,6 +205,12 @@ TEST(MotionCheck, RefusesBrokenTrajectories) {
   MotionLimits lim;
   lim.sample_period = 0.0;
   EXPECT_EQ(check_motion(model(), Faulty(Faulty::jump), lim).fault, MotionFault::bad_trajectory);
+  // An hour at rest is sound, but checking it in full would hold the supervisor for about
+  // 15 s (4 ms per second of motion): refused from its duration alone, without sampling.
+  r = check_motion(model(), Faulty(Faulty::hour_long));
+  EXPECT_EQ(r.fault, MotionFault::too_long);
+  EXPECT_EQ(r.figures.samples, 0);
+  EXPECT_CONTAINS(r.message, "3600.0 s long, more than the 300 s a motion may last");
 }
 
 }  // namespace

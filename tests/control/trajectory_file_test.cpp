@@ -3,7 +3,10 @@
 #include "pkmd/control/trajectory_file.hpp"
 
 #include <gtest/gtest.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
+#include <cerrno>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
@@ -208,6 +211,27 @@ TEST(TrajectoryFile, LoadsFromDiskAndReportsMissingFiles) {
   ASSERT_FALSE(bad);
   EXPECT_CONTAINS(bad.error(), path + ":2:");
   std::remove(path.c_str());
+}
+
+// What the supervisor must not read: a FIFO (open() would block it until someone writes), a
+// device or a directory, a file over the size limit (a sparse one: no disk used).
+TEST(TrajectoryFile, RefusesFifosDevicesDirectoriesAndHugeFiles) {
+  const std::string fifo = testing::TempDir() + "pkmd_trajectory_fifo";
+  std::remove(fifo.c_str());
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  for (const std::string& p : {fifo, std::string("/dev/zero"), testing::TempDir()}) {
+    auto f = TrajectoryFile::load(model(), p);
+    ASSERT_FALSE(f) << p;
+    EXPECT_CONTAINS(f.error(), "not a regular file");
+  }
+  std::remove(fifo.c_str());
+  const std::string huge = testing::TempDir() + "pkmd_trajectory_huge.csv";
+  { std::ofstream out(huge); }
+  ASSERT_EQ(::truncate(huge.c_str(), static_cast<off_t>(kMaxFileBytes) + 1), 0);
+  auto f = TrajectoryFile::load(model(), huge);
+  ASSERT_FALSE(f);
+  EXPECT_CONTAINS(f.error(), "more than a trajectory file may have (32 MiB)");
+  std::remove(huge.c_str());
 }
 
 }  // namespace

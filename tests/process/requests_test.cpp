@@ -2,6 +2,8 @@
 // code (protocol.hpp) and changes nothing.
 #include "pkmd_process.hpp"
 
+#include <sys/stat.h>
+
 namespace pkmd::process_test {
 namespace {
 
@@ -221,6 +223,26 @@ TEST_F(PkmdRequests, ADisableBehindAFullCommandQueueIsNeverLost) {
   EXPECT_EQ(ok + full, 3000) << "every mode request either queued or refused, none dropped silently";
   const json s = wait_status([](const json& j) { return is_state(j, "disabled"); }, 10s);
   EXPECT_TRUE(is_state(s, "disabled")) << s.dump() << "\nqueued " << ok << ", refused " << full;
+}
+
+// Paths the supervisor must not open: a FIFO (open() would block it, and with it every
+// client and the watchdog, until someone reads or writes) and a device, for a trajectory and
+// for a recording alike. Refused at once with the reason; the daemon answers on.
+TEST_F(PkmdRequests, FifosAndDevicesAreRefusedForTrajectoriesAndRecordings) {
+  ASSERT_NO_FATAL_FAILURE(enable());
+  const std::string fifo = dir_.file("t.fifo");
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  for (const std::string& p : {fifo, std::string("/dev/zero")}) {
+    const CtlResult r = ctl("run --file " + p, 15);
+    EXPECT_EQ(r.exit_code, 1) << r.describe();
+    EXPECT_NE(r.err.find("not a regular file"), std::string::npos) << r.describe();
+  }
+  for (const std::string& p : {fifo, std::string("/dev/full")}) {
+    const CtlResult r = ctl("record start " + p, 15);
+    EXPECT_EQ(r.exit_code, 1) << r.describe();
+    EXPECT_NE(r.err.find("not a regular file"), std::string::npos) << r.describe();
+  }
+  EXPECT_TRUE(is_state(raw_status(), "enabled"));
 }
 
 TEST_F(PkmdRequests, EnableTwiceIsOkAndChangesNothing) {

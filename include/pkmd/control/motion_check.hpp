@@ -25,6 +25,10 @@ namespace pkmd {
 // Defaults are those of the default machine: motion_limits_for(model) applies the same
 // rules to any machine (drive peak force k_F I_peak = 100 N/A x 25 A = 2500 N).
 struct MotionLimits {
+  // [s]: every motion is checked in full before it starts, on the supervisor thread, at
+  // about 4 ms of CPU per second of motion here: 300 s keeps that near a second, well inside
+  // the service's 2 s watchdog. Longer programs run as several motions.
+  double max_duration = 300.0;
   // Kept from both stroke ends [m]: the controller's stroke fault sits at the hard limits,
   // so the plan keeps room for tracking error and for braking after a fault.
   double stroke_margin = 0.010;
@@ -68,7 +72,8 @@ enum class MotionFault {
   strut_velocity,      // |q_dot_j| too high
   strut_acceleration,  // |q_ddot_j| too high
   strut_force,         // |f_j| too high
-  discontinuity        // q_d or q_dot_d jumps between samples
+  discontinuity,       // q_d or q_dot_d jumps between samples
+  too_long             // longer than MotionLimits::max_duration
 };
 
 const char* to_string(MotionFault f);

@@ -19,6 +19,7 @@
 // checks), and the interpolated motion within the speed and acceleration limits (sampled
 // at check_period inside every segment; the message names the segment's two lines).
 // Strut-space limits are check_motion's job (motion_check.hpp), as for every trajectory.
+#include <cstddef>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -36,6 +37,9 @@ struct FileLimits {
   double max_angular_acceleration = 40.0; // |alpha_E| [rad/s^2]
   double check_period = 0.25e-3;          // [s], sampling of the limit check (half a cycle)
 };
+
+// Largest file load() reads [bytes]: 32 MiB is about 500,000 rows, over 4 min at 2 kHz.
+inline constexpr std::size_t kMaxFileBytes = 32u * 1024u * 1024u;
 
 class TrajectoryFile final : public Trajectory {
  public:
