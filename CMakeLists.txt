@@ -65,7 +65,9 @@ if(PKMD_BUILD_BENCHMARKS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists
   add_subdirectory(bench)
 endif()
 
-install(FILES config/palida.yaml DESTINATION ${CMAKE_INSTALL_SYSCONFDIR}/pkmd RENAME pkmd.yaml)
+# Absolute: where the units look (ExecStart=... --config ${CMAKE_INSTALL_FULL_SYSCONFDIR}/pkmd/
+# pkmd.yaml). With prefix /usr that is /etc/pkmd, not /usr/etc/pkmd (GNUInstallDirs).
+install(FILES config/palida.yaml DESTINATION ${CMAKE_INSTALL_FULL_SYSCONFDIR}/pkmd RENAME pkmd.yaml)
 
 # The service: systemd units, sysusers, udev rule, vcan helper (and, until tests/ lists it, tests/service).
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/systemd/CMakeLists.txt)

@@ -51,13 +51,10 @@ done
 expect -f "$(at "$sysusersdir")/pkmd.conf" "sysusers file"
 expect -f "$(at "$udevdir")/60-pkmd.rules" "udev rule"
 expect -x "$(at "$libexecdir")/vcan-setup" "vcan-setup (executable)"
-# The config: relative to the prefix (install DESTINATION etc/pkmd), or where the units look
-# for it (the absolute sysconfdir, e.g. /etc/pkmd for prefix /usr).
-if [ -f "$DESTDIR$sysconfdir/pkmd.yaml" ]; then
-  expect -f "$DESTDIR$sysconfdir/pkmd.yaml" "config"
-else
-  expect -f "$DESTDIR$prefix/etc/pkmd/pkmd.yaml" "config"
-fi
+# The config: exactly where the units look for it (the absolute sysconfdir, /etc/pkmd for
+# prefix /usr). Before, it went to <prefix>/etc/pkmd, i.e. /usr/etc/pkmd, and the service
+# failed at its first start.
+expect -f "$DESTDIR$sysconfdir/pkmd.yaml" "config"
 
 # The units name the configured locations, and no placeholder survived.
 if [ -f "$units/pkmd.service" ]; then
