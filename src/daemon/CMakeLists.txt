@@ -7,7 +7,7 @@
 find_package(nlohmann_json 3 REQUIRED)
 set(PKMD_INCLUDE_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../../include)
 
-add_library(pkmd_daemon_protocol protocol.cpp line_client.cpp)
+add_library(pkmd_daemon_protocol protocol.cpp line_client.cpp sandbox_hint.cpp)
 add_library(pkmd::daemon_protocol ALIAS pkmd_daemon_protocol)
 target_include_directories(pkmd_daemon_protocol PUBLIC
   $<BUILD_INTERFACE:${PKMD_INCLUDE_DIR}> $<INSTALL_INTERFACE:include>)

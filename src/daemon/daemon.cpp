@@ -10,6 +10,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <iostream>
 #include <map>
@@ -32,6 +33,7 @@
 #include "pkmd/daemon/control_server.hpp"
 #include "pkmd/daemon/protocol.hpp"
 #include "pkmd/daemon/rt_side.hpp"
+#include "pkmd/daemon/sandbox_hint.hpp"
 #include "pkmd/daemon/sd_notify.hpp"
 #include "pkmd/drivers/transport_factory.hpp"
 #include "pkmd/rig/plant_rig.hpp"
@@ -352,8 +354,10 @@ json Daemon::handle(const Request& r) {
           record_.open(c.file);
           if (!record_) {
             const int err = errno;
-            return error_reply(ErrorCode::io_error,
-                               "cannot write " + c.file + ": " + std::generic_category().message(err));
+            return error_reply(ErrorCode::io_error, "cannot write " + c.file + ": " +
+                                                        std::generic_category().message(err) +
+                                                        sandbox_hint(c.file, FileUse::write, started_by_systemd(),
+                                                                     "recordings", "/var/log/pkmd"));
           }
           record_path_ = c.file;
           record_ << "t_s,state,mode";
@@ -392,7 +396,13 @@ json Daemon::handle(const Request& r) {
               return start_motion(std::make_unique<Sequence>(std::move(*m)), "benchmark");
             }
             auto f = TrajectoryFile::load(rt_.model, c.file);
-            if (!f) return error_reply(ErrorCode::refused, f.error());
+            if (!f) {
+              const bool unopened = f.error().find("cannot open") != std::string::npos;
+              const std::string hint =
+                  unopened ? sandbox_hint(c.file, FileUse::read, started_by_systemd(), "trajectory files", "/var/lib/pkmd")
+                           : "";
+              return error_reply(ErrorCode::refused, f.error() + hint);
+            }
             // Approach from here to the file's first pose, then the file.
             TrajectorySample first;
             f->sample(0.0, first);

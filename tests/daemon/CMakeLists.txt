@@ -8,3 +8,4 @@ pkmd_add_test(daemon_server_tests SOURCES control_server_test.cpp LIBS pkmd::dae
 pkmd_add_test(daemon_pkmctl_tests SOURCES pkmctl_test.cpp LIBS pkmd::daemon_server Threads::Threads LABELS unit daemon tools)
 target_compile_definitions(daemon_pkmctl_tests PRIVATE PKMCTL="$<TARGET_FILE:pkmctl>")
 add_dependencies(daemon_pkmctl_tests pkmctl)
+pkmd_add_test(daemon_sandbox_hint_tests SOURCES sandbox_hint_test.cpp LIBS pkmd::daemon_protocol LABELS unit daemon)

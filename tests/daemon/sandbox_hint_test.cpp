@@ -1,0 +1,23 @@
+#include "pkmd/daemon/sandbox_hint.hpp"
+
+#include <gtest/gtest.h>
+
+using namespace pkmd::daemon;
+
+TEST(SandboxHint, OutsideTheServiceNothingIsAdded) {
+  EXPECT_EQ(sandbox_hint("/home/op/t.csv", FileUse::read, false, "trajectory files", "/var/lib/pkmd"), "");
+  EXPECT_EQ(sandbox_hint("/srv/r.csv", FileUse::write, false, "recordings", "/var/log/pkmd"), "");
+}
+
+TEST(SandboxHint, HiddenPlacesAreNamedWithWhereFilesGo) {
+  EXPECT_EQ(sandbox_hint("/home/op/t.csv", FileUse::read, true, "trajectory files", "/var/lib/pkmd"),
+            " (pkmd runs as a service that does not see /home/: put trajectory files in /var/lib/pkmd)");
+  EXPECT_EQ(sandbox_hint("/tmp/r.csv", FileUse::write, true, "recordings", "/var/log/pkmd"),
+            " (pkmd runs as a service that does not see /tmp/: put recordings in /var/log/pkmd)");
+}
+
+TEST(SandboxHint, ReadsElsewhereNeedNoHintWritesDo) {
+  EXPECT_EQ(sandbox_hint("/srv/cam/t.csv", FileUse::read, true, "trajectory files", "/var/lib/pkmd"), "");
+  EXPECT_EQ(sandbox_hint("/srv/r.csv", FileUse::write, true, "recordings", "/var/log/pkmd"),
+            " (as a service pkmd writes only to its own directories: put recordings in /var/log/pkmd)");
+}
