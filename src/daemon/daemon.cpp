@@ -541,9 +541,14 @@ void Daemon::controlled_shutdown() {
     if (!wait_for([&] { return last_.state == MachineState::holding || last_.state == MachineState::faulted; }, 5.0))
       log_->warn("controlled stop did not finish in time");
   }
-  wait_for([&] { return last_.state != MachineState::stopping && last_.state != MachineState::moving; }, 1.0);
+  // A stop already under way (pkmctl stop, a fault's controlled stop) gets the same time.
+  if (!wait_for([&] { return last_.state != MachineState::stopping && last_.state != MachineState::moving; }, 5.0))
+    log_->warn("shutdown: the machine did not come to rest in time; disabling the drives anyway");
   send_always(core::Command::Kind::disable);
-  wait_for([&] { return last_.state == MachineState::disabled || last_.state == MachineState::faulted; }, 1.0);
+  if (!wait_for([&] { return last_.state == MachineState::disabled || last_.state == MachineState::faulted; }, 1.0))
+    log_->error("shutdown: the drives did not report disabled within 1 s (state {}); their own SYNC watchdog "
+                "switches them off once the loop stops",
+                wire_state(last_.state));
   rt_.stop.store(true, std::memory_order_release);
 }
 
