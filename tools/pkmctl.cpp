@@ -373,7 +373,9 @@ int main(int argc, char** argv) {
   app.add_option("--socket", socket_path, "control socket (default $PKMD_SOCKET or /run/pkmd/pkmd.sock)")
       ->capture_default_str();
   app.add_flag("--json", raw, "print the raw JSON replies, one per line");
-  app.add_option("--timeout", timeout_s, "seconds to wait for each reply")->check(CLI::PositiveNumber)->capture_default_str();
+  app.add_option("--timeout", timeout_s, "seconds to wait for each reply, up to a day")
+      ->check(CLI::Range(1e-3, 86400.0))
+      ->capture_default_str();
 
   Request req;
   std::string label;
