@@ -120,6 +120,7 @@ struct Client {
   bool closing = false;       // read nothing more; close once `out` is written
   bool dead = false;          // remove at the end of the round
   std::string close_reason;   // for the `closed` event
+  std::chrono::steady_clock::time_point last_heard{};  // connect, or the last bytes read
 
   std::size_t pending() const noexcept { return out.size() - out_sent; }
 };
@@ -293,6 +294,7 @@ struct ControlServer::Impl {
     for (int chunk = 0; chunk < kReadChunksPerRound && !c.closing && !c.dead; ++chunk) {
       const ssize_t n = ::recv(c.fd.get(), scratch.data(), scratch.size(), MSG_DONTWAIT);
       if (n > 0) {
+        c.last_heard = std::chrono::steady_clock::now();
         c.in.append(scratch.data(), static_cast<std::size_t>(n));
         // Frame as we go: a line over the limit is refused after at most one more chunk.
         process_lines(c, false);
@@ -383,6 +385,7 @@ struct ControlServer::Impl {
       auto c = std::make_unique<Client>();
       c->fd = std::move(conn);
       c->peer = peer;
+      c->last_heard = std::chrono::steady_clock::now();
       emit(ServerEventKind::accepted, peer,
            "client pid " + std::to_string(peer.pid) + " uid " + std::to_string(peer.uid) + " connected");
       clients.push_back(std::move(c));
@@ -429,6 +432,14 @@ struct ControlServer::Impl {
       }
     }
     if (accepting && (pfds[0].revents & POLLIN)) accept_all();
+    if (cfg.idle_timeout.count() > 0) {
+      const auto t = std::chrono::steady_clock::now();
+      for (auto& c : clients)
+        if (!c->dead && c->pending() == 0 && t - c->last_heard > cfg.idle_timeout) {
+          c->dead = true;
+          c->close_reason = "idle for " + std::to_string(cfg.idle_timeout.count()) + " ms";
+        }
+    }
     const auto dead = std::stable_partition(clients.begin(), clients.end(), [](const auto& c) { return !c->dead; });
     for (auto it = dead; it != clients.end(); ++it) {
       emit(ServerEventKind::closed, (*it)->peer,

@@ -271,6 +271,28 @@ TEST(ControlServer, ClientsOverTheLimitAreToldBusyAndClosed) {
   EXPECT_EQ(late.request(R"({"cmd":"status"})")["ok"], true);
 }
 
+// Forgotten connections do not hold the slots: a client that sends nothing for the idle
+// timeout is closed (and a slot is free again); one that keeps talking is not.
+TEST(ControlServer, IdleClientsAreClosedActiveOnesKept) {
+  TempDir dir;
+  FakeDaemon d;
+  EventLog log;
+  ControlServerConfig cfg = config_at(dir);
+  cfg.idle_timeout = 1000ms;  // 20 times the busy client's gap: no host stall closes it
+  ServerThread s(cfg, d.handler(), log.sink());
+  TimedClient idle(dir.file("pkmd.sock")), busy(dir.file("pkmd.sock"));
+  ASSERT_TRUE(log.wait_for(ServerEventKind::accepted, 2));
+  const auto end = std::chrono::steady_clock::now() + 2500ms;
+  while (std::chrono::steady_clock::now() < end) {
+    EXPECT_EQ(busy.request(R"({"cmd":"status"})")["ok"], true);
+    std::this_thread::sleep_for(50ms);
+  }
+  EXPECT_TRUE(idle.closed_by_server());
+  EXPECT_EQ(busy.request(R"({"cmd":"status"})")["ok"], true);
+  ASSERT_TRUE(log.wait_for(ServerEventKind::closed, 1));
+  EXPECT_TRUE(log.has(ServerEventKind::closed, "idle for 1000 ms"));
+}
+
 TEST(ControlServer, AClientThatNeverReadsDoesNotBlockOthersAndIsDropped) {
   TempDir dir;
   FakeDaemon d;

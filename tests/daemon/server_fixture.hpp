@@ -59,6 +59,13 @@ class EventLog {
     for (const auto& e : events_) n += e.kind == k ? 1 : 0;
     return n;
   }
+  // Whether an event of kind k has a message containing `words`.
+  bool has(ServerEventKind k, const std::string& words) const {
+    std::lock_guard<std::mutex> l(m_);
+    for (const auto& e : events_)
+      if (e.kind == k && e.message.find(words) != std::string::npos) return true;
+    return false;
+  }
   // Waits up to `timeout` for at least n events of kind k.
   bool wait_for(ServerEventKind k, std::size_t n = 1, std::chrono::milliseconds timeout = std::chrono::seconds(5)) const {
     const auto end = std::chrono::steady_clock::now() + timeout;

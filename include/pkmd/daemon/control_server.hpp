@@ -40,6 +40,7 @@
 #include <sys/types.h>
 
 #include <atomic>
+#include <chrono>
 #include <cstddef>
 #include <cstdint>
 #include <functional>
@@ -61,6 +62,10 @@ struct ControlServerConfig {
   std::size_t max_clients = 16;                // connections served at once
   std::size_t max_output_bytes = 256 * 1024;   // replies queued for one client before it is dropped
   int backlog = 16;                            // listen() backlog
+  // A client that sends nothing for this long is closed, so that forgotten connections (an
+  // idle `nc`, a crashed client's half-open socket) cannot hold every slot. 0: never.
+  // pkmctl --wait polls several times a second and is never idle.
+  std::chrono::milliseconds idle_timeout{60'000};
 };
 
 // A group given by name or number ("pkmd", "1234"): its gid, or a message saying why not.

@@ -5,6 +5,10 @@
 // server (which frames lines and answers malformed ones itself) and pkmctl (which reads the
 // replies back). Everything here runs off the RT thread and may allocate.
 //
+// A connection may carry any number of requests; the server serves 16 at once and closes
+// one that sent nothing for 60 s (ControlServerConfig::idle_timeout): a client that stays
+// connected between operator actions reconnects when it finds the socket closed.
+//
 // ## Requests
 //
 //   {"cmd": "<name>", "id": <optional>, ...arguments}
