@@ -240,6 +240,7 @@ void Master::dispatch(BusRt& bus, const Frame& f, std::int64_t now_ns) noexcept 
       // configured again from the first step; a drive that keeps resetting fails start-up.
       if (s == NmtState::kBootUp && phase_ == MasterPhase::kStarting && d.status.startup != StartupStep::kFailed) {
         d.sdo.reset();
+        d.heartbeat.reset();  // its producer time is gone too: armed again when it is rewritten
         if (++d.status.startup_restarts > kMaxStartupRestarts) {
           startup_fail(d, StartupError::kRebooting);
         } else {

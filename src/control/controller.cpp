@@ -146,8 +146,10 @@ ControllerStatus Controller::step(const EncoderCounts& counts, const TrajectoryS
     return trip(ControllerStatus::fk_failed, -1, out);
   }
   out.pose = pose_;
-  if (as_meas_.compute(actuator_jacobian(ik_meas_), m.min_jacobian_rcond) != KinStatus::ok)
+  if (as_meas_.compute(actuator_jacobian(ik_meas_), m.min_jacobian_rcond) != KinStatus::ok) {
+    pose_ = last_pose;  // a singular pose is no start for the next enable either
     return trip(ControllerStatus::fk_failed, -1, out);
+  }
   mass_matrix(model_, ik_meas_, mm_data_, M_);
   const Mat6 Mq = as_meas_.mass_matrix(M_);
   out.effective_inertia = Mq.diagonal();

@@ -302,7 +302,8 @@ json Daemon::handle(const Request& r) {
           log_->info("request: enable{}", st == MachineState::faulted ? " (resets the latched fault)" : "");
           return ok_reply({{"message", "enabling"}});
         } else if constexpr (std::is_same_v<T, cmd::Disable>) {
-          if (st == MachineState::disabled) return ok_reply({{"message", "already disabled"}});
+          // Always sent: `st` is the last telemetry, and an enable queued in the same batch of
+          // requests may not show in it yet.
           send_always(core::Command::Kind::disable);
           log_->info("request: disable (state {})", wire_state(st));
           return ok_reply({{"message", "disabling"}});
@@ -344,6 +345,12 @@ json Daemon::handle(const Request& r) {
                                                           " ended with a write error (disk full?): the file is incomplete");
             return ok_reply({{"message", "recording to " + record_path_ + " stopped"}});
           }
+          // Under the service /tmp is private to pkmd and deleted at stop: a recording there
+          // would "succeed" where the operator never sees it.
+          if (running_as_service() && (c.file.rfind("/tmp/", 0) == 0 || c.file.rfind("/var/tmp/", 0) == 0))
+            return error_reply(ErrorCode::io_error,
+                               "cannot record to " + c.file +
+                                   sandbox_hint(c.file, FileUse::write, true, "recordings", "/var/log/pkmd"));
           // A FIFO would block the supervisor in open(); a device is no place for a recording.
           struct stat info {};
           if (::stat(c.file.c_str(), &info) == 0 && !S_ISREG(info.st_mode))
@@ -356,7 +363,7 @@ json Daemon::handle(const Request& r) {
             const int err = errno;
             return error_reply(ErrorCode::io_error, "cannot write " + c.file + ": " +
                                                         std::generic_category().message(err) +
-                                                        sandbox_hint(c.file, FileUse::write, started_by_systemd(),
+                                                        sandbox_hint(c.file, FileUse::write, running_as_service(),
                                                                      "recordings", "/var/log/pkmd"));
           }
           record_path_ = c.file;
@@ -399,7 +406,7 @@ json Daemon::handle(const Request& r) {
             if (!f) {
               const bool unopened = f.error().find("cannot open") != std::string::npos;
               const std::string hint =
-                  unopened ? sandbox_hint(c.file, FileUse::read, started_by_systemd(), "trajectory files", "/var/lib/pkmd")
+                  unopened ? sandbox_hint(c.file, FileUse::read, running_as_service(), "trajectory files", "/var/lib/pkmd")
                            : "";
               return error_reply(ErrorCode::refused, f.error() + hint);
             }

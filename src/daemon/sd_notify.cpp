@@ -103,9 +103,11 @@ WatchdogConfig watchdog_config() {
 std::optional<std::chrono::microseconds> watchdog_interval() {
   const WatchdogConfig c = watchdog_config();
   if (!c.enabled) return std::nullopt;
-  // Half the timeout, at least 1 us (WatchdogSec's smallest value is 1 us).
-  const auto half = c.timeout / 2;
-  return half.count() > 0 ? half : std::chrono::microseconds(1);
+  // A quarter of the timeout (sd_watchdog_enabled suggests half; a quarter leaves the
+  // supervisor a stall of half the timeout, e.g. a motion check, before a ping is late), at
+  // least 1 us (WatchdogSec's smallest value is 1 us).
+  const auto quarter = c.timeout / 4;
+  return quarter.count() > 0 ? quarter : std::chrono::microseconds(1);
 }
 
 bool stderr_is_journal() noexcept {

@@ -210,7 +210,7 @@ TEST(MotionCheck, RefusesBrokenTrajectories) {
   r = check_motion(model(), Faulty(Faulty::hour_long));
   EXPECT_EQ(r.fault, MotionFault::too_long);
   EXPECT_EQ(r.figures.samples, 0);
-  EXPECT_CONTAINS(r.message, "3600.0 s long, more than the 300 s a motion may last");
+  EXPECT_CONTAINS(r.message, "3600.0 s long, more than the 120 s a motion may last");
 }
 
 }  // namespace

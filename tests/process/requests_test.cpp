@@ -206,21 +206,23 @@ TEST_F(PkmdRequests, ADisableBehindAFullCommandQueueIsNeverLost) {
   ASSERT_NO_FATAL_FAILURE(enable());
   RawClient c(socket_);
   std::string burst;
-  for (int i = 0; i < 3000; ++i) burst += R"({"cmd":"mode","mode":"decoupled"})" "\n";
+  // 1000: their replies (~105 bytes each if all refused) stay under the server's 256 KiB
+  // output limit per client, whatever this host's timing makes of the queue.
+  for (int i = 0; i < 1000; ++i) burst += R"({"cmd":"mode","mode":"decoupled"})" "\n";
   burst += R"({"cmd":"disable"})" "\n";
   ASSERT_TRUE(c.send_all(burst));
   int ok = 0, full = 0;
   json last;
-  for (int i = 0; i < 3001; ++i) {
+  for (int i = 0; i < 1001; ++i) {
     const auto line = c.read_line(30s);
     ASSERT_TRUE(line) << "reply " << i << " missing";
     last = json::parse(*line, nullptr, false);
-    if (i == 3000) break;
+    if (i == 1000) break;
     if (last.value("ok", false)) ++ok;
     if (last.value("error", json::object()).value("message", "").find("command queue full") != std::string::npos) ++full;
   }
   EXPECT_TRUE(last.value("ok", false)) << last.dump();
-  EXPECT_EQ(ok + full, 3000) << "every mode request either queued or refused, none dropped silently";
+  EXPECT_EQ(ok + full, 1000) << "every mode request either queued or refused, none dropped silently";
   const json s = wait_status([](const json& j) { return is_state(j, "disabled"); }, 10s);
   EXPECT_TRUE(is_state(s, "disabled")) << s.dump() << "\nqueued " << ok << ", refused " << full;
 }
@@ -228,6 +230,22 @@ TEST_F(PkmdRequests, ADisableBehindAFullCommandQueueIsNeverLost) {
 // Paths the supervisor must not open: a FIFO (open() would block it, and with it every
 // client and the watchdog, until someone reads or writes) and a device, for a trajectory and
 // for a recording alike. Refused at once with the reason; the daemon answers on.
+// enable and disable pipelined in one write: both are carried out, in order, and the
+// machine ends disabled (a disable judged against telemetry that does not yet show the
+// queued enable must not be answered "already disabled" and dropped).
+TEST_F(PkmdRequests, DisableRightAfterEnableEndsDisabled) {
+  RawClient c(socket_);
+  ASSERT_TRUE(c.send_all(R"({"cmd":"enable"})" "\n" R"({"cmd":"disable"})" "\n"));
+  for (int i = 0; i < 2; ++i) {
+    const auto line = c.read_line(10s);
+    ASSERT_TRUE(line);
+    EXPECT_TRUE(json::parse(*line, nullptr, false).value("ok", false)) << *line;
+  }
+  std::this_thread::sleep_for(500ms);  // long enough for the enable, had the disable been lost
+  const json s = wait_status([](const json& j) { return is_state(j, "disabled"); }, 10s);
+  EXPECT_TRUE(is_state(s, "disabled")) << s.dump();
+}
+
 TEST_F(PkmdRequests, FifosAndDevicesAreRefusedForTrajectoriesAndRecordings) {
   ASSERT_NO_FATAL_FAILURE(enable());
   const std::string fifo = dir_.file("t.fifo");

@@ -195,7 +195,7 @@ TEST_F(SdNotify, UnreachableSocketIsAFailureWithErrno) {
   EXPECT_STRNE(to_string(r.status), "");
 }
 
-TEST_F(SdNotify, WatchdogIntervalIsHalfTheTimeout) {
+TEST_F(SdNotify, WatchdogIntervalIsAQuarterOfTheTimeout) {
   ::setenv("WATCHDOG_USEC", "2000000", 1);
   ::setenv("WATCHDOG_PID", std::to_string(::getpid()).c_str(), 1);
   const WatchdogConfig c = watchdog_config();
@@ -203,7 +203,7 @@ TEST_F(SdNotify, WatchdogIntervalIsHalfTheTimeout) {
   EXPECT_EQ(c.error, 0);
   EXPECT_EQ(c.timeout, microseconds(2000000));
   ASSERT_TRUE(watchdog_interval().has_value());
-  EXPECT_EQ(*watchdog_interval(), microseconds(1000000));
+  EXPECT_EQ(*watchdog_interval(), microseconds(500000));
   // Reading it does not consume it (the supervisor may ask again).
   EXPECT_TRUE(watchdog_interval().has_value());
   EXPECT_NE(std::getenv("WATCHDOG_USEC"), nullptr);
@@ -212,7 +212,7 @@ TEST_F(SdNotify, WatchdogIntervalIsHalfTheTimeout) {
 TEST_F(SdNotify, WatchdogWithoutPidIsForThisProcess) {
   ::setenv("WATCHDOG_USEC", "500000", 1);
   ASSERT_TRUE(watchdog_interval().has_value());
-  EXPECT_EQ(*watchdog_interval(), microseconds(250000));
+  EXPECT_EQ(*watchdog_interval(), microseconds(125000));
 }
 
 // WATCHDOG_PID names another process (the variables were inherited from a parent that is the

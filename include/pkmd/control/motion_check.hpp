@@ -26,9 +26,10 @@ namespace pkmd {
 // rules to any machine (drive peak force k_F I_peak = 100 N/A x 25 A = 2500 N).
 struct MotionLimits {
   // [s]: every motion is checked in full before it starts, on the supervisor thread, at
-  // about 4 ms of CPU per second of motion here: 300 s keeps that near a second, well inside
-  // the service's 2 s watchdog. Longer programs run as several motions.
-  double max_duration = 300.0;
+  // about 4 ms of CPU per second of motion here (a trajectory file's own rate check as much
+  // again): 120 s keeps both near half a second, inside the service's 2 s watchdog, pinged
+  // every 0.5 s. Longer programs run as several motions.
+  double max_duration = 120.0;
   // Kept from both stroke ends [m]: the controller's stroke fault sits at the hard limits,
   // so the plan keeps room for tracking error and for braking after a fault.
   double stroke_margin = 0.010;

@@ -1,6 +1,7 @@
 #pragma once
 // What to tell an operator whose file pkmd could not open when it runs as the service:
-// pkmd.service hides /home and /root (ProtectHome=), gives pkmd its own /tmp (PrivateTmp=)
+// pkmd.service hides /home and /root (ProtectHome=), gives pkmd its own /tmp (PrivateTmp=,
+// deleted at stop)
 // and makes everything read-only but its own directories (ProtectSystem=strict). A path the
 // operator sees is then "not found" or "read-only" for pkmd, which reads like a typo.
 #include <string>
@@ -14,7 +15,8 @@ enum class FileUse { read, write };
 // files ("trajectory files"), `dir` where they go ("/var/lib/pkmd").
 std::string sandbox_hint(const std::string& path, FileUse use, bool under_service, const char* what, const char* dir);
 
-// Whether this process was started by systemd (it sets INVOCATION_ID for every unit).
-bool started_by_systemd() noexcept;
+// Whether this process runs as pkmd.service: systemd sets LOGS_DIRECTORY for a unit with
+// LogsDirectory= (INVOCATION_ID would not do: desktop terminals and CI runners inherit it).
+bool running_as_service() noexcept;
 
 }  // namespace pkmd::daemon

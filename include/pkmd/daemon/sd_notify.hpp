@@ -82,9 +82,10 @@ struct WatchdogConfig {
 };
 WatchdogConfig watchdog_config();
 
-// How often the supervisor should call notify_watchdog(): half of the configured timeout
-// (sd_watchdog_enabled(3)'s advice, so one late ping is not yet a kill), or nullopt when no
-// watchdog is configured for this process (or its variables are unparsable).
+// How often the supervisor should call notify_watchdog(): a quarter of the configured timeout
+// (sd_watchdog_enabled(3) advises half; a quarter lets the supervisor be busy for half the
+// timeout, e.g. checking a long motion, before a kill), or nullopt when no watchdog is
+// configured for this process (or its variables are unparsable).
 std::optional<std::chrono::microseconds> watchdog_interval();
 
 // True when NOTIFY_SOCKET is set (not whether it works).
