@@ -28,20 +28,27 @@ class InstantClock final {
   std::int64_t t_ = 0;
 };
 
-}  // namespace
-
-TEST(RtLoop, TenThousandCyclesWithoutAllocationOrLock) {
-  daemon::RtSide s;
+// The RT side as pkmd builds it on the default config: loopback buses with the in-process
+// plant, the motion core (`co`'s supervision, the config's period), statistics, the master
+// started. Returns open_rt_buses' error ("" on success).
+std::string build_rt_side(daemon::RtSide& s, core::CoreOptions co = {}) {
   s.cfg = load_system_config(PKMD_SOURCE_DIR "/config/palida.yaml");
   s.model = make_model(s.cfg.base.machine);
   std::string info;
-  ASSERT_EQ(daemon::open_rt_buses(s, info), "");
-  core::CoreOptions co;
+  if (std::string err = daemon::open_rt_buses(s, info); !err.empty()) return err;
   co.period = 1.0 / s.cfg.base.control.rate_hz;
   s.core = std::make_unique<core::MotionCore>(*s.master, s.model, s.cfg.controller, co);
   s.stats = std::make_unique<rt::TimingStats>(500'000);
   s.rig->power_on(0);
   s.master->start(0);
+  return {};
+}
+
+}  // namespace
+
+TEST(RtLoop, TenThousandCyclesWithoutAllocationOrLock) {
+  daemon::RtSide s;
+  ASSERT_EQ(build_rt_side(s), "");
 
   // Start-up (SDO, NMT, enabling) may allocate nothing either, but the claim is about the
   // cyclic phase: counted from cycle 2000 on, through a whole benchmark motion.
@@ -105,16 +112,8 @@ TEST(RtLoop, OverrunsReachTheCoreOnlyWhereSupervised) {
   for (bool supervised : {false, true}) {
     SCOPED_TRACE(supervised ? "supervised" : "lockstep default");
     daemon::RtSide s;
-    s.cfg = load_system_config(PKMD_SOURCE_DIR "/config/palida.yaml");
-    s.model = make_model(s.cfg.base.machine);
-    std::string info;
-    ASSERT_EQ(daemon::open_rt_buses(s, info), "");
+    ASSERT_EQ(build_rt_side(s, load_system_config(PKMD_SOURCE_DIR "/config/palida.yaml").supervision.core), "");
     EXPECT_FALSE(s.supervise_overruns) << "lockstep plant: overruns are counted, not a fault";
-    core::CoreOptions co = s.cfg.supervision.core;
-    s.core = std::make_unique<core::MotionCore>(*s.master, s.model, s.cfg.controller, co);
-    s.stats = std::make_unique<rt::TimingStats>(500'000);
-    s.rig->power_on(0);
-    s.master->start(0);
     s.supervise_overruns = supervised;
     InstantClock clock;
     core::Command c;
@@ -128,7 +127,7 @@ TEST(RtLoop, OverrunsReachTheCoreOnlyWhereSupervised) {
     }
     ASSERT_EQ(s.core->state(), core::MachineState::holding);
     tick.overrun = true;  // every cycle from now on ran past the next slot
-    const std::uint32_t n = co.max_overruns_in_a_row;
+    const std::uint32_t n = s.cfg.supervision.core.max_overruns_in_a_row;
     for (std::uint32_t k = 0; k <= n + 1; ++k, t += 500'000) {
       tick.scheduled_ns = t;
       daemon::rt_cycle(s, clock, tick, t);
@@ -163,16 +162,7 @@ TEST(RtLoop, AnFdBusIsOpenedFd) {
 // supervisor replied "disabling" and the disable was dropped.
 TEST(RtLoop, ADisableIsNeverLostToAFullCommandQueue) {
   daemon::RtSide s;
-  s.cfg = load_system_config(PKMD_SOURCE_DIR "/config/palida.yaml");
-  s.model = make_model(s.cfg.base.machine);
-  std::string info;
-  ASSERT_EQ(daemon::open_rt_buses(s, info), "");
-  core::CoreOptions co;
-  co.period = 1.0 / s.cfg.base.control.rate_hz;
-  s.core = std::make_unique<core::MotionCore>(*s.master, s.model, s.cfg.controller, co);
-  s.stats = std::make_unique<rt::TimingStats>(500'000);
-  s.rig->power_on(0);
-  s.master->start(0);
+  ASSERT_EQ(build_rt_side(s), "");
   InstantClock clock;
   core::Command c;
   c.kind = core::Command::Kind::enable;
