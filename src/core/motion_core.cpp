@@ -402,16 +402,31 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
       if (controller_ready_ && master_.all_reached()) {
         set_state(MachineState::holding);
       } else if (static_cast<double>(t_ns_ - enable_since_ns_) * 1e-9 > options_.enable_timeout) {
+        // A drive whose only complaint is the master's CiA 402 transition timeout did not
+        // fault: it did not follow (safe torque off, no power stage). That is the enable
+        // timeout, named below, not a "drive fault" without an EMCY.
+        const auto only_too_slow = [](const canopen::DriveStatus& ds) {
+          return ds.progress == canopen::Cia402Progress::kTimeout && ds.state != canopen::Cia402State::kFault &&
+                 ds.state != canopen::Cia402State::kFaultReactionActive && !ds.emcy_latched &&
+                 ds.heartbeat != canopen::HeartbeatStatus::kTimedOut && ds.startup != canopen::StartupStep::kFailed &&
+                 ds.boot_ups == 0;
+        };
         int faulted = -1;
         for (std::size_t j = 0; j < master_.drive_count() && faulted < 0; ++j)
-          if (master_.drive(j).faulted()) faulted = static_cast<int>(j);
+          if (master_.drive(j).faulted() && !only_too_slow(master_.drive(j))) faulted = static_cast<int>(j);
         const int unseen = first_drive_without_position();
         if (faulted >= 0)
           trip(FaultCause::drive, faulted);
         else if (master_.all_reached() && unseen >= 0)
           trip(FaultCause::tpdo_missing, unseen);  // enabled, but its positions never arrived in time
-        else
-          trip(FaultCause::enable_timeout, -1);
+        else {
+          // Name the drive that did not get there (one held off by its safe-torque-off input
+          // stays in switch on disabled without a fault): what to look at on the machine.
+          int stuck = -1;
+          for (std::size_t j = 0; j < master_.drive_count() && stuck < 0; ++j)
+            if (master_.drive(j).state != canopen::Cia402State::kOperationEnabled) stuck = static_cast<int>(j);
+          trip(FaultCause::enable_timeout, stuck);
+        }
       }
       break;
     case MachineState::moving: {

@@ -268,6 +268,20 @@ TEST_F(FaultMatrix, DriveStoppedAtTheDriveIsAnImmediateStopNotARestart) {
   expect_latched_then_recovers();  // the input is released at 1.3 s, within the enable timeout
 }
 
+// Enabling while a drive's safe-torque-off input is active: it stays in switch on disabled
+// without a fault, so the enable times out, and the fault names that drive.
+TEST_F(FaultMatrix, EnableWithADriveHeldOffBySafeTorqueOffNamesTheDrive) {
+  m = std::make_unique<BusMachine>(with({"safe_torque_off:4@0.0"}));
+  ASSERT_TRUE(m->operational());
+  core::Command c;
+  c.kind = core::Command::Kind::enable;
+  m->command(c);
+  ASSERT_TRUE(m->run_until([&] { return m->state() == MachineState::faulted; }, 6000)) << to_string(m->state());
+  EXPECT_EQ(m->tel().fault, FaultCause::enable_timeout);
+  EXPECT_EQ(m->tel().fault_drive, 4);
+  EXPECT_TRUE(all_outputs_off());
+}
+
 // A drive's heartbeat lost: while moving its TPDOs stop with it and trip first (above); at
 // rest (disabled) the consumer times out after 60 ms and the next enable fails on that drive.
 TEST_F(FaultMatrix, HeartbeatLostAtRestRefusesTheEnable) {
