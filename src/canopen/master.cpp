@@ -316,7 +316,7 @@ void Master::startup_step(DriveRt& d, BusRt& bus, std::int64_t now_ns) noexcept 
           s.startup = StartupStep::kWriteHeartbeat;
           break;
         case StartupStep::kWriteHeartbeat:
-          if (d.config.heartbeat_period_ms != 0) d.heartbeat.arm(now_ns);  // it produces them from now on
+          d.heartbeat.arm(now_ns);  // it produces them from now on (validate_layout: period > 0)
           s.startup = StartupStep::kWriteMode;
           break;
         case StartupStep::kWriteMode: s.startup = StartupStep::kReadMode; break;
@@ -470,7 +470,7 @@ void Master::fault_reset(std::size_t drive, std::int64_t now_ns) noexcept {
     // Monitoring restarts, armed: a node still silent one consumer time from now is lost
     // again (before, it stayed "not seen" and unsupervised for good).
     d.heartbeat.reset();
-    if (d.config.heartbeat_period_ms != 0) d.heartbeat.arm(now_ns);
+    d.heartbeat.arm(now_ns);
   }
   refresh_status(d, now_ns);
 }

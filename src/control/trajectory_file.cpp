@@ -73,12 +73,12 @@ Expected<TrajectoryFile> TrajectoryFile::load(const Model& model, const std::str
                                               const FileLimits& limits) {
   // The supervisor reads it between requests: a FIFO or a device would stall it (and its
   // watchdog) until someone writes, and /dev/zero would fill memory locked by mlockall.
-  struct stat st {};
-  if (::stat(path.c_str(), &st) != 0) {
-    const int err = errno;
+  const auto cannot_open = [&](int err) {
     return Expected<TrajectoryFile>::failure(path + ": cannot open the trajectory file: " +
                                              std::generic_category().message(err));
-  }
+  };
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) return cannot_open(errno);
   if (!S_ISREG(st.st_mode))
     return Expected<TrajectoryFile>::failure(path + ": not a regular file (a FIFO, a device or a directory): refused");
   if (st.st_size > static_cast<off_t>(kMaxFileBytes))
@@ -86,11 +86,7 @@ Expected<TrajectoryFile> TrajectoryFile::load(const Model& model, const std::str
                                              " MiB, more than a trajectory file may have (" +
                                              std::to_string(kMaxFileBytes / (1024 * 1024)) + " MiB)");
   std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    const int err = errno;
-    return Expected<TrajectoryFile>::failure(path + ": cannot open the trajectory file: " +
-                                             std::generic_category().message(err));
-  }
+  if (!in) return cannot_open(errno);
   std::ostringstream ss;
   ss << in.rdbuf();
   if (in.bad()) return Expected<TrajectoryFile>::failure(path + ": read error");

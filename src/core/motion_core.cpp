@@ -108,6 +108,12 @@ int MotionCore::first_drive_without_position() const noexcept {
   return -1;
 }
 
+int MotionCore::first_drive_not_enabled() const noexcept {
+  for (std::size_t j = 0; j < master_.drive_count(); ++j)
+    if (master_.drive(j).state != canopen::Cia402State::kOperationEnabled) return static_cast<int>(j);
+  return -1;
+}
+
 bool MotionCore::under_control() const noexcept {
   return state_ == MachineState::holding || state_ == MachineState::moving || state_ == MachineState::stopping;
 }
@@ -370,12 +376,7 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
     // Once every drive was enabled, one that reports another state without a fault was
     // stopped at the drive (safe torque off, a local disable or quick stop). The master would
     // walk it straight back up, under torque: that is a restart nobody asked for.
-    if (state_ == MachineState::holding || state_ == MachineState::moving || state_ == MachineState::stopping)
-      for (std::size_t j = 0; j < master_.drive_count(); ++j)
-        if (master_.drive(j).state != canopen::Cia402State::kOperationEnabled) {
-          trip(FaultCause::drive_dropped, static_cast<int>(j));
-          break;
-        }
+    if (const int j = first_drive_not_enabled(); j >= 0) trip(FaultCause::drive_dropped, j);
   }
 
   TrajectorySample d = hold_;
@@ -405,28 +406,18 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
         // A drive whose only complaint is the master's CiA 402 transition timeout did not
         // fault: it did not follow (safe torque off, no power stage). That is the enable
         // timeout, named below, not a "drive fault" without an EMCY.
-        const auto only_too_slow = [](const canopen::DriveStatus& ds) {
-          return ds.progress == canopen::Cia402Progress::kTimeout && ds.state != canopen::Cia402State::kFault &&
-                 ds.state != canopen::Cia402State::kFaultReactionActive && !ds.emcy_latched &&
-                 ds.heartbeat != canopen::HeartbeatStatus::kTimedOut && ds.startup != canopen::StartupStep::kFailed &&
-                 ds.boot_ups == 0;
-        };
         int faulted = -1;
         for (std::size_t j = 0; j < master_.drive_count() && faulted < 0; ++j)
-          if (master_.drive(j).faulted() && !only_too_slow(master_.drive(j))) faulted = static_cast<int>(j);
+          if (master_.drive(j).fault_reported()) faulted = static_cast<int>(j);
         const int unseen = first_drive_without_position();
         if (faulted >= 0)
           trip(FaultCause::drive, faulted);
         else if (master_.all_reached() && unseen >= 0)
           trip(FaultCause::tpdo_missing, unseen);  // enabled, but its positions never arrived in time
-        else {
-          // Name the drive that did not get there (one held off by its safe-torque-off input
+        else
+          // Names the drive that did not get there (one held off by its safe-torque-off input
           // stays in switch on disabled without a fault): what to look at on the machine.
-          int stuck = -1;
-          for (std::size_t j = 0; j < master_.drive_count() && stuck < 0; ++j)
-            if (master_.drive(j).state != canopen::Cia402State::kOperationEnabled) stuck = static_cast<int>(j);
-          trip(FaultCause::enable_timeout, stuck);
-        }
+          trip(FaultCause::enable_timeout, first_drive_not_enabled());
       }
       break;
     case MachineState::moving: {

@@ -114,19 +114,23 @@ std::string fault_code(const core::Telemetry& t) {
   }
 }
 
+// A bus by its configured name ("can1"), or its index where the layout has none.
+std::string bus_name(const canopen::BusLayout& layout, std::size_t b) {
+  return b < layout.buses.size() ? layout.buses[b].name : std::to_string(b);
+}
+
 // Drives are named 1..6 as on the machine, with their node and bus: what the person at the
 // cabinet looks for. (Fault injection, plant.faults / pkm-plant --fault, counts them 0..5.)
 std::string fault_message(const core::Telemetry& t, const canopen::BusLayout& layout) {
   std::string m = t.fault == core::FaultCause::controller ? to_string(t.controller_status) : core::to_string(t.fault);
-  const auto bus_name = [&](std::size_t b) { return b < layout.buses.size() ? layout.buses[b].name : std::to_string(b); };
   if (t.fault_drive >= 0) {
     const auto j = static_cast<std::size_t>(t.fault_drive);
     m += " (drive " + std::to_string(t.fault_drive + 1);
     if (j < layout.drives.size())
-      m += ": node " + std::to_string(layout.drives[j].node_id) + " on " + bus_name(layout.drives[j].bus);
+      m += ": node " + std::to_string(layout.drives[j].node_id) + " on " + bus_name(layout, layout.drives[j].bus);
     m += ")";
   }
-  if (t.fault_bus >= 0) m += " (bus " + bus_name(static_cast<std::size_t>(t.fault_bus)) + ")";
+  if (t.fault_bus >= 0) m += " (bus " + bus_name(layout, static_cast<std::size_t>(t.fault_bus)) + ")";
   if (t.fault_emcy != 0) {
     char code[32];
     std::snprintf(code, sizeof code, ": EMCY 0x%04X", static_cast<unsigned>(t.fault_emcy));
@@ -134,6 +138,19 @@ std::string fault_message(const core::Telemetry& t, const canopen::BusLayout& la
   }
   if (t.fault_heartbeat) m += ": no heartbeat";
   return m;
+}
+
+// The config file read and parsed once: the configuration, and the document it came from
+// (kept to name, at reload, what a new file changes). Throws ConfigError.
+struct LoadedConfig {
+  SystemConfig cfg;
+  YAML::Node doc;
+};
+LoadedConfig load_config(const std::string& path) {
+  LoadedConfig l;
+  l.doc = yaml::parse_text(yaml::read_text_file(path), path);
+  l.cfg = read_system_config(l.doc, path);
+  return l;
 }
 
 // Supervisor-side view of motions: names, ids, the trajectories' ownership, outcomes.
@@ -231,12 +248,12 @@ json Daemon::start_motion(std::unique_ptr<const Trajectory> t, const std::string
 
 json Daemon::do_reload(const std::string& why) {
   try {
-    const std::string text = yaml::read_text_file(opt_.config_path);
-    const SystemConfig fresh = parse_system_config(text, opt_.config_path);
+    const LoadedConfig loaded = load_config(opt_.config_path);
+    const SystemConfig& fresh = loaded.cfg;
     // Only the gains are applied; every other changed key is named, so that "reloaded" never
     // hides a stroke limit or a bus that still runs with the value the daemon started with.
     std::vector<std::string> not_applied;
-    for (std::string& k : yaml::changed_keys(running_doc_, yaml::parse_text(text, opt_.config_path)))
+    for (std::string& k : yaml::changed_keys(running_doc_, loaded.doc))
       if (!reloadable_key(k)) not_applied.push_back(std::move(k));
     core::Command c;
     c.kind = core::Command::Kind::gains;
@@ -278,7 +295,8 @@ json Daemon::handle(const Request& r) {
   const bool enabled = st == MachineState::holding;
   auto need_enabled = [&]() -> std::optional<json> {
     if (st == MachineState::faulted)
-      return error_reply(ErrorCode::faulted, "faulted: " + fault_message(last_, rt_.cfg.can) + "; enable after the cause is gone");
+      return error_reply(ErrorCode::faulted,
+                         "faulted: " + fault_message(last_, rt_.cfg.can) + "; enable after the cause is gone");
     if (st == MachineState::moving || st == MachineState::stopping || motions_.current)
       return error_reply(ErrorCode::busy, "a motion is running");
     if (!enabled) return error_reply(ErrorCode::not_enabled, std::string("drives not enabled (state ") + wire_state(st) + ")");
@@ -347,7 +365,7 @@ json Daemon::handle(const Request& r) {
           }
           // Under the service /tmp is private to pkmd and deleted at stop: a recording there
           // would "succeed" where the operator never sees it.
-          if (running_as_service() && (c.file.rfind("/tmp/", 0) == 0 || c.file.rfind("/var/tmp/", 0) == 0))
+          if (running_as_service() && in_private_tmp(c.file))
             return error_reply(ErrorCode::io_error,
                                "cannot record to " + c.file +
                                    sandbox_hint(c.file, FileUse::write, true, "recordings", "/var/log/pkmd"));
@@ -477,9 +495,7 @@ void Daemon::on_event(const core::Event& e) {
       break;
     case core::Event::Kind::mode_changed: log_->info("mode changed (in effect from cycle {})", e.cycle); break;
     case core::Event::Kind::bus_state: {
-      const std::string name = e.bus >= 0 && static_cast<std::size_t>(e.bus) < rt_.cfg.can.buses.size()
-                                   ? rt_.cfg.can.buses[static_cast<std::size_t>(e.bus)].name
-                                   : std::to_string(e.bus);
+      const std::string name = e.bus >= 0 ? bus_name(rt_.cfg.can, static_cast<std::size_t>(e.bus)) : std::to_string(e.bus);
       if (e.bus_state == drivers::ControllerState::kErrorActive)
         log_->info("bus {}: CAN controller error-active again", name);
       else
@@ -584,9 +600,9 @@ int Daemon::run() {
   log_->flush_on(spdlog::level::warn);
 
   try {
-    const std::string text = yaml::read_text_file(opt_.config_path);
-    rt_.cfg = parse_system_config(text, opt_.config_path);
-    running_doc_ = yaml::parse_text(text, opt_.config_path);
+    LoadedConfig loaded = load_config(opt_.config_path);
+    rt_.cfg = std::move(loaded.cfg);
+    running_doc_ = loaded.doc;
   } catch (const ConfigError& e) {
     log_->error("invalid config: {}", e.what());
     log_->flush();

@@ -155,4 +155,6 @@ SystemConfig parse_system_config(const std::string& text, const std::string& nam
   return read_system(yaml::parse_text(text, name), name);
 }
 
+SystemConfig read_system_config(const YAML::Node& doc, const std::string& name) { return read_system(doc, name); }
+
 }  // namespace pkmd

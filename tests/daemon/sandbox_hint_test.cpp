@@ -24,6 +24,14 @@ TEST(SandboxHint, ReadsElsewhereNeedNoHintWritesDo) {
             " (as a service pkmd writes only to its own directories: put recordings in /var/log/pkmd)");
 }
 
+TEST(SandboxHint, PrivateTmpIsTmpAndVarTmpOnly) {
+  EXPECT_TRUE(in_private_tmp("/tmp/r.csv"));
+  EXPECT_TRUE(in_private_tmp("/var/tmp/r.csv"));
+  EXPECT_FALSE(in_private_tmp("/home/op/r.csv"));
+  EXPECT_FALSE(in_private_tmp("/tmpfoo/r.csv"));
+  EXPECT_FALSE(in_private_tmp("/var/log/pkmd/r.csv"));
+}
+
 TEST(SandboxHint, TheServiceIsRecognisedByItsLogsDirectory) {
   ::unsetenv("LOGS_DIRECTORY");
   EXPECT_FALSE(running_as_service());

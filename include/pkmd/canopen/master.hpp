@@ -113,10 +113,13 @@ struct DriveStatus {
   // Any condition that should stop motion: drive fault, lost heartbeat, start-up failure,
   // CiA 402 timeout, EMCY latched, a reset of the drive while running. (TPDOs missing in a
   // row are the caller's to judge: it knows how many it can extrapolate over.)
-  bool faulted() const noexcept {
+  bool faulted() const noexcept { return fault_reported() || progress == Cia402Progress::kTimeout; }
+  // The same but for the CiA 402 transition timeout: what the drive (or its silence) says,
+  // as against a drive that simply did not follow (held off by safe torque off).
+  bool fault_reported() const noexcept {
     return state == Cia402State::kFault || state == Cia402State::kFaultReactionActive ||
-           heartbeat == HeartbeatStatus::kTimedOut || startup == StartupStep::kFailed ||
-           progress == Cia402Progress::kTimeout || emcy_latched || boot_ups != 0;
+           heartbeat == HeartbeatStatus::kTimedOut || startup == StartupStep::kFailed || emcy_latched ||
+           boot_ups != 0;
   }
 };
 

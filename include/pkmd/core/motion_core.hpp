@@ -184,6 +184,7 @@ class MotionCore {
   bool stroke_ahead(int& drive) const noexcept;
   void watch_buses() noexcept;
   int first_drive_without_position() const noexcept;  // -1: every drive sent one
+  int first_drive_not_enabled() const noexcept;       // not in operation enabled; -1: none
   bool under_control() const noexcept;  // holding, moving or stopping: torque on
   // under_control(), or enabling with the controller started (the bumpless enable's
   // holding current): the controller steps and its current is sent.

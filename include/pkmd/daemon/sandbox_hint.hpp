@@ -15,6 +15,9 @@ enum class FileUse { read, write };
 // files ("trajectory files"), `dir` where they go ("/var/lib/pkmd").
 std::string sandbox_hint(const std::string& path, FileUse use, bool under_service, const char* what, const char* dir);
 
+// Whether `path` lies in /tmp or /var/tmp, which the service has of its own (PrivateTmp=).
+bool in_private_tmp(const std::string& path) noexcept;
+
 // Whether this process runs as pkmd.service: systemd sets LOGS_DIRECTORY for a unit with
 // LogsDirectory= (INVOCATION_ID would not do: desktop terminals and CI runners inherit it).
 bool running_as_service() noexcept;

@@ -2,6 +2,8 @@
 // The whole configuration file, every floor's section: what pkmd, pkm-plant and pkm-sim
 // load. Each section is parsed by its own floor's parser; this only composes them and
 // rejects unknown top-level keys (a misspelt section would otherwise be silently ignored).
+#include <yaml-cpp/yaml.h>
+
 #include <string>
 
 #include "pkmd/canopen/bus_config.hpp"
@@ -37,5 +39,8 @@ struct SystemConfig {
 // Throws ConfigError naming file, line and key; nothing is returned from a bad file.
 SystemConfig load_system_config(const std::string& path);
 SystemConfig parse_system_config(const std::string& yaml_text, const std::string& name);
+// From a document already parsed (yaml::parse_text), for a caller that keeps it too (the
+// daemon compares it with the file at reload).
+SystemConfig read_system_config(const YAML::Node& doc, const std::string& name);
 
 }  // namespace pkmd
