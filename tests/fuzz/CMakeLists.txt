@@ -1,4 +1,4 @@
-# Fuzz targets (issue 7, hostile input). Two ways to build each:
+# Fuzz targets. Two ways to build each:
 #  - PKMD_FUZZ=ON (clang, scripts/fuzz, build-fuzz/): a libFuzzer binary, everything compiled
 #    with -fsanitize=fuzzer-no-link,address,undefined (top CMakeLists.txt) and the target
 #    linked with -fsanitize=fuzzer. Only these targets and the libraries they need are built.

@@ -1,7 +1,7 @@
 #pragma once
 // Brute-force reference for the hexapod's dynamics, independent of the fast code.
 //
-// Everything here is derived from geometry alone (../shared/design/model.md): the 19 body
+// Everything here is derived from geometry alone (docs/model.md): the 19 body
 // poses are computed from the platform pose (r_E, R_E); velocities and accelerations come
 // from high-order central differences of those poses; the mass matrix from the kinetic
 // energy (paper eq. 1); the generalised force from virtual power over all 19 bodies.

@@ -1,4 +1,4 @@
-// Socket security (issue 7, item 4): the socket file's mode and group, peers outside the
+// Socket security: the socket file's mode and group, peers outside the
 // group refused (by the kernel on the file's mode, by pkmd on the peer's credentials when
 // the mode was widened), many clients at once, and a client that never finishes its line.
 #include <grp.h>

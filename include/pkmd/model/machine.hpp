@@ -1,7 +1,7 @@
 #pragma once
 // Immutable machine parameters (Pinocchio's "Model"): geometry, bodies, drives. Filled once
 // from YAML (model/config.hpp), never written in the cycle. All SI; frames as in
-// ../shared/design/model.md.
+// docs/model.md.
 #include <array>
 
 #include "pkmd/common/types.hpp"
@@ -64,7 +64,7 @@ struct Machine {
   double min_jacobian_rcond = 1.0e-3;
 };
 
-// The default machine of ../shared/design/machine-parameters.yaml, compiled in so that
+// The default machine (the one config/palida.yaml describes), compiled in so that
 // tests and tools agree with config/palida.yaml (a test checks that they do).
 Machine default_machine();
 

@@ -1,7 +1,7 @@
 #pragma once
 // The plant's truth model: what the simulated machine really is, relative to the nominal
 // machine the controller believes in. Every error here defaults to a small non-zero value so
-// that computed-force feedforward is never perfect (issue 3, "Plant").
+// that computed-force feedforward is never perfect.
 //
 // Relative errors are fractions (+0.05: the truth is 5 % heavier than the nominal); scale
 // factors multiply the nominal value (1.0: exact). The nominal machine is assumed validated
