@@ -32,6 +32,7 @@
 #include "pkmd/core/motion_core.hpp"
 #include "pkmd/daemon/control_server.hpp"
 #include "pkmd/daemon/protocol.hpp"
+#include "pkmd/daemon/recorder.hpp"
 #include "pkmd/daemon/rt_side.hpp"
 #include "pkmd/daemon/sandbox_hint.hpp"
 #include "pkmd/daemon/sd_notify.hpp"
@@ -178,7 +179,6 @@ class Daemon {
   void send_always(core::Command::Kind k) { rt_.sendAlwaysFromSupervisor(k); }
   StatusReport status() const;
   void controlled_shutdown();
-  void write_record(const core::Telemetry& t);
 
   DaemonOptions opt_;
   RtSide rt_;
@@ -186,9 +186,7 @@ class Daemon {
   core::Telemetry last_{};
   double last_motion_t_ = 0;  // [s] into the running motion, from its last sample
   MotionBook motions_;
-  std::ofstream record_;
-  std::string record_path_;
-  std::string record_error_;  // why the last recording stopped by itself ("" if it did not)
+  std::unique_ptr<Recorder> recorder_;  // `pkmctl record`; set up before the control socket opens
   ControllerGains active_gains_{};   // what the RT side runs (after gains_applied)
   ControllerGains pending_gains_{};  // sent, waiting for standstill
   bool gains_pending_ = false;
@@ -346,52 +344,14 @@ json Daemon::handle(const Request& r) {
           log_->info("request: mode {} (was {})", mode_name(c.mode), mode_name(last_.mode));
           return ok_reply({{"message", std::string("mode ") + mode_name(c.mode)}});
         } else if constexpr (std::is_same_v<T, cmd::Record>) {
-          if (c.action == cmd::Record::Action::stop) {
-            if (!record_.is_open()) {
-              if (!record_error_.empty()) {
-                const std::string m = record_error_;
-                record_error_.clear();
-                return error_reply(ErrorCode::io_error, m);
-              }
-              return ok_reply({{"message", "not recording"}});
-            }
-            record_.flush();
-            const bool written = static_cast<bool>(record_);
-            record_.close();
-            if (!written || record_.fail())
-              return error_reply(ErrorCode::io_error, "recording to " + record_path_ +
-                                                          " ended with a write error (disk full?): the file is incomplete");
-            return ok_reply({{"message", "recording to " + record_path_ + " stopped"}});
-          }
-          // Under the service /tmp is private to pkmd and deleted at stop: a recording there
-          // would "succeed" where the operator never sees it.
-          if (running_as_service() && in_private_tmp(c.file))
-            return error_reply(ErrorCode::io_error,
-                               "cannot record to " + c.file +
-                                   sandbox_hint(c.file, FileUse::write, true, "recordings", "/var/log/pkmd"));
-          // A FIFO would block the supervisor in open(); a device is no place for a recording.
-          struct stat info {};
-          if (::stat(c.file.c_str(), &info) == 0 && !S_ISREG(info.st_mode))
-            return error_reply(ErrorCode::io_error, "cannot record to " + c.file + ": not a regular file");
-          if (record_.is_open()) record_.close();
-          record_.clear();
-          record_error_.clear();
-          record_.open(c.file);
-          if (!record_) {
-            const int err = errno;
-            return error_reply(ErrorCode::io_error, "cannot write " + c.file + ": " +
-                                                        std::generic_category().message(err) +
-                                                        sandbox_hint(c.file, FileUse::write, running_as_service(),
-                                                                     "recordings", "/var/log/pkmd"));
-          }
-          record_path_ = c.file;
-          record_ << "t_s,state,mode";
-          for (const char* k : {"qd", "q", "e", "i"})
-            for (int j = 1; j <= 6; ++j) record_ << "," << k << j;
-          // fresh: bit j-1 set when drive j's position TPDO arrived within the receive window
-          // (else its position was extrapolated this cycle).
-          record_ << ",fresh\n";
-          return ok_reply({{"message", "recording to " + c.file}});
+          RecordAnswer a = recorder_->request(c);
+          if (a.level == RecordAnswer::Level::error)
+            log_->error("{}", a.log);
+          else if (a.level == RecordAnswer::Level::warn)
+            log_->warn("{}", a.log);
+          else
+            log_->info("{}", a.log);
+          return std::move(a.reply);
         } else {
           if (auto refusal = need_enabled()) return *refusal;
           const Pose here = core::as_vec(last_.pose);
@@ -507,27 +467,13 @@ void Daemon::on_event(const core::Event& e) {
   }
 }
 
-void Daemon::write_record(const core::Telemetry& t) {
-  record_ << t.t << "," << core::to_string(t.state) << "," << to_string(t.mode);
-  for (const core::Six* v : {&t.q_d, &t.q, &t.error, &t.current})
-    for (double x : *v) record_ << "," << x;
-  record_ << "," << static_cast<unsigned>(t.fresh_mask) << "\n";
-}
-
 void Daemon::drain() {
   core::Telemetry t;
   bool any = false;
   while (rt_.telemetry.try_pop(t)) {
     any = true;
-    if (record_.is_open()) {
-      write_record(t);
-      if (!record_) {  // disk full, I/O error: stop, say so now and at `record stop`
-        record_error_ =
-            "recording to " + record_path_ + " failed (disk full or I/O error): stopped, the file is incomplete";
-        log_->error("{}", record_error_);
-        record_.close();
-      }
-    }
+    // Disk full, I/O error: said now, and again by `record stop`.
+    if (recorder_ && !recorder_->write(t)) log_->error("{}", recorder_->failure());
     if (t.state == MachineState::moving || t.state == MachineState::stopping)
       motions_.max_error_um = std::max(motions_.max_error_um, core::as_vec(t.error).cwiseAbs().maxCoeff() * 1e6);
     last_ = t;
@@ -644,6 +590,21 @@ int Daemon::run() {
   }
 
 
+  {
+    RecorderOptions ro;
+    ro.dirs = opt_.record_dirs.empty() ? default_record_dirs() : opt_.record_dirs;
+    ro.period_s = 1.0 / rt_.cfg.base.control.rate_hz;
+    ro.service = running_as_service();
+    auto rec = Recorder::open(std::move(ro));
+    if (!rec) {
+      log_->error("{}", rec.error());
+      log_->flush();
+      return kExitConfig;
+    }
+    recorder_ = std::move(rec).value();
+    log_->info("recordings allowed beneath: {}", recorder_->allowed_list());
+  }
+
   // The control socket.
   ControlServerConfig sc;
   if (!opt_.socket_path.empty()) {
@@ -750,6 +711,7 @@ int Daemon::run() {
   rt_.stop.store(true, std::memory_order_release);
   rt_thread.join();
   drain();
+  if (recorder_ && recorder_->recording()) log_->info("at shutdown: {}", recorder_->request(cmd::Record{}).log);
   if (startup_failed) {
     // The RT thread has ended: the master may be read from here now.
     for (std::size_t j = 0; j < rt_.master->drive_count(); ++j)

@@ -322,7 +322,9 @@ class PkmdTest : public ::testing::Test {
     config_ = dir_.file("pkmd.yaml");
     write_file(config_, config_text_);
     socket_ = dir_.file("pkmd.sock");
-    pkmd_ = std::make_unique<PkmdProcess>(config_, socket_, dir_.file("pkmd.log"), extra_args());
+    std::vector<std::string> args = extra_args();
+    args.insert(args.end(), {"--record-dir", dir_.path()});  // recordings go to the test's temp dir
+    pkmd_ = std::make_unique<PkmdProcess>(config_, socket_, dir_.file("pkmd.log"), args);
     pkmd_->start();
     ASSERT_TRUE(pkmd_->wait_until_answering(10s)) << "pkmd did not answer status within 10 s\n" << log_excerpt();
   }

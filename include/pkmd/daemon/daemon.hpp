@@ -4,6 +4,7 @@
 // recording, logging, sd_notify). The RT thread and the supervisor share nothing but
 // wait-free rings and atomics.
 #include <string>
+#include <vector>
 
 namespace pkmd::daemon {
 
@@ -16,6 +17,9 @@ struct DaemonOptions {
   int rt_cpu = -1;                // CPU the RT thread is pinned to; -1: none
   double receive_deadline_us = 0;  // TPDO collection window after SYNC [us]; 0: supervision.receive_deadline
   std::string log_level = "info";
+  // Directories recordings may be created in (beneath); empty: $LOGS_DIRECTORY, else the
+  // working directory (none when that is "/").
+  std::vector<std::string> record_dirs;
 };
 
 // Runs until SIGTERM/SIGINT (controlled stop, then exit 0). Exit codes: 0 clean, 2 invalid

@@ -1,0 +1,141 @@
+// Recordings through the real daemon: only a new regular file in an allowed directory (the
+// fixture passes its temp dir as --record-dir), never an existing file, a symlink's target or
+// a place outside; rows at full precision with strictly increasing time and the cycle; `record
+// stop` reports the rows and the gaps; names that are not UTF-8 get well-formed replies.
+#include "pkmd_process.hpp"
+
+namespace pkmd::process_test {
+namespace {
+
+class PkmdRecording : public PkmdTest {
+ protected:
+  CtlResult record(const std::string& path) { return ctl("record start " + shell_quote(path), 15); }
+
+  // The recording's rows (header first), split at ','.
+  static std::vector<std::vector<std::string>> rows_of(const std::string& path) {
+    std::istringstream in(read_file(path));
+    std::vector<std::vector<std::string>> rows;
+    for (std::string line; std::getline(in, line);) {
+      std::vector<std::string> cells;
+      std::istringstream l(line);
+      for (std::string c; std::getline(l, c, ',');) cells.push_back(c);
+      rows.push_back(cells);
+    }
+    return rows;
+  }
+
+  static std::size_t column(const std::vector<std::string>& header, const std::string& name) {
+    return static_cast<std::size_t>(std::find(header.begin(), header.end(), name) - header.begin());
+  }
+};
+
+TEST_F(PkmdRecording, AnExistingFileIsRefusedAndKeepsItsContent) {
+  const std::string f = dir_.file("precious.csv");
+  write_file(f, "precious\n");
+  const CtlResult r = record(f);
+  EXPECT_EQ(r.exit_code, 1) << r.describe();
+  EXPECT_NE(r.err.find("exists"), std::string::npos) << r.describe();
+  std::this_thread::sleep_for(200ms);
+  EXPECT_TRUE(read_file(f) == "precious\n") << "overwritten";
+  EXPECT_NE(ctl("record stop", 15).out.find("not recording"), std::string::npos);
+}
+
+TEST_F(PkmdRecording, ASymlinkIsNotFollowedAndItsTargetKeepsItsContent) {
+  TempDir outside;
+  const std::string target = outside.file("target");
+  write_file(target, "target\n");
+  const std::string link = dir_.file("link.csv");
+  ASSERT_EQ(::symlink(target.c_str(), link.c_str()), 0);
+  const CtlResult r = record(link);
+  EXPECT_EQ(r.exit_code, 1) << r.describe();
+  EXPECT_NE(r.err.find("symbolic link"), std::string::npos) << r.describe();
+  // A symlinked directory in the path, too.
+  const std::string sub = dir_.file("sub");
+  ASSERT_EQ(::symlink(outside.path().c_str(), sub.c_str()), 0);
+  const CtlResult r2 = record(sub + "/run.csv");
+  EXPECT_EQ(r2.exit_code, 1) << r2.describe();
+  EXPECT_NE(r2.err.find("symbolic link"), std::string::npos) << r2.describe();
+  std::this_thread::sleep_for(200ms);
+  EXPECT_TRUE(read_file(target) == "target\n") << "the target was overwritten";
+  EXPECT_FALSE(std::filesystem::exists(outside.file("run.csv")));
+}
+
+TEST_F(PkmdRecording, PlacesOutsideTheAllowedDirectoryAreRefusedListingIt) {
+  TempDir outside;
+  for (const std::string& p : {outside.file("run.csv"), dir_.path() + "-elsewhere.csv"}) {
+    const CtlResult r = record(p);
+    EXPECT_EQ(r.exit_code, 1) << r.describe();
+    EXPECT_NE(r.err.find("not in a directory allowed for recordings"), std::string::npos) << r.describe();
+    EXPECT_NE(r.err.find(dir_.path()), std::string::npos) << "lists the allowed one: " << r.describe();
+  }
+  // `..` out of the allowed directory, sent raw (pkmctl would resolve it itself).
+  RawClient c(socket_);
+  const std::string escape = dir_.path() + "/../" + std::filesystem::path(outside.path()).filename().string() + "/x.csv";
+  const json r = c.request(json{{"cmd", "record"}, {"action", "start"}, {"file", escape}}.dump());
+  EXPECT_EQ(r.value("ok", true), false) << r.dump();
+  EXPECT_EQ(r["error"].value("code", ""), "io_error") << r.dump();
+  std::this_thread::sleep_for(200ms);
+  EXPECT_TRUE(std::filesystem::is_empty(outside.path()));
+}
+
+TEST_F(PkmdRecording, FullPrecisionStrictlyIncreasingTimeAndTheRowsReported) {
+  ASSERT_NO_FATAL_FAILURE(enable());
+  const std::string f = dir_.file("run.csv");
+  ASSERT_EQ(record(f).exit_code, 0);
+  const json s0 = raw_status();
+  // Half a second of machine time at least.
+  wait_status([&](const json& s) { return s.value("cycles", 0ULL) > s0.value("cycles", 0ULL) + 1000; }, 20s);
+  const CtlResult stop = ctl("--json record stop", 15);
+  ASSERT_EQ(stop.exit_code, 0) << stop.describe();
+  const json rep = stop.out_json();
+  const auto rows = rows_of(f);
+  ASSERT_GT(rows.size(), 1000u) << f;
+  EXPECT_EQ(rep.value("rows", 0ULL), rows.size() - 1) << rep.dump();
+  EXPECT_EQ(rep.value("gaps", 99ULL), 0ULL) << rep.dump();
+  EXPECT_NE(rep.value("message", "").find("no gaps"), std::string::npos) << rep.dump();
+  const auto& h = rows[0];
+  const std::size_t t_col = column(h, "t_s"), c_col = column(h, "cycle");
+  ASSERT_EQ(t_col, 0u);
+  ASSERT_LT(c_col, h.size()) << "no cycle column";
+  // Lockstep: each row is exactly one period (0.5 ms) after the last, to the nanosecond.
+  const double t0 = std::stod(rows[1][t_col]);
+  const auto c0 = std::stoull(rows[1][c_col]);
+  double prev = -1;
+  for (std::size_t i = 1; i < rows.size(); ++i) {
+    ASSERT_EQ(rows[i].size(), h.size()) << i;
+    const double t = std::stod(rows[i][t_col]);
+    const auto c = std::stoull(rows[i][c_col]);
+    ASSERT_GT(t, prev) << "row " << i;
+    ASSERT_EQ(c, c0 + (i - 1)) << "row " << i;
+    ASSERT_NEAR(t - t0, static_cast<double>(c - c0) * 0.0005, 1e-9) << "row " << i << ": " << rows[i][t_col];
+    prev = t;
+  }
+}
+
+// JSON carries UTF-8 only: a raw 0xff byte in a name cannot be a valid request; the daemon
+// still answers with one well-formed line (the byte replaced in the quoted text), and goes on.
+TEST_F(PkmdRecording, NamesThatAreNotUtf8GetWellFormedReplies) {
+  RawClient c(socket_);
+  for (const std::string& req :
+       {"{\"cmd\":\"record\",\"action\":\"start\",\"file\":\"" + dir_.path() + "/\xff.csv\"}",
+        "{\"cmd\":\"run\",\"file\":\"" + dir_.path() + "/\xff\xfe.csv\"}",
+        std::string("{\"cmd\":\"record\",\"action\":\"\xff\"}")}) {
+    ASSERT_TRUE(c.send_all(req + "\n"));
+    const auto line = c.read_line(10s);
+    ASSERT_TRUE(line.has_value()) << log_excerpt();
+    EXPECT_TRUE(json::accept(*line)) << *line;
+    const json r = json::parse(*line, nullptr, false);
+    EXPECT_EQ(r.value("ok", true), false) << *line;
+  }
+  // The same names as valid JSON (U+00FF): refused or accepted with a reply that parses.
+  for (const std::string& req : {json{{"cmd", "record"}, {"action", "start"}, {"file", dir_.path() + "/\u00ff.csv"}}.dump(),
+                                 json{{"cmd", "record"}, {"action", "stop"}}.dump(),
+                                 json{{"cmd", "run"}, {"file", dir_.path() + "/\u00ff.csv"}}.dump()}) {
+    const json r = c.request(req);
+    EXPECT_TRUE(r.is_object()) << req;
+  }
+  EXPECT_TRUE(raw_status().value("ok", false));
+}
+
+}  // namespace
+}  // namespace pkmd::process_test
