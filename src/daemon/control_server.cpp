@@ -120,7 +120,10 @@ struct Client {
   bool closing = false;       // read nothing more; close once `out` is written
   bool dead = false;          // remove at the end of the round
   std::string close_reason;   // for the `closed` event
-  std::chrono::steady_clock::time_point last_heard{};  // connect, or the last bytes read
+  // Connect, or the last complete request: bytes alone do not count, or a client sending one
+  // byte a minute would keep its slot for ever.
+  std::chrono::steady_clock::time_point last_heard{};
+  bool spare = false;  // admitted over max_clients: one request, only those answered_when_full()
 
   std::size_t pending() const noexcept { return out.size() - out_sent; }
 };
@@ -156,6 +159,13 @@ void drain(int fd) {
   }
 }
 
+// What a spare connection (every session taken) is answered: what must always reach the
+// machine, and the status that shows it did.
+bool answered_when_full(const Command& c) {
+  return std::holds_alternative<cmd::Stop>(c) || std::holds_alternative<cmd::Disable>(c) ||
+         std::holds_alternative<cmd::Status>(c);
+}
+
 // The handler's reply, checked: an object with a boolean "ok".
 bool well_formed(const json& reply) {
   if (!reply.is_object()) return false;
@@ -180,6 +190,10 @@ struct ControlServer::Impl {
   std::chrono::steady_clock::time_point accept_paused_until{};
   const Peer* current_peer = nullptr;
   std::size_t answered = 0;  // in this round
+
+  std::chrono::steady_clock::time_point now() const {
+    return cfg.clock ? cfg.clock() : std::chrono::steady_clock::now();
+  }
 
   void emit(ServerEventKind kind, const Peer& peer, std::string message) {
     if (!events) return;
@@ -226,6 +240,12 @@ struct ControlServer::Impl {
     ParseResult parsed = parse_request(line);
     if (!parsed.ok()) return error_reply(parsed.error());
     const Request& req = parsed.value();
+    if (c.spare && !answered_when_full(req.command)) {
+      emit(ServerEventKind::busy, c.peer,
+           "pid " + std::to_string(c.peer.pid) + " turned away: " + command_name(req.command) + " while all " +
+               std::to_string(cfg.max_clients) + " sessions are taken (only stop, disable and status are answered)");
+      return error_reply(ErrorCode::busy, full_message(), req.id);
+    }
     json reply;
     current_peer = &c.peer;
     try {
@@ -241,6 +261,21 @@ struct ControlServer::Impl {
     if (!well_formed(reply)) reply = error_reply(ErrorCode::internal, "the daemon returned a malformed reply");
     reply["id"] = req.id;
     return reply;
+  }
+
+  std::string full_message() const {
+    return "too many clients (" + std::to_string(cfg.max_clients) +
+           "); only stop, disable and status are answered now; try again later";
+  }
+
+  // One request answered: the client is not idle; a spare connection has had its one.
+  void answered_one(Client& c) {
+    ++answered;
+    c.last_heard = now();
+    if (c.spare) {
+      c.closing = true;
+      c.close_reason = "over the session limit: one request";
+    }
   }
 
   void too_long(Client& c) {
@@ -266,7 +301,7 @@ struct ControlServer::Impl {
         } else if (at_eof && partial > 0) {
           // Lenient with `printf '{"cmd":"status"}' | nc -U`: EOF ends the last line.
           queue(c, answer(c, std::string_view(c.in).substr(consumed)));
-          ++answered;
+          answered_one(c);
           consumed = c.in.size();
         }
         break;
@@ -277,7 +312,7 @@ struct ControlServer::Impl {
         break;
       }
       queue(c, answer(c, std::string_view(c.in).substr(consumed, len)));
-      ++answered;
+      answered_one(c);
       consumed = nl + 1;
     }
     if (c.closing || c.dead) {
@@ -294,7 +329,6 @@ struct ControlServer::Impl {
     for (int chunk = 0; chunk < kReadChunksPerRound && !c.closing && !c.dead; ++chunk) {
       const ssize_t n = ::recv(c.fd.get(), scratch.data(), scratch.size(), MSG_DONTWAIT);
       if (n > 0) {
-        c.last_heard = std::chrono::steady_clock::now();
         c.in.append(scratch.data(), static_cast<std::size_t>(n));
         // Frame as we go: a line over the limit is refused after at most one more chunk.
         process_lines(c, false);
@@ -373,9 +407,13 @@ struct ControlServer::Impl {
         drain(conn.get());
         continue;
       }
-      if (clients.size() >= cfg.max_clients) {
+      const auto spares = static_cast<std::size_t>(
+          std::count_if(clients.begin(), clients.end(), [](const auto& k) { return k->spare; }));
+      const bool over = clients.size() - spares >= cfg.max_clients;
+      if (over && spares >= cfg.spare_clients) {
         emit(ServerEventKind::busy, peer,
-             "pid " + std::to_string(cred.pid) + " turned away: " + std::to_string(clients.size()) + " clients");
+             "pid " + std::to_string(cred.pid) + " turned away: " + std::to_string(clients.size() - spares) +
+                 " sessions and " + std::to_string(spares) + " spare connections taken");
         send_once(conn.get(), serialize_line(error_reply(ErrorCode::busy, "too many clients (" +
                                                                               std::to_string(cfg.max_clients) +
                                                                               "); try again later")));
@@ -385,20 +423,22 @@ struct ControlServer::Impl {
       auto c = std::make_unique<Client>();
       c->fd = std::move(conn);
       c->peer = peer;
-      c->last_heard = std::chrono::steady_clock::now();
+      c->last_heard = now();
+      c->spare = over;
       emit(ServerEventKind::accepted, peer,
-           "client pid " + std::to_string(peer.pid) + " uid " + std::to_string(peer.uid) + " connected");
+           "client pid " + std::to_string(peer.pid) + " uid " + std::to_string(peer.uid) + " connected" +
+               (over ? " over the session limit (one request: stop, disable or status)" : ""));
       clients.push_back(std::move(c));
     }
   }
 
   std::size_t run_once(int timeout_ms) {
     answered = 0;
-    const auto now = std::chrono::steady_clock::now();
-    const bool accepting = now >= accept_paused_until;
+    const auto wall = std::chrono::steady_clock::now();
+    const bool accepting = wall >= accept_paused_until;
     if (!accepting) {
       const auto left =
-          std::chrono::ceil<std::chrono::milliseconds>(accept_paused_until - now).count();
+          std::chrono::ceil<std::chrono::milliseconds>(accept_paused_until - wall).count();
       if (timeout_ms < 0 || left < timeout_ms) timeout_ms = static_cast<int>(left);
     }
     pfds.clear();
@@ -432,13 +472,21 @@ struct ControlServer::Impl {
       }
     }
     if (accepting && (pfds[0].revents & POLLIN)) accept_all();
-    if (cfg.idle_timeout.count() > 0) {
-      const auto t = std::chrono::steady_clock::now();
-      for (auto& c : clients)
-        if (!c->dead && c->pending() == 0 && t - c->last_heard > cfg.idle_timeout) {
-          c->dead = true;
-          c->close_reason = "idle for " + std::to_string(cfg.idle_timeout.count()) + " ms";
-        }
+    const auto t = now();
+    for (auto& c : clients) {
+      if (c->dead || c->closing) continue;
+      if (c->spare && t - c->last_heard > cfg.spare_timeout) {
+        emit(ServerEventKind::busy, c->peer,
+             "pid " + std::to_string(c->peer.pid) + " turned away: no request within " +
+                 std::to_string(cfg.spare_timeout.count()) + " ms while all sessions are taken");
+        queue(*c, error_reply(ErrorCode::busy, full_message()));
+        c->closing = true;
+        c->close_reason = "over the session limit: no request";
+      } else if (!c->spare && cfg.idle_timeout.count() > 0 && c->pending() == 0 &&
+                 t - c->last_heard > cfg.idle_timeout) {
+        c->dead = true;
+        c->close_reason = "idle for " + std::to_string(cfg.idle_timeout.count()) + " ms";
+      }
     }
     const auto dead = std::stable_partition(clients.begin(), clients.end(), [](const auto& c) { return !c->dead; });
     for (auto it = dead; it != clients.end(); ++it) {

@@ -623,7 +623,8 @@ int Daemon::run() {
   auto server = ControlServer::open(
       sc, [this](const Request& r) { return handle(r); },
       [this](const ServerEvent& e) {
-        if (e.kind == ServerEventKind::refused || e.kind == ServerEventKind::error)
+        // Whoever was turned away or dropped is worth a warning; comings and goings are not.
+        if (e.kind != ServerEventKind::accepted && e.kind != ServerEventKind::closed)
           log_->warn("control socket: {}", e.message);
         else
           log_->debug("control socket: {}", e.message);

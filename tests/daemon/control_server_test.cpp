@@ -238,37 +238,128 @@ TEST(ControlServer, TwentyConcurrentClientsAllServed) {
   EXPECT_EQ(good, kClients * kRequests);
 }
 
-TEST(ControlServer, ClientsOverTheLimitAreToldBusyAndClosed) {
+// Every slot held by idle sessions: a few connections more are still accepted, and on them
+// stop, disable and status are answered (then closed); anything else is told busy.
+TEST(ControlServer, StopAndDisableReachTheMachineWhenEverySlotIsTaken) {
   TempDir dir;
   FakeDaemon d;
   EventLog log;
   ServerThread s(config_at(dir), d.handler(), log.sink());  // 16 clients
-  std::vector<std::unique_ptr<TimedClient>> clients;
-  for (int i = 0; i < 20; ++i) {
-    clients.push_back(std::make_unique<TimedClient>(dir.file("pkmd.sock")));
-    ASSERT_TRUE(clients.back()->connected());
-    // One at a time, so that accept order is connect order.
-    if (i < 16) {
-      ASSERT_TRUE(log.wait_for(ServerEventKind::accepted, static_cast<std::size_t>(i + 1)));
-    } else {
-      ASSERT_TRUE(log.wait_for(ServerEventKind::busy, static_cast<std::size_t>(i - 15)));
-    }
+  std::vector<std::unique_ptr<TimedClient>> idle;
+  for (int i = 0; i < 16; ++i) {
+    idle.push_back(std::make_unique<TimedClient>(dir.file("pkmd.sock")));
+    ASSERT_TRUE(idle.back()->connected());
   }
-  for (int i = 0; i < 20; ++i) {
-    if (i < 16) {
-      EXPECT_EQ(clients[i]->request(R"({"cmd":"status"})")["ok"], true) << i;
-    } else {
-      const auto line = clients[i]->read_line();
-      ASSERT_TRUE(line) << i;
-      EXPECT_EQ(json::parse(*line)["error"]["code"], "busy");
-      EXPECT_TRUE(clients[i]->closed_by_server());
+  ASSERT_TRUE(log.wait_for(ServerEventKind::accepted, 16));
+  const struct {
+    const char* request;
+    bool ok;
+  } over[] = {{R"({"cmd":"stop","id":1})", true},
+              {R"({"cmd":"disable","id":2})", true},
+              {R"({"cmd":"status","id":3})", true},
+              {R"({"cmd":"enable","id":4})", false}};
+  for (const auto& o : over) {
+    TimedClient c(dir.file("pkmd.sock"));
+    ASSERT_TRUE(c.connected());
+    const json r = c.request(o.request);
+    ASSERT_TRUE(r.is_object()) << o.request;
+    EXPECT_EQ(r["ok"], o.ok) << r.dump();
+    EXPECT_EQ(r["id"], json::parse(o.request)["id"]) << r.dump();
+    if (!o.ok) {
+      EXPECT_EQ(r["error"]["code"], "busy") << r.dump();
     }
+    EXPECT_TRUE(c.closed_by_server()) << o.request;  // one request, then the slot is free again
   }
-  // A slot freed is a slot for the next client.
-  clients[0].reset();
-  ASSERT_TRUE(log.wait_for(ServerEventKind::closed, 1));  // turned-away ones were never clients
-  TimedClient late(dir.file("pkmd.sock"));
-  EXPECT_EQ(late.request(R"({"cmd":"status"})")["ok"], true);
+  EXPECT_EQ(d.calls, 3);  // stop, disable, status; not the enable
+  EXPECT_EQ(log.count(ServerEventKind::busy), 1u);
+  EXPECT_TRUE(log.has(ServerEventKind::busy, "enable")) << "the log names what was turned away";
+  // The sessions are untouched.
+  EXPECT_EQ(idle[0]->request(R"({"cmd":"status"})")["ok"], true);
+}
+
+namespace {
+
+// A server driven by the test thread on a fake clock: idleness without waiting for it.
+struct FakeClockServer {
+  std::chrono::steady_clock::time_point t = std::chrono::steady_clock::time_point{} + std::chrono::hours(1);
+  std::unique_ptr<ControlServer> server;
+  FakeClockServer(ControlServerConfig cfg, ControlServer::Handler h, ControlServer::EventSink e = {}) {
+    cfg.clock = [this] { return t; };
+    auto r = ControlServer::open(std::move(cfg), std::move(h), std::move(e));
+    if (!r.ok()) throw std::runtime_error(r.error());
+    server = std::move(r).value();
+  }
+  // Rounds enough to take in what the test has already sent (a Unix socket has it queued on
+  // the server's side when send() returns) and write the answers.
+  void pump() {
+    for (int i = 0; i < 5; ++i) server->run_once(0);
+  }
+  void advance(std::chrono::milliseconds d) {
+    t += d;
+    pump();
+  }
+};
+
+}  // namespace
+
+// A byte every 30 s is not a request: idleness counts from the last complete request line.
+TEST(ControlServer, IdlenessIsJudgedByCompleteRequestsNotBytes) {
+  TempDir dir;
+  FakeDaemon d;
+  EventLog log;
+  FakeClockServer s(config_at(dir), d.handler(), log.sink());  // idle timeout 60 s
+  TimedClient trickle(dir.file("pkmd.sock"), 1000), talker(dir.file("pkmd.sock"), 1000);
+  s.pump();
+  ASSERT_EQ(s.server->client_count(), 2u);
+  for (int i = 0; i < 3; ++i) {  // 90 s of fake time
+    ASSERT_TRUE(trickle.send("{"));
+    ASSERT_TRUE(talker.send(R"({"cmd":"status"})" "\n"));
+    s.advance(std::chrono::seconds(30));
+    ASSERT_TRUE(talker.read_line());
+  }
+  s.advance(std::chrono::seconds(1));
+  EXPECT_EQ(s.server->client_count(), 1u) << "the trickling client kept its slot past the idle timeout";
+  EXPECT_TRUE(trickle.closed_by_server());
+  EXPECT_TRUE(log.has(ServerEventKind::closed, "idle for 60000 ms"));
+  // The one that sends whole requests is kept.
+  ASSERT_TRUE(talker.send(R"({"cmd":"status"})" "\n"));
+  s.pump();
+  EXPECT_TRUE(talker.read_line());
+}
+
+// Over the limit and over the spare connections: told busy at once, and logged.
+TEST(ControlServer, ConnectionsBeyondTheSpareOnesAreToldBusyAndSpareOnesTimeOut) {
+  TempDir dir;
+  FakeDaemon d;
+  EventLog log;
+  ControlServerConfig cfg = config_at(dir);
+  cfg.max_clients = 2;
+  FakeClockServer s(cfg, d.handler(), log.sink());
+  std::vector<std::unique_ptr<TimedClient>> cs;
+  for (int i = 0; i < 2 + 4; ++i) {
+    cs.push_back(std::make_unique<TimedClient>(dir.file("pkmd.sock"), 1000));
+    s.pump();
+  }
+  EXPECT_EQ(s.server->client_count(), 6u);
+  TimedClient late(dir.file("pkmd.sock"), 1000);
+  s.pump();
+  const auto line = late.read_line();
+  ASSERT_TRUE(line);
+  EXPECT_EQ(json::parse(*line)["error"]["code"], "busy");
+  EXPECT_TRUE(late.closed_by_server());
+  EXPECT_EQ(log.count(ServerEventKind::busy), 1u);
+  // A spare connection gets a few seconds for its one request, not the idle timeout.
+  s.advance(std::chrono::seconds(3));
+  EXPECT_EQ(s.server->client_count(), 2u);
+  for (int i = 2; i < 6; ++i) {
+    const auto l = cs[static_cast<std::size_t>(i)]->read_line();
+    ASSERT_TRUE(l) << i;
+    EXPECT_EQ(json::parse(*l)["error"]["code"], "busy") << *l;
+  }
+  // Sessions stay.
+  ASSERT_TRUE(cs[0]->send(R"({"cmd":"enable"})" "\n"));
+  s.pump();
+  EXPECT_EQ(json::parse(cs[0]->read_line().value_or("{}")).value("ok", false), true);
 }
 
 // Forgotten connections do not hold the slots: a client that sends nothing for the idle

@@ -181,7 +181,7 @@ TEST_F(PkmdSocket, TwentyClientsAtOnceAllGetAnswers) {
       ++ok;
       EXPECT_EQ(r["id"], i) << *line;
     } else {
-      // Over the server's client limit: told so, and closed (a documented answer).
+      // Over the server's session and spare limits: told so, and closed (a documented answer).
       EXPECT_EQ(r.value("error", json::object()).value("code", ""), "busy") << *line;
       EXPECT_TRUE(c.closed_by_peer(10s));
       ++busy;
@@ -189,10 +189,9 @@ TEST_F(PkmdSocket, TwentyClientsAtOnceAllGetAnswers) {
   }
   std::cout << "[ measured ] " << kClients << " clients at once: " << ok << " served, " << busy << " told busy\n";
   EXPECT_EQ(ok + busy, kClients);
-  // The server serves max_clients (16) at once and tells the rest `busy`; a connection
+  // The server serves 16 sessions and answers a status on 4 spare connections; a connection
   // closed just before (a probe) may still be counted for a round.
-  EXPECT_GE(ok, 15) << "fewer served than the server's documented client limit (16)";
-  EXPECT_LE(ok, 16) << "more served at once than the documented client limit (16)";
+  EXPECT_GE(ok, 19) << "fewer served than the server's 16 sessions and 4 spare connections";
   // Every served client can go on asking.
   for (auto& c : clients)
     if (c.connected() && !c.closed_by_peer(0ms)) {
@@ -222,6 +221,38 @@ TEST_F(PkmdSocket, TwentyClientsAtOnceAllGetAnswers) {
   EXPECT_EQ(other.load(), 0);
   EXPECT_GE(served.load(), 16);
   EXPECT_TRUE(pkmd_->running());
+}
+
+// Sixteen forgotten connections hold every session: `pkmctl stop` and `pkmctl disable` still
+// reach the machine mid-motion; other requests are told busy, and that is logged as a warning.
+TEST_F(PkmdSocket, StopAndDisableGetThroughSixteenIdleConnectionsDuringAMotion) {
+  ASSERT_NO_FATAL_FAILURE(enable());
+  std::this_thread::sleep_for(200ms);  // the fixture's own connections are gone
+  std::vector<RawClient> idle(15);
+  for (auto& c : idle) ASSERT_EQ(c.connect_to(socket_), 0);
+  RawClient mover(socket_);  // the 16th session: starts the motion, then sits idle too
+  const json run = mover.request(R"({"cmd":"run","trajectory":"benchmark"})");
+  ASSERT_TRUE(run.value("ok", false)) << run.dump() << "\n" << log_excerpt();
+  ASSERT_GT(run["motion"].value("duration", 0.0), 1.5) << run.dump();
+
+  const CtlResult busy = ctl("home", 15);
+  EXPECT_EQ(busy.exit_code, 1) << busy.describe();
+  EXPECT_NE(busy.err.find("[busy]"), std::string::npos) << busy.describe();
+  const CtlResult stop = ctl("stop", 15);
+  ASSERT_EQ(stop.exit_code, 0) << stop.describe() << "\n" << log_excerpt();
+  EXPECT_NE(stop.out.find("stopping on the path"), std::string::npos) << stop.describe();
+  json s = wait_status([](const json& j) { return is_state(j, "enabled"); }, 15s);
+  ASSERT_TRUE(is_state(s, "enabled")) << s.dump();
+  EXPECT_EQ(s["last_motion"].value("outcome", ""), "stopped") << s.dump();
+
+  const CtlResult disable = ctl("disable", 15);
+  ASSERT_EQ(disable.exit_code, 0) << disable.describe();
+  s = wait_status([](const json& j) { return is_state(j, "disabled"); }, 15s);
+  EXPECT_TRUE(is_state(s, "disabled")) << s.dump();
+  const std::string log = pkmd_->log();
+  EXPECT_NE(log.find("[warning] control socket: pid"), std::string::npos) << "busy not logged as a warning\n" << log;
+  // The sessions themselves still work.
+  EXPECT_TRUE(idle[0].request(R"({"cmd":"status"})").value("ok", false));
 }
 
 TEST_F(PkmdSocket, APartialLineDoesNotBlockOthers) {

@@ -12,7 +12,10 @@
 // poll() in run_once(). A client that sends slowly has its partial line buffered; one that
 // does not read has its replies queued up to `max_output_bytes`, after which it is dropped.
 // A line longer than `max_line_bytes` is answered with line_too_long and the connection is
-// closed. At most `max_clients` are served; one more is accepted, told `busy` and closed.
+// closed. At most `max_clients` sessions are served; `spare_clients` more connections are
+// accepted for one request each (stop, disable and status answered, anything else `busy`);
+// beyond those a connection is told `busy` and closed. Idleness counts from the last complete
+// request line, not the last byte.
 //
 // Access (two layers):
 //  1. The socket file: created with `mode` (default 0660) and, when `group` is set, owned by
@@ -59,13 +62,20 @@ struct ControlServerConfig {
   std::optional<gid_t> group;                  // owner group of the socket and the allowed peer group
   mode_t mode = 0660;                          // permissions of the socket file
   std::size_t max_line_bytes = kMaxLineBytes;  // a request line without its '\n'
-  std::size_t max_clients = 16;                // connections served at once
+  std::size_t max_clients = 16;                // sessions served at once
+  // Connections accepted beyond max_clients, each for one request within spare_timeout: stop,
+  // disable and status are answered (idle sessions must not lock the machine's stop out),
+  // anything else is told busy; then closed. Beyond these, busy at once.
+  std::size_t spare_clients = 4;
+  std::chrono::milliseconds spare_timeout{2'000};
   std::size_t max_output_bytes = 256 * 1024;   // replies queued for one client before it is dropped
   int backlog = 16;                            // listen() backlog
   // A client that sends nothing for this long is closed, so that forgotten connections (an
   // idle `nc`, a crashed client's half-open socket) cannot hold every slot. 0: never.
   // pkmctl --wait polls several times a second and is never idle.
   std::chrono::milliseconds idle_timeout{60'000};
+  // The time idleness is judged by; empty: steady_clock. Tests pass a fake one.
+  std::function<std::chrono::steady_clock::time_point()> clock;
 };
 
 // A group given by name or number ("pkmd", "1234"): its gid, or a message saying why not.
@@ -83,7 +93,7 @@ struct Peer {
 enum class ServerEventKind {
   accepted,           // a client was admitted
   refused,            // a peer failed the credentials check
-  busy,               // a client over max_clients was turned away
+  busy,               // a client over the limits was turned away (the daemon logs it as a warning)
   line_too_long,      // a client sent an oversized line (and was closed)
   output_overflow,    // a client did not read its replies (and was dropped)
   closed,             // a client disconnected or was closed

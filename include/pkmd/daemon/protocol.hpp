@@ -5,9 +5,11 @@
 // server (which frames lines and answers malformed ones itself) and pkmctl (which reads the
 // replies back). Everything here runs off the RT thread and may allocate.
 //
-// A connection may carry any number of requests; the server serves 16 at once and closes
-// one that sent nothing for 60 s (ControlServerConfig::idle_timeout): a client that stays
-// connected between operator actions reconnects when it finds the socket closed.
+// A connection may carry any number of requests; the server serves 16 sessions at once and
+// closes one that sent no complete request for 60 s (ControlServerConfig::idle_timeout): a
+// client that stays connected between operator actions reconnects when it finds the socket
+// closed. With every session taken, a few more connections get one request each: stop,
+// disable and status are answered, anything else is told busy.
 //
 // ## Requests
 //
