@@ -21,37 +21,15 @@
 #include <utility>
 #include <vector>
 
+#include "pkmd/drivers/unique_fd.hpp"
+
 namespace pkmd::daemon {
 
 using nlohmann::json;
 
 namespace {
 
-// An owned descriptor, closed exactly once.
-class Fd {
- public:
-  Fd() noexcept = default;
-  explicit Fd(int fd) noexcept : fd_(fd) {}
-  ~Fd() { reset(); }
-  Fd(Fd&& o) noexcept : fd_(std::exchange(o.fd_, -1)) {}
-  Fd& operator=(Fd&& o) noexcept {
-    if (this != &o) reset(std::exchange(o.fd_, -1));
-    return *this;
-  }
-  Fd(const Fd&) = delete;
-  Fd& operator=(const Fd&) = delete;
-  int get() const noexcept { return fd_; }
-  bool valid() const noexcept { return fd_ >= 0; }
-  // close() errors are not actionable for a socket (nothing to flush or retry) and on Linux
-  // the descriptor is released even on EINTR, so it is not retried.
-  void reset(int fd = -1) noexcept {
-    if (fd_ >= 0) ::close(fd_);
-    fd_ = fd;
-  }
-
- private:
-  int fd_ = -1;
-};
+using Fd = drivers::UniqueFd;
 
 std::string errno_text(int e) { return std::generic_category().message(e); }
 
