@@ -660,3 +660,26 @@ TEST(ControlServer, RunOnceWithZeroTimeoutDoesNotWait) {
   for (int i = 0; i < 100; ++i) EXPECT_EQ(r.value()->run_once(0), 0u);
   EXPECT_LT(std::chrono::steady_clock::now() - t0, 500ms);
 }
+
+// Whatever text the daemon puts in a reply (a file name with byte 0xff, a message quoting it,
+// as a value or a key, cut mid-sequence), the client gets one well-formed JSON line.
+TEST(ControlServer, RepliesWithTextThatIsNotUtf8AreStillWellFormed) {
+  TempDir dir;
+  auto handler = [](const Request&) -> json {
+    json data = {{"message", "cannot record to /tmp/\xff.csv"}, {"motion", {{"name", "/srv/\xc3"}}}};
+    data["\xfe key"] = "\xe2\x82";
+    return ok_reply(data);
+  };
+  ServerThread s(config_at(dir), handler);
+  TimedClient c(dir.file("pkmd.sock"));
+  ASSERT_TRUE(c.send(R"({"cmd":"status","id":1})" "\n"));
+  const auto line = c.read_line();
+  ASSERT_TRUE(line);
+  ASSERT_TRUE(json::accept(*line)) << *line;
+  const json r = json::parse(*line);
+  EXPECT_EQ(r["ok"], true);
+  EXPECT_EQ(r["id"], 1);
+  EXPECT_EQ(r["message"], "cannot record to /tmp/\xef\xbf\xbd.csv");  // U+FFFD for the byte
+  // And the connection goes on.
+  EXPECT_EQ(c.request(R"({"cmd":"status"})")["ok"], true);
+}

@@ -2,6 +2,8 @@
 // fixture passes its temp dir as --record-dir), never an existing file, a symlink's target or
 // a place outside; rows at full precision with strictly increasing time and the cycle; `record
 // stop` reports the rows and the gaps; names that are not UTF-8 get well-formed replies.
+#include <sys/ptrace.h>
+
 #include "pkmd_process.hpp"
 
 namespace pkmd::process_test {
@@ -110,6 +112,45 @@ TEST_F(PkmdRecording, FullPrecisionStrictlyIncreasingTimeAndTheRowsReported) {
     ASSERT_NEAR(t - t0, static_cast<double>(c - c0) * 0.0005, 1e-9) << "row " << i << ": " << rows[i][t_col];
     prev = t;
   }
+}
+
+// The supervisor stalls (its thread stopped by ptrace; the RT loop runs on) for longer than
+// the telemetry ring holds (8192 samples, 4 s at 2 kHz): the samples lost are a gap, which
+// `record stop` reports (and the log says), instead of a silently shorter file.
+TEST_F(PkmdRecording, AStalledSupervisorShowsAsAGapInRecordStop) {
+  const std::string f = dir_.file("run.csv");
+  ASSERT_EQ(record(f).exit_code, 0);
+  const auto c0 = raw_status().value("cycles", 0ULL);
+  // The supervisor is pkmd's main thread; ptrace stops that one thread only.
+  const pid_t pid = pkmd_->pid();
+  if (::ptrace(PTRACE_SEIZE, pid, nullptr, nullptr) != 0) GTEST_SKIP() << "ptrace: " << std::strerror(errno);
+  ASSERT_EQ(::ptrace(PTRACE_INTERRUPT, pid, nullptr, nullptr), 0) << std::strerror(errno);
+  int st = 0;
+  ASSERT_EQ(::waitpid(pid, &st, __WALL), pid);
+  std::this_thread::sleep_for(6s);
+  ASSERT_EQ(::ptrace(PTRACE_DETACH, pid, nullptr, nullptr), 0) << std::strerror(errno);
+  ASSERT_TRUE(pkmd_->wait_until_answering(10s)) << log_excerpt();
+  const auto c1 = wait_status([&](const json& s) { return s.value("cycles", 0ULL) > c0; }).value("cycles", 0ULL);
+  const CtlResult stop = ctl("--json record stop", 15);
+  ASSERT_EQ(stop.exit_code, 0) << stop.describe();
+  const json rep = stop.out_json();
+  if (rep.value("gaps", 0ULL) == 0 && c1 - c0 < 8192 + 2000)
+    GTEST_SKIP() << "the RT loop ran only " << (c1 - c0) << " cycles in the stall: the ring did not overflow";
+  EXPECT_GE(rep.value("gaps", 0ULL), 1ULL) << rep.dump();
+  EXPECT_GT(rep.value("dropped_samples", 0ULL), 0ULL) << rep.dump();
+  EXPECT_NE(rep.value("message", "").find("samples were lost"), std::string::npos) << rep.dump();
+  // The file agrees: the cycle column jumps by exactly what was reported missing.
+  const auto rows = rows_of(f);
+  ASSERT_GT(rows.size(), 2u);
+  const std::size_t cc = column(rows[0], "cycle");
+  std::uint64_t missing = 0;
+  for (std::size_t i = 2; i < rows.size(); ++i) missing += std::stoull(rows[i][cc]) - std::stoull(rows[i - 1][cc]) - 1;
+  EXPECT_EQ(missing, rep.value("missing_cycles", 0ULL)) << rep.dump();
+  EXPECT_EQ(rows.size() - 1, rep.value("rows", 0ULL));
+  const auto end = Clock::now() + 5s;
+  while (Clock::now() < end && pkmd_->log().find("[warning] recording to") == std::string::npos)
+    std::this_thread::sleep_for(20ms);
+  EXPECT_NE(pkmd_->log().find("[warning] recording to"), std::string::npos) << "the gap is not in the log";
 }
 
 // JSON carries UTF-8 only: a raw 0xff byte in a name cannot be a valid request; the daemon
