@@ -64,7 +64,8 @@ TEST_F(PkmdRecording, ASymlinkIsNotFollowedAndItsTargetKeepsItsContent) {
 
 TEST_F(PkmdRecording, PlacesOutsideTheAllowedDirectoryAreRefusedListingIt) {
   TempDir outside;
-  for (const std::string& p : {outside.file("run.csv"), dir_.path() + "-elsewhere.csv"}) {
+  // /proc/self/comm: an existing file outside, and harmless should a regression write it.
+  for (const std::string& p : {outside.file("run.csv"), dir_.path() + "-elsewhere.csv", std::string("/proc/self/comm")}) {
     const CtlResult r = record(p);
     EXPECT_EQ(r.exit_code, 1) << r.describe();
     EXPECT_NE(r.err.find("not in a directory allowed for recordings"), std::string::npos) << r.describe();

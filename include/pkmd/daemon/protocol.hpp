@@ -52,6 +52,11 @@
 //            it, so the daemon must assign the id before replying; without an id pkmctl waits
 //            until status.motion is null, which requires the daemon to report an accepted
 //            motion in status from the moment it replies.
+//   record   start: "file". stop: "file", "rows", "gaps", "missing_cycles", "longest_gap_cycles",
+//            "dropped_samples" and a "message" saying them; a write error during the
+//            recording makes it an io_error reply (the same counts under "recording").
+//            start is refused (io_error, with the reason) unless the file is new, beneath
+//            an allowed directory (pkmd --record-dir) and reached without a symlink.
 //   others   no data required; "message" optional.
 //
 // ## Status (the contract for pkmctl status and its --wait progress line)
