@@ -602,7 +602,10 @@ int Daemon::run() {
       return kExitConfig;
     }
     recorder_ = std::move(rec).value();
-    log_->info("recordings allowed beneath: {}", recorder_->allowed_list());
+    if (recorder_->allowed_list() == "none")
+      log_->warn("recordings: no allowed directory (the working directory is /); pkmd --record-dir DIR allows one");
+    else
+      log_->info("recordings allowed beneath: {}", recorder_->allowed_list());
   }
 
   // The control socket.
