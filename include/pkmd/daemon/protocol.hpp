@@ -5,9 +5,11 @@
 // server (which frames lines and answers malformed ones itself) and pkmctl (which reads the
 // replies back). Everything here runs off the RT thread and may allocate.
 //
-// A connection may carry any number of requests; the server serves 16 at once and closes
-// one that sent nothing for 60 s (ControlServerConfig::idle_timeout): a client that stays
-// connected between operator actions reconnects when it finds the socket closed.
+// A connection may carry any number of requests; the server serves 16 sessions at once and
+// closes one that sent no complete request for 60 s (ControlServerConfig::idle_timeout): a
+// client that stays connected between operator actions reconnects when it finds the socket
+// closed. With every session taken, a few more connections get one request each: stop,
+// disable and status are answered, anything else is told busy.
 //
 // ## Requests
 //
@@ -50,6 +52,11 @@
 //            it, so the daemon must assign the id before replying; without an id pkmctl waits
 //            until status.motion is null, which requires the daemon to report an accepted
 //            motion in status from the moment it replies.
+//   record   start: "file". stop: "file", "rows", "gaps", "missing_cycles", "longest_gap_cycles",
+//            "dropped_samples" and a "message" saying them; a write error during the
+//            recording makes it an io_error reply (the same counts under "recording").
+//            start is refused (io_error, with the reason) unless the file is new, beneath
+//            an allowed directory (pkmd --record-dir) and reached without a symlink.
 //   others   no data required; "message" optional.
 //
 // ## Status (the contract for pkmctl status and its --wait progress line)
