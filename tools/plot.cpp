@@ -1,7 +1,13 @@
 #include "plot.hpp"
 
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cerrno>
 #include <cstdio>
+#include <filesystem>
 #include <sstream>
+#include <system_error>
 
 namespace pkmd::tools {
 namespace {
@@ -24,15 +30,55 @@ void panel(std::ostringstream& gp, const Figure& f) {
 }
 
 std::string run(const std::string& script) {
-  FILE* p = popen("gnuplot 2>&1", "w");
+  // gnuplot's warnings and errors are on its stderr, which is ours: never on stdout, where
+  // --json goes. Its stdout carries only a plot whose output file did not open: dropped.
+  FILE* p = popen("gnuplot >/dev/null", "w");
   if (!p) return "cannot start gnuplot";
   std::fputs(script.c_str(), p);
   const int rc = pclose(p);
-  if (rc != 0) return "gnuplot failed (is it installed? apt-get install gnuplot-nox)";
+  if (rc == 0) return {};
+  if (WIFEXITED(rc) && WEXITSTATUS(rc) == 127) return "gnuplot not found (apt-get install gnuplot-nox)";
+  return "gnuplot failed (its messages are above)";
+}
+
+std::string errno_text(int e) { return std::generic_category().message(e); }
+
+// The nearest existing ancestor of p must be a directory: names the file in the way.
+std::string blocked_by_file(const std::filesystem::path& p) {
+  std::error_code ec;
+  for (auto a = p; !a.empty() && a != a.parent_path(); a = a.parent_path()) {
+    if (!std::filesystem::exists(a, ec)) continue;
+    if (!std::filesystem::is_directory(a, ec)) return a.string() + " is not a directory";
+    return {};
+  }
   return {};
 }
 
 }  // namespace
+
+std::string prepare_output_dir(const std::string& dir) {
+  namespace fs = std::filesystem;
+  if (dir.empty()) return "empty directory name";
+  if (std::string why = blocked_by_file(dir); !why.empty()) return why;
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) return "cannot create the directory: " + ec.message();
+  if (::access(dir.c_str(), W_OK | X_OK) != 0) return "cannot write in it: " + errno_text(errno);
+  return {};
+}
+
+std::string check_output_file(const std::string& path) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (path.empty()) return "empty file name";
+  if (fs::is_directory(path, ec)) return "is a directory";
+  const fs::path parent = fs::path(path).has_parent_path() ? fs::path(path).parent_path() : fs::path(".");
+  if (std::string why = blocked_by_file(parent); !why.empty()) return why;
+  if (!fs::exists(parent, ec)) return "no such directory " + parent.string();
+  if (fs::exists(path, ec) ? ::access(path.c_str(), W_OK) != 0 : ::access(parent.c_str(), W_OK | X_OK) != 0)
+    return "cannot write it: " + errno_text(errno);
+  return {};
+}
 
 std::string draw(const Figure& f) {
   std::ostringstream gp;

@@ -22,6 +22,15 @@ struct Figure {
   int width = 1000, height = 600;  // [px]
 };
 
+// Makes `dir` (and its parents) ready for output files: empty, or why not (it or a parent
+// is a file, it cannot be created, it is not writable). Called before the work whose results
+// it will hold, so a bad path costs nothing.
+std::string prepare_output_dir(const std::string& dir);
+
+// Whether a file can be written at `path`: empty, or why not (a directory; no such directory;
+// not writable). Checks only; creates nothing.
+std::string check_output_file(const std::string& path);
+
 // Draws the figure. Returns an empty string on success, else what went wrong (e.g.
 // gnuplot missing), so callers can still keep the CSV and say where it is.
 std::string draw(const Figure& f);

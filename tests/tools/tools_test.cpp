@@ -2,12 +2,22 @@
 // codes and messages on bad input.
 #include <gtest/gtest.h>
 
+#include <sys/socket.h>
+#include <sys/un.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <array>
+#include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
 #include <nlohmann/json.hpp>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include "pkmd/dynamics/actuator_space.hpp"
 #include "pkmd/dynamics/inverse_dynamics.hpp"
@@ -31,6 +41,81 @@ Proc run(const std::string& cmd) {
   const int rc = pclose(p);
   r.status = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
   return r;
+}
+
+// stdout alone in out, stderr in err: for --json, whose stdout must parse whatever else is said.
+Proc run_split(const std::string& cmd, std::string& err) {
+  const std::string err_file = testing::TempDir() + "/tools_test_stderr." + std::to_string(::getpid());
+  const Proc r = [&] {
+    Proc p{0, {}};
+    FILE* f = popen((cmd + " 2>" + err_file).c_str(), "r");
+    std::array<char, 4096> buf{};
+    std::size_t n = 0;
+    while ((n = std::fread(buf.data(), 1, buf.size(), f)) > 0) p.out.append(buf.data(), n);
+    const int rc = pclose(f);
+    p.status = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+    return p;
+  }();
+  std::ifstream in(err_file);
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  err = ss.str();
+  std::remove(err_file.c_str());
+  return r;
+}
+
+bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
+
+// A directory of its own per test, removed at the end (tests of several engineers share /tmp).
+struct Scratch {
+  std::string dir;
+  Scratch() {
+    std::string tmpl = testing::TempDir() + "/pkm-tools-XXXXXX";
+    dir = ::mkdtemp(tmpl.data()) ? tmpl : testing::TempDir();
+  }
+  ~Scratch() {
+    std::error_code ec;
+    std::filesystem::remove_all(dir, ec);
+  }
+  std::string file(const std::string& name) const { return dir + "/" + name; }
+  std::string write(const std::string& name, const std::string& text) const {
+    std::ofstream(file(name), std::ios::binary) << text;
+    return file(name);
+  }
+};
+
+// Shell-quoted, so file names with any byte reach the tool as they are.
+std::string sq(const std::string& s) {
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+// A recording as `pkmctl record` writes it: t_s,state,mode,qd1..6,q1..6,e1..6,i1..6,fresh.
+const std::string kRecordingHeader =
+    "t_s,state,mode,qd1,qd2,qd3,qd4,qd5,qd6,q1,q2,q3,q4,q5,q6,e1,e2,e3,e4,e5,e6,i1,i2,i3,i4,i5,i6,fresh\n";
+
+// One cycle in `state`: q = 0.5 m, the error of drive j is `scale` * j um, currents 0.1 A.
+std::string recording_row(int k, const std::string& mode = "pid", const std::string& state = "moving",
+                          double scale = 1.0) {
+  char t[32];
+  std::snprintf(t, sizeof t, "%.4f", 0.0005 * k);
+  std::string r = std::string(t) + "," + state + "," + mode;
+  for (int j = 1; j <= 6; ++j) r += ",0.5";
+  for (int j = 1; j <= 6; ++j) r += ",0.5";
+  for (int j = 1; j <= 6; ++j) {
+    char e[32];
+    std::snprintf(e, sizeof e, ",%.9g", scale * j * 1e-6);
+    r += e;
+  }
+  for (int j = 1; j <= 6; ++j) r += ",0.1";
+  return r + ",63\n";
+}
+
+std::string recording(int rows, const std::string& mode = "pid", double scale = 1.0) {
+  std::string s = kRecordingHeader;
+  for (int k = 0; k < rows; ++k) s += recording_row(k, mode, "moving", scale);
+  return s;
 }
 
 const std::string kConfig = std::string(" --config ") + PKMD_SOURCE_DIR + "/config/palida.yaml";
@@ -160,4 +245,157 @@ TEST(PkmdCheck, BudgetOfTheDefaultLayoutAndARefusal) {
   EXPECT_EQ(refused.status, 5) << refused.out;
   EXPECT_NE(refused.out.find("REFUSED"), std::string::npos) << refused.out;
   EXPECT_NE(refused.out.find("136.0 %"), std::string::npos) << refused.out;
+}
+
+// ---- pkm-report -------------------------------------------------------------------------
+
+TEST(PkmReport, TableAndJsonFromARecording) {
+  const Scratch s;
+  const std::string rec = s.write("run-pid.csv", recording(10));
+  const Proc r = run(std::string(PKM_REPORT) + " --json " + sq(rec));
+  ASSERT_EQ(r.status, 0) << r.out;
+  const json j = json::parse(r.out);
+  ASSERT_EQ(j["runs"].size(), 1u);
+  EXPECT_EQ(j["runs"][0]["mode"], "pid");
+  EXPECT_EQ(j["runs"][0]["cycles"], 10);
+  for (int i = 0; i < 6; ++i) {
+    EXPECT_NEAR(j["runs"][0]["rms_error_um"][i].get<double>(), i + 1, 1e-6);
+    EXPECT_NEAR(j["runs"][0]["max_error_um"][i].get<double>(), i + 1, 1e-6);
+  }
+}
+
+// File names are bytes: one that is not UTF-8 is still reported (as U+FFFD) in the JSON.
+TEST(PkmReport, JsonOfAFileNameThatIsNotUtf8IsWrittenNotAborted) {
+  const Scratch s;
+  const std::string rec = s.write("run-\xff\xfe.csv", recording(10));
+  std::string err;
+  const Proc r = run_split(std::string(PKM_REPORT) + " --json " + sq(rec), err);
+  ASSERT_EQ(r.status, 0) << r.out << err;
+  const json j = json::parse(r.out);
+  EXPECT_TRUE(contains(j["runs"][0]["file"].get<std::string>(), "run-\xef\xbf\xbd")) << r.out;
+}
+
+TEST(PkmReport, BadCellsAreRefusedNamingFileLineAndColumn) {
+  const Scratch s;
+  struct Case {
+    int column;  // 1-based
+    std::string cell;
+  };
+  const std::vector<Case> cases = {{16, "abc"}, {16, "nan"}, {16, "inf"}, {16, "-inf"}, {16, "1e400"}, {16, ""},
+                                   {16, "1.5x"}, {1, "NaN"},  {1, "t"},    {10, "inf"},  {22, "0x"},   {3, "fast"},
+                                   {3, "\xff"}};
+  for (const auto& c : cases) {
+    std::string row = recording_row(1);
+    std::vector<std::string> cells;
+    std::stringstream ss(row.substr(0, row.size() - 1));
+    for (std::string cell; std::getline(ss, cell, ',');) cells.push_back(cell);
+    cells[static_cast<std::size_t>(c.column - 1)] = c.cell;
+    std::string bad;
+    for (std::size_t i = 0; i < cells.size(); ++i) bad += (i ? "," : "") + cells[i];
+    const std::string rec = s.write("bad.csv", kRecordingHeader + recording_row(0) + bad + "\n" + recording_row(2));
+    const Proc r = run(std::string(PKM_REPORT) + " --json " + sq(rec));
+    SCOPED_TRACE("column " + std::to_string(c.column) + " = '" + c.cell + "'");
+    EXPECT_EQ(r.status, 1) << r.out;
+    EXPECT_TRUE(contains(r.out, rec + ":3: column " + std::to_string(c.column) + " (")) << r.out;
+    EXPECT_FALSE(contains(r.out, "{")) << r.out;
+  }
+}
+
+TEST(PkmReport, ShortOrLongRowsAreRefusedNamingTheLine) {
+  const Scratch s;
+  std::string row = recording_row(1);
+  const std::string shorter = row.substr(0, row.rfind(',')) + "\n", longer = row.substr(0, row.size() - 1) + ",7\n";
+  for (const std::string& bad : {shorter, longer, std::string("\n")}) {
+    const std::string rec = s.write("rows.csv", kRecordingHeader + recording_row(0) + bad + recording_row(2));
+    const Proc r = run(std::string(PKM_REPORT) + " " + sq(rec));
+    EXPECT_EQ(r.status, 1) << r.out;
+    EXPECT_TRUE(contains(r.out, rec + ":3: ")) << r.out;
+    EXPECT_TRUE(contains(r.out, "28")) << r.out;  // the header's count
+  }
+}
+
+// The recorder may change the order or add columns: read by name, ignore what is unknown.
+TEST(PkmReport, ColumnsAreReadByTheirHeaderName) {
+  const Scratch s;
+  // e1..e6 first, then an unknown column, then the rest in another order.
+  std::string text = "e1,e2,e3,e4,e5,e6,extra,mode,state,t_s,fresh\n";
+  for (int k = 0; k < 10; ++k) {
+    for (int j = 1; j <= 6; ++j) text += std::to_string(2e-6 * j) + ",";
+    text += "junk,feedforward,moving," + std::to_string(0.0005 * k) + ",63\n";
+  }
+  const std::string rec = s.write("reordered.csv", text);
+  const Proc r = run(std::string(PKM_REPORT) + " --json " + sq(rec));
+  ASSERT_EQ(r.status, 0) << r.out;
+  const json j = json::parse(r.out);
+  EXPECT_EQ(j["runs"][0]["mode"], "feedforward");
+  EXPECT_EQ(j["runs"][0]["cycles"], 10);
+  for (int i = 0; i < 6; ++i) EXPECT_NEAR(j["runs"][0]["rms_error_um"][i].get<double>(), 2.0 * (i + 1), 1e-6);
+}
+
+TEST(PkmReport, AMissingColumnIsNamed) {
+  const Scratch s;
+  for (const std::string gone : {"e4", "t_s", "state", "mode"}) {
+    std::string header = kRecordingHeader, rows = recording(3);
+    const std::string rec = s.write("missing.csv", [&] {
+      // Drop the column from the header and every row.
+      std::vector<std::string> names;
+      std::stringstream hs(header.substr(0, header.size() - 1));
+      for (std::string n; std::getline(hs, n, ',');) names.push_back(n);
+      std::size_t at = 0;
+      while (names[at] != gone) ++at;
+      std::stringstream in(rows);
+      std::string out;
+      for (std::string line; std::getline(in, line);) {
+        std::vector<std::string> c;
+        std::stringstream ls(line);
+        for (std::string cell; std::getline(ls, cell, ',');) c.push_back(cell);
+        c.erase(c.begin() + static_cast<std::ptrdiff_t>(at));
+        for (std::size_t i = 0; i < c.size(); ++i) out += (i ? "," : "") + c[i];
+        out += "\n";
+      }
+      return out;
+    }());
+    const Proc r = run(std::string(PKM_REPORT) + " " + sq(rec));
+    EXPECT_EQ(r.status, 1) << gone << ": " << r.out;
+    EXPECT_TRUE(contains(r.out, rec + ":1: ")) << r.out;
+    EXPECT_TRUE(contains(r.out, "no column '" + gone + "'")) << r.out;
+  }
+}
+
+TEST(PkmReport, ADirectoryOrAMissingFileIsAClearError) {
+  const Scratch s;
+  Proc r = run(std::string(PKM_REPORT) + " " + sq(s.dir));
+  EXPECT_EQ(r.status, 1) << r.out;
+  EXPECT_TRUE(contains(r.out, s.dir + ": not a regular file")) << r.out;
+  r = run(std::string(PKM_REPORT) + " " + sq(s.file("none.csv")));
+  EXPECT_EQ(r.status, 1) << r.out;
+  EXPECT_TRUE(contains(r.out, s.file("none.csv") + ": cannot read: No such file or directory")) << r.out;
+}
+
+// --plot naming a file (or under one) is refused before anything is printed.
+TEST(PkmReport, PlotIntoAFileIsAClearErrorBeforeAnyOutput) {
+  const Scratch s;
+  const std::string rec = s.write("run.csv", recording(10));
+  const std::string file = s.write("afile", "x");
+  for (const std::string& dir : {file, file + "/sub"}) {
+    std::string err;
+    const Proc r = run_split(std::string(PKM_REPORT) + " --plot " + sq(dir) + " " + sq(rec), err);
+    EXPECT_EQ(r.status, 1) << err;
+    EXPECT_TRUE(r.out.empty()) << r.out;
+    EXPECT_TRUE(contains(err, "pkm-report: --plot " + dir + ": ")) << err;
+    EXPECT_TRUE(contains(err, "not a directory")) << err;
+  }
+}
+
+// gnuplot warns about the flat line of an error that is zero throughout (empty y range): on
+// stderr, never in the JSON on stdout.
+TEST(PkmReport, GnuplotMessagesNeverMixWithTheJson) {
+  const Scratch s;
+  const std::string rec = s.write("run.csv", recording(10, "decoupled", 0.0));
+  std::string err;
+  const Proc r = run_split(std::string(PKM_REPORT) + " --json --plot " + sq(s.file("plots")) + " " + sq(rec), err);
+  ASSERT_EQ(r.status, 0) << r.out << err;
+  EXPECT_TRUE(json::accept(r.out)) << r.out;
+  EXPECT_TRUE(contains(err, "empty y range")) << err;  // the warning itself is kept
+  EXPECT_TRUE(std::filesystem::exists(s.file("plots/errors-drive1.png")));
 }

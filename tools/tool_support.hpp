@@ -1,0 +1,94 @@
+#pragma once
+// What the tools' mains share: JSON output that never throws on the user's text, numeric
+// options checked for a finite value in a stated range, and the last-resort catch.
+#include <CLI/CLI.hpp>
+#include <cmath>
+#include <cstdio>
+#include <array>
+#include <exception>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+
+namespace pkmd::tools {
+
+// j as one line of JSON. File names and the cells of a file are bytes, not necessarily
+// UTF-8: an invalid sequence becomes U+FFFD instead of an exception that ends the tool.
+inline std::string json_line(const nlohmann::json& j) {
+  return j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+}
+
+// Whether s is valid UTF-8, i.e. can go into JSON unchanged.
+inline bool is_utf8(const std::string& s) {
+  try {
+    (void)nlohmann::json(s).dump();
+    return true;
+  } catch (const nlohmann::json::type_error&) {
+    return false;
+  }
+}
+
+// v for messages (%g: 1e308, 3.14159).
+inline std::string num(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%g", v);
+  return b;
+}
+
+// Why v is refused as `what` (e.g. "X = 1e308"), or empty: finite and in [lo, hi]. Finite
+// first: a NaN passes every comparison, and 1e308 is out of range, not "non-finite".
+inline std::string range_error(const std::string& what, double v, double lo, double hi, const std::string& unit) {
+  const std::string range = "[" + num(lo) + ", " + num(hi) + "]" + (unit.empty() ? "" : " " + unit);
+  if (!std::isfinite(v)) return what + " is not a finite number (accepted: " + range + ")";
+  if (v < lo || v > hi) return what + " is out of range " + range;
+  return {};
+}
+
+// A CLI11 check: a finite number in [lo, hi]; CLI11 puts the option's name in front of the
+// message. `name` labels the value (X for element 0 of --pose); empty: the value alone.
+// (CLI::Range lets NaN through.)
+inline CLI::Validator finite_in(double lo, double hi, const std::string& unit = "", const std::string& name = "") {
+  return CLI::Validator(
+      [=](std::string& in) -> std::string {
+        double v = 0;
+        const std::string what = name.empty() ? in : name + " = " + in;
+        if (!CLI::detail::lexical_cast(in, v)) return what + " is not a number";
+        return range_error(what, v, lo, hi, unit);
+      },
+      "finite in [" + num(lo) + ", " + num(hi) + "]");
+}
+
+// The same check on each element of a vector option (names[i] labels element i).
+template <std::size_t N>
+void finite_each(CLI::Option* opt, const std::array<const char*, N>& names, const std::array<double, N>& limit,
+                 const std::array<const char*, N>& unit) {
+  for (std::size_t i = 0; i < N; ++i)
+    opt->check(finite_in(-limit[i], limit[i], unit[i], names[i]).application_index(static_cast<int>(i)));
+}
+
+// Parses the command line: nullopt to go on, else the exit code (0 after --help, 1 for a bad
+// command line: CLI11's own codes, 105 and so on, are not the ones the tools document).
+inline std::optional<int> parse_command_line(CLI::App& app, int argc, char** argv) {
+  try {
+    app.parse(argc, argv);
+    return std::nullopt;
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 1;
+  }
+}
+
+// Runs a tool's main; an exception nothing else caught is "<tool>: error: ..." and exit 1,
+// never an abort.
+template <class Body>
+int guarded_main(const char* tool, Body&& body) noexcept {
+  try {
+    return body();
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "%s: error: %s\n", tool, e.what());
+  } catch (...) {
+    std::fprintf(stderr, "%s: error: unexpected exception\n", tool);
+  }
+  return 1;
+}
+
+}  // namespace pkmd::tools
