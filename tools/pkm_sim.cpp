@@ -3,7 +3,6 @@
 // on the approach + benchmark circle; deterministic, as fast as it computes.
 #include <CLI/CLI.hpp>
 #include <cstdio>
-#include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <nlohmann/json.hpp>
@@ -11,6 +10,7 @@
 #include "pkmd/sim/closed_loop.hpp"
 #include "pkmd/system/system_config.hpp"
 #include "plot.hpp"
+#include "tool_support.hpp"
 
 namespace {
 using namespace pkmd;
@@ -99,7 +99,7 @@ bool write_trace_csv(const std::string& path, const std::vector<SimResult>& runs
 
 }  // namespace
 
-int main(int argc, char** argv) {
+int simulate(int argc, char** argv) {
   CLI::App app{
       "pkm-sim: the controller against the simulated plant on the paper's benchmark motion (approach from\n"
       "home, 0.3 m circle inclined 45 deg, 1 m/s), in simulated time. Reports per drive the RMS and maximum\n"
@@ -115,7 +115,28 @@ int main(int argc, char** argv) {
   app.add_option("--csv", csv, "write the per-cycle trace (errors of every mode run, inertias, currents)");
   app.add_option("--plot", plot_dir, "write PNG figures like the paper's Figs. 5-7 into this directory (with --compare)");
   app.add_flag("--design", design, "print the gains the config's design rule gives, and the loop margins");
-  CLI11_PARSE(app, argc, argv);
+  if (const auto rc = tools::parse_command_line(app, argc, argv)) return *rc;
+
+  // Outputs are checked before the simulation: a bad path must not cost a whole run.
+  std::string trace = csv;
+  if (!plot_dir.empty()) {
+    if (!compare) {
+      std::cerr << "pkm-sim: --plot needs --compare (the figures compare modes)\n";
+      return 1;
+    }
+    if (std::string why = tools::prepare_output_dir(plot_dir); !why.empty()) {
+      std::cerr << "pkm-sim: --plot " << plot_dir << ": " << why << "\n";
+      return 1;
+    }
+    if (trace.empty()) trace = plot_dir + "/trace.csv";
+  }
+  if (!trace.empty()) {
+    if (std::string why = tools::check_output_file(trace); !why.empty()) {
+      std::cerr << "pkm-sim: " << (csv.empty() ? "--plot " + plot_dir + ": " : "--csv ") << trace << ": " << why
+                << "\n";
+      return 1;
+    }
+  }
 
   SystemConfig cfg;
   try {
@@ -162,11 +183,11 @@ int main(int argc, char** argv) {
 
   if (as_json) {
     if (runs.size() == 1) {
-      std::cout << result_json(runs[0]).dump() << "\n";
+      std::cout << tools::json_line(result_json(runs[0])) << "\n";
     } else {
       json arr = json::array();
       for (const auto& r : runs) arr.push_back(result_json(r));
-      std::cout << json{{"runs", arr}}.dump() << "\n";
+      std::cout << tools::json_line(json{{"runs", arr}}) << "\n";
     }
   } else if (compare) {
     print_table(runs);
@@ -174,20 +195,11 @@ int main(int argc, char** argv) {
     print_result(runs[0]);
   }
 
-  std::string trace = csv;
-  if (!plot_dir.empty()) {
-    std::filesystem::create_directories(plot_dir);
-    if (trace.empty()) trace = plot_dir + "/trace.csv";
-  }
   if (!trace.empty() && !write_trace_csv(trace, runs)) {
     std::cerr << "pkm-sim: cannot write " << trace << "\n";
     return 1;
   }
   if (!plot_dir.empty()) {
-    if (!compare) {
-      std::cerr << "pkm-sim: --plot needs --compare (the figures compare modes)\n";
-      return 1;
-    }
     const int n = kNumStruts;
     // Columns: 1 t, 2 speed, then 6 per run (pid, ff, dec), then 6 inertias, 6 currents.
     auto col = [&](int run, int drive) { return 3 + run * n + drive; };
@@ -215,4 +227,8 @@ int main(int argc, char** argv) {
     if (!as_json) std::printf("figures in %s (fig5, fig6, fig7), data in %s\n", plot_dir.c_str(), trace.c_str());
   }
   return faulted ? kExitFault : 0;
+}
+
+int main(int argc, char** argv) {
+  return pkmd::tools::guarded_main("pkm-sim", [&] { return simulate(argc, argv); });
 }

@@ -399,3 +399,27 @@ TEST(PkmReport, GnuplotMessagesNeverMixWithTheJson) {
   EXPECT_TRUE(contains(err, "empty y range")) << err;  // the warning itself is kept
   EXPECT_TRUE(std::filesystem::exists(s.file("plots/errors-drive1.png")));
 }
+
+// ---- pkm-sim: outputs are checked before the simulation --------------------------------------
+
+TEST(PkmSim, BadOutputPathsAreRefusedBeforeTheSimulation) {
+  const Scratch s;
+  const std::string file = s.write("afile", "x");
+  struct Case {
+    std::string args, message;
+  };
+  const std::vector<Case> cases = {
+      {" --compare --plot " + sq(file), "pkm-sim: --plot " + file + ": "},
+      {" --compare --plot " + sq(file + "/sub"), "pkm-sim: --plot " + file + "/sub: "},
+      {" --plot " + sq(s.file("plots")), "--plot needs --compare"},
+      {" --csv " + sq(s.file("none/trace.csv")), "pkm-sim: --csv " + s.file("none/trace.csv") + ": "},
+      {" --csv " + sq(s.dir), "pkm-sim: --csv " + s.dir + ": "},
+  };
+  for (const auto& c : cases) {
+    std::string err;
+    const Proc r = run_split(std::string(PKM_SIM) + kConfig + c.args, err);
+    EXPECT_EQ(r.status, 1) << c.args << ": " << err;
+    EXPECT_TRUE(r.out.empty()) << c.args << ": the simulation ran first: " << r.out;
+    EXPECT_TRUE(contains(err, c.message)) << err;
+  }
+}
