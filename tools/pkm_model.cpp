@@ -15,11 +15,18 @@
 #include "pkmd/dynamics/opcount_report.hpp"
 #include "pkmd/model/config.hpp"
 #include "plot.hpp"
+#include "tool_support.hpp"
 
 namespace {
 
 using namespace pkmd;
 using nlohmann::json;
+
+// Twist and acceleration: far beyond any hexapod, yet small enough that the velocity-squared
+// terms stay finite (1e300 gave nan with exit 0).
+constexpr double kMaxSpeed = 100;    // |v| [m/s], |omega| [rad/s]
+constexpr double kMaxAccel = 1e4;    // |a| [m/s^2], |alpha| [rad/s^2]
+constexpr const char* kPoseHelp = "X Y Z A B C [m, rad]; |X|, |Y|, |Z| <= 10 m, |A|, |B|, |C| <= pi";
 
 // Exit codes, stated in --help.
 constexpr int kExitConfig = 2;  // the config file is invalid (message names file, line, key)
@@ -148,12 +155,13 @@ StrutVec variation(const InertiaPath& path) {  // (max - min) / min per drive
 
 }  // namespace
 
-int main(int argc, char** argv) {
+int model_tool(int argc, char** argv) {
   CLI::App app{
       "pkm-model: the hexapod model of pkmd (kinematics, chain-decomposition mass matrix, inverse dynamics).\n"
       "Units SI, angles in rad; pose = X Y Z A B C with R = Rz(C) Ry(B) Rx(A); twist and acceleration in\n"
       "the base frame (v_E, omega_E). Without --config the embedded default machine is used.\n"
-      "Exit codes: 0 ok, 2 invalid config, 3 pose unreachable or singular, 1 other errors."};
+      "Exit codes: 0 ok, 2 invalid config, 3 pose unreachable or singular, 1 a bad command line (e.g. a\n"
+      "value out of range) or other errors."};
   app.require_subcommand(1);
   std::string config;
   bool as_json = false;
@@ -163,19 +171,34 @@ int main(int argc, char** argv) {
     sub->add_option("--config", config, "machine config YAML (default: the embedded default machine)");
     sub->add_flag("--json", as_json, "print JSON instead of text");
   };
+  auto pose_option = [&](CLI::App* sub, const char* help) {
+    auto* o = sub->add_option("--pose", pose, help)->expected(6);
+    tools::finite_each(o, tools::kPoseNames, tools::kPoseLimits, tools::kPoseUnits);
+    return o;
+  };
   auto* mm = app.add_subcommand("mass-matrix", "q, J_q, M (theta_dot coordinates) and M_q at a pose");
   add_common(mm);
-  mm->add_option("--pose", pose, "X Y Z A B C [m, rad]")->expected(6)->required();
+  pose_option(mm, kPoseHelp)->required();
 
   auto* id = app.add_subcommand("inverse-dynamics", "generalised force Q and strut forces f = J_q^-T Q");
   add_common(id);
-  id->add_option("--pose", pose, "X Y Z A B C [m, rad]")->expected(6)->required();
-  id->add_option("--twist", twist, "VX VY VZ WX WY WZ [m/s, rad/s], base frame")->expected(6)->required();
-  id->add_option("--accel", accel, "AX AY AZ BX BY BZ [m/s^2, rad/s^2], base frame")->expected(6)->required();
+  pose_option(id, kPoseHelp)->required();
+  tools::finite_each(
+      id->add_option("--twist", twist, "VX VY VZ WX WY WZ [m/s, rad/s], base frame, each within +-100")
+          ->expected(6)
+          ->required(),
+      std::array<const char*, 6>{"VX", "VY", "VZ", "WX", "WY", "WZ"}, std::array<double, 6>{kMaxSpeed, kMaxSpeed, kMaxSpeed, kMaxSpeed, kMaxSpeed, kMaxSpeed},
+      std::array<const char*, 6>{"m/s", "m/s", "m/s", "rad/s", "rad/s", "rad/s"});
+  tools::finite_each(
+      id->add_option("--accel", accel, "AX AY AZ BX BY BZ [m/s^2, rad/s^2], base frame, each within +-1e4")
+          ->expected(6)
+          ->required(),
+      std::array<const char*, 6>{"AX", "AY", "AZ", "BX", "BY", "BZ"}, std::array<double, 6>{kMaxAccel, kMaxAccel, kMaxAccel, kMaxAccel, kMaxAccel, kMaxAccel},
+      std::array<const char*, 6>{"m/s^2", "m/s^2", "m/s^2", "rad/s^2", "rad/s^2", "rad/s^2"});
 
   auto* oc = app.add_subcommand("opcount", "operation counts of pose -> M, chain method vs direct (Table 1)");
   add_common(oc);
-  oc->add_option("--pose", pose, "pose to count at (default: home); counts do not depend on it")->expected(6);
+  pose_option(oc, "pose to count at (default: home; limits as for mass-matrix); counts do not depend on it");
 
   std::string csv = "inertia-path.csv", png = "inertia-path.png";
   int samples = 360;
@@ -188,7 +211,7 @@ int main(int argc, char** argv) {
   auto* sm = app.add_subcommand("summary", "headline figures: op counts, M at home, inertia variation");
   add_common(sm);
 
-  CLI11_PARSE(app, argc, argv);
+  if (const auto rc = tools::parse_command_line(app, argc, argv)) return *rc;
 
   Model model;
   try {
@@ -205,7 +228,7 @@ int main(int argc, char** argv) {
     mass_matrix(model, st.ik, M);
     const Mat6 Mq = st.as.mass_matrix(M);
     if (as_json) {
-      std::cout << json{{"q", to_json(st.ik.q)}, {"Jq", to_json(st.Jq)}, {"M", to_json(M)}, {"Mq", to_json(Mq)}}.dump()
+      std::cout << tools::json_line({{"q", to_json(st.ik.q)}, {"Jq", to_json(st.Jq)}, {"M", to_json(M)}, {"Mq", to_json(Mq)}})
                 << "\n";
     } else {
       std::printf("q [m] = ");
@@ -228,8 +251,12 @@ int main(int argc, char** argv) {
     }
     const Vec6 Q = inverse_dynamics(model, st.ik, tw, acc);
     const StrutVec f = st.as.strut_forces(Q);
+    if (!Q.allFinite() || !f.allFinite()) {  // the option ranges should make this unreachable
+      std::cerr << "pkm-model: inverse dynamics gave a non-finite result; refused\n";
+      return 1;
+    }
     if (as_json) {
-      std::cout << json{{"Q", to_json(Q)}, {"f", to_json(f)}}.dump() << "\n";
+      std::cout << tools::json_line({{"Q", to_json(Q)}, {"f", to_json(f)}}) << "\n";
     } else {
       std::printf("Q [N, N m] =");
       for (int i = 0; i < 6; ++i) std::printf(" %.4f", Q(i));
@@ -247,7 +274,7 @@ int main(int argc, char** argv) {
     if (as_json) {
       json j = opcount_json(chain);
       j["direct"] = opcount_json(direct);
-      std::cout << j.dump() << "\n";
+      std::cout << tools::json_line(j) << "\n";
     } else {
       print_opcount_table("Chain-decomposition method (paper eqs. 5-7), pose -> M:", chain);
       print_opcount_table("Direct method (paper eq. 1 over 19 bodies), pose -> M:", direct);
@@ -256,6 +283,13 @@ int main(int argc, char** argv) {
     return 0;
   }
   if (*ip) {
+    // Both outputs before the work, and gnuplot not blamed for a missing directory.
+    for (const auto& [opt, path] : {std::pair{"--csv", csv}, std::pair{"--png", png}}) {
+      if (std::string why = tools::check_output_file(path); !why.empty()) {
+        std::cerr << "pkm-model: " << opt << " " << path << ": " << why << "\n";
+        return 1;
+      }
+    }
     InertiaPath path;
     if (int rc = inertia_path(model, samples, path)) return rc;
     std::ofstream f(csv);
@@ -308,4 +342,8 @@ int main(int argc, char** argv) {
     return 0;
   }
   return 1;
+}
+
+int main(int argc, char** argv) {
+  return pkmd::tools::guarded_main("pkm-model", [&] { return model_tool(argc, argv); });
 }

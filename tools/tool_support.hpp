@@ -7,6 +7,7 @@
 #include <array>
 #include <exception>
 #include <nlohmann/json.hpp>
+#include <numbers>
 #include <optional>
 #include <string>
 
@@ -58,13 +59,20 @@ inline CLI::Validator finite_in(double lo, double hi, const std::string& unit = 
       "finite in [" + num(lo) + ", " + num(hi) + "]");
 }
 
-// The same check on each element of a vector option (names[i] labels element i).
+// The same check on each element of a vector option (names[i] labels element i); the ranges
+// belong in the option's help text (six of them in the type column would be unreadable).
 template <std::size_t N>
 void finite_each(CLI::Option* opt, const std::array<const char*, N>& names, const std::array<double, N>& limit,
                  const std::array<const char*, N>& unit) {
   for (std::size_t i = 0; i < N; ++i)
-    opt->check(finite_in(-limit[i], limit[i], unit[i], names[i]).application_index(static_cast<int>(i)));
+    opt->check(finite_in(-limit[i], limit[i], unit[i], names[i]).application_index(static_cast<int>(i)).description(""));
 }
+
+// A pose X Y Z A B C within what pkmd takes in a move: |X|, |Y|, |Z| <= 10 m (a pose typed in
+// mm is caught), |A|, |B|, |C| <= pi (cardan angles; beyond is ambiguous).
+inline constexpr std::array<const char*, 6> kPoseNames = {"X", "Y", "Z", "A", "B", "C"};
+inline constexpr std::array<double, 6> kPoseLimits = {10, 10, 10, std::numbers::pi, std::numbers::pi, std::numbers::pi};
+inline constexpr std::array<const char*, 6> kPoseUnits = {"m", "m", "m", "rad", "rad", "rad"};
 
 // Parses the command line: nullopt to go on, else the exit code (0 after --help, 1 for a bad
 // command line: CLI11's own codes, 105 and so on, are not the ones the tools document).

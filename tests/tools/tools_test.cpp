@@ -423,3 +423,50 @@ TEST(PkmSim, BadOutputPathsAreRefusedBeforeTheSimulation) {
     EXPECT_TRUE(contains(err, c.message)) << err;
   }
 }
+
+// ---- numeric options: NaN, inf and absurd values are refused with the option and its range ----
+
+TEST(PkmModel, AbsurdTwistOrAccelerationIsRefusedNamingTheOptionAndTheRange) {
+  for (const char* v : {"nan", "inf", "-inf", "1e300", "-1e308", "1e400"}) {
+    for (int opt = 0; opt < 2; ++opt) {
+      std::string twist = " --twist 0.5 0 0.3 0 0.1 0", accel = " --accel 2 1 -3 0 0 0.5";
+      std::string& target = opt == 0 ? twist : accel;
+      target.replace(target.find(" 0 "), 3, std::string(" ") + v + " ");
+      const Proc r = run(std::string(PKM_MODEL) + " inverse-dynamics --pose 0 0 0.8 0 0 0" + twist + accel + " --json");
+      SCOPED_TRACE(twist + accel);
+      EXPECT_EQ(r.status, 1) << r.out;
+      EXPECT_TRUE(contains(r.out, opt == 0 ? "--twist: " : "--accel: ")) << r.out;
+      EXPECT_FALSE(contains(r.out, "nan,")) << r.out;
+      // CLI11 reads "-inf" as an option, so that one is "At least 6 required": refused all the same.
+      if (std::string(v) == "-inf") continue;
+      EXPECT_TRUE(contains(r.out, v)) << r.out;
+      EXPECT_TRUE(contains(r.out, "[-")) << r.out;  // the accepted range
+    }
+  }
+}
+
+TEST(PkmModel, AFiniteButAbsurdPoseIsOutOfRangeNotNonFinite) {
+  for (const char* sub : {" mass-matrix", " inverse-dynamics --twist 0 0 0 0 0 0 --accel 0 0 0 0 0 0", " opcount"}) {
+    Proc r = run(std::string(PKM_MODEL) + sub + " --pose 1e308 0 0.8 0 0 0");
+    EXPECT_EQ(r.status, 1) << sub << ": " << r.out;
+    EXPECT_TRUE(contains(r.out, "--pose: X = 1e308 is out of range [-10, 10] m")) << r.out;
+    EXPECT_FALSE(contains(r.out, "non-finite")) << r.out;
+    r = run(std::string(PKM_MODEL) + sub + " --pose 0 0 0.8 0 0 7");
+    EXPECT_EQ(r.status, 1) << sub << ": " << r.out;
+    EXPECT_TRUE(contains(r.out, "--pose: C = 7 is out of range [-3.14159, 3.14159] rad")) << r.out;
+    r = run(std::string(PKM_MODEL) + sub + " --pose 0 nan 0.8 0 0 0");
+    EXPECT_EQ(r.status, 1) << sub << ": " << r.out;
+    EXPECT_TRUE(contains(r.out, "--pose: Y = nan is not a finite number")) << r.out;
+  }
+}
+
+// The figure's path is checked before the work; gnuplot is not blamed for a missing directory.
+TEST(PkmModel, InertiaPathIntoAMissingDirectoryIsAClearError) {
+  const Scratch s;
+  const std::string png = s.file("none/inertia.png");
+  const Proc r = run(std::string(PKM_MODEL) + " inertia-path --samples 8 --csv " + sq(s.file("path.csv")) + " --png " +
+                     sq(png));
+  EXPECT_EQ(r.status, 1) << r.out;
+  EXPECT_TRUE(contains(r.out, "pkm-model: --png " + png + ": no such directory " + s.file("none"))) << r.out;
+  EXPECT_FALSE(contains(r.out, "wrote")) << r.out;
+}
