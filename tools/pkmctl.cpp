@@ -1,6 +1,7 @@
 // pkmctl: the command-line client of pkmd's control socket. One connection per invocation,
 // one JSON request per line (daemon/protocol.hpp); human-readable output by default, the raw
 // replies with --json, and a progress line while a motion runs (--wait).
+#include <sys/stat.h>
 #include <sys/un.h>
 #include <unistd.h>
 
@@ -24,6 +25,7 @@
 
 #include "pkmd/daemon/line_client.hpp"
 #include "pkmd/daemon/protocol.hpp"
+#include "tool_support.hpp"
 
 namespace {
 
@@ -51,6 +53,49 @@ struct CommError {
   std::string message;
 };
 
+const char* kCheckPath = "\n  Is the socket path right (--socket, $PKMD_SOCKET)? pkmd's default is /run/pkmd/pkmd.sock.";
+
+// Why connect() to `path` failed with errno e, from what is (or is not) there: each case
+// says what to check.
+std::string connect_failure(const std::string& path, int e) {
+  const std::string head = "cannot connect to " + path + ": ";
+  struct stat st {};
+  if (::stat(path.c_str(), &st) == 0 && !S_ISSOCK(st.st_mode)) {
+    // connect() says "connection refused" to anything that is not a socket.
+    if (S_ISDIR(st.st_mode)) return head + "is a directory, not a socket" + kCheckPath;
+    if (S_ISREG(st.st_mode)) return head + "is a regular file, not a socket" + kCheckPath;
+    return head + "is not a socket (a FIFO or a device)" + kCheckPath;
+  }
+  if (e == ENOENT || e == ENOTDIR) {
+    // The nearest ancestor that exists: a file in the way, a missing directory, or only the
+    // socket itself is missing.
+    std::filesystem::path dir = std::filesystem::path(path).parent_path();
+    if (dir.empty()) dir = ".";
+    for (std::filesystem::path a = dir; !a.empty(); a = a.parent_path()) {
+      if (::stat(a.c_str(), &st) != 0) {
+        if (a == a.parent_path()) break;
+        continue;
+      }
+      if (!S_ISDIR(st.st_mode)) return head + a.string() + " is not a directory" + kCheckPath;
+      break;
+    }
+    if (::stat(dir.c_str(), &st) != 0)
+      return head + "no directory " + dir.string() +
+             "\n  Is pkmd installed and running (systemctl status pkmd)? Is the socket path right (--socket, "
+             "$PKMD_SOCKET)?";
+    return head + "no socket there" +
+           "\n  Is pkmd running (systemctl status pkmd)? Is the socket path right (--socket, $PKMD_SOCKET)?";
+  }
+  std::string m = head + std::generic_category().message(e);
+  if (e == ECONNREFUSED) {
+    m += "\n  Nothing listens there: pkmd is not running (the socket file is stale).";
+  } else if (e == EACCES || e == EPERM) {
+    m += "\n  Permission denied: you need to be in the socket's group (ls -l " + path +
+         "; then log in again after being added).";
+  }
+  return m;
+}
+
 // One connection to pkmd; the framing is daemon::LineClient's, the messages say what to check.
 class Connection {
  public:
@@ -63,25 +108,14 @@ class Connection {
       throw CommError{"socket path '" + path + "' is empty or longer than " + std::to_string(kMaxSocketPath) +
                       " bytes"};
     }
-    if (e != 0) {
-      std::string m = "cannot connect to " + path + ": " + std::generic_category().message(e);
-      if (e == ENOENT) {
-        m += "\n  Is pkmd running (systemctl status pkmd)? Is the socket path right (--socket, $PKMD_SOCKET)?";
-      } else if (e == ECONNREFUSED) {
-        m += "\n  Nothing listens there: pkmd is not running (the socket file is stale).";
-      } else if (e == EACCES || e == EPERM) {
-        m += "\n  Permission denied: you need to be in the socket's group (ls -l " + path +
-             "; then log in again after being added).";
-      }
-      throw CommError{m};
-    }
+    if (e != 0) throw CommError{connect_failure(path, e)};
   }
 
   // Sends one request, returns the reply line; throws CommError.
   std::string exchange(const json& request, int timeout_ms) {
     // A failed send is not reported on its own: a server that refused us and closed has
     // usually said why, and the read below returns that line.
-    if (client_.send_all(request.dump() + "\n") == EINTR) throw CommError{"interrupted"};
+    if (client_.send_all(serialize_line(request)) == EINTR) throw CommError{"interrupted"};
     std::string line;
     switch (client_.read_line(line, std::chrono::milliseconds(timeout_ms))) {
       case LineClient::Read::line: return line;
@@ -116,7 +150,7 @@ struct Session {
     const auto it = j.find("id");
     const bool echoed = it != j.end() && it->is_number_integer() && it->get<long>() == id;
     if (it != j.end() && !it->is_null() && !echoed)
-      throw CommError{"reply id " + it->dump() + " does not match request id " + std::to_string(id)};
+      throw CommError{"reply id " + tools::json_line(*it) + " does not match request id " + std::to_string(id)};
     return {std::move(j), std::move(line)};
   }
 };
@@ -149,7 +183,7 @@ std::string scalar_text(const json& v) {
     return b;
   }
   if (v.is_null()) return "-";
-  return v.dump(-1, ' ', false, json::error_handler_t::replace);
+  return tools::json_line(v);
 }
 
 void row(const std::string& label, const std::string& value, int width = 16) {
@@ -347,10 +381,17 @@ int wait_for_motion(Session& s, const std::string& label, const json& accepted_r
   }
 }
 
-std::string absolute_path(const std::string& p) {
+// p made absolute (pkmd reads and writes it itself), and checked to be UTF-8: the protocol
+// carries JSON text, so any other bytes would reach pkmd as another name. `option` names it.
+std::string absolute_path(const std::string& p, const std::string& option) {
   std::error_code ec;
   const auto a = std::filesystem::absolute(p, ec);
-  return ec ? p : a.lexically_normal().string();
+  std::string abs = ec ? p : a.lexically_normal().string();
+  if (!tools::is_utf8(abs))
+    throw CLI::ValidationError(option, "the path " + abs +
+                                           " is not valid UTF-8, and pkmd's protocol carries UTF-8 text only: "
+                                           "rename the file (or the directory on its path)");
+  return abs;
 }
 
 }  // namespace
@@ -374,7 +415,7 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_flag("--json", raw, "print the raw JSON replies, one per line");
   app.add_option("--timeout", timeout_s, "seconds to wait for each reply, up to a day")
-      ->check(CLI::Range(1e-3, 86400.0))
+      ->check(tools::finite_in(1e-3, 86400.0, "s"))
       ->capture_default_str();
 
   Request req;
@@ -410,21 +451,32 @@ int main(int argc, char** argv) {
   });
 
   auto* move = app.add_subcommand("move", "jerk-limited move to a pose X Y Z A B C (m, rad)");
-  move->add_option("pose", pose,
+  auto* pose_opt = move->add_option("pose", pose,
                    "absolute TCP pose in the base frame: X Y Z [m] A B C [rad] (R = Rz(C) Ry(B) Rx(A)); "
                    "the default machine's home is 0 0 0.8 0 0 0")
       ->expected(6)
       ->required();
   move->add_option("--speed-scale", speed_scale, "fraction of the configured limits, (0, 1]")
-      ->check(CLI::Range(1e-6, 1.0))
+      ->check(tools::finite_in(1e-6, 1.0))
       ->capture_default_str();
   move->add_flag("--mm", mm, "X Y Z are in mm");
   move->add_flag("--deg", deg, "A B C are in degrees");
   move->add_flag("--wait", wait, "wait for the end of the motion, showing progress");
   move->callback([&] {
     cmd::Move m;
-    for (std::size_t i = 0; i < 6; ++i)
-      m.pose[i] = pose[i] * (i < 3 ? (mm ? 1e-3 : 1.0) : (deg ? std::numbers::pi / 180.0 : 1.0));
+    // Checked here, in the units given, before anything is sent: NaN would reach pkmd as a
+    // JSON null, and the limits are pkmd's.
+    const auto& typed = pose_opt->results();
+    for (std::size_t i = 0; i < 6; ++i) {
+      const double unit = i < 3 ? (mm ? 1e-3 : 1.0) : (deg ? std::numbers::pi / 180.0 : 1.0);
+      const char* unit_name = i < 3 ? (mm ? "mm" : "m") : (deg ? "deg" : "rad");
+      const double limit = tools::kPoseLimits[i] / unit;
+      const std::string what =
+          std::string(tools::kPoseNames[i]) + " = " + (i < typed.size() ? typed[i] : tools::num(pose[i]));
+      if (std::string why = tools::range_error(what, pose[i], -limit, limit, unit_name); !why.empty())
+        throw CLI::ValidationError("pose", why);
+      m.pose[i] = pose[i] * unit;
+    }
     m.speed_scale = speed_scale;
     req.command = m;
     label = "move";
@@ -443,7 +495,7 @@ int main(int argc, char** argv) {
     cmd::Run r;
     if (!file.empty()) {
       r.source = cmd::Run::Source::file;
-      r.file = absolute_path(file);
+      r.file = absolute_path(file, "--file");
       label = "run " + r.file;
     } else {
       label = "run benchmark";
@@ -465,7 +517,7 @@ int main(int argc, char** argv) {
   auto* rstart = record->add_subcommand("start", "start recording to FILE (made absolute; written by pkmd)");
   rstart->add_option("file", record_file, "CSV file")->required();
   rstart->callback([&] {
-    req.command = cmd::Record{cmd::Record::Action::start, absolute_path(record_file)};
+    req.command = cmd::Record{cmd::Record::Action::start, absolute_path(record_file, "file")};
     label = "record start";
   });
   record->add_subcommand("stop", "stop recording")->callback([&] {

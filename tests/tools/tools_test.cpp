@@ -470,3 +470,81 @@ TEST(PkmModel, InertiaPathIntoAMissingDirectoryIsAClearError) {
   EXPECT_TRUE(contains(r.out, "pkm-model: --png " + png + ": no such directory " + s.file("none"))) << r.out;
   EXPECT_FALSE(contains(r.out, "wrote")) << r.out;
 }
+
+// ---- pkmctl: messages that say what is at the socket path --------------------------------------
+
+TEST(Pkmctl, ASocketPathThatIsNoSocketGetsItsOwnMessage) {
+  const Scratch s;
+  const std::string file = s.write("afile", "x");
+  struct Case {
+    std::string path, says;
+  };
+  const std::vector<Case> cases = {
+      {file, "is a regular file, not a socket"},
+      {s.dir, "is a directory, not a socket"},
+      {s.file("none.sock"), "no socket there"},
+      {s.file("nodir/pkmd.sock"), "no directory " + s.file("nodir")},
+      {file + "/pkmd.sock", file + " is not a directory"},
+  };
+  for (const auto& c : cases) {
+    std::string err;
+    const Proc r = run_split(std::string(PKMCTL) + " --socket " + sq(c.path) + " status", err);
+    EXPECT_EQ(r.status, 3) << c.path;
+    EXPECT_TRUE(contains(err, "cannot connect to " + c.path + ": " + c.says)) << err;
+    EXPECT_FALSE(contains(err, "stale")) << err;
+  }
+  // A socket file nobody listens on is the stale one.
+  {
+    const int fd = ::socket(AF_UNIX, SOCK_STREAM, 0);
+    sockaddr_un a{};
+    a.sun_family = AF_UNIX;
+    const std::string p = s.file("stale.sock");
+    std::memcpy(a.sun_path, p.c_str(), p.size() + 1);
+    ASSERT_EQ(::bind(fd, reinterpret_cast<const sockaddr*>(&a), sizeof a), 0);
+    ::close(fd);
+  }
+  std::string err;
+  const Proc r = run_split(std::string(PKMCTL) + " --socket " + sq(s.file("stale.sock")) + " status", err);
+  EXPECT_EQ(r.status, 3);
+  EXPECT_TRUE(contains(err, "stale")) << err;
+}
+
+// Checked before connecting: a bad value is a usage error (2), whatever the socket.
+TEST(Pkmctl, NumericOptionsRefuseNanInfAndAbsurdValuesNamingTheRange) {
+  const Scratch s;
+  const std::string ctl = std::string(PKMCTL) + " --socket " + sq(s.file("none.sock"));
+  struct Case {
+    std::string args, message;
+  };
+  const std::vector<Case> cases = {
+      {"--timeout nan status", "--timeout: nan is not a finite number"},
+      {"--timeout inf status", "--timeout: inf is not a finite number"},
+      {"--timeout -1 status", "--timeout: -1 is out of range [0.001, 86400] s"},
+      {"--timeout 1e308 status", "--timeout: 1e308 is out of range [0.001, 86400] s"},
+      {"move 0 0 0.8 0 0 0 --speed-scale nan", "--speed-scale: nan is not a finite number"},
+      {"move nan 0 0.8 0 0 0", "pose: X = nan is not a finite number"},
+      {"move 0 0 0.8 0 0 inf", "pose: C = inf is not a finite number"},
+      {"move 1e308 0 0.8 0 0 0", "pose: X = 1e308 is out of range [-10, 10] m"},
+      {"move 0 0 1e308 0 0 0 --mm", "pose: Z = 1e308 is out of range [-10000, 10000] mm"},
+      {"move 0 0 0.8 0 0 400 --deg", "pose: C = 400 is out of range [-180, 180] deg"},
+  };
+  for (const auto& c : cases) {
+    std::string err;
+    const Proc r = run_split(ctl + " " + c.args, err);
+    EXPECT_EQ(r.status, 2) << c.args << ": " << err;
+    EXPECT_TRUE(contains(err, c.message)) << c.args << ": " << err;
+  }
+}
+
+// The control protocol carries UTF-8: a path that is not is refused before anything is sent.
+TEST(Pkmctl, APathThatIsNotUtf8IsRefusedBeforeSending) {
+  const Scratch s;
+  const std::string ctl = std::string(PKMCTL) + " --socket " + sq(s.file("none.sock"));
+  for (const std::string& args : {"run --file " + sq(s.file("\xff.csv")), "record start " + sq(s.file("\xff.csv"))}) {
+    std::string err;
+    const Proc r = run_split(ctl + " " + args, err);
+    EXPECT_EQ(r.status, 2) << args << ": " << err;
+    EXPECT_TRUE(contains(err, "is not valid UTF-8")) << err;
+    EXPECT_FALSE(contains(err, "json.exception")) << err;
+  }
+}
