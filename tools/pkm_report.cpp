@@ -181,13 +181,6 @@ int report(int argc, char** argv) {
   app.add_flag("--json", as_json, "JSON output");
   if (const auto rc = pkmd::tools::parse_command_line(app, argc, argv)) return *rc;
 
-  // Before anything is read or printed: a bad output path must not cost the report.
-  if (!plot_dir.empty()) {
-    if (std::string why = pkmd::tools::prepare_output_dir(plot_dir); !why.empty()) {
-      std::cerr << "pkm-report: --plot " << plot_dir << ": " << why << "\n";
-      return 1;
-    }
-  }
   std::vector<Run> runs;
   for (const auto& f : files) {
     Run r;
@@ -197,6 +190,14 @@ int report(int argc, char** argv) {
       return 1;
     }
     runs.push_back(std::move(r));
+  }
+  // Before anything is printed, after the input is known good (a bad recording creates
+  // nothing): a bad output path is an error, not half a report.
+  if (!plot_dir.empty()) {
+    if (std::string why = pkmd::tools::prepare_output_dir(plot_dir); !why.empty()) {
+      std::cerr << "pkm-report: --plot " << plot_dir << ": " << why << "\n";
+      return 1;
+    }
   }
   if (as_json) {
     nlohmann::json arr = nlohmann::json::array();

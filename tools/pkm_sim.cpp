@@ -117,27 +117,6 @@ int simulate(int argc, char** argv) {
   app.add_flag("--design", design, "print the gains the config's design rule gives, and the loop margins");
   if (const auto rc = tools::parse_command_line(app, argc, argv)) return *rc;
 
-  // Outputs are checked before the simulation: a bad path must not cost a whole run.
-  std::string trace = csv;
-  if (!plot_dir.empty()) {
-    if (!compare) {
-      std::cerr << "pkm-sim: --plot needs --compare (the figures compare modes)\n";
-      return 1;
-    }
-    if (std::string why = tools::prepare_output_dir(plot_dir); !why.empty()) {
-      std::cerr << "pkm-sim: --plot " << plot_dir << ": " << why << "\n";
-      return 1;
-    }
-    if (trace.empty()) trace = plot_dir + "/trace.csv";
-  }
-  if (!trace.empty()) {
-    if (std::string why = tools::check_output_file(trace); !why.empty()) {
-      std::cerr << "pkm-sim: " << (csv.empty() ? "--plot " + plot_dir + ": " : "--csv ") << trace << ": " << why
-                << "\n";
-      return 1;
-    }
-  }
-
   SystemConfig cfg;
   try {
     cfg = load_system_config(config);
@@ -161,6 +140,28 @@ int simulate(int argc, char** argv) {
                   mi.gain_margin_db);
     }
     return 0;
+  }
+
+  // Outputs are checked before the simulation (a bad path must not cost a whole run) and
+  // after the config (a bad config creates nothing); --design writes none.
+  std::string trace = csv;
+  if (!plot_dir.empty()) {
+    if (!compare) {
+      std::cerr << "pkm-sim: --plot needs --compare (the figures compare modes)\n";
+      return 1;
+    }
+    if (std::string why = tools::prepare_output_dir(plot_dir); !why.empty()) {
+      std::cerr << "pkm-sim: --plot " << plot_dir << ": " << why << "\n";
+      return 1;
+    }
+    if (trace.empty()) trace = plot_dir + "/trace.csv";
+  }
+  if (!trace.empty()) {
+    if (std::string why = tools::check_output_file(trace); !why.empty()) {
+      std::cerr << "pkm-sim: " << (csv.empty() ? "--plot " + plot_dir + ": " : "--csv ") << trace << ": " << why
+                << "\n";
+      return 1;
+    }
   }
 
   std::vector<ControlMode> modes;

@@ -396,7 +396,7 @@ std::string absolute_path(const std::string& p, const std::string& option) {
 
 }  // namespace
 
-int main(int argc, char** argv) {
+int ctl(int argc, char** argv) {
   CLI::App app{"pkmctl: control the pkmd hexapod daemon over its Unix socket.\n"
                "Exit codes: 0 ok, 1 error reply (code and message on stderr) or motion not completed,\n"
                "2 usage, 3 cannot connect or no reply from pkmd."};
@@ -565,4 +565,8 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "pkmctl: %s\n", e.what());
     return kExitConnect;
   }
+}
+
+int main(int argc, char** argv) {
+  return pkmd::tools::guarded_main("pkmctl", [&] { return ctl(argc, argv); });
 }

@@ -299,6 +299,10 @@ TEST(PkmReport, BadCellsAreRefusedNamingFileLineAndColumn) {
     EXPECT_TRUE(contains(r.out, rec + ":3: column " + std::to_string(c.column) + " (")) << r.out;
     EXPECT_FALSE(contains(r.out, "{")) << r.out;
   }
+  // A refused recording changes nothing: no figure directory either.
+  const std::string rec = s.write("bad.csv", kRecordingHeader + recording_row(0) + "x\n");
+  EXPECT_EQ(run(std::string(PKM_REPORT) + " --plot " + sq(s.file("plots")) + " " + sq(rec)).status, 1);
+  EXPECT_FALSE(std::filesystem::exists(s.file("plots")));
 }
 
 TEST(PkmReport, ShortOrLongRowsAreRefusedNamingTheLine) {
