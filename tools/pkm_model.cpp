@@ -2,6 +2,7 @@
 // counts and the effective-inertia path, for checking the model against other tools and for
 // the README's headline figures.
 #include <CLI/CLI.hpp>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -23,9 +24,13 @@ using namespace pkmd;
 using nlohmann::json;
 
 // Twist and acceleration: far beyond any hexapod, yet small enough that the velocity-squared
-// terms stay finite (1e300 gave nan with exit 0).
-constexpr double kMaxSpeed = 100;    // |v| [m/s], |omega| [rad/s]
-constexpr double kMaxAccel = 1e4;    // |a| [m/s^2], |alpha| [rad/s^2]
+// terms stay finite (at 1e300 they overflow to nan).
+constexpr std::array<const char*, 6> kTwistNames = {"VX", "VY", "VZ", "WX", "WY", "WZ"};
+constexpr std::array<double, 6> kTwistLimits = {100, 100, 100, 100, 100, 100};  // [m/s, rad/s]
+constexpr std::array<const char*, 6> kTwistUnits = {"m/s", "m/s", "m/s", "rad/s", "rad/s", "rad/s"};
+constexpr std::array<const char*, 6> kAccelNames = {"AX", "AY", "AZ", "BX", "BY", "BZ"};
+constexpr std::array<double, 6> kAccelLimits = {1e4, 1e4, 1e4, 1e4, 1e4, 1e4};  // [m/s^2, rad/s^2]
+constexpr std::array<const char*, 6> kAccelUnits = {"m/s^2", "m/s^2", "m/s^2", "rad/s^2", "rad/s^2", "rad/s^2"};
 constexpr const char* kPoseHelp = "X Y Z A B C [m, rad]; |X|, |Y|, |Z| <= 10 m, |A|, |B|, |C| <= pi";
 
 // Exit codes, stated in --help.
@@ -183,18 +188,15 @@ int model_tool(int argc, char** argv) {
   auto* id = app.add_subcommand("inverse-dynamics", "generalised force Q and strut forces f = J_q^-T Q");
   add_common(id);
   pose_option(id, kPoseHelp)->required();
-  tools::finite_each(
-      id->add_option("--twist", twist, "VX VY VZ WX WY WZ [m/s, rad/s], base frame, each within +-100")
-          ->expected(6)
-          ->required(),
-      std::array<const char*, 6>{"VX", "VY", "VZ", "WX", "WY", "WZ"}, std::array<double, 6>{kMaxSpeed, kMaxSpeed, kMaxSpeed, kMaxSpeed, kMaxSpeed, kMaxSpeed},
-      std::array<const char*, 6>{"m/s", "m/s", "m/s", "rad/s", "rad/s", "rad/s"});
+  tools::finite_each(id->add_option("--twist", twist, "VX VY VZ WX WY WZ [m/s, rad/s], base frame, each within +-100")
+                         ->expected(6)
+                         ->required(),
+                     kTwistNames, kTwistLimits, kTwistUnits);
   tools::finite_each(
       id->add_option("--accel", accel, "AX AY AZ BX BY BZ [m/s^2, rad/s^2], base frame, each within +-1e4")
           ->expected(6)
           ->required(),
-      std::array<const char*, 6>{"AX", "AY", "AZ", "BX", "BY", "BZ"}, std::array<double, 6>{kMaxAccel, kMaxAccel, kMaxAccel, kMaxAccel, kMaxAccel, kMaxAccel},
-      std::array<const char*, 6>{"m/s^2", "m/s^2", "m/s^2", "rad/s^2", "rad/s^2", "rad/s^2"});
+      kAccelNames, kAccelLimits, kAccelUnits);
 
   auto* oc = app.add_subcommand("opcount", "operation counts of pose -> M, chain method vs direct (Table 1)");
   add_common(oc);

@@ -65,7 +65,8 @@ template <std::size_t N>
 void finite_each(CLI::Option* opt, const std::array<const char*, N>& names, const std::array<double, N>& limit,
                  const std::array<const char*, N>& unit) {
   for (std::size_t i = 0; i < N; ++i)
-    opt->check(finite_in(-limit[i], limit[i], unit[i], names[i]).application_index(static_cast<int>(i)).description(""));
+    opt->check(
+        finite_in(-limit[i], limit[i], unit[i], names[i]).application_index(static_cast<int>(i)).description(""));
 }
 
 // A pose X Y Z A B C within what pkmd takes in a move: |X|, |Y|, |Z| <= 10 m (a pose typed in
