@@ -33,6 +33,7 @@
 #include "pkmd/drivers/transport_factory.hpp"
 #include "pkmd/rig/plant_rig.hpp"
 #include "pkmd/system/system_config.hpp"
+#include "tool_support.hpp"
 
 namespace {
 
@@ -410,7 +411,7 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--fault", o.faults, "KIND[:DRIVE][=VALUE]@T (repeat); see below");
   app.add_option("--duration", o.duration, "exit after S seconds (0: until SIGTERM/SIGINT)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(pkmd::tools::finite_in(0, 1e7, "s"));
   app.add_option("--summary-json", o.summary_json, "also write the summary as JSON to FILE");
   app.add_option("--sync-timeout-periods", o.sync_timeout_periods,
                  "the drives' watchdog: SYNC periods without a SYNC (or SYNCs without an RPDO) before a drive "

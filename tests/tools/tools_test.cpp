@@ -475,6 +475,17 @@ TEST(PkmModel, InertiaPathIntoAMissingDirectoryIsAClearError) {
   EXPECT_FALSE(contains(r.out, "wrote")) << r.out;
 }
 
+// CLI::Range lets NaN through: pkm-plant --duration nan ran and exited 0.
+TEST(PkmPlant, DurationRefusesNanInfAndNegativeNamingTheRange) {
+  for (const char* v : {"nan", "inf", "-1", "1e308"}) {
+    std::string err;
+    const Proc r = run_split(std::string(PKM_PLANT) + " --self-test --duration " + v, err);
+    EXPECT_EQ(r.status, 2) << v << ": " << err;  // its usage error
+    EXPECT_TRUE(contains(err, std::string("--duration: ") + v)) << err;
+    EXPECT_TRUE(contains(err, "[0, 1e+07] s")) << err;
+  }
+}
+
 // ---- pkmctl: messages that say what is at the socket path --------------------------------------
 
 TEST(Pkmctl, ASocketPathThatIsNoSocketGetsItsOwnMessage) {
