@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <sstream>
@@ -34,8 +35,13 @@ std::string run(const std::string& script) {
   // --json goes. Its stdout carries only a plot whose output file did not open: dropped.
   FILE* p = popen("gnuplot >/dev/null", "w");
   if (!p) return "cannot start gnuplot";
+  // A gnuplot that is missing or exits early must be an error message, not a SIGPIPE.
+  struct sigaction ignore {}, before {};
+  ignore.sa_handler = SIG_IGN;
+  ::sigaction(SIGPIPE, &ignore, &before);
   std::fputs(script.c_str(), p);
   const int rc = pclose(p);
+  ::sigaction(SIGPIPE, &before, nullptr);
   if (rc == 0) return {};
   if (WIFEXITED(rc) && WEXITSTATUS(rc) == 127) return "gnuplot not found (apt-get install gnuplot-nox)";
   return "gnuplot failed (its messages are above)";

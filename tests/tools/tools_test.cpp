@@ -404,6 +404,19 @@ TEST(PkmReport, GnuplotMessagesNeverMixWithTheJson) {
   EXPECT_TRUE(std::filesystem::exists(s.file("plots/errors-drive1.png")));
 }
 
+// Without gnuplot on the PATH: a message that says so (never a SIGPIPE), exit 1.
+TEST(PkmReport, MissingGnuplotIsAClearError) {
+  const Scratch s;
+  const std::string rec = s.write("run.csv", recording(10));
+  std::filesystem::create_directory(s.file("empty-path"));
+  std::string err;
+  const Proc r = run_split("PATH=" + sq(s.file("empty-path")) + " " + PKM_REPORT + " --plot " + sq(s.file("plots")) +
+                               " " + sq(rec),
+                           err);
+  EXPECT_EQ(r.status, 1) << err;
+  EXPECT_TRUE(contains(err, "pkm-report: no plot: gnuplot not found")) << err;
+}
+
 // ---- pkm-sim: outputs are checked before the simulation --------------------------------------
 
 TEST(PkmSim, BadOutputPathsAreRefusedBeforeTheSimulation) {
