@@ -53,7 +53,7 @@ struct CommError {
   std::string message;
 };
 
-const char* kCheckPath = "\n  Is the socket path right (--socket, $PKMD_SOCKET)? pkmd's default is /run/pkmd/pkmd.sock.";
+constexpr const char* kCheckPath = "\n  Is the socket path right (--socket, $PKMD_SOCKET)? pkmd's default is /run/pkmd/pkmd.sock.";
 
 // Why connect() to `path` failed with errno e, from what is (or is not) there: each case
 // says what to check.
@@ -72,12 +72,11 @@ std::string connect_failure(const std::string& path, int e) {
     std::filesystem::path dir = std::filesystem::path(path).parent_path();
     if (dir.empty()) dir = ".";
     for (std::filesystem::path a = dir; !a.empty(); a = a.parent_path()) {
-      if (::stat(a.c_str(), &st) != 0) {
-        if (a == a.parent_path()) break;
-        continue;
+      if (::stat(a.c_str(), &st) == 0) {
+        if (!S_ISDIR(st.st_mode)) return head + a.string() + " is not a directory" + kCheckPath;
+        break;
       }
-      if (!S_ISDIR(st.st_mode)) return head + a.string() + " is not a directory" + kCheckPath;
-      break;
+      if (a == a.parent_path()) break;  // the root
     }
     if (::stat(dir.c_str(), &st) != 0)
       return head + "no directory " + dir.string() +
