@@ -1,27 +1,19 @@
 #include "pkmd/model/yaml_diff.hpp"
 
-#include <algorithm>
-#include <charconv>
-#include <optional>
+#include "pkmd/model/yaml_reader.hpp"
 
 namespace pkmd::yaml {
 
 namespace {
 
-std::optional<double> as_number(const std::string& s) {
-  double v = 0;
-  const char* end = s.data() + s.size();
-  const auto r = std::from_chars(s.data(), end, v);
-  if (r.ec != std::errc() || r.ptr != end) return std::nullopt;
-  return v;
-}
-
 bool same(const YAML::Node& a, const YAML::Node& b) {
   if (a.Type() != b.Type()) return false;
   switch (a.Type()) {
     case YAML::NodeType::Scalar: {
-      const auto x = as_number(a.Scalar()), y = as_number(b.Scalar());
-      return x && y ? *x == *y : a.Scalar() == b.Scalar();
+      // By value where the reader would read a number or a boolean: 0x181 is 385.
+      if (const auto x = number_value(a), y = number_value(b); x && y) return *x == *y;
+      if (const auto x = boolean_value(a), y = boolean_value(b); x && y) return *x == *y;
+      return a.Scalar() == b.Scalar();  // text (quoted or not, as MapReader::string reads it)
     }
     case YAML::NodeType::Sequence:
       if (a.size() != b.size()) return false;

@@ -21,6 +21,21 @@ TEST(YamlDiff, NumbersCompareByValueNotSpelling) {
   EXPECT_EQ(diff("mode: pid\n", "mode: decoupled\n"), Keys{"mode"});
 }
 
+// As the reader reads them: an identifier in hex is the same number in decimal, a leading
+// '+' or an exponent changes nothing, quoting a text value changes nothing.
+TEST(YamlDiff, ValuesCompareAsTheReaderInterpretsThem) {
+  EXPECT_EQ(diff("cob_id: 0x181\n", "cob_id: 385\n"), Keys{});
+  EXPECT_EQ(diff("cob_id: 0X181\n", "cob_id: 0x181\n"), Keys{});
+  EXPECT_EQ(diff("k: +5\n", "k: 5.0\n"), Keys{});
+  EXPECT_EQ(diff("k: 1e3\n", "k: 0x3E8\n"), Keys{});
+  EXPECT_EQ(diff("spec: \"loopback:can0\"\n", "spec: loopback:can0\n"), Keys{});
+  EXPECT_EQ(diff("check: True\n", "check: true\n"), Keys{});
+  EXPECT_EQ(diff("cob_id: 0x181\n", "cob_id: 0x182\n"), Keys{"cob_id"});
+  EXPECT_EQ(diff("check: true\n", "check: false\n"), Keys{"check"});
+  // A quoted number is text to the reader (refused where a number belongs): not equal.
+  EXPECT_EQ(diff("k: \"5\"\n", "k: 5.0\n"), Keys{"k"});
+}
+
 TEST(YamlDiff, NamesTheNestedKeyThatChanged) {
   EXPECT_EQ(diff("controller: {mode: pid, limits: {following_error: 0.005, strut_velocity: 1.5}}\n",
                  "controller: {mode: pid, limits: {following_error: 0.001, strut_velocity: 1.5}}\n"),
