@@ -5,11 +5,16 @@
 #include <cerrno>
 #include <charconv>
 #include <cmath>
-#include <filesystem>
-#include <fstream>
+#include <cstdio>
+#include <iterator>
 #include <sstream>
 #include <system_error>
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <yaml-cpp/depthguard.h>
 #include <yaml-cpp/eventhandler.h>
 #include <yaml-cpp/parser.h>
 
@@ -123,6 +128,21 @@ std::string join(const std::vector<std::string>& names) {
 
 }  // namespace
 
+std::optional<double> number_value(const YAML::Node& n) {
+  if (const std::optional<long long> i = to_integer(n)) return static_cast<double>(*i);
+  return to_double(n);
+}
+
+std::optional<bool> boolean_value(const YAML::Node& n) {
+  if (!n.IsScalar() || is_quoted(n)) return std::nullopt;
+  // YAML 1.2's booleans only: 'yes'/'on' are strings there, and a reader of the file
+  // should not have to know which YAML version the loader speaks.
+  const std::string s = lower(n.Scalar());
+  if (s == "true") return true;
+  if (s == "false") return false;
+  return std::nullopt;
+}
+
 // --- Range ------------------------------------------------------------------------------
 
 bool Range::contains(double v) const {
@@ -154,27 +174,96 @@ std::string format_number(double v) {
 
 // --- files and documents ----------------------------------------------------------------
 
-std::string read_text_file(const std::string& path) {
-  std::error_code ec;
-  if (std::filesystem::is_directory(path, ec)) {
-    throw ConfigError(path, 0, "", "cannot read the configuration: it is a directory");
+namespace {
+
+// "2 MiB", "12.5 KiB", "101 bytes": a size as the person who made the file would say it.
+std::string describe_size(std::uintmax_t bytes) {
+  if (bytes < 1024) return std::to_string(bytes) + (bytes == 1 ? " byte" : " bytes");
+  const char* units[] = {"KiB", "MiB", "GiB", "TiB"};
+  double v = static_cast<double>(bytes) / 1024.0;
+  std::size_t u = 0;
+  while (v >= 1024.0 && u + 1 < std::size(units)) {
+    v /= 1024.0;
+    ++u;
   }
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, v < 10.0 ? "%.3g %s" : "%.0f %s", v, units[u]);
+  return buf;
+}
+
+const char* file_kind(mode_t mode) {
+  if (S_ISDIR(mode)) return "a directory";
+  if (S_ISFIFO(mode)) return "a FIFO (named pipe)";
+  if (S_ISCHR(mode)) return "a character device";
+  if (S_ISBLK(mode)) return "a block device";
+  if (S_ISSOCK(mode)) return "a socket";
+  return "not a plain file";
+}
+
+struct FdCloser {
+  int fd;
+  ~FdCloser() { ::close(fd); }
+};
+
+}  // namespace
+
+std::string read_text_file(const std::string& path, std::size_t max_bytes) {
+  const auto refuse = [&](const std::string& why) { return ConfigError(path, 0, "", why); };
+  // O_NONBLOCK: open() of a FIFO without a writer would wait for one. What the name turned
+  // out to be is judged on the descriptor itself (no stat-then-open race).
+  const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC | O_NOCTTY);
+  if (fd < 0) {
     const int err = errno;
-    throw ConfigError(path, 0, "", "cannot open the configuration: " + std::generic_category().message(err));
+    throw refuse("cannot open the configuration: " + std::generic_category().message(err));
   }
-  std::ostringstream text;
-  text << in.rdbuf();
-  if (in.bad()) throw ConfigError(path, 0, "", "cannot read the configuration (I/O error)");
-  return text.str();
+  const FdCloser closer{fd};
+  struct stat st {};
+  if (::fstat(fd, &st) != 0) {
+    const int err = errno;
+    throw refuse("cannot read the configuration: " + std::generic_category().message(err));
+  }
+  if (!S_ISREG(st.st_mode)) {
+    throw refuse(std::string("cannot read the configuration: it is ") + file_kind(st.st_mode) +
+                 ", not a regular file");
+  }
+  const auto too_big = [&](const std::string& size) {
+    return refuse("the configuration is " + size + ", more than a configuration file may have (limit " +
+                  describe_size(max_bytes) + ")");
+  };
+  const auto size = static_cast<std::uintmax_t>(st.st_size);
+  if (size > max_bytes) throw too_big(describe_size(size));
+  // Read to the end, but never more than the limit: the file may grow while it is read.
+  std::string text;
+  text.reserve(static_cast<std::size_t>(size));
+  char buf[65536];
+  for (;;) {
+    const ssize_t n = ::read(fd, buf, sizeof buf);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      const int err = errno;
+      throw refuse("cannot read the configuration: " + std::generic_category().message(err));
+    }
+    if (n == 0) break;
+    if (static_cast<std::size_t>(n) > max_bytes - text.size())
+      throw too_big("more than " + describe_size(max_bytes) + " (it grew while being read)");
+    text.append(buf, static_cast<std::size_t>(n));
+  }
+  return text;
 }
 
 namespace {
+ConfigError too_deep(const std::string& file, int line) {
+  return ConfigError(file, line, "",
+                     "lists and mappings nested too deeply: more than " + std::to_string(kMaxNestingDepth) +
+                         " levels (the configuration needs six)");
+}
+
 // Counts the documents of a YAML stream without building them (yaml-cpp's public event
-// interface), remembering where the second one starts.
+// interface), remembering where the second one starts, and refuses nesting deeper than
+// kMaxNestingDepth where it happens (yaml-cpp's own guard, at 500, says only "bad file").
 class DocumentCounter final : public YAML::EventHandler {
  public:
+  explicit DocumentCounter(const std::string& file) : file_(file) {}
   int documents = 0;
   int second_line = 0;  // 1-based
   void OnDocumentStart(const YAML::Mark& mark) override {
@@ -184,10 +273,21 @@ class DocumentCounter final : public YAML::EventHandler {
   void OnNull(const YAML::Mark&, YAML::anchor_t) override {}
   void OnAlias(const YAML::Mark&, YAML::anchor_t) override {}
   void OnScalar(const YAML::Mark&, const std::string&, YAML::anchor_t, const std::string&) override {}
-  void OnSequenceStart(const YAML::Mark&, const std::string&, YAML::anchor_t, YAML::EmitterStyle::value) override {}
-  void OnSequenceEnd() override {}
-  void OnMapStart(const YAML::Mark&, const std::string&, YAML::anchor_t, YAML::EmitterStyle::value) override {}
-  void OnMapEnd() override {}
+  void OnSequenceStart(const YAML::Mark& mark, const std::string&, YAML::anchor_t, YAML::EmitterStyle::value) override {
+    deeper(mark);
+  }
+  void OnSequenceEnd() override { --depth_; }
+  void OnMapStart(const YAML::Mark& mark, const std::string&, YAML::anchor_t, YAML::EmitterStyle::value) override {
+    deeper(mark);
+  }
+  void OnMapEnd() override { --depth_; }
+
+ private:
+  void deeper(const YAML::Mark& mark) {
+    if (++depth_ > kMaxNestingDepth) throw too_deep(file_, mark.is_null() ? 0 : mark.line + 1);
+  }
+  const std::string& file_;
+  int depth_ = 0;
 };
 }  // namespace
 
@@ -198,7 +298,7 @@ YAML::Node parse_text(const std::string& text, const std::string& file) {
   try {
     std::istringstream in(text);
     YAML::Parser parser(in);
-    DocumentCounter counter;
+    DocumentCounter counter(file);
     while (counter.documents < 2 && parser.HandleNextDocument(counter)) {
     }
     if (counter.documents > 1) {
@@ -214,6 +314,8 @@ YAML::Node parse_text(const std::string& text, const std::string& file) {
 }
 
 ConfigError to_config_error(const YAML::Exception& e, const std::string& file) {
+  const int line = e.mark.is_null() ? 0 : e.mark.line + 1;
+  if (dynamic_cast<const YAML::DeepRecursion*>(&e) != nullptr) return too_deep(file, line);
   // Only the parser throws in practice, so its wording fits.
   return ConfigError(file, e.mark.is_null() ? 0 : e.mark.line + 1, "", "YAML syntax error: " + e.msg);
 }
@@ -355,13 +457,7 @@ long long MapReader::integer_or(std::string_view key, long long fallback, std::s
 bool MapReader::boolean(std::string_view key) {
   const std::string expected = "true or false";
   const Entry& e = require(key, expected);
-  if (e.value.IsScalar() && !is_quoted(e.value)) {
-    const std::string s = lower(e.value.Scalar());
-    // YAML 1.2's booleans only: 'yes'/'on' are strings there, and a reader of the file
-    // should not have to know which YAML version the loader speaks.
-    if (s == "true") return true;
-    if (s == "false") return false;
-  }
+  if (const std::optional<bool> b = boolean_value(e.value)) return *b;
   fail_at(e.key_line, key_path(key), "expected " + expected + "; got " + describe(e.value));
 }
 

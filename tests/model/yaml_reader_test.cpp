@@ -1,7 +1,10 @@
 #include "pkmd/model/yaml_reader.hpp"
 
 #include <gtest/gtest.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -218,6 +221,113 @@ TEST(ConfigYamlReader, HigherFloorAddsASection) {
   EXPECT_NO_THROW(root.finish());
   EXPECT_EQ(kp, 400.0);
   EXPECT_EQ(base.control.rate_hz, 2000.0);
+}
+
+// A scratch directory, removed with everything in it.
+class ScratchDir {
+ public:
+  ScratchDir() {
+    std::string tmpl = (std::filesystem::temp_directory_path() / "pkmd-yaml-XXXXXX").string();
+    if (::mkdtemp(tmpl.data()) == nullptr) throw std::runtime_error("mkdtemp failed");
+    path_ = tmpl;
+  }
+  ~ScratchDir() {
+    std::error_code ec;
+    std::filesystem::remove_all(path_, ec);
+  }
+  ScratchDir(const ScratchDir&) = delete;
+  ScratchDir& operator=(const ScratchDir&) = delete;
+  std::string file(const std::string& name) const { return path_ + "/" + name; }
+  std::string write(const std::string& name, const std::string& text) const {
+    std::ofstream(file(name), std::ios::binary) << text;
+    return file(name);
+  }
+
+ private:
+  std::string path_;
+};
+
+// The reader's refusal of `path` (a failure if it read the file).
+ConfigError read_error(const std::string& path, std::size_t max_bytes = kMaxConfigBytes) {
+  try {
+    (void)read_text_file(path, max_bytes);
+  } catch (const ConfigError& e) {
+    return e;
+  }
+  ADD_FAILURE() << path << " was read";
+  return ConfigError("", -1, "", "none");
+}
+
+// A device or a FIFO would block the supervisor or fill its memory (/dev/zero never ends):
+// only regular files are read, checked on the opened descriptor, whatever the name points at.
+TEST(ConfigYamlReader, OnlyRegularFilesAreRead) {
+  const ScratchDir dir;
+  const std::string fifo = dir.file("fifo.yaml");
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  const std::string zero_link = dir.file("zero.yaml");
+  ASSERT_EQ(::symlink("/dev/zero", zero_link.c_str()), 0);
+  const std::string subdir = dir.file("sub.yaml");
+  std::filesystem::create_directory(subdir);
+  const struct {
+    std::string path, says;
+  } cases[] = {{"/dev/zero", "character device"},
+               {fifo, "FIFO"},
+               {zero_link, "character device"},
+               {subdir, "directory"}};
+  for (const auto& c : cases) {
+    SCOPED_TRACE(c.path);
+    const ConfigError e = read_error(c.path);
+    EXPECT_EQ(e.file(), c.path);
+    EXPECT_EQ(e.line(), 0);
+    EXPECT_NE(e.detail().find(c.says), std::string::npos) << e.what();
+    EXPECT_NE(e.detail().find("not a regular file"), std::string::npos) << e.what();
+  }
+}
+
+TEST(ConfigYamlReader, AFileOverTheLimitIsRefusedWithItsSizeAndTheLimit) {
+  const ScratchDir dir;
+  const std::string big = dir.write("big.yaml", std::string(2 * kMaxConfigBytes + 100, '#'));
+  const ConfigError e = read_error(big);
+  EXPECT_NE(e.detail().find("2 MiB"), std::string::npos) << e.what();
+  EXPECT_NE(e.detail().find("limit 1 MiB"), std::string::npos) << e.what();
+  // A smaller limit, in bytes; a file exactly at the limit is read.
+  const std::string small = dir.write("small.yaml", std::string(101, '#'));
+  const ConfigError s = read_error(small, 100);
+  EXPECT_NE(s.detail().find("101 bytes"), std::string::npos) << s.what();
+  EXPECT_NE(s.detail().find("limit 100 bytes"), std::string::npos) << s.what();
+  EXPECT_EQ(read_text_file(small, 101).size(), 101u);
+  EXPECT_EQ(read_text_file(PKMD_SOURCE_DIR "/config/palida.yaml").size(),
+            std::filesystem::file_size(PKMD_SOURCE_DIR "/config/palida.yaml"));
+}
+
+// yaml-cpp's own guard says only "bad file"; the reader says what and where.
+TEST(ConfigYamlReader, DeepNestingIsRefusedNamingTheLine) {
+  for (const std::string& deep : {std::string(2000, '[') + std::string(2000, ']'),
+                                  std::string(kMaxNestingDepth + 1, '[') + std::string(kMaxNestingDepth + 1, ']')}) {
+    SCOPED_TRACE(deep.size());
+    try {
+      (void)parse_text("a: 1\nb: 2\nc: " + deep + "\n", kFile);
+      FAIL() << "accepted";
+    } catch (const ConfigError& e) {
+      EXPECT_EQ(e.line(), 3) << e.what();
+      EXPECT_TRUE(contains(e, "nested too deeply")) << e.what();
+      EXPECT_TRUE(contains(e, std::to_string(kMaxNestingDepth))) << e.what();
+    }
+  }
+  // Block mappings count the same way.
+  std::string block;
+  for (int i = 0; i <= kMaxNestingDepth; ++i) block += std::string(static_cast<std::size_t>(i), ' ') + "k:\n";
+  block += std::string(kMaxNestingDepth + 1, ' ') + "k: 1\n";
+  try {
+    (void)parse_text(block, kFile);
+    FAIL() << "accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_TRUE(contains(e, "nested too deeply")) << e.what();
+    EXPECT_GT(e.line(), kMaxNestingDepth - 2) << e.what();
+  }
+  // The limit itself is accepted.
+  const std::string ok = std::string(kMaxNestingDepth - 1, '[') + std::string(kMaxNestingDepth - 1, ']');
+  EXPECT_NO_THROW((void)parse_text("c: " + ok + "\n", kFile));
 }
 
 }  // namespace

@@ -55,12 +55,29 @@ struct Range {
 // Six significant digits for messages: 0.7 reads "0.7", not "0.69999999999999996".
 std::string format_number(double v);
 
-// The file's text; ConfigError(path, 0, "", why) if it cannot be opened or read.
-std::string read_text_file(const std::string& path);
+// The largest configuration file read [bytes]. The real one is about 10 KB; the bound is
+// what keeps /dev/zero or a runaway generator from filling the daemon's (locked) memory.
+inline constexpr std::size_t kMaxConfigBytes = std::size_t{1} << 20;
+
+// Lists and mappings nested deeper than this are refused: the configuration needs six
+// levels, and every reader of the tree (yaml-cpp's, ours) recurses per level.
+inline constexpr int kMaxNestingDepth = 32;
+
+// The file's text; ConfigError(path, 0, "", why) if it cannot be opened or read, is not a
+// regular file (a FIFO, a device, a directory: checked on the opened descriptor), or has more
+// than max_bytes, also if it grows past them while being read. Never blocks on a FIFO or a
+// device: the supervisor reads configurations between cycles of its own loop.
+std::string read_text_file(const std::string& path, std::size_t max_bytes = kMaxConfigBytes);
 
 // Exactly one YAML document (empty text gives a null node, read as an empty mapping).
 // Syntax errors become ConfigError(file, line of the error, "", yaml-cpp's message).
 YAML::Node parse_text(const std::string& text, const std::string& file);
+
+// A scalar as MapReader reads it (for comparing files by meaning, not by spelling): a number
+// is a plain decimal or 0x-hexadecimal scalar ("0x181" is 385), a boolean a plain true/false
+// in any case; nullopt when the node is not that.
+std::optional<double> number_value(const YAML::Node& n);
+std::optional<bool> boolean_value(const YAML::Node& n);
 
 // A yaml-cpp exception as the one error type of configuration loading, at its mark's line.
 ConfigError to_config_error(const YAML::Exception& e, const std::string& file);
