@@ -55,14 +55,6 @@ using Clock = std::chrono::steady_clock;
 
 constexpr int kExitConfig = 2, kExitRt = 3, kExitBus = 4, kExitBudget = 5;
 
-json budget_json(const canopen::BudgetReport& r) {
-  json buses = json::array();
-  for (const auto& b : r.buses)
-    buses.push_back({{"name", b.name}, {"frames_per_cycle", b.frames_per_cycle}, {"bits_per_cycle", b.bits_per_cycle},
-                     {"load", b.load}, {"load_limit", b.load_limit}, {"within_limit", b.within_limit}});
-  return {{"rate_hz", r.rate_hz}, {"ok", r.ok}, {"buses", buses}};
-}
-
 // spdlog flag %* : the syslog priority of the message's level, as journald reads it.
 class JournalPriority final : public spdlog::custom_flag_formatter {
  public:
@@ -774,30 +766,6 @@ int Daemon::run() {
 int run_daemon(const DaemonOptions& options) {
   Daemon d(options);
   return d.run();
-}
-
-int check_config(const std::string& path, bool as_json) {
-  SystemConfig cfg;
-  try {
-    cfg = load_system_config(path);
-  } catch (const ConfigError& e) {
-    if (as_json)
-      std::cout << json{{"ok", false}, {"error", e.what()}, {"file", e.file()}, {"line", e.line()}, {"key", e.key()}}.dump()
-                << "\n";
-    else
-      std::cerr << "pkmd: invalid config: " << e.what() << "\n";
-    return kExitConfig;
-  }
-  const canopen::BudgetReport r = canopen::compute_budget(cfg.can, cfg.base.control.rate_hz);
-  if (as_json) {
-    std::cout << budget_json(r).dump() << "\n";
-  } else {
-    std::cout << "config " << path << ": valid (" << cfg.can.drives.size() << " drives, " << cfg.can.buses.size()
-              << " buses, " << cfg.base.control.rate_hz << " Hz, mode " << to_string(cfg.controller.mode) << ")\n"
-              << canopen::format_budget(r);
-    if (!r.ok) std::cout << "REFUSED: a bus is over its load limit\n";
-  }
-  return r.ok ? 0 : kExitBudget;
 }
 
 }  // namespace pkmd::daemon
