@@ -23,7 +23,17 @@ int main(int argc, char** argv) {
   app.add_option("--receive-deadline-us", o.receive_deadline_us,
                  "TPDO collection window after SYNC [us], overrides supervision.receive_deadline (20 us .. 90 % of the period)")
       ->check(CLI::Range(20.0, 1e6));
-  app.add_option("--log-level", o.log_level, "trace|debug|info|warn|error")->capture_default_str();
+  // Checked here: spdlog reads any word it does not know as "off", so a typo would silence
+  // the fault and shutdown lines.
+  app.add_option("--log-level", o.log_level, "trace|debug|info|warn|error|critical|off")
+      ->check(CLI::Validator(
+          [](const std::string& v) -> std::string {
+            for (const char* l : {"trace", "debug", "info", "warn", "error", "critical", "off"})
+              if (v == l) return {};
+            return "unknown level '" + v + "'; one of: trace, debug, info, warn, error, critical, off";
+          },
+          "LEVEL"))
+      ->capture_default_str();
   CLI11_PARSE(app, argc, argv);
   if (check) return pkmd::daemon::check_config(o.config_path, json);
   return pkmd::daemon::run_daemon(o);

@@ -13,3 +13,12 @@ pkmd_add_test(pkmd_process_tests
 target_compile_definitions(pkmd_process_tests PRIVATE
   PKMD_BIN="$<TARGET_FILE:pkmd>" PKMCTL_BIN="$<TARGET_FILE:pkmctl>" PKMD_CONFIG="${PROJECT_SOURCE_DIR}/config/palida.yaml")
 add_dependencies(pkmd_process_tests pkmd pkmctl)
+
+# The config file and the command line: start-up refusals and `pkmd --check` (and pkm-model's
+# reading of a config), each through the real binary.
+pkmd_add_test(pkmd_config_process_tests SOURCES config_test.cpp
+  LIBS pkmd::daemon_protocol nlohmann_json::nlohmann_json Threads::Threads LABELS unit process)
+target_compile_definitions(pkmd_config_process_tests PRIVATE
+  PKMD_BIN="$<TARGET_FILE:pkmd>" PKMCTL_BIN="$<TARGET_FILE:pkmctl>" PKM_MODEL_BIN="$<TARGET_FILE:pkm-model>"
+  PKMD_CONFIG="${PROJECT_SOURCE_DIR}/config/palida.yaml")
+add_dependencies(pkmd_config_process_tests pkmd pkmctl pkm-model)

@@ -1,0 +1,122 @@
+// The config file and the command line at start-up and in `pkmd --check`: what is refused,
+// with what message and exit code, without starting anything. Every run is bounded by
+// coreutils `timeout` (exit 124 when it hangs).
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include "pkmd_process.hpp"
+
+namespace pkmd::process_test {
+namespace {
+
+struct PkmdRun {
+  int exit_code = -1;
+  std::string out, err;
+  std::string describe() const { return "exit " + std::to_string(exit_code) + "\nstdout:\n" + out + "\nstderr:\n" + err; }
+};
+
+// `pkmd <args>` with stdout and stderr apart, at most timeout_s seconds.
+PkmdRun pkmd(const TempDir& dir, const std::string& args, int timeout_s = 30) {
+  const std::string ef = dir.file("pkmd.err");
+  const std::string cmd = "timeout -k 5 " + std::to_string(timeout_s) + " " + shell_quote(PKMD_BIN) + " " + args +
+                          " 2>" + shell_quote(ef) + " </dev/null";
+  PkmdRun r;
+  FILE* p = ::popen(cmd.c_str(), "r");
+  if (!p) throw std::runtime_error("popen failed");
+  char buf[4096];
+  std::size_t n = 0;
+  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
+  const int st = ::pclose(p);
+  r.exit_code = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + (WIFSIGNALED(st) ? WTERMSIG(st) : 0);
+  r.err = read_file(ef);
+  return r;
+}
+
+// A config that is not a regular file is refused at start with exit 2 and the reason, at
+// once: /dev/zero used to grow pkmd until bad_alloc aborted it, a FIFO to block it in open().
+TEST(PkmdConfigFile, NotARegularFileIsRefusedAtStartWithExit2) {
+  const TempDir dir;
+  const std::string fifo = dir.file("fifo.yaml");
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  const struct {
+    std::string path, says;
+  } cases[] = {{"/dev/zero", "a character device"}, {fifo, "a FIFO"}};
+  for (const auto& c : cases) {
+    SCOPED_TRACE(c.path);
+    for (const std::string mode : {"", "--check "}) {
+      const PkmdRun r = pkmd(dir, mode + "--config " + shell_quote(c.path) + " --socket " + shell_quote(dir.file("s.sock")));
+      EXPECT_EQ(r.exit_code, 2) << mode << r.describe();
+      EXPECT_NE((r.out + r.err).find(c.path + ": cannot read the configuration: it is " + c.says), std::string::npos)
+          << mode << r.describe();
+      EXPECT_FALSE(std::filesystem::exists(dir.file("s.sock")));
+    }
+  }
+}
+
+// pkm-model reads its --config through the same reader.
+TEST(PkmdConfigFile, PkmModelRefusesDevZero) {
+  const TempDir dir;
+  const std::string cmd = "timeout -k 5 30 " + shell_quote(PKM_MODEL_BIN) + " summary --config /dev/zero 2>&1 </dev/null";
+  FILE* p = ::popen(cmd.c_str(), "r");
+  ASSERT_NE(p, nullptr);
+  std::string out;
+  char buf[4096];
+  std::size_t n = 0;
+  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
+  const int st = ::pclose(p);
+  ASSERT_TRUE(WIFEXITED(st)) << out;
+  EXPECT_NE(WEXITSTATUS(st), 0) << out;
+  EXPECT_NE(WEXITSTATUS(st), 124) << "hung\n" << out;
+  EXPECT_NE(out.find("/dev/zero: cannot read the configuration: it is a character device"), std::string::npos) << out;
+}
+
+// An unknown level used to switch logging off silently (spdlog reads it as "off").
+TEST(PkmdConfigFile, AnUnknownLogLevelIsRefusedListingTheAcceptedOnes) {
+  const TempDir dir;
+  for (const std::string bad : {"Info", "verbose", "warning", ""}) {
+    SCOPED_TRACE(bad);
+    const PkmdRun r = pkmd(dir, "--log-level " + shell_quote(bad) + " --check --config " + shell_quote(PKMD_CONFIG));
+    EXPECT_NE(r.exit_code, 0) << r.describe();
+    EXPECT_NE(r.exit_code, 124) << r.describe();
+    EXPECT_NE(r.err.find("--log-level"), std::string::npos) << r.describe();
+    EXPECT_NE(r.err.find("trace, debug, info, warn, error, critical, off"), std::string::npos) << r.describe();
+  }
+  for (const std::string good : {"trace", "debug", "info", "warn", "error", "critical", "off"}) {
+    SCOPED_TRACE(good);
+    EXPECT_EQ(pkmd(dir, "--log-level " + good + " --check --config " + shell_quote(PKMD_CONFIG)).exit_code, 0);
+  }
+}
+
+// --json output is JSON whatever bytes the file name or the file holds (0xff used to abort
+// pkmd in the JSON library, exit 134): invalid UTF-8 is replaced by U+FFFD.
+TEST(PkmdConfigFile, CheckJsonSurvivesBytesThatAreNotUtf8) {
+  const TempDir dir;
+  const std::string good = read_file(PKMD_CONFIG);
+  const std::string odd_name = dir.file("pkmd-\xff.yaml");
+  write_file(odd_name, good);
+  const std::string odd_key = dir.file("key.yaml");
+  write_file(odd_key, replace_once(good, "  mode: decoupled ", "  mode: decoupled\n  \xff\xfe: 1 "));
+  const std::string odd_value = dir.file("value.yaml");
+  write_file(odd_value, replace_once(good, "  mode: decoupled ", "  mode: \"de\xff\" "));
+  const struct {
+    std::string path;
+    int exit_code;
+  } cases[] = {{odd_name, 0}, {odd_key, 2}, {odd_value, 2}};
+  for (const auto& c : cases) {
+    SCOPED_TRACE(c.path);
+    const PkmdRun r = pkmd(dir, "--check --json --config " + shell_quote(c.path));
+    EXPECT_EQ(r.exit_code, c.exit_code) << r.describe();
+    const json j = json::parse(r.out, nullptr, false);
+    ASSERT_FALSE(j.is_discarded()) << r.describe();
+    EXPECT_EQ(j.value("ok", !c.exit_code), c.exit_code == 0) << r.describe();
+    if (c.exit_code != 0) {
+      EXPECT_NE(j.value("error", "").find("\xef\xbf\xbd"), std::string::npos) << r.describe();  // U+FFFD
+    }
+  }
+  // The text output prints the name as it is.
+  const PkmdRun t = pkmd(dir, "--check --config " + shell_quote(odd_name));
+  EXPECT_EQ(t.exit_code, 0) << t.describe();
+}
+
+}  // namespace
+}  // namespace pkmd::process_test
