@@ -13,6 +13,10 @@ using nlohmann::json;
 
 constexpr int kExitConfig = 2, kExitBudget = 5;
 
+// File names and config text are bytes, not necessarily UTF-8; the JSON library throws on
+// invalid UTF-8 (and that aborted pkmd), so such bytes are printed as U+FFFD.
+std::string dump(const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); }
+
 json budget_json(const canopen::BudgetReport& r) {
   json buses = json::array();
   for (const auto& b : r.buses)
@@ -29,7 +33,7 @@ int check_config(const std::string& path, bool as_json) {
     cfg = load_system_config(path);
   } catch (const ConfigError& e) {
     if (as_json)
-      std::cout << json{{"ok", false}, {"error", e.what()}, {"file", e.file()}, {"line", e.line()}, {"key", e.key()}}.dump()
+      std::cout << dump({{"ok", false}, {"error", e.what()}, {"file", e.file()}, {"line", e.line()}, {"key", e.key()}})
                 << "\n";
     else
       std::cerr << "pkmd: invalid config: " << e.what() << "\n";
@@ -37,7 +41,9 @@ int check_config(const std::string& path, bool as_json) {
   }
   const canopen::BudgetReport r = canopen::compute_budget(cfg.can, cfg.base.control.rate_hz);
   if (as_json) {
-    std::cout << budget_json(r).dump() << "\n";
+    json out = budget_json(r);
+    out["file"] = path;
+    std::cout << dump(out) << "\n";
   } else {
     std::cout << "config " << path << ": valid (" << cfg.can.drives.size() << " drives, " << cfg.can.buses.size()
               << " buses, " << cfg.base.control.rate_hz << " Hz, mode " << to_string(cfg.controller.mode) << ")\n"
