@@ -279,6 +279,9 @@ json Daemon::do_reload(const std::string& why) {
   } catch (const ConfigError& e) {
     log_->error("reload ({}) refused, nothing changed: {}", why, e.what());
     return error_reply(ErrorCode::config_error, std::string("nothing changed: ") + e.what());
+  } catch (const std::exception& e) {  // never out of the supervisor's loop: that would abort mid-motion
+    log_->error("reload ({}) failed, nothing changed: {}", why, e.what());
+    return error_reply(ErrorCode::internal, std::string("nothing changed: ") + e.what());
   }
 }
 

@@ -1,5 +1,8 @@
 // Gain reload (pkmctl reload and SIGHUP): a good file changes the gains in effect (at
 // standstill), a bad one is refused with file:line and key and changes nothing.
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include "pkmd_process.hpp"
 
 namespace pkmd::process_test {
@@ -233,6 +236,72 @@ TEST_F(PkmdReload, SighupReloadsAGoodFileAndRefusesABadOne) {
   EXPECT_NEAR(decoupled_kp(after), kp, 1e-6 * kp) << after.dump();
   EXPECT_FALSE(gains_pending(after)) << after.dump();
   EXPECT_EQ(after.value("state", ""), "enabled") << after.dump();
+}
+
+// The config path replaced by something that is not a config file, during a benchmark: every
+// reload (SIGHUP and pkmctl reload) is refused with the reason and logged, the motion runs to
+// its end, the daemon keeps answering, and SIGTERM still stops it cleanly. (A FIFO used to
+// block the supervisor in open(), /dev/zero to grow it until bad_alloc aborted it.)
+TEST_F(PkmdReload, UnreadableReplacementsDuringAMotionAreRefusedAndTheMotionCompletes) {
+  ASSERT_NO_FATAL_FAILURE(enable());
+  const CtlResult run = ctl("run benchmark", 15);
+  ASSERT_EQ(run.exit_code, 0) << run.describe();
+  ASSERT_TRUE(is_state(wait_status([](const json& j) { return is_state(j, "moving"); }), "moving"));
+
+  const auto replace = [&](const std::function<void()>& make) {
+    std::filesystem::remove_all(config_);
+    make();
+  };
+  const struct {
+    const char* what;
+    std::function<void()> make;
+    const char* says;
+  } cases[] = {
+      {"/dev/zero", [&] { std::filesystem::create_symlink("/dev/zero", config_); }, "a character device"},
+      {"a FIFO", [&] { ASSERT_EQ(::mkfifo(config_.c_str(), 0600), 0); }, "a FIFO"},
+      {"a 1 GiB file",
+       [&] {
+         write_file(config_, config_text_);
+         ASSERT_EQ(::truncate(config_.c_str(), off_t{1} << 30), 0);  // sparse: no disk used
+       },
+       "1 GiB"},
+      {"a directory", [&] { std::filesystem::create_directory(config_); }, "a directory"},
+  };
+  int refusals = 0;
+  for (const auto& c : cases) {
+    SCOPED_TRACE(c.what);
+    replace(c.make);
+    pkmd_->signal(SIGHUP);
+    const CtlResult r = ctl("reload", 15);
+    EXPECT_EQ(r.exit_code, 1) << r.describe();
+    EXPECT_NE(r.err.find("[config_error]"), std::string::npos) << r.describe();
+    EXPECT_NE(r.err.find(config_), std::string::npos) << r.describe();
+    EXPECT_NE(r.err.find(c.says), std::string::npos) << r.describe();
+    refusals += 2;
+    ASSERT_TRUE(pkmd_->running()) << log_excerpt();
+  }
+  // Every refusal is logged (the logger is asynchronous: bounded wait).
+  const auto count = [&] {
+    const std::string log = pkmd_->log();
+    int n = 0;
+    for (auto at = log.find("refused, nothing changed"); at != std::string::npos;
+         at = log.find("refused, nothing changed", at + 1))
+      ++n;
+    return n;
+  };
+  const auto end = Clock::now() + 15s;
+  while (Clock::now() < end && count() < refusals) std::this_thread::sleep_for(20ms);
+  EXPECT_EQ(count(), refusals) << log_excerpt();
+
+  const json s = wait_status([](const json& j) { return is_state(j, "enabled") && j["motion"].is_null(); }, 30s);
+  EXPECT_EQ(s.value("last_motion", json::object()).value("outcome", ""), "completed") << s.dump() << log_excerpt();
+  EXPECT_NEAR(decoupled_kp(status()), kKp, 1e-9);
+
+  pkmd_->signal(SIGTERM);
+  const auto st = pkmd_->wait_exit(15s);
+  ASSERT_TRUE(st.has_value()) << "pkmd still running 15 s after SIGTERM\n" << log_excerpt();
+  EXPECT_TRUE(WIFEXITED(*st) && WEXITSTATUS(*st) == 0) << describe_wait_status(*st) << "\n" << log_excerpt();
+  EXPECT_FALSE(std::filesystem::exists(socket_)) << "socket left behind";
 }
 
 }  // namespace
