@@ -1,6 +1,9 @@
 #include "pkmd/canopen/bus_config.hpp"
 
+#include <net/if.h>
+
 #include <array>
+#include <cctype>
 #include <cmath>
 
 #include "pkmd/canopen/cob_id.hpp"
@@ -8,6 +11,22 @@
 
 namespace pkmd::canopen {
 namespace {
+
+constexpr std::string_view kForms = "expected \"loopback\", \"loopback:NAME\" or \"socketcan:IFNAME\"";
+
+bool valid_name_chars(std::string_view s) {
+  for (char c : s) {
+    const auto u = static_cast<unsigned char>(c);
+    if (std::isspace(u) != 0 || c == '/' || c == ':' || std::iscntrl(u) != 0) return false;
+  }
+  return true;
+}
+
+BusSpecParse spec_error(std::string_view text, const std::string& why) {
+  BusSpecParse p;
+  p.error = "bus spec \"" + std::string(text) + "\": " + why;
+  return p;
+}
 
 std::string drive_name(const BusLayout& l, std::size_t j) {
   std::string s = "drive " + std::to_string(j) + " (node " + std::to_string(l.drives[j].node_id);
@@ -117,6 +136,33 @@ BusLayout default_bus_layout() {
   return l;
 }
 
+BusSpecParse parse_bus_spec(std::string_view text) {
+  const std::size_t colon = text.find(':');
+  const std::string_view kind = text.substr(0, colon);
+  const bool has_arg = colon != std::string_view::npos;
+  const std::string_view arg = has_arg ? text.substr(colon + 1) : std::string_view{};
+  BusSpecParse p;
+  if (kind == "loopback") {
+    if (has_arg && arg.empty()) return spec_error(text, "empty loopback bus name; " + std::string(kForms));
+    if (!valid_name_chars(arg)) return spec_error(text, "bus name may not contain spaces, '/' or ':'");
+    p.ok = true;
+    p.spec = {BusKind::kLoopback, has_arg ? std::string(arg) : std::string("default")};
+    return p;
+  }
+  if (kind == "socketcan") {
+    if (arg.empty()) return spec_error(text, "missing interface name, e.g. \"socketcan:can0\"");
+    if (arg.size() >= IFNAMSIZ) {
+      return spec_error(text, "interface name longer than " + std::to_string(IFNAMSIZ - 1) + " characters");
+    }
+    if (!valid_name_chars(arg)) return spec_error(text, "interface name may not contain spaces, '/' or ':'");
+    p.ok = true;
+    p.spec = {BusKind::kSocketCan, std::string(arg)};
+    return p;
+  }
+  if (text.empty()) return spec_error(text, "empty; " + std::string(kForms));
+  return spec_error(text, "unknown bus kind \"" + std::string(kind) + "\"; " + std::string(kForms));
+}
+
 std::string validate_layout(const BusLayout& l) {
   if (l.buses.empty()) return "no bus configured";
   for (std::size_t b = 0; b < l.buses.size(); ++b) {
@@ -128,6 +174,7 @@ std::string validate_layout(const BusLayout& l) {
       if (l.buses[k].spec == bus.spec) return where + "transport '" + bus.spec + "' used by bus '" + l.buses[k].name + "' too";
     }
     if (bus.spec.empty()) return where + "empty transport spec";
+    if (const BusSpecParse p = parse_bus_spec(bus.spec); !p.ok) return where + p.error;
     if (!std::isfinite(bus.bitrate) || bus.bitrate <= 0.0 || bus.bitrate > 1.0e6) {
       return where + "bitrate must be in (0, 1000000] bit/s (CAN's nominal rate tops out at 1 Mbit/s)";
     }

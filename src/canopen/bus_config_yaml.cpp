@@ -54,7 +54,13 @@ BusLayout parse_buses(const YAML::Node& node, const std::string& file) {
     BusConfig c;
     c.name = b.string("name");
     if (c.name.empty()) b.fail("name", "must not be empty");
-    c.spec = b.string_or("spec", "loopback:" + c.name);
+    // Required: a missing spec used to mean the in-process emulated drives, so a file meant
+    // for the machine ran against a simulation without saying so.
+    if (!b.has("spec"))
+      b.fail("spec", "missing; expected the bus's transport: \"socketcan:IFNAME\" for the drives on a CAN "
+                     "interface, or \"loopback:NAME\" for the in-process emulated drives and plant");
+    c.spec = b.string("spec");
+    if (const BusSpecParse p = parse_bus_spec(c.spec); !p.ok) b.fail("spec", p.error);
     c.bitrate = b.number_or("bitrate", c.bitrate, "bit/s", Range::left_open(0.0, 1.0e6));
     c.fd = b.boolean_or("fd", c.fd);
     c.data_bitrate = b.number_or("data_bitrate", c.data_bitrate, "bit/s", Range::closed(0.0, 1.5e7));

@@ -86,6 +86,19 @@ TEST(BusConfig, ValidationFindsInconsistencies) {
   EXPECT_EQ(validate_layout(BusLayout{}), "no bus configured");
 }
 
+// A layout built in code is held to the transports that exist too.
+TEST(BusConfig, ValidationRefusesASpecNoTransportOpens) {
+  for (const char* spec : {"tcp:1.2.3.4", "socketcan:abcdefghijklmnop", "can0"}) {
+    SCOPED_TRACE(spec);
+    BusLayout l = default_bus_layout();
+    l.buses[1].spec = spec;
+    const std::string why = validate_layout(l);
+    EXPECT_NE(why.find("bus 1 'can1': bus spec \"" + std::string(spec) + "\""), std::string::npos) << why;
+  }
+  EXPECT_EQ(parse_bus_spec("socketcan:vcan0").spec.name, "vcan0");
+  EXPECT_EQ(parse_bus_spec("socketcan:vcan0").spec.kind, BusKind::kSocketCan);
+}
+
 TEST(BusConfig, PerMilleOnTargetTorqueIsValid) {
   BusLayout l = default_bus_layout();
   for (DriveConfig& d : l.drives) {

@@ -27,9 +27,11 @@ ConfigError parse_error(const std::string& text) {
 const char* kThreeBuses = R"(can:
   buses:
     - name: can0
+      spec: loopback:can0
     - name: can1
       spec: socketcan:vcan1
     - name: can2
+      spec: loopback:can2
       bitrate: 500000
       load_limit: 0.9
 )";
@@ -52,6 +54,7 @@ TEST(BusConfigYaml, ExplicitDrivesAndMappings) {
   const BusLayout l = parse(R"(can:
   buses:
     - name: a
+      spec: loopback:a
       fd: true
       data_bitrate: 5000000
   drives:
@@ -88,6 +91,7 @@ TEST(BusConfigYaml, DummyEntriesAndOwnRpdos) {
   const BusLayout l = parse(R"(can:
   buses:
     - name: solo
+      spec: loopback:solo
   drives:
     - node_id: 1
       bus: solo
@@ -101,18 +105,22 @@ TEST(BusConfigYaml, ErrorsNameFileLineAndKey) {
   ConfigError e = parse_error(R"(can:
   buses:
     - name: can0
+      spec: loopback:can0
       bitrate: 2000000
 )");
   EXPECT_EQ(e.file(), "test.yaml");
-  EXPECT_EQ(e.line(), 4);
+  EXPECT_EQ(e.line(), 5);
   EXPECT_EQ(e.key(), "can.buses[0].bitrate");
 
   e = parse_error(R"(can:
   buses:
     - name: can0
+      spec: loopback:can0
       bitrat: 1000000
     - name: can1
+      spec: loopback:can1
     - name: can2
+      spec: loopback:can2
 )");
   EXPECT_EQ(e.key(), "can.buses[0].bitrat");
   EXPECT_NE(e.detail().find("unknown key"), std::string::npos) << e.what();
@@ -120,6 +128,7 @@ TEST(BusConfigYaml, ErrorsNameFileLineAndKey) {
   e = parse_error(R"(can:
   buses:
     - name: only
+      spec: loopback:only
 )");
   EXPECT_EQ(e.key(), "can.drives");
   EXPECT_NE(e.detail().find("exactly three buses"), std::string::npos);
@@ -127,16 +136,18 @@ TEST(BusConfigYaml, ErrorsNameFileLineAndKey) {
   e = parse_error(R"(can:
   buses:
     - name: x
+      spec: loopback:x
   drives:
     - node_id: 1
       bus: y
 )");
   EXPECT_EQ(e.key(), "can.drives[0].bus");
-  EXPECT_EQ(e.line(), 6);
+  EXPECT_EQ(e.line(), 7);
 
   e = parse_error(R"(can:
   buses:
     - name: x
+      spec: loopback:x
   drives:
     - node_id: 1
       bus: x
@@ -149,6 +160,7 @@ TEST(BusConfigYaml, ErrorsNameFileLineAndKey) {
   e = parse_error(R"(can:
   buses:
     - name: x
+      spec: loopback:x
   drives:
     - node_id: 1
       bus: x
@@ -159,12 +171,55 @@ TEST(BusConfigYaml, ErrorsNameFileLineAndKey) {
   e = parse_error(R"(can:
   buses:
     - name: x
+      spec: loopback:x
   drives:
     - node_id: 1
       bus: x
       current_unit: amps
 )");
   EXPECT_EQ(e.key(), "can.drives[0].current_unit");
+}
+
+// A bus without a spec used to run on the in-process emulated drives, and a spec no transport
+// opens (tcp:, a 16-character interface) passed the load and failed only at start (exit 4).
+TEST(BusConfigYaml, ASpecIsRequiredAndMustNameATransportThatExists) {
+  ConfigError e = parse_error(R"(can:
+  buses:
+    - name: can0
+      bitrate: 1000000
+    - name: can1
+      spec: loopback:can1
+    - name: can2
+      spec: loopback:can2
+)");
+  EXPECT_EQ(e.key(), "can.buses[0].spec");
+  EXPECT_EQ(e.line(), 3);
+  EXPECT_NE(e.detail().find("missing"), std::string::npos) << e.what();
+  EXPECT_NE(e.detail().find("loopback:NAME"), std::string::npos) << e.what();
+  EXPECT_NE(e.detail().find("socketcan:IFNAME"), std::string::npos) << e.what();
+
+  const auto with_spec = [](const std::string& spec) {
+    return "can:\n  buses:\n    - name: can0\n      spec: loopback:can0\n    - name: can1\n      spec: \"" + spec +
+           "\"\n    - name: can2\n      spec: loopback:can2\n";
+  };
+  const struct {
+    const char* spec;
+    const char* says;
+  } bad[] = {{"tcp:1.2.3.4", "unknown bus kind \"tcp\""},
+             {"socketcan:abcdefghijklmnop", "longer than 15 characters"},
+             {"socketcan:", "missing interface name"},
+             {"socketcan:can 1", "may not contain spaces"},
+             {"loopback:", "empty loopback bus name"},
+             {"", "empty"}};
+  for (const auto& b : bad) {
+    SCOPED_TRACE(b.spec);
+    e = parse_error(with_spec(b.spec));
+    EXPECT_EQ(e.key(), "can.buses[1].spec");
+    EXPECT_EQ(e.line(), 6);
+    EXPECT_NE(e.detail().find(b.says), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(parse(with_spec("socketcan:abcdefghijklmno")).buses[1].spec, "socketcan:abcdefghijklmno");  // 15
+  EXPECT_EQ(parse(with_spec("loopback")).buses[1].spec, "loopback");
 }
 
 }  // namespace

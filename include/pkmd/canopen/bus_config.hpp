@@ -16,11 +16,33 @@
 #include <cstddef>
 #include <cstdint>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "pkmd/canopen/pdo.hpp"
 
 namespace pkmd::canopen {
+
+// Bus specs, as written in the config and on command lines (the transports that exist):
+//   "loopback"          the in-process bus called "default"
+//   "loopback:NAME"     the in-process bus NAME (same NAME = same bus)
+//   "socketcan:IFNAME"  a raw socket on the kernel interface IFNAME (can0, vcan0, ...), at
+//                       most 15 characters (IFNAMSIZ - 1)
+// Here, below the transports, so that a config is refused on load (and by `pkmd --check`)
+// rather than when the daemon opens its buses.
+enum class BusKind : std::uint8_t { kLoopback, kSocketCan };
+
+struct BusSpec {
+  BusKind kind = BusKind::kLoopback;
+  std::string name = "default";  // loopback bus name or interface name
+};
+
+struct BusSpecParse {
+  bool ok = false;
+  BusSpec spec;
+  std::string error;  // why not, quoting the spec and listing the accepted forms
+};
+BusSpecParse parse_bus_spec(std::string_view text);
 
 struct BusConfig {
   std::string name = "can0";          // how logs, budget and telemetry name the bus
@@ -88,7 +110,7 @@ std::int16_t current_to_raw(const DriveConfig& d, double amps, bool* saturated =
 double raw_to_current(const DriveConfig& d, std::int16_t raw) noexcept;  // [A]
 
 // Empty when the layout is consistent; else the first problem, naming bus/drive.
-// Checks: names and specs, bit rates and limits in range, node ids valid and unique per
+// Checks: names and specs (parse_bus_spec), bit rates and limits in range, node ids valid and unique per
 // bus, every PDO valid for its bus (FD only where allowed), the required objects mapped,
 // no identifier used twice on a bus except an RPDO shared through dummy mapping (same
 // length, non-overlapping objects), no PDO on an NMT/SYNC/EMCY/SDO/heartbeat identifier.

@@ -5,7 +5,7 @@
 //   can:
 //     buses:                       # one entry per bus, at least one
 //       - name: can0
-//         spec: loopback:can0      # "loopback", "loopback:NAME" or "socketcan:IFNAME"
+//         spec: loopback:can0      # required: "loopback", "loopback:NAME" or "socketcan:IFNAME"
 //         bitrate: 1000000         # [bit/s] nominal, default 1e6
 //         fd: false                # CAN FD allowed, default false
 //         data_bitrate: 0          # [bit/s] FD data phase, 0 = no bit-rate switch

@@ -9,25 +9,19 @@
 #include <string_view>
 #include <vector>
 
+#include "pkmd/canopen/bus_config.hpp"
 #include "pkmd/drivers/loopback.hpp"
 #include "pkmd/drivers/socketcan.hpp"
 #include "pkmd/drivers/transport.hpp"
 
 namespace pkmd::drivers {
 
-enum class BusKind : std::uint8_t { kLoopback, kSocketCan };
-
-struct BusSpec {
-  BusKind kind = BusKind::kLoopback;
-  std::string name = "default";  // loopback bus name or interface name
-};
-
-struct BusSpecParse {
-  bool ok = false;
-  BusSpec spec;
-  std::string error;  // why not, quoting the spec and listing the accepted forms
-};
-BusSpecParse parse_bus_spec(std::string_view text);
+// The spec grammar lives with the bus configuration (canopen/bus_config.hpp), so that a
+// config is checked on load; these names keep the transports' callers unchanged.
+using canopen::BusKind;
+using canopen::BusSpec;
+using canopen::BusSpecParse;
+using canopen::parse_bus_spec;
 
 struct TransportOptions {
   std::vector<CanFilter> filters;  // identifiers this endpoint receives; empty = all
