@@ -128,7 +128,7 @@ BusLayout parse_buses(const YAML::Node& node, const std::string& file) {
           if (c.rpdo.entries[i].index == object::kTargetCurrent) c.rpdo.entries[i].index = c.current_object;
         }
       }
-      c.rated_current = d.number_or("rated_current", c.rated_current, "A", Range::positive());
+      c.rated_current = d.number_or("rated_current", c.rated_current, "A", yaml::bounds::current);
       c.heartbeat_period_ms =
           static_cast<std::uint16_t>(d.integer_or("heartbeat_period_ms", c.heartbeat_period_ms, "ms", Range::closed(1, 65535)));
       c.heartbeat_timeout_ms =

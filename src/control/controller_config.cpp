@@ -11,9 +11,11 @@ namespace pkmd {
 namespace {
 PidGains read_gains(yaml::MapReader& g, bool integral) {
   PidGains p;
-  p.kp = g.number("kp", "1/s^2", yaml::Range::positive());
-  p.kd = g.number("kd", "1/s", yaml::Range::non_negative());
-  if (integral) p.ki = g.number_or("ki", 0.0, "1/s^3", yaml::Range::non_negative());
+  // Far above any rate's design (kp ~ (2 pi f_c)^2: 2.5e8 for 2.5 kHz at 10 kHz), so that a
+  // gain merely too high meets the stability check below with its reason.
+  p.kp = g.number("kp", "1/s^2", yaml::Range::left_open(0.0, 1e12));
+  p.kd = g.number("kd", "1/s", yaml::Range::closed(0.0, 1e8));
+  if (integral) p.ki = g.number_or("ki", 0.0, "1/s^3", yaml::Range::closed(0.0, 1e16));
   return p;
 }
 }  // namespace
@@ -31,10 +33,10 @@ ControllerConfig parse_controller(yaml::MapReader& c, double drive_current_limit
   });
   cfg.design.period = 1.0 / rate_hz;
   ControllerGains& g = cfg.gains;
-  g.nominal_inertia = c.number("nominal_inertia", "kg", yaml::Range::positive());
+  g.nominal_inertia = c.number("nominal_inertia", "kg", yaml::bounds::mass);
   g.velocity_filter_hz = c.number("velocity_filter_hz", "Hz", yaml::Range::closed(1.0, rate_hz / 2));
   cfg.design.velocity_filter_hz = g.velocity_filter_hz;
-  g.integral_limit = c.number("integral_limit", "m s", yaml::Range::non_negative());
+  g.integral_limit = c.number("integral_limit", "m s", yaml::Range::closed(0.0, 1.0));
   c.section("gains", [&](yaml::MapReader& gs) {
     g.pid = gs.section("pid", [](yaml::MapReader& r) { return read_gains(r, true); });
     g.feedforward = gs.section("feedforward", [](yaml::MapReader& r) { return read_gains(r, false); });
@@ -56,9 +58,9 @@ ControllerConfig parse_controller(yaml::MapReader& c, double drive_current_limit
     }
   });
   c.section("friction_estimate", [&](yaml::MapReader& f) {
-    g.friction_coulomb = f.number("coulomb", "N", yaml::Range::non_negative());
-    g.friction_viscous = f.number("viscous", "N s/m", yaml::Range::non_negative());
-    g.friction_velocity = f.number("ramp_velocity", "m/s", yaml::Range::positive());
+    g.friction_coulomb = f.number("coulomb", "N", yaml::bounds::coulomb);
+    g.friction_viscous = f.number("viscous", "N s/m", yaml::bounds::viscous);
+    g.friction_velocity = f.number("ramp_velocity", "m/s", yaml::Range::left_open(0.0, 10.0));
   });
   c.section("limits", [&](yaml::MapReader& l) {
     ControllerLimits& lim = cfg.limits;

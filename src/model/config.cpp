@@ -32,7 +32,7 @@ constexpr const char* kInertiaUnit = "kg m^2";
 // other two (true of every rigid body). A violation is almost always a swapped or mistyped
 // entry, and would make the mass matrix indefinite.
 Vec3 read_inertia(MapReader& body) {
-  const Vec3 I = body.vec3("inertia", kInertiaUnit, Range::positive());
+  const Vec3 I = body.vec3("inertia", kInertiaUnit, yaml::bounds::inertia);
   for (int k = 0; k < 3; ++k) {
     const double others = I.sum() - I(k);
     if (I(k) > others * (1.0 + kInertiaSlack)) {
@@ -46,7 +46,7 @@ Vec3 read_inertia(MapReader& body) {
   return I;
 }
 
-double read_mass(MapReader& body) { return body.number("mass", "kg", Range::positive()); }
+double read_mass(MapReader& body) { return body.number("mass", "kg", yaml::bounds::mass); }
 
 // A centre of gravity measured along the strut must lie on the strut.
 double read_strut_offset(MapReader& body, const char* key, double stroke_max) {
@@ -117,8 +117,8 @@ Machine parse_machine(MapReader& r) {
   Machine m;
 
   MapReader g = r.map("geometry");
-  m.base_joints = g.vec3_list<kNumStruts>("base_joints", "m");
-  m.platform_joints = g.vec3_list<kNumStruts>("platform_joints", "m");
+  m.base_joints = g.vec3_list<kNumStruts>("base_joints", "m", yaml::bounds::length);
+  m.platform_joints = g.vec3_list<kNumStruts>("platform_joints", "m", yaml::bounds::length);
   const auto axes = g.vec3_list<kNumStruts>("ujoint_first_axes", "");
   for (int j = 0; j < kNumStruts; ++j) {
     const double norm = axes[j].norm();
@@ -130,7 +130,7 @@ Machine parse_machine(MapReader& r) {
     m.first_axes[j] = axes[j] / norm;
   }
   m.home_pose = g.vector<6>("home_pose", "m (x, y, z) and rad (alpha, beta, gamma)");
-  const Eigen::Vector2d limits = g.vector<2>("strut_length_limits", "m", Range::positive());
+  const Eigen::Vector2d limits = g.vector<2>("strut_length_limits", "m", yaml::bounds::positive_length);
   if (!(limits(0) < limits(1))) {
     g.fail("strut_length_limits", "expected [min, max] with min < max; got [" + format_number(limits(0)) +
                                       ", " + format_number(limits(1)) + "] m");
@@ -150,7 +150,7 @@ Machine parse_machine(MapReader& r) {
   r.section("bodies", [&m](MapReader& bodies) {
     bodies.section("platform", [&m](MapReader& b) {
       m.platform.mass = read_mass(b);
-      m.platform.com = b.vec3("com", "m");
+      m.platform.com = b.vec3("com", "m", yaml::bounds::length);
       m.platform.inertia = read_inertia(b);
     });
     bodies.section("ring", [&m](MapReader& b) {
@@ -170,13 +170,13 @@ Machine parse_machine(MapReader& r) {
   });
 
   r.section("drives", [&m](MapReader& d) {
-    m.drives.force_constant = d.number("force_constant", "N/A", Range::positive());
-    m.drives.current_limit = d.number("current_limit", "A", Range::positive());
+    m.drives.force_constant = d.number("force_constant", "N/A", yaml::bounds::force_constant);
+    m.drives.current_limit = d.number("current_limit", "A", yaml::bounds::current);
     m.drives.encoder_resolution =
         d.number("encoder_resolution", "m/count", Range::left_open(0.0, kMaxEncoderResolution));
     d.section("friction", [&m](MapReader& f) {
-      m.drives.friction.coulomb = f.number("coulomb", "N", Range::non_negative());
-      m.drives.friction.viscous = f.number("viscous", "N s/m", Range::non_negative());
+      m.drives.friction.coulomb = f.number("coulomb", "N", yaml::bounds::coulomb);
+      m.drives.friction.viscous = f.number("viscous", "N s/m", yaml::bounds::viscous);
     });
   });
 

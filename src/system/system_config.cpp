@@ -12,9 +12,9 @@ namespace {
 PlantConfig parse_plant(yaml::MapReader& p, const Machine& m) {
   PlantConfig c;
   if (auto pl = p.optional_map("payload")) {
-    c.payload.mass = pl->number("mass", "kg", yaml::Range::non_negative());
-    c.payload.com = pl->vec3("com", "m");
-    c.payload.inertia = pl->vec3("inertia", "kg m^2", yaml::Range::non_negative());
+    c.payload.mass = pl->number("mass", "kg", yaml::bounds::added_mass);
+    c.payload.com = pl->vec3("com", "m", yaml::bounds::length);
+    c.payload.inertia = pl->vec3("inertia", "kg m^2", yaml::bounds::added_inertia);
     pl->finish();
   }
   if (auto me = p.optional_map("mass_error")) {
@@ -26,8 +26,8 @@ PlantConfig parse_plant(yaml::MapReader& p, const Machine& m) {
     me->finish();
   }
   if (auto fs = p.optional_map("friction_scale")) {
-    const Vec6 cs = fs->vector<6>("coulomb", "", yaml::Range::non_negative());
-    const Vec6 vs = fs->vector<6>("viscous", "", yaml::Range::non_negative());
+    const Vec6 cs = fs->vector<6>("coulomb", "", yaml::bounds::scale);
+    const Vec6 vs = fs->vector<6>("viscous", "", yaml::bounds::scale);
     for (int j = 0; j < kNumStruts; ++j) {
       c.coulomb_scale[j] = cs(j);
       c.viscous_scale[j] = vs(j);
@@ -46,7 +46,7 @@ rig::FaultSchedule parse_faults(yaml::MapReader& p) {
   if (!p.has("faults")) return schedule;  // optional: no faults injected
   for (yaml::MapReader& f : p.map_list("faults", 0, rig::FaultSchedule::kCapacity)) {
     rig::FaultEntry e;
-    e.at = f.number("at", "s", yaml::Range::non_negative());
+    e.at = f.number("at", "s", yaml::Range::closed(0.0, 1e6));
     const std::string kind = f.string("kind");
     const auto k = rig::fault_kind_from_string(kind);
     if (!k) f.fail("kind", "unknown fault kind '" + kind + "' (one of " + rig::fault_kind_names() + ")");
@@ -109,6 +109,28 @@ Supervision parse_supervision(yaml::MapReader& m, double rate_hz) {
   return s;
 }
 
+// The velocity estimate differences encoder counts: one count in one cycle reads as
+// resolution x rate of strut speed. That step must sit well below the strut velocity limit
+// (a tenth: the filter averages a few counts, not a whole limit's worth), or count noise alone
+// trips it (5e-4 m at 2 kHz is 1 m/s against 1.5 m/s) and the derivative gain turns it
+// into current noise long before (1e-4 m: 0.2 m/s, 18 A peaks on the benchmark).
+constexpr double kMaxVelocityQuantum = 0.1;  // of controller.limits.strut_velocity
+
+void check_encoder_resolution(const YAML::Node& doc, const std::string& file, const SystemConfig& s) {
+  const double resolution = s.base.machine.drives.encoder_resolution;
+  const double rate = s.base.control.rate_hz;
+  const double limit = s.controller.limits.strut_velocity;
+  if (resolution * rate <= kMaxVelocityQuantum * limit) return;
+  const YAML::Node value = doc["machine"]["drives"]["encoder_resolution"];
+  throw ConfigError(file, value.Mark().is_null() ? 0 : value.Mark().line + 1, "machine.drives.encoder_resolution",
+                    "too coarse for the velocity estimate: one count per cycle reads as " +
+                        yaml::format_number(resolution * rate) + " m/s at " + yaml::format_number(rate) +
+                        " Hz, must be at most " + yaml::format_number(kMaxVelocityQuantum * 100) +
+                        " % of controller.limits.strut_velocity (" + yaml::format_number(limit) +
+                        " m/s), i.e. a resolution <= " + yaml::format_number(kMaxVelocityQuantum * limit / rate) +
+                        " m/count");
+}
+
 SystemConfig read_system(const YAML::Node& doc, const std::string& file) {
   yaml::MapReader root = yaml::MapReader::document(doc, file);
   SystemConfig s;
@@ -133,12 +155,15 @@ SystemConfig read_system(const YAML::Node& doc, const std::string& file) {
     s.supervision = parse_supervision(*sv, rate);
     sv->finish();
   }
-  // The bus section has its own parser (canopen floor), reading the raw node.
-  if (root.optional_map("can")) {
-    s.can = canopen::parse_buses(doc["can"], file);
-  } else {
-    s.can = canopen::default_bus_layout();
-  }
+  check_encoder_resolution(doc, file, s);
+  // The bus section has its own parser (canopen floor), reading the raw node. Required: the
+  // in-process emulated drives and plant run only where the file asks for loopback buses.
+  if (!root.has("can"))
+    root.fail("can", "missing; expected the CAN buses (can.buses, each with its spec: \"socketcan:IFNAME\" for "
+                     "the drives, or \"loopback:NAME\" for the in-process emulated drives and plant, as in "
+                     "config/palida.yaml)");
+  (void)root.map("can");
+  s.can = canopen::parse_buses(doc["can"], file);
   if (const std::string err = canopen::validate_layout(s.can); !err.empty())
     throw ConfigError(file, root.line_of("can"), "can", err);
   root.finish();

@@ -218,13 +218,13 @@ TEST(ConfigRejects, SecondDocument) {
 
 TEST(ConfigRejects, NegativeMass) {
   const std::string text = edit(good_text(), "mass: 6.0 ", "mass: -6.0 ");
-  expect_rejected(text, "machine.bodies.stator.mass", line_of(text, "mass: -6.0"), {"> 0 kg", "-6 kg"});
+  expect_rejected(text, "machine.bodies.stator.mass", line_of(text, "mass: -6.0"), {"in (0, 10000] kg", "-6 kg"});
 }
 
 TEST(ConfigRejects, ZeroInertiaEntry) {
   const std::string text = edit(good_text(), "[0.05, 0.05, 0.002]", "[0.05, 0.05, 0.0]");
   expect_rejected(text, "machine.bodies.slider.inertia[2]", line_of(text, "[0.05, 0.05, 0.0]"),
-                  {"> 0 kg m^2"});
+                  {"in (0, 10000] kg m^2"});
 }
 
 TEST(ConfigRejects, InertiaViolatesTriangleInequality) {
@@ -264,7 +264,7 @@ TEST(ConfigRejects, StrutLimitsNotPositive) {
   const std::string text =
       edit(good_text(), "strut_length_limits: [0.70, 1.15]", "strut_length_limits: [0.0, 1.15]");
   expect_rejected(text, "machine.geometry.strut_length_limits[0]", line_of(text, "strut_length_limits: [0.0"),
-                  {"> 0 m"});
+                  {"in (0, 10] m"});
 }
 
 TEST(ConfigRejects, UnreachableHomePose) {

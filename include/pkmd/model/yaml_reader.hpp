@@ -52,6 +52,23 @@ struct Range {
   std::string describe(std::string_view unit) const;
 };
 
+// Physical bounds shared by every floor's parser: wide enough for any hexapod of this kind,
+// narrow enough that a typo (1e300, a unit slip of 10^6) is refused on load instead of being
+// simulated, planned with, or run.
+namespace bounds {
+inline constexpr Range length = Range::closed(-10.0, 10.0);           // positions, centres [m]
+inline constexpr Range positive_length = Range::left_open(0.0, 10.0);  // [m]
+inline constexpr Range mass = Range::left_open(0.0, 1e4);             // a body [kg]
+inline constexpr Range added_mass = Range::closed(0.0, 1e4);          // a payload [kg]
+inline constexpr Range inertia = Range::left_open(0.0, 1e4);          // principal moment [kg m^2]
+inline constexpr Range added_inertia = Range::closed(0.0, 1e4);       // [kg m^2]
+inline constexpr Range current = Range::left_open(0.0, 1e3);          // [A]
+inline constexpr Range force_constant = Range::left_open(0.0, 1e4);   // [N/A]
+inline constexpr Range coulomb = Range::closed(0.0, 1e4);             // friction force [N]
+inline constexpr Range viscous = Range::closed(0.0, 1e5);             // [N s/m]
+inline constexpr Range scale = Range::closed(0.0, 100.0);             // truth / nominal [-]
+}  // namespace bounds
+
 // Six significant digits for messages: 0.7 reads "0.7", not "0.69999999999999996".
 std::string format_number(double v);
 

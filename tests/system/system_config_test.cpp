@@ -1,0 +1,107 @@
+#include "pkmd/system/system_config.hpp"
+
+#include <gtest/gtest.h>
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "pkmd/model/yaml_reader.hpp"
+
+namespace pkmd {
+namespace {
+
+const std::string kFile = "palida.yaml";
+
+const std::string& palida() {
+  static const std::string text = yaml::read_text_file(PKMD_SOURCE_DIR "/config/palida.yaml");
+  return text;
+}
+
+std::string edit(std::string text, const std::string& from, const std::string& to) {
+  const auto at = text.find(from);
+  if (at == std::string::npos) throw std::runtime_error("no '" + from + "' in the config");
+  return text.replace(at, from.size(), to);
+}
+
+ConfigError rejected(const std::string& text) {
+  try {
+    (void)parse_system_config(text, kFile);
+  } catch (const ConfigError& e) {
+    return e;
+  }
+  ADD_FAILURE() << "accepted";
+  return ConfigError("", -1, "", "none");
+}
+
+TEST(SystemConfig, TheDefaultFileLoads) {
+  const SystemConfig c = parse_system_config(palida(), kFile);
+  EXPECT_EQ(c.can.buses.size(), 3u);
+  EXPECT_EQ(c.can.buses[0].spec, "loopback:can0");
+}
+
+// Without can: pkmd used to run the emulated drives and plant in-process, silently; a file
+// meant for the machine must say which buses it means, loopback ones included.
+TEST(SystemConfig, TheCanSectionIsRequired) {
+  const std::string text = palida().substr(0, palida().find("\ncan:\n") + 1);
+  const ConfigError e = rejected(text);
+  EXPECT_EQ(e.key(), "can");
+  EXPECT_NE(e.detail().find("missing"), std::string::npos) << e.what();
+  EXPECT_NE(e.detail().find("loopback:"), std::string::npos) << e.what();
+  EXPECT_NE(e.detail().find("socketcan:"), std::string::npos) << e.what();
+}
+
+// One count per cycle reads as resolution x rate of strut speed: 5e-4 m at 2 kHz is 1 m/s of
+// noise on the velocity estimate, and the benchmark then faulted on the 1.5 m/s limit.
+TEST(SystemConfig, AnEncoderTooCoarseForTheVelocityLimitIsRefused) {
+  const std::string from = "encoder_resolution: 1.0e-6 ";
+  for (const char* r : {"5.0e-4", "1.0e-3", "1.0e-4"}) {
+    SCOPED_TRACE(r);
+    const ConfigError e = rejected(edit(palida(), from, std::string("encoder_resolution: ") + r + " "));
+    EXPECT_EQ(e.key(), "machine.drives.encoder_resolution");
+    EXPECT_GT(e.line(), 0);
+    EXPECT_NE(e.detail().find("controller.limits.strut_velocity"), std::string::npos) << e.what();
+  }
+  EXPECT_NO_THROW((void)parse_system_config(edit(palida(), from, "encoder_resolution: 5.0e-5 "), kFile));
+}
+
+// Every number of the file, one at a time, made absurdly large or small: each is refused on
+// load, naming its own key (a platform of 1e300 kg used to pass).
+TEST(SystemConfig, EveryNumberHasABoundedRange) {
+  const YAML::Node doc = YAML::Load(palida());
+  struct Number {
+    std::string path;  // the dotted key the error must name (list indices dropped)
+    std::size_t pos, size;
+  };
+  std::vector<Number> numbers;
+  std::function<void(const YAML::Node&, const std::string&)> walk = [&](const YAML::Node& n, const std::string& key) {
+    if (n.IsMap()) {
+      for (const auto& kv : n) walk(kv.second, key.empty() ? kv.first.Scalar() : key + "." + kv.first.Scalar());
+    } else if (n.IsSequence()) {
+      std::size_t i = 0;
+      for (const auto& item : n) walk(item, item.IsMap() ? key + "[" + std::to_string(i++) + "]" : key);
+    } else if (n.IsScalar() && yaml::number_value(n)) {
+      numbers.push_back({key, static_cast<std::size_t>(n.Mark().pos), n.Scalar().size()});
+    }
+  };
+  walk(doc, "");
+  ASSERT_GT(numbers.size(), 100u);
+  for (const Number& n : numbers) {
+    // The home pose's own range check is config.cpp's (angles of 1e300 are finite).
+    if (n.path == "machine.geometry.home_pose") continue;
+    for (const char* huge : {"1.0e300", "-1.0e300"}) {
+      SCOPED_TRACE(n.path + " = " + huge);
+      std::string text = palida();
+      text.replace(n.pos, n.size, huge);
+      try {
+        (void)parse_system_config(text, kFile);
+        ADD_FAILURE() << "accepted";
+      } catch (const ConfigError& e) {
+        EXPECT_EQ(e.key().rfind(n.path, 0), 0u) << e.what();
+      }
+    }
+  }
+}
+
+}  // namespace
+}  // namespace pkmd
