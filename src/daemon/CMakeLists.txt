@@ -25,4 +25,4 @@ find_package(spdlog REQUIRED)
 add_library(pkmd_daemon daemon.cpp rt_side.cpp check_config.cpp)
 add_library(pkmd::daemon ALIAS pkmd_daemon)
 target_link_libraries(pkmd_daemon PUBLIC pkmd::core pkmd::rig pkmd::system pkmd::rt pkmd::daemon_server pkmd::sd_notify
-  PRIVATE pkmd::drivers pkmd::sim spdlog::spdlog Threads::Threads pkmd_warnings)
+  PRIVATE pkmd::drivers spdlog::spdlog Threads::Threads pkmd_warnings)

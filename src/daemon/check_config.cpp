@@ -1,8 +1,13 @@
-// `pkmd --check`: what start-up does with a config, short of opening the hardware.
+// `pkmd --check`: what start-up does with a config, short of opening the hardware. A config it
+// passes starts and runs its benchmark motion; otherwise it says why not.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
 #include <iostream>
 #include <nlohmann/json.hpp>
 
 #include "pkmd/canopen/bus_budget.hpp"
+#include "pkmd/control/motion_check.hpp"
 #include "pkmd/daemon/daemon.hpp"
 #include "pkmd/system/system_config.hpp"
 
@@ -25,6 +30,100 @@ json budget_json(const canopen::BudgetReport& r) {
   return {{"rate_hz", r.rate_hz}, {"ok", r.ok}, {"buses", buses}};
 }
 
+std::string fixed(double v, int digits) {
+  char b[48];
+  std::snprintf(b, sizeof b, "%.*f", digits, v);
+  return b;
+}
+
+// The daemon runs all buses on loopback (its in-process plant, lockstep) or none.
+std::string check_transports(const canopen::BusLayout& layout, std::string& summary) {
+  std::size_t loopback = 0;
+  for (const auto& b : layout.buses)
+    if (canopen::parse_bus_spec(b.spec).spec.kind == canopen::BusKind::kLoopback) ++loopback;
+  const std::size_t n = layout.buses.size();
+  summary = loopback == n ? std::to_string(n) + " loopback (the in-process emulated drives and plant, lockstep)"
+                          : std::to_string(n) + " socketcan (not opened by --check)";
+  if (loopback != 0 && loopback != n)
+    return "can.buses mix loopback and socketcan: the in-process plant needs all buses on loopback";
+  return {};
+}
+
+// Longest run of cycles with some drive's current at its limit, in seconds: what the core's
+// max_saturation_time supervises (the simulation clips but does not supervise it).
+double longest_saturation(const SimResult& r, double current_limit, double period) {
+  int run = 0, longest = 0;
+  for (const SimTracePoint& p : r.trace) {
+    run = p.current.cwiseAbs().maxCoeff() >= current_limit * (1.0 - 1e-12) ? run + 1 : 0;
+    longest = std::max(longest, run);
+  }
+  return longest * period;
+}
+
+struct Report {
+  json out = json::object();
+  std::vector<std::string> problems;  // each makes the config invalid
+  std::vector<std::string> lines;     // what was checked, for the text output
+};
+
+// The benchmark motion as `pkmctl run benchmark` from home builds and checks it.
+bool check_benchmark_motion(const SystemConfig& cfg, const Model& model, Report& rep) {
+  const auto motion = make_benchmark_motion(model, cfg.base.machine.home_pose, cfg.benchmark);
+  std::string why;
+  double duration = 0;
+  if (!motion) {
+    why = motion.error();
+  } else {
+    duration = motion->duration();
+    const MotionCheckResult chk = check_motion(model, *motion, motion_limits_for(model));
+    if (!chk.ok()) why = chk.message;
+  }
+  rep.out["motion"] = {{"name", "benchmark"}, {"ok", why.empty()}, {"duration", duration}};
+  if (!why.empty()) {
+    rep.out["motion"]["error"] = why;
+    rep.problems.push_back("the benchmark motion (motion.benchmark) would be refused: " + why);
+    return false;
+  }
+  rep.lines.push_back("benchmark motion from home: " + fixed(duration, 2) +
+                      " s, strut-space check passed (stroke, cardan and Jacobian conditioning, strut speed, "
+                      "acceleration and force)");
+  return true;
+}
+
+// The benchmark in simulated time in every mode (pkmctl mode switches them at run time), with
+// the configured controller, limits and plant: a fault here is a fault on the machine.
+void check_closed_loop(const SystemConfig& cfg, Report& rep) {
+  const double period = 1.0 / cfg.base.control.rate_hz;
+  const double current_limit = cfg.base.machine.drives.current_limit;
+  const double max_saturation = cfg.supervision.core.max_saturation_time;
+  json runs = json::array();
+  rep.lines.push_back("benchmark in closed loop, simulated time (configured gains, limits and plant, " +
+                      fixed(cfg.base.control.rate_hz, 0) + " Hz):");
+  for (ControlMode mode : {ControlMode::pid, ControlMode::feedforward, ControlMode::decoupled}) {
+    SimOptions o = closed_loop_options(cfg, mode);
+    o.record = true;
+    const SimResult r = run_benchmark(cfg.base.machine, o);
+    std::string fault = !r.setup_error.empty() ? r.setup_error : r.faults.empty() ? "" : r.faults.front();
+    const double saturated = longest_saturation(r, current_limit, period);
+    if (fault.empty() && saturated > max_saturation)
+      fault = "current saturated for " + fixed(saturated * 1e3, 1) + " ms, more than supervision.max_saturation_time (" +
+              fixed(max_saturation * 1e3, 1) + " ms)";
+    const double max_error_um = r.max_error.maxCoeff() * 1e6, max_current = r.max_current.maxCoeff();
+    json j{{"mode", to_string(mode)}, {"ok", fault.empty()}, {"max_error_um", max_error_um}, {"max_current_a", max_current}};
+    if (!fault.empty()) j["fault"] = fault;
+    runs.push_back(j);
+    const std::string name = to_string(mode);
+    if (fault.empty()) {
+      rep.lines.push_back("  " + name + ": fault-free, max error " + fixed(max_error_um, 1) + " um, max current " +
+                          fixed(max_current, 2) + " A");
+    } else {
+      rep.lines.push_back("  " + name + ": FAULT: " + fault);
+      rep.problems.push_back("the benchmark faults in closed loop in mode " + name + ": " + fault);
+    }
+  }
+  rep.out["closed_loop"] = runs;
+}
+
 }  // namespace
 
 int check_config(const std::string& path, bool as_json) {
@@ -39,18 +138,37 @@ int check_config(const std::string& path, bool as_json) {
       std::cerr << "pkmd: invalid config: " << e.what() << "\n";
     return kExitConfig;
   }
-  const canopen::BudgetReport r = canopen::compute_budget(cfg.can, cfg.base.control.rate_hz);
+  Report rep;
+  std::string transports;
+  if (std::string why = check_transports(cfg.can, transports); !why.empty()) rep.problems.push_back(std::move(why));
+  const canopen::BudgetReport budget = canopen::compute_budget(cfg.can, cfg.base.control.rate_hz);
+  const Model model = make_model(cfg.base.machine);
+  if (check_benchmark_motion(cfg, model, rep)) check_closed_loop(cfg, rep);
+
+  const bool ok = rep.problems.empty() && budget.ok;
   if (as_json) {
-    json out = budget_json(r);
+    json out = budget_json(budget);
+    out.update(rep.out);
     out["file"] = path;
+    out["transports"] = transports;
+    out["ok"] = ok;
+    if (!rep.problems.empty()) {
+      out["error"] = rep.problems.front();
+      out["problems"] = rep.problems;
+    }
     std::cout << dump(out) << "\n";
   } else {
-    std::cout << "config " << path << ": valid (" << cfg.can.drives.size() << " drives, " << cfg.can.buses.size()
-              << " buses, " << cfg.base.control.rate_hz << " Hz, mode " << to_string(cfg.controller.mode) << ")\n"
-              << canopen::format_budget(r);
-    if (!r.ok) std::cout << "REFUSED: a bus is over its load limit\n";
+    std::cout << "config " << path << ": " << (rep.problems.empty() ? "valid" : "loaded") << " ("
+              << cfg.can.drives.size() << " drives, " << cfg.can.buses.size() << " buses, "
+              << cfg.base.control.rate_hz << " Hz, mode " << to_string(cfg.controller.mode) << ")\n"
+              << "checked: every key, its type and range; buses: " << transports << "\n"
+              << canopen::format_budget(budget);
+    for (const std::string& l : rep.lines) std::cout << l << "\n";
+    if (!budget.ok) std::cout << "REFUSED: a bus is over its load limit\n";
+    for (const std::string& p : rep.problems) std::cout << "REFUSED: " << p << "\n";
   }
-  return r.ok ? 0 : kExitBudget;
+  if (!rep.problems.empty()) return kExitConfig;
+  return budget.ok ? 0 : kExitBudget;
 }
 
 }  // namespace pkmd::daemon

@@ -182,4 +182,15 @@ SystemConfig parse_system_config(const std::string& text, const std::string& nam
 
 SystemConfig read_system_config(const YAML::Node& doc, const std::string& name) { return read_system(doc, name); }
 
+SimOptions closed_loop_options(const SystemConfig& cfg, ControlMode mode) {
+  SimOptions o;
+  o.mode = mode;
+  o.gains = cfg.controller.gains;
+  o.limits = cfg.controller.limits;
+  o.plant = cfg.plant;
+  o.circle = cfg.benchmark;
+  o.rate_hz = cfg.base.control.rate_hz;
+  return o;
+}
+
 }  // namespace pkmd

@@ -118,5 +118,65 @@ TEST(PkmdConfigFile, CheckJsonSurvivesBytesThatAreNotUtf8) {
   EXPECT_EQ(t.exit_code, 0) << t.describe();
 }
 
+// What --check passes must start and run its motions: it checks what start-up checks (bus
+// specs included, short of opening them), the benchmark motion as the daemon would, and the
+// benchmark in closed loop in simulated time. Each of these used to pass --check and then
+// fail at start or fault mid-path.
+TEST(PkmdConfigFile, CheckRefusesWhatWouldNotStartOrWouldFault) {
+  const TempDir dir;
+  const std::string good = read_file(PKMD_CONFIG);
+  const std::string bus1 = "- {name: can1, spec: \"loopback:can1\",";
+  const struct {
+    const char* what;
+    std::string text;
+    std::string says;
+  } cases[] = {
+      {"tcp transport", replace_once(good, bus1, "- {name: can1, spec: \"tcp:1.2.3.4\","),
+       "key 'can.buses[1].spec': bus spec \"tcp:1.2.3.4\": unknown bus kind"},
+      {"16-character interface", replace_once(good, bus1, "- {name: can1, spec: \"socketcan:abcdefghijklmnop\","),
+       "longer than 15 characters"},
+      {"loopback mixed with socketcan", replace_once(good, bus1, "- {name: can1, spec: \"socketcan:vcan1\","),
+       "mix loopback and socketcan"},
+      {"no spec", replace_once(good, bus1, "- {name: can1,"), "key 'can.buses[1].spec': missing"},
+      {"no can section", good.substr(0, good.find("\ncan:\n") + 1), "key 'can': missing"},
+      {"coarse encoder", replace_once(good, "encoder_resolution: 1.0e-6 ", "encoder_resolution: 5.0e-4 "),
+       "key 'machine.drives.encoder_resolution': too coarse"},
+      {"coarser encoder", replace_once(good, "encoder_resolution: 1.0e-6 ", "encoder_resolution: 1.0e-3 "),
+       "key 'machine.drives.encoder_resolution': too coarse"},
+      {"platform of 1e300 kg", replace_once(good, "mass: 12.0 ", "mass: 1.0e300 "),
+       "key 'machine.bodies.platform.mass': must be in (0, 10000] kg"},
+      {"benchmark too fast for the struts", replace_once(good, "speed: 1.0 ", "speed: 3.0 "),
+       "the benchmark motion (motion.benchmark) would be refused"},
+      {"following-error limit the pid run exceeds",
+       replace_once(good, "following_error: 0.005 ", "following_error: 0.001 "),
+       "the benchmark faults in closed loop in mode pid: following error"},
+  };
+  for (const auto& c : cases) {
+    SCOPED_TRACE(c.what);
+    const std::string path = dir.file("check.yaml");
+    write_file(path, c.text);
+    const PkmdRun r = pkmd(dir, "--check --config " + shell_quote(path));
+    EXPECT_EQ(r.exit_code, 2) << r.describe();
+    EXPECT_NE((r.out + r.err).find(c.says), std::string::npos) << r.describe();
+    const PkmdRun j = pkmd(dir, "--check --json --config " + shell_quote(path));
+    EXPECT_EQ(j.exit_code, 2) << j.describe();
+    const json reply = json::parse(j.out, nullptr, false);
+    EXPECT_FALSE(reply.value("ok", true)) << j.describe();
+    EXPECT_NE(reply.value("error", "").find(c.says), std::string::npos) << j.describe();
+  }
+
+  // The default file passes, saying what was checked.
+  const PkmdRun ok = pkmd(dir, "--check --config " + shell_quote(PKMD_CONFIG));
+  EXPECT_EQ(ok.exit_code, 0) << ok.describe();
+  for (const char* checked : {"every key, its type and range", "3 loopback", "bus budget", "strut-space check passed",
+                              "closed loop", "pid: fault-free", "feedforward: fault-free", "decoupled: fault-free"})
+    EXPECT_NE(ok.out.find(checked), std::string::npos) << checked << "\n" << ok.describe();
+  const json j = json::parse(pkmd(dir, "--check --json --config " + shell_quote(PKMD_CONFIG)).out, nullptr, false);
+  EXPECT_TRUE(j.value("ok", false)) << j.dump();
+  EXPECT_TRUE(j["motion"].value("ok", false)) << j.dump();
+  ASSERT_EQ(j["closed_loop"].size(), 3u) << j.dump();
+  for (const auto& run : j["closed_loop"]) EXPECT_TRUE(run.value("ok", false)) << j.dump();
+}
+
 }  // namespace
 }  // namespace pkmd::process_test

@@ -13,6 +13,7 @@
 #include "pkmd/model/config.hpp"
 #include "pkmd/plant/plant_config.hpp"
 #include "pkmd/rig/fault_schedule.hpp"
+#include "pkmd/sim/closed_loop.hpp"
 
 namespace pkmd {
 
@@ -35,6 +36,10 @@ struct SystemConfig {
   canopen::BusLayout can;           // can: (optional; the default three-bus loopback layout)
   Supervision supervision;          // supervision: (optional)
 };
+
+// The closed loop in simulated time as the config runs it in `mode`: its gains, limits, plant,
+// benchmark and rate (pkm-sim, pkmd --check).
+SimOptions closed_loop_options(const SystemConfig& cfg, ControlMode mode);
 
 // Throws ConfigError naming file, line and key; nothing is returned from a bad file.
 SystemConfig load_system_config(const std::string& path);
