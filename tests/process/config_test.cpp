@@ -147,9 +147,10 @@ TEST(PkmdConfigFile, CheckRefusesWhatWouldNotStartOrWouldFault) {
        "key 'machine.bodies.platform.mass': must be in (0, 10000] kg"},
       {"benchmark too fast for the struts", replace_once(good, "speed: 1.0 ", "speed: 3.0 "),
        "the benchmark motion (motion.benchmark) would be refused"},
-      {"following-error limit the pid run exceeds",
-       replace_once(good, "following_error: 0.005 ", "following_error: 0.001 "),
-       "the benchmark faults in closed loop in mode pid: following error"},
+      {"following-error limit the configured mode's run exceeds",
+       replace_once(replace_once(good, "following_error: 0.005 ", "following_error: 0.001 "), "  mode: decoupled ",
+                    "  mode: pid "),
+       "the benchmark faults in closed loop in mode pid (controller.mode): following error"},
   };
   for (const auto& c : cases) {
     SCOPED_TRACE(c.what);
@@ -171,6 +172,15 @@ TEST(PkmdConfigFile, CheckRefusesWhatWouldNotStartOrWouldFault) {
   for (const char* checked : {"every key, its type and range", "3 loopback", "bus budget", "strut-space check passed",
                               "closed loop", "pid: fault-free", "feedforward: fault-free", "decoupled: fault-free"})
     EXPECT_NE(ok.out.find(checked), std::string::npos) << checked << "\n" << ok.describe();
+  // A mode other than the configured one that faults is a warning, not a refusal.
+  const std::string path = dir.file("pid-tight.yaml");
+  write_file(path, replace_once(good, "following_error: 0.005 ", "following_error: 0.001 "));
+  const PkmdRun warned = pkmd(dir, "--check --config " + shell_quote(path));
+  EXPECT_EQ(warned.exit_code, 0) << warned.describe();
+  EXPECT_NE(warned.out.find("pid: FAULT: following error"), std::string::npos) << warned.describe();
+  EXPECT_NE(warned.out.find("warning: not the configured mode"), std::string::npos) << warned.describe();
+  EXPECT_NE(warned.out.find("decoupled: fault-free"), std::string::npos) << warned.describe();
+
   const json j = json::parse(pkmd(dir, "--check --json --config " + shell_quote(PKMD_CONFIG)).out, nullptr, false);
   EXPECT_TRUE(j.value("ok", false)) << j.dump();
   EXPECT_TRUE(j["motion"].value("ok", false)) << j.dump();
