@@ -1,6 +1,7 @@
 #include "pkmd/system/system_config.hpp"
 
 #include <cmath>
+#include <cstdint>
 #include <numbers>
 
 #include "pkmd/canopen/bus_config_yaml.hpp"
@@ -116,19 +117,41 @@ Supervision parse_supervision(yaml::MapReader& m, double rate_hz) {
 // into current noise long before (1e-4 m: 0.2 m/s, 18 A peaks on the benchmark).
 constexpr double kMaxVelocityQuantum = 0.1;  // of controller.limits.strut_velocity
 
+// A machine.drives key checked against another section, named at its own line.
+ConfigError drives_error(const YAML::Node& doc, const std::string& file, const std::string& key,
+                         const std::string& message) {
+  const YAML::Node value = doc["machine"]["drives"][key];
+  return ConfigError(file, value.Mark().is_null() ? 0 : value.Mark().line + 1, "machine.drives." + key, message);
+}
+
 void check_encoder_resolution(const YAML::Node& doc, const std::string& file, const SystemConfig& s) {
   const double resolution = s.base.machine.drives.encoder_resolution;
   const double rate = s.base.control.rate_hz;
   const double limit = s.controller.limits.strut_velocity;
   if (resolution * rate <= kMaxVelocityQuantum * limit) return;
-  const YAML::Node value = doc["machine"]["drives"]["encoder_resolution"];
-  throw ConfigError(file, value.Mark().is_null() ? 0 : value.Mark().line + 1, "machine.drives.encoder_resolution",
+  throw drives_error(doc, file, "encoder_resolution",
                     "too coarse for the velocity estimate: one count per cycle reads as " +
                         yaml::format_number(resolution * rate) + " m/s at " + yaml::format_number(rate) +
                         " Hz, must be at most " + yaml::format_number(kMaxVelocityQuantum * 100) +
                         " % of controller.limits.strut_velocity (" + yaml::format_number(limit) +
                         " m/s), i.e. a resolution <= " + yaml::format_number(kMaxVelocityQuantum * limit / rate) +
                         " m/count");
+}
+
+// The peak current must be one the drives can be sent: their INTEGER16 unit (can.drives[])
+// would otherwise clip it, below what the controller and the motion check plan with.
+void check_current_limit(const YAML::Node& doc, const std::string& file, const SystemConfig& s) {
+  const double i_max = s.base.machine.drives.current_limit;
+  for (std::size_t j = 0; j < s.can.drives.size(); ++j) {
+    const canopen::DriveConfig& d = s.can.drives[j];
+    const double most = canopen::raw_to_current(d, INT16_MAX);
+    if (i_max <= most) continue;
+    throw drives_error(doc, file, "current_limit",
+                       yaml::format_number(i_max) + " A cannot be commanded: drive " + std::to_string(j + 1) +
+                           " (node " + std::to_string(d.node_id) + ") takes its current as INTEGER16 in " +
+                           canopen::to_string(d.current_unit) + ", at most " + yaml::format_number(most) +
+                           " A (can.drives: current_unit, rated_current)");
+  }
 }
 
 SystemConfig read_system(const YAML::Node& doc, const std::string& file) {
@@ -164,6 +187,7 @@ SystemConfig read_system(const YAML::Node& doc, const std::string& file) {
                      "config/palida.yaml)");
   (void)root.map("can");
   s.can = canopen::parse_buses(doc["can"], file);
+  check_current_limit(doc, file, s);
   if (const std::string err = canopen::validate_layout(s.can); !err.empty())
     throw ConfigError(file, root.line_of("can"), "can", err);
   root.finish();

@@ -65,6 +65,17 @@ TEST(SystemConfig, AnEncoderTooCoarseForTheVelocityLimitIsRefused) {
   EXPECT_NO_THROW((void)parse_system_config(edit(palida(), from, "encoder_resolution: 5.0e-5 "), kFile));
 }
 
+// The drives take their current as INTEGER16 (mA by default): a peak current beyond it would
+// be clipped at 32.767 A by the conversion, below what the controller plans with.
+TEST(SystemConfig, ACurrentLimitTheDrivesCannotBeCommandedIsRefused) {
+  const ConfigError e = rejected(edit(palida(), "current_limit: 25.0 ", "current_limit: 40.0 "));
+  EXPECT_EQ(e.key(), "machine.drives.current_limit");
+  EXPECT_GT(e.line(), 0);
+  EXPECT_NE(e.detail().find("drive 1"), std::string::npos) << e.what();
+  EXPECT_NE(e.detail().find("32.767 A"), std::string::npos) << e.what();
+  EXPECT_NO_THROW((void)parse_system_config(edit(palida(), "current_limit: 25.0 ", "current_limit: 32.0 "), kFile));
+}
+
 // Every number of the file, one at a time, made absurdly large or small: each is refused on
 // load, naming its own key (a platform of 1e300 kg used to pass).
 TEST(SystemConfig, EveryNumberHasABoundedRange) {
