@@ -20,13 +20,7 @@ constexpr int kExitConfig = 2;  // invalid config file
 constexpr int kExitFault = 4;   // a run faulted (reported in the output)
 
 SimOptions options_from(const SystemConfig& cfg, ControlMode mode, bool record) {
-  SimOptions o;
-  o.mode = mode;
-  o.gains = cfg.controller.gains;
-  o.limits = cfg.controller.limits;
-  o.plant = cfg.plant;
-  o.circle = cfg.benchmark;
-  o.rate_hz = cfg.base.control.rate_hz;
+  SimOptions o = closed_loop_options(cfg, mode);
   o.record = record;
   return o;
 }
