@@ -22,9 +22,12 @@ struct DaemonOptions {
 // config, 3 real-time set-up refused (--require-rt), 4 buses could not be opened, 1 other.
 int run_daemon(const DaemonOptions& options);
 
-// `pkmd --check`: validates the whole config and prints the CAN bus budget per bus (text, or
-// JSON {"buses": [{"name", "frames_per_cycle", "bits_per_cycle", "load"}...]}). Exit 0 when
-// valid and within every bus's load limit, 2 invalid config, 5 over budget.
+// `pkmd --check`: what start-up does, short of opening the hardware: loads and validates the
+// whole config (bus specs included), prints the CAN bus budget per bus, checks the benchmark
+// motion from home as the daemon would, and runs it in closed loop in simulated time with the
+// configured controller and plant (text, or JSON {"ok", "file", "buses": [...], "motion",
+// "closed_loop": [...], "error"}). Exit 0 when all pass, 2 invalid config (or its benchmark
+// refused, or faulting in the configured mode), 5 over budget.
 int check_config(const std::string& path, bool json);
 
 }  // namespace pkmd::daemon

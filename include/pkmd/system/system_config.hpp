@@ -33,7 +33,7 @@ struct SystemConfig {
   PlantConfig plant;                // plant: (optional; defaults when absent)
   rig::FaultSchedule faults;        // plant.faults: (optional; none) for the emulated drives' rig
   BenchmarkCircleConfig benchmark;  // motion.benchmark: (optional)
-  canopen::BusLayout can;           // can: (optional; the default three-bus loopback layout)
+  canopen::BusLayout can;           // can: (required; loopback buses ask for the in-process plant)
   Supervision supervision;          // supervision: (optional)
 };
 
