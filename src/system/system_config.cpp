@@ -1,6 +1,7 @@
 #include "pkmd/system/system_config.hpp"
 
 #include <cmath>
+#include <cstdint>
 #include <numbers>
 
 #include "pkmd/canopen/bus_config_yaml.hpp"
@@ -12,9 +13,9 @@ namespace {
 PlantConfig parse_plant(yaml::MapReader& p, const Machine& m) {
   PlantConfig c;
   if (auto pl = p.optional_map("payload")) {
-    c.payload.mass = pl->number("mass", "kg", yaml::Range::non_negative());
-    c.payload.com = pl->vec3("com", "m");
-    c.payload.inertia = pl->vec3("inertia", "kg m^2", yaml::Range::non_negative());
+    c.payload.mass = pl->number("mass", "kg", yaml::bounds::added_mass);
+    c.payload.com = pl->vec3("com", "m", yaml::bounds::length);
+    c.payload.inertia = pl->vec3("inertia", "kg m^2", yaml::bounds::added_inertia);
     pl->finish();
   }
   if (auto me = p.optional_map("mass_error")) {
@@ -26,8 +27,8 @@ PlantConfig parse_plant(yaml::MapReader& p, const Machine& m) {
     me->finish();
   }
   if (auto fs = p.optional_map("friction_scale")) {
-    const Vec6 cs = fs->vector<6>("coulomb", "", yaml::Range::non_negative());
-    const Vec6 vs = fs->vector<6>("viscous", "", yaml::Range::non_negative());
+    const Vec6 cs = fs->vector<6>("coulomb", "", yaml::bounds::scale);
+    const Vec6 vs = fs->vector<6>("viscous", "", yaml::bounds::scale);
     for (int j = 0; j < kNumStruts; ++j) {
       c.coulomb_scale[j] = cs(j);
       c.viscous_scale[j] = vs(j);
@@ -46,7 +47,7 @@ rig::FaultSchedule parse_faults(yaml::MapReader& p) {
   if (!p.has("faults")) return schedule;  // optional: no faults injected
   for (yaml::MapReader& f : p.map_list("faults", 0, rig::FaultSchedule::kCapacity)) {
     rig::FaultEntry e;
-    e.at = f.number("at", "s", yaml::Range::non_negative());
+    e.at = f.number("at", "s", yaml::Range::closed(0.0, 1e6));
     const std::string kind = f.string("kind");
     const auto k = rig::fault_kind_from_string(kind);
     if (!k) f.fail("kind", "unknown fault kind '" + kind + "' (one of " + rig::fault_kind_names() + ")");
@@ -109,6 +110,50 @@ Supervision parse_supervision(yaml::MapReader& m, double rate_hz) {
   return s;
 }
 
+// The velocity estimate differences encoder counts: one count in one cycle reads as
+// resolution x rate of strut speed. That step must sit well below the strut velocity limit
+// (a tenth: the filter averages a few counts, not a whole limit's worth), or count noise alone
+// trips it (5e-4 m at 2 kHz is 1 m/s against 1.5 m/s) and the derivative gain turns it
+// into current noise long before (1e-4 m: 0.2 m/s, 18 A peaks on the benchmark).
+constexpr double kMaxVelocityQuantum = 0.1;  // of controller.limits.strut_velocity
+
+// A machine.drives key checked against another section, named at its own line.
+ConfigError drives_error(const YAML::Node& doc, const std::string& file, const std::string& key,
+                         const std::string& message) {
+  const YAML::Node value = doc["machine"]["drives"][key];
+  return ConfigError(file, value.Mark().is_null() ? 0 : value.Mark().line + 1, "machine.drives." + key, message);
+}
+
+void check_encoder_resolution(const YAML::Node& doc, const std::string& file, const SystemConfig& s) {
+  const double resolution = s.base.machine.drives.encoder_resolution;
+  const double rate = s.base.control.rate_hz;
+  const double limit = s.controller.limits.strut_velocity;
+  if (resolution * rate <= kMaxVelocityQuantum * limit) return;
+  throw drives_error(doc, file, "encoder_resolution",
+                    "too coarse for the velocity estimate: one count per cycle reads as " +
+                        yaml::format_number(resolution * rate) + " m/s at " + yaml::format_number(rate) +
+                        " Hz, must be at most " + yaml::format_number(kMaxVelocityQuantum * 100) +
+                        " % of controller.limits.strut_velocity (" + yaml::format_number(limit) +
+                        " m/s), i.e. a resolution <= " + yaml::format_number(kMaxVelocityQuantum * limit / rate) +
+                        " m/count");
+}
+
+// The peak current must be one the drives can be sent: their INTEGER16 unit (can.drives[])
+// would otherwise clip it, below what the controller and the motion check plan with.
+void check_current_limit(const YAML::Node& doc, const std::string& file, const SystemConfig& s) {
+  const double i_max = s.base.machine.drives.current_limit;
+  for (std::size_t j = 0; j < s.can.drives.size(); ++j) {
+    const canopen::DriveConfig& d = s.can.drives[j];
+    const double most = canopen::raw_to_current(d, INT16_MAX);
+    if (i_max <= most) continue;
+    throw drives_error(doc, file, "current_limit",
+                       yaml::format_number(i_max) + " A cannot be commanded: drive " + std::to_string(j + 1) +
+                           " (node " + std::to_string(d.node_id) + ") takes its current as INTEGER16 in " +
+                           canopen::to_string(d.current_unit) + ", at most " + yaml::format_number(most) +
+                           " A (can.drives: current_unit, rated_current)");
+  }
+}
+
 SystemConfig read_system(const YAML::Node& doc, const std::string& file) {
   yaml::MapReader root = yaml::MapReader::document(doc, file);
   SystemConfig s;
@@ -133,12 +178,16 @@ SystemConfig read_system(const YAML::Node& doc, const std::string& file) {
     s.supervision = parse_supervision(*sv, rate);
     sv->finish();
   }
-  // The bus section has its own parser (canopen floor), reading the raw node.
-  if (root.optional_map("can")) {
-    s.can = canopen::parse_buses(doc["can"], file);
-  } else {
-    s.can = canopen::default_bus_layout();
-  }
+  check_encoder_resolution(doc, file, s);
+  // The bus section has its own parser (canopen floor), reading the raw node. Required: the
+  // in-process emulated drives and plant run only where the file asks for loopback buses.
+  if (!root.has("can"))
+    root.fail("can", "missing; expected the CAN buses (can.buses, each with its spec: \"socketcan:IFNAME\" for "
+                     "the drives, or \"loopback:NAME\" for the in-process emulated drives and plant, as in "
+                     "config/palida.yaml)");
+  (void)root.map("can");
+  s.can = canopen::parse_buses(doc["can"], file);
+  check_current_limit(doc, file, s);
   if (const std::string err = canopen::validate_layout(s.can); !err.empty())
     throw ConfigError(file, root.line_of("can"), "can", err);
   root.finish();
@@ -156,5 +205,16 @@ SystemConfig parse_system_config(const std::string& text, const std::string& nam
 }
 
 SystemConfig read_system_config(const YAML::Node& doc, const std::string& name) { return read_system(doc, name); }
+
+SimOptions closed_loop_options(const SystemConfig& cfg, ControlMode mode) {
+  SimOptions o;
+  o.mode = mode;
+  o.gains = cfg.controller.gains;
+  o.limits = cfg.controller.limits;
+  o.plant = cfg.plant;
+  o.circle = cfg.benchmark;
+  o.rate_hz = cfg.base.control.rate_hz;
+  return o;
+}
 
 }  // namespace pkmd

@@ -13,6 +13,7 @@
 #include "pkmd/model/config.hpp"
 #include "pkmd/plant/plant_config.hpp"
 #include "pkmd/rig/fault_schedule.hpp"
+#include "pkmd/sim/closed_loop.hpp"
 
 namespace pkmd {
 
@@ -32,9 +33,13 @@ struct SystemConfig {
   PlantConfig plant;                // plant: (optional; defaults when absent)
   rig::FaultSchedule faults;        // plant.faults: (optional; none) for the emulated drives' rig
   BenchmarkCircleConfig benchmark;  // motion.benchmark: (optional)
-  canopen::BusLayout can;           // can: (optional; the default three-bus loopback layout)
+  canopen::BusLayout can;           // can: (required; loopback buses ask for the in-process plant)
   Supervision supervision;          // supervision: (optional)
 };
+
+// The closed loop in simulated time as the config runs it in `mode`: its gains, limits, plant,
+// benchmark and rate (pkm-sim, pkmd --check).
+SimOptions closed_loop_options(const SystemConfig& cfg, ControlMode mode);
 
 // Throws ConfigError naming file, line and key; nothing is returned from a bad file.
 SystemConfig load_system_config(const std::string& path);

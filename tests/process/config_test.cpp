@@ -1,0 +1,192 @@
+// The config file and the command line at start-up and in `pkmd --check`: what is refused,
+// with what message and exit code, without starting anything. Every run is bounded by
+// coreutils `timeout` (exit 124 when it hangs).
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include "pkmd_process.hpp"
+
+namespace pkmd::process_test {
+namespace {
+
+struct PkmdRun {
+  int exit_code = -1;
+  std::string out, err;
+  std::string describe() const { return "exit " + std::to_string(exit_code) + "\nstdout:\n" + out + "\nstderr:\n" + err; }
+};
+
+// `pkmd <args>` with stdout and stderr apart, at most timeout_s seconds.
+PkmdRun pkmd(const TempDir& dir, const std::string& args, int timeout_s = 30) {
+  const std::string ef = dir.file("pkmd.err");
+  const std::string cmd = "timeout -k 5 " + std::to_string(timeout_s) + " " + shell_quote(PKMD_BIN) + " " + args +
+                          " 2>" + shell_quote(ef) + " </dev/null";
+  PkmdRun r;
+  FILE* p = ::popen(cmd.c_str(), "r");
+  if (!p) throw std::runtime_error("popen failed");
+  char buf[4096];
+  std::size_t n = 0;
+  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
+  const int st = ::pclose(p);
+  r.exit_code = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + (WIFSIGNALED(st) ? WTERMSIG(st) : 0);
+  r.err = read_file(ef);
+  return r;
+}
+
+// A config that is not a regular file is refused at start with exit 2 and the reason, at
+// once: /dev/zero used to grow pkmd until bad_alloc aborted it, a FIFO to block it in open().
+TEST(PkmdConfigFile, NotARegularFileIsRefusedAtStartWithExit2) {
+  const TempDir dir;
+  const std::string fifo = dir.file("fifo.yaml");
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  const struct {
+    std::string path, says;
+  } cases[] = {{"/dev/zero", "a character device"}, {fifo, "a FIFO"}};
+  for (const auto& c : cases) {
+    SCOPED_TRACE(c.path);
+    for (const std::string mode : {"", "--check "}) {
+      const PkmdRun r = pkmd(dir, mode + "--config " + shell_quote(c.path) + " --socket " + shell_quote(dir.file("s.sock")));
+      EXPECT_EQ(r.exit_code, 2) << mode << r.describe();
+      EXPECT_NE((r.out + r.err).find(c.path + ": cannot read the configuration: it is " + c.says), std::string::npos)
+          << mode << r.describe();
+      EXPECT_FALSE(std::filesystem::exists(dir.file("s.sock")));
+    }
+  }
+}
+
+// pkm-model reads its --config through the same reader.
+TEST(PkmdConfigFile, PkmModelRefusesDevZero) {
+  const TempDir dir;
+  const std::string cmd = "timeout -k 5 30 " + shell_quote(PKM_MODEL_BIN) + " summary --config /dev/zero 2>&1 </dev/null";
+  FILE* p = ::popen(cmd.c_str(), "r");
+  ASSERT_NE(p, nullptr);
+  std::string out;
+  char buf[4096];
+  std::size_t n = 0;
+  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
+  const int st = ::pclose(p);
+  ASSERT_TRUE(WIFEXITED(st)) << out;
+  EXPECT_NE(WEXITSTATUS(st), 0) << out;
+  EXPECT_NE(WEXITSTATUS(st), 124) << "hung\n" << out;
+  EXPECT_NE(out.find("/dev/zero: cannot read the configuration: it is a character device"), std::string::npos) << out;
+}
+
+// An unknown level used to switch logging off silently (spdlog reads it as "off").
+TEST(PkmdConfigFile, AnUnknownLogLevelIsRefusedListingTheAcceptedOnes) {
+  const TempDir dir;
+  for (const std::string bad : {"Info", "verbose", "warning", ""}) {
+    SCOPED_TRACE(bad);
+    const PkmdRun r = pkmd(dir, "--log-level " + shell_quote(bad) + " --check --config " + shell_quote(PKMD_CONFIG));
+    EXPECT_NE(r.exit_code, 0) << r.describe();
+    EXPECT_NE(r.exit_code, 124) << r.describe();
+    EXPECT_NE(r.err.find("--log-level"), std::string::npos) << r.describe();
+    EXPECT_NE(r.err.find("trace, debug, info, warn, error, critical, off"), std::string::npos) << r.describe();
+  }
+  for (const std::string good : {"trace", "debug", "info", "warn", "error", "critical", "off"}) {
+    SCOPED_TRACE(good);
+    EXPECT_EQ(pkmd(dir, "--log-level " + good + " --check --config " + shell_quote(PKMD_CONFIG)).exit_code, 0);
+  }
+}
+
+// --json output is JSON whatever bytes the file name or the file holds (0xff used to abort
+// pkmd in the JSON library, exit 134): invalid UTF-8 is replaced by U+FFFD.
+TEST(PkmdConfigFile, CheckJsonSurvivesBytesThatAreNotUtf8) {
+  const TempDir dir;
+  const std::string good = read_file(PKMD_CONFIG);
+  const std::string odd_name = dir.file("pkmd-\xff.yaml");
+  write_file(odd_name, good);
+  const std::string odd_key = dir.file("key.yaml");
+  write_file(odd_key, replace_once(good, "  mode: decoupled ", "  mode: decoupled\n  \xff\xfe: 1 "));
+  const std::string odd_value = dir.file("value.yaml");
+  write_file(odd_value, replace_once(good, "  mode: decoupled ", "  mode: \"de\xff\" "));
+  const struct {
+    std::string path;
+    int exit_code;
+  } cases[] = {{odd_name, 0}, {odd_key, 2}, {odd_value, 2}};
+  for (const auto& c : cases) {
+    SCOPED_TRACE(c.path);
+    const PkmdRun r = pkmd(dir, "--check --json --config " + shell_quote(c.path));
+    EXPECT_EQ(r.exit_code, c.exit_code) << r.describe();
+    const json j = json::parse(r.out, nullptr, false);
+    ASSERT_FALSE(j.is_discarded()) << r.describe();
+    EXPECT_EQ(j.value("ok", !c.exit_code), c.exit_code == 0) << r.describe();
+    if (c.exit_code != 0) {
+      EXPECT_NE(j.value("error", "").find("\xef\xbf\xbd"), std::string::npos) << r.describe();  // U+FFFD
+    }
+  }
+  // The text output prints the name as it is.
+  const PkmdRun t = pkmd(dir, "--check --config " + shell_quote(odd_name));
+  EXPECT_EQ(t.exit_code, 0) << t.describe();
+}
+
+// What --check passes must start and run its motions: it checks what start-up checks (bus
+// specs included, short of opening them), the benchmark motion as the daemon would, and the
+// benchmark in closed loop in simulated time. Each of these used to pass --check and then
+// fail at start or fault mid-path.
+TEST(PkmdConfigFile, CheckRefusesWhatWouldNotStartOrWouldFault) {
+  const TempDir dir;
+  const std::string good = read_file(PKMD_CONFIG);
+  const std::string bus1 = "- {name: can1, spec: \"loopback:can1\",";
+  const struct {
+    const char* what;
+    std::string text;
+    std::string says;
+  } cases[] = {
+      {"tcp transport", replace_once(good, bus1, "- {name: can1, spec: \"tcp:1.2.3.4\","),
+       "key 'can.buses[1].spec': bus spec \"tcp:1.2.3.4\": unknown bus kind"},
+      {"16-character interface", replace_once(good, bus1, "- {name: can1, spec: \"socketcan:abcdefghijklmnop\","),
+       "longer than 15 characters"},
+      {"loopback mixed with socketcan", replace_once(good, bus1, "- {name: can1, spec: \"socketcan:vcan1\","),
+       "mix loopback and socketcan"},
+      {"no spec", replace_once(good, bus1, "- {name: can1,"), "key 'can.buses[1].spec': missing"},
+      {"no can section", good.substr(0, good.find("\ncan:\n") + 1), "key 'can': missing"},
+      {"coarse encoder", replace_once(good, "encoder_resolution: 1.0e-6 ", "encoder_resolution: 5.0e-4 "),
+       "key 'machine.drives.encoder_resolution': too coarse"},
+      {"coarser encoder", replace_once(good, "encoder_resolution: 1.0e-6 ", "encoder_resolution: 1.0e-3 "),
+       "key 'machine.drives.encoder_resolution': too coarse"},
+      {"platform of 1e300 kg", replace_once(good, "mass: 12.0 ", "mass: 1.0e300 "),
+       "key 'machine.bodies.platform.mass': must be in (0, 10000] kg"},
+      {"benchmark too fast for the struts", replace_once(good, "speed: 1.0 ", "speed: 3.0 "),
+       "the benchmark motion (motion.benchmark) would be refused"},
+      {"following-error limit the configured mode's run exceeds",
+       replace_once(replace_once(good, "following_error: 0.005 ", "following_error: 0.001 "), "  mode: decoupled ",
+                    "  mode: pid "),
+       "the benchmark faults in closed loop in mode pid (controller.mode): following error"},
+  };
+  for (const auto& c : cases) {
+    SCOPED_TRACE(c.what);
+    const std::string path = dir.file("check.yaml");
+    write_file(path, c.text);
+    const PkmdRun r = pkmd(dir, "--check --config " + shell_quote(path));
+    EXPECT_EQ(r.exit_code, 2) << r.describe();
+    EXPECT_NE((r.out + r.err).find(c.says), std::string::npos) << r.describe();
+    const PkmdRun j = pkmd(dir, "--check --json --config " + shell_quote(path));
+    EXPECT_EQ(j.exit_code, 2) << j.describe();
+    const json reply = json::parse(j.out, nullptr, false);
+    EXPECT_FALSE(reply.value("ok", true)) << j.describe();
+    EXPECT_NE(reply.value("error", "").find(c.says), std::string::npos) << j.describe();
+  }
+
+  // The default file passes, saying what was checked.
+  const PkmdRun ok = pkmd(dir, "--check --config " + shell_quote(PKMD_CONFIG));
+  EXPECT_EQ(ok.exit_code, 0) << ok.describe();
+  for (const char* checked : {"every key, its type and range", "3 loopback", "bus budget", "strut-space check passed",
+                              "closed loop", "pid: fault-free", "feedforward: fault-free", "decoupled: fault-free"})
+    EXPECT_NE(ok.out.find(checked), std::string::npos) << checked << "\n" << ok.describe();
+  // A mode other than the configured one that faults is a warning, not a refusal.
+  const std::string path = dir.file("pid-tight.yaml");
+  write_file(path, replace_once(good, "following_error: 0.005 ", "following_error: 0.001 "));
+  const PkmdRun warned = pkmd(dir, "--check --config " + shell_quote(path));
+  EXPECT_EQ(warned.exit_code, 0) << warned.describe();
+  EXPECT_NE(warned.out.find("pid: FAULT: following error"), std::string::npos) << warned.describe();
+  EXPECT_NE(warned.out.find("warning: not the configured mode"), std::string::npos) << warned.describe();
+  EXPECT_NE(warned.out.find("decoupled: fault-free"), std::string::npos) << warned.describe();
+
+  const json j = json::parse(pkmd(dir, "--check --json --config " + shell_quote(PKMD_CONFIG)).out, nullptr, false);
+  EXPECT_TRUE(j.value("ok", false)) << j.dump();
+  EXPECT_TRUE(j["motion"].value("ok", false)) << j.dump();
+  ASSERT_EQ(j["closed_loop"].size(), 3u) << j.dump();
+  for (const auto& run : j["closed_loop"]) EXPECT_TRUE(run.value("ok", false)) << j.dump();
+}
+
+}  // namespace
+}  // namespace pkmd::process_test
