@@ -11,11 +11,13 @@ if(TARGET pkmd AND TARGET pkmctl AND TARGET pkm-plant)
   set_tests_properties(vm_end_to_end PROPERTIES LABELS vm TIMEOUT 600 SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
 endif()
 
-# The harness's refusals, without booting anything: PKMD_SKIP_VM=1 is reported as a skip (77),
-# and a host without qemu gets a failure that says so, never a silent pass.
+# The harness's decisions, without booting anything: PKMD_SKIP_VM=1 is reported as a skip (77),
+# a host without qemu gets a failure that says so, never a silent pass; a KVM device that opens
+# but runs no guest falls back to TCG within the probe's bound and says why; the guest's SKIP
+# (too slow for the timing verdicts) and FAIL lines become exit 77 and 1. A stand-in qemu.
 if(TARGET pkmd AND TARGET pkmctl AND TARGET pkm-plant)
   add_test(NAME vm_harness_refusals
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/harness-test $<TARGET_FILE:pkmd> $<TARGET_FILE:pkmctl>
                    $<TARGET_FILE:pkm-plant>)
-  set_tests_properties(vm_harness_refusals PROPERTIES LABELS vm TIMEOUT 60)
+  set_tests_properties(vm_harness_refusals PROPERTIES LABELS vm TIMEOUT 120)
 endif()
