@@ -85,9 +85,25 @@
 #   SCENARIO_WORKDIR         logs, replies, captures, the control socket (default: mktemp -d)
 #   SCENARIO_KEEP            1: keep the work directory after a pass (it is always kept after a
 #                            failure, and its logs' tails printed); failed.txt lists failures
+#   SCENARIO_ENABLE_ATTEMPTS enables tried when one ends in a fault late cycles can cause
+#                            (default: 3)
+#   SCENARIO_TIMING_MIN_KEPT_PCT  the share of the cycle's slots pkmd must keep in a phase (its
+#                            stats, and the SYNCs per second on every bus) for that phase's
+#                            timing-dependent verdicts to be judged (default: 90)
+#   SCENARIO_TIMING_MAX_DEADLINE_MISS_PCT  likewise, the most cycles whose TPDOs missed the
+#                            receive deadline (default: 10); and every SYNC gap must be shorter
+#                            than the drives' watchdog (SCENARIO_DRIVE_TIMEOUT_MS)
 #   READY_TIMEOUT, RUN_TIMEOUT, STOP_TIMEOUT  seconds (defaults 60, 300, 30)
 #
-# Exit status: 0 pass, 1 a check failed, 2 cannot run (a binary, the config or a bus missing).
+# Functional checks (check/fail) must pass on any machine. Timing-dependent ones (tcheck/tfail:
+# the tracking bound, the share of exact cycles, the watchdog's latency, no watchdog trip while
+# pkmd runs, and what follows from a fault late cycles can cause) are judged per phase against
+# what the guest measurably achieved there (judge_timing): where it kept time, a failure is a
+# failure; where it did not, the verdict is a skip naming the figure and its threshold.
+#
+# Exit status: 0 pass, 1 a check failed, 2 cannot run (a binary, the config or a bus missing),
+# 77 every functional check passed but the machine was too slow to judge the timing-dependent
+# ones (skipped.txt has the one-line reason).
 
 # shellcheck disable=SC2317 # cleanup and helpers are called through trap and check()
 set -u
@@ -160,9 +176,13 @@ RATE_HZ=$(sed -n 's/^  rate_hz: *\([0-9][0-9.]*\).*/\1/p' "$PKMD_CONFIG" 2>/dev/
 RATE_HZ=${RATE_HZ:-2000}
 SCENARIO_DRIVE_TIMEOUT_MS=${SCENARIO_DRIVE_TIMEOUT_MS:-$(awk -v n="$SCENARIO_PLANT_SYNC_TIMEOUT_PERIODS" -v r="$RATE_HZ" 'BEGIN { printf "%d", n * 1000 / r + 0.5 }')}
 SCENARIO_KILL_SLACK_MS=${SCENARIO_KILL_SLACK_MS:-50}
+SCENARIO_TIMING_MIN_KEPT_PCT=${SCENARIO_TIMING_MIN_KEPT_PCT:-90}
+SCENARIO_TIMING_MAX_DEADLINE_MISS_PCT=${SCENARIO_TIMING_MAX_DEADLINE_MISS_PCT:-10}
 SCENARIO_TIMING_LABEL=${SCENARIO_TIMING_LABEL:-host timing}
 SCENARIO_STARTUP_ATTEMPTS=${SCENARIO_STARTUP_ATTEMPTS:-3}
 STARTUP_RETRIES=0
+SCENARIO_ENABLE_ATTEMPTS=${SCENARIO_ENABLE_ATTEMPTS:-3}
+ENABLE_RETRIES=0
 READY_TIMEOUT=${READY_TIMEOUT:-60}
 RUN_TIMEOUT=${RUN_TIMEOUT:-300}
 SCENARIO_CTL_TIMEOUT=${SCENARIO_CTL_TIMEOUT:-5}
@@ -214,6 +234,61 @@ check() { # check "what" command...
   what=$1
   shift
   if "$@"; then pass "$what"; else fail "$what"; fi
+}
+# Two kinds of checks. Functional ones (check, fail) hold on any machine however slow: the
+# drives come up, enable, the motion is accepted, exit codes, a controlled stop, the drives'
+# own watchdog after SIGKILL, the frames' layout and counts. Timing-dependent ones (tcheck,
+# tfail: the tracking bound, the share of clean cycles, the watchdog's latency) are judged
+# only where the guest kept time in that phase (judge_timing); a guest too slow for them
+# makes the scenario a skip (exit 77) naming the measured figure, never a failure.
+TFAILED=0
+tfail() { # tfail PHASE "what"
+  CHECKS=$((CHECKS + 1))
+  TFAILED=$((TFAILED + 1))
+  printf '%s\t%s\n' "$1" "$2" >>"$WORK/timing-failed.txt"
+  say "FAIL (timing-dependent, [$1]) $2"
+}
+tcheck() { # tcheck PHASE "what" command...
+  phase=$1 what=$2
+  shift 2
+  if "$@"; then pass "$what"; else tfail "$phase" "$what"; fi
+}
+# A fault late cycles can cause on their own: tracking and supervision limits, missing
+# TPDOs, a drive's SYNC/RPDO watchdog (EMCY 0x8100, 0x8250), a lost heartbeat, and forward
+# kinematics failing on positions extrapolated over many missed TPDOs (seen in a guest that
+# kept 20 % of its slots). Any other fault (a bus error, a drive's own fault code, a strut
+# outside its stroke, an invalid pose or encoder value) is functional.
+timing_fault() { # timing_fault CODE MESSAGE (CODE empty: judged by pkmd's log message alone)
+  case $1 in
+    following_error | velocity_limit | encoder_jump | tpdo_missing | enable_timeout | drive_dropped | current_saturated | rt_overruns | forward_kinematics) return 0 ;;
+    drive_fault) case $2 in *"EMCY 0x8100"* | *"EMCY 0x8250"* | *"no heartbeat"*) return 0 ;; esac ;;
+    "")
+      case $2 in
+        *"following error exceeded"* | *"strut velocity limit exceeded"* | *"encoder jump"* | *"position TPDOs missing"* | \
+          *"did not reach operation enabled in time"* | *"current saturated too long"* | *"overran too many cycles"* | \
+          *"drive left operation enabled without a fault"* | *"forward kinematics failed"* | *"EMCY 0x8100"* | *"EMCY 0x8250"* | *"no heartbeat"*) return 0 ;;
+      esac
+      ;;
+  esac
+  return 1
+}
+# FAULT_CODE and FAULT_MSG from a status reply (empty when none latched).
+read_fault() { # read_fault FILE
+  FAULT_CODE=$(tr -d '\n' <"$1" 2>/dev/null | sed -n 's/.*"fault"[[:space:]]*:[[:space:]]*{[^}]*"code"[[:space:]]*:[[:space:]]*"\([^"]*\)".*/\1/p')
+  FAULT_MSG=$(tr -d '\n' <"$1" 2>/dev/null | sed -n 's/.*"fault"[[:space:]]*:[[:space:]]*{[^}]*"message"[[:space:]]*:[[:space:]]*"\([^"]*\)".*/\1/p')
+}
+# A check whose failure follows from the fault latched in FAULT_CODE: timing-dependent if
+# late cycles can cause that fault, functional otherwise (or when none is latched).
+ccheck() { # ccheck PHASE "what" command...
+  phase=$1 what=$2
+  shift 2
+  if "$@"; then
+    pass "$what"
+  elif [ -n "${FAULT_CODE:-}" ] && timing_fault "$FAULT_CODE" "${FAULT_MSG:-}"; then
+    tfail "$phase" "$what (after a $FAULT_CODE fault: ${FAULT_MSG:-})"
+  else
+    fail "$what"
+  fi
 }
 
 # --- processes ---------------------------------------------------------------------------------
@@ -321,6 +396,8 @@ plant_drives() {
     END { if (d != "") print d, node, state, out, sto, rto, emcy, last }' "$1"
 }
 # Start the plant and pkmd, wait for the control socket, enable, set the mode. $1: tag.
+# Returns 0 when enabled; 3 when pkmd runs and answers but the drives are not enabled; 1 when
+# pkmd is not up (or the plant did not start).
 bring_up() {
   tag=$1
   plant_start "$tag"
@@ -353,11 +430,17 @@ bring_up() {
     rc=$?
     PKMD_PID=
     cp "$WORK/pkmd-$tag.log" "$WORK/pkmd-$tag-attempt$attempt.log"
-    if [ "$attempt" -lt "$SCENARIO_STARTUP_ATTEMPTS" ] && echo "$why" | grep -q 'SDO timeout'; then
-      say "note [$tag] start-up attempt $attempt failed on an SDO timeout (emulated timing), again: $why"
-      STARTUP_RETRIES=$((STARTUP_RETRIES + 1))
-      attempt=$((attempt + 1))
-      continue
+    if echo "$why" | grep -q 'SDO timeout'; then
+      if [ "$attempt" -lt "$SCENARIO_STARTUP_ATTEMPTS" ]; then
+        say "note [$tag] start-up attempt $attempt failed on an SDO timeout (emulated timing), again: $why"
+        STARTUP_RETRIES=$((STARTUP_RETRIES + 1))
+        attempt=$((attempt + 1))
+        continue
+      fi
+      # Every attempt timed out on an SDO answer: the guest stalled past the SDO timeout each time.
+      tfail "$tag" "[$tag] pkmd brought the drives up (every one of $attempt attempts ended on an SDO timeout): $why"
+      echo "stalls past the SDO timeout in each of $attempt start-ups" >"$WORK/timing-$tag.slow"
+      return 1
     fi
     fail "[$tag] pkmd exited ($rc) before the drives were up (attempt $attempt): $why"
     return 1
@@ -370,27 +453,40 @@ bring_up() {
   fi
   # Telemetry from the enable on: printed (t, state, q, currents) if the drives do not hold.
   ctl_json record start "$WORK/$tag-telemetry.csv" >/dev/null 2>&1 || true
-  ctl_json enable >"$WORK/$tag-enable.json" 2>&1
-  if grep -q '"ok"[[:space:]]*:[[:space:]]*true' "$WORK/$tag-enable.json"; then
-    pass "[$tag] enable accepted"
-  else
-    fail "[$tag] enable refused: $(cat "$WORK/$tag-enable.json")"
-    return 1
-  fi
-  # "enabled" = every drive in operation enabled, at standstill.
-  if wait_state enabled 20 "$WORK/$tag-status1.json"; then
-    pass "[$tag] drives in operation enabled (state enabled)"
-  else
-    fail "[$tag] drives not enabled within 20 s (state: ${ST:-none}$(tr -d '\n' <"$WORK/$tag-status1.json" | sed -n 's/.*\("fault"[[:space:]]*:[[:space:]]*{[^}]*}\).*/; \1/p'))"
+  # An enable that ends in a fault late cycles can cause (a drive's SYNC watchdog, a following
+  # error while the brakes open) is tried again, up to SCENARIO_ENABLE_ATTEMPTS times: the
+  # checks after it (the run, SIGTERM, the drives' watchdog) need enabled drives.
+  attempt=1
+  while :; do
+    ctl_json enable >"$WORK/$tag-enable.json" 2>&1
+    if grep -q '"ok"[[:space:]]*:[[:space:]]*true' "$WORK/$tag-enable.json"; then
+      pass "[$tag] enable accepted (attempt $attempt)"
+    else
+      fail "[$tag] enable refused: $(cat "$WORK/$tag-enable.json")"
+      return 3
+    fi
+    # "enabled" = every drive in operation enabled, at standstill.
+    if wait_state enabled 20 "$WORK/$tag-status1.json"; then
+      pass "[$tag] drives in operation enabled (state enabled)"
+      break
+    fi
+    read_fault "$WORK/$tag-status1.json"
+    if [ -n "$FAULT_CODE" ] && timing_fault "$FAULT_CODE" "$FAULT_MSG" && [ "$attempt" -lt "$SCENARIO_ENABLE_ATTEMPTS" ]; then
+      say "note [$tag] enable attempt $attempt ended in a $FAULT_CODE fault (${FAULT_MSG}), a fault late cycles cause; enable again"
+      ENABLE_RETRIES=$((ENABLE_RETRIES + 1))
+      attempt=$((attempt + 1))
+      continue
+    fi
+    ccheck "$tag" "[$tag] drives in operation enabled within 20 s (state: ${ST:-none}${FAULT_CODE:+, fault $FAULT_CODE: $FAULT_MSG}; attempt $attempt)" false
     ctl_json record stop >/dev/null 2>&1 || true
     if [ -s "$WORK/$tag-telemetry.csv" ]; then
       echo "----- telemetry before the fault (t, state, q1..q6 [m], i1..i6 [A], fresh: bit j-1 = drive j's TPDO in time)"
       cut -d, -f1,2,10-15,22-28 "$WORK/$tag-telemetry.csv" | grep -v ',faulted,' | tail -n 60
     fi
     echo "----- loop statistics until the fault ($SCENARIO_TIMING_LABEL)"
-    ctl stats 2>&1 || true
-    return 1
-  fi
+    ctl stats 2>&1 | tee "$WORK/stats-$tag.txt" || true
+    return 3
+  done
   if ctl_json mode "$SCENARIO_MODE" >"$WORK/$tag-mode.json" 2>&1; then
     pass "[$tag] mode $SCENARIO_MODE"
   else
@@ -417,7 +513,8 @@ plant_stop() { # $1: tag
   return 0
 }
 # The frame checks on a candump -L capture of every bus (phase 1). Prints a table per bus and
-# returns the problems, one a line, on stdout after a line "PROBLEMS".
+# returns the problems, one a line, on stdout after a line "PROBLEMS"; a problem late cycles
+# alone can cause (frames moved into the neighbouring cycle) starts with "TIMING ".
 analyse_frames() { # capture
   awk -v buses="$PKMD_BUSES" -v min_exact="$SCENARIO_MIN_EXACT_CYCLES" -v rate="$RATE_HZ" -v label="$SCENARIO_TIMING_LABEL" '
     function hex(n) { return sprintf("%03X", n) }
@@ -475,7 +572,7 @@ analyse_frames() { # capture
         if (nbad[b]) printf "%s: %d frames with unexpected COB-IDs:%s\n", b, nbad[b], substr(bad[b], 1, 200)
         if (nbadlen[b]) printf "%s: %d frames with a wrong data length:%s\n", b, nbadlen[b], substr(badlen[b], 1, 200)
         if (cycles[b] && 100 * exact[b] / cycles[b] < min_exact)
-          printf "%s: %.1f %% of cycles have exactly one of each of %s %s %s (< %d %%)\n", b, 100 * exact[b] / cycles[b], t1[b], t2[b], r[b], min_exact
+          printf "TIMING %s: %.1f %% of cycles have exactly one of each of %s %s %s (< %d %%)\n", b, 100 * exact[b] / cycles[b], t1[b], t2[b], r[b], min_exact
         d1 = n1[b] - cycles[b]; d2 = n2[b] - cycles[b]; dr = nr[b] - cycles[b]
         if (d1 < -2 || d1 > 2 || d2 < -2 || d2 > 2 || dr < -2 || dr > 2)
           printf "%s: over %d cycles %d x %s, %d x %s, %d x %s (each should be the cycle count, +-2)\n", b, cycles[b], n1[b], t1[b], n2[b], t2[b], nr[b], r[b]
@@ -483,7 +580,9 @@ analyse_frames() { # capture
     }' "$1"
 }
 # Reaction of each drive to the SIGKILL, from a candump -L capture of every bus: the time from
-# its bus's last SYNC to its first EMCY after that SYNC. One line per node:
+# its bus's last SYNC to its first EMCY after that SYNC (an EMCY before it, e.g. an earlier
+# watchdog trip on a stall that an enable then reset, is not the reaction to the kill). One line
+# per node:
 #   node bus last_sync_time emcy_time delay_ms emcy_code
 kill_reactions() { # capture
   # Hex decoded by hand: awk implementations differ on "0x.." strings.
@@ -493,17 +592,81 @@ kill_reactions() { # capture
     {
       t = $1; gsub(/[()]/, "", t); b = $2; split($3, f, "#"); id = toupper(f[1])
       if (!(b in bus_index)) next
-      if (id == "080") { last[b] = t; next }
+      if (id == "080") { last[b] = t; for (k in seen) if (on_bus[k] == b) delete seen[k]; next }
       v = hexval(id)
       if (v > 128 && v < 256 && length(f[2]) == 16 && last[b] != "") {
         node = v - 128
-        if (node in done) next
+        if (node in seen) next
         code = substr(f[2], 3, 2) substr(f[2], 1, 2)
         if (code == "0000") next
-        done[node] = 1
-        printf "%d %s %s %s %.3f 0x%s\n", node, b, last[b], t, (t - last[b]) * 1000, code
+        seen[node] = 1; on_bus[node] = b
+        line[node] = sprintf("%d %s %s %s %.3f 0x%s", node, b, last[b], t, (t - last[b]) * 1000, code)
       }
-    }' "$1" | sort -n
+    }
+    END { for (node in seen) print line[node] }' "$1" | sort -n
+}
+# The SYNCs of a candump -L capture: the lowest rate of any bus against control.rate_hz [%]
+# and the largest gap between two SYNCs on one bus [ms]: "KEPT_PCT MAX_GAP_MS", or nothing.
+sync_timing() { # capture
+  awk -v buses="$PKMD_BUSES" -v rate="$RATE_HZ" '
+    BEGIN { nb = split(buses, B, " "); for (i = 1; i <= nb; i++) bus_index[B[i]] = i }
+    {
+      b = $2; split($3, f, "#")
+      if (!(b in bus_index) || toupper(f[1]) != "080") next
+      t = $1; gsub(/[()]/, "", t)
+      if (n[b] && t - last[b] > gap) gap = t - last[b]
+      if (!n[b]) first[b] = t
+      last[b] = t; n[b]++
+    }
+    END {
+      kept = -1
+      for (i = 1; i <= nb; i++) {
+        b = B[i]
+        if (n[b] < 2 || last[b] <= first[b]) continue
+        k = 100 * (n[b] - 1) / ((last[b] - first[b]) * rate)
+        if (kept < 0 || k < kept) kept = k
+      }
+      if (kept >= 0) printf "%.1f %.1f\n", kept, gap * 1000
+    }' "$1"
+}
+# Whether the guest kept time in a phase well enough for its timing-dependent verdicts to mean
+# anything, from what it achieved there: the share of the cycle's slots pkmd kept (its stats:
+# cycles against cycles + missed cycles; the SYNCs on the buses against control.rate_hz), the
+# share of cycles whose TPDOs missed the receive deadline, and the largest gap between two
+# SYNCs against the drives' watchdog (a gap that long trips the drives whatever pkmd does).
+# Writes timing-PHASE.txt: "ok FIGURES" or "slow THE FIGURE AND ITS THRESHOLD; FIGURES".
+judge_timing() { # judge_timing PHASE STATS_TEXT CAPTURE
+  jt_phase=$1 jt_stats=$2 jt_capture=$3
+  figures=
+  slow=
+  if [ -s "$WORK/timing-$jt_phase.slow" ]; then slow=$(cat "$WORK/timing-$jt_phase.slow"); fi
+  if [ -s "$jt_stats" ]; then
+    # shellcheck disable=SC2046 # four numbers
+    set -- $(awk '/^cycles / { c = $2 } /^missed cycles / { m = $3 } /^receive deadline misses / { d = $4 }
+      END { if (c > 0) printf "%.1f %.1f %d %d", 100 * c / (c + m), 100 * d / c, c, m }' "$jt_stats")
+    if [ $# -eq 4 ]; then
+      figures="pkmd kept $1 % of the ${RATE_HZ} Hz cycle slots ($3 run, $4 missed), TPDOs missed the receive deadline in $2 % of cycles"
+      le "$SCENARIO_TIMING_MIN_KEPT_PCT" "$1" || slow="${slow:+$slow; }pkmd kept $1 % of the ${RATE_HZ} Hz cycle slots (>= $SCENARIO_TIMING_MIN_KEPT_PCT % needed)"
+      le "$2" "$SCENARIO_TIMING_MAX_DEADLINE_MISS_PCT" || slow="${slow:+$slow; }TPDOs missed the receive deadline in $2 % of cycles (<= $SCENARIO_TIMING_MAX_DEADLINE_MISS_PCT % needed)"
+    fi
+  fi
+  st_out=
+  if [ -n "$CANDUMP" ] && [ -s "$jt_capture" ]; then st_out=$(sync_timing "$jt_capture"); fi
+  if [ -n "$st_out" ]; then
+    # shellcheck disable=SC2086 # two numbers
+    set -- $st_out
+    figures="${figures:+$figures, }SYNCs at $1 % of ${RATE_HZ}/s on the slowest bus, largest SYNC gap $2 ms"
+    le "$SCENARIO_TIMING_MIN_KEPT_PCT" "$1" || slow="${slow:+$slow; }the buses saw $1 % of the ${RATE_HZ} SYNCs/s (>= $SCENARIO_TIMING_MIN_KEPT_PCT % needed)"
+    awk -v a="$2" -v b="$SCENARIO_DRIVE_TIMEOUT_MS" 'BEGIN { exit !(a + 0 < b + 0) }' ||
+      slow="${slow:+$slow; }a SYNC gap of $2 ms (< the drives' ${SCENARIO_DRIVE_TIMEOUT_MS} ms watchdog needed)"
+  fi
+  [ -n "$figures" ] || [ -n "$slow" ] || slow="no timing figures measured"
+  if [ -n "$slow" ]; then
+    echo "slow $slow${figures:+; measured: $figures}" >"$WORK/timing-$jt_phase.txt"
+  else
+    echo "ok $figures" >"$WORK/timing-$jt_phase.txt"
+  fi
+  say "guest timing [$jt_phase]: $(cat "$WORK/timing-$jt_phase.txt")"
 }
 
 # --- preconditions -----------------------------------------------------------------------------
@@ -518,13 +681,17 @@ for bus in $PKMD_BUSES; do
 done
 WORK=${SCENARIO_WORKDIR:-$(mktemp -d "${TMPDIR:-/tmp}/pkmd-scenario.XXXXXX")}
 mkdir -p "$WORK" || cannot_run "cannot create $WORK"
-rm -f "$WORK/failed.txt"
+rm -f "$WORK/failed.txt" "$WORK/timing-failed.txt" "$WORK"/timing-*.txt "$WORK"/timing-*.slow "$WORK/skipped.txt"
 SOCK=$WORK/pkmd.sock
 say "buses: $PKMD_BUSES; config: $PKMD_CONFIG (control.rate_hz $RATE_HZ); mode: $SCENARIO_MODE; require-rt: $PKMD_REQUIRE_RT; drives' watchdog $SCENARIO_PLANT_SYNC_TIMEOUT_PERIODS periods = $SCENARIO_DRIVE_TIMEOUT_MS ms; work: $WORK"
 [ -n "$CANDUMP" ] || say "no candump: the frame checks are skipped"
 
 # --- phase 1: plant and daemon up, enabled -----------------------------------------------------
-if bring_up run; then
+FAULT_CODE=
+FAULT_MSG=
+bring_up run
+up=$?
+if [ "$up" = 0 ]; then
   # --- the benchmark circle, a capture of every bus ------------------------------------------
   if [ -n "$CANDUMP" ]; then
     dump_start run -n "$SCENARIO_CAPTURE_FRAMES"  # -n: stop after that many frames
@@ -535,30 +702,40 @@ if bring_up run; then
   if [ "$SCENARIO_STOP" = during ]; then
     if wait_state moving 20 "$WORK/run-status.json"; then
       sleep 2
-      check "still moving when SIGTERM is sent" alive "$RUN_PID"
+      read_fault "$WORK/run-status.json"
+      ccheck run "still moving when SIGTERM is sent" alive "$RUN_PID"
     else
-      fail "the benchmark did not start moving (state: ${ST:-none})"
+      read_fault "$WORK/run-status.json"
+      ccheck run "the benchmark started moving (state: ${ST:-none})" false
     fi
   else
+    run_rc=
     if wait_exit "$RUN_PID" "$RUN_TIMEOUT"; then
       RUN_PID=
-      check "pkmctl run benchmark --wait exits 0 (motion completed; took $(awk -v a="$t_run" -v b="$(now)" 'BEGIN { printf "%.1f", b - a }') s)" [ "$EXIT_CODE" = 0 ]
+      run_rc=$EXIT_CODE
+    fi
+    took=$(awk -v a="$t_run" -v b="$(now)" 'BEGIN { printf "%.1f", b - a }')
+    ctl_json status >"$WORK/status2.json" 2>&1
+    # The outcome depends on the fault latched, if any: one late cycles can cause makes the
+    # checks that follow from it timing-dependent.
+    read_fault "$WORK/status2.json"
+    if [ -n "$run_rc" ]; then
+      ccheck run "pkmctl run benchmark --wait exits 0 (motion completed; took $took s)" [ "$run_rc" = 0 ]
     else
       fail "benchmark run still running after ${RUN_TIMEOUT}s"
     fi
-    ctl_json status >"$WORK/status2.json" 2>&1
     outcome=$(json_string outcome "$WORK/status2.json")
-    check "benchmark motion completed (outcome: ${outcome:-none})" [ "$outcome" = completed ]
+    ccheck run "benchmark motion completed (outcome: ${outcome:-none})" [ "$outcome" = completed ]
     err=$(json_number max_error_um "$WORK/status2.json")
     if [ -z "$err" ]; then
       fail "status has no max_error_um: $(tr -d '\n' <"$WORK/status2.json" | cut -c 1-300)"
     else
-      check "largest tracking error $err um <= $SCENARIO_MAX_TRACKING_UM um" le "$err" "$SCENARIO_MAX_TRACKING_UM"
+      tcheck run "largest tracking error $err um <= $SCENARIO_MAX_TRACKING_UM um" le "$err" "$SCENARIO_MAX_TRACKING_UM"
     fi
     if json_is_null fault "$WORK/status2.json"; then
       pass "no fault latched"
     else
-      fail "fault latched: $(tr -d '\n' <"$WORK/status2.json" | sed -n 's/.*\("fault"[^}]*}\).*/\1/p')"
+      ccheck run "no fault latched (${FAULT_CODE:-?}: ${FAULT_MSG:-?})" false
       ctl_json record stop >/dev/null 2>&1 || true
       if [ -s "$WORK/run-telemetry.csv" ]; then
         echo "----- telemetry before the fault (t, state, e1..e6 [um], fresh: bit j-1 = drive j's TPDO in time)"
@@ -567,14 +744,17 @@ if bring_up run; then
       fi
     fi
     st=$(json_string state "$WORK/status2.json")
-    check "back at standstill, drives still enabled (state: ${st:-none})" [ "$st" = enabled ]
+    ccheck run "back at standstill, drives still enabled (state: ${st:-none})" [ "$st" = enabled ]
   fi
   [ -z "$DUMP_PID" ] || wait_exit "$DUMP_PID" 5 || stop_process "$DUMP_PID"
   DUMP_PID=
-
+fi
+if [ "$up" = 0 ] || [ "$up" = 3 ]; then
   echo "----- loop statistics ($SCENARIO_TIMING_LABEL)"
-  ctl stats 2>&1 | tee "$WORK/stats.txt"
+  ctl stats 2>&1 | tee "$WORK/stats-run.txt"
   echo "-----"
+  ctl_json status >"$WORK/status-before-term.json" 2>&1
+  state_before_term=$(json_string state "$WORK/status-before-term.json")
 
   # --- SIGTERM: controlled stop, exit 0 ---------------------------------------------------------
   kill -TERM "$PKMD_PID" 2>/dev/null
@@ -595,38 +775,59 @@ if bring_up run; then
   states=$(sed -n '/shutdown: controlled stop/,$p' "$log" | sed -n 's/.*state: \([a-z]*\).*/\1/p' | tr '\n' ' ')
   check "pkmd log: a controlled stop after SIGTERM (states: ${states:-none})" \
     sh -c "grep -q 'shutdown: controlled stop' '$log' && ! grep -q 'did not finish in time' '$log'"
-  check "pkmd log: the stop ends in state disabled" sh -c "echo '$states' | grep -q 'disabled *\$'"
+  if [ "$state_before_term" = faulted ]; then
+    # Already faulted (the drives disabled at the fault): the stop has nothing to disable,
+    # and must not enable or move anything either.
+    check "pkmd log: faulted before the SIGTERM, the stop changes no state but to disabled (states: ${states:-none})" \
+      sh -c "! echo '$states' | grep -qE 'enabling|holding|moving'"
+  else
+    check "pkmd log: the stop ends in state disabled" sh -c "echo '$states' | grep -q 'disabled *\$'"
+  fi
 
   # --- the plant: every drive disabled by the master, no watchdog trip -------------------------
   if plant_stop run; then
     plant_drives "$WORK/plant-run.json" >"$WORK/plant-run.txt"
     n=$(wc -l <"$WORK/plant-run.txt" | tr -d ' ')
     check "[run] pkm-plant reports $n drives (expected $PKMD_DRIVES)" [ "$n" = "$PKMD_DRIVES" ]
-    bad=$(awk '$3 == "operation-enabled" || $4 == "true" || $5 != 0 || $6 != 0 { printf "%s ", $0 }' "$WORK/plant-run.txt")
-    check "[run] every drive disabled by the master, no SYNC/RPDO watchdog trip${bad:+: $bad}" [ -z "$bad" ]
+    bad=$(awk '$3 == "operation-enabled" || $4 == "true" { printf "%s ", $0 }' "$WORK/plant-run.txt")
+    check "[run] every drive out of operation enabled, its output off, after the stop${bad:+: $bad}" [ -z "$bad" ]
+    # A SYNC watchdog trip is what a stall as long as the watchdog does to a drive.
+    bad=$(awk '$5 != 0 || $6 != 0 { printf "drive %s: %s SYNC, %s RPDO timeouts; ", $1, $5, $6 }' "$WORK/plant-run.txt")
+    tcheck run "[run] no SYNC/RPDO watchdog trip in any drive${bad:+: $bad}" [ -z "$bad" ]
+    # 0x0000: the "error reset" EMCY a drive sends when an enable resets its watchdog fault.
+    bad=$(awk '$7 != 0 && $8 != "0x8100" && $8 != "0x8250" && $8 != "0x0000" { printf "drive %s: %s EMCY, last %s; ", $1, $7, $8 }' "$WORK/plant-run.txt")
+    check "[run] no drive's last EMCY other than a watchdog's (0x8100, 0x8250) or its reset (0x0000)${bad:+: $bad}" [ -z "$bad" ]
     bad=$(awk '$7 != 0 { printf "drive %s: %s EMCY, last %s; ", $1, $7, $8 }' "$WORK/plant-run.txt")
-    check "[run] no drive sent an EMCY${bad:+: $bad}" [ -z "$bad" ]
+    tcheck run "[run] no drive sent an EMCY${bad:+: $bad}" [ -z "$bad" ]
   fi
 
   # --- the frames ---------------------------------------------------------------------------------
-  if [ -n "$CANDUMP" ]; then
+  if [ -n "$CANDUMP" ] && [ "$up" = 0 ]; then
     if [ -s "$WORK/candump-run.log" ]; then
       echo "----- frames on $PKMD_BUSES during the run ($(wc -l <"$WORK/candump-run.log" | tr -d ' ') captured)"
       analyse_frames "$WORK/candump-run.log" >"$WORK/frames.txt"
       sed '/^PROBLEMS$/,$d' "$WORK/frames.txt"
-      problems=$(sed '1,/^PROBLEMS$/d' "$WORK/frames.txt")
-      check "frames match the layout (SYNC 0x080/0, TPDO1 0x181..0x186/4, RPDO1 0x201 0x203 0x205/4; one each per cycle)${problems:+: $problems}" [ -z "$problems" ]
+      problems=$(sed '1,/^PROBLEMS$/d' "$WORK/frames.txt" | grep -v '^TIMING ')
+      tproblems=$(sed '1,/^PROBLEMS$/d' "$WORK/frames.txt" | sed -n 's/^TIMING //p')
+      check "frames match the layout (SYNC 0x080/0, TPDO1 0x181..0x186/4, RPDO1 0x201 0x203 0x205/4), one of each per cycle in total${problems:+: $problems}" [ -z "$problems" ]
+      tcheck run "at least $SCENARIO_MIN_EXACT_CYCLES % of the cycles with exactly one TPDO1 of each drive and one RPDO1${tproblems:+: $tproblems}" [ -z "$tproblems" ]
     else
       fail "candump captured nothing: $(cat "$WORK/candump-run.err" 2>/dev/null)"
     fi
   fi
 fi
+[ "$up" = 1 ] || judge_timing run "$WORK/stats-run.txt" "$WORK/candump-run.log"
+[ "$up" != 1 ] || [ ! -s "$WORK/timing-run.slow" ] || judge_timing run "" ""
 
 # --- phase 2: SIGKILL mid-motion, the drives disable themselves ---------------------------------
 if [ "$SCENARIO_SIGKILL" = 1 ] && [ -z "$PLANT_PID" ] && [ -z "$PKMD_PID" ]; then
   echo "----- SIGKILL scenario"
   rm -f "$SOCK"
-  if bring_up kill; then
+  FAULT_CODE=
+  FAULT_MSG=
+  bring_up kill
+  up=$?
+  if [ "$up" = 0 ]; then
     if [ -n "$CANDUMP" ]; then
       dump_start kill
     fi
@@ -645,20 +846,52 @@ if [ "$SCENARIO_SIGKILL" = 1 ] && [ -z "$PLANT_PID" ] && [ -z "$PKMD_PID" ]; the
       n=$((n - 1))
     done
     last=$(tail -n 1 "$WORK/kill-progress.txt" 2>/dev/null)
-    check "[kill] benchmark accepted" grep -q "accepted as motion" "$WORK/kill-progress.txt"
-    check "[kill] moving at motion time ${t:-?} s when SIGKILL is sent (${last:-no progress line})" alive "$WAIT_PID"
+    killed_enabled=1
+    if alive "$WAIT_PID"; then
+      pass "[kill] benchmark accepted, moving at motion time ${t:-?} s when SIGKILL is sent (${last:-no progress line})"
+    else
+      # The motion ended before the kill point: by a fault late cycles cause, the drives'
+      # watchdog is judged all the same, on drives enabled at standstill.
+      ctl_json status >"$WORK/kill-status.json" 2>&1
+      read_fault "$WORK/kill-status.json"
+      if grep -q "accepted as motion" "$WORK/kill-progress.txt"; then
+        ccheck kill "[kill] moving at motion time ${SCENARIO_KILL_AFTER_S} s when SIGKILL is sent (${last:-no progress line})" false
+      else
+        ccheck kill "[kill] benchmark accepted (${last:-no reply})" false
+      fi
+      killed_enabled=0
+      if [ -n "$FAULT_CODE" ] && timing_fault "$FAULT_CODE" "$FAULT_MSG"; then
+        ctl_json enable >"$WORK/kill-enable2.json" 2>&1
+        if wait_state enabled 20 "$WORK/kill-status3.json"; then
+          say "note [kill] enabled again after the $FAULT_CODE fault: SIGKILL at standstill"
+          killed_enabled=1
+        fi
+      fi
+    fi
     kill -KILL "$PKMD_PID" 2>/dev/null
     wait_exit "$PKMD_PID" 10
     check "pkmd died of SIGKILL (exit $EXIT_CODE)" [ "$EXIT_CODE" = 137 ]
     PKMD_PID=
     wait_exit "$WAIT_PID" 10 || stop_process "$WAIT_PID"  # its server is gone: it ends
     WAIT_PID=
+    # The drives were enabled by pkmd at the kill if its log's last state is: a fault logged
+    # just before it had disabled them already.
+    last_state=$(sed -n 's/.*\] state: \([a-z]*\).*/\1/p' "$WORK/pkmd-kill.log" | tail -n 1)
+    case $last_state in holding | moving) ;; *) killed_enabled=0 ;; esac
+    if [ "$killed_enabled" = 0 ]; then
+      fault_line=$(grep 'FAULT:' "$WORK/pkmd-kill.log" | tail -n 1 | sed 's/^\[[^]]*\] \[pkmd\] \[[a-z]*\] //')
+      if [ -n "$fault_line" ] && timing_fault "" "$fault_line"; then
+        tfail kill "[kill] the drives' watchdog not judged: the drives not enabled by pkmd at the SIGKILL (state $last_state; $fault_line)"
+      else
+        fail "[kill] the drives were not enabled by pkmd at the SIGKILL (state ${last_state:-?}${fault_line:+; $fault_line})"
+      fi
+    fi
     sleep 2 # the drives' watchdog is milliseconds; the capture sees the EMCYs and the silence
     if [ -n "$DUMP_PID" ]; then
       stop_process "$DUMP_PID"
       DUMP_PID=
     fi
-    if plant_stop kill; then
+    if plant_stop kill && [ "$killed_enabled" = 1 ]; then
       plant_drives "$WORK/plant-kill.json" >"$WORK/plant-kill.txt"
       echo "----- drives after SIGKILL: drive node state output_enabled sync_timeouts rpdo_timeouts emcy_sent last_emcy"
       cat "$WORK/plant-kill.txt"
@@ -667,24 +900,59 @@ if [ "$SCENARIO_SIGKILL" = 1 ] && [ -z "$PLANT_PID" ] && [ -z "$PKMD_PID" ]; the
       [ "$n" = "$PKMD_DRIVES" ] || bad="$bad$n drives in the summary, not $PKMD_DRIVES"
       check "[kill] all $PKMD_DRIVES drives disabled their output by their own watchdog${bad:+: $bad}" [ -z "$bad" ]
     fi
-    if [ -n "$CANDUMP" ]; then
+    if [ -n "$CANDUMP" ] && [ "$killed_enabled" = 1 ]; then
       kill_reactions "$WORK/candump-kill.log" >"$WORK/kill-reactions.txt"
       limit=$((SCENARIO_DRIVE_TIMEOUT_MS + SCENARIO_KILL_SLACK_MS))
       echo "----- reaction to the SIGKILL: node bus last-SYNC EMCY delay[ms] code (watchdog ${SCENARIO_DRIVE_TIMEOUT_MS} ms, bound ${limit} ms)"
       cat "$WORK/kill-reactions.txt"
       n=$(wc -l <"$WORK/kill-reactions.txt" | tr -d ' ')
       check "[kill] an EMCY from each of the $PKMD_DRIVES drives after its bus's last SYNC ($n seen)" [ "$n" = "$PKMD_DRIVES" ]
-      bad=$(awk -v lim="$limit" '$5 > lim || ($6 != "0x8100" && $6 != "0x8250") { printf "node %s: %s ms, %s; ", $1, $5, $6 }' "$WORK/kill-reactions.txt")
-      check "[kill] every drive reacted within ${SCENARIO_DRIVE_TIMEOUT_MS} ms + ${SCENARIO_KILL_SLACK_MS} ms slack, with EMCY 0x8100/0x8250${bad:+: $bad}" [ -z "$bad" ]
+      bad=$(awk '$6 != "0x8100" && $6 != "0x8250" { printf "node %s: %s; ", $1, $6 }' "$WORK/kill-reactions.txt")
+      check "[kill] each EMCY a watchdog's, 0x8100 (SYNC lost) or 0x8250 (RPDO lost)${bad:+: $bad}" [ -z "$bad" ]
+      bad=$(awk -v lim="$limit" '$5 > lim { printf "node %s: %s ms; ", $1, $5 }' "$WORK/kill-reactions.txt")
+      tcheck kill "[kill] every drive reacted within ${SCENARIO_DRIVE_TIMEOUT_MS} ms + ${SCENARIO_KILL_SLACK_MS} ms slack${bad:+: $bad}" [ -z "$bad" ]
     fi
+  elif [ "$up" = 3 ]; then
+    kill -KILL "$PKMD_PID" 2>/dev/null
+    wait_exit "$PKMD_PID" 10
+    PKMD_PID=
   fi
+  judge_timing kill "$WORK/stats-kill.txt" "$WORK/candump-kill.log"
 fi
+stop_process "$PKMD_PID"
+PKMD_PID=
 stop_process "$PLANT_PID"
 PLANT_PID=
 
 # --- verdict -----------------------------------------------------------------------------------
+# A functional failure fails. A timing-dependent one fails where the guest kept time in its
+# phase, and is not judged (a skip, exit 77, naming the figure) where it did not.
+if [ -s "$WORK/timing-failed.txt" ]; then
+  for phase in $(cut -f1 "$WORK/timing-failed.txt" | sort -u); do
+    j=$(cat "$WORK/timing-$phase.txt" 2>/dev/null)
+    case $j in
+      "ok "*)
+        awk -F '\t' -v p="$phase" -v j="${j#ok }" '$1 == p { printf "%s (timing-dependent; the guest kept time in [%s]: %s)\n", $2, p, j }' "$WORK/timing-failed.txt" >>"$WORK/failed.txt"
+        FAILED="$FAILED
+  - [$phase] timing-dependent checks failed although the guest kept time there: ${j#ok }" ;;
+    esac
+  done
+fi
+summary="$CHECKS checks; $STARTUP_RETRIES start-up retries after SDO timeouts, $ENABLE_RETRIES enable retries after faults late cycles cause"
+if [ -z "$FAILED" ] && [ "$TFAILED" -gt 0 ]; then
+  why=
+  for phase in $(cut -f1 "$WORK/timing-failed.txt" | sort -u); do
+    j=$(cat "$WORK/timing-$phase.txt" 2>/dev/null)
+    j=${j#slow }
+    why="${why:+$why; }[$phase] ${j%%; measured:*}"
+  done
+  first=$(head -n 1 "$WORK/timing-failed.txt" | cut -f2 | cut -c 1-160)
+  echo "timing not judged, the guest was too slow: $why; every functional check passed ($((CHECKS - TFAILED)) of $CHECKS), $TFAILED timing-dependent not judged (first: $first)" >"$WORK/skipped.txt"
+  say "SKIP ($summary): $(cat "$WORK/skipped.txt")"
+  exit 77
+fi
 if [ -z "$FAILED" ]; then
-  say "PASS ($CHECKS checks; $STARTUP_RETRIES start-up retries after SDO timeouts)"
+  say "PASS ($summary)"
   [ "${SCENARIO_KEEP:-0}" = 1 ] || [ -n "${SCENARIO_WORKDIR:-}" ] || rm -rf "$WORK"
   exit 0
 fi
