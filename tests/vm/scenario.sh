@@ -93,6 +93,14 @@
 #   SCENARIO_TIMING_MAX_DEADLINE_MISS_PCT  likewise, the most cycles whose TPDOs missed the
 #                            receive deadline (default: 10); and every SYNC gap must be shorter
 #                            than the drives' watchdog (SCENARIO_DRIVE_TIMEOUT_MS)
+#   SCENARIO_TIMING_MAX_SELFTEST_US  pkm-plant --self-test's wall time per 2 kHz period above
+#                            which the guest counts as slow from the start (default: 1200; an
+#                            emulated guest on an idle host: 830)
+#   SCENARIO_SLOW_SYNC_TIMEOUT_PERIODS  the drives' watchdog on a slow guest, unless
+#                            SCENARIO_PLANT_SYNC_TIMEOUT_PERIODS is given (default: 50)
+#   SCENARIO_BUDGET_S        seconds the whole scenario may take (default: 0, no limit; the VM
+#                            test sets it below its hard timeout): enable retries and phase 2
+#                            start only while it leaves room
 #   READY_TIMEOUT, RUN_TIMEOUT, STOP_TIMEOUT  seconds (defaults 60, 300, 30)
 #
 # Functional checks (check/fail) must pass on any machine. Timing-dependent ones (tcheck/tfail:
@@ -170,7 +178,12 @@ SCENARIO_CAPTURE_FRAMES=${SCENARIO_CAPTURE_FRAMES:-6000}
 SCENARIO_STOP=${SCENARIO_STOP:-after}
 SCENARIO_SIGKILL=${SCENARIO_SIGKILL:-0}
 SCENARIO_KILL_AFTER_S=${SCENARIO_KILL_AFTER_S:-1.0}
+WATCHDOG_GIVEN=${SCENARIO_PLANT_SYNC_TIMEOUT_PERIODS:+1}
+WATCHDOG_GIVEN_MS=${SCENARIO_DRIVE_TIMEOUT_MS:+1}
 SCENARIO_PLANT_SYNC_TIMEOUT_PERIODS=${SCENARIO_PLANT_SYNC_TIMEOUT_PERIODS:-10}
+SCENARIO_SLOW_SYNC_TIMEOUT_PERIODS=${SCENARIO_SLOW_SYNC_TIMEOUT_PERIODS:-50}
+SCENARIO_TIMING_MAX_SELFTEST_US=${SCENARIO_TIMING_MAX_SELFTEST_US:-1200}
+SCENARIO_BUDGET_S=${SCENARIO_BUDGET_S:-0}
 # The cycle rate of the config (control.rate_hz), for the drives' watchdog time.
 RATE_HZ=$(sed -n 's/^  rate_hz: *\([0-9][0-9.]*\).*/\1/p' "$PKMD_CONFIG" 2>/dev/null | head -n 1)
 RATE_HZ=${RATE_HZ:-2000}
@@ -214,6 +227,12 @@ CHECKS=0
 
 now() { cut -d' ' -f1 /proc/uptime; }
 T0=$(now)
+# Seconds since the start; within_budget FRACTION: less than that share of SCENARIO_BUDGET_S used
+# (always, without a budget). A guest slowed tenfold took 184 s for what takes 25 s idle: the
+# retries and phase 2 are started only while the budget leaves room for them, so that the
+# harness's hard timeout is never what ends a slow run.
+elapsed_s() { awk -v a="$T0" -v b="$(now)" 'BEGIN { printf "%.0f", b - a }'; }
+within_budget() { [ "$SCENARIO_BUDGET_S" -le 0 ] || awk -v e="$(elapsed_s)" -v f="$1" -v b="$SCENARIO_BUDGET_S" 'BEGIN { exit !(e < f * b) }'; }
 say() { echo "scenario [$(awk -v a="$T0" -v b="$(now)" 'BEGIN { printf "%6.1f", b - a }') s]: $*"; }
 cannot_run() {
   echo "scenario: cannot run: $*" >&2
@@ -471,7 +490,7 @@ bring_up() {
       break
     fi
     read_fault "$WORK/$tag-status1.json"
-    if [ -n "$FAULT_CODE" ] && timing_fault "$FAULT_CODE" "$FAULT_MSG" && [ "$attempt" -lt "$SCENARIO_ENABLE_ATTEMPTS" ]; then
+    if [ -n "$FAULT_CODE" ] && timing_fault "$FAULT_CODE" "$FAULT_MSG" && [ "$attempt" -lt "$SCENARIO_ENABLE_ATTEMPTS" ] && within_budget 0.7; then
       say "note [$tag] enable attempt $attempt ended in a $FAULT_CODE fault (${FAULT_MSG}), a fault late cycles cause; enable again"
       ENABLE_RETRIES=$((ENABLE_RETRIES + 1))
       attempt=$((attempt + 1))
@@ -683,6 +702,38 @@ WORK=${SCENARIO_WORKDIR:-$(mktemp -d "${TMPDIR:-/tmp}/pkmd-scenario.XXXXXX")}
 mkdir -p "$WORK" || cannot_run "cannot create $WORK"
 rm -f "$WORK/failed.txt" "$WORK/timing-failed.txt" "$WORK"/timing-*.txt "$WORK"/timing-*.slow "$WORK/skipped.txt"
 SOCK=$WORK/pkmd.sock
+# --- how fast the guest is, before anything runs ----------------------------------------------
+# pkm-plant's self-test (drives, plant, master and motion core in one process, lockstep on
+# loopback buses: simulated time, so only the CPU it gets decides how long it takes): the wall
+# time per 2 kHz period. 0.83 ms in an emulated guest on an idle 2-core host (31 us on the host
+# itself). A guest slower than SCENARIO_TIMING_MAX_SELFTEST_US stalls for longer than the
+# drives' 10-period watchdog while enabling (measured: every enable tripped it when the guest
+# kept 20 % of its slots): the drives' watchdog is then lengthened to
+# SCENARIO_SLOW_SYNC_TIMEOUT_PERIODS, which changes none of the functional verdicts (each drive
+# still has to disable itself after the SIGKILL), and phase 2 kills at standstill.
+GUEST_SLOW=
+SELFTEST_US=
+st_line=$("$PKM_PLANT" --self-test --duration 0.5 2>/dev/null | grep 'pkm-plant summary' | head -n 1)
+SELFTEST_US=$(echo "$st_line" | sed -n 's/.*wall \([0-9.]*\) s.* \([0-9]*\) periods.*/\1 \2/p' | awk '$2 > 0 { printf "%.0f", $1 * 1e6 / $2 }')
+if [ -n "$SELFTEST_US" ]; then
+  if le "$SELFTEST_US" "$SCENARIO_TIMING_MAX_SELFTEST_US"; then
+    say "guest speed: pkm-plant self-test $SELFTEST_US us per 2 kHz period (<= $SCENARIO_TIMING_MAX_SELFTEST_US us: not slow)"
+  else
+    GUEST_SLOW="pkm-plant self-test $SELFTEST_US us per 2 kHz period (> $SCENARIO_TIMING_MAX_SELFTEST_US us)"
+    say "guest speed: slow, $GUEST_SLOW"
+  fi
+else
+  say "guest speed: pkm-plant --self-test gave no figure (${st_line:-no summary})"
+fi
+# The drives' watchdog for a slow guest (unless given).
+slow_watchdog() { # slow_watchdog WHY
+  [ -z "$WATCHDOG_GIVEN" ] || return 0
+  [ "$SCENARIO_PLANT_SYNC_TIMEOUT_PERIODS" -lt "$SCENARIO_SLOW_SYNC_TIMEOUT_PERIODS" ] || return 0
+  SCENARIO_PLANT_SYNC_TIMEOUT_PERIODS=$SCENARIO_SLOW_SYNC_TIMEOUT_PERIODS
+  [ -n "$WATCHDOG_GIVEN_MS" ] || SCENARIO_DRIVE_TIMEOUT_MS=$(awk -v n="$SCENARIO_PLANT_SYNC_TIMEOUT_PERIODS" -v r="$RATE_HZ" 'BEGIN { printf "%d", n * 1000 / r + 0.5 }')
+  say "note: the drives' watchdog lengthened to $SCENARIO_PLANT_SYNC_TIMEOUT_PERIODS periods = $SCENARIO_DRIVE_TIMEOUT_MS ms: $1"
+}
+[ -z "$GUEST_SLOW" ] || slow_watchdog "$GUEST_SLOW"
 say "buses: $PKMD_BUSES; config: $PKMD_CONFIG (control.rate_hz $RATE_HZ); mode: $SCENARIO_MODE; require-rt: $PKMD_REQUIRE_RT; drives' watchdog $SCENARIO_PLANT_SYNC_TIMEOUT_PERIODS periods = $SCENARIO_DRIVE_TIMEOUT_MS ms; work: $WORK"
 [ -n "$CANDUMP" ] || say "no candump: the frame checks are skipped"
 
@@ -820,9 +871,21 @@ fi
 [ "$up" != 1 ] || [ ! -s "$WORK/timing-run.slow" ] || judge_timing run "" ""
 
 # --- phase 2: SIGKILL mid-motion, the drives disable themselves ---------------------------------
-if [ "$SCENARIO_SIGKILL" = 1 ] && [ -z "$PLANT_PID" ] && [ -z "$PKMD_PID" ]; then
+if [ "$SCENARIO_SIGKILL" = 1 ] && [ -z "$PLANT_PID" ] && [ -z "$PKMD_PID" ] && ! within_budget 0.5; then
+  # Phase 1 alone used half the time: a guest this slow would run into the hard timeout.
+  tfail kill "[kill] phase 2 not run: phase 1 took $(elapsed_s) s of the scenario's ${SCENARIO_BUDGET_S} s"
+  echo "phase 1 took $(elapsed_s) s of the scenario's ${SCENARIO_BUDGET_S} s (< 50 % needed to start phase 2)" >"$WORK/timing-kill.slow"
+  judge_timing kill "" ""
+elif [ "$SCENARIO_SIGKILL" = 1 ] && [ -z "$PLANT_PID" ] && [ -z "$PKMD_PID" ]; then
   echo "----- SIGKILL scenario"
   rm -f "$SOCK"
+  # Phase 1 measured the guest too slow: the same allowances as a slow self-test.
+  case $(cat "$WORK/timing-run.txt" 2>/dev/null) in
+    slow*)
+      [ -n "$GUEST_SLOW" ] || GUEST_SLOW="phase 1: $(sed 's/^slow //; s/; measured:.*//' "$WORK/timing-run.txt")"
+      slow_watchdog "$GUEST_SLOW"
+      ;;
+  esac
   FAULT_CODE=
   FAULT_MSG=
   bring_up kill
@@ -830,41 +893,55 @@ if [ "$SCENARIO_SIGKILL" = 1 ] && [ -z "$PLANT_PID" ] && [ -z "$PKMD_PID" ]; the
   if [ "$up" = 0 ]; then
     if [ -n "$CANDUMP" ]; then
       dump_start kill
+      # candump records before anything is judged from it: on a slow guest it took seconds to
+      # open its sockets, and a kill at standstill came first (an empty capture).
+      n=100
+      while [ "$n" -gt 0 ] && alive "$DUMP_PID" && [ "$(grep -c ' 080#' "$WORK/candump-kill.log" 2>/dev/null)" -lt 30 ]; do
+        sleep 0.1
+        n=$((n - 1))
+      done
     fi
-    # One client follows the motion (pkmctl run --wait: a progress line per 10 %, "t=T/D s"):
-    # a pkmctl started every 0.1 s to poll the status stalled the emulated guest enough to
-    # fault the motion (every attempt, measured), where one client in phase 1 did not.
-    ctl run benchmark --wait >"$WORK/kill-progress.txt" 2>&1 &
-    WAIT_PID=$!
-    # Well into the motion: motion time >= SCENARIO_KILL_AFTER_S, the client still waiting.
-    n=$((RUN_TIMEOUT * 10))
-    t=
-    while [ "$n" -gt 0 ] && alive "$WAIT_PID"; do
-      t=$(sed -n 's/.* t=\([0-9.]*\)\/.*/\1/p' "$WORK/kill-progress.txt" | tail -n 1)
-      [ -n "$t" ] && le "$SCENARIO_KILL_AFTER_S" "$t" && break
-      sleep 0.1
-      n=$((n - 1))
-    done
-    last=$(tail -n 1 "$WORK/kill-progress.txt" 2>/dev/null)
-    killed_enabled=1
-    if alive "$WAIT_PID"; then
-      pass "[kill] benchmark accepted, moving at motion time ${t:-?} s when SIGKILL is sent (${last:-no progress line})"
+    if [ -n "$GUEST_SLOW" ]; then
+      # A motion on a guest this slow ends in a fault late cycles cause before the kill point
+      # (every time, measured); the drives' watchdog is the same at standstill.
+      say "note [kill] the guest is slow ($GUEST_SLOW): SIGKILL at standstill, the drives enabled"
+      killed_enabled=1
     else
-      # The motion ended before the kill point: by a fault late cycles cause, the drives'
-      # watchdog is judged all the same, on drives enabled at standstill.
-      ctl_json status >"$WORK/kill-status.json" 2>&1
-      read_fault "$WORK/kill-status.json"
-      if grep -q "accepted as motion" "$WORK/kill-progress.txt"; then
-        ccheck kill "[kill] moving at motion time ${SCENARIO_KILL_AFTER_S} s when SIGKILL is sent (${last:-no progress line})" false
+      # One client follows the motion (pkmctl run --wait: a progress line per 10 %, "t=T/D s"):
+      # a pkmctl started every 0.1 s to poll the status stalled the emulated guest enough to
+      # fault the motion (every attempt, measured), where one client in phase 1 did not.
+      ctl run benchmark --wait >"$WORK/kill-progress.txt" 2>&1 &
+      WAIT_PID=$!
+      # Well into the motion: motion time >= SCENARIO_KILL_AFTER_S, the client still waiting.
+      n=$((RUN_TIMEOUT * 10))
+      t=
+      while [ "$n" -gt 0 ] && alive "$WAIT_PID"; do
+        t=$(sed -n 's/.* t=\([0-9.]*\)\/.*/\1/p' "$WORK/kill-progress.txt" | tail -n 1)
+        [ -n "$t" ] && le "$SCENARIO_KILL_AFTER_S" "$t" && break
+        sleep 0.1
+        n=$((n - 1))
+      done
+      last=$(tail -n 1 "$WORK/kill-progress.txt" 2>/dev/null)
+      killed_enabled=1
+      if alive "$WAIT_PID"; then
+        pass "[kill] benchmark accepted, moving at motion time ${t:-?} s when SIGKILL is sent (${last:-no progress line})"
       else
-        ccheck kill "[kill] benchmark accepted (${last:-no reply})" false
-      fi
-      killed_enabled=0
-      if [ -n "$FAULT_CODE" ] && timing_fault "$FAULT_CODE" "$FAULT_MSG"; then
-        ctl_json enable >"$WORK/kill-enable2.json" 2>&1
-        if wait_state enabled 20 "$WORK/kill-status3.json"; then
-          say "note [kill] enabled again after the $FAULT_CODE fault: SIGKILL at standstill"
-          killed_enabled=1
+        # The motion ended before the kill point: by a fault late cycles cause, the drives'
+        # watchdog is judged all the same, on drives enabled at standstill.
+        ctl_json status >"$WORK/kill-status.json" 2>&1
+        read_fault "$WORK/kill-status.json"
+        if grep -q "accepted as motion" "$WORK/kill-progress.txt"; then
+          ccheck kill "[kill] moving at motion time ${SCENARIO_KILL_AFTER_S} s when SIGKILL is sent (${last:-no progress line})" false
+        else
+          ccheck kill "[kill] benchmark accepted (${last:-no reply})" false
+        fi
+        killed_enabled=0
+        if [ -n "$FAULT_CODE" ] && timing_fault "$FAULT_CODE" "$FAULT_MSG"; then
+          ctl_json enable >"$WORK/kill-enable2.json" 2>&1
+          if wait_state enabled 20 "$WORK/kill-status3.json"; then
+            say "note [kill] enabled again after the $FAULT_CODE fault: SIGKILL at standstill"
+            killed_enabled=1
+          fi
         fi
       fi
     fi
@@ -872,7 +949,7 @@ if [ "$SCENARIO_SIGKILL" = 1 ] && [ -z "$PLANT_PID" ] && [ -z "$PKMD_PID" ]; the
     wait_exit "$PKMD_PID" 10
     check "pkmd died of SIGKILL (exit $EXIT_CODE)" [ "$EXIT_CODE" = 137 ]
     PKMD_PID=
-    wait_exit "$WAIT_PID" 10 || stop_process "$WAIT_PID"  # its server is gone: it ends
+    [ -z "${WAIT_PID:-}" ] || wait_exit "$WAIT_PID" 10 || stop_process "$WAIT_PID"  # its server is gone: it ends
     WAIT_PID=
     # The drives were enabled by pkmd at the kill if its log's last state is: a fault logged
     # just before it had disabled them already.
@@ -941,13 +1018,13 @@ fi
 summary="$CHECKS checks; $STARTUP_RETRIES start-up retries after SDO timeouts, $ENABLE_RETRIES enable retries after faults late cycles cause"
 if [ -z "$FAILED" ] && [ "$TFAILED" -gt 0 ]; then
   why=
-  for phase in $(cut -f1 "$WORK/timing-failed.txt" | sort -u); do
+  for phase in $(cut -f1 "$WORK/timing-failed.txt" | awk '!seen[$0]++'); do
     j=$(cat "$WORK/timing-$phase.txt" 2>/dev/null)
     j=${j#slow }
     why="${why:+$why; }[$phase] ${j%%; measured:*}"
   done
   first=$(head -n 1 "$WORK/timing-failed.txt" | cut -f2 | cut -c 1-160)
-  echo "timing not judged, the guest was too slow: $why; every functional check passed ($((CHECKS - TFAILED)) of $CHECKS), $TFAILED timing-dependent not judged (first: $first)" >"$WORK/skipped.txt"
+  echo "timing not judged, the guest was too slow: $why${SELFTEST_US:+ (self-test $SELFTEST_US us per 2 kHz period)}; every functional check passed ($((CHECKS - TFAILED)) of $CHECKS), $TFAILED timing-dependent not judged (first: $first)" >"$WORK/skipped.txt"
   say "SKIP ($summary): $(cat "$WORK/skipped.txt")"
   exit 77
 fi
