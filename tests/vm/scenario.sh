@@ -264,7 +264,8 @@ TFAILED=0
 tfail() { # tfail PHASE "what"
   CHECKS=$((CHECKS + 1))
   TFAILED=$((TFAILED + 1))
-  printf '%s\t%s\n' "$1" "$2" >>"$WORK/timing-failed.txt"
+  # One line per failure (a "what" may list one problem per bus on lines of its own).
+  printf '%s\t%s\n' "$1" "$(printf '%s' "$2" | tr '\n' ' ')" >>"$WORK/timing-failed.txt"
   say "FAIL (timing-dependent, [$1]) $2"
 }
 tcheck() { # tcheck PHASE "what" command...
