@@ -89,7 +89,7 @@
 #                            (default: 3)
 #   SCENARIO_TIMING_MIN_KEPT_PCT  the share of the cycle's slots pkmd must keep in a phase (its
 #                            stats, and the SYNCs per second on every bus) for that phase's
-#                            timing-dependent verdicts to be judged (default: 90)
+#                            timing-dependent verdicts to be judged (default: 95)
 #   SCENARIO_TIMING_MAX_DEADLINE_MISS_PCT  likewise, the most cycles whose TPDOs missed the
 #                            receive deadline (default: 10); and every SYNC gap must be shorter
 #                            than the drives' watchdog (SCENARIO_DRIVE_TIMEOUT_MS)
@@ -189,7 +189,9 @@ RATE_HZ=$(sed -n 's/^  rate_hz: *\([0-9][0-9.]*\).*/\1/p' "$PKMD_CONFIG" 2>/dev/
 RATE_HZ=${RATE_HZ:-2000}
 SCENARIO_DRIVE_TIMEOUT_MS=${SCENARIO_DRIVE_TIMEOUT_MS:-$(awk -v n="$SCENARIO_PLANT_SYNC_TIMEOUT_PERIODS" -v r="$RATE_HZ" 'BEGIN { printf "%d", n * 1000 / r + 0.5 }')}
 SCENARIO_KILL_SLACK_MS=${SCENARIO_KILL_SLACK_MS:-50}
-SCENARIO_TIMING_MIN_KEPT_PCT=${SCENARIO_TIMING_MIN_KEPT_PCT:-90}
+# 95 %: on an idle host the guest ran 250 SYNCs/s with 10-33 overruns in about 1050 cycles; a
+# threshold that errs high makes a marginal run a skip, never a failure for load.
+SCENARIO_TIMING_MIN_KEPT_PCT=${SCENARIO_TIMING_MIN_KEPT_PCT:-95}
 SCENARIO_TIMING_MAX_DEADLINE_MISS_PCT=${SCENARIO_TIMING_MAX_DEADLINE_MISS_PCT:-10}
 SCENARIO_TIMING_LABEL=${SCENARIO_TIMING_LABEL:-host timing}
 SCENARIO_STARTUP_ATTEMPTS=${SCENARIO_STARTUP_ATTEMPTS:-3}
@@ -1006,7 +1008,7 @@ PLANT_PID=
 # A functional failure fails. A timing-dependent one fails where the guest kept time in its
 # phase, and is not judged (a skip, exit 77, naming the figure) where it did not.
 if [ -s "$WORK/timing-failed.txt" ]; then
-  for phase in $(cut -f1 "$WORK/timing-failed.txt" | sort -u); do
+  for phase in $(cut -f1 "$WORK/timing-failed.txt" | awk '!seen[$0]++'); do
     j=$(cat "$WORK/timing-$phase.txt" 2>/dev/null)
     case $j in
       "ok "*)
