@@ -402,6 +402,8 @@ wait_state() {
     sleep 0.3
   done
 }
+# The machine state pkmd logged last ("holding", "moving", "faulted", ...).
+pkmd_state() { sed -n 's/.*\] state: \([a-z]*\).*/\1/p' "$1" | tail -n 1; }
 # The per-drive records of a pkm-plant --summary-json file, one line per drive:
 #   drive node state output_enabled sync_timeouts rpdo_timeouts emcy_sent last_emcy
 plant_drives() {
@@ -909,6 +911,18 @@ elif [ "$SCENARIO_SIGKILL" = 1 ] && [ -z "$PLANT_PID" ] && [ -z "$PKMD_PID" ]; t
       # (every time, measured); the drives' watchdog is the same at standstill.
       say "note [kill] the guest is slow ($GUEST_SLOW): SIGKILL at standstill, the drives enabled"
       killed_enabled=1
+      # Still enabled? A fault late cycles cause can come between the enable and now (measured:
+      # missing TPDOs 1.4 s after it); then enable again and kill as soon as it holds.
+      k_attempt=1
+      while [ "$(pkmd_state "$WORK/pkmd-kill.log")" != holding ] && [ "$k_attempt" -lt "$SCENARIO_ENABLE_ATTEMPTS" ] && within_budget 0.85; do
+        fault_line=$(grep 'FAULT:' "$WORK/pkmd-kill.log" | tail -n 1 | sed 's/^\[[^]]*\] \[pkmd\] \[[a-z]*\] //')
+        timing_fault "" "$fault_line" || break
+        say "note [kill] faulted before the SIGKILL ($fault_line): enable again"
+        ENABLE_RETRIES=$((ENABLE_RETRIES + 1))
+        ctl_json enable >"$WORK/kill-enable-again$k_attempt.json" 2>&1
+        wait_state enabled 20 "$WORK/kill-status-again$k_attempt.json"
+        k_attempt=$((k_attempt + 1))
+      done
     else
       # One client follows the motion (pkmctl run --wait: a progress line per 10 %, "t=T/D s"):
       # a pkmctl started every 0.1 s to poll the status stalled the emulated guest enough to
@@ -956,7 +970,7 @@ elif [ "$SCENARIO_SIGKILL" = 1 ] && [ -z "$PLANT_PID" ] && [ -z "$PKMD_PID" ]; t
     WAIT_PID=
     # The drives were enabled by pkmd at the kill if its log's last state is: a fault logged
     # just before it had disabled them already.
-    last_state=$(sed -n 's/.*\] state: \([a-z]*\).*/\1/p' "$WORK/pkmd-kill.log" | tail -n 1)
+    last_state=$(pkmd_state "$WORK/pkmd-kill.log")
     case $last_state in holding | moving) ;; *) killed_enabled=0 ;; esac
     if [ "$killed_enabled" = 0 ]; then
       fault_line=$(grep 'FAULT:' "$WORK/pkmd-kill.log" | tail -n 1 | sed 's/^\[[^]]*\] \[pkmd\] \[[a-z]*\] //')
