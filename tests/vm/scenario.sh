@@ -940,8 +940,12 @@ elif [ "$SCENARIO_SIGKILL" = 1 ] && [ -z "$PLANT_PID" ] && [ -z "$PKMD_PID" ]; t
       done
       last=$(tail -n 1 "$WORK/kill-progress.txt" 2>/dev/null)
       killed_enabled=1
-      if alive "$WAIT_PID"; then
-        pass "[kill] benchmark accepted, moving at motion time ${t:-?} s when SIGKILL is sent (${last:-no progress line})"
+      if alive "$WAIT_PID" && [ -n "$t" ] && le "$SCENARIO_KILL_AFTER_S" "$t"; then
+        pass "[kill] benchmark accepted, moving at motion time $t s when SIGKILL is sent (${last:-no progress line})"
+      elif [ "$(pkmd_state "$WORK/pkmd-kill.log")" = holding ] && grep -q "accepted as motion" "$WORK/kill-progress.txt"; then
+        # The motion is over and the drives hold: the shell was too slow to see the kill point
+        # go by (a starved shell, measured at 500 Hz). They are enabled: kill now.
+        tfail kill "[kill] moving at motion time ${SCENARIO_KILL_AFTER_S} s when SIGKILL is sent: the motion was over first (${last:-no progress line}); SIGKILL at standstill"
       else
         # The motion ended before the kill point: by a fault late cycles cause, the drives'
         # watchdog is judged all the same, on drives enabled at standstill.
