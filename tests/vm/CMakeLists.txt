@@ -21,3 +21,9 @@ if(TARGET pkmd AND TARGET pkmctl AND TARGET pkm-plant)
                    $<TARGET_FILE:pkm-plant>)
   set_tests_properties(vm_harness_refusals PROPERTIES LABELS vm TIMEOUT 120)
 endif()
+
+# The scenario's verdict on stand-ins of the three binaries (no CAN, no guest): a slow guest's
+# timing failures are a skip naming the measured figure, the same failures on a guest that kept
+# time fail, and a functional failure (pkmd's exit on SIGTERM) fails however slow the guest.
+add_test(NAME vm_scenario_verdicts COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/scenario-verdict-test)
+set_tests_properties(vm_scenario_verdicts PROPERTIES LABELS vm TIMEOUT 120)
