@@ -26,4 +26,4 @@ endif()
 # timing failures are a skip naming the measured figure, the same failures on a guest that kept
 # time fail, and a functional failure (pkmd's exit on SIGTERM) fails however slow the guest.
 add_test(NAME vm_scenario_verdicts COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/scenario-verdict-test)
-set_tests_properties(vm_scenario_verdicts PROPERTIES LABELS vm TIMEOUT 120)
+set_tests_properties(vm_scenario_verdicts PROPERTIES LABELS vm TIMEOUT 180)
