@@ -45,6 +45,17 @@ const char* to_string(StopCategory c) noexcept {
   return "unknown";
 }
 
+const char* to_string(MotionEnd e) noexcept {
+  switch (e) {
+    case MotionEnd::completed: return "completed";
+    case MotionEnd::stopped: return "stopped";
+    case MotionEnd::disabled: return "disabled";
+    case MotionEnd::faulted: return "faulted";
+    case MotionEnd::refused: return "refused";
+  }
+  return "unknown";
+}
+
 StopCategory stop_category(FaultCause c, ControllerStatus cs) noexcept {
   (void)cs;  // every controller fault is about the measurement or the tracking: immediate
   switch (c) {
@@ -65,8 +76,35 @@ MotionCore::MotionCore(canopen::Master& master, const Model& model, const Contro
   set_at_rest(model_, model_.machine.home_pose, hold_);
 }
 
+namespace {
+// Events the supervisor's view depends on (motions, faults); the rest only name a change that
+// the telemetry shows anyway.
+bool must_keep(Event::Kind k) noexcept {
+  switch (k) {
+    case Event::Kind::motion_done:
+    case Event::Kind::fault: return true;
+    case Event::Kind::state:
+    case Event::Kind::gains_applied:
+    case Event::Kind::mode_changed:
+    case Event::Kind::bus_state: return false;
+  }
+  return true;
+}
+}  // namespace
+
 void MotionCore::emit(const Event& e) noexcept {
-  if (n_events_ < kMaxEvents) events_[static_cast<std::size_t>(n_events_++)] = e;
+  if (n_events_ < kMaxEvents) {
+    events_[static_cast<std::size_t>(n_events_++)] = e;
+    return;
+  }
+  if (!must_keep(e.kind)) return;
+  // Full: drop the latest event that may go, keep the order of the rest, append this one.
+  for (int i = kMaxEvents - 1; i >= 0; --i) {
+    if (must_keep(events_[static_cast<std::size_t>(i)].kind)) continue;
+    for (int k = i; k + 1 < kMaxEvents; ++k) events_[static_cast<std::size_t>(k)] = events_[static_cast<std::size_t>(k + 1)];
+    events_[static_cast<std::size_t>(kMaxEvents - 1)] = e;
+    return;
+  }
 }
 
 void MotionCore::set_state(MachineState s) noexcept {
@@ -126,15 +164,33 @@ bool MotionCore::at_standstill() const noexcept {
   return state_ == MachineState::holding || state_ == MachineState::disabled || state_ == MachineState::faulted;
 }
 
-void MotionCore::end_motion(const Pose& at, bool completed) noexcept {
-  set_at_rest(model_, at, hold_);
+void MotionCore::drop_motion(MotionEnd how) noexcept {
+  if (!motion_) return;
   retire(motion_);
   motion_ = nullptr;
   Event e{Event::Kind::motion_done};
   e.cycle = cycle_;
+  e.state = state_;
   e.motion_id = motion_id_;
-  e.completed = completed;
+  e.end = how;
+  e.completed = how == MotionEnd::completed;
   emit(e);
+}
+
+void MotionCore::refuse_motion(const Command& c) noexcept {
+  retire(c.trajectory);
+  Event e{Event::Kind::motion_done};
+  e.cycle = cycle_;
+  e.state = state_;
+  e.motion_id = c.motion_id;
+  e.end = MotionEnd::refused;
+  emit(e);
+}
+
+void MotionCore::end_motion(const Pose& at, bool completed) noexcept {
+  set_at_rest(model_, at, hold_);
+  // A fault's controlled stop ended it even where the path happened to reach its end.
+  drop_motion(fault_stop_ ? MotionEnd::faulted : completed ? MotionEnd::completed : MotionEnd::stopped);
   if (!fault_stop_) set_state(MachineState::holding);  // a fault's stop goes on to faulted
 }
 
@@ -179,8 +235,7 @@ void MotionCore::trip(FaultCause c, int drive, ControllerStatus cs, int bus) noe
 void MotionCore::disable_for_fault() noexcept {
   fault_stop_ = false;
   master_.set_target(Cia402Target::kSwitchOnDisabled, t_ns_);  // torque off at once
-  retire(motion_);
-  motion_ = nullptr;
+  drop_motion(MotionEnd::faulted);
   set_state(MachineState::faulted);
 }
 
@@ -244,7 +299,9 @@ void MotionCore::watch_buses() noexcept {
 void MotionCore::handle(const Command& c) noexcept {
   switch (c.kind) {
     case Command::Kind::enable:
-      if (state_ == MachineState::disabled || state_ == MachineState::faulted) {
+      // Also while disabling: the drives are walked back up, as an enable right after a
+      // disable asks (ignoring it would leave the machine disabled after "enabling").
+      if (state_ == MachineState::disabled || state_ == MachineState::faulted || state_ == MachineState::disabling) {
         for (std::size_t j = 0; j < master_.drive_count(); ++j)
           if (master_.drive(j).faulted()) master_.fault_reset(j, t_ns_);
         fault_ = FaultCause::none;
@@ -265,13 +322,12 @@ void MotionCore::handle(const Command& c) noexcept {
       }
       break;
     case Command::Kind::disable:
-      retire(motion_);
-      motion_ = nullptr;
       master_.set_target(Cia402Target::kSwitchOnDisabled, t_ns_);
       if (fault_stop_) {
         disable_for_fault();  // the fault stays latched: disabling ends its braking early
-      } else if (state_ != MachineState::faulted) {
-        set_state(MachineState::disabling);
+      } else {
+        drop_motion(MotionEnd::disabled);
+        if (state_ != MachineState::faulted) set_state(MachineState::disabling);
       }
       break;
     case Command::Kind::motion:
@@ -282,12 +338,7 @@ void MotionCore::handle(const Command& c) noexcept {
         rate_ = 1;
         set_state(MachineState::moving);
       } else {
-        retire(c.trajectory);
-        Event e{Event::Kind::motion_refused};
-        e.cycle = cycle_;
-        e.state = state_;
-        e.motion_id = c.motion_id;
-        emit(e);
+        refuse_motion(c);
       }
       break;
     case Command::Kind::stop:

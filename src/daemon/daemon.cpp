@@ -160,6 +160,9 @@ struct MotionBook {
   std::optional<MotionProgress> current;
   std::optional<MotionOutcome> last;
   double max_error_um = 0;
+  // Samples in a row (with every command taken) that do not show `current` running: the
+  // reconciliation against lost motion_done events.
+  std::uint32_t unseen_samples = 0;
 };
 
 class Daemon {
@@ -174,8 +177,19 @@ class Daemon {
   json do_reload(const std::string& why);
   void drain();
   void on_event(const core::Event& e);
-  bool send(const core::Command& c) { return rt_.sendFromSupervisor(c); }
-  void send_always(core::Command::Kind k) { rt_.sendAlwaysFromSupervisor(k); }
+  bool send(const core::Command& c) {
+    if (!rt_.sendFromSupervisor(c)) return false;
+    ++commands_sent_;
+    return true;
+  }
+  void send_always(core::Command::Kind k) {
+    if (rt_.sendAlwaysFromSupervisor(k)) ++commands_sent_;
+  }
+  void await_rt();
+  bool commands_pending() const { return last_.commands_taken < commands_sent_; }
+  bool motion_running() const;
+  void end_motion(const std::string& outcome);
+  void reconcile_motion(const core::Telemetry& t);
   StatusReport status() const;
   void controlled_shutdown();
   void write_record(const core::Telemetry& t);
@@ -186,6 +200,7 @@ class Daemon {
   core::Telemetry last_{};
   double last_motion_t_ = 0;  // [s] into the running motion, from its last sample
   MotionBook motions_;
+  std::uint64_t commands_sent_ = 0;  // through the queue (compared with Telemetry::commands_taken)
   std::ofstream record_;
   std::string record_path_;
   std::string record_error_;  // why the last recording stopped by itself ("" if it did not)
@@ -205,6 +220,47 @@ int Daemon::open_buses() {
   return 0;
 }
 
+// Until the RT side has taken every command sent so far and its sample shows that (bounded:
+// a stalled loop is answered from the last sample): a request is judged against the state
+// the requests before it leave, e.g. an enable after a disable in the same write.
+void Daemon::await_rt() {
+  const auto until = Clock::now() + std::chrono::milliseconds(200);
+  while (commands_pending() && Clock::now() < until) {
+    std::this_thread::sleep_for(std::chrono::microseconds(200));
+    drain();
+  }
+}
+
+// The book's motion as the RT side runs it: shown in the last sample, or not taken yet.
+bool Daemon::motion_running() const {
+  return motions_.current && (last_.motion_id == motions_.current->id || commands_pending());
+}
+
+void Daemon::end_motion(const std::string& outcome) {
+  const MotionProgress& m = *motions_.current;
+  const double t = outcome == "completed" ? m.duration : outcome == "refused" ? 0.0 : last_motion_t_;
+  motions_.last = MotionOutcome{m.id, m.name, outcome, t, m.duration, motions_.max_error_um};
+  log_->info("motion {} '{}' {}: t {:.2f}/{:.2f} s, max error {:.1f} um", m.id, m.name, outcome, t, m.duration,
+             motions_.max_error_um);
+  motions_.current.reset();
+  motions_.unseen_samples = 0;
+}
+
+// Second line of defence: a motion that the samples stop showing (every command taken, so it
+// is not waiting in the queue) without its motion_done event, e.g. the event ring was full,
+// is taken as ended after 0.2 s of machine time rather than kept "running" for ever.
+void Daemon::reconcile_motion(const core::Telemetry& t) {
+  constexpr std::uint32_t kUnseenSamples = 400;
+  if (!motions_.current || t.commands_taken < commands_sent_ || t.motion_id == motions_.current->id) {
+    motions_.unseen_samples = 0;
+    return;
+  }
+  if (++motions_.unseen_samples < kUnseenSamples) return;
+  log_->warn("motion {} '{}': the RT side no longer runs it and reported no end; taken as ended",
+             motions_.current->id, motions_.current->name);
+  end_motion("unknown");
+}
+
 StatusReport Daemon::status() const {
   StatusReport s;
   s.state = wire_state(last_.state);
@@ -213,7 +269,7 @@ StatusReport Daemon::status() const {
   // Also while a fault's controlled stop is still braking (state "stopping").
   if (last_.fault != core::FaultCause::none)
     s.fault = FaultInfo{fault_code(last_), fault_message(last_, rt_.cfg.can), core::to_string(last_.stop)};
-  if (motions_.current) {
+  if (motion_running()) {
     MotionProgress m = *motions_.current;
     m.t = last_.motion_t;
     m.progress = m.duration > 0 ? std::min(1.0, m.t / m.duration) : 0.0;
@@ -291,6 +347,7 @@ json Daemon::do_reload(const std::string& why) {
 }
 
 json Daemon::handle(const Request& r) {
+  await_rt();
   const MachineState st = last_.state;
   const bool enabled = st == MachineState::holding;
   auto need_enabled = [&]() -> std::optional<json> {
@@ -298,7 +355,9 @@ json Daemon::handle(const Request& r) {
       return error_reply(ErrorCode::faulted,
                          "faulted: " + fault_message(last_, rt_.cfg.can) + "; enable after the cause is gone");
     if (st == MachineState::moving || st == MachineState::stopping || motions_.current)
-      return error_reply(ErrorCode::busy, "a motion is running");
+      return error_reply(ErrorCode::busy, motions_.current ? "motion " + std::to_string(motions_.current->id) + " '" +
+                                                                 motions_.current->name + "' is running"
+                                                           : std::string("a motion is stopping"));
     if (!enabled) return error_reply(ErrorCode::not_enabled, std::string("drives not enabled (state ") + wire_state(st) + ")");
     return std::nullopt;
   };
@@ -315,7 +374,22 @@ json Daemon::handle(const Request& r) {
                         {"pending", gains_pending_}};
           return ok_reply(j);
         } else if constexpr (std::is_same_v<T, cmd::Enable>) {
-          if (st == MachineState::holding) return ok_reply({{"message", "already enabled"}});
+          // The RT side enables from disabled, disabling or faulted only; the answer says what it
+          // does with this one.
+          switch (st) {
+            case MachineState::holding:
+            case MachineState::moving: return ok_reply({{"message", "already enabled"}});
+            case MachineState::enabling: return ok_reply({{"message", "already enabling"}});
+            case MachineState::stopping:
+              if (last_.fault != core::FaultCause::none)
+                return error_reply(ErrorCode::busy, "a fault's controlled stop is braking (" +
+                                                        fault_message(last_, rt_.cfg.can) +
+                                                        "); enable once it has come to rest");
+              return ok_reply({{"message", "already enabled"}});
+            case MachineState::disabled:
+            case MachineState::disabling:
+            case MachineState::faulted: break;
+          }
           if (!send(command(core::Command::Kind::enable))) return error_reply(ErrorCode::internal, "command queue full");
           log_->info("request: enable{}", st == MachineState::faulted ? " (resets the latched fault)" : "");
           return ok_reply({{"message", "enabling"}});
@@ -324,9 +398,17 @@ json Daemon::handle(const Request& r) {
           // requests may not show in it yet.
           send_always(core::Command::Kind::disable);
           log_->info("request: disable (state {})", wire_state(st));
+          if (st == MachineState::faulted)
+            return ok_reply({{"message", "drives already disabled by the fault (latched until enable)"}});
+          if (st == MachineState::disabled) return ok_reply({{"message", "already disabled"}});
+          if (motions_.current)
+            return ok_reply({{"message", "disabling; motion " + std::to_string(motions_.current->id) + " '" +
+                                             motions_.current->name + "' ends here"}});
           return ok_reply({{"message", "disabling"}});
         } else if constexpr (std::is_same_v<T, cmd::Stop>) {
-          if (st != MachineState::moving) return ok_reply({{"message", "no motion to stop"}});
+          // The RT side stops a moving machine only; `st` includes every command sent before.
+          if (st == MachineState::stopping) return ok_reply({{"message", "already stopping on the path"}});
+          if (st != MachineState::moving && !motion_running()) return ok_reply({{"message", "no motion to stop"}});
           send_always(core::Command::Kind::stop);
           log_->info("request: stop (controlled, on the path)");
           return ok_reply({{"message", "stopping on the path"}});
@@ -455,6 +537,7 @@ void Daemon::on_event(const core::Event& e) {
       if (e.state == MachineState::holding) notify_status("enabled");
       break;
     case core::Event::Kind::fault: {
+      // A motion it ends has its own motion_done (faulted), at once or once braked to rest.
       core::Telemetry t = last_;
       t.fault = e.fault;
       t.controller_status = e.controller_status;
@@ -467,25 +550,12 @@ void Daemon::on_event(const core::Event& e) {
                     fault_message(t, rt_.cfg.can));
       else
         log_->error("FAULT: {}; drives disabled at once; latched until enable", fault_message(t, rt_.cfg.can));
-      if (motions_.current)
-        motions_.last = MotionOutcome{motions_.current->id, motions_.current->name, "faulted", last_motion_t_,
-                                      motions_.current->duration, motions_.max_error_um};
-      motions_.current.reset();
       break;
     }
     case core::Event::Kind::motion_done:
-      if (motions_.current && motions_.current->id == e.motion_id) {
-        motions_.last = MotionOutcome{e.motion_id, motions_.current->name, e.completed ? "completed" : "stopped",
-                                      e.completed ? motions_.current->duration : last_motion_t_,
-                                      motions_.current->duration, motions_.max_error_um};
-        log_->info("motion {} '{}' {}: max error {:.1f} um", e.motion_id, motions_.current->name,
-                   motions_.last->outcome, motions_.max_error_um);
-        motions_.current.reset();
-      }
-      break;
-    case core::Event::Kind::motion_refused:
-      log_->warn("motion {} refused by the RT side (state {})", e.motion_id, core::to_string(e.state));
-      if (motions_.current && motions_.current->id == e.motion_id) motions_.current.reset();
+      if (e.end == core::MotionEnd::refused)
+        log_->warn("motion {} refused by the RT side (state {})", e.motion_id, core::to_string(e.state));
+      if (motions_.current && motions_.current->id == e.motion_id) end_motion(core::to_string(e.end));
       break;
     case core::Event::Kind::gains_applied:
       active_gains_ = pending_gains_;
@@ -532,11 +602,12 @@ void Daemon::drain() {
       motions_.max_error_um = std::max(motions_.max_error_um, core::as_vec(t.error).cwiseAbs().maxCoeff() * 1e6);
     last_ = t;
     // The motion's time as last seen running: the sample of the cycle that ends it (fault,
-    // stop) no longer carries the motion, and its event may come before or after it.
+    // stop) no longer carries the motion.
     if (t.motion_id != 0) last_motion_t_ = t.motion_t;
-    // Events refer to the state of their cycle; handle them in order with the samples.
+    // Every event up to this sample's cycle is in the ring (the RT loop pushes them first).
     core::Event e;
     while (rt_.events.try_pop(e)) on_event(e);
+    reconcile_motion(t);
   }
   if (!any) {
     core::Event e;
@@ -558,7 +629,7 @@ void Daemon::controlled_shutdown() {
     }
     return false;
   };
-  drain();
+  await_rt();
   if (last_.state == MachineState::moving) {
     send_always(core::Command::Kind::stop);
     if (!wait_for([&] { return last_.state == MachineState::holding || last_.state == MachineState::faulted; }, 5.0))

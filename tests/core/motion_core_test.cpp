@@ -343,3 +343,212 @@ TEST(MotionCore, CycleAllocatesNothing) {
   for (int k = 0; k < 3000; ++k) m.cycle();
   EXPECT_EQ(scope.count(), 0u);
 }
+
+// ---- every way a motion ends: exactly one motion_done event, with its outcome ----------------
+
+namespace {
+
+// The benchmark from where the machine holds, commanded as motion `id`; the test keeps it.
+struct RunningMotion {
+  std::unique_ptr<Trajectory> trajectory;
+  std::uint32_t id = 0;
+};
+
+RunningMotion start_benchmark(test::BusMachine& m, std::uint32_t id) {
+  const Model model = make_model(m.cfg.base.machine);
+  auto b = make_benchmark_motion(model, Pose(core::as_vec(m.tel().pose)), m.cfg.benchmark);
+  EXPECT_TRUE(b) << b.error();
+  RunningMotion r{std::make_unique<Sequence>(std::move(*b)), id};
+  core::Command c;
+  c.kind = core::Command::Kind::motion;
+  c.trajectory = r.trajectory.get();
+  c.motion_id = id;
+  m.command(c);
+  return r;
+}
+
+core::Command command(core::Command::Kind k) {
+  core::Command c;
+  c.kind = k;
+  return c;
+}
+
+// The motion_done events of the cycles run until `until` holds (at most `max_cycles`).
+struct Endings {
+  std::vector<core::Event> events;
+  const core::Event* only() const { return events.size() == 1 ? &events[0] : nullptr; }
+};
+template <class P>
+Endings run_collecting_endings(test::BusMachine& m, P until, int max_cycles) {
+  Endings out;
+  for (int k = 0; k < max_cycles && !until(); ++k) {
+    m.cycle();
+    for (const core::Event& e : m.events)
+      if (e.kind == core::Event::Kind::motion_done) out.events.push_back(e);
+  }
+  return out;
+}
+
+}  // namespace
+
+TEST(MotionCore, ADisableDuringAMotionEndsItWithOneEvent) {
+  test::BusMachine m(config());
+  ASSERT_TRUE(m.enable());
+  RunningMotion r = start_benchmark(m, 11);
+  m.cycles(500);
+  ASSERT_EQ(m.state(), MachineState::moving);
+  m.command(command(core::Command::Kind::disable));
+  const Endings e = run_collecting_endings(m, [&] { return m.state() == MachineState::disabled; }, 4000);
+  EXPECT_EQ(m.state(), MachineState::disabled);
+  ASSERT_NE(e.only(), nullptr) << e.events.size() << " motion_done events";
+  EXPECT_EQ(e.only()->motion_id, 11u);
+  EXPECT_EQ(e.only()->end, core::MotionEnd::disabled);
+  EXPECT_FALSE(e.only()->completed);
+  EXPECT_EQ(m.tel().motion_id, 0u);
+  EXPECT_EQ(m.core->take_retired(), r.trajectory.get());
+}
+
+// The same while a stop brakes it, and with stop and disable handled in one cycle.
+TEST(MotionCore, ADisableWhileAStopBrakesTheMotionEndsItWithOneEvent) {
+  for (const bool same_cycle : {false, true}) {
+    SCOPED_TRACE(same_cycle ? "stop and disable in one cycle" : "disable while stopping");
+    test::BusMachine m(config());
+    ASSERT_TRUE(m.enable());
+    RunningMotion r = start_benchmark(m, 12);
+    m.cycles(500);
+    m.command(command(core::Command::Kind::stop));
+    if (!same_cycle) {
+      m.cycles(50);
+      ASSERT_EQ(m.state(), MachineState::stopping);
+    }
+    m.command(command(core::Command::Kind::disable));
+    const Endings e = run_collecting_endings(m, [&] { return m.state() == MachineState::disabled; }, 4000);
+    EXPECT_EQ(m.state(), MachineState::disabled);
+    ASSERT_NE(e.only(), nullptr) << e.events.size() << " motion_done events";
+    EXPECT_EQ(e.only()->motion_id, 12u);
+    EXPECT_EQ(e.only()->end, core::MotionEnd::disabled);
+    EXPECT_EQ(m.core->take_retired(), r.trajectory.get());
+  }
+}
+
+TEST(MotionCore, ACompletedMotionEndsWithOneEventSayingCompleted) {
+  test::BusMachine m(config());
+  ASSERT_TRUE(m.enable());
+  RunningMotion r = start_benchmark(m, 13);
+  const Endings e = run_collecting_endings(m, [&] { return m.state() == MachineState::holding; }, 40000);
+  ASSERT_NE(e.only(), nullptr) << e.events.size() << " motion_done events";
+  EXPECT_EQ(e.only()->motion_id, 13u);
+  EXPECT_EQ(e.only()->end, core::MotionEnd::completed);
+  EXPECT_TRUE(e.only()->completed);
+  // Nothing more afterwards.
+  EXPECT_TRUE(run_collecting_endings(m, [] { return false; }, 200).events.empty());
+}
+
+TEST(MotionCore, AStoppedMotionEndsWithOneEventSayingStopped) {
+  test::BusMachine m(config());
+  ASSERT_TRUE(m.enable());
+  RunningMotion r = start_benchmark(m, 14);
+  m.cycles(500);
+  m.command(command(core::Command::Kind::stop));
+  m.command(command(core::Command::Kind::stop));  // a second stop changes nothing
+  const Endings e = run_collecting_endings(m, [&] { return m.state() == MachineState::holding; }, 4000);
+  ASSERT_NE(e.only(), nullptr) << e.events.size() << " motion_done events";
+  EXPECT_EQ(e.only()->end, core::MotionEnd::stopped);
+  EXPECT_EQ(m.core->take_retired(), r.trajectory.get());
+}
+
+// An immediate fault during the motion: a drive's EMCY, and a drive that drops out of
+// operation enabled without a fault (a stray controlword: safe torque off, a local stop).
+TEST(MotionCore, AnImmediateFaultDuringAMotionEndsItWithOneEventSayingFaulted) {
+  for (const bool dropped : {false, true}) {
+    SCOPED_TRACE(dropped ? "drive dropped" : "drive fault");
+    test::BusMachine m(config());
+    ASSERT_TRUE(m.enable());
+    RunningMotion r = start_benchmark(m, 15);
+    m.cycles(500);
+    drivers::EmulatedDrive& d = m.rig->drive(2);
+    if (dropped) {
+      const auto& rpdo = d.config().can.control_rpdo;
+      canopen::Frame f = canopen::make_frame(rpdo.cob_id, {});
+      f.len = rpdo.length_bytes();
+      canopen::write_slot(f, canopen::find_slot(rpdo, canopen::object::kControlword, 0), 0x0000);
+      d.on_frame(f, m.now);
+    } else {
+      d.inject_fault(0x2310, 0x01, m.now);
+    }
+    const Endings e = run_collecting_endings(m, [&] { return m.state() == MachineState::faulted; }, 50);
+    EXPECT_EQ(m.state(), MachineState::faulted);
+    EXPECT_EQ(m.tel().fault, dropped ? core::FaultCause::drive_dropped : core::FaultCause::drive);
+    ASSERT_NE(e.only(), nullptr) << e.events.size() << " motion_done events";
+    EXPECT_EQ(e.only()->motion_id, 15u);
+    EXPECT_EQ(e.only()->end, core::MotionEnd::faulted);
+    EXPECT_TRUE(run_collecting_endings(m, [] { return false; }, 200).events.empty());
+    EXPECT_EQ(m.core->take_retired(), r.trajectory.get());
+  }
+}
+
+// A controlled fault (overruns in a row) brakes on the path, then disables: one event, at rest.
+TEST(MotionCore, AControlledFaultEndsTheMotionOnceAtRestSayingFaulted) {
+  test::BusMachine m(config());
+  ASSERT_TRUE(m.enable());
+  RunningMotion r = start_benchmark(m, 16);
+  m.cycles(500);
+  for (int k = 0; k < 11; ++k) m.core->note_wake(true, 0);
+  m.cycle();
+  ASSERT_EQ(m.state(), MachineState::stopping);
+  EXPECT_EQ(m.tel().motion_id, 16u);  // still on its path while braking
+  const Endings e = run_collecting_endings(m, [&] { return m.state() == MachineState::faulted; }, 4000);
+  EXPECT_EQ(m.tel().fault, core::FaultCause::overruns);
+  ASSERT_NE(e.only(), nullptr) << e.events.size() << " motion_done events";
+  EXPECT_EQ(e.only()->end, core::MotionEnd::faulted);
+  EXPECT_FALSE(e.only()->completed);
+}
+
+// Refused: the machine not holding, or another motion running (which goes on, untouched).
+TEST(MotionCore, ARefusedMotionEndsWithOneEventSayingRefused) {
+  test::BusMachine m(config());
+  ASSERT_TRUE(m.operational());
+  RunningMotion early = start_benchmark(m, 17);  // disabled
+  Endings e = run_collecting_endings(m, [] { return false; }, 1);
+  ASSERT_NE(e.only(), nullptr) << e.events.size() << " motion_done events";
+  EXPECT_EQ(e.only()->motion_id, 17u);
+  EXPECT_EQ(e.only()->end, core::MotionEnd::refused);
+  EXPECT_EQ(m.core->take_retired(), early.trajectory.get());
+  ASSERT_TRUE(m.enable());
+  RunningMotion first = start_benchmark(m, 18);
+  m.cycles(100);
+  RunningMotion second = start_benchmark(m, 19);
+  e = run_collecting_endings(m, [] { return false; }, 1);
+  ASSERT_NE(e.only(), nullptr) << e.events.size() << " motion_done events";
+  EXPECT_EQ(e.only()->motion_id, 19u);
+  EXPECT_EQ(e.only()->end, core::MotionEnd::refused);
+  EXPECT_EQ(m.core->take_retired(), second.trajectory.get());
+  EXPECT_EQ(m.state(), MachineState::moving);
+  EXPECT_EQ(m.tel().motion_id, 18u);
+}
+
+// Many events in one cycle (here mode changes at standstill): the motion's end is not the one
+// dropped.
+TEST(MotionCore, AMotionEndIsNotDroppedAmongManyEventsInOneCycle) {
+  test::BusMachine m(config());
+  ASSERT_TRUE(m.operational());
+  core::Command c = command(core::Command::Kind::mode);
+  c.mode = ControlMode::pid;
+  for (int k = 0; k < 3 * core::MotionCore::kMaxEvents; ++k) m.command(c);
+  RunningMotion r = start_benchmark(m, 20);
+  for (int k = 0; k < 3 * core::MotionCore::kMaxEvents; ++k) m.command(c);
+  const Endings e = run_collecting_endings(m, [] { return false; }, 1);
+  ASSERT_NE(e.only(), nullptr) << e.events.size() << " motion_done events";
+  EXPECT_EQ(e.only()->motion_id, 20u);
+  EXPECT_EQ(e.only()->end, core::MotionEnd::refused);
+}
+
+// An enable right after a disable (handled while disabling) is carried out, not ignored.
+TEST(MotionCore, AnEnableWhileDisablingEnablesAgain) {
+  test::BusMachine m(config());
+  ASSERT_TRUE(m.enable());
+  m.command(command(core::Command::Kind::disable));
+  ASSERT_EQ(m.state(), MachineState::disabling);
+  m.command(command(core::Command::Kind::enable));
+  EXPECT_TRUE(m.run_until([&] { return m.state() == MachineState::holding; }, 4000)) << to_string(m.state());
+}

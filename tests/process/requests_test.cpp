@@ -309,5 +309,49 @@ TEST_F(PkmdRequests, MotionsOutsideTheWorkspaceOrFromABadFileAreRefusedWithTheRe
   EXPECT_EQ(raw_status().value("state", ""), "enabled");
 }
 
+// A disable during a motion ends it for the supervisor too: status shows no motion and the
+// motion's outcome, a new motion is accepted, and a `pkmctl run --wait` following the motion
+// returns (it did not complete). Three ways: disable; stop, then disable; stop and disable in
+// one write. Before, the RT side dropped the motion without a word: status showed it at 0 %
+// for ever, every motion was "busy", stop said there was none, --wait hung.
+TEST_F(PkmdRequests, ADisableDuringAMotionEndsItAndANewMotionIsAccepted) {
+  const std::vector<std::string> ways = {"disable", "stop, then disable", "stop and disable in one write"};
+  for (const std::string& way : ways) {
+    SCOPED_TRACE(way);
+    ASSERT_NO_FATAL_FAILURE(enable());
+    CtlResult waited;
+    std::thread waiter([&] { waited = ctl("--json run benchmark --wait", 60); });
+    json s = wait_status([](const json& j) { return is_state(j, "moving"); }, 30s);
+    ASSERT_TRUE(is_state(s, "moving")) << s.dump();
+    const auto id = s["motion"].value("id", 0ULL);
+    if (way == "disable") {
+      EXPECT_EQ(ctl("disable", 15).exit_code, 0);
+    } else if (way == "stop, then disable") {
+      EXPECT_EQ(ctl("stop", 15).exit_code, 0);
+      EXPECT_EQ(ctl("disable", 15).exit_code, 0);
+    } else {
+      RawClient c(socket_);
+      ASSERT_TRUE(c.send_all(R"({"cmd":"stop"})" "\n" R"({"cmd":"disable"})" "\n"));
+      for (int i = 0; i < 2; ++i) EXPECT_TRUE(c.read_line(10s).has_value()) << "reply " << i;
+    }
+    s = wait_status([](const json& j) { return is_state(j, "disabled") && j["motion"].is_null(); }, 15s);
+    waiter.join();  // bounded: pkmctl runs under a 60 s timeout
+    EXPECT_TRUE(is_state(s, "disabled")) << s.dump();
+    EXPECT_TRUE(s["motion"].is_null()) << s.dump();
+    ASSERT_TRUE(s["last_motion"].is_object()) << s.dump();
+    EXPECT_EQ(s["last_motion"].value("id", 0ULL), id) << s.dump();
+    EXPECT_EQ(s["last_motion"].value("outcome", ""), "disabled") << s.dump();
+    EXPECT_EQ(waited.exit_code, 1) << "run --wait returns, not completed: " << waited.describe();
+    EXPECT_NE(waited.err.find("did not complete: disabled"), std::string::npos) << waited.describe();
+    const CtlResult stop = ctl("stop", 15);
+    EXPECT_NE(stop.out.find("no motion to stop"), std::string::npos) << stop.describe();
+    ASSERT_NO_FATAL_FAILURE(enable());
+    const CtlResult home = ctl("home --wait", 60);
+    EXPECT_EQ(home.exit_code, 0) << home.describe();
+    ASSERT_EQ(ctl("disable", 15).exit_code, 0);
+    ASSERT_TRUE(is_state(wait_status([](const json& j) { return is_state(j, "disabled"); }), "disabled"));
+  }
+}
+
 }  // namespace
 }  // namespace pkmd::process_test

@@ -78,6 +78,17 @@ struct CoreOptions {
   double stroke_guard = 0.005;
 };
 
+// How a motion ended: every motion handed to the core ends exactly once, with one motion_done
+// event saying how (the supervisor's view of motions follows these events).
+enum class MotionEnd : std::uint8_t {
+  completed,  // reached its end
+  stopped,    // brought to rest on the path by a stop
+  disabled,   // ended by a disable (torque off wherever the path was)
+  faulted,    // ended by a fault (at once, or at rest after the fault's controlled stop)
+  refused,    // never started: the machine was not holding, or another motion was running
+};
+const char* to_string(MotionEnd e) noexcept;
+
 // Commands from the supervisor (wait-free ring); trajectories are built and checked there.
 struct Command {
   enum class Kind : std::uint8_t { enable, disable, motion, stop, mode, gains } kind = Kind::enable;
@@ -127,12 +138,18 @@ struct Telemetry {
   std::uint32_t overruns_in_a_row = 0; // as note_wake() counts them
   std::uint8_t bus_degraded_mask = 0;  // bit b: bus b error-warning or error-passive
   canopen::MasterPhase master_phase = canopen::MasterPhase::kIdle;  // CANopen start-up
+  // Commands the RT loop has taken from the supervisor's queue up to this sample (stamped by
+  // the loop, not the core): the supervisor judges requests against a state that includes
+  // every command it has sent.
+  std::uint64_t commands_taken = 0;
 };
 
 // Events worth a log line (state changes, faults): rare, from the RT thread to the logger.
 struct Event {
   enum class Kind : std::uint8_t {
-    state, fault, motion_done, motion_refused, gains_applied, mode_changed,
+    state, fault,
+    motion_done,  // a motion ended or was refused (motion_id, end): exactly one per motion
+    gains_applied, mode_changed,
     bus_state,  // a bus's controller entered error-warning/passive or back to active (bus index)
   } kind;
   std::uint64_t cycle = 0;
@@ -146,7 +163,8 @@ struct Event {
   bool heartbeat_lost = false;             // drive faults: no heartbeat from it
   drivers::ControllerState bus_state = drivers::ControllerState::kErrorActive;  // bus_state
   std::uint32_t motion_id = 0;
-  bool completed = false;  // motion_done: reached its end (false: ended by a controlled stop)
+  MotionEnd end = MotionEnd::completed;  // motion_done
+  bool completed = false;  // motion_done: end == completed
 };
 
 class MotionCore {
@@ -165,9 +183,11 @@ class MotionCore {
   // machine time does not depend on the host's latency.
   void note_wake(bool overrun, std::uint64_t missed) noexcept;
   const Telemetry& telemetry() const noexcept { return tel_; }
-  // Events since the last clear_events() (at most kMaxEvents, more are dropped): handle()
-  // and finish() add them, the RT loop forwards and clears them once per cycle.
-  static constexpr int kMaxEvents = 4;
+  // Events since the last clear_events() (at most kMaxEvents): handle() and finish() add them,
+  // the RT loop forwards and clears them once per cycle. When more come, state, mode, gains
+  // and bus events are dropped first (the telemetry shows their effect); motion_done and
+  // fault events are not (the supervisor's view of motions and faults depends on them).
+  static constexpr int kMaxEvents = 8;
   int event_count() const noexcept { return n_events_; }
   const Event& event(int i) const noexcept { return events_[static_cast<std::size_t>(i)]; }
   void clear_events() noexcept { n_events_ = 0; }  // after forwarding them
@@ -192,8 +212,12 @@ class MotionCore {
   void emit(const Event& e) noexcept;
   void retire(const Trajectory* t) noexcept;
   void hold_here() noexcept;
-  // The motion ended (completed, or brought to rest by a stop): hold at `at`, retire it.
+  // The motion came to rest on its path (completed, or by a stop): hold at `at`, end it.
   void end_motion(const Pose& at, bool completed) noexcept;
+  // The one way a running motion ends: retired, its motion_done event sent. No-op without one.
+  void drop_motion(MotionEnd how) noexcept;
+  // A motion command that never runs: handed back, its motion_done event sent (refused).
+  void refuse_motion(const Command& c) noexcept;
 
   canopen::Master& master_;
   Model model_;

@@ -49,16 +49,19 @@ struct RtSide {
   // the queue, so at worst they win over a command queued in the same cycle.
   static constexpr std::uint8_t kUrgentStop = 1, kUrgentDisable = 2;
   std::atomic<std::uint8_t> urgent{0};
+  std::uint64_t commands_taken = 0;  // RT side: popped from `commands` (Telemetry::commands_taken)
 
   // Supervisor side: false when the queue is full (nothing was sent).
   bool sendFromSupervisor(const core::Command& c) noexcept { return commands.try_push(c); }
   // Supervisor side: a stop or a disable (other kinds: as sendFromSupervisor), never lost.
-  void sendAlwaysFromSupervisor(core::Command::Kind k) noexcept {
+  // True when it went through the queue, false when it was left as an urgent bit.
+  bool sendAlwaysFromSupervisor(core::Command::Kind k) noexcept {
     core::Command c;
     c.kind = k;
-    if (commands.try_push(c)) return;
+    if (commands.try_push(c)) return true;
     if (k == core::Command::Kind::disable) urgent.fetch_or(kUrgentDisable, std::memory_order_acq_rel);
     if (k == core::Command::Kind::stop) urgent.fetch_or(kUrgentStop, std::memory_order_acq_rel);
+    return false;
   }
   std::uint64_t max_cycles = 0;            // the loop ends by itself after this many; 0 = never
 };
@@ -75,7 +78,10 @@ void rt_cycle(RtSide& s, Clock& clock, const rt::CycleTick& tick, std::int64_t t
   s.stats->recordWakeFromRT(tick.latency_ns, tick.overrun, tick.missed);
   const std::int64_t begin_ns = clock.now_ns();
   core::Command cmd;
-  while (s.commands.try_pop(cmd)) s.core->handle(cmd);
+  while (s.commands.try_pop(cmd)) {
+    s.core->handle(cmd);
+    ++s.commands_taken;
+  }
   if (const std::uint8_t u = s.urgent.exchange(0, std::memory_order_acq_rel); u != 0) {
     cmd = core::Command{};
     cmd.kind = (u & RtSide::kUrgentDisable) != 0 ? core::Command::Kind::disable : core::Command::Kind::stop;
@@ -100,9 +106,13 @@ void rt_cycle(RtSide& s, Clock& clock, const rt::CycleTick& tick, std::int64_t t
   if (!complete && expect_tpdos) s.stats->recordReceiveDeadlineMissFromRT();
   s.core->finish(s.lockstep ? t_k + 300'000 : clock.now_ns());
   if (s.rig) s.rig->step(t_k + 400'000);
-  s.telemetry.try_push(s.core->telemetry());
+  // Events before the cycle's sample: a supervisor that has read the sample of cycle k has
+  // every event up to k to read (a motion's end is never seen after the sample without it).
   for (int i = 0; i < s.core->event_count(); ++i) s.events.try_push(s.core->event(i));
   s.core->clear_events();
+  core::Telemetry sample = s.core->telemetry();
+  sample.commands_taken = s.commands_taken;
+  s.telemetry.try_push(sample);
   while (const Trajectory* done = s.core->take_retired()) s.retired.try_push(done);
   s.stats->recordComputeFromRT(clock.now_ns() - begin_ns);
   s.stats->updateFromRT();
