@@ -353,5 +353,87 @@ TEST_F(PkmdRequests, ADisableDuringAMotionEndsItAndANewMotionIsAccepted) {
   }
 }
 
+// Answers never claim an effect the RT side will not produce. Each request below is judged
+// against the state the requests before it leave (several in one write included).
+class PkmdAnswers : public PkmdRequests {
+ protected:
+  // The replies to `lines`, sent in one write.
+  std::vector<json> pipelined(const std::vector<std::string>& lines) {
+    RawClient c(socket_);
+    std::string all;
+    for (const std::string& l : lines) all += l + "\n";
+    EXPECT_TRUE(c.send_all(all));
+    std::vector<json> replies;
+    for (std::size_t i = 0; i < lines.size(); ++i) {
+      const auto line = c.read_line(10s);
+      replies.push_back(line ? json::parse(*line, nullptr, false) : json());
+    }
+    return replies;
+  }
+  static std::string message(const json& r) { return r.is_object() ? r.value("message", std::string()) : ""; }
+  json start_benchmark() {
+    EXPECT_EQ(ctl("run benchmark", 15).exit_code, 0);
+    return wait_status([](const json& j) { return is_state(j, "moving"); });
+  }
+};
+
+TEST_F(PkmdAnswers, EnableDuringAMotionIsAlreadyEnabledAndTheMotionGoesOn) {
+  ASSERT_NO_FATAL_FAILURE(enable());
+  const json moving = start_benchmark();
+  ASSERT_TRUE(is_state(moving, "moving")) << moving.dump();
+  const CtlResult r = ctl("enable", 15);
+  EXPECT_EQ(r.exit_code, 0) << r.describe();
+  EXPECT_NE(r.out.find("already enabled"), std::string::npos) << r.describe();
+  const json s = raw_status();
+  EXPECT_TRUE(is_state(s, "moving")) << s.dump();
+  EXPECT_EQ(s["motion"].value("id", 0ULL), moving["motion"].value("id", 1ULL)) << s.dump();
+}
+
+TEST_F(PkmdAnswers, StopWhileStoppingIsAlreadyStopping) {
+  ASSERT_NO_FATAL_FAILURE(enable());
+  ASSERT_TRUE(is_state(start_benchmark(), "moving"));
+  const std::vector<json> r = pipelined({R"({"cmd":"stop"})", R"({"cmd":"stop"})"});
+  EXPECT_EQ(message(r[0]), "stopping on the path") << r[0].dump();
+  EXPECT_EQ(message(r[1]), "already stopping on the path") << r[1].dump();
+  const json s = wait_status([](const json& j) { return is_state(j, "enabled") && j["motion"].is_null(); });
+  EXPECT_EQ(s.value("last_motion", json::object()).value("outcome", ""), "stopped") << s.dump();
+}
+
+// A stop right behind the motion it stops, in one write: the motion is stopped, not "no
+// motion to stop" while it then runs to its end.
+TEST_F(PkmdAnswers, AStopInTheSameWriteAsItsMotionStopsIt) {
+  ASSERT_NO_FATAL_FAILURE(enable());
+  const std::vector<json> r = pipelined({R"({"cmd":"run","trajectory":"benchmark"})", R"({"cmd":"stop"})"});
+  ASSERT_TRUE(r[0].value("ok", false)) << r[0].dump();
+  EXPECT_EQ(message(r[1]), "stopping on the path") << r[1].dump();
+  const json s = wait_status([](const json& j) { return is_state(j, "enabled") && j["motion"].is_null(); });
+  EXPECT_EQ(s.value("last_motion", json::object()).value("outcome", ""), "stopped") << s.dump();
+}
+
+// disable, enable in one write: the enable is not "already enabled" (judged before the
+// disable): the machine ends enabled.
+TEST_F(PkmdAnswers, AnEnableRightAfterADisableInOneWriteEndsEnabled) {
+  ASSERT_NO_FATAL_FAILURE(enable());
+  const std::vector<json> r = pipelined({R"({"cmd":"disable"})", R"({"cmd":"enable"})"});
+  EXPECT_EQ(message(r[1]), "enabling") << r[1].dump();
+  std::this_thread::sleep_for(500ms);  // time for a disable to win, had the enable been lost
+  const json s = wait_status([](const json& j) { return is_state(j, "enabled"); });
+  EXPECT_TRUE(is_state(s, "enabled")) << s.dump();
+}
+
+// enable, mode in one write: the mode is judged while enabling (not at standstill): refused,
+// not answered "mode pid" and then dropped by the RT side.
+TEST_F(PkmdAnswers, AModeRightAfterAnEnableIsAppliedOrRefusedNeverDropped) {
+  const std::vector<json> r = pipelined({R"({"cmd":"enable"})", R"({"cmd":"mode","mode":"pid"})"});
+  const json s = wait_status([](const json& j) { return is_state(j, "enabled"); });
+  ASSERT_TRUE(is_state(s, "enabled")) << s.dump();
+  if (r[1].value("ok", false)) {
+    EXPECT_EQ(s.value("mode", ""), "pid") << "answered " << r[1].dump() << ", status " << s.dump();
+  } else {
+    EXPECT_EQ(r[1].value("error", json::object()).value("code", ""), "not_at_standstill") << r[1].dump();
+    EXPECT_EQ(s.value("mode", ""), "decoupled") << s.dump();
+  }
+}
+
 }  // namespace
 }  // namespace pkmd::process_test
