@@ -69,24 +69,17 @@ class PkmdHostile : public PkmdTest {
   // Every reply to `lines` (sent in one write), each within the bound; a missing one fails.
   std::vector<json> ask(const std::vector<std::string>& lines) {
     RawClient c(socket_);
-    std::vector<json> replies;
     if (!c.connected()) {
       fail("cannot connect to the control socket");
-      return replies;
+      unresponsive_ = true;
+      return {};
     }
-    std::string all;
-    for (const std::string& l : lines) all += l + "\n";
-    if (!c.send_all(all)) fail("the daemon closed the connection before the request was sent");
-    for (std::size_t i = 0; i < lines.size(); ++i) {
-      const auto line = c.read_line(std::chrono::duration_cast<std::chrono::milliseconds>(kAnswerBound));
-      if (!line) {
-        fail("no reply within " + std::to_string(kAnswerBound.count()) + " s to " + lines[i]);
-        unresponsive_ = true;
-        replies.emplace_back();
-        break;
-      }
-      replies.push_back(json::parse(*line, nullptr, false));
-      if (!replies.back().is_object()) fail("reply is not a JSON object: " + *line);
+    std::vector<json> replies = c.requests(lines, std::chrono::duration_cast<std::chrono::milliseconds>(kAnswerBound));
+    for (const json& r : replies)
+      if (!r.is_object()) fail("reply is not a JSON object: " + r.dump());
+    if (replies.size() < lines.size()) {
+      fail("no reply within " + std::to_string(kAnswerBound.count()) + " s to " + lines[replies.size()]);
+      unresponsive_ = true;
     }
     return replies;
   }
@@ -97,16 +90,6 @@ class PkmdHostile : public PkmdTest {
   json status_now() {
     const json s = ask(R"({"cmd":"status"})");
     return s.is_object() ? s : json::object();
-  }
-  // Polls status until pred holds or the bound passes; the last status.
-  json until(const std::function<bool(const json&)>& pred, std::chrono::seconds bound) {
-    const auto end = Clock::now() + bound;
-    json s = status_now();
-    while (!pred(s) && Clock::now() < end) {
-      std::this_thread::sleep_for(20ms);
-      s = status_now();
-    }
-    return s;
   }
   static std::string state_of(const json& s) { return s.value("state", std::string()); }
   static bool at_rest(const json& s) {
@@ -122,7 +105,7 @@ class PkmdHostile : public PkmdTest {
     expect_disabled();
   }
   void expect_disabled() {
-    const json s = until([](const json& j) { return (state_of(j) == "disabled" || state_of(j) == "faulted") && at_rest(j); },
+    const json s = wait_status([](const json& j) { return (state_of(j) == "disabled" || state_of(j) == "faulted") && at_rest(j); },
                          kEffectBound);
     if (!((state_of(s) == "disabled" || state_of(s) == "faulted") && at_rest(s)))
       fail("disable did not take effect: " + s.dump());
@@ -132,7 +115,7 @@ class PkmdHostile : public PkmdTest {
     const json r = ask(R"({"cmd":"stop"})");
     if (!r.value("ok", false)) fail("stop refused: " + r.dump());
     if (at_rest(before) && r.value("message", "") == "no motion to stop") return;
-    const json s = until(at_rest, kEffectBound);
+    const json s = wait_status(at_rest, kEffectBound);
     if (!at_rest(s)) fail("stop did not take effect: " + s.dump());
   }
   // Stop and disable whatever runs, enable, home: the machine then stands at home.
@@ -141,7 +124,7 @@ class PkmdHostile : public PkmdTest {
     const json e = ask(R"({"cmd":"enable"})");
     if (!e.value("ok", false) && e.value("error", json::object()).value("code", "") != "busy")
       fail("enable refused: " + e.dump());
-    json s = until([](const json& j) { return state_of(j) == "enabled" || state_of(j) == "faulted"; }, kEffectBound);
+    json s = wait_status([](const json& j) { return state_of(j) == "enabled" || state_of(j) == "faulted"; }, kEffectBound);
     if (state_of(s) != "enabled") {
       fail("not enabled after enable: " + s.dump());
       return;
@@ -161,7 +144,7 @@ class PkmdHostile : public PkmdTest {
       }
       return worst;  // 1 = at the tolerance
     };
-    s = until([&](const json& j) { return state_of(j) == "enabled" && home_error(j) <= 1.0; }, kEffectBound);
+    s = wait_status([&](const json& j) { return state_of(j) == "enabled" && home_error(j) <= 1.0; }, kEffectBound);
     if (!(state_of(s) == "enabled" && home_error(s) <= 1.0)) fail("not at home after enable and home: " + s.dump());
   }
   void reload(bool broken, std::mt19937& rng) {

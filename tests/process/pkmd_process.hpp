@@ -152,6 +152,21 @@ class RawClient {
     return json::parse(*r, nullptr, false);
   }
 
+  // Request lines sent in one write, their replies in order (discarded JSON when a line is
+  // not JSON); stops at the first reply missing its timeout (fewer replies than lines then).
+  std::vector<json> requests(const std::vector<std::string>& lines, std::chrono::milliseconds timeout = 10s) {
+    std::vector<json> replies;
+    std::string all;
+    for (const std::string& l : lines) all += l + "\n";
+    if (!send_all(all)) return replies;
+    for (std::size_t i = 0; i < lines.size(); ++i) {
+      const auto r = read_line(timeout);
+      if (!r) break;
+      replies.push_back(json::parse(*r, nullptr, false));
+    }
+    return replies;
+  }
+
  private:
   daemon::LineClient c_;
 };

@@ -357,17 +357,12 @@ TEST_F(PkmdRequests, ADisableDuringAMotionEndsItAndANewMotionIsAccepted) {
 // against the state the requests before it leave (several in one write included).
 class PkmdAnswers : public PkmdRequests {
  protected:
-  // The replies to `lines`, sent in one write.
+  // The replies to `lines`, sent in one write (null where one is missing).
   std::vector<json> pipelined(const std::vector<std::string>& lines) {
     RawClient c(socket_);
-    std::string all;
-    for (const std::string& l : lines) all += l + "\n";
-    EXPECT_TRUE(c.send_all(all));
-    std::vector<json> replies;
-    for (std::size_t i = 0; i < lines.size(); ++i) {
-      const auto line = c.read_line(10s);
-      replies.push_back(line ? json::parse(*line, nullptr, false) : json());
-    }
+    std::vector<json> replies = c.requests(lines);
+    EXPECT_EQ(replies.size(), lines.size()) << "replies missing\n" << log_excerpt();
+    replies.resize(lines.size());
     return replies;
   }
   static std::string message(const json& r) { return r.is_object() ? r.value("message", std::string()) : ""; }
