@@ -182,3 +182,29 @@ TEST(RtLoop, ADisableIsNeverLostToAFullCommandQueue) {
   daemon::rt_loop(s, clock);
   EXPECT_EQ(s.core->state(), core::MachineState::disabled);
 }
+
+// Each sample counts the commands taken from the queue up to its cycle (what the supervisor
+// compares with the commands it sent, to judge a request against the state they leave);
+// a disable left as an urgent bit was never counted as sent, and is not counted here.
+TEST(RtLoop, EachSampleCountsTheCommandsTakenFromTheQueue) {
+  daemon::RtSide s;
+  ASSERT_EQ(build_rt_side(s), "");
+  InstantClock clock;
+  core::Command c;
+  c.kind = core::Command::Kind::mode;
+  c.mode = ControlMode::pid;
+  for (int k = 0; k < 3; ++k) ASSERT_TRUE(s.sendFromSupervisor(c));
+  s.max_cycles = 2;
+  daemon::rt_loop(s, clock);
+  core::Telemetry t;
+  std::vector<std::uint64_t> taken;
+  while (s.telemetry.try_pop(t)) taken.push_back(t.commands_taken);
+  EXPECT_EQ(taken, (std::vector<std::uint64_t>{3, 3}));
+  int queued = 0;
+  while (s.sendFromSupervisor(c)) ++queued;
+  EXPECT_FALSE(s.sendAlwaysFromSupervisor(core::Command::Kind::disable));  // an urgent bit
+  s.max_cycles = s.cycles.load() + 1;
+  daemon::rt_loop(s, clock);
+  ASSERT_TRUE(s.telemetry.try_pop(t));
+  EXPECT_EQ(t.commands_taken, 3u + static_cast<std::uint64_t>(queued));
+}
