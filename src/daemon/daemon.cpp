@@ -220,11 +220,12 @@ int Daemon::open_buses() {
   return 0;
 }
 
-// Until the RT side has taken every command sent so far and its sample shows that (bounded:
-// a stalled loop is answered from the last sample): a request is judged against the state
-// the requests before it leave, e.g. an enable after a disable in the same write.
+// Until the RT side has taken every command sent so far and its sample shows that: a request
+// is judged against the state the requests before it leave, e.g. an enable after a disable
+// in the same write. One cycle or two; bounded (a stalled loop is answered from the last
+// sample) far above what a loaded host delays the RT thread by.
 void Daemon::await_rt() {
-  const auto until = Clock::now() + std::chrono::milliseconds(200);
+  const auto until = Clock::now() + std::chrono::seconds(1);
   while (commands_pending() && Clock::now() < until) {
     std::this_thread::sleep_for(std::chrono::microseconds(200));
     drain();
