@@ -309,5 +309,126 @@ TEST_F(PkmdRequests, MotionsOutsideTheWorkspaceOrFromABadFileAreRefusedWithTheRe
   EXPECT_EQ(raw_status().value("state", ""), "enabled");
 }
 
+// A disable during a motion ends it for the supervisor too: status shows no motion and the
+// motion's outcome, a new motion is accepted, and a `pkmctl run --wait` following the motion
+// returns (it did not complete). Three ways: disable; stop, then disable; stop and disable in
+// one write. Before, the RT side dropped the motion without a word: status showed it at 0 %
+// for ever, every motion was "busy", stop said there was none, --wait hung.
+TEST_F(PkmdRequests, ADisableDuringAMotionEndsItAndANewMotionIsAccepted) {
+  const std::vector<std::string> ways = {"disable", "stop, then disable", "stop and disable in one write"};
+  for (const std::string& way : ways) {
+    SCOPED_TRACE(way);
+    ASSERT_NO_FATAL_FAILURE(enable());
+    CtlResult waited;
+    std::thread waiter([&] { waited = ctl("--json run benchmark --wait", 60); });
+    json s = wait_status([](const json& j) { return is_state(j, "moving"); }, 30s);
+    ASSERT_TRUE(is_state(s, "moving")) << s.dump();
+    const auto id = s["motion"].value("id", 0ULL);
+    if (way == "disable") {
+      EXPECT_EQ(ctl("disable", 15).exit_code, 0);
+    } else if (way == "stop, then disable") {
+      EXPECT_EQ(ctl("stop", 15).exit_code, 0);
+      EXPECT_EQ(ctl("disable", 15).exit_code, 0);
+    } else {
+      RawClient c(socket_);
+      ASSERT_TRUE(c.send_all(R"({"cmd":"stop"})" "\n" R"({"cmd":"disable"})" "\n"));
+      for (int i = 0; i < 2; ++i) EXPECT_TRUE(c.read_line(10s).has_value()) << "reply " << i;
+    }
+    s = wait_status([](const json& j) { return is_state(j, "disabled") && j["motion"].is_null(); }, 15s);
+    waiter.join();  // bounded: pkmctl runs under a 60 s timeout
+    EXPECT_TRUE(is_state(s, "disabled")) << s.dump();
+    EXPECT_TRUE(s["motion"].is_null()) << s.dump();
+    ASSERT_TRUE(s["last_motion"].is_object()) << s.dump();
+    EXPECT_EQ(s["last_motion"].value("id", 0ULL), id) << s.dump();
+    EXPECT_EQ(s["last_motion"].value("outcome", ""), "disabled") << s.dump();
+    EXPECT_EQ(waited.exit_code, 1) << "run --wait returns, not completed: " << waited.describe();
+    EXPECT_NE(waited.err.find("did not complete: disabled"), std::string::npos) << waited.describe();
+    const CtlResult stop = ctl("stop", 15);
+    EXPECT_NE(stop.out.find("no motion to stop"), std::string::npos) << stop.describe();
+    ASSERT_NO_FATAL_FAILURE(enable());
+    const CtlResult home = ctl("home --wait", 60);
+    EXPECT_EQ(home.exit_code, 0) << home.describe();
+    ASSERT_EQ(ctl("disable", 15).exit_code, 0);
+    ASSERT_TRUE(is_state(wait_status([](const json& j) { return is_state(j, "disabled"); }), "disabled"));
+  }
+}
+
+// Answers never claim an effect the RT side will not produce. Each request below is judged
+// against the state the requests before it leave (several in one write included).
+class PkmdAnswers : public PkmdRequests {
+ protected:
+  // The replies to `lines`, sent in one write (null where one is missing).
+  std::vector<json> pipelined(const std::vector<std::string>& lines) {
+    RawClient c(socket_);
+    std::vector<json> replies = c.requests(lines);
+    EXPECT_EQ(replies.size(), lines.size()) << "replies missing\n" << log_excerpt();
+    replies.resize(lines.size());
+    return replies;
+  }
+  static std::string message(const json& r) { return r.is_object() ? r.value("message", std::string()) : ""; }
+  json start_benchmark() {
+    EXPECT_EQ(ctl("run benchmark", 15).exit_code, 0);
+    return wait_status([](const json& j) { return is_state(j, "moving"); });
+  }
+};
+
+TEST_F(PkmdAnswers, EnableDuringAMotionIsAlreadyEnabledAndTheMotionGoesOn) {
+  ASSERT_NO_FATAL_FAILURE(enable());
+  const json moving = start_benchmark();
+  ASSERT_TRUE(is_state(moving, "moving")) << moving.dump();
+  const CtlResult r = ctl("enable", 15);
+  EXPECT_EQ(r.exit_code, 0) << r.describe();
+  EXPECT_NE(r.out.find("already enabled"), std::string::npos) << r.describe();
+  const json s = raw_status();
+  EXPECT_TRUE(is_state(s, "moving")) << s.dump();
+  EXPECT_EQ(s["motion"].value("id", 0ULL), moving["motion"].value("id", 1ULL)) << s.dump();
+}
+
+TEST_F(PkmdAnswers, StopWhileStoppingIsAlreadyStopping) {
+  ASSERT_NO_FATAL_FAILURE(enable());
+  ASSERT_TRUE(is_state(start_benchmark(), "moving"));
+  const std::vector<json> r = pipelined({R"({"cmd":"stop"})", R"({"cmd":"stop"})"});
+  EXPECT_EQ(message(r[0]), "stopping on the path") << r[0].dump();
+  EXPECT_EQ(message(r[1]), "already stopping on the path") << r[1].dump();
+  const json s = wait_status([](const json& j) { return is_state(j, "enabled") && j["motion"].is_null(); });
+  EXPECT_EQ(s.value("last_motion", json::object()).value("outcome", ""), "stopped") << s.dump();
+}
+
+// A stop right behind the motion it stops, in one write: the motion is stopped, not "no
+// motion to stop" while it then runs to its end.
+TEST_F(PkmdAnswers, AStopInTheSameWriteAsItsMotionStopsIt) {
+  ASSERT_NO_FATAL_FAILURE(enable());
+  const std::vector<json> r = pipelined({R"({"cmd":"run","trajectory":"benchmark"})", R"({"cmd":"stop"})"});
+  ASSERT_TRUE(r[0].value("ok", false)) << r[0].dump();
+  EXPECT_EQ(message(r[1]), "stopping on the path") << r[1].dump();
+  const json s = wait_status([](const json& j) { return is_state(j, "enabled") && j["motion"].is_null(); });
+  EXPECT_EQ(s.value("last_motion", json::object()).value("outcome", ""), "stopped") << s.dump();
+}
+
+// disable, enable in one write: the enable is not "already enabled" (judged before the
+// disable): the machine ends enabled.
+TEST_F(PkmdAnswers, AnEnableRightAfterADisableInOneWriteEndsEnabled) {
+  ASSERT_NO_FATAL_FAILURE(enable());
+  const std::vector<json> r = pipelined({R"({"cmd":"disable"})", R"({"cmd":"enable"})"});
+  EXPECT_EQ(message(r[1]), "enabling") << r[1].dump();
+  std::this_thread::sleep_for(500ms);  // time for a disable to win, had the enable been lost
+  const json s = wait_status([](const json& j) { return is_state(j, "enabled"); });
+  EXPECT_TRUE(is_state(s, "enabled")) << s.dump();
+}
+
+// enable, mode in one write: the mode is judged while enabling (not at standstill): refused,
+// not answered "mode pid" and then dropped by the RT side.
+TEST_F(PkmdAnswers, AModeRightAfterAnEnableIsAppliedOrRefusedNeverDropped) {
+  const std::vector<json> r = pipelined({R"({"cmd":"enable"})", R"({"cmd":"mode","mode":"pid"})"});
+  const json s = wait_status([](const json& j) { return is_state(j, "enabled"); });
+  ASSERT_TRUE(is_state(s, "enabled")) << s.dump();
+  if (r[1].value("ok", false)) {
+    EXPECT_EQ(s.value("mode", ""), "pid") << "answered " << r[1].dump() << ", status " << s.dump();
+  } else {
+    EXPECT_EQ(r[1].value("error", json::object()).value("code", ""), "not_at_standstill") << r[1].dump();
+    EXPECT_EQ(s.value("mode", ""), "decoupled") << s.dump();
+  }
+}
+
 }  // namespace
 }  // namespace pkmd::process_test
