@@ -2,6 +2,7 @@
 #include <CLI/CLI.hpp>
 
 #include "pkmd/daemon/daemon.hpp"
+#include "tool_support.hpp"
 
 int main(int argc, char** argv) {
   pkmd::daemon::DaemonOptions o;
@@ -11,7 +12,7 @@ int main(int argc, char** argv) {
       "Loads and validates the config, sets up real time, brings the drives up, runs the loop; controlled\n"
       "stop on SIGTERM/SIGINT, gain reload on SIGHUP. Control it with pkmctl.\n"
       "Exit codes: 0 clean stop, 2 invalid config, 3 real-time set-up refused, 4 buses/drives could not\n"
-      "be brought up, 5 CAN bus budget exceeded, 1 other errors."};
+      "be brought up, 5 CAN bus budget exceeded, 1 a bad command line or other errors."};
   app.add_option("--config", o.config_path, "config YAML")->capture_default_str();
   app.add_flag("--check", check, "validate the config, print the CAN bus budget per bus, exit");
   app.add_flag("--json", json, "with --check: JSON output");
@@ -24,7 +25,7 @@ int main(int argc, char** argv) {
   app.add_option("--rt-cpu", o.rt_cpu, "CPU to pin the RT thread to (-1: none)")->capture_default_str();
   app.add_option("--receive-deadline-us", o.receive_deadline_us,
                  "TPDO collection window after SYNC [us], overrides supervision.receive_deadline (20 us .. 90 % of the period)")
-      ->check(CLI::Range(20.0, 1e6));
+      ->check(pkmd::tools::finite_in(20.0, 1e6, "us"));
   // Checked here: spdlog reads any word it does not know as "off", so a typo would silence
   // the fault and shutdown lines.
   app.add_option("--log-level", o.log_level, "trace|debug|info|warn|error|critical|off")
@@ -36,7 +37,7 @@ int main(int argc, char** argv) {
           },
           "LEVEL"))
       ->capture_default_str();
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = pkmd::tools::parse_command_line(app, argc, argv)) return *rc;
   if (check) return pkmd::daemon::check_config(o.config_path, json);
   return pkmd::daemon::run_daemon(o);
 }

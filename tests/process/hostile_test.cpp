@@ -268,10 +268,7 @@ class PkmdHostile : public PkmdTest {
   std::map<std::string, std::string> canaries_;  // path -> the content it must keep
 };
 
-// DISABLED_ until the fixes it also checks are merged: trajectory files with a huge span
-// (the supervisor stops answering) and recordings outside the allowed directory (the file
-// is overwritten). With those two kinds of step left out it passes on seeds 20261221, 1, 2, 3.
-TEST_F(PkmdHostile, DISABLED_SeededRandomRequestsKeepEveryInvariant) {
+TEST_F(PkmdHostile, SeededRandomRequestsKeepEveryInvariant) {
   seed_ = env_or("PKMD_HOSTILE_SEED", kDefaultSeed);
   const std::uint32_t steps = env_or("PKMD_HOSTILE_STEPS", kDefaultSteps);
   std::mt19937 rng(seed_);
