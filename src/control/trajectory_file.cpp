@@ -55,6 +55,26 @@ bool parse_double(std::string_view s, double& v) {
   return r.ec == std::errc() && r.ptr == end;
 }
 
+// Bytes a message may carry as they are: a NUL would cut it short wherever it passes
+// through c_str() (printf, the journal), other control bytes would act on a terminal.
+// Fields, which should be numbers, also show bytes above ASCII escaped.
+std::string escaped(std::string_view s, bool high_too) {
+  std::string out;
+  for (const char ch : s) {
+    const auto c = static_cast<unsigned char>(ch);
+    if (c < 0x20 || c == 0x7f || (high_too && c >= 0x80)) {
+      char buf[8];
+      std::snprintf(buf, sizeof buf, "\\x%02X", static_cast<unsigned>(c));
+      out += buf;
+    } else {
+      out += ch;
+    }
+  }
+  return out;
+}
+
+constexpr std::string_view kBom = "\xEF\xBB\xBF";
+
 // Numbers for messages: `digits` significant (g) or after the point (f).
 std::string g(double v, int digits = 6) {
   char buf[64];
@@ -77,14 +97,22 @@ Expected<TrajectoryFile> TrajectoryFile::load(const Model& model, const std::str
     return Expected<TrajectoryFile>::failure(path + ": cannot open the trajectory file: " +
                                              std::generic_category().message(err));
   };
+  // The system calls take the path up to its first NUL: another file than the one named.
+  if (path.find('\0') != std::string::npos)
+    return Expected<TrajectoryFile>::failure(escaped(path, false) + ": the file name contains a NUL byte: refused");
   struct stat st {};
   if (::stat(path.c_str(), &st) != 0) return cannot_open(errno);
   if (!S_ISREG(st.st_mode))
     return Expected<TrajectoryFile>::failure(path + ": not a regular file (a FIFO, a device or a directory): refused");
-  if (st.st_size > static_cast<off_t>(kMaxFileBytes))
-    return Expected<TrajectoryFile>::failure(path + ": " + std::to_string(st.st_size / (1024 * 1024)) +
-                                             " MiB, more than a trajectory file may have (" +
+  if (st.st_size > static_cast<off_t>(kMaxFileBytes)) {
+    // In bytes: rounded to MiB, a file over the limit could read as the limit itself.
+    char mib[32];
+    std::snprintf(mib, sizeof mib, "%.1f", static_cast<double>(st.st_size) / (1024.0 * 1024.0));
+    return Expected<TrajectoryFile>::failure(path + ": " + std::to_string(st.st_size) + " bytes (" + mib +
+                                             " MiB), more than a trajectory file may have (" +
+                                             std::to_string(kMaxFileBytes) + " bytes = " +
                                              std::to_string(kMaxFileBytes / (1024 * 1024)) + " MiB)");
+  }
   std::ifstream in(path, std::ios::binary);
   if (!in) return cannot_open(errno);
   std::ostringstream ss;
@@ -96,14 +124,27 @@ Expected<TrajectoryFile> TrajectoryFile::load(const Model& model, const std::str
 Expected<TrajectoryFile> TrajectoryFile::parse(const Model& model, std::string_view text,
                                                const FileLimits& lim, const std::string& name) {
   using R = Expected<TrajectoryFile>;
+  const std::string shown = escaped(name, false);
   const auto at_line = [&](int line, const std::string& what) {
-    return R::failure(name + ":" + std::to_string(line) + ": " + what);
+    return R::failure(shown + ":" + std::to_string(line) + ": " + what);
   };
   const auto bad_limit = [](double x) { return !std::isfinite(x) || x <= 0.0; };
   if (bad_limit(lim.max_linear_velocity) || bad_limit(lim.max_linear_acceleration) ||
       bad_limit(lim.max_angular_velocity) || bad_limit(lim.max_angular_acceleration) ||
-      bad_limit(lim.check_period))
-    return R::failure(name + ": file limits must be finite and > 0");
+      bad_limit(lim.check_period) || bad_limit(lim.max_duration))
+    return R::failure(shown + ": file limits must be finite and > 0");
+  // What the check below may sample, bounded before anything is parsed: the span is at most
+  // max_duration and rows are at least check_period apart (two samples each at least).
+  if (!(lim.max_duration / lim.check_period <= static_cast<double>(kMaxCheckSamples) / 3.0))
+    return R::failure(shown + ": file limits: a " + g(lim.max_duration) + " s span checked every " +
+                      g(lim.check_period) + " s would take more than the " + std::to_string(kMaxCheckSamples) +
+                      " samples a check may take");
+  if (text.size() > kMaxFileBytes)
+    return R::failure(shown + ": " + std::to_string(text.size()) + " bytes, more than a trajectory file may have (" +
+                      std::to_string(kMaxFileBytes) + " bytes)");
+  // A byte order mark (editors on Windows write one) is no part of the first field.
+  const bool bom = text.substr(0, kBom.size()) == kBom;
+  if (bom) text.remove_prefix(kBom.size());
 
   TrajectoryFile f;
   f.model_ = model;
@@ -111,12 +152,25 @@ Expected<TrajectoryFile> TrajectoryFile::parse(const Model& model, std::string_v
   std::vector<double> t_raw;
   bool first = true;
   int line_no = 0;
-  IkData<double> ik;
   while (!text.empty()) {
     ++line_no;
     const std::size_t nl = text.find('\n');
     std::string_view line = text.substr(0, nl);
     text.remove_prefix(nl == std::string_view::npos ? text.size() : nl + 1);
+    // Named by line and column (1-based, bytes, as in the file), never copied into the message.
+    const std::size_t col0 = line_no == 1 && bom ? kBom.size() + 1 : 1;
+    for (std::size_t i = 0; i < line.size(); ++i) {
+      const auto c = static_cast<unsigned char>(line[i]);
+      const std::string where = std::to_string(line_no) + ":" + std::to_string(i + col0) + ": ";
+      if ((c < 0x20 && c != '\t' && c != '\r') || c == 0x7f) {
+        char byte[8];
+        std::snprintf(byte, sizeof byte, "0x%02X", static_cast<unsigned>(c));
+        return R::failure(shown + ":" + where + "control byte " + byte + (c == 0 ? " (NUL)" : "") +
+                          " in the file: a trajectory file is text");
+      }
+      if (line.substr(i, kBom.size()) == kBom)
+        return R::failure(shown + ":" + where + "UTF-8 byte order mark, allowed only at the start of the file");
+    }
     if (const std::size_t hash = line.find('#'); hash != std::string_view::npos) line = line.substr(0, hash);
     line = trim(line);
     if (line.empty()) continue;
@@ -128,7 +182,7 @@ Expected<TrajectoryFile> TrajectoryFile::parse(const Model& model, std::string_v
     if (was_first && ((c0 >= 'a' && c0 <= 'z') || (c0 >= 'A' && c0 <= 'Z'))) {
       bool ok = fields.size() == kColumns.size();
       for (std::size_t i = 0; ok && i < kColumns.size(); ++i) ok = equals_ci(fields[i], kColumns[i]);
-      if (!ok) return at_line(line_no, "header must be 't,x,y,z,a,b,c', got '" + std::string(line) + "'");
+      if (!ok) return at_line(line_no, "header must be 't,x,y,z,a,b,c', got '" + escaped(line, true) + "'");
       continue;
     }
     if (fields.size() != kColumns.size())
@@ -137,40 +191,43 @@ Expected<TrajectoryFile> TrajectoryFile::parse(const Model& model, std::string_v
     for (std::size_t i = 0; i < fields.size(); ++i) {
       if (!parse_double(fields[i], v[i]))
         return at_line(line_no, std::string("column '") + kColumns[i] + "': not a number: '" +
-                                    std::string(fields[i]) + "'");
+                                    escaped(fields[i], true) + "'");
       if (!std::isfinite(v[i]))
         return at_line(line_no, std::string("column '") + kColumns[i] + "': not finite: '" +
-                                    std::string(fields[i]) + "'");
+                                    escaped(fields[i], true) + "'");
     }
-    if (!t_raw.empty() && !(v[0] > t_raw.back()))
-      return at_line(line_no, "time " + g(v[0], 9) + " s is not after the previous row's " + g(t_raw.back(), 9) + " s" +
-                                  " (line " + std::to_string(lines.back()) + ")");
+    if (!t_raw.empty()) {
+      if (!(v[0] > t_raw.back()))
+        return at_line(line_no, "time " + g(v[0], 9) + " s is not after the previous row's " + g(t_raw.back(), 9) +
+                                    " s" + " (line " + std::to_string(lines.back()) + ")");
+      // Before any row is sampled: the span bounds the work of the check below.
+      const double span = v[0] - t_raw.front();
+      if (!(span <= lim.max_duration))
+        return at_line(line_no, "time " + g(v[0], 9) + " s is " + g(span, 9) + " s after the first row (line " +
+                                    std::to_string(lines.front()) + "), more than the " + g(lim.max_duration) +
+                                    " s a motion may last (split the file)");
+      // Closer rows leave the interpolant between them unchecked (and a step of 1e-300 s
+      // overflows the rates to NaN).
+      const double step = v[0] - t_raw.back();
+      if (!(step >= lim.check_period))
+        return at_line(line_no, "time step " + g(step) + " s after line " + std::to_string(lines.back()) +
+                                    " is shorter than the check period " + g(lim.check_period) +
+                                    " s: the motion between the rows could not be checked");
+    }
     Pose p;
     p << v[1], v[2], v[3], v[4], v[5], v[6];
-    const KinStatus ks = inverse_kinematics_checked(model, p, ik);
-    if (ks != KinStatus::ok) {
-      std::string why = std::string("pose unreachable: ") + to_string(ks);
-      const Machine& m = model.machine;
-      for (int j = 0; j < kNumStruts; ++j) {
-        const double q = ik.q(j);
-        if (q < m.stroke_min || q > m.stroke_max) {
-          why += " (strut " + std::to_string(j) + ": q = " + f4(q) + " m, stroke [" + g(m.stroke_min) + ", " +
-                 g(m.stroke_max) + "] m)";
-          break;
-        }
-      }
-      return at_line(line_no, why);
-    }
+    if (const std::string why = pose_refusal(model, p); !why.empty())
+      return at_line(line_no, "pose unreachable: " + why);
     t_raw.push_back(v[0]);
     f.poses_.push_back(p);
     lines.push_back(line_no);
   }
   const std::size_t n = t_raw.size();
-  if (n < 2) return R::failure(name + ": needs at least two rows, found " + std::to_string(n));
+  if (n < 2) return R::failure(shown + ": needs at least two rows, found " + std::to_string(n));
   f.times_.resize(n);
   for (std::size_t i = 0; i < n; ++i) f.times_[i] = t_raw[i] - t_raw[0];
   for (std::size_t i = 1; i < n; ++i)
-    if (!(f.times_[i] > f.times_[i - 1]))  // shifting can merge nearly equal huge times
+    if (!(f.times_[i] - f.times_[i - 1] >= lim.check_period))  // shifting can merge nearly equal huge times
       return at_line(lines[i], "time step too small to resolve after shifting to the first row");
 
   // Rates at the rows: three-point estimates inside, rest at the ends.
@@ -198,11 +255,13 @@ Expected<TrajectoryFile> TrajectoryFile::parse(const Model& model, std::string_v
     s.c.col(5) = 6.0 * d - 3.0 * (v0 + v1) - 0.5 * (a0 - a1);
   }
 
-  // Limits of the interpolated motion, at check_period inside every segment and at its ends.
+  // Limits of the interpolated motion, at check_period inside every segment (its middle at
+  // least: a segment between rows at rest is fastest there) and at its ends. The rows'
+  // spacing and span, checked above, bound the samples: at most 3 max_duration / check_period.
   TrajectorySample smp;
   for (std::size_t i = 0; i + 1 < n; ++i) {
     const double h = f.segments_[i].h;
-    const long steps = std::max(1L, static_cast<long>(std::ceil(h / lim.check_period)));
+    const long steps = std::max(2L, static_cast<long>(std::ceil(h / lim.check_period)));
     for (long k = 0; k <= steps; ++k) {
       const double tau = static_cast<double>(k) / static_cast<double>(steps);
       Pose p;
@@ -220,9 +279,10 @@ Expected<TrajectoryFile> TrajectoryFile::parse(const Model& model, std::string_v
                     {smp.accel.tail<3>().norm(), lim.max_angular_acceleration, "angular acceleration", "rad/s^2"}};
       for (const auto& c : checks) {
         if (!(c.value <= c.limit)) {
-          return R::failure(name + ":" + std::to_string(lines[i]) + "-" + std::to_string(lines[i + 1]) + ": " +
-                            c.what + " " + g(c.value, 4) + " " + c.unit + " at t = " + f4(t) + " s exceeds the limit " +
-                            g(c.limit, 4) + " " + c.unit + " (rows at t = " + f4(f.times_[i]) + " and " +
+          const auto [value, limit] = format_apart(c.value, c.limit);
+          return R::failure(shown + ":" + std::to_string(lines[i]) + "-" + std::to_string(lines[i + 1]) + ": " +
+                            c.what + " " + value + " " + c.unit + " at t = " + f4(t) + " s exceeds the limit " +
+                            limit + " " + c.unit + " (rows at t = " + f4(f.times_[i]) + " and " +
                             f4(f.times_[i + 1]) + " s)");
         }
       }

@@ -1,4 +1,8 @@
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <numbers>
+#include <string>
 
 #include "pkmd/kinematics/forward_kinematics.hpp"
 #include "pkmd/kinematics/inverse_kinematics.hpp"
@@ -31,6 +35,67 @@ KinStatus check_pose(const Model& model, const IkData<double>& d) {
     if (d.u[j].cross(m.first_axes[j]).norm() < m.min_cardan_sigma) return KinStatus::cardan_singular;
   }
   return KinStatus::ok;
+}
+
+namespace {
+std::string number(double v, int digits = 6) {
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.*g", digits, v);
+  return std::isfinite(v) ? std::string(buf) : "non-finite (" + std::string(buf) + ")";
+}
+}  // namespace
+
+std::pair<std::string, std::string> format_apart(double value, double limit, int digits) {
+  std::pair<std::string, std::string> s;
+  for (int p = std::max(1, digits); p <= 17; ++p) {
+    s = {number(value, p), number(limit, p)};
+    if (s.first != s.second) break;
+  }
+  return s;
+}
+
+std::string pose_refusal(const Model& model, const Pose& pose) {
+  static constexpr const char* kNames[6] = {"x", "y", "z", "a", "b", "c"};
+  const Machine& m = model.machine;
+  for (int i = 0; i < 6; ++i)
+    if (!std::isfinite(pose(i))) return std::string(kNames[i]) + " is not finite (" + number(pose(i)) + ")";
+  // No strut reaches farther than this from the base origin: beyond it the pose is out of
+  // range, however large (1e308 would overflow the strut lengths to infinity).
+  double a_max = 0.0, p_max = 0.0;
+  for (int j = 0; j < kNumStruts; ++j) {
+    a_max = std::max(a_max, m.base_joints[j].norm());
+    p_max = std::max(p_max, m.platform_joints[j].norm());
+  }
+  const double reach = a_max + p_max + m.stroke_max;
+  for (int i = 0; i < 3; ++i)
+    if (!(std::abs(pose(i)) <= reach))
+      return std::string(kNames[i]) + " = " + number(pose(i)) + " m is out of range: no pose farther than " +
+             number(reach) + " m from the base origin is reachable";
+  for (int i = 3; i < 6; ++i)
+    if (!(std::abs(pose(i)) <= std::numbers::pi))
+      return std::string(kNames[i]) + " = " + number(pose(i)) + " rad is out of range [-pi, pi]";
+  IkData<double> ik;
+  const KinStatus ks = inverse_kinematics_checked(model, pose, ik);
+  if (ks == KinStatus::ok) return "";
+  std::string why = to_string(ks);
+  for (int j = 0; j < kNumStruts; ++j) {
+    const double q = ik.q(j);
+    const double sigma = ik.u[j].cross(m.first_axes[j]).norm();
+    const std::string strut = " (strut " + std::to_string(j + 1);
+    if (ks == KinStatus::stroke_below_min && q < m.stroke_min) {
+      const auto [v, lo] = format_apart(q, m.stroke_min, 6);
+      return why + strut + ": q = " + v + " m, stroke [" + lo + ", " + number(m.stroke_max) + "] m)";
+    }
+    if (ks == KinStatus::stroke_above_max && q > m.stroke_max) {
+      const auto [v, hi] = format_apart(q, m.stroke_max, 6);
+      return why + strut + ": q = " + v + " m, stroke [" + number(m.stroke_min) + ", " + hi + "] m)";
+    }
+    if (ks == KinStatus::cardan_singular && sigma < m.min_cardan_sigma) {
+      const auto [v, lim] = format_apart(sigma, m.min_cardan_sigma);
+      return why + strut + ": sigma = |u x n| = " + v + ", limit " + lim + ")";
+    }
+  }
+  return why;
 }
 
 FkResult forward_kinematics(const Model& model, const StrutVec& q_meas, Pose& pose,

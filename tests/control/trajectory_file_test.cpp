@@ -9,6 +9,7 @@
 #include <cerrno>
 #include <cstdio>
 #include <fstream>
+#include <limits>
 #include <sstream>
 
 #include "independent.hpp"
@@ -230,8 +231,99 @@ TEST(TrajectoryFile, RefusesFifosDevicesDirectoriesAndHugeFiles) {
   ASSERT_EQ(::truncate(huge.c_str(), static_cast<off_t>(kMaxFileBytes) + 1), 0);
   auto f = TrajectoryFile::load(model(), huge);
   ASSERT_FALSE(f);
-  EXPECT_CONTAINS(f.error(), "more than a trajectory file may have (32 MiB)");
+  EXPECT_CONTAINS(f.error(), "33554433 bytes (32.0 MiB), more than a trajectory file may have (33554432 bytes = 32 MiB)");
+  // 33 MiB: the two sizes must read differently, not "32 MiB, more than 32 MiB".
+  ASSERT_EQ(::truncate(huge.c_str(), static_cast<off_t>(33) * 1024 * 1024), 0);
+  f = TrajectoryFile::load(model(), huge);
+  ASSERT_FALSE(f);
+  EXPECT_CONTAINS(f.error(), "34603008 bytes (33.0 MiB), more than");
   std::remove(huge.c_str());
+}
+
+// The time span is bounded by what a motion may last before any sample is taken: a file
+// spanning 1e15 s (or 1e4 s) would otherwise be sampled for hours (or 14 s) on the
+// supervisor. Refused at the row that passes the limit, naming it.
+TEST(TrajectoryFile, RefusesASpanLongerThanAMotionMayLastAtItsRow) {
+  for (const double last : {1e15, 1e4, 120.5}) {
+    // A check period of a tenth of the span keeps the unbounded code fast enough to show
+    // that it accepted the file.
+    FileLimits coarse;
+    coarse.check_period = last / 10.0;
+    const std::string csv = "t,x,y,z,a,b,c\n0,0,0,0.8,0,0,0\n" + std::to_string(last) + ",0,0,0.8,0,0,0\n";
+    std::string e = error_of(csv, coarse);
+    EXPECT_CONTAINS(e, "test.csv:3:");
+    EXPECT_CONTAINS(e, "more than the 120 s a motion may last");
+    e = error_of(csv);  // the default limits: refused as quickly
+    EXPECT_CONTAINS(e, "test.csv:3:");
+    EXPECT_CONTAINS(e, "more than the 120 s a motion may last");
+  }
+  // The limit is the caller's (the daemon passes its motion limit), measured from the first row.
+  FileLimits lim;
+  lim.max_duration = 2.0;
+  EXPECT_CONTAINS(error_of("5,0,0,0.8,0,0,0\n6,0,0,0.8,0,0,0\n7.5,0,0,0.8,0,0,0\n", lim),
+                  "test.csv:3: time 7.5 s is 2.5 s after the first row (line 1), more than the 2 s a motion may last");
+  EXPECT_TRUE(TrajectoryFile::parse(model(), "5,0,0,0.8,0,0,0\n7,0,0,0.8,0,0,0\n", lim));
+  lim.max_duration = std::numeric_limits<double>::infinity();
+  EXPECT_CONTAINS(error_of("0,0,0,0.8,0,0,0\n1,0,0,0.8,0,0,0\n", lim), "file limits must be finite and > 0");
+}
+
+// Rows closer than the check period cannot be checked between them (the interpolant's
+// inside went unsampled: a 1 mm step in 1e-160 s was accepted), and in 1e-300 s the rates
+// overflowed into "TCP speed -nan m/s". Refused, naming the rows and the step.
+TEST(TrajectoryFile, RefusesRowsCloserThanTheCheckPeriod) {
+  for (const char* t1 : {"1e-300", "1e-160", "1e-5"}) {
+    const std::string e = error_of(std::string("t,x,y,z,a,b,c\n0,0,0,0.8,0,0,0\n") + t1 + ",0.001,0,0.8,0,0,0\n");
+    EXPECT_CONTAINS(e, "test.csv:3: time step ");
+    EXPECT_CONTAINS(e, "after line 2 is shorter than the check period 0.00025 s");
+    EXPECT_EQ(e.find("nan"), std::string::npos) << e;
+  }
+  // Rows a control period apart (what `pkmctl record` writes) are fine.
+  std::string csv;
+  for (int i = 0; i <= 20; ++i) csv += std::to_string(i * 0.0005) + ",0,0,0.8,0,0,0\n";
+  EXPECT_TRUE(TrajectoryFile::parse(model(), csv));
+}
+
+// A segment as short as the check period is still sampled inside: rest at both rows, so
+// sampling only its ends saw no motion at all.
+TEST(TrajectoryFile, SamplesInsideEveryShortSegment) {
+  // 0.1 mm in 0.25 ms between rows at rest: 0.75 m/s at the middle, above a 0.5 m/s limit.
+  FileLimits lim;
+  lim.max_linear_velocity = 0.5;
+  lim.max_linear_acceleration = 1e9;
+  const std::string e = error_of("0,0,0,0.8,0,0,0\n0.00025,0.0001,0,0.8,0,0,0\n", lim);
+  EXPECT_CONTAINS(e, "test.csv:1-2: TCP speed");
+}
+
+TEST(TrajectoryFile, AcceptsALeadingByteOrderMark) {
+  auto f = TrajectoryFile::parse(model(), std::string("\xEF\xBB\xBF") + kSmall);
+  ASSERT_TRUE(f) << f.error();
+  EXPECT_EQ(f->rows(), 4u);
+  // Elsewhere it is no number: named as the byte order mark, not shown as an invisible
+  // character in front of the field.
+  const std::string e = error_of("0,0,0,0.8,0,0,0\n\xEF\xBB\xBF" "1,0,0,0.8,0,0,0\n");
+  EXPECT_CONTAINS(e, "test.csv:2:1: UTF-8 byte order mark");
+}
+
+// A NUL or another control byte is named with its line and column; no message carries the
+// byte itself (a NUL cut "not a number: '" short wherever the text went through c_str()).
+TEST(TrajectoryFile, RefusesControlBytesNamingLineAndColumn) {
+  const std::string head = "t,x,y,z,a,b,c\n0,0,0,0.8,0,0,0\n";
+  std::string e = error_of(head + std::string("0.5,0.01,0,0.8,0,\0,0\n", 21));
+  EXPECT_CONTAINS(e, "test.csv:3:18: control byte 0x00 (NUL)");
+  EXPECT_EQ(e.find('\0'), std::string::npos);
+  e = error_of(head + "0.5,0.01,0,0.8,0,0,0 # esc \x1b[2J\n");
+  EXPECT_CONTAINS(e, "test.csv:3:28: control byte 0x1B");
+  e = error_of(head + "0.5,0.01,0,0.8,0,0,\x7f\n");
+  EXPECT_CONTAINS(e, "test.csv:3:20: control byte 0x7F");
+  // Tabs and CRLF line ends are whitespace, as before.
+  EXPECT_TRUE(TrajectoryFile::parse(model(), "0,\t0,0,0.8,0,0,0\r\n1,0,0,0.8,0,0,0\r\n"));
+  // Bytes above ASCII in a field are shown escaped, not raw.
+  e = error_of(head + "0.5,0.01,0,0.8,0,0,\xff\n");
+  EXPECT_CONTAINS(e, "not a number: '\\xFF'");
+  // A path with a NUL would be opened cut short at it.
+  auto f = TrajectoryFile::load(model(), std::string("/etc/passwd\0.csv", 16));
+  ASSERT_FALSE(f);
+  EXPECT_CONTAINS(f.error(), "/etc/passwd\\x00.csv: the file name contains a NUL byte");
 }
 
 }  // namespace

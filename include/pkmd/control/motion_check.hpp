@@ -54,6 +54,12 @@ struct MotionLimits {
   double sample_period = 0.5e-3;
 };
 
+// Most samples one check of a request may take (check_motion, a trajectory file's rate
+// check), refused from the durations and periods before the first sample: at about 2 us a
+// sample, a second of the supervisor. The defaults need 240,001 (120 s at 2 kHz) and at
+// most 1,440,000 for a file (rows a check period apart).
+inline constexpr long kMaxCheckSamples = 2'000'000;
+
 // Fraction of the drive's peak force k_F I_peak a planned motion may use.
 inline constexpr double kForceBudget = 0.6;
 

@@ -24,6 +24,7 @@
 #include <string_view>
 #include <vector>
 
+#include "pkmd/control/motion_check.hpp"
 #include "pkmd/control/trajectory.hpp"
 
 namespace pkmd {
@@ -36,6 +37,10 @@ struct FileLimits {
   double max_angular_velocity = 2.0;      // |omega_E| [rad/s]
   double max_angular_acceleration = 40.0; // |alpha_E| [rad/s^2]
   double check_period = 0.25e-3;          // [s], sampling of the limit check (half a cycle)
+  // [s] Largest time span from the first row: a motion's limit (MotionLimits::max_duration;
+  // the daemon passes its own). Checked row by row while parsing, before any sampling, so
+  // the work of the check is bounded by it and not by the file's last time stamp.
+  double max_duration = MotionLimits{}.max_duration;
 };
 
 // Largest file load() reads [bytes]: 32 MiB is about 500,000 rows, over 4 min at 2 kHz.

@@ -3,6 +3,8 @@
 // r_j, lengths q_j, unit axes u_j and the actuator Jacobian J_q (q' = J_q theta_dot).
 // J_Cj = [I3, -[b_j]x] is never stored: it is applied through b_j.
 #include <cmath>
+#include <string>
+#include <utility>
 
 #include "pkmd/common/types.hpp"
 #include "pkmd/kinematics/rotation.hpp"
@@ -100,5 +102,17 @@ inline KinStatus inverse_kinematics_checked(const Model& model, const Pose& pose
   inverse_kinematics(model, pose, d);
   return check_pose(model, d);
 }
+
+// Why a commanded pose (a move's target, a file's row) is refused, or "" when it is not:
+// a coordinate not finite, or finite but out of range (the TCP farther from the base origin
+// than any strut reaches, whose lengths would overflow; an angle beyond [-pi, pi]), with
+// its value; then inverse_kinematics_checked's reason, naming the strut (1..6) and its
+// length or sigma. Off the RT path (it builds a string).
+std::string pose_refusal(const Model& model, const Pose& pose);
+
+// A value and the limit it broke for a message, both with the fewest significant digits
+// (at least `digits`) at which they read differently: never "1.15 m, stroke [0.7, 1.15] m"
+// for 1.1500004 m. A NaN or infinity reads "non-finite (nan)".
+std::pair<std::string, std::string> format_apart(double value, double limit, int digits = 4);
 
 }  // namespace pkmd
