@@ -4,6 +4,8 @@
 #include <numbers>
 #include <string>
 
+#include <Eigen/Geometry>
+
 #include "pkmd/kinematics/forward_kinematics.hpp"
 #include "pkmd/kinematics/inverse_kinematics.hpp"
 
@@ -124,18 +126,25 @@ FkResult forward_kinematics(const Model& model, const StrutVec& q_meas, Pose& po
       res.status = KinStatus::no_convergence;
       return res;
     }
-    // dq/dlambda = J_q blockdiag(I, E): the Euler angles' columns are J_q's angular part times E.
-    Mat6 A = actuator_jacobian(ik);
-    A.rightCols<3>() = A.rightCols<3>() * euler_rate_matrix(ik.trig);
-    lu.compute(A);
+    // dq = J_q [dr; dtheta], dtheta a rotation vector in the base frame: no Euler-angle map,
+    // so no singularity but J_q's own (the controller's check, ActuatorSpace).
+    lu.compute(actuator_jacobian(ik));
     if (!(lu.rcond() >= model.machine.min_jacobian_rcond)) {
       res.status = KinStatus::jacobian_singular;
       return res;
     }
     Vec6 step = lu.solve(err);
-    const double pos_step = step.head<3>().norm();
-    if (pos_step > opt.max_step) step *= opt.max_step / pos_step;  // damp far starts
-    pose -= step;
+    const double pos_step = step.head<3>().norm(), rot_step = step.tail<3>().norm();
+    double scale = 1.0;  // damp far starts, keeping the step's direction
+    if (pos_step > opt.max_step) scale = opt.max_step / pos_step;
+    if (rot_step * scale > opt.max_rotation_step) scale = opt.max_rotation_step / rot_step;
+    step *= scale;
+    pose.head<3>() -= step.head<3>();
+    const double angle = step.tail<3>().norm();
+    if (angle > 0.0) {
+      const Mat3 R = Eigen::AngleAxisd(-angle, step.tail<3>() / angle).toRotationMatrix() * ik.R;
+      pose.tail<3>() = cardan_angles(R, pose.tail<3>());
+    }
     res.iterations = it + 1;
   }
 }

@@ -1,7 +1,10 @@
 #pragma once
-// Forward kinematics by Newton-Raphson on the pose (model.md): solve q(lambda) = q_measured
-// with dq/dlambda = J_q blockdiag(I3, E), warm-started from the last cycle's pose. Bounded
-// iterations, no allocation, failure as a value.
+// Forward kinematics by Newton-Raphson (model.md): solve q(lambda) = q_measured, warm-started
+// from the last cycle's pose. Each step is solved with J_q itself, for the position and a
+// rotation vector about the current orientation (q' = J_q [v; omega]), and the rotated
+// frame is converted to the cardan angles nearest the iterate (cardan_angles()): J_q E, the
+// Jacobian in the angles, is singular with cos(beta) and failed at 84.5 deg where J_q is
+// well conditioned. Bounded iterations, no allocation, failure as a value.
 #include <Eigen/LU>
 
 #include "pkmd/kinematics/inverse_kinematics.hpp"
@@ -12,6 +15,7 @@ struct FkOptions {
   int max_iterations = 8;       // bound of the loop; from a warm start 1-2 are needed
   double tolerance = 1e-10;     // max |q(lambda) - q_measured| accepted [m]
   double max_step = 0.05;       // largest accepted position update in one iteration [m]
+  double max_rotation_step = 0.5;  // largest rotation in one iteration [rad] (far starts)
 };
 
 struct FkResult {

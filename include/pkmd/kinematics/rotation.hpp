@@ -51,6 +51,31 @@ Mat3T<S> euler_rate_matrix(const AngleTrig<S>& t) {
   return E;
 }
 
+// The cardan angles [alpha, beta, gamma] of R (R = Rz(gamma) Ry(beta) Rx(alpha)) nearest
+// to `near` (a warm start): of the two sets every R has, (a, b, g) with |b| <= pi/2 and
+// (a + pi, pi - b, g + pi), the one closer to `near`, each angle within pi of near's.
+// At |beta| = pi/2 only alpha - gamma (or alpha + gamma) is defined: gamma stays near's.
+// So a pose followed from cycle to cycle stays continuous, through 90 deg too. RT-safe.
+inline Vec3 cardan_angles(const Mat3& R, const Vec3& near) {
+  constexpr double pi = 3.14159265358979323846;
+  const auto wrap_near = [&](double x, double ref) { return ref + std::remainder(x - ref, 2.0 * pi); };
+  const double cb = std::hypot(R(0, 0), R(1, 0));
+  const double b = std::atan2(-R(2, 0), cb);  // [-pi/2, pi/2]
+  // gamma from the first column (relative precision eps / cos(beta)); with cos(beta) at
+  // round-off it is not defined, and near's is kept. alpha then from Rz(-gamma) R =
+  // Ry(beta) Rx(alpha), whose entries (1,1) = cos(alpha), (1,2) = -sin(alpha) are whole:
+  // an error in gamma is compensated, so R is reproduced to round-off at any beta.
+  const double g = cb > 1e-12 ? std::atan2(R(1, 0), R(0, 0)) : near(2);
+  const double cg = std::cos(g), sg = std::sin(g);
+  const double a = std::atan2(-(cg * R(1, 2) - sg * R(0, 2)), cg * R(1, 1) - sg * R(0, 1));
+  Vec3 first(a, b, g), second(a + pi, (b >= 0.0 ? pi : -pi) - b, g + pi);
+  for (int i = 0; i < 3; ++i) {
+    first(i) = wrap_near(first(i), near(i));
+    second(i) = wrap_near(second(i), near(i));
+  }
+  return (first - near).cwiseAbs().sum() <= (second - near).cwiseAbs().sum() ? first : second;
+}
+
 // The skew matrix [v]x with [v]x w = v x w.
 template <class S>
 Mat3T<S> skew(const Vec3T<S>& v) {

@@ -3,6 +3,7 @@
 // from YAML (model/config.hpp), never written in the cycle. All SI; frames as in
 // ../shared/design/model.md.
 #include <array>
+#include <numbers>
 
 #include "pkmd/common/types.hpp"
 
@@ -63,6 +64,13 @@ struct Machine {
   // cond(J_q) 10-13 on the benchmark circle, so 1e-3 leaves a wide margin.
   double min_jacobian_rcond = 1.0e-3;
 };
+
+// Largest |beta| (the pitch, the second cardan angle) a motion may command and a home pose
+// may have [rad]. At |beta| = 90 deg alpha and gamma are not defined apart, and near it
+// they follow the platform's rotation 1/cos(beta) times amplified; at 80 deg (5.8 times)
+// forward kinematics still returns them to 1e-9 rad. Beyond it FK still finds the platform
+// (a fault or a hand may leave it there), so it can be enabled and sent home.
+inline constexpr double kMaxPitch = 80.0 * std::numbers::pi / 180.0;
 
 // The default machine of ../shared/design/machine-parameters.yaml, compiled in so that
 // tests and tools agree with config/palida.yaml (a test checks that they do).
