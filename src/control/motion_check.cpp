@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <numbers>
 
 #include "pkmd/dynamics/actuator_space.hpp"
 #include "pkmd/dynamics/inverse_dynamics.hpp"
@@ -26,6 +27,7 @@ const char* to_string(MotionFault f) {
     case MotionFault::strut_acceleration: return "strut acceleration too high";
     case MotionFault::strut_force: return "drive force too high";
     case MotionFault::discontinuity: return "desired strut motion jumps";
+    case MotionFault::pitch: return "pitch |b| too close to 90 deg (a and c undefined there)";
   }
   return "unknown";
 }
@@ -66,8 +68,8 @@ std::string describe(const Violation& v, double t, const Pose& p) {
   std::string s(buf);
   if (v.strut >= 0) s += ", strut " + std::to_string(v.strut + 1);  // 1..6, as drives are named
   if (v.unit != nullptr) {
-    std::snprintf(buf, sizeof buf, ": %.6g %s, limit %.6g %s", v.value, v.unit, v.limit, v.unit);
-    s += buf;
+    const auto [value, limit] = format_apart(v.value, v.limit, 6);
+    s += ": " + value + " " + v.unit + ", limit " + limit + " " + v.unit;
   }
   return s;
 }
@@ -84,14 +86,21 @@ MotionCheckResult check_motion(const Model& model, const Trajectory& traj, const
     res.message = "motion refused: duration must be finite and >= 0 s, sample period finite and > 0 s";
     return res;
   }
-  if (T > lim.max_duration) {
+  if (!(T <= lim.max_duration)) {
     res.fault = MotionFault::too_long;
     res.value = T;
     res.limit = lim.max_duration;
-    char buf[160];
-    std::snprintf(buf, sizeof buf, "motion refused: %.1f s long, more than the %.0f s a motion may last (split it)",
-                  T, lim.max_duration);
-    res.message = buf;
+    const auto [value, limit] = format_apart(T, lim.max_duration);
+    res.message = "motion refused: " + value + " s long, more than the " + limit + " s a motion may last (split it)";
+    return res;
+  }
+  // Bounded before the first sample, whatever the limits: the supervisor answers no one
+  // while it checks.
+  if (!(T / dt < static_cast<double>(kMaxCheckSamples))) {
+    res.fault = MotionFault::bad_trajectory;
+    res.message = "motion refused: checking " + format_apart(T, 0.0).first + " s every " + format_apart(dt, 0.0).first +
+                  " s would take " + std::to_string(static_cast<long long>(std::ceil(T / dt)) + 1) +
+                  " samples, more than the " + std::to_string(kMaxCheckSamples) + " a check may take";
     return res;
   }
   const double q_lo = m.stroke_min + lim.stroke_margin;
@@ -110,6 +119,9 @@ MotionCheckResult check_motion(const Model& model, const Trajectory& traj, const
   ActuatorSpace as;
   MotionFigures& fig = res.figures;
   double t_prev = 0.0;
+  // |beta| allowed: kMaxPitch, or where a motion from beyond it (a fault or a hand left the
+  // machine there) has been since it started, so that it can come back but not go further.
+  double pitch_allowed = -1.0;
 
   for (long k = 0; k <= n; ++k) {
     const double t = std::min(static_cast<double>(k) * dt, T);
@@ -128,6 +140,13 @@ MotionCheckResult check_motion(const Model& model, const Trajectory& traj, const
     if (!s.pose.allFinite() || !s.twist.allFinite() || !s.accel.allFinite() || !s.q.allFinite() ||
         !s.q_dot.allFinite() || !s.q_ddot.allFinite())
       return refuse({MotionFault::non_finite, -1, 0.0, 0.0, nullptr});
+    const double pitch = std::abs(s.pose(4));
+    if (pitch_allowed < 0.0) pitch_allowed = std::max(kMaxPitch, pitch);
+    if (pitch > pitch_allowed) {
+      constexpr double deg = 180.0 / std::numbers::pi;
+      return refuse({MotionFault::pitch, -1, pitch * deg, pitch_allowed * deg, "deg"});
+    }
+    pitch_allowed = std::max(kMaxPitch, std::min(pitch_allowed, pitch));
     inverse_kinematics(model, s.pose, ik);
     for (int j = 0; j < kNumStruts; ++j) {
       const double q = ik.q(j);

@@ -174,9 +174,18 @@ TEST(MotionCheck, RefusesNearSingularities) {
 // Trajectories that break the contract: a jump in q_d, a q that is not IK(pose), NaN.
 class Faulty final : public Trajectory {
  public:
-  enum Kind { jump, wrong_q, nan_twist, bad_duration, hour_long };
+  enum Kind { jump, wrong_q, nan_twist, bad_duration, hour_long, just_too_long, absurdly_long, three_seconds };
   explicit Faulty(Kind k) : kind_(k) {}
-  double duration() const override { return kind_ == bad_duration ? -1.0 : kind_ == hour_long ? 3600.0 : 1.0; }
+  double duration() const override {
+    switch (kind_) {
+      case bad_duration: return -1.0;
+      case hour_long: return 3600.0;
+      case just_too_long: return 120.04;
+      case absurdly_long: return 1e300;
+      case three_seconds: return 3.0;
+      default: return 1.0;
+    }
+  }
   void sample(double t, TrajectorySample& out) const noexcept override {
     Pose p = model().machine.home_pose;
     if (kind_ == jump && t >= 0.5) p(0) += 0.01;  // 10 mm step
@@ -210,7 +219,65 @@ TEST(MotionCheck, RefusesBrokenTrajectories) {
   r = check_motion(model(), Faulty(Faulty::hour_long));
   EXPECT_EQ(r.fault, MotionFault::too_long);
   EXPECT_EQ(r.figures.samples, 0);
-  EXPECT_CONTAINS(r.message, "3600.0 s long, more than the 120 s a motion may last");
+  EXPECT_CONTAINS(r.message, "3600 s long, more than the 120 s a motion may last");
+  // The duration and the limit never read the same, and a huge one is not 300 digits.
+  EXPECT_CONTAINS(check_motion(model(), Faulty(Faulty::just_too_long)).message, "120.04 s long, more than the 120 s");
+  EXPECT_CONTAINS(check_motion(model(), Faulty(Faulty::absurdly_long)).message, "1e+300 s long, more than the 120 s");
+}
+
+// The samples are bounded before the first one, whatever the limits say: 3 s sampled
+// every microsecond would be 3 million samples (seconds of the supervisor).
+TEST(MotionCheck, RefusesMoreSamplesThanACheckMayTakeBeforeSampling) {
+  MotionLimits lim;
+  lim.sample_period = 1e-6;
+  const MotionCheckResult r = check_motion(model(), Faulty(Faulty::three_seconds), lim);
+  EXPECT_EQ(r.fault, MotionFault::bad_trajectory);
+  EXPECT_EQ(r.figures.samples, 0);
+  EXPECT_CONTAINS(r.message, "3000001 samples, more than the 2000000 a check may take");
+}
+
+// The pitch b: at 90 deg the cardan angles a and c are not defined apart, and FK's angles
+// lose precision as 1/cos(b). `move 0 0 0.8 0 1.5 0` (85.9 deg) was accepted (J_q is well
+// conditioned there) and the old FK failed on the way; now refused where b passes the bound.
+TEST(MotionCheck, RefusesAPitchBeyondTheBoundNamingTheAngle) {
+  Pose tilted = model().machine.home_pose;
+  tilted(4) = 1.5;
+  auto p = PointToPoint::create(model(), model().machine.home_pose, tilted);
+  ASSERT_TRUE(p) << p.error();
+  MotionCheckResult r = check_motion(model(), *p);
+  EXPECT_EQ(r.fault, MotionFault::pitch);
+  EXPECT_GT(std::abs(r.pose(4)), kMaxPitch);
+  EXPECT_LT(std::abs(r.pose(4)), kMaxPitch + 1e-3);  // at the first sample past it
+  EXPECT_CONTAINS(r.message, "pitch |b| too close to 90 deg (a and c undefined there)");
+  EXPECT_CONTAINS(r.message, "limit 80 deg");
+  // Negative pitch the same (here J_q's conditioning ends the path before -80 deg).
+  tilted(4) = -1.5;
+  p = PointToPoint::create(model(), model().machine.home_pose, tilted);
+  ASSERT_TRUE(p);
+  EXPECT_FALSE(check_motion(model(), *p).ok());
+}
+
+// A machine beyond the bound (left there by a fault, moved by hand) must be able to come
+// back: a path from there is accepted while |b| does not grow beyond where it has been.
+TEST(MotionCheck, AcceptsAMoveBackFromBeyondThePitchBound) {
+  Pose there = model().machine.home_pose;
+  there(4) = 1.5;
+  auto home = PointToPoint::create(model(), there, model().machine.home_pose);
+  ASSERT_TRUE(home);
+  const MotionCheckResult r = check_motion(model(), *home);
+  EXPECT_TRUE(r.ok()) << r.message;
+  // Further out, refused; and so is going out again after coming in.
+  Pose further = there;
+  further(4) = 1.52;
+  auto out = PointToPoint::create(model(), there, further);
+  ASSERT_TRUE(out);
+  EXPECT_EQ(check_motion(model(), *out).fault, MotionFault::pitch);
+  Pose less = there;
+  less(4) = 1.45;
+  Sequence in_and_out;
+  ASSERT_TRUE(in_and_out.append(std::make_unique<PointToPoint>(*PointToPoint::create(model(), there, less))));
+  ASSERT_TRUE(in_and_out.append(std::make_unique<PointToPoint>(*PointToPoint::create(model(), less, there))));
+  EXPECT_EQ(check_motion(model(), in_and_out).fault, MotionFault::pitch);
 }
 
 }  // namespace

@@ -2,7 +2,10 @@
 
 #include <gtest/gtest.h>
 
+#include <limits>
 #include <random>
+#include <string>
+#include <utility>
 
 #include "random_pose.hpp"
 
@@ -82,4 +85,37 @@ TEST(InverseKinematics, ReportsUnreachableAndSingularPoses) {
   const Model singular = make_model(m);
   EXPECT_EQ(inverse_kinematics_checked(singular, m.home_pose, ik), KinStatus::cardan_singular);
   EXPECT_STREQ(to_string(KinStatus::cardan_singular), "strut (nearly) parallel to its first cardan axis");
+}
+
+// A commanded pose's refusal names the coordinate and its value: 1e308 is finite but out
+// of range (its strut lengths overflow to infinity, which read "non-finite value").
+TEST(InverseKinematics, PoseRefusalNamesTheCoordinateAndItsValue) {
+  const Model& m = model();
+  const Pose home = m.machine.home_pose;
+  EXPECT_EQ(pose_refusal(m, home), "");
+  Pose p = home;
+  p(0) = 1e308;
+  EXPECT_NE(pose_refusal(m, p).find("x = 1e+308 m is out of range"), std::string::npos) << pose_refusal(m, p);
+  p = home;
+  p(2) = -3.0;
+  EXPECT_NE(pose_refusal(m, p).find("z = -3 m is out of range"), std::string::npos) << pose_refusal(m, p);
+  p = home;
+  p(4) = 1e308;
+  EXPECT_NE(pose_refusal(m, p).find("b = 1e+308 rad is out of range [-pi, pi]"), std::string::npos);
+  p = home;
+  p(3) = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_NE(pose_refusal(m, p).find("a is not finite"), std::string::npos);
+  p = home;
+  p(2) = 1.4;  // every strut beyond 1.15 m
+  const std::string why = pose_refusal(m, p);
+  EXPECT_NE(why.find("strut longer than its stroke limit (strut 1: q = "), std::string::npos) << why;
+  EXPECT_NE(why.find("stroke [0.7, 1.15] m)"), std::string::npos) << why;
+}
+
+// A value and its limit never read the same in a message.
+TEST(InverseKinematics, FormatApartPrintsAValueAndItsLimitSoThatTheyDiffer) {
+  EXPECT_EQ(format_apart(1.5000001, 1.5), (std::pair<std::string, std::string>("1.5000001", "1.5")));
+  EXPECT_EQ(format_apart(2.25, 1.5), (std::pair<std::string, std::string>("2.25", "1.5")));
+  EXPECT_EQ(format_apart(1.150000004, 1.15, 6).first, "1.150000004");
+  EXPECT_EQ(format_apart(std::numeric_limits<double>::quiet_NaN(), 1.5).first, "non-finite (nan)");
 }

@@ -80,7 +80,8 @@ enum class MotionFault {
   strut_acceleration,  // |q_ddot_j| too high
   strut_force,         // |f_j| too high
   discontinuity,       // q_d or q_dot_d jumps between samples
-  too_long             // longer than MotionLimits::max_duration
+  too_long,            // longer than MotionLimits::max_duration
+  pitch                // |beta| beyond kMaxPitch (and beyond where the motion started)
 };
 
 const char* to_string(MotionFault f);
