@@ -77,6 +77,14 @@ void check_apart(const MapReader& g, const char* key, const std::array<Vec3, kNu
 // floor, which sits above this one.
 void check_home(const Machine& m, const MapReader& g) {
   const Pose& h = m.home_pose;
+  // Forward kinematics resolves the cardan angles only to |beta| <= kMaxPitch: a home beyond
+  // it could not be held, nor reached by a checked motion.
+  if (!(std::abs(h(4)) <= kMaxPitch)) {
+    constexpr double deg = 180.0 / std::numbers::pi;
+    g.fail("home_pose", "home pose pitch beta = " + format_number(h(4) * deg) + " deg (" + format_number(h(4)) +
+                            " rad) is beyond the " + format_number(kMaxPitch * deg) +
+                            " deg a pose may have (at 90 deg alpha and gamma are not defined apart)");
+  }
   const Mat3 R = (Eigen::AngleAxisd(h(5), Vec3::UnitZ()) * Eigen::AngleAxisd(h(4), Vec3::UnitY()) *
                   Eigen::AngleAxisd(h(3), Vec3::UnitX()))
                      .toRotationMatrix();

@@ -273,6 +273,15 @@ TEST(ConfigRejects, UnreachableHomePose) {
                   {"not reachable", "outside strut_length_limits [0.7, 1.15] m"});
 }
 
+// A home pitched 85.9 deg is inside the strokes, but FK's cardan angles are defined only to
+// kMaxPitch: refused at its line, naming the angle.
+TEST(ConfigRejects, HomePosePitchedBeyondWhatForwardKinematicsResolves) {
+  const std::string text =
+      edit(good_text(), "home_pose: [0.0, 0.0, 0.8, 0.0, 0.0, 0.0]", "home_pose: [0.0, 0.0, 0.8, 0.0, -1.5, 0.0]");
+  expect_rejected(text, "machine.geometry.home_pose", line_of(text, "home_pose: [0.0, 0.0, 0.8, 0.0, -1.5"),
+                  {"pitch beta = -85.9437 deg (-1.5 rad)", "beyond the 80 deg"});
+}
+
 TEST(ConfigRejects, HomePoseWithSingularCardanJoint) {
   // Strut 0's first cardan axis laid along the strut as it stands at home.
   const Machine d = default_machine();
