@@ -150,6 +150,10 @@ Expected<TrajectoryFile> TrajectoryFile::parse(const Model& model, std::string_v
   f.model_ = model;
   std::vector<int> lines;  // source line of each row, for messages
   std::vector<double> t_raw;
+  const std::size_t max_rows = static_cast<std::size_t>(std::count(text.begin(), text.end(), '\n')) + 1;
+  lines.reserve(max_rows);
+  t_raw.reserve(max_rows);
+  f.poses_.reserve(max_rows);
   bool first = true;
   int line_no = 0;
   while (!text.empty()) {
@@ -161,15 +165,15 @@ Expected<TrajectoryFile> TrajectoryFile::parse(const Model& model, std::string_v
     const std::size_t col0 = line_no == 1 && bom ? kBom.size() + 1 : 1;
     for (std::size_t i = 0; i < line.size(); ++i) {
       const auto c = static_cast<unsigned char>(line[i]);
-      const std::string where = std::to_string(line_no) + ":" + std::to_string(i + col0) + ": ";
+      const auto where = [&] { return shown + ":" + std::to_string(line_no) + ":" + std::to_string(i + col0) + ": "; };
       if ((c < 0x20 && c != '\t' && c != '\r') || c == 0x7f) {
         char byte[8];
         std::snprintf(byte, sizeof byte, "0x%02X", static_cast<unsigned>(c));
-        return R::failure(shown + ":" + where + "control byte " + byte + (c == 0 ? " (NUL)" : "") +
+        return R::failure(where() + "control byte " + byte + (c == 0 ? " (NUL)" : "") +
                           " in the file: a trajectory file is text");
       }
-      if (line.substr(i, kBom.size()) == kBom)
-        return R::failure(shown + ":" + where + "UTF-8 byte order mark, allowed only at the start of the file");
+      if (c == 0xEF && line.substr(i, kBom.size()) == kBom)
+        return R::failure(where() + "UTF-8 byte order mark, allowed only at the start of the file");
     }
     if (const std::size_t hash = line.find('#'); hash != std::string_view::npos) line = line.substr(0, hash);
     line = trim(line);
@@ -208,11 +212,14 @@ Expected<TrajectoryFile> TrajectoryFile::parse(const Model& model, std::string_v
                                     " s a motion may last (split the file)");
       // Closer rows leave the interpolant between them unchecked (and a step of 1e-300 s
       // overflows the rates to NaN).
+      // (Decimal time stamps a check period apart differ from it by round-off.)
       const double step = v[0] - t_raw.back();
-      if (!(step >= lim.check_period))
-        return at_line(line_no, "time step " + g(step) + " s after line " + std::to_string(lines.back()) +
-                                    " is shorter than the check period " + g(lim.check_period) +
+      if (!(step >= lim.check_period * (1.0 - 1e-9))) {
+        const auto [shown_step, period] = format_apart(step, lim.check_period);
+        return at_line(line_no, "time step " + shown_step + " s after line " + std::to_string(lines.back()) +
+                                    " is shorter than the check period " + period +
                                     " s: the motion between the rows could not be checked");
+      }
     }
     Pose p;
     p << v[1], v[2], v[3], v[4], v[5], v[6];
@@ -227,7 +234,7 @@ Expected<TrajectoryFile> TrajectoryFile::parse(const Model& model, std::string_v
   f.times_.resize(n);
   for (std::size_t i = 0; i < n; ++i) f.times_[i] = t_raw[i] - t_raw[0];
   for (std::size_t i = 1; i < n; ++i)
-    if (!(f.times_[i] - f.times_[i - 1] >= lim.check_period))  // shifting can merge nearly equal huge times
+    if (!(f.times_[i] - f.times_[i - 1] >= lim.check_period * (1.0 - 1e-6)))  // shifting loses digits of huge times
       return at_line(lines[i], "time step too small to resolve after shifting to the first row");
 
   // Rates at the rows: three-point estimates inside, rest at the ends.
@@ -239,9 +246,11 @@ Expected<TrajectoryFile> TrajectoryFile::parse(const Model& model, std::string_v
     vel[i] = (h1 * d0 + h0 * d1) / (h0 + h1);
     acc[i] = 2.0 * (d1 - d0) / (h0 + h1);
   }
-  f.segments_.resize(n - 1);
+  // Appended, not resize()d: value-initialising half a million segments zero-filled
+  // 140 MB first (a third of a worst-case file's check time).
+  f.segments_.reserve(n - 1);
   for (std::size_t i = 0; i + 1 < n; ++i) {
-    Segment& s = f.segments_[i];
+    Segment s;  // default-initialised: filled below
     const double h = f.times_[i + 1] - f.times_[i];
     s.h = h;
     const Vec6 d = f.poses_[i + 1] - f.poses_[i];
@@ -253,6 +262,7 @@ Expected<TrajectoryFile> TrajectoryFile::parse(const Model& model, std::string_v
     s.c.col(3) = 10.0 * d - 6.0 * v0 - 4.0 * v1 - 1.5 * a0 + 0.5 * a1;
     s.c.col(4) = -15.0 * d + 8.0 * v0 + 7.0 * v1 + 1.5 * a0 - a1;
     s.c.col(5) = 6.0 * d - 3.0 * (v0 + v1) - 0.5 * (a0 - a1);
+    f.segments_.push_back(s);
   }
 
   // Limits of the interpolated motion, at check_period inside every segment (its middle at

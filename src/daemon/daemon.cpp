@@ -407,9 +407,8 @@ json Daemon::handle(const Request& r) {
               lim.angular_acceleration *= c.speed_scale;
               lim.angular_jerk *= c.speed_scale;
             }
-            IkData<double> ik;
-            if (const KinStatus ks = inverse_kinematics_checked(rt_.model, to, ik); ks != KinStatus::ok)
-              return error_reply(ErrorCode::refused, std::string("target pose refused: ") + to_string(ks));
+            if (const std::string why = pose_refusal(rt_.model, to); !why.empty())
+              return error_reply(ErrorCode::refused, "target pose refused: " + why);
             auto p = PointToPoint::create(rt_.model, here, to, lim);
             if (!p) return error_reply(ErrorCode::refused, p.error());
             return start_motion(std::make_unique<PointToPoint>(std::move(*p)),
@@ -420,7 +419,10 @@ json Daemon::handle(const Request& r) {
               if (!m) return error_reply(ErrorCode::refused, m.error());
               return start_motion(std::make_unique<Sequence>(std::move(*m)), "benchmark");
             }
-            auto f = TrajectoryFile::load(rt_.model, c.file);
+            // The file's span bounded by what the motion may last, before anything is sampled.
+            FileLimits file_limits;
+            file_limits.max_duration = motion_limits_for(rt_.model).max_duration;
+            auto f = TrajectoryFile::load(rt_.model, c.file, file_limits);
             if (!f) {
               const bool unopened = f.error().find("cannot open") != std::string::npos;
               const std::string hint =

@@ -24,6 +24,7 @@ const char* to_string(KinStatus s) {
     case KinStatus::jacobian_singular: return "actuator Jacobian (nearly) singular";
     case KinStatus::no_convergence: return "forward kinematics did not converge";
     case KinStatus::non_finite: return "non-finite value";
+    case KinStatus::out_of_range: return "pose out of range (finite, but far beyond every strut's reach)";
   }
   return "unknown";
 }

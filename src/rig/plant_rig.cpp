@@ -45,7 +45,7 @@ std::int32_t PlantRig::Axis::position_counts_at_age(std::int64_t sync_age_ns) {
 
 PlantRig::PlantRig(const Machine& nominal, const PlantConfig& plant, const canopen::BusLayout& layout,
                    std::vector<drivers::Transport*> transports, const RigOptions& options)
-    : options_(options), plant_(nominal, plant, nominal.home_pose) {
+    : options_(options), plant_(nominal, plant, plant.initial_pose.value_or(nominal.home_pose)) {
   period_ns_ = static_cast<std::int64_t>(std::llround(options.period * 1e9));
   for (std::size_t j = 0; j < layout.drives.size() && j < transports.size() && j < axes_.size(); ++j) {
     axes_[j].rig = this;

@@ -35,6 +35,7 @@ PlantConfig parse_plant(yaml::MapReader& p, const Machine& m) {
     fs->finish();
   }
   c.substeps = static_cast<int>(p.integer_or("substeps", c.substeps, "", yaml::Range::closed(1, 100)));
+  if (p.has("initial_pose")) c.initial_pose = p.vector<6>("initial_pose", "m (x, y, z) and rad (alpha, beta, gamma)");
   (void)m;
   return c;
 }

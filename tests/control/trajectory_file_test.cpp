@@ -277,10 +277,18 @@ TEST(TrajectoryFile, RefusesRowsCloserThanTheCheckPeriod) {
     EXPECT_CONTAINS(e, "after line 2 is shorter than the check period 0.00025 s");
     EXPECT_EQ(e.find("nan"), std::string::npos) << e;
   }
-  // Rows a control period apart (what `pkmctl record` writes) are fine.
-  std::string csv;
-  for (int i = 0; i <= 20; ++i) csv += std::to_string(i * 0.0005) + ",0,0,0.8,0,0,0\n";
-  EXPECT_TRUE(TrajectoryFile::parse(model(), csv));
+  // Rows a control period apart (what `pkmctl record` writes) are fine, and so are rows a
+  // check period apart whose decimal time stamps differ from it by round-off.
+  for (const double step : {0.0005, 0.00025}) {
+    std::string csv;
+    char row[64];
+    for (int i = 0; i <= 2000; ++i) {
+      std::snprintf(row, sizeof row, "%.5f,0,0,0.8,0,0,0\n", 100.0 + i * step);
+      csv += row;
+    }
+    const auto f = TrajectoryFile::parse(model(), csv);
+    EXPECT_TRUE(f) << f.error();
+  }
 }
 
 // A segment as short as the check period is still sampled inside: rest at both rows, so

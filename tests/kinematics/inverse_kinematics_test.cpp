@@ -96,6 +96,10 @@ TEST(InverseKinematics, PoseRefusalNamesTheCoordinateAndItsValue) {
   Pose p = home;
   p(0) = 1e308;
   EXPECT_NE(pose_refusal(m, p).find("x = 1e+308 m is out of range"), std::string::npos) << pose_refusal(m, p);
+  // Through the plain check too (pkm-model --pose): not "non-finite value".
+  IkData<double> ik;
+  EXPECT_EQ(inverse_kinematics_checked(m, p, ik), KinStatus::out_of_range);
+  EXPECT_STREQ(to_string(KinStatus::out_of_range), "pose out of range (finite, but far beyond every strut's reach)");
   p = home;
   p(2) = -3.0;
   EXPECT_NE(pose_refusal(m, p).find("z = -3 m is out of range"), std::string::npos) << pose_refusal(m, p);

@@ -7,7 +7,7 @@ find_package(nlohmann_json 3 REQUIRED)
 find_package(Threads REQUIRED)
 pkmd_add_test(pkmd_process_tests
   SOURCES motion_test.cpp reload_test.cpp shutdown_test.cpp requests_test.cpp socket_security_test.cpp
-          fault_test.cpp
+          fault_test.cpp motion_requests_test.cpp
   LIBS pkmd::daemon_protocol nlohmann_json::nlohmann_json Threads::Threads
   LABELS unit process)
 target_compile_definitions(pkmd_process_tests PRIVATE

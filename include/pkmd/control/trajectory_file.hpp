@@ -67,7 +67,7 @@ class TrajectoryFile final : public Trajectory {
   // One segment between rows i and i+1: lambda(tau) = sum_k c.col(k) tau^k, tau in [0, 1].
   struct Segment {
     Eigen::Matrix<double, 6, 6> c;  // column k: coefficient of tau^k [m, rad]
-    double h = 0.0;                  // t_{i+1} - t_i [s]
+    double h;                        // t_{i+1} - t_i [s] (no initialiser: see parse())
   };
   TrajectoryFile() = default;
   void evaluate(std::size_t seg, double tau, Pose& p, Vec6& v, Vec6& a) const noexcept;

@@ -20,7 +20,8 @@ enum class KinStatus {
   cardan_singular,    // some strut (nearly) parallel to its first cardan axis
   jacobian_singular,  // J_q (nearly) singular: the platform would gain a degree of freedom
   no_convergence,     // forward kinematics did not converge in its iteration budget
-  non_finite          // NaN or infinity in the input
+  non_finite,         // NaN or infinity in the input
+  out_of_range        // a finite pose so far out that its strut lengths overflow (1e308)
 };
 
 const char* to_string(KinStatus s);
@@ -100,6 +101,7 @@ KinStatus check_pose(const Model& model, const IkData<double>& d);
 inline KinStatus inverse_kinematics_checked(const Model& model, const Pose& pose, IkData<double>& d) {
   if (!pose.allFinite()) return KinStatus::non_finite;
   inverse_kinematics(model, pose, d);
+  if (!d.q.allFinite()) return KinStatus::out_of_range;  // the input was finite
   return check_pose(model, d);
 }
 

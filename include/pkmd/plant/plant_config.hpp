@@ -63,6 +63,10 @@ struct PlantConfig {
   // the controller's limit check can trip before the plant crashes.
   double end_stop_margin = 0.01;
 
+  // Pose the rig's plant starts at, at rest [m, rad]. Empty: the machine's home_pose. (A
+  // machine left elsewhere by a fault or moved by hand, for the tests of enabling there.)
+  std::optional<Pose> initial_pose;
+
   // The same truth without any friction (the energy check's plant).
   PlantConfig without_friction() const {
     PlantConfig c = *this;

@@ -1,0 +1,178 @@
+// Motion requests through pkmd and pkmctl: every check of a request is bounded before it
+// samples anything (a trajectory file spanning 1e15 s held the supervisor, and with it every
+// client, stop, SIGTERM and the watchdog), messages say what is wrong with the value, and a
+// machine beyond the pitch bound (left there by a fault, moved by hand) can be enabled and
+// sent home. The loopback plant runs in lockstep; no assertion on wall-clock time (the
+// durations are printed as measurements).
+#include <atomic>
+#include <cmath>
+#include <cstdio>
+
+#include "pkmd_process.hpp"
+
+namespace pkmd::process_test {
+namespace {
+
+class PkmdMotionRequests : public PkmdTest {
+ protected:
+  // `pkmctl run --file F`, timed (printed, never asserted).
+  CtlResult run_file(const std::string& path, const char* label) {
+    const auto t0 = Clock::now();
+    CtlResult r = ctl("run --file " + shell_quote(path), 60);
+    const double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+    std::cout << "[ measured ] run --file (" << label << ") answered in " << ms << " ms\n";
+    return r;
+  }
+  std::string write_csv(const std::string& name, const std::string& text) {
+    const std::string path = dir_.file(name);
+    write_file(path, text);
+    return path;
+  }
+};
+
+// A file whose last row is at 1e15 s (or 1e4 s) is refused at that row, naming the limit;
+// while it is handled another client is answered; a recording running meanwhile keeps its
+// rows; nothing moves.
+TEST_F(PkmdMotionRequests, FilesSpanningLongerThanAMotionAreRefusedAndTheDaemonKeepsAnswering) {
+  ASSERT_NO_FATAL_FAILURE(enable());
+  const std::string rec = dir_.file("rec.csv");
+  const CtlResult start = ctl("record start " + shell_quote(rec), 15);
+  ASSERT_EQ(start.exit_code, 0) << start.describe();
+  const json before = essential(raw_status());
+
+  for (const char* last : {"1e15", "1e4"}) {
+    const std::string path = write_csv(std::string("span_") + last + ".csv",
+                                       "t,x,y,z,a,b,c\n0,0,0,0.8,0,0,0\n1,0.01,0,0.8,0,0,0\n" + std::string(last) +
+                                           ",0.01,0,0.8,0,0,0\n");
+    // Another client asks for status while the request is handled.
+    std::atomic<bool> answered{false};
+    std::thread other([&] {
+      RawClient c(socket_);
+      const json j = c.request(R"({"cmd":"status"})", 10s);
+      answered = j.is_object() && j.value("ok", false);
+    });
+    const CtlResult r = run_file(path, last);
+    other.join();
+    EXPECT_TRUE(answered) << "status not answered while the file was checked";
+    EXPECT_EQ(r.exit_code, 1) << r.describe();
+    EXPECT_NE(r.err.find("[refused]"), std::string::npos) << r.describe();
+    EXPECT_NE(r.err.find("span_" + std::string(last) + ".csv:4:"), std::string::npos) << "names the row: " << r.describe();
+    EXPECT_NE(r.err.find("more than the 120 s a motion may last"), std::string::npos) << r.describe();
+  }
+  EXPECT_EQ(essential(raw_status()), before);
+  EXPECT_EQ(raw_status().value("state", ""), "enabled");
+
+  // The recording went on: more rows than its header once it is stopped.
+  std::this_thread::sleep_for(100ms);
+  const CtlResult stop = ctl("record stop", 15);
+  ASSERT_EQ(stop.exit_code, 0) << stop.describe();
+  const std::string text = read_file(rec);
+  EXPECT_GT(std::count(text.begin(), text.end(), '\n'), 10) << text.substr(0, 300);
+}
+
+// The largest request the limits allow, checked in full and refused only at its end: a file
+// of 119.9 s with rows a check period apart (4 kHz, 475,604 rows) whose last row keeps a
+// strut inside its stroke but closer to the end than the motion check's margin. Both checks
+// sample everything; the time it took is printed (the figure for the README).
+TEST_F(PkmdMotionRequests, TheLargestFileTheLimitsAllowIsCheckedInFullAndRefusedAtItsEnd) {
+  ASSERT_NO_FATAL_FAILURE(enable());
+  std::string text = "t,x,y,z,a,b,c\n";
+  text.reserve(16u << 20);
+  char row[96];
+  const int rows = 475'600;
+  for (int i = 0; i < rows; ++i) {
+    std::snprintf(row, sizeof row, "%.5f,0,0,0.8,0,0,0\n", i * 0.00025);
+    text += row;
+  }
+  // 0.25 m up over the last second, to z = 1.05 m: the struts reach 1.1428 m, inside the
+  // 1.15 m stroke (the file's check) but past the motion check's 10 mm margin (1.14 m).
+  for (int k = 1; k <= 4; ++k) {
+    std::snprintf(row, sizeof row, "%.5f,0,0,%.4f,0,0,0\n", (rows - 1) * 0.00025 + 0.25 * k, 0.8 + 0.25 * k / 4.0);
+    text += row;
+  }
+  const std::string path = write_csv("largest.csv", text);
+  const CtlResult r = run_file(path, "119.9 s at 4 kHz, refused at its end");
+  EXPECT_EQ(r.exit_code, 1) << r.describe();
+  EXPECT_NE(r.err.find("strut longer than its stroke limit"), std::string::npos) << r.describe();
+  EXPECT_NE(r.err.find("t = 119."), std::string::npos) << "refused at its end: " << r.describe();
+  EXPECT_EQ(raw_status().value("state", ""), "enabled");
+}
+
+// 1e308 is finite: out of range, said with the value (the request parser's range check),
+// never "non-finite".
+TEST_F(PkmdMotionRequests, AMoveTo1e308IsOutOfRangeWithTheValue) {
+  ASSERT_NO_FATAL_FAILURE(enable());
+  for (const char* pose : {"1e308 0 0.8 0 0 0", "0 0 0.8 0 0 1e308"}) {
+    const CtlResult r = ctl(std::string("move ") + pose, 15);
+    EXPECT_EQ(r.exit_code, 1) << r.describe();
+    EXPECT_NE(r.err.find("= 1e+308"), std::string::npos) << r.describe();
+    EXPECT_NE(r.err.find("is outside"), std::string::npos) << r.describe();
+    EXPECT_EQ(r.err.find("non-finite"), std::string::npos) << r.describe();
+  }
+  // Inside the parser's range but outside every stroke: the strut and its length; farther
+  // than any strut reaches: the coordinate and the reach.
+  const CtlResult up = ctl("move 0 0 2.0 0 0 0", 15);
+  EXPECT_NE(up.err.find("target pose refused: z = 2 m is out of range"), std::string::npos) << up.describe();
+  const CtlResult far = ctl("move 0 0 1.4 0 0 0", 15);
+  EXPECT_EQ(far.exit_code, 1) << far.describe();
+  EXPECT_NE(far.err.find("target pose refused: strut longer than its stroke limit (strut 1: q = "), std::string::npos)
+      << far.describe();
+}
+
+// `move 0 0 0.8 0 1.5 0` was accepted and faulted on the way (FK at 84.5 deg); refused now,
+// naming the pitch, and nothing moves.
+TEST_F(PkmdMotionRequests, AMovePastThePitchBoundIsRefusedNamingTheAngle) {
+  ASSERT_NO_FATAL_FAILURE(enable());
+  const json before = essential(raw_status());
+  const CtlResult r = ctl("move 0 0 0.8 0 1.5 0", 15);
+  EXPECT_EQ(r.exit_code, 1) << r.describe();
+  EXPECT_NE(r.err.find("pitch |b| too close to 90 deg"), std::string::npos) << r.describe();
+  EXPECT_NE(r.err.find("limit 80 deg"), std::string::npos) << r.describe();
+  std::this_thread::sleep_for(100ms);
+  EXPECT_EQ(essential(raw_status()), before);
+}
+
+// A NUL in a file: named with its line and column, and the whole message arrives (it was cut
+// at the NUL where pkmctl printed it).
+TEST_F(PkmdMotionRequests, ANulByteInAFileIsNamedAndTheMessageArrivesWhole) {
+  ASSERT_NO_FATAL_FAILURE(enable());
+  const std::string path =
+      write_csv("nul.csv", std::string("t,x,y,z,a,b,c\n0,0,0,0.8,0,0,0\n1,0.01,\0,0.8,0,0,0\n", 49));
+  const CtlResult r = run_file(path, "NUL byte");
+  EXPECT_EQ(r.exit_code, 1) << r.describe();
+  EXPECT_NE(r.err.find("nul.csv:3:8: control byte 0x00 (NUL) in the file: a trajectory file is text"),
+            std::string::npos)
+      << r.describe();
+}
+
+// The plant starts pitched 86 deg (beyond the bound: as a fault or a hand may leave the
+// machine): enable works (FK at enable failed there, and every enable faulted at once), and
+// `home` is accepted and brings the machine home.
+class PkmdBeyondThePitchBound : public PkmdTest {
+ protected:
+  std::string adjust_config(std::string text) const override {
+    return replace_once(text, "plant:\n", "plant:\n  initial_pose: [0.0, 0.0, 0.8, 0.0, 1.5, 0.0]\n");
+  }
+};
+
+TEST_F(PkmdBeyondThePitchBound, EnablesThereAndIsSentHome) {
+  ASSERT_NO_FATAL_FAILURE(enable());
+  json s = raw_status();
+  ASSERT_TRUE(s["pose"].is_array()) << s.dump();
+  EXPECT_NEAR(s["pose"][4].get<double>(), 1.5, 1e-3) << s.dump();
+  // Further out is refused; home is accepted and completes.
+  const CtlResult out = ctl("move 0 0 0.8 0 1.52 0", 15);
+  EXPECT_EQ(out.exit_code, 1) << out.describe();
+  EXPECT_NE(out.err.find("pitch"), std::string::npos) << out.describe();
+  const CtlResult home = ctl("home --wait", 60);
+  ASSERT_EQ(home.exit_code, 0) << home.describe() << "\n" << log_excerpt();
+  s = wait_status([](const json& j) { return is_state(j, "enabled") && j["motion"].is_null(); });
+  ASSERT_TRUE(s["last_motion"].is_object()) << s.dump();
+  EXPECT_EQ(s["last_motion"].value("outcome", ""), "completed") << s.dump();
+  ASSERT_TRUE(s["pose"].is_array()) << s.dump();
+  for (int i = 0; i < 6; ++i) EXPECT_NEAR(s["pose"][i].get<double>(), i == 2 ? 0.8 : 0.0, 1e-3) << s.dump();
+  EXPECT_TRUE(s["fault"].is_null()) << s.dump();
+}
+
+}  // namespace
+}  // namespace pkmd::process_test
