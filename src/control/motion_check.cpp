@@ -99,7 +99,7 @@ MotionCheckResult check_motion(const Model& model, const Trajectory& traj, const
   if (!(T / dt < static_cast<double>(kMaxCheckSamples))) {
     res.fault = MotionFault::bad_trajectory;
     res.message = "motion refused: checking " + format_apart(T, 0.0).first + " s every " + format_apart(dt, 0.0).first +
-                  " s would take " + std::to_string(static_cast<long long>(std::ceil(T / dt)) + 1) +
+                  " s would take " + format_apart(std::ceil(T / dt) + 1.0, 0.0, 10).first +
                   " samples, more than the " + std::to_string(kMaxCheckSamples) + " a check may take";
     return res;
   }

@@ -234,6 +234,9 @@ TEST(MotionCheck, RefusesMoreSamplesThanACheckMayTakeBeforeSampling) {
   EXPECT_EQ(r.fault, MotionFault::bad_trajectory);
   EXPECT_EQ(r.figures.samples, 0);
   EXPECT_CONTAINS(r.message, "3000001 samples, more than the 2000000 a check may take");
+  // Absurd periods: no integer overflow on the way to the message.
+  lim.sample_period = 1e-300;
+  EXPECT_CONTAINS(check_motion(model(), Faulty(Faulty::three_seconds), lim).message, "3e+300 samples");
 }
 
 // The pitch b: at 90 deg the cardan angles a and c are not defined apart, and FK's angles

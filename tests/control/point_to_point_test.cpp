@@ -148,3 +148,29 @@ TEST(PointToPoint, ZeroMoveHoldsAndBadInputIsRefused) {
 
 }  // namespace
 }  // namespace pkmd
+
+namespace pkmd {
+namespace {
+// Absurd but valid inputs make a profile or a clear refusal, never a misleading one: a move
+// of 1e-310 m made the path limits infinite ("velocity limit must be finite"), limits scaled
+// by 1e-320 (a move's speed_scale) underflowed them to zero.
+TEST(PointToPoint, TinyMovesAndTinyLimitsGiveAProfileOrSayWhy) {
+  Pose to = model().machine.home_pose;
+  to(0) += 1e-310;
+  auto tiny = PointToPoint::create(model(), model().machine.home_pose, to);
+  ASSERT_TRUE(tiny) << tiny.error();
+  EXPECT_TRUE(std::isfinite(tiny->duration()));
+  to(0) = 0.1;
+  PtpLimits lim;
+  for (double* x : {&lim.linear_velocity, &lim.linear_acceleration, &lim.linear_jerk, &lim.angular_velocity,
+                    &lim.angular_acceleration, &lim.angular_jerk})
+    *x *= 1e-320;
+  auto slow = PointToPoint::create(model(), model().machine.home_pose, to, lim);
+  if (slow) {
+    EXPECT_FALSE(std::isfinite(slow->duration()) && slow->duration() < 1e6);
+  } else {
+    EXPECT_NE(slow.error().find("limits too small for this move"), std::string::npos) << slow.error();
+  }
+}
+}  // namespace
+}  // namespace pkmd
