@@ -1,4 +1,10 @@
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <numbers>
+#include <string>
+
+#include <Eigen/Geometry>
 
 #include "pkmd/kinematics/forward_kinematics.hpp"
 #include "pkmd/kinematics/inverse_kinematics.hpp"
@@ -18,6 +24,7 @@ const char* to_string(KinStatus s) {
     case KinStatus::jacobian_singular: return "actuator Jacobian (nearly) singular";
     case KinStatus::no_convergence: return "forward kinematics did not converge";
     case KinStatus::non_finite: return "non-finite value";
+    case KinStatus::out_of_range: return "pose out of range (finite, but far beyond every strut's reach)";
   }
   return "unknown";
 }
@@ -31,6 +38,67 @@ KinStatus check_pose(const Model& model, const IkData<double>& d) {
     if (d.u[j].cross(m.first_axes[j]).norm() < m.min_cardan_sigma) return KinStatus::cardan_singular;
   }
   return KinStatus::ok;
+}
+
+namespace {
+std::string number(double v, int digits = 6) {
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.*g", digits, v);
+  return std::isfinite(v) ? std::string(buf) : "non-finite (" + std::string(buf) + ")";
+}
+}  // namespace
+
+std::pair<std::string, std::string> format_apart(double value, double limit, int digits) {
+  std::pair<std::string, std::string> s;
+  for (int p = std::max(1, digits); p <= 17; ++p) {
+    s = {number(value, p), number(limit, p)};
+    if (s.first != s.second) break;
+  }
+  return s;
+}
+
+std::string pose_refusal(const Model& model, const Pose& pose) {
+  static constexpr const char* kNames[6] = {"x", "y", "z", "a", "b", "c"};
+  const Machine& m = model.machine;
+  for (int i = 0; i < 6; ++i)
+    if (!std::isfinite(pose(i))) return std::string(kNames[i]) + " is not finite (" + number(pose(i)) + ")";
+  // No strut reaches farther than this from the base origin: beyond it the pose is out of
+  // range, however large (1e308 would overflow the strut lengths to infinity).
+  double a_max = 0.0, p_max = 0.0;
+  for (int j = 0; j < kNumStruts; ++j) {
+    a_max = std::max(a_max, m.base_joints[j].norm());
+    p_max = std::max(p_max, m.platform_joints[j].norm());
+  }
+  const double reach = a_max + p_max + m.stroke_max;
+  for (int i = 0; i < 3; ++i)
+    if (!(std::abs(pose(i)) <= reach))
+      return std::string(kNames[i]) + " = " + number(pose(i)) + " m is out of range: no pose farther than " +
+             number(reach) + " m from the base origin is reachable";
+  for (int i = 3; i < 6; ++i)
+    if (!(std::abs(pose(i)) <= std::numbers::pi))
+      return std::string(kNames[i]) + " = " + number(pose(i)) + " rad is out of range [-pi, pi]";
+  IkData<double> ik;
+  const KinStatus ks = inverse_kinematics_checked(model, pose, ik);
+  if (ks == KinStatus::ok) return "";
+  std::string why = to_string(ks);
+  for (int j = 0; j < kNumStruts; ++j) {
+    const double q = ik.q(j);
+    const double sigma = ik.u[j].cross(m.first_axes[j]).norm();
+    const std::string strut = " (strut " + std::to_string(j + 1);
+    if (ks == KinStatus::stroke_below_min && q < m.stroke_min) {
+      const auto [v, lo] = format_apart(q, m.stroke_min, 6);
+      return why + strut + ": q = " + v + " m, stroke [" + lo + ", " + number(m.stroke_max) + "] m)";
+    }
+    if (ks == KinStatus::stroke_above_max && q > m.stroke_max) {
+      const auto [v, hi] = format_apart(q, m.stroke_max, 6);
+      return why + strut + ": q = " + v + " m, stroke [" + number(m.stroke_min) + ", " + hi + "] m)";
+    }
+    if (ks == KinStatus::cardan_singular && sigma < m.min_cardan_sigma) {
+      const auto [v, lim] = format_apart(sigma, m.min_cardan_sigma);
+      return why + strut + ": sigma = |u x n| = " + v + ", limit " + lim + ")";
+    }
+  }
+  return why;
 }
 
 FkResult forward_kinematics(const Model& model, const StrutVec& q_meas, Pose& pose,
@@ -59,18 +127,25 @@ FkResult forward_kinematics(const Model& model, const StrutVec& q_meas, Pose& po
       res.status = KinStatus::no_convergence;
       return res;
     }
-    // dq/dlambda = J_q blockdiag(I, E): the Euler angles' columns are J_q's angular part times E.
-    Mat6 A = actuator_jacobian(ik);
-    A.rightCols<3>() = A.rightCols<3>() * euler_rate_matrix(ik.trig);
-    lu.compute(A);
+    // dq = J_q [dr; dtheta], dtheta a rotation vector in the base frame: no Euler-angle map,
+    // so no singularity but J_q's own (the controller's check, ActuatorSpace).
+    lu.compute(actuator_jacobian(ik));
     if (!(lu.rcond() >= model.machine.min_jacobian_rcond)) {
       res.status = KinStatus::jacobian_singular;
       return res;
     }
     Vec6 step = lu.solve(err);
-    const double pos_step = step.head<3>().norm();
-    if (pos_step > opt.max_step) step *= opt.max_step / pos_step;  // damp far starts
-    pose -= step;
+    const double pos_step = step.head<3>().norm(), rot_step = step.tail<3>().norm();
+    double scale = 1.0;  // damp far starts, keeping the step's direction
+    if (pos_step > opt.max_step) scale = opt.max_step / pos_step;
+    if (rot_step * scale > opt.max_rotation_step) scale = opt.max_rotation_step / rot_step;
+    step *= scale;
+    pose.head<3>() -= step.head<3>();
+    const double angle = step.tail<3>().norm();
+    if (angle > 0.0) {
+      const Mat3 R = Eigen::AngleAxisd(-angle, step.tail<3>() / angle).toRotationMatrix() * ik.R;
+      pose.tail<3>() = cardan_angles(R, pose.tail<3>());
+    }
     res.iterations = it + 1;
   }
 }

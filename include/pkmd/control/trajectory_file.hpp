@@ -24,6 +24,7 @@
 #include <string_view>
 #include <vector>
 
+#include "pkmd/control/motion_check.hpp"
 #include "pkmd/control/trajectory.hpp"
 
 namespace pkmd {
@@ -36,6 +37,10 @@ struct FileLimits {
   double max_angular_velocity = 2.0;      // |omega_E| [rad/s]
   double max_angular_acceleration = 40.0; // |alpha_E| [rad/s^2]
   double check_period = 0.25e-3;          // [s], sampling of the limit check (half a cycle)
+  // [s] Largest time span from the first row: a motion's limit (MotionLimits::max_duration;
+  // the daemon passes its own). Checked row by row while parsing, before any sampling, so
+  // the work of the check is bounded by it and not by the file's last time stamp.
+  double max_duration = MotionLimits{}.max_duration;
 };
 
 // Largest file load() reads [bytes]: 32 MiB is about 500,000 rows, over 4 min at 2 kHz.
@@ -62,7 +67,7 @@ class TrajectoryFile final : public Trajectory {
   // One segment between rows i and i+1: lambda(tau) = sum_k c.col(k) tau^k, tau in [0, 1].
   struct Segment {
     Eigen::Matrix<double, 6, 6> c;  // column k: coefficient of tau^k [m, rad]
-    double h = 0.0;                  // t_{i+1} - t_i [s]
+    double h;                        // t_{i+1} - t_i [s] (no initialiser: see parse())
   };
   TrajectoryFile() = default;
   void evaluate(std::size_t seg, double tau, Pose& p, Vec6& v, Vec6& a) const noexcept;
