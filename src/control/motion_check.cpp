@@ -76,7 +76,8 @@ std::string describe(const Violation& v, double t, const Pose& p) {
 
 }  // namespace
 
-MotionCheckResult check_motion(const Model& model, const Trajectory& traj, const MotionLimits& lim) {
+MotionCheckResult check_motion(const Model& model, const Trajectory& traj, const MotionLimits& lim,
+                               const KeepAlive& keep_alive) {
   MotionCheckResult res;
   const Machine& m = model.machine;
   const double T = traj.duration();
@@ -127,6 +128,7 @@ MotionCheckResult check_motion(const Model& model, const Trajectory& traj, const
     const double t = std::min(static_cast<double>(k) * dt, T);
     traj.sample(t, s);
     ++fig.samples;
+    if (keep_alive && k % kKeepAliveSamples == kKeepAliveSamples - 1) keep_alive();
     auto refuse = [&](const Violation& v) {
       res.fault = v.fault;
       res.strut = v.strut;

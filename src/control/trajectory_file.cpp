@@ -90,7 +90,7 @@ std::string f4(double v) {
 }  // namespace
 
 Expected<TrajectoryFile> TrajectoryFile::load(const Model& model, const std::string& path,
-                                              const FileLimits& limits) {
+                                              const FileLimits& limits, const KeepAlive& keep_alive) {
   // The supervisor reads it between requests: a FIFO or a device would stall it (and its
   // watchdog) until someone writes, and /dev/zero would fill memory locked by mlockall.
   const auto cannot_open = [&](int err) {
@@ -118,11 +118,16 @@ Expected<TrajectoryFile> TrajectoryFile::load(const Model& model, const std::str
   std::ostringstream ss;
   ss << in.rdbuf();
   if (in.bad()) return Expected<TrajectoryFile>::failure(path + ": read error");
-  return parse(model, ss.str(), limits, path);
+  return parse(model, ss.str(), limits, path, keep_alive);
 }
 
 Expected<TrajectoryFile> TrajectoryFile::parse(const Model& model, std::string_view text,
-                                               const FileLimits& lim, const std::string& name) {
+                                               const FileLimits& lim, const std::string& name,
+                                               const KeepAlive& keep_alive) {
+  long work = 0;  // rows and samples since the start, for keep_alive
+  const auto tick = [&] {
+    if (keep_alive && ++work % kKeepAliveSamples == 0) keep_alive();
+  };
   using R = Expected<TrajectoryFile>;
   const std::string shown = escaped(name, false);
   const auto at_line = [&](int line, const std::string& what) {
@@ -158,6 +163,7 @@ Expected<TrajectoryFile> TrajectoryFile::parse(const Model& model, std::string_v
   int line_no = 0;
   while (!text.empty()) {
     ++line_no;
+    tick();
     const std::size_t nl = text.find('\n');
     std::string_view line = text.substr(0, nl);
     text.remove_prefix(nl == std::string_view::npos ? text.size() : nl + 1);
@@ -274,6 +280,7 @@ Expected<TrajectoryFile> TrajectoryFile::parse(const Model& model, std::string_v
     const long steps = std::max(2L, static_cast<long>(std::ceil(h / lim.check_period)));
     for (long k = 0; k <= steps; ++k) {
       const double tau = static_cast<double>(k) / static_cast<double>(steps);
+      tick();
       Pose p;
       Vec6 v, a;
       f.evaluate(i, tau, p, v, a);

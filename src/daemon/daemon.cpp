@@ -185,6 +185,15 @@ class Daemon {
   void reconcile_motion(const core::Telemetry& t);
   StatusReport status() const;
   void controlled_shutdown();
+  void service_watchdog();
+  // For the checks of a request, which run on this thread: the watchdog and the telemetry
+  // stay served while a long file is checked.
+  KeepAlive keep_alive() {
+    return [this] {
+      service_watchdog();
+      drain();
+    };
+  }
 
   DaemonOptions opt_;
   RtSide rt_;
@@ -193,6 +202,9 @@ class Daemon {
   double last_motion_t_ = 0;  // [s] into the running motion, from its last sample
   MotionBook motions_;
   std::unique_ptr<Recorder> recorder_;  // `pkmctl record`; set up before the control socket opens
+  std::optional<std::chrono::microseconds> watchdog_;  // WATCHDOG=1 period, if systemd asks for one
+  Clock::time_point last_ping_{};
+  std::uint64_t last_ping_cycles_ = 0;
   std::uint64_t commands_sent_ = 0;  // through the queue (compared with Telemetry::commands_taken)
   ControllerGains active_gains_{};   // what the RT side runs (after gains_applied)
   ControllerGains pending_gains_{};  // sent, waiting for standstill
@@ -274,7 +286,7 @@ StatusReport Daemon::status() const {
 }
 
 json Daemon::start_motion(std::unique_ptr<const Trajectory> t, const std::string& name) {
-  const MotionCheckResult chk = check_motion(rt_.model, *t, motion_limits_for(rt_.model));
+  const MotionCheckResult chk = check_motion(rt_.model, *t, motion_limits_for(rt_.model), keep_alive());
   if (!chk.ok()) {
     log_->warn("motion '{}' refused: {}", name, chk.message);
     return error_reply(ErrorCode::refused, name + " refused: " + chk.message);
@@ -460,7 +472,7 @@ json Daemon::handle(const Request& r) {
             // The file's span bounded by what the motion may last, before anything is sampled.
             FileLimits file_limits;
             file_limits.max_duration = motion_limits_for(rt_.model).max_duration;
-            auto f = TrajectoryFile::load(rt_.model, c.file, file_limits);
+            auto f = TrajectoryFile::load(rt_.model, c.file, file_limits, keep_alive());
             if (!f) {
               const bool unopened = f.error().find("cannot open") != std::string::npos;
               const std::string hint =
@@ -559,6 +571,15 @@ void Daemon::drain() {
   }
   const Trajectory* done = nullptr;
   while (rt_.retired.try_pop(done)) motions_.owned.erase(done);
+}
+
+// WATCHDOG=1 only while the RT loop advances.
+void Daemon::service_watchdog() {
+  if (!watchdog_ || Clock::now() - last_ping_ < *watchdog_) return;
+  const std::uint64_t c = rt_.cycles.load(std::memory_order_acquire);
+  if (c != last_ping_cycles_) notify_watchdog();
+  last_ping_cycles_ = c;
+  last_ping_ = Clock::now();
 }
 
 void Daemon::controlled_shutdown() {
@@ -740,9 +761,8 @@ int Daemon::run() {
   log_->info("pkmd: {} drives on {} buses, control socket {}", rt_.cfg.can.drives.size(), rt_.cfg.can.buses.size(),
              server.value()->path());
   bool ready = false;
-  const auto watchdog = watchdog_interval();
-  auto last_ping = Clock::now();
-  std::uint64_t last_cycles = 0;
+  watchdog_ = watchdog_interval();
+  last_ping_ = Clock::now();
   const auto started = Clock::now();
   bool startup_failed = false;
   while (true) {
@@ -761,13 +781,7 @@ int Daemon::run() {
       startup_failed = true;
       break;
     }
-    // WATCHDOG=1 only while the RT loop advances.
-    if (watchdog && Clock::now() - last_ping >= *watchdog) {
-      const std::uint64_t c = rt_.cycles.load(std::memory_order_acquire);
-      if (c != last_cycles) notify_watchdog();
-      last_cycles = c;
-      last_ping = Clock::now();
-    }
+    service_watchdog();
     signalfd_siginfo si;
     if (sfd >= 0 && read(sfd, &si, sizeof si) == static_cast<ssize_t>(sizeof si)) {
       if (si.ssi_signo == SIGHUP) {

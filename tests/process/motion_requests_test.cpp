@@ -4,9 +4,13 @@
 // machine beyond the pitch bound (left there by a fault, moved by hand) can be enabled and
 // sent home. The loopback plant runs in lockstep; no assertion on wall-clock time (the
 // durations are printed as measurements).
+#include <sys/socket.h>
+#include <sys/un.h>
+
 #include <atomic>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 
 #include "pkmd_process.hpp"
 
@@ -96,6 +100,81 @@ TEST_F(PkmdMotionRequests, TheLargestFileTheLimitsAllowIsCheckedInFullAndRefused
   EXPECT_NE(r.err.find("strut longer than its stroke limit"), std::string::npos) << r.describe();
   EXPECT_NE(r.err.find("t = 119."), std::string::npos) << "refused at its end: " << r.describe();
   EXPECT_EQ(raw_status().value("state", ""), "enabled");
+}
+
+// The same largest file under systemd's watchdog (WATCHDOG_USEC 40 ms: a ping every 10 ms
+// while the loop advances). The check runs on the supervisor's thread for most of a second
+// of CPU; the watchdog is pinged throughout, so that the service is not killed as hung
+// while it checks a request its limits allow. (Before, no ping came until the reply: under
+// WatchdogSec=2s and load, 3 s without one.) Counts pings, not times: at least 5 while the
+// request is handled, where a blocked supervisor sends at most the ones already queued.
+class PkmdMotionRequestsUnderTheWatchdog : public PkmdMotionRequests {
+ protected:
+  void SetUp() override {
+    notify_path_ = dir_.file("notify.sock");
+    fd_ = ::socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
+    ASSERT_GE(fd_, 0);
+    sockaddr_un a{};
+    a.sun_family = AF_UNIX;
+    std::snprintf(a.sun_path, sizeof a.sun_path, "%s", notify_path_.c_str());
+    ASSERT_EQ(::bind(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a), 0) << std::strerror(errno);
+    // Read from the start, as systemd does: a full datagram queue would block pkmd's
+    // sd_notify() and with it the supervisor.
+    reader_ = std::thread([this] {
+      char buf[512];
+      while (!done_) {
+        const ssize_t got = ::recv(fd_, buf, sizeof buf - 1, 0);
+        if (got < 0) {
+          std::this_thread::sleep_for(1ms);
+          continue;
+        }
+        buf[got] = '\0';
+        if (std::strstr(buf, "WATCHDOG=1")) {
+          ++pings_;
+          if (in_request_) ++during_;
+        }
+      }
+    });
+    ::setenv("NOTIFY_SOCKET", notify_path_.c_str(), 1);
+    ::setenv("WATCHDOG_USEC", "40000", 1);
+    PkmdMotionRequests::SetUp();
+    ::unsetenv("NOTIFY_SOCKET");
+    ::unsetenv("WATCHDOG_USEC");
+  }
+  void TearDown() override {
+    PkmdMotionRequests::TearDown();
+    done_ = true;
+    if (reader_.joinable()) reader_.join();
+    if (fd_ >= 0) ::close(fd_);
+  }
+  std::string notify_path_;
+  int fd_ = -1;
+  std::thread reader_;
+  std::atomic<bool> done_{false}, in_request_{false};
+  std::atomic<int> pings_{0}, during_{0};
+};
+
+TEST_F(PkmdMotionRequestsUnderTheWatchdog, TheWatchdogIsPingedWhileTheLargestFileIsChecked) {
+  ASSERT_NO_FATAL_FAILURE(enable());
+  std::string text = "t,x,y,z,a,b,c\n";
+  text.reserve(16u << 20);
+  char row[96];
+  for (int i = 0; i < 475'600; ++i) {
+    std::snprintf(row, sizeof row, "%.5f,0,0,0.8,0,0,0\n", i * 0.00025);
+    text += row;
+  }
+  const std::string path = write_csv("largest.csv", text);
+  const auto until = Clock::now() + 10s;
+  while (pings_ == 0 && Clock::now() < until) std::this_thread::sleep_for(10ms);
+  ASSERT_GT(pings_.load(), 0) << "pkmd never pinged the watchdog";
+  std::this_thread::sleep_for(50ms);  // pings queued before the request are counted before it
+  in_request_ = true;
+  const CtlResult r = run_file(path, "119.9 s at 4 kHz, under the watchdog");
+  in_request_ = false;
+  std::cout << "[ measured ] WATCHDOG=1 pings while the file was checked: " << during_.load() << "\n";
+  EXPECT_EQ(r.exit_code, 0) << r.describe();
+  EXPECT_GE(during_.load(), 5) << "the supervisor stopped pinging the watchdog while it checked the file";
+  EXPECT_EQ(ctl("stop", 15).exit_code, 0);
 }
 
 // 1e308 is finite: out of range, said with the value (the request parser's range check),

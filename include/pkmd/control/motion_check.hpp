@@ -16,6 +16,7 @@
 //     Coulomb + viscous friction), so the currents the motion needs exist;
 //   - continuity between samples: q and q_dot must agree with the trapezoidal integral of
 //     q_dot and q_ddot (a jump in q_d is a current spike, whatever its cause).
+#include <functional>
 #include <string>
 
 #include "pkmd/control/trajectory.hpp"
@@ -59,6 +60,13 @@ struct MotionLimits {
 // sample, a second of the supervisor. The defaults need 240,001 (120 s at 2 kHz) and at
 // most 1,440,000 for a file (rows a check period apart).
 inline constexpr long kMaxCheckSamples = 2'000'000;
+
+// Called by a long check every kKeepAliveSamples samples (and rows): the daemon's supervisor
+// checks a request on its own thread and uses it to ping systemd's watchdog and drain the
+// RT side's telemetry, so that the longest check the limits allow (about 1.3 s of CPU here)
+// never stalls either. Never called from the RT thread.
+using KeepAlive = std::function<void()>;
+inline constexpr long kKeepAliveSamples = 8192;
 
 // Fraction of the drive's peak force k_F I_peak a planned motion may use.
 inline constexpr double kForceBudget = 0.6;
@@ -112,6 +120,6 @@ struct MotionCheckResult {
 };
 
 MotionCheckResult check_motion(const Model& model, const Trajectory& trajectory,
-                               const MotionLimits& limits = {});
+                               const MotionLimits& limits = {}, const KeepAlive& keep_alive = {});
 
 }  // namespace pkmd

@@ -51,10 +51,11 @@ class TrajectoryFile final : public Trajectory {
   // Parses and validates CSV text; `name` stands for the file in messages ("name:line: ...").
   static Expected<TrajectoryFile> parse(const Model& model, std::string_view text,
                                         const FileLimits& limits = {},
-                                        const std::string& name = "<trajectory>");
+                                        const std::string& name = "<trajectory>",
+                                        const KeepAlive& keep_alive = {});
   // Reads the file at `path`, then parse().
   static Expected<TrajectoryFile> load(const Model& model, const std::string& path,
-                                       const FileLimits& limits = {});
+                                       const FileLimits& limits = {}, const KeepAlive& keep_alive = {});
 
   double duration() const override { return times_.empty() ? 0.0 : times_.back(); }
   void sample(double t, TrajectorySample& out) const noexcept override;
