@@ -214,10 +214,12 @@ void print_status(const json& reply) {
   }
   row("pose", s.pose ? pose_text(*s.pose) : "not measured yet (forward kinematics runs from the first enable on)");
   row("max error", fixed(s.max_error_um, 1) + " um");
+  row("error now", fixed(s.error_um, 1) + " um, ripple over 0.1 s " +
+                       (s.ripple_um ? fixed(*s.ripple_um, 1) + " um" : std::string("not known yet")));
   row("cycles", std::to_string(s.cycles));
   // Fields of a newer daemon: shown, not interpreted.
   static const char* known[] = {"ok",   "id",           "state",  "mode",   "standstill", "fault", "motion",
-                                "last_motion", "pose", "max_error_um", "cycles", "message"};
+                                "last_motion", "pose", "max_error_um", "error_um", "ripple_um", "cycles", "message"};
   for (const auto& item : reply.items()) {
     // Not a structured binding: clang 14 cannot capture one in a lambda.
     const std::string& k = item.key();
@@ -380,6 +382,52 @@ int wait_for_motion(Session& s, const std::string& label, const json& accepted_r
   }
 }
 
+// ---- settle --------------------------------------------------------------------------------
+
+// Polls status until the machine is enabled, at rest and has stopped ringing: every drive's
+// following error moved less than `within_um` peak to peak over the last 0.1 s. Exit 0 then,
+// 1 if it is not enabled or faults, or did not settle within `max_wait_s`.
+int wait_settled(Session& s, double within_um, double max_wait_s, bool raw) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto until = t0 + std::chrono::duration<double>(max_wait_s);
+  StatusReport st;
+  std::string line;
+  for (;;) {
+    if (g_interrupted) return kExitInterrupted;
+    auto got = s.call(to_json(Request{cmd::Status{}, nullptr}));
+    line = got.second;
+    const Reply r = read_reply(got.first);
+    if (!r.ok) return print_error("status", r);
+    st = status_from_json(got.first);
+    const double waited = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (st.state != "enabled" && st.state != "enabling" && st.state != "moving" && st.state != "stopping") {
+      if (raw) std::printf("%s\n", line.c_str());
+      std::fprintf(stderr, "pkmctl: settle: the drives are not enabled (state %s)%s\n", st.state.c_str(),
+                   st.fault ? (": " + st.fault->code + ": " + st.fault->message).c_str() : "");
+      return kExitError;
+    }
+    if (st.state == "enabled" && !st.motion && st.ripple_um && *st.ripple_um <= within_um) {
+      if (raw)
+        std::printf("%s\n", line.c_str());
+      else
+        std::printf("settled after %s s: error ripple %s um over 0.1 s (bound %s um), error %s um\n",
+                    fixed(waited, 2).c_str(), fixed(*st.ripple_um, 1).c_str(), fixed(within_um, 1).c_str(),
+                    fixed(st.error_um, 1).c_str());
+      return kExitOk;
+    }
+    if (std::chrono::steady_clock::now() >= until) {
+      if (raw) std::printf("%s\n", line.c_str());
+      std::fprintf(stderr, "pkmctl: settle: not settled within %s s: %s\n", fixed(max_wait_s, 1).c_str(),
+                   st.motion ? "a motion is running"
+                   : st.ripple_um ? ("error ripple " + fixed(*st.ripple_um, 1) + " um over 0.1 s, bound " +
+                                     fixed(within_um, 1) + " um").c_str()
+                                  : "no error ripple known yet");
+      return kExitError;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+}
+
 // p made absolute (pkmd reads and writes it itself), and checked to be UTF-8: the protocol
 // carries JSON text, so any other bytes would reach pkmd as another name. `option` names it.
 std::string absolute_path(const std::string& p, const std::string& option) {
@@ -502,6 +550,21 @@ int ctl(int argc, char** argv) {
     req.command = r;
   });
 
+  double settle_within_um = 2.0, settle_max_wait_s = 10.0;
+  auto* settle = app.add_subcommand("settle",
+                                    "wait until the machine is enabled and at rest: every drive's following error "
+                                    "moved less than --within um peak to peak over the last 0.1 s");
+  settle->add_option("--within", settle_within_um, "bound on the error's peak-to-peak over 0.1 s [um]")
+      ->check(tools::finite_in(0.0, 1e6, "um"))
+      ->capture_default_str();
+  settle->add_option("--max-wait", settle_max_wait_s, "give up after this long [s]")
+      ->check(tools::finite_in(0.0, 3600.0, "s"))
+      ->capture_default_str();
+  settle->callback([&] {
+    req.command = cmd::Status{};
+    label = "settle";
+  });
+
   auto* mode_cmd = app.add_subcommand("mode", "controller mode (taken at standstill)");
   mode_cmd->add_option("mode", mode, "pid | feedforward | decoupled")
       ->required()
@@ -540,6 +603,7 @@ int ctl(int argc, char** argv) {
 
   try {
     Session s{Connection(socket_path), static_cast<int>(std::lround(timeout_s * 1000.0))};
+    if (settle->parsed()) return wait_settled(s, settle_within_um, settle_max_wait_s, raw);
     auto [reply, line] = s.call(to_json(req));
     if (raw) std::printf("%s\n", line.c_str());
     const Reply r = read_reply(reply);

@@ -31,6 +31,7 @@
 #include "pkmd/control/trajectory_file.hpp"
 #include "pkmd/core/motion_core.hpp"
 #include "pkmd/daemon/control_server.hpp"
+#include "pkmd/daemon/error_window.hpp"
 #include "pkmd/daemon/protocol.hpp"
 #include "pkmd/daemon/recorder.hpp"
 #include "pkmd/daemon/rt_side.hpp"
@@ -201,6 +202,7 @@ class Daemon {
   core::Telemetry last_{};
   double last_motion_t_ = 0;  // [s] into the running motion, from its last sample
   MotionBook motions_;
+  ErrorWindow errors_{200};  // the last 0.1 s of following error (sized for the rate in run())
   std::unique_ptr<Recorder> recorder_;  // `pkmctl record`; set up before the control socket opens
   std::optional<std::chrono::microseconds> watchdog_;  // WATCHDOG=1 period, if systemd asks for one
   Clock::time_point last_ping_{};
@@ -281,6 +283,8 @@ StatusReport Daemon::status() const {
   s.last_motion = motions_.last;
   if (last_.pose_measured) s.pose = last_.pose;
   s.max_error_um = motions_.max_error_um;
+  s.error_um = errors_.newest_abs_max() * 1e6;
+  if (const auto r = errors_.ripple()) s.ripple_um = *r * 1e6;
   s.cycles = last_.cycle;
   return s;
 }
@@ -557,6 +561,7 @@ void Daemon::drain() {
     if (t.state == MachineState::moving || t.state == MachineState::stopping)
       motions_.max_error_um = std::max(motions_.max_error_um, core::as_vec(t.error).cwiseAbs().maxCoeff() * 1e6);
     last_ = t;
+    errors_.add(t.cycle, t.error);
     // The motion's time as last seen running: the sample of the cycle that ends it (fault,
     // stop) no longer carries the motion.
     if (t.motion_id != 0) last_motion_t_ = t.motion_t;
@@ -645,6 +650,7 @@ int Daemon::run() {
     return kExitConfig;
   }
   rt_.model = make_model(rt_.cfg.base.machine);
+  errors_ = ErrorWindow(static_cast<std::uint64_t>(std::llround(0.1 * rt_.cfg.base.control.rate_hz)));
   const canopen::BudgetReport budget = canopen::compute_budget(rt_.cfg.can, rt_.cfg.base.control.rate_hz);
   if (!budget.ok) {
     log_->error("CAN bus budget exceeded:\n{}", canopen::format_budget(budget));

@@ -546,6 +546,8 @@ json to_json(const StatusReport& s) {
   else
     j["pose"] = nullptr;
   j["max_error_um"] = s.max_error_um;
+  j["error_um"] = s.error_um;
+  j["ripple_um"] = s.ripple_um ? json(*s.ripple_um) : json(nullptr);
   j["cycles"] = s.cycles;
   return j;
 }
@@ -573,6 +575,8 @@ StatusReport status_from_json(const json& j) {
     s.pose = pose;
   }
   s.max_error_um = num_or(j, "max_error_um", 0.0);
+  s.error_um = num_or(j, "error_um", 0.0);
+  if (const auto r = j.find("ripple_um"); r != j.end() && r->is_number()) s.ripple_um = r->get<double>();
   s.cycles = uint_or(j, "cycles", 0);
   return s;
 }

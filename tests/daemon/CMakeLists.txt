@@ -10,3 +10,4 @@ target_compile_definitions(daemon_pkmctl_tests PRIVATE PKMCTL="$<TARGET_FILE:pkm
 add_dependencies(daemon_pkmctl_tests pkmctl)
 pkmd_add_test(daemon_sandbox_hint_tests SOURCES sandbox_hint_test.cpp LIBS pkmd::daemon_protocol LABELS unit daemon)
 pkmd_add_test(daemon_recorder_tests SOURCES recorder_test.cpp LIBS pkmd::daemon pkmd::daemon_server LABELS unit daemon)
+pkmd_add_test(daemon_error_window_tests SOURCES error_window_test.cpp LIBS pkmd::daemon_protocol LABELS unit daemon)

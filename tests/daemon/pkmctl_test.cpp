@@ -115,7 +115,7 @@ class FakeDaemon {
 
   std::mutex m_;
   std::vector<Request> requests_;
-  StatusReport status_{"enabled", ControlMode::decoupled, true, {}, {}, {}, std::array<double, 6>{0.0, 0.0, 0.82, 0.0, 0.0, 0.0}, 0.0, 1234};
+  StatusReport status_{"enabled", ControlMode::decoupled, true, {}, {}, {}, std::array<double, 6>{0.0, 0.0, 0.82, 0.0, 0.0, 0.0}, 0.0, 0.0, std::nullopt, 1234};
   std::uint64_t next_motion_ = 0;
 };
 
@@ -261,7 +261,8 @@ TEST(Pkmctl, ServerRefusalsAreErrorReplies) {
   ServerThread s(cfg, [](const Request&) { return ok_reply(); }, log.sink());
   TimedClient holder(cfg.path);  // takes the only slot
   ASSERT_TRUE(log.wait_for(ServerEventKind::accepted));
-  const Proc p = pkmctl(dir, "--socket " + cfg.path + " status");
+  // (stop, disable and status are still answered on a spare connection; a motion is not.)
+  const Proc p = pkmctl(dir, "--socket " + cfg.path + " home");
   EXPECT_EQ(p.status, 1);
   EXPECT_TRUE(contains(p.err, "[busy]")) << p.err;
 }

@@ -177,15 +177,24 @@ TEST_F(PkmdMotionRequestsUnderTheWatchdog, TheWatchdogIsPingedWhileTheLargestFil
   EXPECT_EQ(ctl("stop", 15).exit_code, 0);
 }
 
-// 1e308 is finite: out of range, said with the value (the request parser's range check),
-// never "non-finite".
+// 1e308 is finite: out of range, said with the value, never "non-finite": by pkmd's request
+// parser (sent raw, as another client might) and by pkmctl before it sends anything.
 TEST_F(PkmdMotionRequests, AMoveTo1e308IsOutOfRangeWithTheValue) {
   ASSERT_NO_FATAL_FAILURE(enable());
+  for (const char* pose : {"[1e308,0,0.8,0,0,0]", "[0,0,0.8,0,0,1e308]"}) {
+    RawClient c(socket_);
+    const json r = c.request(std::string(R"({"cmd":"move","pose":)") + pose + "}");
+    ASSERT_TRUE(r.is_object()) << pose;
+    EXPECT_FALSE(r.value("ok", true)) << r.dump();
+    const std::string m = r.contains("error") ? r["error"].value("message", std::string()) : std::string();
+    EXPECT_NE(m.find("= 1e+308"), std::string::npos) << m;
+    EXPECT_NE(m.find("is outside"), std::string::npos) << m;
+    EXPECT_EQ(m.find("non-finite"), std::string::npos) << m;
+  }
   for (const char* pose : {"1e308 0 0.8 0 0 0", "0 0 0.8 0 0 1e308"}) {
     const CtlResult r = ctl(std::string("move ") + pose, 15);
-    EXPECT_EQ(r.exit_code, 1) << r.describe();
-    EXPECT_NE(r.err.find("= 1e+308"), std::string::npos) << r.describe();
-    EXPECT_NE(r.err.find("is outside"), std::string::npos) << r.describe();
+    EXPECT_EQ(r.exit_code, 2) << r.describe();
+    EXPECT_NE(r.err.find("1e308 is out of range"), std::string::npos) << r.describe();
     EXPECT_EQ(r.err.find("non-finite"), std::string::npos) << r.describe();
   }
   // Inside the parser's range but outside every stroke: the strut and its length; farther

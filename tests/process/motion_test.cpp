@@ -133,5 +133,38 @@ TEST_F(PkmdMotion, ModesOrderedPidFeedforwardDecoupled) {
   EXPECT_GT(emax["pid"], 4.0 * emax["decoupled"]);
 }
 
+// `pkmctl settle` waits until the last motion has stopped ringing (pid's heaviest coupled
+// mode rings at about 7 Hz, 4 mm peak to peak right after the benchmark): a motion started
+// from there gives the same figures whatever ran before it and however long ago. Oracle:
+// two feedforward runs, each after a pid run and a settle, end with the same largest error
+// (without the settle they differed by up to 0.2 mm in the demo); after a settle the error
+// stays where it is; on a disabled machine settle says so and fails.
+TEST_F(PkmdMotion, SettleWaitsUntilTheLastMotionHasStoppedRinging) {
+  const CtlResult off = ctl("settle --max-wait 1", 15);
+  EXPECT_EQ(off.exit_code, 1) << off.describe();
+  EXPECT_NE(off.err.find("not enabled (state disabled)"), std::string::npos) << off.describe();
+  ASSERT_NO_FATAL_FAILURE(enable());
+  std::vector<double> emax;
+  for (int round = 0; round < 2; ++round) {
+    ASSERT_EQ(ctl("mode pid", 15).exit_code, 0);
+    ASSERT_EQ(run_benchmark().value("outcome", ""), "completed") << log_excerpt();
+    ASSERT_EQ(ctl("mode feedforward", 15).exit_code, 0);
+    const CtlResult st = ctl("settle --within 2 --max-wait 20", 30);
+    ASSERT_EQ(st.exit_code, 0) << st.describe();
+    EXPECT_NE(st.out.find("settled after"), std::string::npos) << st.describe();
+    const json a = raw_status();
+    std::this_thread::sleep_for(200ms);
+    const json b = raw_status();
+    ASSERT_TRUE(a["ripple_um"].is_number() && b["ripple_um"].is_number()) << a.dump() << b.dump();
+    EXPECT_LE(b["ripple_um"].get<double>(), 2.0) << b.dump();
+    EXPECT_NEAR(a.value("error_um", -1.0), b.value("error_um", 1e9), 2.0) << "at rest, the error stays";
+    const json lm = run_benchmark();
+    ASSERT_EQ(lm.value("outcome", ""), "completed") << lm.dump();
+    emax.push_back(lm.value("max_error_um", -1.0));
+    std::cout << "[ measured ] feedforward after pid and settle: max_error_um " << emax.back() << "\n";
+  }
+  EXPECT_NEAR(emax[0], emax[1], 2.0);
+}
+
 }  // namespace
 }  // namespace pkmd::process_test

@@ -280,6 +280,12 @@ struct StatusReport {
   std::optional<MotionOutcome> last_motion;
   std::optional<std::array<double, 6>> pose;  // measured [m, rad]; none before the first enable
   double max_error_um = 0.0;
+  // Following error now: the largest |q_d - q| of the drives in the last sample [um]; and
+  // the largest peak-to-peak of any drive's error over the last 0.1 s [um] (none until that
+  // much has been seen): near the encoder's resolution once the machine is at rest
+  // (`pkmctl settle` waits on it).
+  double error_um = 0.0;
+  std::optional<double> ripple_um;
   std::uint64_t cycles = 0;
 };
 
