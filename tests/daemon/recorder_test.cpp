@@ -3,6 +3,8 @@
 // increasing time, gaps counted, write errors reported.
 #include "pkmd/daemon/recorder.hpp"
 
+#include "../support/csv_rows.hpp"
+
 #include <fcntl.h>
 #include <gtest/gtest.h>
 #include <sys/stat.h>
@@ -62,17 +64,7 @@ core::Telemetry sample(std::uint64_t cycle, double base_s = 0) {
   return t;
 }
 
-std::vector<std::vector<std::string>> rows_of(const std::string& path) {
-  std::istringstream in(slurp(path));
-  std::vector<std::vector<std::string>> rows;
-  for (std::string line; std::getline(in, line);) {
-    std::vector<std::string> cells;
-    std::istringstream l(line);
-    for (std::string c; std::getline(l, c, ',');) cells.push_back(c);
-    rows.push_back(cells);
-  }
-  return rows;
-}
+std::vector<std::vector<std::string>> rows_of(const std::string& path) { return test_support::csv_rows(slurp(path)); }
 
 bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
 

@@ -9,27 +9,11 @@
 namespace pkmd::process_test {
 namespace {
 
-struct PkmdRun {
-  int exit_code = -1;
-  std::string out, err;
-  std::string describe() const { return "exit " + std::to_string(exit_code) + "\nstdout:\n" + out + "\nstderr:\n" + err; }
-};
+using PkmdRun = CtlResult;
 
 // `pkmd <args>` with stdout and stderr apart, at most timeout_s seconds.
 PkmdRun pkmd(const TempDir& dir, const std::string& args, int timeout_s = 30) {
-  const std::string ef = dir.file("pkmd.err");
-  const std::string cmd = "timeout -k 5 " + std::to_string(timeout_s) + " " + shell_quote(PKMD_BIN) + " " + args +
-                          " 2>" + shell_quote(ef) + " </dev/null";
-  PkmdRun r;
-  FILE* p = ::popen(cmd.c_str(), "r");
-  if (!p) throw std::runtime_error("popen failed");
-  char buf[4096];
-  std::size_t n = 0;
-  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
-  const int st = ::pclose(p);
-  r.exit_code = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + (WIFSIGNALED(st) ? WTERMSIG(st) : 0);
-  r.err = read_file(ef);
-  return r;
+  return run_bounded(PKMD_BIN, args, timeout_s, dir.file("pkmd.err"));
 }
 
 // A config that is not a regular file is refused at start with exit 2 and the reason, at

@@ -187,12 +187,12 @@ struct CtlResult {
   }
 };
 
-// `pkmctl --socket S <args>` under coreutils `timeout` (a hung pkmctl cannot hang the test).
-inline CtlResult pkmctl(const std::string& socket, const std::string& args, int timeout_s = 30,
-                        const std::string& err_file = "") {
-  const std::string ef = err_file.empty() ? socket + ".pkmctl.err" : err_file;
-  const std::string cmd = "timeout -k 5 " + std::to_string(timeout_s) + " " + shell_quote(PKMCTL_BIN) + " --socket " +
-                          shell_quote(socket) + " " + args + " 2>" + shell_quote(ef) + " </dev/null";
+// `binary args` under coreutils `timeout` (a hung program cannot hang the test), stdout and
+// stderr (through err_file) apart.
+inline CtlResult run_bounded(const std::string& binary, const std::string& args, int timeout_s,
+                             const std::string& err_file) {
+  const std::string cmd = "timeout -k 5 " + std::to_string(timeout_s) + " " + shell_quote(binary) + " " + args +
+                          " 2>" + shell_quote(err_file) + " </dev/null";
   CtlResult r;
   FILE* p = ::popen(cmd.c_str(), "r");
   if (!p) throw std::runtime_error("popen failed");
@@ -201,8 +201,15 @@ inline CtlResult pkmctl(const std::string& socket, const std::string& args, int 
   while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
   const int st = ::pclose(p);
   r.exit_code = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + (WIFSIGNALED(st) ? WTERMSIG(st) : 0);
-  r.err = read_file(ef);
+  r.err = read_file(err_file);
   return r;
+}
+
+// `pkmctl --socket S <args>`, bounded as above.
+inline CtlResult pkmctl(const std::string& socket, const std::string& args, int timeout_s = 30,
+                        const std::string& err_file = "") {
+  return run_bounded(PKMCTL_BIN, "--socket " + shell_quote(socket) + " " + args, timeout_s,
+                     err_file.empty() ? socket + ".pkmctl.err" : err_file);
 }
 
 // ---- the pkmd process -----------------------------------------------------------------------

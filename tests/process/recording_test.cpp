@@ -4,6 +4,7 @@
 // stop` reports the rows and the gaps; names that are not UTF-8 get well-formed replies.
 #include <sys/ptrace.h>
 
+#include "../support/csv_rows.hpp"
 #include "pkmd_process.hpp"
 
 namespace pkmd::process_test {
@@ -15,15 +16,7 @@ class PkmdRecording : public PkmdTest {
 
   // The recording's rows (header first), split at ','.
   static std::vector<std::vector<std::string>> rows_of(const std::string& path) {
-    std::istringstream in(read_file(path));
-    std::vector<std::vector<std::string>> rows;
-    for (std::string line; std::getline(in, line);) {
-      std::vector<std::string> cells;
-      std::istringstream l(line);
-      for (std::string c; std::getline(l, c, ',');) cells.push_back(c);
-      rows.push_back(cells);
-    }
-    return rows;
+    return test_support::csv_rows(read_file(path));
   }
 
   static std::size_t column(const std::vector<std::string>& header, const std::string& name) {
