@@ -401,9 +401,10 @@ class PkmdTest : public ::testing::Test {
     ASSERT_TRUE(is_state(s, "enabled")) << "not enabled within 15 s: " << s.dump() << "\n" << log_excerpt();
   }
 
-  // The parts of a status that a refused request must not change (pose and cycles move).
+  // The parts of a status that a refused request must not change (the pose, the cycle count
+  // and the following error move).
   static json essential(json s) {
-    for (const char* k : {"id", "pose", "cycles"}) s.erase(k);
+    for (const char* k : {"id", "pose", "cycles", "error_um", "ripple_um"}) s.erase(k);
     return s;
   }
 
