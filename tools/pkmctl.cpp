@@ -371,6 +371,14 @@ int wait_for_motion(Session& s, const std::string& label, const json& accepted_r
       emax = st.last_motion->max_error_um;
     }
     if (st.state == "faulted" && !(st.last_motion && accepted && st.last_motion->id == accepted->id)) outcome = "faulted";
+    // Ours ended unseen, and a later motion after it: status keeps the last outcome only.
+    if (accepted && st.last_motion && st.last_motion->id > accepted->id) {
+      if (!raw) show(label + "  outcome unknown", true);
+      std::fprintf(stderr, "pkmctl: %s: outcome unknown: it ended while pkmctl was not looking, and motion %llu "
+                   "ended after it (the daemon's log says how it ended)\n",
+                   label.c_str(), static_cast<unsigned long long>(st.last_motion->id));
+      return kExitError;
+    }
     show(label + "  " + outcome + "  t=" + fixed(t, 2) + "/" + fixed(duration, 2) + " s  e_max=" +
              fixed(emax, 0) + " um",
          true);

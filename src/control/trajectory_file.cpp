@@ -13,6 +13,7 @@
 #include <system_error>
 
 #include "pkmd/kinematics/inverse_kinematics.hpp"
+#include "pkmd/model/regular_file.hpp"
 
 namespace pkmd {
 
@@ -100,25 +101,34 @@ Expected<TrajectoryFile> TrajectoryFile::load(const Model& model, const std::str
   // The system calls take the path up to its first NUL: another file than the one named.
   if (path.find('\0') != std::string::npos)
     return Expected<TrajectoryFile>::failure(escaped(path, false) + ": the file name contains a NUL byte: refused");
-  struct stat st {};
-  if (::stat(path.c_str(), &st) != 0) return cannot_open(errno);
-  if (!S_ISREG(st.st_mode))
-    return Expected<TrajectoryFile>::failure(path + ": not a regular file (a FIFO, a device or a directory): refused");
-  if (st.st_size > static_cast<off_t>(kMaxFileBytes)) {
-    // In bytes: rounded to MiB, a file over the limit could read as the limit itself.
-    char mib[32];
-    std::snprintf(mib, sizeof mib, "%.1f", static_cast<double>(st.st_size) / (1024.0 * 1024.0));
-    return Expected<TrajectoryFile>::failure(path + ": " + std::to_string(st.st_size) + " bytes (" + mib +
-                                             " MiB), more than a trajectory file may have (" +
+  // Judged on the opened descriptor, read without blocking and to at most the limit: a name
+  // checked and then swapped for a FIFO or a link to /dev/zero, or /proc/kmsg (a "regular"
+  // file whose read waits), must not hold the supervisor.
+  RegularFileRead r = read_regular_file(path, kMaxFileBytes);
+  const auto too_big = [&](const std::string& size) {
+    return Expected<TrajectoryFile>::failure(path + ": " + size + ", more than a trajectory file may have (" +
                                              std::to_string(kMaxFileBytes) + " bytes = " +
                                              std::to_string(kMaxFileBytes / (1024 * 1024)) + " MiB)");
+  };
+  switch (r.status) {
+    case RegularFileRead::Status::ok: break;
+    case RegularFileRead::Status::cannot_open: return cannot_open(r.err);
+    case RegularFileRead::Status::not_regular:
+      return Expected<TrajectoryFile>::failure(path + ": not a regular file (it is " + file_kind(r.mode) +
+                                               "; a FIFO, a device or a directory is refused)");
+    case RegularFileRead::Status::too_big: {
+      // In bytes: rounded to MiB, a file over the limit could read as the limit itself.
+      char mib[32];
+      std::snprintf(mib, sizeof mib, "%.1f", static_cast<double>(r.size) / (1024.0 * 1024.0));
+      return too_big(std::to_string(r.size) + " bytes (" + mib + " MiB)");
+    }
+    case RegularFileRead::Status::grew: return too_big("more than the limit (it grew while being read)");
+    case RegularFileRead::Status::read_error:
+      return Expected<TrajectoryFile>::failure(path + ": cannot read the trajectory file: " +
+                                               std::generic_category().message(r.err) +
+                                               (r.err == EAGAIN ? " (a special file that would block: refused)" : ""));
   }
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return cannot_open(errno);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  if (in.bad()) return Expected<TrajectoryFile>::failure(path + ": read error");
-  return parse(model, ss.str(), limits, path, keep_alive);
+  return parse(model, r.text, limits, path, keep_alive);
 }
 
 Expected<TrajectoryFile> TrajectoryFile::parse(const Model& model, std::string_view text,

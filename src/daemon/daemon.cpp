@@ -57,6 +57,24 @@ using Clock = std::chrono::steady_clock;
 
 constexpr int kExitConfig = 2, kExitRt = 3, kExitBus = 4, kExitBudget = 5;
 
+// Text a client chose (a file name, a motion named after it), as it goes into a log line:
+// control bytes as \xNN, so that a name with a newline cannot forge a line of its own.
+std::string log_text(std::string_view s) {
+  std::string out;
+  out.reserve(s.size());
+  for (const char ch : s) {
+    const auto c = static_cast<unsigned char>(ch);
+    if (c < 0x20 || c == 0x7f) {
+      char buf[8];
+      std::snprintf(buf, sizeof buf, "\\x%02X", static_cast<unsigned>(c));
+      out += buf;
+    } else {
+      out += ch;
+    }
+  }
+  return out;
+}
+
 // spdlog flag %* : the syslog priority of the message's level, as journald reads it.
 class JournalPriority final : public spdlog::custom_flag_formatter {
  public:
@@ -253,7 +271,7 @@ void Daemon::end_motion(const std::string& outcome) {
   const MotionProgress& m = *motions_.current;
   const double t = outcome == "completed" ? m.duration : outcome == "refused" ? 0.0 : last_motion_t_;
   motions_.last = MotionOutcome{m.id, m.name, outcome, t, m.duration, motions_.max_error_um};
-  log_->info("motion {} '{}' {}: t {:.2f}/{:.2f} s, max error {:.1f} um", m.id, m.name, outcome, t, m.duration,
+  log_->info("motion {} '{}' {}: t {:.2f}/{:.2f} s, max error {:.1f} um", m.id, log_text(m.name), outcome, t, m.duration,
              motions_.max_error_um);
   motions_.current.reset();
   motions_.unseen_samples = 0;
@@ -300,7 +318,7 @@ StatusReport Daemon::status() const {
 json Daemon::start_motion(std::unique_ptr<const Trajectory> t, const std::string& name) {
   const MotionCheckResult chk = check_motion(rt_.model, *t, motion_limits_for(rt_.model), keep_alive());
   if (!chk.ok()) {
-    log_->warn("motion '{}' refused: {}", name, chk.message);
+    log_->warn("motion '{}' refused: {}", log_text(name), log_text(chk.message));
     return error_reply(ErrorCode::refused, name + " refused: " + chk.message);
   }
   core::Command c;
@@ -313,7 +331,7 @@ json Daemon::start_motion(std::unique_ptr<const Trajectory> t, const std::string
   motions_.current = MotionProgress{c.motion_id, name, 0.0, duration, 0.0};
   last_motion_t_ = 0;
   motions_.max_error_um = 0;
-  log_->info("motion {} '{}' accepted: {:.3f} s", c.motion_id, name, duration);
+  log_->info("motion {} '{}' accepted: {:.3f} s", c.motion_id, log_text(name), duration);
   return ok_reply(to_json(MotionAccepted{c.motion_id, name, duration}));
 }
 
@@ -448,11 +466,11 @@ json Daemon::handle(const Request& r) {
         } else if constexpr (std::is_same_v<T, cmd::Record>) {
           RecordAnswer a = recorder_->request(c);
           if (a.level == RecordAnswer::Level::error)
-            log_->error("{}", a.log);
+            log_->error("{}", log_text(a.log));
           else if (a.level == RecordAnswer::Level::warn)
-            log_->warn("{}", a.log);
+            log_->warn("{}", log_text(a.log));
           else
-            log_->info("{}", a.log);
+            log_->info("{}", log_text(a.log));
           return std::move(a.reply);
         } else {
           if (auto refusal = need_enabled()) return *refusal;
@@ -732,9 +750,9 @@ int Daemon::run() {
       [this](const ServerEvent& e) {
         // Whoever was turned away or dropped is worth a warning; comings and goings are not.
         if (e.kind != ServerEventKind::accepted && e.kind != ServerEventKind::closed)
-          log_->warn("control socket: {}", e.message);
+          log_->warn("control socket: {}", log_text(e.message));
         else
-          log_->debug("control socket: {}", e.message);
+          log_->debug("control socket: {}", log_text(e.message));
       });
   if (!server) {
     log_->error("control socket: {}", server.error());

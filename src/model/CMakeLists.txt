@@ -1,4 +1,4 @@
-add_library(pkmd_model machine.cpp model.cpp config.cpp yaml_reader.cpp yaml_diff.cpp)
+add_library(pkmd_model machine.cpp model.cpp config.cpp yaml_reader.cpp yaml_diff.cpp regular_file.cpp)
 add_library(pkmd::model ALIAS pkmd_model)
 target_include_directories(pkmd_model PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)

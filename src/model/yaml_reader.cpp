@@ -1,5 +1,7 @@
 #include "pkmd/model/yaml_reader.hpp"
 
+#include "pkmd/model/regular_file.hpp"
+
 #include <algorithm>
 #include <cctype>
 #include <cerrno>
@@ -174,81 +176,26 @@ std::string format_number(double v) {
 
 // --- files and documents ----------------------------------------------------------------
 
-namespace {
-
-// "2 MiB", "12.5 KiB", "101 bytes": a size as the person who made the file would say it.
-std::string describe_size(std::uintmax_t bytes) {
-  if (bytes < 1024) return std::to_string(bytes) + (bytes == 1 ? " byte" : " bytes");
-  const char* units[] = {"KiB", "MiB", "GiB", "TiB"};
-  double v = static_cast<double>(bytes) / 1024.0;
-  std::size_t u = 0;
-  while (v >= 1024.0 && u + 1 < std::size(units)) {
-    v /= 1024.0;
-    ++u;
-  }
-  char buf[32];
-  std::snprintf(buf, sizeof buf, v < 10.0 ? "%.3g %s" : "%.0f %s", v, units[u]);
-  return buf;
-}
-
-const char* file_kind(mode_t mode) {
-  if (S_ISDIR(mode)) return "a directory";
-  if (S_ISFIFO(mode)) return "a FIFO (named pipe)";
-  if (S_ISCHR(mode)) return "a character device";
-  if (S_ISBLK(mode)) return "a block device";
-  if (S_ISSOCK(mode)) return "a socket";
-  return "not a plain file";
-}
-
-struct FdCloser {
-  int fd;
-  ~FdCloser() { ::close(fd); }
-};
-
-}  // namespace
 
 std::string read_text_file(const std::string& path, std::size_t max_bytes) {
   const auto refuse = [&](const std::string& why) { return ConfigError(path, 0, "", why); };
-  // O_NONBLOCK: open() of a FIFO without a writer would wait for one. What the name turned
-  // out to be is judged on the descriptor itself (no stat-then-open race).
-  const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC | O_NOCTTY);
-  if (fd < 0) {
-    const int err = errno;
-    throw refuse("cannot open the configuration: " + std::generic_category().message(err));
-  }
-  const FdCloser closer{fd};
-  struct stat st {};
-  if (::fstat(fd, &st) != 0) {
-    const int err = errno;
-    throw refuse("cannot read the configuration: " + std::generic_category().message(err));
-  }
-  if (!S_ISREG(st.st_mode)) {
-    throw refuse(std::string("cannot read the configuration: it is ") + file_kind(st.st_mode) +
-                 ", not a regular file");
-  }
+  RegularFileRead r = read_regular_file(path, max_bytes);
   const auto too_big = [&](const std::string& size) {
     return refuse("the configuration is " + size + ", more than a configuration file may have (limit " +
                   describe_size(max_bytes) + ")");
   };
-  const auto size = static_cast<std::uintmax_t>(st.st_size);
-  if (size > max_bytes) throw too_big(describe_size(size));
-  // Read to the end, but never more than the limit: the file may grow while it is read.
-  std::string text;
-  text.reserve(static_cast<std::size_t>(size));
-  char buf[65536];
-  for (;;) {
-    const ssize_t n = ::read(fd, buf, sizeof buf);
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      const int err = errno;
-      throw refuse("cannot read the configuration: " + std::generic_category().message(err));
-    }
-    if (n == 0) break;
-    if (static_cast<std::size_t>(n) > max_bytes - text.size())
-      throw too_big("more than " + describe_size(max_bytes) + " (it grew while being read)");
-    text.append(buf, static_cast<std::size_t>(n));
+  switch (r.status) {
+    case RegularFileRead::Status::ok: return std::move(r.text);
+    case RegularFileRead::Status::cannot_open:
+      throw refuse("cannot open the configuration: " + std::generic_category().message(r.err));
+    case RegularFileRead::Status::not_regular:
+      throw refuse(std::string("cannot read the configuration: it is ") + file_kind(r.mode) + ", not a regular file");
+    case RegularFileRead::Status::too_big: throw too_big(describe_size(r.size));
+    case RegularFileRead::Status::grew: throw too_big("more than " + describe_size(max_bytes) + " (it grew while being read)");
+    case RegularFileRead::Status::read_error:
+      throw refuse("cannot read the configuration: " + std::generic_category().message(r.err));
   }
-  return text;
+  throw refuse("cannot read the configuration");
 }
 
 namespace {
@@ -270,14 +217,18 @@ class DocumentCounter final : public YAML::EventHandler {
     if (++documents == 2) second_line = mark.is_null() ? 0 : mark.line + 1;
   }
   void OnDocumentEnd() override {}
-  void OnNull(const YAML::Mark&, YAML::anchor_t) override {}
-  void OnAlias(const YAML::Mark&, YAML::anchor_t) override {}
-  void OnScalar(const YAML::Mark&, const std::string&, YAML::anchor_t, const std::string&) override {}
+  void OnNull(const YAML::Mark& mark, YAML::anchor_t) override { count(mark); }
+  void OnAlias(const YAML::Mark& mark, YAML::anchor_t) override { count(mark); }
+  void OnScalar(const YAML::Mark& mark, const std::string&, YAML::anchor_t, const std::string&) override {
+    count(mark);
+  }
   void OnSequenceStart(const YAML::Mark& mark, const std::string&, YAML::anchor_t, YAML::EmitterStyle::value) override {
+    count(mark);
     deeper(mark);
   }
   void OnSequenceEnd() override { --depth_; }
   void OnMapStart(const YAML::Mark& mark, const std::string&, YAML::anchor_t, YAML::EmitterStyle::value) override {
+    count(mark);
     deeper(mark);
   }
   void OnMapEnd() override { --depth_; }
@@ -286,8 +237,15 @@ class DocumentCounter final : public YAML::EventHandler {
   void deeper(const YAML::Mark& mark) {
     if (++depth_ > kMaxNestingDepth) throw too_deep(file_, mark.is_null() ? 0 : mark.line + 1);
   }
+  void count(const YAML::Mark& mark) {
+    if (++nodes_ > kMaxNodes)
+      throw ConfigError(file_, mark.is_null() ? 0 : mark.line + 1, "",
+                        "more than " + std::to_string(kMaxNodes) +
+                            " keys and values (a configuration has about 600): refused before it is interpreted");
+  }
   const std::string& file_;
   int depth_ = 0;
+  int nodes_ = 0;
 };
 }  // namespace
 

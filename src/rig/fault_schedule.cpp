@@ -77,8 +77,11 @@ bool fault_kind_takes_value(FaultKind k) noexcept {
 
 std::string check_fault(const FaultEntry& e) {
   const std::string kind = to_string(e.kind);
-  if (!std::isfinite(e.at) || e.at < 0.0)
-    return kind + ": time must be a finite number of seconds >= 0 (since power-on)";
+  // At most a million seconds (11.6 days): the rig keeps time in int64 nanoseconds, and a
+  // time past 2^63 ns (9.2e9 s) overflowed the conversion (undefined; the plant then never
+  // advanced).
+  if (!std::isfinite(e.at) || e.at < 0.0 || e.at > kMaxFaultTime)
+    return kind + ": time must be a number of seconds in [0, 1e6] (since power-on)";
   if (e.drive < kAllDrives || e.drive > kMaxDrive)
     return kind + ": drive " + std::to_string(e.drive) + " out of range (0..5, or omitted / -1 for every drive)";
   switch (e.kind) {

@@ -188,6 +188,15 @@ SystemConfig read_system(const YAML::Node& doc, const std::string& file) {
                      "config/palida.yaml)");
   (void)root.map("can");
   s.can = canopen::parse_buses(doc["can"], file);
+  // One drive per strut: the CAN layer takes any count, the machine has six (five drives
+  // started, then faulted forward kinematics at the first enable).
+  if (s.can.drives.size() != static_cast<std::size_t>(kNumStruts)) {
+    const YAML::Node can = doc["can"];
+    const int line = can["drives"] ? can["drives"].Mark().line + 1 : root.line_of("can");
+    throw ConfigError(file, line, "can.drives",
+                      "the machine has " + std::to_string(kNumStruts) + " struts, one drive each; got " +
+                          std::to_string(s.can.drives.size()) + " drives");
+  }
   check_current_limit(doc, file, s);
   if (const std::string err = canopen::validate_layout(s.can); !err.empty())
     throw ConfigError(file, root.line_of("can"), "can", err);

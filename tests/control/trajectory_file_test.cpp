@@ -6,7 +6,14 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <fcntl.h>
+
+#include <atomic>
 #include <cerrno>
+#include <chrono>
+#include <cstring>
+#include <future>
+#include <thread>
 #include <cstdio>
 #include <fstream>
 #include <limits>
@@ -212,6 +219,52 @@ TEST(TrajectoryFile, LoadsFromDiskAndReportsMissingFiles) {
   ASSERT_FALSE(bad);
   EXPECT_CONTAINS(bad.error(), path + ":2:");
   std::remove(path.c_str());
+}
+
+// The name is judged where it is read: swapped between a regular file and a FIFO while
+// load() runs again and again (a check of the name, then an open of the name, would now and
+// then open the FIFO and block for good: seen within 217 requests through pkmd). Every load
+// must return within 5 s; one that does not is released by writing to the FIFO (kept under a
+// second name) and fails the test.
+TEST(TrajectoryFile, ANameSwappedForAFifoWhileItIsLoadedNeverBlocks) {
+  const std::string dir = testing::TempDir() + "pkmd_trajectory_swap_" + std::to_string(::getpid()) + "/";
+  ASSERT_EQ(::mkdir(dir.c_str(), 0700), 0) << std::strerror(errno);
+  const std::string target = dir + "t.csv", keeper = dir + "fifo.keep", regular = dir + "regular.csv";
+  ASSERT_EQ(::mkfifo(keeper.c_str(), 0600), 0);
+  { std::ofstream(regular) << "0,0,0,0.8,0,0,0\n"; }
+  std::atomic<bool> done{false};
+  std::thread racer([&] {
+    const std::string tmp_fifo = dir + "swap.fifo", tmp_reg = dir + "swap.csv";
+    for (int i = 0; !done && i < 200000; ++i) {
+      // The same FIFO inode each time (linked from the keeper), so a blocked open can be released.
+      if (i % 2 == 0) {
+        ::link(keeper.c_str(), tmp_fifo.c_str());
+        ::rename(tmp_fifo.c_str(), target.c_str());
+      } else {
+        ::link(regular.c_str(), tmp_reg.c_str());
+        ::rename(tmp_reg.c_str(), target.c_str());
+      }
+    }
+  });
+  int blocked = 0, loads = 0;
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(2);
+  while (std::chrono::steady_clock::now() < until && blocked == 0) {
+    auto job = std::async(std::launch::async, [&] { return TrajectoryFile::load(model(), target).has_value(); });
+    if (job.wait_for(std::chrono::seconds(5)) != std::future_status::ready) {
+      ++blocked;
+      const int w = ::open(keeper.c_str(), O_WRONLY | O_NONBLOCK);  // releases the reader
+      if (w >= 0) ::close(w);
+    }
+    job.wait();
+    ++loads;
+  }
+  done = true;
+  racer.join();
+  std::printf("[ measured ] %d loads during the swapping\n", loads);
+  EXPECT_EQ(blocked, 0) << "a load blocked on the FIFO swapped in after the name was checked";
+  EXPECT_GT(loads, 10);
+  for (const std::string& f : {target, keeper, regular, dir + "swap.fifo", dir + "swap.csv"}) std::remove(f.c_str());
+  ::rmdir(dir.c_str());
 }
 
 // What the supervisor must not read: a FIFO (open() would block it until someone writes), a

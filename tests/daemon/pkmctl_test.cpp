@@ -51,6 +51,9 @@ class FakeDaemon {
   std::optional<double> fault_at;  // the motion faults when t reaches this
   bool enabled = true;
   double step_s = 0.5;  // motion time per status request [s]; 0: the motion never ends
+  // At the first status after a motion was accepted, it has ended and another client's
+  // motion (the next id) has ended after it: its own outcome is no longer in status.
+  bool superseded = false;
 
   ControlServer::Handler handler() {
     return [this](const Request& r) { return answer(r); };
@@ -94,6 +97,11 @@ class FakeDaemon {
 
   StatusReport advance() {
     StatusReport& s = status_;
+    if (superseded && s.motion) {
+      s.last_motion = MotionOutcome{++next_motion_, "home", "completed", 1.0, 1.0, 3.0};
+      s.state = "enabled";
+      s.motion.reset();
+    }
     if (s.motion) {
       auto& m = *s.motion;
       m.t += step_s;
@@ -285,6 +293,19 @@ TEST(Pkmctl, RunBenchmarkWaitShowsProgressAndEnds) {
   const Proc q = rig.run("home --wait");
   ASSERT_EQ(q.status, 0) << q.err;
   EXPECT_TRUE(contains(q.out, "home  completed")) << q.out;
+}
+
+// The motion waited for ended while pkmctl did not look (stopped, say), and another motion
+// ended after it: status no longer has its outcome. Before, --wait said "completed" with
+// t=0.00/0.00 and exit 0 for a motion that had been stopped.
+TEST(Pkmctl, WaitForAMotionWhoseEndWasNotSeenSaysSoAndFails) {
+  Rig rig;
+  rig.daemon.superseded = true;
+  const Proc p = rig.run("run benchmark --wait");
+  EXPECT_EQ(p.status, 1) << p.err << p.out;
+  EXPECT_FALSE(contains(p.out, "completed")) << p.out;
+  EXPECT_TRUE(contains(p.err, "outcome unknown")) << p.err;
+  EXPECT_TRUE(contains(p.err, "motion 2")) << p.err;
 }
 
 // Ctrl-C while --wait follows a motion stops the waiting, not the machine: exit 130 and a

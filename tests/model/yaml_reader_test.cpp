@@ -301,6 +301,30 @@ TEST(ConfigYamlReader, AFileOverTheLimitIsRefusedWithItsSizeAndTheLimit) {
 }
 
 // yaml-cpp's own guard says only "bad file"; the reader says what and where.
+// Many keys: yaml-cpp finds a key by a linear scan, so interpreting n keys costs n^2 (200,000
+// keys in a 1 MiB file took 50 s, and a reload of it held pkmd's supervisor as long). More
+// than kMaxNodes keys and values are refused while the text is scanned, at the line where
+// the count is passed, in well under a second; the limit itself is accepted.
+TEST(ConfigYamlReader, MoreKeysAndValuesThanAConfigurationHasAreRefusedBeforeTheyAreInterpreted) {
+  const auto keys = [](int n) {
+    std::string t;
+    for (int i = 0; i < n; ++i) {
+      t += 'k';
+      t += std::to_string(i);
+      t += ": 1\n";
+    }
+    return t;
+  };
+  try {
+    (void)parse_text(keys(100000), kFile);
+    FAIL() << "accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_TRUE(contains(e, "more than " + std::to_string(kMaxNodes) + " keys and values")) << e.what();
+    EXPECT_EQ(e.line(), kMaxNodes / 2) << e.what();  // the mapping, then a key and its value per line
+  }
+  EXPECT_NO_THROW((void)parse_text(keys(kMaxNodes / 2 - 1), kFile));
+}
+
 TEST(ConfigYamlReader, DeepNestingIsRefusedNamingTheLine) {
   for (const std::string& deep : {std::string(2000, '[') + std::string(2000, ']'),
                                   std::string(kMaxNestingDepth + 1, '[') + std::string(kMaxNestingDepth + 1, ']')}) {

@@ -55,6 +55,25 @@ TEST_F(PkmdRecording, ASymlinkIsNotFollowedAndItsTargetKeepsItsContent) {
   EXPECT_FALSE(std::filesystem::exists(outside.file("run.csv")));
 }
 
+// A name a client chose goes into the log with its control bytes escaped: a newline in a
+// recording's or a trajectory file's name could otherwise forge a log line of its own.
+TEST_F(PkmdRecording, ANameWithANewlineCannotForgeALogLine) {
+  ASSERT_NO_FATAL_FAILURE(enable());
+  const std::string forged = "[2026-01-01 00:00:00.000] [pkmd] [info] motion 9 'home' completed";
+  const std::string rec = dir_.file("a\n" + forged + ".csv");
+  json req = {{"cmd", "record"}, {"action", "start"}, {"file", rec}};
+  RawClient c(socket_);
+  const json r = c.request(req.dump());
+  ASSERT_TRUE(r.is_object()) << r;
+  const json r2 = c.request(json{{"cmd", "run"}, {"file", dir_.file("b\n" + forged + ".csv")}}.dump());
+  ASSERT_TRUE(r2.is_object()) << r2;
+  (void)c.request(json{{"cmd", "record"}, {"action", "stop"}}.dump());
+  std::this_thread::sleep_for(200ms);  // the log is asynchronous
+  const std::string log = pkmd_->log();
+  EXPECT_EQ(log.find("\n" + forged), std::string::npos) << log;
+  EXPECT_NE(log.find("\\x0A" + forged), std::string::npos) << log;
+}
+
 TEST_F(PkmdRecording, PlacesOutsideTheAllowedDirectoryAreRefusedListingIt) {
   TempDir outside;
   // /proc/self/comm: an existing file outside, and harmless should a regression write it.

@@ -83,7 +83,10 @@ TEST(FaultSpec, BadFormsSayWhy) {
   EXPECT_NE(refused("delay_tx:1=0@1").find("microseconds"), std::string::npos);
   EXPECT_NE(refused("encoder_jump:1=0@1").find("non-zero"), std::string::npos);
   EXPECT_NE(refused("block:2@1").find("takes no drive"), std::string::npos);
-  EXPECT_NE(refused("silence@-1").find(">= 0"), std::string::npos);
+  EXPECT_NE(refused("silence@-1").find("in [0, 1e6]"), std::string::npos);
+  // Past 2^63 ns the rig's int64 time overflowed and the plant never advanced.
+  for (const char* t : {"silence:1@1e10", "silence:1@9.3e9", "silence:1@1e308", "silence:1@1000001"})
+    EXPECT_NE(refused(t).find("in [0, 1e6]"), std::string::npos) << t;
   EXPECT_NE(refused("clear:1=drive_fault@1").find("fault reset"), std::string::npos);
   EXPECT_NE(refused("clear:1=nonsense@1").find("'nonsense' is not a kind"), std::string::npos);
   // Every message shows the accepted form.

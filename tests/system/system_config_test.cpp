@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include <functional>
 #include <string>
 #include <vector>
@@ -53,6 +55,24 @@ TEST(SystemConfig, TheCanSectionIsRequired) {
 
 // One count per cycle reads as resolution x rate of strut speed: 5e-4 m at 2 kHz is 1 m/s of
 // noise on the velocity estimate, and the benchmark then faulted on the 1.5 m/s limit.
+// One drive per strut: five drives used to pass --check and start, then fault forward
+// kinematics at the first enable. Six given explicitly load.
+TEST(SystemConfig, ADriveForEveryStrutNoMoreNoFewer) {
+  const auto with = [](int n) {
+    std::string t = palida() + "  drives:\n";
+    for (int j = 0; j < n; ++j)
+      t += "    - {node_id: " + std::to_string(j + 1) + ", bus: can" + std::to_string(std::min(j / 2, 2)) + "}\n";
+    return t;
+  };
+  for (int n : {1, 5, 7}) {
+    const ConfigError e = rejected(with(n));
+    EXPECT_EQ(e.key(), "can.drives") << e.what();
+    EXPECT_NE(std::string(e.what()).find("6 struts, one drive each; got " + std::to_string(n)), std::string::npos)
+        << e.what();
+  }
+  EXPECT_EQ(parse_system_config(with(6), kFile).can.drives.size(), 6u);
+}
+
 TEST(SystemConfig, AnEncoderTooCoarseForTheVelocityLimitIsRefused) {
   const std::string from = "encoder_resolution: 1.0e-6 ";
   for (const char* r : {"5.0e-4", "1.0e-3", "1.0e-4"}) {

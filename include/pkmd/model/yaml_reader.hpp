@@ -79,6 +79,11 @@ inline constexpr std::size_t kMaxConfigBytes = std::size_t{1} << 20;
 // Lists and mappings nested deeper than this are refused: the configuration needs six
 // levels, and every reader of the tree (yaml-cpp's, ours) recurses per level.
 inline constexpr int kMaxNestingDepth = 32;
+// Most keys, values and collections one configuration may have (config/palida.yaml has about
+// 600): yaml-cpp looks a key up by a linear scan, so interpreting a mapping of n keys costs
+// n^2 (a 1 MiB file of 200,000 keys took 50 s, and a reload of it held the supervisor as
+// long). Counted while the text is scanned, before anything is built.
+inline constexpr int kMaxNodes = 20000;
 
 // The file's text; ConfigError(path, 0, "", why) if it cannot be opened or read, is not a
 // regular file (a FIFO, a device, a directory: checked on the opened descriptor), or has more

@@ -54,6 +54,8 @@ enum class FaultKind : std::uint8_t {
 inline constexpr std::size_t kFaultKindCount = 11;
 inline constexpr int kAllDrives = -1;
 inline constexpr int kMaxDrive = 5;
+// Latest time a fault may be scheduled at [s since power-on].
+inline constexpr double kMaxFaultTime = 1e6;
 
 const char* to_string(FaultKind k) noexcept;
 std::optional<FaultKind> fault_kind_from_string(std::string_view name) noexcept;

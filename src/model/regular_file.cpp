@@ -1,0 +1,91 @@
+#include "pkmd/model/regular_file.hpp"
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstdio>
+#include <iterator>
+
+namespace pkmd {
+
+namespace {
+struct FdCloser {
+  int fd;
+  ~FdCloser() { ::close(fd); }
+};
+}  // namespace
+
+// "2 MiB", "12.5 KiB", "101 bytes": a size as the person who made the file would say it.
+std::string describe_size(std::uintmax_t bytes) {
+  if (bytes < 1024) return std::to_string(bytes) + (bytes == 1 ? " byte" : " bytes");
+  const char* units[] = {"KiB", "MiB", "GiB", "TiB"};
+  double v = static_cast<double>(bytes) / 1024.0;
+  std::size_t u = 0;
+  while (v >= 1024.0 && u + 1 < std::size(units)) {
+    v /= 1024.0;
+    ++u;
+  }
+  char buf[32];
+  std::snprintf(buf, sizeof buf, v < 10.0 ? "%.3g %s" : "%.0f %s", v, units[u]);
+  return buf;
+}
+
+const char* file_kind(mode_t mode) {
+  if (S_ISDIR(mode)) return "a directory";
+  if (S_ISFIFO(mode)) return "a FIFO (named pipe)";
+  if (S_ISCHR(mode)) return "a character device";
+  if (S_ISBLK(mode)) return "a block device";
+  if (S_ISSOCK(mode)) return "a socket";
+  return "not a plain file";
+}
+
+RegularFileRead read_regular_file(const std::string& path, std::size_t max_bytes) {
+  RegularFileRead r;
+  const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC | O_NOCTTY);
+  if (fd < 0) {
+    r.status = RegularFileRead::Status::cannot_open;
+    r.err = errno;
+    return r;
+  }
+  const FdCloser closer{fd};
+  struct stat st {};
+  if (::fstat(fd, &st) != 0) {
+    r.status = RegularFileRead::Status::read_error;
+    r.err = errno;
+    return r;
+  }
+  r.mode = st.st_mode;
+  r.size = static_cast<std::uintmax_t>(st.st_size);
+  if (!S_ISREG(st.st_mode)) {
+    r.status = RegularFileRead::Status::not_regular;
+    return r;
+  }
+  if (r.size > max_bytes) {
+    r.status = RegularFileRead::Status::too_big;
+    return r;
+  }
+  r.text.reserve(static_cast<std::size_t>(r.size));
+  char buf[65536];
+  for (;;) {
+    const ssize_t n = ::read(fd, buf, sizeof buf);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      r.status = RegularFileRead::Status::read_error;  // EAGAIN: /proc/kmsg and the like
+      r.err = errno;
+      r.text.clear();
+      return r;
+    }
+    if (n == 0) break;
+    if (static_cast<std::size_t>(n) > max_bytes - r.text.size()) {
+      r.status = RegularFileRead::Status::grew;
+      r.text.clear();
+      return r;
+    }
+    r.text.append(buf, static_cast<std::size_t>(n));
+  }
+  return r;
+}
+
+}  // namespace pkmd
