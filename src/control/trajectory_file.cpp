@@ -12,6 +12,7 @@
 #include <sstream>
 #include <system_error>
 
+#include "pkmd/common/escaped.hpp"
 #include "pkmd/kinematics/inverse_kinematics.hpp"
 #include "pkmd/model/regular_file.hpp"
 
@@ -54,24 +55,6 @@ bool parse_double(std::string_view s, double& v) {
   const char* end = s.data() + s.size();
   const auto r = std::from_chars(s.data(), end, v);
   return r.ec == std::errc() && r.ptr == end;
-}
-
-// Bytes a message may carry as they are: a NUL would cut it short wherever it passes
-// through c_str() (printf, the journal), other control bytes would act on a terminal.
-// Fields, which should be numbers, also show bytes above ASCII escaped.
-std::string escaped(std::string_view s, bool high_too) {
-  std::string out;
-  for (const char ch : s) {
-    const auto c = static_cast<unsigned char>(ch);
-    if (c < 0x20 || c == 0x7f || (high_too && c >= 0x80)) {
-      char buf[8];
-      std::snprintf(buf, sizeof buf, "\\x%02X", static_cast<unsigned>(c));
-      out += buf;
-    } else {
-      out += ch;
-    }
-  }
-  return out;
 }
 
 constexpr std::string_view kBom = "\xEF\xBB\xBF";

@@ -24,6 +24,7 @@
 #include <thread>
 
 #include "pkmd/canopen/bus_budget.hpp"
+#include "pkmd/common/escaped.hpp"
 #include "pkmd/canopen/master.hpp"
 #include "pkmd/control/benchmark_circle.hpp"
 #include "pkmd/control/motion_check.hpp"
@@ -58,22 +59,8 @@ using Clock = std::chrono::steady_clock;
 constexpr int kExitConfig = 2, kExitRt = 3, kExitBus = 4, kExitBudget = 5;
 
 // Text a client chose (a file name, a motion named after it), as it goes into a log line:
-// control bytes as \xNN, so that a name with a newline cannot forge a line of its own.
-std::string log_text(std::string_view s) {
-  std::string out;
-  out.reserve(s.size());
-  for (const char ch : s) {
-    const auto c = static_cast<unsigned char>(ch);
-    if (c < 0x20 || c == 0x7f) {
-      char buf[8];
-      std::snprintf(buf, sizeof buf, "\\x%02X", static_cast<unsigned>(c));
-      out += buf;
-    } else {
-      out += ch;
-    }
-  }
-  return out;
-}
+// a name with a newline cannot forge a line of its own.
+std::string log_text(std::string_view s) { return escaped(s); }
 
 // spdlog flag %* : the syslog priority of the message's level, as journald reads it.
 class JournalPriority final : public spdlog::custom_flag_formatter {
