@@ -18,10 +18,10 @@ Frame error_frame(std::uint32_t error_class) {
 
 const char* to_string(ControllerState s) noexcept {
   switch (s) {
-    case ControllerState::kErrorActive: return "error-active";
-    case ControllerState::kErrorWarning: return "error-warning";
-    case ControllerState::kErrorPassive: return "error-passive";
-    case ControllerState::kBusOff: return "bus-off";
+    case ControllerState::error_active: return "error-active";
+    case ControllerState::error_warning: return "error-warning";
+    case ControllerState::error_passive: return "error-passive";
+    case ControllerState::bus_off: return "bus-off";
   }
   return "?";
 }
@@ -43,13 +43,13 @@ BusErrorEvent decode_error_frame(const Frame& f) noexcept {
     // The most severe state named wins: a frame may carry the rx and the tx state.
     if ((d[1] & (CAN_ERR_CRTL_RX_PASSIVE | CAN_ERR_CRTL_TX_PASSIVE)) != 0) {
       e.state_known = true;
-      e.state = ControllerState::kErrorPassive;
+      e.state = ControllerState::error_passive;
     } else if ((d[1] & (CAN_ERR_CRTL_RX_WARNING | CAN_ERR_CRTL_TX_WARNING)) != 0) {
       e.state_known = true;
-      e.state = ControllerState::kErrorWarning;
+      e.state = ControllerState::error_warning;
     } else if ((d[1] & CAN_ERR_CRTL_ACTIVE) != 0) {
       e.state_known = true;
-      e.state = ControllerState::kErrorActive;
+      e.state = ControllerState::error_active;
     }
   }
   e.protocol = (c & CAN_ERR_PROT) != 0;
@@ -63,12 +63,12 @@ BusErrorEvent decode_error_frame(const Frame& f) noexcept {
   e.restarted = (c & CAN_ERR_RESTARTED) != 0;
   if (e.restarted) {
     e.state_known = true;
-    e.state = ControllerState::kErrorActive;
+    e.state = ControllerState::error_active;
   }
   e.bus_off = (c & CAN_ERR_BUSOFF) != 0;
   if (e.bus_off) {  // checked last: bus-off dominates anything else in the same frame
     e.state_known = true;
-    e.state = ControllerState::kBusOff;
+    e.state = ControllerState::bus_off;
   }
   e.has_counters = (c & CAN_ERR_CNT) != 0;
   if (e.has_counters) {
@@ -83,13 +83,13 @@ Frame make_bus_off_frame() noexcept { return error_frame(CAN_ERR_BUSOFF); }
 Frame make_restarted_frame() noexcept { return error_frame(CAN_ERR_RESTARTED); }
 
 Frame make_controller_state_frame(ControllerState s, std::uint8_t tx_errors, std::uint8_t rx_errors) noexcept {
-  if (s == ControllerState::kBusOff) return make_bus_off_frame();
+  if (s == ControllerState::bus_off) return make_bus_off_frame();
   Frame f = error_frame(CAN_ERR_CRTL | CAN_ERR_CNT);
   switch (s) {
-    case ControllerState::kErrorActive: f.data[1] = CAN_ERR_CRTL_ACTIVE; break;
-    case ControllerState::kErrorWarning: f.data[1] = CAN_ERR_CRTL_TX_WARNING | CAN_ERR_CRTL_RX_WARNING; break;
-    case ControllerState::kErrorPassive: f.data[1] = CAN_ERR_CRTL_TX_PASSIVE | CAN_ERR_CRTL_RX_PASSIVE; break;
-    case ControllerState::kBusOff: break;
+    case ControllerState::error_active: f.data[1] = CAN_ERR_CRTL_ACTIVE; break;
+    case ControllerState::error_warning: f.data[1] = CAN_ERR_CRTL_TX_WARNING | CAN_ERR_CRTL_RX_WARNING; break;
+    case ControllerState::error_passive: f.data[1] = CAN_ERR_CRTL_TX_PASSIVE | CAN_ERR_CRTL_RX_PASSIVE; break;
+    case ControllerState::bus_off: break;
   }
   f.data[6] = tx_errors;
   f.data[7] = rx_errors;
@@ -106,10 +106,10 @@ void apply_error_event(BusStatus& s, const BusErrorEvent& e) noexcept {
   ++s.error_frames;
   if (e.state_known && e.state != s.state) {
     switch (e.state) {
-      case ControllerState::kBusOff: ++s.bus_off; break;
-      case ControllerState::kErrorPassive: ++s.error_passive; break;
-      case ControllerState::kErrorWarning: ++s.error_warning; break;
-      case ControllerState::kErrorActive: break;
+      case ControllerState::bus_off: ++s.bus_off; break;
+      case ControllerState::error_passive: ++s.error_passive; break;
+      case ControllerState::error_warning: ++s.error_warning; break;
+      case ControllerState::error_active: break;
     }
     s.state = e.state;
   }

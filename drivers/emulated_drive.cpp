@@ -33,8 +33,8 @@ EmulatedDrive::EmulatedDrive(const EmulatedDriveConfig& config, DriveHardware& h
 
 std::uint16_t EmulatedDrive::statusword() const noexcept {
   std::uint16_t extra = canopen::statusword::kRemote;
-  if (state_ == Cia402State::kReadyToSwitchOn || state_ == Cia402State::kSwitchedOn ||
-      state_ == Cia402State::kOperationEnabled || state_ == Cia402State::kQuickStopActive) {
+  if (state_ == Cia402State::ready_to_switch_on || state_ == Cia402State::switched_on ||
+      state_ == Cia402State::operation_enabled || state_ == Cia402State::quick_stop_active) {
     extra |= canopen::statusword::kVoltageEnabled;
   }
   return canopen::encode_statusword(state_, extra);
@@ -42,20 +42,20 @@ std::uint16_t EmulatedDrive::statusword() const noexcept {
 
 void EmulatedDrive::power_on(std::int64_t now_ns) noexcept {
   output_off();
-  state_ = Cia402State::kNotReadyToSwitchOn;
+  state_ = Cia402State::not_ready_to_switch_on;
   mode_ = 0;
   error_register_ = 0;
   controlword_ = previous_controlword_ = 0;
   heartbeat_ms_ = config_.heartbeat_period_ms;
   reset_communication(now_ns);
   // Transition 1 (self-test done): switch-on disabled.
-  set_state(Cia402State::kSwitchOnDisabled, now_ns);
+  set_state(Cia402State::switch_on_disabled, now_ns);
 }
 
 void EmulatedDrive::reset_communication(std::int64_t now_ns) noexcept {
-  nmt_ = NmtState::kBootUp;
-  emit(canopen::encode_heartbeat(node_id(), NmtState::kBootUp), now_ns);
-  nmt_ = NmtState::kPreOperational;
+  nmt_ = NmtState::boot_up;
+  emit(canopen::encode_heartbeat(node_id(), NmtState::boot_up), now_ns);
+  nmt_ = NmtState::pre_operational;
   last_heartbeat_ns_ = now_ns;
   last_status_sent_ = 0xFFFF;
   rpdo_since_sync_ = false;
@@ -69,21 +69,21 @@ void EmulatedDrive::output_off() noexcept {
 
 void EmulatedDrive::set_state(Cia402State s, std::int64_t now_ns) noexcept {
   if (s == state_) return;
-  const bool was_enabled = state_ == Cia402State::kOperationEnabled;
+  const bool was_enabled = state_ == Cia402State::operation_enabled;
   state_ = s;
   state_since_ns_ = now_ns;
-  if (s == Cia402State::kOperationEnabled) {
+  if (s == Cia402State::operation_enabled) {
     // The watchdog starts now: the master has N periods to prove it is there.
     last_sync_ns_ = now_ns;
     syncs_without_rpdo_ = 0;
     rpdo_since_sync_ = false;
   }
-  if (was_enabled && s != Cia402State::kQuickStopActive) output_off();
-  if (s == Cia402State::kQuickStopActive) {
+  if (was_enabled && s != Cia402State::quick_stop_active) output_off();
+  if (s == Cia402State::quick_stop_active) {
     active_current_ = 0.0;  // the quick-stop "ramp" of a torque drive: torque to zero, stage on
     hw_.apply_current(0.0, true);
   }
-  if (s == Cia402State::kFaultReactionActive || s == Cia402State::kFault || s == Cia402State::kSwitchOnDisabled) {
+  if (s == Cia402State::fault_reaction_active || s == Cia402State::fault || s == Cia402State::switch_on_disabled) {
     output_off();
   }
   send_status(now_ns);
@@ -95,13 +95,13 @@ void EmulatedDrive::send_emcy(std::uint16_t code, std::int64_t now_ns) noexcept 
   e.error_register = error_register_;
   last_emcy_ = code;
   ++counters_.emcy_sent;
-  if (nmt_ != NmtState::kStopped) emit(canopen::encode_emcy(node_id(), e), now_ns);
+  if (nmt_ != NmtState::stopped) emit(canopen::encode_emcy(node_id(), e), now_ns);
 }
 
 void EmulatedDrive::fault(std::uint16_t code, std::uint8_t reg, std::int64_t now_ns) noexcept {
   error_register_ = static_cast<std::uint8_t>(error_register_ | reg | canopen::error_register::kGeneric);
   output_off();
-  set_state(Cia402State::kFaultReactionActive, now_ns);
+  set_state(Cia402State::fault_reaction_active, now_ns);
   send_emcy(code, now_ns);
 }
 
@@ -111,13 +111,13 @@ void EmulatedDrive::inject_fault(std::uint16_t emcy_code, std::uint8_t error_reg
 
 void EmulatedDrive::set_safe_torque_off(bool active, std::int64_t now_ns) noexcept {
   sto_ = active;
-  if (active && state_ != Cia402State::kFault && state_ != Cia402State::kFaultReactionActive &&
-      state_ != Cia402State::kNotReadyToSwitchOn)
-    set_state(Cia402State::kSwitchOnDisabled, now_ns);
+  if (active && state_ != Cia402State::fault && state_ != Cia402State::fault_reaction_active &&
+      state_ != Cia402State::not_ready_to_switch_on)
+    set_state(Cia402State::switch_on_disabled, now_ns);
 }
 
 void EmulatedDrive::send_status(std::int64_t now_ns) noexcept {
-  if (nmt_ != NmtState::kOperational || !status_slot_.valid()) return;
+  if (nmt_ != NmtState::operational || !status_slot_.valid()) return;
   Frame f = canopen::make_frame(config_.can.status_tpdo.cob_id, {});
   f.len = config_.can.status_tpdo.length_bytes();
   canopen::write_slot(f, status_slot_, statusword());
@@ -127,7 +127,7 @@ void EmulatedDrive::send_status(std::int64_t now_ns) noexcept {
 }
 
 void EmulatedDrive::transmit(const Frame& f) noexcept {
-  if (bus_.send(f) != IoResult::kOk) ++counters_.tx_failed;
+  if (bus_.send(f) != IoResult::ok) ++counters_.tx_failed;
 }
 
 void EmulatedDrive::emit(const Frame& in, std::int64_t now_ns) noexcept {
@@ -167,33 +167,33 @@ void EmulatedDrive::step(std::int64_t now_ns) noexcept {
   last_step_ns_ = now_ns;
   Frame f;
   // Bounded: a flood cannot keep the drive from its timers.
-  for (int i = 0; i < 1024 && bus_.receive(f) == IoResult::kOk; ++i) on_frame(f, now_ns);
+  for (int i = 0; i < 1024 && bus_.receive(f) == IoResult::ok; ++i) on_frame(f, now_ns);
 
   // Automatic transitions.
-  if (state_ == Cia402State::kFaultReactionActive) set_state(Cia402State::kFault, now_ns);
-  if (state_ == Cia402State::kQuickStopActive && now_ns - state_since_ns_ >= config_.quick_stop_ns) {
-    set_state(Cia402State::kSwitchOnDisabled, now_ns);
+  if (state_ == Cia402State::fault_reaction_active) set_state(Cia402State::fault, now_ns);
+  if (state_ == Cia402State::quick_stop_active && now_ns - state_since_ns_ >= config_.quick_stop_ns) {
+    set_state(Cia402State::switch_on_disabled, now_ns);
   }
   evaluate_controlword(now_ns);  // commands are levels: e.g. "switch on + enable operation" takes two steps
 
   // The watchdog: SYNC silence while enabled.
-  if (state_ == Cia402State::kOperationEnabled && config_.sync_timeout_periods > 0 &&
+  if (state_ == Cia402State::operation_enabled && config_.sync_timeout_periods > 0 &&
       now_ns - last_sync_ns_ > static_cast<std::int64_t>(config_.sync_timeout_periods) * config_.sync_period_ns) {
     ++counters_.sync_timeouts;
-    if (config_.sync_loss_reaction == SyncLossReaction::kFault) {
+    if (config_.sync_loss_reaction == SyncLossReaction::fault) {
       fault(canopen::emcy_code::kCommunication, canopen::error_register::kCommunication, now_ns);
     } else {
-      set_state(Cia402State::kSwitchOnDisabled, now_ns);
+      set_state(Cia402State::switch_on_disabled, now_ns);
       send_emcy(canopen::emcy_code::kCommunication, now_ns);
     }
   }
 
-  if (heartbeat_ms_ != 0 && nmt_ != NmtState::kBootUp &&
+  if (heartbeat_ms_ != 0 && nmt_ != NmtState::boot_up &&
       now_ns - last_heartbeat_ns_ >= static_cast<std::int64_t>(heartbeat_ms_) * 1'000'000) {
     last_heartbeat_ns_ = now_ns;
     emit(canopen::encode_heartbeat(node_id(), nmt_), now_ns);
   }
-  if (nmt_ == NmtState::kOperational &&
+  if (nmt_ == NmtState::operational &&
       (statusword() != last_status_sent_ ||
        (config_.status_event_ns > 0 && now_ns - last_status_ns_ >= config_.status_event_ns))) {
     send_status(now_ns);
@@ -206,20 +206,20 @@ std::int64_t EmulatedDrive::next_due_ns() const noexcept {
   const auto at = [&due](std::int64_t t) { due = std::min(due, t); };
   // A transition step() would take now: the fault reaction's end, a controlword level not
   // yet acted on ("switch on + enable operation" takes two steps).
-  if (state_ == Cia402State::kFaultReactionActive) at(last_step_ns_);
+  if (state_ == Cia402State::fault_reaction_active) at(last_step_ns_);
   const canopen::Cia402Command cmd = canopen::decode_controlword(controlword_, previous_controlword_);
-  if (state_ == Cia402State::kFault ? cmd == canopen::Cia402Command::kFaultReset
+  if (state_ == Cia402State::fault ? cmd == canopen::Cia402Command::fault_reset
                                     : canopen::device_transition(state_, cmd) != state_) {
     at(last_step_ns_);
   }
-  if (state_ == Cia402State::kQuickStopActive) at(state_since_ns_ + config_.quick_stop_ns);
-  if (state_ == Cia402State::kOperationEnabled && config_.sync_timeout_periods > 0) {
+  if (state_ == Cia402State::quick_stop_active) at(state_since_ns_ + config_.quick_stop_ns);
+  if (state_ == Cia402State::operation_enabled && config_.sync_timeout_periods > 0) {
     at(last_sync_ns_ + static_cast<std::int64_t>(config_.sync_timeout_periods) * config_.sync_period_ns + 1);
   }
-  if (heartbeat_ms_ != 0 && nmt_ != NmtState::kBootUp) {
+  if (heartbeat_ms_ != 0 && nmt_ != NmtState::boot_up) {
     at(last_heartbeat_ns_ + static_cast<std::int64_t>(heartbeat_ms_) * 1'000'000);
   }
-  if (nmt_ == NmtState::kOperational) {
+  if (nmt_ == NmtState::operational) {
     if (statusword() != last_status_sent_) at(last_step_ns_);
     if (config_.status_event_ns > 0) at(last_status_ns_ + config_.status_event_ns);
   }
@@ -238,13 +238,13 @@ void EmulatedDrive::on_frame(const Frame& f, std::int64_t now_ns) noexcept {
     on_nmt(f, now_ns);
   } else if (f.id == canopen::kSyncId) {
     canopen::SyncMessage m;
-    if (canopen::decode_sync(f, m) != DecodeResult::kOk) {
+    if (canopen::decode_sync(f, m) != DecodeResult::ok) {
       ++counters_.malformed;
       return;
     }
-    if (nmt_ == NmtState::kOperational) on_sync(now_ns, config_.latch_at_bus_time ? age_of(f) : 0);
+    if (nmt_ == NmtState::operational) on_sync(now_ns, config_.latch_at_bus_time ? age_of(f) : 0);
   } else if (f.id == c.rpdo.cob_id) {
-    if (nmt_ != NmtState::kOperational) return;
+    if (nmt_ != NmtState::operational) return;
     const std::uint8_t expected = f.fd() ? canopen::fd_padded_len(c.rpdo.length_bytes()) : c.rpdo.length_bytes();
     if (f.len != expected || !rpdo_slot_.valid()) {
       ++counters_.malformed;  // CiA 301: a PDO of the wrong length is not processed
@@ -254,7 +254,7 @@ void EmulatedDrive::on_frame(const Frame& f, std::int64_t now_ns) noexcept {
     rpdo_since_sync_ = true;
     ++counters_.rpdos;
   } else if (f.id == c.control_rpdo.cob_id) {
-    if (nmt_ != NmtState::kOperational) return;
+    if (nmt_ != NmtState::operational) return;
     if (f.len != c.control_rpdo.length_bytes() || !control_slot_.valid()) {
       ++counters_.malformed;
       return;
@@ -269,32 +269,32 @@ void EmulatedDrive::on_frame(const Frame& f, std::int64_t now_ns) noexcept {
 
 void EmulatedDrive::on_nmt(const Frame& f, std::int64_t now_ns) noexcept {
   canopen::NmtMessage m;
-  if (canopen::decode_nmt(f, m) != DecodeResult::kOk) {
+  if (canopen::decode_nmt(f, m) != DecodeResult::ok) {
     ++counters_.malformed;
     return;
   }
   if (!canopen::nmt_addresses(m, node_id())) return;
   switch (m.command) {
-    case canopen::NmtCommand::kStart:
-      nmt_ = NmtState::kOperational;
+    case canopen::NmtCommand::start:
+      nmt_ = NmtState::operational;
       last_status_sent_ = 0xFFFF;  // announce the statusword at once
       break;
-    case canopen::NmtCommand::kStop:
-      nmt_ = NmtState::kStopped;
+    case canopen::NmtCommand::stop:
+      nmt_ = NmtState::stopped;
       break;
-    case canopen::NmtCommand::kEnterPreOperational:
-      nmt_ = NmtState::kPreOperational;
+    case canopen::NmtCommand::enter_pre_operational:
+      nmt_ = NmtState::pre_operational;
       break;
-    case canopen::NmtCommand::kResetNode:
+    case canopen::NmtCommand::reset_node:
       power_on(now_ns);
       return;
-    case canopen::NmtCommand::kResetCommunication:
+    case canopen::NmtCommand::reset_communication:
       reset_communication(now_ns);
       return;
   }
   // Leaving operational while enabled: a real drive reacts as to a communication error.
-  if (nmt_ != NmtState::kOperational && state_ == Cia402State::kOperationEnabled) {
-    set_state(Cia402State::kSwitchOnDisabled, now_ns);
+  if (nmt_ != NmtState::operational && state_ == Cia402State::operation_enabled) {
+    set_state(Cia402State::switch_on_disabled, now_ns);
   }
 }
 
@@ -308,25 +308,25 @@ std::int64_t EmulatedDrive::age_of(const Frame& f) const noexcept {
 void EmulatedDrive::on_sync(std::int64_t now_ns, std::int64_t sync_age_ns) noexcept {
   ++counters_.syncs;
   last_sync_ns_ = now_ns;
-  if (state_ == Cia402State::kOperationEnabled) {
+  if (state_ == Cia402State::operation_enabled) {
     syncs_without_rpdo_ = rpdo_since_sync_ ? 0 : syncs_without_rpdo_ + 1;
     if (config_.sync_timeout_periods > 0 && syncs_without_rpdo_ >= config_.sync_timeout_periods) {
       ++counters_.rpdo_timeouts;
-      if (config_.sync_loss_reaction == SyncLossReaction::kFault) {
+      if (config_.sync_loss_reaction == SyncLossReaction::fault) {
         fault(canopen::emcy_code::kRpdoTimeout, canopen::error_register::kCommunication, now_ns);
       } else {
-        set_state(Cia402State::kSwitchOnDisabled, now_ns);
+        set_state(Cia402State::switch_on_disabled, now_ns);
         send_emcy(canopen::emcy_code::kRpdoTimeout, now_ns);
       }
     }
   }
   rpdo_since_sync_ = false;
   // Synchronous behaviour: the command received since the last SYNC acts now.
-  if (state_ == Cia402State::kOperationEnabled && mode_ == static_cast<std::int8_t>(canopen::kModeCyclicSyncTorque)) {
+  if (state_ == Cia402State::operation_enabled && mode_ == static_cast<std::int8_t>(canopen::kModeCyclicSyncTorque)) {
     const double amps = canopen::raw_to_current(config_.can, pending_raw_);
     active_current_ = std::clamp(amps, -config_.current_limit, config_.current_limit);
     hw_.apply_current(active_current_, true);
-  } else if (state_ == Cia402State::kOperationEnabled) {
+  } else if (state_ == Cia402State::operation_enabled) {
     active_current_ = 0.0;
     hw_.apply_current(0.0, true);
   }
@@ -348,22 +348,22 @@ void EmulatedDrive::on_controlword(std::uint16_t cw, std::int64_t now_ns) noexce
 void EmulatedDrive::evaluate_controlword(std::int64_t now_ns) noexcept {
   const canopen::Cia402Command cmd = canopen::decode_controlword(controlword_, previous_controlword_);
   previous_controlword_ = controlword_;
-  if (state_ == Cia402State::kFault && cmd == canopen::Cia402Command::kFaultReset) {
+  if (state_ == Cia402State::fault && cmd == canopen::Cia402Command::fault_reset) {
     error_register_ = 0;
-    set_state(Cia402State::kSwitchOnDisabled, now_ns);
+    set_state(Cia402State::switch_on_disabled, now_ns);
     send_emcy(canopen::emcy_code::kNoError, now_ns);
     return;
   }
   const Cia402State next = canopen::device_transition(state_, cmd);
   // Under safe torque off the drive cannot leave switch on disabled (no power stage).
-  if (sto_ && (next == Cia402State::kReadyToSwitchOn || next == Cia402State::kSwitchedOn ||
-               next == Cia402State::kOperationEnabled || next == Cia402State::kQuickStopActive))
+  if (sto_ && (next == Cia402State::ready_to_switch_on || next == Cia402State::switched_on ||
+               next == Cia402State::operation_enabled || next == Cia402State::quick_stop_active))
     return;
   set_state(next, now_ns);
 }
 
 void EmulatedDrive::on_sdo(const Frame& f, std::int64_t now_ns) noexcept {
-  if (nmt_ != NmtState::kPreOperational && nmt_ != NmtState::kOperational) return;
+  if (nmt_ != NmtState::pre_operational && nmt_ != NmtState::operational) return;
   std::uint8_t node = 0;
   canopen::SdoRequest r;
   bool aborted = false;
@@ -374,16 +374,16 @@ void EmulatedDrive::on_sdo(const Frame& f, std::int64_t now_ns) noexcept {
   resp.index = static_cast<std::uint16_t>(canopen::get_le(f, 1, 2));
   resp.subindex = f.len > 3 ? f.data[3] : 0;
   auto abort = [&](std::uint32_t code) {
-    resp.kind = canopen::SdoResponseKind::kAbort;
+    resp.kind = canopen::SdoResponseKind::abort;
     resp.abort_code = code;
     ++counters_.sdo_aborts;
     emit(canopen::encode_sdo_response(node_id(), resp), now_ns);
   };
-  if (d == DecodeResult::kWrongLength) {
+  if (d == DecodeResult::wrong_length) {
     ++counters_.malformed;
     return;  // not a valid SDO frame at all: no answer (the client's timeout handles it)
   }
-  if (d != DecodeResult::kOk) return abort(canopen::sdo_abort::kCommandSpecifier);
+  if (d != DecodeResult::ok) return abort(canopen::sdo_abort::kCommandSpecifier);
 
   // The object dictionary: (index, sub) -> size [bytes], writable, value.
   struct Entry {
@@ -429,8 +429,8 @@ void EmulatedDrive::on_sdo(const Frame& f, std::int64_t now_ns) noexcept {
   if (!exists) return abort(canopen::sdo_abort::kNoObject);
   if (!sub_ok) return abort(canopen::sdo_abort::kNoSubindex);
 
-  if (r.service == canopen::SdoService::kUpload) {
-    resp.kind = canopen::SdoResponseKind::kUploadData;
+  if (r.service == canopen::SdoService::upload) {
+    resp.kind = canopen::SdoResponseKind::upload_data;
     resp.size = e.size;
     resp.value = e.value;
     emit(canopen::encode_sdo_response(node_id(), resp), now_ns);
@@ -460,7 +460,7 @@ void EmulatedDrive::on_sdo(const Frame& f, std::int64_t now_ns) noexcept {
       pending_raw_ = static_cast<std::int16_t>(r.value);
       break;
   }
-  resp.kind = canopen::SdoResponseKind::kDownloadDone;
+  resp.kind = canopen::SdoResponseKind::download_done;
   emit(canopen::encode_sdo_response(node_id(), resp), now_ns);
 }
 

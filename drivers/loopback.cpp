@@ -75,15 +75,15 @@ IoResult LoopbackBus::send_from(std::size_t port, const Frame& f) noexcept {
   Port& p = ports_[port];
   if (f.err() || !canopen::valid_shape(f) || (f.fd() && !options_.fd)) {
     p.tx_errors.fetch_add(1, std::memory_order_relaxed);
-    return IoResult::kInvalidFrame;
+    return IoResult::invalid_frame;
   }
   if (bus_off()) {
     p.tx_errors.fetch_add(1, std::memory_order_relaxed);
-    return IoResult::kBusOff;
+    return IoResult::bus_off;
   }
   deliver(port, f);
   p.tx_frames.fetch_add(1, std::memory_order_relaxed);
-  return IoResult::kOk;
+  return IoResult::ok;
 }
 
 IoResult LoopbackBus::receive_at(std::size_t port, Frame& f) noexcept {
@@ -97,7 +97,7 @@ IoResult LoopbackBus::receive_at(std::size_t port, Frame& f) noexcept {
       best_entry = e;
     }
   }
-  if (best == nullptr || best_entry == nullptr) return IoResult::kWouldBlock;
+  if (best == nullptr || best_entry == nullptr) return IoResult::would_block;
   f = best_entry->frame;
   best->pop_front();
   if (f.err()) {
@@ -106,7 +106,7 @@ IoResult LoopbackBus::receive_at(std::size_t port, Frame& f) noexcept {
   } else {
     p.rx_frames.fetch_add(1, std::memory_order_relaxed);
   }
-  return IoResult::kOk;
+  return IoResult::ok;
 }
 
 void LoopbackBus::set_bus_off(bool off) noexcept {
@@ -127,11 +127,11 @@ IoResult LoopbackEndpoint::send(const Frame& f) noexcept { return bus_.send_from
 IoResult LoopbackEndpoint::receive(Frame& f) noexcept { return bus_.receive_at(port_, f); }
 
 IoResult LoopbackEndpoint::set_filters(std::span<const CanFilter> filters) noexcept {
-  if (filters.size() > kMaxFilters) return IoResult::kInvalidFrame;
+  if (filters.size() > kMaxFilters) return IoResult::invalid_frame;
   LoopbackBus::Port& p = bus_.ports_[port_];
   for (std::size_t i = 0; i < filters.size(); ++i) p.filters[i] = filters[i];
   p.filter_count = filters.size();
-  return IoResult::kOk;
+  return IoResult::ok;
 }
 
 TransportCounters LoopbackEndpoint::counters() const noexcept {

@@ -92,7 +92,7 @@ SocketCanTransport::Opened SocketCanTransport::open(std::string_view ifname, con
   Opened out;
   const std::string name(ifname);
   if (name.empty() || name.size() >= IFNAMSIZ) {
-    out.error = {SocketCanErrorKind::kBadName, 0,
+    out.error = {SocketCanErrorKind::bad_name, 0,
                  "interface name '" + name + "' must have 1 to " + std::to_string(IFNAMSIZ - 1) + " characters"};
     return out;
   }
@@ -101,14 +101,14 @@ SocketCanTransport::Opened SocketCanTransport::open(std::string_view ifname, con
   if (!fd) {
     const int err = errno;
     if (err == EAFNOSUPPORT) {
-      out.error = failure(SocketCanErrorKind::kNoKernelSupport, "socket(PF_CAN, SOCK_RAW, CAN_RAW)", err,
+      out.error = failure(SocketCanErrorKind::no_kernel_support, "socket(PF_CAN, SOCK_RAW, CAN_RAW)", err,
                           "kernel has no SocketCAN (CONFIG_CAN); use the loopback bus (spec \"loopback\") "
                           "or a kernel with the can, can-raw and vcan modules (modprobe can-raw)");
     } else if (err == EPROTONOSUPPORT) {
-      out.error = failure(SocketCanErrorKind::kNoRawProtocol, "socket(PF_CAN, SOCK_RAW, CAN_RAW)", err,
+      out.error = failure(SocketCanErrorKind::no_raw_protocol, "socket(PF_CAN, SOCK_RAW, CAN_RAW)", err,
                           "kernel has SocketCAN but no raw CAN protocol (CONFIG_CAN_RAW); modprobe can-raw");
     } else {
-      out.error = failure(SocketCanErrorKind::kSystem, "socket(PF_CAN, SOCK_RAW, CAN_RAW)", err);
+      out.error = failure(SocketCanErrorKind::system, "socket(PF_CAN, SOCK_RAW, CAN_RAW)", err);
     }
     return out;
   }
@@ -117,7 +117,7 @@ SocketCanTransport::Opened SocketCanTransport::open(std::string_view ifname, con
   std::memcpy(ifr.ifr_name, name.c_str(), name.size() + 1);
   if (::ioctl(fd.get(), SIOCGIFINDEX, &ifr) < 0) {
     const int err = errno;
-    out.error = failure(err == ENODEV ? SocketCanErrorKind::kNoInterface : SocketCanErrorKind::kSystem,
+    out.error = failure(err == ENODEV ? SocketCanErrorKind::no_interface : SocketCanErrorKind::system,
                         "ioctl(SIOCGIFINDEX, " + name + ")", err,
                         err == ENODEV ? "no such interface (for a virtual bus: ip link add dev " + name +
                                             " type vcan && ip link set up " + name + ")"
@@ -128,38 +128,38 @@ SocketCanTransport::Opened SocketCanTransport::open(std::string_view ifname, con
 
   if (::ioctl(fd.get(), SIOCGIFMTU, &ifr) < 0) {
     const int err = errno;  // before the message's string is built (it may allocate)
-    out.error = failure(SocketCanErrorKind::kSystem, "ioctl(SIOCGIFMTU, " + name + ")", err);
+    out.error = failure(SocketCanErrorKind::system, "ioctl(SIOCGIFMTU, " + name + ")", err);
     return out;
   }
   const int mtu = ifr.ifr_mtu;
   if (mtu != static_cast<int>(CAN_MTU) && mtu < static_cast<int>(CANFD_MTU)) {
-    out.error = {SocketCanErrorKind::kNotCan, 0,
+    out.error = {SocketCanErrorKind::not_can, 0,
                  "interface " + name + " has MTU " + std::to_string(mtu) + ": not a CAN interface"};
     return out;
   }
   // CANFD_MTU (72) or larger (CAN XL interfaces also carry FD): FD possible.
   const bool fd_enabled = options.want_fd && mtu >= static_cast<int>(CANFD_MTU);
   if (fd_enabled && set_option(fd.get(), SOL_CAN_RAW, CAN_RAW_FD_FRAMES, 1) < 0) {
-    out.error = failure(SocketCanErrorKind::kSystem, "setsockopt(CAN_RAW_FD_FRAMES)", errno);
+    out.error = failure(SocketCanErrorKind::system, "setsockopt(CAN_RAW_FD_FRAMES)", errno);
     return out;
   }
 
   auto t = std::unique_ptr<SocketCanTransport>(new SocketCanTransport(std::move(fd), name, fd_enabled));
-  if (!options.filters.empty() && t->set_filters(options.filters) != IoResult::kOk) {
-    out.error = failure(SocketCanErrorKind::kSystem, "setsockopt(CAN_RAW_FILTER)", t->last_errno_);
+  if (!options.filters.empty() && t->set_filters(options.filters) != IoResult::ok) {
+    out.error = failure(SocketCanErrorKind::system, "setsockopt(CAN_RAW_FILTER)", t->last_errno_);
     return out;
   }
   const int sock = t->fd();
   if (options.error_frames && set_option(sock, SOL_CAN_RAW, CAN_RAW_ERR_FILTER, kErrorMask) < 0) {
-    out.error = failure(SocketCanErrorKind::kSystem, "setsockopt(CAN_RAW_ERR_FILTER)", errno);
+    out.error = failure(SocketCanErrorKind::system, "setsockopt(CAN_RAW_ERR_FILTER)", errno);
     return out;
   }
   if (options.timestamps && set_option(sock, SOL_SOCKET, SO_TIMESTAMPNS, 1) < 0) {
-    out.error = failure(SocketCanErrorKind::kSystem, "setsockopt(SO_TIMESTAMPNS)", errno);
+    out.error = failure(SocketCanErrorKind::system, "setsockopt(SO_TIMESTAMPNS)", errno);
     return out;
   }
   if (set_option(sock, SOL_SOCKET, SO_RXQ_OVFL, 1) < 0) {
-    out.error = failure(SocketCanErrorKind::kSystem, "setsockopt(SO_RXQ_OVFL)", errno);
+    out.error = failure(SocketCanErrorKind::system, "setsockopt(SO_RXQ_OVFL)", errno);
     return out;
   }
   sockaddr_can addr{};
@@ -167,7 +167,7 @@ SocketCanTransport::Opened SocketCanTransport::open(std::string_view ifname, con
   addr.can_ifindex = ifindex;
   if (::bind(sock, reinterpret_cast<const sockaddr*>(&addr), sizeof addr) < 0) {
     const int err = errno;
-    out.error = failure(SocketCanErrorKind::kSystem, "bind(" + name + ")", err);
+    out.error = failure(SocketCanErrorKind::system, "bind(" + name + ")", err);
     return out;
   }
   out.transport = std::move(t);
@@ -177,7 +177,7 @@ SocketCanTransport::Opened SocketCanTransport::open(std::string_view ifname, con
 IoResult SocketCanTransport::set_filters(std::span<const CanFilter> filters) noexcept {
   if (filters.size() > kMaxFilters) {
     last_errno_ = E2BIG;  // more identifiers than one socket's filter list holds here
-    return IoResult::kInvalidFrame;
+    return IoResult::invalid_frame;
   }
   std::array<can_filter, kMaxFilters> k{};
   for (std::size_t i = 0; i < filters.size(); ++i) {
@@ -191,15 +191,15 @@ IoResult SocketCanTransport::set_filters(std::span<const CanFilter> filters) noe
   const socklen_t size = static_cast<socklen_t>(sizeof(can_filter) * (filters.empty() ? 1 : filters.size()));
   if (::setsockopt(fd(), SOL_CAN_RAW, CAN_RAW_FILTER, data, size) < 0) {
     last_errno_ = errno;
-    return IoResult::kError;
+    return IoResult::error;
   }
-  return IoResult::kOk;
+  return IoResult::ok;
 }
 
 IoResult SocketCanTransport::send(const Frame& f) noexcept {
   if (f.err() || !canopen::valid_shape(f) || (f.fd() && !fd_)) {
     tx_errors_.fetch_add(1, std::memory_order_relaxed);
-    return IoResult::kInvalidFrame;
+    return IoResult::invalid_frame;
   }
   canfd_frame k;
   to_kernel(f, k);
@@ -207,22 +207,22 @@ IoResult SocketCanTransport::send(const Frame& f) noexcept {
   const ssize_t n = ::write(fd(), &k, size);
   if (n == static_cast<ssize_t>(size)) {
     tx_frames_.fetch_add(1, std::memory_order_relaxed);
-    return IoResult::kOk;
+    return IoResult::ok;
   }
   if (n < 0) {
     last_errno_ = errno;
     // ENOBUFS: the interface's tx queue is full (CAN drivers report it instead of EAGAIN).
     if (last_errno_ == EAGAIN || last_errno_ == EWOULDBLOCK || last_errno_ == ENOBUFS) {
       tx_dropped_.fetch_add(1, std::memory_order_relaxed);
-      return IoResult::kWouldBlock;
+      return IoResult::would_block;
     }
     tx_errors_.fetch_add(1, std::memory_order_relaxed);
-    if (last_errno_ == ENETDOWN || last_errno_ == ENXIO) return IoResult::kBusOff;
-    return IoResult::kError;
+    if (last_errno_ == ENETDOWN || last_errno_ == ENXIO) return IoResult::bus_off;
+    return IoResult::error;
   }
   last_errno_ = EIO;  // a short write of a CAN frame cannot happen; treat it as an I/O error
   tx_errors_.fetch_add(1, std::memory_order_relaxed);
-  return IoResult::kError;
+  return IoResult::error;
 }
 
 IoResult SocketCanTransport::receive(Frame& f) noexcept {
@@ -238,16 +238,16 @@ IoResult SocketCanTransport::receive(Frame& f) noexcept {
   const ssize_t n = ::recvmsg(fd(), &msg, MSG_DONTWAIT);
   if (n < 0) {
     last_errno_ = errno;
-    if (last_errno_ == EAGAIN || last_errno_ == EWOULDBLOCK) return IoResult::kWouldBlock;
+    if (last_errno_ == EAGAIN || last_errno_ == EWOULDBLOCK) return IoResult::would_block;
     rx_errors_.fetch_add(1, std::memory_order_relaxed);
-    if (last_errno_ == ENETDOWN) return IoResult::kBusOff;
-    return IoResult::kError;
+    if (last_errno_ == ENETDOWN) return IoResult::bus_off;
+    return IoResult::error;
   }
   const bool is_fd = n == static_cast<ssize_t>(CANFD_MTU);
   if (!is_fd && n != static_cast<ssize_t>(CAN_MTU)) {
     last_errno_ = EPROTO;  // not a frame: never from a CAN_RAW socket; counted, not trusted
     rx_errors_.fetch_add(1, std::memory_order_relaxed);
-    return IoResult::kError;
+    return IoResult::error;
   }
   from_kernel(k, is_fd, f);
   for (cmsghdr* c = CMSG_FIRSTHDR(&msg); c != nullptr; c = CMSG_NXTHDR(&msg, c)) {
@@ -271,7 +271,7 @@ IoResult SocketCanTransport::receive(Frame& f) noexcept {
   } else {
     rx_frames_.fetch_add(1, std::memory_order_relaxed);
   }
-  return IoResult::kOk;
+  return IoResult::ok;
 }
 
 TransportCounters SocketCanTransport::counters() const noexcept {

@@ -4,11 +4,11 @@ namespace pkmd::drivers {
 
 const char* to_string(IoResult r) noexcept {
   switch (r) {
-    case IoResult::kOk: return "ok";
-    case IoResult::kWouldBlock: return "would block";
-    case IoResult::kInvalidFrame: return "invalid frame for this bus";
-    case IoResult::kBusOff: return "bus-off or interface down";
-    case IoResult::kError: return "system error";
+    case IoResult::ok: return "ok";
+    case IoResult::would_block: return "would block";
+    case IoResult::invalid_frame: return "invalid frame for this bus";
+    case IoResult::bus_off: return "bus-off or interface down";
+    case IoResult::error: return "system error";
   }
   return "?";
 }

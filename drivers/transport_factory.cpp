@@ -9,7 +9,7 @@ OpenedTransport open_transport(std::string_view spec, const TransportOptions& op
     out.error = p.error;
     return out;
   }
-  if (p.spec.kind == BusKind::kLoopback) {
+  if (p.spec.kind == BusKind::loopback) {
     LoopbackOptions lo = options.loopback;
     lo.fd = lo.fd || options.fd;
     LoopbackBus& bus = registry.bus(p.spec.name, lo);
@@ -19,7 +19,7 @@ OpenedTransport open_transport(std::string_view spec, const TransportOptions& op
                   " endpoints are in use";
       return out;
     }
-    if (ep->set_filters(options.filters) != IoResult::kOk) {
+    if (ep->set_filters(options.filters) != IoResult::ok) {
       out.error = "loopback bus '" + p.spec.name + "': more than " + std::to_string(kMaxFilters) + " filters";
       return out;
     }

@@ -236,7 +236,7 @@ int run(const Options& o) {
       std::fprintf(stderr, "pkm-plant: bus '%s': %s\n", b.name.c_str(), spec.error.c_str());
       return kExitUsage;
     }
-    if (spec.spec.kind == drivers::BusKind::kLoopback) ++loopback;
+    if (spec.spec.kind == drivers::BusKind::loopback) ++loopback;
   }
   if (o.self_test && loopback != layout.buses.size()) {
     std::fprintf(stderr, "pkm-plant: --self-test runs on loopback buses only (every bus)\n");
@@ -263,8 +263,8 @@ int run(const Options& o) {
       return kExitUsage;
     }
   }
-  if (o.clock == "wall") ro.clock = rig::RigClock::kWall;
-  if (o.self_test) ro.clock = rig::RigClock::kLockstep;  // simulated time: the master and the rig in one thread
+  if (o.clock == "wall") ro.clock = rig::RigClock::wall;
+  if (o.self_test) ro.clock = rig::RigClock::lockstep;  // simulated time: the master and the rig in one thread
 
   // Buses: one endpoint (socket) per drive, with the drive's receive filters.
   Opened io;
@@ -344,7 +344,7 @@ int run(const Options& o) {
       mc.finish(now + 300'000);
       rig.step(now + 400'000);
       now += period;
-      if (master.phase() == canopen::MasterPhase::kOperational) operational = true;
+      if (master.phase() == canopen::MasterPhase::operational) operational = true;
       if (operational && !enable_sent) {
         core::Command c;
         c.kind = core::Command::Kind::enable;

@@ -74,11 +74,11 @@ struct IdUse {
 }  // namespace
 
 const char* to_string(CurrentUnit u) noexcept {
-  return u == CurrentUnit::kMilliamp ? "mA" : "per mille of rated current";
+  return u == CurrentUnit::milliamp ? "mA" : "per mille of rated current";
 }
 
 std::int16_t current_to_raw(const DriveConfig& d, double amps, bool* saturated) noexcept {
-  const double scale = d.current_unit == CurrentUnit::kMilliamp ? 1000.0 : 1000.0 / d.rated_current;
+  const double scale = d.current_unit == CurrentUnit::milliamp ? 1000.0 : 1000.0 / d.rated_current;
   double raw = std::round(amps * scale);
   bool sat = false;
   if (!(raw >= -32768.0)) {  // also catches NaN: no torque rather than an arbitrary one
@@ -93,7 +93,7 @@ std::int16_t current_to_raw(const DriveConfig& d, double amps, bool* saturated) 
 }
 
 double raw_to_current(const DriveConfig& d, std::int16_t raw) noexcept {
-  const double scale = d.current_unit == CurrentUnit::kMilliamp ? 1.0e-3 : d.rated_current * 1.0e-3;
+  const double scale = d.current_unit == CurrentUnit::milliamp ? 1.0e-3 : d.rated_current * 1.0e-3;
   return static_cast<double>(raw) * scale;
 }
 
@@ -114,7 +114,7 @@ DriveConfig default_drive(std::uint8_t node_id, std::size_t bus, std::uint32_t s
   const PdoEntry current = PdoEntry::object(object::kTargetCurrent, 0, 16);
   d.rpdo = slot == 0 ? make_pdo(shared_rpdo_cob_id, {current, PdoEntry::dummy(16)})
                      : make_pdo(shared_rpdo_cob_id, {PdoEntry::dummy(16), current});
-  d.current_unit = CurrentUnit::kMilliamp;
+  d.current_unit = CurrentUnit::milliamp;
   d.current_object = object::kTargetCurrent;
   return d;
 }
@@ -146,7 +146,7 @@ BusSpecParse parse_bus_spec(std::string_view text) {
     if (has_arg && arg.empty()) return spec_error(text, "empty loopback bus name; " + std::string(kForms));
     if (!valid_name_chars(arg)) return spec_error(text, "bus name may not contain spaces, '/' or ':'");
     p.ok = true;
-    p.spec = {BusKind::kLoopback, has_arg ? std::string(arg) : std::string("default")};
+    p.spec = {BusKind::loopback, has_arg ? std::string(arg) : std::string("default")};
     return p;
   }
   if (kind == "socketcan") {
@@ -156,7 +156,7 @@ BusSpecParse parse_bus_spec(std::string_view text) {
     }
     if (!valid_name_chars(arg)) return spec_error(text, "interface name may not contain spaces, '/' or ':'");
     p.ok = true;
-    p.spec = {BusKind::kSocketCan, std::string(arg)};
+    p.spec = {BusKind::socket_can, std::string(arg)};
     return p;
   }
   if (text.empty()) return spec_error(text, "empty; " + std::string(kForms));
@@ -220,7 +220,7 @@ std::string validate_layout(const BusLayout& l) {
     }};
     for (const Required& r : req) {
       const PdoError e = validate_pdo(*r.m, fd);
-      if (e != PdoError::kOk) return where + r.what + ": " + to_string(e);
+      if (e != PdoError::ok) return where + r.what + ": " + to_string(e);
       const PdoSlot s = find_slot(*r.m, r.object, 0);
       if (!s.valid() || s.bytes * 8U != r.bits) {
         return where + r.what + " must map object " + hex(r.object) + ":0 with " + std::to_string(r.bits) + " bits";
@@ -230,10 +230,10 @@ std::string validate_layout(const BusLayout& l) {
       }
       uses.push_back({r.m->cob_id, j, r.what, r.m});
     }
-    if (d.current_unit == CurrentUnit::kMilliamp && d.current_object == object::kTargetTorque) {
+    if (d.current_unit == CurrentUnit::milliamp && d.current_object == object::kTargetTorque) {
       return where + "0x6071 is target torque in per mille; mA needs a manufacturer object";
     }
-    if (d.current_unit == CurrentUnit::kPerMilleRated && !(d.rated_current > 0.0 && std::isfinite(d.rated_current))) {
+    if (d.current_unit == CurrentUnit::per_mille_rated && !(d.rated_current > 0.0 && std::isfinite(d.rated_current))) {
       return where + "rated_current must be > 0 A for per-mille currents";
     }
     if (d.heartbeat_period_ms == 0) return where + "heartbeat_period_ms must be > 0";

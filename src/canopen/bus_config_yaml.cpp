@@ -37,7 +37,7 @@ std::optional<PdoMapping> read_pdo(MapReader& drive, std::string_view key, bool 
     m.add(entry);
   }
   const PdoError err = validate_pdo(m, fd);
-  if (err != PdoError::kOk) r->fail("mapping", to_string(err));
+  if (err != PdoError::ok) r->fail("mapping", to_string(err));
   r->finish();
   return m;
 }
@@ -117,10 +117,10 @@ BusLayout parse_buses(const YAML::Node& node, const std::string& file) {
       if (on_bus != 2) c.rpdo = make_pdo(rpdo_id(1, p.node), {PdoEntry::object(object::kTargetCurrent, 0, 16)});
       if (d.has("current_unit")) {
         c.current_unit = d.choice<CurrentUnit>(
-            "current_unit", {{"mA", CurrentUnit::kMilliamp}, {"per_mille", CurrentUnit::kPerMilleRated}});
+            "current_unit", {{"mA", CurrentUnit::milliamp}, {"per_mille", CurrentUnit::per_mille_rated}});
       }
       const std::uint16_t default_object =
-          c.current_unit == CurrentUnit::kMilliamp ? object::kTargetCurrent : object::kTargetTorque;
+          c.current_unit == CurrentUnit::milliamp ? object::kTargetCurrent : object::kTargetTorque;
       c.current_object = static_cast<std::uint16_t>(d.integer_or("current_object", default_object, "", Range::closed(0x2000, 0x6FFF)));
       if (c.current_object != object::kTargetCurrent) {
         // Re-point the default RPDO's current entry at the configured object.

@@ -4,50 +4,50 @@ namespace pkmd::canopen {
 
 const char* to_string(Cia402State s) noexcept {
   switch (s) {
-    case Cia402State::kUnknown: return "unknown";
-    case Cia402State::kNotReadyToSwitchOn: return "not-ready-to-switch-on";
-    case Cia402State::kSwitchOnDisabled: return "switch-on-disabled";
-    case Cia402State::kReadyToSwitchOn: return "ready-to-switch-on";
-    case Cia402State::kSwitchedOn: return "switched-on";
-    case Cia402State::kOperationEnabled: return "operation-enabled";
-    case Cia402State::kQuickStopActive: return "quick-stop-active";
-    case Cia402State::kFaultReactionActive: return "fault-reaction-active";
-    case Cia402State::kFault: return "fault";
+    case Cia402State::unknown: return "unknown";
+    case Cia402State::not_ready_to_switch_on: return "not-ready-to-switch-on";
+    case Cia402State::switch_on_disabled: return "switch-on-disabled";
+    case Cia402State::ready_to_switch_on: return "ready-to-switch-on";
+    case Cia402State::switched_on: return "switched-on";
+    case Cia402State::operation_enabled: return "operation-enabled";
+    case Cia402State::quick_stop_active: return "quick-stop-active";
+    case Cia402State::fault_reaction_active: return "fault-reaction-active";
+    case Cia402State::fault: return "fault";
   }
   return "?";
 }
 
 const char* to_string(Cia402Command c) noexcept {
   switch (c) {
-    case Cia402Command::kNone: return "none";
-    case Cia402Command::kShutdown: return "shutdown";
-    case Cia402Command::kSwitchOn: return "switch on";
-    case Cia402Command::kEnableOperation: return "enable operation";
-    case Cia402Command::kDisableVoltage: return "disable voltage";
-    case Cia402Command::kQuickStop: return "quick stop";
-    case Cia402Command::kFaultReset: return "fault reset";
+    case Cia402Command::none: return "none";
+    case Cia402Command::shutdown: return "shutdown";
+    case Cia402Command::switch_on: return "switch on";
+    case Cia402Command::enable_operation: return "enable operation";
+    case Cia402Command::disable_voltage: return "disable voltage";
+    case Cia402Command::quick_stop: return "quick stop";
+    case Cia402Command::fault_reset: return "fault reset";
   }
   return "?";
 }
 
 const char* to_string(Cia402Target t) noexcept {
   switch (t) {
-    case Cia402Target::kSwitchOnDisabled: return "switch-on-disabled";
-    case Cia402Target::kReadyToSwitchOn: return "ready-to-switch-on";
-    case Cia402Target::kSwitchedOn: return "switched-on";
-    case Cia402Target::kOperationEnabled: return "operation-enabled";
-    case Cia402Target::kQuickStop: return "quick-stop";
+    case Cia402Target::switch_on_disabled: return "switch-on-disabled";
+    case Cia402Target::ready_to_switch_on: return "ready-to-switch-on";
+    case Cia402Target::switched_on: return "switched-on";
+    case Cia402Target::operation_enabled: return "operation-enabled";
+    case Cia402Target::quick_stop: return "quick-stop";
   }
   return "?";
 }
 
 const char* to_string(Cia402Progress p) noexcept {
   switch (p) {
-    case Cia402Progress::kNoStatus: return "no statusword";
-    case Cia402Progress::kInProgress: return "in progress";
-    case Cia402Progress::kReached: return "reached";
-    case Cia402Progress::kTimeout: return "timeout";
-    case Cia402Progress::kFault: return "fault";
+    case Cia402Progress::no_status: return "no statusword";
+    case Cia402Progress::in_progress: return "in progress";
+    case Cia402Progress::reached: return "reached";
+    case Cia402Progress::timeout: return "timeout";
+    case Cia402Progress::fault: return "fault";
   }
   return "?";
 }
@@ -58,7 +58,7 @@ void Cia402Master::set_target(Cia402Target target, std::int64_t now_ns) noexcept
   timed_out_ = false;
   since_ns_ = now_ns;
   // reached() must not report the old target until the next step().
-  if (progress_ == Cia402Progress::kReached && !target_reached()) progress_ = Cia402Progress::kInProgress;
+  if (progress_ == Cia402Progress::reached && !target_reached()) progress_ = Cia402Progress::in_progress;
 }
 
 void Cia402Master::request_fault_reset(std::int64_t now_ns) noexcept {
@@ -66,7 +66,7 @@ void Cia402Master::request_fault_reset(std::int64_t now_ns) noexcept {
   reset_edge_low_sent_ = false;
   timed_out_ = false;
   since_ns_ = now_ns;
-  if (progress_ != Cia402Progress::kNoStatus) progress_ = Cia402Progress::kInProgress;
+  if (progress_ != Cia402Progress::no_status) progress_ = Cia402Progress::in_progress;
 }
 
 void Cia402Master::on_statusword(std::uint16_t sw, std::int64_t now_ns) noexcept {
@@ -79,22 +79,22 @@ void Cia402Master::on_statusword(std::uint16_t sw, std::int64_t now_ns) noexcept
 }
 
 void Cia402Master::reset() noexcept {
-  state_ = Cia402State::kUnknown;
+  state_ = Cia402State::unknown;
   statusword_ = 0;
   controlword_ = controlword::kDisableVoltage;
-  progress_ = Cia402Progress::kNoStatus;
+  progress_ = Cia402Progress::no_status;
   timed_out_ = false;
   reset_requested_ = false;
 }
 
 bool Cia402Master::target_reached() const noexcept {
   switch (target_) {
-    case Cia402Target::kSwitchOnDisabled: return state_ == Cia402State::kSwitchOnDisabled;
-    case Cia402Target::kReadyToSwitchOn: return state_ == Cia402State::kReadyToSwitchOn;
-    case Cia402Target::kSwitchedOn: return state_ == Cia402State::kSwitchedOn;
-    case Cia402Target::kOperationEnabled: return state_ == Cia402State::kOperationEnabled;
-    case Cia402Target::kQuickStop:
-      return state_ == Cia402State::kQuickStopActive || state_ == Cia402State::kSwitchOnDisabled;
+    case Cia402Target::switch_on_disabled: return state_ == Cia402State::switch_on_disabled;
+    case Cia402Target::ready_to_switch_on: return state_ == Cia402State::ready_to_switch_on;
+    case Cia402Target::switched_on: return state_ == Cia402State::switched_on;
+    case Cia402Target::operation_enabled: return state_ == Cia402State::operation_enabled;
+    case Cia402Target::quick_stop:
+      return state_ == Cia402State::quick_stop_active || state_ == Cia402State::switch_on_disabled;
   }
   return false;
 }
@@ -104,37 +104,37 @@ std::uint16_t Cia402Master::command_for() const noexcept {
   namespace cw = controlword;
   using S = Cia402State;
   const S s = state_;
-  if (s == S::kQuickStopActive) {
+  if (s == S::quick_stop_active) {
     // Leave quick stop only through switch-on-disabled (transition 12): option codes that
     // allow 16 (back to operation enabled) are drive-specific.
-    return target_ == Cia402Target::kQuickStop ? cw::kQuickStop : cw::kDisableVoltage;
+    return target_ == Cia402Target::quick_stop ? cw::kQuickStop : cw::kDisableVoltage;
   }
   switch (target_) {
-    case Cia402Target::kSwitchOnDisabled: return cw::kDisableVoltage;
-    case Cia402Target::kQuickStop:
-      return s == S::kOperationEnabled ? cw::kQuickStop : cw::kDisableVoltage;
-    case Cia402Target::kReadyToSwitchOn: return cw::kShutdown;
-    case Cia402Target::kSwitchedOn:
-      return s == S::kSwitchOnDisabled ? cw::kShutdown : cw::kSwitchOn;
-    case Cia402Target::kOperationEnabled:
-      if (s == S::kSwitchOnDisabled) return cw::kShutdown;
-      if (s == S::kReadyToSwitchOn) return cw::kSwitchOn;
-      if (s == S::kSwitchedOn || s == S::kOperationEnabled) return cw::kEnableOperation;
+    case Cia402Target::switch_on_disabled: return cw::kDisableVoltage;
+    case Cia402Target::quick_stop:
+      return s == S::operation_enabled ? cw::kQuickStop : cw::kDisableVoltage;
+    case Cia402Target::ready_to_switch_on: return cw::kShutdown;
+    case Cia402Target::switched_on:
+      return s == S::switch_on_disabled ? cw::kShutdown : cw::kSwitchOn;
+    case Cia402Target::operation_enabled:
+      if (s == S::switch_on_disabled) return cw::kShutdown;
+      if (s == S::ready_to_switch_on) return cw::kSwitchOn;
+      if (s == S::switched_on || s == S::operation_enabled) return cw::kEnableOperation;
       return cw::kDisableVoltage;  // not ready to switch on: wait with the power stage off
   }
   return cw::kDisableVoltage;
 }
 
 Cia402Progress Cia402Master::step(std::int64_t now_ns) noexcept {
-  if (state_ == Cia402State::kUnknown) {
+  if (state_ == Cia402State::unknown) {
     controlword_ = controlword::kDisableVoltage;
-    progress_ = Cia402Progress::kNoStatus;
+    progress_ = Cia402Progress::no_status;
     return progress_;
   }
-  if (state_ == Cia402State::kFault || state_ == Cia402State::kFaultReactionActive) {
-    if (!reset_requested_ || state_ == Cia402State::kFaultReactionActive) {
+  if (state_ == Cia402State::fault || state_ == Cia402State::fault_reaction_active) {
+    if (!reset_requested_ || state_ == Cia402State::fault_reaction_active) {
       controlword_ = controlword::kDisableVoltage;
-      progress_ = Cia402Progress::kFault;
+      progress_ = Cia402Progress::fault;
       return progress_;
     }
     // The edge: bit 7 low for one step, then high until the drive leaves fault.
@@ -147,10 +147,10 @@ Cia402Progress Cia402Master::step(std::int64_t now_ns) noexcept {
       timed_out_ = true;
       timeout_state_ = state_;
       reset_requested_ = false;  // the reset did not take: a new request is needed
-      progress_ = Cia402Progress::kTimeout;
+      progress_ = Cia402Progress::timeout;
       return progress_;
     }
-    progress_ = Cia402Progress::kInProgress;
+    progress_ = Cia402Progress::in_progress;
     return progress_;
   }
   reset_requested_ = false;  // out of fault: the reset (if any) is done; bit 7 drops below
@@ -160,7 +160,7 @@ Cia402Progress Cia402Master::step(std::int64_t now_ns) noexcept {
   controlword_ = want;
   if (target_reached()) {
     timed_out_ = false;
-    progress_ = Cia402Progress::kReached;
+    progress_ = Cia402Progress::reached;
     return progress_;
   }
   if (!timed_out_ && now_ns - since_ns_ > timeouts_.transition_ns) {
@@ -168,7 +168,7 @@ Cia402Progress Cia402Master::step(std::int64_t now_ns) noexcept {
     ++timeout_count_;
     timeout_state_ = state_;
   }
-  progress_ = timed_out_ ? Cia402Progress::kTimeout : Cia402Progress::kInProgress;
+  progress_ = timed_out_ ? Cia402Progress::timeout : Cia402Progress::in_progress;
   return progress_;
 }
 

@@ -18,39 +18,39 @@ using drivers::IoResult;
 
 const char* to_string(MasterPhase p) noexcept {
   switch (p) {
-    case MasterPhase::kIdle: return "idle";
-    case MasterPhase::kStarting: return "starting";
-    case MasterPhase::kOperational: return "operational";
-    case MasterPhase::kFailed: return "failed";
+    case MasterPhase::idle: return "idle";
+    case MasterPhase::starting: return "starting";
+    case MasterPhase::operational: return "operational";
+    case MasterPhase::failed: return "failed";
   }
   return "?";
 }
 
 const char* to_string(StartupStep s) noexcept {
   switch (s) {
-    case StartupStep::kIdle: return "idle";
-    case StartupStep::kReadVendor: return "read vendor id 0x1018:1";
-    case StartupStep::kReadProduct: return "read product code 0x1018:2";
-    case StartupStep::kWriteHeartbeat: return "write heartbeat time 0x1017";
-    case StartupStep::kWriteMode: return "write mode of operation 0x6060 = 10";
-    case StartupStep::kReadMode: return "read mode display 0x6061";
-    case StartupStep::kReady: return "ready";
-    case StartupStep::kFailed: return "failed";
+    case StartupStep::idle: return "idle";
+    case StartupStep::read_vendor: return "read vendor id 0x1018:1";
+    case StartupStep::read_product: return "read product code 0x1018:2";
+    case StartupStep::write_heartbeat: return "write heartbeat time 0x1017";
+    case StartupStep::write_mode: return "write mode of operation 0x6060 = 10";
+    case StartupStep::read_mode: return "read mode display 0x6061";
+    case StartupStep::ready: return "ready";
+    case StartupStep::failed: return "failed";
   }
   return "?";
 }
 
 const char* to_string(StartupError e) noexcept {
   switch (e) {
-    case StartupError::kNone: return "none";
-    case StartupError::kSdoTimeout: return "SDO timeout";
-    case StartupError::kSdoAbort: return "SDO abort";
-    case StartupError::kSdoProtocol: return "SDO protocol error";
-    case StartupError::kVendorMismatch: return "vendor id mismatch";
-    case StartupError::kProductMismatch: return "product code mismatch";
-    case StartupError::kModeNotAccepted: return "mode of operation not accepted";
-    case StartupError::kSendFailed: return "send failed";
-    case StartupError::kRebooting: return "the drive kept resetting itself (boot-up) while being configured";
+    case StartupError::none: return "none";
+    case StartupError::sdo_timeout: return "SDO timeout";
+    case StartupError::sdo_abort: return "SDO abort";
+    case StartupError::sdo_protocol: return "SDO protocol error";
+    case StartupError::vendor_mismatch: return "vendor id mismatch";
+    case StartupError::product_mismatch: return "product code mismatch";
+    case StartupError::mode_not_accepted: return "mode of operation not accepted";
+    case StartupError::send_failed: return "send failed";
+    case StartupError::rebooting: return "the drive kept resetting itself (boot-up) while being configured";
   }
   return "?";
 }
@@ -70,7 +70,7 @@ std::vector<drivers::CanFilter> master_receive_filters(const BusLayout& layout, 
 Master::Master(const BusLayout& layout, std::span<drivers::Transport* const> transports, MasterOptions options)
     : options_(options) {
   if (transports.size() != layout.buses.size()) {
-    phase_ = MasterPhase::kFailed;
+    phase_ = MasterPhase::failed;
     return;
   }
   buses_.resize(layout.buses.size());
@@ -94,7 +94,7 @@ Master::Master(const BusLayout& layout, std::span<drivers::Transport* const> tra
     d.current_slot = find_slot(c.rpdo, c.current_object, 0);
     d.control_slot = find_slot(c.control_rpdo, object::kControlword, 0);
     if (c.bus >= buses_.size()) {
-      phase_ = MasterPhase::kFailed;
+      phase_ = MasterPhase::failed;
       continue;
     }
     BusRt& bus = buses_[c.bus];
@@ -110,11 +110,11 @@ Master::Master(const BusLayout& layout, std::span<drivers::Transport* const> tra
 }
 
 void Master::start(std::int64_t now_ns) noexcept {
-  if (phase_ == MasterPhase::kFailed && buses_.empty()) return;  // unusable construction
+  if (phase_ == MasterPhase::failed && buses_.empty()) return;  // unusable construction
   for (DriveRt& d : drives_) {
-    d.status.startup = StartupStep::kReadVendor;
-    d.status.startup_error = StartupError::kNone;
-    d.status.failed_step = StartupStep::kIdle;
+    d.status.startup = StartupStep::read_vendor;
+    d.status.startup_error = StartupError::none;
+    d.status.failed_step = StartupStep::idle;
     d.status.boot_ups = 0;
     d.status.startup_restarts = 0;
     d.sdo.reset();
@@ -122,15 +122,15 @@ void Master::start(std::int64_t now_ns) noexcept {
     d.heartbeat.reset();
     d.sent_controlword = 0xFFFF;
   }
-  phase_ = MasterPhase::kStarting;
+  phase_ = MasterPhase::starting;
   // Every node to pre-operational: PDOs stop, SDO works, whatever state a previous run left.
-  for (BusRt& bus : buses_) send(bus, encode_nmt(NmtCommand::kEnterPreOperational, 0));
+  for (BusRt& bus : buses_) send(bus, encode_nmt(NmtCommand::enter_pre_operational, 0));
   (void)now_ns;
 }
 
 void Master::send(BusRt& bus, const Frame& f) noexcept {
   const IoResult r = bus.transport->send(f);
-  if (r != IoResult::kOk) {
+  if (r != IoResult::ok) {
     ++bus.health.send_failures;
     bus.health.last_send_error = r;
   }
@@ -145,7 +145,7 @@ void Master::begin_cycle(std::int64_t now_ns) noexcept {
   in_cycle_ = false;
   (void)poll(now_ns);
   in_cycle_ = true;
-  sync_sent_ = phase_ == MasterPhase::kStarting || phase_ == MasterPhase::kOperational;
+  sync_sent_ = phase_ == MasterPhase::starting || phase_ == MasterPhase::operational;
   for (DriveRt& d : drives_) d.status.position_fresh = false;
   if (!sync_sent_) return;
   // The receive timestamps' clock (SO_TIMESTAMPNS, and the loopback bus's) just before SYNC:
@@ -160,7 +160,7 @@ bool Master::poll(std::int64_t now_ns) noexcept {
   Frame f;
   for (BusRt& bus : buses_) {
     // Bounded per call: a babbling node must not hold the RT thread past its deadline.
-    for (int i = 0; i < 256 && bus.transport->receive(f) == IoResult::kOk; ++i) dispatch(bus, f, now_ns);
+    for (int i = 0; i < 256 && bus.transport->receive(f) == IoResult::ok; ++i) dispatch(bus, f, now_ns);
   }
   // What just arrived (an EMCY, a fault statusword, a boot-up) is visible to this cycle's
   // decisions, not only after end_cycle(): a fault reported during a late wake-up must be
@@ -224,27 +224,27 @@ void Master::dispatch(BusRt& bus, const Frame& f, std::int64_t now_ns) noexcept 
     if (f.id == emcy_id(c.node_id)) {
       std::uint8_t node = 0;
       Emcy e;
-      if (decode_emcy(f, node, e) != DecodeResult::kOk) break;
+      if (decode_emcy(f, node, e) != DecodeResult::ok) break;
       d.emcy.on_emcy(e, now_ns);
       return;
     }
     if (f.id == heartbeat_id(c.node_id)) {
       std::uint8_t node = 0;
-      NmtState s = NmtState::kBootUp;
-      if (decode_heartbeat(f, node, s) != DecodeResult::kOk) break;
+      NmtState s = NmtState::boot_up;
+      if (decode_heartbeat(f, node, s) != DecodeResult::ok) break;
       d.heartbeat.on_heartbeat(s, now_ns);
       // A boot-up once running means the drive reset itself and lost its configuration.
-      if (s == NmtState::kBootUp && phase_ == MasterPhase::kOperational) ++d.status.boot_ups;
+      if (s == NmtState::boot_up && phase_ == MasterPhase::operational) ++d.status.boot_ups;
       // While configuring (also once this drive is ready and others are not) it means the
       // same: what it was told is gone (its mode is back to the power-on one), so it is
       // configured again from the first step; a drive that keeps resetting fails start-up.
-      if (s == NmtState::kBootUp && phase_ == MasterPhase::kStarting && d.status.startup != StartupStep::kFailed) {
+      if (s == NmtState::boot_up && phase_ == MasterPhase::starting && d.status.startup != StartupStep::failed) {
         d.sdo.reset();
         d.heartbeat.reset();  // its producer time is gone too: armed again when it is rewritten
         if (++d.status.startup_restarts > kMaxStartupRestarts) {
-          startup_fail(d, StartupError::kRebooting);
+          startup_fail(d, StartupError::rebooting);
         } else {
-          d.status.startup = StartupStep::kReadVendor;
+          d.status.startup = StartupStep::read_vendor;
         }
       }
       return;
@@ -279,9 +279,9 @@ void Master::set_current(std::size_t drive, double amps) noexcept {
 
 void Master::startup_fail(DriveRt& d, StartupError e) noexcept {
   d.status.failed_step = d.status.startup;
-  d.status.startup = StartupStep::kFailed;
+  d.status.startup = StartupStep::failed;
   d.status.startup_error = e;
-  phase_ = MasterPhase::kFailed;
+  phase_ = MasterPhase::failed;
 }
 
 void Master::startup_step(DriveRt& d, BusRt& bus, std::int64_t now_ns) noexcept {
@@ -289,65 +289,65 @@ void Master::startup_step(DriveRt& d, BusRt& bus, std::int64_t now_ns) noexcept 
   if (d.sdo.poll(now_ns, out)) send(bus, out);  // timeout: tell the server
   DriveStatus& s = d.status;
   switch (d.sdo.status()) {
-    case SdoStatus::kPending: return;
-    case SdoStatus::kTimeout: return startup_fail(d, StartupError::kSdoTimeout);
-    case SdoStatus::kAborted:
+    case SdoStatus::pending: return;
+    case SdoStatus::timeout: return startup_fail(d, StartupError::sdo_timeout);
+    case SdoStatus::aborted:
       s.sdo_abort_code = d.sdo.abort_code();
-      return startup_fail(d, StartupError::kSdoAbort);
-    case SdoStatus::kProtocol: return startup_fail(d, StartupError::kSdoProtocol);
-    case SdoStatus::kDone: {
+      return startup_fail(d, StartupError::sdo_abort);
+    case SdoStatus::protocol: return startup_fail(d, StartupError::sdo_protocol);
+    case SdoStatus::done: {
       const std::uint32_t v = d.sdo.value();
       d.sdo.reset();
       switch (s.startup) {
-        case StartupStep::kReadVendor:
+        case StartupStep::read_vendor:
           s.vendor_id = v;
           if (d.config.identity.check && v != d.config.identity.vendor_id) {
             s.value_read = v;
-            return startup_fail(d, StartupError::kVendorMismatch);
+            return startup_fail(d, StartupError::vendor_mismatch);
           }
-          s.startup = StartupStep::kReadProduct;
+          s.startup = StartupStep::read_product;
           break;
-        case StartupStep::kReadProduct:
+        case StartupStep::read_product:
           s.product_code = v;
           if (d.config.identity.check && v != d.config.identity.product_code) {
             s.value_read = v;
-            return startup_fail(d, StartupError::kProductMismatch);
+            return startup_fail(d, StartupError::product_mismatch);
           }
-          s.startup = StartupStep::kWriteHeartbeat;
+          s.startup = StartupStep::write_heartbeat;
           break;
-        case StartupStep::kWriteHeartbeat:
+        case StartupStep::write_heartbeat:
           d.heartbeat.arm(now_ns);  // it produces them from now on (validate_layout: period > 0)
-          s.startup = StartupStep::kWriteMode;
+          s.startup = StartupStep::write_mode;
           break;
-        case StartupStep::kWriteMode: s.startup = StartupStep::kReadMode; break;
-        case StartupStep::kReadMode:
+        case StartupStep::write_mode: s.startup = StartupStep::read_mode; break;
+        case StartupStep::read_mode:
           if (static_cast<std::int8_t>(v) != static_cast<std::int8_t>(kModeCyclicSyncTorque)) {
             s.value_read = v;
-            return startup_fail(d, StartupError::kModeNotAccepted);
+            return startup_fail(d, StartupError::mode_not_accepted);
           }
-          s.startup = StartupStep::kReady;
+          s.startup = StartupStep::ready;
           return;
         default: return;
       }
       break;
     }
-    case SdoStatus::kIdle: break;
+    case SdoStatus::idle: break;
   }
   bool started = false;
   switch (s.startup) {
-    case StartupStep::kReadVendor:
+    case StartupStep::read_vendor:
       started = d.sdo.upload(object::kIdentity, object::kIdentityVendor, now_ns, out);
       break;
-    case StartupStep::kReadProduct:
+    case StartupStep::read_product:
       started = d.sdo.upload(object::kIdentity, object::kIdentityProduct, now_ns, out);
       break;
-    case StartupStep::kWriteHeartbeat:
+    case StartupStep::write_heartbeat:
       started = d.sdo.download(object::kHeartbeatProducer, 0, d.config.heartbeat_period_ms, 2, now_ns, out);
       break;
-    case StartupStep::kWriteMode:
+    case StartupStep::write_mode:
       started = d.sdo.download(object::kModesOfOperation, 0, kModeCyclicSyncTorque, 1, now_ns, out);
       break;
-    case StartupStep::kReadMode:
+    case StartupStep::read_mode:
       started = d.sdo.upload(object::kModesDisplay, 0, now_ns, out);
       break;
     default: return;
@@ -355,7 +355,7 @@ void Master::startup_step(DriveRt& d, BusRt& bus, std::int64_t now_ns) noexcept 
   if (!started) return;
   const std::uint64_t failures = bus.health.send_failures;
   send(bus, out);
-  if (bus.health.send_failures != failures) startup_fail(d, StartupError::kSendFailed);
+  if (bus.health.send_failures != failures) startup_fail(d, StartupError::send_failed);
 }
 
 void Master::refresh_status(DriveRt& d, std::int64_t now_ns) noexcept {
@@ -373,7 +373,7 @@ void Master::end_cycle(std::int64_t now_ns) noexcept {
   in_cycle_ = false;
   // TPDO accounting first, for cycles that began operational: in the cycle that sends NMT
   // start the drives cannot have answered yet.
-  if (phase_ == MasterPhase::kOperational && sync_sent_) {
+  if (phase_ == MasterPhase::operational && sync_sent_) {
     for (DriveRt& d : drives_) {
       if (d.status.position_fresh) {
         d.status.tpdo_missed_in_a_row = 0;
@@ -383,23 +383,23 @@ void Master::end_cycle(std::int64_t now_ns) noexcept {
       }
     }
   }
-  if (phase_ == MasterPhase::kStarting) {
+  if (phase_ == MasterPhase::starting) {
     bool all_ready = true;
     for (DriveRt& d : drives_) {
       startup_step(d, buses_[d.config.bus], now_ns);
-      all_ready = all_ready && d.status.startup == StartupStep::kReady;
-      if (phase_ == MasterPhase::kFailed) break;
+      all_ready = all_ready && d.status.startup == StartupStep::ready;
+      if (phase_ == MasterPhase::failed) break;
     }
-    if (phase_ == MasterPhase::kStarting && all_ready) {
-      for (BusRt& bus : buses_) send(bus, encode_nmt(NmtCommand::kStart, 0));
-      phase_ = MasterPhase::kOperational;
+    if (phase_ == MasterPhase::starting && all_ready) {
+      for (BusRt& bus : buses_) send(bus, encode_nmt(NmtCommand::start, 0));
+      phase_ = MasterPhase::operational;
     }
   }
   for (DriveRt& d : drives_) {
     d.status.progress = d.cia402.step(now_ns);
     refresh_status(d, now_ns);
   }
-  if (phase_ != MasterPhase::kOperational) return;
+  if (phase_ != MasterPhase::operational) return;
   for (BusRt& bus : buses_) {
     send_rpdos(bus);
     send_controlwords(bus);
@@ -420,8 +420,8 @@ void Master::send_rpdos(BusRt& bus) noexcept {
       // the next SYNC, the one that may open the brake, is this cycle's (the core's holding
       // current on enable), never a command left over from before.
       const Cia402State s = d.cia402.state();
-      const bool live = d.cia402.target() == Cia402Target::kOperationEnabled &&
-                        (s == Cia402State::kOperationEnabled || s == Cia402State::kSwitchedOn);
+      const bool live = d.cia402.target() == Cia402Target::operation_enabled &&
+                        (s == Cia402State::operation_enabled || s == Cia402State::switched_on);
       bool saturated = false;
       const std::int16_t raw = live ? current_to_raw(d.config, d.current, &saturated) : 0;
       if (saturated) ++d.status.current_saturations;
@@ -435,7 +435,7 @@ void Master::send_rpdos(BusRt& bus) noexcept {
 void Master::send_controlwords(BusRt& bus) noexcept {
   for (std::size_t j : bus.drives) {
     DriveRt& d = drives_[j];
-    if (!d.control_slot.valid() || d.cia402.progress() == Cia402Progress::kNoStatus) continue;
+    if (!d.control_slot.valid() || d.cia402.progress() == Cia402Progress::no_status) continue;
     const std::uint16_t cw = d.cia402.controlword();
     ++d.controlword_age;
     // On change; and, while the drive has not got where it is told, again now and then in
@@ -502,7 +502,7 @@ BusHealth Master::bus_health(std::size_t b) const noexcept {
 
 std::string Master::describe_startup_error(std::size_t j) const {
   const DriveStatus& s = drives_[j].status;
-  if (s.startup_error == StartupError::kNone) return {};
+  if (s.startup_error == StartupError::none) return {};
   std::string m = "drive " + std::to_string(j) + " (node " + std::to_string(s.node_id) + ", bus " +
                   buses_[s.bus].config.name + "): " + to_string(s.failed_step) + ": " + to_string(s.startup_error);
   auto hex = [](std::uint32_t v) {
@@ -511,16 +511,16 @@ std::string Master::describe_startup_error(std::size_t j) const {
     return std::string(buf);
   };
   switch (s.startup_error) {
-    case StartupError::kSdoAbort:
+    case StartupError::sdo_abort:
       m.append(" ").append(hex(s.sdo_abort_code)).append(" (").append(sdo_abort_name(s.sdo_abort_code)).append(")");
       break;
-    case StartupError::kVendorMismatch:
+    case StartupError::vendor_mismatch:
       m.append(": read ").append(hex(s.value_read)).append(", configured ").append(hex(drives_[j].config.identity.vendor_id));
       break;
-    case StartupError::kProductMismatch:
+    case StartupError::product_mismatch:
       m.append(": read ").append(hex(s.value_read)).append(", configured ").append(hex(drives_[j].config.identity.product_code));
       break;
-    case StartupError::kModeNotAccepted:
+    case StartupError::mode_not_accepted:
       m.append(": drive reports mode ").append(std::to_string(static_cast<std::int8_t>(s.value_read))).append(", expected 10");
       break;
     default: break;

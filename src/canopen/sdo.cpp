@@ -71,18 +71,18 @@ const char* sdo_abort_name(std::uint32_t code) noexcept {
 
 const char* to_string(SdoStatus s) noexcept {
   switch (s) {
-    case SdoStatus::kIdle: return "idle";
-    case SdoStatus::kPending: return "pending";
-    case SdoStatus::kDone: return "done";
-    case SdoStatus::kAborted: return "aborted";
-    case SdoStatus::kTimeout: return "timeout";
-    case SdoStatus::kProtocol: return "protocol error";
+    case SdoStatus::idle: return "idle";
+    case SdoStatus::pending: return "pending";
+    case SdoStatus::done: return "done";
+    case SdoStatus::aborted: return "aborted";
+    case SdoStatus::timeout: return "timeout";
+    case SdoStatus::protocol: return "protocol error";
   }
   return "?";
 }
 
 Frame encode_sdo_request(std::uint8_t node, const SdoRequest& r) noexcept {
-  if (r.service == SdoService::kUpload) return sdo_frame(sdo_request_id(node), kCcsUpload, r.index, r.subindex);
+  if (r.service == SdoService::upload) return sdo_frame(sdo_request_id(node), kCcsUpload, r.index, r.subindex);
   const std::uint8_t size = r.size >= 1 && r.size <= 4 ? r.size : 4;
   Frame f = sdo_frame(sdo_request_id(node), expedited_command(kCcsDownload, size), r.index, r.subindex);
   put_le(f, 4, size, r.value);
@@ -99,7 +99,7 @@ Frame encode_sdo_abort(std::uint32_t cob_id, std::uint16_t index, std::uint8_t s
 Frame encode_sdo_response(std::uint8_t node, const SdoResponse& r) noexcept {
   const std::uint32_t id = sdo_response_id(node);
   switch (r.kind) {
-    case SdoResponseKind::kUploadData: {
+    case SdoResponseKind::upload_data: {
       if (r.size == 0) {  // expedited, size not indicated: all four bytes
         Frame f = sdo_frame(id, static_cast<std::uint8_t>(kScsUpload | kExpedited), r.index, r.subindex);
         put_le(f, 4, 4, r.value);
@@ -110,9 +110,9 @@ Frame encode_sdo_response(std::uint8_t node, const SdoResponse& r) noexcept {
       put_le(f, 4, size, r.value);
       return f;
     }
-    case SdoResponseKind::kDownloadDone: return sdo_frame(id, kScsDownload, r.index, r.subindex);
-    case SdoResponseKind::kAbort: return encode_sdo_abort(id, r.index, r.subindex, r.abort_code);
-    case SdoResponseKind::kSegmented: {
+    case SdoResponseKind::download_done: return sdo_frame(id, kScsDownload, r.index, r.subindex);
+    case SdoResponseKind::abort: return encode_sdo_abort(id, r.index, r.subindex, r.abort_code);
+    case SdoResponseKind::segmented: {
       Frame f = sdo_frame(id, static_cast<std::uint8_t>(kScsUpload | kSizeIndicated), r.index, r.subindex);
       put_le(f, 4, 4, r.value);  // the total size of the segmented transfer
       return f;
@@ -124,35 +124,35 @@ Frame encode_sdo_response(std::uint8_t node, const SdoResponse& r) noexcept {
 DecodeResult decode_sdo_request(const Frame& f, std::uint8_t& node, SdoRequest& out,
                                 bool* aborted) noexcept {
   if (aborted != nullptr) *aborted = false;
-  if (!f.is_standard_data()) return DecodeResult::kNotData;
-  if (function_of(f.id) != kSdoRequestBase || node_of(f.id) == 0) return DecodeResult::kWrongId;
-  if (f.fd() || f.len != 8) return DecodeResult::kWrongLength;
+  if (!f.is_standard_data()) return DecodeResult::not_data;
+  if (function_of(f.id) != kSdoRequestBase || node_of(f.id) == 0) return DecodeResult::wrong_id;
+  if (f.fd() || f.len != 8) return DecodeResult::wrong_length;
   const std::uint8_t cmd = f.data[0];
   const std::uint8_t cs = cmd & 0xE0U;
   node = node_of(f.id);
   out.index = static_cast<std::uint16_t>(get_le(f, 1, 2));
   out.subindex = f.data[3];
   if (cs == kCcsUpload) {
-    out.service = SdoService::kUpload;
+    out.service = SdoService::upload;
     out.size = 0;
     out.value = 0;
-    return DecodeResult::kOk;
+    return DecodeResult::ok;
   }
   if (cs == kCcsDownload) {
-    if ((cmd & kExpedited) == 0) return DecodeResult::kBadValue;  // segmented download: unsupported
-    out.service = SdoService::kDownload;
+    if ((cmd & kExpedited) == 0) return DecodeResult::bad_value;  // segmented download: unsupported
+    out.service = SdoService::download;
     out.size = (cmd & kSizeIndicated) != 0 ? static_cast<std::uint8_t>(4U - ((cmd >> 2) & 0x03U)) : 4;
     out.value = mask_to(get_le(f, 4, 4), out.size);
-    return DecodeResult::kOk;
+    return DecodeResult::ok;
   }
   if (cs == kCsAbort && aborted != nullptr) *aborted = true;
-  return DecodeResult::kBadValue;
+  return DecodeResult::bad_value;
 }
 
 DecodeResult decode_sdo_response(const Frame& f, std::uint8_t& node, SdoResponse& out) noexcept {
-  if (!f.is_standard_data()) return DecodeResult::kNotData;
-  if (function_of(f.id) != kSdoResponseBase || node_of(f.id) == 0) return DecodeResult::kWrongId;
-  if (f.fd() || f.len != 8) return DecodeResult::kWrongLength;
+  if (!f.is_standard_data()) return DecodeResult::not_data;
+  if (function_of(f.id) != kSdoResponseBase || node_of(f.id) == 0) return DecodeResult::wrong_id;
+  if (f.fd() || f.len != 8) return DecodeResult::wrong_length;
   const std::uint8_t cmd = f.data[0];
   const std::uint8_t cs = cmd & 0xE0U;
   node = node_of(f.id);
@@ -161,31 +161,31 @@ DecodeResult decode_sdo_response(const Frame& f, std::uint8_t& node, SdoResponse
   out.subindex = f.data[3];
   if (cs == kScsUpload) {
     if ((cmd & kExpedited) == 0) {
-      out.kind = SdoResponseKind::kSegmented;
+      out.kind = SdoResponseKind::segmented;
       out.value = get_le(f, 4, 4);
-      return DecodeResult::kOk;
+      return DecodeResult::ok;
     }
-    out.kind = SdoResponseKind::kUploadData;
+    out.kind = SdoResponseKind::upload_data;
     out.size = (cmd & kSizeIndicated) != 0 ? static_cast<std::uint8_t>(4U - ((cmd >> 2) & 0x03U)) : 0;
     out.value = mask_to(get_le(f, 4, 4), out.size == 0 ? 4 : out.size);
-    return DecodeResult::kOk;
+    return DecodeResult::ok;
   }
   if (cs == kScsDownload) {
-    out.kind = SdoResponseKind::kDownloadDone;
-    return DecodeResult::kOk;
+    out.kind = SdoResponseKind::download_done;
+    return DecodeResult::ok;
   }
   if (cs == kCsAbort) {
-    out.kind = SdoResponseKind::kAbort;
+    out.kind = SdoResponseKind::abort;
     out.abort_code = get_le(f, 4, 4);
-    return DecodeResult::kOk;
+    return DecodeResult::ok;
   }
-  return DecodeResult::kBadValue;
+  return DecodeResult::bad_value;
 }
 
 bool SdoClient::start(const SdoRequest& r, std::int64_t now_ns, Frame& out) noexcept {
   if (busy()) return false;
   request_ = r;
-  status_ = SdoStatus::kPending;
+  status_ = SdoStatus::pending;
   sent_ns_ = now_ns;
   value_ = 0;
   size_ = 0;
@@ -195,20 +195,20 @@ bool SdoClient::start(const SdoRequest& r, std::int64_t now_ns, Frame& out) noex
 }
 
 bool SdoClient::upload(std::uint16_t index, std::uint8_t subindex, std::int64_t now_ns, Frame& out) noexcept {
-  return start({SdoService::kUpload, index, subindex, 0, 0}, now_ns, out);
+  return start({SdoService::upload, index, subindex, 0, 0}, now_ns, out);
 }
 
 bool SdoClient::download(std::uint16_t index, std::uint8_t subindex, std::uint32_t value,
                          std::uint8_t size, std::int64_t now_ns, Frame& out) noexcept {
   if (size < 1 || size > 4) return false;
-  return start({SdoService::kDownload, index, subindex, size, mask_to(value, size)}, now_ns, out);
+  return start({SdoService::download, index, subindex, size, mask_to(value, size)}, now_ns, out);
 }
 
 bool SdoClient::on_frame(const Frame& f) noexcept {
   if (f.id != sdo_response_id(node_) || !f.is_standard_data()) return false;
   std::uint8_t node = 0;
   SdoResponse r;
-  if (decode_sdo_response(f, node, r) != DecodeResult::kOk || status_ != SdoStatus::kPending) {
+  if (decode_sdo_response(f, node, r) != DecodeResult::ok || status_ != SdoStatus::pending) {
     ++unexpected_;  // malformed, or nothing asked: a stray answer changes nothing
     return true;
   }
@@ -216,36 +216,36 @@ bool SdoClient::on_frame(const Frame& f) noexcept {
     // An answer about another object: a late reply to an aborted request, or a confused server.
     // Aborts name the object too, so this covers them.
     ++unexpected_;
-    status_ = SdoStatus::kProtocol;
+    status_ = SdoStatus::protocol;
     return true;
   }
   switch (r.kind) {
-    case SdoResponseKind::kAbort:
+    case SdoResponseKind::abort:
       abort_code_ = r.abort_code;
-      status_ = SdoStatus::kAborted;
+      status_ = SdoStatus::aborted;
       break;
-    case SdoResponseKind::kUploadData:
-      if (request_.service != SdoService::kUpload) {
-        status_ = SdoStatus::kProtocol;
+    case SdoResponseKind::upload_data:
+      if (request_.service != SdoService::upload) {
+        status_ = SdoStatus::protocol;
         break;
       }
       value_ = r.value;
       size_ = r.size == 0 ? 4 : r.size;
-      status_ = SdoStatus::kDone;
+      status_ = SdoStatus::done;
       break;
-    case SdoResponseKind::kDownloadDone:
-      status_ = request_.service == SdoService::kDownload ? SdoStatus::kDone : SdoStatus::kProtocol;
+    case SdoResponseKind::download_done:
+      status_ = request_.service == SdoService::download ? SdoStatus::done : SdoStatus::protocol;
       break;
-    case SdoResponseKind::kSegmented:
-      status_ = SdoStatus::kProtocol;
+    case SdoResponseKind::segmented:
+      status_ = SdoStatus::protocol;
       break;
   }
   return true;
 }
 
 bool SdoClient::poll(std::int64_t now_ns, Frame& abort_out) noexcept {
-  if (status_ != SdoStatus::kPending || now_ns - sent_ns_ <= timeout_ns_) return false;
-  status_ = SdoStatus::kTimeout;
+  if (status_ != SdoStatus::pending || now_ns - sent_ns_ <= timeout_ns_) return false;
+  status_ = SdoStatus::timeout;
   abort_code_ = sdo_abort::kTimeout;
   abort_out = encode_sdo_abort(sdo_request_id(node_), request_.index, request_.subindex, sdo_abort::kTimeout);
   return true;

@@ -148,7 +148,7 @@ int MotionCore::first_drive_without_position() const noexcept {
 
 int MotionCore::first_drive_not_enabled() const noexcept {
   for (std::size_t j = 0; j < master_.drive_count(); ++j)
-    if (master_.drive(j).state != canopen::Cia402State::kOperationEnabled) return static_cast<int>(j);
+    if (master_.drive(j).state != canopen::Cia402State::operation_enabled) return static_cast<int>(j);
   return -1;
 }
 
@@ -211,7 +211,7 @@ void MotionCore::trip(FaultCause c, int drive, ControllerStatus cs, int bus) noe
   const bool drive_cause = c == FaultCause::drive && drive >= 0 && static_cast<std::size_t>(drive) < master_.drive_count();
   tel_.fault_emcy = drive_cause ? master_.drive(static_cast<std::size_t>(drive)).emcy_code : 0;
   // Timed out, or not heard again since the enable's fault reset restarted its monitoring.
-  tel_.fault_heartbeat = drive_cause && master_.drive(static_cast<std::size_t>(drive)).heartbeat != canopen::HeartbeatStatus::kAlive;
+  tel_.fault_heartbeat = drive_cause && master_.drive(static_cast<std::size_t>(drive)).heartbeat != canopen::HeartbeatStatus::alive;
   Event e{Event::Kind::fault};
   e.cycle = cycle_;
   e.fault = c;
@@ -234,7 +234,7 @@ void MotionCore::trip(FaultCause c, int drive, ControllerStatus cs, int bus) noe
 
 void MotionCore::disable_for_fault() noexcept {
   fault_stop_ = false;
-  master_.set_target(Cia402Target::kSwitchOnDisabled, t_ns_);  // torque off at once
+  master_.set_target(Cia402Target::switch_on_disabled, t_ns_);  // torque off at once
   drop_motion(MotionEnd::faulted);
   set_state(MachineState::faulted);
 }
@@ -275,7 +275,7 @@ bool MotionCore::stroke_ahead(int& drive) const noexcept {
 // burst of errors would make a noisy bus unusable. Missing frames are judged on their own.
 void MotionCore::watch_buses() noexcept {
   auto degraded = [](drivers::ControllerState st) {
-    return st == drivers::ControllerState::kErrorWarning || st == drivers::ControllerState::kErrorPassive;
+    return st == drivers::ControllerState::error_warning || st == drivers::ControllerState::error_passive;
   };
   std::uint8_t mask = 0;
   for (std::size_t b = 0; b < master_.bus_count() && b < bus_states_.size(); ++b) {
@@ -290,7 +290,7 @@ void MotionCore::watch_buses() noexcept {
     }
     bus_states_[b] = st;
     if (degraded(st)) mask = static_cast<std::uint8_t>(mask | (1u << b));
-    if (st == drivers::ControllerState::kBusOff && under_control())
+    if (st == drivers::ControllerState::bus_off && under_control())
       trip(FaultCause::bus, -1, ControllerStatus::ok, static_cast<int>(b));
   }
   tel_.bus_degraded_mask = mask;
@@ -316,13 +316,13 @@ void MotionCore::handle(const Command& c) noexcept {
         fault_stop_ = false;
         positions_seen_ = 0;  // fresh ones from now on
         controller_ready_ = false;
-        master_.set_target(Cia402Target::kOperationEnabled, t_ns_);
+        master_.set_target(Cia402Target::operation_enabled, t_ns_);
         enable_since_ns_ = t_ns_;
         set_state(MachineState::enabling);
       }
       break;
     case Command::Kind::disable:
-      master_.set_target(Cia402Target::kSwitchOnDisabled, t_ns_);
+      master_.set_target(Cia402Target::switch_on_disabled, t_ns_);
       if (fault_stop_) {
         disable_for_fault();  // the fault stays latched: disabling ends its braking early
       } else {
@@ -418,7 +418,7 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
   const bool active = under_control();
   watch_buses();
   if (active) {
-    if (master_.phase() == canopen::MasterPhase::kFailed) trip(FaultCause::bus, -1);
+    if (master_.phase() == canopen::MasterPhase::failed) trip(FaultCause::bus, -1);
     for (std::size_t j = 0; j < master_.drive_count(); ++j)
       if (master_.drive(j).faulted()) {
         trip(FaultCause::drive, static_cast<int>(j));

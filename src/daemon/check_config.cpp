@@ -40,7 +40,7 @@ std::string fixed(double v, int digits) {
 std::string check_transports(const canopen::BusLayout& layout, std::string& summary) {
   std::size_t loopback = 0;
   for (const auto& b : layout.buses)
-    if (canopen::parse_bus_spec(b.spec).spec.kind == canopen::BusKind::kLoopback) ++loopback;
+    if (canopen::parse_bus_spec(b.spec).spec.kind == canopen::BusKind::loopback) ++loopback;
   const std::size_t n = layout.buses.size();
   summary = loopback == n ? std::to_string(n) + " loopback (the in-process emulated drives and plant, lockstep)"
                           : std::to_string(n) + " socketcan (not opened by --check)";

@@ -553,7 +553,7 @@ void Daemon::on_event(const core::Event& e) {
     case core::Event::Kind::mode_changed: log_->info("mode changed (in effect from cycle {})", e.cycle); break;
     case core::Event::Kind::bus_state: {
       const std::string name = e.bus >= 0 ? bus_name(rt_.cfg.can, static_cast<std::size_t>(e.bus)) : std::to_string(e.bus);
-      if (e.bus_state == drivers::ControllerState::kErrorActive)
+      if (e.bus_state == drivers::ControllerState::error_active)
         log_->info("bus {}: CAN controller error-active again", name);
       else
         log_->warn("bus {}: CAN controller {} (error counters high: frames are being lost or repeated; "
@@ -787,12 +787,12 @@ int Daemon::run() {
   while (true) {
     server.value()->run_once(10);
     drain();
-    if (!ready && last_.master_phase == canopen::MasterPhase::kOperational) {
+    if (!ready && last_.master_phase == canopen::MasterPhase::operational) {
       ready = true;
       notify_ready("drives up, disabled");
       log_->info("drives up over CANopen (NMT operational); ready");
     }
-    if (!ready && last_.master_phase == canopen::MasterPhase::kFailed) {
+    if (!ready && last_.master_phase == canopen::MasterPhase::failed) {
       startup_failed = true;
       break;
     }

@@ -10,8 +10,8 @@ namespace pkmd::rig {
 
 const char* to_string(RigClock c) noexcept {
   switch (c) {
-    case RigClock::kLockstep: return "lockstep";
-    case RigClock::kWall: return "wall";
+    case RigClock::lockstep: return "lockstep";
+    case RigClock::wall: return "wall";
   }
   return "unknown";
 }
@@ -60,7 +60,7 @@ PlantRig::PlantRig(const Machine& nominal, const PlantConfig& plant, const canop
     auto* ep = dynamic_cast<drivers::LoopbackEndpoint*>(transports[j]);
     // A kernel bus (not a loopback endpoint) under the wall clock: the process may reach a
     // SYNC late, so the encoder is latched at the frame's receive time.
-    c.latch_at_bus_time = options.clock == RigClock::kWall && !ep;
+    c.latch_at_bus_time = options.clock == RigClock::wall && !ep;
     drives_.push_back(std::make_unique<drivers::EmulatedDrive>(c, axes_[j], *transports[j]));
     // bus_off needs the bus object behind a loopback endpoint; other transports have none.
     if (ep) buses_[j] = &ep->bus();
@@ -212,7 +212,7 @@ void PlantRig::step(std::int64_t now_ns) noexcept {
   for (auto& d : drives_) syncs_before += d->counters().syncs;
   for (auto& d : drives_) d->step(now_ns);
   for (auto& d : drives_) syncs_after += d->counters().syncs;
-  if (options_.clock == RigClock::kWall) {
+  if (options_.clock == RigClock::wall) {
     // The plant follows the clock: every whole period elapsed, SYNC or not.
     // A rig stepped far too late integrates at most max_catch_up_periods and books the rest
     // as skipped (the plant's time then lags the clock by them).
@@ -236,7 +236,7 @@ std::int64_t PlantRig::next_due_ns() const noexcept {
   if (next_fault_ < fs.size()) {
     due = std::min(due, power_on_ns_ + static_cast<std::int64_t>(std::llround(fs[next_fault_].at * 1e9)));
   }
-  if (options_.clock == RigClock::kWall && period_ns_ > 0) due = std::min(due, advanced_to_ns_ + period_ns_);
+  if (options_.clock == RigClock::wall && period_ns_ > 0) due = std::min(due, advanced_to_ns_ + period_ns_);
   return due;
 }
 

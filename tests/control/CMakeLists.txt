@@ -7,8 +7,3 @@ pkmd_add_test(benchmark_circle_test SOURCES benchmark_circle_test.cpp LIBS pkmd:
 pkmd_add_test(trajectory_file_test SOURCES trajectory_file_test.cpp LIBS pkmd::control)
 pkmd_add_test(motion_check_test SOURCES motion_check_test.cpp LIBS pkmd::control)
 pkmd_add_test(trajectory_alloc_test SOURCES trajectory_alloc_test.cpp LIBS pkmd::control pkmd::test_support)
-
-# The controller's test (the lead's), when it exists.
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/controller_test.cpp)
-  pkmd_add_test(controller_test SOURCES controller_test.cpp LIBS pkmd::control pkmd::test_support)
-endif()

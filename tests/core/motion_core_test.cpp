@@ -64,12 +64,12 @@ Tracking run_benchmark_over_bus(test::BusMachine& m, ControlMode mode) {
 
 TEST(MotionCore, StartsUpOverCanopenAndEnables) {
   test::BusMachine m(config());
-  EXPECT_TRUE(m.run_until([&] { return m.master->phase() == canopen::MasterPhase::kOperational; }, 2000));
+  EXPECT_TRUE(m.run_until([&] { return m.master->phase() == canopen::MasterPhase::operational; }, 2000));
   core::Command c;
   c.kind = core::Command::Kind::enable;
   m.command(c);
   ASSERT_TRUE(m.run_until([&] { return m.state() == MachineState::holding; }, 4000));
-  for (std::size_t j = 0; j < 6; ++j) EXPECT_EQ(m.rig->drive(j).state(), canopen::Cia402State::kOperationEnabled);
+  for (std::size_t j = 0; j < 6; ++j) EXPECT_EQ(m.rig->drive(j).state(), canopen::Cia402State::operation_enabled);
   // Holding: the platform stays where it was (within a few um) with the brake released.
   const Pose p0 = m.rig->plant().pose();
   for (int k = 0; k < 400; ++k) m.cycle();
@@ -87,7 +87,7 @@ TEST(MotionCore, StartsUpOverCanopenAndEnables) {
 TEST(MotionCore, EnableIsBumplessWhenTheFirstCyclesAfterTheBrakeOpensAreLate) {
   for (ControlMode mode : {ControlMode::feedforward, ControlMode::decoupled}) {
     rig::RigOptions ro;
-    ro.clock = rig::RigClock::kWall;
+    ro.clock = rig::RigClock::wall;
     test::BusMachine m(config(), ro);
     core::Command c;
     c.kind = core::Command::Kind::mode;
@@ -150,7 +150,7 @@ double benchmark_worst_error(test::BusMachine& m, Step step) {
 TEST(MotionCore, MotionTimeAdvancesBySkippedSlots) {
   auto run = [](bool skip, bool late_after_skip = false) {
     rig::RigOptions ro;
-    ro.clock = rig::RigClock::kWall;
+    ro.clock = rig::RigClock::wall;
     test::BusMachine m(config(), ro);
     int skips = 0;
     const double worst = benchmark_worst_error(m, [&](test::BusMachine& bm, int k) {
@@ -283,7 +283,7 @@ TEST(MotionCore, ADriveThatLeavesOperationEnabledIsAFaultNotWalkedBackUp) {
   f.len = rpdo.length_bytes();
   canopen::write_slot(f, canopen::find_slot(rpdo, canopen::object::kControlword, 0), 0x0000);
   d.on_frame(f, m.now);
-  ASSERT_EQ(d.state(), canopen::Cia402State::kSwitchOnDisabled);
+  ASSERT_EQ(d.state(), canopen::Cia402State::switch_on_disabled);
   ASSERT_TRUE(m.run_until([&] { return m.state() == MachineState::faulted; }, 3));
   EXPECT_EQ(m.core->telemetry().fault, core::FaultCause::drive_dropped);
   EXPECT_EQ(m.core->telemetry().fault_drive, 2);

@@ -42,7 +42,7 @@ struct BackdatingPort final : drivers::Transport {
   drivers::IoResult send(const drivers::Frame& f) noexcept override { return inner->send(f); }
   drivers::IoResult receive(drivers::Frame& f) noexcept override {
     const drivers::IoResult r = inner->receive(f);
-    if (r == drivers::IoResult::kOk && id != 0 && f.id == id) f.timestamp_ns -= by_ns;
+    if (r == drivers::IoResult::ok && id != 0 && f.id == id) f.timestamp_ns -= by_ns;
     return r;
   }
   drivers::IoResult set_filters(std::span<const drivers::CanFilter> fl) noexcept override { return inner->set_filters(fl); }
@@ -112,11 +112,11 @@ struct CanRig {
   }
   bool start_up(int max_cycles = 200) {
     master->start(now);
-    return run_until([&] { return master->phase() != canopen::MasterPhase::kStarting; }, max_cycles) &&
-           master->phase() == canopen::MasterPhase::kOperational;
+    return run_until([&] { return master->phase() != canopen::MasterPhase::starting; }, max_cycles) &&
+           master->phase() == canopen::MasterPhase::operational;
   }
   bool enable(int max_cycles = 200) {
-    master->set_target(canopen::Cia402Target::kOperationEnabled, now);
+    master->set_target(canopen::Cia402Target::operation_enabled, now);
     return run_until([&] { return master->all_reached(); }, max_cycles);
   }
 };

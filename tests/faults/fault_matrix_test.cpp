@@ -264,7 +264,7 @@ TEST_F(FaultMatrix, DriveStoppedAtTheDriveIsAnImmediateStopNotARestart) {
   EXPECT_LE(w.fault_cycle, 2);
   EXPECT_LE(w.torque_off_cycle, w.fault_cycle + 2);
   EXPECT_EQ(m->tel().fault_emcy, 0) << "no EMCY: only the statusword told";
-  EXPECT_NE(m->rig->drive(2).state(), canopen::Cia402State::kOperationEnabled);
+  EXPECT_NE(m->rig->drive(2).state(), canopen::Cia402State::operation_enabled);
   expect_latched_then_recovers();  // the input is released at 1.3 s, within the enable timeout
 }
 
@@ -289,7 +289,7 @@ TEST_F(FaultMatrix, HeartbeatLostAtRestRefusesTheEnable) {
   ASSERT_TRUE(m->operational());
   m->run_to(0.5);
   const int timeout_cycles = m->layout.drives[5].heartbeat_timeout_ms * 2;
-  ASSERT_TRUE(m->run_until([&] { return m->master->drive(5).heartbeat == canopen::HeartbeatStatus::kTimedOut; },
+  ASSERT_TRUE(m->run_until([&] { return m->master->drive(5).heartbeat == canopen::HeartbeatStatus::timed_out; },
                            timeout_cycles + 100));
   EXPECT_GE(static_cast<double>(m->now) * 1e-9 - 0.5, 0.060 - 0.021) << "timed out at 60 ms (+/- one 20 ms beat)";
   EXPECT_TRUE(m->master->drive(5).faulted());
@@ -321,17 +321,17 @@ TEST_F(FaultMatrix, ErrorPassiveIsReportedAndRiddenThrough) {
   start(with({}));
   m->run_to(kT);
   m->registry.bus("can1").inject_error_frame(
-      drivers::make_controller_state_frame(drivers::ControllerState::kErrorPassive, 130, 12));
+      drivers::make_controller_state_frame(drivers::ControllerState::error_passive, 130, 12));
   m->cycle();
   bool reported = false;
   for (const core::Event& e : m->events)
     reported = reported || (e.kind == core::Event::Kind::bus_state && e.bus == 1 &&
-                            e.bus_state == drivers::ControllerState::kErrorPassive);
+                            e.bus_state == drivers::ControllerState::error_passive);
   EXPECT_TRUE(reported);
   EXPECT_EQ(m->tel().bus_degraded_mask, 0b010);
   m->cycles(100);
   m->registry.bus("can1").inject_error_frame(
-      drivers::make_controller_state_frame(drivers::ControllerState::kErrorActive, 20, 0));
+      drivers::make_controller_state_frame(drivers::ControllerState::error_active, 20, 0));
   m->cycle();
   EXPECT_EQ(m->tel().bus_degraded_mask, 0);
   const Watch w = run();

@@ -82,14 +82,14 @@ bool same(const SdoResponse& a, const SdoResponse& b) {
 void check_decoders(const Frame& f, const BusLayout& layout) {
   {
     NmtMessage m;
-    if (decode_nmt(f, m) == DecodeResult::kOk) {
+    if (decode_nmt(f, m) == DecodeResult::ok) {
       PKMD_FUZZ_CHECK(valid_nmt_command(static_cast<std::uint8_t>(m.command)) && m.node <= kMaxNodeId);
       PKMD_FUZZ_CHECK(same_payload(encode_nmt(m.command, m.node), f));
     }
   }
   {
     SyncMessage m;
-    if (decode_sync(f, m) == DecodeResult::kOk) {
+    if (decode_sync(f, m) == DecodeResult::ok) {
       PKMD_FUZZ_CHECK(!m.has_counter || (m.counter >= 1 && m.counter <= kSyncCounterMax));
       PKMD_FUZZ_CHECK(same_payload(encode_sync(m.has_counter ? m.counter : 0), f));
     }
@@ -97,15 +97,15 @@ void check_decoders(const Frame& f, const BusLayout& layout) {
   {
     std::uint8_t node = 0;
     Emcy e;
-    if (decode_emcy(f, node, e) == DecodeResult::kOk) {
+    if (decode_emcy(f, node, e) == DecodeResult::ok) {
       PKMD_FUZZ_CHECK(valid_node_id(node));
       PKMD_FUZZ_CHECK(same_payload(encode_emcy(node, e), f));
     }
   }
   {
     std::uint8_t node = 0;
-    NmtState s = NmtState::kBootUp;
-    if (decode_heartbeat(f, node, s) == DecodeResult::kOk) {
+    NmtState s = NmtState::boot_up;
+    if (decode_heartbeat(f, node, s) == DecodeResult::ok) {
       PKMD_FUZZ_CHECK(valid_node_id(node) && valid_nmt_state(static_cast<std::uint8_t>(s)));
       PKMD_FUZZ_CHECK(same_payload(encode_heartbeat(node, s), f));
     }
@@ -115,51 +115,51 @@ void check_decoders(const Frame& f, const BusLayout& layout) {
     SdoRequest r;
     bool aborted = false;
     const DecodeResult d = decode_sdo_request(f, node, r, &aborted);
-    PKMD_FUZZ_CHECK(!aborted || d == DecodeResult::kBadValue);
-    if (d == DecodeResult::kOk) {
+    PKMD_FUZZ_CHECK(!aborted || d == DecodeResult::bad_value);
+    if (d == DecodeResult::ok) {
       PKMD_FUZZ_CHECK(valid_node_id(node));
-      PKMD_FUZZ_CHECK(r.service == SdoService::kUpload || (r.size >= 1 && r.size <= 4));
+      PKMD_FUZZ_CHECK(r.service == SdoService::upload || (r.size >= 1 && r.size <= 4));
       std::uint8_t node2 = 0;
       SdoRequest r2;
-      PKMD_FUZZ_CHECK(decode_sdo_request(encode_sdo_request(node, r), node2, r2) == DecodeResult::kOk);
+      PKMD_FUZZ_CHECK(decode_sdo_request(encode_sdo_request(node, r), node2, r2) == DecodeResult::ok);
       PKMD_FUZZ_CHECK(node2 == node && same(r, r2));
     }
   }
   {
     std::uint8_t node = 0;
     SdoResponse r;
-    if (decode_sdo_response(f, node, r) == DecodeResult::kOk) {
+    if (decode_sdo_response(f, node, r) == DecodeResult::ok) {
       PKMD_FUZZ_CHECK(valid_node_id(node) && r.size <= 4);
       (void)sdo_abort_name(r.abort_code);
       std::uint8_t node2 = 0;
       SdoResponse r2;
-      PKMD_FUZZ_CHECK(decode_sdo_response(encode_sdo_response(node, r), node2, r2) == DecodeResult::kOk);
+      PKMD_FUZZ_CHECK(decode_sdo_response(encode_sdo_response(node, r), node2, r2) == DecodeResult::ok);
       PKMD_FUZZ_CHECK(node2 == node && same(r, r2));
       // The client accepts or counts it, in any state.
       SdoClient c(node, 1000);
       Frame out;
       (void)c.on_frame(f);
       PKMD_FUZZ_CHECK(c.upload(r.index, r.subindex, 0, out));
-      PKMD_FUZZ_CHECK(c.on_frame(f) && c.status() != SdoStatus::kPending);
-      PKMD_FUZZ_CHECK(c.status() != SdoStatus::kDone || c.size() >= 1);
+      PKMD_FUZZ_CHECK(c.on_frame(f) && c.status() != SdoStatus::pending);
+      PKMD_FUZZ_CHECK(c.status() != SdoStatus::done || c.size() >= 1);
     }
   }
   // The configured PDOs, generic unpack and the master's slot reads.
   for (const DriveConfig& d : layout.drives) {
     for (const PdoMapping* m : {&d.tpdo, &d.status_tpdo, &d.rpdo, &d.control_rpdo}) {
       std::array<std::uint32_t, kMaxPdoEntries> values{};
-      if (pdo_unpack(*m, f, values) != DecodeResult::kOk) continue;
+      if (pdo_unpack(*m, f, values) != DecodeResult::ok) continue;
       Frame g;
       PKMD_FUZZ_CHECK(pdo_pack(*m, values, g));
       std::array<std::uint32_t, kMaxPdoEntries> again{};
-      PKMD_FUZZ_CHECK(pdo_unpack(*m, g, again) == DecodeResult::kOk && again == values);
+      PKMD_FUZZ_CHECK(pdo_unpack(*m, g, again) == DecodeResult::ok && again == values);
     }
   }
   // CiA 402 words taken from the payload.
   const auto w = static_cast<std::uint16_t>(get_le(f, 0, 2));
   const auto prev = static_cast<std::uint16_t>(get_le(f, 2, 2));
   const Cia402State s = decode_statusword(w);
-  if (s != Cia402State::kUnknown) PKMD_FUZZ_CHECK(decode_statusword(encode_statusword(s, w)) == s);
+  if (s != Cia402State::unknown) PKMD_FUZZ_CHECK(decode_statusword(encode_statusword(s, w)) == s);
   const Cia402Command c = decode_controlword(w, prev);
   (void)to_string(device_transition(s, c));
   // Bus errors: any frame folds into a status without breaking its state.
@@ -230,7 +230,7 @@ struct Rig {
     master->end_cycle(now + 300'000);
     Frame f;
     for (auto& p : intruders) {  // what the master and drives sent: only shapes the bus takes
-      while (p->receive(f) == drivers::IoResult::kOk) PKMD_FUZZ_CHECK(f.err() || valid_shape(f));
+      while (p->receive(f) == drivers::IoResult::ok) PKMD_FUZZ_CHECK(f.err() || valid_shape(f));
     }
     now += kPeriod;
     ++cycles;
@@ -244,7 +244,7 @@ struct Rig {
       PKMD_FUZZ_CHECK(h.error_frames == h.transport.error_frames);
       PKMD_FUZZ_CHECK(h.unknown_frames + h.malformed_frames <= h.transport.rx_frames);
       // The master never builds a frame the bus refuses.
-      PKMD_FUZZ_CHECK(h.last_send_error != drivers::IoResult::kInvalidFrame);
+      PKMD_FUZZ_CHECK(h.last_send_error != drivers::IoResult::invalid_frame);
       std::uint64_t malformed = 0;
       for (std::size_t j = 0; j < master->drive_count(); ++j) {
         if (master->drive(j).bus == b) malformed += master->drive(j).malformed;
@@ -255,7 +255,7 @@ struct Rig {
       const DriveStatus& s = master->drive(j);
       PKMD_FUZZ_CHECK(s.tpdo_missed_in_a_row <= s.tpdo_missed && s.tpdo_missed <= cycles);
       PKMD_FUZZ_CHECK(s.tpdo_late <= master->bus_health(s.bus).transport.rx_frames);
-      PKMD_FUZZ_CHECK(static_cast<unsigned>(s.state) <= static_cast<unsigned>(Cia402State::kFault));
+      PKMD_FUZZ_CHECK(static_cast<unsigned>(s.state) <= static_cast<unsigned>(Cia402State::fault));
       PKMD_FUZZ_CHECK(valid_nmt_state(static_cast<std::uint8_t>(s.nmt)));
       PKMD_FUZZ_CHECK(s.emcy_latched == (s.emcy_code != 0));
       const drivers::EmulatedDrive& d = *drives[j];
@@ -263,8 +263,8 @@ struct Rig {
       PKMD_FUZZ_CHECK(std::isfinite(d.commanded_current()) && std::fabs(d.commanded_current()) <= limit);
       PKMD_FUZZ_CHECK(std::isfinite(hw[j].amps) && std::fabs(hw[j].amps) <= limit);
       // Torque only from an enabled drive (quick stop holds the stage on at zero torque).
-      if (hw[j].enabled && hw[j].amps != 0.0) PKMD_FUZZ_CHECK(d.state() == Cia402State::kOperationEnabled);
-      if (d.output_enabled()) PKMD_FUZZ_CHECK(d.state() == Cia402State::kOperationEnabled);
+      if (hw[j].enabled && hw[j].amps != 0.0) PKMD_FUZZ_CHECK(d.state() == Cia402State::operation_enabled);
+      if (d.output_enabled()) PKMD_FUZZ_CHECK(d.state() == Cia402State::operation_enabled);
       PKMD_FUZZ_CHECK(valid_nmt_state(static_cast<std::uint8_t>(d.nmt_state())));
       PKMD_FUZZ_CHECK(d.counters().sdo_aborts <= d.counters().sdo_requests);
     }
@@ -279,8 +279,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   Rig rig((setup & 1U) != 0, (setup & 2U) != 0, (setup & 8U) != 0);
   if ((setup & 4U) != 0) {
     rig.master->start(rig.now);
-    for (int k = 0; k < 200 && rig.master->phase() == MasterPhase::kStarting; ++k) rig.cycle();
-    rig.master->set_target(Cia402Target::kOperationEnabled, rig.now);
+    for (int k = 0; k < 200 && rig.master->phase() == MasterPhase::starting; ++k) rig.cycle();
+    rig.master->set_target(Cia402Target::operation_enabled, rig.now);
     for (int k = 0; k < 50 && !rig.master->all_reached(); ++k) rig.cycle();
     rig.check();
   }

@@ -40,18 +40,18 @@ TEST(RigFaults, DriveFaultAtItsCycleMasterSeesEmcyAndFault) {
   m.run_to(kT - 0.0005);
   m.cycle();  // the cycle at T - 1 period: not yet
   EXPECT_EQ(m.rig->counters().faults_applied, 0U);
-  EXPECT_EQ(m.rig->drive(3).state(), Cia402State::kOperationEnabled);
+  EXPECT_EQ(m.rig->drive(3).state(), Cia402State::operation_enabled);
   m.cycle();  // the cycle at T: the rig's first step at T + 20 us applies it
   EXPECT_EQ(m.rig->counters().faults_applied, 1U);
   EXPECT_EQ(m.rig->counters().faults_by_kind[static_cast<int>(rig::FaultKind::drive_fault)], 1U);
-  EXPECT_NE(m.rig->drive(3).state(), Cia402State::kOperationEnabled);
+  EXPECT_NE(m.rig->drive(3).state(), Cia402State::operation_enabled);
   EXPECT_EQ(m.rig->drive(3).last_emcy_code(), 0x2310);
   EXPECT_TRUE(m.rig->drive(3).error_register() & 0x02);  // current class
   m.cycles(5);
   const auto& d = m.master->drive(3);
   EXPECT_TRUE(d.emcy_latched);
   EXPECT_EQ(d.emcy_code, 0x2310);
-  EXPECT_EQ(d.state, Cia402State::kFault);
+  EXPECT_EQ(d.state, Cia402State::fault);
   EXPECT_EQ(m.core->state(), MachineState::faulted);
   EXPECT_EQ(m.core->telemetry().fault, core::FaultCause::drive);
   // The others were not faulted by the rig.
@@ -69,8 +69,8 @@ TEST(RigFaults, SilenceLosesTpdosThenHeartbeat) {
   EXPECT_EQ(m.master->drive(1).tpdo_missed_in_a_row, 0U);
   EXPECT_GT(m.rig->drive(2).counters().tx_dropped, 0U);
   // Heartbeat consumer time 60 ms (default layout): lost within ~70 ms.
-  EXPECT_TRUE(m.run_until([&] { return m.master->drive(2).heartbeat == canopen::HeartbeatStatus::kTimedOut; }, 200));
-  EXPECT_EQ(m.master->drive(1).heartbeat, canopen::HeartbeatStatus::kAlive);
+  EXPECT_TRUE(m.run_until([&] { return m.master->drive(2).heartbeat == canopen::HeartbeatStatus::timed_out; }, 200));
+  EXPECT_EQ(m.master->drive(1).heartbeat, canopen::HeartbeatStatus::alive);
   EXPECT_EQ(m.core->state(), MachineState::faulted);
 }
 
@@ -159,9 +159,9 @@ TEST(RigFaults, BusOffReachesTheMastersTransport) {
   EXPECT_TRUE(m.rig->loopback_bus(0)->bus_off());
   EXPECT_EQ(m.rig->loopback_bus(0), m.rig->loopback_bus(1));  // drives 0 and 1 share can0
   EXPECT_FALSE(m.rig->loopback_bus(2)->bus_off());
-  EXPECT_EQ(m.master_ports[0]->bus_status().state, drivers::ControllerState::kBusOff);
-  EXPECT_EQ(m.master->bus_health(0).status.state, drivers::ControllerState::kBusOff);
-  EXPECT_NE(m.master->bus_health(1).status.state, drivers::ControllerState::kBusOff);
+  EXPECT_EQ(m.master_ports[0]->bus_status().state, drivers::ControllerState::bus_off);
+  EXPECT_EQ(m.master->bus_health(0).status.state, drivers::ControllerState::bus_off);
+  EXPECT_NE(m.master->bus_health(1).status.state, drivers::ControllerState::bus_off);
   EXPECT_GT(m.rig->drive(0).counters().tx_failed, 0U);
   EXPECT_EQ(m.rig->drive(2).counters().tx_failed, 0U);
   // The drives on can0 can no longer send: their TPDOs go missing, the machine faults.
@@ -206,9 +206,9 @@ TEST(RigFaults, AllDrivesAndClearAll) {
 namespace {
 // A transport that is not a loopback endpoint (and carries nothing).
 struct NullTransport final : drivers::Transport {
-  drivers::IoResult send(const drivers::Frame&) noexcept override { return drivers::IoResult::kOk; }
-  drivers::IoResult receive(drivers::Frame&) noexcept override { return drivers::IoResult::kWouldBlock; }
-  drivers::IoResult set_filters(std::span<const drivers::CanFilter>) noexcept override { return drivers::IoResult::kOk; }
+  drivers::IoResult send(const drivers::Frame&) noexcept override { return drivers::IoResult::ok; }
+  drivers::IoResult receive(drivers::Frame&) noexcept override { return drivers::IoResult::would_block; }
+  drivers::IoResult set_filters(std::span<const drivers::CanFilter>) noexcept override { return drivers::IoResult::ok; }
   drivers::TransportCounters counters() const noexcept override { return {}; }
   drivers::BusStatus bus_status() const noexcept override { return {}; }
   bool fd_enabled() const noexcept override { return false; }
@@ -234,7 +234,7 @@ TEST(RigFaults, WallClockAdvancesWithoutSync) {
   std::vector<drivers::Transport*> dt;
   for (auto& x : t) dt.push_back(&x);
   rig::RigOptions o;
-  o.clock = rig::RigClock::kWall;
+  o.clock = rig::RigClock::wall;
   o.max_catch_up_periods = 4;
   rig::PlantRig r(test::palida().base.machine, test::palida().plant, canopen::default_bus_layout(), dt, o);
   r.power_on(1'000'000'000);

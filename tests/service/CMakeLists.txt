@@ -13,7 +13,7 @@ if(NOT TARGET pkmd::sd_notify)
 endif()
 
 # sd_notify wrapper against a notification socket of the test's own.
-pkmd_add_test(service_sd_notify_tests SOURCES test_sd_notify.cpp LIBS pkmd::sd_notify LABELS unit service)
+pkmd_add_test(service_sd_notify_tests SOURCES sd_notify_test.cpp LIBS pkmd::sd_notify LABELS unit service)
 
 # The units in their verify form: the installed templates, with the executables they name
 # pointed at files that exist here (systemd-analyze verify checks that ExecStart's executable

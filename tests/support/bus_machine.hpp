@@ -138,7 +138,7 @@ struct BusMachine {
     return pred();
   }
   bool operational(int max_cycles = 2000) {
-    return run_until([&] { return master->phase() == canopen::MasterPhase::kOperational; }, max_cycles);
+    return run_until([&] { return master->phase() == canopen::MasterPhase::operational; }, max_cycles);
   }
   // Operational, then enable and wait for holding.
   bool enable(int max_cycles = 4000) {

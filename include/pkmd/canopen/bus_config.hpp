@@ -11,7 +11,7 @@
 // current (0x6075). With a rated current of ~10 A that quantises the command to 10 mA (1 N
 // at 100 N/A). The default layout therefore writes the target current in mA (INTEGER16,
 // +-32.767 A, covering the 25 A peak with 1 mA resolution) through the manufacturer-specific
-// object 0x2071 (objects.hpp); CurrentUnit::kPerMilleRated with object 0x6071 is the
+// object 0x2071 (objects.hpp); CurrentUnit::per_mille_rated with object 0x6071 is the
 // standard alternative, selected per drive in the config.
 #include <cstddef>
 #include <cstdint>
@@ -30,10 +30,10 @@ namespace pkmd::canopen {
 //                       most 15 characters (IFNAMSIZ - 1)
 // Here, below the transports, so that a config is refused on load (and by `pkmd --check`)
 // rather than when the daemon opens its buses.
-enum class BusKind : std::uint8_t { kLoopback, kSocketCan };
+enum class BusKind : std::uint8_t { loopback, socket_can };
 
 struct BusSpec {
-  BusKind kind = BusKind::kLoopback;
+  BusKind kind = BusKind::loopback;
   std::string name = "default";  // loopback bus name or interface name
 };
 
@@ -56,8 +56,8 @@ struct BusConfig {
 };
 
 enum class CurrentUnit : std::uint8_t {
-  kMilliamp,       // INTEGER16 [mA], manufacturer object (default 0x2071)
-  kPerMilleRated,  // INTEGER16 [per mille of rated current], 0x6071 target torque
+  milliamp,       // INTEGER16 [mA], manufacturer object (default 0x2071)
+  per_mille_rated,  // INTEGER16 [per mille of rated current], 0x6071 target torque
 };
 const char* to_string(CurrentUnit u) noexcept;
 
@@ -76,7 +76,7 @@ struct DriveConfig {
                                 // shared with the bus's other drives (same COB-ID, dummies)
   PdoMapping control_rpdo;      // event-driven (sent by the master on change): controlword 0x6040
   Identity identity;
-  CurrentUnit current_unit = CurrentUnit::kMilliamp;
+  CurrentUnit current_unit = CurrentUnit::milliamp;
   std::uint16_t current_object = 0x2071;  // object the current goes to: 0x2071 [mA] or 0x6071 [per mille]
   double rated_current = 10.0;            // [A]; the per-mille reference (0x6075)
   std::uint16_t heartbeat_period_ms = 20; // producer time written to the drive's 0x1017 [ms]

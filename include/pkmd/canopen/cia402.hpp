@@ -16,15 +16,15 @@ namespace pkmd::canopen {
 inline constexpr std::uint16_t kModeCyclicSyncTorque = 10;  // 0x6060 value: cyclic synchronous torque
 
 enum class Cia402State : std::uint8_t {
-  kUnknown,              // master side: no statusword received yet
-  kNotReadyToSwitchOn,
-  kSwitchOnDisabled,
-  kReadyToSwitchOn,
-  kSwitchedOn,
-  kOperationEnabled,
-  kQuickStopActive,
-  kFaultReactionActive,
-  kFault,
+  unknown,              // master side: no statusword received yet
+  not_ready_to_switch_on,
+  switch_on_disabled,
+  ready_to_switch_on,
+  switched_on,
+  operation_enabled,
+  quick_stop_active,
+  fault_reaction_active,
+  fault,
 };
 const char* to_string(Cia402State s) noexcept;
 
@@ -47,30 +47,30 @@ inline constexpr std::uint16_t kInternalLimit = 1U << 11;
 constexpr Cia402State decode_statusword(std::uint16_t sw) noexcept {
   const unsigned a = sw & 0x4FU;
   const unsigned b = sw & 0x6FU;
-  if (a == 0x00) return Cia402State::kNotReadyToSwitchOn;
-  if (a == 0x40) return Cia402State::kSwitchOnDisabled;
-  if (b == 0x21) return Cia402State::kReadyToSwitchOn;
-  if (b == 0x23) return Cia402State::kSwitchedOn;
-  if (b == 0x27) return Cia402State::kOperationEnabled;
-  if (b == 0x07) return Cia402State::kQuickStopActive;
-  if (a == 0x0F) return Cia402State::kFaultReactionActive;
-  if (a == 0x08) return Cia402State::kFault;
-  return Cia402State::kUnknown;  // a bit pattern the profile does not define
+  if (a == 0x00) return Cia402State::not_ready_to_switch_on;
+  if (a == 0x40) return Cia402State::switch_on_disabled;
+  if (b == 0x21) return Cia402State::ready_to_switch_on;
+  if (b == 0x23) return Cia402State::switched_on;
+  if (b == 0x27) return Cia402State::operation_enabled;
+  if (b == 0x07) return Cia402State::quick_stop_active;
+  if (a == 0x0F) return Cia402State::fault_reaction_active;
+  if (a == 0x08) return Cia402State::fault;
+  return Cia402State::unknown;  // a bit pattern the profile does not define
 }
 
 // The statusword a device in state s shows (bits 0-3, 5, 6), plus `extra` (voltage, remote, ...).
 constexpr std::uint16_t encode_statusword(Cia402State s, std::uint16_t extra = 0) noexcept {
   std::uint16_t core = 0;
   switch (s) {
-    case Cia402State::kUnknown:
-    case Cia402State::kNotReadyToSwitchOn: core = 0x00; break;
-    case Cia402State::kSwitchOnDisabled: core = 0x40; break;
-    case Cia402State::kReadyToSwitchOn: core = 0x21; break;
-    case Cia402State::kSwitchedOn: core = 0x23; break;
-    case Cia402State::kOperationEnabled: core = 0x27; break;
-    case Cia402State::kQuickStopActive: core = 0x07; break;
-    case Cia402State::kFaultReactionActive: core = 0x0F; break;
-    case Cia402State::kFault: core = 0x08; break;
+    case Cia402State::unknown:
+    case Cia402State::not_ready_to_switch_on: core = 0x00; break;
+    case Cia402State::switch_on_disabled: core = 0x40; break;
+    case Cia402State::ready_to_switch_on: core = 0x21; break;
+    case Cia402State::switched_on: core = 0x23; break;
+    case Cia402State::operation_enabled: core = 0x27; break;
+    case Cia402State::quick_stop_active: core = 0x07; break;
+    case Cia402State::fault_reaction_active: core = 0x0F; break;
+    case Cia402State::fault: core = 0x08; break;
   }
   return static_cast<std::uint16_t>(core | (extra & ~0x6FU));
 }
@@ -87,26 +87,26 @@ inline constexpr std::uint16_t kFaultReset = 0x0080;
 }  // namespace controlword
 
 enum class Cia402Command : std::uint8_t {
-  kNone,  // a pattern that commands nothing in this state (held)
-  kShutdown,
-  kSwitchOn,          // also "disable operation" from operation enabled
-  kEnableOperation,   // "switch on + enable operation" from ready to switch on
-  kDisableVoltage,
-  kQuickStop,
-  kFaultReset,        // rising edge of bit 7
+  none,  // a pattern that commands nothing in this state (held)
+  shutdown,
+  switch_on,          // also "disable operation" from operation enabled
+  enable_operation,   // "switch on + enable operation" from ready to switch on
+  disable_voltage,
+  quick_stop,
+  fault_reset,        // rising edge of bit 7
 };
 const char* to_string(Cia402Command c) noexcept;
 
 // Device side: the command a controlword gives, knowing the previous one (for bit 7's edge).
 constexpr Cia402Command decode_controlword(std::uint16_t cw, std::uint16_t previous) noexcept {
-  if ((cw & 0x80U) != 0 && (previous & 0x80U) == 0) return Cia402Command::kFaultReset;
-  if ((cw & 0x80U) != 0) return Cia402Command::kNone;  // bit 7 held high: no other command acts
-  if ((cw & 0x02U) == 0) return Cia402Command::kDisableVoltage;    // xxxx xx0x
-  if ((cw & 0x06U) == 0x02U) return Cia402Command::kQuickStop;     // xxxx x01x
-  if ((cw & 0x07U) == 0x06U) return Cia402Command::kShutdown;      // xxxx x110
-  if ((cw & 0x0FU) == 0x07U) return Cia402Command::kSwitchOn;      // xxxx 0111
-  if ((cw & 0x0FU) == 0x0FU) return Cia402Command::kEnableOperation;  // xxxx 1111
-  return Cia402Command::kNone;
+  if ((cw & 0x80U) != 0 && (previous & 0x80U) == 0) return Cia402Command::fault_reset;
+  if ((cw & 0x80U) != 0) return Cia402Command::none;  // bit 7 held high: no other command acts
+  if ((cw & 0x02U) == 0) return Cia402Command::disable_voltage;    // xxxx xx0x
+  if ((cw & 0x06U) == 0x02U) return Cia402Command::quick_stop;     // xxxx x01x
+  if ((cw & 0x07U) == 0x06U) return Cia402Command::shutdown;      // xxxx x110
+  if ((cw & 0x0FU) == 0x07U) return Cia402Command::switch_on;      // xxxx 0111
+  if ((cw & 0x0FU) == 0x0FU) return Cia402Command::enable_operation;  // xxxx 1111
+  return Cia402Command::none;
 }
 
 // Device side: the state after command c in state s (transitions 2-12, 15; automatic ones
@@ -116,30 +116,30 @@ constexpr Cia402State device_transition(Cia402State s, Cia402Command c) noexcept
   using S = Cia402State;
   using C = Cia402Command;
   switch (s) {
-    case S::kSwitchOnDisabled:
-      return c == C::kShutdown ? S::kReadyToSwitchOn : s;  // 2
-    case S::kReadyToSwitchOn:
-      if (c == C::kSwitchOn || c == C::kEnableOperation) return S::kSwitchedOn;  // 3
-      if (c == C::kDisableVoltage || c == C::kQuickStop) return S::kSwitchOnDisabled;  // 7
+    case S::switch_on_disabled:
+      return c == C::shutdown ? S::ready_to_switch_on : s;  // 2
+    case S::ready_to_switch_on:
+      if (c == C::switch_on || c == C::enable_operation) return S::switched_on;  // 3
+      if (c == C::disable_voltage || c == C::quick_stop) return S::switch_on_disabled;  // 7
       return s;
-    case S::kSwitchedOn:
-      if (c == C::kEnableOperation) return S::kOperationEnabled;  // 4
-      if (c == C::kShutdown) return S::kReadyToSwitchOn;          // 6
-      if (c == C::kDisableVoltage || c == C::kQuickStop) return S::kSwitchOnDisabled;  // 10
+    case S::switched_on:
+      if (c == C::enable_operation) return S::operation_enabled;  // 4
+      if (c == C::shutdown) return S::ready_to_switch_on;          // 6
+      if (c == C::disable_voltage || c == C::quick_stop) return S::switch_on_disabled;  // 10
       return s;
-    case S::kOperationEnabled:
-      if (c == C::kSwitchOn) return S::kSwitchedOn;           // 5 (disable operation)
-      if (c == C::kShutdown) return S::kReadyToSwitchOn;      // 8
-      if (c == C::kDisableVoltage) return S::kSwitchOnDisabled;  // 9
-      if (c == C::kQuickStop) return S::kQuickStopActive;     // 11
+    case S::operation_enabled:
+      if (c == C::switch_on) return S::switched_on;           // 5 (disable operation)
+      if (c == C::shutdown) return S::ready_to_switch_on;      // 8
+      if (c == C::disable_voltage) return S::switch_on_disabled;  // 9
+      if (c == C::quick_stop) return S::quick_stop_active;     // 11
       return s;
-    case S::kQuickStopActive:
-      return c == C::kDisableVoltage ? S::kSwitchOnDisabled : s;  // 12
-    case S::kFault:
-      return c == C::kFaultReset ? S::kSwitchOnDisabled : s;  // 15
-    case S::kUnknown:
-    case S::kNotReadyToSwitchOn:
-    case S::kFaultReactionActive:
+    case S::quick_stop_active:
+      return c == C::disable_voltage ? S::switch_on_disabled : s;  // 12
+    case S::fault:
+      return c == C::fault_reset ? S::switch_on_disabled : s;  // 15
+    case S::unknown:
+    case S::not_ready_to_switch_on:
+    case S::fault_reaction_active:
       return s;
   }
   return s;
@@ -147,20 +147,20 @@ constexpr Cia402State device_transition(Cia402State s, Cia402Command c) noexcept
 
 // Where the master wants a drive to be.
 enum class Cia402Target : std::uint8_t {
-  kSwitchOnDisabled,  // voltage off ("disable")
-  kReadyToSwitchOn,
-  kSwitchedOn,        // power stage on, no torque ("disable operation")
-  kOperationEnabled,  // torque follows the target
-  kQuickStop,         // quick stop from operation enabled; reached in quick-stop-active or SOD
+  switch_on_disabled,  // voltage off ("disable")
+  ready_to_switch_on,
+  switched_on,        // power stage on, no torque ("disable operation")
+  operation_enabled,  // torque follows the target
+  quick_stop,         // quick stop from operation enabled; reached in quick-stop-active or SOD
 };
 const char* to_string(Cia402Target t) noexcept;
 
 enum class Cia402Progress : std::uint8_t {
-  kNoStatus,    // no statusword yet: nothing to decide on
-  kInProgress,  // commanding the next transition
-  kReached,     // the drive is in the target state
-  kTimeout,     // a transition took longer than its timeout; latched until a new target/reset
-  kFault,       // the drive is in fault (reaction); it stays there until request_fault_reset()
+  no_status,    // no statusword yet: nothing to decide on
+  in_progress,  // commanding the next transition
+  reached,     // the drive is in the target state
+  timeout,     // a transition took longer than its timeout; latched until a new target/reset
+  fault,       // the drive is in fault (reaction); it stays there until request_fault_reset()
 };
 const char* to_string(Cia402Progress p) noexcept;
 
@@ -188,7 +188,7 @@ class Cia402Master {
   Cia402Target target() const noexcept { return target_; }
   std::uint16_t statusword() const noexcept { return statusword_; }
   Cia402Progress progress() const noexcept { return progress_; }
-  bool reached() const noexcept { return progress_ == Cia402Progress::kReached; }
+  bool reached() const noexcept { return progress_ == Cia402Progress::reached; }
   std::uint32_t timeouts() const noexcept { return timeout_count_; }
   // The state in which the last timeout happened (diagnostics).
   Cia402State timeout_state() const noexcept { return timeout_state_; }
@@ -198,17 +198,17 @@ class Cia402Master {
   std::uint16_t command_for() const noexcept;
 
   Cia402Timeouts timeouts_;
-  Cia402Target target_ = Cia402Target::kSwitchOnDisabled;
-  Cia402State state_ = Cia402State::kUnknown;
+  Cia402Target target_ = Cia402Target::switch_on_disabled;
+  Cia402State state_ = Cia402State::unknown;
   std::uint16_t statusword_ = 0;
   std::uint16_t controlword_ = controlword::kDisableVoltage;
-  Cia402Progress progress_ = Cia402Progress::kNoStatus;
+  Cia402Progress progress_ = Cia402Progress::no_status;
   std::int64_t since_ns_ = 0;  // last state change, command change or new target [ns]
   bool timed_out_ = false;
   bool reset_requested_ = false;
   bool reset_edge_low_sent_ = false;
   std::uint32_t timeout_count_ = 0;
-  Cia402State timeout_state_ = Cia402State::kUnknown;
+  Cia402State timeout_state_ = Cia402State::unknown;
 };
 
 }  // namespace pkmd::canopen

@@ -55,14 +55,14 @@ constexpr Frame encode_emcy(std::uint8_t node, const Emcy& e) noexcept {
 
 // Accepts 0x081..0x0FF; node receives the sender's node id.
 constexpr DecodeResult decode_emcy(const Frame& f, std::uint8_t& node, Emcy& out) noexcept {
-  if (!f.is_standard_data()) return DecodeResult::kNotData;
-  if (function_of(f.id) != kEmcyBase || node_of(f.id) == 0) return DecodeResult::kWrongId;
-  if (f.fd() || f.len != 8) return DecodeResult::kWrongLength;
+  if (!f.is_standard_data()) return DecodeResult::not_data;
+  if (function_of(f.id) != kEmcyBase || node_of(f.id) == 0) return DecodeResult::wrong_id;
+  if (f.fd() || f.len != 8) return DecodeResult::wrong_length;
   node = node_of(f.id);
   out.code = static_cast<std::uint16_t>(get_le(f, 0, 2));
   out.error_register = f.data[2];
   for (std::size_t i = 0; i < out.vendor.size(); ++i) out.vendor[i] = f.data[3 + i];
-  return DecodeResult::kOk;
+  return DecodeResult::ok;
 }
 
 // The master's view of one node's emergencies.

@@ -91,20 +91,20 @@ constexpr bool valid_shape(const Frame& f) noexcept {
 
 // Why a codec refused a frame. Decoders never throw; the caller counts and moves on.
 enum class DecodeResult : std::uint8_t {
-  kOk,
-  kWrongId,      // not this kind of frame (or not for this node)
-  kWrongLength,  // right identifier, wrong payload length (DLC)
-  kBadValue,     // right shape, a field out of its range (unknown NMT state, SYNC counter 0, ...)
-  kNotData,      // RTR, error or 29-bit frame where a CANopen data frame was expected
+  ok,
+  wrong_id,      // not this kind of frame (or not for this node)
+  wrong_length,  // right identifier, wrong payload length (DLC)
+  bad_value,     // right shape, a field out of its range (unknown NMT state, SYNC counter 0, ...)
+  not_data,      // RTR, error or 29-bit frame where a CANopen data frame was expected
 };
 
 constexpr const char* to_string(DecodeResult r) noexcept {
   switch (r) {
-    case DecodeResult::kOk: return "ok";
-    case DecodeResult::kWrongId: return "wrong identifier";
-    case DecodeResult::kWrongLength: return "wrong length";
-    case DecodeResult::kBadValue: return "value out of range";
-    case DecodeResult::kNotData: return "not a standard data frame";
+    case DecodeResult::ok: return "ok";
+    case DecodeResult::wrong_id: return "wrong identifier";
+    case DecodeResult::wrong_length: return "wrong length";
+    case DecodeResult::bad_value: return "value out of range";
+    case DecodeResult::not_data: return "not a standard data frame";
   }
   return "?";
 }

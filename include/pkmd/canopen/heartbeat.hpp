@@ -17,20 +17,20 @@ constexpr Frame encode_heartbeat(std::uint8_t node, NmtState state) noexcept {
 
 // Accepts 0x701..0x77F; bit 7 (the node-guarding toggle bit, never set by heartbeat) is refused.
 constexpr DecodeResult decode_heartbeat(const Frame& f, std::uint8_t& node, NmtState& state) noexcept {
-  if (!f.is_standard_data()) return DecodeResult::kNotData;
-  if (function_of(f.id) != kHeartbeatBase || node_of(f.id) == 0) return DecodeResult::kWrongId;
-  if (f.fd() || f.len != 1) return DecodeResult::kWrongLength;
-  if (!valid_nmt_state(f.data[0])) return DecodeResult::kBadValue;
+  if (!f.is_standard_data()) return DecodeResult::not_data;
+  if (function_of(f.id) != kHeartbeatBase || node_of(f.id) == 0) return DecodeResult::wrong_id;
+  if (f.fd() || f.len != 1) return DecodeResult::wrong_length;
+  if (!valid_nmt_state(f.data[0])) return DecodeResult::bad_value;
   node = node_of(f.id);
   state = static_cast<NmtState>(f.data[0]);
-  return DecodeResult::kOk;
+  return DecodeResult::ok;
 }
 
 enum class HeartbeatStatus : std::uint8_t {
-  kNotSeen,   // no heartbeat yet: monitoring starts with the first one (CiA 301), or at
+  not_seen,   // no heartbeat yet: monitoring starts with the first one (CiA 301), or at
               // arm() where the master itself has just told the node to produce them
-  kAlive,
-  kTimedOut,  // latched until reset(): a node that fell silent once is not trusted silently again
+  alive,
+  timed_out,  // latched until reset(): a node that fell silent once is not trusted silently again
 };
 
 class HeartbeatConsumer {
@@ -43,17 +43,17 @@ class HeartbeatConsumer {
     last_ns_ = now_ns;
     seen_ = true;
     ++count_;
-    if (state == NmtState::kBootUp) ++boot_ups_;
+    if (state == NmtState::boot_up) ++boot_ups_;
   }
   // Evaluate the timeout at now_ns; cheap, call every cycle.
   HeartbeatStatus check(std::int64_t now_ns) noexcept {
     if (!seen_) {
       // Armed and still silent one consumer time later: as lost as a node that stopped.
       if (!timed_out_ && armed_ && timeout_ns_ > 0 && now_ns - armed_ns_ > timeout_ns_) timed_out_ = true;
-      return timed_out_ ? HeartbeatStatus::kTimedOut : HeartbeatStatus::kNotSeen;
+      return timed_out_ ? HeartbeatStatus::timed_out : HeartbeatStatus::not_seen;
     }
     if (!timed_out_ && timeout_ns_ > 0 && now_ns - last_ns_ > timeout_ns_) timed_out_ = true;
-    return timed_out_ ? HeartbeatStatus::kTimedOut : HeartbeatStatus::kAlive;
+    return timed_out_ ? HeartbeatStatus::timed_out : HeartbeatStatus::alive;
   }
   // Expect a heartbeat within the consumer time from now_ns even before the first one: the
   // node was configured to produce them (0x1017), so silence is a loss, not "not started".
@@ -78,7 +78,7 @@ class HeartbeatConsumer {
  private:
   std::int64_t timeout_ns_ = 0;
   std::int64_t last_ns_ = 0;
-  NmtState state_ = NmtState::kBootUp;
+  NmtState state_ = NmtState::boot_up;
   bool seen_ = false;
   bool timed_out_ = false;
   bool armed_ = false;

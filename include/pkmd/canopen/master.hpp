@@ -44,18 +44,18 @@ struct MasterOptions {
   std::uint32_t controlword_repeat_cycles = 20;   // resend an unanswered controlword every N cycles
 };
 
-enum class MasterPhase : std::uint8_t { kIdle, kStarting, kOperational, kFailed };
+enum class MasterPhase : std::uint8_t { idle, starting, operational, failed };
 const char* to_string(MasterPhase p) noexcept;
 
 enum class StartupStep : std::uint8_t {
-  kIdle,
-  kReadVendor,     // SDO upload 0x1018:1
-  kReadProduct,    // SDO upload 0x1018:2
-  kWriteHeartbeat, // SDO download 0x1017 = heartbeat_period_ms
-  kWriteMode,      // SDO download 0x6060 = 10
-  kReadMode,       // SDO upload 0x6061, must be 10
-  kReady,          // configured; waiting for / after NMT start
-  kFailed,
+  idle,
+  read_vendor,     // SDO upload 0x1018:1
+  read_product,    // SDO upload 0x1018:2
+  write_heartbeat, // SDO download 0x1017 = heartbeat_period_ms
+  write_mode,      // SDO download 0x6060 = 10
+  read_mode,       // SDO upload 0x6061, must be 10
+  ready,          // configured; waiting for / after NMT start
+  failed,
 };
 const char* to_string(StartupStep s) noexcept;
 
@@ -64,15 +64,15 @@ const char* to_string(StartupStep s) noexcept;
 inline constexpr std::uint32_t kMaxStartupRestarts = 3;
 
 enum class StartupError : std::uint8_t {
-  kNone,
-  kSdoTimeout,
-  kSdoAbort,         // abort code in DriveStatus::sdo_abort_code
-  kSdoProtocol,      // a response that did not fit the request
-  kVendorMismatch,   // read value in DriveStatus::value_read
-  kProductMismatch,
-  kModeNotAccepted,  // 0x6061 read back something else than 10
-  kSendFailed,       // the transport refused the request
-  kRebooting,        // the drive reset itself again and again while it was being configured
+  none,
+  sdo_timeout,
+  sdo_abort,         // abort code in DriveStatus::sdo_abort_code
+  sdo_protocol,      // a response that did not fit the request
+  vendor_mismatch,   // read value in DriveStatus::value_read
+  product_mismatch,
+  mode_not_accepted,  // 0x6061 read back something else than 10
+  send_failed,       // the transport refused the request
+  rebooting,        // the drive reset itself again and again while it was being configured
 };
 const char* to_string(StartupError e) noexcept;
 
@@ -80,20 +80,20 @@ struct DriveStatus {
   std::uint8_t node_id = 0;
   std::size_t bus = 0;
   // start-up
-  StartupStep startup = StartupStep::kIdle;
-  StartupError startup_error = StartupError::kNone;
-  StartupStep failed_step = StartupStep::kIdle;  // which step failed
+  StartupStep startup = StartupStep::idle;
+  StartupError startup_error = StartupError::none;
+  StartupStep failed_step = StartupStep::idle;  // which step failed
   std::uint32_t sdo_abort_code = 0;
   std::uint32_t value_read = 0;       // what a failed comparison read
   std::uint32_t vendor_id = 0;        // identity as read
   std::uint32_t product_code = 0;
   // CiA 402
-  Cia402State state = Cia402State::kUnknown;
-  Cia402Progress progress = Cia402Progress::kNoStatus;
+  Cia402State state = Cia402State::unknown;
+  Cia402Progress progress = Cia402Progress::no_status;
   std::uint16_t statusword = 0;
   // supervision
-  NmtState nmt = NmtState::kBootUp;   // from the last heartbeat
-  HeartbeatStatus heartbeat = HeartbeatStatus::kNotSeen;
+  NmtState nmt = NmtState::boot_up;   // from the last heartbeat
+  HeartbeatStatus heartbeat = HeartbeatStatus::not_seen;
   std::uint32_t boot_ups = 0;         // boot-ups while operational: the drive reset itself
   std::uint32_t startup_restarts = 0; // boot-ups while being configured: configured again from the start
   bool emcy_latched = false;
@@ -113,12 +113,12 @@ struct DriveStatus {
   // Any condition that should stop motion: drive fault, lost heartbeat, start-up failure,
   // CiA 402 timeout, EMCY latched, a reset of the drive while running. (TPDOs missing in a
   // row are the caller's to judge: it knows how many it can extrapolate over.)
-  bool faulted() const noexcept { return fault_reported() || progress == Cia402Progress::kTimeout; }
+  bool faulted() const noexcept { return fault_reported() || progress == Cia402Progress::timeout; }
   // The same but for the CiA 402 transition timeout: what the drive (or its silence) says,
   // as against a drive that simply did not follow (held off by safe torque off).
   bool fault_reported() const noexcept {
-    return state == Cia402State::kFault || state == Cia402State::kFaultReactionActive ||
-           heartbeat == HeartbeatStatus::kTimedOut || startup == StartupStep::kFailed || emcy_latched ||
+    return state == Cia402State::fault || state == Cia402State::fault_reaction_active ||
+           heartbeat == HeartbeatStatus::timed_out || startup == StartupStep::failed || emcy_latched ||
            boot_ups != 0;
   }
 };
@@ -130,7 +130,7 @@ struct BusHealth {
   std::uint64_t malformed_frames = 0; // known identifiers that did not decode
   std::uint64_t error_frames = 0;
   std::uint64_t send_failures = 0;
-  drivers::IoResult last_send_error = drivers::IoResult::kOk;
+  drivers::IoResult last_send_error = drivers::IoResult::ok;
 };
 
 // The identifiers the master receives on bus b: TPDOs, EMCY, heartbeat and SDO responses
@@ -216,7 +216,7 @@ class Master {
   MasterOptions options_;
   std::vector<DriveRt> drives_;
   std::vector<BusRt> buses_;
-  MasterPhase phase_ = MasterPhase::kIdle;
+  MasterPhase phase_ = MasterPhase::idle;
   bool in_cycle_ = false;  // between begin_cycle and end_cycle: TPDOs arriving now are on time
   bool sync_sent_ = false;
   std::int64_t sync_realtime_ns_ = 0;  // [ns] CLOCK_REALTIME just before this cycle's SYNC

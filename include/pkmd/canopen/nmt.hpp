@@ -10,18 +10,18 @@
 namespace pkmd::canopen {
 
 enum class NmtCommand : std::uint8_t {
-  kStart = 0x01,                // -> operational: PDOs flow
-  kStop = 0x02,                 // -> stopped: only NMT and heartbeat
-  kEnterPreOperational = 0x80,  // -> pre-operational: SDO, no PDOs
-  kResetNode = 0x81,
-  kResetCommunication = 0x82,
+  start = 0x01,                // -> operational: PDOs flow
+  stop = 0x02,                 // -> stopped: only NMT and heartbeat
+  enter_pre_operational = 0x80,  // -> pre-operational: SDO, no PDOs
+  reset_node = 0x81,
+  reset_communication = 0x82,
 };
 
 enum class NmtState : std::uint8_t {
-  kBootUp = 0x00,  // sent once, as the first heartbeat after (re)initialisation
-  kStopped = 0x04,
-  kOperational = 0x05,
-  kPreOperational = 0x7F,
+  boot_up = 0x00,  // sent once, as the first heartbeat after (re)initialisation
+  stopped = 0x04,
+  operational = 0x05,
+  pre_operational = 0x7F,
 };
 
 constexpr bool valid_nmt_command(std::uint8_t c) noexcept {
@@ -33,16 +33,16 @@ constexpr bool valid_nmt_state(std::uint8_t s) noexcept {
 
 constexpr const char* to_string(NmtState s) noexcept {
   switch (s) {
-    case NmtState::kBootUp: return "boot-up";
-    case NmtState::kStopped: return "stopped";
-    case NmtState::kOperational: return "operational";
-    case NmtState::kPreOperational: return "pre-operational";
+    case NmtState::boot_up: return "boot-up";
+    case NmtState::stopped: return "stopped";
+    case NmtState::operational: return "operational";
+    case NmtState::pre_operational: return "pre-operational";
   }
   return "?";
 }
 
 struct NmtMessage {
-  NmtCommand command = NmtCommand::kStart;
+  NmtCommand command = NmtCommand::start;
   std::uint8_t node = 0;  // 0 = every node on the bus
 };
 
@@ -51,13 +51,13 @@ constexpr Frame encode_nmt(NmtCommand command, std::uint8_t node) noexcept {
 }
 
 constexpr DecodeResult decode_nmt(const Frame& f, NmtMessage& out) noexcept {
-  if (!f.is_standard_data()) return DecodeResult::kNotData;
-  if (f.id != kNmtId) return DecodeResult::kWrongId;
-  if (f.len != 2 || f.fd()) return DecodeResult::kWrongLength;
-  if (!valid_nmt_command(f.data[0]) || f.data[1] > kMaxNodeId) return DecodeResult::kBadValue;
+  if (!f.is_standard_data()) return DecodeResult::not_data;
+  if (f.id != kNmtId) return DecodeResult::wrong_id;
+  if (f.len != 2 || f.fd()) return DecodeResult::wrong_length;
+  if (!valid_nmt_command(f.data[0]) || f.data[1] > kMaxNodeId) return DecodeResult::bad_value;
   out.command = static_cast<NmtCommand>(f.data[0]);
   out.node = f.data[1];
-  return DecodeResult::kOk;
+  return DecodeResult::ok;
 }
 
 // Whether a command addressed to `target` (0 = all) concerns node `self`.

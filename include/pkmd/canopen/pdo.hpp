@@ -65,12 +65,12 @@ constexpr PdoMapping make_pdo(std::uint32_t cob_id, std::initializer_list<PdoEnt
 }
 
 enum class PdoError : std::uint8_t {
-  kOk,
-  kNoCobId,       // cob_id 0 or not an 11-bit identifier
-  kEmpty,         // no entries
-  kBadSize,       // an entry is not 8, 16 or 32 bits
-  kTooLong,       // more than 8 bytes (64 with CAN FD)
-  kDuplicate,     // the same object mapped twice
+  ok,
+  no_cob_id,       // cob_id 0 or not an 11-bit identifier
+  empty,         // no entries
+  bad_size,       // an entry is not 8, 16 or 32 bits
+  too_long,       // more than 8 bytes (64 with CAN FD)
+  duplicate,     // the same object mapped twice
 };
 const char* to_string(PdoError e) noexcept;
 PdoError validate_pdo(const PdoMapping& m, bool fd) noexcept;

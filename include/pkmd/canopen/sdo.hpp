@@ -47,11 +47,11 @@ inline constexpr std::uint32_t kNoData = 0x08000024;
 // "unknown abort code" for codes outside the table. Static storage, safe anywhere.
 const char* sdo_abort_name(std::uint32_t code) noexcept;
 
-enum class SdoService : std::uint8_t { kUpload, kDownload };
+enum class SdoService : std::uint8_t { upload, download };
 
 // Client -> server.
 struct SdoRequest {
-  SdoService service = SdoService::kUpload;
+  SdoService service = SdoService::upload;
   std::uint16_t index = 0;
   std::uint8_t subindex = 0;
   std::uint8_t size = 0;    // [bytes] 1..4 for a download; ignored for an upload
@@ -59,15 +59,15 @@ struct SdoRequest {
 };
 
 enum class SdoResponseKind : std::uint8_t {
-  kUploadData,    // expedited upload response carrying the value
-  kDownloadDone,  // download acknowledged
-  kAbort,         // transfer aborted, abort_code says why
-  kSegmented,     // a segmented upload was offered: not supported by this client
+  upload_data,    // expedited upload response carrying the value
+  download_done,  // download acknowledged
+  abort,         // transfer aborted, abort_code says why
+  segmented,     // a segmented upload was offered: not supported by this client
 };
 
 // Server -> client (an abort may also travel client -> server).
 struct SdoResponse {
-  SdoResponseKind kind = SdoResponseKind::kDownloadDone;
+  SdoResponseKind kind = SdoResponseKind::download_done;
   std::uint16_t index = 0;
   std::uint8_t subindex = 0;
   std::uint8_t size = 0;    // [bytes] of value, 1..4; 0 = "size not indicated" (take 4)
@@ -89,12 +89,12 @@ DecodeResult decode_sdo_request(const Frame& f, std::uint8_t& node, SdoRequest& 
 DecodeResult decode_sdo_response(const Frame& f, std::uint8_t& node, SdoResponse& out) noexcept;
 
 enum class SdoStatus : std::uint8_t {
-  kIdle,       // nothing requested yet (or reset)
-  kPending,    // request handed out, waiting for the response
-  kDone,       // response received; value()/size() valid for an upload
-  kAborted,    // the server aborted; abort_code() says why
-  kTimeout,    // no response within the timeout; the client sent (handed out) an abort 0x05040000
-  kProtocol,   // a response that does not fit the request (other object, segmented, wrong service)
+  idle,       // nothing requested yet (or reset)
+  pending,    // request handed out, waiting for the response
+  done,       // response received; value()/size() valid for an upload
+  aborted,    // the server aborted; abort_code() says why
+  timeout,    // no response within the timeout; the client sent (handed out) an abort 0x05040000
+  protocol,   // a response that does not fit the request (other object, segmented, wrong service)
 };
 
 const char* to_string(SdoStatus s) noexcept;
@@ -118,10 +118,10 @@ class SdoClient {
   // the abort frame (0x05040000) for the server; the return value says whether it did.
   bool poll(std::int64_t now_ns, Frame& abort_out) noexcept;
 
-  void reset() noexcept { status_ = SdoStatus::kIdle; }
+  void reset() noexcept { status_ = SdoStatus::idle; }
 
   SdoStatus status() const noexcept { return status_; }
-  bool busy() const noexcept { return status_ == SdoStatus::kPending; }
+  bool busy() const noexcept { return status_ == SdoStatus::pending; }
   std::uint32_t value() const noexcept { return value_; }   // uploaded value (zero-extended)
   std::uint8_t size() const noexcept { return size_; }      // [bytes] uploaded, 4 if not indicated
   std::uint32_t abort_code() const noexcept { return abort_code_; }
@@ -136,7 +136,7 @@ class SdoClient {
   std::uint8_t node_;
   std::int64_t timeout_ns_;
   SdoRequest request_{};
-  SdoStatus status_ = SdoStatus::kIdle;
+  SdoStatus status_ = SdoStatus::idle;
   std::int64_t sent_ns_ = 0;
   std::uint32_t value_ = 0;
   std::uint8_t size_ = 0;

@@ -23,17 +23,17 @@ constexpr Frame encode_sync(std::uint8_t counter = 0) noexcept {
 }
 
 constexpr DecodeResult decode_sync(const Frame& f, SyncMessage& out) noexcept {
-  if (!f.is_standard_data()) return DecodeResult::kNotData;
-  if (f.id != kSyncId) return DecodeResult::kWrongId;
-  if (f.fd() || f.len > 1) return DecodeResult::kWrongLength;
+  if (!f.is_standard_data()) return DecodeResult::not_data;
+  if (f.id != kSyncId) return DecodeResult::wrong_id;
+  if (f.fd() || f.len > 1) return DecodeResult::wrong_length;
   if (f.len == 0) {
     out = {};
-    return DecodeResult::kOk;
+    return DecodeResult::ok;
   }
-  if (f.data[0] == 0 || f.data[0] > kSyncCounterMax) return DecodeResult::kBadValue;
+  if (f.data[0] == 0 || f.data[0] > kSyncCounterMax) return DecodeResult::bad_value;
   out.has_counter = true;
   out.counter = f.data[0];
-  return DecodeResult::kOk;
+  return DecodeResult::ok;
 }
 
 // The producer's counter: 0 when the bus runs SYNC without counter, else 1..overflow, wrapping.

@@ -137,7 +137,7 @@ struct Telemetry {
   std::uint16_t missing_tpdos = 0;     // extrapolated this cycle
   std::uint32_t overruns_in_a_row = 0; // as note_wake() counts them
   std::uint8_t bus_degraded_mask = 0;  // bit b: bus b error-warning or error-passive
-  canopen::MasterPhase master_phase = canopen::MasterPhase::kIdle;  // CANopen start-up
+  canopen::MasterPhase master_phase = canopen::MasterPhase::idle;  // CANopen start-up
   // Commands the RT loop has taken from the supervisor's queue up to this sample (stamped by
   // the loop, not the core): the supervisor judges requests against a state that includes
   // every command it has sent.
@@ -161,7 +161,7 @@ struct Event {
   StopCategory stop = StopCategory::none;  // fault
   std::uint16_t emcy = 0;                  // drive faults: the drive's EMCY error code (0: none)
   bool heartbeat_lost = false;             // drive faults: no heartbeat from it
-  drivers::ControllerState bus_state = drivers::ControllerState::kErrorActive;  // bus_state
+  drivers::ControllerState bus_state = drivers::ControllerState::error_active;  // bus_state
   std::uint32_t motion_id = 0;
   MotionEnd end = MotionEnd::completed;  // motion_done
   bool completed = false;  // motion_done: end == completed

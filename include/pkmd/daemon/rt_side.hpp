@@ -93,7 +93,7 @@ void rt_cycle(RtSide& s, Clock& clock, const rt::CycleTick& tick, std::int64_t t
   bool complete = s.core->collect(s.lockstep ? t_k + 100'000 : clock.now_ns());
   // Wait for the TPDOs only once the drives send them (NMT operational): during start-up
   // there are none, and spinning to the deadline would take 60 % of the CPU for nothing.
-  const bool expect_tpdos = s.core->telemetry().master_phase == canopen::MasterPhase::kOperational;
+  const bool expect_tpdos = s.core->telemetry().master_phase == canopen::MasterPhase::operational;
   if (!s.lockstep && expect_tpdos) {
     const auto deadline = tick.scheduled_ns + static_cast<std::int64_t>(s.receive_deadline_ns);
     // Sleep on the sockets until a frame or the deadline rather than spin: the CPU stays free

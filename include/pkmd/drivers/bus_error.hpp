@@ -15,10 +15,10 @@ using canopen::Frame;
 
 // ISO 11898-1 fault confinement states of the local controller.
 enum class ControllerState : std::uint8_t {
-  kErrorActive,   // normal
-  kErrorWarning,  // an error counter reached 96: a warning
-  kErrorPassive,  // an error counter reached 128: the node may no longer signal errors actively
-  kBusOff,        // transmit error counter passed 255: the node is off the bus (a fault)
+  error_active,   // normal
+  error_warning,  // an error counter reached 96: a warning
+  error_passive,  // an error counter reached 128: the node may no longer signal errors actively
+  bus_off,        // transmit error counter passed 255: the node is off the bus (a fault)
 };
 const char* to_string(ControllerState s) noexcept;
 
@@ -43,7 +43,7 @@ struct BusErrorEvent {
   bool rx_overflow = false;          // controller's receive buffer overflowed (frames lost)
   bool tx_overflow = false;
   bool state_known = false;          // the frame says which state the controller is in
-  ControllerState state = ControllerState::kErrorActive;
+  ControllerState state = ControllerState::error_active;
 };
 
 // Decode; a frame that is not an error frame gives an event with nothing set.
@@ -57,7 +57,7 @@ Frame make_lost_arbitration_frame(std::uint8_t bit) noexcept;
 
 // What a transport knows about its bus from the error frames it has seen.
 struct BusStatus {
-  ControllerState state = ControllerState::kErrorActive;
+  ControllerState state = ControllerState::error_active;
   std::uint64_t error_frames = 0;
   std::uint64_t bus_off = 0;            // times the controller went bus-off
   std::uint64_t restarts = 0;           // restarts after bus-off

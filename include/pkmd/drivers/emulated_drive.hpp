@@ -47,14 +47,14 @@ class DriveHardware {
   virtual void apply_current(double amps, bool enabled) = 0;  // [A]; enabled false: output off, amps 0
 };
 
-enum class SyncLossReaction : std::uint8_t { kFault, kSwitchOnDisabled };
+enum class SyncLossReaction : std::uint8_t { fault, switch_on_disabled };
 
 struct EmulatedDriveConfig {
   canopen::DriveConfig can;                 // the same per-drive layout the master is built from
   std::uint16_t heartbeat_period_ms = 0;    // 0x1017 at power-on [ms]; 0 = off until written
   std::int64_t sync_period_ns = 500'000;    // expected SYNC period (0x1006) [ns]
   std::uint32_t sync_timeout_periods = 10;  // N of the watchdog [SYNC periods]
-  SyncLossReaction sync_loss_reaction = SyncLossReaction::kFault;
+  SyncLossReaction sync_loss_reaction = SyncLossReaction::fault;
   std::int64_t status_event_ns = 100'000'000;  // statusword TPDO event timer [ns]; 0 = on change only
   std::int64_t quick_stop_ns = 5'000'000;      // quick-stop ramp, then switch-on-disabled [ns]
   double current_limit = 25.0;                 // [A], peak; commands beyond are clamped
@@ -127,7 +127,7 @@ class EmulatedDrive {
   canopen::NmtState nmt_state() const noexcept { return nmt_; }
   std::uint16_t statusword() const noexcept;
   std::int8_t mode() const noexcept { return mode_; }
-  bool output_enabled() const noexcept { return state_ == canopen::Cia402State::kOperationEnabled; }
+  bool output_enabled() const noexcept { return state_ == canopen::Cia402State::operation_enabled; }
   double commanded_current() const noexcept { return active_current_; }  // [A] applied at the last SYNC
   std::int32_t latched_position() const noexcept { return latched_; }    // [counts]
   std::uint16_t heartbeat_period_ms() const noexcept { return heartbeat_ms_; }
@@ -168,8 +168,8 @@ class EmulatedDrive {
   canopen::PdoSlot status_slot_;
   canopen::PdoSlot control_slot_;
 
-  canopen::NmtState nmt_ = canopen::NmtState::kBootUp;
-  canopen::Cia402State state_ = canopen::Cia402State::kNotReadyToSwitchOn;
+  canopen::NmtState nmt_ = canopen::NmtState::boot_up;
+  canopen::Cia402State state_ = canopen::Cia402State::not_ready_to_switch_on;
   std::int64_t state_since_ns_ = 0;
   std::int64_t last_step_ns_ = 0;
   std::uint16_t controlword_ = 0;

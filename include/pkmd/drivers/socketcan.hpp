@@ -31,17 +31,17 @@ struct SocketCanOptions {
 };
 
 enum class SocketCanErrorKind : std::uint8_t {
-  kNone,
-  kNoKernelSupport,  // socket(PF_CAN) -> EAFNOSUPPORT: CONFIG_CAN missing or can.ko not loaded
-  kNoRawProtocol,    // -> EPROTONOSUPPORT: can-raw.ko not loaded
-  kBadName,          // interface name empty or too long
-  kNoInterface,      // no such interface
-  kNotCan,           // the interface is not a CAN interface (MTU is not CAN_MTU/CANFD_MTU)
-  kSystem,           // any other failing call (errno in SocketCanError::err)
+  none,
+  no_kernel_support,  // socket(PF_CAN) -> EAFNOSUPPORT: CONFIG_CAN missing or can.ko not loaded
+  no_raw_protocol,    // -> EPROTONOSUPPORT: can-raw.ko not loaded
+  bad_name,          // interface name empty or too long
+  no_interface,      // no such interface
+  not_can,           // the interface is not a CAN interface (MTU is not CAN_MTU/CANFD_MTU)
+  system,           // any other failing call (errno in SocketCanError::err)
 };
 
 struct SocketCanError {
-  SocketCanErrorKind kind = SocketCanErrorKind::kNone;
+  SocketCanErrorKind kind = SocketCanErrorKind::none;
   int err = 0;          // errno of the failing call, 0 if none
   std::string message;  // names the call, errno (name and text) and what to do
 };

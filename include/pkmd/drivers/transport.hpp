@@ -22,11 +22,11 @@
 namespace pkmd::drivers {
 
 enum class IoResult : std::uint8_t {
-  kOk,
-  kWouldBlock,    // receive: nothing pending; send: transmit queue full (frame dropped, counted)
-  kInvalidFrame,  // the frame cannot go on this bus (FD on a classical bus, bad length or id)
-  kBusOff,        // the controller is bus-off or the interface is down
-  kError,         // any other system error; last_errno() says which
+  ok,
+  would_block,    // receive: nothing pending; send: transmit queue full (frame dropped, counted)
+  invalid_frame,  // the frame cannot go on this bus (FD on a classical bus, bad length or id)
+  bus_off,        // the controller is bus-off or the interface is down
+  error,         // any other system error; last_errno() says which
 };
 const char* to_string(IoResult r) noexcept;
 

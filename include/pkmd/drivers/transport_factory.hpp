@@ -32,7 +32,7 @@ struct TransportOptions {
 struct OpenedTransport {
   std::unique_ptr<Transport> transport;  // null on failure
   std::string error;
-  SocketCanErrorKind socketcan_error = SocketCanErrorKind::kNone;  // socketcan failures only
+  SocketCanErrorKind socketcan_error = SocketCanErrorKind::none;  // socketcan failures only
 };
 
 // Loopback buses are looked up (or created) in `registry`, which must outlive the transport.

@@ -9,7 +9,7 @@
 // timing. The drives' own watchdogs run on the `now` they are stepped with: a master that
 // falls silent is detected by them, whatever the plant does.
 //
-// Clock wall (RigClock::kWall, pkm-plant --clock wall): the plant advances by the time the
+// Clock wall (RigClock::wall, pkm-plant --clock wall): the plant advances by the time the
 // rig is stepped with, one period for every period elapsed since power-on, SYNC or not, with
 // the currents the drives last applied (a drive without SYNC keeps its last current until its
 // watchdog switches it off). The drives still latch and answer on SYNC. Not deterministic;
@@ -35,8 +35,8 @@ namespace pkmd::rig {
 std::vector<drivers::CanFilter> drive_receive_filters(const canopen::DriveConfig& d);
 
 enum class RigClock : std::uint8_t {
-  kLockstep,  // the plant advances one period per SYNC (deterministic; the default)
-  kWall,      // the plant advances by the elapsed time of `now`, one period at a time
+  lockstep,  // the plant advances one period per SYNC (deterministic; the default)
+  wall,      // the plant advances by the elapsed time of `now`, one period at a time
 };
 const char* to_string(RigClock c) noexcept;
 
@@ -45,7 +45,7 @@ struct RigOptions {
   std::uint32_t sync_timeout_periods = 10;  // drives' watchdog [periods]
   std::uint16_t heartbeat_period_ms = 100;  // until the master writes 0x1017 [ms]
   bool holding_brake = true;  // clamp the platform while any drive's output is off
-  RigClock clock = RigClock::kLockstep;
+  RigClock clock = RigClock::lockstep;
   std::uint32_t max_catch_up_periods = 20;  // wall clock: periods integrated in one step at most
   FaultSchedule faults;  // injected from power_on() on (see fault_schedule.hpp)
 };

@@ -36,7 +36,7 @@ TEST(SocketCan, NoKernelCanGivesAClearError) {
   if (kernel_has_can()) GTEST_SKIP() << "this kernel has SocketCAN; the error path is not reachable here";
   const SocketCanTransport::Opened o = SocketCanTransport::open("vcan0");
   EXPECT_EQ(o.transport, nullptr);
-  EXPECT_EQ(o.error.kind, SocketCanErrorKind::kNoKernelSupport);
+  EXPECT_EQ(o.error.kind, SocketCanErrorKind::no_kernel_support);
   EXPECT_EQ(o.error.err, EAFNOSUPPORT);
   EXPECT_NE(o.error.message.find("socket(PF_CAN, SOCK_RAW, CAN_RAW): Address family not supported by protocol "
                                  "(EAFNOSUPPORT): kernel has no SocketCAN (CONFIG_CAN); use the loopback bus"),
@@ -46,9 +46,9 @@ TEST(SocketCan, NoKernelCanGivesAClearError) {
 
 TEST(SocketCan, BadInterfaceNamesAreRefusedBeforeAnySystemCall) {
   SocketCanTransport::Opened o = SocketCanTransport::open("");
-  EXPECT_EQ(o.error.kind, SocketCanErrorKind::kBadName);
+  EXPECT_EQ(o.error.kind, SocketCanErrorKind::bad_name);
   o = SocketCanTransport::open("a_name_much_too_long_for_ifnamsiz");
-  EXPECT_EQ(o.error.kind, SocketCanErrorKind::kBadName);
+  EXPECT_EQ(o.error.kind, SocketCanErrorKind::bad_name);
   EXPECT_NE(o.error.message.find("1 to 15 characters"), std::string::npos);
 }
 
@@ -56,7 +56,7 @@ TEST(SocketCan, MissingInterfaceWhereTheKernelHasCan) {
   if (!kernel_has_can()) GTEST_SKIP() << "no SocketCAN in this kernel (checked by NoKernelCanGivesAClearError)";
   const SocketCanTransport::Opened o = SocketCanTransport::open("nosuchcan7");
   EXPECT_EQ(o.transport, nullptr);
-  EXPECT_EQ(o.error.kind, SocketCanErrorKind::kNoInterface);
+  EXPECT_EQ(o.error.kind, SocketCanErrorKind::no_interface);
   EXPECT_NE(o.error.message.find("ip link add dev nosuchcan7 type vcan"), std::string::npos) << o.error.message;
 }
 
@@ -76,7 +76,7 @@ std::string vcan_name() {
 // Frames go through the kernel's softirq: poll a little instead of expecting them at once.
 bool receive_within(Transport& t, Frame& f, int ms) {
   for (int i = 0; i < ms * 10; ++i) {
-    if (t.receive(f) == IoResult::kOk) return true;
+    if (t.receive(f) == IoResult::ok) return true;
     std::this_thread::sleep_for(std::chrono::microseconds(100));
   }
   return false;
@@ -90,8 +90,8 @@ TEST(SocketCanVcan, FramesTimestampsFiltersNoSelfDelivery) {
   o.filters = only_181;
   SocketCanTransport::Opened b = SocketCanTransport::open(vcan_name(), o);
   ASSERT_TRUE(b.transport) << b.error.message;
-  ASSERT_EQ(a.transport->send(canopen::make_frame(0x182, {9})), IoResult::kOk);  // filtered out at b
-  ASSERT_EQ(a.transport->send(canopen::make_frame(0x181, {1, 2, 3, 4})), IoResult::kOk);
+  ASSERT_EQ(a.transport->send(canopen::make_frame(0x182, {9})), IoResult::ok);  // filtered out at b
+  ASSERT_EQ(a.transport->send(canopen::make_frame(0x181, {1, 2, 3, 4})), IoResult::ok);
   Frame f;
   ASSERT_TRUE(receive_within(*b.transport, f, 100));
   EXPECT_EQ(f.id, 0x181U);
@@ -148,10 +148,10 @@ TEST(SocketCanVcan, MasterBringsTwoDrivesToOperationEnabled) {
     now += 500'000;
   };
   master.start(now);
-  for (int k = 0; k < 2000 && master.phase() == canopen::MasterPhase::kStarting; ++k) cycle();
-  ASSERT_EQ(master.phase(), canopen::MasterPhase::kOperational) << master.describe_startup_error(0)
+  for (int k = 0; k < 2000 && master.phase() == canopen::MasterPhase::starting; ++k) cycle();
+  ASSERT_EQ(master.phase(), canopen::MasterPhase::operational) << master.describe_startup_error(0)
                                                                 << master.describe_startup_error(1);
-  master.set_target(canopen::Cia402Target::kOperationEnabled, now);
+  master.set_target(canopen::Cia402Target::operation_enabled, now);
   for (int k = 0; k < 2000 && !master.all_reached(); ++k) cycle();
   ASSERT_TRUE(master.all_reached());
   hw[1].pos = 4242;

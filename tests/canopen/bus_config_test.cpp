@@ -24,7 +24,7 @@ TEST(BusConfig, DefaultLayoutIsTheArchitectureNotesOne) {
     EXPECT_EQ(d.control_rpdo.cob_id, 0x300U + d.node_id);
     EXPECT_EQ(d.rpdo.cob_id, 0x200U + 2 * (j / 2) + 1);  // one RPDO per bus
     EXPECT_EQ(d.rpdo.length_bytes(), 4);
-    EXPECT_EQ(d.current_unit, CurrentUnit::kMilliamp);
+    EXPECT_EQ(d.current_unit, CurrentUnit::milliamp);
     EXPECT_EQ(find_slot(d.rpdo, object::kTargetCurrent, 0).offset, 2 * (j % 2));
   }
   EXPECT_EQ(l.buses[1].name, "can1");
@@ -47,7 +47,7 @@ TEST(BusConfig, CurrentConversion) {
   EXPECT_TRUE(sat);
   EXPECT_DOUBLE_EQ(raw_to_current(ma, -1500), -1.5);
   DriveConfig pm;
-  pm.current_unit = CurrentUnit::kPerMilleRated;
+  pm.current_unit = CurrentUnit::per_mille_rated;
   pm.rated_current = 8.0;
   EXPECT_EQ(current_to_raw(pm, 4.0), 500);  // half the rated current
   EXPECT_DOUBLE_EQ(raw_to_current(pm, 250), 2.0);
@@ -96,13 +96,13 @@ TEST(BusConfig, ValidationRefusesASpecNoTransportOpens) {
     EXPECT_NE(why.find("bus 1 'can1': bus spec \"" + std::string(spec) + "\""), std::string::npos) << why;
   }
   EXPECT_EQ(parse_bus_spec("socketcan:vcan0").spec.name, "vcan0");
-  EXPECT_EQ(parse_bus_spec("socketcan:vcan0").spec.kind, BusKind::kSocketCan);
+  EXPECT_EQ(parse_bus_spec("socketcan:vcan0").spec.kind, BusKind::socket_can);
 }
 
 TEST(BusConfig, PerMilleOnTargetTorqueIsValid) {
   BusLayout l = default_bus_layout();
   for (DriveConfig& d : l.drives) {
-    d.current_unit = CurrentUnit::kPerMilleRated;
+    d.current_unit = CurrentUnit::per_mille_rated;
     d.current_object = object::kTargetTorque;
     for (std::size_t i = 0; i < d.rpdo.count; ++i) {
       if (!d.rpdo.entries[i].is_dummy()) d.rpdo.entries[i].index = object::kTargetTorque;

@@ -41,13 +41,13 @@ struct Bench {
     drive = std::make_unique<EmulatedDrive>(config, hw, *port);
     drive->power_on(now);
   }
-  void send(const Frame& f) { ASSERT_EQ(master->send(f), IoResult::kOk); }
+  void send(const Frame& f) { ASSERT_EQ(master->send(f), IoResult::ok); }
   std::vector<Frame> step(std::int64_t dt = kPeriod) {
     now += dt;
     drive->step(now);
     std::vector<Frame> out;
     Frame f;
-    while (master->receive(f) == IoResult::kOk) out.push_back(f);
+    while (master->receive(f) == IoResult::ok) out.push_back(f);
     return out;
   }
   canopen::SdoResponse sdo(const canopen::SdoRequest& r) {
@@ -55,7 +55,7 @@ struct Bench {
     for (const Frame& f : step()) {
       std::uint8_t node = 0;
       canopen::SdoResponse resp;
-      if (canopen::decode_sdo_response(f, node, resp) == canopen::DecodeResult::kOk) return resp;
+      if (canopen::decode_sdo_response(f, node, resp) == canopen::DecodeResult::ok) return resp;
     }
     ADD_FAILURE() << "no SDO response";
     return {};
@@ -75,8 +75,8 @@ struct Bench {
   }
   // Pre-operational -> mode 10 -> operational -> operation enabled.
   void bring_up() {
-    sdo({canopen::SdoService::kDownload, obj::kModesOfOperation, 0, 1, 10});
-    send(canopen::encode_nmt(canopen::NmtCommand::kStart, 0));
+    sdo({canopen::SdoService::download, obj::kModesOfOperation, 0, 1, 10});
+    send(canopen::encode_nmt(canopen::NmtCommand::start, 0));
     step();
     for (std::uint16_t cw : {std::uint16_t{0x06}, std::uint16_t{0x07}, std::uint16_t{0x0F}}) {
       controlword(cw);
@@ -84,21 +84,21 @@ struct Bench {
       current_ma(0);
       step();
     }
-    ASSERT_EQ(drive->state(), Cia402State::kOperationEnabled);
+    ASSERT_EQ(drive->state(), Cia402State::operation_enabled);
   }
 };
 
 TEST(EmulatedDrive, BootsIntoPreOperationalWithABootUpMessage) {
   Bench b;
   Frame f;
-  ASSERT_EQ(b.master->receive(f), IoResult::kOk);
+  ASSERT_EQ(b.master->receive(f), IoResult::ok);
   std::uint8_t node = 0;
-  NmtState s = NmtState::kStopped;
-  ASSERT_EQ(canopen::decode_heartbeat(f, node, s), canopen::DecodeResult::kOk);
+  NmtState s = NmtState::stopped;
+  ASSERT_EQ(canopen::decode_heartbeat(f, node, s), canopen::DecodeResult::ok);
   EXPECT_EQ(node, 1);
-  EXPECT_EQ(s, NmtState::kBootUp);
-  EXPECT_EQ(b.drive->nmt_state(), NmtState::kPreOperational);
-  EXPECT_EQ(b.drive->state(), Cia402State::kSwitchOnDisabled);
+  EXPECT_EQ(s, NmtState::boot_up);
+  EXPECT_EQ(b.drive->nmt_state(), NmtState::pre_operational);
+  EXPECT_EQ(b.drive->state(), Cia402State::switch_on_disabled);
   b.send(canopen::encode_sync());
   b.step();
   EXPECT_EQ(b.drive->counters().syncs, 0U);  // no PDOs before NMT start
@@ -107,33 +107,33 @@ TEST(EmulatedDrive, BootsIntoPreOperationalWithABootUpMessage) {
 TEST(EmulatedDrive, SdoServer) {
   Bench b;
   using canopen::SdoService;
-  canopen::SdoResponse r = b.sdo({SdoService::kUpload, obj::kIdentity, obj::kIdentityVendor, 0, 0});
-  EXPECT_EQ(r.kind, canopen::SdoResponseKind::kUploadData);
+  canopen::SdoResponse r = b.sdo({SdoService::upload, obj::kIdentity, obj::kIdentityVendor, 0, 0});
+  EXPECT_EQ(r.kind, canopen::SdoResponseKind::upload_data);
   EXPECT_EQ(r.value, 0x504BU);
-  EXPECT_EQ(b.sdo({SdoService::kUpload, obj::kIdentity, obj::kIdentityProduct, 0, 0}).value, 0x402U);
-  EXPECT_EQ(b.sdo({SdoService::kUpload, obj::kIdentity, 0, 0, 0}).value, 4U);
-  EXPECT_EQ(b.sdo({SdoService::kUpload, obj::kDeviceType, 0, 0, 0}).value & 0xFFFFU, 402U);
-  EXPECT_EQ(b.sdo({SdoService::kUpload, obj::kStatusword, 0, 0, 0}).value & 0x4FU, 0x40U);  // switch-on disabled
-  EXPECT_EQ(b.sdo({SdoService::kUpload, obj::kMotorRatedCurrent, 0, 0, 0}).value, 10000U);  // [mA]
+  EXPECT_EQ(b.sdo({SdoService::upload, obj::kIdentity, obj::kIdentityProduct, 0, 0}).value, 0x402U);
+  EXPECT_EQ(b.sdo({SdoService::upload, obj::kIdentity, 0, 0, 0}).value, 4U);
+  EXPECT_EQ(b.sdo({SdoService::upload, obj::kDeviceType, 0, 0, 0}).value & 0xFFFFU, 402U);
+  EXPECT_EQ(b.sdo({SdoService::upload, obj::kStatusword, 0, 0, 0}).value & 0x4FU, 0x40U);  // switch-on disabled
+  EXPECT_EQ(b.sdo({SdoService::upload, obj::kMotorRatedCurrent, 0, 0, 0}).value, 10000U);  // [mA]
   // Mode of operation: 10 accepted and displayed, 8 refused.
-  r = b.sdo({SdoService::kDownload, obj::kModesOfOperation, 0, 1, 10});
-  EXPECT_EQ(r.kind, canopen::SdoResponseKind::kDownloadDone);
-  EXPECT_EQ(b.sdo({SdoService::kUpload, obj::kModesDisplay, 0, 0, 0}).value, 10U);
-  r = b.sdo({SdoService::kDownload, obj::kModesOfOperation, 0, 1, 8});
-  EXPECT_EQ(r.kind, canopen::SdoResponseKind::kAbort);
+  r = b.sdo({SdoService::download, obj::kModesOfOperation, 0, 1, 10});
+  EXPECT_EQ(r.kind, canopen::SdoResponseKind::download_done);
+  EXPECT_EQ(b.sdo({SdoService::upload, obj::kModesDisplay, 0, 0, 0}).value, 10U);
+  r = b.sdo({SdoService::download, obj::kModesOfOperation, 0, 1, 8});
+  EXPECT_EQ(r.kind, canopen::SdoResponseKind::abort);
   EXPECT_EQ(r.abort_code, canopen::sdo_abort::kInvalidValue);
   // Heartbeat time.
-  EXPECT_EQ(b.sdo({SdoService::kDownload, obj::kHeartbeatProducer, 0, 2, 20}).kind,
-            canopen::SdoResponseKind::kDownloadDone);
+  EXPECT_EQ(b.sdo({SdoService::download, obj::kHeartbeatProducer, 0, 2, 20}).kind,
+            canopen::SdoResponseKind::download_done);
   EXPECT_EQ(b.drive->heartbeat_period_ms(), 20);
   // The abort codes a client must handle.
-  EXPECT_EQ(b.sdo({SdoService::kUpload, 0x2222, 0, 0, 0}).abort_code, canopen::sdo_abort::kNoObject);
-  EXPECT_EQ(b.sdo({SdoService::kUpload, obj::kIdentity, 9, 0, 0}).abort_code, canopen::sdo_abort::kNoSubindex);
-  EXPECT_EQ(b.sdo({SdoService::kUpload, obj::kStatusword, 3, 0, 0}).abort_code, canopen::sdo_abort::kNoSubindex);
-  EXPECT_EQ(b.sdo({SdoService::kDownload, obj::kStatusword, 0, 2, 0}).abort_code, canopen::sdo_abort::kReadOnly);
-  EXPECT_EQ(b.sdo({SdoService::kDownload, obj::kHeartbeatProducer, 0, 4, 20}).abort_code,
+  EXPECT_EQ(b.sdo({SdoService::upload, 0x2222, 0, 0, 0}).abort_code, canopen::sdo_abort::kNoObject);
+  EXPECT_EQ(b.sdo({SdoService::upload, obj::kIdentity, 9, 0, 0}).abort_code, canopen::sdo_abort::kNoSubindex);
+  EXPECT_EQ(b.sdo({SdoService::upload, obj::kStatusword, 3, 0, 0}).abort_code, canopen::sdo_abort::kNoSubindex);
+  EXPECT_EQ(b.sdo({SdoService::download, obj::kStatusword, 0, 2, 0}).abort_code, canopen::sdo_abort::kReadOnly);
+  EXPECT_EQ(b.sdo({SdoService::download, obj::kHeartbeatProducer, 0, 4, 20}).abort_code,
             canopen::sdo_abort::kTypeLengthHigh);
-  EXPECT_EQ(b.sdo({SdoService::kDownload, obj::kModesOfOperation, 0, 2, 10}).abort_code,
+  EXPECT_EQ(b.sdo({SdoService::download, obj::kModesOfOperation, 0, 2, 10}).abort_code,
             canopen::sdo_abort::kTypeLengthHigh);
   EXPECT_GE(b.drive->counters().sdo_aborts, 7U);
 }
@@ -152,29 +152,29 @@ TEST(EmulatedDrive, HeartbeatProducer) {
 
 TEST(EmulatedDrive, StateMachineFollowsTheControlword) {
   Bench b;
-  b.send(canopen::encode_nmt(canopen::NmtCommand::kStart, 1));
+  b.send(canopen::encode_nmt(canopen::NmtCommand::start, 1));
   b.step();
-  EXPECT_EQ(b.drive->nmt_state(), NmtState::kOperational);
+  EXPECT_EQ(b.drive->nmt_state(), NmtState::operational);
   b.controlword(0x06);
   b.step();
-  EXPECT_EQ(b.drive->state(), Cia402State::kReadyToSwitchOn);
+  EXPECT_EQ(b.drive->state(), Cia402State::ready_to_switch_on);
   // "Switch on + enable operation" from ready to switch on: two transitions (3 then 4).
   b.controlword(0x0F);
   b.send(canopen::encode_sync());
   b.current_ma(0);
   b.step();
-  EXPECT_EQ(b.drive->state(), Cia402State::kOperationEnabled);
+  EXPECT_EQ(b.drive->state(), Cia402State::operation_enabled);
   // The statusword went out as an event-driven TPDO2.
   bool status_seen = false;
   b.controlword(0x07);
   for (const Frame& f : b.step()) {
     if (f.id == 0x281) status_seen = canopen::decode_statusword(static_cast<std::uint16_t>(canopen::get_le(f, 0, 2))) ==
-                                     Cia402State::kSwitchedOn;
+                                     Cia402State::switched_on;
   }
   EXPECT_TRUE(status_seen);
   b.controlword(0x00);
   b.step();
-  EXPECT_EQ(b.drive->state(), Cia402State::kSwitchOnDisabled);
+  EXPECT_EQ(b.drive->state(), Cia402State::switch_on_disabled);
   EXPECT_FALSE(b.hw.enabled);
 }
 
@@ -256,14 +256,14 @@ TEST(EmulatedDrive, SyncTimeoutDisablesTheOutput) {
   std::vector<Frame> out;
   for (int k = 0; k < 9; ++k) {
     out = b.step();
-    ASSERT_EQ(b.drive->state(), Cia402State::kOperationEnabled) << k;
+    ASSERT_EQ(b.drive->state(), Cia402State::operation_enabled) << k;
   }
   bool emcy = false;
   for (int k = 0; k < 3; ++k) {
     for (const Frame& f : b.step()) {
       std::uint8_t node = 0;
       canopen::Emcy e;
-      if (canopen::decode_emcy(f, node, e) == canopen::DecodeResult::kOk) {
+      if (canopen::decode_emcy(f, node, e) == canopen::DecodeResult::ok) {
         emcy = true;
         EXPECT_EQ(e.code, canopen::emcy_code::kCommunication);
         EXPECT_NE(e.error_register & canopen::error_register::kCommunication, 0);
@@ -273,13 +273,13 @@ TEST(EmulatedDrive, SyncTimeoutDisablesTheOutput) {
   EXPECT_TRUE(emcy);
   EXPECT_FALSE(b.hw.enabled);
   EXPECT_DOUBLE_EQ(b.hw.amps, 0.0);
-  EXPECT_EQ(b.drive->state(), Cia402State::kFault);
+  EXPECT_EQ(b.drive->state(), Cia402State::fault);
   EXPECT_EQ(b.drive->counters().sync_timeouts, 1U);
 }
 
 TEST(EmulatedDrive, RpdoTimeoutCanEndInSwitchOnDisabled) {
   EmulatedDriveConfig c;
-  c.sync_loss_reaction = SyncLossReaction::kSwitchOnDisabled;
+  c.sync_loss_reaction = SyncLossReaction::switch_on_disabled;
   c.sync_timeout_periods = 4;
   Bench b(c);
   b.bring_up();
@@ -288,11 +288,11 @@ TEST(EmulatedDrive, RpdoTimeoutCanEndInSwitchOnDisabled) {
   for (int k = 0; k < 4; ++k) {
     b.send(canopen::encode_sync());
     b.step();
-    ASSERT_EQ(b.drive->state(), Cia402State::kOperationEnabled) << k;
+    ASSERT_EQ(b.drive->state(), Cia402State::operation_enabled) << k;
   }
   b.send(canopen::encode_sync());
   b.step();
-  EXPECT_EQ(b.drive->state(), Cia402State::kSwitchOnDisabled);
+  EXPECT_EQ(b.drive->state(), Cia402State::switch_on_disabled);
   EXPECT_FALSE(b.hw.enabled);
   EXPECT_EQ(b.drive->counters().rpdo_timeouts, 1U);
   EXPECT_EQ(b.drive->last_emcy_code(), canopen::emcy_code::kRpdoTimeout);
@@ -303,7 +303,7 @@ TEST(EmulatedDrive, InjectedFaultAndReset) {
   b.bring_up();
   b.drive->inject_fault(canopen::emcy_code::kTemperature, canopen::error_register::kTemperature, b.now);
   std::vector<Frame> out = b.step();
-  EXPECT_EQ(b.drive->state(), Cia402State::kFault);
+  EXPECT_EQ(b.drive->state(), Cia402State::fault);
   EXPECT_FALSE(b.hw.enabled);
   bool emcy = false;
   for (const Frame& f : out) emcy = emcy || f.id == canopen::emcy_id(1);
@@ -312,10 +312,10 @@ TEST(EmulatedDrive, InjectedFaultAndReset) {
   EXPECT_NE(b.drive->statusword() & canopen::statusword::kFault, 0);
   b.controlword(0x0F);  // enabling does nothing in fault
   b.step();
-  EXPECT_EQ(b.drive->state(), Cia402State::kFault);
+  EXPECT_EQ(b.drive->state(), Cia402State::fault);
   b.controlword(0x80);  // the edge
   out = b.step();
-  EXPECT_EQ(b.drive->state(), Cia402State::kSwitchOnDisabled);
+  EXPECT_EQ(b.drive->state(), Cia402State::switch_on_disabled);
   EXPECT_EQ(b.drive->error_register(), 0);
   EXPECT_EQ(b.drive->last_emcy_code(), canopen::emcy_code::kNoError);
 }
@@ -327,14 +327,14 @@ TEST(EmulatedDrive, SafeTorqueOffHoldsSwitchOnDisabledWithoutAFault) {
   b.bring_up();
   b.drive->set_safe_torque_off(true, b.now);
   std::vector<Frame> out = b.step();
-  EXPECT_EQ(b.drive->state(), Cia402State::kSwitchOnDisabled);
+  EXPECT_EQ(b.drive->state(), Cia402State::switch_on_disabled);
   EXPECT_FALSE(b.hw.enabled);
   for (const Frame& f : out) EXPECT_NE(f.id, canopen::emcy_id(1)) << "no EMCY";
   EXPECT_EQ(b.drive->statusword() & canopen::statusword::kFault, 0);
   for (std::uint16_t cw : {std::uint16_t{0x06}, std::uint16_t{0x07}, std::uint16_t{0x0F}}) {
     b.controlword(cw);
     b.step();
-    EXPECT_EQ(b.drive->state(), Cia402State::kSwitchOnDisabled) << cw;
+    EXPECT_EQ(b.drive->state(), Cia402State::switch_on_disabled) << cw;
   }
   b.drive->set_safe_torque_off(false, b.now);
   for (std::uint16_t cw : {std::uint16_t{0x06}, std::uint16_t{0x07}, std::uint16_t{0x0F}}) {
@@ -343,7 +343,7 @@ TEST(EmulatedDrive, SafeTorqueOffHoldsSwitchOnDisabledWithoutAFault) {
     b.current_ma(0);
     b.step();
   }
-  EXPECT_EQ(b.drive->state(), Cia402State::kOperationEnabled);
+  EXPECT_EQ(b.drive->state(), Cia402State::operation_enabled);
 }
 
 TEST(EmulatedDrive, StuckEncoderAndTxFaults) {
@@ -407,7 +407,7 @@ TEST(EmulatedDrive, MalformedAndForeignFramesAreCountedAndIgnored) {
   b.step();
   EXPECT_EQ(b.drive->counters().malformed - before, 4U);
   EXPECT_GE(b.drive->counters().foreign, 1U);
-  EXPECT_EQ(b.drive->state(), Cia402State::kOperationEnabled);
+  EXPECT_EQ(b.drive->state(), Cia402State::operation_enabled);
   // A flood of 10^5 frames on its own identifiers, in bursts the queue holds.
   for (int burst = 0; burst < 1000; ++burst) {
     for (int i = 0; i < 100; ++i) b.send(canopen::make_frame(i % 2 == 0 ? 0x201 : 0x301, {1}));
@@ -416,17 +416,17 @@ TEST(EmulatedDrive, MalformedAndForeignFramesAreCountedAndIgnored) {
     b.step();
   }
   EXPECT_EQ(b.drive->counters().malformed - before, 4U + 100000U);
-  EXPECT_EQ(b.drive->state(), Cia402State::kOperationEnabled);
+  EXPECT_EQ(b.drive->state(), Cia402State::operation_enabled);
   EXPECT_EQ(b.port->counters().rx_dropped, 0U);
 }
 
 TEST(EmulatedDrive, NmtResetNodeRestarts) {
   Bench b;
   b.bring_up();
-  b.send(canopen::encode_nmt(canopen::NmtCommand::kResetNode, 1));
+  b.send(canopen::encode_nmt(canopen::NmtCommand::reset_node, 1));
   std::vector<Frame> out = b.step();
-  EXPECT_EQ(b.drive->nmt_state(), NmtState::kPreOperational);
-  EXPECT_EQ(b.drive->state(), Cia402State::kSwitchOnDisabled);
+  EXPECT_EQ(b.drive->nmt_state(), NmtState::pre_operational);
+  EXPECT_EQ(b.drive->state(), Cia402State::switch_on_disabled);
   EXPECT_EQ(b.drive->mode(), 0);
   EXPECT_FALSE(b.hw.enabled);
   bool boot_up = false;
@@ -452,16 +452,16 @@ TEST(EmulatedDrive, NextDueTimeCoversTheWatchdogAndTheHeartbeat) {
   EXPECT_EQ(b.drive->next_due_ns(), last_sync + 10 * kPeriod + 1);
   b.now = b.drive->next_due_ns() - 1;
   b.step(0);
-  EXPECT_EQ(b.drive->state(), Cia402State::kOperationEnabled);
+  EXPECT_EQ(b.drive->state(), Cia402State::operation_enabled);
   b.step(1);  // exactly at the due time: output off, fault reaction
   EXPECT_FALSE(b.drive->output_enabled());
   EXPECT_FALSE(b.hw.enabled);
   EXPECT_EQ(b.drive->counters().sync_timeouts, 1U);
   // A transition still to take (fault reaction -> fault): due at once.
-  ASSERT_EQ(b.drive->state(), Cia402State::kFaultReactionActive);
+  ASSERT_EQ(b.drive->state(), Cia402State::fault_reaction_active);
   EXPECT_EQ(b.drive->next_due_ns(), b.now);
   b.step(0);
-  EXPECT_EQ(b.drive->state(), Cia402State::kFault);
+  EXPECT_EQ(b.drive->state(), Cia402State::fault);
   EXPECT_GT(b.drive->next_due_ns(), b.now);  // only the heartbeat now
 }
 

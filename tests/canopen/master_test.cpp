@@ -20,16 +20,16 @@ TEST(Master, StartsUpEnablesAndCommandsCurrents) {
   ASSERT_TRUE(rig.start_up());
   rig.cycle();  // NMT start was sent at the end of the last cycle
   for (std::size_t j = 0; j < 6; ++j) {
-    EXPECT_EQ(rig.master->drive(j).startup, StartupStep::kReady);
+    EXPECT_EQ(rig.master->drive(j).startup, StartupStep::ready);
     EXPECT_EQ(rig.master->drive(j).vendor_id, 0x504BU);
     EXPECT_EQ(rig.drives[j]->mode(), 10);
     EXPECT_EQ(rig.drives[j]->heartbeat_period_ms(), 20);
-    EXPECT_EQ(rig.drives[j]->nmt_state(), NmtState::kOperational);
+    EXPECT_EQ(rig.drives[j]->nmt_state(), NmtState::operational);
   }
   ASSERT_TRUE(rig.enable());
   for (std::size_t j = 0; j < 6; ++j) {
-    EXPECT_EQ(rig.drives[j]->state(), Cia402State::kOperationEnabled);
-    EXPECT_EQ(rig.master->drive(j).state, Cia402State::kOperationEnabled);
+    EXPECT_EQ(rig.drives[j]->state(), Cia402State::operation_enabled);
+    EXPECT_EQ(rig.master->drive(j).state, Cia402State::operation_enabled);
   }
   // Positions flow every cycle; currents act one SYNC after they were sent.
   for (std::size_t j = 0; j < 6; ++j) rig.hw[j].position = 1000 * static_cast<std::int32_t>(j) - 2500;
@@ -87,26 +87,26 @@ TEST(Master, DisableAndQuickStop) {
   rig.cycle();
   EXPECT_NEAR(rig.hw[0].amps, 2.0, 1e-9);
   // Disable operation: switched on, no torque.
-  rig.master->set_target(Cia402Target::kSwitchedOn, rig.now);
+  rig.master->set_target(Cia402Target::switched_on, rig.now);
   ASSERT_TRUE(rig.run_until([&] { return rig.master->all_reached(); }, 50));
-  EXPECT_EQ(rig.drives[0]->state(), Cia402State::kSwitchedOn);
+  EXPECT_EQ(rig.drives[0]->state(), Cia402State::switched_on);
   EXPECT_FALSE(rig.hw[0].enabled);
   // Back up, then quick stop.
   ASSERT_TRUE(rig.enable());
-  rig.master->set_target(Cia402Target::kQuickStop, rig.now);
+  rig.master->set_target(Cia402Target::quick_stop, rig.now);
   ASSERT_TRUE(rig.run_until([&] { return rig.master->all_reached(); }, 50));
-  EXPECT_EQ(rig.drives[0]->state(), Cia402State::kQuickStopActive);
+  EXPECT_EQ(rig.drives[0]->state(), Cia402State::quick_stop_active);
   EXPECT_DOUBLE_EQ(rig.hw[0].amps, 0.0);
   // The drive's quick-stop ramp ends in switch-on disabled; still "reached".
-  rig.run_until([&] { return rig.drives[0]->state() == Cia402State::kSwitchOnDisabled; }, 50);
-  EXPECT_EQ(rig.drives[0]->state(), Cia402State::kSwitchOnDisabled);
+  rig.run_until([&] { return rig.drives[0]->state() == Cia402State::switch_on_disabled; }, 50);
+  EXPECT_EQ(rig.drives[0]->state(), Cia402State::switch_on_disabled);
   rig.cycle();
   EXPECT_TRUE(rig.master->all_reached());
   // Disable voltage from anywhere.
   ASSERT_TRUE(rig.enable());
-  rig.master->set_target(Cia402Target::kSwitchOnDisabled, rig.now);
+  rig.master->set_target(Cia402Target::switch_on_disabled, rig.now);
   ASSERT_TRUE(rig.run_until([&] { return rig.master->all_reached(); }, 50));
-  EXPECT_EQ(rig.drives[3]->state(), Cia402State::kSwitchOnDisabled);
+  EXPECT_EQ(rig.drives[3]->state(), Cia402State::switch_on_disabled);
 }
 
 TEST(Master, DriveFaultWithEmcyAndFaultReset) {
@@ -117,20 +117,20 @@ TEST(Master, DriveFaultWithEmcyAndFaultReset) {
   rig.cycle();
   rig.cycle();
   const DriveStatus& s = rig.master->drive(2);
-  EXPECT_EQ(s.state, Cia402State::kFault);
-  EXPECT_EQ(s.progress, Cia402Progress::kFault);
+  EXPECT_EQ(s.state, Cia402State::fault);
+  EXPECT_EQ(s.progress, Cia402Progress::fault);
   EXPECT_TRUE(s.emcy_latched);
   EXPECT_EQ(s.emcy_code, emcy_code::kCurrent);
   EXPECT_TRUE(s.faulted());
   EXPECT_TRUE(rig.master->any_faulted());
   EXPECT_FALSE(rig.hw[2].enabled);
-  EXPECT_EQ(rig.master->drive(3).state, Cia402State::kOperationEnabled);  // the bus neighbour is fine
+  EXPECT_EQ(rig.master->drive(3).state, Cia402State::operation_enabled);  // the bus neighbour is fine
   // Stays in fault until reset.
   for (int k = 0; k < 20; ++k) rig.cycle();
-  EXPECT_EQ(rig.drives[2]->state(), Cia402State::kFault);
+  EXPECT_EQ(rig.drives[2]->state(), Cia402State::fault);
   rig.master->fault_reset(2, rig.now);
   ASSERT_TRUE(rig.run_until([&] { return rig.master->all_reached(); }, 100));
-  EXPECT_EQ(rig.drives[2]->state(), Cia402State::kOperationEnabled);
+  EXPECT_EQ(rig.drives[2]->state(), Cia402State::operation_enabled);
   EXPECT_FALSE(rig.master->drive(2).emcy_latched);
   EXPECT_EQ(rig.master->drive(2).emcy_count, 2U);  // the fault and the "error reset" EMCY
   EXPECT_FALSE(rig.master->any_faulted());
@@ -140,14 +140,14 @@ TEST(Master, HeartbeatLossIsDetected) {
   CanRig rig;
   ASSERT_TRUE(rig.start_up());
   ASSERT_TRUE(rig.enable());
-  rig.run_until([&] { return rig.master->drive(4).heartbeat == HeartbeatStatus::kAlive; }, 100);
-  ASSERT_EQ(rig.master->drive(4).heartbeat, HeartbeatStatus::kAlive);
+  rig.run_until([&] { return rig.master->drive(4).heartbeat == HeartbeatStatus::alive; }, 100);
+  ASSERT_EQ(rig.master->drive(4).heartbeat, HeartbeatStatus::alive);
   rig.drives[4]->set_tx_faults({1, 0, 0});  // drive 4 falls silent
   // 60 ms consumer time = 120 cycles after the last heartbeat.
-  ASSERT_TRUE(rig.run_until([&] { return rig.master->drive(4).heartbeat == HeartbeatStatus::kTimedOut; }, 200));
+  ASSERT_TRUE(rig.run_until([&] { return rig.master->drive(4).heartbeat == HeartbeatStatus::timed_out; }, 200));
   EXPECT_TRUE(rig.master->drive(4).faulted());
   EXPECT_GT(rig.master->drive(4).tpdo_missed_in_a_row, 100U);
-  EXPECT_EQ(rig.master->drive(5).heartbeat, HeartbeatStatus::kAlive);
+  EXPECT_EQ(rig.master->drive(5).heartbeat, HeartbeatStatus::alive);
   EXPECT_EQ(rig.master->drive(5).tpdo_missed, 0U);
 }
 
@@ -158,16 +158,16 @@ TEST(Master, ALostHeartbeatIsSupervisedAgainAfterTheFaultReset) {
   ASSERT_TRUE(rig.start_up());
   ASSERT_TRUE(rig.enable());
   rig.drives[4]->set_tx_faults({1, 0, 0});  // drive 4 falls silent
-  ASSERT_TRUE(rig.run_until([&] { return rig.master->drive(4).heartbeat == HeartbeatStatus::kTimedOut; }, 200));
+  ASSERT_TRUE(rig.run_until([&] { return rig.master->drive(4).heartbeat == HeartbeatStatus::timed_out; }, 200));
   rig.master->fault_reset(4, rig.now);
-  EXPECT_EQ(rig.master->drive(4).heartbeat, HeartbeatStatus::kNotSeen);
+  EXPECT_EQ(rig.master->drive(4).heartbeat, HeartbeatStatus::not_seen);
   // 60 ms consumer time = 120 cycles from the reset.
-  EXPECT_TRUE(rig.run_until([&] { return rig.master->drive(4).heartbeat == HeartbeatStatus::kTimedOut; }, 130));
+  EXPECT_TRUE(rig.run_until([&] { return rig.master->drive(4).heartbeat == HeartbeatStatus::timed_out; }, 130));
   EXPECT_TRUE(rig.master->drive(4).faulted());
   rig.drives[4]->set_tx_faults({});  // talking again: a reset then brings it back
   rig.cycle();
   rig.master->fault_reset(4, rig.now);
-  EXPECT_TRUE(rig.run_until([&] { return rig.master->drive(4).heartbeat == HeartbeatStatus::kAlive; }, 100));
+  EXPECT_TRUE(rig.run_until([&] { return rig.master->drive(4).heartbeat == HeartbeatStatus::alive; }, 100));
 }
 
 TEST(Master, ADriveThatResetsItselfIsAFault) {
@@ -192,9 +192,9 @@ TEST(Master, ADriveThatResetsWhileOthersAreConfiguredIsConfiguredAgain) {
   rig.master->start(rig.now);
   bool reset = false;
   std::uint32_t restarts = 0;  // its power-on boot-up, when it arrives after start()
-  for (int k = 0; k < 400 && rig.master->phase() == MasterPhase::kStarting; ++k) {
-    if (!reset && rig.master->drive(0).startup == StartupStep::kReady) {
-      ASSERT_NE(rig.master->drive(5).startup, StartupStep::kReady) << "drive 5 must still be configuring";
+  for (int k = 0; k < 400 && rig.master->phase() == MasterPhase::starting; ++k) {
+    if (!reset && rig.master->drive(0).startup == StartupStep::ready) {
+      ASSERT_NE(rig.master->drive(5).startup, StartupStep::ready) << "drive 5 must still be configuring";
       restarts = rig.master->drive(0).startup_restarts;
       rig.drives[0]->power_on(rig.now);
       reset = true;
@@ -202,7 +202,7 @@ TEST(Master, ADriveThatResetsWhileOthersAreConfiguredIsConfiguredAgain) {
     rig.cycle();
   }
   ASSERT_TRUE(reset);
-  ASSERT_EQ(rig.master->phase(), MasterPhase::kOperational) << to_string(rig.master->drive(0).startup_error);
+  ASSERT_EQ(rig.master->phase(), MasterPhase::operational) << to_string(rig.master->drive(0).startup_error);
   EXPECT_EQ(rig.master->drive(0).startup_restarts, restarts + 1);
   EXPECT_EQ(rig.drives[0]->mode(), 10) << "cyclic synchronous torque again";
   rig.drives[5]->set_tx_faults({});
@@ -214,12 +214,12 @@ TEST(Master, ADriveThatKeepsResettingFailsStartUp) {
   CanRig rig;
   rig.drives[5]->set_tx_faults({0, 0, 5'000'000});
   rig.master->start(rig.now);
-  for (int k = 0; k < 2000 && rig.master->phase() == MasterPhase::kStarting; ++k) {
+  for (int k = 0; k < 2000 && rig.master->phase() == MasterPhase::starting; ++k) {
     if (k % 20 == 10) rig.drives[0]->power_on(rig.now);
     rig.cycle();
   }
-  EXPECT_EQ(rig.master->phase(), MasterPhase::kFailed);
-  EXPECT_EQ(rig.master->drive(0).startup_error, StartupError::kRebooting);
+  EXPECT_EQ(rig.master->phase(), MasterPhase::failed);
+  EXPECT_EQ(rig.master->drive(0).startup_error, StartupError::rebooting);
   EXPECT_NE(rig.master->describe_startup_error(0).find("kept resetting"), std::string::npos);
 }
 
@@ -233,8 +233,8 @@ TEST(Master, IdentityMismatchFailsStartUp) {
   rig.drives[3] = std::make_unique<drivers::EmulatedDrive>(c, rig.hw[3], *rig.drive_ports[3]);
   rig.drives[3]->power_on(rig.now);
   EXPECT_FALSE(rig.start_up());
-  EXPECT_EQ(rig.master->phase(), MasterPhase::kFailed);
-  EXPECT_EQ(rig.master->drive(3).startup_error, StartupError::kProductMismatch);
+  EXPECT_EQ(rig.master->phase(), MasterPhase::failed);
+  EXPECT_EQ(rig.master->drive(3).startup_error, StartupError::product_mismatch);
   EXPECT_EQ(rig.master->drive(3).value_read, 0x402U);
   EXPECT_EQ(rig.master->describe_startup_error(3),
             "drive 3 (node 4, bus can1): read product code 0x1018:2: product code mismatch: read 0x00000402, "
@@ -246,8 +246,8 @@ TEST(Master, SilentDriveIsAnSdoTimeout) {
   CanRig rig(default_bus_layout(), MasterOptions{20'000'000, {}, 20});
   rig.drives[5]->set_tx_faults({1, 0, 0});
   EXPECT_FALSE(rig.start_up());
-  EXPECT_EQ(rig.master->drive(5).startup_error, StartupError::kSdoTimeout);
-  EXPECT_EQ(rig.master->drive(5).failed_step, StartupStep::kReadVendor);
+  EXPECT_EQ(rig.master->drive(5).startup_error, StartupError::sdo_timeout);
+  EXPECT_EQ(rig.master->drive(5).failed_step, StartupStep::read_vendor);
   // 20 ms at 0.5 ms a cycle: failed after about 40 cycles, not at the first silence.
   EXPECT_GE(rig.master->cycles(), 40U);
   EXPECT_LE(rig.master->cycles(), 45U);
@@ -260,10 +260,10 @@ TEST(Master, SdoAbortFailsStartUpWithTheAbortCode) {
   auto spare = rig.registry.bus("can0").open();
   const Frame abort =
       encode_sdo_abort(sdo_response_id(2), object::kIdentity, object::kIdentityVendor, sdo_abort::kNoObject);
-  ASSERT_EQ(spare->send(abort), drivers::IoResult::kOk);
-  rig.run_until([&] { return rig.master->phase() != MasterPhase::kStarting; }, 50);
-  EXPECT_EQ(rig.master->phase(), MasterPhase::kFailed);
-  EXPECT_EQ(rig.master->drive(1).startup_error, StartupError::kSdoAbort);
+  ASSERT_EQ(spare->send(abort), drivers::IoResult::ok);
+  rig.run_until([&] { return rig.master->phase() != MasterPhase::starting; }, 50);
+  EXPECT_EQ(rig.master->phase(), MasterPhase::failed);
+  EXPECT_EQ(rig.master->drive(1).startup_error, StartupError::sdo_abort);
   EXPECT_EQ(rig.master->drive(1).sdo_abort_code, sdo_abort::kNoObject);
   EXPECT_NE(rig.master->describe_startup_error(1).find("0x06020000 (object does not exist in the object dictionary)"),
             std::string::npos)
@@ -293,7 +293,7 @@ TEST(Master, FloodOfGarbageIsCountedAndIgnored) {
       for (std::uint8_t k = 0; k < f.len; ++k) f.data[k] = static_cast<std::uint8_t>(byte(rng));
       if (i == 0) f = make_frame(0x181, {1, 2, 3});  // a short position TPDO: malformed
       if (i == 1) f = make_frame(0x701, {0x33});     // a heartbeat with no such state
-      ASSERT_EQ(spare->send(f), drivers::IoResult::kOk);
+      ASSERT_EQ(spare->send(f), drivers::IoResult::ok);
       ++sent;
     }
     rig.cycle();
@@ -308,7 +308,7 @@ TEST(Master, FloodOfGarbageIsCountedAndIgnored) {
   EXPECT_TRUE(rig.master->all_reached());
   EXPECT_FALSE(rig.master->any_faulted());
   EXPECT_TRUE(rig.master->all_fresh());
-  EXPECT_EQ(rig.drives[0]->state(), Cia402State::kOperationEnabled);
+  EXPECT_EQ(rig.drives[0]->state(), Cia402State::operation_enabled);
 }
 
 TEST(Master, ReceiveFiltersCoverTheBusesIdentifiers) {
@@ -333,7 +333,7 @@ TEST(Master, WrongTransportCountFails) {
   const BusLayout l = default_bus_layout();
   std::vector<drivers::Transport*> none;
   Master m(l, none);
-  EXPECT_EQ(m.phase(), MasterPhase::kFailed);
+  EXPECT_EQ(m.phase(), MasterPhase::failed);
 }
 
 }  // namespace
@@ -350,10 +350,10 @@ class PipeTransport final : public pkmd::drivers::Transport {
     ::close(fds_[1]);
   }
   void make_readable() { ASSERT_EQ(::write(fds_[1], "x", 1), 1); }
-  pkmd::drivers::IoResult send(const pkmd::canopen::Frame&) noexcept override { return pkmd::drivers::IoResult::kOk; }
-  pkmd::drivers::IoResult receive(pkmd::canopen::Frame&) noexcept override { return pkmd::drivers::IoResult::kWouldBlock; }
+  pkmd::drivers::IoResult send(const pkmd::canopen::Frame&) noexcept override { return pkmd::drivers::IoResult::ok; }
+  pkmd::drivers::IoResult receive(pkmd::canopen::Frame&) noexcept override { return pkmd::drivers::IoResult::would_block; }
   pkmd::drivers::IoResult set_filters(std::span<const pkmd::drivers::CanFilter>) noexcept override {
-    return pkmd::drivers::IoResult::kOk;
+    return pkmd::drivers::IoResult::ok;
   }
   pkmd::drivers::TransportCounters counters() const noexcept override { return {}; }
   pkmd::drivers::BusStatus bus_status() const noexcept override { return {}; }

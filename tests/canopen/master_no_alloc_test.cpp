@@ -30,8 +30,8 @@ TEST(MasterNoAlloc, CyclicPathAllocatesNothing) {
     rig.cycle();
     if (k == 1000) rig.drives[1]->inject_fault(emcy_code::kTemperature, error_register::kTemperature, rig.now);
     if (k == 1100) rig.master->fault_reset(1, rig.now);
-    if (k == 2000) rig.master->set_target(Cia402Target::kQuickStop, rig.now);
-    if (k == 2100) rig.master->set_target(Cia402Target::kOperationEnabled, rig.now);
+    if (k == 2000) rig.master->set_target(Cia402Target::quick_stop, rig.now);
+    if (k == 2100) rig.master->set_target(Cia402Target::operation_enabled, rig.now);
     (void)rig.master->bus_health(static_cast<std::size_t>(k % 3));
   }
   const std::uint64_t allocations = scope.count();

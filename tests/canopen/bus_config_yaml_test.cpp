@@ -71,7 +71,7 @@ TEST(BusConfigYaml, ExplicitDrivesAndMappings) {
 )");
   ASSERT_EQ(l.drives.size(), 2U);
   const DriveConfig& a = l.drives[0];
-  EXPECT_EQ(a.current_unit, CurrentUnit::kPerMilleRated);
+  EXPECT_EQ(a.current_unit, CurrentUnit::per_mille_rated);
   EXPECT_EQ(a.current_object, object::kTargetTorque);
   EXPECT_DOUBLE_EQ(a.rated_current, 8.0);
   EXPECT_EQ(a.identity.vendor_id, 0x9AU);

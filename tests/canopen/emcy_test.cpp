@@ -17,7 +17,7 @@ TEST(Emcy, RoundTrip) {
   EXPECT_EQ(f.data[1], 0x82);
   std::uint8_t node = 0;
   Emcy d;
-  ASSERT_EQ(decode_emcy(f, node, d), DecodeResult::kOk);
+  ASSERT_EQ(decode_emcy(f, node, d), DecodeResult::ok);
   EXPECT_EQ(node, 6);
   EXPECT_EQ(d.code, e.code);
   EXPECT_EQ(d.error_register, e.error_register);
@@ -29,12 +29,12 @@ TEST(Emcy, MalformedFramesAreRefused) {
   Emcy d;
   Frame f = encode_emcy(6, {});
   f.len = 7;
-  EXPECT_EQ(decode_emcy(f, node, d), DecodeResult::kWrongLength);
+  EXPECT_EQ(decode_emcy(f, node, d), DecodeResult::wrong_length);
   f = encode_emcy(6, {});
   f.id = 0x080;  // that is SYNC
-  EXPECT_EQ(decode_emcy(f, node, d), DecodeResult::kWrongId);
+  EXPECT_EQ(decode_emcy(f, node, d), DecodeResult::wrong_id);
   f.id = 0x186;
-  EXPECT_EQ(decode_emcy(f, node, d), DecodeResult::kWrongId);
+  EXPECT_EQ(decode_emcy(f, node, d), DecodeResult::wrong_id);
 }
 
 TEST(Emcy, ConsumerCountsAndLatches) {

@@ -8,14 +8,14 @@ namespace {
 TEST(TransportFactory, ParsesTheThreeForms) {
   BusSpecParse p = parse_bus_spec("loopback");
   ASSERT_TRUE(p.ok);
-  EXPECT_EQ(p.spec.kind, BusKind::kLoopback);
+  EXPECT_EQ(p.spec.kind, BusKind::loopback);
   EXPECT_EQ(p.spec.name, "default");
   p = parse_bus_spec("loopback:can1");
   ASSERT_TRUE(p.ok);
   EXPECT_EQ(p.spec.name, "can1");
   p = parse_bus_spec("socketcan:vcan0");
   ASSERT_TRUE(p.ok);
-  EXPECT_EQ(p.spec.kind, BusKind::kSocketCan);
+  EXPECT_EQ(p.spec.kind, BusKind::socket_can);
   EXPECT_EQ(p.spec.name, "vcan0");
 }
 
@@ -39,11 +39,11 @@ TEST(TransportFactory, SameLoopbackNameIsTheSameBus) {
   ASSERT_TRUE(a.transport && b.transport && c.transport);
   EXPECT_EQ(reg.size(), 2U);
   EXPECT_STREQ(a.transport->kind(), "loopback");
-  ASSERT_EQ(a.transport->send(canopen::make_frame(0x123, {1})), IoResult::kOk);
+  ASSERT_EQ(a.transport->send(canopen::make_frame(0x123, {1})), IoResult::ok);
   Frame f;
-  EXPECT_EQ(b.transport->receive(f), IoResult::kOk);
+  EXPECT_EQ(b.transport->receive(f), IoResult::ok);
   EXPECT_EQ(f.id, 0x123U);
-  EXPECT_EQ(c.transport->receive(f), IoResult::kWouldBlock);  // another bus
+  EXPECT_EQ(c.transport->receive(f), IoResult::would_block);  // another bus
 }
 
 TEST(TransportFactory, FiltersAndFdAreApplied) {
@@ -58,13 +58,13 @@ TEST(TransportFactory, FiltersAndFdAreApplied) {
   Frame fd = canopen::make_frame(0x181, {});
   fd.flags = canopen::frame_flags::kFd;
   fd.len = 12;
-  ASSERT_EQ(tx.transport->send(canopen::make_frame(0x182, {1})), IoResult::kOk);
-  ASSERT_EQ(tx.transport->send(fd), IoResult::kOk);
+  ASSERT_EQ(tx.transport->send(canopen::make_frame(0x182, {1})), IoResult::ok);
+  ASSERT_EQ(tx.transport->send(fd), IoResult::ok);
   Frame f;
-  ASSERT_EQ(rx.transport->receive(f), IoResult::kOk);
+  ASSERT_EQ(rx.transport->receive(f), IoResult::ok);
   EXPECT_EQ(f.id, 0x181U);
   EXPECT_EQ(f.len, 12);
-  EXPECT_EQ(rx.transport->receive(f), IoResult::kWouldBlock);
+  EXPECT_EQ(rx.transport->receive(f), IoResult::would_block);
 }
 
 TEST(TransportFactory, FullLoopbackBusAndSocketCanFailuresAreReported) {
@@ -79,7 +79,7 @@ TEST(TransportFactory, FullLoopbackBusAndSocketCanFailuresAreReported) {
   OpenedTransport s = open_transport("socketcan:nosuchcan7", {}, reg);
   EXPECT_FALSE(s.transport);  // no kernel CAN here, or no such interface elsewhere
   EXPECT_NE(s.error.find("bus spec \"socketcan:nosuchcan7\": "), std::string::npos) << s.error;
-  EXPECT_NE(s.socketcan_error, SocketCanErrorKind::kNone);
+  EXPECT_NE(s.socketcan_error, SocketCanErrorKind::none);
   OpenedTransport bad = open_transport("can0", {}, reg);
   EXPECT_NE(bad.error.find("unknown bus kind"), std::string::npos);
 }

@@ -10,12 +10,12 @@ TEST(Sync, RoundTripWithoutAndWithCounter) {
   Frame f = encode_sync();
   EXPECT_EQ(f.id, 0x080U);
   EXPECT_EQ(f.len, 0);
-  ASSERT_EQ(decode_sync(f, m), DecodeResult::kOk);
+  ASSERT_EQ(decode_sync(f, m), DecodeResult::ok);
   EXPECT_FALSE(m.has_counter);
   for (std::uint8_t c : {std::uint8_t{1}, std::uint8_t{17}, std::uint8_t{240}}) {
     f = encode_sync(c);
     EXPECT_EQ(f.len, 1);
-    ASSERT_EQ(decode_sync(f, m), DecodeResult::kOk);
+    ASSERT_EQ(decode_sync(f, m), DecodeResult::ok);
     EXPECT_TRUE(m.has_counter);
     EXPECT_EQ(m.counter, c);
   }
@@ -24,13 +24,13 @@ TEST(Sync, RoundTripWithoutAndWithCounter) {
 TEST(Sync, MalformedFramesAreRefused) {
   SyncMessage m;
   Frame f = make_frame(kSyncId, {1, 2});
-  EXPECT_EQ(decode_sync(f, m), DecodeResult::kWrongLength);
+  EXPECT_EQ(decode_sync(f, m), DecodeResult::wrong_length);
   f = make_frame(kSyncId, {0});
-  EXPECT_EQ(decode_sync(f, m), DecodeResult::kBadValue);
+  EXPECT_EQ(decode_sync(f, m), DecodeResult::bad_value);
   f = make_frame(kSyncId, {241});
-  EXPECT_EQ(decode_sync(f, m), DecodeResult::kBadValue);
+  EXPECT_EQ(decode_sync(f, m), DecodeResult::bad_value);
   f = make_frame(0x081, {});
-  EXPECT_EQ(decode_sync(f, m), DecodeResult::kWrongId);
+  EXPECT_EQ(decode_sync(f, m), DecodeResult::wrong_id);
 }
 
 TEST(Sync, CounterWrapsAtOverflow) {

@@ -14,7 +14,7 @@ using canopen::make_frame;
 std::vector<std::uint32_t> drain(Transport& t) {
   std::vector<std::uint32_t> ids;
   Frame f;
-  while (t.receive(f) == IoResult::kOk) ids.push_back(f.err() ? 0xEEEEEEEE : f.id);
+  while (t.receive(f) == IoResult::ok) ids.push_back(f.err() ? 0xEEEEEEEE : f.id);
   return ids;
 }
 
@@ -23,10 +23,10 @@ TEST(Loopback, FanOutInOrderNeverToTheSender) {
   auto a = bus.open(), b = bus.open(), c = bus.open();
   ASSERT_TRUE(a && b && c);
   EXPECT_EQ(bus.open_endpoints(), 3U);
-  ASSERT_EQ(a->send(make_frame(0x101, {})), IoResult::kOk);
-  ASSERT_EQ(b->send(make_frame(0x102, {})), IoResult::kOk);
-  ASSERT_EQ(a->send(make_frame(0x103, {})), IoResult::kOk);
-  ASSERT_EQ(c->send(make_frame(0x104, {})), IoResult::kOk);
+  ASSERT_EQ(a->send(make_frame(0x101, {})), IoResult::ok);
+  ASSERT_EQ(b->send(make_frame(0x102, {})), IoResult::ok);
+  ASSERT_EQ(a->send(make_frame(0x103, {})), IoResult::ok);
+  ASSERT_EQ(c->send(make_frame(0x104, {})), IoResult::ok);
   // Each receiver sees every other sender's frames, merged in send order.
   EXPECT_EQ(drain(*a), (std::vector<std::uint32_t>{0x102, 0x104}));
   EXPECT_EQ(drain(*b), (std::vector<std::uint32_t>{0x101, 0x103, 0x104}));
@@ -38,27 +38,27 @@ TEST(Loopback, FanOutInOrderNeverToTheSender) {
 TEST(Loopback, PayloadAndTimestampArrive) {
   LoopbackBus bus;
   auto a = bus.open(), b = bus.open();
-  ASSERT_EQ(a->send(make_frame(0x181, {1, 2, 3, 4})), IoResult::kOk);
+  ASSERT_EQ(a->send(make_frame(0x181, {1, 2, 3, 4})), IoResult::ok);
   Frame f;
-  ASSERT_EQ(b->receive(f), IoResult::kOk);
+  ASSERT_EQ(b->receive(f), IoResult::ok);
   EXPECT_EQ(f.len, 4);
   EXPECT_EQ(f.data[3], 4);
   EXPECT_GT(f.timestamp_ns, 0);
-  EXPECT_EQ(b->receive(f), IoResult::kWouldBlock);
+  EXPECT_EQ(b->receive(f), IoResult::would_block);
 }
 
 TEST(Loopback, FiltersLikeSocketCan) {
   LoopbackBus bus;
   auto tx = bus.open(), rx = bus.open();
   const CanFilter filters[] = {{0x180, 0x780}, {0x701, 0x7FF}};  // every TPDO1, one heartbeat
-  ASSERT_EQ(rx->set_filters(filters), IoResult::kOk);
+  ASSERT_EQ(rx->set_filters(filters), IoResult::ok);
   for (std::uint32_t id : {0x181U, 0x1FFU, 0x201U, 0x701U, 0x702U, 0x080U}) tx->send(make_frame(id, {}));
   EXPECT_EQ(drain(*rx), (std::vector<std::uint32_t>{0x181, 0x1FF, 0x701}));
-  ASSERT_EQ(rx->set_filters({}), IoResult::kOk);  // empty: all
+  ASSERT_EQ(rx->set_filters({}), IoResult::ok);  // empty: all
   tx->send(make_frame(0x080, {}));
   EXPECT_EQ(drain(*rx), (std::vector<std::uint32_t>{0x080}));
   std::vector<CanFilter> too_many(kMaxFilters + 1);
-  EXPECT_EQ(rx->set_filters(too_many), IoResult::kInvalidFrame);
+  EXPECT_EQ(rx->set_filters(too_many), IoResult::invalid_frame);
 }
 
 TEST(Loopback, OverflowIsCountedAsADropAtTheReceiver) {
@@ -66,7 +66,7 @@ TEST(Loopback, OverflowIsCountedAsADropAtTheReceiver) {
   o.queue_capacity = 8;
   LoopbackBus bus("small", o);
   auto tx = bus.open(), rx = bus.open(), other = bus.open();
-  for (int i = 0; i < 20; ++i) ASSERT_EQ(tx->send(make_frame(0x100 + static_cast<std::uint32_t>(i), {})), IoResult::kOk);
+  for (int i = 0; i < 20; ++i) ASSERT_EQ(tx->send(make_frame(0x100 + static_cast<std::uint32_t>(i), {})), IoResult::ok);
   EXPECT_EQ(rx->counters().rx_dropped, 12U);
   const auto got = drain(*rx);
   ASSERT_EQ(got.size(), 8U);  // the oldest eight: the queue keeps what it had
@@ -82,7 +82,7 @@ TEST(Loopback, QueueCapacityIsRoundedUpToAPowerOfTwo) {
   o.queue_capacity = 5;
   LoopbackBus bus("odd", o);
   auto tx = bus.open(), rx = bus.open();
-  for (int i = 0; i < 10; ++i) ASSERT_EQ(tx->send(make_frame(0x100 + static_cast<std::uint32_t>(i), {})), IoResult::kOk);
+  for (int i = 0; i < 10; ++i) ASSERT_EQ(tx->send(make_frame(0x100 + static_cast<std::uint32_t>(i), {})), IoResult::ok);
   EXPECT_EQ(rx->counters().rx_dropped, 2U);
   EXPECT_EQ(drain(*rx).size(), 8U);
 }
@@ -93,19 +93,19 @@ TEST(Loopback, InvalidFramesAreRefused) {
   Frame fd = make_frame(0x181, {});
   fd.flags = canopen::frame_flags::kFd;
   fd.len = 12;
-  EXPECT_EQ(a->send(fd), IoResult::kInvalidFrame);  // a classical bus
+  EXPECT_EQ(a->send(fd), IoResult::invalid_frame);  // a classical bus
   Frame long_frame = make_frame(0x181, {});
   long_frame.len = 9;
-  EXPECT_EQ(a->send(long_frame), IoResult::kInvalidFrame);
+  EXPECT_EQ(a->send(long_frame), IoResult::invalid_frame);
   Frame err = make_bus_off_frame();
-  EXPECT_EQ(a->send(err), IoResult::kInvalidFrame);  // only the bus itself reports errors
+  EXPECT_EQ(a->send(err), IoResult::invalid_frame);  // only the bus itself reports errors
   EXPECT_EQ(a->counters().tx_errors, 3U);
   EXPECT_TRUE(drain(*b).empty());
   LoopbackOptions o;
   o.fd = true;
   LoopbackBus fdbus("fd", o);
   auto x = fdbus.open(), y = fdbus.open();
-  EXPECT_EQ(x->send(fd), IoResult::kOk);
+  EXPECT_EQ(x->send(fd), IoResult::ok);
   EXPECT_EQ(drain(*y), (std::vector<std::uint32_t>{0x181}));
 }
 
@@ -113,25 +113,25 @@ TEST(Loopback, BusOffInjection) {
   LoopbackBus bus;
   auto a = bus.open(), b = bus.open();
   bus.set_bus_off(true);
-  EXPECT_EQ(a->send(make_frame(0x181, {})), IoResult::kBusOff);
+  EXPECT_EQ(a->send(make_frame(0x181, {})), IoResult::bus_off);
   Frame f;
-  ASSERT_EQ(b->receive(f), IoResult::kOk);
+  ASSERT_EQ(b->receive(f), IoResult::ok);
   EXPECT_TRUE(f.err());
-  EXPECT_EQ(b->bus_status().state, ControllerState::kBusOff);
+  EXPECT_EQ(b->bus_status().state, ControllerState::bus_off);
   EXPECT_EQ(b->counters().error_frames, 1U);
   bus.set_bus_off(false);
-  ASSERT_EQ(b->receive(f), IoResult::kOk);
-  EXPECT_EQ(b->bus_status().state, ControllerState::kErrorActive);
+  ASSERT_EQ(b->receive(f), IoResult::ok);
+  EXPECT_EQ(b->bus_status().state, ControllerState::error_active);
   EXPECT_EQ(b->bus_status().restarts, 1U);
-  ASSERT_EQ(a->receive(f), IoResult::kOk);  // a saw both too
-  ASSERT_EQ(a->receive(f), IoResult::kOk);
+  ASSERT_EQ(a->receive(f), IoResult::ok);  // a saw both too
+  ASSERT_EQ(a->receive(f), IoResult::ok);
   EXPECT_EQ(a->bus_status().bus_off, 1U);
-  EXPECT_EQ(a->send(make_frame(0x181, {})), IoResult::kOk);
-  bus.inject_error_frame(make_controller_state_frame(ControllerState::kErrorPassive, 130, 0));
-  ASSERT_EQ(b->receive(f), IoResult::kOk);  // the data frame first: order is kept
+  EXPECT_EQ(a->send(make_frame(0x181, {})), IoResult::ok);
+  bus.inject_error_frame(make_controller_state_frame(ControllerState::error_passive, 130, 0));
+  ASSERT_EQ(b->receive(f), IoResult::ok);  // the data frame first: order is kept
   EXPECT_FALSE(f.err());
-  ASSERT_EQ(b->receive(f), IoResult::kOk);
-  EXPECT_EQ(b->bus_status().state, ControllerState::kErrorPassive);
+  ASSERT_EQ(b->receive(f), IoResult::ok);
+  EXPECT_EQ(b->bus_status().state, ControllerState::error_passive);
 }
 
 TEST(Loopback, EndpointsComeAndGo) {
@@ -189,15 +189,15 @@ TEST(Loopback, RtThreadAndPlantThread) {
         drive_b->send(b);
         ++sent;
       }
-      while (drive_a->receive(f) == IoResult::kOk) got += f.id == 0x201 ? 1 : 0;
-      while (drive_b->receive(f) == IoResult::kOk) got += f.id == 0x201 ? 1 : 0;
+      while (drive_a->receive(f) == IoResult::ok) got += f.id == 0x201 ? 1 : 0;
+      while (drive_b->receive(f) == IoResult::ok) got += f.id == 0x201 ? 1 : 0;
     }
   });
   std::uint32_t next_a = 0, next_b = 0;
   bool in_order = true;
   Frame f;
   while ((next_a < kN || next_b < kN) && !late()) {
-    while (master->receive(f) == IoResult::kOk) {
+    while (master->receive(f) == IoResult::ok) {
       const std::uint32_t v = canopen::get_le(f, 0, 4);
       if (f.id == 0x181) {
         in_order = in_order && v == next_a++;

@@ -61,8 +61,8 @@ TEST(Frame, LittleEndianFields) {
 }
 
 TEST(Frame, DecodeResultNames) {
-  EXPECT_STREQ(to_string(DecodeResult::kWrongLength), "wrong length");
-  EXPECT_STREQ(to_string(DecodeResult::kOk), "ok");
+  EXPECT_STREQ(to_string(DecodeResult::wrong_length), "wrong length");
+  EXPECT_STREQ(to_string(DecodeResult::ok), "ok");
 }
 
 }  // namespace

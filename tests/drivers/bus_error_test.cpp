@@ -17,7 +17,7 @@ TEST(BusError, DecodesKernelEncodedFrames) {
   BusErrorEvent e = decode_error_frame(f);
   EXPECT_TRUE(e.controller);
   EXPECT_TRUE(e.state_known);
-  EXPECT_EQ(e.state, ControllerState::kErrorPassive);
+  EXPECT_EQ(e.state, ControllerState::error_passive);
   EXPECT_TRUE(e.has_counters);
   EXPECT_EQ(e.tx_errors, 130);
   EXPECT_EQ(e.rx_errors, 12);
@@ -25,7 +25,7 @@ TEST(BusError, DecodesKernelEncodedFrames) {
   f.id = CAN_ERR_CRTL;
   f.data[1] = CAN_ERR_CRTL_RX_WARNING;
   e = decode_error_frame(f);
-  EXPECT_EQ(e.state, ControllerState::kErrorWarning);
+  EXPECT_EQ(e.state, ControllerState::error_warning);
   EXPECT_FALSE(e.has_counters);
 
   f.id = CAN_ERR_LOSTARB;
@@ -39,7 +39,7 @@ TEST(BusError, DecodesKernelEncodedFrames) {
   f.data[1] = CAN_ERR_CRTL_TX_PASSIVE;
   e = decode_error_frame(f);
   EXPECT_TRUE(e.bus_off);
-  EXPECT_EQ(e.state, ControllerState::kBusOff);
+  EXPECT_EQ(e.state, ControllerState::bus_off);
 
   f.id = CAN_ERR_PROT | CAN_ERR_ACK | CAN_ERR_TRX;
   f.data[2] = CAN_ERR_PROT_STUFF;
@@ -57,22 +57,22 @@ TEST(BusError, DecodesKernelEncodedFrames) {
 
 TEST(BusError, StatusFollowsTheControllerThroughBusOffAndRestart) {
   BusStatus s;
-  apply_error_event(s, decode_error_frame(make_controller_state_frame(ControllerState::kErrorWarning, 96, 0)));
-  EXPECT_EQ(s.state, ControllerState::kErrorWarning);
+  apply_error_event(s, decode_error_frame(make_controller_state_frame(ControllerState::error_warning, 96, 0)));
+  EXPECT_EQ(s.state, ControllerState::error_warning);
   EXPECT_EQ(s.tx_errors, 96);
-  apply_error_event(s, decode_error_frame(make_controller_state_frame(ControllerState::kErrorPassive, 128, 0)));
-  apply_error_event(s, decode_error_frame(make_controller_state_frame(ControllerState::kErrorPassive, 140, 0)));
+  apply_error_event(s, decode_error_frame(make_controller_state_frame(ControllerState::error_passive, 128, 0)));
+  apply_error_event(s, decode_error_frame(make_controller_state_frame(ControllerState::error_passive, 140, 0)));
   EXPECT_EQ(s.error_passive, 1U);  // counted on entry only
   apply_error_event(s, decode_error_frame(make_bus_off_frame()));
-  EXPECT_EQ(s.state, ControllerState::kBusOff);
+  EXPECT_EQ(s.state, ControllerState::bus_off);
   EXPECT_EQ(s.bus_off, 1U);
   apply_error_event(s, decode_error_frame(make_restarted_frame()));
-  EXPECT_EQ(s.state, ControllerState::kErrorActive);
+  EXPECT_EQ(s.state, ControllerState::error_active);
   EXPECT_EQ(s.restarts, 1U);
   apply_error_event(s, decode_error_frame(make_lost_arbitration_frame(3)));
   EXPECT_EQ(s.lost_arbitration, 1U);
   EXPECT_EQ(s.error_frames, 6U);
-  EXPECT_STREQ(to_string(ControllerState::kBusOff), "bus-off");
+  EXPECT_STREQ(to_string(ControllerState::bus_off), "bus-off");
 }
 
 }  // namespace
