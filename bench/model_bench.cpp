@@ -177,7 +177,8 @@ class RatioReporter : public benchmark::ConsoleReporter {
   std::map<std::string, double> median_ns;
   void ReportRuns(const std::vector<Run>& runs) override {
     for (const auto& r : runs) {
-      if (r.aggregate_name == "median" || (r.run_type == Run::RT_Iteration && !median_ns.count(r.run_name.function_name)))
+      if (r.aggregate_name == "median" ||
+          (r.run_type == Run::RT_Iteration && !median_ns.count(r.run_name.function_name)))
         median_ns[r.run_name.function_name] = r.GetAdjustedCPUTime();  // CPU: robust to preemption by other load
     }
     ConsoleReporter::ReportRuns(runs);
@@ -197,6 +198,7 @@ int main(int argc, char** argv) {
   if (chain > 0 && direct > 0) std::printf("ratio direct/chain (M incl. IK, CPU time medians): %.2f\n", direct / chain);
   if (chain > 0 && get("BM_MassMatrixOracle") > 0)
     std::printf("ratio oracle/chain: %.0f\n", get("BM_MassMatrixOracle") / chain);
-  if (cycle > 0) std::printf("whole per-cycle model (CPU time): %.2f us = %.2f %% of the 500 us period\n", cycle / 1e3, cycle / 5e3);
+  if (cycle > 0)
+    std::printf("whole per-cycle model (CPU time): %.2f us = %.2f %% of the 500 us period\n", cycle / 1e3, cycle / 5e3);
   return 0;
 }

@@ -209,7 +209,7 @@ std::int64_t EmulatedDrive::next_due_ns() const noexcept {
   if (state_ == Cia402State::fault_reaction_active) at(last_step_ns_);
   const canopen::Cia402Command cmd = canopen::decode_controlword(controlword_, previous_controlword_);
   if (state_ == Cia402State::fault ? cmd == canopen::Cia402Command::fault_reset
-                                    : canopen::device_transition(state_, cmd) != state_) {
+                                   : canopen::device_transition(state_, cmd) != state_) {
     at(last_step_ns_);
   }
   if (state_ == Cia402State::quick_stop_active) at(state_since_ns_ + config_.quick_stop_ns);
@@ -279,18 +279,10 @@ void EmulatedDrive::on_nmt(const Frame& f, std::int64_t now_ns) noexcept {
       nmt_ = NmtState::operational;
       last_status_sent_ = 0xFFFF;  // announce the statusword at once
       break;
-    case canopen::NmtCommand::stop:
-      nmt_ = NmtState::stopped;
-      break;
-    case canopen::NmtCommand::enter_pre_operational:
-      nmt_ = NmtState::pre_operational;
-      break;
-    case canopen::NmtCommand::reset_node:
-      power_on(now_ns);
-      return;
-    case canopen::NmtCommand::reset_communication:
-      reset_communication(now_ns);
-      return;
+    case canopen::NmtCommand::stop: nmt_ = NmtState::stopped; break;
+    case canopen::NmtCommand::enter_pre_operational: nmt_ = NmtState::pre_operational; break;
+    case canopen::NmtCommand::reset_node: power_on(now_ns); return;
+    case canopen::NmtCommand::reset_communication: reset_communication(now_ns); return;
   }
   // Leaving operational while enabled: a real drive reacts as to a communication error.
   if (nmt_ != NmtState::operational && state_ == Cia402State::operation_enabled) {
@@ -412,9 +404,7 @@ void EmulatedDrive::on_sdo(const Frame& f, std::int64_t now_ns) noexcept {
     case obj::kControlword: e = {2, true, controlword_}; break;
     case obj::kStatusword: e = {2, false, statusword()}; break;
     case obj::kModesOfOperation:
-    case obj::kModesDisplay:
-      e = {1, r.index == obj::kModesOfOperation, static_cast<std::uint8_t>(mode_)};
-      break;
+    case obj::kModesDisplay: e = {1, r.index == obj::kModesOfOperation, static_cast<std::uint8_t>(mode_)}; break;
     case obj::kPositionActual: e = {4, false, static_cast<std::uint32_t>(latched_)}; break;
     case obj::kMotorRatedCurrent:
       e = {4, false, static_cast<std::uint32_t>(std::lround(config_.can.rated_current * 1000.0))};
@@ -445,9 +435,7 @@ void EmulatedDrive::on_sdo(const Frame& f, std::int64_t now_ns) noexcept {
       heartbeat_ms_ = static_cast<std::uint16_t>(r.value);
       last_heartbeat_ns_ = now_ns;
       break;
-    case obj::kControlword:
-      on_controlword(static_cast<std::uint16_t>(r.value), now_ns);
-      break;
+    case obj::kControlword: on_controlword(static_cast<std::uint16_t>(r.value), now_ns); break;
     case obj::kModesOfOperation: {
       const auto m = static_cast<std::int8_t>(r.value);
       if (m != 0 && m != static_cast<std::int8_t>(canopen::kModeCyclicSyncTorque)) {

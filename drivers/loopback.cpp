@@ -12,13 +12,11 @@ struct LoopbackBus::Port {
   std::vector<std::unique_ptr<rt::SpscRing<Entry>>> rings;
   std::array<CanFilter, kMaxFilters> filters{};
   std::size_t filter_count = 0;
-  std::atomic<std::uint64_t> tx_frames{0}, rx_frames{0}, tx_dropped{0}, rx_dropped{0}, tx_errors{0},
-      error_frames{0};
+  std::atomic<std::uint64_t> tx_frames{0}, rx_frames{0}, tx_dropped{0}, rx_dropped{0}, tx_errors{0}, error_frames{0};
   BusStatus status;  // receiving thread only
 };
 
-LoopbackBus::LoopbackBus(std::string name, LoopbackOptions options)
-    : name_(std::move(name)), options_(options) {
+LoopbackBus::LoopbackBus(std::string name, LoopbackOptions options) : name_(std::move(name)), options_(options) {
   if (options_.max_endpoints == 0) options_.max_endpoints = 1;
   ports_ = std::make_unique<Port[]>(options_.max_endpoints);
 }
@@ -37,8 +35,7 @@ std::unique_ptr<LoopbackEndpoint> LoopbackBus::open() {
     } else {  // a reused port starts empty: frames for its previous owner are not its own
       Entry e;
       for (auto& r : port.rings) {
-        while (r->try_pop(e)) {
-        }
+        while (r->try_pop(e)) {}
       }
     }
     port.filter_count = 0;

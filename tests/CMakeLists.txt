@@ -29,3 +29,8 @@ foreach(area ${pkmd_test_areas})
     add_subdirectory(${area})
   endif()
 endforeach()
+
+# The tree's one layout: every C++ file as .clang-format lays it out (scripts/format applies
+# it). Exit 2 (clang-format not installed; scripts/setup --test-tools installs it) is a skip.
+add_test(NAME format_check COMMAND ${PROJECT_SOURCE_DIR}/scripts/format --check WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(format_check PROPERTIES LABELS style SKIP_RETURN_CODE 2 TIMEOUT 120)

@@ -108,14 +108,12 @@ Pose circle_pose(const Model& model, double phi) {
 }
 
 void print_opcount_table(const char* title, const OpReport& rep) {
-  std::printf("%s\n  %-32s %7s %7s %7s %7s %7s %9s\n", title, "stage", "+/-", "x", "/", "sqrt", "trig",
-              "+,x,/");
+  std::printf("%s\n  %-32s %7s %7s %7s %7s %7s %9s\n", title, "stage", "+/-", "x", "/", "sqrt", "trig", "+,x,/");
   for (const auto& s : rep.stages)
-    std::printf("  %-32s %7lu %7lu %7lu %7lu %7lu %9lu\n", s.name.c_str(), s.counts.add, s.counts.mul,
-                s.counts.div, s.counts.sqrt, s.counts.trig, s.counts.arithmetic());
+    std::printf("  %-32s %7lu %7lu %7lu %7lu %7lu %9lu\n", s.name.c_str(), s.counts.add, s.counts.mul, s.counts.div,
+                s.counts.sqrt, s.counts.trig, s.counts.arithmetic());
   const auto& t = rep.total;
-  std::printf("  %-32s %7lu %7lu %7lu %7lu %7lu %9lu\n", "total", t.add, t.mul, t.div, t.sqrt, t.trig,
-              t.arithmetic());
+  std::printf("  %-32s %7lu %7lu %7lu %7lu %7lu %9lu\n", "total", t.add, t.mul, t.div, t.sqrt, t.trig, t.arithmetic());
 }
 
 json opcount_json(const OpReport& rep) {
@@ -230,7 +228,8 @@ int model_tool(int argc, char** argv) {
     mass_matrix(model, st.ik, M);
     const Mat6 Mq = st.as.mass_matrix(M);
     if (as_json) {
-      std::cout << tools::json_line({{"q", to_json(st.ik.q)}, {"Jq", to_json(st.Jq)}, {"M", to_json(M)}, {"Mq", to_json(Mq)}})
+      std::cout << tools::json_line(
+                       {{"q", to_json(st.ik.q)}, {"Jq", to_json(st.Jq)}, {"M", to_json(M)}, {"Mq", to_json(Mq)}})
                 << "\n";
     } else {
       std::printf("q [m] = ");
@@ -310,8 +309,13 @@ int model_tool(int argc, char** argv) {
     std::printf("wrote %s; effective inertia variation (max-min)/min per drive:", csv.c_str());
     for (int j = 0; j < 6; ++j) std::printf(" %.0f%%", 100 * var(j));
     std::printf("\n");
-    tools::Figure fig{png, csv, "Effective drive inertia along the benchmark circle (cf. paper Fig. 5)",
-                      "angle on the circle [rad]", "(M_q)_jj [kg]", 1, {}};
+    tools::Figure fig{png,
+                      csv,
+                      "Effective drive inertia along the benchmark circle (cf. paper Fig. 5)",
+                      "angle on the circle [rad]",
+                      "(M_q)_jj [kg]",
+                      1,
+                      {}};
     for (int j = 0; j < 6; ++j) fig.series.push_back({"drive " + std::to_string(j + 1), j + 2, ""});
     if (std::string err = tools::draw(fig); !err.empty()) {
       std::cerr << "pkm-model: no plot: " << err << "\n";
@@ -324,8 +328,7 @@ int model_tool(int argc, char** argv) {
     const OpReport chain = chain_method_opcount(model, model.machine.home_pose);
     const OpReport direct = direct_method_opcount(model, model.machine.home_pose);
     print_opcount_table("Operation counts, chain-decomposition method, pose -> M:", chain);
-    std::printf("  direct method (eq. 1, 19 bodies): %lu +,x,/ (%.1fx the chain method)\n\n",
-                direct.total.arithmetic(),
+    std::printf("  direct method (eq. 1, 19 bodies): %lu +,x,/ (%.1fx the chain method)\n\n", direct.total.arithmetic(),
                 static_cast<double>(direct.total.arithmetic()) / static_cast<double>(chain.total.arithmetic()));
     PoseState st;
     std::vector<double> home(model.machine.home_pose.data(), model.machine.home_pose.data() + 6);

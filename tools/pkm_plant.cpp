@@ -159,10 +159,14 @@ json summary_json(const rig::PlantRig& rig, const canopen::BusLayout& layout,
           {"simulated_time_s", p.time()},
           {"periods", rc.syncs},
           {"periods_skipped", rc.periods_skipped},
-          {"plant", {{"status", to_string(p.status())}, {"blocked", p.blocked()}, {"faults", rc.plant_faults}, {"pose", pose}}},
+          {"plant",
+           {{"status", to_string(p.status())}, {"blocked", p.blocked()}, {"faults", rc.plant_faults}, {"pose", pose}}},
           {"faults",
-           {{"applied", applied}, {"pending", pending}, {"applied_count", rc.faults_applied},
-            {"unsupported", rc.faults_unsupported}, {"by_kind", by_kind}}},
+           {{"applied", applied},
+            {"pending", pending},
+            {"applied_count", rc.faults_applied},
+            {"unsupported", rc.faults_unsupported},
+            {"by_kind", by_kind}}},
           {"drives", drives}};
 }
 
@@ -174,9 +178,11 @@ void print_summary(const json& s, std::FILE* out) {
                static_cast<unsigned long long>(s["periods_skipped"].get<std::uint64_t>()));
   const json& p = s["plant"];
   std::fprintf(out, "plant: %s%s, %llu advance faults\n", p["status"].get<std::string>().c_str(),
-               p["blocked"].get<bool>() ? ", blocked" : "", static_cast<unsigned long long>(p["faults"].get<std::uint64_t>()));
+               p["blocked"].get<bool>() ? ", blocked" : "",
+               static_cast<unsigned long long>(p["faults"].get<std::uint64_t>()));
   std::fprintf(out, "%-5s %-4s %-5s %-24s %-15s %8s %8s %5s %5s %5s %7s %7s %7s %6s %6s\n", "drive", "node", "bus",
-               "state", "nmt", "syncs", "rpdos", "sto", "rto", "emcy", "last", "dropped", "corrupt", "txfail", "rxdrop");
+               "state", "nmt", "syncs", "rpdos", "sto", "rto", "emcy", "last", "dropped", "corrupt", "txfail",
+               "rxdrop");
   for (const json& d : s["drives"]) {
     std::fprintf(out, "%-5d %-4d %-5s %-24s %-15s %8llu %8llu %5llu %5llu %5llu %7s %7llu %7llu %6llu %6llu\n",
                  d["drive"].get<int>(), d["node_id"].get<int>(), d["bus"].get<std::string>().c_str(),
@@ -224,7 +230,8 @@ int run(const Options& o) {
   }
   canopen::BusLayout& layout = cfg.can;
   if (o.buses.size() > layout.buses.size()) {
-    std::fprintf(stderr, "pkm-plant: %zu --bus given, but the layout has %zu buses (--bus overrides can.buses in order)\n",
+    std::fprintf(stderr,
+                 "pkm-plant: %zu --bus given, but the layout has %zu buses (--bus overrides can.buses in order)\n",
                  o.buses.size(), layout.buses.size());
     return kExitUsage;
   }
@@ -254,8 +261,10 @@ int run(const Options& o) {
       return kExitUsage;
     }
     if (f.entry.kind == rig::FaultKind::bus_off && loopback != layout.buses.size()) {
-      std::fprintf(stderr, "pkm-plant: fault '%s': bus_off needs loopback buses (a kernel CAN bus cannot be switched off from here)\n",
-                   spec.c_str());
+      std::fprintf(
+          stderr,
+          "pkm-plant: fault '%s': bus_off needs loopback buses (a kernel CAN bus cannot be switched off from here)\n",
+          spec.c_str());
       return kExitUsage;
     }
     if (!ro.faults.add(f.entry)) {
@@ -300,7 +309,7 @@ int run(const Options& o) {
     return kExitConfig;
   }
 
-  struct sigaction sa{};
+  struct sigaction sa {};
   sa.sa_handler = on_signal;
   sigemptyset(&sa.sa_mask);
   sigaction(SIGTERM, &sa, nullptr);
@@ -354,8 +363,9 @@ int run(const Options& o) {
       if (mc.state() == core::MachineState::holding) enabled = true;
     }
     if (g_stop) ended_by = "signal";
-    std::printf("self-test: master %s, drives %s, machine %s at the end\n", operational ? "operational" : "NOT operational",
-                enabled ? "enabled" : "NOT enabled", core::to_string(mc.state()));
+    std::printf("self-test: master %s, drives %s, machine %s at the end\n",
+                operational ? "operational" : "NOT operational", enabled ? "enabled" : "NOT enabled",
+                core::to_string(mc.state()));
     if (!operational || !enabled) rc = kExitSelfTest;
   } else {
     rig.power_on(monotonic_ns());
@@ -400,8 +410,9 @@ int run(const Options& o) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"pkm-plant: six emulated CiA 402 drives and the hexapod plant on the configured CAN buses, "
-               "with fault injection and a summary at exit."};
+  CLI::App app{
+      "pkm-plant: six emulated CiA 402 drives and the hexapod plant on the configured CAN buses, "
+      "with fault injection and a summary at exit."};
   app.footer(kHelpFooter);
   Options o;
   app.add_option("--config", o.config, "config YAML (SystemConfig: machine, plant incl. plant.faults, can)");

@@ -171,8 +171,9 @@ bool read_run(const std::string& path, Run& r, std::string& err) {
 }  // namespace
 
 int report(int argc, char** argv) {
-  CLI::App app{"pkm-report: tracking-error table and figures from pkmd telemetry recordings (pkmctl record).\n"
-               "Exit codes: 0 ok, 1 a bad command line, recording or output path (the message says which)."};
+  CLI::App app{
+      "pkm-report: tracking-error table and figures from pkmd telemetry recordings (pkmctl record).\n"
+      "Exit codes: 0 ok, 1 a bad command line, recording or output path (the message says which)."};
   std::vector<std::string> files;
   std::string plot_dir;
   bool as_json = false;

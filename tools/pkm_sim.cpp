@@ -48,7 +48,8 @@ void print_result(const SimResult& r) {
   for (int i = 0; i < kNumStruts; ++i) std::printf(" %7.1f", r.rms_error(i) * 1e6);
   std::printf("   max [um]");
   for (int i = 0; i < kNumStruts; ++i) std::printf(" %7.1f", r.max_error(i) * 1e6);
-  std::printf("   I_max %5.2f A   %s\n", r.max_current.maxCoeff(), r.faults.empty() ? "no faults" : r.faults[0].c_str());
+  std::printf("   I_max %5.2f A   %s\n", r.max_current.maxCoeff(),
+              r.faults.empty() ? "no faults" : r.faults[0].c_str());
 }
 
 void print_table(const std::vector<SimResult>& runs) {
@@ -107,7 +108,8 @@ int simulate(int argc, char** argv) {
   app.add_flag("--compare", compare, "run all three modes and print the comparison table");
   app.add_flag("--json", as_json, "JSON output");
   app.add_option("--csv", csv, "write the per-cycle trace (errors of every mode run, inertias, currents)");
-  app.add_option("--plot", plot_dir, "write PNG figures like the paper's Figs. 5-7 into this directory (with --compare)");
+  app.add_option("--plot", plot_dir,
+                 "write PNG figures like the paper's Figs. 5-7 into this directory (with --compare)");
   app.add_flag("--design", design, "print the gains the config's design rule gives, and the loop margins");
   if (const auto rc = tools::parse_command_line(app, argc, argv)) return *rc;
 
@@ -129,9 +131,11 @@ int simulate(int argc, char** argv) {
     for (double ratio : {1.0, 0.5, 0.1}) {
       const LoopMargins m = loop_margins(d, cfg.controller.gains.decoupled, ratio);
       const LoopMargins mi = loop_margins(d, cfg.controller.gains.pid, ratio);
-      std::printf("configured gains, loop gain x%.2f: PD %5.1f Hz PM %5.1f deg GM %5.1f dB | PID %5.1f Hz PM %5.1f deg GM %5.1f dB\n",
-                  ratio, m.crossover_hz, m.phase_margin_deg, m.gain_margin_db, mi.crossover_hz, mi.phase_margin_deg,
-                  mi.gain_margin_db);
+      std::printf(
+          "configured gains, loop gain x%.2f: PD %5.1f Hz PM %5.1f deg GM %5.1f dB | PID %5.1f Hz PM %5.1f deg GM "
+          "%5.1f dB\n",
+          ratio, m.crossover_hz, m.phase_margin_deg, m.gain_margin_db, mi.crossover_hz, mi.phase_margin_deg,
+          mi.gain_margin_db);
     }
     return 0;
   }
@@ -162,8 +166,9 @@ int simulate(int argc, char** argv) {
   if (compare)
     modes = {ControlMode::pid, ControlMode::feedforward, ControlMode::decoupled};
   else
-    modes = {mode_name == "pid" ? ControlMode::pid : mode_name == "feedforward" ? ControlMode::feedforward
-                                                                                 : ControlMode::decoupled};
+    modes = {mode_name == "pid"           ? ControlMode::pid
+             : mode_name == "feedforward" ? ControlMode::feedforward
+                                          : ControlMode::decoupled};
   const bool record = !csv.empty() || !plot_dir.empty();
   std::vector<SimResult> runs;
   bool faulted = false;
@@ -199,20 +204,35 @@ int simulate(int argc, char** argv) {
     // Columns: 1 t, 2 speed, then 6 per run (pid, ff, dec), then 6 inertias, 6 currents.
     auto col = [&](int run, int drive) { return 3 + run * n + drive; };
     const int inertia0 = 3 + 3 * n;
-    tools::Figure f5{plot_dir + "/fig5-effective-inertia.png", trace,
-                     "Effective inertia of the drives along the benchmark motion (cf. paper Fig. 5)", "t [s]",
-                     "(M_q)_jj [kg]", 1, {}};
+    tools::Figure f5{plot_dir + "/fig5-effective-inertia.png",
+                     trace,
+                     "Effective inertia of the drives along the benchmark motion (cf. paper Fig. 5)",
+                     "t [s]",
+                     "(M_q)_jj [kg]",
+                     1,
+                     {}};
     for (int i = 0; i < n; ++i) f5.series.push_back({"drive " + std::to_string(i + 1), inertia0 + i, ""});
     std::vector<tools::Figure> f6, f7;
     for (int d : {0, 2, 5}) {
       const std::string dn = "drive " + std::to_string(d + 1);
-      f6.push_back({"", trace, dn + ": PID (thick) vs decoupled (thin) (cf. paper Fig. 6)", "t [s]", "error [um]", 1,
+      f6.push_back({"",
+                    trace,
+                    dn + ": PID (thick) vs decoupled (thin) (cf. paper Fig. 6)",
+                    "t [s]",
+                    "error [um]",
+                    1,
                     {{"pid", col(0, d), "lines lw 3"}, {"decoupled", col(2, d), "lines lw 1"}}});
-      f7.push_back({"", trace, dn + ": feedforward (thick) vs decoupled (thin) (cf. paper Fig. 7)", "t [s]",
-                    "error [um]", 1, {{"feedforward", col(1, d), "lines lw 3"}, {"decoupled", col(2, d), "lines lw 1"}}});
+      f7.push_back({"",
+                    trace,
+                    dn + ": feedforward (thick) vs decoupled (thin) (cf. paper Fig. 7)",
+                    "t [s]",
+                    "error [um]",
+                    1,
+                    {{"feedforward", col(1, d), "lines lw 3"}, {"decoupled", col(2, d), "lines lw 1"}}});
     }
     for (const auto& [err, what] :
-         {std::pair{tools::draw(f5), f5.png}, std::pair{tools::draw_stacked(plot_dir + "/fig6-pid-vs-decoupled.png", f6), std::string("fig6")},
+         {std::pair{tools::draw(f5), f5.png},
+          std::pair{tools::draw_stacked(plot_dir + "/fig6-pid-vs-decoupled.png", f6), std::string("fig6")},
           std::pair{tools::draw_stacked(plot_dir + "/fig7-feedforward-vs-decoupled.png", f7), std::string("fig7")}}) {
       if (!err.empty()) {
         std::cerr << "pkm-sim: no plot " << what << ": " << err << " (the CSV is in " << trace << ")\n";

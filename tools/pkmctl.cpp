@@ -41,7 +41,7 @@ constexpr int kExitConnect = 3;  // cannot connect, or no usable reply
 constexpr int kExitInterrupted = 130;
 
 constexpr const char* kDefaultSocket = "/run/pkmd/pkmd.sock";
-constexpr std::size_t kMaxReplyBytes = 16 * 1024 * 1024;  // a bogus peer cannot exhaust memory
+constexpr std::size_t kMaxReplyBytes = 16 * 1024 * 1024;                   // a bogus peer cannot exhaust memory
 constexpr std::size_t kMaxSocketPath = sizeof(sockaddr_un::sun_path) - 1;  // [bytes]
 constexpr auto kPollInterval = std::chrono::milliseconds(100);
 
@@ -53,7 +53,8 @@ struct CommError {
   std::string message;
 };
 
-constexpr const char* kCheckPath = "\n  Is the socket path right (--socket, $PKMD_SOCKET)? pkmd's default is /run/pkmd/pkmd.sock.";
+constexpr const char* kCheckPath =
+    "\n  Is the socket path right (--socket, $PKMD_SOCKET)? pkmd's default is /run/pkmd/pkmd.sock.";
 
 // Why connect() to `path` failed with errno e, from what is (or is not) there: each case
 // says what to check.
@@ -190,14 +191,14 @@ void row(const std::string& label, const std::string& value, int width = 16) {
 }
 
 std::string motion_text(const MotionProgress& m) {
-  return m.name + "  " + fixed(100.0 * m.progress, 0) + " %  t=" + fixed(m.t, 2) + "/" + fixed(m.duration, 2) +
-         " s";
+  return m.name + "  " + fixed(100.0 * m.progress, 0) + " %  t=" + fixed(m.t, 2) + "/" + fixed(m.duration, 2) + " s";
 }
 
 std::string pose_text(const std::array<double, 6>& p) {
   const double deg = 180.0 / std::numbers::pi;
   return "x " + fixed(p[0], 4, true) + "  y " + fixed(p[1], 4, true) + "  z " + fixed(p[2], 4, true) + " m   a " +
-         fixed(p[3] * deg, 3, true) + "  b " + fixed(p[4] * deg, 3, true) + "  c " + fixed(p[5] * deg, 3, true) + " deg";
+         fixed(p[3] * deg, 3, true) + "  b " + fixed(p[4] * deg, 3, true) + "  c " + fixed(p[5] * deg, 3, true) +
+         " deg";
 }
 
 void print_status(const json& reply) {
@@ -218,8 +219,8 @@ void print_status(const json& reply) {
                        (s.ripple_um ? fixed(*s.ripple_um, 1) + " um" : std::string("not known yet")));
   row("cycles", std::to_string(s.cycles));
   // Fields of a newer daemon: shown, not interpreted.
-  static const char* known[] = {"ok",   "id",           "state",  "mode",   "standstill", "fault", "motion",
-                                "last_motion", "pose", "max_error_um", "error_um", "ripple_um", "cycles", "message"};
+  static const char* known[] = {"ok",          "id",   "state",        "mode",     "standstill", "fault",  "motion",
+                                "last_motion", "pose", "max_error_um", "error_um", "ripple_um",  "cycles", "message"};
   for (const auto& item : reply.items()) {
     // Not a structured binding: clang 14 cannot capture one in a lambda.
     const std::string& k = item.key();
@@ -266,8 +267,8 @@ void print_stats(const json& reply, bool histogram) {
       header = true;
     }
     auto num = [&](const char* key) { return v.contains(key) && v[key].is_number() ? v[key].get<double>() : 0.0; };
-    std::printf("%-*s %12.0f %10.1f %10.1f %10.1f\n", width, label_of(k).c_str(), num("count"), num("min_us"), num("mean_us"),
-                num("max_us"));
+    std::printf("%-*s %12.0f %10.1f %10.1f %10.1f\n", width, label_of(k).c_str(), num("count"), num("min_us"),
+                num("mean_us"), num("max_us"));
   }
   for (const auto& [k, v] : reply.items()) {
     if (!v.is_array()) continue;
@@ -279,7 +280,8 @@ void print_stats(const json& reply, bool histogram) {
     for (const auto& bin : v) {
       if (bin.is_object() && bin.contains("lower_us") && bin.contains("upper_us") && bin.contains("count")) {
         std::printf("  [%7.1f, %7.1f) us  %s\n", bin["lower_us"].is_number() ? bin["lower_us"].get<double>() : 0.0,
-                    bin["upper_us"].is_number() ? bin["upper_us"].get<double>() : 0.0, scalar_text(bin["count"]).c_str());
+                    bin["upper_us"].is_number() ? bin["upper_us"].get<double>() : 0.0,
+                    scalar_text(bin["count"]).c_str());
       } else {
         std::printf("  %s\n", scalar_text(bin).c_str());
       }
@@ -370,17 +372,19 @@ int wait_for_motion(Session& s, const std::string& label, const json& accepted_r
       duration = st.last_motion->duration;
       emax = st.last_motion->max_error_um;
     }
-    if (st.state == "faulted" && !(st.last_motion && accepted && st.last_motion->id == accepted->id)) outcome = "faulted";
+    if (st.state == "faulted" && !(st.last_motion && accepted && st.last_motion->id == accepted->id))
+      outcome = "faulted";
     // Ours ended unseen, and a later motion after it: status keeps the last outcome only.
     if (accepted && st.last_motion && st.last_motion->id > accepted->id) {
       if (!raw) show(label + "  outcome unknown", true);
-      std::fprintf(stderr, "pkmctl: %s: outcome unknown: it ended while pkmctl was not looking, and motion %llu "
+      std::fprintf(stderr,
+                   "pkmctl: %s: outcome unknown: it ended while pkmctl was not looking, and motion %llu "
                    "ended after it (the daemon's log says how it ended)\n",
                    label.c_str(), static_cast<unsigned long long>(st.last_motion->id));
       return kExitError;
     }
-    show(label + "  " + outcome + "  t=" + fixed(t, 2) + "/" + fixed(duration, 2) + " s  e_max=" +
-             fixed(emax, 0) + " um",
+    show(label + "  " + outcome + "  t=" + fixed(t, 2) + "/" + fixed(duration, 2) + " s  e_max=" + fixed(emax, 0) +
+             " um",
          true);
     if (outcome == "completed") return kExitOk;
     std::string why = label + " did not complete: " + outcome;
@@ -426,9 +430,10 @@ int wait_settled(Session& s, double within_um, double max_wait_s, bool raw) {
     if (std::chrono::steady_clock::now() >= until) {
       if (raw) std::printf("%s\n", line.c_str());
       std::fprintf(stderr, "pkmctl: settle: not settled within %s s: %s\n", fixed(max_wait_s, 1).c_str(),
-                   st.motion ? "a motion is running"
+                   st.motion      ? "a motion is running"
                    : st.ripple_um ? ("error ripple " + fixed(*st.ripple_um, 1) + " um over 0.1 s, bound " +
-                                     fixed(within_um, 1) + " um").c_str()
+                                     fixed(within_um, 1) + " um")
+                                        .c_str()
                                   : "no error ripple known yet");
       return kExitError;
     }
@@ -452,9 +457,10 @@ std::string absolute_path(const std::string& p, const std::string& option) {
 }  // namespace
 
 int ctl(int argc, char** argv) {
-  CLI::App app{"pkmctl: control the pkmd hexapod daemon over its Unix socket.\n"
-               "Exit codes: 0 ok, 1 error reply (code and message on stderr) or motion not completed,\n"
-               "2 usage, 3 cannot connect or no reply from pkmd."};
+  CLI::App app{
+      "pkmctl: control the pkmd hexapod daemon over its Unix socket.\n"
+      "Exit codes: 0 ok, 1 error reply (code and message on stderr) or motion not completed,\n"
+      "2 usage, 3 cannot connect or no reply from pkmd."};
   app.footer(
       "--wait (home, move, run) polls status until the motion ends: a progress line on a terminal, a line per\n"
       "10 % otherwise. Ctrl-C stops waiting, not the machine: 'pkmctl stop' does that.\n"
@@ -506,11 +512,12 @@ int ctl(int argc, char** argv) {
   });
 
   auto* move = app.add_subcommand("move", "jerk-limited move to a pose X Y Z A B C (m, rad)");
-  auto* pose_opt = move->add_option("pose", pose,
-                   "absolute TCP pose in the base frame: X Y Z [m] A B C [rad] (R = Rz(C) Ry(B) Rx(A)); "
-                   "the default machine's home is 0 0 0.8 0 0 0")
-      ->expected(6)
-      ->required();
+  auto* pose_opt =
+      move->add_option("pose", pose,
+                       "absolute TCP pose in the base frame: X Y Z [m] A B C [rad] (R = Rz(C) Ry(B) Rx(A)); "
+                       "the default machine's home is 0 0 0.8 0 0 0")
+          ->expected(6)
+          ->required();
   move->add_option("--speed-scale", speed_scale, "fraction of the configured limits, (0, 1]")
       ->check(tools::finite_in(1e-6, 1.0))
       ->capture_default_str();
@@ -538,7 +545,8 @@ int ctl(int argc, char** argv) {
   });
 
   auto* run = app.add_subcommand("run", "run a trajectory: 'run benchmark' or 'run --file F.csv'");
-  auto* traj_opt = run->add_option("trajectory", trajectory, "built-in trajectory")->check(CLI::IsMember({"benchmark"}));
+  auto* traj_opt =
+      run->add_option("trajectory", trajectory, "built-in trajectory")->check(CLI::IsMember({"benchmark"}));
   auto* file_opt = run->add_option("--file", file,
                                    "trajectory CSV file (made absolute): rows t,x,y,z,a,b,c (time [s] from 0, "
                                    "absolute TCP pose [m, rad]); # comments; an optional header row; it is "
@@ -546,7 +554,8 @@ int ctl(int argc, char** argv) {
   traj_opt->excludes(file_opt);
   run->add_flag("--wait", wait, "wait for the end of the motion, showing progress");
   run->callback([&] {
-    if (trajectory.empty() == file.empty()) throw CLI::ValidationError("run", "give 'benchmark' or --file F, one of them");
+    if (trajectory.empty() == file.empty())
+      throw CLI::ValidationError("run", "give 'benchmark' or --file F, one of them");
     cmd::Run r;
     if (!file.empty()) {
       r.source = cmd::Run::Source::file;
@@ -625,8 +634,8 @@ int ctl(int argc, char** argv) {
         print_ok(label, reply);
       }
     }
-    const bool motion = std::holds_alternative<cmd::Move>(req.command) || std::holds_alternative<cmd::Run>(req.command) ||
-                        std::holds_alternative<cmd::Home>(req.command);
+    const bool motion = std::holds_alternative<cmd::Move>(req.command) ||
+                        std::holds_alternative<cmd::Run>(req.command) || std::holds_alternative<cmd::Home>(req.command);
     if (wait && motion) return wait_for_motion(s, label, reply, raw);
     return kExitOk;
   } catch (const CommError& e) {

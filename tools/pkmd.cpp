@@ -17,14 +17,19 @@ int main(int argc, char** argv) {
   app.add_flag("--check", check, "validate the config, print the CAN bus budget per bus, exit");
   app.add_flag("--json", json, "with --check: JSON output");
   app.add_flag("--require-rt", o.require_rt, "refuse to start unless every real-time set-up step succeeds");
-  app.add_option("--socket", o.socket_path, "control socket (default $RUNTIME_DIRECTORY/pkmd.sock or /run/pkmd/pkmd.sock)");
+  app.add_option("--socket", o.socket_path,
+                 "control socket (default $RUNTIME_DIRECTORY/pkmd.sock or /run/pkmd/pkmd.sock)");
   app.add_option("--socket-group", o.socket_group, "group allowed to use the socket besides root and pkmd's user");
-  app.add_option("--record-dir", o.record_dirs,
-                 "directory recordings may be created in, repeatable (default $LOGS_DIRECTORY, else the working directory)");
-  app.add_option("--rt-priority", o.rt_priority, "SCHED_FIFO priority of the RT thread")->check(CLI::Range(1, 99))->capture_default_str();
+  app.add_option(
+      "--record-dir", o.record_dirs,
+      "directory recordings may be created in, repeatable (default $LOGS_DIRECTORY, else the working directory)");
+  app.add_option("--rt-priority", o.rt_priority, "SCHED_FIFO priority of the RT thread")
+      ->check(CLI::Range(1, 99))
+      ->capture_default_str();
   app.add_option("--rt-cpu", o.rt_cpu, "CPU to pin the RT thread to (-1: none)")->capture_default_str();
-  app.add_option("--receive-deadline-us", o.receive_deadline_us,
-                 "TPDO collection window after SYNC [us], overrides supervision.receive_deadline (20 us .. 90 % of the period)")
+  app.add_option(
+         "--receive-deadline-us", o.receive_deadline_us,
+         "TPDO collection window after SYNC [us], overrides supervision.receive_deadline (20 us .. 90 % of the period)")
       ->check(pkmd::tools::finite_in(20.0, 1e6, "us"));
   // Checked here: spdlog reads any word it does not know as "off", so a typo would silence
   // the fault and shutdown lines.

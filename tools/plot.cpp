@@ -20,8 +20,8 @@ std::string quote(const std::string& s) {
 }
 
 void panel(std::ostringstream& gp, const Figure& f) {
-  gp << "set title " << quote(f.title) << "\nset xlabel " << quote(f.xlabel) << "\nset ylabel "
-     << quote(f.ylabel) << "\nset grid\nset key outside right\nplot ";
+  gp << "set title " << quote(f.title) << "\nset xlabel " << quote(f.xlabel) << "\nset ylabel " << quote(f.ylabel)
+     << "\nset grid\nset key outside right\nplot ";
   for (std::size_t i = 0; i < f.series.size(); ++i) {
     const auto& s = f.series[i];
     gp << (i ? ", " : "") << quote(f.csv) << " using " << f.x_column << ":" << s.column << " with "
@@ -36,7 +36,8 @@ std::string run(const std::string& script) {
   FILE* p = popen("gnuplot >/dev/null", "w");
   if (!p) return "cannot start gnuplot";
   // A gnuplot that is missing or exits early must be an error message, not a SIGPIPE.
-  struct sigaction ignore {}, before {};
+  struct sigaction ignore {
+  }, before{};
   ignore.sa_handler = SIG_IGN;
   ::sigaction(SIGPIPE, &ignore, &before);
   std::fputs(script.c_str(), p);
@@ -88,14 +89,13 @@ std::string check_output_file(const std::string& path) {
 
 std::string draw(const Figure& f) {
   std::ostringstream gp;
-  gp << "set terminal pngcairo size " << f.width << "," << f.height << " noenhanced\nset output "
-     << quote(f.png) << "\nset datafile separator ','\nset key autotitle columnhead\n";
+  gp << "set terminal pngcairo size " << f.width << "," << f.height << " noenhanced\nset output " << quote(f.png)
+     << "\nset datafile separator ','\nset key autotitle columnhead\n";
   panel(gp, f);
   return run(gp.str());
 }
 
-std::string draw_stacked(const std::string& png, const std::vector<Figure>& panels, int width,
-                         int panel_height) {
+std::string draw_stacked(const std::string& png, const std::vector<Figure>& panels, int width, int panel_height) {
   std::ostringstream gp;
   gp << "set terminal pngcairo size " << width << "," << panel_height * static_cast<int>(panels.size())
      << " noenhanced\nset output " << quote(png) << "\nset datafile separator ','\nset multiplot layout "

@@ -9,13 +9,13 @@ namespace pkmd::tools {
 
 struct Series {
   std::string title;
-  int column;          // 1-based CSV column of y
-  std::string style;   // gnuplot "with ..." style, e.g. "lines lw 2"
+  int column;         // 1-based CSV column of y
+  std::string style;  // gnuplot "with ..." style, e.g. "lines lw 2"
 };
 
 struct Figure {
-  std::string png;     // output path
-  std::string csv;     // input data (first line: header)
+  std::string png;  // output path
+  std::string csv;  // input data (first line: header)
   std::string title, xlabel, ylabel;
   int x_column = 1;
   std::vector<Series> series;

@@ -103,8 +103,7 @@ std::size_t BusLayout::drives_on(std::size_t bus) const noexcept {
   return n;
 }
 
-DriveConfig default_drive(std::uint8_t node_id, std::size_t bus, std::uint32_t shared_rpdo_cob_id,
-                          unsigned slot) {
+DriveConfig default_drive(std::uint8_t node_id, std::size_t bus, std::uint32_t shared_rpdo_cob_id, unsigned slot) {
   DriveConfig d;
   d.node_id = node_id;
   d.bus = bus;
@@ -171,7 +170,8 @@ std::string validate_layout(const BusLayout& l) {
     if (bus.name.empty()) return "bus " + std::to_string(b) + ": empty name";
     for (std::size_t k = 0; k < b; ++k) {
       if (l.buses[k].name == bus.name) return where + "name used twice";
-      if (l.buses[k].spec == bus.spec) return where + "transport '" + bus.spec + "' used by bus '" + l.buses[k].name + "' too";
+      if (l.buses[k].spec == bus.spec)
+        return where + "transport '" + bus.spec + "' used by bus '" + l.buses[k].name + "' too";
     }
     if (bus.spec.empty()) return where + "empty transport spec";
     if (const BusSpecParse p = parse_bus_spec(bus.spec); !p.ok) return where + p.error;

@@ -57,8 +57,9 @@ BusLayout parse_buses(const YAML::Node& node, const std::string& file) {
     // Required: a missing spec used to mean the in-process emulated drives, so a file meant
     // for the machine ran against a simulation without saying so.
     if (!b.has("spec"))
-      b.fail("spec", "missing; expected the bus's transport: \"socketcan:IFNAME\" for the drives on a CAN "
-                     "interface, or \"loopback:NAME\" for the in-process emulated drives and plant");
+      b.fail("spec",
+             "missing; expected the bus's transport: \"socketcan:IFNAME\" for the drives on a CAN "
+             "interface, or \"loopback:NAME\" for the in-process emulated drives and plant");
     c.spec = b.string("spec");
     if (const BusSpecParse p = parse_bus_spec(c.spec); !p.ok) b.fail("spec", p.error);
     c.bitrate = b.number_or("bitrate", c.bitrate, "bit/s", Range::left_open(0.0, 1.0e6));
@@ -121,7 +122,8 @@ BusLayout parse_buses(const YAML::Node& node, const std::string& file) {
       }
       const std::uint16_t default_object =
           c.current_unit == CurrentUnit::milliamp ? object::kTargetCurrent : object::kTargetTorque;
-      c.current_object = static_cast<std::uint16_t>(d.integer_or("current_object", default_object, "", Range::closed(0x2000, 0x6FFF)));
+      c.current_object =
+          static_cast<std::uint16_t>(d.integer_or("current_object", default_object, "", Range::closed(0x2000, 0x6FFF)));
       if (c.current_object != object::kTargetCurrent) {
         // Re-point the default RPDO's current entry at the configured object.
         for (std::size_t i = 0; i < c.rpdo.count; ++i) {
@@ -129,14 +131,15 @@ BusLayout parse_buses(const YAML::Node& node, const std::string& file) {
         }
       }
       c.rated_current = d.number_or("rated_current", c.rated_current, "A", yaml::bounds::current);
-      c.heartbeat_period_ms =
-          static_cast<std::uint16_t>(d.integer_or("heartbeat_period_ms", c.heartbeat_period_ms, "ms", Range::closed(1, 65535)));
-      c.heartbeat_timeout_ms =
-          static_cast<std::uint16_t>(d.integer_or("heartbeat_timeout_ms", c.heartbeat_timeout_ms, "ms", Range::closed(1, 65535)));
+      c.heartbeat_period_ms = static_cast<std::uint16_t>(
+          d.integer_or("heartbeat_period_ms", c.heartbeat_period_ms, "ms", Range::closed(1, 65535)));
+      c.heartbeat_timeout_ms = static_cast<std::uint16_t>(
+          d.integer_or("heartbeat_timeout_ms", c.heartbeat_timeout_ms, "ms", Range::closed(1, 65535)));
       if (std::optional<MapReader> id = d.optional_map("identity")) {
-        c.identity.vendor_id = static_cast<std::uint32_t>(id->integer_or("vendor_id", c.identity.vendor_id, "", Range::closed(0, 4294967295.0)));
-        c.identity.product_code =
-            static_cast<std::uint32_t>(id->integer_or("product_code", c.identity.product_code, "", Range::closed(0, 4294967295.0)));
+        c.identity.vendor_id = static_cast<std::uint32_t>(
+            id->integer_or("vendor_id", c.identity.vendor_id, "", Range::closed(0, 4294967295.0)));
+        c.identity.product_code = static_cast<std::uint32_t>(
+            id->integer_or("product_code", c.identity.product_code, "", Range::closed(0, 4294967295.0)));
         c.identity.check = id->boolean_or("check", c.identity.check);
         id->finish();
       }

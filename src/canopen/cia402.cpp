@@ -111,11 +111,9 @@ std::uint16_t Cia402Master::command_for() const noexcept {
   }
   switch (target_) {
     case Cia402Target::switch_on_disabled: return cw::kDisableVoltage;
-    case Cia402Target::quick_stop:
-      return s == S::operation_enabled ? cw::kQuickStop : cw::kDisableVoltage;
+    case Cia402Target::quick_stop: return s == S::operation_enabled ? cw::kQuickStop : cw::kDisableVoltage;
     case Cia402Target::ready_to_switch_on: return cw::kShutdown;
-    case Cia402Target::switched_on:
-      return s == S::switch_on_disabled ? cw::kShutdown : cw::kSwitchOn;
+    case Cia402Target::switched_on: return s == S::switch_on_disabled ? cw::kShutdown : cw::kSwitchOn;
     case Cia402Target::operation_enabled:
       if (s == S::switch_on_disabled) return cw::kShutdown;
       if (s == S::ready_to_switch_on) return cw::kSwitchOn;

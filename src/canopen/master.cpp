@@ -291,9 +291,7 @@ void Master::startup_step(DriveRt& d, BusRt& bus, std::int64_t now_ns) noexcept 
   switch (d.sdo.status()) {
     case SdoStatus::pending: return;
     case SdoStatus::timeout: return startup_fail(d, StartupError::sdo_timeout);
-    case SdoStatus::aborted:
-      s.sdo_abort_code = d.sdo.abort_code();
-      return startup_fail(d, StartupError::sdo_abort);
+    case SdoStatus::aborted: s.sdo_abort_code = d.sdo.abort_code(); return startup_fail(d, StartupError::sdo_abort);
     case SdoStatus::protocol: return startup_fail(d, StartupError::sdo_protocol);
     case SdoStatus::done: {
       const std::uint32_t v = d.sdo.value();
@@ -347,9 +345,7 @@ void Master::startup_step(DriveRt& d, BusRt& bus, std::int64_t now_ns) noexcept 
     case StartupStep::write_mode:
       started = d.sdo.download(object::kModesOfOperation, 0, kModeCyclicSyncTorque, 1, now_ns, out);
       break;
-    case StartupStep::read_mode:
-      started = d.sdo.upload(object::kModesDisplay, 0, now_ns, out);
-      break;
+    case StartupStep::read_mode: started = d.sdo.upload(object::kModesDisplay, 0, now_ns, out); break;
     default: return;
   }
   if (!started) return;
@@ -515,13 +511,21 @@ std::string Master::describe_startup_error(std::size_t j) const {
       m.append(" ").append(hex(s.sdo_abort_code)).append(" (").append(sdo_abort_name(s.sdo_abort_code)).append(")");
       break;
     case StartupError::vendor_mismatch:
-      m.append(": read ").append(hex(s.value_read)).append(", configured ").append(hex(drives_[j].config.identity.vendor_id));
+      m.append(": read ")
+          .append(hex(s.value_read))
+          .append(", configured ")
+          .append(hex(drives_[j].config.identity.vendor_id));
       break;
     case StartupError::product_mismatch:
-      m.append(": read ").append(hex(s.value_read)).append(", configured ").append(hex(drives_[j].config.identity.product_code));
+      m.append(": read ")
+          .append(hex(s.value_read))
+          .append(", configured ")
+          .append(hex(drives_[j].config.identity.product_code));
       break;
     case StartupError::mode_not_accepted:
-      m.append(": drive reports mode ").append(std::to_string(static_cast<std::int8_t>(s.value_read))).append(", expected 10");
+      m.append(": drive reports mode ")
+          .append(std::to_string(static_cast<std::int8_t>(s.value_read)))
+          .append(", expected 10");
       break;
     default: break;
   }

@@ -26,9 +26,7 @@ Frame sdo_frame(std::uint32_t id, std::uint8_t command, std::uint16_t index, std
   return f;
 }
 
-std::uint32_t mask_to(std::uint32_t v, std::uint8_t size) {
-  return size >= 4 ? v : v & ((1U << (8U * size)) - 1U);
-}
+std::uint32_t mask_to(std::uint32_t v, std::uint8_t size) { return size >= 4 ? v : v & ((1U << (8U * size)) - 1U); }
 
 }  // namespace
 
@@ -89,8 +87,7 @@ Frame encode_sdo_request(std::uint8_t node, const SdoRequest& r) noexcept {
   return f;
 }
 
-Frame encode_sdo_abort(std::uint32_t cob_id, std::uint16_t index, std::uint8_t subindex,
-                       std::uint32_t code) noexcept {
+Frame encode_sdo_abort(std::uint32_t cob_id, std::uint16_t index, std::uint8_t subindex, std::uint32_t code) noexcept {
   Frame f = sdo_frame(cob_id, kCsAbort, index, subindex);
   put_le(f, 4, 4, code);
   return f;
@@ -121,8 +118,7 @@ Frame encode_sdo_response(std::uint8_t node, const SdoResponse& r) noexcept {
   return sdo_frame(id, kCsAbort, r.index, r.subindex);
 }
 
-DecodeResult decode_sdo_request(const Frame& f, std::uint8_t& node, SdoRequest& out,
-                                bool* aborted) noexcept {
+DecodeResult decode_sdo_request(const Frame& f, std::uint8_t& node, SdoRequest& out, bool* aborted) noexcept {
   if (aborted != nullptr) *aborted = false;
   if (!f.is_standard_data()) return DecodeResult::not_data;
   if (function_of(f.id) != kSdoRequestBase || node_of(f.id) == 0) return DecodeResult::wrong_id;
@@ -198,8 +194,8 @@ bool SdoClient::upload(std::uint16_t index, std::uint8_t subindex, std::int64_t 
   return start({SdoService::upload, index, subindex, 0, 0}, now_ns, out);
 }
 
-bool SdoClient::download(std::uint16_t index, std::uint8_t subindex, std::uint32_t value,
-                         std::uint8_t size, std::int64_t now_ns, Frame& out) noexcept {
+bool SdoClient::download(std::uint16_t index, std::uint8_t subindex, std::uint32_t value, std::uint8_t size,
+                         std::int64_t now_ns, Frame& out) noexcept {
   if (size < 1 || size > 4) return false;
   return start({SdoService::download, index, subindex, size, mask_to(value, size)}, now_ns, out);
 }
@@ -236,9 +232,7 @@ bool SdoClient::on_frame(const Frame& f) noexcept {
     case SdoResponseKind::download_done:
       status_ = request_.service == SdoService::download ? SdoStatus::done : SdoStatus::protocol;
       break;
-    case SdoResponseKind::segmented:
-      status_ = SdoStatus::protocol;
-      break;
+    case SdoResponseKind::segmented: status_ = SdoStatus::protocol; break;
   }
   return true;
 }

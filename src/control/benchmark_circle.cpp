@@ -49,9 +49,7 @@ Pose BenchmarkCircle::pose_at(double phi) const noexcept {
   return p;
 }
 
-Pose BenchmarkCircle::end_pose() const noexcept {
-  return pose_at(config_.start_angle + profile_.distance() / radius_);
-}
+Pose BenchmarkCircle::end_pose() const noexcept { return pose_at(config_.start_angle + profile_.distance() / radius_); }
 
 void BenchmarkCircle::sample(double t, TrajectorySample& out) const noexcept {
   const ProfilePoint s = profile_.at(t);
@@ -70,8 +68,7 @@ void BenchmarkCircle::sample(double t, TrajectorySample& out) const noexcept {
 }
 
 Expected<Sequence> make_benchmark_motion(const Model& model, const Pose& current,
-                                         const BenchmarkCircleConfig& circle_cfg,
-                                         const PtpLimits& approach_limits) {
+                                         const BenchmarkCircleConfig& circle_cfg, const PtpLimits& approach_limits) {
   using R = Expected<Sequence>;
   auto circle = BenchmarkCircle::create(model, circle_cfg);
   if (!circle) return R::failure(circle.error());

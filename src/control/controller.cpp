@@ -103,8 +103,8 @@ StrutVec Controller::friction_estimate(const StrutVec& v) const noexcept {
   return f;
 }
 
-ControllerStatus Controller::step(const EncoderCounts& counts, const TrajectorySample& d,
-                                  ControllerOutput& out, double periods) noexcept {
+ControllerStatus Controller::step(const EncoderCounts& counts, const TrajectorySample& d, ControllerOutput& out,
+                                  double periods) noexcept {
   out.fault_drive = -1;
   if (!initialised_) return trip(ControllerStatus::not_initialised, -1, out);
   if (fault_ != ControllerStatus::ok) return trip(fault_, out.fault_drive, out);
@@ -117,7 +117,8 @@ ControllerStatus Controller::step(const EncoderCounts& counts, const TrajectoryS
   out.q = q;
   for (int j = 0; j < kNumStruts; ++j) {
     if (!std::isfinite(q(j))) return trip(ControllerStatus::encoder_invalid, j, out);
-    if (std::abs(q(j) - q_prev_(j)) > limits_.encoder_jump * periods) return trip(ControllerStatus::encoder_jump, j, out);
+    if (std::abs(q(j) - q_prev_(j)) > limits_.encoder_jump * periods)
+      return trip(ControllerStatus::encoder_jump, j, out);
     if (q(j) < m.stroke_min - limits_.stroke_margin || q(j) > m.stroke_max + limits_.stroke_margin)
       return trip(ControllerStatus::stroke_limit, j, out);
   }
@@ -164,10 +165,11 @@ ControllerStatus Controller::step(const EncoderCounts& counts, const TrajectoryS
     if (inverse_kinematics_checked(model_, d.pose, ik_des_) != KinStatus::ok ||
         as_des_.compute(actuator_jacobian(ik_des_), m.min_jacobian_rcond) != KinStatus::ok)
       return trip(ControllerStatus::desired_invalid, -1, out);
-    out.feedforward = as_des_.strut_forces(inverse_dynamics(model_, ik_des_, d.twist, d.accel)) +
-                      friction_estimate(d.q_dot);
+    out.feedforward =
+        as_des_.strut_forces(inverse_dynamics(model_, ik_des_, d.twist, d.accel)) + friction_estimate(d.q_dot);
     const StrutVec a_pd = g.kp * out.error + g.kd * e_dot;  // [m/s^2]
-    f = out.feedforward + (mode_ == ControlMode::decoupled ? StrutVec(Mq * a_pd) : StrutVec(gains_.nominal_inertia * a_pd));
+    f = out.feedforward +
+        (mode_ == ControlMode::decoupled ? StrutVec(Mq * a_pd) : StrutVec(gains_.nominal_inertia * a_pd));
   }
 
   if (!f.allFinite()) return trip(ControllerStatus::desired_invalid, -1, out);

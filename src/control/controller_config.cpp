@@ -23,7 +23,8 @@ PidGains read_gains(yaml::MapReader& g, bool integral) {
 ControllerConfig parse_controller(yaml::MapReader& c, double drive_current_limit, double rate_hz) {
   ControllerConfig cfg;
   cfg.mode = c.choice<ControlMode>(
-      "mode", {{"pid", ControlMode::pid}, {"feedforward", ControlMode::feedforward}, {"decoupled", ControlMode::decoupled}});
+      "mode",
+      {{"pid", ControlMode::pid}, {"feedforward", ControlMode::feedforward}, {"decoupled", ControlMode::decoupled}});
   cfg.design = c.section("design", [&](yaml::MapReader& d) {
     LoopDesign ld;
     ld.bandwidth_hz = d.number("bandwidth_hz", "Hz", yaml::Range::open(0.0, rate_hz / 4));
@@ -43,17 +44,20 @@ ControllerConfig parse_controller(yaml::MapReader& c, double drive_current_limit
     g.decoupled = gs.section("decoupled", [](yaml::MapReader& r) { return read_gains(r, false); });
     // A mistyped gain moves the machine: refuse one whose loop is unstable at the inertia it
     // is designed for (m_ctrl = m_eff; for pid and feedforward that is nominal_inertia).
-    for (const auto& [key, gains, integral] : {std::tuple{"pid", g.pid, true}, std::tuple{"feedforward", g.feedforward, false},
-                                               std::tuple{"decoupled", g.decoupled, false}}) {
+    for (const auto& [key, gains, integral] :
+         {std::tuple{"pid", g.pid, true}, std::tuple{"feedforward", g.feedforward, false},
+          std::tuple{"decoupled", g.decoupled, false}}) {
       if (const std::string why = instability(cfg.design, gains, 1.0); !why.empty()) {
         const PidGains ok = design_gains(cfg.design, integral);
         char hint[160];
         if (integral)
-          std::snprintf(hint, sizeof hint, "; the design rule (controller.design) gives kp %.1f, ki %.1f, kd %.3f", ok.kp,
-                        ok.ki, ok.kd);
+          std::snprintf(hint, sizeof hint, "; the design rule (controller.design) gives kp %.1f, ki %.1f, kd %.3f",
+                        ok.kp, ok.ki, ok.kd);
         else
-          std::snprintf(hint, sizeof hint, "; the design rule (controller.design) gives kp %.1f, kd %.3f", ok.kp, ok.kd);
-        throw ConfigError(gs.file(), gs.line_of(key), gs.key_path(key), "these gains make the drive loop " + why + hint + " (pkm-sim --design)");
+          std::snprintf(hint, sizeof hint, "; the design rule (controller.design) gives kp %.1f, kd %.3f", ok.kp,
+                        ok.kd);
+        throw ConfigError(gs.file(), gs.line_of(key), gs.key_path(key),
+                          "these gains make the drive loop " + why + hint + " (pkm-sim --design)");
       }
     }
   });

@@ -11,12 +11,10 @@ bool positive_finite(double x) { return std::isfinite(x) && x > 0.0; }
 Expected<JerkLimitedProfile> JerkLimitedProfile::create(double distance, const JerkLimits& lim) {
   using R = Expected<JerkLimitedProfile>;
   if (!std::isfinite(distance)) return R::failure("jerk-limited profile: distance is not finite");
-  if (!positive_finite(lim.velocity))
-    return R::failure("jerk-limited profile: velocity limit must be finite and > 0");
+  if (!positive_finite(lim.velocity)) return R::failure("jerk-limited profile: velocity limit must be finite and > 0");
   if (!positive_finite(lim.acceleration))
     return R::failure("jerk-limited profile: acceleration limit must be finite and > 0");
-  if (!positive_finite(lim.jerk))
-    return R::failure("jerk-limited profile: jerk limit must be finite and > 0");
+  if (!positive_finite(lim.jerk)) return R::failure("jerk-limited profile: jerk limit must be finite and > 0");
 
   JerkLimitedProfile p;
   p.sign_ = distance < 0.0 ? -1.0 : 1.0;

@@ -62,8 +62,9 @@ struct Violation {
 
 std::string describe(const Violation& v, double t, const Pose& p) {
   char buf[512];
-  int n = std::snprintf(buf, sizeof buf, "motion refused at t = %.4f s, pose [%.4f, %.4f, %.4f m, %.4f, %.4f, %.4f rad]: %s",
-                        t, p(0), p(1), p(2), p(3), p(4), p(5), to_string(v.fault));
+  int n = std::snprintf(buf, sizeof buf,
+                        "motion refused at t = %.4f s, pose [%.4f, %.4f, %.4f m, %.4f, %.4f, %.4f rad]: %s", t, p(0),
+                        p(1), p(2), p(3), p(4), p(5), to_string(v.fault));
   if (n < 0) return "motion refused";
   std::string s(buf);
   if (v.strut >= 0) s += ", strut " + std::to_string(v.strut + 1);  // 1..6, as drives are named
@@ -100,8 +101,8 @@ MotionCheckResult check_motion(const Model& model, const Trajectory& traj, const
   if (!(T / dt < static_cast<double>(kMaxCheckSamples))) {
     res.fault = MotionFault::bad_trajectory;
     res.message = "motion refused: checking " + format_apart(T, 0.0).first + " s every " + format_apart(dt, 0.0).first +
-                  " s would take " + format_apart(std::ceil(T / dt) + 1.0, 0.0, 10).first +
-                  " samples, more than the " + std::to_string(kMaxCheckSamples) + " a check may take";
+                  " s would take " + format_apart(std::ceil(T / dt) + 1.0, 0.0, 10).first + " samples, more than the " +
+                  std::to_string(kMaxCheckSamples) + " a check may take";
     return res;
   }
   const double q_lo = m.stroke_min + lim.stroke_margin;
@@ -169,8 +170,7 @@ MotionCheckResult check_motion(const Model& model, const Trajectory& traj, const
       const double v = std::abs(s.q_dot(j)), a = std::abs(s.q_ddot(j));
       fig.q_dot_max(j) = std::max(fig.q_dot_max(j), v);
       fig.q_ddot_max(j) = std::max(fig.q_ddot_max(j), a);
-      if (v > lim.max_strut_velocity)
-        return refuse({MotionFault::strut_velocity, j, v, lim.max_strut_velocity, "m/s"});
+      if (v > lim.max_strut_velocity) return refuse({MotionFault::strut_velocity, j, v, lim.max_strut_velocity, "m/s"});
       if (a > lim.max_strut_acceleration)
         return refuse({MotionFault::strut_acceleration, j, a, lim.max_strut_acceleration, "m/s^2"});
     }
@@ -182,8 +182,7 @@ MotionCheckResult check_motion(const Model& model, const Trajectory& traj, const
         const double coulomb = qd > 0.0 ? fr.coulomb : (qd < 0.0 ? -fr.coulomb : 0.0);
         const double force = std::abs(f(j) + coulomb + fr.viscous * qd);
         fig.force_max(j) = std::max(fig.force_max(j), force);
-        if (force > lim.max_strut_force)
-          return refuse({MotionFault::strut_force, j, force, lim.max_strut_force, "N"});
+        if (force > lim.max_strut_force) return refuse({MotionFault::strut_force, j, force, lim.max_strut_force, "N"});
       }
     }
     if (k > 0) {

@@ -63,8 +63,7 @@ void PointToPoint::sample(double t, TrajectorySample& out) const noexcept {
     return;
   }
   const ProfilePoint s = profile_.at(t);
-  set_from_pose_rates(model_, Pose(from_ + s.position * delta_), s.velocity * delta_,
-                      s.acceleration * delta_, out);
+  set_from_pose_rates(model_, Pose(from_ + s.position * delta_), s.velocity * delta_, s.acceleration * delta_, out);
 }
 
 }  // namespace pkmd

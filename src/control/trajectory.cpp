@@ -31,8 +31,8 @@ void compute_strut_motion(const Model& model, TrajectorySample& out) noexcept {
   }
 }
 
-void set_from_pose_rates(const Model& model, const Pose& pose, const Vec6& pose_rate,
-                         const Vec6& pose_accel, TrajectorySample& out) noexcept {
+void set_from_pose_rates(const Model& model, const Pose& pose, const Vec6& pose_rate, const Vec6& pose_accel,
+                         TrajectorySample& out) noexcept {
   out.pose = pose;
   const AngleTrig<double> t = angle_trig(pose);
   const Mat3 E = euler_rate_matrix(t);
@@ -41,9 +41,8 @@ void set_from_pose_rates(const Model& model, const Pose& pose, const Vec6& pose_
   // E depends on beta and gamma only: E' = dE/dbeta beta' + dE/dgamma gamma'.
   const double bd = o_dot(1), gd = o_dot(2);
   Mat3 E_dot;
-  E_dot << -t.sb * t.cg * bd - t.cb * t.sg * gd, -t.cg * gd, 0.0,
-           -t.sb * t.sg * bd + t.cb * t.cg * gd, -t.sg * gd, 0.0,
-           -t.cb * bd, 0.0, 0.0;
+  E_dot << -t.sb * t.cg * bd - t.cb * t.sg * gd, -t.cg * gd, 0.0, -t.sb * t.sg * bd + t.cb * t.cg * gd, -t.sg * gd, 0.0,
+      -t.cb * bd, 0.0, 0.0;
   out.twist.head<3>() = pose_rate.head<3>();
   out.twist.tail<3>() = E * o_dot;
   out.accel.head<3>() = pose_accel.head<3>();
@@ -61,20 +60,17 @@ void set_at_rest(const Model& model, const Pose& pose, TrajectorySample& out) no
 namespace {
 std::string format_vec(const Vec6& v) {
   char buf[160];
-  std::snprintf(buf, sizeof buf, "[%.9g, %.9g, %.9g, %.9g, %.9g, %.9g]", v(0), v(1), v(2), v(3),
-                v(4), v(5));
+  std::snprintf(buf, sizeof buf, "[%.9g, %.9g, %.9g, %.9g, %.9g, %.9g]", v(0), v(1), v(2), v(3), v(4), v(5));
   return buf;
 }
 }  // namespace
 
 Status Sequence::append(std::unique_ptr<const Trajectory> segment) {
   if (!segment) return Status::failure("sequence: null segment");
-  if (count_ >= kMaxSegments)
-    return Status::failure("sequence: full (" + std::to_string(kMaxSegments) + " segments)");
+  if (count_ >= kMaxSegments) return Status::failure("sequence: full (" + std::to_string(kMaxSegments) + " segments)");
   const double d = segment->duration();
   if (!std::isfinite(d) || d < 0.0)
-    return Status::failure("sequence: segment " + std::to_string(count_) +
-                           " has a non-finite or negative duration");
+    return Status::failure("sequence: segment " + std::to_string(count_) + " has a non-finite or negative duration");
   if (count_ > 0) {
     TrajectorySample end, start;
     const Trajectory& last = *segments_[static_cast<std::size_t>(count_ - 1)];
@@ -82,8 +78,8 @@ Status Sequence::append(std::unique_ptr<const Trajectory> segment) {
     segment->sample(0.0, start);
     const std::string where = "sequence: segment " + std::to_string(count_) + " ";
     if ((end.pose - start.pose).cwiseAbs().maxCoeff() > kJoinPoseTolerance || !start.pose.allFinite())
-      return Status::failure(where + "starts at pose " + format_vec(start.pose) +
-                             ", the previous segment ends at " + format_vec(end.pose));
+      return Status::failure(where + "starts at pose " + format_vec(start.pose) + ", the previous segment ends at " +
+                             format_vec(end.pose));
     if ((end.twist - start.twist).cwiseAbs().maxCoeff() > kJoinTwistTolerance)
       return Status::failure(where + "starts with twist " + format_vec(start.twist) +
                              ", the previous segment ends with " + format_vec(end.twist));

@@ -73,13 +73,13 @@ std::string f4(double v) {
 
 }  // namespace
 
-Expected<TrajectoryFile> TrajectoryFile::load(const Model& model, const std::string& path,
-                                              const FileLimits& limits, const KeepAlive& keep_alive) {
+Expected<TrajectoryFile> TrajectoryFile::load(const Model& model, const std::string& path, const FileLimits& limits,
+                                              const KeepAlive& keep_alive) {
   // The supervisor reads it between requests: a FIFO or a device would stall it (and its
   // watchdog) until someone writes, and /dev/zero would fill memory locked by mlockall.
   const auto cannot_open = [&](int err) {
-    return Expected<TrajectoryFile>::failure(path + ": cannot open the trajectory file: " +
-                                             std::generic_category().message(err));
+    return Expected<TrajectoryFile>::failure(
+        path + ": cannot open the trajectory file: " + std::generic_category().message(err));
   };
   // The system calls take the path up to its first NUL: another file than the one named.
   if (path.find('\0') != std::string::npos)
@@ -90,8 +90,8 @@ Expected<TrajectoryFile> TrajectoryFile::load(const Model& model, const std::str
   RegularFileRead r = read_regular_file(path, kMaxFileBytes);
   const auto too_big = [&](const std::string& size) {
     return Expected<TrajectoryFile>::failure(path + ": " + size + ", more than a trajectory file may have (" +
-                                             std::to_string(kMaxFileBytes) + " bytes = " +
-                                             std::to_string(kMaxFileBytes / (1024 * 1024)) + " MiB)");
+                                             std::to_string(kMaxFileBytes) +
+                                             " bytes = " + std::to_string(kMaxFileBytes / (1024 * 1024)) + " MiB)");
   };
   switch (r.status) {
     case RegularFileRead::Status::ok: break;
@@ -107,16 +107,15 @@ Expected<TrajectoryFile> TrajectoryFile::load(const Model& model, const std::str
     }
     case RegularFileRead::Status::grew: return too_big("more than the limit (it grew while being read)");
     case RegularFileRead::Status::read_error:
-      return Expected<TrajectoryFile>::failure(path + ": cannot read the trajectory file: " +
-                                               std::generic_category().message(r.err) +
-                                               (r.err == EAGAIN ? " (a special file that would block: refused)" : ""));
+      return Expected<TrajectoryFile>::failure(
+          path + ": cannot read the trajectory file: " + std::generic_category().message(r.err) +
+          (r.err == EAGAIN ? " (a special file that would block: refused)" : ""));
   }
   return parse(model, r.text, limits, path, keep_alive);
 }
 
-Expected<TrajectoryFile> TrajectoryFile::parse(const Model& model, std::string_view text,
-                                               const FileLimits& lim, const std::string& name,
-                                               const KeepAlive& keep_alive) {
+Expected<TrajectoryFile> TrajectoryFile::parse(const Model& model, std::string_view text, const FileLimits& lim,
+                                               const std::string& name, const KeepAlive& keep_alive) {
   long work = 0;  // rows and samples since the start, for keep_alive
   const auto tick = [&] {
     if (keep_alive && ++work % kKeepAliveSamples == 0) keep_alive();
@@ -128,8 +127,8 @@ Expected<TrajectoryFile> TrajectoryFile::parse(const Model& model, std::string_v
   };
   const auto bad_limit = [](double x) { return !std::isfinite(x) || x <= 0.0; };
   if (bad_limit(lim.max_linear_velocity) || bad_limit(lim.max_linear_acceleration) ||
-      bad_limit(lim.max_angular_velocity) || bad_limit(lim.max_angular_acceleration) ||
-      bad_limit(lim.check_period) || bad_limit(lim.max_duration))
+      bad_limit(lim.max_angular_velocity) || bad_limit(lim.max_angular_acceleration) || bad_limit(lim.check_period) ||
+      bad_limit(lim.max_duration))
     return R::failure(shown + ": file limits must be finite and > 0");
   // What the check below may sample, bounded before anything is parsed: the span is at most
   // max_duration and rows are at least check_period apart (two samples each at least).
@@ -193,11 +192,11 @@ Expected<TrajectoryFile> TrajectoryFile::parse(const Model& model, std::string_v
     std::array<double, 7> v{};
     for (std::size_t i = 0; i < fields.size(); ++i) {
       if (!parse_double(fields[i], v[i]))
-        return at_line(line_no, std::string("column '") + kColumns[i] + "': not a number: '" +
-                                    escaped(fields[i], true) + "'");
+        return at_line(line_no,
+                       std::string("column '") + kColumns[i] + "': not a number: '" + escaped(fields[i], true) + "'");
       if (!std::isfinite(v[i]))
-        return at_line(line_no, std::string("column '") + kColumns[i] + "': not finite: '" +
-                                    escaped(fields[i], true) + "'");
+        return at_line(line_no,
+                       std::string("column '") + kColumns[i] + "': not finite: '" + escaped(fields[i], true) + "'");
     }
     if (!t_raw.empty()) {
       if (!(v[0] > t_raw.back()))
@@ -253,7 +252,7 @@ Expected<TrajectoryFile> TrajectoryFile::parse(const Model& model, std::string_v
     const double h = f.times_[i + 1] - f.times_[i];
     s.h = h;
     const Vec6 d = f.poses_[i + 1] - f.poses_[i];
-    const Vec6 v0 = vel[i] * h, v1 = vel[i + 1] * h;             // scaled to tau
+    const Vec6 v0 = vel[i] * h, v1 = vel[i + 1] * h;  // scaled to tau
     const Vec6 a0 = acc[i] * (h * h), a1 = acc[i + 1] * (h * h);
     s.c.col(0) = f.poses_[i];
     s.c.col(1) = v0;
@@ -291,9 +290,8 @@ Expected<TrajectoryFile> TrajectoryFile::parse(const Model& model, std::string_v
         if (!(c.value <= c.limit)) {
           const auto [value, limit] = format_apart(c.value, c.limit);
           return R::failure(shown + ":" + std::to_string(lines[i]) + "-" + std::to_string(lines[i + 1]) + ": " +
-                            c.what + " " + value + " " + c.unit + " at t = " + f4(t) + " s exceeds the limit " +
-                            limit + " " + c.unit + " (rows at t = " + f4(f.times_[i]) + " and " +
-                            f4(f.times_[i + 1]) + " s)");
+                            c.what + " " + value + " " + c.unit + " at t = " + f4(t) + " s exceeds the limit " + limit +
+                            " " + c.unit + " (rows at t = " + f4(f.times_[i]) + " and " + f4(f.times_[i + 1]) + " s)");
         }
       }
     }

@@ -101,7 +101,8 @@ void MotionCore::emit(const Event& e) noexcept {
   // Full: drop the latest event that may go, keep the order of the rest, append this one.
   for (int i = kMaxEvents - 1; i >= 0; --i) {
     if (must_keep(events_[static_cast<std::size_t>(i)].kind)) continue;
-    for (int k = i; k + 1 < kMaxEvents; ++k) events_[static_cast<std::size_t>(k)] = events_[static_cast<std::size_t>(k + 1)];
+    for (int k = i; k + 1 < kMaxEvents; ++k)
+      events_[static_cast<std::size_t>(k)] = events_[static_cast<std::size_t>(k + 1)];
     events_[static_cast<std::size_t>(kMaxEvents - 1)] = e;
     return;
   }
@@ -194,9 +195,7 @@ void MotionCore::end_motion(const Pose& at, bool completed) noexcept {
   if (!fault_stop_) set_state(MachineState::holding);  // a fault's stop goes on to faulted
 }
 
-void MotionCore::hold_here() noexcept {
-  set_at_rest(model_, controller_.measured_pose(), hold_);
-}
+void MotionCore::hold_here() noexcept { set_at_rest(model_, controller_.measured_pose(), hold_); }
 
 void MotionCore::trip(FaultCause c, int drive, ControllerStatus cs, int bus) noexcept {
   if (state_ == MachineState::faulted) return;
@@ -208,10 +207,12 @@ void MotionCore::trip(FaultCause c, int drive, ControllerStatus cs, int bus) noe
   tel_.fault_bus = static_cast<std::int8_t>(bus);
   tel_.controller_status = cs;
   tel_.stop = cat;
-  const bool drive_cause = c == FaultCause::drive && drive >= 0 && static_cast<std::size_t>(drive) < master_.drive_count();
+  const bool drive_cause =
+      c == FaultCause::drive && drive >= 0 && static_cast<std::size_t>(drive) < master_.drive_count();
   tel_.fault_emcy = drive_cause ? master_.drive(static_cast<std::size_t>(drive)).emcy_code : 0;
   // Timed out, or not heard again since the enable's fault reset restarted its monitoring.
-  tel_.fault_heartbeat = drive_cause && master_.drive(static_cast<std::size_t>(drive)).heartbeat != canopen::HeartbeatStatus::alive;
+  tel_.fault_heartbeat =
+      drive_cause && master_.drive(static_cast<std::size_t>(drive)).heartbeat != canopen::HeartbeatStatus::alive;
   Event e{Event::Kind::fault};
   e.cycle = cycle_;
   e.fault = c;
@@ -505,8 +506,7 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
     case MachineState::disabling:
       if (master_.all_reached()) set_state(MachineState::disabled);
       break;
-    default:
-      break;
+    default: break;
   }
 
   const bool controlling = commanding_torque();

@@ -25,8 +25,12 @@ std::string dump(const json& j) { return j.dump(-1, ' ', false, json::error_hand
 json budget_json(const canopen::BudgetReport& r) {
   json buses = json::array();
   for (const auto& b : r.buses)
-    buses.push_back({{"name", b.name}, {"frames_per_cycle", b.frames_per_cycle}, {"bits_per_cycle", b.bits_per_cycle},
-                     {"load", b.load}, {"load_limit", b.load_limit}, {"within_limit", b.within_limit}});
+    buses.push_back({{"name", b.name},
+                     {"frames_per_cycle", b.frames_per_cycle},
+                     {"bits_per_cycle", b.bits_per_cycle},
+                     {"load", b.load},
+                     {"load_limit", b.load_limit},
+                     {"within_limit", b.within_limit}});
   return {{"rate_hz", r.rate_hz}, {"ok", r.ok}, {"buses", buses}};
 }
 
@@ -108,10 +112,13 @@ void check_closed_loop(const SystemConfig& cfg, Report& rep) {
     std::string fault = !r.setup_error.empty() ? r.setup_error : r.faults.empty() ? "" : r.faults.front();
     const double saturated = longest_saturation(r, current_limit, period);
     if (fault.empty() && saturated > max_saturation)
-      fault = "current saturated for " + fixed(saturated * 1e3, 1) + " ms, more than supervision.max_saturation_time (" +
-              fixed(max_saturation * 1e3, 1) + " ms)";
+      fault = "current saturated for " + fixed(saturated * 1e3, 1) +
+              " ms, more than supervision.max_saturation_time (" + fixed(max_saturation * 1e3, 1) + " ms)";
     const double max_error_um = r.max_error.maxCoeff() * 1e6, max_current = r.max_current.maxCoeff();
-    json j{{"mode", to_string(mode)}, {"ok", fault.empty()}, {"max_error_um", max_error_um}, {"max_current_a", max_current}};
+    json j{{"mode", to_string(mode)},
+           {"ok", fault.empty()},
+           {"max_error_um", max_error_um},
+           {"max_current_a", max_current}};
     if (!fault.empty()) j["fault"] = fault;
     runs.push_back(j);
     const std::string name = to_string(mode);
@@ -166,8 +173,8 @@ int check_config(const std::string& path, bool as_json) {
     std::cout << dump(out) << "\n";
   } else {
     std::cout << "config " << path << ": " << (rep.problems.empty() ? "valid" : "loaded") << " ("
-              << cfg.can.drives.size() << " drives, " << cfg.can.buses.size() << " buses, "
-              << cfg.base.control.rate_hz << " Hz, mode " << to_string(cfg.controller.mode) << ")\n"
+              << cfg.can.drives.size() << " drives, " << cfg.can.buses.size() << " buses, " << cfg.base.control.rate_hz
+              << " Hz, mode " << to_string(cfg.controller.mode) << ")\n"
               << "checked: every key, its type and range; buses: " << transports << "\n"
               << canopen::format_budget(budget);
     for (const std::string& l : rep.lines) std::cout << l << "\n";

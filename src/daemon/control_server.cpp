@@ -91,13 +91,13 @@ std::vector<gid_t> peer_groups(int fd, pid_t pid) {
 struct Client {
   Fd fd;
   Peer peer;
-  std::string in;             // bytes read, not yet consumed
-  std::size_t scanned = 0;    // prefix of `in` known to hold no '\n'
-  std::string out;            // replies queued
-  std::size_t out_sent = 0;   // prefix of `out` already written
-  bool closing = false;       // read nothing more; close once `out` is written
-  bool dead = false;          // remove at the end of the round
-  std::string close_reason;   // for the `closed` event
+  std::string in;            // bytes read, not yet consumed
+  std::size_t scanned = 0;   // prefix of `in` known to hold no '\n'
+  std::string out;           // replies queued
+  std::size_t out_sent = 0;  // prefix of `out` already written
+  bool closing = false;      // read nothing more; close once `out` is written
+  bool dead = false;         // remove at the end of the round
+  std::string close_reason;  // for the `closed` event
   // Connect, or the last complete request: bytes alone do not count, or a client sending one
   // byte a minute would keep its slot for ever.
   std::chrono::steady_clock::time_point last_heard{};
@@ -201,8 +201,8 @@ struct ControlServer::Impl {
     std::string line = serialize_line(reply);
     if (c.pending() + line.size() > cfg.max_output_bytes) {
       emit(ServerEventKind::output_overflow, c.peer,
-           "client pid " + std::to_string(c.peer.pid) + " does not read its replies (" +
-               std::to_string(c.pending()) + " bytes queued); dropped");
+           "client pid " + std::to_string(c.peer.pid) + " does not read its replies (" + std::to_string(c.pending()) +
+               " bytes queued); dropped");
       c.dead = true;
       c.close_reason = "output overflow";
       return;
@@ -392,9 +392,9 @@ struct ControlServer::Impl {
         emit(ServerEventKind::busy, peer,
              "pid " + std::to_string(cred.pid) + " turned away: " + std::to_string(clients.size() - spares) +
                  " sessions and " + std::to_string(spares) + " spare connections taken");
-        send_once(conn.get(), serialize_line(error_reply(ErrorCode::busy, "too many clients (" +
-                                                                              std::to_string(cfg.max_clients) +
-                                                                              "); try again later")));
+        send_once(conn.get(),
+                  serialize_line(error_reply(
+                      ErrorCode::busy, "too many clients (" + std::to_string(cfg.max_clients) + "); try again later")));
         drain(conn.get());
         continue;
       }
@@ -415,8 +415,7 @@ struct ControlServer::Impl {
     const auto wall = std::chrono::steady_clock::now();
     const bool accepting = wall >= accept_paused_until;
     if (!accepting) {
-      const auto left =
-          std::chrono::ceil<std::chrono::milliseconds>(accept_paused_until - wall).count();
+      const auto left = std::chrono::ceil<std::chrono::milliseconds>(accept_paused_until - wall).count();
       if (timeout_ms < 0 || left < timeout_ms) timeout_ms = static_cast<int>(left);
     }
     pfds.clear();
@@ -490,7 +489,8 @@ Result<gid_t, std::string> resolve_group(std::string_view name_or_gid) {
   unsigned long long g = 0;
   const auto [end, ec] = std::from_chars(name_or_gid.data(), name_or_gid.data() + name_or_gid.size(), g);
   if (ec == std::errc() && end == name_or_gid.data() + name_or_gid.size()) {
-    if (g >= static_cast<unsigned long long>(static_cast<gid_t>(-1))) return "gid " + std::string(name_or_gid) + " out of range";
+    if (g >= static_cast<unsigned long long>(static_cast<gid_t>(-1)))
+      return "gid " + std::string(name_or_gid) + " out of range";
     return static_cast<gid_t>(g);
   }
   const std::string name(name_or_gid);
@@ -511,7 +511,7 @@ Result<gid_t, std::string> resolve_group(std::string_view name_or_gid) {
 }
 
 Result<std::unique_ptr<ControlServer>, std::string> ControlServer::open(ControlServerConfig config, Handler handler,
-                                                                          EventSink events) {
+                                                                        EventSink events) {
   auto impl = std::make_unique<Impl>();
   impl->cfg = std::move(config);
   impl->handler = std::move(handler);
@@ -545,7 +545,8 @@ Result<std::unique_ptr<ControlServer>, std::string> ControlServer::open(ControlS
     if (errno != EADDRINUSE) return sys_error("bind", cfg.path, errno);
     struct stat st {};
     if (::lstat(cfg.path.c_str(), &st) != 0) return sys_error("bind", cfg.path, EADDRINUSE);
-    if (!S_ISSOCK(st.st_mode)) return "control socket path " + cfg.path + " exists and is not a socket; not replacing it";
+    if (!S_ISSOCK(st.st_mode))
+      return "control socket path " + cfg.path + " exists and is not a socket; not replacing it";
     // A live server accepts (or has a full backlog: EAGAIN); a stale file refuses.
     Fd probe(::socket(AF_UNIX, SOCK_STREAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0));
     if (!probe.valid()) return sys_error("socket() probing", cfg.path, errno);
@@ -554,7 +555,8 @@ Result<std::unique_ptr<ControlServer>, std::string> ControlServer::open(ControlS
       return "another server is listening on " + cfg.path + " (is pkmd already running?)";
     }
     if (errno != ECONNREFUSED) return sys_error("probing the existing socket", cfg.path, errno);
-    if (::unlink(cfg.path.c_str()) != 0 && errno != ENOENT) return sys_error("unlink the stale socket", cfg.path, errno);
+    if (::unlink(cfg.path.c_str()) != 0 && errno != ENOENT)
+      return sys_error("unlink the stale socket", cfg.path, errno);
     if (do_bind() != 0) return sys_error("bind", cfg.path, errno);
   }
   impl->created = true;  // from here on, failures unlink what bind created (Impl's destructor)

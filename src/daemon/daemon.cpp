@@ -52,8 +52,8 @@
 namespace pkmd::daemon {
 namespace {
 
-using nlohmann::json;
 using core::MachineState;
+using nlohmann::json;
 using Clock = std::chrono::steady_clock;
 
 constexpr int kExitConfig = 2, kExitRt = 3, kExitBus = 4, kExitBudget = 5;
@@ -215,7 +215,7 @@ class Daemon {
   core::Telemetry last_{};
   double last_motion_t_ = 0;  // [s] into the running motion, from its last sample
   MotionBook motions_;
-  ErrorWindow errors_{200};  // the last 0.1 s of following error (sized for the rate in run())
+  ErrorWindow errors_{200};             // the last 0.1 s of following error (sized for the rate in run())
   std::unique_ptr<Recorder> recorder_;  // `pkmctl record`; set up before the control socket opens
   std::optional<std::chrono::microseconds> watchdog_;  // WATCHDOG=1 period, if systemd asks for one
   Clock::time_point last_ping_{};
@@ -224,7 +224,7 @@ class Daemon {
   ControllerGains active_gains_{};   // what the RT side runs (after gains_applied)
   ControllerGains pending_gains_{};  // sent, waiting for standstill
   bool gains_pending_ = false;
-  YAML::Node running_doc_;           // the file as the daemon started with it (for reload)
+  YAML::Node running_doc_;  // the file as the daemon started with it (for reload)
 };
 
 int Daemon::open_buses() {
@@ -258,8 +258,8 @@ void Daemon::end_motion(const std::string& outcome) {
   const MotionProgress& m = *motions_.current;
   const double t = outcome == "completed" ? m.duration : outcome == "refused" ? 0.0 : last_motion_t_;
   motions_.last = MotionOutcome{m.id, m.name, outcome, t, m.duration, motions_.max_error_um};
-  log_->info("motion {} '{}' {}: t {:.2f}/{:.2f} s, max error {:.1f} um", m.id, log_text(m.name), outcome, t, m.duration,
-             motions_.max_error_um);
+  log_->info("motion {} '{}' {}: t {:.2f}/{:.2f} s, max error {:.1f} um", m.id, log_text(m.name), outcome, t,
+             m.duration, motions_.max_error_um);
   motions_.current.reset();
   motions_.unseen_samples = 0;
 }
@@ -274,8 +274,8 @@ void Daemon::reconcile_motion(const core::Telemetry& t) {
     return;
   }
   if (++motions_.unseen_samples < kUnseenSamples) return;
-  log_->warn("motion {} '{}': the RT side no longer runs it and reported no end; taken as ended",
-             motions_.current->id, motions_.current->name);
+  log_->warn("motion {} '{}': the RT side no longer runs it and reported no end; taken as ended", motions_.current->id,
+             motions_.current->name);
   end_motion("unknown");
 }
 
@@ -381,7 +381,8 @@ json Daemon::handle(const Request& r) {
       return error_reply(ErrorCode::busy, motions_.current ? "motion " + std::to_string(motions_.current->id) + " '" +
                                                                  motions_.current->name + "' is running"
                                                            : std::string("a motion is stopping"));
-    if (!enabled) return error_reply(ErrorCode::not_enabled, std::string("drives not enabled (state ") + wire_state(st) + ")");
+    if (!enabled)
+      return error_reply(ErrorCode::not_enabled, std::string("drives not enabled (state ") + wire_state(st) + ")");
     return std::nullopt;
   };
   return std::visit(
@@ -392,8 +393,10 @@ json Daemon::handle(const Request& r) {
           // Extra keys (the protocol allows them): the gains in effect, and whether new ones
           // wait for standstill.
           auto g = [](const PidGains& p) { return json{{"kp", p.kp}, {"ki", p.ki}, {"kd", p.kd}}; };
-          j["gains"] = {{"pid", g(active_gains_.pid)}, {"feedforward", g(active_gains_.feedforward)},
-                        {"decoupled", g(active_gains_.decoupled)}, {"nominal_inertia", active_gains_.nominal_inertia},
+          j["gains"] = {{"pid", g(active_gains_.pid)},
+                        {"feedforward", g(active_gains_.feedforward)},
+                        {"decoupled", g(active_gains_.decoupled)},
+                        {"nominal_inertia", active_gains_.nominal_inertia},
                         {"pending", gains_pending_}};
           return ok_reply(j);
         } else if constexpr (std::is_same_v<T, cmd::Enable>) {
@@ -413,7 +416,8 @@ json Daemon::handle(const Request& r) {
             case MachineState::disabling:
             case MachineState::faulted: break;
           }
-          if (!send(command(core::Command::Kind::enable))) return error_reply(ErrorCode::internal, "command queue full");
+          if (!send(command(core::Command::Kind::enable)))
+            return error_reply(ErrorCode::internal, "command queue full");
           log_->info("request: enable{}", st == MachineState::faulted ? " (resets the latched fault)" : "");
           return ok_reply({{"message", "enabling"}});
         } else if constexpr (std::is_same_v<T, cmd::Disable>) {
@@ -437,7 +441,8 @@ json Daemon::handle(const Request& r) {
           return ok_reply({{"message", "stopping on the path"}});
         } else if constexpr (std::is_same_v<T, cmd::Stats>) {
           json j = rt::make_timing_report(rt_.stats->snapshotFromNonRT());
-          j["note"] = rt::kernel_is_preempt_rt() ? "PREEMPT_RT kernel" : "not a PREEMPT_RT kernel: not real-time figures";
+          j["note"] =
+              rt::kernel_is_preempt_rt() ? "PREEMPT_RT kernel" : "not a PREEMPT_RT kernel: not real-time figures";
           return ok_reply(j);
         } else if constexpr (std::is_same_v<T, cmd::Reload>) {
           return do_reload("request");
@@ -492,9 +497,9 @@ json Daemon::handle(const Request& r) {
             auto f = TrajectoryFile::load(rt_.model, c.file, file_limits, keep_alive());
             if (!f) {
               const bool unopened = f.error().find("cannot open") != std::string::npos;
-              const std::string hint =
-                  unopened ? sandbox_hint(c.file, FileUse::read, running_as_service(), "trajectory files", "/var/lib/pkmd")
-                           : "";
+              const std::string hint = unopened ? sandbox_hint(c.file, FileUse::read, running_as_service(),
+                                                               "trajectory files", "/var/lib/pkmd")
+                                                : "";
               return error_reply(ErrorCode::refused, f.error() + hint);
             }
             // Approach from here to the file's first pose, then the file.
@@ -552,13 +557,15 @@ void Daemon::on_event(const core::Event& e) {
       break;
     case core::Event::Kind::mode_changed: log_->info("mode changed (in effect from cycle {})", e.cycle); break;
     case core::Event::Kind::bus_state: {
-      const std::string name = e.bus >= 0 ? bus_name(rt_.cfg.can, static_cast<std::size_t>(e.bus)) : std::to_string(e.bus);
+      const std::string name =
+          e.bus >= 0 ? bus_name(rt_.cfg.can, static_cast<std::size_t>(e.bus)) : std::to_string(e.bus);
       if (e.bus_state == drivers::ControllerState::error_active)
         log_->info("bus {}: CAN controller error-active again", name);
       else
-        log_->warn("bus {}: CAN controller {} (error counters high: frames are being lost or repeated; "
-                   "motion goes on, missing TPDOs are supervised)",
-                   name, drivers::to_string(e.bus_state));
+        log_->warn(
+            "bus {}: CAN controller {} (error counters high: frames are being lost or repeated; "
+            "motion goes on, missing TPDOs are supervised)",
+            name, drivers::to_string(e.bus_state));
       break;
     }
   }
@@ -623,9 +630,10 @@ void Daemon::controlled_shutdown() {
     log_->warn("shutdown: the machine did not come to rest in time; disabling the drives anyway");
   send_always(core::Command::Kind::disable);
   if (!wait_for([&] { return last_.state == MachineState::disabled || last_.state == MachineState::faulted; }, 1.0))
-    log_->error("shutdown: the drives did not report disabled within 1 s (state {}); their own SYNC watchdog "
-                "switches them off once the loop stops",
-                wire_state(last_.state));
+    log_->error(
+        "shutdown: the drives did not report disabled within 1 s (state {}); their own SYNC watchdog "
+        "switches them off once the loop stops",
+        wire_state(last_.state));
   rt_.stop.store(true, std::memory_order_release);
 }
 
@@ -689,7 +697,8 @@ int Daemon::run() {
     }
     rt_.receive_deadline_ns = opt_.receive_deadline_us * 1e3;
   }
-  rt_.stats = std::make_unique<rt::TimingStats>(static_cast<std::int64_t>(std::llround(1e9 / rt_.cfg.base.control.rate_hz)));
+  rt_.stats =
+      std::make_unique<rt::TimingStats>(static_cast<std::int64_t>(std::llround(1e9 / rt_.cfg.base.control.rate_hz)));
   // Start-up of the drives (SDOs, NMT) runs inside the cycles from here on. Everything the
   // RT thread owns is touched here for the last time before it starts.
   {
@@ -697,7 +706,6 @@ int Daemon::run() {
     if (rt_.rig) rt_.rig->power_on(t0);
     rt_.master->start(t0);
   }
-
 
   {
     RecorderOptions ro;

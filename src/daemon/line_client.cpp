@@ -77,7 +77,8 @@ namespace {
 // now + timeout, saturating: milliseconds::max() must not wrap into the past.
 std::chrono::steady_clock::time_point deadline_after(std::chrono::milliseconds timeout) {
   const auto now = std::chrono::steady_clock::now();
-  const auto room = std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::steady_clock::time_point::max() - now);
+  const auto room =
+      std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::steady_clock::time_point::max() - now);
   return timeout >= room ? std::chrono::steady_clock::time_point::max() : now + timeout;
 }
 

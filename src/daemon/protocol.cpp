@@ -104,9 +104,7 @@ Parsed parse_json(std::string_view line) {
   bool duplicate = false;
   auto cb = [&](int /*depth*/, json::parse_event_t ev, json& parsed) -> bool {
     switch (ev) {
-      case json::parse_event_t::object_start:
-        open.emplace_back();
-        break;
+      case json::parse_event_t::object_start: open.emplace_back(); break;
       case json::parse_event_t::object_end:
         if (!open.empty()) open.pop_back();
         break;
@@ -119,8 +117,7 @@ Parsed parse_json(std::string_view line) {
           }
         }
         break;
-      default:
-        break;
+      default: break;
     }
     return true;
   };
@@ -174,10 +171,16 @@ struct CommandSpec {
 };
 // The arguments each command takes; "cmd" and "id" are allowed everywhere.
 constexpr CommandSpec kCommands[] = {
-    {"status", {}},   {"enable", {}},  {"disable", {}},
-    {"home", {}},     {"stop", {}},    {"stats", {}},
-    {"reload", {}},   {"move", {"pose", "speed_scale"}},
-    {"run", {"trajectory", "file"}},   {"mode", {"mode"}},
+    {"status", {}},
+    {"enable", {}},
+    {"disable", {}},
+    {"home", {}},
+    {"stop", {}},
+    {"stats", {}},
+    {"reload", {}},
+    {"move", {"pose", "speed_scale"}},
+    {"run", {"trajectory", "file"}},
+    {"mode", {"mode"}},
     {"record", {"action", "file"}},
 };
 
@@ -200,7 +203,10 @@ ParseResult parse_move(const json& j, const json& id) {
     return bad("\"pose\" must have exactly 6 elements [x, y, z, a, b, c]; got " + std::to_string(it->size()), id);
   for (std::size_t i = 0; i < 6; ++i) {
     const auto v = finite_number((*it)[i]);
-    if (!v) return bad("pose[" + std::to_string(i) + "] must be a finite number; got " + (*it)[i].dump(-1, ' ', false, json::error_handler_t::replace), id);
+    if (!v)
+      return bad("pose[" + std::to_string(i) + "] must be a finite number; got " +
+                     (*it)[i].dump(-1, ' ', false, json::error_handler_t::replace),
+                 id);
     const bool angle = i >= 3;
     const double limit = angle ? std::numbers::pi : kMaxPositionM;
     if (std::abs(*v) > limit) {
@@ -275,10 +281,9 @@ ParseResult parse_record(const json& j, const json& id) {
 
 ParseResult parse_impl(std::string_view line) {
   if (line.size() > kMaxLineBytes) {
-    return RequestError{ErrorCode::line_too_long,
-                        "request line of " + std::to_string(line.size()) + " bytes; at most " +
-                            std::to_string(kMaxLineBytes),
-                        nullptr};
+    return RequestError{
+        ErrorCode::line_too_long,
+        "request line of " + std::to_string(line.size()) + " bytes; at most " + std::to_string(kMaxLineBytes), nullptr};
   }
   if (std::all_of(line.begin(), line.end(), is_json_space)) return bad("empty request line", nullptr);
   // A raw NUL is never valid JSON (inside a string it must be \u0000), and nlohmann's lexer
@@ -322,9 +327,9 @@ ParseResult parse_impl(std::string_view line) {
     if (key == "cmd" || key == "id") continue;
     const bool known = std::any_of(spec->args.begin(), spec->args.end(), [&](const char* a) { return key == a; });
     if (!known) {
-      return bad("unknown key " + quote(key) + " for command '" + spec->name + "' (arguments: " +
-                     allowed_list(*spec) + ")",
-                 id);
+      return bad(
+          "unknown key " + quote(key) + " for command '" + spec->name + "' (arguments: " + allowed_list(*spec) + ")",
+          id);
     }
   }
 
@@ -352,7 +357,8 @@ std::uint64_t uint_or(const json& j, const char* key, std::uint64_t def) {
   const auto it = j.find(key);
   if (it == j.end()) return def;
   if (it->is_number_unsigned()) return it->get<std::uint64_t>();
-  if (it->is_number_integer() && it->get<std::int64_t>() >= 0) return static_cast<std::uint64_t>(it->get<std::int64_t>());
+  if (it->is_number_integer() && it->get<std::int64_t>() >= 0)
+    return static_cast<std::uint64_t>(it->get<std::int64_t>());
   return def;
 }
 std::string str_or(const json& j, const char* key, std::string def) {
@@ -389,12 +395,9 @@ std::optional<ErrorCode> error_code_from_string(std::string_view s) noexcept {
 
 const char* mode_name(ControlMode m) noexcept {
   switch (m) {
-    case ControlMode::pid:
-      return "pid";
-    case ControlMode::feedforward:
-      return "feedforward";
-    case ControlMode::decoupled:
-      return "decoupled";
+    case ControlMode::pid: return "pid";
+    case ControlMode::feedforward: return "feedforward";
+    case ControlMode::decoupled: return "decoupled";
   }
   return "pid";
 }
@@ -520,8 +523,8 @@ json to_json(const StatusReport& s) {
   j["state"] = s.state;
   j["mode"] = mode_name(s.mode);
   j["standstill"] = s.standstill;
-  j["fault"] = s.fault ? json{{"code", s.fault->code}, {"message", s.fault->message}, {"stop", s.fault->stop}}
-                       : json(nullptr);
+  j["fault"] =
+      s.fault ? json{{"code", s.fault->code}, {"message", s.fault->message}, {"stop", s.fault->stop}} : json(nullptr);
   if (s.motion) {
     j["motion"] = {{"id", s.motion->id},
                    {"name", s.motion->name},
@@ -565,9 +568,8 @@ StatusReport status_from_json(const json& j) {
                               num_or(*m, "duration", 0.0), num_or(*m, "progress", 0.0)};
   }
   if (const json* m = object_at(j, "last_motion")) {
-    s.last_motion = MotionOutcome{uint_or(*m, "id", 0),        str_or(*m, "name", ""),
-                                  str_or(*m, "outcome", ""),   num_or(*m, "t", 0.0),
-                                  num_or(*m, "duration", 0.0), num_or(*m, "max_error_um", 0.0)};
+    s.last_motion = MotionOutcome{uint_or(*m, "id", 0), str_or(*m, "name", ""),      str_or(*m, "outcome", ""),
+                                  num_or(*m, "t", 0.0), num_or(*m, "duration", 0.0), num_or(*m, "max_error_um", 0.0)};
   }
   if (const auto p = j.find("pose"); p != j.end() && p->is_array() && p->size() == 6) {
     std::array<double, 6> pose{};

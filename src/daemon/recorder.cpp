@@ -23,8 +23,8 @@
 
 namespace pkmd::daemon {
 
-using nlohmann::json;
 using drivers::UniqueFd;
+using nlohmann::json;
 
 namespace {
 
@@ -171,8 +171,7 @@ struct Recorder::Impl {
     // Only to say what it is: a device or /proc file named by mistake reads better as such.
     if (::lstat(path.c_str(), &st) == 0 && !S_ISREG(st.st_mode))
       m += std::string("not a regular file (") + kind_of(st.st_mode) + "), and ";
-    m += "not in a directory allowed for recordings (allowed: " + allowed_list() +
-         "; pkmd --record-dir DIR adds one)";
+    m += "not in a directory allowed for recordings (allowed: " + allowed_list() + "; pkmd --record-dir DIR adds one)";
     return m;
   }
 
@@ -195,7 +194,8 @@ struct Recorder::Impl {
     const std::string refuse = "cannot record to " + path + ": ";
     if (path.empty()) return "cannot record: empty file name";
     if (path.front() != '/') return refuse + "the path must be absolute";
-    if (path.size() > PATH_MAX - 1) return refuse + "the path is longer than " + std::to_string(PATH_MAX - 1) + " bytes";
+    if (path.size() > PATH_MAX - 1)
+      return refuse + "the path is longer than " + std::to_string(PATH_MAX - 1) + " bytes";
     if (path.find('\0') != std::string::npos) return refuse + "NUL byte in the path";
     if (path.back() == '/') return refuse + "names a directory, not a file";
     const std::vector<std::string> all = split(path);
@@ -209,7 +209,8 @@ struct Recorder::Impl {
     if (!d) return not_allowed(path);
     const std::vector<std::string> parts = split(rel);
     for (const std::string& p : parts)
-      if (p.size() > NAME_MAX) return refuse + "a name in the path is longer than " + std::to_string(NAME_MAX) + " bytes";
+      if (p.size() > NAME_MAX)
+        return refuse + "a name in the path is longer than " + std::to_string(NAME_MAX) + " bytes";
 
     int fd = -ENOSYS;
     if (opt.use_openat2) {
@@ -380,9 +381,12 @@ RecordAnswer Recorder::request(const cmd::Record& r) {
     a.log = "record stop: not recording";
     return a;
   }
-  const json data = {{"file", rep->path},       {"rows", rep->rows},
-                     {"gaps", rep->gaps},       {"missing_cycles", rep->missing_cycles},
-                     {"longest_gap_cycles", rep->longest_gap}, {"dropped_samples", rep->dropped}};
+  const json data = {{"file", rep->path},
+                     {"rows", rep->rows},
+                     {"gaps", rep->gaps},
+                     {"missing_cycles", rep->missing_cycles},
+                     {"longest_gap_cycles", rep->longest_gap},
+                     {"dropped_samples", rep->dropped}};
   if (!rep->error.empty()) {
     a.reply = error_reply(ErrorCode::io_error, rep->error + "; " + rep->summary());
     a.reply["recording"] = data;

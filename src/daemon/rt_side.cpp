@@ -24,8 +24,8 @@ std::string open_rt_buses(RtSide& s, std::string& info) {
     // An interface without FD would refuse every PDO over 8 bytes, cycle after cycle.
     if (layout.buses[b].fd && !opened.transport->fd_enabled())
       return "bus '" + layout.buses[b].name + "' (" + layout.buses[b].spec +
-             "): configured fd: true, but the interface does not carry CAN FD (ip link set " +
-             layout.buses[b].name + " type can bitrate ... dbitrate ... fd on)";
+             "): configured fd: true, but the interface does not carry CAN FD (ip link set " + layout.buses[b].name +
+             " type can bitrate ... dbitrate ... fd on)";
     mt.push_back(opened.transport.get());
     s.master_ports.push_back(std::move(opened.transport));
   }

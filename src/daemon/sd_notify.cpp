@@ -43,14 +43,10 @@ std::string one_line(std::string_view text) {
 
 const char* to_string(NotifyStatus s) noexcept {
   switch (s) {
-    case NotifyStatus::sent:
-      return "sent";
-    case NotifyStatus::not_under_systemd:
-      return "not under systemd (NOTIFY_SOCKET unset)";
-    case NotifyStatus::unsupported:
-      return "NOTIFY_SOCKET set but built without libsystemd";
-    case NotifyStatus::failed:
-      return "failed";
+    case NotifyStatus::sent: return "sent";
+    case NotifyStatus::not_under_systemd: return "not under systemd (NOTIFY_SOCKET unset)";
+    case NotifyStatus::unsupported: return "NOTIFY_SOCKET set but built without libsystemd";
+    case NotifyStatus::failed: return "failed";
   }
   return "unknown";
 }
@@ -71,8 +67,7 @@ NotifyResult notify_watchdog() { return send("WATCHDOG=1"); }
 NotifyResult notify_reloading() {
   timespec now{};
   ::clock_gettime(CLOCK_MONOTONIC, &now);
-  const auto usec = static_cast<std::uint64_t>(now.tv_sec) * 1000000U +
-                    static_cast<std::uint64_t>(now.tv_nsec) / 1000U;
+  const auto usec = static_cast<std::uint64_t>(now.tv_sec) * 1000000U + static_cast<std::uint64_t>(now.tv_nsec) / 1000U;
   return send("RELOADING=1\nMONOTONIC_USEC=" + std::to_string(usec));
 }
 
@@ -120,10 +115,9 @@ bool stderr_is_journal() noexcept {
   const char* ino_start = end + 1;
   const unsigned long long ino = std::strtoull(ino_start, &end, 10);
   if (errno != 0 || end == ino_start || *end != '\0') return false;
-  struct stat st{};
+  struct stat st {};
   if (::fstat(2, &st) != 0) return false;
-  return static_cast<unsigned long long>(st.st_dev) == dev &&
-         static_cast<unsigned long long>(st.st_ino) == ino;
+  return static_cast<unsigned long long>(st.st_dev) == dev && static_cast<unsigned long long>(st.st_ino) == ino;
 }
 
 }  // namespace pkmd::daemon

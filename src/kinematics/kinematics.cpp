@@ -101,8 +101,8 @@ std::string pose_refusal(const Model& model, const Pose& pose) {
   return why;
 }
 
-FkResult forward_kinematics(const Model& model, const StrutVec& q_meas, Pose& pose,
-                            IkData<double>& ik, const FkOptions& opt) {
+FkResult forward_kinematics(const Model& model, const StrutVec& q_meas, Pose& pose, IkData<double>& ik,
+                            const FkOptions& opt) {
   // A copy: callers naturally pass ik.q of a previous IK, which the loop overwrites.
   const StrutVec q_measured = q_meas;
   FkResult res;

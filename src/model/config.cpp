@@ -36,9 +36,8 @@ Vec3 read_inertia(MapReader& body) {
   for (int k = 0; k < 3; ++k) {
     const double others = I.sum() - I(k);
     if (I(k) > others * (1.0 + kInertiaSlack)) {
-      body.fail("inertia", "not a rigid body's inertia: entry " + std::to_string(k) + " = " +
-                               format_number(I(k)) + " kg m^2 exceeds the sum of the other two (" +
-                               format_number(others) +
+      body.fail("inertia", "not a rigid body's inertia: entry " + std::to_string(k) + " = " + format_number(I(k)) +
+                               " kg m^2 exceeds the sum of the other two (" + format_number(others) +
                                " kg m^2); principal moments must satisfy I_x + I_y >= I_z "
                                "and its permutations");
     }
@@ -64,9 +63,9 @@ void check_apart(const MapReader& g, const char* key, const std::array<Vec3, kNu
       const double d = (p[j] - p[i]).norm();
       if (d <= kMinJointDistance) {
         g.fail_element(key, static_cast<std::size_t>(j),
-                       "coincides with " + std::string(key) + "[" + std::to_string(i) + "] (" +
-                           format_number(d) + " m apart); joint centres must be more than " +
-                           format_number(kMinJointDistance) + " m apart");
+                       "coincides with " + std::string(key) + "[" + std::to_string(i) + "] (" + format_number(d) +
+                           " m apart); joint centres must be more than " + format_number(kMinJointDistance) +
+                           " m apart");
       }
     }
   }
@@ -113,9 +112,8 @@ void check_home(const Machine& m, const MapReader& g) {
   // pose accepted here is never refused there.
   const double rcond = Eigen::PartialPivLU<Mat6>(Jq.transpose()).rcond();
   if (!(rcond >= m.min_jacobian_rcond)) {
-    g.fail("home_pose",
-           "home pose (nearly) singular: rcond(J_q) = " + format_number(rcond) +
-               ", must be >= limits.min_jacobian_rcond = " + format_number(m.min_jacobian_rcond));
+    g.fail("home_pose", "home pose (nearly) singular: rcond(J_q) = " + format_number(rcond) +
+                            ", must be >= limits.min_jacobian_rcond = " + format_number(m.min_jacobian_rcond));
   }
 }
 
@@ -140,8 +138,8 @@ Machine parse_machine(MapReader& r) {
   m.home_pose = g.vector<6>("home_pose", "m (x, y, z) and rad (alpha, beta, gamma)");
   const Eigen::Vector2d limits = g.vector<2>("strut_length_limits", "m", yaml::bounds::positive_length);
   if (!(limits(0) < limits(1))) {
-    g.fail("strut_length_limits", "expected [min, max] with min < max; got [" + format_number(limits(0)) +
-                                      ", " + format_number(limits(1)) + "] m");
+    g.fail("strut_length_limits", "expected [min, max] with min < max; got [" + format_number(limits(0)) + ", " +
+                                      format_number(limits(1)) + "] m");
   }
   m.stroke_min = limits(0);
   m.stroke_max = limits(1);
@@ -151,8 +149,8 @@ Machine parse_machine(MapReader& r) {
 
   m.gravity = r.vec3("gravity", "m/s^2");
   if (!(m.gravity.norm() < kMaxGravity)) {
-    r.fail("gravity", "|g| = " + format_number(m.gravity.norm()) + " m/s^2, must be < " +
-                          format_number(kMaxGravity) + " m/s^2 (Earth: 9.81)");
+    r.fail("gravity", "|g| = " + format_number(m.gravity.norm()) + " m/s^2, must be < " + format_number(kMaxGravity) +
+                          " m/s^2 (Earth: 9.81)");
   }
 
   r.section("bodies", [&m](MapReader& bodies) {

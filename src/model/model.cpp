@@ -17,8 +17,8 @@ Model make_model(const Machine& machine) {
   k.axisymmetric = (k.i_xy_diff == 0.0);
   const auto& pl = machine.platform;
   k.platform_first_moment = pl.mass * pl.com;
-  k.platform_inertia_tcp = Mat3(pl.inertia.asDiagonal()) +
-                           pl.mass * (pl.com.squaredNorm() * Mat3::Identity() - pl.com * pl.com.transpose());
+  k.platform_inertia_tcp =
+      Mat3(pl.inertia.asDiagonal()) + pl.mass * (pl.com.squaredNorm() * Mat3::Identity() - pl.com * pl.com.transpose());
   return k;
 }
 

@@ -27,12 +27,13 @@ bool same(const YAML::Node& a, const YAML::Node& b) {
         if (!other || !same(kv.second, other)) return false;
       }
       return true;
-    default:
-      return true;  // null, undefined
+    default: return true;  // null, undefined
   }
 }
 
-std::string join(const std::string& prefix, const std::string& key) { return prefix.empty() ? key : prefix + "." + key; }
+std::string join(const std::string& prefix, const std::string& key) {
+  return prefix.empty() ? key : prefix + "." + key;
+}
 
 void diff(const YAML::Node& before, const YAML::Node& after, const std::string& prefix, std::vector<std::string>& out) {
   if (!before.IsMap() || !after.IsMap()) {

@@ -35,27 +35,19 @@ bool is_quoted(const YAML::Node& n) { return n.Tag() == "!"; }
 
 std::string describe(const YAML::Node& n) {
   switch (n.Type()) {
-    case YAML::NodeType::Null:
-      return "nothing";
+    case YAML::NodeType::Null: return "nothing";
     case YAML::NodeType::Sequence:
       return "a list of " + std::to_string(n.size()) + (n.size() == 1 ? " entry" : " entries");
-    case YAML::NodeType::Map:
-      return "a mapping";
-    case YAML::NodeType::Scalar:
-      return (is_quoted(n) ? "the quoted string \"" : "\"") + n.Scalar() + "\"";
-    case YAML::NodeType::Undefined:
-      break;
+    case YAML::NodeType::Map: return "a mapping";
+    case YAML::NodeType::Scalar: return (is_quoted(n) ? "the quoted string \"" : "\"") + n.Scalar() + "\"";
+    case YAML::NodeType::Undefined: break;
   }
   return "an undefined value";
 }
 
-std::string in_unit(std::string_view unit) {
-  return unit.empty() ? std::string() : " in " + std::string(unit);
-}
+std::string in_unit(std::string_view unit) { return unit.empty() ? std::string() : " in " + std::string(unit); }
 
-std::string range_clause(Range range) {
-  return range.unbounded() ? std::string() : ", " + range.describe("");
-}
+std::string range_clause(Range range) { return range.unbounded() ? std::string() : ", " + range.describe(""); }
 
 std::string with_unit(double v, std::string_view unit) {
   return unit.empty() ? format_number(v) : format_number(v) + " " + std::string(unit);
@@ -176,7 +168,6 @@ std::string format_number(double v) {
 
 // --- files and documents ----------------------------------------------------------------
 
-
 std::string read_text_file(const std::string& path, std::size_t max_bytes) {
   const auto refuse = [&](const std::string& why) { return ConfigError(path, 0, "", why); };
   RegularFileRead r = read_regular_file(path, max_bytes);
@@ -191,7 +182,8 @@ std::string read_text_file(const std::string& path, std::size_t max_bytes) {
     case RegularFileRead::Status::not_regular:
       throw refuse(std::string("cannot read the configuration: it is ") + file_kind(r.mode) + ", not a regular file");
     case RegularFileRead::Status::too_big: throw too_big(describe_size(r.size));
-    case RegularFileRead::Status::grew: throw too_big("more than " + describe_size(max_bytes) + " (it grew while being read)");
+    case RegularFileRead::Status::grew:
+      throw too_big("more than " + describe_size(max_bytes) + " (it grew while being read)");
     case RegularFileRead::Status::read_error:
       throw refuse("cannot read the configuration: " + std::generic_category().message(r.err));
   }
@@ -257,8 +249,7 @@ YAML::Node parse_text(const std::string& text, const std::string& file) {
     std::istringstream in(text);
     YAML::Parser parser(in);
     DocumentCounter counter(file);
-    while (counter.documents < 2 && parser.HandleNextDocument(counter)) {
-    }
+    while (counter.documents < 2 && parser.HandleNextDocument(counter)) {}
     if (counter.documents > 1) {
       // yaml-cpp's Load would silently drop the second document and everything in it.
       throw ConfigError(file, counter.second_line, "",
@@ -284,8 +275,7 @@ MapReader::MapReader(const YAML::Node& node, std::string file, std::string path,
     : file_(std::move(file)), path_(std::move(path)), line_(line) {
   if (!node.IsDefined() || node.IsNull()) return;
   if (!node.IsMap()) {
-    fail_at(node_line(node, line_), path_,
-            "expected a mapping (indented 'key: value' lines); got " + describe(node));
+    fail_at(node_line(node, line_), path_, "expected a mapping (indented 'key: value' lines); got " + describe(node));
   }
   for (auto it = node.begin(); it != node.end(); ++it) {
     const YAML::Node key = it->first;
@@ -295,8 +285,7 @@ MapReader::MapReader(const YAML::Node& node, std::string file, std::string path,
     for (const Entry& e : entries_) {
       if (e.name == name) {
         // yaml-cpp keeps both; which one a lookup finds is an accident of the library.
-        fail_at(kl, key_path(name),
-                "given twice (first on line " + std::to_string(e.key_line) + "): keep one of them");
+        fail_at(kl, key_path(name), "given twice (first on line " + std::to_string(e.key_line) + "): keep one of them");
       }
     }
     entries_.push_back(Entry{std::move(name), kl, it->second, false});
@@ -405,8 +394,7 @@ long long MapReader::integer(std::string_view key, std::string_view unit, Range 
   return *v;
 }
 
-long long MapReader::integer_or(std::string_view key, long long fallback, std::string_view unit,
-                                Range range) {
+long long MapReader::integer_or(std::string_view key, long long fallback, std::string_view unit, Range range) {
   if (has(key)) return integer(key, unit, range);
   lookup(key);
   return fallback;
@@ -428,8 +416,7 @@ bool MapReader::boolean_or(std::string_view key, bool fallback) {
 std::string MapReader::string(std::string_view key) {
   const std::string expected = "a text value";
   const Entry& e = require(key, expected);
-  if (!e.value.IsScalar())
-    fail_at(e.key_line, key_path(key), "expected " + expected + "; got " + describe(e.value));
+  if (!e.value.IsScalar()) fail_at(e.key_line, key_path(key), "expected " + expected + "; got " + describe(e.value));
   return e.value.Scalar();
 }
 
@@ -453,10 +440,8 @@ std::size_t MapReader::choose(std::string_view key, const std::vector<std::strin
   fail_at(e.key_line, key_path(key), "expected " + expected + "; got " + describe(e.value));
 }
 
-void MapReader::read_numbers(std::string_view key, std::size_t n, std::string_view unit, Range range,
-                             double* out) {
-  const std::string expected =
-      "a list of " + std::to_string(n) + " numbers" + in_unit(unit) + range_clause(range);
+void MapReader::read_numbers(std::string_view key, std::size_t n, std::string_view unit, Range range, double* out) {
+  const std::string expected = "a list of " + std::to_string(n) + " numbers" + in_unit(unit) + range_clause(range);
   const Entry& e = require(key, expected);
   const std::string path = key_path(key);
   if (!e.value.IsSequence() || e.value.size() != n) {
@@ -475,8 +460,7 @@ void MapReader::read_numbers(std::string_view key, std::size_t n, std::string_vi
   }
 }
 
-void MapReader::read_vec3_list(std::string_view key, std::size_t n, std::string_view unit, Range range,
-                               Vec3* out) {
+void MapReader::read_vec3_list(std::string_view key, std::size_t n, std::string_view unit, Range range, Vec3* out) {
   const std::string expected = "a list of " + std::to_string(n) + " points [x, y, z]" + in_unit(unit);
   const Entry& e = require(key, expected);
   const std::string path = key_path(key);
@@ -494,11 +478,9 @@ void MapReader::read_vec3_list(std::string_view key, std::size_t n, std::string_
       const YAML::Node c = item[static_cast<std::size_t>(k)];
       const std::string c_path = item_path + "[" + std::to_string(k) + "]";
       const std::optional<double> v = to_double(c);
-      if (!v)
-        fail_at(node_line(c, line), c_path, "expected a number" + in_unit(unit) + "; got " + describe(c));
+      if (!v) fail_at(node_line(c, line), c_path, "expected a number" + in_unit(unit) + "; got " + describe(c));
       if (!range.contains(*v)) {
-        fail_at(node_line(c, line), c_path,
-                "must be " + range.describe(unit) + "; got " + with_unit(*v, unit));
+        fail_at(node_line(c, line), c_path, "must be " + range.describe(unit) + "; got " + with_unit(*v, unit));
       }
       out[i](k) = *v;
     }
@@ -517,8 +499,7 @@ std::optional<MapReader> MapReader::optional_map(std::string_view key) {
   return MapReader(e->value, file_, key_path(key), e->key_line);
 }
 
-std::vector<MapReader> MapReader::map_list(std::string_view key, std::size_t min_count,
-                                           std::size_t max_count) {
+std::vector<MapReader> MapReader::map_list(std::string_view key, std::size_t min_count, std::size_t max_count) {
   std::string expected = "a list of sections ('- key: value' items)";
   if (min_count > 0 || max_count != std::numeric_limits<std::size_t>::max()) {
     expected += max_count == std::numeric_limits<std::size_t>::max()
@@ -554,8 +535,7 @@ void MapReader::finish() const {
       }
     }
     const std::string where = path_.empty() ? "the top level" : "'" + path_ + "'";
-    message +=
-        known_.empty() ? " (" + where + " takes no keys)" : " (" + where + " takes: " + join(known_) + ")";
+    message += known_.empty() ? " (" + where + " takes no keys)" : " (" + where + " takes: " + join(known_) + ")";
     fail_at(e.key_line, key_path(e.name), message);
   }
 }

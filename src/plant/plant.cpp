@@ -13,7 +13,9 @@ namespace {
 
 using Mask = std::array<bool, kNumStruts>;
 
-bool any(const Mask& m) { return std::any_of(m.begin(), m.end(), [](bool b) { return b; }); }
+bool any(const Mask& m) {
+  return std::any_of(m.begin(), m.end(), [](bool b) { return b; });
+}
 
 // Solves A_SS x_S = r_S for the drives in S, x_j = 0 outside S, without a dynamic-size
 // block: the rows and columns outside S are replaced by the identity. A_SS is a principal
@@ -200,8 +202,7 @@ bool Plant::begin_substep(double h) {
   // velocity has reversed against the direction their kinetic friction was frozen in.
   Mask cand{};
   for (int j = 0; j < kNumStruts; ++j)
-    cand[j] = drives_.breakaway(j) > 0 &&
-              (stuck_[j] || slip_sign_[j] == 0 || e.q_dot(j) * slip_sign_[j] <= 0);
+    cand[j] = drives_.breakaway(j) > 0 && (stuck_[j] || slip_sign_[j] == 0 || e.q_dot(j) * slip_sign_[j] <= 0);
   // Friction impulse: theta' += M^-1 J_q^T P with (J_q theta')_C = 0, the M-orthogonal
   // projection, which can only lower T; the loss is friction work. Static friction can
   // deliver at most |P_j| <= F_s,j h in a substep: a drive that would need more (its
@@ -302,7 +303,8 @@ PlantStatus Plant::advance(double dt) {
     s1.motor_work = s0.motor_work + w * (k1.motor_power + 2.0 * (k2.motor_power + k3.motor_power) + k4.motor_power);
     s1.friction_work =
         s0.friction_work + w * (k1.friction_power + 2.0 * (k2.friction_power + k3.friction_power) + k4.friction_power);
-    if (!s1.pose.allFinite() || !s1.twist.allFinite()) return stop(PlantStatus::numerical_failure, KinStatus::non_finite);
+    if (!s1.pose.allFinite() || !s1.twist.allFinite())
+      return stop(PlantStatus::numerical_failure, KinStatus::non_finite);
     // End stops (the truth model's stroke is the controller's widened by the margin) and the
     // cardan singularity: the machine stops at the last state inside them.
     IkData<double>& ik = stage_[3].ik;

@@ -111,8 +111,8 @@ bool PlantRig::apply_to_drive(const FaultEntry& e, std::size_t j, std::int64_t n
       plant_.set_encoder_stuck(static_cast<int>(j), true);
       return true;
     case FaultKind::encoder_jump:
-      s.encoder_offset = static_cast<std::int32_t>(static_cast<std::uint32_t>(s.encoder_offset) +
-                                                   static_cast<std::uint32_t>(e.value));
+      s.encoder_offset =
+          static_cast<std::int32_t>(static_cast<std::uint32_t>(s.encoder_offset) + static_cast<std::uint32_t>(e.value));
       return true;
     case FaultKind::drop_tx: s.tx.drop_every = static_cast<std::uint32_t>(e.value); break;
     case FaultKind::delay_tx: s.tx.delay_ns = e.value * 1000; break;
@@ -123,9 +123,7 @@ bool PlantRig::apply_to_drive(const FaultEntry& e, std::size_t j, std::int64_t n
       buses_[j]->set_bus_off(true);
       return true;
     case FaultKind::block: return true;  // not per drive
-    case FaultKind::safe_torque_off:
-      d.set_safe_torque_off(true, now_ns);
-      return true;
+    case FaultKind::safe_torque_off: d.set_safe_torque_off(true, now_ns); return true;
     case FaultKind::clear: {
       const bool all = e.value < 0;
       auto is = [&](FaultKind k) { return all || e.value == static_cast<std::int64_t>(k); };

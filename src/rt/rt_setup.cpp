@@ -29,17 +29,13 @@ const char* errno_name(int e) noexcept {
 RtStatus status_of(int e) noexcept {
   switch (e) {
     case EPERM:
-    case EACCES:
-      return RtStatus::not_permitted;
+    case EACCES: return RtStatus::not_permitted;
     case ENOENT:
     case ENODEV:
     case ENOSYS:
-    case ENOTSUP:
-      return RtStatus::not_available;
-    case EINVAL:
-      return RtStatus::invalid_argument;
-    default:
-      return RtStatus::failed;
+    case ENOTSUP: return RtStatus::not_available;
+    case EINVAL: return RtStatus::invalid_argument;
+    default: return RtStatus::failed;
   }
 }
 
@@ -80,9 +76,7 @@ const char* to_string(RtStatus s) noexcept {
   return "?";
 }
 
-std::string_view RtResult::text() const noexcept {
-  return {message.data(), ::strnlen(message.data(), message.size())};
-}
+std::string_view RtResult::text() const noexcept { return {message.data(), ::strnlen(message.data(), message.size())}; }
 
 RtResult RtResult::success(std::string_view m) noexcept {
   return make(RtStatus::ok, 0, "%.*s", static_cast<int>(m.size()), m.data());
@@ -134,10 +128,13 @@ RtResult prefault_stack(std::size_t bytes) noexcept {
 
 RtResult prefault_heap(std::size_t bytes) noexcept {
   if (::mallopt(M_MMAP_MAX, 0) != 1) {
-    return make(RtStatus::failed, 0, "mallopt(M_MMAP_MAX, 0) rejected: the allocator is not glibc's (a sanitizer or a replacement malloc?)");
+    return make(RtStatus::failed, 0,
+                "mallopt(M_MMAP_MAX, 0) rejected: the allocator is not glibc's (a sanitizer or a replacement malloc?)");
   }
   if (::mallopt(M_TRIM_THRESHOLD, -1) != 1) {
-    return make(RtStatus::failed, 0, "mallopt(M_TRIM_THRESHOLD, -1) rejected: the allocator is not glibc's (a sanitizer or a replacement malloc?)");
+    return make(
+        RtStatus::failed, 0,
+        "mallopt(M_TRIM_THRESHOLD, -1) rejected: the allocator is not glibc's (a sanitizer or a replacement malloc?)");
   }
   if (bytes == 0) return make(RtStatus::ok, 0, "malloc never maps or trims (M_MMAP_MAX=0, M_TRIM_THRESHOLD=-1)");
   void* p = std::malloc(bytes);
@@ -149,8 +146,8 @@ RtResult prefault_heap(std::size_t bytes) noexcept {
   for (std::size_t i = 0; i < bytes; i += page) c[i] = 0;
   c[bytes - 1] = 0;
   std::free(p);  // stays in the heap: trimming is off
-  return make(RtStatus::ok, 0, "heap prefaulted: %zu KiB; malloc never maps or trims (M_MMAP_MAX=0, M_TRIM_THRESHOLD=-1)",
-              bytes / 1024);
+  return make(RtStatus::ok, 0,
+              "heap prefaulted: %zu KiB; malloc never maps or trims (M_MMAP_MAX=0, M_TRIM_THRESHOLD=-1)", bytes / 1024);
 }
 
 RtResult set_fifo_priority(pthread_t thread, int priority) noexcept {
@@ -215,8 +212,7 @@ RtResult CpuDmaLatency::acquire(std::int32_t latency_us, const char* path) noexc
   if (fd < 0) {
     const int e = errno;
     if (e == EACCES || e == EPERM) {
-      return make(RtStatus::not_permitted, e, "%s not writable: %s (needs root or a udev rule)", path,
-                  errno_name(e));
+      return make(RtStatus::not_permitted, e, "%s not writable: %s (needs root or a udev rule)", path, errno_name(e));
     }
     return make(status_of(e), e, "%s cannot be opened: %s (%s)", path, errno_name(e), std::strerror(e));
   }
@@ -272,8 +268,7 @@ RtResult check_preempt_rt() noexcept {
   if (preempt_rt_from({buf, n}, version)) {
     return make(RtStatus::ok, 0, "kernel is PREEMPT_RT (%s)", have_uname ? u.release : "?");
   }
-  return make(RtStatus::not_available, 0,
-              "kernel %s is not PREEMPT_RT (uname -v: %s): wake-up latency is unbounded",
+  return make(RtStatus::not_available, 0, "kernel %s is not PREEMPT_RT (uname -v: %s): wake-up latency is unbounded",
               have_uname ? u.release : "?", have_uname ? u.version : "?");
 }
 
@@ -304,8 +299,8 @@ std::string RtSetupReport::summary() const {
     std::snprintf(line, sizeof line, "real-time set-up: all %zu steps succeeded\n", total);
   } else if (require_rt_) {
     std::snprintf(line, sizeof line,
-                  "real-time set-up: %zu of %zu steps failed and real time is required: refusing to start\n",
-                  failed, total);
+                  "real-time set-up: %zu of %zu steps failed and real time is required: refusing to start\n", failed,
+                  total);
   } else {
     std::snprintf(line, sizeof line,
                   "real-time set-up: %zu of %zu steps failed: running WITHOUT real-time guarantees "

@@ -84,7 +84,8 @@ std::string format_timing_text(const TimingReport& r, bool histogram) {
       append(out, "  %6.0f - %6.0f us  %llu\n", b.lower_us, b.upper_us, static_cast<unsigned long long>(b.count));
     }
     if (r.latency_overflow > 0) {
-      append(out, "  >= %.0f us      %llu\n", r.histogram_range_us, static_cast<unsigned long long>(r.latency_overflow));
+      append(out, "  >= %.0f us      %llu\n", r.histogram_range_us,
+             static_cast<unsigned long long>(r.latency_overflow));
     }
   }
   return out;

@@ -105,9 +105,9 @@ Supervision parse_supervision(yaml::MapReader& m, double rate_hz) {
       std::llround(1e9 * m.number_or("sdo_timeout", 1e-9 * static_cast<double>(s.sdo_timeout_ns), "s",
                                      yaml::Range::closed(1e-3, 10.0))));
   const double period = 1.0 / rate_hz;
-  s.receive_deadline_ns = static_cast<std::int64_t>(std::llround(
-      1e9 * m.number_or("receive_deadline", 1e-9 * static_cast<double>(s.receive_deadline_ns), "s",
-                        yaml::Range::closed(20e-6, 0.9 * period))));
+  s.receive_deadline_ns = static_cast<std::int64_t>(
+      std::llround(1e9 * m.number_or("receive_deadline", 1e-9 * static_cast<double>(s.receive_deadline_ns), "s",
+                                     yaml::Range::closed(20e-6, 0.9 * period))));
   return s;
 }
 
@@ -131,12 +131,12 @@ void check_encoder_resolution(const YAML::Node& doc, const std::string& file, co
   const double limit = s.controller.limits.strut_velocity;
   if (resolution * rate <= kMaxVelocityQuantum * limit) return;
   throw drives_error(doc, file, "encoder_resolution",
-                    "too coarse for the velocity estimate: one count per cycle reads as " +
-                        yaml::format_number(resolution * rate) + " m/s at " + yaml::format_number(rate) +
-                        " Hz, must be at most " + yaml::format_number(kMaxVelocityQuantum * 100) +
-                        " % of controller.limits.strut_velocity (" + yaml::format_number(limit) +
-                        " m/s), i.e. a resolution <= " + yaml::format_number(kMaxVelocityQuantum * limit / rate) +
-                        " m/count");
+                     "too coarse for the velocity estimate: one count per cycle reads as " +
+                         yaml::format_number(resolution * rate) + " m/s at " + yaml::format_number(rate) +
+                         " Hz, must be at most " + yaml::format_number(kMaxVelocityQuantum * 100) +
+                         " % of controller.limits.strut_velocity (" + yaml::format_number(limit) +
+                         " m/s), i.e. a resolution <= " + yaml::format_number(kMaxVelocityQuantum * limit / rate) +
+                         " m/count");
 }
 
 // The peak current must be one the drives can be sent: their INTEGER16 unit (can.drives[])
@@ -183,9 +183,10 @@ SystemConfig read_system(const YAML::Node& doc, const std::string& file) {
   // The bus section has its own parser (canopen floor), reading the raw node. Required: the
   // in-process emulated drives and plant run only where the file asks for loopback buses.
   if (!root.has("can"))
-    root.fail("can", "missing; expected the CAN buses (can.buses, each with its spec: \"socketcan:IFNAME\" for "
-                     "the drives, or \"loopback:NAME\" for the in-process emulated drives and plant, as in "
-                     "config/palida.yaml)");
+    root.fail("can",
+              "missing; expected the CAN buses (can.buses, each with its spec: \"socketcan:IFNAME\" for "
+              "the drives, or \"loopback:NAME\" for the in-process emulated drives and plant, as in "
+              "config/palida.yaml)");
   (void)root.map("can");
   s.can = canopen::parse_buses(doc["can"], file);
   // One drive per strut: the CAN layer takes any count, the machine has six (five drives

@@ -50,7 +50,7 @@ TEST(BusBudget, DefaultLayoutIs340BitTimesAnd68Percent) {
   ASSERT_EQ(r.buses.size(), 3U);
   EXPECT_TRUE(r.ok);
   for (const BusBudget& b : r.buses) {
-    EXPECT_EQ(b.frames_per_cycle, 4U);  // SYNC, two TPDOs, one shared RPDO
+    EXPECT_EQ(b.frames_per_cycle, 4U);          // SYNC, two TPDOs, one shared RPDO
     EXPECT_DOUBLE_EQ(b.bits_per_cycle, 340.0);  // 55 + 2 x 95 + 95
     EXPECT_NEAR(b.load, 0.68, 1e-12);
     EXPECT_TRUE(b.within_limit);

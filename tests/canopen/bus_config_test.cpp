@@ -74,8 +74,9 @@ TEST(BusConfig, ValidationFindsInconsistencies) {
   EXPECT_NE(broken([](BusLayout& l) { l.drives[0].status_tpdo.cob_id = l.drives[1].tpdo.cob_id; }).find("share COB-ID"),
             std::string::npos);
   // Position must be mapped.
-  EXPECT_NE(broken([](BusLayout& l) { l.drives[0].tpdo = make_pdo(0x181, {PdoEntry::object(0x6041, 0, 16)}); })
-                .find("0x6064"),
+  EXPECT_NE(broken([](BusLayout& l) {
+              l.drives[0].tpdo = make_pdo(0x181, {PdoEntry::object(0x6041, 0, 16)});
+            }).find("0x6064"),
             std::string::npos);
   EXPECT_NE(broken([](BusLayout& l) { l.drives[0].heartbeat_timeout_ms = 10; }).find("heartbeat"), std::string::npos);
   EXPECT_NE(broken([](BusLayout& l) {

@@ -205,12 +205,9 @@ TEST(BusConfigYaml, ASpecIsRequiredAndMustNameATransportThatExists) {
   const struct {
     const char* spec;
     const char* says;
-  } bad[] = {{"tcp:1.2.3.4", "unknown bus kind \"tcp\""},
-             {"socketcan:abcdefghijklmnop", "longer than 15 characters"},
-             {"socketcan:", "missing interface name"},
-             {"socketcan:can 1", "may not contain spaces"},
-             {"loopback:", "empty loopback bus name"},
-             {"", "empty"}};
+  } bad[] = {{"tcp:1.2.3.4", "unknown bus kind \"tcp\""}, {"socketcan:abcdefghijklmnop", "longer than 15 characters"},
+             {"socketcan:", "missing interface name"},    {"socketcan:can 1", "may not contain spaces"},
+             {"loopback:", "empty loopback bus name"},    {"", "empty"}};
   for (const auto& b : bad) {
     SCOPED_TRACE(b.spec);
     e = parse_error(with_spec(b.spec));

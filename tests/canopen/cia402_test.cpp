@@ -41,22 +41,22 @@ TEST(Cia402, ControlwordCommands) {
   EXPECT_EQ(decode_controlword(0x02, 0), C::quick_stop);
   EXPECT_EQ(decode_controlword(0x0B, 0), C::quick_stop);
   EXPECT_EQ(decode_controlword(0x80, 0x00), C::fault_reset);  // the rising edge
-  EXPECT_EQ(decode_controlword(0x80, 0x80), C::none);        // held: no second reset
+  EXPECT_EQ(decode_controlword(0x80, 0x80), C::none);         // held: no second reset
 }
 
 TEST(Cia402, DeviceTransitionTable) {
   EXPECT_EQ(device_transition(S::switch_on_disabled, C::shutdown), S::ready_to_switch_on);        // 2
   EXPECT_EQ(device_transition(S::ready_to_switch_on, C::switch_on), S::switched_on);              // 3
-  EXPECT_EQ(device_transition(S::switched_on, C::enable_operation), S::operation_enabled);      // 4
-  EXPECT_EQ(device_transition(S::operation_enabled, C::switch_on), S::switched_on);             // 5
-  EXPECT_EQ(device_transition(S::switched_on, C::shutdown), S::ready_to_switch_on);              // 6
-  EXPECT_EQ(device_transition(S::ready_to_switch_on, C::quick_stop), S::switch_on_disabled);       // 7
-  EXPECT_EQ(device_transition(S::operation_enabled, C::shutdown), S::ready_to_switch_on);        // 8
-  EXPECT_EQ(device_transition(S::operation_enabled, C::disable_voltage), S::switch_on_disabled); // 9
-  EXPECT_EQ(device_transition(S::switched_on, C::disable_voltage), S::switch_on_disabled);       // 10
-  EXPECT_EQ(device_transition(S::operation_enabled, C::quick_stop), S::quick_stop_active);       // 11
+  EXPECT_EQ(device_transition(S::switched_on, C::enable_operation), S::operation_enabled);        // 4
+  EXPECT_EQ(device_transition(S::operation_enabled, C::switch_on), S::switched_on);               // 5
+  EXPECT_EQ(device_transition(S::switched_on, C::shutdown), S::ready_to_switch_on);               // 6
+  EXPECT_EQ(device_transition(S::ready_to_switch_on, C::quick_stop), S::switch_on_disabled);      // 7
+  EXPECT_EQ(device_transition(S::operation_enabled, C::shutdown), S::ready_to_switch_on);         // 8
+  EXPECT_EQ(device_transition(S::operation_enabled, C::disable_voltage), S::switch_on_disabled);  // 9
+  EXPECT_EQ(device_transition(S::switched_on, C::disable_voltage), S::switch_on_disabled);        // 10
+  EXPECT_EQ(device_transition(S::operation_enabled, C::quick_stop), S::quick_stop_active);        // 11
   EXPECT_EQ(device_transition(S::quick_stop_active, C::disable_voltage), S::switch_on_disabled);  // 12
-  EXPECT_EQ(device_transition(S::fault, C::fault_reset), S::switch_on_disabled);                // 15
+  EXPECT_EQ(device_transition(S::fault, C::fault_reset), S::switch_on_disabled);                  // 15
   EXPECT_EQ(device_transition(S::fault, C::enable_operation), S::fault);
   EXPECT_EQ(device_transition(S::switch_on_disabled, C::enable_operation), S::switch_on_disabled);
   EXPECT_EQ(device_transition(S::ready_to_switch_on, C::enable_operation), S::switched_on);  // 3, then 4

@@ -351,7 +351,9 @@ class PipeTransport final : public pkmd::drivers::Transport {
   }
   void make_readable() { ASSERT_EQ(::write(fds_[1], "x", 1), 1); }
   pkmd::drivers::IoResult send(const pkmd::canopen::Frame&) noexcept override { return pkmd::drivers::IoResult::ok; }
-  pkmd::drivers::IoResult receive(pkmd::canopen::Frame&) noexcept override { return pkmd::drivers::IoResult::would_block; }
+  pkmd::drivers::IoResult receive(pkmd::canopen::Frame&) noexcept override {
+    return pkmd::drivers::IoResult::would_block;
+  }
   pkmd::drivers::IoResult set_filters(std::span<const pkmd::drivers::CanFilter>) noexcept override {
     return pkmd::drivers::IoResult::ok;
   }

@@ -6,8 +6,8 @@ namespace pkmd::canopen {
 namespace {
 
 TEST(Nmt, RoundTripEveryCommand) {
-  for (NmtCommand c : {NmtCommand::start, NmtCommand::stop, NmtCommand::enter_pre_operational,
-                       NmtCommand::reset_node, NmtCommand::reset_communication}) {
+  for (NmtCommand c : {NmtCommand::start, NmtCommand::stop, NmtCommand::enter_pre_operational, NmtCommand::reset_node,
+                       NmtCommand::reset_communication}) {
     for (std::uint8_t node : {std::uint8_t{0}, std::uint8_t{1}, std::uint8_t{127}}) {
       const Frame f = encode_nmt(c, node);
       EXPECT_EQ(f.id, 0x000U);

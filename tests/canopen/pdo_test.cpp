@@ -8,8 +8,8 @@ namespace pkmd::canopen {
 namespace {
 
 TEST(Pdo, PackUnpackRoundTrip) {
-  const PdoMapping m = make_pdo(0x181, {PdoEntry::object(0x6064, 0, 32), PdoEntry::object(0x6041, 0, 16),
-                                         PdoEntry::object(0x6061, 0, 8)});
+  const PdoMapping m = make_pdo(
+      0x181, {PdoEntry::object(0x6064, 0, 32), PdoEntry::object(0x6041, 0, 16), PdoEntry::object(0x6061, 0, 8)});
   EXPECT_EQ(validate_pdo(m, false), PdoError::ok);
   EXPECT_EQ(m.length_bytes(), 7);
   const std::array<std::uint32_t, 3> in{0xFFFFFF85U, 0x0237U, 10U};
@@ -56,8 +56,8 @@ TEST(Pdo, ValidationNamesTheProblem) {
   EXPECT_EQ(validate_pdo(make_pdo(0x800, {PdoEntry::object(0x6064, 0, 32)}), false), PdoError::no_cob_id);
   EXPECT_EQ(validate_pdo(make_pdo(0x181, {}), false), PdoError::empty);
   EXPECT_EQ(validate_pdo(make_pdo(0x181, {PdoEntry::object(0x6064, 0, 12)}), false), PdoError::bad_size);
-  const PdoMapping twelve = make_pdo(0x181, {PdoEntry::object(0x6064, 0, 32), PdoEntry::object(0x6064, 1, 32),
-                                             PdoEntry::object(0x6064, 2, 32)});
+  const PdoMapping twelve = make_pdo(
+      0x181, {PdoEntry::object(0x6064, 0, 32), PdoEntry::object(0x6064, 1, 32), PdoEntry::object(0x6064, 2, 32)});
   EXPECT_EQ(validate_pdo(twelve, false), PdoError::too_long);
   EXPECT_EQ(validate_pdo(twelve, true), PdoError::ok);  // 12 bytes fit CAN FD
   EXPECT_EQ(validate_pdo(make_pdo(0x181, {PdoEntry::object(0x6064, 0, 32), PdoEntry::object(0x6064, 0, 32)}), false),
@@ -85,8 +85,8 @@ TEST(Pdo, WrongLengthOrIdIsRefused) {
 }
 
 TEST(Pdo, FdPdoIsPaddedToAnFdLength) {
-  const PdoMapping m = make_pdo(0x181, {PdoEntry::object(0x6064, 0, 32), PdoEntry::object(0x6064, 1, 32),
-                                        PdoEntry::object(0x6041, 0, 16)});
+  const PdoMapping m = make_pdo(
+      0x181, {PdoEntry::object(0x6064, 0, 32), PdoEntry::object(0x6064, 1, 32), PdoEntry::object(0x6041, 0, 16)});
   Frame f;
   const std::array<std::uint32_t, 3> in{1, 2, 3};
   ASSERT_TRUE(pdo_pack(m, in, f));

@@ -86,8 +86,7 @@ TEST(Sdo, AbortCodesHaveNames) {
   EXPECT_STREQ(sdo_abort_name(0x05040000), "SDO protocol timed out");
   EXPECT_STREQ(sdo_abort_name(0x06090011), "sub-index does not exist");
   EXPECT_STREQ(sdo_abort_name(0x06010002), "attempt to write a read only object");
-  EXPECT_STREQ(sdo_abort_name(0x08000022),
-               "data cannot be transferred or stored because of the present device state");
+  EXPECT_STREQ(sdo_abort_name(0x08000022), "data cannot be transferred or stored because of the present device state");
   EXPECT_STREQ(sdo_abort_name(0x12345678), "unknown abort code");
 }
 

@@ -50,8 +50,8 @@ TEST(BenchmarkCircle, RadiusCentrePlaneAndOrientation) {
     TrajectorySample s;
     c.sample(t, s);
     const Vec3 r = s.pose.head<3>() - home_position();
-    ASSERT_NEAR(r.norm(), 0.15, 1e-12) << t;       // on the 0.3 m circle about home
-    ASSERT_NEAR(r.dot(n), 0.0, 1e-12) << t;        // in the inclined plane
+    ASSERT_NEAR(r.norm(), 0.15, 1e-12) << t;                                       // on the 0.3 m circle about home
+    ASSERT_NEAR(r.dot(n), 0.0, 1e-12) << t;                                        // in the inclined plane
     ASSERT_EQ(s.pose.tail<3>(), model().machine.home_pose.tail<3>().eval()) << t;  // orientation constant
     ASSERT_EQ(s.twist.tail<3>(), Vec3::Zero().eval());
     ASSERT_EQ(s.accel.tail<3>(), Vec3::Zero().eval());
@@ -97,7 +97,7 @@ TEST(BenchmarkCircle, FullSpeedForAtLeastOneTurnBySampledPositions) {
     in_run = at_speed;
   }
   EXPECT_LE(vmax, 1.0 + 1e-9);
-  EXPECT_EQ(runs, 1);  // one contiguous stretch at full speed
+  EXPECT_EQ(runs, 1);                                  // one contiguous stretch at full speed
   EXPECT_GE(swept_at_speed, 2 * kPi - 2 * dt / 0.15);  // a full turn, to one step either end
   EXPECT_NEAR(c.cruise_end() - c.cruise_begin(), 2 * kPi * 0.15 / 1.0, 1e-12);
 }

@@ -10,8 +10,7 @@ namespace pkmd::test {
 
 inline Mat3 rotation_ref(const Pose& p) {
   using Eigen::AngleAxisd;
-  return (AngleAxisd(p(5), Vec3::UnitZ()) * AngleAxisd(p(4), Vec3::UnitY()) *
-          AngleAxisd(p(3), Vec3::UnitX()))
+  return (AngleAxisd(p(5), Vec3::UnitZ()) * AngleAxisd(p(4), Vec3::UnitY()) * AngleAxisd(p(3), Vec3::UnitX()))
       .toRotationMatrix();
 }
 

@@ -27,8 +27,8 @@ void check_by_differences(const JerkLimitedProfile& p, const Case& c) {
   const double T = p.duration();
   // dt small enough to resolve the jerk phases (10 steps per Tj at least), large enough
   // that round-off stays below 1e-4 J.
-  const double dt = std::max(std::min(T / 4000.0, p.jerk_time() / 10.0),
-                             std::cbrt(16.0 * kEps * h / (1e-4 * c.lim.jerk)));
+  const double dt =
+      std::max(std::min(T / 4000.0, p.jerk_time() / 10.0), std::cbrt(16.0 * kEps * h / (1e-4 * c.lim.jerk)));
   const int n = static_cast<int>(std::ceil((T + 4 * dt) / dt));
   std::vector<double> x(static_cast<std::size_t>(n) + 4);
   for (std::size_t k = 0; k < x.size(); ++k) x[k] = p.at(static_cast<double>(k) * dt - 2 * dt).position;
@@ -64,9 +64,9 @@ TEST(JerkLimited, RandomMovesStayWithinLimitsByFiniteDifferences) {
   for (int i = 0; i < 60; ++i) {
     Case c;
     c.distance = std::pow(10.0, logu(rng)) * (sign(rng) < 0 ? -1.0 : 1.0);  // 1 mm .. 2 m
-    c.lim.velocity = std::pow(10.0, 0.5 * logu(rng));                     // 0.03 .. 1.4
-    c.lim.acceleration = 10.0 * std::pow(10.0, 0.5 * logu(rng));           // 0.3 .. 14
-    c.lim.jerk = 200.0 * std::pow(10.0, 0.5 * logu(rng));                  // 6 .. 280
+    c.lim.velocity = std::pow(10.0, 0.5 * logu(rng));                       // 0.03 .. 1.4
+    c.lim.acceleration = 10.0 * std::pow(10.0, 0.5 * logu(rng));            // 0.3 .. 14
+    c.lim.jerk = 200.0 * std::pow(10.0, 0.5 * logu(rng));                   // 6 .. 280
     auto p = JerkLimitedProfile::create(c.distance, c.lim);
     ASSERT_TRUE(p) << p.error();
     EXPECT_LE(p->peak_velocity(), c.lim.velocity);

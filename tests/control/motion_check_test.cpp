@@ -23,8 +23,7 @@ const Model& model() {
   return m;
 }
 
-#define EXPECT_CONTAINS(haystack, needle) \
-  EXPECT_NE(std::string(haystack).find(needle), std::string::npos) << (haystack)
+#define EXPECT_CONTAINS(haystack, needle) EXPECT_NE(std::string(haystack).find(needle), std::string::npos) << (haystack)
 
 TEST(MotionCheck, DefaultsAreTheDefaultMachinesDerivedLimits) {
   const MotionLimits d;
@@ -61,14 +60,13 @@ TEST(MotionCheck, AcceptsTheDefaultBenchmark) {
   EXPECT_GT(g.min_rcond, 0.03);
   EXPECT_LT(g.q_dot_max.maxCoeff(), 1.0);  // struts slower than the TCP on this circle
   EXPECT_LT(g.force_max.maxCoeff(), 0.5 * 2500.0);
-  std::cout << "benchmark circle on the default machine: q " << g.q_min.minCoeff() << " .. "
-            << g.q_max.maxCoeff() << " m, max |q_dot| " << g.q_dot_max.maxCoeff() << " m/s, max |q_ddot| "
-            << g.q_ddot_max.maxCoeff() << " m/s^2, max |f| " << g.force_max.maxCoeff()
-            << " N, min rcond(J_q) " << g.min_rcond << ", min sigma " << g.min_sigma << "\n";
+  std::cout << "benchmark circle on the default machine: q " << g.q_min.minCoeff() << " .. " << g.q_max.maxCoeff()
+            << " m, max |q_dot| " << g.q_dot_max.maxCoeff() << " m/s, max |q_ddot| " << g.q_ddot_max.maxCoeff()
+            << " m/s^2, max |f| " << g.force_max.maxCoeff() << " N, min rcond(J_q) " << g.min_rcond << ", min sigma "
+            << g.min_sigma << "\n";
   for (int j = 0; j < kNumStruts; ++j)
-    std::cout << "  strut " << j << ": q " << g.q_min(j) << " .. " << g.q_max(j) << " m, |q_dot| <= "
-              << g.q_dot_max(j) << " m/s, |q_ddot| <= " << g.q_ddot_max(j) << " m/s^2, |f| <= "
-              << g.force_max(j) << " N\n";
+    std::cout << "  strut " << j << ": q " << g.q_min(j) << " .. " << g.q_max(j) << " m, |q_dot| <= " << g.q_dot_max(j)
+              << " m/s, |q_ddot| <= " << g.q_ddot_max(j) << " m/s^2, |f| <= " << g.force_max(j) << " N\n";
 }
 
 TEST(MotionCheck, RefusesAnOutOfStrokeTargetAtTheFirstViolation) {

@@ -36,8 +36,7 @@ std::string error_of(const std::string& csv, const FileLimits& lim = {}) {
   return f ? std::string() : f.error();
 }
 
-#define EXPECT_CONTAINS(haystack, needle) \
-  EXPECT_NE(std::string(haystack).find(needle), std::string::npos) << (haystack)
+#define EXPECT_CONTAINS(haystack, needle) EXPECT_NE(std::string(haystack).find(needle), std::string::npos) << (haystack)
 
 const char* kSmall =
     "# a small move about home\r\n"
@@ -284,7 +283,8 @@ TEST(TrajectoryFile, RefusesFifosDevicesDirectoriesAndHugeFiles) {
   ASSERT_EQ(::truncate(huge.c_str(), static_cast<off_t>(kMaxFileBytes) + 1), 0);
   auto f = TrajectoryFile::load(model(), huge);
   ASSERT_FALSE(f);
-  EXPECT_CONTAINS(f.error(), "33554433 bytes (32.0 MiB), more than a trajectory file may have (33554432 bytes = 32 MiB)");
+  EXPECT_CONTAINS(f.error(),
+                  "33554433 bytes (32.0 MiB), more than a trajectory file may have (33554432 bytes = 32 MiB)");
   // 33 MiB: the two sizes must read differently, not "32 MiB, more than 32 MiB".
   ASSERT_EQ(::truncate(huge.c_str(), static_cast<off_t>(33) * 1024 * 1024), 0);
   f = TrajectoryFile::load(model(), huge);
@@ -361,7 +361,9 @@ TEST(TrajectoryFile, AcceptsALeadingByteOrderMark) {
   EXPECT_EQ(f->rows(), 4u);
   // Elsewhere it is no number: named as the byte order mark, not shown as an invisible
   // character in front of the field.
-  const std::string e = error_of("0,0,0,0.8,0,0,0\n\xEF\xBB\xBF" "1,0,0,0.8,0,0,0\n");
+  const std::string e = error_of(
+      "0,0,0,0.8,0,0,0\n\xEF\xBB\xBF"
+      "1,0,0,0.8,0,0,0\n");
   EXPECT_CONTAINS(e, "test.csv:2:1: UTF-8 byte order mark");
 }
 

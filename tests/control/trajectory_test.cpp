@@ -55,8 +55,7 @@ TEST(TrajectorySample, TwistAndAccelMatchDifferencesOfTheRotation) {
     const auto pose = [&](double x) { return c.at(x); };
     // omega from R' R^T, alpha from central differences of that omega.
     const Vec3 w = test::angular_velocity_ref(pose, t, h);
-    const Vec3 al = (test::angular_velocity_ref(pose, t + H, h) -
-                     test::angular_velocity_ref(pose, t - H, h)) / (2 * H);
+    const Vec3 al = (test::angular_velocity_ref(pose, t + H, h) - test::angular_velocity_ref(pose, t - H, h)) / (2 * H);
     EXPECT_LT((s.twist.tail<3>() - w).norm(), 1e-7) << n;
     EXPECT_LT((s.accel.tail<3>() - al).norm(), 1e-4) << n;
     EXPECT_LT((s.twist.head<3>() - c.rate(t).head<3>()).norm(), 1e-15);

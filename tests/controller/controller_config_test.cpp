@@ -63,9 +63,9 @@ TEST(ControllerConfig, GainsThatMakeTheLoopUnstableAreRefusedWithFileLineAndKey)
 }
 
 TEST(ControllerConfig, ReloadAppliesTheGainKeysOnly) {
-  for (const char* k : {"controller.gains", "controller.gains.pid.kp", "controller.nominal_inertia",
-                        "controller.velocity_filter_hz", "controller.integral_limit",
-                        "controller.friction_estimate.coulomb", "controller.design.bandwidth_hz"}) {
+  for (const char* k :
+       {"controller.gains", "controller.gains.pid.kp", "controller.nominal_inertia", "controller.velocity_filter_hz",
+        "controller.integral_limit", "controller.friction_estimate.coulomb", "controller.design.bandwidth_hz"}) {
     EXPECT_TRUE(reloadable_key(k)) << k;
   }
   for (const char* k : {"controller.mode", "controller.limits.following_error", "controller.gainsx", "controller",

@@ -185,8 +185,8 @@ TEST_F(Fixture, ModeChangeAtRestKeepsTheForce) {
   for (int i = 0; i < 10; ++i) ASSERT_EQ(ctrl.step(home, rest, out), ControllerStatus::ok);
   const StrutVec holding = out.current;
   ASSERT_GT(holding.cwiseAbs().minCoeff(), 0.3);  // gravity, from the feedforward
-  for (ControlMode m : {ControlMode::pid, ControlMode::pid, ControlMode::feedforward, ControlMode::pid,
-                        ControlMode::decoupled}) {
+  for (ControlMode m :
+       {ControlMode::pid, ControlMode::pid, ControlMode::feedforward, ControlMode::pid, ControlMode::decoupled}) {
     ctrl.set_mode(m);
     ASSERT_EQ(ctrl.step(home, rest, out), ControllerStatus::ok);
     // The PD terms and quantisation differ by a few mA; the load stays carried.

@@ -100,8 +100,8 @@ TEST(GainDesign, InstabilityAgreesWithATimeDomainSimulationOfTheLoop) {
       const bool settles = residual < 1e-6;  // 1 mm decayed below 1 um
       const bool diverges = residual > 1e-3;
       ASSERT_TRUE(settles || diverges) << "ratio " << ratio << ": residual " << residual;
-      EXPECT_EQ(instability(d, g, ratio).empty(), settles) << "integral " << integral << ", ratio " << ratio << ": "
-                                                           << instability(d, g, ratio);
+      EXPECT_EQ(instability(d, g, ratio).empty(), settles)
+          << "integral " << integral << ", ratio " << ratio << ": " << instability(d, g, ratio);
     }
   }
 }

@@ -309,7 +309,8 @@ TEST(MotionCore, ALateTpdoRightAfterTheFirstSampleIsHeldNotExtrapolatedFromZero)
   ASSERT_TRUE(m.run_until([&] { return m.tel().fresh_mask == 0x3f; }, 4000));
   const StrutVec q_first = core::as_vec(m.tel().q);
   m.cycle_answered_late();
-  EXPECT_NE(m.state(), MachineState::faulted) << to_string(m.tel().fault) << " " << to_string(m.tel().controller_status);
+  EXPECT_NE(m.state(), MachineState::faulted)
+      << to_string(m.tel().fault) << " " << to_string(m.tel().controller_status);
   EXPECT_LT((core::as_vec(m.tel().q) - q_first).cwiseAbs().maxCoeff(), 1e-4);
   EXPECT_TRUE(m.run_until([&] { return m.state() == MachineState::holding; }, 4000)) << to_string(m.tel().fault);
 }
@@ -398,7 +399,8 @@ TEST(MotionCore, ADisableDuringAMotionEndsItWithOneEvent) {
   m.cycles(500);
   ASSERT_EQ(m.state(), MachineState::moving);
   m.command(command(core::Command::Kind::disable));
-  const Endings e = run_collecting_endings(m, [&] { return m.state() == MachineState::disabled; }, 4000);
+  const Endings e = run_collecting_endings(
+      m, [&] { return m.state() == MachineState::disabled; }, 4000);
   EXPECT_EQ(m.state(), MachineState::disabled);
   ASSERT_NE(e.only(), nullptr) << e.events.size() << " motion_done events";
   EXPECT_EQ(e.only()->motion_id, 11u);
@@ -422,7 +424,8 @@ TEST(MotionCore, ADisableWhileAStopBrakesTheMotionEndsItWithOneEvent) {
       ASSERT_EQ(m.state(), MachineState::stopping);
     }
     m.command(command(core::Command::Kind::disable));
-    const Endings e = run_collecting_endings(m, [&] { return m.state() == MachineState::disabled; }, 4000);
+    const Endings e = run_collecting_endings(
+        m, [&] { return m.state() == MachineState::disabled; }, 4000);
     EXPECT_EQ(m.state(), MachineState::disabled);
     ASSERT_NE(e.only(), nullptr) << e.events.size() << " motion_done events";
     EXPECT_EQ(e.only()->motion_id, 12u);
@@ -435,13 +438,16 @@ TEST(MotionCore, ACompletedMotionEndsWithOneEventSayingCompleted) {
   test::BusMachine m(config());
   ASSERT_TRUE(m.enable());
   RunningMotion r = start_benchmark(m, 13);
-  const Endings e = run_collecting_endings(m, [&] { return m.state() == MachineState::holding; }, 40000);
+  const Endings e = run_collecting_endings(
+      m, [&] { return m.state() == MachineState::holding; }, 40000);
   ASSERT_NE(e.only(), nullptr) << e.events.size() << " motion_done events";
   EXPECT_EQ(e.only()->motion_id, 13u);
   EXPECT_EQ(e.only()->end, core::MotionEnd::completed);
   EXPECT_TRUE(e.only()->completed);
   // Nothing more afterwards.
-  EXPECT_TRUE(run_collecting_endings(m, [] { return false; }, 200).events.empty());
+  EXPECT_TRUE(run_collecting_endings(
+                  m, [] { return false; }, 200)
+                  .events.empty());
 }
 
 TEST(MotionCore, AStoppedMotionEndsWithOneEventSayingStopped) {
@@ -451,7 +457,8 @@ TEST(MotionCore, AStoppedMotionEndsWithOneEventSayingStopped) {
   m.cycles(500);
   m.command(command(core::Command::Kind::stop));
   m.command(command(core::Command::Kind::stop));  // a second stop changes nothing
-  const Endings e = run_collecting_endings(m, [&] { return m.state() == MachineState::holding; }, 4000);
+  const Endings e = run_collecting_endings(
+      m, [&] { return m.state() == MachineState::holding; }, 4000);
   ASSERT_NE(e.only(), nullptr) << e.events.size() << " motion_done events";
   EXPECT_EQ(e.only()->end, core::MotionEnd::stopped);
   EXPECT_EQ(m.core->take_retired(), r.trajectory.get());
@@ -476,13 +483,16 @@ TEST(MotionCore, AnImmediateFaultDuringAMotionEndsItWithOneEventSayingFaulted) {
     } else {
       d.inject_fault(0x2310, 0x01, m.now);
     }
-    const Endings e = run_collecting_endings(m, [&] { return m.state() == MachineState::faulted; }, 50);
+    const Endings e = run_collecting_endings(
+        m, [&] { return m.state() == MachineState::faulted; }, 50);
     EXPECT_EQ(m.state(), MachineState::faulted);
     EXPECT_EQ(m.tel().fault, dropped ? core::FaultCause::drive_dropped : core::FaultCause::drive);
     ASSERT_NE(e.only(), nullptr) << e.events.size() << " motion_done events";
     EXPECT_EQ(e.only()->motion_id, 15u);
     EXPECT_EQ(e.only()->end, core::MotionEnd::faulted);
-    EXPECT_TRUE(run_collecting_endings(m, [] { return false; }, 200).events.empty());
+    EXPECT_TRUE(run_collecting_endings(
+                    m, [] { return false; }, 200)
+                    .events.empty());
     EXPECT_EQ(m.core->take_retired(), r.trajectory.get());
   }
 }
@@ -497,7 +507,8 @@ TEST(MotionCore, AControlledFaultEndsTheMotionOnceAtRestSayingFaulted) {
   m.cycle();
   ASSERT_EQ(m.state(), MachineState::stopping);
   EXPECT_EQ(m.tel().motion_id, 16u);  // still on its path while braking
-  const Endings e = run_collecting_endings(m, [&] { return m.state() == MachineState::faulted; }, 4000);
+  const Endings e = run_collecting_endings(
+      m, [&] { return m.state() == MachineState::faulted; }, 4000);
   EXPECT_EQ(m.tel().fault, core::FaultCause::overruns);
   ASSERT_NE(e.only(), nullptr) << e.events.size() << " motion_done events";
   EXPECT_EQ(e.only()->end, core::MotionEnd::faulted);
@@ -509,7 +520,8 @@ TEST(MotionCore, ARefusedMotionEndsWithOneEventSayingRefused) {
   test::BusMachine m(config());
   ASSERT_TRUE(m.operational());
   RunningMotion early = start_benchmark(m, 17);  // disabled
-  Endings e = run_collecting_endings(m, [] { return false; }, 1);
+  Endings e = run_collecting_endings(
+      m, [] { return false; }, 1);
   ASSERT_NE(e.only(), nullptr) << e.events.size() << " motion_done events";
   EXPECT_EQ(e.only()->motion_id, 17u);
   EXPECT_EQ(e.only()->end, core::MotionEnd::refused);
@@ -518,7 +530,8 @@ TEST(MotionCore, ARefusedMotionEndsWithOneEventSayingRefused) {
   RunningMotion first = start_benchmark(m, 18);
   m.cycles(100);
   RunningMotion second = start_benchmark(m, 19);
-  e = run_collecting_endings(m, [] { return false; }, 1);
+  e = run_collecting_endings(
+      m, [] { return false; }, 1);
   ASSERT_NE(e.only(), nullptr) << e.events.size() << " motion_done events";
   EXPECT_EQ(e.only()->motion_id, 19u);
   EXPECT_EQ(e.only()->end, core::MotionEnd::refused);
@@ -537,7 +550,8 @@ TEST(MotionCore, AMotionEndIsNotDroppedAmongManyEventsInOneCycle) {
   for (int k = 0; k < 3 * core::MotionCore::kMaxEvents; ++k) m.command(c);
   RunningMotion r = start_benchmark(m, 20);
   for (int k = 0; k < 3 * core::MotionCore::kMaxEvents; ++k) m.command(c);
-  const Endings e = run_collecting_endings(m, [] { return false; }, 1);
+  const Endings e = run_collecting_endings(
+      m, [] { return false; }, 1);
   ASSERT_NE(e.only(), nullptr) << e.events.size() << " motion_done events";
   EXPECT_EQ(e.only()->motion_id, 20u);
   EXPECT_EQ(e.only()->end, core::MotionEnd::refused);

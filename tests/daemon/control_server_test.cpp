@@ -28,7 +28,8 @@ struct FakeDaemon {
   ControlServer::Handler handler() {
     return [this](const Request& r) -> json {
       ++calls;
-      if (std::holds_alternative<cmd::Move>(r.command)) return error_reply(ErrorCode::not_enabled, "drives are disabled");
+      if (std::holds_alternative<cmd::Move>(r.command))
+        return error_reply(ErrorCode::not_enabled, "drives are disabled");
       if (std::holds_alternative<cmd::Status>(r.command)) {
         json data = {{"state", "enabled"}};
         if (!padding.empty()) data["padding"] = padding;
@@ -135,7 +136,8 @@ TEST(ControlServer, PipelinedRequestsAreAnsweredInOrder) {
   ASSERT_TRUE(c.connected());
   std::string batch;
   constexpr int kN = 500;
-  for (int i = 0; i < kN; ++i) batch += (i % 7 == 3 ? R"({"cmd":"bogus","id":)" : R"({"cmd":"status","id":)") + std::to_string(i) + "}\n";
+  for (int i = 0; i < kN; ++i)
+    batch += (i % 7 == 3 ? R"({"cmd":"bogus","id":)" : R"({"cmd":"status","id":)") + std::to_string(i) + "}\n";
   ASSERT_TRUE(c.send(batch));
   for (int i = 0; i < kN; ++i) {
     const auto line = c.read_line();
@@ -313,7 +315,8 @@ TEST(ControlServer, IdlenessIsJudgedByCompleteRequestsNotBytes) {
   ASSERT_EQ(s.server->client_count(), 2u);
   for (int i = 0; i < 3; ++i) {  // 90 s of fake time
     ASSERT_TRUE(trickle.send("{"));
-    ASSERT_TRUE(talker.send(R"({"cmd":"status"})" "\n"));
+    ASSERT_TRUE(talker.send(R"({"cmd":"status"})"
+                            "\n"));
     s.advance(std::chrono::seconds(30));
     ASSERT_TRUE(talker.read_line());
   }
@@ -322,7 +325,8 @@ TEST(ControlServer, IdlenessIsJudgedByCompleteRequestsNotBytes) {
   EXPECT_TRUE(trickle.closed_by_server());
   EXPECT_TRUE(log.has(ServerEventKind::closed, "idle for 60000 ms"));
   // The one that sends whole requests is kept.
-  ASSERT_TRUE(talker.send(R"({"cmd":"status"})" "\n"));
+  ASSERT_TRUE(talker.send(R"({"cmd":"status"})"
+                          "\n"));
   s.pump();
   EXPECT_TRUE(talker.read_line());
 }
@@ -357,7 +361,8 @@ TEST(ControlServer, ConnectionsBeyondTheSpareOnesAreToldBusyAndSpareOnesTimeOut)
     EXPECT_EQ(json::parse(*l)["error"]["code"], "busy") << *l;
   }
   // Sessions stay.
-  ASSERT_TRUE(cs[0]->send(R"({"cmd":"enable"})" "\n"));
+  ASSERT_TRUE(cs[0]->send(R"({"cmd":"enable"})"
+                          "\n"));
   s.pump();
   EXPECT_EQ(json::parse(cs[0]->read_line().value_or("{}")).value("ok", false), true);
 }
@@ -451,11 +456,11 @@ TEST(ControlServer, GroupOwnershipAsRoot) {
 
 TEST(ControlServer, PeerPolicy) {
   const gid_t groups[] = {10, 20, 30};
-  EXPECT_TRUE(ControlServer::peer_allowed(0, 5, nullptr, 0, 1000, std::nullopt));      // root
-  EXPECT_TRUE(ControlServer::peer_allowed(1000, 5, nullptr, 0, 1000, std::nullopt));   // ourselves
-  EXPECT_FALSE(ControlServer::peer_allowed(1001, 5, groups, 3, 1000, std::nullopt));   // no group configured
-  EXPECT_TRUE(ControlServer::peer_allowed(1001, 20, nullptr, 0, 1000, gid_t{20}));     // primary group
-  EXPECT_TRUE(ControlServer::peer_allowed(1001, 5, groups, 3, 1000, gid_t{30}));       // supplementary
+  EXPECT_TRUE(ControlServer::peer_allowed(0, 5, nullptr, 0, 1000, std::nullopt));     // root
+  EXPECT_TRUE(ControlServer::peer_allowed(1000, 5, nullptr, 0, 1000, std::nullopt));  // ourselves
+  EXPECT_FALSE(ControlServer::peer_allowed(1001, 5, groups, 3, 1000, std::nullopt));  // no group configured
+  EXPECT_TRUE(ControlServer::peer_allowed(1001, 20, nullptr, 0, 1000, gid_t{20}));    // primary group
+  EXPECT_TRUE(ControlServer::peer_allowed(1001, 5, groups, 3, 1000, gid_t{30}));      // supplementary
   EXPECT_FALSE(ControlServer::peer_allowed(1001, 5, groups, 3, 1000, gid_t{40}));
 }
 
@@ -672,7 +677,8 @@ TEST(ControlServer, RepliesWithTextThatIsNotUtf8AreStillWellFormed) {
   };
   ServerThread s(config_at(dir), handler);
   TimedClient c(dir.file("pkmd.sock"));
-  ASSERT_TRUE(c.send(R"({"cmd":"status","id":1})" "\n"));
+  ASSERT_TRUE(c.send(R"({"cmd":"status","id":1})"
+                     "\n"));
   const auto line = c.read_line();
   ASSERT_TRUE(line);
   ASSERT_TRUE(json::accept(*line)) << *line;

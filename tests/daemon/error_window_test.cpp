@@ -45,14 +45,17 @@ TEST(ErrorWindow, SeededSweepMatchesTheBruteForcePeakToPeakOfTheSameCycles) {
     for (std::uint64_t c = start; c < start + 1500; ++c) {
       Sample s{c, {}};
       // A decaying ring plus noise: the kind of signal settle waits on.
-      for (std::size_t j = 0; j < 6; ++j) s.e[j] = 1e-3 * std::exp(-0.004 * double(c - start)) * std::sin(0.2 * static_cast<double>(c) + static_cast<double>(j)) + u(rng);
+      for (std::size_t j = 0; j < 6; ++j)
+        s.e[j] = 1e-3 * std::exp(-0.004 * double(c - start)) *
+                     std::sin(0.2 * static_cast<double>(c) + static_cast<double>(j)) +
+                 u(rng);
       all.push_back(s);
       w.add(c, s.e);
       const std::uint64_t newest_block = c / len;
       const auto r = w.ripple();
       // The window's blocks before the newest are all seen from their first cycle.
-      const bool whole = newest_block + 1 >= ErrorWindow::kBlocks &&
-                         (newest_block + 1 - ErrorWindow::kBlocks) * len >= start;
+      const bool whole =
+          newest_block + 1 >= ErrorWindow::kBlocks && (newest_block + 1 - ErrorWindow::kBlocks) * len >= start;
       if (!whole) continue;
       ASSERT_TRUE(r.has_value()) << "seed " << seed << " cycle " << c;
       const double expected = brute_ripple(all, (newest_block + 1 - ErrorWindow::kBlocks) * len, c);

@@ -44,7 +44,9 @@ class Peer {
 
   // After the client's connect() (a Unix connect completes into the backlog).
   void accept() { conn_ = ::accept4(listen_fd_, nullptr, nullptr, SOCK_CLOEXEC); }
-  void write(const std::string& s) { ASSERT_EQ(::send(conn_, s.data(), s.size(), MSG_NOSIGNAL), static_cast<ssize_t>(s.size())); }
+  void write(const std::string& s) {
+    ASSERT_EQ(::send(conn_, s.data(), s.size(), MSG_NOSIGNAL), static_cast<ssize_t>(s.size()));
+  }
   std::string read_some() {
     char buf[256];
     const ssize_t n = ::recv(conn_, buf, sizeof buf, 0);
@@ -151,7 +153,7 @@ TEST_F(LineClientTest, SendingToAClosedPeerIsEpipeNotSigpipe) {
   peer_->close_conn();
   int e = 0;
   for (int i = 0; i < 100 && e == 0; ++i) e = c_.send_all(std::string(4096, 'x'));  // the first may still be buffered
-  EXPECT_TRUE(e == EPIPE || e == ECONNRESET) << std::strerror(e);  // and the test process is alive
+  EXPECT_TRUE(e == EPIPE || e == ECONNRESET) << std::strerror(e);                   // and the test process is alive
 }
 
 TEST_F(LineClientTest, MovingKeepsTheConnectionAndTheBufferedBytes) {

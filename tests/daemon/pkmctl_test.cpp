@@ -91,7 +91,8 @@ class FakeDaemon {
       status_.state = "moving";
       return ok_reply(to_json(MotionAccepted{next_motion_, name, 2.0}));
     }
-    if (std::holds_alternative<cmd::Reload>(c)) return ok_reply({{"message", "gains reloaded from /etc/pkmd/pkmd.yaml"}});
+    if (std::holds_alternative<cmd::Reload>(c))
+      return ok_reply({{"message", "gains reloaded from /etc/pkmd/pkmd.yaml"}});
     return ok_reply();
   }
 
@@ -123,7 +124,9 @@ class FakeDaemon {
 
   std::mutex m_;
   std::vector<Request> requests_;
-  StatusReport status_{"enabled", ControlMode::decoupled, true, {}, {}, {}, std::array<double, 6>{0.0, 0.0, 0.82, 0.0, 0.0, 0.0}, 0.0, 0.0, std::nullopt, 1234};
+  StatusReport status_{
+      "enabled", ControlMode::decoupled, true, {}, {}, {}, std::array<double, 6>{0.0, 0.0, 0.82, 0.0, 0.0, 0.0}, 0.0,
+      0.0,       std::nullopt,           1234};
   std::uint64_t next_motion_ = 0;
 };
 
@@ -266,7 +269,8 @@ TEST(Pkmctl, ServerRefusalsAreErrorReplies) {
   cfg.path = dir.file("pkmd.sock");
   cfg.max_clients = 1;
   EventLog log;
-  ServerThread s(cfg, [](const Request&) { return ok_reply(); }, log.sink());
+  ServerThread s(
+      cfg, [](const Request&) { return ok_reply(); }, log.sink());
   TimedClient holder(cfg.path);  // takes the only slot
   ASSERT_TRUE(log.wait_for(ServerEventKind::accepted));
   // (stop, disable and status are still answered on a spare connection; a motion is not.)

@@ -124,8 +124,9 @@ TEST(Protocol, NonFiniteAndHugeNumbers) {
   EXPECT_EQ(code(R"({"cmd":"status","id":18446744073709551616})"), ErrorCode::bad_request);  // a double id
   EXPECT_EQ(ok(R"({"cmd":"status","id":18446744073709551615})").id, json(18446744073709551615ull));
   // A long mantissa is fine.
-  EXPECT_NEAR(std::get<cmd::Move>(ok(R"({"cmd":"move","pose":[0.100000000000000000000000000001,0,1,0,0,0]})").command).pose[0],
-              0.1, 1e-15);
+  EXPECT_NEAR(
+      std::get<cmd::Move>(ok(R"({"cmd":"move","pose":[0.100000000000000000000000000001,0,1,0,0,0]})").command).pose[0],
+      0.1, 1e-15);
 }
 
 TEST(Protocol, Run) {
@@ -224,7 +225,7 @@ TEST(Protocol, MalformedJson) {
       "null",
       "true",
       "{\"cmd\":\"status\"} // comment",
-      "{\"cmd\":\"stat\\us\"}",  // bad escape
+      "{\"cmd\":\"stat\\us\"}",    // bad escape
       "{\"cmd\":\"status\x01\"}",  // raw control character in a string
   };
   for (const char* line : bad) EXPECT_EQ(code(line), ErrorCode::bad_request) << "'" << line << "'";
@@ -235,9 +236,9 @@ TEST(Protocol, EmbeddedNulAndNonUtf8) {
   EXPECT_EQ(code("{\"cmd\":\"status\"}\0"s), ErrorCode::bad_request);
   EXPECT_EQ(code("\0{\"cmd\":\"status\"}"s), ErrorCode::bad_request);
   EXPECT_EQ(code("{\"cmd\":\"st\0atus\"}"s), ErrorCode::bad_request);
-  EXPECT_EQ(code("{\"cmd\":\"\xff\xfe\"}"), ErrorCode::bad_request);              // invalid UTF-8
-  EXPECT_EQ(code("{\"cmd\":\"\xc3\x28\"}"), ErrorCode::bad_request);              // bad continuation
-  EXPECT_EQ(code("{\"cmd\":\"\xed\xa0\x80\"}"), ErrorCode::bad_request);          // a UTF-16 surrogate
+  EXPECT_EQ(code("{\"cmd\":\"\xff\xfe\"}"), ErrorCode::bad_request);                    // invalid UTF-8
+  EXPECT_EQ(code("{\"cmd\":\"\xc3\x28\"}"), ErrorCode::bad_request);                    // bad continuation
+  EXPECT_EQ(code("{\"cmd\":\"\xed\xa0\x80\"}"), ErrorCode::bad_request);                // a UTF-16 surrogate
   EXPECT_EQ(code("{\"cmd\":\"status\",\"id\":\"\xc0\xaf\"}"), ErrorCode::bad_request);  // overlong
   EXPECT_EQ(code("\xef\xbb\xbf{\"cmd\":\"status\"}x"), ErrorCode::bad_request);
   // Valid UTF-8 in an id is fine and echoed.
@@ -257,7 +258,8 @@ TEST(Protocol, DeepNestingIsRefusedBeforeParsing) {
   objects += "1" + std::string(1000, '}');
   EXPECT_EQ(code(objects), ErrorCode::bad_request);
   // Brackets inside strings are not nesting.
-  EXPECT_EQ(ok("{\"cmd\":\"status\",\"id\":\"[[[[[[[[[[[[[[[[{{{{{{{{{{{{\"}").id, json("[[[[[[[[[[[[[[[[{{{{{{{{{{{{"));
+  EXPECT_EQ(ok("{\"cmd\":\"status\",\"id\":\"[[[[[[[[[[[[[[[[{{{{{{{{{{{{\"}").id,
+            json("[[[[[[[[[[[[[[[[{{{{{{{{{{{{"));
   // Within the limit, the structure is parsed and rejected on its merits.
   EXPECT_EQ(err("{\"cmd\":\"move\",\"pose\":[[[[1]]]]}").code, ErrorCode::bad_request);
 }
@@ -353,10 +355,10 @@ TEST(Protocol, RequestRoundTrip) {
 }
 
 TEST(Protocol, ErrorCodeNames) {
-  const ErrorCode all[] = {ErrorCode::bad_request,  ErrorCode::unknown_command, ErrorCode::line_too_long,
-                           ErrorCode::not_enabled,  ErrorCode::faulted,         ErrorCode::busy,
-                           ErrorCode::not_at_standstill, ErrorCode::refused,    ErrorCode::config_error,
-                           ErrorCode::io_error,     ErrorCode::permission_denied, ErrorCode::internal};
+  const ErrorCode all[] = {ErrorCode::bad_request,       ErrorCode::unknown_command,   ErrorCode::line_too_long,
+                           ErrorCode::not_enabled,       ErrorCode::faulted,           ErrorCode::busy,
+                           ErrorCode::not_at_standstill, ErrorCode::refused,           ErrorCode::config_error,
+                           ErrorCode::io_error,          ErrorCode::permission_denied, ErrorCode::internal};
   for (ErrorCode c : all) EXPECT_EQ(error_code_from_string(to_string(c)), c) << to_string(c);
   EXPECT_STREQ(to_string(ErrorCode::not_at_standstill), "not_at_standstill");
   EXPECT_FALSE(error_code_from_string("nope").has_value());

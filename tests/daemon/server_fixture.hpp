@@ -67,7 +67,8 @@ class EventLog {
     return false;
   }
   // Waits up to `timeout` for at least n events of kind k.
-  bool wait_for(ServerEventKind k, std::size_t n = 1, std::chrono::milliseconds timeout = std::chrono::seconds(5)) const {
+  bool wait_for(ServerEventKind k, std::size_t n = 1,
+                std::chrono::milliseconds timeout = std::chrono::seconds(5)) const {
     const auto end = std::chrono::steady_clock::now() + timeout;
     while (std::chrono::steady_clock::now() < end) {
       if (count(k) >= n) return true;

@@ -36,8 +36,8 @@ struct FakeHardware final : drivers::DriveHardware {
 // identifier's frames (a frame sent before the SYNC that reaches the master after it).
 struct BackdatingPort final : drivers::Transport {
   drivers::Transport* inner = nullptr;
-  std::uint32_t id = 0;         // the identifier to back-date; 0: none
-  std::int64_t by_ns = 0;       // [ns]
+  std::uint32_t id = 0;    // the identifier to back-date; 0: none
+  std::int64_t by_ns = 0;  // [ns]
   explicit BackdatingPort(drivers::Transport* t) : inner(t) {}
   drivers::IoResult send(const drivers::Frame& f) noexcept override { return inner->send(f); }
   drivers::IoResult receive(drivers::Frame& f) noexcept override {
@@ -45,7 +45,9 @@ struct BackdatingPort final : drivers::Transport {
     if (r == drivers::IoResult::ok && id != 0 && f.id == id) f.timestamp_ns -= by_ns;
     return r;
   }
-  drivers::IoResult set_filters(std::span<const drivers::CanFilter> fl) noexcept override { return inner->set_filters(fl); }
+  drivers::IoResult set_filters(std::span<const drivers::CanFilter> fl) noexcept override {
+    return inner->set_filters(fl);
+  }
   drivers::TransportCounters counters() const noexcept override { return inner->counters(); }
   drivers::BusStatus bus_status() const noexcept override { return inner->bus_status(); }
   bool fd_enabled() const noexcept override { return inner->fd_enabled(); }
@@ -53,7 +55,10 @@ struct BackdatingPort final : drivers::Transport {
 };
 
 inline std::vector<drivers::CanFilter> drive_filters(const canopen::DriveConfig& d) {
-  return {{0x000, 0x7FF}, {0x080, 0x7FF}, {d.rpdo.cob_id, 0x7FF}, {d.control_rpdo.cob_id, 0x7FF},
+  return {{0x000, 0x7FF},
+          {0x080, 0x7FF},
+          {d.rpdo.cob_id, 0x7FF},
+          {d.control_rpdo.cob_id, 0x7FF},
           {0x600U + d.node_id, 0x7FF}};
 }
 

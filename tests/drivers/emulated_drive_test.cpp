@@ -168,8 +168,9 @@ TEST(EmulatedDrive, StateMachineFollowsTheControlword) {
   bool status_seen = false;
   b.controlword(0x07);
   for (const Frame& f : b.step()) {
-    if (f.id == 0x281) status_seen = canopen::decode_statusword(static_cast<std::uint16_t>(canopen::get_le(f, 0, 2))) ==
-                                     Cia402State::switched_on;
+    if (f.id == 0x281)
+      status_seen =
+          canopen::decode_statusword(static_cast<std::uint16_t>(canopen::get_le(f, 0, 2))) == Cia402State::switched_on;
   }
   EXPECT_TRUE(status_seen);
   b.controlword(0x00);
@@ -185,7 +186,7 @@ TEST(EmulatedDrive, SynchronousCommandsAndEncoderLatch) {
   b.current_ma(-1500);  // arrives in cycle k ...
   std::vector<Frame> out = b.step();
   EXPECT_NE(b.hw.amps, -1.5);  // ... not applied without SYNC
-  b.hw.position = 20000;  // the encoder is read at the SYNC below, not when the RPDO came
+  b.hw.position = 20000;       // the encoder is read at the SYNC below, not when the RPDO came
   b.send(canopen::encode_sync());
   b.current_ma(3000);  // the next command, sent after this SYNC in the real cycle order
   out = b.step();
@@ -399,11 +400,11 @@ TEST(EmulatedDrive, MalformedAndForeignFramesAreCountedAndIgnored) {
   Bench b;
   b.bring_up();
   const std::uint64_t before = b.drive->counters().malformed;
-  b.send(canopen::make_frame(0x201, {1, 2}));           // short RPDO
-  b.send(canopen::make_frame(0x080, {0}));              // SYNC counter 0
-  b.send(canopen::make_frame(0x000, {0x05, 1}));        // no such NMT command
-  b.send(canopen::make_frame(0x601, {0x40, 0x41}));     // short SDO
-  b.send(canopen::make_frame(0x182, {1, 2, 3, 4}));     // another node's TPDO
+  b.send(canopen::make_frame(0x201, {1, 2}));        // short RPDO
+  b.send(canopen::make_frame(0x080, {0}));           // SYNC counter 0
+  b.send(canopen::make_frame(0x000, {0x05, 1}));     // no such NMT command
+  b.send(canopen::make_frame(0x601, {0x40, 0x41}));  // short SDO
+  b.send(canopen::make_frame(0x182, {1, 2, 3, 4}));  // another node's TPDO
   b.step();
   EXPECT_EQ(b.drive->counters().malformed - before, 4U);
   EXPECT_GE(b.drive->counters().foreign, 1U);

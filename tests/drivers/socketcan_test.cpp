@@ -149,8 +149,8 @@ TEST(SocketCanVcan, MasterBringsTwoDrivesToOperationEnabled) {
   };
   master.start(now);
   for (int k = 0; k < 2000 && master.phase() == canopen::MasterPhase::starting; ++k) cycle();
-  ASSERT_EQ(master.phase(), canopen::MasterPhase::operational) << master.describe_startup_error(0)
-                                                                << master.describe_startup_error(1);
+  ASSERT_EQ(master.phase(), canopen::MasterPhase::operational)
+      << master.describe_startup_error(0) << master.describe_startup_error(1);
   master.set_target(canopen::Cia402Target::operation_enabled, now);
   for (int k = 0; k < 2000 && !master.all_reached(); ++k) cycle();
   ASSERT_TRUE(master.all_reached());

@@ -20,11 +20,15 @@ TEST(TransportFactory, ParsesTheThreeForms) {
 }
 
 TEST(TransportFactory, ClearErrors) {
-  EXPECT_EQ(parse_bus_spec("").error, R"(bus spec "": empty; expected "loopback", "loopback:NAME" or "socketcan:IFNAME")");
-  EXPECT_EQ(parse_bus_spec("pcan:0").error,
-            R"(bus spec "pcan:0": unknown bus kind "pcan"; expected "loopback", "loopback:NAME" or "socketcan:IFNAME")");
-  EXPECT_EQ(parse_bus_spec("socketcan").error, R"(bus spec "socketcan": missing interface name, e.g. "socketcan:can0")");
-  EXPECT_EQ(parse_bus_spec("socketcan:").error, R"(bus spec "socketcan:": missing interface name, e.g. "socketcan:can0")");
+  EXPECT_EQ(parse_bus_spec("").error,
+            R"(bus spec "": empty; expected "loopback", "loopback:NAME" or "socketcan:IFNAME")");
+  EXPECT_EQ(
+      parse_bus_spec("pcan:0").error,
+      R"(bus spec "pcan:0": unknown bus kind "pcan"; expected "loopback", "loopback:NAME" or "socketcan:IFNAME")");
+  EXPECT_EQ(parse_bus_spec("socketcan").error,
+            R"(bus spec "socketcan": missing interface name, e.g. "socketcan:can0")");
+  EXPECT_EQ(parse_bus_spec("socketcan:").error,
+            R"(bus spec "socketcan:": missing interface name, e.g. "socketcan:can0")");
   EXPECT_NE(parse_bus_spec("socketcan:abcdefghijklmnop").error.find("longer than 15"), std::string::npos);
   EXPECT_NE(parse_bus_spec("socketcan:can 0").error.find("may not contain"), std::string::npos);
   EXPECT_NE(parse_bus_spec("loopback:").error.find("empty loopback bus name"), std::string::npos);

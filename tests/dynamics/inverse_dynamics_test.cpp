@@ -85,7 +85,8 @@ TEST(InverseDynamics, GravityTermIsThePotentialGradient) {
       for (int k = 0; k < 6; ++k) {
         const Twist dir = Twist::Unit(k);
         auto V = [&](double s) {
-          return oracle::potential_energy(machine, rE + dir.head<3>() * s, oracle::rotation_exp(dir.tail<3>() * s) * RE);
+          return oracle::potential_energy(machine, rE + dir.head<3>() * s,
+                                          oracle::rotation_exp(dir.tail<3>() * s) * RE);
         };
         grad(k) = (V(-2 * e) - 8 * V(-e) + 8 * V(e) - V(2 * e)) / (12 * e);
       }
@@ -138,7 +139,8 @@ TEST(InverseDynamics, InertialTermAtRestMatchesOracle) {
       const Pose p = rng.next();
       const Vec6 acc = rng.random_twist(10.0, 20.0);
       const oracle::DynamicsSample s = oracle::inverse_dynamics(
-          machine, oracle::constant_acceleration_trajectory(p.head<3>(), oracle::rotation_from_pose(p), acc), 0.0, 4e-3);
+          machine, oracle::constant_acceleration_trajectory(p.head<3>(), oracle::rotation_from_pose(p), acc), 0.0,
+          4e-3);
       worst = std::max(worst, test::rel_blockwise(fast_Q(model, p, Twist::Zero(), acc), s.Q));
     }
     test::record(std::string("worst_rel_") + name, worst);

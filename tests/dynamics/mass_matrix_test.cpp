@@ -100,7 +100,8 @@ TEST(MassMatrix, ToleranceResolvesTheRingInertia) {
   double smallest = 1;
   for (int i = 0; i < 50; ++i) {
     const Pose p = rng.next();
-    smallest = std::min(smallest, test::rel_frobenius(oracle::mass_matrix(no_ring, p), oracle::mass_matrix(machine, p)));
+    smallest =
+        std::min(smallest, test::rel_frobenius(oracle::mass_matrix(no_ring, p), oracle::mass_matrix(machine, p)));
   }
   test::record("smallest_rel_effect", smallest);
   EXPECT_GT(smallest, 100 * kTol);

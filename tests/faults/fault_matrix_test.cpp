@@ -38,15 +38,15 @@ rig::RigOptions with(std::initializer_list<const char*> faults) {
 
 // What happened from the fault time on.
 struct Watch {
-  int fault_cycle = -1;            // cycles after kT until the fault was latched (-1: never)
+  int fault_cycle = -1;  // cycles after kT until the fault was latched (-1: never)
   FaultCause cause = FaultCause::none;
   StopCategory stop = StopCategory::none;
   int drive = -1, bus = -1;
   ControllerStatus controller = ControllerStatus::ok;
-  int torque_off_cycle = -1;       // cycles after kT until every drive's output was off
-  bool completed = false;          // the motion reached its end
-  double max_error = 0;            // [m] |q_d - q| as measured, while controlling, over the motion
-  double max_q = 0, min_q = 1e9;   // [m] the plant's true strut lengths, from kT on
+  int torque_off_cycle = -1;         // cycles after kT until every drive's output was off
+  bool completed = false;            // the motion reached its end
+  double max_error = 0;              // [m] |q_d - q| as measured, while controlling, over the motion
+  double max_q = 0, min_q = 1e9;     // [m] the plant's true strut lengths, from kT on
   std::vector<MachineState> states;  // state changes from kT on
   std::uint16_t missing_total = 0;   // TPDOs extrapolated from kT on
 };

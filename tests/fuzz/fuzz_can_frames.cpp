@@ -74,8 +74,8 @@ bool same(const SdoRequest& a, const SdoRequest& b) {
          a.value == b.value;
 }
 bool same(const SdoResponse& a, const SdoResponse& b) {
-  return a.kind == b.kind && a.index == b.index && a.subindex == b.subindex && a.size == b.size &&
-         a.value == b.value && a.abort_code == b.abort_code;
+  return a.kind == b.kind && a.index == b.index && a.subindex == b.subindex && a.size == b.size && a.value == b.value &&
+         a.abort_code == b.abort_code;
 }
 
 // Each codec on its own: never reads outside the frame, and what it accepts re-encodes.
@@ -182,8 +182,11 @@ struct Hardware final : drivers::DriveHardware {
 };
 
 std::vector<drivers::CanFilter> drive_filters(const DriveConfig& d) {
-  return {{kNmtId, kStandardIdMask}, {kSyncId, kStandardIdMask}, {d.rpdo.cob_id, kStandardIdMask},
-          {d.control_rpdo.cob_id, kStandardIdMask}, {sdo_request_id(d.node_id), kStandardIdMask}};
+  return {{kNmtId, kStandardIdMask},
+          {kSyncId, kStandardIdMask},
+          {d.rpdo.cob_id, kStandardIdMask},
+          {d.control_rpdo.cob_id, kStandardIdMask},
+          {sdo_request_id(d.node_id), kStandardIdMask}};
 }
 
 // The master and six emulated drives on three loopback buses, stepped in lockstep (as the

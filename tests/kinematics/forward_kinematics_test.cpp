@@ -134,7 +134,8 @@ TEST(ForwardKinematics, RoundTripOverTheWholePitchRange) {
       IkData<double> ik;
       // The struts, or J_q's conditioning as the motion check requires it, end this path.
       if (inverse_kinematics_checked(model(), truth, ik) != KinStatus::ok ||
-          Eigen::PartialPivLU<Mat6>(actuator_jacobian(ik).transpose()).rcond() < 2.0 * model().machine.min_jacobian_rcond) {
+          Eigen::PartialPivLU<Mat6>(actuator_jacobian(ik).transpose()).rcond() <
+              2.0 * model().machine.min_jacobian_rcond) {
         reachable = false;
         break;
       }

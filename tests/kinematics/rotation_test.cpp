@@ -16,7 +16,8 @@ TEST(Rotation, MatchesComposedAxisRotations) {
     Pose p = Pose::Zero();
     p.tail<3>() << ang(rng), ang(rng), ang(rng);
     const Mat3 ref = (Eigen::AngleAxisd(p(5), Vec3::UnitZ()) * Eigen::AngleAxisd(p(4), Vec3::UnitY()) *
-                      Eigen::AngleAxisd(p(3), Vec3::UnitX())).toRotationMatrix();
+                      Eigen::AngleAxisd(p(3), Vec3::UnitX()))
+                         .toRotationMatrix();
     EXPECT_LT((rotation_matrix(p) - ref).norm(), 1e-14);
   }
 }
@@ -55,7 +56,8 @@ TEST(Rotation, CardanAnglesReproduceTheRotationNearestTheWarmStart) {
   std::uniform_real_distribution<double> ang(-3.0, 3.0), small(-1e-3, 1e-3);
   const auto ref = [](const Vec3& o) {
     return (Eigen::AngleAxisd(o(2), Vec3::UnitZ()) * Eigen::AngleAxisd(o(1), Vec3::UnitY()) *
-            Eigen::AngleAxisd(o(0), Vec3::UnitX())).toRotationMatrix();
+            Eigen::AngleAxisd(o(0), Vec3::UnitX()))
+        .toRotationMatrix();
   };
   for (int i = 0; i < 500; ++i) {
     Vec3 o(ang(rng), 0.5 * ang(rng), ang(rng));

@@ -88,11 +88,9 @@ TEST(RtLoop, TenThousandCyclesWithoutAllocationOrLock) {
       }
     }
     core::Event e;
-    while (s.events.try_pop(e)) {
-    }
+    while (s.events.try_pop(e)) {}
     const Trajectory* done;
-    while (s.retired.try_pop(done)) {
-    }
+    while (s.retired.try_pop(done)) {}
     std::this_thread::yield();
   }
   rt.join();

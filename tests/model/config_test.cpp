@@ -144,8 +144,7 @@ TEST(Config, ParseConfigNamesTheSource) { EXPECT_EQ(parse_config(good_text(), "r
 TEST(ConfigRejects, MissingKey) {
   const std::string text = remove_line(good_text(), "mass: 2.5 ");
   // No line holds a missing key: the error points at its section, where it belongs.
-  expect_rejected(text, "machine.bodies.slider.mass", line_of(text, "    slider:"),
-                  {"missing", "number in kg"});
+  expect_rejected(text, "machine.bodies.slider.mass", line_of(text, "    slider:"), {"missing", "number in kg"});
 }
 
 TEST(ConfigRejects, MissingSection) {
@@ -254,15 +253,13 @@ TEST(ConfigRejects, CoincidentPlatformJoints) {
 }
 
 TEST(ConfigRejects, StrutLimitsMinNotBelowMax) {
-  const std::string text =
-      edit(good_text(), "strut_length_limits: [0.70, 1.15]", "strut_length_limits: [1.15, 0.70]");
+  const std::string text = edit(good_text(), "strut_length_limits: [0.70, 1.15]", "strut_length_limits: [1.15, 0.70]");
   expect_rejected(text, "machine.geometry.strut_length_limits", line_of(text, "strut_length_limits: [1.15"),
                   {"min < max", "[1.15, 0.7] m"});
 }
 
 TEST(ConfigRejects, StrutLimitsNotPositive) {
-  const std::string text =
-      edit(good_text(), "strut_length_limits: [0.70, 1.15]", "strut_length_limits: [0.0, 1.15]");
+  const std::string text = edit(good_text(), "strut_length_limits: [0.70, 1.15]", "strut_length_limits: [0.0, 1.15]");
   expect_rejected(text, "machine.geometry.strut_length_limits[0]", line_of(text, "strut_length_limits: [0.0"),
                   {"in (0, 10] m"});
 }
@@ -301,10 +298,9 @@ TEST(ConfigRejects, HomePoseTooIllConditioned) {
 }
 
 TEST(ConfigRejects, CentreOfGravityOffTheStrut) {
-  const std::string text =
-      edit(good_text(), "com_from_platform_joint: 0.35", "com_from_platform_joint: 1.35");
-  expect_rejected(text, "machine.bodies.slider.com_from_platform_joint",
-                  line_of(text, "com_from_platform_joint: 1.35"), {"[0, 1.15] m", "1.35 m"});
+  const std::string text = edit(good_text(), "com_from_platform_joint: 0.35", "com_from_platform_joint: 1.35");
+  expect_rejected(text, "machine.bodies.slider.com_from_platform_joint", line_of(text, "com_from_platform_joint: 1.35"),
+                  {"[0, 1.15] m", "1.35 m"});
 }
 
 TEST(ConfigRejects, GravityOutOfRange) {
@@ -324,8 +320,7 @@ TEST(ConfigRejects, RateOutOfRange) {
 }
 
 TEST(ConfigRejects, UnknownKey) {
-  const std::string text =
-      edit(good_text(), "      viscous: 40.0", "      damping: 3.0\n      viscous: 40.0");
+  const std::string text = edit(good_text(), "      viscous: 40.0", "      damping: 3.0\n      viscous: 40.0");
   expect_rejected(text, "machine.drives.friction.damping", line_of(text, "damping: 3.0"),
                   {"unknown key", "coulomb, viscous"});
 }

@@ -32,9 +32,7 @@ ConfigError error_of(const std::string& text, F&& read) {
   return ConfigError("", -1, "", "none");
 }
 
-bool contains(const ConfigError& e, const std::string& words) {
-  return e.detail().find(words) != std::string::npos;
-}
+bool contains(const ConfigError& e, const std::string& words) { return e.detail().find(words) != std::string::npos; }
 
 TEST(ConfigYamlReader, RangeDescribesItselfWithTheUnit) {
   EXPECT_EQ(Range::positive().describe("kg"), "> 0 kg");
@@ -207,7 +205,8 @@ TEST(ConfigYamlReader, HigherFloorAddsASection) {
   good << in.rdbuf();
   // The model floor's part of the file, plus a section of a hypothetical floor above.
   const std::string full = good.str();
-  const std::string text = full.substr(0, full.find("\ncontroller:") + 1) + "telemetry:\n  mode: feedforward\n  kp: 400.0\n";
+  const std::string text =
+      full.substr(0, full.find("\ncontroller:") + 1) + "telemetry:\n  mode: feedforward\n  kp: 400.0\n";
   // The model's own loader does not know the section...
   EXPECT_THROW((void)parse_config(text, kFile), ConfigError);
   // ...the composed one does.
@@ -270,10 +269,8 @@ TEST(ConfigYamlReader, OnlyRegularFilesAreRead) {
   std::filesystem::create_directory(subdir);
   const struct {
     std::string path, says;
-  } cases[] = {{"/dev/zero", "character device"},
-               {fifo, "FIFO"},
-               {zero_link, "character device"},
-               {subdir, "directory"}};
+  } cases[] = {
+      {"/dev/zero", "character device"}, {fifo, "FIFO"}, {zero_link, "character device"}, {subdir, "directory"}};
   for (const auto& c : cases) {
     SCOPED_TRACE(c.path);
     const ConfigError e = read_error(c.path);

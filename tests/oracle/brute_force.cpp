@@ -12,8 +12,7 @@ constexpr std::array<double, 5> kD1o4{1.0 / 12.0, -8.0 / 12.0, 0.0, 8.0 / 12.0, 
 // 6th order, nodes -3..3:
 //   f'(0)  ~ [-f(-3) + 9 f(-2) - 45 f(-1) + 45 f(1) - 9 f(2) + f(3)] / (60 h)
 //   f''(0) ~ [2 f(-3) - 27 f(-2) + 270 f(-1) - 490 f(0) + 270 f(1) - 27 f(2) + 2 f(3)] / (180 h^2)
-constexpr std::array<double, 7> kD1o6{-1.0 / 60.0, 9.0 / 60.0, -45.0 / 60.0, 0.0,
-                                      45.0 / 60.0, -9.0 / 60.0, 1.0 / 60.0};
+constexpr std::array<double, 7> kD1o6{-1.0 / 60.0, 9.0 / 60.0, -45.0 / 60.0, 0.0, 45.0 / 60.0, -9.0 / 60.0, 1.0 / 60.0};
 constexpr std::array<double, 7> kD2o6{2.0 / 180.0,   -27.0 / 180.0, 270.0 / 180.0, -490.0 / 180.0,
                                       270.0 / 180.0, -27.0 / 180.0, 2.0 / 180.0};
 
@@ -35,9 +34,7 @@ Mat3 skew_matrix(const Vec3& v) {
   return m;
 }
 
-Vec3 vee_of_skew_part(const Mat3& W) {
-  return 0.5 * Vec3(W(2, 1) - W(1, 2), W(0, 2) - W(2, 0), W(1, 0) - W(0, 1));
-}
+Vec3 vee_of_skew_part(const Mat3& W) { return 0.5 * Vec3(W(2, 1) - W(1, 2), W(0, 2) - W(2, 0), W(1, 0) - W(0, 1)); }
 
 Mat3 rotation_exp(const Vec3& phi) {
   const double th2 = phi.squaredNorm();
@@ -336,8 +333,7 @@ bool in_workspace(const Machine& m, const Vec3& rE, const Mat3& RE, double min_s
 
 PoseSampler::PoseSampler(const Machine& m, std::uint64_t seed) : PoseSampler(m, seed, Box{}) {}
 
-PoseSampler::PoseSampler(const Machine& m, std::uint64_t seed, const Box& box)
-    : machine_(m), box_(box), gen_(seed) {}
+PoseSampler::PoseSampler(const Machine& m, std::uint64_t seed, const Box& box) : machine_(m), box_(box), gen_(seed) {}
 
 double PoseSampler::uniform(double lo, double hi) {
   const double u = static_cast<double>(gen_() >> 11) * 0x1.0p-53;  // [0, 1)

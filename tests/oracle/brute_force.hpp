@@ -96,8 +96,7 @@ BodyVelocities body_velocities(const Machine& m, const Vec3& rE, const Mat3& RE,
                                double h = kPoseStep);
 
 // T = sum_k 1/2 m_k |v_k|^2 + 1/2 w_k^T I_k w_k from the body velocities above.
-double kinetic_energy(const Machine& m, const Vec3& rE, const Mat3& RE, const Twist& twist,
-                      double h = kPoseStep);
+double kinetic_energy(const Machine& m, const Vec3& rE, const Mat3& RE, const Twist& twist, double h = kPoseStep);
 // T for given body velocities at given body poses.
 double kinetic_energy(const Machine& m, const BodyPoses& poses, const BodyVelocities& vel);
 // V = -sum_k m_k g . x_k (all 19 bodies; the rings' COMs are fixed, a constant).
@@ -110,27 +109,27 @@ using Trajectory = std::function<std::pair<Vec3, Mat3>(double)>;
 
 // Body motion at time t by 6th-order central differences in time of the body poses.
 struct BodyMotion {
-  BodyPoses pose;                       // at t
-  std::array<Vec3, kNumBodies> v;       // COM velocity
-  std::array<Vec3, kNumBodies> a;       // COM acceleration
-  std::array<Vec3, kNumBodies> w;       // angular velocity, vee(R' R^T)
-  std::array<Vec3, kNumBodies> alpha;   // angular acceleration, vee(skew(R'' R^T))
+  BodyPoses pose;                      // at t
+  std::array<Vec3, kNumBodies> v;      // COM velocity
+  std::array<Vec3, kNumBodies> a;      // COM acceleration
+  std::array<Vec3, kNumBodies> w;      // angular velocity, vee(R' R^T)
+  std::array<Vec3, kNumBodies> alpha;  // angular acceleration, vee(skew(R'' R^T))
 };
 BodyMotion body_motion(const Machine& m, const Trajectory& traj, double t, double dt = kTimeStep);
 
 struct DynamicsSample {
   Vec3 rE = Vec3::Zero();
   Mat3 RE = Mat3::Identity();
-  Pose pose = Pose::Zero();            // pose_from(rE, RE), for the fast code
-  Twist theta_dot = Twist::Zero();     // [v_E; omega_E], base frame
-  Vec6 theta_ddot = Vec6::Zero();      // [a_E; alpha_E]: TCP acceleration, d omega_E / dt
-  Vec6 Q = Vec6::Zero();               // generalised force (includes gravity)
-  double kinetic_energy = 0;           // T(t) from the body velocities
-  double potential_energy = 0;         // V(t)
+  Pose pose = Pose::Zero();         // pose_from(rE, RE), for the fast code
+  Twist theta_dot = Twist::Zero();  // [v_E; omega_E], base frame
+  Vec6 theta_ddot = Vec6::Zero();   // [a_E; alpha_E]: TCP acceleration, d omega_E / dt
+  Vec6 Q = Vec6::Zero();            // generalised force (includes gravity)
+  double kinetic_energy = 0;        // T(t) from the body velocities
+  double potential_energy = 0;      // V(t)
 };
 // Q = sum_k JT_k^T m_k (a_k - g) + JR_k^T (I_k alpha_k + w_k x I_k w_k), I_k in the base frame.
-DynamicsSample inverse_dynamics(const Machine& m, const Trajectory& traj, double t,
-                                double dt = kTimeStep, double h = kPoseStep);
+DynamicsSample inverse_dynamics(const Machine& m, const Trajectory& traj, double t, double dt = kTimeStep,
+                                double h = kPoseStep);
 
 // Sums of sines about the home pose: r_E(t) = r_0 + sum_i A_i sin(w_i t + p_i),
 // R_E(t) = exp([phi(t)]x) R_0 with phi(t) = sum_i B_i sin(v_i t + s_i). Parameters from a
@@ -162,8 +161,8 @@ bool in_workspace(const Machine& m, const Vec3& rE, const Mat3& RE, double min_s
 class PoseSampler {
  public:
   struct Box {
-    double xy = 0.15;                   // |x|, |y| <= xy [m]
-    double dz = 0.10;                   // |z - z_home| <= dz [m]
+    double xy = 0.15;                                      // |x|, |y| <= xy [m]
+    double dz = 0.10;                                      // |z - z_home| <= dz [m]
     double angle = 15.0 * 3.14159265358979323846 / 180.0;  // |alpha|, |beta|, |gamma| [rad]
     double min_sigma = 0.1;
   };

@@ -47,10 +47,12 @@ TEST(Rotations, EulerRoundTripAndElementaryAxes) {
   const Mat3 Rx = rotation_from_euler(0.3, 0, 0);
   EXPECT_LT((Rx.col(2) - Vec3(0, -std::sin(0.3), std::cos(0.3))).norm(), 1e-15);
   const Mat3 R = rotation_from_euler(0.1, 0.2, 0.3);
-  const Mat3 expected = rotation_from_euler(0, 0, 0.3) * rotation_from_euler(0, 0.2, 0) * rotation_from_euler(0.1, 0, 0);
+  const Mat3 expected =
+      rotation_from_euler(0, 0, 0.3) * rotation_from_euler(0, 0.2, 0) * rotation_from_euler(0.1, 0, 0);
   EXPECT_LT((R - expected).norm(), 1e-15);
-  EXPECT_GT((R - rotation_from_euler(0.1, 0, 0) * rotation_from_euler(0, 0.2, 0) *
-                 rotation_from_euler(0, 0, 0.3)).norm(), 1e-3);
+  EXPECT_GT(
+      (R - rotation_from_euler(0.1, 0, 0) * rotation_from_euler(0, 0.2, 0) * rotation_from_euler(0, 0, 0.3)).norm(),
+      1e-3);
 }
 
 TEST(Rotations, ExponentialIsARotationAboutItsAxis) {
@@ -258,7 +260,7 @@ TEST_F(Geometry, StrutAndRingAngularVelocities) {
       const Vec3& wr = bv.w[ring_body(j)];
       EXPECT_LT((ws - u * u.dot(ws) - u.cross(ud)).norm(), 1e-9);
       EXPECT_LT((bv.w[slider_body(j)] - ws).norm(), 1e-15);
-      EXPECT_LT((wr - n * n.dot(wr)).norm(), 1e-9);  // ring: about n only
+      EXPECT_LT((wr - n * n.dot(wr)).norm(), 1e-9);      // ring: about n only
       EXPECT_LT(std::abs(u.dot(ws) - u.dot(wr)), 1e-9);  // no spin of the strut relative to the ring about u
       // ring rate from model.md: phi1' = -(s . r')/(sigma q)
       const Vec3 uxn = u.cross(n);
@@ -290,7 +292,8 @@ TEST_F(Dynamics, StaticForceIsThePotentialGradient) {
         const double st[4] = {-2, -1, 1, 2};
         for (int n = 0; n < 4; ++n) {
           const Twist tw = Twist::Unit(k);
-          d += w[n] * potential_energy(mach, rE + tw.head<3>() * st[n] * e, rotation_exp(tw.tail<3>() * st[n] * e) * RE);
+          d +=
+              w[n] * potential_energy(mach, rE + tw.head<3>() * st[n] * e, rotation_exp(tw.tail<3>() * st[n] * e) * RE);
         }
         grad(k) = d / e;
       }

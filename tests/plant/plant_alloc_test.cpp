@@ -1,5 +1,6 @@
 // advance() and the drive interface allocate nothing: malloc and operator new are counted
-// (tests/support's counter, this thread) over thousands of cycles of a moving, sticking and slipping plant, with fault injection.
+// (tests/support's counter, this thread) over thousands of cycles of a moving, sticking and slipping plant, with fault
+// injection.
 #include <gtest/gtest.h>
 
 #include <cmath>

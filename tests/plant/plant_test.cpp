@@ -48,16 +48,16 @@ StrutVec current_offsets() {
 }
 
 struct EnergyRun {
-  double max_error = 0;   // max over the run of |T + V - E0 - W| [J]
-  double scale = 0;       // max(|W|, T) over the run [J]
-  double duration = 0;    // simulated [s]
+  double max_error = 0;  // max over the run of |T + V - E0 - W| [J]
+  double scale = 0;      // max(|W|, T) over the run [J]
+  double duration = 0;   // simulated [s]
   PlantStatus status = PlantStatus::ok;
   double relative() const { return max_error / scale; }
 };
 
 // Constant currents for `periods` periods; the energy balance checked after every period.
-EnergyRun energy_run(const PlantConfig& cfg, const Pose& pose, const Twist& tw, bool gravity_balanced,
-                     int periods, double dt) {
+EnergyRun energy_run(const PlantConfig& cfg, const Pose& pose, const Twist& tw, bool gravity_balanced, int periods,
+                     double dt) {
   const Machine nom = default_machine();
   Plant p(nom, cfg, pose, tw);
   EXPECT_EQ(p.status(), PlantStatus::ok);
@@ -204,7 +204,7 @@ TEST(PlantEnergy, ConstantCurrentsBalanceTheDriveWork) {
   EXPECT_GE(r.duration, 0.6 - 1e-9);
   std::printf("constant currents: %.2f s, max(|W|, T) = %.4g J, max |dE - W| = %.3e J, relative %.3e\n", r.duration,
               r.scale, r.max_error, r.relative());
-  EXPECT_GT(r.scale, 1.0);  // the check is not trivially small
+  EXPECT_GT(r.scale, 1.0);        // the check is not trivially small
   EXPECT_LT(r.relative(), 1e-6);  // the requirement; reached: ~1e-13 (see the printout)
   EXPECT_LT(r.relative(), 1e-10);
 }
@@ -356,8 +356,8 @@ TEST(PlantFriction, StandstillUnderSmallForcesDoesNotDriftAndLargeForcesBreakLoo
 TEST(PlantFriction, BreakawayForceAboveCoulombIsHeld) {
   const Machine nom = default_machine();
   PlantConfig cfg;
-  cfg.coulomb_scale.fill(6.0);        // 90 N kinetic
-  cfg.static_friction_ratio = 1.5;    // 135 N breakaway
+  cfg.coulomb_scale.fill(6.0);      // 90 N kinetic
+  cfg.static_friction_ratio = 1.5;  // 135 N breakaway
   Plant p(nom, cfg);
   const StrutVec q0 = p.q();
   const StrutVec weight = gravity_currents(p).cwiseProduct(p.drives().force_constant);  // ~57 N
@@ -461,8 +461,8 @@ TEST(PlantTiming, CommandActsOneCycleLater) {
   ASSERT_EQ(p.advance(kPeriod), PlantStatus::ok);
   p.latch_and_apply();  // SYNC 1
   StrutVec step = StrutVec::Zero();
-  step(3) = 2.0;  // +200 N on drive 3
-  p.set_pending_currents(hold + step);  // computed after SYNC 1
+  step(3) = 2.0;                                   // +200 N on drive 3
+  p.set_pending_currents(hold + step);             // computed after SYNC 1
   ASSERT_EQ(p.advance(kPeriod), PlantStatus::ok);  // period 1: still the old command
   EXPECT_LT(p.twist().norm(), 1e-12);
   EXPECT_EQ(p.active_currents(), hold);

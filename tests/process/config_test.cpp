@@ -22,13 +22,12 @@ TEST(PkmdConfigFile, NotARegularFileIsRefusedAtStartWithExit2) {
   const TempDir dir;
   const std::string fifo = dir.file("fifo.yaml");
   ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
-  const struct {
-    std::string path, says;
-  } cases[] = {{"/dev/zero", "a character device"}, {fifo, "a FIFO"}};
+  const struct { std::string path, says; } cases[] = {{"/dev/zero", "a character device"}, {fifo, "a FIFO"}};
   for (const auto& c : cases) {
     SCOPED_TRACE(c.path);
     for (const std::string mode : {"", "--check "}) {
-      const PkmdRun r = pkmd(dir, mode + "--config " + shell_quote(c.path) + " --socket " + shell_quote(dir.file("s.sock")));
+      const PkmdRun r =
+          pkmd(dir, mode + "--config " + shell_quote(c.path) + " --socket " + shell_quote(dir.file("s.sock")));
       EXPECT_EQ(r.exit_code, 2) << mode << r.describe();
       EXPECT_NE((r.out + r.err).find(c.path + ": cannot read the configuration: it is " + c.says), std::string::npos)
           << mode << r.describe();
@@ -40,7 +39,8 @@ TEST(PkmdConfigFile, NotARegularFileIsRefusedAtStartWithExit2) {
 // pkm-model reads its --config through the same reader.
 TEST(PkmdConfigFile, PkmModelRefusesDevZero) {
   const TempDir dir;
-  const std::string cmd = "timeout -k 5 30 " + shell_quote(PKM_MODEL_BIN) + " summary --config /dev/zero 2>&1 </dev/null";
+  const std::string cmd =
+      "timeout -k 5 30 " + shell_quote(PKM_MODEL_BIN) + " summary --config /dev/zero 2>&1 </dev/null";
   FILE* p = ::popen(cmd.c_str(), "r");
   ASSERT_NE(p, nullptr);
   std::string out;

@@ -13,8 +13,8 @@ constexpr double kRate = 2000.0;  // control.rate_hz of config/palida.yaml
 // One drive fault per test, at a machine time the test reaches early: the test's own steps
 // take wall time (process spawns on a loaded machine), the schedule runs on machine time.
 struct ScheduledFault {
-  double at;       // [s] of machine time since power-on
-  int drive;       // 0..5
+  double at;  // [s] of machine time since power-on
+  int drive;  // 0..5
   const char* value;
 };
 
@@ -25,8 +25,8 @@ class PkmdFault : public PkmdTest {
   std::string adjust_config(std::string text) const override {
     const ScheduledFault f = fault();
     char entry[256];
-    std::snprintf(entry, sizeof entry, "plant:\n  faults:\n    - {at: %.2f, kind: drive_fault, drive: %d, value: %s}\n", f.at,
-                  f.drive, f.value);
+    std::snprintf(entry, sizeof entry, "plant:\n  faults:\n    - {at: %.2f, kind: drive_fault, drive: %d, value: %s}\n",
+                  f.at, f.drive, f.value);
     return replace_once(std::move(text), "plant:\n", entry);
   }
   std::string drive_name() const { return std::to_string(fault().drive + 1); }
@@ -95,7 +95,8 @@ class PkmdFault : public PkmdTest {
     json s = raw_status();
     EXPECT_EQ(s.value("state", ""), "faulted") << s.dump();
     EXPECT_EQ(s["fault"], faulted["fault"]) << s.dump();
-    EXPECT_NE(pkmd_->log().find("FAULT: drive fault (drive " + drive_name() + ": node "), std::string::npos) << log_excerpt();
+    EXPECT_NE(pkmd_->log().find("FAULT: drive fault (drive " + drive_name() + ": node "), std::string::npos)
+        << log_excerpt();
     // The log line carries the drive's EMCY code, as the status does.
     EXPECT_NE(pkmd_->log().find("): EMCY 0x" + std::string(fault().value + 2)), std::string::npos) << log_excerpt();
     EXPECT_NE(pkmd_->log().find("drives disabled at once; latched until enable"), std::string::npos) << log_excerpt();

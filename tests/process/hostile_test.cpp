@@ -105,8 +105,9 @@ class PkmdHostile : public PkmdTest {
     expect_disabled();
   }
   void expect_disabled() {
-    const json s = wait_status([](const json& j) { return (state_of(j) == "disabled" || state_of(j) == "faulted") && at_rest(j); },
-                         kEffectBound);
+    const json s =
+        wait_status([](const json& j) { return (state_of(j) == "disabled" || state_of(j) == "faulted") && at_rest(j); },
+                    kEffectBound);
     if (!((state_of(s) == "disabled" || state_of(s) == "faulted") && at_rest(s)))
       fail("disable did not take effect: " + s.dump());
   }
@@ -124,7 +125,8 @@ class PkmdHostile : public PkmdTest {
     const json e = ask(R"({"cmd":"enable"})");
     if (!e.value("ok", false) && e.value("error", json::object()).value("code", "") != "busy")
       fail("enable refused: " + e.dump());
-    json s = wait_status([](const json& j) { return state_of(j) == "enabled" || state_of(j) == "faulted"; }, kEffectBound);
+    json s =
+        wait_status([](const json& j) { return state_of(j) == "enabled" || state_of(j) == "faulted"; }, kEffectBound);
     if (state_of(s) != "enabled") {
       fail("not enabled after enable: " + s.dump());
       return;
@@ -152,9 +154,9 @@ class PkmdHostile : public PkmdTest {
       static const std::vector<std::function<std::string(const std::string&)>> breakers = {
           [](const std::string& t) { return replace_once(t, "mass: 12.0", "mass: -2.5"); },
           [](const std::string& t) { return t + "\nunknown_top_level_key: 1\n"; },
-          [](const std::string&) { return std::string(100000, '[') ; },          // nesting
+          [](const std::string&) { return std::string(100000, '['); },  // nesting
           [](const std::string&) { return std::string("a: &a [") + std::string(64 * 1024, 'x') + "]\n"; },
-          [](const std::string&) { return std::string(); },                       // empty
+          [](const std::string&) { return std::string(); },  // empty
       };
       const std::string bad = breakers[rng() % breakers.size()](config_text_);
       write_file(config_, bad);
@@ -172,19 +174,22 @@ class PkmdHostile : public PkmdTest {
     if (broken) {
       // Nothing changed: the mode and the state stand (a motion may end by itself meanwhile).
       const json after = status_now();
-      if (after.value("mode", "") != before.value("mode", "")) fail("a broken reload changed the mode: " + after.dump());
+      if (after.value("mode", "") != before.value("mode", ""))
+        fail("a broken reload changed the mode: " + after.dump());
       write_file(config_, config_text_);
       canaries_[config_] = config_text_;
     }
   }
   void record(std::mt19937& rng) {
-    const std::vector<std::string> paths = {
-        rec_dir_ + "/run" + std::to_string(step_) + ".csv",  // allowed
-        canary_,                                              // an existing file outside it
-        config_,                                              // the config file
-        rec_dir_ + "/../canary.txt",                          // out by ..
-        rec_dir_ + "/link.csv",                               // out by a symlink
-        "/dev/full", fifo_, "/proc/self/mem", "/"};
+    const std::vector<std::string> paths = {rec_dir_ + "/run" + std::to_string(step_) + ".csv",  // allowed
+                                            canary_,                      // an existing file outside it
+                                            config_,                      // the config file
+                                            rec_dir_ + "/../canary.txt",  // out by ..
+                                            rec_dir_ + "/link.csv",       // out by a symlink
+                                            "/dev/full",
+                                            fifo_,
+                                            "/proc/self/mem",
+                                            "/"};
     if (rng() % 3 == 0) {
       ask(R"({"cmd":"record","action":"stop"})");
       return;
@@ -213,21 +218,34 @@ class PkmdHostile : public PkmdTest {
   }
   // Several requests in one write; the last one's effect is checked when it is a disable.
   void pipelined(std::mt19937& rng) {
-    static const std::vector<std::string> pool = {
-        R"({"cmd":"enable"})",  R"({"cmd":"disable"})", R"({"cmd":"stop"})",
-        R"({"cmd":"home"})",    R"({"cmd":"run","trajectory":"benchmark"})",
-        R"({"cmd":"mode","mode":"pid"})", R"({"cmd":"mode","mode":"decoupled"})",
-        R"({"cmd":"status"})",  R"({"cmd":"reload"})", "garbage", R"({"cmd":"enable","x":1})"};
+    static const std::vector<std::string> pool = {R"({"cmd":"enable"})",
+                                                  R"({"cmd":"disable"})",
+                                                  R"({"cmd":"stop"})",
+                                                  R"({"cmd":"home"})",
+                                                  R"({"cmd":"run","trajectory":"benchmark"})",
+                                                  R"({"cmd":"mode","mode":"pid"})",
+                                                  R"({"cmd":"mode","mode":"decoupled"})",
+                                                  R"({"cmd":"status"})",
+                                                  R"({"cmd":"reload"})",
+                                                  "garbage",
+                                                  R"({"cmd":"enable","x":1})"};
     std::vector<std::string> lines(2 + rng() % 4);
     for (std::string& l : lines) l = pool[rng() % pool.size()];
     ask(lines);
     if (lines.back() == R"({"cmd":"disable"})") expect_disabled();
   }
   void garbage(std::mt19937& rng) {
-    static const std::vector<std::string> lines = {
-        "hello", "{", "[]", "{}", R"({"cmd":null})", R"({"cmd":"enable","cmd":"disable"})",
-        std::string(30, '{'), R"({"cmd":"move","pose":[0,0,0.8,0,0,"x"]})", std::string(1000, 'z'),
-        std::string("{\"cmd\":\"stop\"}\0x", 16), R"({"cmd":"record","action":"start","file":"relative.csv"})"};
+    static const std::vector<std::string> lines = {"hello",
+                                                   "{",
+                                                   "[]",
+                                                   "{}",
+                                                   R"({"cmd":null})",
+                                                   R"({"cmd":"enable","cmd":"disable"})",
+                                                   std::string(30, '{'),
+                                                   R"({"cmd":"move","pose":[0,0,0.8,0,0,"x"]})",
+                                                   std::string(1000, 'z'),
+                                                   std::string("{\"cmd\":\"stop\"}\0x", 16),
+                                                   R"({"cmd":"record","action":"start","file":"relative.csv"})"};
     const json r = ask(lines[rng() % lines.size()]);
     if (r.value("ok", false)) fail("garbage accepted: " + r.dump());
   }
@@ -273,9 +291,9 @@ TEST_F(PkmdHostile, SeededRandomRequestsKeepEveryInvariant) {
   const std::uint32_t steps = env_or("PKMD_HOSTILE_STEPS", kDefaultSteps);
   std::mt19937 rng(seed_);
   static const std::vector<std::pair<const char*, int>> kinds = {
-      {"status", 2}, {"enable", 3}, {"disable", 2}, {"stop", 3}, {"enable+home", 2}, {"motion", 6},
-      {"mode", 2},   {"reload", 1}, {"reload broken", 1}, {"record", 2}, {"garbage", 2}, {"pipelined", 3},
-      {"sighup", 1}};
+      {"status", 2},  {"enable", 3},    {"disable", 2}, {"stop", 3},          {"enable+home", 2},
+      {"motion", 6},  {"mode", 2},      {"reload", 1},  {"reload broken", 1}, {"record", 2},
+      {"garbage", 2}, {"pipelined", 3}, {"sighup", 1}};
   int total = 0;
   for (const auto& k : kinds) total += k.second;
   const auto deadline = Clock::now() + kTimeBudget;
@@ -289,21 +307,33 @@ TEST_F(PkmdHostile, SeededRandomRequestsKeepEveryInvariant) {
       }
     history_.push_back(std::to_string(step_) + " " + kind);
     if (history_.size() > 12) history_.pop_front();
-    if (kind == "status") status_now();
-    else if (kind == "enable") ask(R"({"cmd":"enable"})");
-    else if (kind == "disable") disable();
-    else if (kind == "stop") stop();
-    else if (kind == "enable+home") enable_and_home();
-    else if (kind == "motion") motion(rng);
+    if (kind == "status")
+      status_now();
+    else if (kind == "enable")
+      ask(R"({"cmd":"enable"})");
+    else if (kind == "disable")
+      disable();
+    else if (kind == "stop")
+      stop();
+    else if (kind == "enable+home")
+      enable_and_home();
+    else if (kind == "motion")
+      motion(rng);
     else if (kind == "mode") {
       static const char* modes[] = {"pid", "feedforward", "decoupled", "fast"};
       ask(json{{"cmd", "mode"}, {"mode", modes[rng() % 4]}}.dump());
-    } else if (kind == "reload") reload(false, rng);
-    else if (kind == "reload broken") reload(true, rng);
-    else if (kind == "record") record(rng);
-    else if (kind == "garbage") garbage(rng);
-    else if (kind == "pipelined") pipelined(rng);
-    else if (kind == "sighup") pkmd_->signal(SIGHUP);
+    } else if (kind == "reload")
+      reload(false, rng);
+    else if (kind == "reload broken")
+      reload(true, rng);
+    else if (kind == "record")
+      record(rng);
+    else if (kind == "garbage")
+      garbage(rng);
+    else if (kind == "pipelined")
+      pipelined(rng);
+    else if (kind == "sighup")
+      pkmd_->signal(SIGHUP);
     check_invariants();
     if (unresponsive_ || !pkmd_->running()) return;  // nothing more to learn
   }

@@ -45,9 +45,9 @@ TEST_F(PkmdMotionRequests, FilesSpanningLongerThanAMotionAreRefusedAndTheDaemonK
   const json before = essential(raw_status());
 
   for (const char* last : {"1e15", "1e4"}) {
-    const std::string path = write_csv(std::string("span_") + last + ".csv",
-                                       "t,x,y,z,a,b,c\n0,0,0,0.8,0,0,0\n1,0.01,0,0.8,0,0,0\n" + std::string(last) +
-                                           ",0.01,0,0.8,0,0,0\n");
+    const std::string path =
+        write_csv(std::string("span_") + last + ".csv",
+                  "t,x,y,z,a,b,c\n0,0,0,0.8,0,0,0\n1,0.01,0,0.8,0,0,0\n" + std::string(last) + ",0.01,0,0.8,0,0,0\n");
     // Another client asks for status while the request is handled.
     std::atomic<bool> answered{false};
     std::thread other([&] {
@@ -60,7 +60,8 @@ TEST_F(PkmdMotionRequests, FilesSpanningLongerThanAMotionAreRefusedAndTheDaemonK
     EXPECT_TRUE(answered) << "status not answered while the file was checked";
     EXPECT_EQ(r.exit_code, 1) << r.describe();
     EXPECT_NE(r.err.find("[refused]"), std::string::npos) << r.describe();
-    EXPECT_NE(r.err.find("span_" + std::string(last) + ".csv:4:"), std::string::npos) << "names the row: " << r.describe();
+    EXPECT_NE(r.err.find("span_" + std::string(last) + ".csv:4:"), std::string::npos)
+        << "names the row: " << r.describe();
     EXPECT_NE(r.err.find("more than the 120 s a motion may last"), std::string::npos) << r.describe();
   }
   EXPECT_EQ(essential(raw_status()), before);

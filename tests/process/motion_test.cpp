@@ -67,7 +67,8 @@ TEST_F(PkmdMotion, EnableRunBenchmarkStatsStopDisable) {
   for (const char* k : {"wake_latency", "compute_time"}) {
     ASSERT_TRUE(stats.contains(k) && stats[k].is_object()) << k << ": " << stats.dump();
     const json& d = stats[k];
-    for (const char* f : {"count", "min_us", "mean_us", "max_us"}) EXPECT_TRUE(d.contains(f) && d[f].is_number()) << k << "." << f;
+    for (const char* f : {"count", "min_us", "mean_us", "max_us"})
+      EXPECT_TRUE(d.contains(f) && d[f].is_number()) << k << "." << f;
     EXPECT_GT(d.value("count", 0ULL), 0ULL) << k;
     EXPECT_LE(d.value("min_us", 1.0), d.value("mean_us", 0.0)) << k;
     EXPECT_LE(d.value("mean_us", 1.0), d.value("max_us", 0.0)) << k;

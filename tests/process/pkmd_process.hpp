@@ -176,7 +176,9 @@ class RawClient {
 struct CtlResult {
   int exit_code = -1;  // 124: killed by the outer timeout
   std::string out, err;
-  std::string describe() const { return "exit " + std::to_string(exit_code) + "\nstdout:\n" + out + "\nstderr:\n" + err; }
+  std::string describe() const {
+    return "exit " + std::to_string(exit_code) + "\nstdout:\n" + out + "\nstderr:\n" + err;
+  }
   json out_json() const {
     // --json prints one reply per line; the last one is the final state.
     std::istringstream in(out);
@@ -191,8 +193,8 @@ struct CtlResult {
 // stderr (through err_file) apart.
 inline CtlResult run_bounded(const std::string& binary, const std::string& args, int timeout_s,
                              const std::string& err_file) {
-  const std::string cmd = "timeout -k 5 " + std::to_string(timeout_s) + " " + shell_quote(binary) + " " + args +
-                          " 2>" + shell_quote(err_file) + " </dev/null";
+  const std::string cmd = "timeout -k 5 " + std::to_string(timeout_s) + " " + shell_quote(binary) + " " + args + " 2>" +
+                          shell_quote(err_file) + " </dev/null";
   CtlResult r;
   FILE* p = ::popen(cmd.c_str(), "r");
   if (!p) throw std::runtime_error("popen failed");
@@ -356,7 +358,8 @@ class PkmdTest : public ::testing::Test {
       pkmd_->terminate();
       if (pkmd_->was_killed()) ADD_FAILURE() << "pkmd did not exit within 15 s of SIGTERM; killed";
     }
-    if (HasFailure() && pkmd_) std::cerr << "---- pkmd log (" << dir_.path() << ") ----\n" << pkmd_->log() << "---- end ----\n";
+    if (HasFailure() && pkmd_)
+      std::cerr << "---- pkmd log (" << dir_.path() << ") ----\n" << pkmd_->log() << "---- end ----\n";
   }
 
   std::string log_excerpt() const { return pkmd_ ? "pkmd log:\n" + pkmd_->log() : std::string(); }

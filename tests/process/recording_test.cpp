@@ -77,7 +77,8 @@ TEST_F(PkmdRecording, ANameWithANewlineCannotForgeALogLine) {
 TEST_F(PkmdRecording, PlacesOutsideTheAllowedDirectoryAreRefusedListingIt) {
   TempDir outside;
   // /proc/self/comm: an existing file outside, and harmless should a regression write it.
-  for (const std::string& p : {outside.file("run.csv"), dir_.path() + "-elsewhere.csv", std::string("/proc/self/comm")}) {
+  for (const std::string& p :
+       {outside.file("run.csv"), dir_.path() + "-elsewhere.csv", std::string("/proc/self/comm")}) {
     const CtlResult r = record(p);
     EXPECT_EQ(r.exit_code, 1) << r.describe();
     EXPECT_NE(r.err.find("not in a directory allowed for recordings"), std::string::npos) << r.describe();
@@ -85,7 +86,8 @@ TEST_F(PkmdRecording, PlacesOutsideTheAllowedDirectoryAreRefusedListingIt) {
   }
   // `..` out of the allowed directory, sent raw (pkmctl would resolve it itself).
   RawClient c(socket_);
-  const std::string escape = dir_.path() + "/../" + std::filesystem::path(outside.path()).filename().string() + "/x.csv";
+  const std::string escape =
+      dir_.path() + "/../" + std::filesystem::path(outside.path()).filename().string() + "/x.csv";
   const json r = c.request(json{{"cmd", "record"}, {"action", "start"}, {"file", escape}}.dump());
   EXPECT_EQ(r.value("ok", true), false) << r.dump();
   EXPECT_EQ(r["error"].value("code", ""), "io_error") << r.dump();
@@ -170,10 +172,9 @@ TEST_F(PkmdRecording, AStalledSupervisorShowsAsAGapInRecordStop) {
 // still answers with one well-formed line (the byte replaced in the quoted text), and goes on.
 TEST_F(PkmdRecording, NamesThatAreNotUtf8GetWellFormedReplies) {
   RawClient c(socket_);
-  for (const std::string& req :
-       {"{\"cmd\":\"record\",\"action\":\"start\",\"file\":\"" + dir_.path() + "/\xff.csv\"}",
-        "{\"cmd\":\"run\",\"file\":\"" + dir_.path() + "/\xff\xfe.csv\"}",
-        std::string("{\"cmd\":\"record\",\"action\":\"\xff\"}")}) {
+  for (const std::string& req : {"{\"cmd\":\"record\",\"action\":\"start\",\"file\":\"" + dir_.path() + "/\xff.csv\"}",
+                                 "{\"cmd\":\"run\",\"file\":\"" + dir_.path() + "/\xff\xfe.csv\"}",
+                                 std::string("{\"cmd\":\"record\",\"action\":\"\xff\"}")}) {
     ASSERT_TRUE(c.send_all(req + "\n"));
     const auto line = c.read_line(10s);
     ASSERT_TRUE(line.has_value()) << log_excerpt();
@@ -182,9 +183,10 @@ TEST_F(PkmdRecording, NamesThatAreNotUtf8GetWellFormedReplies) {
     EXPECT_EQ(r.value("ok", true), false) << *line;
   }
   // The same names as valid JSON (U+00FF): refused or accepted with a reply that parses.
-  for (const std::string& req : {json{{"cmd", "record"}, {"action", "start"}, {"file", dir_.path() + "/\u00ff.csv"}}.dump(),
-                                 json{{"cmd", "record"}, {"action", "stop"}}.dump(),
-                                 json{{"cmd", "run"}, {"file", dir_.path() + "/\u00ff.csv"}}.dump()}) {
+  for (const std::string& req :
+       {json{{"cmd", "record"}, {"action", "start"}, {"file", dir_.path() + "/\u00ff.csv"}}.dump(),
+        json{{"cmd", "record"}, {"action", "stop"}}.dump(),
+        json{{"cmd", "run"}, {"file", dir_.path() + "/\u00ff.csv"}}.dump()}) {
     const json r = c.request(req);
     EXPECT_TRUE(r.is_object()) << req;
   }

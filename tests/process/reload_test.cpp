@@ -36,8 +36,8 @@ class PkmdReload : public PkmdTest {
   struct Broken {
     const char* what;
     std::string text;
-    int line;          // the line that was broken
-    std::string key;   // the key the error must name ("" for a YAML syntax error)
+    int line;         // the line that was broken
+    std::string key;  // the key the error must name ("" for a YAML syntax error)
     // What the error must say about where: "<file>:<line>:" of the broken line, or (a YAML
     // syntax error, found by the parser at the next token) of the line after it; for a
     // misspelt key the loader reports the missing key at its section and names the misspelt
@@ -59,8 +59,8 @@ class PkmdReload : public PkmdTest {
     }
     {  // a misspelt key
       const std::string from = "  nominal_inertia: 5.0";
-      v.push_back({"misspelt key", replace_once(config_text_, from, "  nominal_inertai: 5.0"), line_of(config_text_, from),
-                   "nominal_inertai"});
+      v.push_back({"misspelt key", replace_once(config_text_, from, "  nominal_inertai: 5.0"),
+                   line_of(config_text_, from), "nominal_inertai"});
     }
     {  // not YAML: an unterminated flow mapping
       const std::string from = "    feedforward: {kp: 22895.9, kd: 222.349}";
@@ -121,7 +121,8 @@ TEST_F(PkmdReload, ChangedKeysOtherThanGainsAreNamedAndNotApplied) {
   EXPECT_NE(msg.find("NOT applied"), std::string::npos) << msg;
   EXPECT_NE(msg.find("pkmctl mode"), std::string::npos) << msg;
   const auto end = Clock::now() + 10s;
-  while (Clock::now() < end && pkmd_->log().find("[warning] reload") == std::string::npos) std::this_thread::sleep_for(20ms);
+  while (Clock::now() < end && pkmd_->log().find("[warning] reload") == std::string::npos)
+    std::this_thread::sleep_for(20ms);
   EXPECT_NE(pkmd_->log().find("controller.limits.following_error"), std::string::npos) << log_excerpt();
 
   // Enabled: the gains are in effect, the mode and the limit are the start-up ones.
@@ -220,7 +221,8 @@ TEST_F(PkmdReload, SighupReloadsAGoodFileAndRefusesABadOne) {
   EXPECT_EQ(s.value("state", ""), "enabled") << s.dump();
   // Wait for the log line (the logger is asynchronous).
   const auto end = Clock::now() + 10s;
-  while (Clock::now() < end && pkmd_->log().find("reload (SIGHUP)") == std::string::npos) std::this_thread::sleep_for(20ms);
+  while (Clock::now() < end && pkmd_->log().find("reload (SIGHUP)") == std::string::npos)
+    std::this_thread::sleep_for(20ms);
   EXPECT_NE(pkmd_->log().find("reload (SIGHUP)"), std::string::npos) << log_excerpt();
 
   // A bad file over SIGHUP: refused, logged with file:line and key, nothing changes.

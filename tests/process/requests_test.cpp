@@ -15,34 +15,34 @@ struct Bad {
 // Malformed requests whose well-formed neighbours would change something.
 const std::vector<Bad>& malformed() {
   static const std::vector<Bad> v = {
-      {"hello", "bad_request"},                                              // not JSON
-      {"{\"cmd\":\"enable\"", "bad_request"},                                // truncated JSON
-      {"[\"enable\"]", "bad_request"},                                       // not an object
-      {"{}", "bad_request"},                                                 // no cmd
-      {"{\"cmd\":7}", "bad_request"},                                        // cmd of the wrong type
-      {"{\"cmd\":\"fly\"}", "unknown_command"},                              // unknown command
-      {"{\"cmd\":\"ENABLE\"}", "unknown_command"},                           // names are case-sensitive
-      {"{\"cmd\":\"enable\",\"force\":true}", "bad_request"},                // extra key
-      {"{\"cmd\":\"disable\",\"now\":1}", "bad_request"},                    // extra key
-      {"{\"cmd\":\"enable\",\"cmd\":\"enable\"}", "bad_request"},            // duplicate key
-      {"{\"cmd\":\"mode\",\"mode\":\"pid\",\"x\":1}", "bad_request"},        // extra key on a valid mode
-      {"{\"cmd\":\"mode\",\"mode\":\"fast\"}", "bad_request"},               // unknown mode
-      {"{\"cmd\":\"mode\",\"mode\":1}", "bad_request"},                      // wrong type
-      {"{\"cmd\":\"mode\"}", "bad_request"},                                 // missing argument
-      {"{\"cmd\":\"move\",\"pose\":\"home\"}", "bad_request"},               // wrong type
-      {"{\"cmd\":\"move\",\"pose\":[0,0,0.8,0,0]}", "bad_request"},          // five numbers
-      {"{\"cmd\":\"move\",\"pose\":[0,0,800,0,0,0]}", "bad_request"},        // mm, not m
+      {"hello", "bad_request"},                                                          // not JSON
+      {"{\"cmd\":\"enable\"", "bad_request"},                                            // truncated JSON
+      {"[\"enable\"]", "bad_request"},                                                   // not an object
+      {"{}", "bad_request"},                                                             // no cmd
+      {"{\"cmd\":7}", "bad_request"},                                                    // cmd of the wrong type
+      {"{\"cmd\":\"fly\"}", "unknown_command"},                                          // unknown command
+      {"{\"cmd\":\"ENABLE\"}", "unknown_command"},                                       // names are case-sensitive
+      {"{\"cmd\":\"enable\",\"force\":true}", "bad_request"},                            // extra key
+      {"{\"cmd\":\"disable\",\"now\":1}", "bad_request"},                                // extra key
+      {"{\"cmd\":\"enable\",\"cmd\":\"enable\"}", "bad_request"},                        // duplicate key
+      {"{\"cmd\":\"mode\",\"mode\":\"pid\",\"x\":1}", "bad_request"},                    // extra key on a valid mode
+      {"{\"cmd\":\"mode\",\"mode\":\"fast\"}", "bad_request"},                           // unknown mode
+      {"{\"cmd\":\"mode\",\"mode\":1}", "bad_request"},                                  // wrong type
+      {"{\"cmd\":\"mode\"}", "bad_request"},                                             // missing argument
+      {"{\"cmd\":\"move\",\"pose\":\"home\"}", "bad_request"},                           // wrong type
+      {"{\"cmd\":\"move\",\"pose\":[0,0,0.8,0,0]}", "bad_request"},                      // five numbers
+      {"{\"cmd\":\"move\",\"pose\":[0,0,800,0,0,0]}", "bad_request"},                    // mm, not m
       {"{\"cmd\":\"move\",\"pose\":[0,0,0.8,0,0,0],\"speed_scale\":2}", "bad_request"},  // out of range
-      {"{\"cmd\":\"run\"}", "bad_request"},                                  // neither source
-      {"{\"cmd\":\"run\",\"trajectory\":\"circle\"}", "bad_request"},        // unknown trajectory
+      {"{\"cmd\":\"run\"}", "bad_request"},                                              // neither source
+      {"{\"cmd\":\"run\",\"trajectory\":\"circle\"}", "bad_request"},                    // unknown trajectory
       {"{\"cmd\":\"run\",\"trajectory\":\"benchmark\",\"file\":\"/x.csv\"}", "bad_request"},  // both
-      {"{\"cmd\":\"run\",\"file\":\"rel.csv\"}", "bad_request"},             // relative path
-      {"{\"cmd\":\"record\",\"action\":\"start\"}", "bad_request"},          // no file
-      {"{\"cmd\":\"reload\",\"file\":\"/etc/passwd\"}", "bad_request"},      // extra key
-      {"{\"cmd\":\"status\",\"id\":{\"a\":1}}", "bad_request"},              // id of the wrong type
-      {"{\"cmd\":\"enable\",\"id\":1.5}", "bad_request"},                    // id not an integer
-      {std::string("{\"cmd\":\"enable\"}\0", 15) + "x", "bad_request"},      // NUL in the line
-      {std::string(20, '[') + std::string(20, ']'), "bad_request"},         // deeper than kMaxDepth
+      {"{\"cmd\":\"run\",\"file\":\"rel.csv\"}", "bad_request"},                              // relative path
+      {"{\"cmd\":\"record\",\"action\":\"start\"}", "bad_request"},                           // no file
+      {"{\"cmd\":\"reload\",\"file\":\"/etc/passwd\"}", "bad_request"},                       // extra key
+      {"{\"cmd\":\"status\",\"id\":{\"a\":1}}", "bad_request"},                               // id of the wrong type
+      {"{\"cmd\":\"enable\",\"id\":1.5}", "bad_request"},                                     // id not an integer
+      {std::string("{\"cmd\":\"enable\"}\0", 15) + "x", "bad_request"},                       // NUL in the line
+      {std::string(20, '[') + std::string(20, ']'), "bad_request"},                           // deeper than kMaxDepth
   };
   return v;
 }
@@ -208,8 +208,11 @@ TEST_F(PkmdRequests, ADisableBehindAFullCommandQueueIsNeverLost) {
   std::string burst;
   // 1000: their replies (~105 bytes each if all refused) stay under the server's 256 KiB
   // output limit per client, whatever this host's timing makes of the queue.
-  for (int i = 0; i < 1000; ++i) burst += R"({"cmd":"mode","mode":"decoupled"})" "\n";
-  burst += R"({"cmd":"disable"})" "\n";
+  for (int i = 0; i < 1000; ++i)
+    burst += R"({"cmd":"mode","mode":"decoupled"})"
+             "\n";
+  burst += R"({"cmd":"disable"})"
+           "\n";
   ASSERT_TRUE(c.send_all(burst));
   int ok = 0, full = 0;
   json last;
@@ -219,7 +222,8 @@ TEST_F(PkmdRequests, ADisableBehindAFullCommandQueueIsNeverLost) {
     last = json::parse(*line, nullptr, false);
     if (i == 1000) break;
     if (last.value("ok", false)) ++ok;
-    if (last.value("error", json::object()).value("message", "").find("command queue full") != std::string::npos) ++full;
+    if (last.value("error", json::object()).value("message", "").find("command queue full") != std::string::npos)
+      ++full;
   }
   EXPECT_TRUE(last.value("ok", false)) << last.dump();
   EXPECT_EQ(ok + full, 1000) << "every mode request either queued or refused, none dropped silently";
@@ -235,7 +239,10 @@ TEST_F(PkmdRequests, ADisableBehindAFullCommandQueueIsNeverLost) {
 // queued enable must not be answered "already disabled" and dropped).
 TEST_F(PkmdRequests, DisableRightAfterEnableEndsDisabled) {
   RawClient c(socket_);
-  ASSERT_TRUE(c.send_all(R"({"cmd":"enable"})" "\n" R"({"cmd":"disable"})" "\n"));
+  ASSERT_TRUE(c.send_all(R"({"cmd":"enable"})"
+                         "\n"
+                         R"({"cmd":"disable"})"
+                         "\n"));
   for (int i = 0; i < 2; ++i) {
     const auto line = c.read_line(10s);
     ASSERT_TRUE(line);
@@ -331,7 +338,10 @@ TEST_F(PkmdRequests, ADisableDuringAMotionEndsItAndANewMotionIsAccepted) {
       EXPECT_EQ(ctl("disable", 15).exit_code, 0);
     } else {
       RawClient c(socket_);
-      ASSERT_TRUE(c.send_all(R"({"cmd":"stop"})" "\n" R"({"cmd":"disable"})" "\n"));
+      ASSERT_TRUE(c.send_all(R"({"cmd":"stop"})"
+                             "\n"
+                             R"({"cmd":"disable"})"
+                             "\n"));
       for (int i = 0; i < 2; ++i) EXPECT_TRUE(c.read_line(10s).has_value()) << "reply " << i;
     }
     s = wait_status([](const json& j) { return is_state(j, "disabled") && j["motion"].is_null(); }, 15s);

@@ -169,7 +169,8 @@ TEST_F(PkmdSocket, TwentyClientsAtOnceAllGetAnswers) {
   // All connected before any sends: 20 connections open at the same time.
   std::vector<RawClient> clients(kClients);
   for (auto& c : clients) ASSERT_EQ(c.connect_to(socket_), 0);
-  for (int i = 0; i < kClients; ++i) clients[static_cast<std::size_t>(i)].send_all(R"({"cmd":"status","id":)" + std::to_string(i) + "}\n");
+  for (int i = 0; i < kClients; ++i)
+    clients[static_cast<std::size_t>(i)].send_all(R"({"cmd":"status","id":)" + std::to_string(i) + "}\n");
   int ok = 0, busy = 0;
   for (int i = 0; i < kClients; ++i) {
     auto& c = clients[static_cast<std::size_t>(i)];

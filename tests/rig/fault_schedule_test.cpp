@@ -173,10 +173,11 @@ TEST(PlantFaultsYaml, ParsedSortedIntoTheConfig) {
 
 TEST(PlantFaultsYaml, ErrorsNameFileLineAndKey) {
   int line = 0;
-  std::string e = config_error(with_faults("  faults:\n"
-                                           "    - {at: 1, kind: silence}\n"
-                                           "    - {at: 1, kind: meltdown}\n",
-                                           &line));
+  std::string e =
+      config_error(with_faults("  faults:\n"
+                               "    - {at: 1, kind: silence}\n"
+                               "    - {at: 1, kind: meltdown}\n",
+                               &line));
   EXPECT_NE(e.find(at_line("faults.yaml", line + 2)), std::string::npos) << e;
   EXPECT_NE(e.find("plant.faults[1].kind"), std::string::npos) << e;
   EXPECT_NE(e.find("unknown fault kind 'meltdown'"), std::string::npos) << e;

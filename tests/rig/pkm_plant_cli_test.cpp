@@ -95,7 +95,8 @@ TEST(PkmPlantCli, LoopbackIsRefusedWithoutSelfTest) {
 
 TEST(PkmPlantCli, SelfTestWithAFaultAndTheSummary) {
   const std::string json_path = ::testing::TempDir() + "pkm_plant_summary.json";
-  const Proc r = run("--config " PKMD_SOURCE_DIR "/config/palida.yaml --self-test --duration 1.2 "
+  const Proc r = run("--config " PKMD_SOURCE_DIR
+                     "/config/palida.yaml --self-test --duration 1.2 "
                      "--fault drive_fault:2=0x2310@1.0 --fault silence:5@1.1 --fault block@5 --summary-json " +
                      json_path);
   EXPECT_EQ(r.code, 0) << r.out;

@@ -99,9 +99,9 @@ TEST(RigFaults, StuckEncoderFreezesThePositionTheMasterSees) {
   pose(2) += 1e-3;
   ASSERT_EQ(m.rig->plant().reset(pose), PlantStatus::ok);
   m.cycles(5);
-  EXPECT_EQ(m.master->position(1), p1);           // frozen
+  EXPECT_EQ(m.master->position(1), p1);                  // frozen
   EXPECT_GT(std::abs(m.master->position(0) - p0), 100);  // a working encoder follows
-  EXPECT_TRUE(m.master->drive(1).position_fresh);  // the TPDO still comes, with the old count
+  EXPECT_TRUE(m.master->drive(1).position_fresh);        // the TPDO still comes, with the old count
 }
 
 TEST(RigFaults, EncoderJumpAddsCountsOnce) {

@@ -19,7 +19,7 @@ using pkmd::rt::LockstepClock;
 using pkmd::rt::ManualClock;
 using pkmd::rt::MonotonicClock;
 
-constexpr std::int64_t kP = 500'000;       // period [ns]
+constexpr std::int64_t kP = 500'000;         // period [ns]
 constexpr std::int64_t kT0 = 1'000'000'000;  // first slot [ns]
 
 static_assert(pkmd::rt::CycleClock<MonotonicClock>);
@@ -92,7 +92,7 @@ TEST(CyclicTimer, LateByLessThanAPeriodRunsTheSlotAtOnce) {
   EXPECT_TRUE(t.overrun);
   EXPECT_EQ(t.missed, 0U);
   EXPECT_EQ(t.latency_ns, 200'000);
-  EXPECT_EQ(clock.sleeps(), 1U);  // ran at once
+  EXPECT_EQ(clock.sleeps(), 1U);        // ran at once
   const CycleTick next = timer.wait();  // back on the grid
   EXPECT_EQ(next.index, 2);
   EXPECT_EQ(next.scheduled_ns, kT0 + 2 * kP);
@@ -123,8 +123,8 @@ TEST(CyclicTimer, LateByMoreThanAPeriodSkipsToTheNextFutureSlot) {
   ManualClock clock(0);
   CyclicTimer timer(clock, kP);
   timer.start(kT0);
-  timer.wait();                  // slot 0 at kT0
-  clock.advance_ns(1'200'000);   // now kT0 + 1.2 ms: slots 1 (0.5 ms) and 2 (1.0 ms) are gone
+  timer.wait();                 // slot 0 at kT0
+  clock.advance_ns(1'200'000);  // now kT0 + 1.2 ms: slots 1 (0.5 ms) and 2 (1.0 ms) are gone
   clock.set_wake_latency_ns(7'000);
   const CycleTick t = timer.wait();
   EXPECT_TRUE(t.overrun);
@@ -159,7 +159,7 @@ TEST(CyclicTimer, LateKernelWakeupIsLatencyThenAnOverrunOfTheNextSlot) {
   clock.set_wake_latency_ns(700'000);  // the kernel wakes the loop 700 us late
   const CycleTick t0 = timer.wait();
   EXPECT_EQ(t0.latency_ns, 700'000);
-  EXPECT_FALSE(t0.overrun);  // not an overrun by itself
+  EXPECT_FALSE(t0.overrun);           // not an overrun by itself
   const CycleTick t1 = timer.wait();  // entered 200 us after slot 1
   EXPECT_EQ(t1.index, 1);
   EXPECT_TRUE(t1.overrun);
@@ -175,7 +175,7 @@ TEST(CyclicTimer, ScheduledTimesStayOnTheGridUnderAMixedLoad) {
   std::int64_t last_index = -1;
   std::uint64_t missed_total = 0;
   for (int i = 0; i < 5000; ++i) {
-    state = state * 6364136223846793005ULL + 1442695040888963407ULL;  // deterministic LCG
+    state = state * 6364136223846793005ULL + 1442695040888963407ULL;      // deterministic LCG
     const auto r = static_cast<std::int64_t>((state >> 33) % 1'600'000);  // work 0 .. 3.2 periods
     clock.set_wake_latency_ns(static_cast<std::int64_t>((state >> 20) % 50'000));
     clock.advance_ns(r);

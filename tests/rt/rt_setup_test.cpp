@@ -250,7 +250,8 @@ TEST(PreemptRt, ThisKernelIsReportedConsistently) {
 }
 
 TEST(PrefaultStack, TouchesWhatFitsAndRefusesWhatDoesNot) {
-  if (pkmd::test::kAddressSanitizer) GTEST_SKIP() << "ASan runs frames on fake stacks: the stack left is not measurable";
+  if (pkmd::test::kAddressSanitizer)
+    GTEST_SKIP() << "ASan runs frames on fake stacks: the stack left is not measurable";
   EXPECT_TRUE(prefault_stack(0).ok());
   const RtResult r = prefault_stack(128 * 1024);
   EXPECT_TRUE(r.ok()) << r.text();
@@ -261,7 +262,8 @@ TEST(PrefaultStack, TouchesWhatFitsAndRefusesWhatDoesNot) {
 }
 
 TEST(PrefaultStack, RespectsASmallThreadStack) {
-  if (pkmd::test::kAddressSanitizer) GTEST_SKIP() << "ASan runs frames on fake stacks: the stack left is not measurable";
+  if (pkmd::test::kAddressSanitizer)
+    GTEST_SKIP() << "ASan runs frames on fake stacks: the stack left is not measurable";
   struct Out {
     RtResult small;
     RtResult too_big;
@@ -368,8 +370,8 @@ TEST(RtSetupReport, WholeSetupInAForkedChild) {
     const bool refused = out[0] == 'R';
     const int failures = std::atoi(out.c_str() + 1);
     const std::string summary = out.substr(out.find('|') + 1);
-    for (const char* step : {"CPU affinity:", "memory lock:", "heap:", "stack:", "CPU DMA latency:", "SCHED_FIFO:",
-                             "kernel:"}) {
+    for (const char* step :
+         {"CPU affinity:", "memory lock:", "heap:", "stack:", "CPU DMA latency:", "SCHED_FIFO:", "kernel:"}) {
       EXPECT_TRUE(contains(summary, step)) << step << "\n" << summary;
     }
     EXPECT_EQ(refused, require && failures > 0) << summary;

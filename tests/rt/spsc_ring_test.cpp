@@ -63,7 +63,7 @@ TEST(SpscRing, FrontPeeksWithoutTakingAndPopFrontFreesTheSlot) {
   EXPECT_EQ(peek(r), -1);
   ASSERT_TRUE(r.try_push(10));
   ASSERT_TRUE(r.try_push(11));
-  EXPECT_FALSE(r.try_push(12));                          // full
+  EXPECT_FALSE(r.try_push(12));                        // full
   for (int i = 0; i < 3; ++i) EXPECT_EQ(peek(r), 10);  // peeking takes nothing
   EXPECT_EQ(r.size_approx(), 2U);
   r.pop_front();

@@ -99,8 +99,8 @@ TEST(LatencyHistogram, QuantileUpperBounds) {
   LatencyHistogram h;
   EXPECT_EQ(h.quantile_upper_bound_ns(0.5, 0), 0);
   for (int i = 0; i < 98; ++i) h.add(5'000);  // bin 0
-  h.add(55'000);                                // bin 5
-  h.add(3'000'000);                             // overflow
+  h.add(55'000);                              // bin 5
+  h.add(3'000'000);                           // overflow
   const std::int64_t max = 3'000'000;
   EXPECT_EQ(h.quantile_upper_bound_ns(0.5, max), 10'000);
   EXPECT_EQ(h.quantile_upper_bound_ns(0.98, max), 10'000);
@@ -152,7 +152,7 @@ TEST(TimingStats, ConcurrentSnapshotsAreNeverTorn) {
   TimingStats st(kPeriod);
   std::atomic<bool> done{false};
   std::atomic<std::uint64_t> taken{0};  // snapshots the reader has taken
-  std::thread rt([&] {  // plays the RT thread, at full speed (no sleeping)
+  std::thread rt([&] {                  // plays the RT thread, at full speed (no sleeping)
     for (std::uint64_t i = 0; i < kCycles; ++i) {
       // Halfway, wait for the reader's first snapshot: otherwise a scheduler that runs this
       // thread to the end first leaves the reader one (final) snapshot and nothing to check.

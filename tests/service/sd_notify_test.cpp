@@ -106,9 +106,9 @@ void expect_sent(const NotifyResult& r) {
 
 TEST_F(SdNotify, WithoutNotifySocketEveryCallIsAHarmlessNoOp) {
   EXPECT_FALSE(under_systemd());
-  for (const NotifyResult& r : {notify_ready(), notify_ready("up"), notify_watchdog(), notify_reloading(),
-                                notify_stopping(), notify_status("hello"),
-                                notify_extend_timeout(microseconds(1000000))}) {
+  for (const NotifyResult& r :
+       {notify_ready(), notify_ready("up"), notify_watchdog(), notify_reloading(), notify_stopping(),
+        notify_status("hello"), notify_extend_timeout(microseconds(1000000))}) {
     EXPECT_EQ(r.status, NotifyStatus::not_under_systemd);
     EXPECT_FALSE(r.sent());
     EXPECT_TRUE(r.ok());
@@ -239,7 +239,7 @@ TEST_F(SdNotify, NoOrBadWatchdogVariablesMeanNoWatchdog) {
 
 TEST_F(SdNotify, StderrIsJournalOnlyWhenJournalStreamNamesStderr) {
   EXPECT_FALSE(stderr_is_journal());
-  struct stat st{};
+  struct stat st {};
   ASSERT_EQ(::fstat(2, &st), 0);
   const std::string mine = std::to_string(st.st_dev) + ":" + std::to_string(st.st_ino);
   ::setenv("JOURNAL_STREAM", mine.c_str(), 1);

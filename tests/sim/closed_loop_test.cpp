@@ -168,9 +168,10 @@ TEST(ClosedLoop, DecoupledErrorIsTheFeedforwardErrorThroughTheCoupledInertia) {
   const StrutVec ratio = (sum_ff / n).cwiseSqrt().cwiseQuotient(rms_dec);
   const StrutVec variation = ff.inertia_max.cwiseQuotient(ff.inertia_min).array() - 1.0;
   for (int j = 0; j < kNumStruts; ++j) {
-    std::printf("drive %d: decoupled RMS %.1f um, predicted %.1f um (diagonal only: %.1f um); ff/dec %.2f; "
-                "diag M_q varies %.0f %%\n",
-                j + 1, rms_dec(j) * 1e6, rms_pred(j) * 1e6, rms_diag(j) * 1e6, ratio(j), variation(j) * 100);
+    std::printf(
+        "drive %d: decoupled RMS %.1f um, predicted %.1f um (diagonal only: %.1f um); ff/dec %.2f; "
+        "diag M_q varies %.0f %%\n",
+        j + 1, rms_dec(j) * 1e6, rms_pred(j) * 1e6, rms_diag(j) * 1e6, ratio(j), variation(j) * 100);
   }
   // Measured: the coupled prediction within 3-9 % per drive; the diagonal-only one 37-59 %
   // of the decoupled error (it stands for the weakly coupled drives the paper's argument

@@ -123,7 +123,8 @@ const std::string kConfig = std::string(" --config ") + PKMD_SOURCE_DIR + "/conf
 }  // namespace
 
 TEST(PkmModel, MassMatrixJsonMatchesTheLibrary) {
-  const Proc r = run(std::string(PKM_MODEL) + " mass-matrix" + kConfig + " --pose 0.05 -0.02 0.82 0.05 -0.03 0.1 --json");
+  const Proc r =
+      run(std::string(PKM_MODEL) + " mass-matrix" + kConfig + " --pose 0.05 -0.02 0.82 0.05 -0.03 0.1 --json");
   ASSERT_EQ(r.status, 0) << r.out;
   const json j = json::parse(r.out);
   const Model model = make_model(default_machine());
@@ -150,7 +151,7 @@ TEST(PkmModel, MassMatrixJsonMatchesTheLibrary) {
 
 TEST(PkmModel, InverseDynamicsJsonMatchesTheLibrary) {
   const Proc r = run(std::string(PKM_MODEL) + " inverse-dynamics" + kConfig +
-                    " --pose 0 0 0.8 0 0 0 --twist 0.5 0 0.3 0 0.1 0 --accel 2 1 -3 0 0 0.5 --json");
+                     " --pose 0 0 0.8 0 0 0 --twist 0.5 0 0.3 0 0.1 0 --accel 2 1 -3 0 0 0.5 --json");
   ASSERT_EQ(r.status, 0) << r.out;
   const json j = json::parse(r.out);
   const Model model = make_model(default_machine());
@@ -281,9 +282,9 @@ TEST(PkmReport, BadCellsAreRefusedNamingFileLineAndColumn) {
     int column;  // 1-based
     std::string cell;
   };
-  const std::vector<Case> cases = {{16, "abc"}, {16, "nan"}, {16, "inf"}, {16, "-inf"}, {16, "1e400"}, {16, ""},
-                                   {16, "1.5x"}, {1, "NaN"},  {1, "t"},    {10, "inf"},  {22, "0x"},   {3, "fast"},
-                                   {3, "\xff"}};
+  const std::vector<Case> cases = {{16, "abc"}, {16, "nan"},  {16, "inf"}, {16, "-inf"}, {16, "1e400"},
+                                   {16, ""},    {16, "1.5x"}, {1, "NaN"},  {1, "t"},     {10, "inf"},
+                                   {22, "0x"},  {3, "fast"},  {3, "\xff"}};
   for (const auto& c : cases) {
     std::string row = recording_row(1);
     std::vector<std::string> cells;
@@ -410,9 +411,8 @@ TEST(PkmReport, MissingGnuplotIsAClearError) {
   const std::string rec = s.write("run.csv", recording(10));
   std::filesystem::create_directory(s.file("empty-path"));
   std::string err;
-  const Proc r = run_split("PATH=" + sq(s.file("empty-path")) + " " + PKM_REPORT + " --plot " + sq(s.file("plots")) +
-                               " " + sq(rec),
-                           err);
+  const Proc r = run_split(
+      "PATH=" + sq(s.file("empty-path")) + " " + PKM_REPORT + " --plot " + sq(s.file("plots")) + " " + sq(rec), err);
   EXPECT_EQ(r.status, 1) << err;
   EXPECT_TRUE(contains(err, "pkm-report: no plot: gnuplot not found")) << err;
 }
@@ -481,8 +481,8 @@ TEST(PkmModel, AFiniteButAbsurdPoseIsOutOfRangeNotNonFinite) {
 TEST(PkmModel, InertiaPathIntoAMissingDirectoryIsAClearError) {
   const Scratch s;
   const std::string png = s.file("none/inertia.png");
-  const Proc r = run(std::string(PKM_MODEL) + " inertia-path --samples 8 --csv " + sq(s.file("path.csv")) + " --png " +
-                     sq(png));
+  const Proc r =
+      run(std::string(PKM_MODEL) + " inertia-path --samples 8 --csv " + sq(s.file("path.csv")) + " --png " + sq(png));
   EXPECT_EQ(r.status, 1) << r.out;
   EXPECT_TRUE(contains(r.out, "pkm-model: --png " + png + ": no such directory " + s.file("none"))) << r.out;
   EXPECT_FALSE(contains(r.out, "wrote")) << r.out;

@@ -21,9 +21,7 @@ namespace pkmd::canopen {
 // 34 + 8n bits from SOF to the CRC can be stuffed, at worst one stuff bit per 4 after the
 // first 5, so floor((34 + 8n - 1) / 4); plus 13 unstuffed bits (CRC delimiter, ACK slot and
 // delimiter, 7 EOF, 3 intermission): 47 + 8n + floor((33 + 8n) / 4). n = 0: 55, n = 8: 135.
-constexpr std::uint32_t classical_frame_bits(std::uint32_t n) noexcept {
-  return 47U + 8U * n + (33U + 8U * n) / 4U;
-}
+constexpr std::uint32_t classical_frame_bits(std::uint32_t n) noexcept { return 47U + 8U * n + (33U + 8U * n) / 4U; }
 
 // CAN FD, 11-bit identifier, base format, worst case, split into the two bit-rate phases.
 // Field sizes after ISO 11898-1:2015 as tabulated in Linux include/linux/can/length.h

@@ -45,18 +45,18 @@ struct BusSpecParse {
 BusSpecParse parse_bus_spec(std::string_view text);
 
 struct BusConfig {
-  std::string name = "can0";          // how logs, budget and telemetry name the bus
-  std::string spec = "loopback:can0"; // transport: "loopback", "loopback:NAME", "socketcan:IFNAME"
-  double bitrate = 1.0e6;             // nominal (arbitration) bit rate [bit/s]; set on the
-                                      // interface by `ip link`, used here for the budget
-  bool fd = false;                    // CAN FD frames allowed on this bus
-  double data_bitrate = 0.0;          // FD data-phase bit rate [bit/s]; 0 = no bit-rate switch
-  double load_limit = 0.70;           // refused above this worst-case load [fraction of a cycle]
+  std::string name = "can0";               // how logs, budget and telemetry name the bus
+  std::string spec = "loopback:can0";      // transport: "loopback", "loopback:NAME", "socketcan:IFNAME"
+  double bitrate = 1.0e6;                  // nominal (arbitration) bit rate [bit/s]; set on the
+                                           // interface by `ip link`, used here for the budget
+  bool fd = false;                         // CAN FD frames allowed on this bus
+  double data_bitrate = 0.0;               // FD data-phase bit rate [bit/s]; 0 = no bit-rate switch
+  double load_limit = 0.70;                // refused above this worst-case load [fraction of a cycle]
   std::uint8_t sync_counter_overflow = 0;  // SYNC counter (0x1019): 0 = none, 2..240
 };
 
 enum class CurrentUnit : std::uint8_t {
-  milliamp,       // INTEGER16 [mA], manufacturer object (default 0x2071)
+  milliamp,         // INTEGER16 [mA], manufacturer object (default 0x2071)
   per_mille_rated,  // INTEGER16 [per mille of rated current], 0x6071 target torque
 };
 const char* to_string(CurrentUnit u) noexcept;
@@ -68,18 +68,18 @@ struct Identity {
 };
 
 struct DriveConfig {
-  std::uint8_t node_id = 1;     // CANopen node id, 1..127, unique on its bus
-  std::size_t bus = 0;          // index into BusLayout::buses
-  PdoMapping tpdo;              // cyclic, sent by the drive on every SYNC: position 0x6064
-  PdoMapping status_tpdo;       // event-driven (on change): statusword 0x6041
-  PdoMapping rpdo;              // cyclic, applied on the next SYNC: target current; may be
-                                // shared with the bus's other drives (same COB-ID, dummies)
-  PdoMapping control_rpdo;      // event-driven (sent by the master on change): controlword 0x6040
+  std::uint8_t node_id = 1;  // CANopen node id, 1..127, unique on its bus
+  std::size_t bus = 0;       // index into BusLayout::buses
+  PdoMapping tpdo;           // cyclic, sent by the drive on every SYNC: position 0x6064
+  PdoMapping status_tpdo;    // event-driven (on change): statusword 0x6041
+  PdoMapping rpdo;           // cyclic, applied on the next SYNC: target current; may be
+                             // shared with the bus's other drives (same COB-ID, dummies)
+  PdoMapping control_rpdo;   // event-driven (sent by the master on change): controlword 0x6040
   Identity identity;
   CurrentUnit current_unit = CurrentUnit::milliamp;
-  std::uint16_t current_object = 0x2071;  // object the current goes to: 0x2071 [mA] or 0x6071 [per mille]
-  double rated_current = 10.0;            // [A]; the per-mille reference (0x6075)
-  std::uint16_t heartbeat_period_ms = 20; // producer time written to the drive's 0x1017 [ms]
+  std::uint16_t current_object = 0x2071;    // object the current goes to: 0x2071 [mA] or 0x6071 [per mille]
+  double rated_current = 10.0;              // [A]; the per-mille reference (0x6075)
+  std::uint16_t heartbeat_period_ms = 20;   // producer time written to the drive's 0x1017 [ms]
   std::uint16_t heartbeat_timeout_ms = 60;  // consumer time: lost after this silence [ms]
 };
 
@@ -101,8 +101,7 @@ BusLayout default_bus_layout();
 
 // The default per-drive layout of drive j on bus `bus` (used by default_bus_layout and by
 // the YAML loader for drives it is not told about). slot: 0 or 1, its half of the shared RPDO.
-DriveConfig default_drive(std::uint8_t node_id, std::size_t bus, std::uint32_t shared_rpdo_cob_id,
-                          unsigned slot);
+DriveConfig default_drive(std::uint8_t node_id, std::size_t bus, std::uint32_t shared_rpdo_cob_id, unsigned slot);
 
 // Current conversion between amperes and the drive's INTEGER16 unit (rounded, saturated).
 // saturated (optional) is set when |amps| exceeded the INTEGER16 range.

@@ -16,7 +16,7 @@ namespace pkmd::canopen {
 inline constexpr std::uint16_t kModeCyclicSyncTorque = 10;  // 0x6060 value: cyclic synchronous torque
 
 enum class Cia402State : std::uint8_t {
-  unknown,              // master side: no statusword received yet
+  unknown,  // master side: no statusword received yet
   not_ready_to_switch_on,
   switch_on_disabled,
   ready_to_switch_on,
@@ -89,22 +89,22 @@ inline constexpr std::uint16_t kFaultReset = 0x0080;
 enum class Cia402Command : std::uint8_t {
   none,  // a pattern that commands nothing in this state (held)
   shutdown,
-  switch_on,          // also "disable operation" from operation enabled
-  enable_operation,   // "switch on + enable operation" from ready to switch on
+  switch_on,         // also "disable operation" from operation enabled
+  enable_operation,  // "switch on + enable operation" from ready to switch on
   disable_voltage,
   quick_stop,
-  fault_reset,        // rising edge of bit 7
+  fault_reset,  // rising edge of bit 7
 };
 const char* to_string(Cia402Command c) noexcept;
 
 // Device side: the command a controlword gives, knowing the previous one (for bit 7's edge).
 constexpr Cia402Command decode_controlword(std::uint16_t cw, std::uint16_t previous) noexcept {
   if ((cw & 0x80U) != 0 && (previous & 0x80U) == 0) return Cia402Command::fault_reset;
-  if ((cw & 0x80U) != 0) return Cia402Command::none;  // bit 7 held high: no other command acts
-  if ((cw & 0x02U) == 0) return Cia402Command::disable_voltage;    // xxxx xx0x
-  if ((cw & 0x06U) == 0x02U) return Cia402Command::quick_stop;     // xxxx x01x
-  if ((cw & 0x07U) == 0x06U) return Cia402Command::shutdown;      // xxxx x110
-  if ((cw & 0x0FU) == 0x07U) return Cia402Command::switch_on;      // xxxx 0111
+  if ((cw & 0x80U) != 0) return Cia402Command::none;                  // bit 7 held high: no other command acts
+  if ((cw & 0x02U) == 0) return Cia402Command::disable_voltage;       // xxxx xx0x
+  if ((cw & 0x06U) == 0x02U) return Cia402Command::quick_stop;        // xxxx x01x
+  if ((cw & 0x07U) == 0x06U) return Cia402Command::shutdown;          // xxxx x110
+  if ((cw & 0x0FU) == 0x07U) return Cia402Command::switch_on;         // xxxx 0111
   if ((cw & 0x0FU) == 0x0FU) return Cia402Command::enable_operation;  // xxxx 1111
   return Cia402Command::none;
 }
@@ -116,31 +116,27 @@ constexpr Cia402State device_transition(Cia402State s, Cia402Command c) noexcept
   using S = Cia402State;
   using C = Cia402Command;
   switch (s) {
-    case S::switch_on_disabled:
-      return c == C::shutdown ? S::ready_to_switch_on : s;  // 2
+    case S::switch_on_disabled: return c == C::shutdown ? S::ready_to_switch_on : s;  // 2
     case S::ready_to_switch_on:
-      if (c == C::switch_on || c == C::enable_operation) return S::switched_on;  // 3
+      if (c == C::switch_on || c == C::enable_operation) return S::switched_on;         // 3
       if (c == C::disable_voltage || c == C::quick_stop) return S::switch_on_disabled;  // 7
       return s;
     case S::switched_on:
-      if (c == C::enable_operation) return S::operation_enabled;  // 4
-      if (c == C::shutdown) return S::ready_to_switch_on;          // 6
+      if (c == C::enable_operation) return S::operation_enabled;                        // 4
+      if (c == C::shutdown) return S::ready_to_switch_on;                               // 6
       if (c == C::disable_voltage || c == C::quick_stop) return S::switch_on_disabled;  // 10
       return s;
     case S::operation_enabled:
-      if (c == C::switch_on) return S::switched_on;           // 5 (disable operation)
-      if (c == C::shutdown) return S::ready_to_switch_on;      // 8
+      if (c == C::switch_on) return S::switched_on;               // 5 (disable operation)
+      if (c == C::shutdown) return S::ready_to_switch_on;         // 8
       if (c == C::disable_voltage) return S::switch_on_disabled;  // 9
-      if (c == C::quick_stop) return S::quick_stop_active;     // 11
+      if (c == C::quick_stop) return S::quick_stop_active;        // 11
       return s;
-    case S::quick_stop_active:
-      return c == C::disable_voltage ? S::switch_on_disabled : s;  // 12
-    case S::fault:
-      return c == C::fault_reset ? S::switch_on_disabled : s;  // 15
+    case S::quick_stop_active: return c == C::disable_voltage ? S::switch_on_disabled : s;  // 12
+    case S::fault: return c == C::fault_reset ? S::switch_on_disabled : s;                  // 15
     case S::unknown:
     case S::not_ready_to_switch_on:
-    case S::fault_reaction_active:
-      return s;
+    case S::fault_reaction_active: return s;
   }
   return s;
 }
@@ -158,9 +154,9 @@ const char* to_string(Cia402Target t) noexcept;
 enum class Cia402Progress : std::uint8_t {
   no_status,    // no statusword yet: nothing to decide on
   in_progress,  // commanding the next transition
-  reached,     // the drive is in the target state
-  timeout,     // a transition took longer than its timeout; latched until a new target/reset
-  fault,       // the drive is in fault (reaction); it stays there until request_fault_reset()
+  reached,      // the drive is in the target state
+  timeout,      // a transition took longer than its timeout; latched until a new target/reset
+  fault,        // the drive is in fault (reaction); it stays there until request_fault_reset()
 };
 const char* to_string(Cia402Progress p) noexcept;
 

@@ -8,9 +8,9 @@ namespace pkmd::canopen {
 
 inline constexpr std::uint32_t kNmtId = 0x000;
 inline constexpr std::uint32_t kSyncId = 0x080;
-inline constexpr std::uint32_t kEmcyBase = 0x080;       // + node (0x081..0x0FF)
-inline constexpr std::uint32_t kTpdo1Base = 0x180;      // + node; TPDOn at 0x180 + 0x100 (n - 1)
-inline constexpr std::uint32_t kRpdo1Base = 0x200;      // + node; RPDOn at 0x200 + 0x100 (n - 1)
+inline constexpr std::uint32_t kEmcyBase = 0x080;         // + node (0x081..0x0FF)
+inline constexpr std::uint32_t kTpdo1Base = 0x180;        // + node; TPDOn at 0x180 + 0x100 (n - 1)
+inline constexpr std::uint32_t kRpdo1Base = 0x200;        // + node; RPDOn at 0x200 + 0x100 (n - 1)
 inline constexpr std::uint32_t kSdoResponseBase = 0x580;  // server -> client, + node
 inline constexpr std::uint32_t kSdoRequestBase = 0x600;   // client -> server, + node
 inline constexpr std::uint32_t kHeartbeatBase = 0x700;    // + node

@@ -39,8 +39,8 @@ inline constexpr std::uint8_t kManufacturer = 1U << 7;
 }  // namespace error_register
 
 struct Emcy {
-  std::uint16_t code = 0;            // error code (emcy_code)
-  std::uint8_t error_register = 0;   // object 0x1001 at the time of the error
+  std::uint16_t code = 0;                // error code (emcy_code)
+  std::uint8_t error_register = 0;       // object 0x1001 at the time of the error
   std::array<std::uint8_t, 5> vendor{};  // manufacturer-specific error field
 };
 
@@ -84,7 +84,7 @@ class EmcyConsumer {
   }
   bool latched() const noexcept { return latched_; }
   std::uint16_t latched_code() const noexcept { return latched_code_; }  // last non-zero code
-  std::uint32_t count() const noexcept { return count_; }                 // every EMCY received
+  std::uint32_t count() const noexcept { return count_; }                // every EMCY received
   const Emcy& last() const noexcept { return last_; }
   std::int64_t last_ns() const noexcept { return last_ns_; }  // [ns], caller's clock
 

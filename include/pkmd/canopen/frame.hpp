@@ -13,8 +13,8 @@
 
 namespace pkmd::canopen {
 
-inline constexpr std::uint8_t kClassicalMaxLen = 8;  // [bytes]
-inline constexpr std::uint8_t kFdMaxLen = 64;        // [bytes]
+inline constexpr std::uint8_t kClassicalMaxLen = 8;           // [bytes]
+inline constexpr std::uint8_t kFdMaxLen = 64;                 // [bytes]
 inline constexpr std::uint32_t kStandardIdMask = 0x7FF;       // 11-bit identifier
 inline constexpr std::uint32_t kExtendedIdMask = 0x1FFFFFFF;  // 29-bit identifier
 
@@ -37,11 +37,11 @@ inline std::int64_t frame_clock_ns() noexcept {
 }
 
 struct Frame {
-  std::uint32_t id = 0;      // identifier without flags (11 bits, 29 with kEff); error class if kErr
-  std::uint8_t flags = 0;    // frame_flags bits
-  std::uint8_t len = 0;      // payload length [bytes]: 0..8 classical, a valid FD length if kFd
+  std::uint32_t id = 0;                        // identifier without flags (11 bits, 29 with kEff); error class if kErr
+  std::uint8_t flags = 0;                      // frame_flags bits
+  std::uint8_t len = 0;                        // payload length [bytes]: 0..8 classical, a valid FD length if kFd
   std::array<std::uint8_t, kFdMaxLen> data{};  // payload; bytes past len are zero from codecs
-  std::int64_t timestamp_ns = 0;  // receive time [ns, CLOCK_REALTIME like SO_TIMESTAMPNS]; 0 = unknown
+  std::int64_t timestamp_ns = 0;               // receive time [ns, CLOCK_REALTIME like SO_TIMESTAMPNS]; 0 = unknown
 
   constexpr bool rtr() const noexcept { return (flags & frame_flags::kRtr) != 0; }
   constexpr bool err() const noexcept { return (flags & frame_flags::kErr) != 0; }

@@ -27,8 +27,8 @@ constexpr DecodeResult decode_heartbeat(const Frame& f, std::uint8_t& node, NmtS
 }
 
 enum class HeartbeatStatus : std::uint8_t {
-  not_seen,   // no heartbeat yet: monitoring starts with the first one (CiA 301), or at
-              // arm() where the master itself has just told the node to produce them
+  not_seen,  // no heartbeat yet: monitoring starts with the first one (CiA 301), or at
+             // arm() where the master itself has just told the node to produce them
   alive,
   timed_out,  // latched until reset(): a node that fell silent once is not trusted silently again
 };

@@ -39,9 +39,9 @@
 namespace pkmd::canopen {
 
 struct MasterOptions {
-  std::int64_t sdo_timeout_ns = 50'000'000;       // one SDO transfer [ns]
-  Cia402Timeouts cia402{};                        // per transition
-  std::uint32_t controlword_repeat_cycles = 20;   // resend an unanswered controlword every N cycles
+  std::int64_t sdo_timeout_ns = 50'000'000;      // one SDO transfer [ns]
+  Cia402Timeouts cia402{};                       // per transition
+  std::uint32_t controlword_repeat_cycles = 20;  // resend an unanswered controlword every N cycles
 };
 
 enum class MasterPhase : std::uint8_t { idle, starting, operational, failed };
@@ -49,12 +49,12 @@ const char* to_string(MasterPhase p) noexcept;
 
 enum class StartupStep : std::uint8_t {
   idle,
-  read_vendor,     // SDO upload 0x1018:1
-  read_product,    // SDO upload 0x1018:2
-  write_heartbeat, // SDO download 0x1017 = heartbeat_period_ms
-  write_mode,      // SDO download 0x6060 = 10
-  read_mode,       // SDO upload 0x6061, must be 10
-  ready,          // configured; waiting for / after NMT start
+  read_vendor,      // SDO upload 0x1018:1
+  read_product,     // SDO upload 0x1018:2
+  write_heartbeat,  // SDO download 0x1017 = heartbeat_period_ms
+  write_mode,       // SDO download 0x6060 = 10
+  read_mode,        // SDO upload 0x6061, must be 10
+  ready,            // configured; waiting for / after NMT start
   failed,
 };
 const char* to_string(StartupStep s) noexcept;
@@ -66,13 +66,13 @@ inline constexpr std::uint32_t kMaxStartupRestarts = 3;
 enum class StartupError : std::uint8_t {
   none,
   sdo_timeout,
-  sdo_abort,         // abort code in DriveStatus::sdo_abort_code
-  sdo_protocol,      // a response that did not fit the request
-  vendor_mismatch,   // read value in DriveStatus::value_read
+  sdo_abort,        // abort code in DriveStatus::sdo_abort_code
+  sdo_protocol,     // a response that did not fit the request
+  vendor_mismatch,  // read value in DriveStatus::value_read
   product_mismatch,
   mode_not_accepted,  // 0x6061 read back something else than 10
-  send_failed,       // the transport refused the request
-  rebooting,        // the drive reset itself again and again while it was being configured
+  send_failed,        // the transport refused the request
+  rebooting,          // the drive reset itself again and again while it was being configured
 };
 const char* to_string(StartupError e) noexcept;
 
@@ -84,30 +84,30 @@ struct DriveStatus {
   StartupError startup_error = StartupError::none;
   StartupStep failed_step = StartupStep::idle;  // which step failed
   std::uint32_t sdo_abort_code = 0;
-  std::uint32_t value_read = 0;       // what a failed comparison read
-  std::uint32_t vendor_id = 0;        // identity as read
+  std::uint32_t value_read = 0;  // what a failed comparison read
+  std::uint32_t vendor_id = 0;   // identity as read
   std::uint32_t product_code = 0;
   // CiA 402
   Cia402State state = Cia402State::unknown;
   Cia402Progress progress = Cia402Progress::no_status;
   std::uint16_t statusword = 0;
   // supervision
-  NmtState nmt = NmtState::boot_up;   // from the last heartbeat
+  NmtState nmt = NmtState::boot_up;  // from the last heartbeat
   HeartbeatStatus heartbeat = HeartbeatStatus::not_seen;
-  std::uint32_t boot_ups = 0;         // boot-ups while operational: the drive reset itself
-  std::uint32_t startup_restarts = 0; // boot-ups while being configured: configured again from the start
+  std::uint32_t boot_ups = 0;          // boot-ups while operational: the drive reset itself
+  std::uint32_t startup_restarts = 0;  // boot-ups while being configured: configured again from the start
   bool emcy_latched = false;
-  std::uint16_t emcy_code = 0;        // latched (last non-zero) code
+  std::uint16_t emcy_code = 0;  // latched (last non-zero) code
   std::uint32_t emcy_count = 0;
   // cyclic
-  std::int32_t position_counts = 0;   // [counts] last received
+  std::int32_t position_counts = 0;        // [counts] last received
   std::int64_t position_timestamp_ns = 0;  // [ns] its receive timestamp (transport clock)
-  bool position_fresh = false;        // received since the last begin_cycle()
+  bool position_fresh = false;             // received since the last begin_cycle()
   std::uint32_t tpdo_missed_in_a_row = 0;
-  std::uint64_t tpdo_missed = 0;      // cycles that ended without this drive's TPDO
-  std::uint64_t tpdo_late = 0;        // TPDOs that arrived after end_cycle() of their cycle
-  std::uint64_t malformed = 0;        // frames on this drive's identifiers that did not decode
-  std::int16_t current_raw = 0;       // last commanded, drive units
+  std::uint64_t tpdo_missed = 0;  // cycles that ended without this drive's TPDO
+  std::uint64_t tpdo_late = 0;    // TPDOs that arrived after end_cycle() of their cycle
+  std::uint64_t malformed = 0;    // frames on this drive's identifiers that did not decode
+  std::int16_t current_raw = 0;   // last commanded, drive units
   std::uint64_t current_saturations = 0;
 
   // Any condition that should stop motion: drive fault, lost heartbeat, start-up failure,
@@ -118,16 +118,15 @@ struct DriveStatus {
   // as against a drive that simply did not follow (held off by safe torque off).
   bool fault_reported() const noexcept {
     return state == Cia402State::fault || state == Cia402State::fault_reaction_active ||
-           heartbeat == HeartbeatStatus::timed_out || startup == StartupStep::failed || emcy_latched ||
-           boot_ups != 0;
+           heartbeat == HeartbeatStatus::timed_out || startup == StartupStep::failed || emcy_latched || boot_ups != 0;
   }
 };
 
 struct BusHealth {
   drivers::TransportCounters transport;
   drivers::BusStatus status;
-  std::uint64_t unknown_frames = 0;   // identifiers no drive of this bus uses
-  std::uint64_t malformed_frames = 0; // known identifiers that did not decode
+  std::uint64_t unknown_frames = 0;    // identifiers no drive of this bus uses
+  std::uint64_t malformed_frames = 0;  // known identifiers that did not decode
   std::uint64_t error_frames = 0;
   std::uint64_t send_failures = 0;
   drivers::IoResult last_send_error = drivers::IoResult::ok;
@@ -200,8 +199,8 @@ class Master {
     drivers::Transport* transport = nullptr;
     BusConfig config;
     SyncCounter sync_counter;
-    std::vector<std::size_t> drives;    // indices into drives_
-    std::vector<RpdoFrame> rpdos;       // distinct cyclic RPDOs of this bus
+    std::vector<std::size_t> drives;  // indices into drives_
+    std::vector<RpdoFrame> rpdos;     // distinct cyclic RPDOs of this bus
     BusHealth health;
   };
 

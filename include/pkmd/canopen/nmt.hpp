@@ -10,8 +10,8 @@
 namespace pkmd::canopen {
 
 enum class NmtCommand : std::uint8_t {
-  start = 0x01,                // -> operational: PDOs flow
-  stop = 0x02,                 // -> stopped: only NMT and heartbeat
+  start = 0x01,                  // -> operational: PDOs flow
+  stop = 0x02,                   // -> stopped: only NMT and heartbeat
   enter_pre_operational = 0x80,  // -> pre-operational: SDO, no PDOs
   reset_node = 0x81,
   reset_communication = 0x82,
@@ -27,9 +27,7 @@ enum class NmtState : std::uint8_t {
 constexpr bool valid_nmt_command(std::uint8_t c) noexcept {
   return c == 0x01 || c == 0x02 || c == 0x80 || c == 0x81 || c == 0x82;
 }
-constexpr bool valid_nmt_state(std::uint8_t s) noexcept {
-  return s == 0x00 || s == 0x04 || s == 0x05 || s == 0x7F;
-}
+constexpr bool valid_nmt_state(std::uint8_t s) noexcept { return s == 0x00 || s == 0x04 || s == 0x05 || s == 0x7F; }
 
 constexpr const char* to_string(NmtState s) noexcept {
   switch (s) {
@@ -61,8 +59,6 @@ constexpr DecodeResult decode_nmt(const Frame& f, NmtMessage& out) noexcept {
 }
 
 // Whether a command addressed to `target` (0 = all) concerns node `self`.
-constexpr bool nmt_addresses(const NmtMessage& m, std::uint8_t self) noexcept {
-  return m.node == 0 || m.node == self;
-}
+constexpr bool nmt_addresses(const NmtMessage& m, std::uint8_t self) noexcept { return m.node == 0 || m.node == self; }
 
 }  // namespace pkmd::canopen

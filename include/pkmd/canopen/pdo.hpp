@@ -18,9 +18,9 @@ namespace pkmd::canopen {
 inline constexpr std::size_t kMaxPdoEntries = 8;  // CiA 301 allows 64; a few suffice here
 
 struct PdoEntry {
-  std::uint16_t index = 0;    // object index; 0x0001..0x0007 = dummy of that data type
+  std::uint16_t index = 0;  // object index; 0x0001..0x0007 = dummy of that data type
   std::uint8_t subindex = 0;
-  std::uint8_t bits = 0;      // mapped size [bits]: 8, 16 or 32
+  std::uint8_t bits = 0;  // mapped size [bits]: 8, 16 or 32
 
   static constexpr PdoEntry object(std::uint16_t index, std::uint8_t sub, std::uint8_t bits) noexcept {
     return {index, sub, bits};
@@ -66,11 +66,11 @@ constexpr PdoMapping make_pdo(std::uint32_t cob_id, std::initializer_list<PdoEnt
 
 enum class PdoError : std::uint8_t {
   ok,
-  no_cob_id,       // cob_id 0 or not an 11-bit identifier
-  empty,         // no entries
-  bad_size,       // an entry is not 8, 16 or 32 bits
-  too_long,       // more than 8 bytes (64 with CAN FD)
-  duplicate,     // the same object mapped twice
+  no_cob_id,  // cob_id 0 or not an 11-bit identifier
+  empty,      // no entries
+  bad_size,   // an entry is not 8, 16 or 32 bits
+  too_long,   // more than 8 bytes (64 with CAN FD)
+  duplicate,  // the same object mapped twice
 };
 const char* to_string(PdoError e) noexcept;
 PdoError validate_pdo(const PdoMapping& m, bool fd) noexcept;
@@ -96,8 +96,7 @@ constexpr std::int32_t read_slot_signed(const Frame& f, PdoSlot s) noexcept {
 // Generic pack: values[i] is the raw value of the i-th non-dummy entry. Sets f.id/len when
 // `set_header`; writes only mapped bytes, so several nodes' mappings can fill one shared frame.
 // False if values has fewer elements than the mapping has objects.
-bool pdo_pack(const PdoMapping& m, std::span<const std::uint32_t> values, Frame& f,
-              bool set_header = true) noexcept;
+bool pdo_pack(const PdoMapping& m, std::span<const std::uint32_t> values, Frame& f, bool set_header = true) noexcept;
 // Generic unpack into values (one per non-dummy entry). kWrongId / kWrongLength as for codecs.
 // The length must equal the mapping's (FD: its padded length). CiA 301 refuses a shorter PDO
 // (EMCY 0x8210) but would process a longer one; here a longer one is refused too, because a

@@ -61,8 +61,8 @@ struct SdoRequest {
 enum class SdoResponseKind : std::uint8_t {
   upload_data,    // expedited upload response carrying the value
   download_done,  // download acknowledged
-  abort,         // transfer aborted, abort_code says why
-  segmented,     // a segmented upload was offered: not supported by this client
+  abort,          // transfer aborted, abort_code says why
+  segmented,      // a segmented upload was offered: not supported by this client
 };
 
 // Server -> client (an abort may also travel client -> server).
@@ -70,7 +70,7 @@ struct SdoResponse {
   SdoResponseKind kind = SdoResponseKind::download_done;
   std::uint16_t index = 0;
   std::uint8_t subindex = 0;
-  std::uint8_t size = 0;    // [bytes] of value, 1..4; 0 = "size not indicated" (take 4)
+  std::uint8_t size = 0;  // [bytes] of value, 1..4; 0 = "size not indicated" (take 4)
   std::uint32_t value = 0;
   std::uint32_t abort_code = 0;
 };
@@ -78,23 +78,21 @@ struct SdoResponse {
 Frame encode_sdo_request(std::uint8_t node, const SdoRequest& r) noexcept;
 Frame encode_sdo_response(std::uint8_t node, const SdoResponse& r) noexcept;
 // An abort frame on `cob_id` (0x580 + node from a server, 0x600 + node from a client).
-Frame encode_sdo_abort(std::uint32_t cob_id, std::uint16_t index, std::uint8_t subindex,
-                       std::uint32_t code) noexcept;
+Frame encode_sdo_abort(std::uint32_t cob_id, std::uint16_t index, std::uint8_t subindex, std::uint32_t code) noexcept;
 
 // Server side: a request on 0x600 + node. Client-sent aborts decode as kBadValue with
 // `aborted` set, so a server can drop its (expedited: non-existent) transfer state.
-DecodeResult decode_sdo_request(const Frame& f, std::uint8_t& node, SdoRequest& out,
-                                bool* aborted = nullptr) noexcept;
+DecodeResult decode_sdo_request(const Frame& f, std::uint8_t& node, SdoRequest& out, bool* aborted = nullptr) noexcept;
 // Client side: a response on 0x580 + node.
 DecodeResult decode_sdo_response(const Frame& f, std::uint8_t& node, SdoResponse& out) noexcept;
 
 enum class SdoStatus : std::uint8_t {
-  idle,       // nothing requested yet (or reset)
-  pending,    // request handed out, waiting for the response
-  done,       // response received; value()/size() valid for an upload
-  aborted,    // the server aborted; abort_code() says why
-  timeout,    // no response within the timeout; the client sent (handed out) an abort 0x05040000
-  protocol,   // a response that does not fit the request (other object, segmented, wrong service)
+  idle,      // nothing requested yet (or reset)
+  pending,   // request handed out, waiting for the response
+  done,      // response received; value()/size() valid for an upload
+  aborted,   // the server aborted; abort_code() says why
+  timeout,   // no response within the timeout; the client sent (handed out) an abort 0x05040000
+  protocol,  // a response that does not fit the request (other object, segmented, wrong service)
 };
 
 const char* to_string(SdoStatus s) noexcept;
@@ -108,8 +106,8 @@ class SdoClient {
   // Start a transfer; `out` receives the request frame for the caller to send. False (and
   // `out` untouched) while another transfer is pending or when size is not 1..4.
   bool upload(std::uint16_t index, std::uint8_t subindex, std::int64_t now_ns, Frame& out) noexcept;
-  bool download(std::uint16_t index, std::uint8_t subindex, std::uint32_t value, std::uint8_t size,
-                std::int64_t now_ns, Frame& out) noexcept;
+  bool download(std::uint16_t index, std::uint8_t subindex, std::uint32_t value, std::uint8_t size, std::int64_t now_ns,
+                Frame& out) noexcept;
 
   // Offer a received frame; true if it was this client's response (0x580 + node) and consumed.
   bool on_frame(const Frame& f) noexcept;
@@ -122,8 +120,8 @@ class SdoClient {
 
   SdoStatus status() const noexcept { return status_; }
   bool busy() const noexcept { return status_ == SdoStatus::pending; }
-  std::uint32_t value() const noexcept { return value_; }   // uploaded value (zero-extended)
-  std::uint8_t size() const noexcept { return size_; }      // [bytes] uploaded, 4 if not indicated
+  std::uint32_t value() const noexcept { return value_; }  // uploaded value (zero-extended)
+  std::uint8_t size() const noexcept { return size_; }     // [bytes] uploaded, 4 if not indicated
   std::uint32_t abort_code() const noexcept { return abort_code_; }
   std::uint16_t index() const noexcept { return request_.index; }
   std::uint8_t subindex() const noexcept { return request_.subindex; }

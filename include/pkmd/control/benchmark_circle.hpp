@@ -21,18 +21,18 @@
 namespace pkmd {
 
 struct BenchmarkCircleConfig {
-  double diameter = 0.30;                         // [m] (paper: 0.3 m)
-  double incline = 0.25 * std::numbers::pi;       // plane rotated about base x [rad] (45 deg)
-  double speed = 1.0;                             // path speed held for the turns [m/s]
+  double diameter = 0.30;                    // [m] (paper: 0.3 m)
+  double incline = 0.25 * std::numbers::pi;  // plane rotated about base x [rad] (45 deg)
+  double speed = 1.0;                        // path speed held for the turns [m/s]
   // Ramp limits on the path: 1 g tangential and 200 m/s^3, the range of a linear direct
   // drive machine tool's contouring set-up (Ta = 0.15 s to full speed, jerk phases 50 ms).
   // With them the default machine's drives need at most ~300 N along the circle, gravity
   // and friction included: 12 % of the 2500 N peak, far inside the 60 % that check_motion
   // allows, so the comparison of controllers is limited by their tracking, not by current.
-  double acceleration = 10.0;                     // tangential [m/s^2]
-  double jerk = 200.0;                            // tangential [m/s^3]
-  double start_angle = 0.0;                       // phi at standstill, from e1 [rad]
-  double full_speed_turns = 1.0;                  // turns at `speed` [-], >= 0 (model.md: >= 1)
+  double acceleration = 10.0;     // tangential [m/s^2]
+  double jerk = 200.0;            // tangential [m/s^3]
+  double start_angle = 0.0;       // phi at standstill, from e1 [rad]
+  double full_speed_turns = 1.0;  // turns at `speed` [-], >= 0 (model.md: >= 1)
 };
 
 class BenchmarkCircle final : public Trajectory {
@@ -45,9 +45,9 @@ class BenchmarkCircle final : public Trajectory {
   void sample(double t, TrajectorySample& out) const noexcept override;
 
   const BenchmarkCircleConfig& config() const noexcept { return config_; }
-  double radius() const noexcept { return radius_; }          // [m]
-  const Vec3& centre() const noexcept { return centre_; }     // [m], base frame
-  Vec3 normal() const noexcept { return e1_.cross(e2_); }     // unit, base frame
+  double radius() const noexcept { return radius_; }       // [m]
+  const Vec3& centre() const noexcept { return centre_; }  // [m], base frame
+  Vec3 normal() const noexcept { return e1_.cross(e2_); }  // unit, base frame
   // The pose where the motion starts and ends at rest (approach to start_pose()).
   Pose start_pose() const noexcept { return pose_at(config_.start_angle); }
   Pose end_pose() const noexcept;
@@ -64,18 +64,17 @@ class BenchmarkCircle final : public Trajectory {
 
   Model model_;  // a copy: the trajectory does not depend on the caller's lifetime
   BenchmarkCircleConfig config_;
-  double radius_ = 0.0;                                  // [m]
-  Vec3 centre_ = Vec3::Zero();                           // [m]
-  Vec3 e1_ = Vec3::UnitX(), e2_ = Vec3::UnitY();         // in-plane unit axes
-  Vec3 orientation_ = Vec3::Zero();                      // [alpha, beta, gamma] [rad]
-  JerkLimitedProfile profile_;                           // s(t) [m]
+  double radius_ = 0.0;                           // [m]
+  Vec3 centre_ = Vec3::Zero();                    // [m]
+  Vec3 e1_ = Vec3::UnitX(), e2_ = Vec3::UnitY();  // in-plane unit axes
+  Vec3 orientation_ = Vec3::Zero();               // [alpha, beta, gamma] [rad]
+  JerkLimitedProfile profile_;                    // s(t) [m]
 };
 
 // The paper's experiment as one trajectory: a point-to-point approach from `current` to
 // the circle's start (skipped when already there), then the circle. q_d is C2 across the
 // join (both segments are at rest there). Errors of either part, prefixed.
 Expected<Sequence> make_benchmark_motion(const Model& model, const Pose& current,
-                                         const BenchmarkCircleConfig& circle = {},
-                                         const PtpLimits& approach = {});
+                                         const BenchmarkCircleConfig& circle = {}, const PtpLimits& approach = {});
 
 }  // namespace pkmd

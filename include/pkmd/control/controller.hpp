@@ -24,15 +24,15 @@ namespace pkmd {
 
 enum class ControllerStatus {
   ok = 0,
-  not_initialised,    // step() before reset()
-  following_error,    // |q_d - q| above the limit
-  stroke_limit,       // measured strut length outside the stroke
-  velocity_limit,     // measured strut speed above the limit
-  encoder_jump,       // measured length moved more in one cycle than physically possible
-  encoder_invalid,    // non-finite measurement
-  fk_failed,          // forward kinematics did not converge or the pose is singular
-  desired_invalid     // the desired pose is unreachable or singular, or the desired motion is
-                      // not finite (a trajectory bug)
+  not_initialised,  // step() before reset()
+  following_error,  // |q_d - q| above the limit
+  stroke_limit,     // measured strut length outside the stroke
+  velocity_limit,   // measured strut speed above the limit
+  encoder_jump,     // measured length moved more in one cycle than physically possible
+  encoder_invalid,  // non-finite measurement
+  fk_failed,        // forward kinematics did not converge or the pose is singular
+  desired_invalid   // the desired pose is unreachable or singular, or the desired motion is
+                    // not finite (a trajectory bug)
 };
 
 const char* to_string(ControllerStatus s);
@@ -40,25 +40,25 @@ const char* to_string(ControllerStatus s);
 using EncoderCounts = std::array<std::int32_t, kNumStruts>;
 
 struct ControllerOutput {
-  StrutVec current = StrutVec::Zero();    // command [A], saturated; zero when faulted
-  StrutVec force = StrutVec::Zero();      // desired strut force before saturation [N]
-  StrutVec feedforward = StrutVec::Zero();  // f_ff [N] (model modes)
-  StrutVec error = StrutVec::Zero();      // q_d - q [m]
-  StrutVec q = StrutVec::Zero();          // measured strut lengths [m]
-  StrutVec q_dot = StrutVec::Zero();      // estimated strut speeds [m/s]
+  StrutVec current = StrutVec::Zero();            // command [A], saturated; zero when faulted
+  StrutVec force = StrutVec::Zero();              // desired strut force before saturation [N]
+  StrutVec feedforward = StrutVec::Zero();        // f_ff [N] (model modes)
+  StrutVec error = StrutVec::Zero();              // q_d - q [m]
+  StrutVec q = StrutVec::Zero();                  // measured strut lengths [m]
+  StrutVec q_dot = StrutVec::Zero();              // estimated strut speeds [m/s]
   StrutVec effective_inertia = StrutVec::Zero();  // diag M_q at the measured pose [kg]
-  Pose pose = Pose::Zero();               // measured pose by FK [m, rad]
-  std::uint8_t saturated = 0;             // bit j: drive j's current was clipped this cycle
+  Pose pose = Pose::Zero();                       // measured pose by FK [m, rad]
+  std::uint8_t saturated = 0;                     // bit j: drive j's current was clipped this cycle
   int fk_iterations = 0;
   ControllerStatus status = ControllerStatus::not_initialised;
-  int fault_drive = -1;                   // drive that tripped a per-drive limit, else -1
+  int fault_drive = -1;  // drive that tripped a per-drive limit, else -1
 };
 
 class Controller {
  public:
   // period: control period T [s]. The model is copied: the controller owns what it reads.
-  Controller(const Model& model, ControlMode mode, const ControllerGains& gains,
-             const ControllerLimits& limits, double period);
+  Controller(const Model& model, ControlMode mode, const ControllerGains& gains, const ControllerLimits& limits,
+             double period);
 
   // Starts (or restarts after a fault) from a measurement: clears the fault, the integrator
   // and the velocity estimate; FK warm-starts from pose_guess. Returns the FK status.
@@ -72,7 +72,10 @@ class Controller {
                         double periods = 1.0) noexcept;
 
   // Swapped in whole between cycles (the daemon only does so at standstill).
-  void set_gains(const ControllerGains& g) noexcept { gains_ = g; update_filter(); }
+  void set_gains(const ControllerGains& g) noexcept {
+    gains_ = g;
+    update_filter();
+  }
   void set_limits(const ControllerLimits& l) noexcept { limits_ = l; }
   // Bumpless: the first cycle in the new mode commands the force of the last one in the old
   // (into pid: the integrator is preloaded with it, within integral_limit; out of pid the

@@ -14,7 +14,7 @@ class MapReader;
 
 struct ControllerConfig {
   ControlMode mode = ControlMode::decoupled;
-  LoopDesign design;          // the rule the gains were computed by (documentation + test)
+  LoopDesign design;  // the rule the gains were computed by (documentation + test)
   ControllerGains gains;
   ControllerLimits limits;
 };

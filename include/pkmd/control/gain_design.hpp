@@ -34,9 +34,9 @@ PidGains design_gains(const LoopDesign& d, bool integral);
 std::complex<double> open_loop(const LoopDesign& d, const PidGains& g, double inertia_ratio, double w);
 
 struct LoopMargins {
-  double crossover_hz = 0;       // first |L| = 1 crossing going up in frequency [Hz]
-  double phase_margin_deg = 0;   // 180 + arg L there [deg]
-  double gain_margin_db = 0;     // -20 log10 |L| at the first -180 deg crossing [dB]
+  double crossover_hz = 0;      // first |L| = 1 crossing going up in frequency [Hz]
+  double phase_margin_deg = 0;  // 180 + arg L there [deg]
+  double gain_margin_db = 0;    // -20 log10 |L| at the first -180 deg crossing [dB]
 };
 
 // Margins by a dense frequency sweep (1 Hz .. Nyquist).

@@ -43,14 +43,14 @@ class JerkLimitedProfile {
   // `distance` at rest. RT-safe (pure arithmetic).
   ProfilePoint at(double t) const noexcept;
 
-  double duration() const noexcept { return duration_; }            // [s]
-  double distance() const noexcept { return sign_ * distance_; }    // [u]
-  double peak_velocity() const noexcept { return peak_v_; }         // reached |v| [u/s]
-  double peak_acceleration() const noexcept { return peak_a_; }     // reached |a| [u/s^2]
-  double jerk() const noexcept { return jerk_; }                     // |j| while jerking [u/s^3]
-  double jerk_time() const noexcept { return tj_; }                  // Tj [s]
-  double accel_time() const noexcept { return ta_; }                 // Ta: rest -> peak v [s]
-  double cruise_time() const noexcept { return tv_; }                // Tv at peak_velocity [s]
+  double duration() const noexcept { return duration_; }          // [s]
+  double distance() const noexcept { return sign_ * distance_; }  // [u]
+  double peak_velocity() const noexcept { return peak_v_; }       // reached |v| [u/s]
+  double peak_acceleration() const noexcept { return peak_a_; }   // reached |a| [u/s^2]
+  double jerk() const noexcept { return jerk_; }                  // |j| while jerking [u/s^3]
+  double jerk_time() const noexcept { return tj_; }               // Tj [s]
+  double accel_time() const noexcept { return ta_; }              // Ta: rest -> peak v [s]
+  double cruise_time() const noexcept { return tv_; }             // Tv at peak_velocity [s]
   // Distance covered while accelerating (as much while braking) [u], >= 0.
   double accel_distance() const noexcept { return 0.5 * peak_v_ * ta_; }
 
@@ -58,13 +58,13 @@ class JerkLimitedProfile {
   // The accelerating half, tau in [0, Ta], for a positive move.
   ProfilePoint accelerating(double tau) const noexcept;
 
-  double distance_ = 0.0;  // |distance| [u]
-  double sign_ = 1.0;      // direction of the move
-  double jerk_ = 0.0;      // J [u/s^3]
-  double peak_a_ = 0.0;    // J Tj [u/s^2]
-  double peak_v_ = 0.0;    // peak_a (Ta - Tj) [u/s]
+  double distance_ = 0.0;                  // |distance| [u]
+  double sign_ = 1.0;                      // direction of the move
+  double jerk_ = 0.0;                      // J [u/s^3]
+  double peak_a_ = 0.0;                    // J Tj [u/s^2]
+  double peak_v_ = 0.0;                    // peak_a (Ta - Tj) [u/s]
   double tj_ = 0.0, ta_ = 0.0, tv_ = 0.0;  // [s]
-  double duration_ = 0.0;  // 2 Ta + Tv [s]
+  double duration_ = 0.0;                  // 2 Ta + Tv [s]
 };
 
 }  // namespace pkmd

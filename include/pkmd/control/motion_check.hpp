@@ -108,18 +108,18 @@ struct MotionFigures {
 
 struct MotionCheckResult {
   MotionFault fault = MotionFault::none;
-  int strut = -1;             // 0..5, or -1 when the fault is not a strut's (the message says 1..6)
-  double time = 0.0;          // of the first violation [s]
-  Pose pose = Pose::Zero();   // desired pose then [m, rad]
-  double value = 0.0;         // the offending value, in the limit's unit
-  double limit = 0.0;         // the limit it broke
-  std::string message;        // one line, with all of the above; empty when ok
+  int strut = -1;            // 0..5, or -1 when the fault is not a strut's (the message says 1..6)
+  double time = 0.0;         // of the first violation [s]
+  Pose pose = Pose::Zero();  // desired pose then [m, rad]
+  double value = 0.0;        // the offending value, in the limit's unit
+  double limit = 0.0;        // the limit it broke
+  std::string message;       // one line, with all of the above; empty when ok
   MotionFigures figures;
 
   bool ok() const noexcept { return fault == MotionFault::none; }
 };
 
-MotionCheckResult check_motion(const Model& model, const Trajectory& trajectory,
-                               const MotionLimits& limits = {}, const KeepAlive& keep_alive = {});
+MotionCheckResult check_motion(const Model& model, const Trajectory& trajectory, const MotionLimits& limits = {},
+                               const KeepAlive& keep_alive = {});
 
 }  // namespace pkmd

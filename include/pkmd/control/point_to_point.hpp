@@ -19,12 +19,12 @@ struct PtpLimits {
   // Defaults: a positioning move (approach, parking), well inside the machine's dynamics
   // so that it is never the motion that trips a limit; the benchmark circle is the
   // demanding one.
-  double linear_velocity = 0.25;       // |v_E| [m/s]
-  double linear_acceleration = 2.5;    // |a_E| [m/s^2]
-  double linear_jerk = 50.0;           // |j_E| [m/s^3]
-  double angular_velocity = 0.5;       // |o'| of the Euler angles [rad/s]
-  double angular_acceleration = 5.0;   // |o''| [rad/s^2]
-  double angular_jerk = 100.0;         // |o'''| [rad/s^3]
+  double linear_velocity = 0.25;      // |v_E| [m/s]
+  double linear_acceleration = 2.5;   // |a_E| [m/s^2]
+  double linear_jerk = 50.0;          // |j_E| [m/s^3]
+  double angular_velocity = 0.5;      // |o'| of the Euler angles [rad/s]
+  double angular_acceleration = 5.0;  // |o''| [rad/s^2]
+  double angular_jerk = 100.0;        // |o'''| [rad/s^3]
 };
 
 class PointToPoint final : public Trajectory {

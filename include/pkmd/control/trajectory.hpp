@@ -23,9 +23,9 @@ namespace pkmd {
 
 // What the controller reads each cycle. Fixed-size: copying it never allocates.
 struct TrajectorySample {
-  Pose pose = Pose::Zero();      // lambda_d = [x, y, z, alpha, beta, gamma] [m, rad]
-  Twist twist = Twist::Zero();   // theta_dot_d = [v_E; omega_E] [m/s, rad/s], base frame
-  Vec6 accel = Vec6::Zero();     // theta_ddot_d = [a_E; alpha_E] [m/s^2, rad/s^2], base frame
+  Pose pose = Pose::Zero();            // lambda_d = [x, y, z, alpha, beta, gamma] [m, rad]
+  Twist twist = Twist::Zero();         // theta_dot_d = [v_E; omega_E] [m/s, rad/s], base frame
+  Vec6 accel = Vec6::Zero();           // theta_ddot_d = [a_E; alpha_E] [m/s^2, rad/s^2], base frame
   StrutVec q = StrutVec::Zero();       // strut lengths from IK [m]
   StrutVec q_dot = StrutVec::Zero();   // J_q theta_dot [m/s]
   StrutVec q_ddot = StrutVec::Zero();  // d/dt (J_q theta_dot) [m/s^2]
@@ -61,8 +61,8 @@ void compute_strut_motion(const Model& model, TrajectorySample& out) noexcept;
 // Fills the whole sample from the pose lambda and its time derivatives lambda', lambda''
 // ([m, rad], per s, per s^2): v_E = r_E', omega_E = E lambda_o', a_E = r_E'',
 // alpha_E = E lambda_o'' + E' lambda_o' (E of kinematics/rotation.hpp), then the struts.
-void set_from_pose_rates(const Model& model, const Pose& pose, const Vec6& pose_rate,
-                         const Vec6& pose_accel, TrajectorySample& out) noexcept;
+void set_from_pose_rates(const Model& model, const Pose& pose, const Vec6& pose_rate, const Vec6& pose_accel,
+                         TrajectorySample& out) noexcept;
 
 // A sample at rest at `pose`: zero rates, q from IK.
 void set_at_rest(const Model& model, const Pose& pose, TrajectorySample& out) noexcept;

@@ -32,11 +32,11 @@ namespace pkmd {
 struct FileLimits {
   // Physical rates of the interpolated motion (not of the Euler angles). Defaults: the
   // benchmark's envelope with margin (1 m/s, 1 g path plus 6.7 m/s^2 centripetal).
-  double max_linear_velocity = 1.5;       // |v_E| [m/s]
-  double max_linear_acceleration = 20.0;  // |a_E| [m/s^2]
-  double max_angular_velocity = 2.0;      // |omega_E| [rad/s]
-  double max_angular_acceleration = 40.0; // |alpha_E| [rad/s^2]
-  double check_period = 0.25e-3;          // [s], sampling of the limit check (half a cycle)
+  double max_linear_velocity = 1.5;        // |v_E| [m/s]
+  double max_linear_acceleration = 20.0;   // |a_E| [m/s^2]
+  double max_angular_velocity = 2.0;       // |omega_E| [rad/s]
+  double max_angular_acceleration = 40.0;  // |alpha_E| [rad/s^2]
+  double check_period = 0.25e-3;           // [s], sampling of the limit check (half a cycle)
   // [s] Largest time span from the first row: a motion's limit (MotionLimits::max_duration;
   // the daemon passes its own). Checked row by row while parsing, before any sampling, so
   // the work of the check is bounded by it and not by the file's last time stamp.
@@ -49,13 +49,11 @@ inline constexpr std::size_t kMaxFileBytes = 32u * 1024u * 1024u;
 class TrajectoryFile final : public Trajectory {
  public:
   // Parses and validates CSV text; `name` stands for the file in messages ("name:line: ...").
-  static Expected<TrajectoryFile> parse(const Model& model, std::string_view text,
-                                        const FileLimits& limits = {},
-                                        const std::string& name = "<trajectory>",
-                                        const KeepAlive& keep_alive = {});
+  static Expected<TrajectoryFile> parse(const Model& model, std::string_view text, const FileLimits& limits = {},
+                                        const std::string& name = "<trajectory>", const KeepAlive& keep_alive = {});
   // Reads the file at `path`, then parse().
-  static Expected<TrajectoryFile> load(const Model& model, const std::string& path,
-                                       const FileLimits& limits = {}, const KeepAlive& keep_alive = {});
+  static Expected<TrajectoryFile> load(const Model& model, const std::string& path, const FileLimits& limits = {},
+                                       const KeepAlive& keep_alive = {});
 
   double duration() const override { return times_.empty() ? 0.0 : times_.back(); }
   void sample(double t, TrajectorySample& out) const noexcept override;
@@ -68,12 +66,12 @@ class TrajectoryFile final : public Trajectory {
   // One segment between rows i and i+1: lambda(tau) = sum_k c.col(k) tau^k, tau in [0, 1].
   struct Segment {
     Eigen::Matrix<double, 6, 6> c;  // column k: coefficient of tau^k [m, rad]
-    double h;                        // t_{i+1} - t_i [s] (no initialiser: see parse())
+    double h;                       // t_{i+1} - t_i [s] (no initialiser: see parse())
   };
   TrajectoryFile() = default;
   void evaluate(std::size_t seg, double tau, Pose& p, Vec6& v, Vec6& a) const noexcept;
 
-  Model model_;  // a copy, as for every trajectory
+  Model model_;                // a copy, as for every trajectory
   std::vector<double> times_;  // [s], times_[0] = 0
   std::vector<Pose> poses_;    // the rows [m, rad]
   std::vector<Segment> segments_;

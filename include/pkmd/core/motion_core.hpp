@@ -38,16 +38,16 @@ const char* to_string(MachineState s) noexcept;
 // Why the machine faulted (the first cause; latched).
 enum class FaultCause : std::uint8_t {
   none,
-  controller,        // ControllerStatus in Telemetry::controller_status
-  drive,             // a drive faulted (EMCY, fault state, heartbeat lost, start-up): see drive index
-  tpdo_missing,      // too many position TPDOs missing in a row
-  enable_timeout,    // drives did not reach operation enabled in time
-  bus,               // a bus went bus-off, or the master failed (bus index in fault_bus)
-  current_saturated, // current saturated longer than allowed
-  stroke_ahead,      // the path reaches a stroke end sooner than a controlled stop can brake
-  overruns,          // the RT loop overran (or missed) too many cycles in a row
-  drive_dropped      // a drive left operation enabled without reporting a fault (disabled or
-                     // quick-stopped at the drive: safe torque off, a local stop): see drive index
+  controller,         // ControllerStatus in Telemetry::controller_status
+  drive,              // a drive faulted (EMCY, fault state, heartbeat lost, start-up): see drive index
+  tpdo_missing,       // too many position TPDOs missing in a row
+  enable_timeout,     // drives did not reach operation enabled in time
+  bus,                // a bus went bus-off, or the master failed (bus index in fault_bus)
+  current_saturated,  // current saturated longer than allowed
+  stroke_ahead,       // the path reaches a stroke end sooner than a controlled stop can brake
+  overruns,           // the RT loop overran (or missed) too many cycles in a row
+  drive_dropped       // a drive left operation enabled without reporting a fault (disabled or
+                      // quick-stopped at the drive: safe torque off, a local stop): see drive index
 };
 const char* to_string(FaultCause c) noexcept;
 
@@ -63,12 +63,12 @@ const char* to_string(StopCategory c) noexcept;
 StopCategory stop_category(FaultCause c, ControllerStatus cs) noexcept;
 
 struct CoreOptions {
-  double period = 5e-4;                      // [s]
-  std::uint32_t max_missing_tpdos = 3;       // in a row, extrapolated; one more is a fault
-  double enable_timeout = 2.0;               // [s] from enable to operation enabled
-  double stop_time = 0.25;                   // [s] controlled stop: path speed ramped to zero
-  double max_saturation_time = 0.05;         // [s] continuous current saturation allowed
-  double standstill_speed = 1e-3;            // [m/s] max |q_dot_d| that counts as standstill
+  double period = 5e-4;                 // [s]
+  std::uint32_t max_missing_tpdos = 3;  // in a row, extrapolated; one more is a fault
+  double enable_timeout = 2.0;          // [s] from enable to operation enabled
+  double stop_time = 0.25;              // [s] controlled stop: path speed ramped to zero
+  double max_saturation_time = 0.05;    // [s] continuous current saturation allowed
+  double standstill_speed = 1e-3;       // [m/s] max |q_dot_d| that counts as standstill
   // Overrun supervision (see note_wake): cycles overrun or missed in a row before a fault
   // (controlled stop). 10 = 5 ms at 2 kHz, half the drives' SYNC watchdog. 0: off.
   std::uint32_t max_overruns_in_a_row = 10;
@@ -95,7 +95,7 @@ struct Command {
   const Trajectory* trajectory = nullptr;  // motion: owned by the supervisor until retired
   std::uint32_t motion_id = 0;             // motion: echoed in telemetry
   ControlMode mode = ControlMode::decoupled;
-  ControllerGains gains;                   // gains: applied at standstill only
+  ControllerGains gains;  // gains: applied at standstill only
 };
 
 // Six values as a plain array: the rings carry trivially copyable types only, which Eigen's
@@ -111,32 +111,32 @@ inline Six to_six(const Vec6& v) {
 // One sample per cycle (wait-free ring to the supervisor). Fixed-size, trivially copyable.
 struct Telemetry {
   std::uint64_t cycle = 0;
-  double t = 0;                        // [s] since start
+  double t = 0;  // [s] since start
   MachineState state = MachineState::disabled;
   FaultCause fault = FaultCause::none;
   ControllerStatus controller_status = ControllerStatus::ok;
   ControlMode mode = ControlMode::decoupled;
   std::int8_t fault_drive = -1;
   std::int8_t fault_bus = -1;
-  std::uint16_t fault_emcy = 0;        // drive faults: the drive's EMCY error code (0: none)
-  bool fault_heartbeat = false;        // drive faults: no heartbeat from it (lost, or silent since reset)
+  std::uint16_t fault_emcy = 0;            // drive faults: the drive's EMCY error code (0: none)
+  bool fault_heartbeat = false;            // drive faults: no heartbeat from it (lost, or silent since reset)
   StopCategory stop = StopCategory::none;  // of the latched fault
-  bool fault_stop_pending = false;     // a controlled stop of a fault is still braking
+  bool fault_stop_pending = false;         // a controlled stop of a fault is still braking
   std::uint32_t motion_id = 0;
-  double motion_t = 0;                 // [s] into the running motion
-  double motion_duration = 0;          // [s]
-  Six q_d{};     // [m]
-  Six q{};       // [m] measured
-  Six error{};   // [m]
-  Six current{}; // [A] commanded
-  Six inertia{}; // [kg] diag M_q
-  Six pose{};                          // measured [m, rad]
-  bool pose_measured = false;          // pose is a measurement (the controller has started once)
-  std::uint8_t fresh_mask = 0;         // bit j: drive j's TPDO arrived this cycle
+  double motion_t = 0;          // [s] into the running motion
+  double motion_duration = 0;   // [s]
+  Six q_d{};                    // [m]
+  Six q{};                      // [m] measured
+  Six error{};                  // [m]
+  Six current{};                // [A] commanded
+  Six inertia{};                // [kg] diag M_q
+  Six pose{};                   // measured [m, rad]
+  bool pose_measured = false;   // pose is a measurement (the controller has started once)
+  std::uint8_t fresh_mask = 0;  // bit j: drive j's TPDO arrived this cycle
   std::uint8_t saturated = 0;
-  std::uint16_t missing_tpdos = 0;     // extrapolated this cycle
-  std::uint32_t overruns_in_a_row = 0; // as note_wake() counts them
-  std::uint8_t bus_degraded_mask = 0;  // bit b: bus b error-warning or error-passive
+  std::uint16_t missing_tpdos = 0;                                 // extrapolated this cycle
+  std::uint32_t overruns_in_a_row = 0;                             // as note_wake() counts them
+  std::uint8_t bus_degraded_mask = 0;                              // bit b: bus b error-warning or error-passive
   canopen::MasterPhase master_phase = canopen::MasterPhase::idle;  // CANopen start-up
   // Commands the RT loop has taken from the supervisor's queue up to this sample (stamped by
   // the loop, not the core): the supervisor judges requests against a state that includes
@@ -147,9 +147,11 @@ struct Telemetry {
 // Events worth a log line (state changes, faults): rare, from the RT thread to the logger.
 struct Event {
   enum class Kind : std::uint8_t {
-    state, fault,
+    state,
+    fault,
     motion_done,  // a motion ended or was refused (motion_id, end): exactly one per motion
-    gains_applied, mode_changed,
+    gains_applied,
+    mode_changed,
     bus_state,  // a bus's controller entered error-warning/passive or back to active (bus index)
   } kind;
   std::uint64_t cycle = 0;
@@ -157,14 +159,14 @@ struct Event {
   FaultCause fault = FaultCause::none;
   ControllerStatus controller_status = ControllerStatus::ok;
   std::int8_t drive = -1;
-  std::int8_t bus = -1;                // bus_state, bus faults
+  std::int8_t bus = -1;                    // bus_state, bus faults
   StopCategory stop = StopCategory::none;  // fault
   std::uint16_t emcy = 0;                  // drive faults: the drive's EMCY error code (0: none)
   bool heartbeat_lost = false;             // drive faults: no heartbeat from it
   drivers::ControllerState bus_state = drivers::ControllerState::error_active;  // bus_state
   std::uint32_t motion_id = 0;
   MotionEnd end = MotionEnd::completed;  // motion_done
-  bool completed = false;  // motion_done: end == completed
+  bool completed = false;                // motion_done: end == completed
 };
 
 class MotionCore {
@@ -173,10 +175,10 @@ class MotionCore {
              const CoreOptions& options);
 
   // --- RT thread ---
-  void handle(const Command& c) noexcept;            // apply one command (between cycles)
-  void begin(std::int64_t t_ns) noexcept;             // SYNC
-  bool collect(std::int64_t now_ns) noexcept;         // true once every TPDO of this cycle is in
-  void finish(std::int64_t now_ns) noexcept;          // compute and send
+  void handle(const Command& c) noexcept;      // apply one command (between cycles)
+  void begin(std::int64_t t_ns) noexcept;      // SYNC
+  bool collect(std::int64_t now_ns) noexcept;  // true once every TPDO of this cycle is in
+  void finish(std::int64_t now_ns) noexcept;   // compute and send
   // The RT loop's wake-up of this cycle (before finish): overrun = it came back after the
   // next slot, missed = slots skipped. Counted in a row (missed slots count too); more than
   // max_overruns_in_a_row is a fault. Not called with an in-process lockstep plant, whose
@@ -205,7 +207,7 @@ class MotionCore {
   void watch_buses() noexcept;
   int first_drive_without_position() const noexcept;  // -1: every drive sent one
   int first_drive_not_enabled() const noexcept;       // not in operation enabled; -1: none
-  bool under_control() const noexcept;  // holding, moving or stopping: torque on
+  bool under_control() const noexcept;                // holding, moving or stopping: torque on
   // under_control(), or enabling with the controller started (the bumpless enable's
   // holding current): the controller steps and its current is sent.
   bool commanding_torque() const noexcept;
@@ -231,27 +233,27 @@ class MotionCore {
   std::uint64_t cycle_ = 0;
   std::int64_t t_ns_ = 0, start_ns_ = -1, enable_since_ns_ = 0;
   std::int64_t prev_cycle_ns_ = -1;  // t_ns_ of the previous finish(): the elapsed machine time
-  bool controller_ready_ = false;   // reset from this enable's measured positions
-  bool controller_started_ = false; // reset at least once: measured_pose() is a real pose
+  bool controller_ready_ = false;    // reset from this enable's measured positions
+  bool controller_started_ = false;  // reset at least once: measured_pose() is a real pose
 
   const Trajectory* motion_ = nullptr;
   std::uint32_t motion_id_ = 0;
-  double tau_ = 0;          // [s] path time of the motion
-  double rate_ = 1;         // path time per time [-] (1 running, ramps to 0 when stopping)
-  double stop_elapsed_ = 0; // [s] into the controlled stop
+  double tau_ = 0;           // [s] path time of the motion
+  double rate_ = 1;          // path time per time [-] (1 running, ramps to 0 when stopping)
+  double stop_elapsed_ = 0;  // [s] into the controlled stop
   std::array<const Trajectory*, 4> retired_{};
   TrajectorySample hold_{};
 
   EncoderCounts counts_{};
   EncoderCounts last_counts_{};
   std::array<double, kNumStruts> last_rate_{};  // [counts per period] of the last fresh sample
-  double saturated_for_ = 0;  // [s]
+  double saturated_for_ = 0;                    // [s]
   std::uint32_t overruns_in_a_row_ = 0;
-  bool fault_stop_ = false;    // the stopping state is a fault's controlled stop
-  bool controller_stepped_ = false;  // the controller has stepped since its last reset
-  std::uint8_t positions_seen_ = 0;  // bit j: drive j sent a position in time since enable
+  bool fault_stop_ = false;                               // the stopping state is a fault's controlled stop
+  bool controller_stepped_ = false;                       // the controller has stepped since its last reset
+  std::uint8_t positions_seen_ = 0;                       // bit j: drive j sent a position in time since enable
   std::array<drivers::ControllerState, 8> bus_states_{};  // as last seen, per bus
-  mutable TrajectorySample ahead_{};  // scratch of the stroke look-ahead
+  mutable TrajectorySample ahead_{};                      // scratch of the stroke look-ahead
 
   Telemetry tel_;
   std::array<Event, kMaxEvents> events_{};

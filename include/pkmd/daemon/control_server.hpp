@@ -58,7 +58,7 @@
 namespace pkmd::daemon {
 
 struct ControlServerConfig {
-  std::string path = "/run/pkmd/pkmd.sock";  // the daemon passes $RUNTIME_DIRECTORY/pkmd.sock
+  std::string path = "/run/pkmd/pkmd.sock";    // the daemon passes $RUNTIME_DIRECTORY/pkmd.sock
   std::optional<gid_t> group;                  // owner group of the socket and the allowed peer group
   mode_t mode = 0660;                          // permissions of the socket file
   std::size_t max_line_bytes = kMaxLineBytes;  // a request line without its '\n'
@@ -68,8 +68,8 @@ struct ControlServerConfig {
   // anything else is told busy; then closed. Beyond these, busy at once.
   std::size_t spare_clients = 4;
   std::chrono::milliseconds spare_timeout{2'000};
-  std::size_t max_output_bytes = 256 * 1024;   // replies queued for one client before it is dropped
-  int backlog = 16;                            // listen() backlog
+  std::size_t max_output_bytes = 256 * 1024;  // replies queued for one client before it is dropped
+  int backlog = 16;                           // listen() backlog
   // A client that sends nothing for this long is closed, so that forgotten connections (an
   // idle `nc`, a crashed client's half-open socket) cannot hold every slot. 0: never.
   // pkmctl --wait polls several times a second and is never idle.
@@ -117,7 +117,7 @@ class ControlServer {
   // Creates, binds and listens. Errors (path too long, in use by a live server, not a socket,
   // permissions, chown to the group) are returned with the path and errno text.
   static Result<std::unique_ptr<ControlServer>, std::string> open(ControlServerConfig config, Handler handler,
-                                                                     EventSink events = {});
+                                                                  EventSink events = {});
 
   ~ControlServer();  // closes every client and unlinks the socket (if still ours)
   ControlServer(const ControlServer&) = delete;

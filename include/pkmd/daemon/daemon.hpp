@@ -10,11 +10,11 @@ namespace pkmd::daemon {
 
 struct DaemonOptions {
   std::string config_path = "/etc/pkmd/pkmd.yaml";
-  bool require_rt = false;        // refuse to start when any real-time set-up step fails
-  std::string socket_path;        // empty: $RUNTIME_DIRECTORY/pkmd.sock, else /run/pkmd/pkmd.sock
-  std::string socket_group;       // group allowed on the socket besides root and our uid
-  int rt_priority = 80;           // SCHED_FIFO priority of the RT thread [1..99]
-  int rt_cpu = -1;                // CPU the RT thread is pinned to; -1: none
+  bool require_rt = false;         // refuse to start when any real-time set-up step fails
+  std::string socket_path;         // empty: $RUNTIME_DIRECTORY/pkmd.sock, else /run/pkmd/pkmd.sock
+  std::string socket_group;        // group allowed on the socket besides root and our uid
+  int rt_priority = 80;            // SCHED_FIFO priority of the RT thread [1..99]
+  int rt_cpu = -1;                 // CPU the RT thread is pinned to; -1: none
   double receive_deadline_us = 0;  // TPDO collection window after SYNC [us]; 0: supervision.receive_deadline
   std::string log_level = "info";
   // Directories recordings may be created in (beneath); empty: $LOGS_DIRECTORY, else the

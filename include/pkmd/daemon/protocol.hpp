@@ -96,10 +96,10 @@ namespace pkmd::daemon {
 // ---- limits --------------------------------------------------------------------------
 
 inline constexpr std::size_t kMaxLineBytes = 64 * 1024;  // a request line without its '\n'
-inline constexpr int kMaxDepth = 8;                       // JSON nesting; a valid request has 2
-inline constexpr std::size_t kMaxIdBytes = 256;           // a string id
-inline constexpr std::size_t kMaxPathBytes = 4095;        // PATH_MAX - 1
-inline constexpr double kMaxPositionM = 10.0;             // |x|, |y|, |z| of a move [m]
+inline constexpr int kMaxDepth = 8;                      // JSON nesting; a valid request has 2
+inline constexpr std::size_t kMaxIdBytes = 256;          // a string id
+inline constexpr std::size_t kMaxPathBytes = 4095;       // PATH_MAX - 1
+inline constexpr double kMaxPositionM = 10.0;            // |x|, |y|, |z| of a move [m]
 
 // ---- error codes ---------------------------------------------------------------------
 
@@ -175,8 +175,8 @@ struct Record {
 };
 }  // namespace cmd
 
-using Command = std::variant<cmd::Status, cmd::Enable, cmd::Disable, cmd::Home, cmd::Stop, cmd::Stats,
-                             cmd::Reload, cmd::Move, cmd::Run, cmd::Mode, cmd::Record>;
+using Command = std::variant<cmd::Status, cmd::Enable, cmd::Disable, cmd::Home, cmd::Stop, cmd::Stats, cmd::Reload,
+                             cmd::Move, cmd::Run, cmd::Mode, cmd::Record>;
 
 struct Request {
   Command command;
@@ -268,7 +268,8 @@ struct MotionOutcome {
 struct FaultInfo {
   std::string code;  // the kind, e.g. "following_error"
   std::string message;
-  std::string stop;  // its stop category: "immediate" (torque off at once) or "controlled" (braked on the path, then off)
+  std::string
+      stop;  // its stop category: "immediate" (torque off at once) or "controlled" (braked on the path, then off)
 };
 
 struct StatusReport {

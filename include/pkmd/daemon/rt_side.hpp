@@ -63,7 +63,7 @@ struct RtSide {
     if (k == core::Command::Kind::stop) urgent.fetch_or(kUrgentStop, std::memory_order_acq_rel);
     return false;
   }
-  std::uint64_t max_cycles = 0;            // the loop ends by itself after this many; 0 = never
+  std::uint64_t max_cycles = 0;  // the loop ends by itself after this many; 0 = never
 };
 
 // Opens the master's transports and, when every bus is a loopback bus, the in-process plant

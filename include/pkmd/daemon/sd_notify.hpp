@@ -44,9 +44,7 @@ struct NotifyResult {
 
   bool sent() const noexcept { return status == NotifyStatus::sent; }
   // True unless something went wrong: sent, or nothing to send to.
-  bool ok() const noexcept {
-    return status == NotifyStatus::sent || status == NotifyStatus::not_under_systemd;
-  }
+  bool ok() const noexcept { return status == NotifyStatus::sent || status == NotifyStatus::not_under_systemd; }
 };
 
 // READY=1: start-up is complete (drives up, RT loop running); also ends a reload.

@@ -29,20 +29,20 @@ struct BusErrorEvent {
   std::uint8_t arbitration_bit = 0;  // bit position where arbitration was lost, 0 = unknown
   bool controller = false;           // controller status in controller_status (CAN_ERR_CRTL_*)
   std::uint8_t controller_status = 0;
-  bool protocol = false;             // protocol violation (type/location in protocol_type/location)
+  bool protocol = false;  // protocol violation (type/location in protocol_type/location)
   std::uint8_t protocol_type = 0;
   std::uint8_t protocol_location = 0;
   bool transceiver = false;
   bool no_ack = false;
   bool bus_off = false;
   bool bus_error = false;
-  bool restarted = false;            // controller restarted after bus-off
-  bool has_counters = false;         // tx_errors/rx_errors valid (CAN_ERR_CNT)
+  bool restarted = false;     // controller restarted after bus-off
+  bool has_counters = false;  // tx_errors/rx_errors valid (CAN_ERR_CNT)
   std::uint8_t tx_errors = 0;
   std::uint8_t rx_errors = 0;
-  bool rx_overflow = false;          // controller's receive buffer overflowed (frames lost)
+  bool rx_overflow = false;  // controller's receive buffer overflowed (frames lost)
   bool tx_overflow = false;
-  bool state_known = false;          // the frame says which state the controller is in
+  bool state_known = false;  // the frame says which state the controller is in
   ControllerState state = ControllerState::error_active;
 };
 
@@ -59,16 +59,16 @@ Frame make_lost_arbitration_frame(std::uint8_t bit) noexcept;
 struct BusStatus {
   ControllerState state = ControllerState::error_active;
   std::uint64_t error_frames = 0;
-  std::uint64_t bus_off = 0;            // times the controller went bus-off
-  std::uint64_t restarts = 0;           // restarts after bus-off
-  std::uint64_t error_warning = 0;      // entries into error-warning
-  std::uint64_t error_passive = 0;      // entries into error-passive
-  std::uint64_t lost_arbitration = 0;   // our frame lost arbitration (normal under load; counted)
+  std::uint64_t bus_off = 0;           // times the controller went bus-off
+  std::uint64_t restarts = 0;          // restarts after bus-off
+  std::uint64_t error_warning = 0;     // entries into error-warning
+  std::uint64_t error_passive = 0;     // entries into error-passive
+  std::uint64_t lost_arbitration = 0;  // our frame lost arbitration (normal under load; counted)
   std::uint64_t protocol_errors = 0;
-  std::uint64_t no_ack = 0;             // nobody acknowledged: alone on the bus, or wiring
+  std::uint64_t no_ack = 0;  // nobody acknowledged: alone on the bus, or wiring
   std::uint64_t controller_overflows = 0;
   std::uint64_t tx_timeouts = 0;
-  std::uint8_t tx_errors = 0;           // last reported error counters
+  std::uint8_t tx_errors = 0;  // last reported error counters
   std::uint8_t rx_errors = 0;
 };
 

@@ -40,7 +40,7 @@ namespace pkmd::drivers {
 class DriveHardware {
  public:
   virtual ~DriveHardware() = default;
-  virtual std::int32_t position_counts() = 0;                // [encoder counts]
+  virtual std::int32_t position_counts() = 0;  // [encoder counts]
   // The position sync_age_ns before now: a real drive latches its encoder when SYNC arrives;
   // an emulated one may get to the frame later (EmulatedDriveConfig::latch_at_bus_time).
   virtual std::int32_t position_counts_at_age(std::int64_t /*sync_age_ns*/) { return position_counts(); }
@@ -76,20 +76,20 @@ struct TxFaults {
 };
 
 struct EmulatedDriveCounters {
-  std::uint64_t syncs = 0;             // SYNCs acted on (operational)
-  std::uint64_t rpdos = 0;             // cyclic RPDOs accepted
-  std::uint64_t controlwords = 0;      // controlword RPDOs / SDO writes
+  std::uint64_t syncs = 0;         // SYNCs acted on (operational)
+  std::uint64_t rpdos = 0;         // cyclic RPDOs accepted
+  std::uint64_t controlwords = 0;  // controlword RPDOs / SDO writes
   std::uint64_t sdo_requests = 0;
-  std::uint64_t sdo_aborts = 0;        // abort responses sent
-  std::uint64_t malformed = 0;         // frames on our identifiers that did not decode
-  std::uint64_t foreign = 0;           // frames not for this node (other nodes' traffic)
+  std::uint64_t sdo_aborts = 0;  // abort responses sent
+  std::uint64_t malformed = 0;   // frames on our identifiers that did not decode
+  std::uint64_t foreign = 0;     // frames not for this node (other nodes' traffic)
   std::uint64_t sync_timeouts = 0;
   std::uint64_t rpdo_timeouts = 0;
   std::uint64_t emcy_sent = 0;
-  std::uint64_t tx_dropped = 0;        // by fault injection
-  std::uint64_t tx_corrupted = 0;      // by fault injection
-  std::uint64_t tx_delayed = 0;        // by fault injection
-  std::uint64_t tx_failed = 0;         // transport refused (queue full, bus-off)
+  std::uint64_t tx_dropped = 0;    // by fault injection
+  std::uint64_t tx_corrupted = 0;  // by fault injection
+  std::uint64_t tx_delayed = 0;    // by fault injection
+  std::uint64_t tx_failed = 0;     // transport refused (queue full, bus-off)
 };
 
 class EmulatedDrive {

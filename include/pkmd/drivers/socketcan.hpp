@@ -34,10 +34,10 @@ enum class SocketCanErrorKind : std::uint8_t {
   none,
   no_kernel_support,  // socket(PF_CAN) -> EAFNOSUPPORT: CONFIG_CAN missing or can.ko not loaded
   no_raw_protocol,    // -> EPROTONOSUPPORT: can-raw.ko not loaded
-  bad_name,          // interface name empty or too long
-  no_interface,      // no such interface
-  not_can,           // the interface is not a CAN interface (MTU is not CAN_MTU/CANFD_MTU)
-  system,           // any other failing call (errno in SocketCanError::err)
+  bad_name,           // interface name empty or too long
+  no_interface,       // no such interface
+  not_can,            // the interface is not a CAN interface (MTU is not CAN_MTU/CANFD_MTU)
+  system,             // any other failing call (errno in SocketCanError::err)
 };
 
 struct SocketCanError {
@@ -80,8 +80,8 @@ class SocketCanTransport final : public Transport {
   int last_errno_ = 0;
   std::uint32_t kernel_drops_ = 0;  // last SO_RXQ_OVFL value (cumulative in the kernel)
   BusStatus status_;
-  std::atomic<std::uint64_t> tx_frames_{0}, rx_frames_{0}, tx_dropped_{0}, rx_dropped_{0}, tx_errors_{0},
-      rx_errors_{0}, error_frames_{0};
+  std::atomic<std::uint64_t> tx_frames_{0}, rx_frames_{0}, tx_dropped_{0}, rx_dropped_{0}, tx_errors_{0}, rx_errors_{0},
+      error_frames_{0};
 };
 
 }  // namespace pkmd::drivers

@@ -26,7 +26,7 @@ enum class IoResult : std::uint8_t {
   would_block,    // receive: nothing pending; send: transmit queue full (frame dropped, counted)
   invalid_frame,  // the frame cannot go on this bus (FD on a classical bus, bad length or id)
   bus_off,        // the controller is bus-off or the interface is down
-  error,         // any other system error; last_errno() says which
+  error,          // any other system error; last_errno() says which
 };
 const char* to_string(IoResult r) noexcept;
 
@@ -47,13 +47,13 @@ constexpr bool filters_accept(std::span<const CanFilter> filters, const Frame& f
 }
 
 struct TransportCounters {
-  std::uint64_t tx_frames = 0;    // sent
-  std::uint64_t rx_frames = 0;    // received data frames (error frames not included)
-  std::uint64_t tx_dropped = 0;   // send refused for a full queue (kWouldBlock)
-  std::uint64_t rx_dropped = 0;   // lost because this endpoint's receive queue was full
-  std::uint64_t tx_errors = 0;    // send failures other than a full queue
-  std::uint64_t rx_errors = 0;    // receive failures (system errors, malformed reads)
-  std::uint64_t error_frames = 0; // bus error frames received
+  std::uint64_t tx_frames = 0;     // sent
+  std::uint64_t rx_frames = 0;     // received data frames (error frames not included)
+  std::uint64_t tx_dropped = 0;    // send refused for a full queue (kWouldBlock)
+  std::uint64_t rx_dropped = 0;    // lost because this endpoint's receive queue was full
+  std::uint64_t tx_errors = 0;     // send failures other than a full queue
+  std::uint64_t rx_errors = 0;     // receive failures (system errors, malformed reads)
+  std::uint64_t error_frames = 0;  // bus error frames received
 };
 
 class Transport {

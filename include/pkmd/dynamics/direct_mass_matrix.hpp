@@ -21,9 +21,7 @@ void direct_mass_matrix(const Model& k, const IkData<S>& ik, Mat6T<S>& M) {
   const Machine& m = k.machine;
   M.setZero();
   auto add_translational = [&M](S mass, const Mat36T<S>& JT) { M += mass * (JT.transpose() * JT); };
-  auto add_rotational = [&M](const Mat3T<S>& I_base, const Mat36T<S>& JR) {
-    M += JR.transpose() * (I_base * JR);
-  };
+  auto add_rotational = [&M](const Mat3T<S>& I_base, const Mat36T<S>& JR) { M += JR.transpose() * (I_base * JR); };
   // Platform.
   {
     const Vec3T<S> c = ik.R * m.platform.com.template cast<S>();

@@ -17,8 +17,8 @@ namespace pkmd {
 // Force [N] at the platform joint of strut chain j, base frame: the generalised force of
 // the chain in its minimal velocities r_j'. Includes gravity g [m/s^2].
 template <class S>
-Vec3T<S> strut_chain_force(const Model& k, int j, const Vec3T<S>& u, S q, const Vec3T<S>& r_dot,
-                           const Vec3T<S>& r_ddot, const Vec3T<S>& g) {
+Vec3T<S> strut_chain_force(const Model& k, int j, const Vec3T<S>& u, S q, const Vec3T<S>& r_dot, const Vec3T<S>& r_ddot,
+                           const Vec3T<S>& g) {
   const Machine& m = k.machine;
   const Vec3T<S> n = m.first_axes[j].template cast<S>();
   const StrutFrame<S> f = strut_frame(n, u);
@@ -96,7 +96,7 @@ Vec6T<S> inverse_dynamics(const Model& k, const IkData<S>& ik, const TwistT<S>& 
     const Vec3T<S> r_dot = v + wxb;
     const Vec3T<S> r_ddot = a + al.cross(b) + w.cross(wxb);
     const Vec3T<S> F = strut_chain_force(k, j, ik.u[j], ik.q(j), r_dot, r_ddot, g);
-    Q.template head<3>() += F;            // J_Cj^T F = [F; b x F]
+    Q.template head<3>() += F;  // J_Cj^T F = [F; b x F]
     Q.template tail<3>() += b.cross(F);
   }
   return Q;

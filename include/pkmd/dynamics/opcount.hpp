@@ -15,7 +15,11 @@ struct OpCounts {
     return {add - o.add, mul - o.mul, div - o.div, sqrt - o.sqrt, trig - o.trig};
   }
   OpCounts& operator+=(const OpCounts& o) {
-    add += o.add; mul += o.mul; div += o.div; sqrt += o.sqrt; trig += o.trig;
+    add += o.add;
+    mul += o.mul;
+    div += o.div;
+    sqrt += o.sqrt;
+    trig += o.trig;
     return *this;
   }
   bool operator==(const OpCounts&) const = default;
@@ -32,11 +36,26 @@ class Counted {
   Counted(double v) : v_(v) {}  // NOLINT: implicit, like a double literal (costs nothing)
   double value() const { return v_; }
 
-  friend Counted operator+(Counted a, Counted b) { ++op_counts().add; return a.v_ + b.v_; }
-  friend Counted operator-(Counted a, Counted b) { ++op_counts().add; return a.v_ - b.v_; }
-  friend Counted operator*(Counted a, Counted b) { ++op_counts().mul; return a.v_ * b.v_; }
-  friend Counted operator/(Counted a, Counted b) { ++op_counts().div; return a.v_ / b.v_; }
-  friend Counted operator-(Counted a) { ++op_counts().add; return -a.v_; }
+  friend Counted operator+(Counted a, Counted b) {
+    ++op_counts().add;
+    return a.v_ + b.v_;
+  }
+  friend Counted operator-(Counted a, Counted b) {
+    ++op_counts().add;
+    return a.v_ - b.v_;
+  }
+  friend Counted operator*(Counted a, Counted b) {
+    ++op_counts().mul;
+    return a.v_ * b.v_;
+  }
+  friend Counted operator/(Counted a, Counted b) {
+    ++op_counts().div;
+    return a.v_ / b.v_;
+  }
+  friend Counted operator-(Counted a) {
+    ++op_counts().add;
+    return -a.v_;
+  }
   friend Counted operator+(Counted a) { return a; }
   Counted& operator+=(Counted b) { return *this = *this + b; }
   Counted& operator-=(Counted b) { return *this = *this - b; }
@@ -49,10 +68,22 @@ class Counted {
   friend bool operator<=(Counted a, Counted b) { return a.v_ <= b.v_; }
   friend bool operator>=(Counted a, Counted b) { return a.v_ >= b.v_; }
 
-  friend Counted sqrt(Counted a) { ++op_counts().sqrt; return std::sqrt(a.v_); }
-  friend Counted sin(Counted a) { ++op_counts().trig; return std::sin(a.v_); }
-  friend Counted cos(Counted a) { ++op_counts().trig; return std::cos(a.v_); }
-  friend Counted atan2(Counted a, Counted b) { ++op_counts().trig; return std::atan2(a.v_, b.v_); }
+  friend Counted sqrt(Counted a) {
+    ++op_counts().sqrt;
+    return std::sqrt(a.v_);
+  }
+  friend Counted sin(Counted a) {
+    ++op_counts().trig;
+    return std::sin(a.v_);
+  }
+  friend Counted cos(Counted a) {
+    ++op_counts().trig;
+    return std::cos(a.v_);
+  }
+  friend Counted atan2(Counted a, Counted b) {
+    ++op_counts().trig;
+    return std::atan2(a.v_, b.v_);
+  }
   friend Counted abs(Counted a) { return std::abs(a.v_); }
   friend bool isfinite(Counted a) { return std::isfinite(a.v_); }
 
@@ -69,6 +100,14 @@ struct NumTraits<pkmd::Counted> : NumTraits<double> {
   using NonInteger = pkmd::Counted;
   using Nested = pkmd::Counted;
   using Literal = pkmd::Counted;
-  enum { IsComplex = 0, IsInteger = 0, IsSigned = 1, RequireInitialization = 1, ReadCost = 1, AddCost = 1, MulCost = 1 };
+  enum {
+    IsComplex = 0,
+    IsInteger = 0,
+    IsSigned = 1,
+    RequireInitialization = 1,
+    ReadCost = 1,
+    AddCost = 1,
+    MulCost = 1
+  };
 };
 }  // namespace Eigen

@@ -12,21 +12,21 @@
 namespace pkmd {
 
 struct FkOptions {
-  int max_iterations = 8;       // bound of the loop; from a warm start 1-2 are needed
-  double tolerance = 1e-10;     // max |q(lambda) - q_measured| accepted [m]
-  double max_step = 0.05;       // largest accepted position update in one iteration [m]
+  int max_iterations = 8;          // bound of the loop; from a warm start 1-2 are needed
+  double tolerance = 1e-10;        // max |q(lambda) - q_measured| accepted [m]
+  double max_step = 0.05;          // largest accepted position update in one iteration [m]
   double max_rotation_step = 0.5;  // largest rotation in one iteration [rad] (far starts)
 };
 
 struct FkResult {
   KinStatus status = KinStatus::no_convergence;
-  int iterations = 0;           // Newton updates taken
-  double residual = 0.0;        // max |q(lambda) - q_measured| at the returned pose [m]
+  int iterations = 0;     // Newton updates taken
+  double residual = 0.0;  // max |q(lambda) - q_measured| at the returned pose [m]
 };
 
 // On entry `pose` holds the warm start; on return the solution (or the last iterate on
 // failure). `ik` holds the IK of the returned pose, so the cycle need not recompute it.
-FkResult forward_kinematics(const Model& model, const StrutVec& q_measured, Pose& pose,
-                            IkData<double>& ik, const FkOptions& opt = {});
+FkResult forward_kinematics(const Model& model, const StrutVec& q_measured, Pose& pose, IkData<double>& ik,
+                            const FkOptions& opt = {});
 
 }  // namespace pkmd

@@ -31,18 +31,17 @@ StrutFrame<S> strut_frame(const Vec3T<S>& n, const Vec3T<S>& u) {
 
 template <class S>
 struct StrutRates {
-  S q_dot;                // strut extension rate [m/s]
-  Vec3T<S> u_dot;         // [1/s], base frame
-  S phi1_dot;             // ring rate about n [rad/s]
-  S phi2_dot;             // strut rate about s, relative to the ring [rad/s]
-  Vec3T<S> omega_ring;    // phi1' n [rad/s], base frame
-  Vec3T<S> omega_strut;   // phi1' n + phi2' s [rad/s], base frame (stator and slider)
+  S q_dot;               // strut extension rate [m/s]
+  Vec3T<S> u_dot;        // [1/s], base frame
+  S phi1_dot;            // ring rate about n [rad/s]
+  S phi2_dot;            // strut rate about s, relative to the ring [rad/s]
+  Vec3T<S> omega_ring;   // phi1' n [rad/s], base frame
+  Vec3T<S> omega_strut;  // phi1' n + phi2' s [rad/s], base frame (stator and slider)
 };
 
 // r_dot: velocity of the platform joint, r_j' = v_E + omega_E x b_j [m/s]; q: strut length [m].
 template <class S>
-StrutRates<S> strut_rates(const Vec3T<S>& n, const Vec3T<S>& u, S q, const StrutFrame<S>& f,
-                          const Vec3T<S>& r_dot) {
+StrutRates<S> strut_rates(const Vec3T<S>& n, const Vec3T<S>& u, S q, const StrutFrame<S>& f, const Vec3T<S>& r_dot) {
   StrutRates<S> w;
   w.q_dot = u.dot(r_dot);
   w.u_dot = (r_dot - w.q_dot * u) / q;

@@ -13,7 +13,10 @@ class ConfigError : public std::runtime_error {
   // "machine.bodies.slider.mass" or "machine.geometry.base_joints[2]".
   ConfigError(std::string file, int line, std::string key, const std::string& message)
       : std::runtime_error(format(file, line, key, message)),
-        file_(std::move(file)), line_(line), key_(std::move(key)), detail_(message) {}
+        file_(std::move(file)),
+        line_(line),
+        key_(std::move(key)),
+        detail_(message) {}
 
   const std::string& file() const noexcept { return file_; }
   int line() const noexcept { return line_; }
@@ -21,8 +24,7 @@ class ConfigError : public std::runtime_error {
   const std::string& detail() const noexcept { return detail_; }
 
  private:
-  static std::string format(const std::string& file, int line, const std::string& key,
-                            const std::string& message) {
+  static std::string format(const std::string& file, int line, const std::string& key, const std::string& message) {
     // append() rather than operator+ chains: GCC 12 -O2 warns falsely (-Wrestrict) on those.
     std::string s;
     s.append(file);

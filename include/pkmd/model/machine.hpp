@@ -10,9 +10,9 @@
 namespace pkmd {
 
 struct PlatformBody {
-  double mass = 12.0;                 // m_E [kg]
-  Vec3 com{0.0, 0.0, 0.04};           // c_E [m], platform frame, from the TCP
-  Vec3 inertia{0.20, 0.20, 0.36};     // diagonal, platform frame, about the COM [kg m^2]
+  double mass = 12.0;              // m_E [kg]
+  Vec3 com{0.0, 0.0, 0.04};        // c_E [m], platform frame, from the TCP
+  Vec3 inertia{0.20, 0.20, 0.36};  // diagonal, platform frame, about the COM [kg m^2]
 };
 
 struct RingBody {
@@ -38,20 +38,20 @@ struct Friction {
 };
 
 struct DriveParams {
-  double force_constant = 100.0;      // k_F [N/A]
-  double current_limit = 25.0;        // peak [A]
-  double encoder_resolution = 1.0e-6; // [m/count], absolute linear scale
-  Friction friction;                  // the plant's truth; the controller's estimate may differ
+  double force_constant = 100.0;       // k_F [N/A]
+  double current_limit = 25.0;         // peak [A]
+  double encoder_resolution = 1.0e-6;  // [m/count], absolute linear scale
+  Friction friction;                   // the plant's truth; the controller's estimate may differ
 };
 
 struct Machine {
   std::array<Vec3, kNumStruts> base_joints{};      // a_j [m], base frame
   std::array<Vec3, kNumStruts> platform_joints{};  // p_j [m], platform frame
   std::array<Vec3, kNumStruts> first_axes{};       // n_j, unit, base frame
-  Pose home_pose = Pose::Zero();                    // [m, rad]
-  double stroke_min = 0.70;                         // shortest strut length q [m]
-  double stroke_max = 1.15;                         // longest strut length q [m]
-  Vec3 gravity{0.0, 0.0, -9.81};                    // [m/s^2], base frame
+  Pose home_pose = Pose::Zero();                   // [m, rad]
+  double stroke_min = 0.70;                        // shortest strut length q [m]
+  double stroke_max = 1.15;                        // longest strut length q [m]
+  Vec3 gravity{0.0, 0.0, -9.81};                   // [m/s^2], base frame
   PlatformBody platform;
   RingBody ring;
   StatorBody stator;

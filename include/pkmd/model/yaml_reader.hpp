@@ -39,9 +39,7 @@ struct Range {
 
   static constexpr Range any() { return {}; }
   static constexpr Range positive() { return {0.0, std::numeric_limits<double>::infinity(), true, false}; }
-  static constexpr Range non_negative() {
-    return {0.0, std::numeric_limits<double>::infinity(), false, false};
-  }
+  static constexpr Range non_negative() { return {0.0, std::numeric_limits<double>::infinity(), false, false}; }
   static constexpr Range closed(double lo, double hi) { return {lo, hi, false, false}; }
   static constexpr Range open(double lo, double hi) { return {lo, hi, true, true}; }
   static constexpr Range left_open(double lo, double hi) { return {lo, hi, true, false}; }  // (lo, hi]
@@ -56,17 +54,17 @@ struct Range {
 // narrow enough that a typo (1e300, a unit slip of 10^6) is refused on load instead of being
 // simulated, planned with, or run.
 namespace bounds {
-inline constexpr Range length = Range::closed(-10.0, 10.0);           // positions, centres [m]
+inline constexpr Range length = Range::closed(-10.0, 10.0);            // positions, centres [m]
 inline constexpr Range positive_length = Range::left_open(0.0, 10.0);  // [m]
-inline constexpr Range mass = Range::left_open(0.0, 1e4);             // a body [kg]
-inline constexpr Range added_mass = Range::closed(0.0, 1e4);          // a payload [kg]
-inline constexpr Range inertia = Range::left_open(0.0, 1e4);          // principal moment [kg m^2]
-inline constexpr Range added_inertia = Range::closed(0.0, 1e4);       // [kg m^2]
-inline constexpr Range current = Range::left_open(0.0, 1e3);          // [A]
-inline constexpr Range force_constant = Range::left_open(0.0, 1e4);   // [N/A]
-inline constexpr Range coulomb = Range::closed(0.0, 1e4);             // friction force [N]
-inline constexpr Range viscous = Range::closed(0.0, 1e5);             // [N s/m]
-inline constexpr Range scale = Range::closed(0.0, 100.0);             // truth / nominal [-]
+inline constexpr Range mass = Range::left_open(0.0, 1e4);              // a body [kg]
+inline constexpr Range added_mass = Range::closed(0.0, 1e4);           // a payload [kg]
+inline constexpr Range inertia = Range::left_open(0.0, 1e4);           // principal moment [kg m^2]
+inline constexpr Range added_inertia = Range::closed(0.0, 1e4);        // [kg m^2]
+inline constexpr Range current = Range::left_open(0.0, 1e3);           // [A]
+inline constexpr Range force_constant = Range::left_open(0.0, 1e4);    // [N/A]
+inline constexpr Range coulomb = Range::closed(0.0, 1e4);              // friction force [N]
+inline constexpr Range viscous = Range::closed(0.0, 1e5);              // [N s/m]
+inline constexpr Range scale = Range::closed(0.0, 100.0);              // truth / nominal [-]
 }  // namespace bounds
 
 // Six significant digits for messages: 0.7 reads "0.7", not "0.69999999999999996".
@@ -119,9 +117,9 @@ class MapReader {
   const std::string& path() const noexcept { return path_; }
   int line() const noexcept { return line_; }
 
-  std::string key_path(std::string_view key) const;  // path + "." + key
-  bool has(std::string_view key) const;              // present (does not count as read)
-  int line_of(std::string_view key) const;           // the key's line, or this mapping's if absent
+  std::string key_path(std::string_view key) const;                 // path + "." + key
+  bool has(std::string_view key) const;                             // present (does not count as read)
+  int line_of(std::string_view key) const;                          // the key's line, or this mapping's if absent
   int element_line(std::string_view key, std::size_t index) const;  // line of key[index]
 
   // --- scalars ------------------------------------------------------------------------
@@ -131,8 +129,7 @@ class MapReader {
   double number_or(std::string_view key, double fallback, std::string_view unit, Range range = Range::any());
   // Decimal or 0x-prefixed hexadecimal (CAN identifiers); "2.0" is not an integer.
   long long integer(std::string_view key, std::string_view unit, Range range = Range::any());
-  long long integer_or(std::string_view key, long long fallback, std::string_view unit,
-                       Range range = Range::any());
+  long long integer_or(std::string_view key, long long fallback, std::string_view unit, Range range = Range::any());
   bool boolean(std::string_view key);
   bool boolean_or(std::string_view key, bool fallback);
   std::string string(std::string_view key);
@@ -150,8 +147,7 @@ class MapReader {
   // --- lists of numbers ---------------------------------------------------------------
   // A list of exactly N numbers, each in range, e.g. vector<6>("home_pose", ...).
   template <int N>
-  Eigen::Matrix<double, N, 1> vector(std::string_view key, std::string_view unit,
-                                     Range range = Range::any()) {
+  Eigen::Matrix<double, N, 1> vector(std::string_view key, std::string_view unit, Range range = Range::any()) {
     Eigen::Matrix<double, N, 1> v;
     read_numbers(key, static_cast<std::size_t>(N), unit, range, v.data());
     return v;

@@ -45,8 +45,7 @@ class Plant {
   // The machine at the nominal home pose, at rest. Check status() before use: a bad config
   // or initial state leaves the plant inert (advance() returns that status).
   Plant(const Machine& nominal, const PlantConfig& config);
-  Plant(const Machine& nominal, const PlantConfig& config, const Pose& pose,
-        const Twist& twist = Twist::Zero());
+  Plant(const Machine& nominal, const PlantConfig& config, const Pose& pose, const Twist& twist = Twist::Zero());
 
   // ok, a configuration error (kept for ever), or the run-time fault that stopped the plant.
   PlantStatus status() const { return status_; }
@@ -86,29 +85,29 @@ class Plant {
 
   // ---- Truth (for tests, logs and plots; not visible to the controller) ----
 
-  const Model& model() const { return model_; }   // the truth model (truth_machine())
+  const Model& model() const { return model_; }  // the truth model (truth_machine())
   const DriveTruth& drives() const { return drives_; }
-  double time() const { return time_; }            // simulated time since reset [s]
-  const Pose& pose() const { return state_.pose; }            // lambda [m, rad]
-  const Twist& twist() const { return state_.twist; }         // theta_dot [m/s, rad/s]
-  const Vec6& acceleration() const { return out_.acc; }       // theta_ddot [m/s^2, rad/s^2]
-  const StrutVec& q() const { return out_.ik.q; }             // strut lengths [m]
-  const StrutVec& q_dot() const { return out_.q_dot; }        // strut velocities [m/s]
-  const StrutVec& motor_forces() const { return motor_force_; }   // k_F i [N]
-  const StrutVec& friction_forces() const { return out_.friction; }  // opposing q' [N]
+  double time() const { return time_; }                                   // simulated time since reset [s]
+  const Pose& pose() const { return state_.pose; }                        // lambda [m, rad]
+  const Twist& twist() const { return state_.twist; }                     // theta_dot [m/s, rad/s]
+  const Vec6& acceleration() const { return out_.acc; }                   // theta_ddot [m/s^2, rad/s^2]
+  const StrutVec& q() const { return out_.ik.q; }                         // strut lengths [m]
+  const StrutVec& q_dot() const { return out_.q_dot; }                    // strut velocities [m/s]
+  const StrutVec& motor_forces() const { return motor_force_; }           // k_F i [N]
+  const StrutVec& friction_forces() const { return out_.friction; }       // opposing q' [N]
   StrutVec strut_forces() const { return motor_force_ - out_.friction; }  // f [N]
   // Drive j is sticking (held by static friction) during the current substep.
   bool sticking(int drive) const { return stuck_[drive]; }
 
-  double kinetic_energy() const { return kinetic_; }      // 1/2 theta_dot^T M theta_dot [J]
-  double potential_energy() const { return potential_; }  // -sum m_k g.x_k, all 19 bodies [J]
+  double kinetic_energy() const { return kinetic_; }             // 1/2 theta_dot^T M theta_dot [J]
+  double potential_energy() const { return potential_; }         // -sum m_k g.x_k, all 19 bodies [J]
   double total_energy() const { return kinetic_ + potential_; }  // [J]
   // Work of the strut forces on the mechanism since reset: int sum f_j q'_j dt, including
   // friction impulses [J]. Without block or end stop, T + V - drive_work() is constant.
   double drive_work() const { return state_.motor_work - state_.friction_work; }
-  double motor_work() const { return state_.motor_work; }          // int k_F i . q' dt [J]
+  double motor_work() const { return state_.motor_work; }               // int k_F i . q' dt [J]
   double friction_dissipation() const { return state_.friction_work; }  // >= 0 up to O(h^4) [J]
-  double constraint_loss() const { return constraint_loss_; }     // taken by block/end stop [J]
+  double constraint_loss() const { return constraint_loss_; }           // taken by block/end stop [J]
 
   // Currents that hold the platform at rest at the current pose, J_q^-T g(lambda) / k_F
   // [A] (truth model, no friction). Allocation-free, but meant for set-up and tests.
@@ -132,11 +131,11 @@ class Plant {
     Eigen::LLT<Mat6> llt;       // of M
     // Pose only, formed when drives stick (prepare_coupling):
     bool coupled = false;
-    Mat6 Y = Mat6::Zero();      // M^-1 J_q^T
-    Mat6 A = Mat6::Zero();      // J_q M^-1 J_q^T = M_q^-1 [1/kg]
+    Mat6 Y = Mat6::Zero();  // M^-1 J_q^T
+    Mat6 A = Mat6::Zero();  // J_q M^-1 J_q^T = M_q^-1 [1/kg]
     // Pose and twist (prepare_twist):
-    StrutVec q_dot = StrutVec::Zero();     // [m/s]
-    Vec6 h = Vec6::Zero();                 // c + g [N; N m]
+    StrutVec q_dot = StrutVec::Zero();  // [m/s]
+    Vec6 h = Vec6::Zero();              // c + g [N; N m]
     // Pose, twist, currents, friction mode (solve_accel):
     StrutVec friction = StrutVec::Zero();  // [N]
     Vec6 acc = Vec6::Zero();               // theta_ddot
@@ -163,8 +162,8 @@ class Plant {
   Vec3 weight_moment_dir_ = Vec3::Zero();  // -g [m/s^2], for V = sum m_k (-g).x_k
 
   State state_;
-  double time_ = 0;             // [s]
-  double constraint_loss_ = 0;  // [J]
+  double time_ = 0;                              // [s]
+  double constraint_loss_ = 0;                   // [J]
   StrutVec pending_current_ = StrutVec::Zero();  // [A]
   StrutVec active_current_ = StrutVec::Zero();   // [A]
   StrutVec motor_force_ = StrutVec::Zero();      // [N]

@@ -108,11 +108,11 @@ const char* to_string(PlantStatus s);
 
 // Per-drive truth: all in SI, index j = drive/strut j.
 struct DriveTruth {
-  StrutVec force_constant;  // k_F [N/A]
-  StrutVec current_limit;   // peak current [A]
-  StrutVec coulomb;         // Coulomb (kinetic) friction [N]
-  StrutVec breakaway;       // static friction, the largest force a sticking drive holds [N]
-  StrutVec viscous;         // viscous friction [N s/m]
+  StrutVec force_constant;        // k_F [N/A]
+  StrutVec current_limit;         // peak current [A]
+  StrutVec coulomb;               // Coulomb (kinetic) friction [N]
+  StrutVec breakaway;             // static friction, the largest force a sticking drive holds [N]
+  StrutVec viscous;               // viscous friction [N s/m]
   double encoder_resolution = 0;  // [m/count]
 };
 

@@ -66,10 +66,10 @@ std::string fault_kind_names();
 bool fault_kind_takes_value(FaultKind k) noexcept;
 
 struct FaultEntry {
-  double at = 0.0;               // [s] since power-on
+  double at = 0.0;  // [s] since power-on
   FaultKind kind = FaultKind::drive_fault;
-  int drive = kAllDrives;        // 0..5, or -1 = every drive
-  std::int64_t value = 0;        // see the kinds above; for clear: static_cast<int>(kind) or -1
+  int drive = kAllDrives;  // 0..5, or -1 = every drive
+  std::int64_t value = 0;  // see the kinds above; for clear: static_cast<int>(kind) or -1
 };
 
 // Empty when the entry is valid; else why (naming the kind, the drive or the value).

@@ -41,20 +41,20 @@ enum class RigClock : std::uint8_t {
 const char* to_string(RigClock c) noexcept;
 
 struct RigOptions {
-  double period = 5e-4;                 // control period = SYNC period [s]
+  double period = 5e-4;                     // control period = SYNC period [s]
   std::uint32_t sync_timeout_periods = 10;  // drives' watchdog [periods]
   std::uint16_t heartbeat_period_ms = 100;  // until the master writes 0x1017 [ms]
-  bool holding_brake = true;  // clamp the platform while any drive's output is off
+  bool holding_brake = true;                // clamp the platform while any drive's output is off
   RigClock clock = RigClock::lockstep;
   std::uint32_t max_catch_up_periods = 20;  // wall clock: periods integrated in one step at most
-  FaultSchedule faults;  // injected from power_on() on (see fault_schedule.hpp)
+  FaultSchedule faults;                     // injected from power_on() on (see fault_schedule.hpp)
 };
 
 struct RigCounters {
-  std::uint64_t syncs = 0;           // plant periods advanced
-  std::uint64_t plant_faults = 0;    // advance() refusals (end stop, ...)
-  std::uint64_t periods_skipped = 0; // wall clock: periods not integrated (the rig was stepped too late)
-  std::uint64_t faults_applied = 0;  // schedule entries applied
+  std::uint64_t syncs = 0;               // plant periods advanced
+  std::uint64_t plant_faults = 0;        // advance() refusals (end stop, ...)
+  std::uint64_t periods_skipped = 0;     // wall clock: periods not integrated (the rig was stepped too late)
+  std::uint64_t faults_applied = 0;      // schedule entries applied
   std::uint64_t faults_unsupported = 0;  // entries that could not act (bus_off on a non-loopback bus,
                                          // a drive the rig does not have)
   std::array<std::uint64_t, kFaultKindCount> faults_by_kind{};  // applied, by FaultKind
@@ -62,7 +62,7 @@ struct RigCounters {
 
 // What the schedule has done to one drive so far.
 struct AxisFaultState {
-  drivers::TxFaults tx;         // drop / delay / corrupt as scheduled (silence apart)
+  drivers::TxFaults tx;  // drop / delay / corrupt as scheduled (silence apart)
   bool silent = false;
   bool encoder_stuck = false;
   std::int32_t encoder_offset = 0;  // [counts] sum of the jumps
@@ -110,7 +110,7 @@ class PlantRig {
   struct Axis final : drivers::DriveHardware {
     PlantRig* rig = nullptr;
     int index = 0;
-    double amps = 0.0;     // [A] applied at the last SYNC
+    double amps = 0.0;  // [A] applied at the last SYNC
     bool enabled = false;
     std::int32_t position_counts() override;
     std::int32_t position_counts_at_age(std::int64_t sync_age_ns) override;

@@ -34,8 +34,10 @@ namespace pkmd::rt {
 
 template <class C>
 concept CycleClock = requires(C& c, const C& cc, std::int64_t t) {
-  { cc.now_ns() } noexcept -> std::same_as<std::int64_t>;
-  { c.sleep_until_ns(t) } noexcept -> std::same_as<int>;
+  { cc.now_ns() }
+  noexcept->std::same_as<std::int64_t>;
+  { c.sleep_until_ns(t) }
+  noexcept->std::same_as<int>;
 };
 
 class ClockInterface {
@@ -158,7 +160,7 @@ struct CycleTick {
 // here allocates, locks or throws; with MonotonicClock the only syscalls are clock_gettime
 // (vDSO) and clock_nanosleep.
 template <class Clock = ClockInterface>
-  requires CycleClock<Clock>
+requires CycleClock<Clock>
 class CyclicTimer {
  public:
   // period [ns] > 0.

@@ -64,9 +64,9 @@ class RealtimeBox {
     std::uint64_t version;  // [writes]
   };
   TripleBuffer<Versioned> buffer_;
-  const Versioned* current_ = nullptr;       // RT side's last read
-  std::mutex writer_mutex_;                  // non-RT writers only
-  std::atomic<std::uint64_t> written_{0};    // last version written [writes]
+  const Versioned* current_ = nullptr;     // RT side's last read
+  std::mutex writer_mutex_;                // non-RT writers only
+  std::atomic<std::uint64_t> written_{0};  // last version written [writes]
 };
 
 }  // namespace pkmd::rt

@@ -36,8 +36,8 @@ const char* to_string(RtStatus s) noexcept;
 // cannot allocate or throw (the functions returning it are noexcept).
 struct RtResult {
   RtStatus status = RtStatus::ok;
-  int error = 0;                      // errno (or pthread_* return value) of the failing call; 0 on success
-  std::array<char, 224> message{};    // NUL-terminated, human-readable: what was done or why it failed
+  int error = 0;                    // errno (or pthread_* return value) of the failing call; 0 on success
+  std::array<char, 224> message{};  // NUL-terminated, human-readable: what was done or why it failed
 
   bool ok() const noexcept { return status == RtStatus::ok; }
   std::string_view text() const noexcept;
@@ -138,15 +138,15 @@ class RtSetupReport {
 };
 
 struct RtSetupOptions {
-  bool require_rt = false;                      // failures refuse start instead of warning
-  int cpu = -1;                                 // CPU to pin the thread to [index]; -1: leave affinity alone
-  bool lock_memory = true;                      // mlockall(MCL_CURRENT | MCL_FUTURE)
-  std::size_t prefault_heap_bytes = 0;          // [bytes] heap to touch once; 0: only the mallopt settings
-  bool tune_heap = true;                        // apply the mallopt settings at all
+  bool require_rt = false;                        // failures refuse start instead of warning
+  int cpu = -1;                                   // CPU to pin the thread to [index]; -1: leave affinity alone
+  bool lock_memory = true;                        // mlockall(MCL_CURRENT | MCL_FUTURE)
+  std::size_t prefault_heap_bytes = 0;            // [bytes] heap to touch once; 0: only the mallopt settings
+  bool tune_heap = true;                          // apply the mallopt settings at all
   std::size_t prefault_stack_bytes = 256 * 1024;  // [bytes] of the calling thread's stack; 0: skip
-  bool cpu_dma_latency = true;                  // hold /dev/cpu_dma_latency at 0 us
-  int fifo_priority = 80;                       // SCHED_FIFO priority [1..99]; 0: leave the policy alone
-  bool check_preempt_rt = true;                 // a non-PREEMPT_RT kernel counts as a failed step
+  bool cpu_dma_latency = true;                    // hold /dev/cpu_dma_latency at 0 us
+  int fifo_priority = 80;                         // SCHED_FIFO priority [1..99]; 0: leave the policy alone
+  bool check_preempt_rt = true;                   // a non-PREEMPT_RT kernel counts as a failed step
 };
 
 // Run the selected steps for the calling thread (call it on the RT thread) in the order:

@@ -36,8 +36,7 @@ class SpscRing {
  public:
   // capacity: a power of two >= 2 (index wrap is a mask); allocated and zeroed here, off the
   // RT thread. Throws std::invalid_argument otherwise.
-  explicit SpscRing(std::size_t capacity)
-      : mask_(checked(capacity) - 1), slots_(std::make_unique<T[]>(capacity)) {}
+  explicit SpscRing(std::size_t capacity) : mask_(checked(capacity) - 1), slots_(std::make_unique<T[]>(capacity)) {}
 
   SpscRing(const SpscRing&) = delete;
   SpscRing& operator=(const SpscRing&) = delete;

@@ -45,8 +45,8 @@ struct DurationStats {
 };
 
 struct LatencyHistogram {
-  static constexpr std::int64_t kBinWidthNs = 10'000;                  // [ns] = 10 us
-  static constexpr std::size_t kBins = 200;                            // [bins]
+  static constexpr std::int64_t kBinWidthNs = 10'000;                          // [ns] = 10 us
+  static constexpr std::size_t kBins = 200;                                    // [bins]
   static constexpr std::int64_t kRangeNs = kBinWidthNs * std::int64_t{kBins};  // [ns] = 2000 us
 
   std::array<std::uint64_t, kBins> bins{};  // bins[i]: samples in [i*10, (i+1)*10) us [1]

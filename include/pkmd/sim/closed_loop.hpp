@@ -16,40 +16,40 @@ struct SimOptions {
   ControlMode mode = ControlMode::decoupled;
   ControllerGains gains;
   ControllerLimits limits;
-  PlantConfig plant;                 // the truth's deviations from the controller's model
+  PlantConfig plant;  // the truth's deviations from the controller's model
   BenchmarkCircleConfig circle;
   PtpLimits approach;
-  double rate_hz = 2000.0;           // control rate [Hz]
-  double settle_time = 0.05;         // at rest after the motion [s]
-  bool record = false;               // keep a per-cycle trace (for CSV and plots)
+  double rate_hz = 2000.0;    // control rate [Hz]
+  double settle_time = 0.05;  // at rest after the motion [s]
+  bool record = false;        // keep a per-cycle trace (for CSV and plots)
   // Fault injection for tests: block the platform from this time on [s] (< 0: never).
   double block_at = -1.0;
 };
 
 struct SimTracePoint {
-  double t;             // [s]
-  StrutVec q_d;         // desired strut lengths [m]
-  StrutVec error;       // q_d - q (truth) [m]
-  StrutVec current;     // commanded current [A]
-  StrutVec inertia;     // effective inertia diag M_q at the measured pose [kg]
-  double path_speed;    // |v_E| desired [m/s]
+  double t;           // [s]
+  StrutVec q_d;       // desired strut lengths [m]
+  StrutVec error;     // q_d - q (truth) [m]
+  StrutVec current;   // commanded current [A]
+  StrutVec inertia;   // effective inertia diag M_q at the measured pose [kg]
+  double path_speed;  // |v_E| desired [m/s]
 };
 
 struct SimResult {
   ControlMode mode = ControlMode::decoupled;
-  StrutVec rms_error = StrutVec::Zero();    // over the whole run [m]
-  StrutVec max_error = StrutVec::Zero();    // [m]
-  StrutVec max_current = StrutVec::Zero();  // |commanded| [A]
+  StrutVec rms_error = StrutVec::Zero();                                    // over the whole run [m]
+  StrutVec max_error = StrutVec::Zero();                                    // [m]
+  StrutVec max_current = StrutVec::Zero();                                  // |commanded| [A]
   StrutVec inertia_min = StrutVec::Zero(), inertia_max = StrutVec::Zero();  // seen [kg]
-  ControllerStatus status = ControllerStatus::ok;  // first fault, or ok
+  ControllerStatus status = ControllerStatus::ok;                           // first fault, or ok
   int fault_drive = -1;
-  double fault_time = -1;                   // [s]
-  std::vector<std::string> faults;          // human-readable, empty when fault-free
+  double fault_time = -1;           // [s]
+  std::vector<std::string> faults;  // human-readable, empty when fault-free
   int cycles = 0;
-  int saturated_cycles = 0;                 // cycles with any current clipped
-  double duration = 0;                      // simulated [s]
-  std::vector<SimTracePoint> trace;         // when SimOptions::record
-  std::string setup_error;                  // non-empty: the run could not start (why)
+  int saturated_cycles = 0;          // cycles with any current clipped
+  double duration = 0;               // simulated [s]
+  std::vector<SimTracePoint> trace;  // when SimOptions::record
+  std::string setup_error;           // non-empty: the run could not start (why)
 };
 
 // Runs approach (from home) + benchmark circle + settle. `nominal` is the controller's model.
