@@ -1,5 +1,6 @@
 #include "pkmd/control/controller.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 
@@ -66,7 +67,8 @@ ControllerStatus Controller::reset(const EncoderCounts& counts, const Pose& pose
   const StrutVec q = counts_to_q(counts, model_.machine.drives.encoder_resolution);
   pose_ = pose_guess;
   const FkResult fk = forward_kinematics(model_, q, pose_, ik_meas_);
-  q_prev_ = q;
+  q_fresh_ = q;
+  since_fresh_.setZero();
   q_dot_.setZero();
   integral_.setZero();
   last_error_.setZero();
@@ -104,26 +106,38 @@ StrutVec Controller::friction_estimate(const StrutVec& v) const noexcept {
 }
 
 ControllerStatus Controller::step(const EncoderCounts& counts, const TrajectorySample& d, ControllerOutput& out,
-                                  double periods) noexcept {
+                                  double periods, std::uint8_t fresh) noexcept {
   out.fault_drive = -1;
   if (!initialised_) return trip(ControllerStatus::not_initialised, -1, out);
   if (fault_ != ControllerStatus::ok) return trip(fault_, out.fault_drive, out);
   const Machine& m = model_.machine;
   if (!(periods >= 1.0 && periods <= 1e6)) periods = 1.0;
-  const double dt = period_ * periods;  // [s] since the last measurement
+  const double dt = period_ * periods;  // [s] since the last step
 
   // Measurement and the checks that need nothing but the measurement.
   const StrutVec q = counts_to_q(counts, m.drives.encoder_resolution);
   out.q = q;
+  // The jump and the speed of a measured strut are judged against its last measurement, over
+  // the time since that one: an estimate in between (a missed TPDO, extrapolated) is off by
+  // whatever the strut's acceleration did meanwhile, and that is no jump.
+  const StrutVec span = since_fresh_ + StrutVec::Constant(periods);  // [periods] since the last measurement
   for (int j = 0; j < kNumStruts; ++j) {
+    const bool measured = (fresh & (1u << j)) != 0;
     if (!std::isfinite(q(j))) return trip(ControllerStatus::encoder_invalid, j, out);
-    if (std::abs(q(j) - q_prev_(j)) > limits_.encoder_jump * periods)
+    if (measured && std::abs(q(j) - q_fresh_(j)) > limits_.encoder_jump * span(j))
       return trip(ControllerStatus::encoder_jump, j, out);
     if (q(j) < m.stroke_min - limits_.stroke_margin || q(j) > m.stroke_max + limits_.stroke_margin)
       return trip(ControllerStatus::stroke_limit, j, out);
   }
-  q_dot_ += filter_alpha_ * ((q - q_prev_) / dt - q_dot_);
-  q_prev_ = q;
+  for (int j = 0; j < kNumStruts; ++j) {
+    if ((fresh & (1u << j)) == 0) {
+      since_fresh_(j) = std::min(span(j), 1e6);  // bounded, as periods is
+      continue;
+    }
+    q_dot_(j) += filter_alpha_ * ((q(j) - q_fresh_(j)) / (period_ * span(j)) - q_dot_(j));
+    q_fresh_(j) = q(j);
+    since_fresh_(j) = 0.0;
+  }
   out.q_dot = q_dot_;
   for (int j = 0; j < kNumStruts; ++j)
     if (std::abs(q_dot_(j)) > limits_.strut_velocity) return trip(ControllerStatus::velocity_limit, j, out);

@@ -386,12 +386,16 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
   // Positions: fresh ones, or extrapolated at the last measured rate over the machine time
   // elapsed when a TPDO is missing (after skipped slots that is more than one period: one
   // period's step would leave the estimate behind by the rest, and the next fresh sample would
-  // show up as a jump in position and speed).
+  // show up as a jump in position and speed). Rate and extrapolation start from the drive's
+  // last fresh sample: a rate taken against an extrapolated count would carry the estimate's
+  // error into the next run of misses, scaled up by its length, run after run.
   const double elapsed = dt / T;  // [periods]
   std::uint16_t missing = 0;
   std::uint8_t fresh = 0;
   for (std::size_t j = 0; j < kNumStruts && j < master_.drive_count(); ++j) {
     const auto& d = master_.drive(j);
+    // Bounded: a drive silent for ever must not grow it without end (the controller's cap).
+    since_fresh_[j] = std::min(since_fresh_[j] + elapsed, 1e6);
     if (d.position_fresh) {
       counts_[j] = master_.position(j);
       fresh = static_cast<std::uint8_t>(fresh | (1u << j));
@@ -401,17 +405,19 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
       // sample has no previous one: its rate is unknown, taken as 0 (against the 0 the
       // counts start from, one late TPDO would extrapolate to twice the absolute position).
       const auto step = static_cast<std::int32_t>(static_cast<std::uint32_t>(counts_[j]) -
-                                                  static_cast<std::uint32_t>(last_counts_[j]));
-      last_rate_[j] = had_sample ? static_cast<double>(step) / elapsed : 0.0;
+                                                  static_cast<std::uint32_t>(last_fresh_counts_[j]));
+      last_rate_[j] = had_sample ? static_cast<double>(step) / since_fresh_[j] : 0.0;
+      last_fresh_counts_[j] = counts_[j];
+      since_fresh_[j] = 0.0;
     } else {
-      counts_[j] = static_cast<std::int32_t>(static_cast<std::uint32_t>(last_counts_[j]) +
-                                             static_cast<std::uint32_t>(std::llround(last_rate_[j] * elapsed)));
+      // Before a drive's first sample ever, its last fresh count and rate are 0: held at 0.
+      counts_[j] = static_cast<std::int32_t>(static_cast<std::uint32_t>(last_fresh_counts_[j]) +
+                                             static_cast<std::uint32_t>(std::llround(last_rate_[j] * since_fresh_[j])));
       ++missing;
       // This cycle's miss is not yet in the master's counter (end_cycle counts it).
       if (controller_ready_ && d.tpdo_missed_in_a_row + 1 > options_.max_missing_tpdos)
         trip(FaultCause::tpdo_missing, static_cast<int>(j));
     }
-    last_counts_[j] = counts_[j];
   }
 
   // While enabling, drives are being fault-reset and walked up: a fault they still report
@@ -520,7 +526,7 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
   if (controlling) {
     // The interval since its last step: the cycle's (it steps in every cycle from its reset
     // on), one period for the first step after a reset.
-    const ControllerStatus s = controller_.step(counts_, d, out_, controller_stepped_ ? elapsed : 1.0);
+    const ControllerStatus s = controller_.step(counts_, d, out_, controller_stepped_ ? elapsed : 1.0, fresh);
     controller_stepped_ = true;
     if (s != ControllerStatus::ok) {
       trip(FaultCause::controller, out_.fault_drive, s);

@@ -177,6 +177,71 @@ TEST_F(Fixture, ALateCycleIsNotMistakenForAFastStrut) {
   EXPECT_NE(ctrl.step(far, rest, out, 2.0), ControllerStatus::encoder_jump);
 }
 
+// Counts marked as estimates (a missed TPDO, extrapolated) are no evidence of a jump: strut 2
+// stands still, the estimates drift 1 mm per period away from it (a rate corrupted by an
+// earlier estimate), and the next measurement finds it where it was: 0 m moved, no jump, no
+// speed. (Judged against the last estimate, that measurement was a 3 mm step in one period.)
+TEST_F(Fixture, AnEstimateOffTheStandingStrutIsNoJumpWhenTheMeasurementReturns) {
+  ControllerLimits lim;
+  lim.strut_velocity = 100.0;  // the jump check alone
+  ctrl.set_limits(lim);
+  ControllerOutput out;
+  constexpr std::uint8_t estimate_2 = kAllFresh & ~(1u << 2);
+  EncoderCounts c = home;
+  for (int k = 1; k <= 3; ++k) {
+    c[2] = home[2] + 1000 * k;  // [counts] 1 mm per period: within the 2 mm step the check allows
+    ASSERT_EQ(ctrl.step(c, rest, out, 1.0, estimate_2), ControllerStatus::ok) << k;
+  }
+  EXPECT_EQ(ctrl.step(home, rest, out), ControllerStatus::ok) << "drive " << out.fault_drive;
+  EXPECT_NEAR(out.q_dot(2), 0.0, 1e-9) << "nothing moved between the two measurements";
+}
+
+// The speed of a measurement is taken over the time since the last one: a strut at a steady
+// 0.4 m/s whose positions were estimates for 3 periods (held at the last measurement, as a
+// strut known to stand) is still at 0.4 m/s when the next measurement comes, not 1.6 m/s
+// (the 4 periods' travel in one period).
+TEST_F(Fixture, TheSpeedOfAMeasurementIsTakenSinceTheLastMeasurement) {
+  ControllerLimits lim;
+  lim.strut_velocity = 100.0;  // to read the estimate, not the trip
+  ctrl.set_limits(lim);
+  ControllerOutput out;
+  constexpr std::uint8_t estimate_2 = kAllFresh & ~(1u << 2);
+  constexpr int step_counts = 200;  // 0.2 mm per period (0.5 ms) = 0.4 m/s
+  TrajectorySample d = rest;
+  d.q_dot(2) = 0.4;
+  EncoderCounts c = home;
+  int true_counts = home[2];
+  for (int k = 1; k <= 40; ++k) {
+    true_counts += step_counts;
+    c[2] = true_counts;
+    d.q(2) = true_counts * model().machine.drives.encoder_resolution;
+    ASSERT_EQ(ctrl.step(c, d, out), ControllerStatus::ok) << k;
+  }
+  ASSERT_NEAR(out.q_dot(2), 0.4, 1e-3);
+  for (int k = 1; k <= 3; ++k) {  // c[2] held at the last measurement
+    true_counts += step_counts;
+    d.q(2) = true_counts * model().machine.drives.encoder_resolution;
+    ASSERT_EQ(ctrl.step(c, d, out, 1.0, estimate_2), ControllerStatus::ok) << k;
+  }
+  true_counts += step_counts;
+  c[2] = true_counts;
+  d.q(2) = true_counts * model().machine.drives.encoder_resolution;
+  ASSERT_EQ(ctrl.step(c, d, out), ControllerStatus::ok);
+  EXPECT_NEAR(out.q_dot(2), 0.4, 1e-3);
+}
+
+// A real jump hidden behind estimates still trips when it is measured: after 3 estimates the
+// measurement may have moved 4 periods' worth (8 mm); 9 mm is a jump, in that cycle.
+TEST_F(Fixture, AJumpMeasuredAfterEstimatesStillTrips) {
+  ControllerOutput out;
+  constexpr std::uint8_t estimate_2 = kAllFresh & ~(1u << 2);
+  for (int k = 1; k <= 3; ++k) ASSERT_EQ(ctrl.step(home, rest, out, 1.0, estimate_2), ControllerStatus::ok) << k;
+  EncoderCounts jump = home;
+  jump[2] += 9000;  // 9 mm
+  EXPECT_EQ(ctrl.step(jump, rest, out), ControllerStatus::encoder_jump);
+  EXPECT_EQ(out.fault_drive, 2);
+}
+
 // A mode change at rest is bumpless. Before, decoupled -> pid dropped every current from
 // the gravity-holding 0.52 A to 0 in one cycle (the integrator was zeroed and pid has no
 // feedforward) and the platform sagged 390 um; pid -> pid did the same to a settled PID.

@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <memory>
 
 #include "bus_machine.hpp"
@@ -180,6 +181,51 @@ TEST_F(FaultMatrix, LateFramesInARowAreAnImmediateStop) {
   EXPECT_EQ(w.fault_cycle, 3);
   EXPECT_GE(m->master->drive(1).tpdo_late, 3u);
   expect_latched_then_recovers();
+}
+
+// Runs of late TPDOs, each within max_missing_tpdos (3), one in time between them: drive 1
+// answers late 3 cycles of 4 for 16 ms of the benchmark (8 runs, 24 TPDOs late). The machine
+// does nothing unphysical (the plant moves as commanded), so nothing may trip. Were the rate
+// of a fresh sample taken against an extrapolated count, or the jump and the speed judged
+// against one, each run would multiply the extrapolation's error by about -3 (a run's error
+// lands in one period's rate, which the next run extrapolates over 3 periods): from a count's
+// rounding to more than the speed limit, or the 2 mm jump limit, within the 8 runs.
+rig::RigOptions late_runs() {
+  rig::RigOptions ro;
+  for (int r = 0; r < 8; ++r) {
+    const double t0 = kT + 2e-3 * r;  // 4 cycles per run: 3 late, 1 in time
+    char on[64], off[64];
+    std::snprintf(on, sizeof on, "delay_tx:1=300@%.4f", t0);
+    std::snprintf(off, sizeof off, "clear:1=delay_tx@%.4f", t0 + 1.5e-3);
+    ro.faults.add(rig::parse_fault_spec(on).entry);
+    ro.faults.add(rig::parse_fault_spec(off).entry);
+  }
+  return ro;
+}
+
+TEST_F(FaultMatrix, RunsOfLateTpdosWithinTheLimitAreRiddenThrough) {
+  start(late_runs());
+  const Watch w = run();
+  EXPECT_EQ(w.fault_cycle, -1) << to_string(w.cause) << " " << to_string(w.controller) << " drive " << w.drive;
+  EXPECT_TRUE(w.completed);
+  EXPECT_EQ(m->master->drive(1).tpdo_missed, 24u);
+  EXPECT_EQ(w.missing_total, 24);
+  EXPECT_LT(w.max_error, 300e-6) << "within twice the decoupled mode's undisturbed bound";
+}
+
+// The same with the speed and following-error limits out of the way (the qemu test loosened
+// both): what is left is the jump check, which must not read the extrapolation's error as a
+// jump. (Before, it tripped encoder_jump on drive 1 at the 8th run's fresh sample.)
+TEST_F(FaultMatrix, RunsOfLateTpdosAreNoEncoderJump) {
+  SystemConfig cfg = test::palida();
+  cfg.controller.limits.strut_velocity = 100.0;
+  cfg.controller.limits.following_error = 0.05;
+  start(late_runs(), cfg);
+  const Watch w = run();
+  EXPECT_EQ(w.fault_cycle, -1) << to_string(w.cause) << " " << to_string(w.controller) << " drive " << w.drive;
+  EXPECT_TRUE(w.completed);
+  EXPECT_EQ(m->master->drive(1).tpdo_missed, 24u);
+  EXPECT_LT(w.max_error, 300e-6);
 }
 
 // Positions that never arrive in time while enabling (every TPDO late): the controller is

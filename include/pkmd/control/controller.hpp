@@ -38,6 +38,8 @@ enum class ControllerStatus {
 const char* to_string(ControllerStatus s);
 
 using EncoderCounts = std::array<std::int32_t, kNumStruts>;
+// Bit j: drive j's count is a measurement of this cycle, else an estimate (extrapolated).
+inline constexpr std::uint8_t kAllFresh = (1u << kNumStruts) - 1;
 
 struct ControllerOutput {
   StrutVec current = StrutVec::Zero();            // command [A], saturated; zero when faulted
@@ -68,8 +70,12 @@ class Controller {
   // periods: time since the previous step's measurement, in control periods (1 normally; more
   // after the RT loop skipped slots): the velocity estimate, the encoder-jump check and the
   // integrator use it, so a late cycle is not mistaken for a fast strut.
+  // fresh: bit j set when counts[j] was measured this cycle. An estimate is no evidence of a
+  // jump or a speed: the jump check and the velocity estimate take a drive's measurement
+  // against its last measurement, over the time since that one; an estimate is only used
+  // for the pose, the error and the stroke check, and its speed estimate is held.
   ControllerStatus step(const EncoderCounts& counts, const TrajectorySample& desired, ControllerOutput& out,
-                        double periods = 1.0) noexcept;
+                        double periods = 1.0, std::uint8_t fresh = kAllFresh) noexcept;
 
   // Swapped in whole between cycles (the daemon only does so at standstill).
   void set_gains(const ControllerGains& g) noexcept {
@@ -105,7 +111,8 @@ class Controller {
 
   bool initialised_ = false;
   ControllerStatus fault_ = ControllerStatus::not_initialised;
-  StrutVec q_prev_ = StrutVec::Zero();
+  StrutVec q_fresh_ = StrutVec::Zero();      // each strut's last measured length [m] (reset's q to begin with)
+  StrutVec since_fresh_ = StrutVec::Zero();  // [periods] from that measurement to the last step
   StrutVec q_dot_ = StrutVec::Zero();
   StrutVec integral_ = StrutVec::Zero();
   Pose pose_ = Pose::Zero();

@@ -245,9 +245,10 @@ class MotionCore {
   TrajectorySample hold_{};
 
   EncoderCounts counts_{};
-  EncoderCounts last_counts_{};
-  std::array<double, kNumStruts> last_rate_{};  // [counts per period] of the last fresh sample
-  double saturated_for_ = 0;                    // [s]
+  EncoderCounts last_fresh_counts_{};             // each drive's last fresh position [counts]
+  std::array<double, kNumStruts> last_rate_{};    // [counts per period] between its last two fresh samples
+  std::array<double, kNumStruts> since_fresh_{};  // [periods] since its last fresh sample
+  double saturated_for_ = 0;                      // [s]
   std::uint32_t overruns_in_a_row_ = 0;
   bool fault_stop_ = false;                               // the stopping state is a fault's controlled stop
   bool controller_stepped_ = false;                       // the controller has stepped since its last reset
