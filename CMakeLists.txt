@@ -57,6 +57,10 @@ foreach(dir drivers tools)
   endif()
 endforeach()
 
+if(NOT PKMD_FUZZ)
+  include(cmake/install_package.cmake)
+endif()
+
 if(PKMD_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

@@ -8,7 +8,7 @@ namespace {
 
 Frame error_frame(std::uint32_t error_class) {
   Frame f;
-  f.flags = canopen::frame_flags::kErr;
+  f.flags = drivers::frame_flags::kErr;
   f.id = error_class & CAN_ERR_MASK;
   f.len = CAN_ERR_DLC;
   return f;

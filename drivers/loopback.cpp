@@ -58,7 +58,7 @@ std::size_t LoopbackBus::open_endpoints() const noexcept {
 void LoopbackBus::deliver(std::size_t from, const Frame& f) noexcept {
   const std::uint64_t seq = seq_.fetch_add(1, std::memory_order_relaxed);
   Entry e{seq, f};
-  e.frame.timestamp_ns = canopen::frame_clock_ns();
+  e.frame.timestamp_ns = drivers::frame_clock_ns();
   for (std::size_t r = 0; r < options_.max_endpoints; ++r) {
     if (r == from) continue;  // never to the sender (no CAN_RAW_RECV_OWN_MSGS)
     Port& port = ports_[r];
@@ -70,7 +70,7 @@ void LoopbackBus::deliver(std::size_t from, const Frame& f) noexcept {
 
 IoResult LoopbackBus::send_from(std::size_t port, const Frame& f) noexcept {
   Port& p = ports_[port];
-  if (f.err() || !canopen::valid_shape(f) || (f.fd() && !options_.fd)) {
+  if (f.err() || !drivers::valid_shape(f) || (f.fd() && !options_.fd)) {
     p.tx_errors.fetch_add(1, std::memory_order_relaxed);
     return IoResult::invalid_frame;
   }

@@ -55,19 +55,19 @@ void to_kernel(const Frame& f, canfd_frame& k) {
 void from_kernel(const canfd_frame& k, bool is_fd, Frame& f) {
   f = Frame{};
   if ((k.can_id & CAN_ERR_FLAG) != 0) {
-    f.flags = canopen::frame_flags::kErr;
+    f.flags = drivers::frame_flags::kErr;
     f.id = k.can_id & CAN_ERR_MASK;
   } else if ((k.can_id & CAN_EFF_FLAG) != 0) {
-    f.flags = canopen::frame_flags::kEff;
+    f.flags = drivers::frame_flags::kEff;
     f.id = k.can_id & CAN_EFF_MASK;
   } else {
     f.id = k.can_id & CAN_SFF_MASK;
   }
-  if ((k.can_id & CAN_RTR_FLAG) != 0) f.flags |= canopen::frame_flags::kRtr;
+  if ((k.can_id & CAN_RTR_FLAG) != 0) f.flags |= drivers::frame_flags::kRtr;
   if (is_fd) {
-    f.flags |= canopen::frame_flags::kFd;
-    if ((k.flags & CANFD_BRS) != 0) f.flags |= canopen::frame_flags::kBrs;
-    if ((k.flags & CANFD_ESI) != 0) f.flags |= canopen::frame_flags::kEsi;
+    f.flags |= drivers::frame_flags::kFd;
+    if ((k.flags & CANFD_BRS) != 0) f.flags |= drivers::frame_flags::kBrs;
+    if ((k.flags & CANFD_ESI) != 0) f.flags |= drivers::frame_flags::kEsi;
   }
   const std::uint8_t max = is_fd ? CANFD_MAX_DLEN : CAN_MAX_DLEN;
   f.len = k.len <= max ? k.len : max;
@@ -197,7 +197,7 @@ IoResult SocketCanTransport::set_filters(std::span<const CanFilter> filters) noe
 }
 
 IoResult SocketCanTransport::send(const Frame& f) noexcept {
-  if (f.err() || !canopen::valid_shape(f) || (f.fd() && !fd_)) {
+  if (f.err() || !drivers::valid_shape(f) || (f.fd() && !fd_)) {
     tx_errors_.fetch_add(1, std::memory_order_relaxed);
     return IoResult::invalid_frame;
   }

@@ -1,6 +1,6 @@
 // pkm-plant: the emulated CiA 402 drives and the hexapod plant as a process of their own, on
 // the configured buses (normally SocketCAN: vcan for tests, or a bench's real bus), for a pkmd
-// running elsewhere. The core is rig::PlantRig, the same rig pkmd embeds for loopback buses.
+// running elsewhere. The core is sim::PlantRig, the same rig pkmd embeds for loopback buses.
 //
 // Loop: ppoll() on the drives' sockets until a frame arrives or the rig's next due time (a
 // drive's watchdog, heartbeat or status timer, a scheduled fault, with the wall clock the next
@@ -31,8 +31,9 @@
 #include "pkmd/canopen/master.hpp"
 #include "pkmd/core/motion_core.hpp"
 #include "pkmd/drivers/transport_factory.hpp"
-#include "pkmd/rig/plant_rig.hpp"
+#include "pkmd/sim/plant_rig.hpp"
 #include "pkmd/system/system_config.hpp"
+#include "pkmd/sim/lockstep.hpp"
 #include "tool_support.hpp"
 
 namespace {
@@ -102,8 +103,8 @@ Exit codes: 0 ok (duration reached or SIGTERM/SIGINT), 1 self-test failed, 2 bad
 
 // rx_dropped: frames the kernel dropped because this drive's socket queue was full (SO_RXQ_OVFL):
 // a plant process starved of CPU loses SYNCs and RPDOs there, not in the drive's logic.
-json drive_json(const rig::PlantRig& rig, const canopen::BusLayout& layout, std::size_t j, std::uint64_t rx_dropped) {
-  const auto& d = const_cast<rig::PlantRig&>(rig).drive(j);
+json drive_json(const sim::PlantRig& rig, const canopen::BusLayout& layout, std::size_t j, std::uint64_t rx_dropped) {
+  const auto& d = const_cast<sim::PlantRig&>(rig).drive(j);
   const auto& c = d.counters();
   const auto& f = rig.axis_faults(j);
   char emcy[8];
@@ -137,7 +138,7 @@ json drive_json(const rig::PlantRig& rig, const canopen::BusLayout& layout, std:
             {"delay_us", f.tx.delay_ns / 1000}}}};
 }
 
-json summary_json(const rig::PlantRig& rig, const canopen::BusLayout& layout,
+json summary_json(const sim::PlantRig& rig, const canopen::BusLayout& layout,
                   const std::vector<std::unique_ptr<drivers::Transport>>& ports, const std::string& clock,
                   double wall_s, const std::string& ended_by) {
   json drives = json::array();
@@ -146,11 +147,11 @@ json summary_json(const rig::PlantRig& rig, const canopen::BusLayout& layout,
   const auto& rc = rig.counters();
   json applied = json::array(), pending = json::array();
   for (std::size_t i = 0; i < rig.faults().size(); ++i)
-    (i < rig.faults_fired() ? applied : pending).push_back(rig::format_fault(rig.faults()[i]));
+    (i < rig.faults_fired() ? applied : pending).push_back(sim::format_fault(rig.faults()[i]));
   json by_kind = json::object();
-  for (std::size_t k = 0; k < rig::kFaultKindCount; ++k)
-    if (rc.faults_by_kind[k]) by_kind[rig::to_string(static_cast<rig::FaultKind>(k))] = rc.faults_by_kind[k];
-  const Plant& p = rig.plant();
+  for (std::size_t k = 0; k < sim::kFaultKindCount; ++k)
+    if (rc.faults_by_kind[k]) by_kind[sim::to_string(static_cast<sim::FaultKind>(k))] = rc.faults_by_kind[k];
+  const sim::Plant& p = rig.plant();
   json pose = json::array();
   for (int i = 0; i < 6; ++i) pose.push_back(p.pose()(i));
   return {{"clock", clock},
@@ -250,17 +251,17 @@ int run(const Options& o) {
     return kExitUsage;
   }
   // Faults: the config's, then the command line's.
-  rig::RigOptions ro;
+  sim::RigOptions ro;
   ro.period = 1.0 / cfg.base.control.rate_hz;
   ro.faults = cfg.faults;
   ro.sync_timeout_periods = o.sync_timeout_periods;
   for (const auto& spec : o.faults) {
-    const auto f = rig::parse_fault_spec(spec);
+    const auto f = sim::parse_fault_spec(spec);
     if (!f.ok) {
       std::fprintf(stderr, "pkm-plant: %s\n", f.error.c_str());
       return kExitUsage;
     }
-    if (f.entry.kind == rig::FaultKind::bus_off && loopback != layout.buses.size()) {
+    if (f.entry.kind == sim::FaultKind::bus_off && loopback != layout.buses.size()) {
       std::fprintf(
           stderr,
           "pkm-plant: fault '%s': bus_off needs loopback buses (a kernel CAN bus cannot be switched off from here)\n",
@@ -268,12 +269,12 @@ int run(const Options& o) {
       return kExitUsage;
     }
     if (!ro.faults.add(f.entry)) {
-      std::fprintf(stderr, "pkm-plant: more than %zu faults scheduled\n", rig::FaultSchedule::kCapacity);
+      std::fprintf(stderr, "pkm-plant: more than %zu faults scheduled\n", sim::FaultSchedule::kCapacity);
       return kExitUsage;
     }
   }
-  if (o.clock == "wall") ro.clock = rig::RigClock::wall;
-  if (o.self_test) ro.clock = rig::RigClock::lockstep;  // simulated time: the master and the rig in one thread
+  if (o.clock == "wall") ro.clock = sim::RigClock::wall;
+  if (o.self_test) ro.clock = sim::RigClock::lockstep;  // simulated time: the master and the rig in one thread
 
   // Buses: one endpoint (socket) per drive, with the drive's receive filters.
   Opened io;
@@ -281,7 +282,7 @@ int run(const Options& o) {
   for (std::size_t j = 0; j < layout.drives.size(); ++j) {
     const auto& d = layout.drives[j];
     drivers::TransportOptions to;
-    to.filters = rig::drive_receive_filters(d);
+    to.filters = sim::drive_receive_filters(d);
     to.fd = layout.buses[d.bus].fd;
     to.loopback.fd = layout.buses[d.bus].fd;
     auto opened = drivers::open_transport(layout.buses[d.bus].spec, to, io.registry);
@@ -303,8 +304,8 @@ int run(const Options& o) {
                  loopback, layout.buses.size());
     return kExitUsage;
   }
-  rig::PlantRig rig(cfg.base.machine, cfg.plant, layout, dt, ro);
-  if (rig.plant().status() != PlantStatus::ok) {
+  sim::PlantRig rig(cfg.base.machine, cfg.plant, layout, dt, ro);
+  if (rig.plant().status() != sim::PlantStatus::ok) {
     std::fprintf(stderr, "pkm-plant: the plant refuses the config: %s\n", to_string(rig.plant().status()));
     return kExitConfig;
   }
@@ -347,11 +348,7 @@ int run(const Options& o) {
     master.start(now);
     bool enable_sent = false, operational = false, enabled = false;
     for (std::int64_t k = 0; k < cycles && !g_stop; ++k) {
-      mc.begin(now);
-      rig.step(now + 20'000);
-      mc.collect(now + 100'000);
-      mc.finish(now + 300'000);
-      rig.step(now + 400'000);
+      sim::lockstep_cycle(rig, mc, now);
       now += period;
       if (master.phase() == canopen::MasterPhase::operational) operational = true;
       if (operational && !enable_sent) {
@@ -393,7 +390,7 @@ int run(const Options& o) {
   }
 
   const double wall_s = static_cast<double>(monotonic_ns() - wall0) * 1e-9;
-  const json s = summary_json(rig, layout, io.drive_ports, rig::to_string(ro.clock), wall_s, ended_by);
+  const json s = summary_json(rig, layout, io.drive_ports, sim::to_string(ro.clock), wall_s, ended_by);
   print_summary(s, stdout);
   std::fflush(stdout);
   if (!o.summary_json.empty()) {

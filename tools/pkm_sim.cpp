@@ -19,13 +19,13 @@ using nlohmann::json;
 constexpr int kExitConfig = 2;  // invalid config file
 constexpr int kExitFault = 4;   // a run faulted (reported in the output)
 
-SimOptions options_from(const SystemConfig& cfg, ControlMode mode, bool record) {
-  SimOptions o = closed_loop_options(cfg, mode);
+sim::SimOptions options_from(const SystemConfig& cfg, ControlMode mode, bool record) {
+  sim::SimOptions o = closed_loop_options(cfg, mode);
   o.record = record;
   return o;
 }
 
-json result_json(const SimResult& r) {
+json result_json(const sim::SimResult& r) {
   json j{{"mode", to_string(r.mode)}};
   json rms = json::array(), mx = json::array(), cur = json::array();
   for (int i = 0; i < kNumStruts; ++i) {
@@ -42,7 +42,7 @@ json result_json(const SimResult& r) {
   return j;
 }
 
-void print_result(const SimResult& r) {
+void print_result(const sim::SimResult& r) {
   std::printf("%-12s", to_string(r.mode));
   std::printf(" rms [um]");
   for (int i = 0; i < kNumStruts; ++i) std::printf(" %7.1f", r.rms_error(i) * 1e6);
@@ -52,7 +52,7 @@ void print_result(const SimResult& r) {
               r.faults.empty() ? "no faults" : r.faults[0].c_str());
 }
 
-void print_table(const std::vector<SimResult>& runs) {
+void print_table(const std::vector<sim::SimResult>& runs) {
   std::printf("Tracking error per drive on the benchmark motion (approach + circle at 1 m/s):\n");
   std::printf("%-12s %-8s", "mode", "");
   for (int i = 0; i < kNumStruts; ++i) std::printf("  drive %d", i + 1);
@@ -69,7 +69,7 @@ void print_table(const std::vector<SimResult>& runs) {
   }
 }
 
-bool write_trace_csv(const std::string& path, const std::vector<SimResult>& runs) {
+bool write_trace_csv(const std::string& path, const std::vector<sim::SimResult>& runs) {
   std::ofstream f(path);
   if (!f) return false;
   f << "t_s,speed_mps";
@@ -170,10 +170,10 @@ int simulate(int argc, char** argv) {
              : mode_name == "feedforward" ? ControlMode::feedforward
                                           : ControlMode::decoupled};
   const bool record = !csv.empty() || !plot_dir.empty();
-  std::vector<SimResult> runs;
+  std::vector<sim::SimResult> runs;
   bool faulted = false;
   for (ControlMode m : modes) {
-    runs.push_back(run_benchmark(cfg.base.machine, options_from(cfg, m, record)));
+    runs.push_back(sim::run_benchmark(cfg.base.machine, options_from(cfg, m, record)));
     if (!runs.back().setup_error.empty()) {
       std::cerr << "pkm-sim: " << runs.back().setup_error << "\n";
       return 1;

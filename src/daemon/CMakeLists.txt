@@ -24,5 +24,5 @@ include(${CMAKE_CURRENT_SOURCE_DIR}/sd_notify.cmake)
 find_package(spdlog REQUIRED)
 add_library(pkmd_daemon daemon.cpp rt_side.cpp recorder.cpp check_config.cpp)
 add_library(pkmd::daemon ALIAS pkmd_daemon)
-target_link_libraries(pkmd_daemon PUBLIC pkmd::core pkmd::rig pkmd::system pkmd::rt pkmd::daemon_server pkmd::sd_notify
+target_link_libraries(pkmd_daemon PUBLIC pkmd::core pkmd::sim pkmd::system pkmd::rt pkmd::daemon_server pkmd::sd_notify
   PRIVATE pkmd::drivers spdlog::spdlog Threads::Threads pkmd_warnings)

@@ -55,9 +55,9 @@ std::string check_transports(const canopen::BusLayout& layout, std::string& summ
 
 // Longest run of cycles with some drive's current at its limit, in seconds: what the core's
 // max_saturation_time supervises (the simulation clips but does not supervise it).
-double longest_saturation(const SimResult& r, double current_limit, double period) {
+double longest_saturation(const sim::SimResult& r, double current_limit, double period) {
   int run = 0, longest = 0;
-  for (const SimTracePoint& p : r.trace) {
+  for (const sim::SimTracePoint& p : r.trace) {
     run = p.current.cwiseAbs().maxCoeff() >= current_limit * (1.0 - 1e-12) ? run + 1 : 0;
     longest = std::max(longest, run);
   }
@@ -106,9 +106,9 @@ void check_closed_loop(const SystemConfig& cfg, Report& rep) {
   rep.lines.push_back("benchmark in closed loop, simulated time (configured gains, limits and plant, " +
                       fixed(cfg.base.control.rate_hz, 0) + " Hz):");
   for (ControlMode mode : {ControlMode::pid, ControlMode::feedforward, ControlMode::decoupled}) {
-    SimOptions o = closed_loop_options(cfg, mode);
+    sim::SimOptions o = closed_loop_options(cfg, mode);
     o.record = true;
-    const SimResult r = run_benchmark(cfg.base.machine, o);
+    const sim::SimResult r = sim::run_benchmark(cfg.base.machine, o);
     std::string fault = !r.setup_error.empty() ? r.setup_error : r.faults.empty() ? "" : r.faults.front();
     const double saturated = longest_saturation(r, current_limit, period);
     if (fault.empty() && saturated > max_saturation)

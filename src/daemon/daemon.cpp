@@ -39,7 +39,7 @@
 #include "pkmd/daemon/sandbox_hint.hpp"
 #include "pkmd/daemon/sd_notify.hpp"
 #include "pkmd/drivers/transport_factory.hpp"
-#include "pkmd/rig/plant_rig.hpp"
+#include "pkmd/sim/plant_rig.hpp"
 #include "pkmd/rt/cyclic_timer.hpp"
 #include "pkmd/rt/rt_setup.hpp"
 #include "pkmd/rt/spsc_ring.hpp"

@@ -35,17 +35,17 @@ std::string open_rt_buses(RtSide& s, std::string& info) {
     std::vector<drivers::Transport*> dt;
     for (const auto& d : layout.drives) {
       drivers::TransportOptions to;
-      to.filters = rig::drive_receive_filters(d);
+      to.filters = sim::drive_receive_filters(d);
       to.fd = to.loopback.fd = layout.buses[d.bus].fd;
       auto opened = drivers::open_transport(layout.buses[d.bus].spec, to, s.registry);
       if (!opened.transport) return "drive " + std::to_string(d.node_id) + ": " + opened.error;
       dt.push_back(opened.transport.get());
       s.drive_ports.push_back(std::move(opened.transport));
     }
-    rig::RigOptions ro;
+    sim::RigOptions ro;
     ro.period = 1.0 / s.cfg.base.control.rate_hz;
     ro.faults = s.cfg.faults;  // plant.faults: injected from power-on, on machine time
-    s.rig = std::make_unique<rig::PlantRig>(s.cfg.base.machine, s.cfg.plant, layout, dt, ro);
+    s.rig = std::make_unique<sim::PlantRig>(s.cfg.base.machine, s.cfg.plant, layout, dt, ro);
     s.lockstep = true;
     s.supervise_overruns = false;
     info = "buses: " + std::to_string(loopback) + " loopback buses with the in-process plant (lockstep on SYNC)";

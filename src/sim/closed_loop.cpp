@@ -2,7 +2,7 @@
 
 #include <cmath>
 
-namespace pkmd {
+namespace pkmd::sim {
 
 SimResult run_benchmark(const Machine& nominal, const SimOptions& opt) {
   SimResult res;
@@ -81,4 +81,4 @@ SimResult run_benchmark(const Machine& nominal, const SimOptions& opt) {
   return res;
 }
 
-}  // namespace pkmd
+}  // namespace pkmd::sim

@@ -10,8 +10,8 @@
 namespace pkmd {
 namespace {
 
-PlantConfig parse_plant(yaml::MapReader& p, const Machine& m) {
-  PlantConfig c;
+sim::PlantConfig parse_plant(yaml::MapReader& p, const Machine& m) {
+  sim::PlantConfig c;
   if (auto pl = p.optional_map("payload")) {
     c.payload.mass = pl->number("mass", "kg", yaml::bounds::added_mass);
     c.payload.com = pl->vec3("com", "m", yaml::bounds::length);
@@ -43,34 +43,34 @@ PlantConfig parse_plant(yaml::MapReader& p, const Machine& m) {
 
 // plant.faults: the rig's fault schedule (rig/fault_schedule.hpp), one mapping per entry:
 // {at [s since power-on], kind, drive (0..5; absent = every drive), value (by kind)}.
-rig::FaultSchedule parse_faults(yaml::MapReader& p) {
-  rig::FaultSchedule schedule;
+sim::FaultSchedule parse_faults(yaml::MapReader& p) {
+  sim::FaultSchedule schedule;
   if (!p.has("faults")) return schedule;  // optional: no faults injected
-  for (yaml::MapReader& f : p.map_list("faults", 0, rig::FaultSchedule::kCapacity)) {
-    rig::FaultEntry e;
+  for (yaml::MapReader& f : p.map_list("faults", 0, sim::FaultSchedule::kCapacity)) {
+    sim::FaultEntry e;
     e.at = f.number("at", "s", yaml::Range::closed(0.0, 1e6));
     const std::string kind = f.string("kind");
-    const auto k = rig::fault_kind_from_string(kind);
-    if (!k) f.fail("kind", "unknown fault kind '" + kind + "' (one of " + rig::fault_kind_names() + ")");
+    const auto k = sim::fault_kind_from_string(kind);
+    if (!k) f.fail("kind", "unknown fault kind '" + kind + "' (one of " + sim::fault_kind_names() + ")");
     e.kind = *k;
-    e.drive = static_cast<int>(f.integer_or("drive", rig::kAllDrives, "", yaml::Range::closed(-1, rig::kMaxDrive)));
-    if (e.kind == rig::FaultKind::block && e.drive != rig::kAllDrives)
+    e.drive = static_cast<int>(f.integer_or("drive", sim::kAllDrives, "", yaml::Range::closed(-1, sim::kMaxDrive)));
+    if (e.kind == sim::FaultKind::block && e.drive != sim::kAllDrives)
       f.fail("drive", "block takes no drive (the platform is one body)");
-    if (e.kind == rig::FaultKind::clear) {
+    if (e.kind == sim::FaultKind::clear) {
       const std::string target = f.string_or("value", "");
       if (target.empty()) {
         e.value = -1;
-      } else if (const auto t = rig::fault_kind_from_string(target)) {
+      } else if (const auto t = sim::fault_kind_from_string(target)) {
         e.value = static_cast<std::int64_t>(*t);
       } else {
-        f.fail("value", "clear: '" + target + "' is not a fault kind (one of " + rig::fault_kind_names() + ")");
+        f.fail("value", "clear: '" + target + "' is not a fault kind (one of " + sim::fault_kind_names() + ")");
       }
-    } else if (rig::fault_kind_takes_value(e.kind)) {
+    } else if (sim::fault_kind_takes_value(e.kind)) {
       e.value = f.integer("value", "");
     } else if (f.has("value")) {
-      f.fail("value", std::string(rig::to_string(e.kind)) + " takes no value");
+      f.fail("value", std::string(sim::to_string(e.kind)) + " takes no value");
     }
-    if (const std::string why = rig::check_fault(e); !why.empty()) f.fail("value", why);
+    if (const std::string why = sim::check_fault(e); !why.empty()) f.fail("value", why);
     f.finish();
     schedule.add(e);
   }
@@ -217,8 +217,8 @@ SystemConfig parse_system_config(const std::string& text, const std::string& nam
 
 SystemConfig read_system_config(const YAML::Node& doc, const std::string& name) { return read_system(doc, name); }
 
-SimOptions closed_loop_options(const SystemConfig& cfg, ControlMode mode) {
-  SimOptions o;
+sim::SimOptions closed_loop_options(const SystemConfig& cfg, ControlMode mode) {
+  sim::SimOptions o;
   o.mode = mode;
   o.gains = cfg.controller.gains;
   o.limits = cfg.controller.limits;

@@ -4,7 +4,7 @@
 // count, faults, EMCY, fault reset and quick stop included.
 #include <gtest/gtest.h>
 
-#include "../drivers/can_rig.hpp"
+#include "../support/can_rig.hpp"
 #include "alloc_counter.hpp"
 
 namespace pkmd::canopen {

@@ -7,7 +7,7 @@
 
 #include <random>
 
-#include "../drivers/can_rig.hpp"
+#include "../support/can_rig.hpp"
 #include "pkmd/canopen/objects.hpp"
 
 namespace pkmd::canopen {
@@ -228,9 +228,9 @@ TEST(Master, IdentityMismatchFailsStartUp) {
   l.drives[3].identity.product_code = 0x999;
   CanRig rig(l);
   // The emulated drive reports what its config says; make drive 3 differ from the master's view.
-  drivers::EmulatedDriveConfig c = rig.drives[3]->config();
+  sim::EmulatedDriveConfig c = rig.drives[3]->config();
   c.can.identity.product_code = 0x402;
-  rig.drives[3] = std::make_unique<drivers::EmulatedDrive>(c, rig.hw[3], *rig.drive_ports[3]);
+  rig.drives[3] = std::make_unique<sim::EmulatedDrive>(c, rig.hw[3], *rig.drive_ports[3]);
   rig.drives[3]->power_on(rig.now);
   EXPECT_FALSE(rig.start_up());
   EXPECT_EQ(rig.master->phase(), MasterPhase::failed);
@@ -350,8 +350,8 @@ class PipeTransport final : public pkmd::drivers::Transport {
     ::close(fds_[1]);
   }
   void make_readable() { ASSERT_EQ(::write(fds_[1], "x", 1), 1); }
-  pkmd::drivers::IoResult send(const pkmd::canopen::Frame&) noexcept override { return pkmd::drivers::IoResult::ok; }
-  pkmd::drivers::IoResult receive(pkmd::canopen::Frame&) noexcept override {
+  pkmd::drivers::IoResult send(const pkmd::drivers::Frame&) noexcept override { return pkmd::drivers::IoResult::ok; }
+  pkmd::drivers::IoResult receive(pkmd::drivers::Frame&) noexcept override {
     return pkmd::drivers::IoResult::would_block;
   }
   pkmd::drivers::IoResult set_filters(std::span<const pkmd::drivers::CanFilter>) noexcept override {

@@ -6,7 +6,7 @@
 
 #include "alloc_counter.hpp"
 #include "pkmd/control/gain_design.hpp"
-#include "pkmd/plant/plant.hpp"
+#include "pkmd/sim/plant.hpp"
 
 using namespace pkmd;
 
@@ -50,7 +50,7 @@ struct Fixture : ::testing::Test {
 // At rest on target, every model mode commands exactly the gravity-holding currents
 // J_q^-T g / k_F: checked against the plant's own holding currents for an ideal plant.
 TEST_F(Fixture, AtRestModelModesCommandGravityCompensation) {
-  Plant plant(model().machine, PlantConfig::ideal(), model().machine.home_pose);
+  sim::Plant plant(model().machine, sim::PlantConfig::ideal(), model().machine.home_pose);
   const StrutVec hold = plant.holding_currents();
   for (ControlMode m : {ControlMode::feedforward, ControlMode::decoupled}) {
     ctrl.set_mode(m);

@@ -86,8 +86,8 @@ TEST(MotionCore, StartsUpOverCanopenAndEnables) {
 // the loop: a few um.
 TEST(MotionCore, EnableIsBumplessWhenTheFirstCyclesAfterTheBrakeOpensAreLate) {
   for (ControlMode mode : {ControlMode::feedforward, ControlMode::decoupled}) {
-    rig::RigOptions ro;
-    ro.clock = rig::RigClock::wall;
+    sim::RigOptions ro;
+    ro.clock = sim::RigClock::wall;
     test::BusMachine m(config(), ro);
     core::Command c;
     c.kind = core::Command::Kind::mode;
@@ -149,8 +149,8 @@ double benchmark_worst_error(test::BusMachine& m, Step step) {
 
 TEST(MotionCore, MotionTimeAdvancesBySkippedSlots) {
   auto run = [](bool skip, bool late_after_skip = false) {
-    rig::RigOptions ro;
-    ro.clock = rig::RigClock::wall;
+    sim::RigOptions ro;
+    ro.clock = sim::RigClock::wall;
     test::BusMachine m(config(), ro);
     int skips = 0;
     const double worst = benchmark_worst_error(m, [&](test::BusMachine& bm, int k) {
@@ -206,16 +206,16 @@ TEST(MotionCore, BenchmarkOverTheBusTracksLikeTheSimulation) {
   for (ControlMode mode : {ControlMode::feedforward, ControlMode::decoupled}) {
     test::BusMachine m(config());
     const Tracking bus = run_benchmark_over_bus(m, mode);
-    SimOptions o;
+    sim::SimOptions o;
     o.mode = mode;
     o.gains = config().controller.gains;
     o.limits = config().controller.limits;
     o.plant = config().plant;
     o.circle = config().benchmark;
-    const SimResult sim = run_benchmark(config().base.machine, o);
+    const sim::SimResult simulated = sim::run_benchmark(config().base.machine, o);
     ASSERT_GT(bus.n, 3000);
     for (int j = 0; j < 6; ++j) {
-      EXPECT_NEAR(bus.rms()(j), sim.rms_error(j), 0.05 * sim.rms_error(j) + 2e-6)
+      EXPECT_NEAR(bus.rms()(j), simulated.rms_error(j), 0.05 * simulated.rms_error(j) + 2e-6)
           << to_string(mode) << " drive " << j + 1;
     }
   }
@@ -277,9 +277,9 @@ TEST(MotionCore, ADriveThatLeavesOperationEnabledIsAFaultNotWalkedBackUp) {
   test::BusMachine m(config());
   ASSERT_TRUE(m.enable());
   m.cycles(200);
-  drivers::EmulatedDrive& d = m.rig->drive(2);
+  sim::EmulatedDrive& d = m.rig->drive(2);
   const auto& rpdo = d.config().can.control_rpdo;
-  canopen::Frame f = canopen::make_frame(rpdo.cob_id, {});
+  drivers::Frame f = drivers::make_frame(rpdo.cob_id, {});
   f.len = rpdo.length_bytes();
   canopen::write_slot(f, canopen::find_slot(rpdo, canopen::object::kControlword, 0), 0x0000);
   d.on_frame(f, m.now);
@@ -473,10 +473,10 @@ TEST(MotionCore, AnImmediateFaultDuringAMotionEndsItWithOneEventSayingFaulted) {
     ASSERT_TRUE(m.enable());
     RunningMotion r = start_benchmark(m, 15);
     m.cycles(500);
-    drivers::EmulatedDrive& d = m.rig->drive(2);
+    sim::EmulatedDrive& d = m.rig->drive(2);
     if (dropped) {
       const auto& rpdo = d.config().can.control_rpdo;
-      canopen::Frame f = canopen::make_frame(rpdo.cob_id, {});
+      drivers::Frame f = drivers::make_frame(rpdo.cob_id, {});
       f.len = rpdo.length_bytes();
       canopen::write_slot(f, canopen::find_slot(rpdo, canopen::object::kControlword, 0), 0x0000);
       d.on_frame(f, m.now);

@@ -8,7 +8,7 @@ namespace {
 
 TEST(BusError, DecodesKernelEncodedFrames) {
   Frame f;
-  f.flags = canopen::frame_flags::kErr;
+  f.flags = drivers::frame_flags::kErr;
   f.len = 8;
   f.id = CAN_ERR_CRTL | CAN_ERR_CNT;
   f.data[1] = CAN_ERR_CRTL_TX_PASSIVE;
@@ -51,7 +51,7 @@ TEST(BusError, DecodesKernelEncodedFrames) {
   EXPECT_TRUE(e.no_ack);
   EXPECT_TRUE(e.transceiver);
 
-  Frame data = canopen::make_frame(CAN_ERR_BUSOFF, {});  // a data frame with that id is not an error
+  Frame data = drivers::make_frame(CAN_ERR_BUSOFF, {});  // a data frame with that id is not an error
   EXPECT_FALSE(decode_error_frame(data).bus_off);
 }
 

@@ -9,7 +9,7 @@
 namespace pkmd::drivers {
 namespace {
 
-using canopen::make_frame;
+using drivers::make_frame;
 
 std::vector<std::uint32_t> drain(Transport& t) {
   std::vector<std::uint32_t> ids;
@@ -91,7 +91,7 @@ TEST(Loopback, InvalidFramesAreRefused) {
   LoopbackBus bus;
   auto a = bus.open(), b = bus.open();
   Frame fd = make_frame(0x181, {});
-  fd.flags = canopen::frame_flags::kFd;
+  fd.flags = drivers::frame_flags::kFd;
   fd.len = 12;
   EXPECT_EQ(a->send(fd), IoResult::invalid_frame);  // a classical bus
   Frame long_frame = make_frame(0x181, {});
@@ -182,7 +182,7 @@ TEST(Loopback, RtThreadAndPlantThread) {
       if (sent < kN && sent < got / 2 + 512) {
         Frame a = make_frame(0x181, {});
         a.len = 4;
-        canopen::put_le(a, 0, 4, sent);
+        drivers::put_le(a, 0, 4, sent);
         Frame b = a;
         b.id = 0x182;
         drive_a->send(a);
@@ -198,7 +198,7 @@ TEST(Loopback, RtThreadAndPlantThread) {
   Frame f;
   while ((next_a < kN || next_b < kN) && !late()) {
     while (master->receive(f) == IoResult::ok) {
-      const std::uint32_t v = canopen::get_le(f, 0, 4);
+      const std::uint32_t v = drivers::get_le(f, 0, 4);
       if (f.id == 0x181) {
         in_order = in_order && v == next_a++;
         master->send(make_frame(0x201, {1, 2, 3, 4}));

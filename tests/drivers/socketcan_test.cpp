@@ -13,7 +13,7 @@
 #include <vector>
 
 #include "pkmd/canopen/master.hpp"
-#include "pkmd/drivers/emulated_drive.hpp"
+#include "pkmd/sim/emulated_drive.hpp"
 
 namespace pkmd::drivers {
 namespace {
@@ -90,8 +90,8 @@ TEST(SocketCanVcan, FramesTimestampsFiltersNoSelfDelivery) {
   o.filters = only_181;
   SocketCanTransport::Opened b = SocketCanTransport::open(vcan_name(), o);
   ASSERT_TRUE(b.transport) << b.error.message;
-  ASSERT_EQ(a.transport->send(canopen::make_frame(0x182, {9})), IoResult::ok);  // filtered out at b
-  ASSERT_EQ(a.transport->send(canopen::make_frame(0x181, {1, 2, 3, 4})), IoResult::ok);
+  ASSERT_EQ(a.transport->send(drivers::make_frame(0x182, {9})), IoResult::ok);  // filtered out at b
+  ASSERT_EQ(a.transport->send(drivers::make_frame(0x181, {1, 2, 3, 4})), IoResult::ok);
   Frame f;
   ASSERT_TRUE(receive_within(*b.transport, f, 100));
   EXPECT_EQ(f.id, 0x181U);
@@ -117,22 +117,22 @@ TEST(SocketCanVcan, MasterBringsTwoDrivesToOperationEnabled) {
   SocketCanTransport::Opened m = SocketCanTransport::open(vcan_name(), mo);
   ASSERT_TRUE(m.transport) << m.error.message;
   std::vector<std::unique_ptr<SocketCanTransport>> ports;
-  struct Hw final : DriveHardware {
+  struct Hw final : sim::DriveHardware {
     std::int32_t pos = 0;
     double amps = 0.0;
     std::int32_t position_counts() override { return pos; }
     void apply_current(double a, bool) override { amps = a; }
   };
   std::array<Hw, 2> hw;
-  std::vector<std::unique_ptr<EmulatedDrive>> drives;
+  std::vector<std::unique_ptr<sim::EmulatedDrive>> drives;
   for (std::size_t j = 0; j < 2; ++j) {
     SocketCanTransport::Opened p = SocketCanTransport::open(vcan_name());
     ASSERT_TRUE(p.transport) << p.error.message;
     ports.push_back(std::move(p.transport));
-    EmulatedDriveConfig c;
+    sim::EmulatedDriveConfig c;
     c.can = l.drives[j];
     c.sync_timeout_periods = 0;  // wall-clock jitter under emulation must not trip the watchdog
-    drives.push_back(std::make_unique<EmulatedDrive>(c, hw[j], *ports.back()));
+    drives.push_back(std::make_unique<sim::EmulatedDrive>(c, hw[j], *ports.back()));
   }
   Transport* t[] = {m.transport.get()};
   canopen::Master master(l, t, canopen::MasterOptions{500'000'000, {{500'000'000}}, 20});

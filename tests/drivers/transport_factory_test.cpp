@@ -43,7 +43,7 @@ TEST(TransportFactory, SameLoopbackNameIsTheSameBus) {
   ASSERT_TRUE(a.transport && b.transport && c.transport);
   EXPECT_EQ(reg.size(), 2U);
   EXPECT_STREQ(a.transport->kind(), "loopback");
-  ASSERT_EQ(a.transport->send(canopen::make_frame(0x123, {1})), IoResult::ok);
+  ASSERT_EQ(a.transport->send(drivers::make_frame(0x123, {1})), IoResult::ok);
   Frame f;
   EXPECT_EQ(b.transport->receive(f), IoResult::ok);
   EXPECT_EQ(f.id, 0x123U);
@@ -59,10 +59,10 @@ TEST(TransportFactory, FiltersAndFdAreApplied) {
   OpenedTransport tx = open_transport("loopback:fd", {}, reg);
   ASSERT_TRUE(rx.transport && tx.transport);
   EXPECT_TRUE(tx.transport->fd_enabled());  // the bus was created with FD
-  Frame fd = canopen::make_frame(0x181, {});
-  fd.flags = canopen::frame_flags::kFd;
+  Frame fd = drivers::make_frame(0x181, {});
+  fd.flags = drivers::frame_flags::kFd;
   fd.len = 12;
-  ASSERT_EQ(tx.transport->send(canopen::make_frame(0x182, {1})), IoResult::ok);
+  ASSERT_EQ(tx.transport->send(drivers::make_frame(0x182, {1})), IoResult::ok);
   ASSERT_EQ(tx.transport->send(fd), IoResult::ok);
   Frame f;
   ASSERT_EQ(rx.transport->receive(f), IoResult::ok);

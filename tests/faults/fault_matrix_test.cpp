@@ -30,8 +30,8 @@ using test::BusMachine;
 constexpr double kT = 1.0;
 constexpr int kMaxCycles = 12000;
 
-rig::RigOptions with(std::initializer_list<const char*> faults) {
-  rig::RigOptions o;
+sim::RigOptions with(std::initializer_list<const char*> faults) {
+  sim::RigOptions o;
   o.faults = test::schedule(faults);
   return o;
 }
@@ -56,7 +56,7 @@ class FaultMatrix : public ::testing::Test {
   std::unique_ptr<BusMachine> m;
   std::unique_ptr<Trajectory> motion;
 
-  void start(rig::RigOptions ro, SystemConfig cfg = test::palida()) {
+  void start(sim::RigOptions ro, SystemConfig cfg = test::palida()) {
     m = std::make_unique<BusMachine>(ro, std::move(cfg));
     ASSERT_TRUE(m->enable()) << to_string(m->state()) << " " << to_string(m->tel().fault);
     const Model model = make_model(m->cfg.base.machine);
@@ -221,7 +221,7 @@ TEST_F(FaultMatrix, FrameFloodIsBoundedCountedAndRiddenThrough) {
   const std::uint64_t malformed_before = m->master->drive(2).malformed;
   for (int i = 0; i < 200; ++i) {  // 0.1 s of flood
     for (int n = 0; n < 1000; ++n) {
-      canopen::Frame f = canopen::make_frame(n % 2 ? 0x183 : 0x283, {});
+      drivers::Frame f = drivers::make_frame(n % 2 ? 0x183 : 0x283, {});
       f.len = 7;
       (void)babbler->send(f);
     }

@@ -19,7 +19,7 @@ function(pkmd_fuzz_target name)
   target_link_libraries(${name} PRIVATE ${F_LIBS} pkmd_warnings)
 endfunction()
 
-pkmd_fuzz_target(fuzz_can_frames LIBS pkmd::drivers pkmd::canopen)
+pkmd_fuzz_target(fuzz_can_frames LIBS pkmd::drivers pkmd::canopen pkmd::sim)
 pkmd_fuzz_target(fuzz_config LIBS pkmd::system pkmd::model)
 pkmd_fuzz_target(fuzz_request LIBS pkmd::daemon_protocol)
 

@@ -37,7 +37,7 @@
 #include "pkmd/canopen/sdo.hpp"
 #include "pkmd/canopen/sync.hpp"
 #include "pkmd/drivers/bus_error.hpp"
-#include "pkmd/drivers/emulated_drive.hpp"
+#include "pkmd/sim/emulated_drive.hpp"
 #include "pkmd/drivers/loopback.hpp"
 
 namespace {
@@ -170,7 +170,7 @@ void check_decoders(const Frame& f, const BusLayout& layout) {
   PKMD_FUZZ_CHECK(st.error_frames == 1 && st.bus_off + st.error_passive + st.error_warning <= 1);
 }
 
-struct Hardware final : drivers::DriveHardware {
+struct Hardware final : sim::DriveHardware {
   std::int32_t position = 0;
   double amps = 0.0;
   bool enabled = false;
@@ -197,7 +197,7 @@ struct Rig {
   std::vector<std::unique_ptr<drivers::LoopbackBus>> buses;
   std::vector<std::unique_ptr<drivers::LoopbackEndpoint>> master_ports, drive_ports, intruders;
   std::array<Hardware, 6> hw{};
-  std::vector<std::unique_ptr<drivers::EmulatedDrive>> drives;
+  std::vector<std::unique_ptr<sim::EmulatedDrive>> drives;
   std::unique_ptr<Master> master;
   std::int64_t now = 1'000'000'000;
   std::uint64_t cycles = 0;
@@ -217,10 +217,10 @@ struct Rig {
     for (std::size_t j = 0; j < layout.drives.size(); ++j) {
       drive_ports.push_back(buses[layout.drives[j].bus]->open());
       if (drive_filters_on) drive_ports.back()->set_filters(drive_filters(layout.drives[j]));
-      drivers::EmulatedDriveConfig c;
+      sim::EmulatedDriveConfig c;
       c.can = layout.drives[j];
       c.sync_period_ns = kPeriod;
-      drives.push_back(std::make_unique<drivers::EmulatedDrive>(c, hw[j], *drive_ports.back()));
+      drives.push_back(std::make_unique<sim::EmulatedDrive>(c, hw[j], *drive_ports.back()));
     }
     master = std::make_unique<Master>(layout, transports);
     for (auto& d : drives) d->power_on(now);
@@ -261,7 +261,7 @@ struct Rig {
       PKMD_FUZZ_CHECK(static_cast<unsigned>(s.state) <= static_cast<unsigned>(Cia402State::fault));
       PKMD_FUZZ_CHECK(valid_nmt_state(static_cast<std::uint8_t>(s.nmt)));
       PKMD_FUZZ_CHECK(s.emcy_latched == (s.emcy_code != 0));
-      const drivers::EmulatedDrive& d = *drives[j];
+      const sim::EmulatedDrive& d = *drives[j];
       const double limit = d.config().current_limit;
       PKMD_FUZZ_CHECK(std::isfinite(d.commanded_current()) && std::fabs(d.commanded_current()) <= limit);
       PKMD_FUZZ_CHECK(std::isfinite(hw[j].amps) && std::fabs(hw[j].amps) <= limit);

@@ -21,8 +21,8 @@ const SystemConfig& config() {
   return c;
 }
 
-SimOptions options(ControlMode mode) {
-  SimOptions o;
+sim::SimOptions options(ControlMode mode) {
+  sim::SimOptions o;
   o.mode = mode;
   o.gains = config().controller.gains;
   o.limits = config().controller.limits;
@@ -32,10 +32,10 @@ SimOptions options(ControlMode mode) {
   return o;
 }
 
-const SimResult& run(ControlMode mode) {
-  static std::map<ControlMode, SimResult> cache;
+const sim::SimResult& run(ControlMode mode) {
+  static std::map<ControlMode, sim::SimResult> cache;
   auto it = cache.find(mode);
-  if (it == cache.end()) it = cache.emplace(mode, run_benchmark(config().base.machine, options(mode))).first;
+  if (it == cache.end()) it = cache.emplace(mode, sim::run_benchmark(config().base.machine, options(mode))).first;
   return it->second;
 }
 
@@ -72,7 +72,7 @@ double spearman(const StrutVec& a, const StrutVec& b) {
 
 TEST(ClosedLoop, EveryModeIsStableAndFaultFree) {
   for (ControlMode m : {ControlMode::pid, ControlMode::feedforward, ControlMode::decoupled}) {
-    const SimResult& r = run(m);
+    const sim::SimResult& r = run(m);
     ASSERT_TRUE(r.setup_error.empty()) << r.setup_error;
     EXPECT_TRUE(r.faults.empty()) << to_string(m) << ": " << (r.faults.empty() ? "" : r.faults[0]);
     EXPECT_GT(r.duration, 2.0);  // approach + ramp + a full turn at 1 m/s + braking
@@ -101,9 +101,9 @@ TEST(ClosedLoop, DecoupledMaximumErrorIsBounded) {
 // stays fault-free, the decoupled one within twice its bound.
 TEST(ClosedLoop, RobustToTwentyPercentMorePayload) {
   for (ControlMode m : {ControlMode::pid, ControlMode::feedforward, ControlMode::decoupled}) {
-    SimOptions o = options(m);
+    sim::SimOptions o = options(m);
     o.plant.payload.mass += 0.2 * config().base.machine.platform.mass;
-    const SimResult r = run_benchmark(config().base.machine, o);
+    const sim::SimResult r = sim::run_benchmark(config().base.machine, o);
     EXPECT_TRUE(r.faults.empty()) << to_string(m) << ": " << (r.faults.empty() ? "" : r.faults[0]);
     if (m == ControlMode::decoupled) {
       EXPECT_LT(r.max_error.maxCoeff(), 300e-6);
@@ -114,9 +114,9 @@ TEST(ClosedLoop, RobustToTwentyPercentMorePayload) {
 // A collision: the platform is blocked mid-circle. The following error trips, the run
 // stops with zero currents, within a few cycles of the error crossing the limit.
 TEST(ClosedLoop, BlockedPlantRaisesFollowingError) {
-  SimOptions o = options(ControlMode::decoupled);
+  sim::SimOptions o = options(ControlMode::decoupled);
   o.block_at = 1.2;  // [s], at full speed
-  const SimResult r = run_benchmark(config().base.machine, o);
+  const sim::SimResult r = sim::run_benchmark(config().base.machine, o);
   ASSERT_FALSE(r.faults.empty());
   EXPECT_EQ(r.status, ControllerStatus::following_error) << r.faults[0];
   // At ~1 m/s strut speeds the 5 mm limit is crossed within about 10 ms.
@@ -137,10 +137,10 @@ TEST(ClosedLoop, BlockedPlantRaisesFollowingError) {
 // this explanation is the README's. Were the drives weakly coupled, each would be stiffened
 // by its own diagonal entry; that prediction misses the decoupled run by a factor 2.
 TEST(ClosedLoop, DecoupledErrorIsTheFeedforwardErrorThroughTheCoupledInertia) {
-  SimOptions of = options(ControlMode::feedforward), od = options(ControlMode::decoupled);
+  sim::SimOptions of = options(ControlMode::feedforward), od = options(ControlMode::decoupled);
   of.record = od.record = true;
-  const SimResult ff = run_benchmark(config().base.machine, of);
-  const SimResult dec = run_benchmark(config().base.machine, od);
+  const sim::SimResult ff = sim::run_benchmark(config().base.machine, of);
+  const sim::SimResult dec = sim::run_benchmark(config().base.machine, od);
   ASSERT_TRUE(ff.faults.empty() && dec.faults.empty());
   ASSERT_EQ(ff.trace.size(), dec.trace.size());
 
@@ -230,7 +230,7 @@ TEST(ClosedLoop, ConfiguredGainsFollowTheStatedRule) {
 
 // Deterministic: the same run twice gives the same numbers to the bit.
 TEST(ClosedLoop, IsDeterministic) {
-  const SimResult a = run_benchmark(config().base.machine, options(ControlMode::feedforward));
+  const sim::SimResult a = sim::run_benchmark(config().base.machine, options(ControlMode::feedforward));
   EXPECT_EQ(a.rms_error, run(ControlMode::feedforward).rms_error);
   EXPECT_EQ(a.cycles, run(ControlMode::feedforward).cycles);
 }

@@ -15,5 +15,5 @@ pkmd_add_test(lock_counter_test SOURCES lock_counter_test.cpp LIBS pkmd::test_lo
 add_library(pkmd_test_machine INTERFACE)
 add_library(pkmd::test_machine ALIAS pkmd_test_machine)
 target_include_directories(pkmd_test_machine INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(pkmd_test_machine INTERFACE pkmd::rig pkmd::core pkmd::system)
+target_link_libraries(pkmd_test_machine INTERFACE pkmd::sim pkmd::core pkmd::system)
 target_compile_definitions(pkmd_test_machine INTERFACE PKMD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -13,9 +13,10 @@
 #include "pkmd/canopen/master.hpp"
 #include "pkmd/core/motion_core.hpp"
 #include "pkmd/drivers/loopback.hpp"
-#include "pkmd/rig/fault_schedule.hpp"
-#include "pkmd/rig/plant_rig.hpp"
+#include "pkmd/sim/fault_schedule.hpp"
+#include "pkmd/sim/plant_rig.hpp"
 #include "pkmd/system/system_config.hpp"
+#include "pkmd/sim/lockstep.hpp"
 
 #ifndef PKMD_SOURCE_DIR
 #error "define PKMD_SOURCE_DIR (the project's source directory) for the default config"
@@ -30,10 +31,10 @@ inline const SystemConfig& palida() {
 }
 
 // A fault schedule from pkm-plant's --fault forms ("KIND[:DRIVE][=VALUE]@T").
-inline rig::FaultSchedule schedule(std::initializer_list<const char*> specs) {
-  rig::FaultSchedule s;
+inline sim::FaultSchedule schedule(std::initializer_list<const char*> specs) {
+  sim::FaultSchedule s;
   for (const char* spec : specs) {
-    const auto p = rig::parse_fault_spec(spec);
+    const auto p = sim::parse_fault_spec(spec);
     if (!p.ok) throw std::runtime_error(p.error);
     s.add(p.entry);
   }
@@ -46,7 +47,7 @@ struct BusMachine {
   canopen::BusLayout layout = canopen::default_bus_layout();
   drivers::LoopbackRegistry registry;
   std::vector<std::unique_ptr<drivers::LoopbackEndpoint>> master_ports, drive_ports;
-  std::unique_ptr<rig::PlantRig> rig;
+  std::unique_ptr<sim::PlantRig> rig;
   std::unique_ptr<canopen::Master> master;
   std::unique_ptr<core::MotionCore> core;
   std::int64_t now = 0;  // [ns] start of the next cycle
@@ -61,7 +62,7 @@ struct BusMachine {
   } events;
 
   // The core's thresholds are the config's supervision: section.
-  explicit BusMachine(SystemConfig c = palida(), const rig::RigOptions& ro = {}) : cfg(std::move(c)) {
+  explicit BusMachine(SystemConfig c = palida(), const sim::RigOptions& ro = {}) : cfg(std::move(c)) {
     std::vector<drivers::Transport*> mt, dt;
     for (std::size_t b = 0; b < layout.buses.size(); ++b) {
       auto& bus = registry.bus(layout.buses[b].name);
@@ -71,10 +72,10 @@ struct BusMachine {
     }
     for (const auto& d : layout.drives) {
       drive_ports.push_back(registry.bus(layout.buses[d.bus].name).open());
-      drive_ports.back()->set_filters(rig::drive_receive_filters(d));
+      drive_ports.back()->set_filters(sim::drive_receive_filters(d));
       dt.push_back(drive_ports.back().get());
     }
-    rig = std::make_unique<rig::PlantRig>(cfg.base.machine, cfg.plant, layout, dt, ro);
+    rig = std::make_unique<sim::PlantRig>(cfg.base.machine, cfg.plant, layout, dt, ro);
     canopen::MasterOptions mo;
     mo.sdo_timeout_ns = cfg.supervision.sdo_timeout_ns;
     master = std::make_unique<canopen::Master>(layout, mt, mo);
@@ -85,33 +86,29 @@ struct BusMachine {
     master->start(now);
   }
 
-  explicit BusMachine(const rig::RigOptions& ro, SystemConfig c = palida()) : BusMachine(std::move(c), ro) {}
+  explicit BusMachine(const sim::RigOptions& ro, SystemConfig c = palida()) : BusMachine(std::move(c), ro) {}
 
   // One lockstep cycle: SYNC at t_k, the drives answer at once, the controller computes by
   // t_k + 300 us; RPDOs, SDOs and NMT reach the drives before the next SYNC.
   void cycle() {
-    core->begin(now);
-    rig->step(now + 20'000);
-    core->collect(now + 100'000);
-    core->finish(now + 300'000);
-    rig->step(now + 400'000);
+    sim::lockstep_cycle(*rig, *core, now);
     end_cycle();
   }
   // A cycle whose TPDOs miss the deadline: SYNC, collection, controller, and only then do the
   // drives answer (counted late in the next cycle).
   void cycle_answered_late() {
     core->begin(now);
-    core->collect(now + 100'000);
-    core->finish(now + 300'000);
-    rig->step(now + 400'000);
+    core->collect(now + sim::kLockstepCollectNs);
+    core->finish(now + sim::kLockstepFinishNs);
+    rig->step(now + sim::kLockstepDrivesApplyNs);
     end_cycle();
   }
   // n slots in which the master does not run (a late wake-up, a stall, a killed pkmd): no
   // SYNC, no RPDO, no controller; the drives' side steps on (watchdogs, a wall-clock plant).
   void master_asleep(int n) {
     for (int i = 0; i < n; ++i) {
-      rig->step(now + 20'000);
-      rig->step(now + 400'000);
+      rig->step(now + sim::kLockstepDrivesAnswerNs);
+      rig->step(now + sim::kLockstepDrivesApplyNs);
       now += kPeriod;
     }
   }

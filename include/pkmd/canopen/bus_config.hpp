@@ -21,28 +21,16 @@
 
 #include "pkmd/canopen/pdo.hpp"
 
+#include "pkmd/drivers/bus_spec.hpp"
+
 namespace pkmd::canopen {
 
-// Bus specs, as written in the config and on command lines (the transports that exist):
-//   "loopback"          the in-process bus called "default"
-//   "loopback:NAME"     the in-process bus NAME (same NAME = same bus)
-//   "socketcan:IFNAME"  a raw socket on the kernel interface IFNAME (can0, vcan0, ...), at
-//                       most 15 characters (IFNAMSIZ - 1)
-// Here, below the transports, so that a config is refused on load (and by `pkmd --check`)
-// rather than when the daemon opens its buses.
-enum class BusKind : std::uint8_t { loopback, socket_can };
-
-struct BusSpec {
-  BusKind kind = BusKind::loopback;
-  std::string name = "default";  // loopback bus name or interface name
-};
-
-struct BusSpecParse {
-  bool ok = false;
-  BusSpec spec;
-  std::string error;  // why not, quoting the spec and listing the accepted forms
-};
-BusSpecParse parse_bus_spec(std::string_view text);
+// The spec grammar is the drivers' (drivers/bus_spec.hpp): a config is refused on load, and by
+// `pkmd --check`, rather than when the daemon opens its buses.
+using drivers::BusKind;
+using drivers::BusSpec;
+using drivers::BusSpecParse;
+using drivers::parse_bus_spec;
 
 struct BusConfig {
   std::string name = "can0";               // how logs, budget and telemetry name the bus

@@ -4,7 +4,25 @@
 // only their defaults.
 #include <cstdint>
 
+#include "pkmd/drivers/frame.hpp"
+
 namespace pkmd::canopen {
+
+// CANopen's codecs work on the drivers' frames: the frame vocabulary, imported once here.
+using drivers::DecodeResult;
+using drivers::fd_padded_len;
+using drivers::Frame;
+using drivers::frame_clock_ns;
+using drivers::get_le;
+using drivers::kClassicalMaxLen;
+using drivers::kExtendedIdMask;
+using drivers::kFdMaxLen;
+using drivers::kStandardIdMask;
+using drivers::make_frame;
+using drivers::put_le;
+using drivers::valid_fd_len;
+using drivers::valid_shape;
+namespace frame_flags = drivers::frame_flags;
 
 inline constexpr std::uint32_t kNmtId = 0x000;
 inline constexpr std::uint32_t kSyncId = 0x080;

@@ -8,7 +8,7 @@
 #include <cstdint>
 
 #include "pkmd/canopen/cob_id.hpp"
-#include "pkmd/canopen/frame.hpp"
+#include "pkmd/drivers/frame.hpp"
 
 namespace pkmd::canopen {
 

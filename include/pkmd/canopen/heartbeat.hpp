@@ -6,7 +6,7 @@
 #include <cstdint>
 
 #include "pkmd/canopen/cob_id.hpp"
-#include "pkmd/canopen/frame.hpp"
+#include "pkmd/drivers/frame.hpp"
 #include "pkmd/canopen/nmt.hpp"
 
 namespace pkmd::canopen {

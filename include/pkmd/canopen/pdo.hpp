@@ -11,7 +11,7 @@
 #include <cstdint>
 #include <span>
 
-#include "pkmd/canopen/frame.hpp"
+#include "pkmd/canopen/cob_id.hpp"
 
 namespace pkmd::canopen {
 

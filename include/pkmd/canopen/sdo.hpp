@@ -7,7 +7,7 @@
 #include <cstdint>
 
 #include "pkmd/canopen/cob_id.hpp"
-#include "pkmd/canopen/frame.hpp"
+#include "pkmd/drivers/frame.hpp"
 
 namespace pkmd::canopen {
 

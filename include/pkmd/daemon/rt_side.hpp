@@ -13,11 +13,12 @@
 #include "pkmd/canopen/master.hpp"
 #include "pkmd/core/motion_core.hpp"
 #include "pkmd/drivers/loopback.hpp"
-#include "pkmd/rig/plant_rig.hpp"
+#include "pkmd/sim/plant_rig.hpp"
 #include "pkmd/rt/cyclic_timer.hpp"
 #include "pkmd/rt/spsc_ring.hpp"
 #include "pkmd/rt/timing_stats.hpp"
 #include "pkmd/system/system_config.hpp"
+#include "pkmd/sim/lockstep.hpp"
 
 namespace pkmd::daemon {
 
@@ -26,7 +27,7 @@ struct RtSide {
   Model model;
   drivers::LoopbackRegistry registry;
   std::vector<std::unique_ptr<drivers::Transport>> master_ports, drive_ports;
-  std::unique_ptr<rig::PlantRig> rig;  // the in-process plant (loopback buses only)
+  std::unique_ptr<sim::PlantRig> rig;  // the in-process plant (loopback buses only)
   std::unique_ptr<canopen::Master> master;
   std::unique_ptr<core::MotionCore> core;
   bool lockstep = false;  // machine time = cycle index x period (in-process plant)
@@ -89,8 +90,8 @@ void rt_cycle(RtSide& s, Clock& clock, const rt::CycleTick& tick, std::int64_t t
   }
   if (s.supervise_overruns) s.core->note_wake(tick.overrun, tick.missed);
   s.core->begin(t_k);
-  if (s.rig) s.rig->step(t_k + 20'000);
-  bool complete = s.core->collect(s.lockstep ? t_k + 100'000 : clock.now_ns());
+  if (s.rig) s.rig->step(t_k + sim::kLockstepDrivesAnswerNs);
+  bool complete = s.core->collect(s.lockstep ? t_k + sim::kLockstepCollectNs : clock.now_ns());
   // Wait for the TPDOs only once the drives send them (NMT operational): during start-up
   // there are none, and spinning to the deadline would take 60 % of the CPU for nothing.
   const bool expect_tpdos = s.core->telemetry().master_phase == canopen::MasterPhase::operational;
@@ -104,8 +105,8 @@ void rt_cycle(RtSide& s, Clock& clock, const rt::CycleTick& tick, std::int64_t t
     }
   }
   if (!complete && expect_tpdos) s.stats->recordReceiveDeadlineMissFromRT();
-  s.core->finish(s.lockstep ? t_k + 300'000 : clock.now_ns());
-  if (s.rig) s.rig->step(t_k + 400'000);
+  s.core->finish(s.lockstep ? t_k + sim::kLockstepFinishNs : clock.now_ns());
+  if (s.rig) s.rig->step(t_k + sim::kLockstepDrivesApplyNs);
   // Events before the cycle's sample: a supervisor that has read the sample of cycle k has
   // every event up to k to read (a motion's end is never seen after the sample without it).
   for (int i = 0; i < s.core->event_count(); ++i) s.events.try_push(s.core->event(i));

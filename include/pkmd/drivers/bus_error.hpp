@@ -7,11 +7,9 @@
 // CAN_ERR_FLAG) and len 8.
 #include <cstdint>
 
-#include "pkmd/canopen/frame.hpp"
+#include "pkmd/drivers/frame.hpp"
 
 namespace pkmd::drivers {
-
-using canopen::Frame;
 
 // ISO 11898-1 fault confinement states of the local controller.
 enum class ControllerState : std::uint8_t {

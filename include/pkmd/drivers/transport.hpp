@@ -16,7 +16,7 @@
 #include <cstdint>
 #include <span>
 
-#include "pkmd/canopen/frame.hpp"
+#include "pkmd/drivers/frame.hpp"
 #include "pkmd/drivers/bus_error.hpp"
 
 namespace pkmd::drivers {
@@ -34,7 +34,7 @@ const char* to_string(IoResult r) noexcept;
 // rule). No filter installed = accept every data frame.
 struct CanFilter {
   std::uint32_t id = 0;
-  std::uint32_t mask = canopen::kStandardIdMask;
+  std::uint32_t mask = drivers::kStandardIdMask;
 };
 inline constexpr std::size_t kMaxFilters = 64;
 

@@ -9,19 +9,12 @@
 #include <string_view>
 #include <vector>
 
-#include "pkmd/canopen/bus_config.hpp"
+#include "pkmd/drivers/bus_spec.hpp"
 #include "pkmd/drivers/loopback.hpp"
 #include "pkmd/drivers/socketcan.hpp"
 #include "pkmd/drivers/transport.hpp"
 
 namespace pkmd::drivers {
-
-// The spec grammar lives with the bus configuration (canopen/bus_config.hpp), so that a
-// config is checked on load; these names keep the transports' callers unchanged.
-using canopen::BusKind;
-using canopen::BusSpec;
-using canopen::BusSpecParse;
-using canopen::parse_bus_spec;
 
 struct TransportOptions {
   std::vector<CanFilter> filters;  // identifiers this endpoint receives; empty = all

@@ -8,9 +8,9 @@
 
 #include "pkmd/control/benchmark_circle.hpp"
 #include "pkmd/control/controller.hpp"
-#include "pkmd/plant/plant.hpp"
+#include "pkmd/sim/plant.hpp"
 
-namespace pkmd {
+namespace pkmd::sim {
 
 struct SimOptions {
   ControlMode mode = ControlMode::decoupled;
@@ -55,4 +55,4 @@ struct SimResult {
 // Runs approach (from home) + benchmark circle + settle. `nominal` is the controller's model.
 SimResult run_benchmark(const Machine& nominal, const SimOptions& options);
 
-}  // namespace pkmd
+}  // namespace pkmd::sim

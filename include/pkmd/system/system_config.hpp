@@ -11,8 +11,8 @@
 #include "pkmd/control/controller_config.hpp"
 #include "pkmd/core/motion_core.hpp"
 #include "pkmd/model/config.hpp"
-#include "pkmd/plant/plant_config.hpp"
-#include "pkmd/rig/fault_schedule.hpp"
+#include "pkmd/sim/plant_config.hpp"
+#include "pkmd/sim/fault_schedule.hpp"
 #include "pkmd/sim/closed_loop.hpp"
 
 namespace pkmd {
@@ -30,8 +30,8 @@ struct Supervision {
 struct SystemConfig {
   Config base;                      // machine:, control:
   ControllerConfig controller;      // controller:
-  PlantConfig plant;                // plant: (optional; defaults when absent)
-  rig::FaultSchedule faults;        // plant.faults: (optional; none) for the emulated drives' rig
+  sim::PlantConfig plant;           // plant: (optional; defaults when absent)
+  sim::FaultSchedule faults;        // plant.faults: (optional; none) for the emulated drives' rig
   BenchmarkCircleConfig benchmark;  // motion.benchmark: (optional)
   canopen::BusLayout can;           // can: (required; loopback buses ask for the in-process plant)
   Supervision supervision;          // supervision: (optional)
@@ -39,7 +39,7 @@ struct SystemConfig {
 
 // The closed loop in simulated time as the config runs it in `mode`: its gains, limits, plant,
 // benchmark and rate (pkm-sim, pkmd --check).
-SimOptions closed_loop_options(const SystemConfig& cfg, ControlMode mode);
+sim::SimOptions closed_loop_options(const SystemConfig& cfg, ControlMode mode);
 
 // Throws ConfigError naming file, line and key; nothing is returned from a bad file.
 SystemConfig load_system_config(const std::string& path);

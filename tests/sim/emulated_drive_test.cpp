@@ -1,4 +1,4 @@
-#include "pkmd/drivers/emulated_drive.hpp"
+#include "pkmd/sim/emulated_drive.hpp"
 
 #include <gtest/gtest.h>
 
@@ -6,7 +6,7 @@
 #include <thread>
 #include <vector>
 
-#include "can_rig.hpp"
+#include "../support/can_rig.hpp"
 #include "pkmd/canopen/cob_id.hpp"
 #include "pkmd/canopen/emcy.hpp"
 #include "pkmd/canopen/heartbeat.hpp"
@@ -15,12 +15,15 @@
 #include "pkmd/canopen/sync.hpp"
 #include "pkmd/drivers/loopback.hpp"
 
-namespace pkmd::drivers {
+namespace pkmd::sim {
 namespace {
 
 using canopen::Cia402State;
-using canopen::Frame;
 using canopen::NmtState;
+using drivers::Frame;
+using drivers::IoResult;
+using drivers::LoopbackBus;
+using drivers::LoopbackEndpoint;
 namespace obj = canopen::object;
 
 constexpr std::int64_t kMs = 1'000'000;
@@ -55,22 +58,22 @@ struct Bench {
     for (const Frame& f : step()) {
       std::uint8_t node = 0;
       canopen::SdoResponse resp;
-      if (canopen::decode_sdo_response(f, node, resp) == canopen::DecodeResult::ok) return resp;
+      if (canopen::decode_sdo_response(f, node, resp) == drivers::DecodeResult::ok) return resp;
     }
     ADD_FAILURE() << "no SDO response";
     return {};
   }
   void controlword(std::uint16_t cw) {
-    Frame f = canopen::make_frame(0x301, {});
+    Frame f = drivers::make_frame(0x301, {});
     f.len = 2;
-    canopen::put_le(f, 0, 2, cw);
+    drivers::put_le(f, 0, 2, cw);
     send(f);
   }
   void current_ma(std::int16_t ma) {
-    Frame f = canopen::make_frame(0x201, {});
+    Frame f = drivers::make_frame(0x201, {});
     f.len = 4;
-    canopen::put_le(f, 0, 2, static_cast<std::uint16_t>(ma));
-    canopen::put_le(f, 2, 2, 0xBEEF);  // the other drive's half
+    drivers::put_le(f, 0, 2, static_cast<std::uint16_t>(ma));
+    drivers::put_le(f, 2, 2, 0xBEEF);  // the other drive's half
     send(f);
   }
   // Pre-operational -> mode 10 -> operational -> operation enabled.
@@ -94,7 +97,7 @@ TEST(EmulatedDrive, BootsIntoPreOperationalWithABootUpMessage) {
   ASSERT_EQ(b.master->receive(f), IoResult::ok);
   std::uint8_t node = 0;
   NmtState s = NmtState::stopped;
-  ASSERT_EQ(canopen::decode_heartbeat(f, node, s), canopen::DecodeResult::ok);
+  ASSERT_EQ(canopen::decode_heartbeat(f, node, s), drivers::DecodeResult::ok);
   EXPECT_EQ(node, 1);
   EXPECT_EQ(s, NmtState::boot_up);
   EXPECT_EQ(b.drive->nmt_state(), NmtState::pre_operational);
@@ -170,7 +173,7 @@ TEST(EmulatedDrive, StateMachineFollowsTheControlword) {
   for (const Frame& f : b.step()) {
     if (f.id == 0x281)
       status_seen =
-          canopen::decode_statusword(static_cast<std::uint16_t>(canopen::get_le(f, 0, 2))) == Cia402State::switched_on;
+          canopen::decode_statusword(static_cast<std::uint16_t>(drivers::get_le(f, 0, 2))) == Cia402State::switched_on;
   }
   EXPECT_TRUE(status_seen);
   b.controlword(0x00);
@@ -197,7 +200,7 @@ TEST(EmulatedDrive, SynchronousCommandsAndEncoderLatch) {
     if (f.id == 0x181) {
       tpdo = true;
       EXPECT_EQ(f.len, 4);
-      EXPECT_EQ(static_cast<std::int32_t>(canopen::get_le(f, 0, 4)), 20000);
+      EXPECT_EQ(static_cast<std::int32_t>(drivers::get_le(f, 0, 4)), 20000);
     }
   }
   EXPECT_TRUE(tpdo);
@@ -230,7 +233,7 @@ TEST(EmulatedDrive, EncoderLatchedAtTheSyncsBusTimeWhenAsked) {
     for (const Frame& f : b.step()) {
       if (f.id != 0x181) continue;
       tpdo = true;
-      latched = static_cast<std::int32_t>(canopen::get_le(f, 0, 4));
+      latched = static_cast<std::int32_t>(drivers::get_le(f, 0, 4));
     }
     ASSERT_TRUE(tpdo);
     if (at_bus_time) {
@@ -264,7 +267,7 @@ TEST(EmulatedDrive, SyncTimeoutDisablesTheOutput) {
     for (const Frame& f : b.step()) {
       std::uint8_t node = 0;
       canopen::Emcy e;
-      if (canopen::decode_emcy(f, node, e) == canopen::DecodeResult::ok) {
+      if (canopen::decode_emcy(f, node, e) == drivers::DecodeResult::ok) {
         emcy = true;
         EXPECT_EQ(e.code, canopen::emcy_code::kCommunication);
         EXPECT_NE(e.error_register & canopen::error_register::kCommunication, 0);
@@ -400,18 +403,18 @@ TEST(EmulatedDrive, MalformedAndForeignFramesAreCountedAndIgnored) {
   Bench b;
   b.bring_up();
   const std::uint64_t before = b.drive->counters().malformed;
-  b.send(canopen::make_frame(0x201, {1, 2}));        // short RPDO
-  b.send(canopen::make_frame(0x080, {0}));           // SYNC counter 0
-  b.send(canopen::make_frame(0x000, {0x05, 1}));     // no such NMT command
-  b.send(canopen::make_frame(0x601, {0x40, 0x41}));  // short SDO
-  b.send(canopen::make_frame(0x182, {1, 2, 3, 4}));  // another node's TPDO
+  b.send(drivers::make_frame(0x201, {1, 2}));        // short RPDO
+  b.send(drivers::make_frame(0x080, {0}));           // SYNC counter 0
+  b.send(drivers::make_frame(0x000, {0x05, 1}));     // no such NMT command
+  b.send(drivers::make_frame(0x601, {0x40, 0x41}));  // short SDO
+  b.send(drivers::make_frame(0x182, {1, 2, 3, 4}));  // another node's TPDO
   b.step();
   EXPECT_EQ(b.drive->counters().malformed - before, 4U);
   EXPECT_GE(b.drive->counters().foreign, 1U);
   EXPECT_EQ(b.drive->state(), Cia402State::operation_enabled);
   // A flood of 10^5 frames on its own identifiers, in bursts the queue holds.
   for (int burst = 0; burst < 1000; ++burst) {
-    for (int i = 0; i < 100; ++i) b.send(canopen::make_frame(i % 2 == 0 ? 0x201 : 0x301, {1}));
+    for (int i = 0; i < 100; ++i) b.send(drivers::make_frame(i % 2 == 0 ? 0x201 : 0x301, {1}));
     b.send(canopen::encode_sync());
     b.current_ma(0);
     b.step();
@@ -467,4 +470,4 @@ TEST(EmulatedDrive, NextDueTimeCoversTheWatchdogAndTheHeartbeat) {
 }
 
 }  // namespace
-}  // namespace pkmd::drivers
+}  // namespace pkmd::sim

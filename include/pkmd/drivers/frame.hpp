@@ -11,7 +11,7 @@
 #include <ctime>
 #include <initializer_list>
 
-namespace pkmd::canopen {
+namespace pkmd::drivers {
 
 inline constexpr std::uint8_t kClassicalMaxLen = 8;           // [bytes]
 inline constexpr std::uint8_t kFdMaxLen = 64;                 // [bytes]
@@ -123,4 +123,4 @@ constexpr void put_le(Frame& f, std::size_t offset, std::size_t bytes, std::uint
   }
 }
 
-}  // namespace pkmd::canopen
+}  // namespace pkmd::drivers

@@ -33,7 +33,7 @@
 #include "pkmd/canopen/pdo.hpp"
 #include "pkmd/drivers/transport.hpp"
 
-namespace pkmd::drivers {
+namespace pkmd::sim {
 
 // What the drive drives. The plant implements it; position is read when SYNC latches the
 // encoder, current is applied at every SYNC and whenever the output is switched off.
@@ -95,7 +95,7 @@ struct EmulatedDriveCounters {
 class EmulatedDrive {
  public:
   // hw and bus must outlive the drive.
-  EmulatedDrive(const EmulatedDriveConfig& config, DriveHardware& hw, Transport& bus) noexcept;
+  EmulatedDrive(const EmulatedDriveConfig& config, DriveHardware& hw, drivers::Transport& bus) noexcept;
 
   // Power on (or restart): NMT initialisation -> boot-up message -> pre-operational.
   void power_on(std::int64_t now_ns) noexcept;
@@ -103,7 +103,7 @@ class EmulatedDrive {
   // period or faster) with a monotonic now.
   void step(std::int64_t now_ns) noexcept;
   // One received frame (step() calls this; public for tests that feed frames directly).
-  void on_frame(const canopen::Frame& f, std::int64_t now_ns) noexcept;
+  void on_frame(const drivers::Frame& f, std::int64_t now_ns) noexcept;
   // The earliest time at which step() has something to do without a frame arriving: a
   // state transition still pending (then the time of the last step: at once), the end of a
   // quick stop, the watchdog's expiry, the next heartbeat, the statusword's event timer, a
@@ -140,17 +140,17 @@ class EmulatedDrive {
  private:
   struct Delayed {
     std::int64_t due_ns = 0;
-    canopen::Frame frame;
+    drivers::Frame frame;
   };
   static constexpr std::size_t kDelayCapacity = 64;
 
-  void emit(const canopen::Frame& f, std::int64_t now_ns) noexcept;
+  void emit(const drivers::Frame& f, std::int64_t now_ns) noexcept;
   void flush_delayed(std::int64_t now_ns) noexcept;
-  void transmit(const canopen::Frame& f) noexcept;
+  void transmit(const drivers::Frame& f) noexcept;
   void on_sync(std::int64_t now_ns, std::int64_t sync_age_ns = 0) noexcept;
-  std::int64_t age_of(const Frame& f) const noexcept;  // [ns] since f reached the bus, 0..10 periods
-  void on_nmt(const canopen::Frame& f, std::int64_t now_ns) noexcept;
-  void on_sdo(const canopen::Frame& f, std::int64_t now_ns) noexcept;
+  std::int64_t age_of(const drivers::Frame& f) const noexcept;  // [ns] since f reached the bus, 0..10 periods
+  void on_nmt(const drivers::Frame& f, std::int64_t now_ns) noexcept;
+  void on_sdo(const drivers::Frame& f, std::int64_t now_ns) noexcept;
   void on_controlword(std::uint16_t cw, std::int64_t now_ns) noexcept;
   void evaluate_controlword(std::int64_t now_ns) noexcept;
   void set_state(canopen::Cia402State s, std::int64_t now_ns) noexcept;
@@ -162,7 +162,7 @@ class EmulatedDrive {
 
   EmulatedDriveConfig config_;
   DriveHardware& hw_;
-  Transport& bus_;
+  drivers::Transport& bus_;
   canopen::PdoSlot rpdo_slot_;
   canopen::PdoSlot tpdo_slot_;
   canopen::PdoSlot status_slot_;
@@ -197,4 +197,4 @@ class EmulatedDrive {
   EmulatedDriveCounters counters_{};
 };
 
-}  // namespace pkmd::drivers
+}  // namespace pkmd::sim

@@ -1,4 +1,4 @@
-#include "pkmd/drivers/emulated_drive.hpp"
+#include "pkmd/sim/emulated_drive.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -11,19 +11,19 @@
 #include "pkmd/canopen/sdo.hpp"
 #include "pkmd/canopen/sync.hpp"
 
-namespace pkmd::drivers {
+namespace pkmd::sim {
 
 using canopen::Cia402State;
-using canopen::DecodeResult;
-using canopen::Frame;
 using canopen::NmtState;
+using drivers::DecodeResult;
+using drivers::Frame;
 namespace obj = canopen::object;
 
 namespace {
 constexpr std::uint32_t kDeviceTypeServo402 = 0x00020192;  // profile 402, servo drive
 }
 
-EmulatedDrive::EmulatedDrive(const EmulatedDriveConfig& config, DriveHardware& hw, Transport& bus) noexcept
+EmulatedDrive::EmulatedDrive(const EmulatedDriveConfig& config, DriveHardware& hw, drivers::Transport& bus) noexcept
     : config_(config), hw_(hw), bus_(bus) {
   rpdo_slot_ = canopen::find_slot(config_.can.rpdo, config_.can.current_object, 0);
   tpdo_slot_ = canopen::find_slot(config_.can.tpdo, obj::kPositionActual, 0);
@@ -118,7 +118,7 @@ void EmulatedDrive::set_safe_torque_off(bool active, std::int64_t now_ns) noexce
 
 void EmulatedDrive::send_status(std::int64_t now_ns) noexcept {
   if (nmt_ != NmtState::operational || !status_slot_.valid()) return;
-  Frame f = canopen::make_frame(config_.can.status_tpdo.cob_id, {});
+  drivers::Frame f = drivers::make_frame(config_.can.status_tpdo.cob_id, {});
   f.len = config_.can.status_tpdo.length_bytes();
   canopen::write_slot(f, status_slot_, statusword());
   last_status_sent_ = statusword();
@@ -126,17 +126,17 @@ void EmulatedDrive::send_status(std::int64_t now_ns) noexcept {
   emit(f, now_ns);
 }
 
-void EmulatedDrive::transmit(const Frame& f) noexcept {
-  if (bus_.send(f) != IoResult::ok) ++counters_.tx_failed;
+void EmulatedDrive::transmit(const drivers::Frame& f) noexcept {
+  if (bus_.send(f) != drivers::IoResult::ok) ++counters_.tx_failed;
 }
 
-void EmulatedDrive::emit(const Frame& in, std::int64_t now_ns) noexcept {
+void EmulatedDrive::emit(const drivers::Frame& in, std::int64_t now_ns) noexcept {
   ++tx_count_;
   if (tx_faults_.drop_every != 0 && tx_count_ % tx_faults_.drop_every == 0) {
     ++counters_.tx_dropped;
     return;
   }
-  Frame f = in;
+  drivers::Frame f = in;
   if (tx_faults_.corrupt_every != 0 && tx_count_ % tx_faults_.corrupt_every == 0) {
     f.len = f.len > 0 ? static_cast<std::uint8_t>(f.len - 1) : 1;
     ++counters_.tx_corrupted;
@@ -165,9 +165,9 @@ void EmulatedDrive::flush_delayed(std::int64_t now_ns) noexcept {
 
 void EmulatedDrive::step(std::int64_t now_ns) noexcept {
   last_step_ns_ = now_ns;
-  Frame f;
+  drivers::Frame f;
   // Bounded: a flood cannot keep the drive from its timers.
-  for (int i = 0; i < 1024 && bus_.receive(f) == IoResult::ok; ++i) on_frame(f, now_ns);
+  for (int i = 0; i < 1024 && bus_.receive(f) == drivers::IoResult::ok; ++i) on_frame(f, now_ns);
 
   // Automatic transitions.
   if (state_ == Cia402State::fault_reaction_active) set_state(Cia402State::fault, now_ns);
@@ -227,7 +227,7 @@ std::int64_t EmulatedDrive::next_due_ns() const noexcept {
   return due;
 }
 
-void EmulatedDrive::on_frame(const Frame& f, std::int64_t now_ns) noexcept {
+void EmulatedDrive::on_frame(const drivers::Frame& f, std::int64_t now_ns) noexcept {
   if (f.err()) return;  // bus errors concern the controller, not the application
   if (!f.is_standard_data()) {
     ++counters_.foreign;
@@ -245,7 +245,7 @@ void EmulatedDrive::on_frame(const Frame& f, std::int64_t now_ns) noexcept {
     if (nmt_ == NmtState::operational) on_sync(now_ns, config_.latch_at_bus_time ? age_of(f) : 0);
   } else if (f.id == c.rpdo.cob_id) {
     if (nmt_ != NmtState::operational) return;
-    const std::uint8_t expected = f.fd() ? canopen::fd_padded_len(c.rpdo.length_bytes()) : c.rpdo.length_bytes();
+    const std::uint8_t expected = f.fd() ? drivers::fd_padded_len(c.rpdo.length_bytes()) : c.rpdo.length_bytes();
     if (f.len != expected || !rpdo_slot_.valid()) {
       ++counters_.malformed;  // CiA 301: a PDO of the wrong length is not processed
       return;
@@ -267,7 +267,7 @@ void EmulatedDrive::on_frame(const Frame& f, std::int64_t now_ns) noexcept {
   }
 }
 
-void EmulatedDrive::on_nmt(const Frame& f, std::int64_t now_ns) noexcept {
+void EmulatedDrive::on_nmt(const drivers::Frame& f, std::int64_t now_ns) noexcept {
   canopen::NmtMessage m;
   if (canopen::decode_nmt(f, m) != DecodeResult::ok) {
     ++counters_.malformed;
@@ -290,9 +290,9 @@ void EmulatedDrive::on_nmt(const Frame& f, std::int64_t now_ns) noexcept {
   }
 }
 
-std::int64_t EmulatedDrive::age_of(const Frame& f) const noexcept {
+std::int64_t EmulatedDrive::age_of(const drivers::Frame& f) const noexcept {
   if (f.timestamp_ns <= 0) return 0;
-  const std::int64_t age = canopen::frame_clock_ns() - f.timestamp_ns;
+  const std::int64_t age = drivers::frame_clock_ns() - f.timestamp_ns;
   // A clock step or a stale frame must not turn into a huge extrapolation: at most 10 periods.
   return std::clamp<std::int64_t>(age, 0, 10 * config_.sync_period_ns);
 }
@@ -324,7 +324,7 @@ void EmulatedDrive::on_sync(std::int64_t now_ns, std::int64_t sync_age_ns) noexc
   }
   if (!encoder_stuck_) latched_ = sync_age_ns > 0 ? hw_.position_counts_at_age(sync_age_ns) : hw_.position_counts();
   if (tpdo_slot_.valid()) {
-    Frame f = canopen::make_frame(config_.can.tpdo.cob_id, {});
+    drivers::Frame f = drivers::make_frame(config_.can.tpdo.cob_id, {});
     f.len = config_.can.tpdo.length_bytes();
     canopen::write_slot(f, tpdo_slot_, static_cast<std::uint32_t>(latched_));
     emit(f, now_ns);
@@ -354,7 +354,7 @@ void EmulatedDrive::evaluate_controlword(std::int64_t now_ns) noexcept {
   set_state(next, now_ns);
 }
 
-void EmulatedDrive::on_sdo(const Frame& f, std::int64_t now_ns) noexcept {
+void EmulatedDrive::on_sdo(const drivers::Frame& f, std::int64_t now_ns) noexcept {
   if (nmt_ != NmtState::pre_operational && nmt_ != NmtState::operational) return;
   std::uint8_t node = 0;
   canopen::SdoRequest r;
@@ -363,7 +363,7 @@ void EmulatedDrive::on_sdo(const Frame& f, std::int64_t now_ns) noexcept {
   if (aborted) return;  // the client gave up; expedited transfers leave nothing to clean up
   ++counters_.sdo_requests;
   canopen::SdoResponse resp;
-  resp.index = static_cast<std::uint16_t>(canopen::get_le(f, 1, 2));
+  resp.index = static_cast<std::uint16_t>(drivers::get_le(f, 1, 2));
   resp.subindex = f.len > 3 ? f.data[3] : 0;
   auto abort = [&](std::uint32_t code) {
     resp.kind = canopen::SdoResponseKind::abort;
@@ -452,4 +452,4 @@ void EmulatedDrive::on_sdo(const Frame& f, std::int64_t now_ns) noexcept {
   emit(canopen::encode_sdo_response(node_id(), resp), now_ns);
 }
 
-}  // namespace pkmd::drivers
+}  // namespace pkmd::sim

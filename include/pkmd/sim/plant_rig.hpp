@@ -23,13 +23,13 @@
 #include <vector>
 
 #include "pkmd/canopen/bus_config.hpp"
-#include "pkmd/drivers/emulated_drive.hpp"
+#include "pkmd/sim/emulated_drive.hpp"
 #include "pkmd/drivers/transport.hpp"
 #include "pkmd/drivers/loopback.hpp"
-#include "pkmd/plant/plant.hpp"
-#include "pkmd/rig/fault_schedule.hpp"
+#include "pkmd/sim/plant.hpp"
+#include "pkmd/sim/fault_schedule.hpp"
 
-namespace pkmd::rig {
+namespace pkmd::sim {
 
 // Identifiers a drive's endpoint receives: NMT, SYNC, its RPDOs and its SDO requests.
 std::vector<drivers::CanFilter> drive_receive_filters(const canopen::DriveConfig& d);
@@ -62,7 +62,7 @@ struct RigCounters {
 
 // What the schedule has done to one drive so far.
 struct AxisFaultState {
-  drivers::TxFaults tx;  // drop / delay / corrupt as scheduled (silence apart)
+  sim::TxFaults tx;  // drop / delay / corrupt as scheduled (silence apart)
   bool silent = false;
   bool encoder_stuck = false;
   std::int32_t encoder_offset = 0;  // [counts] sum of the jumps
@@ -101,13 +101,13 @@ class PlantRig {
 
   Plant& plant() noexcept { return plant_; }
   const Plant& plant() const noexcept { return plant_; }
-  drivers::EmulatedDrive& drive(std::size_t j) noexcept { return *drives_[j]; }
+  sim::EmulatedDrive& drive(std::size_t j) noexcept { return *drives_[j]; }
   std::size_t drive_count() const noexcept { return drives_.size(); }
   const RigCounters& counters() const noexcept { return counters_; }
 
  private:
   // The plant seen through one drive's power stage and encoder.
-  struct Axis final : drivers::DriveHardware {
+  struct Axis final : sim::DriveHardware {
     PlantRig* rig = nullptr;
     int index = 0;
     double amps = 0.0;  // [A] applied at the last SYNC
@@ -138,8 +138,8 @@ class PlantRig {
   bool fault_block_ = false;
   Plant plant_;
   std::array<Axis, kNumStruts> axes_{};
-  std::vector<std::unique_ptr<drivers::EmulatedDrive>> drives_;
+  std::vector<std::unique_ptr<sim::EmulatedDrive>> drives_;
   RigCounters counters_;
 };
 
-}  // namespace pkmd::rig
+}  // namespace pkmd::sim

@@ -36,9 +36,9 @@
 #include "pkmd/dynamics/mass_matrix.hpp"
 #include "pkmd/kinematics/inverse_kinematics.hpp"
 #include "pkmd/model/model.hpp"
-#include "pkmd/plant/plant_config.hpp"
+#include "pkmd/sim/plant_config.hpp"
 
-namespace pkmd {
+namespace pkmd::sim {
 
 class Plant {
  public:
@@ -182,4 +182,4 @@ class Plant {
   double potential_ = 0;            // [J]
 };
 
-}  // namespace pkmd
+}  // namespace pkmd::sim

@@ -16,8 +16,8 @@ namespace {
 constexpr double kT = 1.0;
 constexpr std::int64_t kCycleT = 2000;  // the cycle starting at T
 
-rig::RigOptions with(std::initializer_list<const char*> specs) {
-  rig::RigOptions o;
+sim::RigOptions with(std::initializer_list<const char*> specs) {
+  sim::RigOptions o;
   o.faults = test::schedule(specs);
   return o;
 }
@@ -43,7 +43,7 @@ TEST(RigFaults, DriveFaultAtItsCycleMasterSeesEmcyAndFault) {
   EXPECT_EQ(m.rig->drive(3).state(), Cia402State::operation_enabled);
   m.cycle();  // the cycle at T: the rig's first step at T + 20 us applies it
   EXPECT_EQ(m.rig->counters().faults_applied, 1U);
-  EXPECT_EQ(m.rig->counters().faults_by_kind[static_cast<int>(rig::FaultKind::drive_fault)], 1U);
+  EXPECT_EQ(m.rig->counters().faults_by_kind[static_cast<int>(sim::FaultKind::drive_fault)], 1U);
   EXPECT_NE(m.rig->drive(3).state(), Cia402State::operation_enabled);
   EXPECT_EQ(m.rig->drive(3).last_emcy_code(), 0x2310);
   EXPECT_TRUE(m.rig->drive(3).error_register() & 0x02);  // current class
@@ -87,7 +87,7 @@ TEST(RigFaults, SilenceClearedTalksAgain) {
 }
 
 TEST(RigFaults, StuckEncoderFreezesThePositionTheMasterSees) {
-  rig::RigOptions o = with({"stuck_encoder:1@1.0"});
+  sim::RigOptions o = with({"stuck_encoder:1@1.0"});
   RigMachine m(o);
   ASSERT_TRUE(m.operational());  // drives not enabled: the brake holds the platform
   m.run_to(kT);
@@ -97,7 +97,7 @@ TEST(RigFaults, StuckEncoderFreezesThePositionTheMasterSees) {
   // Move the truth by 1 mm in z (the braked platform stays there).
   Pose pose = m.rig->plant().pose();
   pose(2) += 1e-3;
-  ASSERT_EQ(m.rig->plant().reset(pose), PlantStatus::ok);
+  ASSERT_EQ(m.rig->plant().reset(pose), sim::PlantStatus::ok);
   m.cycles(5);
   EXPECT_EQ(m.master->position(1), p1);                  // frozen
   EXPECT_GT(std::abs(m.master->position(0) - p0), 100);  // a working encoder follows
@@ -120,9 +120,9 @@ TEST(RigFaults, EncoderJumpAddsCountsOnce) {
 TEST(RigFaults, BlockClampsThePlatform) {
   // Without the holding brake, a platform whose drives are off sinks under gravity; blocked,
   // it does not move at all.
-  rig::RigOptions free_o;
+  sim::RigOptions free_o;
   free_o.holding_brake = false;
-  rig::RigOptions block_o = free_o;
+  sim::RigOptions block_o = free_o;
   block_o.faults = test::schedule({"block@0.2"});
   RigMachine free_m(free_o), blocked(block_o);
   ASSERT_TRUE(free_m.operational());
@@ -220,8 +220,8 @@ TEST(RigFaults, BusOffOnANonLoopbackBusIsCountedAsUnsupported) {
   std::array<NullTransport, 6> t;
   std::vector<drivers::Transport*> dt;
   for (auto& x : t) dt.push_back(&x);
-  rig::RigOptions o = with({"bus_off@0.001", "silence:1@0.001"});
-  rig::PlantRig r(test::palida().base.machine, test::palida().plant, canopen::default_bus_layout(), dt, o);
+  sim::RigOptions o = with({"bus_off@0.001", "silence:1@0.001"});
+  sim::PlantRig r(test::palida().base.machine, test::palida().plant, canopen::default_bus_layout(), dt, o);
   r.power_on(0);
   r.step(1'000'000);
   EXPECT_EQ(r.counters().faults_unsupported, 1U);
@@ -233,10 +233,10 @@ TEST(RigFaults, WallClockAdvancesWithoutSync) {
   std::array<NullTransport, 6> t;
   std::vector<drivers::Transport*> dt;
   for (auto& x : t) dt.push_back(&x);
-  rig::RigOptions o;
-  o.clock = rig::RigClock::wall;
+  sim::RigOptions o;
+  o.clock = sim::RigClock::wall;
   o.max_catch_up_periods = 4;
-  rig::PlantRig r(test::palida().base.machine, test::palida().plant, canopen::default_bus_layout(), dt, o);
+  sim::PlantRig r(test::palida().base.machine, test::palida().plant, canopen::default_bus_layout(), dt, o);
   r.power_on(1'000'000'000);
   r.step(1'000'000'000 + 1'250'000);  // 2.5 periods: 2 integrated
   EXPECT_EQ(r.counters().syncs, 2U);
@@ -245,7 +245,7 @@ TEST(RigFaults, WallClockAdvancesWithoutSync) {
   EXPECT_EQ(r.counters().syncs, 6U);
   EXPECT_EQ(r.counters().periods_skipped, 6U);
   // Lockstep: no SYNC, no motion.
-  rig::PlantRig l(test::palida().base.machine, test::palida().plant, canopen::default_bus_layout(), dt, {});
+  sim::PlantRig l(test::palida().base.machine, test::palida().plant, canopen::default_bus_layout(), dt, {});
   l.power_on(0);
   l.step(10'000'000);
   EXPECT_EQ(l.counters().syncs, 0U);
@@ -262,14 +262,14 @@ TEST(RigFaults, ScheduleAllocatesNothingWhileStepping) {
     m.core->begin(m.now);
     {
       test::AllocationScope scope;
-      m.rig->step(m.now + 20'000);
+      m.rig->step(m.now + sim::kLockstepDrivesAnswerNs);
       allocations += scope.count();
     }
-    m.core->collect(m.now + 100'000);
-    m.core->finish(m.now + 300'000);
+    m.core->collect(m.now + sim::kLockstepCollectNs);
+    m.core->finish(m.now + sim::kLockstepFinishNs);
     {
       test::AllocationScope scope;
-      m.rig->step(m.now + 400'000);
+      m.rig->step(m.now + sim::kLockstepDrivesApplyNs);
       allocations += scope.count();
     }
     m.now += RigMachine::kPeriod;

@@ -12,7 +12,7 @@
 #include "pkmd/common/types.hpp"
 #include "pkmd/model/machine.hpp"
 
-namespace pkmd {
+namespace pkmd::sim {
 
 // A rigid payload bolted to the platform. Default: 2 kg beside the platform centre at the
 // platform COM's height, so the merged COM moves sideways (an asymmetric error) while the
@@ -136,4 +136,4 @@ Machine truth_machine(const Machine& nominal, const PlantConfig& config);
 
 DriveTruth truth_drives(const Machine& nominal, const PlantConfig& config);
 
-}  // namespace pkmd
+}  // namespace pkmd::sim

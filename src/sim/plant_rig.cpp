@@ -1,4 +1,4 @@
-#include "pkmd/rig/plant_rig.hpp"
+#include "pkmd/sim/plant_rig.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -6,7 +6,7 @@
 
 #include "pkmd/canopen/emcy.hpp"
 
-namespace pkmd::rig {
+namespace pkmd::sim {
 
 const char* to_string(RigClock c) noexcept {
   switch (c) {
@@ -50,7 +50,7 @@ PlantRig::PlantRig(const Machine& nominal, const PlantConfig& plant, const canop
   for (std::size_t j = 0; j < layout.drives.size() && j < transports.size() && j < axes_.size(); ++j) {
     axes_[j].rig = this;
     axes_[j].index = static_cast<int>(j);
-    drivers::EmulatedDriveConfig c;
+    sim::EmulatedDriveConfig c;
     c.can = layout.drives[j];
     c.sync_period_ns = period_ns_;
     c.sync_timeout_periods = options.sync_timeout_periods;
@@ -61,7 +61,7 @@ PlantRig::PlantRig(const Machine& nominal, const PlantConfig& plant, const canop
     // A kernel bus (not a loopback endpoint) under the wall clock: the process may reach a
     // SYNC late, so the encoder is latched at the frame's receive time.
     c.latch_at_bus_time = options.clock == RigClock::wall && !ep;
-    drives_.push_back(std::make_unique<drivers::EmulatedDrive>(c, axes_[j], *transports[j]));
+    drives_.push_back(std::make_unique<sim::EmulatedDrive>(c, axes_[j], *transports[j]));
     // bus_off needs the bus object behind a loopback endpoint; other transports have none.
     if (ep) buses_[j] = &ep->bus();
   }
@@ -75,7 +75,7 @@ void PlantRig::power_on(std::int64_t now_ns) noexcept {
 }
 
 void PlantRig::push_tx_faults(std::size_t j) noexcept {
-  drivers::TxFaults f = fault_state_[j].tx;
+  sim::TxFaults f = fault_state_[j].tx;
   if (fault_state_[j].silent) f.drop_every = 1;
   drives_[j]->set_tx_faults(f);
 }
@@ -98,7 +98,7 @@ std::uint8_t error_register_of(std::uint16_t code) noexcept {
 bool PlantRig::apply_to_drive(const FaultEntry& e, std::size_t j, std::int64_t now_ns) noexcept {
   if (j >= drives_.size()) return false;
   AxisFaultState& s = fault_state_[j];
-  drivers::EmulatedDrive& d = *drives_[j];
+  sim::EmulatedDrive& d = *drives_[j];
   switch (e.kind) {
     case FaultKind::drive_fault: {
       const auto code = static_cast<std::uint16_t>(e.value);
@@ -238,4 +238,4 @@ std::int64_t PlantRig::next_due_ns() const noexcept {
   return due;
 }
 
-}  // namespace pkmd::rig
+}  // namespace pkmd::sim

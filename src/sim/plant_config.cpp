@@ -1,10 +1,10 @@
-#include "pkmd/plant/plant_config.hpp"
+#include "pkmd/sim/plant_config.hpp"
 
 #include <cmath>
 #include <cstdint>
 #include <limits>
 
-namespace pkmd {
+namespace pkmd::sim {
 
 const char* to_string(PlantStatus s) {
   switch (s) {
@@ -117,4 +117,4 @@ DriveTruth truth_drives(const Machine& nominal, const PlantConfig& c) {
   return t;
 }
 
-}  // namespace pkmd
+}  // namespace pkmd::sim

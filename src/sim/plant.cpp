@@ -1,4 +1,4 @@
-#include "pkmd/plant/plant.hpp"
+#include "pkmd/sim/plant.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -7,7 +7,7 @@
 #include "pkmd/dynamics/actuator_space.hpp"
 #include "pkmd/dynamics/inverse_dynamics.hpp"
 
-namespace pkmd {
+namespace pkmd::sim {
 
 namespace {
 
@@ -344,4 +344,4 @@ StrutVec Plant::holding_currents() const {
   return f.cwiseQuotient(drives_.force_constant);
 }
 
-}  // namespace pkmd
+}  // namespace pkmd::sim

@@ -7,15 +7,15 @@
 #include <cstdlib>
 
 #include "alloc_counter.hpp"
-#include "pkmd/plant/plant.hpp"
+#include "pkmd/sim/plant.hpp"
 
 namespace pkmd {
 namespace {
 
 TEST(PlantAllocations, CycleAllocatesNothing) {
   const Machine nom = default_machine();
-  Plant p(nom, PlantConfig{});
-  ASSERT_EQ(p.status(), PlantStatus::ok);
+  sim::Plant p(nom, sim::PlantConfig{});
+  ASSERT_EQ(p.status(), sim::PlantStatus::ok);
   const StrutVec hold = p.holding_currents();
   const StrutVec q0 = p.q();
   const double res = p.drives().encoder_resolution;
@@ -52,7 +52,7 @@ TEST(PlantAllocations, CycleAllocatesNothing) {
       if (k == 1000 || k == 1020) p.set_encoder_stuck(1, k == 1000);
       if (k == 2000) p.block(true);
       if (k == 2200) p.block(false);
-      ASSERT_EQ(p.advance(5e-4), PlantStatus::ok) << k;
+      ASSERT_EQ(p.advance(5e-4), sim::PlantStatus::ok) << k;
       (void)p.latched_counts();
       (void)p.total_energy();
       (void)p.holding_currents();

@@ -8,12 +8,12 @@
 #include <vector>
 
 #include "pkmd/canopen/master.hpp"
-#include "pkmd/drivers/emulated_drive.hpp"
+#include "pkmd/sim/emulated_drive.hpp"
 #include "pkmd/drivers/loopback.hpp"
 
 namespace pkmd::test {
 
-struct FakeHardware final : drivers::DriveHardware {
+struct FakeHardware final : sim::DriveHardware {
   std::int32_t position = 0;  // [counts]
   double amps = 0.0;          // [A] last applied
   bool enabled = false;
@@ -71,12 +71,12 @@ struct CanRig {
   std::vector<std::unique_ptr<BackdatingPort>> master_view;  // what the master reads through
   std::vector<std::unique_ptr<drivers::LoopbackEndpoint>> drive_ports;
   std::array<FakeHardware, 6> hw{};
-  std::vector<std::unique_ptr<drivers::EmulatedDrive>> drives;
+  std::vector<std::unique_ptr<sim::EmulatedDrive>> drives;
   std::unique_ptr<canopen::Master> master;
   std::int64_t now = 0;
 
   explicit CanRig(canopen::BusLayout l = canopen::default_bus_layout(), canopen::MasterOptions mo = {},
-                  drivers::EmulatedDriveConfig base = {}, bool filters = true)
+                  sim::EmulatedDriveConfig base = {}, bool filters = true)
       : layout(std::move(l)) {
     std::vector<drivers::Transport*> transports;
     for (std::size_t b = 0; b < layout.buses.size(); ++b) {
@@ -90,10 +90,10 @@ struct CanRig {
       auto& bus = registry.bus(layout.buses[layout.drives[j].bus].name);
       drive_ports.push_back(bus.open());
       if (filters) drive_ports.back()->set_filters(drive_filters(layout.drives[j]));
-      drivers::EmulatedDriveConfig c = base;
+      sim::EmulatedDriveConfig c = base;
       c.can = layout.drives[j];
       c.sync_period_ns = kPeriod;
-      drives.push_back(std::make_unique<drivers::EmulatedDrive>(c, hw[j], *drive_ports.back()));
+      drives.push_back(std::make_unique<sim::EmulatedDrive>(c, hw[j], *drive_ports.back()));
     }
     master = std::make_unique<canopen::Master>(layout, transports, mo);
     for (auto& d : drives) d->power_on(now);

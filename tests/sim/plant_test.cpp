@@ -1,6 +1,6 @@
 // The plant: energy balance (the check), static equilibrium, friction, drives,
 // encoders, timing, fault injection, and the truth model's payload merge.
-#include "pkmd/plant/plant.hpp"
+#include "pkmd/sim/plant.hpp"
 
 #include <gtest/gtest.h>
 
@@ -12,7 +12,7 @@
 #include "pkmd/dynamics/inverse_dynamics.hpp"
 
 namespace pkmd {
-void PrintTo(PlantStatus s, std::ostream* os) { *os << to_string(s); }
+void PrintTo(sim::PlantStatus s, std::ostream* os) { *os << to_string(s); }
 }  // namespace pkmd
 
 namespace pkmd {
@@ -21,13 +21,13 @@ namespace {
 constexpr double kPeriod = 5e-4;  // 2 kHz [s]
 
 // One control cycle: SYNC (latch + apply), then the period.
-PlantStatus cycle(Plant& p, double dt = kPeriod) {
+sim::PlantStatus cycle(sim::Plant& p, double dt = kPeriod) {
   p.latch_and_apply();
   return p.advance(dt);
 }
 
 // J_q^-T g(lambda) / k_F computed here from the truth model, not by Plant::holding_currents().
-StrutVec gravity_currents(const Plant& p) {
+StrutVec gravity_currents(const sim::Plant& p) {
   IkData<double> ik;
   EXPECT_EQ(inverse_kinematics_checked(p.model(), p.pose(), ik), KinStatus::ok);
   ActuatorSpace as;
@@ -51,22 +51,22 @@ struct EnergyRun {
   double max_error = 0;  // max over the run of |T + V - E0 - W| [J]
   double scale = 0;      // max(|W|, T) over the run [J]
   double duration = 0;   // simulated [s]
-  PlantStatus status = PlantStatus::ok;
+  sim::PlantStatus status = sim::PlantStatus::ok;
   double relative() const { return max_error / scale; }
 };
 
 // Constant currents for `periods` periods; the energy balance checked after every period.
-EnergyRun energy_run(const PlantConfig& cfg, const Pose& pose, const Twist& tw, bool gravity_balanced, int periods,
+EnergyRun energy_run(const sim::PlantConfig& cfg, const Pose& pose, const Twist& tw, bool gravity_balanced, int periods,
                      double dt) {
   const Machine nom = default_machine();
-  Plant p(nom, cfg, pose, tw);
-  EXPECT_EQ(p.status(), PlantStatus::ok);
+  sim::Plant p(nom, cfg, pose, tw);
+  EXPECT_EQ(p.status(), sim::PlantStatus::ok);
   p.set_pending_currents(gravity_balanced ? StrutVec(gravity_currents(p) + current_offsets()) : StrutVec::Zero());
   const double e0 = p.total_energy();
   EnergyRun r;
   for (int k = 0; k < periods; ++k) {
     r.status = cycle(p, dt);
-    if (r.status != PlantStatus::ok) break;
+    if (r.status != sim::PlantStatus::ok) break;
     r.duration = p.time();
     r.max_error = std::max(r.max_error, std::abs(p.total_energy() - e0 - p.drive_work()));
     r.scale = std::max({r.scale, std::abs(p.drive_work()), p.kinetic_energy()});
@@ -78,11 +78,11 @@ EnergyRun energy_run(const PlantConfig& cfg, const Pose& pose, const Twist& tw, 
 
 TEST(TruthMachine, PayloadMergeMatchesTwoBodiesKineticEnergy) {
   const Machine nom = default_machine();
-  PlantConfig cfg;
+  sim::PlantConfig cfg;
   cfg.payload.mass = 3.0;
   cfg.payload.com = Vec3(0.05, 0.0, 0.04);  // offset from the platform COM along x only
   cfg.payload.inertia = Vec3(0.01, 0.02, 0.015);
-  const Machine t = truth_machine(nom, cfg);
+  const Machine t = sim::truth_machine(nom, cfg);
   const double m_e = (1.0 + cfg.mass_error.platform) * nom.platform.mass;
 
   EXPECT_DOUBLE_EQ(t.platform.mass, m_e + 3.0);
@@ -109,28 +109,28 @@ TEST(TruthMachine, PayloadMergeMatchesTwoBodiesKineticEnergy) {
     EXPECT_NEAR(merged, two, 1e-13 * two) << i;
   }
   // Products of inertia vanish for this offset (one component), so nothing was dropped.
-  const Mat3 full = merged_platform_inertia(nom, cfg);
+  const Mat3 full = sim::merged_platform_inertia(nom, cfg);
   EXPECT_LT((full - Mat3(full.diagonal().asDiagonal())).norm(), 1e-16);
 }
 
 TEST(TruthMachine, OffAxisPayloadDropsOnlyProductsOfInertia) {
   const Machine nom = default_machine();
-  PlantConfig cfg;
+  sim::PlantConfig cfg;
   cfg.payload.com = Vec3(0.05, 0.02, 0.10);
-  const Mat3 full = merged_platform_inertia(nom, cfg);
+  const Mat3 full = sim::merged_platform_inertia(nom, cfg);
   EXPECT_GT(std::abs(full(0, 2)), 1e-4);  // the limitation documented in plant_config.hpp
   EXPECT_LT((full - full.transpose()).norm(), 1e-16);
-  EXPECT_EQ(truth_machine(nom, cfg).platform.inertia, full.diagonal());
+  EXPECT_EQ(sim::truth_machine(nom, cfg).platform.inertia, full.diagonal());
 }
 
 TEST(TruthMachine, MassErrorsGravityStrokeAndDrives) {
   const Machine nom = default_machine();
-  PlantConfig cfg;
+  sim::PlantConfig cfg;
   cfg.gravity = Vec3(0.0, 0.0, -9.80665);
   cfg.force_constant_scale[2] = 1.1;
   cfg.current_limit_scale[4] = 0.8;
   cfg.static_friction_ratio = 1.3;
-  const Machine t = truth_machine(nom, cfg);
+  const Machine t = sim::truth_machine(nom, cfg);
   EXPECT_DOUBLE_EQ(t.slider.mass, nom.slider.mass * (1.0 + cfg.mass_error.slider));
   EXPECT_DOUBLE_EQ(t.stator.mass, nom.stator.mass * (1.0 + cfg.mass_error.stator));
   EXPECT_DOUBLE_EQ(t.ring.mass, nom.ring.mass * (1.0 + cfg.mass_error.ring));
@@ -139,7 +139,7 @@ TEST(TruthMachine, MassErrorsGravityStrokeAndDrives) {
   EXPECT_EQ(t.gravity, *cfg.gravity);
   EXPECT_DOUBLE_EQ(t.stroke_min, nom.stroke_min - cfg.end_stop_margin);
   EXPECT_DOUBLE_EQ(t.stroke_max, nom.stroke_max + cfg.end_stop_margin);
-  const DriveTruth d = truth_drives(nom, cfg);
+  const sim::DriveTruth d = sim::truth_drives(nom, cfg);
   EXPECT_DOUBLE_EQ(d.force_constant(2), 1.1 * nom.drives.force_constant);
   EXPECT_DOUBLE_EQ(d.current_limit(4), 0.8 * nom.drives.current_limit);
   EXPECT_DOUBLE_EQ(d.coulomb(1), cfg.coulomb_scale[1] * nom.drives.friction.coulomb);
@@ -151,45 +151,48 @@ TEST(TruthMachine, MassErrorsGravityStrokeAndDrives) {
 TEST(PlantConfigValidation, RejectsBadValuesAsStatus) {
   const Machine nom = default_machine();
   auto status_of = [&](auto edit) {
-    PlantConfig c;
+    sim::PlantConfig c;
     edit(c);
-    return Plant(nom, c).status();
+    return sim::Plant(nom, c).status();
   };
-  EXPECT_EQ(status_of([](PlantConfig&) {}), PlantStatus::ok);
-  EXPECT_EQ(status_of([](PlantConfig& c) { c.payload.mass = -1; }), PlantStatus::bad_payload);
-  EXPECT_EQ(status_of([](PlantConfig& c) { c.payload.com.x() = NAN; }), PlantStatus::bad_payload);
-  EXPECT_EQ(status_of([](PlantConfig& c) { c.mass_error.slider = -1.0; }), PlantStatus::bad_mass_error);
-  EXPECT_EQ(status_of([](PlantConfig& c) { c.coulomb_scale[3] = -0.1; }), PlantStatus::bad_friction);
-  EXPECT_EQ(status_of([](PlantConfig& c) { c.static_friction_ratio = 0.9; }), PlantStatus::bad_friction);
-  EXPECT_EQ(status_of([](PlantConfig& c) { c.force_constant_scale[0] = 0; }), PlantStatus::bad_force_constant);
-  EXPECT_EQ(status_of([](PlantConfig& c) { c.current_limit_scale[5] = -1; }), PlantStatus::bad_current_limit);
-  EXPECT_EQ(status_of([](PlantConfig& c) { c.encoder_resolution = 0.0; }), PlantStatus::bad_encoder_resolution);
-  EXPECT_EQ(status_of([](PlantConfig& c) { c.encoder_resolution = 1e-10; }), PlantStatus::bad_encoder_resolution);
-  EXPECT_EQ(status_of([](PlantConfig& c) { c.substeps = 0; }), PlantStatus::bad_substeps);
-  EXPECT_EQ(status_of([](PlantConfig& c) { c.gravity = Vec3(0, 0, INFINITY); }), PlantStatus::bad_gravity);
-  EXPECT_EQ(status_of([](PlantConfig& c) { c.end_stop_margin = -0.001; }), PlantStatus::bad_end_stop_margin);
+  EXPECT_EQ(status_of([](sim::PlantConfig&) {}), sim::PlantStatus::ok);
+  EXPECT_EQ(status_of([](sim::PlantConfig& c) { c.payload.mass = -1; }), sim::PlantStatus::bad_payload);
+  EXPECT_EQ(status_of([](sim::PlantConfig& c) { c.payload.com.x() = NAN; }), sim::PlantStatus::bad_payload);
+  EXPECT_EQ(status_of([](sim::PlantConfig& c) { c.mass_error.slider = -1.0; }), sim::PlantStatus::bad_mass_error);
+  EXPECT_EQ(status_of([](sim::PlantConfig& c) { c.coulomb_scale[3] = -0.1; }), sim::PlantStatus::bad_friction);
+  EXPECT_EQ(status_of([](sim::PlantConfig& c) { c.static_friction_ratio = 0.9; }), sim::PlantStatus::bad_friction);
+  EXPECT_EQ(status_of([](sim::PlantConfig& c) { c.force_constant_scale[0] = 0; }),
+            sim::PlantStatus::bad_force_constant);
+  EXPECT_EQ(status_of([](sim::PlantConfig& c) { c.current_limit_scale[5] = -1; }), sim::PlantStatus::bad_current_limit);
+  EXPECT_EQ(status_of([](sim::PlantConfig& c) { c.encoder_resolution = 0.0; }),
+            sim::PlantStatus::bad_encoder_resolution);
+  EXPECT_EQ(status_of([](sim::PlantConfig& c) { c.encoder_resolution = 1e-10; }),
+            sim::PlantStatus::bad_encoder_resolution);
+  EXPECT_EQ(status_of([](sim::PlantConfig& c) { c.substeps = 0; }), sim::PlantStatus::bad_substeps);
+  EXPECT_EQ(status_of([](sim::PlantConfig& c) { c.gravity = Vec3(0, 0, INFINITY); }), sim::PlantStatus::bad_gravity);
+  EXPECT_EQ(status_of([](sim::PlantConfig& c) { c.end_stop_margin = -0.001; }), sim::PlantStatus::bad_end_stop_margin);
 
   // A refused plant stays inert.
-  PlantConfig bad;
+  sim::PlantConfig bad;
   bad.substeps = 0;
-  Plant p(nom, bad);
-  EXPECT_EQ(p.advance(kPeriod), PlantStatus::bad_substeps);
-  EXPECT_EQ(p.reset(nom.home_pose), PlantStatus::bad_substeps);
+  sim::Plant p(nom, bad);
+  EXPECT_EQ(p.advance(kPeriod), sim::PlantStatus::bad_substeps);
+  EXPECT_EQ(p.reset(nom.home_pose), sim::PlantStatus::bad_substeps);
 }
 
 TEST(PlantConfigValidation, RejectsUnreachableInitialPose) {
   const Machine nom = default_machine();
   Pose far = nom.home_pose;
   far(2) = 2.0;
-  Plant p(nom, PlantConfig{}, far);
-  EXPECT_EQ(p.status(), PlantStatus::bad_initial_state);
+  sim::Plant p(nom, sim::PlantConfig{}, far);
+  EXPECT_EQ(p.status(), sim::PlantStatus::bad_initial_state);
   EXPECT_EQ(p.kin_status(), KinStatus::stroke_above_max);
-  EXPECT_EQ(p.advance(kPeriod), PlantStatus::bad_initial_state);
-  EXPECT_EQ(p.reset(nom.home_pose), PlantStatus::ok);  // a good pose recovers it
-  EXPECT_EQ(p.advance(kPeriod), PlantStatus::ok);
-  EXPECT_EQ(p.advance(0.0), PlantStatus::bad_period);
-  EXPECT_EQ(p.advance(NAN), PlantStatus::bad_period);
-  EXPECT_EQ(p.status(), PlantStatus::ok);  // a bad period changes nothing
+  EXPECT_EQ(p.advance(kPeriod), sim::PlantStatus::bad_initial_state);
+  EXPECT_EQ(p.reset(nom.home_pose), sim::PlantStatus::ok);  // a good pose recovers it
+  EXPECT_EQ(p.advance(kPeriod), sim::PlantStatus::ok);
+  EXPECT_EQ(p.advance(0.0), sim::PlantStatus::bad_period);
+  EXPECT_EQ(p.advance(NAN), sim::PlantStatus::bad_period);
+  EXPECT_EQ(p.status(), sim::PlantStatus::ok);  // a bad period changes nothing
 }
 
 // ---------------------------------------------------------------- energy
@@ -199,8 +202,9 @@ TEST(PlantConfigValidation, RejectsUnreachableInitialPose) {
 // initial twist (the platform drifts and tips: a rich motion) for 0.6 s at 2 kHz, 4 substeps.
 TEST(PlantEnergy, ConstantCurrentsBalanceTheDriveWork) {
   const Machine nom = default_machine();
-  const EnergyRun r = energy_run(PlantConfig{}.without_friction(), nom.home_pose, excitation(), true, 1200, kPeriod);
-  ASSERT_EQ(r.status, PlantStatus::ok);
+  const EnergyRun r =
+      energy_run(sim::PlantConfig{}.without_friction(), nom.home_pose, excitation(), true, 1200, kPeriod);
+  ASSERT_EQ(r.status, sim::PlantStatus::ok);
   EXPECT_GE(r.duration, 0.6 - 1e-9);
   std::printf("constant currents: %.2f s, max(|W|, T) = %.4g J, max |dE - W| = %.3e J, relative %.3e\n", r.duration,
               r.scale, r.max_error, r.relative());
@@ -217,8 +221,8 @@ TEST(PlantEnergy, UnactuatedBallisticFlightConservesEnergy) {
   tw(0) = 0.02;
   tw(2) = 2.2;
   tw(3) = 0.05;
-  const EnergyRun r = energy_run(PlantConfig{}.without_friction(), nom.home_pose, tw, false, 1000, kPeriod);
-  ASSERT_EQ(r.status, PlantStatus::ok);
+  const EnergyRun r = energy_run(sim::PlantConfig{}.without_friction(), nom.home_pose, tw, false, 1000, kPeriod);
+  ASSERT_EQ(r.status, sim::PlantStatus::ok);
   EXPECT_GE(r.duration, 0.5 - 1e-9);
   std::printf("zero currents: %.2f s, max T = %.4g J, max |dE| = %.3e J, relative %.3e\n", r.duration, r.scale,
               r.max_error, r.relative());
@@ -231,10 +235,10 @@ TEST(PlantEnergy, ErrorConvergesAsFourthPowerOfTheStep) {
   const Machine nom = default_machine();
   double prev = 0;
   for (int sub : {1, 2, 4, 8}) {
-    PlantConfig cfg = PlantConfig{}.without_friction();
+    sim::PlantConfig cfg = sim::PlantConfig{}.without_friction();
     cfg.substeps = sub;
     const EnergyRun r = energy_run(cfg, nom.home_pose, excitation(), true, 150, 4e-3);
-    ASSERT_EQ(r.status, PlantStatus::ok);
+    ASSERT_EQ(r.status, sim::PlantStatus::ok);
     if (prev > 0) {
       const double order = std::log2(prev / r.max_error);
       std::printf("h = %.0f us: relative error %.3e, observed order %.2f\n", 4e3 / sub, r.relative(), order);
@@ -251,7 +255,7 @@ TEST(PlantEnergy, ErrorConvergesAsFourthPowerOfTheStep) {
 // changes by the drive work, friction and friction impulses included.
 TEST(PlantEnergy, BalanceHoldsWithStickSlipFriction) {
   const Machine nom = default_machine();
-  Plant p(nom, PlantConfig{});
+  sim::Plant p(nom, sim::PlantConfig{});
   const StrutVec hold = gravity_currents(p);
   const double e0 = p.total_energy();
   double err = 0, scale = 0;
@@ -261,7 +265,7 @@ TEST(PlantEnergy, BalanceHoldsWithStickSlipFriction) {
     StrutVec i = hold;
     for (int j = 0; j < kNumStruts; ++j) i(j) += 0.25 * std::sin(2 * M_PI * 2.0 * t + j);  // +-25 N
     p.set_pending_currents(i);
-    ASSERT_EQ(cycle(p), PlantStatus::ok) << k;
+    ASSERT_EQ(cycle(p), sim::PlantStatus::ok) << k;
     err = std::max(err, std::abs(p.total_energy() - e0 - p.drive_work()));
     scale = std::max({scale, std::abs(p.motor_work()), p.friction_dissipation(), p.kinetic_energy()});
     for (int j = 0; j < kNumStruts; ++j) (p.sticking(j) ? stuck_samples : slip_samples)++;
@@ -281,12 +285,12 @@ TEST(PlantStatics, GravityCurrentsHoldThePlatformWithoutDrift) {
   Pose tilted;
   tilted << 0.05, -0.04, 0.85, 0.08, -0.06, 0.1;
   for (const Pose& pose : {nom.home_pose, tilted}) {
-    Plant p(nom, PlantConfig{}.without_friction(), pose);
+    sim::Plant p(nom, sim::PlantConfig{}.without_friction(), pose);
     const StrutVec i = gravity_currents(p);
     EXPECT_LT((i - p.holding_currents()).cwiseAbs().maxCoeff(), 1e-12);
     p.set_pending_currents(i);
     const StrutVec q0 = p.q();
-    for (int k = 0; k < 2000; ++k) ASSERT_EQ(cycle(p), PlantStatus::ok);
+    for (int k = 0; k < 2000; ++k) ASSERT_EQ(cycle(p), sim::PlantStatus::ok);
     const double drift = (p.q() - q0).cwiseAbs().maxCoeff();
     const double pose_drift = (p.pose().head<3>() - pose.head<3>()).norm();
     std::printf("static hold 1 s: strut drift %.2e m, TCP drift %.2e m\n", drift, pose_drift);
@@ -298,10 +302,10 @@ TEST(PlantStatics, GravityCurrentsHoldThePlatformWithoutDrift) {
 TEST(PlantFriction, UnactuatedMachineFallsAgainstDefaultFriction) {
   // Default Coulomb friction is 13.5-17 N per drive; the weight loads each drive with ~57 N.
   const Machine nom = default_machine();
-  Plant p(nom, PlantConfig{});
+  sim::Plant p(nom, sim::PlantConfig{});
   const double z0 = p.pose()(2);
   const double e0 = p.total_energy();
-  for (int k = 0; k < 200; ++k) ASSERT_EQ(cycle(p), PlantStatus::ok);  // 0.1 s
+  for (int k = 0; k < 200; ++k) ASSERT_EQ(cycle(p), sim::PlantStatus::ok);  // 0.1 s
   EXPECT_LT(p.pose()(2), z0 - 0.01);
   for (int j = 0; j < kNumStruts; ++j) {
     EXPECT_FALSE(p.sticking(j));
@@ -315,12 +319,12 @@ TEST(PlantFriction, UnactuatedMachineFallsAgainstDefaultFriction) {
 
 TEST(PlantFriction, CoulombAboveTheWeightHoldsTheMachineExactly) {
   const Machine nom = default_machine();
-  PlantConfig cfg;
+  sim::PlantConfig cfg;
   cfg.coulomb_scale.fill(6.0);  // 90 N per drive against ~57 N of weight
-  Plant p(nom, cfg);
+  sim::Plant p(nom, cfg);
   const StrutVec q0 = p.q();
   const StrutVec weight = gravity_currents(p).cwiseProduct(p.drives().force_constant);
-  for (int k = 0; k < 2000; ++k) ASSERT_EQ(cycle(p), PlantStatus::ok);  // 1 s
+  for (int k = 0; k < 2000; ++k) ASSERT_EQ(cycle(p), sim::PlantStatus::ok);  // 1 s
   EXPECT_LT((p.q() - q0).cwiseAbs().maxCoeff(), 1e-12);
   for (int j = 0; j < kNumStruts; ++j) {
     EXPECT_TRUE(p.sticking(j));
@@ -332,21 +336,21 @@ TEST(PlantFriction, CoulombAboveTheWeightHoldsTheMachineExactly) {
 
 TEST(PlantFriction, StandstillUnderSmallForcesDoesNotDriftAndLargeForcesBreakLoose) {
   const Machine nom = default_machine();
-  Plant p(nom, PlantConfig{});
+  sim::Plant p(nom, sim::PlantConfig{});
   const StrutVec hold = gravity_currents(p);
   // +-8 N of imbalance, below every drive's 13.5 N Coulomb friction: no creep at all.
   StrutVec small;
   small << 0.08, -0.08, 0.05, -0.05, 0.08, -0.06;
   p.set_pending_currents(hold + small);
   const StrutVec q0 = p.q();
-  for (int k = 0; k < 2000; ++k) ASSERT_EQ(cycle(p), PlantStatus::ok);
+  for (int k = 0; k < 2000; ++k) ASSERT_EQ(cycle(p), sim::PlantStatus::ok);
   EXPECT_LT((p.q() - q0).cwiseAbs().maxCoeff(), 1e-12);
   for (int j = 0; j < kNumStruts; ++j) EXPECT_TRUE(p.sticking(j));
   // 40 N on drive 0: it breaks loose and extends.
   StrutVec big = StrutVec::Zero();
   big(0) = 0.4;
   p.set_pending_currents(hold + big);
-  for (int k = 0; k < 200; ++k) ASSERT_EQ(cycle(p), PlantStatus::ok);
+  for (int k = 0; k < 200; ++k) ASSERT_EQ(cycle(p), sim::PlantStatus::ok);
   EXPECT_GT(p.q()(0) - q0(0), 1e-4);
   EXPECT_FALSE(p.sticking(0));
 }
@@ -355,23 +359,23 @@ TEST(PlantFriction, StandstillUnderSmallForcesDoesNotDriftAndLargeForcesBreakLoo
 // a load above the breakaway force breaks the drive loose.
 TEST(PlantFriction, BreakawayForceAboveCoulombIsHeld) {
   const Machine nom = default_machine();
-  PlantConfig cfg;
+  sim::PlantConfig cfg;
   cfg.coulomb_scale.fill(6.0);      // 90 N kinetic
   cfg.static_friction_ratio = 1.5;  // 135 N breakaway
-  Plant p(nom, cfg);
+  sim::Plant p(nom, cfg);
   const StrutVec q0 = p.q();
   const StrutVec weight = gravity_currents(p).cwiseProduct(p.drives().force_constant);  // ~57 N
   StrutVec i = StrutVec::Zero();
   i(0) = -0.6;  // -60 N: drive 0's static friction must carry |-60 - 57| = 117 N > 90 N
   p.set_pending_currents(i);
-  for (int k = 0; k < 400; ++k) ASSERT_EQ(cycle(p), PlantStatus::ok);
+  for (int k = 0; k < 400; ++k) ASSERT_EQ(cycle(p), sim::PlantStatus::ok);
   EXPECT_LT((p.q() - q0).cwiseAbs().maxCoeff(), 1e-12);
   EXPECT_TRUE(p.sticking(0));
   EXPECT_NEAR(p.friction_forces()(0), -60.0 - weight(0), 1e-9 * weight.norm());
   EXPECT_GT(std::abs(p.friction_forces()(0)), p.drives().coulomb(0));
   i(0) = -0.9;  // 147 N > 135 N: breaks loose and retracts
   p.set_pending_currents(i);
-  for (int k = 0; k < 100; ++k) ASSERT_EQ(cycle(p), PlantStatus::ok);
+  for (int k = 0; k < 100; ++k) ASSERT_EQ(cycle(p), sim::PlantStatus::ok);
   EXPECT_FALSE(p.sticking(0));
   EXPECT_LT(p.q()(0) - q0(0), -1e-5);
   EXPECT_NEAR(p.friction_forces()(0), -p.drives().coulomb(0) + p.drives().viscous(0) * p.q_dot()(0), 1e-9);
@@ -379,13 +383,13 @@ TEST(PlantFriction, BreakawayForceAboveCoulombIsHeld) {
 
 TEST(PlantFriction, ViscousFrictionDissipatesTheFrictionWork) {
   const Machine nom = default_machine();
-  PlantConfig cfg = PlantConfig{}.without_friction();
+  sim::PlantConfig cfg = sim::PlantConfig{}.without_friction();
   cfg.viscous_scale.fill(10.0);  // 400 N s/m, no Coulomb
-  Plant p(nom, cfg, nom.home_pose, excitation());
+  sim::Plant p(nom, cfg, nom.home_pose, excitation());
   const double e0 = p.total_energy();
   double prev_e = e0;
   for (int k = 0; k < 600; ++k) {
-    ASSERT_EQ(cycle(p), PlantStatus::ok);
+    ASSERT_EQ(cycle(p), sim::PlantStatus::ok);
     EXPECT_LE(p.total_energy(), prev_e + 1e-12);  // zero currents: energy only decreases
     prev_e = p.total_energy();
   }
@@ -400,9 +404,9 @@ TEST(PlantFriction, ViscousFrictionDissipatesTheFrictionWork) {
 
 TEST(PlantDrives, CurrentIsSaturatedAtEachDrivesLimit) {
   const Machine nom = default_machine();
-  PlantConfig cfg;
+  sim::PlantConfig cfg;
   cfg.current_limit_scale[1] = 0.8;  // 20 A
-  Plant p(nom, cfg);
+  sim::Plant p(nom, cfg);
   StrutVec cmd;
   cmd << 100.0, 100.0, -100.0, 3.0, -3.0, NAN;
   p.set_pending_currents(cmd);
@@ -417,31 +421,31 @@ TEST(PlantDrives, CurrentIsSaturatedAtEachDrivesLimit) {
 TEST(PlantEncoders, CountsAreQuantisedStrutLengths) {
   const Machine nom = default_machine();
   for (double res : {1e-6, 1e-4}) {
-    PlantConfig cfg;
+    sim::PlantConfig cfg;
     cfg.encoder_resolution = res;
-    Plant p(nom, cfg, nom.home_pose, excitation());
+    sim::Plant p(nom, cfg, nom.home_pose, excitation());
     for (int k = 0; k < 50; ++k) {
       p.latch_and_apply();
       for (int j = 0; j < kNumStruts; ++j) {
         EXPECT_EQ(p.latched_counts()[j], static_cast<std::int32_t>(std::lround(p.q()(j) / res)));
         EXPECT_LE(std::abs(p.latched_counts()[j] * res - p.q()(j)), 0.5 * res * (1 + 1e-9));
       }
-      ASSERT_EQ(p.advance(kPeriod), PlantStatus::ok);
+      ASSERT_EQ(p.advance(kPeriod), sim::PlantStatus::ok);
     }
   }
 }
 
 TEST(PlantEncoders, CountsAreLatchedAtSyncAndAStuckEncoderRepeats) {
   const Machine nom = default_machine();
-  Plant p(nom, PlantConfig{});  // falls: every strut moves
+  sim::Plant p(nom, sim::PlantConfig{});  // falls: every strut moves
   p.latch_and_apply();
   const auto at_sync = p.latched_counts();
-  ASSERT_EQ(p.advance(kPeriod), PlantStatus::ok);
+  ASSERT_EQ(p.advance(kPeriod), sim::PlantStatus::ok);
   EXPECT_EQ(p.latched_counts(), at_sync);  // the period does not change what was latched
   p.set_encoder_stuck(2, true);
   p.latch_and_apply();
   const std::int32_t stuck = p.latched_counts()[2];
-  for (int k = 0; k < 40; ++k) ASSERT_EQ(cycle(p), PlantStatus::ok);
+  for (int k = 0; k < 40; ++k) ASSERT_EQ(cycle(p), sim::PlantStatus::ok);
   p.latch_and_apply();
   EXPECT_EQ(p.latched_counts()[2], stuck);
   EXPECT_NE(static_cast<std::int32_t>(std::lround(p.q()(2) / p.drives().encoder_resolution)), stuck);
@@ -454,16 +458,16 @@ TEST(PlantEncoders, CountsAreLatchedAtSyncAndAStuckEncoderRepeats) {
 // A command set after SYNC k has no effect during period k and its full effect in k+1.
 TEST(PlantTiming, CommandActsOneCycleLater) {
   const Machine nom = default_machine();
-  Plant p(nom, PlantConfig{}.without_friction());
+  sim::Plant p(nom, sim::PlantConfig{}.without_friction());
   const StrutVec hold = gravity_currents(p);
   p.set_pending_currents(hold);
   p.latch_and_apply();  // SYNC 0: the holding currents become active
-  ASSERT_EQ(p.advance(kPeriod), PlantStatus::ok);
+  ASSERT_EQ(p.advance(kPeriod), sim::PlantStatus::ok);
   p.latch_and_apply();  // SYNC 1
   StrutVec step = StrutVec::Zero();
-  step(3) = 2.0;                                   // +200 N on drive 3
-  p.set_pending_currents(hold + step);             // computed after SYNC 1
-  ASSERT_EQ(p.advance(kPeriod), PlantStatus::ok);  // period 1: still the old command
+  step(3) = 2.0;                                        // +200 N on drive 3
+  p.set_pending_currents(hold + step);                  // computed after SYNC 1
+  ASSERT_EQ(p.advance(kPeriod), sim::PlantStatus::ok);  // period 1: still the old command
   EXPECT_LT(p.twist().norm(), 1e-12);
   EXPECT_EQ(p.active_currents(), hold);
   p.latch_and_apply();  // SYNC 2: now active
@@ -477,7 +481,7 @@ TEST(PlantTiming, CommandActsOneCycleLater) {
   ActuatorSpace as;
   ASSERT_EQ(as.compute(Jq, 1e-6), KinStatus::ok);
   const StrutVec q_ddot = as.mass_matrix(M).llt().solve(p.drives().force_constant.cwiseProduct(step));
-  ASSERT_EQ(p.advance(kPeriod), PlantStatus::ok);
+  ASSERT_EQ(p.advance(kPeriod), sim::PlantStatus::ok);
   const StrutVec expect = q_ddot * kPeriod;
   EXPECT_LT((p.q_dot() - expect).norm(), 1e-3 * expect.norm());
 }
@@ -486,9 +490,9 @@ TEST(PlantTiming, CommandActsOneCycleLater) {
 
 TEST(PlantFaults, BlockedPlatformDoesNotMoveUnderFullCurrent) {
   const Machine nom = default_machine();
-  Plant p(nom, PlantConfig{});
+  sim::Plant p(nom, sim::PlantConfig{});
   p.set_pending_currents(StrutVec::Constant(5.0));  // 500 N up on every drive
-  for (int k = 0; k < 100; ++k) ASSERT_EQ(cycle(p), PlantStatus::ok);
+  for (int k = 0; k < 100; ++k) ASSERT_EQ(cycle(p), sim::PlantStatus::ok);
   ASSERT_GT(p.kinetic_energy(), 0.0);
   const double t_before = p.kinetic_energy();
   const Pose at_block = p.pose();
@@ -497,11 +501,11 @@ TEST(PlantFaults, BlockedPlatformDoesNotMoveUnderFullCurrent) {
   EXPECT_EQ(p.twist(), Twist::Zero());
   EXPECT_DOUBLE_EQ(p.constraint_loss(), t_before);
   const double w_block = p.drive_work();
-  for (int k = 0; k < 200; ++k) ASSERT_EQ(cycle(p), PlantStatus::ok);
+  for (int k = 0; k < 200; ++k) ASSERT_EQ(cycle(p), sim::PlantStatus::ok);
   EXPECT_EQ(p.pose(), at_block);
   EXPECT_DOUBLE_EQ(p.drive_work(), w_block);  // a clamped machine takes no work
   p.block(false);
-  for (int k = 0; k < 20; ++k) ASSERT_EQ(cycle(p), PlantStatus::ok);
+  for (int k = 0; k < 20; ++k) ASSERT_EQ(cycle(p), sim::PlantStatus::ok);
   EXPECT_GT(p.pose()(2), at_block(2));
   // T + V - W + clamp loss is still the initial total.
   EXPECT_NEAR(p.total_energy() - p.drive_work() + p.constraint_loss(), e0, 1e-9 * std::abs(e0));
@@ -509,21 +513,21 @@ TEST(PlantFaults, BlockedPlatformDoesNotMoveUnderFullCurrent) {
 
 TEST(PlantFaults, EndStopStopsTheMachineAndLatches) {
   const Machine nom = default_machine();
-  Plant p(nom, PlantConfig{}.without_friction());  // unactuated: falls onto the lower stops
+  sim::Plant p(nom, sim::PlantConfig{}.without_friction());  // unactuated: falls onto the lower stops
   const double e0 = p.total_energy();
-  PlantStatus s = PlantStatus::ok;
+  sim::PlantStatus s = sim::PlantStatus::ok;
   int k = 0;
-  for (; k < 2000 && s == PlantStatus::ok; ++k) s = cycle(p);
-  EXPECT_EQ(s, PlantStatus::end_stop);
+  for (; k < 2000 && s == sim::PlantStatus::ok; ++k) s = cycle(p);
+  EXPECT_EQ(s, sim::PlantStatus::end_stop);
   EXPECT_EQ(p.kin_status(), KinStatus::stroke_below_min);
   EXPECT_LT(k, 600);
   EXPECT_GE(p.q().minCoeff(), p.model().machine.stroke_min);  // stopped at the last state inside
   EXPECT_EQ(p.twist(), Twist::Zero());
   EXPECT_GT(p.constraint_loss(), 1.0);
   EXPECT_NEAR(p.total_energy() + p.constraint_loss(), e0, 1e-9 * std::abs(e0));
-  EXPECT_EQ(p.advance(kPeriod), PlantStatus::end_stop);  // latched
-  EXPECT_EQ(p.reset(nom.home_pose), PlantStatus::ok);
-  EXPECT_EQ(cycle(p), PlantStatus::ok);
+  EXPECT_EQ(p.advance(kPeriod), sim::PlantStatus::end_stop);  // latched
+  EXPECT_EQ(p.reset(nom.home_pose), sim::PlantStatus::ok);
+  EXPECT_EQ(cycle(p), sim::PlantStatus::ok);
 }
 
 // ---------------------------------------------------------------- cost
@@ -537,7 +541,7 @@ TEST(PlantCost, MicrosecondsPerControlPeriod) {
   constexpr double kp = 200.0, kd = 4.0;  // [A/m], [A s/m]: 20 kN/m, 400 N s/m at 100 N/A
   double best = 1e300;
   for (int run = 0; run < 5; ++run) {
-    Plant p(nom, PlantConfig{});
+    sim::Plant p(nom, sim::PlantConfig{});
     const StrutVec hold = gravity_currents(p);
     const StrutVec q0 = p.q();
     const double res = p.drives().encoder_resolution;
@@ -553,14 +557,14 @@ TEST(PlantCost, MicrosecondsPerControlPeriod) {
       }
       q_prev = q;
       p.set_pending_currents(i);
-      ASSERT_EQ(p.advance(kPeriod), PlantStatus::ok) << k;
+      ASSERT_EQ(p.advance(kPeriod), sim::PlantStatus::ok) << k;
     }
     const double us =
         std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count() / kPeriods;
     best = std::min(best, us);
   }
   std::printf("plant cost: %.2f us per 500 us period (best of 5; %d RK4 substeps, stick-slip friction)\n", best,
-              PlantConfig{}.substeps);
+              sim::PlantConfig{}.substeps);
   RecordProperty("us_per_period", std::to_string(best));
 }
 

@@ -1,6 +1,6 @@
 // The fault schedule's forms: the command line (KIND[:DRIVE][=VALUE]@T) and the config's
 // plant.faults list, with their refusals; the schedule's order and capacity.
-#include "pkmd/rig/fault_schedule.hpp"
+#include "pkmd/sim/fault_schedule.hpp"
 
 #include <gtest/gtest.h>
 
@@ -12,18 +12,18 @@
 #include "pkmd/system/system_config.hpp"
 
 using namespace pkmd;
-using rig::FaultKind;
+using sim::FaultKind;
 
 namespace {
 
-rig::FaultEntry ok(const char* spec) {
-  const auto p = rig::parse_fault_spec(spec);
+sim::FaultEntry ok(const char* spec) {
+  const auto p = sim::parse_fault_spec(spec);
   EXPECT_TRUE(p.ok) << spec << ": " << p.error;
   return p.entry;
 }
 
 std::string refused(const char* spec) {
-  const auto p = rig::parse_fault_spec(spec);
+  const auto p = sim::parse_fault_spec(spec);
   EXPECT_FALSE(p.ok) << spec;
   return p.error;
 }
@@ -41,7 +41,7 @@ TEST(FaultSpec, CommandLineForms) {
   EXPECT_EQ(e.drive, 2);
   EXPECT_EQ(e.value, 0);
   e = ok("drop_tx=3@0");  // every drive
-  EXPECT_EQ(e.drive, rig::kAllDrives);
+  EXPECT_EQ(e.drive, sim::kAllDrives);
   EXPECT_EQ(e.value, 3);
   e = ok("encoder_jump:1=-500@0.25");
   EXPECT_EQ(e.value, -500);
@@ -57,14 +57,14 @@ TEST(FaultSpec, CommandLineForms) {
   e = ok("bus_off:4@1e-3");
   EXPECT_DOUBLE_EQ(e.at, 1e-3);
   e = ok("stuck_encoder:-1@1");
-  EXPECT_EQ(e.drive, rig::kAllDrives);
+  EXPECT_EQ(e.drive, sim::kAllDrives);
 }
 
 TEST(FaultSpec, FormatRoundTrips) {
   for (const char* s : {"drive_fault:3=0x2310@1.5", "silence:2@0.8", "clear:3=silence@2.5", "clear@3", "block@2",
                         "encoder_jump:1=-500@0.25", "corrupt_tx:5=4@0.001"}) {
     const auto e = ok(s);
-    EXPECT_EQ(rig::format_fault(e), s);
+    EXPECT_EQ(sim::format_fault(e), s);
   }
 }
 
@@ -94,7 +94,7 @@ TEST(FaultSpec, BadFormsSayWhy) {
 }
 
 TEST(FaultSchedule, SortedStableAndBounded) {
-  rig::FaultSchedule s;
+  sim::FaultSchedule s;
   EXPECT_TRUE(s.add(ok("silence:1@2")));
   EXPECT_TRUE(s.add(ok("silence:2@1")));
   EXPECT_TRUE(s.add(ok("silence:3@2")));
@@ -104,9 +104,9 @@ TEST(FaultSchedule, SortedStableAndBounded) {
   EXPECT_EQ(s[1].drive, 2);
   EXPECT_EQ(s[2].drive, 1);  // equal times keep their order
   EXPECT_EQ(s[3].drive, 3);
-  while (s.size() < rig::FaultSchedule::kCapacity) ASSERT_TRUE(s.add(ok("block@9")));
+  while (s.size() < sim::FaultSchedule::kCapacity) ASSERT_TRUE(s.add(ok("block@9")));
   EXPECT_FALSE(s.add(ok("block@9")));
-  EXPECT_EQ(s.size(), rig::FaultSchedule::kCapacity);
+  EXPECT_EQ(s.size(), sim::FaultSchedule::kCapacity);
 }
 
 // ---- plant.faults in the config ----------------------------------------------------------
@@ -161,12 +161,12 @@ TEST(PlantFaultsYaml, ParsedSortedIntoTheConfig) {
                                                    "    - {at: 4, kind: clear}\n"),
                                        "faults.yaml");
   ASSERT_EQ(cfg.faults.size(), 6U);
-  EXPECT_EQ(rig::format_fault(cfg.faults[0]), "silence:2@0.8");
-  EXPECT_EQ(rig::format_fault(cfg.faults[1]), "drive_fault:3=0x2310@1.5");
-  EXPECT_EQ(rig::format_fault(cfg.faults[2]), "clear:2=silence@2");
-  EXPECT_EQ(rig::format_fault(cfg.faults[3]), "block@2");
-  EXPECT_EQ(rig::format_fault(cfg.faults[4]), "drop_tx=4@3");
-  EXPECT_EQ(rig::format_fault(cfg.faults[5]), "clear@4");
+  EXPECT_EQ(sim::format_fault(cfg.faults[0]), "silence:2@0.8");
+  EXPECT_EQ(sim::format_fault(cfg.faults[1]), "drive_fault:3=0x2310@1.5");
+  EXPECT_EQ(sim::format_fault(cfg.faults[2]), "clear:2=silence@2");
+  EXPECT_EQ(sim::format_fault(cfg.faults[3]), "block@2");
+  EXPECT_EQ(sim::format_fault(cfg.faults[4]), "drop_tx=4@3");
+  EXPECT_EQ(sim::format_fault(cfg.faults[5]), "clear@4");
   // Absent: none.
   EXPECT_TRUE(parse_system_config(palida_text(), "palida.yaml").faults.empty());
 }

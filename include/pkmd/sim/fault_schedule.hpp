@@ -36,7 +36,7 @@
 #include <string>
 #include <string_view>
 
-namespace pkmd::rig {
+namespace pkmd::sim {
 
 enum class FaultKind : std::uint8_t {
   drive_fault,
@@ -108,4 +108,4 @@ class FaultSchedule {
   std::size_t size_ = 0;
 };
 
-}  // namespace pkmd::rig
+}  // namespace pkmd::sim

@@ -1,8 +1,8 @@
-#include "pkmd/canopen/frame.hpp"
+#include "pkmd/drivers/frame.hpp"
 
 #include <gtest/gtest.h>
 
-namespace pkmd::canopen {
+namespace pkmd::drivers {
 namespace {
 
 TEST(Frame, MakeFrameKeepsElevenBitsAndAtMostEightBytes) {
@@ -66,4 +66,4 @@ TEST(Frame, DecodeResultNames) {
 }
 
 }  // namespace
-}  // namespace pkmd::canopen
+}  // namespace pkmd::drivers

@@ -1,10 +1,10 @@
-#include "pkmd/rig/fault_schedule.hpp"
+#include "pkmd/sim/fault_schedule.hpp"
 
 #include <charconv>
 #include <cmath>
 #include <cstdio>
 
-namespace pkmd::rig {
+namespace pkmd::sim {
 namespace {
 
 constexpr std::array<const char*, kFaultKindCount> kNames = {
@@ -218,4 +218,4 @@ bool FaultSchedule::add(const FaultEntry& e) noexcept {
   return true;
 }
 
-}  // namespace pkmd::rig
+}  // namespace pkmd::sim
