@@ -102,10 +102,10 @@ int simulate(int argc, char** argv) {
   std::string config = "config/palida.yaml", mode_name = "decoupled", csv, plot_dir;
   bool as_json = false, compare = false, design = false;
   app.add_option("--config", config, "config YAML (machine, controller, plant, motion)")->capture_default_str();
-  app.add_option("--mode", mode_name, "pid | feedforward | decoupled")
-      ->check(CLI::IsMember({"pid", "feedforward", "decoupled"}))
+  app.add_option("--mode", mode_name, control_mode_list(" | "))
+      ->check(CLI::IsMember(control_mode_names()))
       ->capture_default_str();
-  app.add_flag("--compare", compare, "run all three modes and print the comparison table");
+  app.add_flag("--compare", compare, "run every mode and print the comparison table");
   app.add_flag("--json", as_json, "JSON output");
   app.add_option("--csv", csv, "write the per-cycle trace (errors of every mode run, inertias, currents)");
   app.add_option("--plot", plot_dir,
@@ -163,12 +163,14 @@ int simulate(int argc, char** argv) {
   }
 
   std::vector<ControlMode> modes;
-  if (compare)
-    modes = {ControlMode::pid, ControlMode::feedforward, ControlMode::decoupled};
-  else
-    modes = {mode_name == "pid"           ? ControlMode::pid
-             : mode_name == "feedforward" ? ControlMode::feedforward
-                                          : ControlMode::decoupled};
+  if (compare) {
+    for (const ControlModeRow& r : kControlModes) modes.push_back(r.mode);
+  } else if (const auto m = parse_control_mode(mode_name)) {
+    modes = {*m};
+  } else {  // IsMember has refused it already; no mode is ever guessed
+    std::cerr << "pkm-sim: " << unknown_control_mode(mode_name) << "\n";
+    return 1;
+  }
   const bool record = !csv.empty() || !plot_dir.empty();
   std::vector<SimResult> runs;
   bool faulted = false;

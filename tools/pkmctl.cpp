@@ -583,9 +583,7 @@ int ctl(int argc, char** argv) {
   });
 
   auto* mode_cmd = app.add_subcommand("mode", "controller mode (taken at standstill)");
-  mode_cmd->add_option("mode", mode, "pid | feedforward | decoupled")
-      ->required()
-      ->check(CLI::IsMember({"pid", "feedforward", "decoupled"}));
+  mode_cmd->add_option("mode", mode, control_mode_list(" | "))->required()->check(CLI::IsMember(control_mode_names()));
   mode_cmd->callback([&] {
     req.command = cmd::Mode{*mode_from_string(mode)};
     label = "mode " + mode;

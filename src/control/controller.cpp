@@ -8,30 +8,6 @@
 
 namespace pkmd {
 
-const char* to_string(ControlMode m) {
-  switch (m) {
-    case ControlMode::pid: return "pid";
-    case ControlMode::feedforward: return "feedforward";
-    case ControlMode::decoupled: return "decoupled";
-  }
-  return "unknown";
-}
-
-const char* to_string(ControllerStatus s) {
-  switch (s) {
-    case ControllerStatus::ok: return "ok";
-    case ControllerStatus::not_initialised: return "controller not initialised";
-    case ControllerStatus::following_error: return "following error exceeded";
-    case ControllerStatus::stroke_limit: return "strut outside its stroke";
-    case ControllerStatus::velocity_limit: return "strut velocity limit exceeded";
-    case ControllerStatus::encoder_jump: return "encoder jump";
-    case ControllerStatus::encoder_invalid: return "encoder value invalid";
-    case ControllerStatus::fk_failed: return "forward kinematics failed";
-    case ControllerStatus::desired_invalid: return "desired pose unreachable or singular";
-  }
-  return "unknown";
-}
-
 Controller::Controller(const Model& model, ControlMode mode, const ControllerGains& gains,
                        const ControllerLimits& limits, double period)
     : model_(model), mode_(mode), gains_(gains), limits_(limits), period_(period) {
@@ -169,21 +145,35 @@ ControllerStatus Controller::step(const EncoderCounts& counts, const TrajectoryS
   const Mat6 Mq = as_meas_.mass_matrix(M_);
   out.effective_inertia = Mq.diagonal();
 
-  const PidGains& g = gains_.of(mode_);
-  StrutVec f;
-  if (mode_ == ControlMode::pid) {
-    integral_ = (integral_ + out.error * dt).cwiseMax(-gains_.integral_limit).cwiseMin(gains_.integral_limit);
-    f = gains_.nominal_inertia * (g.kp * out.error + g.ki * integral_ + g.kd * e_dot);
-    out.feedforward.setZero();
-  } else {
+  // The mode's law. No default: a mode added without its law is a compile error (-Wswitch,
+  // -Werror); a value outside the enum runs no law at all.
+  const PidGains* g = gains_.of(mode_);
+  if (g == nullptr) return trip(ControllerStatus::mode_invalid, -1, out);
+  // f_ff of the model modes, at the desired motion; false: the desired pose is unreachable or
+  // singular there.
+  const auto model_force = [&]() noexcept {
     if (inverse_kinematics_checked(model_, d.pose, ik_des_) != KinStatus::ok ||
         as_des_.compute(actuator_jacobian(ik_des_), m.min_jacobian_rcond) != KinStatus::ok)
-      return trip(ControllerStatus::desired_invalid, -1, out);
+      return false;
     out.feedforward =
         as_des_.strut_forces(inverse_dynamics(model_, ik_des_, d.twist, d.accel)) + friction_estimate(d.q_dot);
-    const StrutVec a_pd = g.kp * out.error + g.kd * e_dot;  // [m/s^2]
-    f = out.feedforward +
-        (mode_ == ControlMode::decoupled ? StrutVec(Mq * a_pd) : StrutVec(gains_.nominal_inertia * a_pd));
+    return true;
+  };
+  StrutVec f;
+  switch (mode_) {
+    case ControlMode::pid:
+      integral_ = (integral_ + out.error * dt).cwiseMax(-gains_.integral_limit).cwiseMin(gains_.integral_limit);
+      f = gains_.nominal_inertia * (g->kp * out.error + g->ki * integral_ + g->kd * e_dot);
+      out.feedforward.setZero();
+      break;
+    case ControlMode::feedforward:
+      if (!model_force()) return trip(ControllerStatus::desired_invalid, -1, out);
+      f = out.feedforward + gains_.nominal_inertia * (g->kp * out.error + g->kd * e_dot);  // a_pd [m/s^2] * m_nom
+      break;
+    case ControlMode::decoupled:
+      if (!model_force()) return trip(ControllerStatus::desired_invalid, -1, out);
+      f = out.feedforward + StrutVec(Mq * (g->kp * out.error + g->kd * e_dot));  // M_q * a_pd
+      break;
   }
 
   if (!f.allFinite()) return trip(ControllerStatus::desired_invalid, -1, out);

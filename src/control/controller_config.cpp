@@ -2,13 +2,19 @@
 
 #include <cstdio>
 #include <string>
-#include <tuple>
+#include <utility>
 
 #include "pkmd/model/yaml_reader.hpp"
 
 namespace pkmd {
 
 namespace {
+// controller.mode: one of the table's names (yaml's choice takes the pairs as a list).
+template <std::size_t... I>
+ControlMode choose_mode(yaml::MapReader& c, std::index_sequence<I...>) {
+  return c.choice<ControlMode>("mode", {{kControlModes[I].name, kControlModes[I].mode}...});
+}
+
 PidGains read_gains(yaml::MapReader& g, bool integral) {
   PidGains p;
   // Far above any rate's design (kp ~ (2 pi f_c)^2: 2.5e8 for 2.5 kHz at 10 kHz), so that a
@@ -22,9 +28,7 @@ PidGains read_gains(yaml::MapReader& g, bool integral) {
 
 ControllerConfig parse_controller(yaml::MapReader& c, double drive_current_limit, double rate_hz) {
   ControllerConfig cfg;
-  cfg.mode = c.choice<ControlMode>(
-      "mode",
-      {{"pid", ControlMode::pid}, {"feedforward", ControlMode::feedforward}, {"decoupled", ControlMode::decoupled}});
+  cfg.mode = choose_mode(c, std::make_index_sequence<kControlModes.size()>{});
   cfg.design = c.section("design", [&](yaml::MapReader& d) {
     LoopDesign ld;
     ld.bandwidth_hz = d.number("bandwidth_hz", "Hz", yaml::Range::open(0.0, rate_hz / 4));
@@ -39,15 +43,20 @@ ControllerConfig parse_controller(yaml::MapReader& c, double drive_current_limit
   cfg.design.velocity_filter_hz = g.velocity_filter_hz;
   g.integral_limit = c.number("integral_limit", "m s", yaml::Range::closed(0.0, 1.0));
   c.section("gains", [&](yaml::MapReader& gs) {
-    g.pid = gs.section("pid", [](yaml::MapReader& r) { return read_gains(r, true); });
-    g.feedforward = gs.section("feedforward", [](yaml::MapReader& r) { return read_gains(r, false); });
-    g.decoupled = gs.section("decoupled", [](yaml::MapReader& r) { return read_gains(r, false); });
+    // One section per mode, named as the mode; only pid's has an integral gain.
+    for (const ControlModeRow& row : kControlModes) {
+      const bool integral = row.mode == ControlMode::pid;
+      const PidGains read = gs.section(row.name, [&](yaml::MapReader& r) { return read_gains(r, integral); });
+      if (PidGains* slot = g.of(row.mode)) *slot = read;  // never null for a row of the table
+    }
     // A mistyped gain moves the machine: refuse one whose loop is unstable at the inertia it
     // is designed for (m_ctrl = m_eff; for pid and feedforward that is nominal_inertia).
-    for (const auto& [key, gains, integral] :
-         {std::tuple{"pid", g.pid, true}, std::tuple{"feedforward", g.feedforward, false},
-          std::tuple{"decoupled", g.decoupled, false}}) {
-      if (const std::string why = instability(cfg.design, gains, 1.0); !why.empty()) {
+    for (const ControlModeRow& row : kControlModes) {
+      const char* key = row.name;
+      const PidGains* gains = g.of(row.mode);
+      const bool integral = row.mode == ControlMode::pid;
+      if (gains == nullptr) continue;  // never for a row of the table
+      if (const std::string why = instability(cfg.design, *gains, 1.0); !why.empty()) {
         const PidGains ok = design_gains(cfg.design, integral);
         char hint[160];
         if (integral)

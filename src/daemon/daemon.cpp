@@ -100,7 +100,8 @@ const char* controller_fault_code(ControllerStatus s) {
     case ControllerStatus::fk_failed: return "forward_kinematics";
     case ControllerStatus::desired_invalid: return "desired_pose_invalid";
     case ControllerStatus::ok:
-    case ControllerStatus::not_initialised: return "controller";
+    case ControllerStatus::not_initialised:
+    case ControllerStatus::mode_invalid: return "controller";
   }
   return "controller";
 }
@@ -393,11 +394,10 @@ json Daemon::handle(const Request& r) {
           // Extra keys (the protocol allows them): the gains in effect, and whether new ones
           // wait for standstill.
           auto g = [](const PidGains& p) { return json{{"kp", p.kp}, {"ki", p.ki}, {"kd", p.kd}}; };
-          j["gains"] = {{"pid", g(active_gains_.pid)},
-                        {"feedforward", g(active_gains_.feedforward)},
-                        {"decoupled", g(active_gains_.decoupled)},
-                        {"nominal_inertia", active_gains_.nominal_inertia},
-                        {"pending", gains_pending_}};
+          json gains = {{"nominal_inertia", active_gains_.nominal_inertia}, {"pending", gains_pending_}};
+          for (const ControlModeRow& m : kControlModes)
+            if (const PidGains* p = active_gains_.of(m.mode)) gains[m.name] = g(*p);
+          j["gains"] = std::move(gains);
           return ok_reply(j);
         } else if constexpr (std::is_same_v<T, cmd::Enable>) {
           // The RT side enables from disabled, disabling or faulted only; the answer says what it

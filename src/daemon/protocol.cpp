@@ -246,13 +246,20 @@ ParseResult parse_run(const json& j, const json& id) {
   return Request{r, id};
 }
 
+// "\"pid\" | \"feedforward\" | ...": the modes as JSON strings.
+std::string quoted_mode_list(std::string_view separator) {
+  std::string s;
+  for (const ControlModeRow& r : kControlModes) s += (s.empty() ? "" : std::string(separator)) + '"' + r.name + '"';
+  return s;
+}
+
 ParseResult parse_mode(const json& j, const json& id) {
   const auto m = j.find("mode");
-  if (m == j.end()) return bad("mode needs \"mode\": \"pid\" | \"feedforward\" | \"decoupled\"", id);
+  if (m == j.end()) return bad("mode needs \"mode\": " + quoted_mode_list(" | "), id);
   if (!m->is_string()) return bad(std::string("\"mode\" must be a string; got ") + type_name(*m), id);
   const auto mode = mode_from_string(m->get_ref<const std::string&>());
   if (!mode)
-    return bad("unknown mode " + quote(m->get_ref<const std::string&>()) + " (pid, feedforward, decoupled)", id);
+    return bad("unknown mode " + quote(m->get_ref<const std::string&>()) + " (" + control_mode_list() + ")", id);
   return Request{cmd::Mode{*mode}, id};
 }
 
@@ -393,21 +400,9 @@ std::optional<ErrorCode> error_code_from_string(std::string_view s) noexcept {
   return std::nullopt;
 }
 
-const char* mode_name(ControlMode m) noexcept {
-  switch (m) {
-    case ControlMode::pid: return "pid";
-    case ControlMode::feedforward: return "feedforward";
-    case ControlMode::decoupled: return "decoupled";
-  }
-  return "pid";
-}
+const char* mode_name(ControlMode m) noexcept { return to_string(m); }
 
-std::optional<ControlMode> mode_from_string(std::string_view s) noexcept {
-  if (s == "pid") return ControlMode::pid;
-  if (s == "feedforward") return ControlMode::feedforward;
-  if (s == "decoupled") return ControlMode::decoupled;
-  return std::nullopt;
-}
+std::optional<ControlMode> mode_from_string(std::string_view s) noexcept { return parse_control_mode(s); }
 
 const char* command_name(const Command& c) noexcept {
   struct V {

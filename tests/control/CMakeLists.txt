@@ -7,3 +7,6 @@ pkmd_add_test(benchmark_circle_test SOURCES benchmark_circle_test.cpp LIBS pkmd:
 pkmd_add_test(trajectory_file_test SOURCES trajectory_file_test.cpp LIBS pkmd::control)
 pkmd_add_test(motion_check_test SOURCES motion_check_test.cpp LIBS pkmd::control)
 pkmd_add_test(trajectory_alloc_test SOURCES trajectory_alloc_test.cpp LIBS pkmd::control pkmd::test_support)
+# The mode table and the per-mode gains (header-only).
+pkmd_add_test(control_mode_test SOURCES control_mode_test.cpp LIBS pkmd::control)
+pkmd_add_test(gains_test SOURCES gains_test.cpp LIBS pkmd::control)

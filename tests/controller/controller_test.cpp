@@ -299,6 +299,21 @@ TEST(Controller, RefusesToRunBeforeReset) {
   EXPECT_TRUE(out.current.isZero());
 }
 
+// A mode outside the enum (corrupted memory) runs no law: the controller faults with zero
+// currents instead of running another mode's law with another mode's gains.
+TEST(Controller, AModeOutsideTheEnumFaultsInsteadOfRunningAnotherModesLaw) {
+  Controller c(model(), static_cast<ControlMode>(3), default_gains(), ControllerLimits{}, 5e-4);
+  TrajectorySample rest;
+  set_at_rest(model(), model().machine.home_pose, rest);
+  const EncoderCounts home = counts_of(rest.q);
+  ASSERT_EQ(c.reset(home, model().machine.home_pose), ControllerStatus::ok);
+  ControllerOutput out;
+  EXPECT_EQ(c.step(home, rest, out), ControllerStatus::mode_invalid);
+  EXPECT_TRUE(out.current.isZero());
+  EXPECT_EQ(c.fault(), ControllerStatus::mode_invalid);  // latched like every fault
+  EXPECT_EQ(c.step(home, rest, out), ControllerStatus::mode_invalid);
+}
+
 TEST_F(Fixture, StepAllocatesNothing) {
   ControllerOutput out;
   TrajectorySample d = rest;

@@ -11,7 +11,9 @@
 // with e = q_d - q, f_ff = J_q(lambda_d)^-T Q(lambda_d, theta_dot_d, theta_ddot_d) + the
 // friction estimate at q_dot_d.
 #include <array>
+#include <cstddef>
 #include <cstdint>
+#include <string_view>
 
 #include "pkmd/control/gains.hpp"
 #include "pkmd/control/trajectory.hpp"
@@ -31,11 +33,67 @@ enum class ControllerStatus {
   encoder_jump,     // measured length moved more in one cycle than physically possible
   encoder_invalid,  // non-finite measurement
   fk_failed,        // forward kinematics did not converge or the pose is singular
-  desired_invalid   // the desired pose is unreachable or singular, or the desired motion is
+  desired_invalid,  // the desired pose is unreachable or singular, or the desired motion is
                     // not finite (a trajectory bug)
+  mode_invalid      // the mode is a value outside ControlMode (corrupted memory): no law runs
 };
 
-const char* to_string(ControllerStatus s);
+// Each status's stable wire code (what the control socket reports for a controller fault;
+// pkmctl and scripts match it) and its text. The statuses that name no particular check share
+// kControllerCode, the code of the controller cause itself (core/faults.hpp).
+inline constexpr const char* kControllerCode = "controller";
+struct ControllerStatusRow {
+  ControllerStatus status;
+  const char* code;
+  const char* text;
+};
+// One row per enumerator, in enum order (checked below). Codes and texts are an interface:
+// docs/faults.md lists the codes, process tests and scripts match them.
+inline constexpr std::array<ControllerStatusRow, 10> kControllerStatuses{{
+    {ControllerStatus::ok, kControllerCode, "ok"},
+    {ControllerStatus::not_initialised, kControllerCode, "controller not initialised"},
+    {ControllerStatus::following_error, "following_error", "following error exceeded"},
+    {ControllerStatus::stroke_limit, "stroke_limit", "strut outside its stroke"},
+    {ControllerStatus::velocity_limit, "velocity_limit", "strut velocity limit exceeded"},
+    {ControllerStatus::encoder_jump, "encoder_jump", "encoder jump"},
+    {ControllerStatus::encoder_invalid, "encoder_invalid", "encoder value invalid"},
+    {ControllerStatus::fk_failed, "forward_kinematics", "forward kinematics failed"},
+    {ControllerStatus::desired_invalid, "desired_pose_invalid", "desired pose unreachable or singular"},
+    {ControllerStatus::mode_invalid, kControllerCode, "controller mode invalid"},
+}};
+
+namespace detail {
+constexpr bool same_text(const char* a, const char* b) { return std::string_view(a) == std::string_view(b); }
+constexpr bool controller_status_table_is_sound() {
+  for (std::size_t i = 0; i < kControllerStatuses.size(); ++i) {
+    const ControllerStatusRow& r = kControllerStatuses[i];
+    if (static_cast<std::size_t>(r.status) != i) return false;  // enum order, no gap
+    if (std::string_view(r.code).empty() || std::string_view(r.text).empty()) return false;
+    for (std::size_t k = 0; k < i; ++k) {
+      if (same_text(r.text, kControllerStatuses[k].text)) return false;
+      // A specific code names one status only (the generic one is shared by design).
+      if (!same_text(r.code, kControllerCode) && same_text(r.code, kControllerStatuses[k].code)) return false;
+    }
+  }
+  return true;
+}
+}  // namespace detail
+static_assert(detail::controller_status_table_is_sound(),
+              "kControllerStatuses: one row per ControllerStatus, in order, unique texts and specific codes");
+// mode_invalid is the last enumerator: one added after it needs its row.
+static_assert(kControllerStatuses.size() == static_cast<std::size_t>(ControllerStatus::mode_invalid) + 1,
+              "kControllerStatuses: a row for every ControllerStatus");
+
+// The row of s; null for a value outside the enum.
+constexpr const ControllerStatusRow* controller_status_row(ControllerStatus s) noexcept {
+  const auto i = static_cast<std::size_t>(s);
+  return i < kControllerStatuses.size() ? &kControllerStatuses[i] : nullptr;
+}
+// The status's text; "unknown" for a value outside the enum.
+constexpr const char* to_string(ControllerStatus s) noexcept {
+  const ControllerStatusRow* r = controller_status_row(s);
+  return r != nullptr ? r->text : "unknown";
+}
 
 using EncoderCounts = std::array<std::int32_t, kNumStruts>;
 // Bit j: drive j's count is a measurement of this cycle, else an estimate (extrapolated).

@@ -6,15 +6,11 @@
 // [m/s^2] per metre of error, turned into force by an inertia, a constant nominal one
 // (pid, feedforward) or the pose-dependent M_q (decoupled). One set of numbers thus means
 // the same loop for every mode when the inertia is right (control/gain_design.hpp).
+#include <utility>
+
+#include "pkmd/control/control_mode.hpp"
+
 namespace pkmd {
-
-enum class ControlMode {
-  pid,          // single-joint PID per drive, no model
-  feedforward,  // computed force J_q^-T Q(desired) + PD scaled by a constant nominal inertia
-  decoupled     // computed force + M_q (measured pose) times the PD's acceleration correction
-};
-
-const char* to_string(ControlMode m);
 
 struct PidGains {
   double kp = 0.0;  // [1/s^2]: acceleration per metre of position error
@@ -33,9 +29,17 @@ struct ControllerGains {
   double friction_viscous = 40.0;   // its viscous friction estimate [N s/m] (model modes)
   double friction_velocity = 2e-3;  // speed below which the Coulomb estimate is ramped [m/s]
 
-  const PidGains& of(ControlMode m) const {
-    return m == ControlMode::pid ? pid : m == ControlMode::feedforward ? feedforward : decoupled;
+  // The gains of mode m; null for a value outside the enum, never another mode's. No default:
+  // a mode added without its gains is a compile error (-Wswitch, -Werror).
+  const PidGains* of(ControlMode m) const noexcept {
+    switch (m) {
+      case ControlMode::pid: return &pid;
+      case ControlMode::feedforward: return &feedforward;
+      case ControlMode::decoupled: return &decoupled;
+    }
+    return nullptr;
   }
+  PidGains* of(ControlMode m) noexcept { return const_cast<PidGains*>(std::as_const(*this).of(m)); }
 };
 
 // Supervision thresholds: crossing one is a fault (the drives are disabled), never a clamp.

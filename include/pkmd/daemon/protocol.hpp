@@ -89,7 +89,7 @@
 #include <utility>
 #include <variant>
 
-#include "pkmd/control/gains.hpp"
+#include "pkmd/control/control_mode.hpp"
 
 namespace pkmd::daemon {
 
@@ -122,8 +122,9 @@ enum class ErrorCode {
 const char* to_string(ErrorCode c) noexcept;
 std::optional<ErrorCode> error_code_from_string(std::string_view s) noexcept;
 
-// Wire names of the controller modes. Kept here (not control's to_string) so the protocol
-// library links nothing but nlohmann-json: it is what the fuzz target builds.
+// Wire names of the controller modes: control_mode.hpp's table (header-only, so the protocol
+// library still links nothing but nlohmann-json: it is what the fuzz target builds).
+// mode_name gives "unknown" for a value outside the enum, never another mode's name.
 const char* mode_name(ControlMode m) noexcept;
 std::optional<ControlMode> mode_from_string(std::string_view s) noexcept;
 
