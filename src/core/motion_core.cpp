@@ -20,31 +20,6 @@ const char* to_string(MachineState s) noexcept {
   return "unknown";
 }
 
-const char* to_string(FaultCause c) noexcept {
-  switch (c) {
-    case FaultCause::none: return "none";
-    case FaultCause::controller: return "controller";
-    case FaultCause::drive: return "drive fault";
-    case FaultCause::tpdo_missing: return "position TPDOs missing";
-    case FaultCause::enable_timeout: return "drives did not reach operation enabled in time";
-    case FaultCause::bus: return "bus failure";
-    case FaultCause::current_saturated: return "current saturated too long";
-    case FaultCause::stroke_ahead: return "stroke end ahead closer than the braking distance";
-    case FaultCause::overruns: return "RT loop overran too many cycles in a row";
-    case FaultCause::drive_dropped: return "drive left operation enabled without a fault (stopped at the drive)";
-  }
-  return "unknown";
-}
-
-const char* to_string(StopCategory c) noexcept {
-  switch (c) {
-    case StopCategory::none: return "none";
-    case StopCategory::immediate: return "immediate";
-    case StopCategory::controlled: return "controlled";
-  }
-  return "unknown";
-}
-
 const char* to_string(MotionEnd e) noexcept {
   switch (e) {
     case MotionEnd::completed: return "completed";
@@ -54,17 +29,6 @@ const char* to_string(MotionEnd e) noexcept {
     case MotionEnd::refused: return "refused";
   }
   return "unknown";
-}
-
-StopCategory stop_category(FaultCause c, ControllerStatus cs) noexcept {
-  (void)cs;  // every controller fault is about the measurement or the tracking: immediate
-  switch (c) {
-    case FaultCause::none: return StopCategory::none;
-    case FaultCause::stroke_ahead:
-    case FaultCause::overruns:
-    case FaultCause::current_saturated: return StopCategory::controlled;
-    default: return StopCategory::immediate;
-  }
 }
 
 MotionCore::MotionCore(canopen::Master& master, const Model& model, const ControllerConfig& cc,

@@ -87,40 +87,9 @@ const char* wire_state(MachineState s) {
   }
 }
 
-// Stable wire codes (pkmctl and scripts match them). Switches without `default`: a fault or a
-// controller status added without its code is a compile error (-Wswitch, -Werror), never
-// reported as no fault.
-const char* controller_fault_code(ControllerStatus s) {
-  switch (s) {
-    case ControllerStatus::following_error: return "following_error";
-    case ControllerStatus::stroke_limit: return "stroke_limit";
-    case ControllerStatus::velocity_limit: return "velocity_limit";
-    case ControllerStatus::encoder_jump: return "encoder_jump";
-    case ControllerStatus::encoder_invalid: return "encoder_invalid";
-    case ControllerStatus::fk_failed: return "forward_kinematics";
-    case ControllerStatus::desired_invalid: return "desired_pose_invalid";
-    case ControllerStatus::ok:
-    case ControllerStatus::not_initialised:
-    case ControllerStatus::mode_invalid: return "controller";
-  }
-  return "controller";
-}
-
-std::string fault_code(const core::Telemetry& t) {
-  switch (t.fault) {
-    case core::FaultCause::none: return "none";
-    case core::FaultCause::controller: return controller_fault_code(t.controller_status);
-    case core::FaultCause::drive: return "drive_fault";
-    case core::FaultCause::tpdo_missing: return "tpdo_missing";
-    case core::FaultCause::enable_timeout: return "enable_timeout";
-    case core::FaultCause::bus: return "bus";
-    case core::FaultCause::current_saturated: return "current_saturated";
-    case core::FaultCause::stroke_ahead: return "stroke_ahead";
-    case core::FaultCause::overruns: return "rt_overruns";
-    case core::FaultCause::drive_dropped: return "drive_dropped";
-  }
-  return "unknown";  // a value outside the enum (memory corruption): never "none"
-}
+// The stable wire code (pkmctl and scripts match it): core/faults.hpp's tables; a value
+// outside the enums is reported as unknown with its number, never as no fault.
+std::string fault_code(const core::Telemetry& t) { return core::fault_wire_code(t.fault, t.controller_status); }
 
 // A bus by its configured name ("can1"), or its index where the layout has none.
 std::string bus_name(const canopen::BusLayout& layout, std::size_t b) {

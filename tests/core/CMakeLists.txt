@@ -1,1 +1,4 @@
 pkmd_add_test(motion_core_test SOURCES motion_core_test.cpp LIBS pkmd::test_machine pkmd::sim pkmd::test_support LABELS unit closed_loop)
+# The fault tables: codes, texts, stop categories, and docs/faults.md's list of them.
+pkmd_add_test(faults_test SOURCES faults_test.cpp LIBS pkmd::core)
+target_compile_definitions(faults_test PRIVATE PKMD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

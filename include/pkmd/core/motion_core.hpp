@@ -29,38 +29,12 @@
 #include "pkmd/control/controller.hpp"
 #include "pkmd/control/controller_config.hpp"
 #include "pkmd/control/trajectory.hpp"
+#include "pkmd/core/faults.hpp"  // FaultCause, StopCategory, their texts and stop_category()
 
 namespace pkmd::core {
 
 enum class MachineState : std::uint8_t { disabled, enabling, holding, moving, stopping, disabling, faulted };
 const char* to_string(MachineState s) noexcept;
-
-// Why the machine faulted (the first cause; latched).
-enum class FaultCause : std::uint8_t {
-  none,
-  controller,         // ControllerStatus in Telemetry::controller_status
-  drive,              // a drive faulted (EMCY, fault state, heartbeat lost, start-up): see drive index
-  tpdo_missing,       // too many position TPDOs missing in a row
-  enable_timeout,     // drives did not reach operation enabled in time
-  bus,                // a bus went bus-off, or the master failed (bus index in fault_bus)
-  current_saturated,  // current saturated longer than allowed
-  stroke_ahead,       // the path reaches a stroke end sooner than a controlled stop can brake
-  overruns,           // the RT loop overran (or missed) too many cycles in a row
-  drive_dropped       // a drive left operation enabled without reporting a fault (disabled or
-                      // quick-stopped at the drive: safe torque off, a local stop): see drive index
-};
-const char* to_string(FaultCause c) noexcept;
-
-// How a fault stops the machine (IEC 60204-1 stop categories).
-enum class StopCategory : std::uint8_t {
-  none,
-  immediate,   // category 0: torque off at once (the measurements or drives are not trusted)
-  controlled,  // category 1: brought to rest on the path by the controller, then torque off
-};
-const char* to_string(StopCategory c) noexcept;
-// The category of each cause: controlled only where the drives, their positions and the
-// controller are still sound (stroke_ahead, overruns, current_saturated); immediate otherwise.
-StopCategory stop_category(FaultCause c, ControllerStatus cs) noexcept;
 
 struct CoreOptions {
   double period = 5e-4;                 // [s]
