@@ -99,7 +99,7 @@ int simulate(int argc, char** argv) {
       "pkm-sim: the controller against the simulated plant on the paper's benchmark motion (approach from\n"
       "home, 0.3 m circle inclined 45 deg, 1 m/s), in simulated time. Reports per drive the RMS and maximum\n"
       "tracking error q_d - q. Exit codes: 0 ok, 2 invalid config, 4 a run faulted, 1 other errors."};
-  std::string config = "config/palida.yaml", mode_name = "decoupled", csv, plot_dir;
+  std::string config = "config/palida.yaml", mode_name = to_string(ControlMode::decoupled), csv, plot_dir;
   bool as_json = false, compare = false, design = false;
   app.add_option("--config", config, "config YAML (machine, controller, plant, motion)")->capture_default_str();
   app.add_option("--mode", mode_name, control_mode_list(" | "))
@@ -223,14 +223,16 @@ int simulate(int argc, char** argv) {
                     "t [s]",
                     "error [um]",
                     1,
-                    {{"pid", col(0, d), "lines lw 3"}, {"decoupled", col(2, d), "lines lw 1"}}});
+                    {{to_string(ControlMode::pid), col(0, d), "lines lw 3"},
+                     {to_string(ControlMode::decoupled), col(2, d), "lines lw 1"}}});
       f7.push_back({"",
                     trace,
                     dn + ": feedforward (thick) vs decoupled (thin) (cf. paper Fig. 7)",
                     "t [s]",
                     "error [um]",
                     1,
-                    {{"feedforward", col(1, d), "lines lw 3"}, {"decoupled", col(2, d), "lines lw 1"}}});
+                    {{to_string(ControlMode::feedforward), col(1, d), "lines lw 3"},
+                     {to_string(ControlMode::decoupled), col(2, d), "lines lw 1"}}});
     }
     for (const auto& [err, what] :
          {std::pair{tools::draw(f5), f5.png},
