@@ -99,13 +99,13 @@ int simulate(int argc, char** argv) {
       "pkm-sim: the controller against the simulated plant on the paper's benchmark motion (approach from\n"
       "home, 0.3 m circle inclined 45 deg, 1 m/s), in simulated time. Reports per drive the RMS and maximum\n"
       "tracking error q_d - q. Exit codes: 0 ok, 2 invalid config, 4 a run faulted, 1 other errors."};
-  std::string config = "config/palida.yaml", mode_name = "decoupled", csv, plot_dir;
+  std::string config = "config/palida.yaml", mode_name = to_string(ControlMode::decoupled), csv, plot_dir;
   bool as_json = false, compare = false, design = false;
   app.add_option("--config", config, "config YAML (machine, controller, plant, motion)")->capture_default_str();
-  app.add_option("--mode", mode_name, "pid | feedforward | decoupled")
-      ->check(CLI::IsMember({"pid", "feedforward", "decoupled"}))
+  app.add_option("--mode", mode_name, control_mode_list(" | "))
+      ->check(CLI::IsMember(control_mode_names()))
       ->capture_default_str();
-  app.add_flag("--compare", compare, "run all three modes and print the comparison table");
+  app.add_flag("--compare", compare, "run every mode and print the comparison table");
   app.add_flag("--json", as_json, "JSON output");
   app.add_option("--csv", csv, "write the per-cycle trace (errors of every mode run, inertias, currents)");
   app.add_option("--plot", plot_dir,
@@ -163,12 +163,14 @@ int simulate(int argc, char** argv) {
   }
 
   std::vector<ControlMode> modes;
-  if (compare)
-    modes = {ControlMode::pid, ControlMode::feedforward, ControlMode::decoupled};
-  else
-    modes = {mode_name == "pid"           ? ControlMode::pid
-             : mode_name == "feedforward" ? ControlMode::feedforward
-                                          : ControlMode::decoupled};
+  if (compare) {
+    for (const ControlModeRow& r : kControlModes) modes.push_back(r.mode);
+  } else if (const auto m = parse_control_mode(mode_name)) {
+    modes = {*m};
+  } else {  // IsMember has refused it already; no mode is ever guessed
+    std::cerr << "pkm-sim: " << unknown_control_mode(mode_name) << "\n";
+    return 1;
+  }
   const bool record = !csv.empty() || !plot_dir.empty();
   std::vector<sim::SimResult> runs;
   bool faulted = false;
@@ -221,14 +223,16 @@ int simulate(int argc, char** argv) {
                     "t [s]",
                     "error [um]",
                     1,
-                    {{"pid", col(0, d), "lines lw 3"}, {"decoupled", col(2, d), "lines lw 1"}}});
+                    {{to_string(ControlMode::pid), col(0, d), "lines lw 3"},
+                     {to_string(ControlMode::decoupled), col(2, d), "lines lw 1"}}});
       f7.push_back({"",
                     trace,
                     dn + ": feedforward (thick) vs decoupled (thin) (cf. paper Fig. 7)",
                     "t [s]",
                     "error [um]",
                     1,
-                    {{"feedforward", col(1, d), "lines lw 3"}, {"decoupled", col(2, d), "lines lw 1"}}});
+                    {{to_string(ControlMode::feedforward), col(1, d), "lines lw 3"},
+                     {to_string(ControlMode::decoupled), col(2, d), "lines lw 1"}}});
     }
     for (const auto& [err, what] :
          {std::pair{tools::draw(f5), f5.png},
