@@ -1,5 +1,5 @@
 # rt floor: RT set-up functions, the cyclic timer and its clocks, timing statistics, and the
-# wait-free exchange (SPSC ring, triple buffer, seqlock, parameter box). Knows nothing of CAN,
+# wait-free exchange (SPSC ring, seqlock). Knows nothing of CAN,
 # dynamics or the controller; the daemon wires it to them.
 set(PKMD_INCLUDE_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../../include)
 find_package(nlohmann_json 3 REQUIRED)

@@ -2,7 +2,7 @@
 # executable (short build on two cores); RT set-up (forks children, may change scheduling) and
 # the allocation counter (replaces operator new/malloc for the whole binary) have their own.
 pkmd_add_test(rt_tests
-  SOURCES spsc_ring_test.cpp triple_buffer_test.cpp realtime_box_test.cpp seqlock_test.cpp
+  SOURCES spsc_ring_test.cpp seqlock_test.cpp
           timing_stats_test.cpp timing_report_test.cpp cyclic_timer_test.cpp lock_free_check_test.cpp
   LIBS pkmd::rt
   LABELS unit rt)

@@ -7,18 +7,16 @@
 #include <cstdint>
 
 #include "pkmd/rt/cyclic_timer.hpp"
-#include "pkmd/rt/realtime_box.hpp"
 #include "pkmd/rt/seqlock.hpp"
 #include "pkmd/rt/spsc_ring.hpp"
 #include "pkmd/rt/timing_stats.hpp"
-#include "pkmd/rt/triple_buffer.hpp"
 
 namespace {
 
 // Compile-time: the build fails on a target where any of these would need a lock.
 static_assert(std::atomic<std::size_t>::is_always_lock_free);    // SpscRing indices
-static_assert(std::atomic<std::uint64_t>::is_always_lock_free);  // overflow counter, seqlock words, versions
-static_assert(std::atomic<std::uint32_t>::is_always_lock_free);  // triple buffer index, lockstep generation
+static_assert(std::atomic<std::uint64_t>::is_always_lock_free);  // overflow counter, seqlock words
+static_assert(std::atomic<std::uint32_t>::is_always_lock_free);  // lockstep generation
 static_assert(std::atomic<std::int64_t>::is_always_lock_free);   // lockstep clock time
 static_assert(std::atomic<bool>::is_always_lock_free);           // stats reset request
 
@@ -42,15 +40,11 @@ TEST(LockFree, AtomicsUsedByTheRtFloorAreAlwaysLockFree) {
 TEST(LockFree, ExchangeTypesInstantiate) {
   // The classes static_assert their own atomics; instantiating them runs those checks.
   pkmd::rt::SpscRing<int> ring(2);
-  pkmd::rt::TripleBuffer<int> tb;
   pkmd::rt::Seqlock<int> sl;
-  pkmd::rt::RealtimeBox<int> box;
   pkmd::rt::TimingStats stats(500'000);
   pkmd::rt::LockstepClock clock;
   EXPECT_EQ(ring.capacity(), 2U);
-  EXPECT_EQ(tb.read(), 0);
   EXPECT_EQ(sl.read(), 0);
-  EXPECT_EQ(box.readFromRT(), 0);
   EXPECT_EQ(stats.snapshotFromNonRT().cycles, 0U);
   EXPECT_EQ(clock.now_ns(), 0);
 }

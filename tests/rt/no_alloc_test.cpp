@@ -8,11 +8,9 @@
 
 #include "alloc_counter.hpp"
 #include "pkmd/rt/cyclic_timer.hpp"
-#include "pkmd/rt/realtime_box.hpp"
 #include "pkmd/rt/seqlock.hpp"
 #include "pkmd/rt/spsc_ring.hpp"
 #include "pkmd/rt/timing_stats.hpp"
-#include "pkmd/rt/triple_buffer.hpp"
 
 namespace {
 
@@ -46,29 +44,13 @@ TEST(NoAlloc, SpscRingPushAndPop) {
   EXPECT_GT(popped, 0U);
 }
 
-TEST(NoAlloc, RealtimeBoxRead) {
-  pkmd::rt::RealtimeBox<Sample> box;
-  box.writeFromNonRT(Sample{1, {}});
-  AllocationScope scope;
-  double sum = 0.0;
-  for (int i = 0; i < kCalls; ++i) {
-    sum += static_cast<double>(box.readFromRT().t_ns) + static_cast<double>(box.versionFromRT());
-    if (box.newFromRT()) sum += 1.0;
-  }
-  EXPECT_EQ(scope.count(), 0U);
-  EXPECT_EQ(sum, 2.0 * kCalls);
-}
-
-TEST(NoAlloc, TripleBufferAndSeqlockWrites) {
-  pkmd::rt::TripleBuffer<Sample> tb;
+TEST(NoAlloc, SeqlockWrite) {
   pkmd::rt::Seqlock<Sample> sl;
   AllocationScope scope;
   for (int i = 0; i < kCalls; ++i) {
-    tb.write(Sample{i, {}});
     sl.write(Sample{i, {}});
   }
   EXPECT_EQ(scope.count(), 0U);
-  EXPECT_EQ(tb.read().t_ns, kCalls - 1);
   EXPECT_EQ(sl.read().t_ns, kCalls - 1);
 }
 

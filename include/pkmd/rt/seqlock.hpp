@@ -5,7 +5,7 @@
 // reads of the sequence and retries if it was odd or changed, so a torn copy is never
 // returned. The reader is lock-free, not wait-free: it retries while a write is in progress,
 // which is why the writer must be the RT thread (it cannot be preempted by the reader) and
-// never a thread the reader could preempt (for that direction see TripleBuffer).
+// never a thread the reader could preempt (a reader that preempts the writer would spin).
 //
 // The value is held as an array of relaxed atomic 64-bit words, not as a plain T, so that the
 // concurrent read of a value being written is not a data race in the C++ memory model (the
