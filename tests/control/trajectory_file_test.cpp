@@ -21,6 +21,7 @@
 
 #include "independent.hpp"
 #include "pkmd/control/point_to_point.hpp"
+#include "temp_dir.hpp"
 
 namespace pkmd {
 namespace {
@@ -226,8 +227,8 @@ TEST(TrajectoryFile, LoadsFromDiskAndReportsMissingFiles) {
 // must return within 5 s; one that does not is released by writing to the FIFO (kept under a
 // second name) and fails the test.
 TEST(TrajectoryFile, ANameSwappedForAFifoWhileItIsLoadedNeverBlocks) {
-  const std::string dir = testing::TempDir() + "pkmd_trajectory_swap_" + std::to_string(::getpid()) + "/";
-  ASSERT_EQ(::mkdir(dir.c_str(), 0700), 0) << std::strerror(errno);
+  const pkmd::test::TempDir scratch;
+  const std::string dir = scratch.path() + "/";
   const std::string target = dir + "t.csv", keeper = dir + "fifo.keep", regular = dir + "regular.csv";
   ASSERT_EQ(::mkfifo(keeper.c_str(), 0600), 0);
   { std::ofstream(regular) << "0,0,0,0.8,0,0,0\n"; }
@@ -262,8 +263,6 @@ TEST(TrajectoryFile, ANameSwappedForAFifoWhileItIsLoadedNeverBlocks) {
   std::printf("[ measured ] %d loads during the swapping\n", loads);
   EXPECT_EQ(blocked, 0) << "a load blocked on the FIFO swapped in after the name was checked";
   EXPECT_GT(loads, 10);
-  for (const std::string& f : {target, keeper, regular, dir + "swap.fifo", dir + "swap.csv"}) std::remove(f.c_str());
-  ::rmdir(dir.c_str());
 }
 
 // What the supervisor must not read: a FIFO (open() would block it until someone writes), a

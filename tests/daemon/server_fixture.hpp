@@ -21,28 +21,11 @@
 
 #include "pkmd/daemon/control_server.hpp"
 #include "pkmd/daemon/line_client.hpp"
+#include "temp_dir.hpp"
 
 namespace pkmd::daemon::test {
 
-class TempDir {
- public:
-  TempDir() {
-    std::string tmpl = (std::filesystem::temp_directory_path() / "pkmd-ctl-XXXXXX").string();
-    if (!::mkdtemp(tmpl.data())) throw std::runtime_error("mkdtemp failed");
-    path_ = tmpl;
-  }
-  ~TempDir() {
-    std::error_code ec;
-    std::filesystem::remove_all(path_, ec);
-  }
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-  const std::string& path() const { return path_; }
-  std::string file(const std::string& name) const { return path_ + "/" + name; }
-
- private:
-  std::string path_;
-};
+using ::pkmd::test::TempDir;
 
 // Events from the server thread, read by the test.
 class EventLog {

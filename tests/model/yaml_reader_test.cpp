@@ -10,6 +10,7 @@
 #include <string>
 
 #include "pkmd/model/config.hpp"
+#include "temp_dir.hpp"
 
 namespace pkmd::yaml {
 namespace {
@@ -222,29 +223,7 @@ TEST(ConfigYamlReader, HigherFloorAddsASection) {
   EXPECT_EQ(base.control.rate_hz, 2000.0);
 }
 
-// A scratch directory, removed with everything in it.
-class ScratchDir {
- public:
-  ScratchDir() {
-    std::string tmpl = (std::filesystem::temp_directory_path() / "pkmd-yaml-XXXXXX").string();
-    if (::mkdtemp(tmpl.data()) == nullptr) throw std::runtime_error("mkdtemp failed");
-    path_ = tmpl;
-  }
-  ~ScratchDir() {
-    std::error_code ec;
-    std::filesystem::remove_all(path_, ec);
-  }
-  ScratchDir(const ScratchDir&) = delete;
-  ScratchDir& operator=(const ScratchDir&) = delete;
-  std::string file(const std::string& name) const { return path_ + "/" + name; }
-  std::string write(const std::string& name, const std::string& text) const {
-    std::ofstream(file(name), std::ios::binary) << text;
-    return file(name);
-  }
-
- private:
-  std::string path_;
-};
+using ScratchDir = pkmd::test::TempDir;
 
 // The reader's refusal of `path` (a failure if it read the file).
 ConfigError read_error(const std::string& path, std::size_t max_bytes = kMaxConfigBytes) {

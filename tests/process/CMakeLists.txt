@@ -8,7 +8,7 @@ find_package(Threads REQUIRED)
 pkmd_add_test(pkmd_process_tests
   SOURCES motion_test.cpp reload_test.cpp shutdown_test.cpp requests_test.cpp socket_security_test.cpp
           fault_test.cpp recording_test.cpp hostile_test.cpp motion_requests_test.cpp
-  LIBS pkmd::daemon_protocol nlohmann_json::nlohmann_json Threads::Threads
+  LIBS pkmd::daemon_protocol pkmd::test_temp_dir nlohmann_json::nlohmann_json Threads::Threads
   LABELS unit process)
 target_compile_definitions(pkmd_process_tests PRIVATE
   PKMD_BIN="$<TARGET_FILE:pkmd>" PKMCTL_BIN="$<TARGET_FILE:pkmctl>" PKMD_CONFIG="${PROJECT_SOURCE_DIR}/config/palida.yaml")
@@ -17,7 +17,7 @@ add_dependencies(pkmd_process_tests pkmd pkmctl)
 # The config file and the command line: start-up refusals and `pkmd --check` (and pkm-model's
 # reading of a config), each through the real binary.
 pkmd_add_test(pkmd_config_process_tests SOURCES config_test.cpp
-  LIBS pkmd::daemon_protocol nlohmann_json::nlohmann_json Threads::Threads LABELS unit process)
+  LIBS pkmd::daemon_protocol pkmd::test_temp_dir nlohmann_json::nlohmann_json Threads::Threads LABELS unit process)
 target_compile_definitions(pkmd_config_process_tests PRIVATE
   PKMD_BIN="$<TARGET_FILE:pkmd>" PKMCTL_BIN="$<TARGET_FILE:pkmctl>" PKM_MODEL_BIN="$<TARGET_FILE:pkm-model>"
   PKMD_CONFIG="${PROJECT_SOURCE_DIR}/config/palida.yaml")

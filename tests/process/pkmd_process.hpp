@@ -36,6 +36,7 @@
 #include <vector>
 
 #include "pkmd/daemon/line_client.hpp"
+#include "temp_dir.hpp"
 
 #ifndef PKMD_BIN
 #error "PKMD_BIN (the pkmd binary) must be defined by the build"
@@ -50,6 +51,7 @@
 namespace pkmd::process_test {
 
 using nlohmann::json;
+using ::pkmd::test::TempDir;
 using Clock = std::chrono::steady_clock;
 using namespace std::chrono_literals;
 
@@ -94,26 +96,6 @@ inline std::string shell_quote(const std::string& s) {
   for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
   return q + "'";
 }
-
-class TempDir {
- public:
-  TempDir() {
-    std::string tmpl = (std::filesystem::temp_directory_path() / "pkmd-proc-XXXXXX").string();
-    if (!::mkdtemp(tmpl.data())) throw std::runtime_error("mkdtemp failed");
-    path_ = tmpl;
-  }
-  ~TempDir() {
-    std::error_code ec;
-    std::filesystem::remove_all(path_, ec);
-  }
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-  const std::string& path() const { return path_; }
-  std::string file(const std::string& name) const { return path_ + "/" + name; }
-
- private:
-  std::string path_;
-};
 
 // ---- a raw client --------------------------------------------------------------------------
 

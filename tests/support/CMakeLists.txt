@@ -17,3 +17,9 @@ add_library(pkmd::test_machine ALIAS pkmd_test_machine)
 target_include_directories(pkmd_test_machine INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(pkmd_test_machine INTERFACE pkmd::rig pkmd::core pkmd::system)
 target_compile_definitions(pkmd_test_machine INTERFACE PKMD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# A test's own temporary directory (temp_dir.hpp), header-only.
+add_library(pkmd_test_temp_dir INTERFACE)
+add_library(pkmd::test_temp_dir ALIAS pkmd_test_temp_dir)
+target_include_directories(pkmd_test_temp_dir INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
+pkmd_add_test(temp_dir_test SOURCES temp_dir_test.cpp LIBS pkmd::test_temp_dir)

@@ -22,6 +22,7 @@
 #include "pkmd/dynamics/actuator_space.hpp"
 #include "pkmd/dynamics/inverse_dynamics.hpp"
 #include "pkmd/dynamics/mass_matrix.hpp"
+#include "temp_dir.hpp"
 
 using namespace pkmd;
 using nlohmann::json;
@@ -67,22 +68,7 @@ Proc run_split(const std::string& cmd, std::string& err) {
 bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
 
 // A directory of its own per test, removed at the end (tests of several engineers share /tmp).
-struct Scratch {
-  std::string dir;
-  Scratch() {
-    std::string tmpl = testing::TempDir() + "/pkm-tools-XXXXXX";
-    dir = ::mkdtemp(tmpl.data()) ? tmpl : testing::TempDir();
-  }
-  ~Scratch() {
-    std::error_code ec;
-    std::filesystem::remove_all(dir, ec);
-  }
-  std::string file(const std::string& name) const { return dir + "/" + name; }
-  std::string write(const std::string& name, const std::string& text) const {
-    std::ofstream(file(name), std::ios::binary) << text;
-    return file(name);
-  }
-};
+using Scratch = pkmd::test::TempDir;
 
 // Shell-quoted, so file names with any byte reach the tool as they are.
 std::string sq(const std::string& s) {
@@ -369,9 +355,9 @@ TEST(PkmReport, AMissingColumnIsNamed) {
 
 TEST(PkmReport, ADirectoryOrAMissingFileIsAClearError) {
   const Scratch s;
-  Proc r = run(std::string(PKM_REPORT) + " " + sq(s.dir));
+  Proc r = run(std::string(PKM_REPORT) + " " + sq(s.path()));
   EXPECT_EQ(r.status, 1) << r.out;
-  EXPECT_TRUE(contains(r.out, s.dir + ": not a regular file")) << r.out;
+  EXPECT_TRUE(contains(r.out, s.path() + ": not a regular file")) << r.out;
   r = run(std::string(PKM_REPORT) + " " + sq(s.file("none.csv")));
   EXPECT_EQ(r.status, 1) << r.out;
   EXPECT_TRUE(contains(r.out, s.file("none.csv") + ": cannot read: No such file or directory")) << r.out;
@@ -430,7 +416,7 @@ TEST(PkmSim, BadOutputPathsAreRefusedBeforeTheSimulation) {
       {" --compare --plot " + sq(file + "/sub"), "pkm-sim: --plot " + file + "/sub: "},
       {" --plot " + sq(s.file("plots")), "--plot needs --compare"},
       {" --csv " + sq(s.file("none/trace.csv")), "pkm-sim: --csv " + s.file("none/trace.csv") + ": "},
-      {" --csv " + sq(s.dir), "pkm-sim: --csv " + s.dir + ": "},
+      {" --csv " + sq(s.path()), "pkm-sim: --csv " + s.path() + ": "},
   };
   for (const auto& c : cases) {
     std::string err;
@@ -509,7 +495,7 @@ TEST(Pkmctl, ASocketPathThatIsNoSocketGetsItsOwnMessage) {
   };
   const std::vector<Case> cases = {
       {file, "is a regular file, not a socket"},
-      {s.dir, "is a directory, not a socket"},
+      {s.path(), "is a directory, not a socket"},
       {s.file("none.sock"), "no socket there"},
       {s.file("nodir/pkmd.sock"), "no directory " + s.file("nodir")},
       {file + "/pkmd.sock", file + " is not a directory"},
