@@ -21,7 +21,7 @@
 #include <utility>
 #include <vector>
 
-#include "pkmd/drivers/unique_fd.hpp"
+#include "pkmd/common/unique_fd.hpp"
 
 namespace pkmd::daemon {
 
@@ -29,7 +29,7 @@ using nlohmann::json;
 
 namespace {
 
-using Fd = drivers::UniqueFd;
+using Fd = UniqueFd;
 
 std::string errno_text(int e) { return std::generic_category().message(e); }
 

@@ -18,12 +18,11 @@
 #include <system_error>
 #include <utility>
 
+#include "pkmd/common/unique_fd.hpp"
 #include "pkmd/daemon/sandbox_hint.hpp"
-#include "pkmd/drivers/unique_fd.hpp"
 
 namespace pkmd::daemon {
 
-using drivers::UniqueFd;
 using nlohmann::json;
 
 namespace {

@@ -18,8 +18,8 @@
 #include <string>
 #include <string_view>
 
+#include "pkmd/common/unique_fd.hpp"
 #include "pkmd/drivers/transport.hpp"
-#include "pkmd/drivers/unique_fd.hpp"
 
 namespace pkmd::drivers {
 

@@ -1,11 +1,13 @@
 #pragma once
-// A file descriptor owned by exactly one object and closed when that object goes: the
-// socket of a bus is never leaked on an error path of open(), nor closed twice.
+// A file descriptor owned by exactly one object and closed when that object goes: a socket
+// or file (a CAN bus, the control socket and its clients, a recording) is never leaked on an
+// error path, nor closed twice. In the common floor because the drivers and the daemon's
+// server, which does not link the drivers, both hold descriptors.
 #include <unistd.h>
 
 #include <utility>
 
-namespace pkmd::drivers {
+namespace pkmd {
 
 class UniqueFd {
  public:
@@ -24,7 +26,8 @@ class UniqueFd {
   bool valid() const noexcept { return fd_ >= 0; }
   explicit operator bool() const noexcept { return valid(); }
   int release() noexcept { return std::exchange(fd_, -1); }
-  // close() errors are ignored on purpose: for a socket nothing is left to flush or retry.
+  // close() errors are ignored on purpose: nothing could retry them (a writer whose data
+  // matters closes the descriptor itself, after release(), and checks the result).
   void reset(int fd = -1) noexcept {
     if (fd_ >= 0) ::close(fd_);
     fd_ = fd;
@@ -34,4 +37,4 @@ class UniqueFd {
   int fd_ = -1;
 };
 
-}  // namespace pkmd::drivers
+}  // namespace pkmd

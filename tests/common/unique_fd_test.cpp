@@ -1,9 +1,9 @@
-#include "pkmd/drivers/unique_fd.hpp"
+#include "pkmd/common/unique_fd.hpp"
 
 #include <fcntl.h>
 #include <gtest/gtest.h>
 
-namespace pkmd::drivers {
+namespace pkmd {
 namespace {
 
 bool is_open(int fd) { return ::fcntl(fd, F_GETFD) != -1; }
@@ -28,4 +28,4 @@ TEST(UniqueFd, ClosesOnceAndMoves) {
 }
 
 }  // namespace
-}  // namespace pkmd::drivers
+}  // namespace pkmd
