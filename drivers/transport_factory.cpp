@@ -39,4 +39,22 @@ OpenedTransport open_transport(std::string_view spec, const TransportOptions& op
   return out;
 }
 
+OpenedTransport open_configured_bus(const canopen::BusLayout& layout, std::size_t bus, std::vector<CanFilter> filters,
+                                    LoopbackRegistry& registry) {
+  const canopen::BusConfig& b = layout.buses.at(bus);
+  TransportOptions to;
+  to.filters = std::move(filters);
+  to.fd = to.loopback.fd = b.fd;
+  OpenedTransport out = open_transport(b.spec, to, registry);
+  const std::string which = "bus '" + b.name + "' (" + b.spec + "): ";
+  if (!out.transport) {
+    out.error = which + out.error;
+  } else if (b.fd && !out.transport->fd_enabled()) {
+    out.transport.reset();
+    out.error = which + "configured fd: true, but the interface does not carry CAN FD (ip link set " + b.name +
+                " type can bitrate ... dbitrate ... fd on)";
+  }
+  return out;
+}
+
 }  // namespace pkmd::drivers

@@ -280,14 +280,9 @@ int run(const Options& o) {
   std::vector<drivers::Transport*> dt;
   for (std::size_t j = 0; j < layout.drives.size(); ++j) {
     const auto& d = layout.drives[j];
-    drivers::TransportOptions to;
-    to.filters = rig::drive_receive_filters(d);
-    to.fd = layout.buses[d.bus].fd;
-    to.loopback.fd = layout.buses[d.bus].fd;
-    auto opened = drivers::open_transport(layout.buses[d.bus].spec, to, io.registry);
+    auto opened = drivers::open_configured_bus(layout, d.bus, rig::drive_receive_filters(d), io.registry);
     if (!opened.transport) {
-      std::fprintf(stderr, "pkm-plant: drive %zu (node %u) on bus '%s' (%s): %s\n", j, d.node_id,
-                   layout.buses[d.bus].name.c_str(), layout.buses[d.bus].spec.c_str(), opened.error.c_str());
+      std::fprintf(stderr, "pkm-plant: drive %zu (node %u): %s\n", j, d.node_id, opened.error.c_str());
       return kExitBus;
     }
     if (auto* s = dynamic_cast<drivers::SocketCanTransport*>(opened.transport.get()))
@@ -320,14 +315,12 @@ int run(const Options& o) {
   int rc = kExitOk;
   if (o.self_test) {
     // Master + motion core + rig in one thread, lockstep in simulated time (as pkmd's
-    // in-process plant and tests/core/bus_machine.hpp do).
+    // in-process plant and tests/support/bus_machine.hpp do).
     std::vector<drivers::Transport*> mt;
     for (std::size_t b = 0; b < layout.buses.size(); ++b) {
-      drivers::TransportOptions to;
-      to.filters = canopen::master_receive_filters(layout, b);
-      auto opened = drivers::open_transport(layout.buses[b].spec, to, io.registry);
+      auto opened = drivers::open_configured_bus(layout, b, canopen::master_receive_filters(layout, b), io.registry);
       if (!opened.transport) {
-        std::fprintf(stderr, "pkm-plant: master on bus '%s': %s\n", layout.buses[b].name.c_str(), opened.error.c_str());
+        std::fprintf(stderr, "pkm-plant: master: %s\n", opened.error.c_str());
         return kExitBus;
       }
       mt.push_back(opened.transport.get());

@@ -16,16 +16,8 @@ std::string open_rt_buses(RtSide& s, std::string& info) {
     return "buses mix loopback and socketcan: the in-process plant needs all buses on loopback";
   std::vector<drivers::Transport*> mt;
   for (std::size_t b = 0; b < layout.buses.size(); ++b) {
-    drivers::TransportOptions to;
-    to.filters = canopen::master_receive_filters(layout, b);
-    to.fd = to.loopback.fd = layout.buses[b].fd;  // a bus configured FD carries FD frames
-    auto opened = drivers::open_transport(layout.buses[b].spec, to, s.registry);
-    if (!opened.transport) return "bus '" + layout.buses[b].name + "' (" + layout.buses[b].spec + "): " + opened.error;
-    // An interface without FD would refuse every PDO over 8 bytes, cycle after cycle.
-    if (layout.buses[b].fd && !opened.transport->fd_enabled())
-      return "bus '" + layout.buses[b].name + "' (" + layout.buses[b].spec +
-             "): configured fd: true, but the interface does not carry CAN FD (ip link set " + layout.buses[b].name +
-             " type can bitrate ... dbitrate ... fd on)";
+    auto opened = drivers::open_configured_bus(layout, b, canopen::master_receive_filters(layout, b), s.registry);
+    if (!opened.transport) return opened.error;
     mt.push_back(opened.transport.get());
     s.master_ports.push_back(std::move(opened.transport));
   }
@@ -34,10 +26,7 @@ std::string open_rt_buses(RtSide& s, std::string& info) {
     // RT loop in lockstep (architecture.md, "Buses the daemon can use").
     std::vector<drivers::Transport*> dt;
     for (const auto& d : layout.drives) {
-      drivers::TransportOptions to;
-      to.filters = rig::drive_receive_filters(d);
-      to.fd = to.loopback.fd = layout.buses[d.bus].fd;
-      auto opened = drivers::open_transport(layout.buses[d.bus].spec, to, s.registry);
+      auto opened = drivers::open_configured_bus(layout, d.bus, rig::drive_receive_filters(d), s.registry);
       if (!opened.transport) return "drive " + std::to_string(d.node_id) + ": " + opened.error;
       dt.push_back(opened.transport.get());
       s.drive_ports.push_back(std::move(opened.transport));

@@ -88,5 +88,62 @@ TEST(TransportFactory, FullLoopbackBusAndSocketCanFailuresAreReported) {
   EXPECT_NE(bad.error.find("unknown bus kind"), std::string::npos);
 }
 
+// The configured-bus opening pkmd and pkm-plant share: FD from the bus config, the filters,
+// and errors that name the bus.
+canopen::BusLayout two_buses() {
+  canopen::BusLayout l;
+  l.buses.resize(2);
+  l.buses[0].name = "left";
+  l.buses[0].spec = "loopback:left";
+  l.buses[1].name = "right";
+  l.buses[1].spec = "loopback:right";
+  l.buses[1].fd = true;
+  return l;
+}
+
+TEST(TransportFactory, ConfiguredBusGetsItsFdAndTheFilters) {
+  const canopen::BusLayout l = two_buses();
+  LoopbackRegistry reg;
+  OpenedTransport rx = open_configured_bus(l, 1, {{0x181, 0x7FF}}, reg);
+  OpenedTransport tx = open_configured_bus(l, 1, {}, reg);
+  OpenedTransport classic = open_configured_bus(l, 0, {}, reg);
+  ASSERT_TRUE(rx.transport && tx.transport && classic.transport) << rx.error << tx.error << classic.error;
+  EXPECT_TRUE(rx.transport->fd_enabled());
+  EXPECT_FALSE(classic.transport->fd_enabled());
+  ASSERT_NE(reg.find("right"), nullptr);  // the spec's bus, not the config's index
+  EXPECT_EQ(reg.size(), 2U);
+  Frame fd = canopen::make_frame(0x181, {});
+  fd.flags = canopen::frame_flags::kFd;
+  fd.len = 12;
+  ASSERT_EQ(tx.transport->send(canopen::make_frame(0x182, {1})), IoResult::ok);
+  ASSERT_EQ(tx.transport->send(fd), IoResult::ok);
+  Frame f;
+  ASSERT_EQ(rx.transport->receive(f), IoResult::ok);
+  EXPECT_EQ(f.id, 0x181U);  // 0x182 filtered out
+  EXPECT_EQ(f.len, 12);
+  EXPECT_EQ(rx.transport->receive(f), IoResult::would_block);
+}
+
+TEST(TransportFactory, ConfiguredFdBusWithoutFdIsRefusedNamingTheBus) {
+  const canopen::BusLayout l = two_buses();
+  LoopbackRegistry reg;
+  reg.bus("right", LoopbackOptions{});  // already there, created without FD
+  OpenedTransport o = open_configured_bus(l, 1, {}, reg);
+  EXPECT_FALSE(o.transport);
+  EXPECT_EQ(
+      o.error.rfind("bus 'right' (loopback:right): configured fd: true, but the interface does not carry CAN FD", 0),
+      0U)
+      << o.error;
+}
+
+TEST(TransportFactory, ConfiguredBusErrorsNameTheBus) {
+  canopen::BusLayout l = two_buses();
+  l.buses[0].spec = "pcan:0";
+  LoopbackRegistry reg;
+  OpenedTransport o = open_configured_bus(l, 0, {}, reg);
+  EXPECT_FALSE(o.transport);
+  EXPECT_EQ(o.error.rfind("bus 'left' (pcan:0): bus spec \"pcan:0\": unknown bus kind", 0), 0U) << o.error;
+}
+
 }  // namespace
 }  // namespace pkmd::drivers

@@ -4,6 +4,7 @@
 //   "loopback:NAME"     the in-process bus NAME (same NAME = same bus)
 //   "socketcan:IFNAME"  a raw socket on the kernel interface IFNAME (can0, vcan0, ...)
 // Off the RT path: parsing and opening allocate.
+#include <cstddef>
 #include <memory>
 #include <string>
 #include <string_view>
@@ -37,5 +38,14 @@ struct OpenedTransport {
 
 // Loopback buses are looked up (or created) in `registry`, which must outlive the transport.
 OpenedTransport open_transport(std::string_view spec, const TransportOptions& options, LoopbackRegistry& registry);
+
+// An endpoint on bus `bus` (an index into layout.buses) of a configured layout, receiving
+// `filters`: what pkmd and pkm-plant open for the master (one per bus) and for the drives (one
+// per drive). CAN FD as the bus is configured (a loopback bus this call creates carries FD
+// frames then); refused when the bus is configured FD but the interface does not carry FD,
+// which would refuse every PDO over 8 bytes, cycle after cycle. The error names the bus:
+// "bus 'NAME' (SPEC): why"; the caller says whose endpoint it was.
+OpenedTransport open_configured_bus(const canopen::BusLayout& layout, std::size_t bus, std::vector<CanFilter> filters,
+                                    LoopbackRegistry& registry);
 
 }  // namespace pkmd::drivers
