@@ -2,7 +2,7 @@
 # Installed as /etc/pkmd/pkmd.yaml; another file is chosen with `pkmd --config PATH`.
 #
 # Units are SI throughout (m, kg, kg m^2, s, N, A, rad). Frames and symbols are those of
-# design/model.md: base frame z up; platform frame at the TCP, in the platform joint plane;
+# docs/model.md: base frame z up; platform frame at the TCP, in the platform joint plane;
 # strut j = 0..5 runs from base joint a_j to platform joint p_j.
 #
 # Every key below is required and checked at load: a wrong unit or range, a misspelt or

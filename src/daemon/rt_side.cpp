@@ -23,7 +23,7 @@ std::string open_rt_buses(RtSide& s, std::string& info) {
   }
   if (loopback) {
     // The embedded default: emulated drives and the plant in this process, stepped by the
-    // RT loop in lockstep (architecture.md, "Buses the daemon can use").
+    // RT loop in lockstep (README.md, "Running it": the loopback buses).
     std::vector<drivers::Transport*> dt;
     for (const auto& d : layout.drives) {
       auto opened = drivers::open_configured_bus(layout, d.bus, rig::drive_receive_filters(d), s.registry);
