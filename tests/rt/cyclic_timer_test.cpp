@@ -1,5 +1,7 @@
 #include "pkmd/rt/cyclic_timer.hpp"
 
+#include "test_clocks.hpp"
+
 #include <gtest/gtest.h>
 
 #include <pthread.h>
@@ -12,12 +14,11 @@
 
 namespace {
 
-using pkmd::rt::ClockInterface;
 using pkmd::rt::CycleTick;
 using pkmd::rt::CyclicTimer;
-using pkmd::rt::LockstepClock;
-using pkmd::rt::ManualClock;
 using pkmd::rt::MonotonicClock;
+using pkmd::test::LockstepClock;
+using pkmd::test::ManualClock;
 
 constexpr std::int64_t kP = 500'000;         // period [ns]
 constexpr std::int64_t kT0 = 1'000'000'000;  // first slot [ns]
@@ -25,7 +26,6 @@ constexpr std::int64_t kT0 = 1'000'000'000;  // first slot [ns]
 static_assert(pkmd::rt::CycleClock<MonotonicClock>);
 static_assert(pkmd::rt::CycleClock<ManualClock>);
 static_assert(pkmd::rt::CycleClock<LockstepClock>);
-static_assert(pkmd::rt::CycleClock<ClockInterface>);
 
 TEST(CyclicTimer, OnTimeSlotsAreExactMultiplesOfThePeriod) {
   ManualClock clock(0);
@@ -191,15 +191,6 @@ TEST(CyclicTimer, ScheduledTimesStayOnTheGridUnderAMixedLoad) {
   EXPECT_EQ(timer.missed_cycles(), missed_total);
   EXPECT_GT(timer.overruns(), 0U);
   EXPECT_GT(timer.missed_cycles(), 0U);
-}
-
-TEST(CyclicTimer, WorksThroughTheClockInterface) {
-  ManualClock manual(0);
-  ClockInterface& clock = manual;
-  CyclicTimer<ClockInterface> timer(clock, kP);
-  timer.start(kT0);
-  EXPECT_EQ(timer.wait().scheduled_ns, kT0);
-  EXPECT_EQ(timer.wait().scheduled_ns, kT0 + kP);
 }
 
 TEST(LockstepClock, LoopThreadAdvancesOnlyWhenTheDriverSteps) {

@@ -10,6 +10,7 @@
 #include "pkmd/rt/seqlock.hpp"
 #include "pkmd/rt/spsc_ring.hpp"
 #include "pkmd/rt/timing_stats.hpp"
+#include "test_clocks.hpp"
 
 namespace {
 
@@ -18,14 +19,12 @@ static_assert(std::atomic<std::size_t>::is_always_lock_free);    // SpscRing ind
 static_assert(std::atomic<std::uint64_t>::is_always_lock_free);  // overflow counter, seqlock words
 static_assert(std::atomic<std::uint32_t>::is_always_lock_free);  // lockstep generation
 static_assert(std::atomic<std::int64_t>::is_always_lock_free);   // lockstep clock time
-static_assert(std::atomic<bool>::is_always_lock_free);           // stats reset request
 
 TEST(LockFree, AtomicsUsedByTheRtFloorAreAlwaysLockFree) {
   EXPECT_TRUE(std::atomic<std::size_t>::is_always_lock_free);
   EXPECT_TRUE(std::atomic<std::uint64_t>::is_always_lock_free);
   EXPECT_TRUE(std::atomic<std::uint32_t>::is_always_lock_free);
   EXPECT_TRUE(std::atomic<std::int64_t>::is_always_lock_free);
-  EXPECT_TRUE(std::atomic<bool>::is_always_lock_free);
   // And at run time, on the actual objects (alignment included).
   std::atomic<std::uint64_t> a{0};
   std::atomic<std::size_t> b{0};
@@ -42,7 +41,7 @@ TEST(LockFree, ExchangeTypesInstantiate) {
   pkmd::rt::SpscRing<int> ring(2);
   pkmd::rt::Seqlock<int> sl;
   pkmd::rt::TimingStats stats(500'000);
-  pkmd::rt::LockstepClock clock;
+  pkmd::test::LockstepClock clock;
   EXPECT_EQ(ring.capacity(), 2U);
   EXPECT_EQ(sl.read(), 0);
   EXPECT_EQ(stats.snapshotFromNonRT().cycles, 0U);

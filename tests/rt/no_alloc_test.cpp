@@ -7,6 +7,7 @@
 #include <thread>
 
 #include "alloc_counter.hpp"
+#include "test_clocks.hpp"
 #include "pkmd/rt/cyclic_timer.hpp"
 #include "pkmd/rt/seqlock.hpp"
 #include "pkmd/rt/spsc_ring.hpp"
@@ -68,7 +69,7 @@ TEST(NoAlloc, TimingStatsUpdate) {
 }
 
 TEST(NoAlloc, TimerWaitOnTheManualClock) {
-  pkmd::rt::ManualClock clock(0);
+  pkmd::test::ManualClock clock(0);
   pkmd::rt::CyclicTimer timer(clock, 500'000);
   timer.start(1'000'000);
   AllocationScope scope;
@@ -82,22 +83,11 @@ TEST(NoAlloc, TimerWaitOnTheManualClock) {
   EXPECT_GT(timer.missed_cycles(), 0U);
 }
 
-TEST(NoAlloc, TimerWaitThroughTheClockInterface) {
-  pkmd::rt::ManualClock manual(0);
-  pkmd::rt::ClockInterface& clock = manual;
-  pkmd::rt::CyclicTimer<pkmd::rt::ClockInterface> timer(clock, 500'000);
-  timer.start(1'000'000);
-  AllocationScope scope;
-  for (int i = 0; i < kCalls; ++i) timer.wait();
-  EXPECT_EQ(scope.count(), 0U);
-  EXPECT_EQ(timer.cycles(), static_cast<std::uint64_t>(kCalls));
-}
-
 // The lockstep clock's sleeping side (C++20 atomic wait: a futex, no lock, no allocation), as
 // a daemon test would run the real loop against a driver. Fewer calls: each is a handshake.
 TEST(NoAlloc, TimerWaitOnTheLockstepClock) {
   constexpr int kCycles = 10'000;
-  pkmd::rt::LockstepClock clock(0);
+  pkmd::test::LockstepClock clock(0);
   std::uint64_t loop_allocations = 1;
   std::thread loop([&] {
     pkmd::rt::CyclicTimer timer(clock, 500'000);

@@ -28,7 +28,6 @@ TEST(Seqlock, RoundTripsValuesOfOddSizes) {
   EXPECT_EQ(o.a, 9);
   EXPECT_EQ(o.b, 300);
   EXPECT_STREQ(o.tail, "xyz");
-  EXPECT_EQ(s.writes(), 1U);
 }
 
 struct Block {
@@ -69,7 +68,6 @@ TEST(Seqlock, WriterAndTwoReadersNeverTorn) {
   EXPECT_EQ(torn.load(), 0U);
   EXPECT_EQ(backwards.load(), 0U);
   EXPECT_EQ(s.read().seq, kWrites);
-  EXPECT_EQ(s.writes(), kWrites);
 }
 
 }  // namespace

@@ -23,14 +23,12 @@ TEST(SpscRing, FifoOrderFullAndEmpty) {
   EXPECT_FALSE(r.try_pop(out));
   EXPECT_EQ(out, -1);  // untouched when empty
   for (int i = 0; i < 4; ++i) EXPECT_TRUE(r.try_push(i));
-  EXPECT_EQ(r.size_approx(), 4U);
   EXPECT_FALSE(r.try_push(99));  // full: all four slots usable, the fifth refused
   for (int i = 0; i < 4; ++i) {
     ASSERT_TRUE(r.try_pop(out));
     EXPECT_EQ(out, i);
   }
   EXPECT_FALSE(r.try_pop(out));
-  EXPECT_TRUE(r.empty_approx());
 }
 
 TEST(SpscRing, WrapsAroundManyTimes) {
@@ -65,7 +63,6 @@ TEST(SpscRing, FrontPeeksWithoutTakingAndPopFrontFreesTheSlot) {
   ASSERT_TRUE(r.try_push(11));
   EXPECT_FALSE(r.try_push(12));                        // full
   for (int i = 0; i < 3; ++i) EXPECT_EQ(peek(r), 10);  // peeking takes nothing
-  EXPECT_EQ(r.size_approx(), 2U);
   r.pop_front();
   EXPECT_EQ(peek(r), 11);
   EXPECT_TRUE(r.try_push(12));  // the freed slot

@@ -69,30 +69,8 @@ TEST(TimingStats, RecordedButUnpublishedIsInvisible) {
   TimingStats st(kPeriod);
   st.recordWakeFromRT(1000);
   EXPECT_EQ(st.snapshotFromNonRT().cycles, 0U);
-  EXPECT_EQ(st.currentFromRT().cycles, 1U);
   st.updateFromRT();
   EXPECT_EQ(st.snapshotFromNonRT().cycles, 1U);
-}
-
-TEST(TimingStats, ResetTakesEffectAtTheNextUpdate) {
-  TimingStats st(kPeriod);
-  for (int i = 0; i < 5; ++i) {
-    st.recordWakeFromRT(1000);
-    st.updateFromRT();
-  }
-  st.requestResetFromNonRT();
-  EXPECT_EQ(st.snapshotFromNonRT().cycles, 5U);
-  st.recordWakeFromRT(2000);  // recorded before the update: discarded with the rest
-  st.updateFromRT();
-  TimingSnapshot s = st.snapshotFromNonRT();
-  EXPECT_EQ(s.cycles, 0U);
-  EXPECT_EQ(s.period_ns, kPeriod);
-  EXPECT_EQ(s.publications, 1U);
-  st.recordWakeFromRT(3000);
-  st.updateFromRT();
-  s = st.snapshotFromNonRT();
-  EXPECT_EQ(s.cycles, 1U);
-  EXPECT_EQ(s.wake_latency.min_ns, 3000);
 }
 
 TEST(LatencyHistogram, QuantileUpperBounds) {

@@ -23,3 +23,8 @@ add_library(pkmd_test_temp_dir INTERFACE)
 add_library(pkmd::test_temp_dir ALIAS pkmd_test_temp_dir)
 target_include_directories(pkmd_test_temp_dir INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
 pkmd_add_test(temp_dir_test SOURCES temp_dir_test.cpp LIBS pkmd::test_temp_dir)
+
+# The tests' clocks for the cyclic timer (test_clocks.hpp), header-only.
+add_library(pkmd_test_clocks INTERFACE)
+add_library(pkmd::test_clocks ALIAS pkmd_test_clocks)
+target_include_directories(pkmd_test_clocks INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})

@@ -68,9 +68,6 @@ class Seqlock {
     return out;
   }
 
-  // Any thread: completed writes so far [writes].
-  std::uint64_t writes() const noexcept { return seq_.load(std::memory_order_acquire) / 2; }
-
  private:
   static constexpr std::size_t kWords = (sizeof(T) + 7) / 8;
 

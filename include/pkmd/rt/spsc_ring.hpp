@@ -89,14 +89,6 @@ class SpscRing {
   // Any thread. Pushes refused because the ring was full, since construction [items].
   std::uint64_t overflows() const noexcept { return overflows_.load(std::memory_order_relaxed); }
 
-  // Any thread; exact only when neither end is moving [items].
-  std::size_t size_approx() const noexcept {
-    const std::size_t tail = tail_.load(std::memory_order_acquire);
-    const std::size_t head = head_.load(std::memory_order_acquire);
-    return head >= tail ? head - tail : 0;
-  }
-  bool empty_approx() const noexcept { return size_approx() == 0; }
-
  private:
   static std::size_t checked(std::size_t c) {
     if (c < 2 || (c & (c - 1)) != 0) throw std::invalid_argument("SpscRing capacity must be a power of two >= 2");

@@ -7,9 +7,8 @@
 //   RT thread (one): record*FromRT() while the cycle runs, then updateFromRT() once a cycle to
 //                    publish. No lock, no allocation, no syscall, no floating point; wait-free.
 //   non-RT (any):    snapshotFromNonRT() copies the last published state (never torn: a
-//                    seqlock, see seqlock.hpp); requestResetFromNonRT() asks the RT side to
-//                    start over at its next updateFromRT(). Formatting (timing_report.hpp) is
-//                    done on the copy, off the RT thread.
+//                    seqlock, see seqlock.hpp). Formatting (timing_report.hpp) is done on the
+//                    copy, off the RT thread.
 //
 // Histogram: linear, 10 us bins from 0 to 2000 us (200 bins) plus one overflow bin. Linear so
 // that reading it needs no decoding and it compares directly with cyclictest's; 10 us is 2 %
@@ -17,7 +16,6 @@
 // missed-cycle event anyway (and the exact maximum is kept separately). 1.6 KiB, so
 // publishing it every cycle costs about 200 word stores.
 #include <array>
-#include <atomic>
 #include <cstddef>
 #include <cstdint>
 
@@ -80,7 +78,7 @@ struct TimingSnapshot {
   std::uint64_t receive_deadline_misses = 0;  // cycles with a TPDO missing at the receive deadline [cycles]
   std::uint64_t overruns = 0;                 // cycles that started after their slot was due [cycles]
   std::uint64_t missed_cycles = 0;            // slots skipped by the overrun policy [cycles]
-  std::uint64_t publications = 0;             // updateFromRT() calls since the last reset [1]
+  std::uint64_t publications = 0;             // updateFromRT() calls since construction [1]
 };
 
 class TimingStats {
@@ -101,22 +99,14 @@ class TimingStats {
   // RT thread. The receive deadline passed with a TPDO missing (once per cycle at most).
   void recordReceiveDeadlineMissFromRT() noexcept { ++acc_.receive_deadline_misses; }
 
-  // RT thread. Publish the state so far (or first start over, if a reset was requested).
+  // RT thread. Publish the state so far.
   void updateFromRT() noexcept {
-    if (reset_requested_.load(std::memory_order_relaxed)) {
-      reset_requested_.store(false, std::memory_order_relaxed);
-      acc_ = initial(acc_.period_ns);
-    }
     ++acc_.publications;
     published_.write(acc_);
   }
-  // RT thread: the unpublished running state (for the loop's own checks).
-  const TimingSnapshot& currentFromRT() const noexcept { return acc_; }
 
   // Any non-RT thread. The last published state, never torn.
   TimingSnapshot snapshotFromNonRT() const noexcept { return published_.read(); }
-  // Any non-RT thread. Takes effect at the RT side's next updateFromRT().
-  void requestResetFromNonRT() noexcept { reset_requested_.store(true, std::memory_order_relaxed); }
 
  private:
   static TimingSnapshot initial(std::int64_t period_ns) noexcept {
@@ -126,7 +116,6 @@ class TimingStats {
   }
   Seqlock<TimingSnapshot> published_;
   TimingSnapshot acc_;  // RT thread's own
-  std::atomic<bool> reset_requested_{false};
 };
 
 }  // namespace pkmd::rt
