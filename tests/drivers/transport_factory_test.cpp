@@ -50,6 +50,21 @@ TEST(TransportFactory, SameLoopbackNameIsTheSameBus) {
   EXPECT_EQ(c.transport->receive(f), IoResult::would_block);  // another bus
 }
 
+// `rx` receives only 0x181: of a classical 0x182 and a 12-byte FD 0x181 sent by `tx`, exactly
+// the FD frame arrives, whole.
+void expect_fd_frame_through_filter(Transport& tx, Transport& rx) {
+  Frame fd = canopen::make_frame(0x181, {});
+  fd.flags = canopen::frame_flags::kFd;
+  fd.len = 12;
+  ASSERT_EQ(tx.send(canopen::make_frame(0x182, {1})), IoResult::ok);
+  ASSERT_EQ(tx.send(fd), IoResult::ok);
+  Frame f;
+  ASSERT_EQ(rx.receive(f), IoResult::ok);
+  EXPECT_EQ(f.id, 0x181U);
+  EXPECT_EQ(f.len, 12);
+  EXPECT_EQ(rx.receive(f), IoResult::would_block);
+}
+
 TEST(TransportFactory, FiltersAndFdAreApplied) {
   LoopbackRegistry reg;
   TransportOptions o;
@@ -59,16 +74,7 @@ TEST(TransportFactory, FiltersAndFdAreApplied) {
   OpenedTransport tx = open_transport("loopback:fd", {}, reg);
   ASSERT_TRUE(rx.transport && tx.transport);
   EXPECT_TRUE(tx.transport->fd_enabled());  // the bus was created with FD
-  Frame fd = canopen::make_frame(0x181, {});
-  fd.flags = canopen::frame_flags::kFd;
-  fd.len = 12;
-  ASSERT_EQ(tx.transport->send(canopen::make_frame(0x182, {1})), IoResult::ok);
-  ASSERT_EQ(tx.transport->send(fd), IoResult::ok);
-  Frame f;
-  ASSERT_EQ(rx.transport->receive(f), IoResult::ok);
-  EXPECT_EQ(f.id, 0x181U);
-  EXPECT_EQ(f.len, 12);
-  EXPECT_EQ(rx.transport->receive(f), IoResult::would_block);
+  expect_fd_frame_through_filter(*tx.transport, *rx.transport);
 }
 
 TEST(TransportFactory, FullLoopbackBusAndSocketCanFailuresAreReported) {
@@ -112,16 +118,7 @@ TEST(TransportFactory, ConfiguredBusGetsItsFdAndTheFilters) {
   EXPECT_FALSE(classic.transport->fd_enabled());
   ASSERT_NE(reg.find("right"), nullptr);  // the spec's bus, not the config's index
   EXPECT_EQ(reg.size(), 2U);
-  Frame fd = canopen::make_frame(0x181, {});
-  fd.flags = canopen::frame_flags::kFd;
-  fd.len = 12;
-  ASSERT_EQ(tx.transport->send(canopen::make_frame(0x182, {1})), IoResult::ok);
-  ASSERT_EQ(tx.transport->send(fd), IoResult::ok);
-  Frame f;
-  ASSERT_EQ(rx.transport->receive(f), IoResult::ok);
-  EXPECT_EQ(f.id, 0x181U);  // 0x182 filtered out
-  EXPECT_EQ(f.len, 12);
-  EXPECT_EQ(rx.transport->receive(f), IoResult::would_block);
+  expect_fd_frame_through_filter(*tx.transport, *rx.transport);
 }
 
 TEST(TransportFactory, ConfiguredFdBusWithoutFdIsRefusedNamingTheBus) {
