@@ -4,7 +4,7 @@ pkmd_add_test(trajectory_test SOURCES trajectory_test.cpp LIBS pkmd::control)
 pkmd_add_test(jerk_limited_test SOURCES jerk_limited_test.cpp LIBS pkmd::control)
 pkmd_add_test(point_to_point_test SOURCES point_to_point_test.cpp LIBS pkmd::control)
 pkmd_add_test(benchmark_circle_test SOURCES benchmark_circle_test.cpp LIBS pkmd::control)
-pkmd_add_test(trajectory_file_test SOURCES trajectory_file_test.cpp LIBS pkmd::control)
+pkmd_add_test(trajectory_file_test SOURCES trajectory_file_test.cpp LIBS pkmd::control pkmd::test_temp_dir)
 pkmd_add_test(motion_check_test SOURCES motion_check_test.cpp LIBS pkmd::control)
 pkmd_add_test(trajectory_alloc_test SOURCES trajectory_alloc_test.cpp LIBS pkmd::control pkmd::test_support)
 # The mode table and the per-mode gains (header-only).

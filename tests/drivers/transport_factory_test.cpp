@@ -50,6 +50,21 @@ TEST(TransportFactory, SameLoopbackNameIsTheSameBus) {
   EXPECT_EQ(c.transport->receive(f), IoResult::would_block);  // another bus
 }
 
+// `rx` receives only 0x181: of a classical 0x182 and a 12-byte FD 0x181 sent by `tx`, exactly
+// the FD frame arrives, whole.
+void expect_fd_frame_through_filter(Transport& tx, Transport& rx) {
+  Frame fd = canopen::make_frame(0x181, {});
+  fd.flags = canopen::frame_flags::kFd;
+  fd.len = 12;
+  ASSERT_EQ(tx.send(canopen::make_frame(0x182, {1})), IoResult::ok);
+  ASSERT_EQ(tx.send(fd), IoResult::ok);
+  Frame f;
+  ASSERT_EQ(rx.receive(f), IoResult::ok);
+  EXPECT_EQ(f.id, 0x181U);
+  EXPECT_EQ(f.len, 12);
+  EXPECT_EQ(rx.receive(f), IoResult::would_block);
+}
+
 TEST(TransportFactory, FiltersAndFdAreApplied) {
   LoopbackRegistry reg;
   TransportOptions o;
@@ -59,16 +74,7 @@ TEST(TransportFactory, FiltersAndFdAreApplied) {
   OpenedTransport tx = open_transport("loopback:fd", {}, reg);
   ASSERT_TRUE(rx.transport && tx.transport);
   EXPECT_TRUE(tx.transport->fd_enabled());  // the bus was created with FD
-  Frame fd = drivers::make_frame(0x181, {});
-  fd.flags = drivers::frame_flags::kFd;
-  fd.len = 12;
-  ASSERT_EQ(tx.transport->send(drivers::make_frame(0x182, {1})), IoResult::ok);
-  ASSERT_EQ(tx.transport->send(fd), IoResult::ok);
-  Frame f;
-  ASSERT_EQ(rx.transport->receive(f), IoResult::ok);
-  EXPECT_EQ(f.id, 0x181U);
-  EXPECT_EQ(f.len, 12);
-  EXPECT_EQ(rx.transport->receive(f), IoResult::would_block);
+  expect_fd_frame_through_filter(*tx.transport, *rx.transport);
 }
 
 TEST(TransportFactory, FullLoopbackBusAndSocketCanFailuresAreReported) {
@@ -86,6 +92,61 @@ TEST(TransportFactory, FullLoopbackBusAndSocketCanFailuresAreReported) {
   EXPECT_NE(s.socketcan_error, SocketCanErrorKind::none);
   OpenedTransport bad = open_transport("can0", {}, reg);
   EXPECT_NE(bad.error.find("unknown bus kind"), std::string::npos);
+}
+
+// The configured-bus opening pkmd and pkm-plant share: FD from the bus config, the filters,
+// and errors that name the bus.
+struct ConfiguredBuses {
+  struct Bus {
+    std::string name, spec;
+    bool fd = false;
+  };
+  std::vector<Bus> buses;
+};
+ConfiguredBuses two_buses() {
+  ConfiguredBuses l;
+  l.buses.resize(2);
+  l.buses[0].name = "left";
+  l.buses[0].spec = "loopback:left";
+  l.buses[1].name = "right";
+  l.buses[1].spec = "loopback:right";
+  l.buses[1].fd = true;
+  return l;
+}
+
+TEST(TransportFactory, ConfiguredBusGetsItsFdAndTheFilters) {
+  const ConfiguredBuses l = two_buses();
+  LoopbackRegistry reg;
+  OpenedTransport rx = open_configured_bus(l.buses[1].name, l.buses[1].spec, l.buses[1].fd, {{0x181, 0x7FF}}, reg);
+  OpenedTransport tx = open_configured_bus(l.buses[1].name, l.buses[1].spec, l.buses[1].fd, {}, reg);
+  OpenedTransport classic = open_configured_bus(l.buses[0].name, l.buses[0].spec, l.buses[0].fd, {}, reg);
+  ASSERT_TRUE(rx.transport && tx.transport && classic.transport) << rx.error << tx.error << classic.error;
+  EXPECT_TRUE(rx.transport->fd_enabled());
+  EXPECT_FALSE(classic.transport->fd_enabled());
+  ASSERT_NE(reg.find("right"), nullptr);  // the spec's bus, not the config's index
+  EXPECT_EQ(reg.size(), 2U);
+  expect_fd_frame_through_filter(*tx.transport, *rx.transport);
+}
+
+TEST(TransportFactory, ConfiguredFdBusWithoutFdIsRefusedNamingTheBus) {
+  const ConfiguredBuses l = two_buses();
+  LoopbackRegistry reg;
+  reg.bus("right", LoopbackOptions{});  // already there, created without FD
+  OpenedTransport o = open_configured_bus(l.buses[1].name, l.buses[1].spec, l.buses[1].fd, {}, reg);
+  EXPECT_FALSE(o.transport);
+  EXPECT_EQ(
+      o.error.rfind("bus 'right' (loopback:right): configured fd: true, but the interface does not carry CAN FD", 0),
+      0U)
+      << o.error;
+}
+
+TEST(TransportFactory, ConfiguredBusErrorsNameTheBus) {
+  canopen::BusLayout l = two_buses();
+  l.buses[0].spec = "pcan:0";
+  LoopbackRegistry reg;
+  OpenedTransport o = open_configured_bus(l.buses[0].name, l.buses[0].spec, l.buses[0].fd, {}, reg);
+  EXPECT_FALSE(o.transport);
+  EXPECT_EQ(o.error.rfind("bus 'left' (pcan:0): bus spec \"pcan:0\": unknown bus kind", 0), 0U) << o.error;
 }
 
 }  // namespace
