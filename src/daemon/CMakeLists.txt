@@ -22,7 +22,8 @@ endif()
 # The daemon itself (supervisor + RT loop wiring) and its sd_notify wrapper.
 include(${CMAKE_CURRENT_SOURCE_DIR}/sd_notify.cmake)
 find_package(spdlog REQUIRED)
-add_library(pkmd_daemon daemon.cpp rt_side.cpp recorder.cpp check_config.cpp)
+add_library(pkmd_daemon daemon.cpp request_policy.cpp motion_plan.cpp record_requests.cpp rt_side.cpp recorder.cpp
+  check_config.cpp)
 add_library(pkmd::daemon ALIAS pkmd_daemon)
 target_link_libraries(pkmd_daemon PUBLIC pkmd::core pkmd::rig pkmd::system pkmd::rt pkmd::daemon_server pkmd::sd_notify
   PRIVATE pkmd::drivers spdlog::spdlog Threads::Threads pkmd_warnings)

@@ -26,15 +26,14 @@
 #include "pkmd/canopen/bus_budget.hpp"
 #include "pkmd/common/escaped.hpp"
 #include "pkmd/canopen/master.hpp"
-#include "pkmd/control/benchmark_circle.hpp"
-#include "pkmd/control/motion_check.hpp"
-#include "pkmd/control/point_to_point.hpp"
-#include "pkmd/control/trajectory_file.hpp"
 #include "pkmd/core/motion_core.hpp"
 #include "pkmd/daemon/control_server.hpp"
 #include "pkmd/daemon/error_window.hpp"
+#include "pkmd/daemon/motion_plan.hpp"
 #include "pkmd/daemon/protocol.hpp"
+#include "pkmd/daemon/record_requests.hpp"
 #include "pkmd/daemon/recorder.hpp"
+#include "pkmd/daemon/request_policy.hpp"
 #include "pkmd/daemon/rt_side.hpp"
 #include "pkmd/daemon/sandbox_hint.hpp"
 #include "pkmd/daemon/sd_notify.hpp"
@@ -76,15 +75,6 @@ core::Command command(core::Command::Kind k) {
   core::Command c;
   c.kind = k;
   return c;
-}
-
-// What the status reply calls each machine state (protocol.hpp's contract).
-const char* wire_state(MachineState s) {
-  switch (s) {
-    case MachineState::holding: return "enabled";
-    case MachineState::disabling: return "disabled";
-    default: return core::to_string(s);
-  }
 }
 
 // Stable wire codes (pkmctl and scripts match them). Switches without `default`: a fault or a
@@ -178,9 +168,40 @@ class Daemon {
   int run();
 
  private:
+  // Start-up, in order. Each step returns 0, or the exit code the daemon ends with.
+  using Step = int (Daemon::*)();
+  int install_signals();
+  int open_log();
+  int load_configuration();
+  int check_bus_budget();
   int open_buses();
+  int create_core();
+  int start_drives();
+  int open_recorder();
+  int open_control_socket();
+  int start_rt_thread();
+  bool supervise();      // true: the drives' start-up failed
+  bool serve_signals();  // true: SIGTERM/SIGINT, the controlled stop is done
+  int shut_down(bool startup_failed);
+  void log_line(const LogLine& l);
+
+  // Requests: judged by request_policy, then carried out here.
   json handle(const Request& r);
-  json start_motion(std::unique_ptr<const Trajectory> t, const std::string& name);
+  MachineSnapshot snapshot() const;
+  json perform(const cmd::Status& c, const Decision& d);
+  json perform(const cmd::Enable& c, const Decision& d);
+  json perform(const cmd::Disable& c, const Decision& d);
+  json perform(const cmd::Stop& c, const Decision& d);
+  json perform(const cmd::Stats& c, const Decision& d);
+  json perform(const cmd::Reload& c, const Decision& d);
+  json perform(const cmd::Mode& c, const Decision& d);
+  json perform(const cmd::Record& c, const Decision& d);
+  json perform(const cmd::Home& c, const Decision&) { return plan_and_start(c); }
+  json perform(const cmd::Move& c, const Decision&) { return plan_and_start(c); }
+  json perform(const cmd::Run& c, const Decision&) { return plan_and_start(c); }
+  template <class MotionRequest>
+  json plan_and_start(const MotionRequest& c);
+  json start_motion(PlannedMotion m);
   json do_reload(const std::string& why);
   void drain();
   void on_event(const core::Event& e);
@@ -225,6 +246,12 @@ class Daemon {
   ControllerGains pending_gains_{};  // sent, waiting for standstill
   bool gains_pending_ = false;
   YAML::Node running_doc_;  // the file as the daemon started with it (for reload)
+  int sfd_ = -1;            // signalfd of SIGTERM, SIGINT, SIGHUP (-1: none could be made)
+  std::unique_ptr<ControlServer> server_;
+  // The RT thread's own set-up, handed back before its loop starts.
+  std::thread rt_thread_;
+  std::atomic<int> setup_state_{0};  // 0 pending, 1 ok, 2 refused, 3 ok without full guarantees
+  std::string setup_summary_;
 };
 
 int Daemon::open_buses() {
@@ -302,12 +329,10 @@ StatusReport Daemon::status() const {
   return s;
 }
 
-json Daemon::start_motion(std::unique_ptr<const Trajectory> t, const std::string& name) {
-  const MotionCheckResult chk = check_motion(rt_.model, *t, motion_limits_for(rt_.model), keep_alive());
-  if (!chk.ok()) {
-    log_->warn("motion '{}' refused: {}", log_text(name), log_text(chk.message));
-    return error_reply(ErrorCode::refused, name + " refused: " + chk.message);
-  }
+// Sends a checked motion and books it: its id is assigned before the reply (protocol.hpp).
+json Daemon::start_motion(PlannedMotion m) {
+  std::unique_ptr<const Trajectory>& t = m.trajectory;
+  const std::string& name = m.name;
   core::Command c;
   c.kind = core::Command::Kind::motion;
   c.trajectory = t.get();
@@ -369,156 +394,103 @@ json Daemon::do_reload(const std::string& why) {
   }
 }
 
+// Each request is judged against the state the requests before it leave (await_rt), by the
+// policy; what it allows is carried out by the request's own perform().
 json Daemon::handle(const Request& r) {
   await_rt();
-  const MachineState st = last_.state;
-  const bool enabled = st == MachineState::holding;
-  auto need_enabled = [&]() -> std::optional<json> {
-    if (st == MachineState::faulted)
-      return error_reply(ErrorCode::faulted,
-                         "faulted: " + fault_message(last_, rt_.cfg.can) + "; enable after the cause is gone");
-    if (st == MachineState::moving || st == MachineState::stopping || motions_.current)
-      return error_reply(ErrorCode::busy, motions_.current ? "motion " + std::to_string(motions_.current->id) + " '" +
-                                                                 motions_.current->name + "' is running"
-                                                           : std::string("a motion is stopping"));
-    if (!enabled)
-      return error_reply(ErrorCode::not_enabled, std::string("drives not enabled (state ") + wire_state(st) + ")");
-    return std::nullopt;
-  };
-  return std::visit(
-      [&](const auto& c) -> json {
-        using T = std::decay_t<decltype(c)>;
-        if constexpr (std::is_same_v<T, cmd::Status>) {
-          json j = to_json(status());
-          // Extra keys (the protocol allows them): the gains in effect, and whether new ones
-          // wait for standstill.
-          auto g = [](const PidGains& p) { return json{{"kp", p.kp}, {"ki", p.ki}, {"kd", p.kd}}; };
-          j["gains"] = {{"pid", g(active_gains_.pid)},
-                        {"feedforward", g(active_gains_.feedforward)},
-                        {"decoupled", g(active_gains_.decoupled)},
-                        {"nominal_inertia", active_gains_.nominal_inertia},
-                        {"pending", gains_pending_}};
-          return ok_reply(j);
-        } else if constexpr (std::is_same_v<T, cmd::Enable>) {
-          // The RT side enables from disabled, disabling or faulted only; the answer says what it
-          // does with this one.
-          switch (st) {
-            case MachineState::holding:
-            case MachineState::moving: return ok_reply({{"message", "already enabled"}});
-            case MachineState::enabling: return ok_reply({{"message", "already enabling"}});
-            case MachineState::stopping:
-              if (last_.fault != core::FaultCause::none)
-                return error_reply(ErrorCode::busy, "a fault's controlled stop is braking (" +
-                                                        fault_message(last_, rt_.cfg.can) +
-                                                        "); enable once it has come to rest");
-              return ok_reply({{"message", "already enabled"}});
-            case MachineState::disabled:
-            case MachineState::disabling:
-            case MachineState::faulted: break;
-          }
-          if (!send(command(core::Command::Kind::enable)))
-            return error_reply(ErrorCode::internal, "command queue full");
-          log_->info("request: enable{}", st == MachineState::faulted ? " (resets the latched fault)" : "");
-          return ok_reply({{"message", "enabling"}});
-        } else if constexpr (std::is_same_v<T, cmd::Disable>) {
-          // Always sent: `st` is the last telemetry, and an enable queued in the same batch of
-          // requests may not show in it yet.
-          send_always(core::Command::Kind::disable);
-          log_->info("request: disable (state {})", wire_state(st));
-          if (st == MachineState::faulted)
-            return ok_reply({{"message", "drives already disabled by the fault (latched until enable)"}});
-          if (st == MachineState::disabled) return ok_reply({{"message", "already disabled"}});
-          if (motions_.current)
-            return ok_reply({{"message", "disabling; motion " + std::to_string(motions_.current->id) + " '" +
-                                             motions_.current->name + "' ends here"}});
-          return ok_reply({{"message", "disabling"}});
-        } else if constexpr (std::is_same_v<T, cmd::Stop>) {
-          // The RT side stops a moving machine only; `st` includes every command sent before.
-          if (st == MachineState::stopping) return ok_reply({{"message", "already stopping on the path"}});
-          if (st != MachineState::moving && !motion_running()) return ok_reply({{"message", "no motion to stop"}});
-          send_always(core::Command::Kind::stop);
-          log_->info("request: stop (controlled, on the path)");
-          return ok_reply({{"message", "stopping on the path"}});
-        } else if constexpr (std::is_same_v<T, cmd::Stats>) {
-          json j = rt::make_timing_report(rt_.stats->snapshotFromNonRT());
-          j["note"] =
-              rt::kernel_is_preempt_rt() ? "PREEMPT_RT kernel" : "not a PREEMPT_RT kernel: not real-time figures";
-          return ok_reply(j);
-        } else if constexpr (std::is_same_v<T, cmd::Reload>) {
-          return do_reload("request");
-        } else if constexpr (std::is_same_v<T, cmd::Mode>) {
-          if (!(st == MachineState::holding || st == MachineState::disabled || st == MachineState::faulted) ||
-              motions_.current)
-            return error_reply(ErrorCode::not_at_standstill, "the mode changes only at standstill");
-          core::Command k = command(core::Command::Kind::mode);
-          k.mode = c.mode;
-          if (!send(k)) return error_reply(ErrorCode::internal, "command queue full; the mode is unchanged");
-          log_->info("request: mode {} (was {})", mode_name(c.mode), mode_name(last_.mode));
-          return ok_reply({{"message", std::string("mode ") + mode_name(c.mode)}});
-        } else if constexpr (std::is_same_v<T, cmd::Record>) {
-          RecordAnswer a = recorder_->request(c);
-          if (a.level == RecordAnswer::Level::error)
-            log_->error("{}", log_text(a.log));
-          else if (a.level == RecordAnswer::Level::warn)
-            log_->warn("{}", log_text(a.log));
-          else
-            log_->info("{}", log_text(a.log));
-          return std::move(a.reply);
-        } else {
-          if (auto refusal = need_enabled()) return *refusal;
-          const Pose here = core::as_vec(last_.pose);
-          if constexpr (std::is_same_v<T, cmd::Home> || std::is_same_v<T, cmd::Move>) {
-            Pose to = rt_.model.machine.home_pose;
-            PtpLimits lim;
-            if constexpr (std::is_same_v<T, cmd::Move>) {
-              for (int i = 0; i < 6; ++i) to(i) = c.pose[static_cast<std::size_t>(i)];
-              lim.linear_velocity *= c.speed_scale;
-              lim.linear_acceleration *= c.speed_scale;
-              lim.linear_jerk *= c.speed_scale;
-              lim.angular_velocity *= c.speed_scale;
-              lim.angular_acceleration *= c.speed_scale;
-              lim.angular_jerk *= c.speed_scale;
-            }
-            if (const std::string why = pose_refusal(rt_.model, to); !why.empty())
-              return error_reply(ErrorCode::refused, "target pose refused: " + why);
-            auto p = PointToPoint::create(rt_.model, here, to, lim);
-            if (!p) return error_reply(ErrorCode::refused, p.error());
-            return start_motion(std::make_unique<PointToPoint>(std::move(*p)),
-                                std::is_same_v<T, cmd::Home> ? "home" : "move");
-          } else if constexpr (std::is_same_v<T, cmd::Run>) {
-            if (c.source == cmd::Run::Source::benchmark) {
-              auto m = make_benchmark_motion(rt_.model, here, rt_.cfg.benchmark);
-              if (!m) return error_reply(ErrorCode::refused, m.error());
-              return start_motion(std::make_unique<Sequence>(std::move(*m)), "benchmark");
-            }
-            // The file's span bounded by what the motion may last, before anything is sampled.
-            FileLimits file_limits;
-            file_limits.max_duration = motion_limits_for(rt_.model).max_duration;
-            auto f = TrajectoryFile::load(rt_.model, c.file, file_limits, keep_alive());
-            if (!f) {
-              const bool unopened = f.error().find("cannot open") != std::string::npos;
-              const std::string hint = unopened ? sandbox_hint(c.file, FileUse::read, running_as_service(),
-                                                               "trajectory files", "/var/lib/pkmd")
-                                                : "";
-              return error_reply(ErrorCode::refused, f.error() + hint);
-            }
-            // Approach from here to the file's first pose, then the file.
-            TrajectorySample first;
-            f->sample(0.0, first);
-            auto seq = std::make_unique<Sequence>();
-            auto approach = PointToPoint::create(rt_.model, here, first.pose);
-            if (!approach) return error_reply(ErrorCode::refused, approach.error());
-            if (auto st2 = seq->append(std::make_unique<PointToPoint>(std::move(*approach))); !st2)
-              return error_reply(ErrorCode::refused, st2.error());
-            if (auto st2 = seq->append(std::make_unique<TrajectoryFile>(std::move(*f))); !st2)
-              return error_reply(ErrorCode::refused, st2.error());
-            return start_motion(std::move(seq), c.file);
-          } else {
-            return error_reply(ErrorCode::internal, "unhandled command");
-          }
-        }
-      },
-      r.command);
+  const Decision d = decide(request_kind(r.command), snapshot());
+  switch (d.verdict) {
+    case Decision::Verdict::refuse: return error_reply(d.code, d.message);
+    case Decision::Verdict::answer: return ok_reply({{"message", d.message}});
+    case Decision::Verdict::act: break;
+  }
+  return std::visit([&](const auto& c) { return perform(c, d); }, r.command);
+}
+
+MachineSnapshot Daemon::snapshot() const {
+  MachineSnapshot m;
+  m.state = last_.state;
+  m.fault_latched = last_.fault != core::FaultCause::none;
+  m.fault_message = fault_message(last_, rt_.cfg.can);
+  if (motions_.current) m.motion = BookedMotion{motions_.current->id, motions_.current->name};
+  m.motion_running = motion_running();
+  return m;
+}
+
+json Daemon::perform(const cmd::Status&, const Decision&) {
+  json j = to_json(status());
+  // Extra keys (the protocol allows them): the gains in effect, and whether new ones
+  // wait for standstill.
+  auto g = [](const PidGains& p) { return json{{"kp", p.kp}, {"ki", p.ki}, {"kd", p.kd}}; };
+  j["gains"] = {{"pid", g(active_gains_.pid)},
+                {"feedforward", g(active_gains_.feedforward)},
+                {"decoupled", g(active_gains_.decoupled)},
+                {"nominal_inertia", active_gains_.nominal_inertia},
+                {"pending", gains_pending_}};
+  return ok_reply(j);
+}
+
+json Daemon::perform(const cmd::Enable&, const Decision& d) {
+  if (!send(command(core::Command::Kind::enable))) return error_reply(ErrorCode::internal, "command queue full");
+  log_->info("request: enable{}", last_.state == MachineState::faulted ? " (resets the latched fault)" : "");
+  return ok_reply({{"message", d.message}});
+}
+
+json Daemon::perform(const cmd::Disable&, const Decision& d) {
+  // Always sent: the state is the last telemetry, and an enable queued in the same batch of
+  // requests may not show in it yet.
+  send_always(core::Command::Kind::disable);
+  log_->info("request: disable (state {})", wire_state(last_.state));
+  return ok_reply({{"message", d.message}});
+}
+
+json Daemon::perform(const cmd::Stop&, const Decision& d) {
+  send_always(core::Command::Kind::stop);
+  log_->info("request: stop (controlled, on the path)");
+  return ok_reply({{"message", d.message}});
+}
+
+json Daemon::perform(const cmd::Stats&, const Decision&) {
+  json j = rt::make_timing_report(rt_.stats->snapshotFromNonRT());
+  j["note"] = rt::kernel_is_preempt_rt() ? "PREEMPT_RT kernel" : "not a PREEMPT_RT kernel: not real-time figures";
+  return ok_reply(j);
+}
+
+json Daemon::perform(const cmd::Reload&, const Decision&) { return do_reload("request"); }
+
+json Daemon::perform(const cmd::Mode& c, const Decision&) {
+  core::Command k = command(core::Command::Kind::mode);
+  k.mode = c.mode;
+  if (!send(k)) return error_reply(ErrorCode::internal, "command queue full; the mode is unchanged");
+  log_->info("request: mode {} (was {})", mode_name(c.mode), mode_name(last_.mode));
+  return ok_reply({{"message", std::string("mode ") + mode_name(c.mode)}});
+}
+
+json Daemon::perform(const cmd::Record& c, const Decision&) {
+  RecordReply a = answer_record(*recorder_, c);
+  log_line(a.log);
+  return std::move(a.reply);
+}
+
+// Home, move, run: planned and checked from the measured pose (motion_plan), then sent.
+template <class MotionRequest>
+json Daemon::plan_and_start(const MotionRequest& c) {
+  const MotionPlanContext ctx{rt_.model, rt_.cfg.benchmark, core::as_vec(last_.pose), running_as_service(),
+                              keep_alive()};
+  MotionPlan plan = plan_motion(ctx, c);
+  if (!plan) {
+    if (!plan.error().log.empty()) log_->warn("{}", plan.error().log);
+    return error_reply(ErrorCode::refused, plan.error().message);
+  }
+  return start_motion(std::move(plan).value());
+}
+
+void Daemon::log_line(const LogLine& l) {
+  switch (l.level) {
+    case RecordAnswer::Level::error: log_->error("{}", l.text); break;
+    case RecordAnswer::Level::warn: log_->warn("{}", l.text); break;
+    case RecordAnswer::Level::info: log_->info("{}", l.text); break;
+  }
 }
 
 void Daemon::on_event(const core::Event& e) {
@@ -638,15 +610,33 @@ void Daemon::controlled_shutdown() {
 }
 
 int Daemon::run() {
-  // Signals go to a signalfd read by this (supervisor) thread. Blocked before any thread
-  // exists (the logger's, the RT thread), so every thread inherits the mask: a SIGTERM must
-  // reach the controlled stop, never a thread's default action.
+  install_signals();
+  open_log();
+  for (const Step step :
+       {&Daemon::load_configuration, &Daemon::check_bus_budget, &Daemon::open_buses, &Daemon::create_core,
+        &Daemon::start_drives, &Daemon::open_recorder, &Daemon::open_control_socket, &Daemon::start_rt_thread}) {
+    if (const int rc = (this->*step)()) {
+      log_->flush();
+      return rc;
+    }
+  }
+  const bool startup_failed = supervise();
+  return shut_down(startup_failed);
+}
+
+// Signals go to a signalfd read by this (supervisor) thread. Blocked before any thread
+// exists (the logger's, the RT thread), so every thread inherits the mask: a SIGTERM must
+// reach the controlled stop, never a thread's default action.
+int Daemon::install_signals() {
   sigset_t sigs;
   sigemptyset(&sigs);
   for (int s : {SIGTERM, SIGINT, SIGHUP}) sigaddset(&sigs, s);
   pthread_sigmask(SIG_BLOCK, &sigs, nullptr);
-  const int sfd = signalfd(-1, &sigs, SFD_NONBLOCK | SFD_CLOEXEC);
+  sfd_ = signalfd(-1, &sigs, SFD_NONBLOCK | SFD_CLOEXEC);
+  return 0;
+}
 
+int Daemon::open_log() {
   spdlog::init_thread_pool(8192, 1);
   auto sink = std::make_shared<spdlog::sinks::stderr_color_sink_mt>();
   log_ = std::make_shared<spdlog::async_logger>("pkmd", sink, spdlog::thread_pool(),
@@ -660,28 +650,34 @@ int Daemon::run() {
   }
   log_->set_level(spdlog::level::from_str(opt_.log_level));
   log_->flush_on(spdlog::level::warn);
+  return 0;
+}
 
+int Daemon::load_configuration() {
   try {
     LoadedConfig loaded = load_config(opt_.config_path);
     rt_.cfg = std::move(loaded.cfg);
     running_doc_ = loaded.doc;
   } catch (const ConfigError& e) {
     log_->error("invalid config: {}", e.what());
-    log_->flush();
     return kExitConfig;
   }
   rt_.model = make_model(rt_.cfg.base.machine);
   errors_ = ErrorWindow(static_cast<std::uint64_t>(std::llround(0.1 * rt_.cfg.base.control.rate_hz)));
+  return 0;
+}
+
+int Daemon::check_bus_budget() {
   const canopen::BudgetReport budget = canopen::compute_budget(rt_.cfg.can, rt_.cfg.base.control.rate_hz);
   if (!budget.ok) {
     log_->error("CAN bus budget exceeded:\n{}", canopen::format_budget(budget));
-    log_->flush();
     return kExitBudget;
   }
-  if (int rc = open_buses()) {
-    log_->flush();
-    return rc;
-  }
+  return 0;
+}
+
+// The motion core over the master, the TPDO window and the timing statistics.
+int Daemon::create_core() {
   core::CoreOptions co = rt_.cfg.supervision.core;
   co.period = 1.0 / rt_.cfg.base.control.rate_hz;
   rt_.core = std::make_unique<core::MotionCore>(*rt_.master, rt_.model, rt_.cfg.controller, co);
@@ -692,40 +688,36 @@ int Daemon::run() {
     if (opt_.receive_deadline_us > 0.9 * period_us) {
       log_->error("--receive-deadline-us {}: must be at most 90 % of the period ({:.0f} us)", opt_.receive_deadline_us,
                   0.9 * period_us);
-      log_->flush();
       return kExitConfig;
     }
     rt_.receive_deadline_ns = opt_.receive_deadline_us * 1e3;
   }
   rt_.stats =
       std::make_unique<rt::TimingStats>(static_cast<std::int64_t>(std::llround(1e9 / rt_.cfg.base.control.rate_hz)));
-  // Start-up of the drives (SDOs, NMT) runs inside the cycles from here on. Everything the
-  // RT thread owns is touched here for the last time before it starts.
-  {
-    const std::int64_t t0 = rt_.lockstep ? 0 : rt::MonotonicClock{}.now_ns();
-    if (rt_.rig) rt_.rig->power_on(t0);
-    rt_.master->start(t0);
-  }
+  return 0;
+}
 
-  {
-    RecorderOptions ro;
-    ro.dirs = opt_.record_dirs.empty() ? default_record_dirs() : opt_.record_dirs;
-    ro.period_s = 1.0 / rt_.cfg.base.control.rate_hz;
-    ro.service = running_as_service();
-    auto rec = Recorder::open(std::move(ro));
-    if (!rec) {
-      log_->error("{}", rec.error());
-      log_->flush();
-      return kExitConfig;
-    }
-    recorder_ = std::move(rec).value();
-    if (recorder_->allowed_list() == "none")
-      log_->warn("recordings: no allowed directory (the working directory is /); pkmd --record-dir DIR allows one");
-    else
-      log_->info("recordings allowed beneath: {}", recorder_->allowed_list());
-  }
+// Start-up of the drives (SDOs, NMT) runs inside the cycles from here on. Everything the
+// RT thread owns is touched here for the last time before it starts.
+int Daemon::start_drives() {
+  const std::int64_t t0 = rt_.lockstep ? 0 : rt::MonotonicClock{}.now_ns();
+  if (rt_.rig) rt_.rig->power_on(t0);
+  rt_.master->start(t0);
+  return 0;
+}
 
-  // The control socket.
+int Daemon::open_recorder() {
+  auto rec = daemon::open_recorder(opt_.record_dirs, rt_.cfg.base.control.rate_hz);
+  if (!rec) {
+    log_->error("{}", rec.error());
+    return kExitConfig;
+  }
+  recorder_ = std::move(rec).value();
+  log_line(allowed_dirs_line(*recorder_));
+  return 0;
+}
+
+int Daemon::open_control_socket() {
   ControlServerConfig sc;
   if (!opt_.socket_path.empty()) {
     sc.path = opt_.socket_path;
@@ -751,49 +743,54 @@ int Daemon::run() {
       });
   if (!server) {
     log_->error("control socket: {}", server.error());
-    log_->flush();
     return 1;
   }
+  server_ = std::move(server).value();
+  return 0;
+}
 
-  // The RT thread: set itself up, then loop. The report is handed back before the loop.
-  std::atomic<int> setup_state{0};  // 0 pending, 1 ok, 2 refused
-  std::string setup_summary;
-  std::thread rt_thread([&] {
+// The RT thread: set itself up, then loop. The report is handed back before the loop.
+int Daemon::start_rt_thread() {
+  rt_thread_ = std::thread([this] {
     rt::CpuDmaLatency dma;
     rt::RtSetupOptions ro;
     ro.require_rt = opt_.require_rt;
     ro.cpu = opt_.rt_cpu;
     ro.fifo_priority = opt_.rt_priority;
     const rt::RtSetupReport rep = rt::setup_this_thread_for_rt(ro, dma);
-    setup_summary = rep.summary();
+    setup_summary_ = rep.summary();
     const bool refuse = rep.refuse_start();
     const bool all_ok = rep.all_ok();
-    setup_state.store(refuse ? 2 : (all_ok ? 1 : 3), std::memory_order_release);
+    setup_state_.store(refuse ? 2 : (all_ok ? 1 : 3), std::memory_order_release);
     if (refuse) return;
     rt::MonotonicClock clock;
     rt_loop(rt_, clock);
   });
-  while (setup_state.load(std::memory_order_acquire) == 0) std::this_thread::sleep_for(std::chrono::milliseconds(1));
-  if (setup_state.load() == 2) {
-    log_->error("real-time set-up refused (--require-rt):\n{}", setup_summary);
-    rt_thread.join();
-    log_->flush();
+  while (setup_state_.load(std::memory_order_acquire) == 0) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  if (setup_state_.load() == 2) {
+    log_->error("real-time set-up refused (--require-rt):\n{}", setup_summary_);
+    rt_thread_.join();
     return kExitRt;
   }
-  if (setup_state.load() == 3)
-    log_->warn("running without full real-time guarantees:\n{}", setup_summary);
+  if (setup_state_.load() == 3)
+    log_->warn("running without full real-time guarantees:\n{}", setup_summary_);
   else
-    log_->info("real-time set-up:\n{}", setup_summary);
+    log_->info("real-time set-up:\n{}", setup_summary_);
+  return 0;
+}
 
+// The supervisor's loop: requests, telemetry, READY=1 once the drives are up, the watchdog,
+// signals. Until SIGTERM/SIGINT (false) or the drives' start-up failed (true).
+bool Daemon::supervise() {
   log_->info("pkmd: {} drives on {} buses, control socket {}", rt_.cfg.can.drives.size(), rt_.cfg.can.buses.size(),
-             server.value()->path());
+             server_->path());
   bool ready = false;
   watchdog_ = watchdog_interval();
   last_ping_ = Clock::now();
   const auto started = Clock::now();
   bool startup_failed = false;
   while (true) {
-    server.value()->run_once(10);
+    server_->run_once(10);
     drain();
     if (!ready && last_.master_phase == canopen::MasterPhase::operational) {
       ready = true;
@@ -809,23 +806,34 @@ int Daemon::run() {
       break;
     }
     service_watchdog();
-    signalfd_siginfo si;
-    if (sfd >= 0 && read(sfd, &si, sizeof si) == static_cast<ssize_t>(sizeof si)) {
-      if (si.ssi_signo == SIGHUP) {
-        notify_reloading();
-        do_reload("SIGHUP");
-        notify_ready();
-      } else {
-        log_->info("signal {}: stopping", si.ssi_signo == SIGTERM ? "SIGTERM" : "SIGINT");
-        controlled_shutdown();
-        break;
-      }
-    }
+    if (serve_signals()) break;
   }
+  return startup_failed;
+}
+
+// SIGHUP reloads; SIGTERM or SIGINT is the controlled stop, after which the loop ends (true).
+bool Daemon::serve_signals() {
+  signalfd_siginfo si;
+  if (sfd_ < 0 || read(sfd_, &si, sizeof si) != static_cast<ssize_t>(sizeof si)) return false;
+  if (si.ssi_signo == SIGHUP) {
+    notify_reloading();
+    do_reload("SIGHUP");
+    notify_ready();
+    return false;
+  }
+  log_->info("signal {}: stopping", si.ssi_signo == SIGTERM ? "SIGTERM" : "SIGINT");
+  controlled_shutdown();
+  return true;
+}
+
+// The RT thread ended, what is left said (a recording, why the drives did not come up, the
+// loop's statistics), the log closed: the exit code.
+int Daemon::shut_down(bool startup_failed) {
   rt_.stop.store(true, std::memory_order_release);
-  rt_thread.join();
+  rt_thread_.join();
   drain();
-  if (recorder_ && recorder_->recording()) log_->info("at shutdown: {}", recorder_->request(cmd::Record{}).log);
+  if (recorder_)
+    if (const auto report = end_at_shutdown(*recorder_)) log_->info("at shutdown: {}", *report);
   if (startup_failed) {
     // The RT thread has ended: the master may be read from here now.
     for (std::size_t j = 0; j < rt_.master->drive_count(); ++j)
@@ -841,7 +849,7 @@ int Daemon::run() {
   }
   log_->flush();
   spdlog::shutdown();
-  if (sfd >= 0) close(sfd);
+  if (sfd_ >= 0) close(sfd_);
   return startup_failed ? kExitBus : 0;
 }
 
