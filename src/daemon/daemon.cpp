@@ -188,7 +188,6 @@ class Daemon {
   // Requests: judged by request_policy, then carried out here.
   json handle(const Request& r);
   MachineSnapshot snapshot() const;
-  json perform(const cmd::Status& c, const Decision& d);
   json perform(const cmd::Enable& c, const Decision& d);
   json perform(const cmd::Disable& c, const Decision& d);
   json perform(const cmd::Stop& c, const Decision& d);
@@ -395,7 +394,8 @@ json Daemon::do_reload(const std::string& why) {
 }
 
 // Each request is judged against the state the requests before it leave (await_rt), by the
-// policy; what it allows is carried out by the request's own perform().
+// policy; what it allows is carried out by the request's own perform() (status, a pure read
+// with the gains in effect, is answered in place).
 json Daemon::handle(const Request& r) {
   await_rt();
   const Decision d = decide(request_kind(r.command), snapshot());
@@ -404,7 +404,25 @@ json Daemon::handle(const Request& r) {
     case Decision::Verdict::answer: return ok_reply({{"message", d.message}});
     case Decision::Verdict::act: break;
   }
-  return std::visit([&](const auto& c) { return perform(c, d); }, r.command);
+  return std::visit(
+      [&](const auto& c) -> json {
+        using T = std::decay_t<decltype(c)>;
+        if constexpr (std::is_same_v<T, cmd::Status>) {
+          json j = to_json(status());
+          // Extra keys (the protocol allows them): the gains in effect, and whether new ones
+          // wait for standstill.
+          auto g = [](const PidGains& p) { return json{{"kp", p.kp}, {"ki", p.ki}, {"kd", p.kd}}; };
+          j["gains"] = {{"pid", g(active_gains_.pid)},
+                        {"feedforward", g(active_gains_.feedforward)},
+                        {"decoupled", g(active_gains_.decoupled)},
+                        {"nominal_inertia", active_gains_.nominal_inertia},
+                        {"pending", gains_pending_}};
+          return ok_reply(j);
+        } else {
+          return perform(c, d);
+        }
+      },
+      r.command);
 }
 
 MachineSnapshot Daemon::snapshot() const {
@@ -415,19 +433,6 @@ MachineSnapshot Daemon::snapshot() const {
   if (motions_.current) m.motion = BookedMotion{motions_.current->id, motions_.current->name};
   m.motion_running = motion_running();
   return m;
-}
-
-json Daemon::perform(const cmd::Status&, const Decision&) {
-  json j = to_json(status());
-  // Extra keys (the protocol allows them): the gains in effect, and whether new ones
-  // wait for standstill.
-  auto g = [](const PidGains& p) { return json{{"kp", p.kp}, {"ki", p.ki}, {"kd", p.kd}}; };
-  j["gains"] = {{"pid", g(active_gains_.pid)},
-                {"feedforward", g(active_gains_.feedforward)},
-                {"decoupled", g(active_gains_.decoupled)},
-                {"nominal_inertia", active_gains_.nominal_inertia},
-                {"pending", gains_pending_}};
-  return ok_reply(j);
 }
 
 json Daemon::perform(const cmd::Enable&, const Decision& d) {
