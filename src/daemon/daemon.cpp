@@ -168,10 +168,11 @@ class Daemon {
   int run();
 
  private:
-  // Start-up, in order. Each step returns 0, or the exit code the daemon ends with.
+  // Start-up, in order. The first two cannot fail (without a signalfd the daemon runs on,
+  // deaf to signals); each later step returns 0, or the exit code to end with.
   using Step = int (Daemon::*)();
-  int install_signals();
-  int open_log();
+  void install_signals();
+  void open_log();
   int load_configuration();
   int check_bus_budget();
   int open_buses();
@@ -632,16 +633,15 @@ int Daemon::run() {
 // Signals go to a signalfd read by this (supervisor) thread. Blocked before any thread
 // exists (the logger's, the RT thread), so every thread inherits the mask: a SIGTERM must
 // reach the controlled stop, never a thread's default action.
-int Daemon::install_signals() {
+void Daemon::install_signals() {
   sigset_t sigs;
   sigemptyset(&sigs);
   for (int s : {SIGTERM, SIGINT, SIGHUP}) sigaddset(&sigs, s);
   pthread_sigmask(SIG_BLOCK, &sigs, nullptr);
   sfd_ = signalfd(-1, &sigs, SFD_NONBLOCK | SFD_CLOEXEC);
-  return 0;
 }
 
-int Daemon::open_log() {
+void Daemon::open_log() {
   spdlog::init_thread_pool(8192, 1);
   auto sink = std::make_shared<spdlog::sinks::stderr_color_sink_mt>();
   log_ = std::make_shared<spdlog::async_logger>("pkmd", sink, spdlog::thread_pool(),
@@ -655,7 +655,6 @@ int Daemon::open_log() {
   }
   log_->set_level(spdlog::level::from_str(opt_.log_level));
   log_->flush_on(spdlog::level::warn);
-  return 0;
 }
 
 int Daemon::load_configuration() {
