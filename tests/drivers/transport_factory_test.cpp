@@ -53,10 +53,10 @@ TEST(TransportFactory, SameLoopbackNameIsTheSameBus) {
 // `rx` receives only 0x181: of a classical 0x182 and a 12-byte FD 0x181 sent by `tx`, exactly
 // the FD frame arrives, whole.
 void expect_fd_frame_through_filter(Transport& tx, Transport& rx) {
-  Frame fd = canopen::make_frame(0x181, {});
-  fd.flags = canopen::frame_flags::kFd;
+  Frame fd = drivers::make_frame(0x181, {});
+  fd.flags = drivers::frame_flags::kFd;
   fd.len = 12;
-  ASSERT_EQ(tx.send(canopen::make_frame(0x182, {1})), IoResult::ok);
+  ASSERT_EQ(tx.send(drivers::make_frame(0x182, {1})), IoResult::ok);
   ASSERT_EQ(tx.send(fd), IoResult::ok);
   Frame f;
   ASSERT_EQ(rx.receive(f), IoResult::ok);
@@ -141,7 +141,7 @@ TEST(TransportFactory, ConfiguredFdBusWithoutFdIsRefusedNamingTheBus) {
 }
 
 TEST(TransportFactory, ConfiguredBusErrorsNameTheBus) {
-  canopen::BusLayout l = two_buses();
+  ConfiguredBuses l = two_buses();
   l.buses[0].spec = "pcan:0";
   LoopbackRegistry reg;
   OpenedTransport o = open_configured_bus(l.buses[0].name, l.buses[0].spec, l.buses[0].fd, {}, reg);
