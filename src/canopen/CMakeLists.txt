@@ -1,13 +1,15 @@
 # CANopen floor: frame codecs, PDO layouts, the CiA 402 state machine, the master, the bus
-# budget. Knows frames and the Transport interface (header-only, include/pkmd/drivers/
-# transport.hpp); links no transport implementation and nothing of the model or dynamics.
+# budget, and the motion core's drive bus over the master. Knows frames, the Transport interface
+# (header-only, include/pkmd/drivers/transport.hpp) and the DriveBus interface (header-only,
+# include/pkmd/core/drive_bus.hpp); links no transport implementation and nothing of the model
+# or dynamics.
 set(PKMD_INCLUDE_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../../include)
 
-add_library(pkmd_canopen sdo.cpp pdo.cpp cia402.cpp bus_config.cpp bus_budget.cpp master.cpp)
+add_library(pkmd_canopen sdo.cpp pdo.cpp cia402.cpp bus_config.cpp bus_budget.cpp master.cpp canopen_drive_bus.cpp)
 add_library(pkmd::canopen ALIAS pkmd_canopen)
 target_include_directories(pkmd_canopen PUBLIC
   $<BUILD_INTERFACE:${PKMD_INCLUDE_DIR}> $<INSTALL_INTERFACE:include>)
-target_link_libraries(pkmd_canopen PRIVATE pkmd_warnings)
+target_link_libraries(pkmd_canopen PUBLIC pkmd_drive_bus PRIVATE pkmd_warnings)
 
 # The `can:` section of the YAML config, separate so that the cyclic code does not depend on
 # yaml-cpp or on the model floor's YAML reader.

@@ -5,8 +5,6 @@
 
 namespace pkmd::core {
 
-using canopen::Cia402Target;
-
 const char* to_string(MachineState s) noexcept {
   switch (s) {
     case MachineState::disabled: return "disabled";
@@ -67,12 +65,8 @@ StopCategory stop_category(FaultCause c, ControllerStatus cs) noexcept {
   }
 }
 
-MotionCore::MotionCore(canopen::Master& master, const Model& model, const ControllerConfig& cc,
-                       const CoreOptions& options)
-    : master_(master),
-      model_(model),
-      controller_(model, cc.mode, cc.gains, cc.limits, options.period),
-      options_(options) {
+MotionCore::MotionCore(DriveBus& bus, const Model& model, const ControllerConfig& cc, const CoreOptions& options)
+    : bus_(bus), model_(model), controller_(model, cc.mode, cc.gains, cc.limits, options.period), options_(options) {
   set_at_rest(model_, model_.machine.home_pose, hold_);
 }
 
@@ -142,14 +136,14 @@ const Trajectory* MotionCore::take_retired() noexcept {
 }
 
 int MotionCore::first_drive_without_position() const noexcept {
-  for (std::size_t j = 0; j < master_.drive_count() && j < kNumStruts; ++j)
+  for (std::size_t j = 0; j < bus_.drive_count() && j < kNumStruts; ++j)
     if (!(positions_seen_ & (1u << j))) return static_cast<int>(j);
   return -1;
 }
 
 int MotionCore::first_drive_not_enabled() const noexcept {
-  for (std::size_t j = 0; j < master_.drive_count(); ++j)
-    if (master_.drive(j).state != canopen::Cia402State::operation_enabled) return static_cast<int>(j);
+  for (std::size_t j = 0; j < bus_.drive_count(); ++j)
+    if (bus_.input(j).state != DriveState::enabled) return static_cast<int>(j);
   return -1;
 }
 
@@ -207,12 +201,10 @@ void MotionCore::trip(FaultCause c, int drive, ControllerStatus cs, int bus) noe
   tel_.fault_bus = static_cast<std::int8_t>(bus);
   tel_.controller_status = cs;
   tel_.stop = cat;
-  const bool drive_cause =
-      c == FaultCause::drive && drive >= 0 && static_cast<std::size_t>(drive) < master_.drive_count();
-  tel_.fault_emcy = drive_cause ? master_.drive(static_cast<std::size_t>(drive)).emcy_code : 0;
+  const bool drive_cause = c == FaultCause::drive && drive >= 0 && static_cast<std::size_t>(drive) < bus_.drive_count();
+  tel_.fault_emcy = drive_cause ? bus_.input(static_cast<std::size_t>(drive)).fault_code : 0;
   // Timed out, or not heard again since the enable's fault reset restarted its monitoring.
-  tel_.fault_heartbeat =
-      drive_cause && master_.drive(static_cast<std::size_t>(drive)).heartbeat != canopen::HeartbeatStatus::alive;
+  tel_.fault_heartbeat = drive_cause && bus_.input(static_cast<std::size_t>(drive)).silent;
   Event e{Event::Kind::fault};
   e.cycle = cycle_;
   e.fault = c;
@@ -235,7 +227,7 @@ void MotionCore::trip(FaultCause c, int drive, ControllerStatus cs, int bus) noe
 
 void MotionCore::disable_for_fault() noexcept {
   fault_stop_ = false;
-  master_.set_target(Cia402Target::switch_on_disabled, t_ns_);  // torque off at once
+  bus_.request_disable(t_ns_);  // torque off at once
   drop_motion(MotionEnd::faulted);
   set_state(MachineState::faulted);
 }
@@ -275,12 +267,10 @@ bool MotionCore::stroke_ahead(int& drive) const noexcept {
 // error-passive are events and telemetry only: frames still flow, and a stop for every
 // burst of errors would make a noisy bus unusable. Missing frames are judged on their own.
 void MotionCore::watch_buses() noexcept {
-  auto degraded = [](drivers::ControllerState st) {
-    return st == drivers::ControllerState::error_warning || st == drivers::ControllerState::error_passive;
-  };
+  auto degraded = [](LinkState st) { return st == LinkState::warning || st == LinkState::degraded; };
   std::uint8_t mask = 0;
-  for (std::size_t b = 0; b < master_.bus_count() && b < bus_states_.size(); ++b) {
-    const drivers::ControllerState st = master_.bus_state(b);
+  for (std::size_t b = 0; b < bus_.link_count() && b < bus_states_.size(); ++b) {
+    const LinkState st = bus_.link(b).state;
     // An event on entering, changing within and leaving the degraded states (bus-off is the fault below).
     if (st != bus_states_[b] && (degraded(st) || degraded(bus_states_[b]))) {
       Event e{Event::Kind::bus_state};
@@ -291,8 +281,7 @@ void MotionCore::watch_buses() noexcept {
     }
     bus_states_[b] = st;
     if (degraded(st)) mask = static_cast<std::uint8_t>(mask | (1u << b));
-    if (st == drivers::ControllerState::bus_off && under_control())
-      trip(FaultCause::bus, -1, ControllerStatus::ok, static_cast<int>(b));
+    if (st == LinkState::down && under_control()) trip(FaultCause::bus, -1, ControllerStatus::ok, static_cast<int>(b));
   }
   tel_.bus_degraded_mask = mask;
 }
@@ -303,8 +292,8 @@ void MotionCore::handle(const Command& c) noexcept {
       // Also while disabling: the drives are walked back up, as an enable right after a
       // disable asks (ignoring it would leave the machine disabled after "enabling").
       if (state_ == MachineState::disabled || state_ == MachineState::faulted || state_ == MachineState::disabling) {
-        for (std::size_t j = 0; j < master_.drive_count(); ++j)
-          if (master_.drive(j).faulted()) master_.fault_reset(j, t_ns_);
+        for (std::size_t j = 0; j < bus_.drive_count(); ++j)
+          if (bus_.input(j).faulted) bus_.reset_fault(j, t_ns_);
         fault_ = FaultCause::none;
         tel_.fault_drive = -1;
         tel_.fault_bus = -1;
@@ -317,13 +306,13 @@ void MotionCore::handle(const Command& c) noexcept {
         fault_stop_ = false;
         positions_seen_ = 0;  // fresh ones from now on
         controller_ready_ = false;
-        master_.set_target(Cia402Target::operation_enabled, t_ns_);
+        bus_.request_enable(t_ns_);
         enable_since_ns_ = t_ns_;
         set_state(MachineState::enabling);
       }
       break;
     case Command::Kind::disable:
-      master_.set_target(Cia402Target::switch_on_disabled, t_ns_);
+      bus_.request_disable(t_ns_);
       if (fault_stop_) {
         disable_for_fault();  // the fault stays latched: disabling ends its braking early
       } else {
@@ -366,10 +355,10 @@ void MotionCore::handle(const Command& c) noexcept {
 void MotionCore::begin(std::int64_t t_ns) noexcept {
   if (start_ns_ < 0) start_ns_ = t_ns;
   t_ns_ = t_ns;
-  master_.begin_cycle(t_ns);
+  bus_.begin_cycle(t_ns);
 }
 
-bool MotionCore::collect(std::int64_t now_ns) noexcept { return master_.poll(now_ns); }
+bool MotionCore::collect(std::int64_t now_ns) noexcept { return bus_.read(now_ns); }
 
 void MotionCore::finish(std::int64_t now_ns) noexcept {
   const double T = options_.period;
@@ -390,10 +379,10 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
   const double elapsed = dt / T;  // [periods]
   std::uint16_t missing = 0;
   std::uint8_t fresh = 0;
-  for (std::size_t j = 0; j < kNumStruts && j < master_.drive_count(); ++j) {
-    const auto& d = master_.drive(j);
-    if (d.position_fresh) {
-      counts_[j] = master_.position(j);
+  for (std::size_t j = 0; j < kNumStruts && j < bus_.drive_count(); ++j) {
+    const DriveInput d = bus_.input(j);
+    if (d.fresh) {
+      counts_[j] = d.position;
       fresh = static_cast<std::uint8_t>(fresh | (1u << j));
       const bool had_sample = (positions_seen_ & (1u << j)) != 0;
       positions_seen_ = static_cast<std::uint8_t>(positions_seen_ | (1u << j));
@@ -407,8 +396,8 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
       counts_[j] = static_cast<std::int32_t>(static_cast<std::uint32_t>(last_counts_[j]) +
                                              static_cast<std::uint32_t>(std::llround(last_rate_[j] * elapsed)));
       ++missing;
-      // This cycle's miss is not yet in the master's counter (end_cycle counts it).
-      if (controller_ready_ && d.tpdo_missed_in_a_row + 1 > options_.max_missing_tpdos)
+      // This cycle's miss is not yet in the bus's counter (write counts it).
+      if (controller_ready_ && d.missed_in_a_row + 1 > options_.max_missing_tpdos)
         trip(FaultCause::tpdo_missing, static_cast<int>(j));
     }
     last_counts_[j] = counts_[j];
@@ -419,14 +408,14 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
   const bool active = under_control();
   watch_buses();
   if (active) {
-    if (master_.phase() == canopen::MasterPhase::failed) trip(FaultCause::bus, -1);
-    for (std::size_t j = 0; j < master_.drive_count(); ++j)
-      if (master_.drive(j).faulted()) {
+    if (bus_.phase() == BusPhase::failed) trip(FaultCause::bus, -1);
+    for (std::size_t j = 0; j < bus_.drive_count(); ++j)
+      if (bus_.input(j).faulted) {
         trip(FaultCause::drive, static_cast<int>(j));
         break;
       }
     // Once every drive was enabled, one that reports another state without a fault was
-    // stopped at the drive (safe torque off, a local disable or quick stop). The master would
+    // stopped at the drive (safe torque off, a local disable or quick stop). The bus would
     // walk it straight back up, under torque: that is a restart nobody asked for.
     if (const int j = first_drive_not_enabled(); j >= 0) trip(FaultCause::drive_dropped, j);
   }
@@ -452,19 +441,19 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
         hold_here();
       }
       if (controller_ready_) d = hold_;
-      if (controller_ready_ && master_.all_reached()) {
+      if (controller_ready_ && bus_.all_reached()) {
         set_state(MachineState::holding);
       } else if (static_cast<double>(t_ns_ - enable_since_ns_) * 1e-9 > options_.enable_timeout) {
-        // A drive whose only complaint is the master's CiA 402 transition timeout did not
+        // A drive whose only complaint is the bus's state transition timeout did not
         // fault: it did not follow (safe torque off, no power stage). That is the enable
         // timeout, named below, not a "drive fault" without an EMCY.
         int faulted = -1;
-        for (std::size_t j = 0; j < master_.drive_count() && faulted < 0; ++j)
-          if (master_.drive(j).fault_reported()) faulted = static_cast<int>(j);
+        for (std::size_t j = 0; j < bus_.drive_count() && faulted < 0; ++j)
+          if (bus_.input(j).fault_reported) faulted = static_cast<int>(j);
         const int unseen = first_drive_without_position();
         if (faulted >= 0)
           trip(FaultCause::drive, faulted);
-        else if (master_.all_reached() && unseen >= 0)
+        else if (bus_.all_reached() && unseen >= 0)
           trip(FaultCause::tpdo_missing, unseen);  // enabled, but its positions never arrived in time
         else
           // Names the drive that did not get there (one held off by its safe-torque-off input
@@ -504,7 +493,7 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
       break;
     }
     case MachineState::disabling:
-      if (master_.all_reached()) set_state(MachineState::disabled);
+      if (bus_.all_reached()) set_state(MachineState::disabled);
       break;
     default: break;
   }
@@ -530,9 +519,9 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
     }
   }
   const bool torque = commanding_torque();
-  for (std::size_t j = 0; j < master_.drive_count(); ++j)
-    master_.set_current(j, torque ? out_.current(static_cast<Eigen::Index>(j)) : 0.0);
-  master_.end_cycle(now_ns);
+  for (std::size_t j = 0; j < bus_.drive_count(); ++j)
+    bus_.set_current(j, torque ? out_.current(static_cast<Eigen::Index>(j)) : 0.0);
+  bus_.write(now_ns);
 
   tel_.cycle = cycle_;
   tel_.t = static_cast<double>(t_ns_ - start_ns_) * 1e-9;
@@ -553,7 +542,7 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
   tel_.fresh_mask = fresh;
   tel_.saturated = torque ? out_.saturated : 0;
   tel_.missing_tpdos = missing;
-  tel_.master_phase = master_.phase();
+  tel_.bus_phase = bus_.phase();
 }
 
 }  // namespace pkmd::core

@@ -559,13 +559,16 @@ void Daemon::on_event(const core::Event& e) {
     case core::Event::Kind::bus_state: {
       const std::string name =
           e.bus >= 0 ? bus_name(rt_.cfg.can, static_cast<std::size_t>(e.bus)) : std::to_string(e.bus);
-      if (e.bus_state == drivers::ControllerState::error_active)
+      if (e.bus_state == core::LinkState::ok)
         log_->info("bus {}: CAN controller error-active again", name);
       else
         log_->warn(
             "bus {}: CAN controller {} (error counters high: frames are being lost or repeated; "
             "motion goes on, missing TPDOs are supervised)",
-            name, drivers::to_string(e.bus_state));
+            name,
+            e.bus_state == core::LinkState::warning ? "error-warning"
+            : e.bus_state == core::LinkState::down  ? "bus-off"
+                                                    : "error-passive");
       break;
     }
   }
@@ -684,7 +687,7 @@ int Daemon::run() {
   }
   core::CoreOptions co = rt_.cfg.supervision.core;
   co.period = 1.0 / rt_.cfg.base.control.rate_hz;
-  rt_.core = std::make_unique<core::MotionCore>(*rt_.master, rt_.model, rt_.cfg.controller, co);
+  rt_.core = std::make_unique<core::MotionCore>(*rt_.drive_bus, rt_.model, rt_.cfg.controller, co);
   active_gains_ = rt_.cfg.controller.gains;
   rt_.receive_deadline_ns = static_cast<double>(rt_.cfg.supervision.receive_deadline_ns);
   if (opt_.receive_deadline_us > 0) {
@@ -795,12 +798,12 @@ int Daemon::run() {
   while (true) {
     server.value()->run_once(10);
     drain();
-    if (!ready && last_.master_phase == canopen::MasterPhase::operational) {
+    if (!ready && last_.bus_phase == core::BusPhase::operational) {
       ready = true;
       notify_ready("drives up, disabled");
       log_->info("drives up over CANopen (NMT operational); ready");
     }
-    if (!ready && last_.master_phase == canopen::MasterPhase::failed) {
+    if (!ready && last_.bus_phase == core::BusPhase::failed) {
       startup_failed = true;
       break;
     }
@@ -830,7 +833,7 @@ int Daemon::run() {
     // The RT thread has ended: the master may be read from here now.
     for (std::size_t j = 0; j < rt_.master->drive_count(); ++j)
       if (auto why = rt_.master->describe_startup_error(j); !why.empty()) log_->error("drive {}: {}", j + 1, why);
-    log_->error("CANopen start-up of the drives failed (phase {})", canopen::to_string(last_.master_phase));
+    log_->error("CANopen start-up of the drives failed (phase {})", core::to_string(last_.bus_phase));
   }
   const auto snap = rt_.stats->snapshotFromNonRT();
   log_->info("loop statistics at shutdown{}:\n{}", rt::kernel_is_preempt_rt() ? "" : " (not a PREEMPT_RT kernel)",

@@ -53,6 +53,7 @@ std::string open_rt_buses(RtSide& s, std::string& info) {
   canopen::MasterOptions mo;
   mo.sdo_timeout_ns = s.cfg.supervision.sdo_timeout_ns;
   s.master = std::make_unique<canopen::Master>(layout, mt, mo);
+  s.drive_bus = std::make_unique<canopen::CanopenDriveBus>(*s.master);
   return {};
 }
 

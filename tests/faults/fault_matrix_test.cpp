@@ -325,8 +325,8 @@ TEST_F(FaultMatrix, ErrorPassiveIsReportedAndRiddenThrough) {
   m->cycle();
   bool reported = false;
   for (const core::Event& e : m->events)
-    reported = reported || (e.kind == core::Event::Kind::bus_state && e.bus == 1 &&
-                            e.bus_state == drivers::ControllerState::error_passive);
+    reported =
+        reported || (e.kind == core::Event::Kind::bus_state && e.bus == 1 && e.bus_state == core::LinkState::degraded);
   EXPECT_TRUE(reported);
   EXPECT_EQ(m->tel().bus_degraded_mask, 0b010);
   m->cycles(100);

@@ -37,7 +37,7 @@ std::string build_rt_side(daemon::RtSide& s, core::CoreOptions co = {}) {
   std::string info;
   if (std::string err = daemon::open_rt_buses(s, info); !err.empty()) return err;
   co.period = 1.0 / s.cfg.base.control.rate_hz;
-  s.core = std::make_unique<core::MotionCore>(*s.master, s.model, s.cfg.controller, co);
+  s.core = std::make_unique<core::MotionCore>(*s.drive_bus, s.model, s.cfg.controller, co);
   s.stats = std::make_unique<rt::TimingStats>(500'000);
   s.rig->power_on(0);
   s.master->start(0);

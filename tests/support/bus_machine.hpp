@@ -10,6 +10,7 @@
 #include <stdexcept>
 #include <vector>
 
+#include "pkmd/canopen/canopen_drive_bus.hpp"
 #include "pkmd/canopen/master.hpp"
 #include "pkmd/core/motion_core.hpp"
 #include "pkmd/drivers/loopback.hpp"
@@ -48,6 +49,7 @@ struct BusMachine {
   std::vector<std::unique_ptr<drivers::LoopbackEndpoint>> master_ports, drive_ports;
   std::unique_ptr<rig::PlantRig> rig;
   std::unique_ptr<canopen::Master> master;
+  std::unique_ptr<canopen::CanopenDriveBus> drive_bus;  // the core's view of `master`
   std::unique_ptr<core::MotionCore> core;
   std::int64_t now = 0;  // [ns] start of the next cycle
   std::int64_t k = 0;    // cycles run
@@ -80,7 +82,8 @@ struct BusMachine {
     master = std::make_unique<canopen::Master>(layout, mt, mo);
     core::CoreOptions o = cfg.supervision.core;
     o.period = 1.0 / cfg.base.control.rate_hz;
-    core = std::make_unique<core::MotionCore>(*master, make_model(cfg.base.machine), cfg.controller, o);
+    drive_bus = std::make_unique<canopen::CanopenDriveBus>(*master);
+    core = std::make_unique<core::MotionCore>(*drive_bus, make_model(cfg.base.machine), cfg.controller, o);
     rig->power_on(now);
     master->start(now);
   }

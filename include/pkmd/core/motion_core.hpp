@@ -1,17 +1,18 @@
 #pragma once
 // The machine's cycle: what the RT thread runs every period, from SYNC to the current
-// commands, with the machine state machine around the controller. Knows the CANopen master
-// (through its cycle calls) and the controller; knows nothing of threads, sockets or logs:
-// the daemon hands it commands and takes its telemetry and events, both as plain values.
+// commands, with the machine state machine around the controller. Knows the drive bus (the
+// DriveBus interface: CANopen or another field bus behind it) and the controller; knows nothing
+// of threads, sockets or logs: the daemon hands it commands and takes its telemetry and events,
+// both as plain values.
 //
 // One cycle (model of architecture.md):
-//   begin(t_k)            SYNC on every bus (master.begin_cycle)
+//   begin(t_k)            the sync on every bus (bus.begin_cycle)
 //   [the in-process plant reacts here, when there is one]
-//   collect(now) ...      TPDOs until all are in or the receive deadline passes
-//   finish(now)           positions -> controller -> currents -> RPDOs (master.end_cycle)
+//   collect(now) ...      positions until all are in or the receive deadline passes (bus.read)
+//   finish(now)           positions -> controller -> currents -> outputs (bus.write)
 //
 // Machine states:
-//   disabled  -> (enable)   -> enabling: CiA 402 walk to operation enabled, then
+//   disabled  -> (enable)   -> enabling: the drives walked up to enabled, then
 //   holding   (at rest at the measured pose)  -> (motion) -> moving -> holding
 //   moving    -> (stop)     -> stopping: the path is slowed to rest (time scaling), then holding
 //   any       -> (disable)  -> disabling -> disabled (drives switched on, no torque)
@@ -21,14 +22,14 @@
 //                              path (as by stop), then disabled. Latched until enable after
 //                              the cause is gone; the cause is in the telemetry from the
 //                              moment it is detected.
-// No allocation, exception, lock, log or system call beyond the master's CAN I/O.
+// No allocation, exception, lock, log or system call beyond the drive bus's I/O.
 #include <array>
 #include <cstdint>
 
-#include "pkmd/canopen/master.hpp"
 #include "pkmd/control/controller.hpp"
 #include "pkmd/control/controller_config.hpp"
 #include "pkmd/control/trajectory.hpp"
+#include "pkmd/core/drive_bus.hpp"
 
 namespace pkmd::core {
 
@@ -132,12 +133,12 @@ struct Telemetry {
   Six inertia{};                // [kg] diag M_q
   Six pose{};                   // measured [m, rad]
   bool pose_measured = false;   // pose is a measurement (the controller has started once)
-  std::uint8_t fresh_mask = 0;  // bit j: drive j's TPDO arrived this cycle
+  std::uint8_t fresh_mask = 0;  // bit j: drive j's position arrived this cycle
   std::uint8_t saturated = 0;
-  std::uint16_t missing_tpdos = 0;                                 // extrapolated this cycle
-  std::uint32_t overruns_in_a_row = 0;                             // as note_wake() counts them
-  std::uint8_t bus_degraded_mask = 0;                              // bit b: bus b error-warning or error-passive
-  canopen::MasterPhase master_phase = canopen::MasterPhase::idle;  // CANopen start-up
+  std::uint16_t missing_tpdos = 0;      // extrapolated this cycle
+  std::uint32_t overruns_in_a_row = 0;  // as note_wake() counts them
+  std::uint8_t bus_degraded_mask = 0;   // bit b: bus b's link warning or degraded
+  BusPhase bus_phase = BusPhase::idle;  // the drive bus's start-up
   // Commands the RT loop has taken from the supervisor's queue up to this sample (stamped by
   // the loop, not the core): the supervisor judges requests against a state that includes
   // every command it has sent.
@@ -152,7 +153,7 @@ struct Event {
     motion_done,  // a motion ended or was refused (motion_id, end): exactly one per motion
     gains_applied,
     mode_changed,
-    bus_state,  // a bus's controller entered error-warning/passive or back to active (bus index)
+    bus_state,  // a bus's link became warning or degraded, or ok again (bus index)
   } kind;
   std::uint64_t cycle = 0;
   MachineState state = MachineState::disabled;
@@ -163,7 +164,7 @@ struct Event {
   StopCategory stop = StopCategory::none;  // fault
   std::uint16_t emcy = 0;                  // drive faults: the drive's EMCY error code (0: none)
   bool heartbeat_lost = false;             // drive faults: no heartbeat from it
-  drivers::ControllerState bus_state = drivers::ControllerState::error_active;  // bus_state
+  LinkState bus_state = LinkState::ok;     // bus_state
   std::uint32_t motion_id = 0;
   MotionEnd end = MotionEnd::completed;  // motion_done
   bool completed = false;                // motion_done: end == completed
@@ -171,8 +172,8 @@ struct Event {
 
 class MotionCore {
  public:
-  MotionCore(canopen::Master& master, const Model& model, const ControllerConfig& controller,
-             const CoreOptions& options);
+  // `bus` is not owned and must outlive the core.
+  MotionCore(DriveBus& bus, const Model& model, const ControllerConfig& controller, const CoreOptions& options);
 
   // --- RT thread ---
   void handle(const Command& c) noexcept;      // apply one command (between cycles)
@@ -221,7 +222,7 @@ class MotionCore {
   // A motion command that never runs: handed back, its motion_done event sent (refused).
   void refuse_motion(const Command& c) noexcept;
 
-  canopen::Master& master_;
+  DriveBus& bus_;
   Model model_;
   Controller controller_;
   CoreOptions options_;
@@ -249,11 +250,11 @@ class MotionCore {
   std::array<double, kNumStruts> last_rate_{};  // [counts per period] of the last fresh sample
   double saturated_for_ = 0;                    // [s]
   std::uint32_t overruns_in_a_row_ = 0;
-  bool fault_stop_ = false;                               // the stopping state is a fault's controlled stop
-  bool controller_stepped_ = false;                       // the controller has stepped since its last reset
-  std::uint8_t positions_seen_ = 0;                       // bit j: drive j sent a position in time since enable
-  std::array<drivers::ControllerState, 8> bus_states_{};  // as last seen, per bus
-  mutable TrajectorySample ahead_{};                      // scratch of the stroke look-ahead
+  bool fault_stop_ = false;                // the stopping state is a fault's controlled stop
+  bool controller_stepped_ = false;        // the controller has stepped since its last reset
+  std::uint8_t positions_seen_ = 0;        // bit j: drive j sent a position in time since enable
+  std::array<LinkState, 8> bus_states_{};  // as last seen, per bus
+  mutable TrajectorySample ahead_{};       // scratch of the stroke look-ahead
 
   Telemetry tel_;
   std::array<Event, kMaxEvents> events_{};

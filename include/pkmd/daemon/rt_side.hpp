@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "pkmd/canopen/canopen_drive_bus.hpp"
 #include "pkmd/canopen/master.hpp"
 #include "pkmd/core/motion_core.hpp"
 #include "pkmd/drivers/loopback.hpp"
@@ -28,6 +29,7 @@ struct RtSide {
   std::vector<std::unique_ptr<drivers::Transport>> master_ports, drive_ports;
   std::unique_ptr<rig::PlantRig> rig;  // the in-process plant (loopback buses only)
   std::unique_ptr<canopen::Master> master;
+  std::unique_ptr<core::DriveBus> drive_bus;  // the core's view of `master` (open_rt_buses)
   std::unique_ptr<core::MotionCore> core;
   bool lockstep = false;  // machine time = cycle index x period (in-process plant)
   // Overruns are a fault only where the drives run on wall time: with the in-process
@@ -67,7 +69,8 @@ struct RtSide {
 };
 
 // Opens the master's transports and, when every bus is a loopback bus, the in-process plant
-// (emulated drives around the plant, lockstep). Returns an error message, or "" (and a line
+// (emulated drives around the plant, lockstep); creates the master and the core's drive bus
+// over it (drive_bus). Returns an error message, or "" (and a line
 // for the log in `info`).
 std::string open_rt_buses(RtSide& s, std::string& info);
 
@@ -93,7 +96,7 @@ void rt_cycle(RtSide& s, Clock& clock, const rt::CycleTick& tick, std::int64_t t
   bool complete = s.core->collect(s.lockstep ? t_k + 100'000 : clock.now_ns());
   // Wait for the TPDOs only once the drives send them (NMT operational): during start-up
   // there are none, and spinning to the deadline would take 60 % of the CPU for nothing.
-  const bool expect_tpdos = s.core->telemetry().master_phase == canopen::MasterPhase::operational;
+  const bool expect_tpdos = s.core->telemetry().bus_phase == core::BusPhase::operational;
   if (!s.lockstep && expect_tpdos) {
     const auto deadline = tick.scheduled_ns + static_cast<std::int64_t>(s.receive_deadline_ns);
     // Sleep on the sockets until a frame or the deadline rather than spin: the CPU stays free
