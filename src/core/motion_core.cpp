@@ -360,22 +360,38 @@ void MotionCore::begin(std::int64_t t_ns) noexcept {
 
 bool MotionCore::collect(std::int64_t now_ns) noexcept { return bus_.read(now_ns); }
 
+// One cycle's computation, as named steps in their order (each below).
 void MotionCore::finish(std::int64_t now_ns) noexcept {
-  const double T = options_.period;
   ++cycle_;
-  // Machine time since the previous cycle: one period in lockstep; more after skipped slots
-  // on real buses (machine time is the cycle grid's clock). The motion's time follows it: the
-  // drives kept applying the last current through the skipped slots and the machine moved on,
-  // so a trajectory that advanced by one period only would now lie behind the machine.
+  const double dt = advance_time();
+  const PositionEstimate positions = estimate_positions(dt);
+  supervise();
+  TrajectorySample d = hold_;
+  advance_motion(dt, d);
+  const bool controlling = control(dt, d);
+  const bool torque = command(now_ns);
+  publish(d, positions, controlling, torque);
+}
+
+// Machine time since the previous cycle: one period in lockstep; more after skipped slots
+// on real buses (machine time is the cycle grid's clock). The motion's time follows it: the
+// drives kept applying the last current through the skipped slots and the machine moved on,
+// so a trajectory that advanced by one period only would now lie behind the machine.
+double MotionCore::advance_time() noexcept {
+  const double T = options_.period;
   double dt = T;
   if (prev_cycle_ns_ >= 0 && t_ns_ > prev_cycle_ns_)
     dt = T * std::max(1.0, std::round(static_cast<double>(t_ns_ - prev_cycle_ns_) / (T * 1e9)));
   prev_cycle_ns_ = t_ns_;
+  return dt;
+}
 
-  // Positions: fresh ones, or extrapolated at the last measured rate over the machine time
-  // elapsed when a TPDO is missing (after skipped slots that is more than one period: one
-  // period's step would leave the estimate behind by the rest, and the next fresh sample would
-  // show up as a jump in position and speed).
+// Positions: fresh ones, or extrapolated at the last measured rate over the machine time
+// elapsed when a TPDO is missing (after skipped slots that is more than one period: one
+// period's step would leave the estimate behind by the rest, and the next fresh sample would
+// show up as a jump in position and speed).
+MotionCore::PositionEstimate MotionCore::estimate_positions(double dt) noexcept {
+  const double T = options_.period;
   const double elapsed = dt / T;  // [periods]
   std::uint16_t missing = 0;
   std::uint8_t fresh = 0;
@@ -402,102 +418,126 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
     }
     last_counts_[j] = counts_[j];
   }
+  return {missing, fresh};
+}
 
-  // While enabling, drives are being fault-reset and walked up: a fault they still report
-  // is judged at the enable timeout, not on the first cycle after the reset was sent.
+// The bus and the drives, under control only. While enabling, drives are being fault-reset
+// and walked up: a fault they still report is judged at the enable timeout, not on the first
+// cycle after the reset was sent.
+void MotionCore::supervise() noexcept {
   const bool active = under_control();
   watch_buses();
-  if (active) {
-    if (bus_.phase() == BusPhase::failed) trip(FaultCause::bus, -1);
-    for (std::size_t j = 0; j < bus_.drive_count(); ++j)
-      if (bus_.input(j).faulted) {
-        trip(FaultCause::drive, static_cast<int>(j));
-        break;
-      }
-    // Once every drive was enabled, one that reports another state without a fault was
-    // stopped at the drive (safe torque off, a local disable or quick stop). The bus would
-    // walk it straight back up, under torque: that is a restart nobody asked for.
-    if (const int j = first_drive_not_enabled(); j >= 0) trip(FaultCause::drive_dropped, j);
-  }
+  if (!active) return;
+  if (bus_.phase() == BusPhase::failed) trip(FaultCause::bus, -1);
+  for (std::size_t j = 0; j < bus_.drive_count(); ++j)
+    if (bus_.input(j).faulted) {
+      trip(FaultCause::drive, static_cast<int>(j));
+      break;
+    }
+  // Once every drive was enabled, one that reports another state without a fault was
+  // stopped at the drive (safe torque off, a local disable or quick stop). The bus would
+  // walk it straight back up, under torque: that is a restart nobody asked for.
+  if (const int j = first_drive_not_enabled(); j >= 0) trip(FaultCause::drive_dropped, j);
+}
 
-  TrajectorySample d = hold_;
+// The machine state's step: the desired sample `d` of this cycle (hold_ unless a motion or
+// the enable's start of the controller says otherwise), and the state's transitions.
+void MotionCore::advance_motion(double dt, TrajectorySample& d) noexcept {
   switch (state_) {
-    case MachineState::enabling:
-      // The controller starts from measured positions only: FK from counts never received
-      // would start it from nonsense. Until every drive has sent one in time, keep waiting.
-      // Bumpless enable: from then on the controller holds the measured pose and its current
-      // (gravity, in the model modes) is commanded while the drives are still being walked up.
-      // A drive applies it once enabled; the brake opens when the last one is, so the first
-      // SYNC after that already carries the holding current and a vertical machine does not
-      // drop for as long as the first non-zero command takes (one cycle, or a late wake-up).
-      if (!controller_ready_ && first_drive_without_position() < 0) {
-        const Pose guess = controller_started_ ? controller_.measured_pose() : model_.machine.home_pose;
-        controller_stepped_ = false;
-        if (controller_.reset(counts_, guess) != ControllerStatus::ok) {
-          trip(FaultCause::controller, -1, ControllerStatus::fk_failed);
-          break;
-        }
-        controller_ready_ = controller_started_ = true;
-        hold_here();
-      }
-      if (controller_ready_) d = hold_;
-      if (controller_ready_ && bus_.all_reached()) {
-        set_state(MachineState::holding);
-      } else if (static_cast<double>(t_ns_ - enable_since_ns_) * 1e-9 > options_.enable_timeout) {
-        // A drive whose only complaint is the bus's state transition timeout did not
-        // fault: it did not follow (safe torque off, no power stage). That is the enable
-        // timeout, named below, not a "drive fault" without an EMCY.
-        int faulted = -1;
-        for (std::size_t j = 0; j < bus_.drive_count() && faulted < 0; ++j)
-          if (bus_.input(j).fault_reported) faulted = static_cast<int>(j);
-        const int unseen = first_drive_without_position();
-        if (faulted >= 0)
-          trip(FaultCause::drive, faulted);
-        else if (bus_.all_reached() && unseen >= 0)
-          trip(FaultCause::tpdo_missing, unseen);  // enabled, but its positions never arrived in time
-        else
-          // Names the drive that did not get there (one held off by its safe-torque-off input
-          // stays in switch on disabled without a fault): what to look at on the machine.
-          trip(FaultCause::enable_timeout, first_drive_not_enabled());
-      }
-      break;
-    case MachineState::moving: {
-      int j = -1;
-      if (stroke_ahead(j)) {
-        trip(FaultCause::stroke_ahead, j);  // -> stopping (controlled), handled below
-      } else {
-        tau_ += dt;
-        motion_->sample(tau_, d);
-        if (tau_ >= motion_->duration()) end_motion(d.pose, true);
-        break;
-      }
-    }
-      [[fallthrough]];
-    case MachineState::stopping: {
-      // Time scaling tau(t) with rate r = (1 + cos(pi s / t_stop)) / 2: r and dr/dt are
-      // continuous at both ends, so the desired motion stays on the path, jerk-bounded.
-      stop_elapsed_ += dt;
-      const double x = std::min(stop_elapsed_ / options_.stop_time, 1.0);
-      rate_ = 0.5 * (1 + std::cos(std::numbers::pi * x));
-      const double rate_dot = -0.5 * std::numbers::pi / options_.stop_time * std::sin(std::numbers::pi * x);
-      tau_ += rate_ * dt;
-      motion_->sample(tau_, d);
-      d.accel = rate_ * rate_ * d.accel + rate_dot * d.twist;
-      d.q_ddot = rate_ * rate_ * d.q_ddot + rate_dot * d.q_dot;
-      d.twist *= rate_;
-      d.q_dot *= rate_;
-      if (x >= 1.0 || tau_ >= motion_->duration()) {
-        end_motion(d.pose, tau_ >= motion_->duration());
-        if (fault_stop_) disable_for_fault();  // category 1: at rest, now torque off
-      }
-      break;
-    }
+    case MachineState::enabling: advance_enabling(d); break;
+    case MachineState::moving:
+      if (!advance_moving(dt, d)) break;
+      [[fallthrough]];  // a stroke end ahead: the fault's controlled stop brakes from this cycle
+    case MachineState::stopping: advance_stopping(dt, d); break;
     case MachineState::disabling:
       if (bus_.all_reached()) set_state(MachineState::disabled);
       break;
-    default: break;
+    case MachineState::disabled:
+    case MachineState::holding:
+    case MachineState::faulted: break;
   }
+}
 
+// The controller starts from measured positions only: FK from counts never received would
+// start it from nonsense. Until every drive has sent one in time, keep waiting. Bumpless
+// enable: from then on the controller holds the measured pose and its current (gravity, in
+// the model modes) is commanded while the drives are still being walked up. A drive applies
+// it once enabled; the brake opens when the last one is, so the first SYNC after that already
+// carries the holding current and a vertical machine does not drop for as long as the first
+// non-zero command takes (one cycle, or a late wake-up).
+void MotionCore::advance_enabling(TrajectorySample& d) noexcept {
+  if (!controller_ready_ && first_drive_without_position() < 0) {
+    const Pose guess = controller_started_ ? controller_.measured_pose() : model_.machine.home_pose;
+    controller_stepped_ = false;
+    if (controller_.reset(counts_, guess) != ControllerStatus::ok) {
+      trip(FaultCause::controller, -1, ControllerStatus::fk_failed);
+      return;
+    }
+    controller_ready_ = controller_started_ = true;
+    hold_here();
+  }
+  if (controller_ready_) d = hold_;
+  if (controller_ready_ && bus_.all_reached()) {
+    set_state(MachineState::holding);
+  } else if (static_cast<double>(t_ns_ - enable_since_ns_) * 1e-9 > options_.enable_timeout) {
+    trip_enable_timeout();
+  }
+}
+
+// A drive whose only complaint is the bus's state transition timeout did not fault: it did
+// not follow (safe torque off, no power stage). That is the enable timeout, named below, not
+// a "drive fault" without an EMCY.
+void MotionCore::trip_enable_timeout() noexcept {
+  int faulted = -1;
+  for (std::size_t j = 0; j < bus_.drive_count() && faulted < 0; ++j)
+    if (bus_.input(j).fault_reported) faulted = static_cast<int>(j);
+  const int unseen = first_drive_without_position();
+  if (faulted >= 0)
+    trip(FaultCause::drive, faulted);
+  else if (bus_.all_reached() && unseen >= 0)
+    trip(FaultCause::tpdo_missing, unseen);  // enabled, but its positions never arrived in time
+  else
+    // Names the drive that did not get there (one held off by its safe-torque-off input
+    // stays in switch on disabled without a fault): what to look at on the machine.
+    trip(FaultCause::enable_timeout, first_drive_not_enabled());
+}
+
+// Along the path at full rate. True when a stroke end lies ahead: the fault's controlled stop
+// has begun (state stopping) and brakes in this cycle already.
+bool MotionCore::advance_moving(double dt, TrajectorySample& d) noexcept {
+  int j = -1;
+  if (stroke_ahead(j)) {
+    trip(FaultCause::stroke_ahead, j);  // -> stopping (controlled)
+    return true;
+  }
+  tau_ += dt;
+  motion_->sample(tau_, d);
+  if (tau_ >= motion_->duration()) end_motion(d.pose, true);
+  return false;
+}
+
+// Time scaling tau(t) with rate r = (1 + cos(pi s / t_stop)) / 2: r and dr/dt are continuous
+// at both ends, so the desired motion stays on the path, jerk-bounded.
+void MotionCore::advance_stopping(double dt, TrajectorySample& d) noexcept {
+  stop_elapsed_ += dt;
+  const double x = std::min(stop_elapsed_ / options_.stop_time, 1.0);
+  rate_ = 0.5 * (1 + std::cos(std::numbers::pi * x));
+  const double rate_dot = -0.5 * std::numbers::pi / options_.stop_time * std::sin(std::numbers::pi * x);
+  tau_ += rate_ * dt;
+  motion_->sample(tau_, d);
+  d.accel = rate_ * rate_ * d.accel + rate_dot * d.twist;
+  d.q_ddot = rate_ * rate_ * d.q_ddot + rate_dot * d.q_dot;
+  d.twist *= rate_;
+  d.q_dot *= rate_;
+  if (x >= 1.0 || tau_ >= motion_->duration()) {
+    end_motion(d.pose, tau_ >= motion_->duration());
+    if (fault_stop_) disable_for_fault();  // category 1: at rest, now torque off
+  }
+}
+
+// Pending gains (at standstill), the controller's step towards `d`, the saturation
+// supervision. True when the controller stepped in this cycle.
+bool MotionCore::control(double dt, const TrajectorySample& d) noexcept {
   const bool controlling = commanding_torque();
   if (controlling && gains_pending_ && state_ == MachineState::holding) {
     controller_.set_gains(pending_gains_);
@@ -506,23 +546,34 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
     e.cycle = cycle_;
     emit(e);
   }
-  if (controlling) {
-    // The interval since its last step: the cycle's (it steps in every cycle from its reset
-    // on), one period for the first step after a reset.
-    const ControllerStatus s = controller_.step(counts_, d, out_, controller_stepped_ ? elapsed : 1.0);
-    controller_stepped_ = true;
-    if (s != ControllerStatus::ok) {
-      trip(FaultCause::controller, out_.fault_drive, s);
-    } else {
-      saturated_for_ = out_.saturated ? saturated_for_ + dt : 0.0;
-      if (saturated_for_ > options_.max_saturation_time) trip(FaultCause::current_saturated, -1);
-    }
+  if (!controlling) return false;
+  // The interval since its last step: the cycle's (it steps in every cycle from its reset
+  // on), one period for the first step after a reset.
+  const double elapsed = dt / options_.period;  // [periods]
+  const ControllerStatus s = controller_.step(counts_, d, out_, controller_stepped_ ? elapsed : 1.0);
+  controller_stepped_ = true;
+  if (s != ControllerStatus::ok) {
+    trip(FaultCause::controller, out_.fault_drive, s);
+  } else {
+    saturated_for_ = out_.saturated ? saturated_for_ + dt : 0.0;
+    if (saturated_for_ > options_.max_saturation_time) trip(FaultCause::current_saturated, -1);
   }
+  return true;
+}
+
+// The currents to the drives (zero without torque, e.g. after a fault in this cycle) and the
+// bus's write. True when torque was commanded.
+bool MotionCore::command(std::int64_t now_ns) noexcept {
   const bool torque = commanding_torque();
   for (std::size_t j = 0; j < bus_.drive_count(); ++j)
     bus_.set_current(j, torque ? out_.current(static_cast<Eigen::Index>(j)) : 0.0);
   bus_.write(now_ns);
+  return torque;
+}
 
+// This cycle's telemetry sample.
+void MotionCore::publish(const TrajectorySample& d, const PositionEstimate& positions, bool controlling,
+                         bool torque) noexcept {
   tel_.cycle = cycle_;
   tel_.t = static_cast<double>(t_ns_ - start_ns_) * 1e-9;
   tel_.state = state_;
@@ -539,9 +590,9 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
   tel_.inertia = to_six(out_.effective_inertia);
   tel_.pose = to_six(controller_.measured_pose());
   tel_.pose_measured = controller_started_;
-  tel_.fresh_mask = fresh;
+  tel_.fresh_mask = positions.fresh;
   tel_.saturated = torque ? out_.saturated : 0;
-  tel_.missing_tpdos = missing;
+  tel_.missing_tpdos = positions.missing;
   tel_.bus_phase = bus_.phase();
 }
 

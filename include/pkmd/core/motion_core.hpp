@@ -201,6 +201,24 @@ class MotionCore {
   bool at_standstill() const noexcept;
 
  private:
+  // finish()'s steps, in their order.
+  struct PositionEstimate {
+    std::uint16_t missing = 0;  // drives whose position was extrapolated this cycle
+    std::uint8_t fresh = 0;     // bit j: drive j's position arrived this cycle
+  };
+  double advance_time() noexcept;                                // [s] machine time since the previous cycle
+  PositionEstimate estimate_positions(double dt) noexcept;       // counts_ for this cycle
+  void supervise() noexcept;                                     // bus, drive faults, dropped drives
+  void advance_motion(double dt, TrajectorySample& d) noexcept;  // the state's step: desired d
+  bool control(double dt, const TrajectorySample& d) noexcept;   // controller step; true if stepped
+  bool command(std::int64_t now_ns) noexcept;                    // currents out; true if torque
+  void publish(const TrajectorySample& d, const PositionEstimate& positions, bool controlling, bool torque) noexcept;
+  // advance_motion()'s states.
+  void advance_enabling(TrajectorySample& d) noexcept;
+  void trip_enable_timeout() noexcept;
+  bool advance_moving(double dt, TrajectorySample& d) noexcept;  // true: a stroke end ahead, now stopping
+  void advance_stopping(double dt, TrajectorySample& d) noexcept;
+
   void set_state(MachineState s) noexcept;
   void trip(FaultCause c, int drive, ControllerStatus cs = ControllerStatus::ok, int bus = -1) noexcept;
   void disable_for_fault() noexcept;
