@@ -1,1 +1,4 @@
 pkmd_add_test(motion_core_test SOURCES motion_core_test.cpp LIBS pkmd::test_machine pkmd::sim pkmd::test_support LABELS unit closed_loop)
+# The core over a fake drive bus: no CANopen, no plant, no system config (the seam's proof).
+pkmd_add_test(motion_core_fake_bus_test SOURCES motion_core_fake_bus_test.cpp LIBS pkmd::core LABELS unit)
+target_compile_definitions(motion_core_fake_bus_test PRIVATE PKMD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
