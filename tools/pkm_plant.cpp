@@ -28,6 +28,7 @@
 #include <string>
 #include <vector>
 
+#include "pkmd/canopen/canopen_drive_bus.hpp"
 #include "pkmd/canopen/master.hpp"
 #include "pkmd/core/motion_core.hpp"
 #include "pkmd/drivers/transport_factory.hpp"
@@ -338,7 +339,8 @@ int run(const Options& o) {
     canopen::Master master(layout, mt, mo);
     core::CoreOptions co = cfg.supervision.core;
     co.period = ro.period;
-    core::MotionCore mc(master, make_model(cfg.base.machine), cfg.controller, co);
+    canopen::CanopenDriveBus drive_bus(master);
+    core::MotionCore mc(drive_bus, make_model(cfg.base.machine), cfg.controller, co);
     const auto period = static_cast<std::int64_t>(std::llround(ro.period * 1e9));
     const double duration = o.duration > 0 ? o.duration : 2.0;
     const auto cycles = static_cast<std::int64_t>(std::llround(duration / ro.period));

@@ -4,7 +4,7 @@
 pkmd_add_test(canopen_unit_tests
   SOURCES frame_test.cpp cob_id_test.cpp nmt_test.cpp sync_test.cpp emcy_test.cpp
           heartbeat_test.cpp sdo_test.cpp pdo_test.cpp cia402_test.cpp bus_config_test.cpp
-          bus_budget_test.cpp
+          bus_budget_test.cpp canopen_drive_bus_test.cpp
   LIBS pkmd::canopen)
 pkmd_add_test(canopen_master_tests SOURCES master_test.cpp LIBS pkmd::canopen pkmd::drivers)
 pkmd_add_test(canopen_no_alloc_tests SOURCES master_no_alloc_test.cpp LIBS pkmd::canopen pkmd::drivers pkmd::test_support)
