@@ -39,8 +39,8 @@ OpenedTransport open_transport(std::string_view spec, const TransportOptions& op
   return out;
 }
 
-OpenedTransport open_configured_bus(std::string_view name, std::string_view spec, bool fd, std::vector<CanFilter> filters,
-                                    LoopbackRegistry& registry) {
+OpenedTransport open_configured_bus(std::string_view name, std::string_view spec, bool fd,
+                                    std::vector<CanFilter> filters, LoopbackRegistry& registry) {
   TransportOptions to;
   to.filters = std::move(filters);
   to.fd = to.loopback.fd = fd;
@@ -50,8 +50,8 @@ OpenedTransport open_configured_bus(std::string_view name, std::string_view spec
     out.error = which + out.error;
   } else if (fd && !out.transport->fd_enabled()) {
     out.transport.reset();
-    out.error = which + "configured fd: true, but the interface does not carry CAN FD (ip link set " + std::string(name) +
-                " type can bitrate ... dbitrate ... fd on)";
+    out.error = which + "configured fd: true, but the interface does not carry CAN FD (ip link set " +
+                std::string(name) + " type can bitrate ... dbitrate ... fd on)";
   }
   return out;
 }

@@ -28,6 +28,7 @@
 #include <string>
 #include <vector>
 
+#include "pkmd/canopen/canopen_drive_bus.hpp"
 #include "pkmd/canopen/master.hpp"
 #include "pkmd/core/motion_core.hpp"
 #include "pkmd/drivers/transport_factory.hpp"
@@ -281,7 +282,8 @@ int run(const Options& o) {
   std::vector<drivers::Transport*> dt;
   for (std::size_t j = 0; j < layout.drives.size(); ++j) {
     const auto& d = layout.drives[j];
-    auto opened = drivers::open_configured_bus(layout.buses[d.bus].name, layout.buses[d.bus].spec, layout.buses[d.bus].fd, sim::drive_receive_filters(d), io.registry);
+    auto opened = drivers::open_configured_bus(layout.buses[d.bus].name, layout.buses[d.bus].spec,
+                                               layout.buses[d.bus].fd, sim::drive_receive_filters(d), io.registry);
     if (!opened.transport) {
       std::fprintf(stderr, "pkm-plant: drive %zu (node %u): %s\n", j, d.node_id, opened.error.c_str());
       return kExitBus;
@@ -319,7 +321,8 @@ int run(const Options& o) {
     // in-process plant and tests/support/bus_machine.hpp do).
     std::vector<drivers::Transport*> mt;
     for (std::size_t b = 0; b < layout.buses.size(); ++b) {
-      auto opened = drivers::open_configured_bus(layout.buses[b].name, layout.buses[b].spec, layout.buses[b].fd, canopen::master_receive_filters(layout, b), io.registry);
+      auto opened = drivers::open_configured_bus(layout.buses[b].name, layout.buses[b].spec, layout.buses[b].fd,
+                                                 canopen::master_receive_filters(layout, b), io.registry);
       if (!opened.transport) {
         std::fprintf(stderr, "pkm-plant: master: %s\n", opened.error.c_str());
         return kExitBus;
@@ -332,7 +335,8 @@ int run(const Options& o) {
     canopen::Master master(layout, mt, mo);
     core::CoreOptions co = cfg.supervision.core;
     co.period = ro.period;
-    core::MotionCore mc(master, make_model(cfg.base.machine), cfg.controller, co);
+    canopen::CanopenDriveBus drive_bus(master);
+    core::MotionCore mc(drive_bus, make_model(cfg.base.machine), cfg.controller, co);
     const auto period = static_cast<std::int64_t>(std::llround(ro.period * 1e9));
     const double duration = o.duration > 0 ? o.duration : 2.0;
     const auto cycles = static_cast<std::int64_t>(std::llround(duration / ro.period));

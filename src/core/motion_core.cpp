@@ -5,8 +5,6 @@
 
 namespace pkmd::core {
 
-using canopen::Cia402Target;
-
 const char* to_string(MachineState s) noexcept {
   switch (s) {
     case MachineState::disabled: return "disabled";
@@ -31,12 +29,8 @@ const char* to_string(MotionEnd e) noexcept {
   return "unknown";
 }
 
-MotionCore::MotionCore(canopen::Master& master, const Model& model, const ControllerConfig& cc,
-                       const CoreOptions& options)
-    : master_(master),
-      model_(model),
-      controller_(model, cc.mode, cc.gains, cc.limits, options.period),
-      options_(options) {
+MotionCore::MotionCore(DriveBus& bus, const Model& model, const ControllerConfig& cc, const CoreOptions& options)
+    : bus_(bus), model_(model), controller_(model, cc.mode, cc.gains, cc.limits, options.period), options_(options) {
   set_at_rest(model_, model_.machine.home_pose, hold_);
 }
 
@@ -106,14 +100,14 @@ const Trajectory* MotionCore::take_retired() noexcept {
 }
 
 int MotionCore::first_drive_without_position() const noexcept {
-  for (std::size_t j = 0; j < master_.drive_count() && j < kNumStruts; ++j)
+  for (std::size_t j = 0; j < bus_.drive_count() && j < kNumStruts; ++j)
     if (!(positions_seen_ & (1u << j))) return static_cast<int>(j);
   return -1;
 }
 
 int MotionCore::first_drive_not_enabled() const noexcept {
-  for (std::size_t j = 0; j < master_.drive_count(); ++j)
-    if (master_.drive(j).state != canopen::Cia402State::operation_enabled) return static_cast<int>(j);
+  for (std::size_t j = 0; j < bus_.drive_count(); ++j)
+    if (bus_.input(j).state != DriveState::enabled) return static_cast<int>(j);
   return -1;
 }
 
@@ -171,12 +165,10 @@ void MotionCore::trip(FaultCause c, int drive, ControllerStatus cs, int bus) noe
   tel_.fault_bus = static_cast<std::int8_t>(bus);
   tel_.controller_status = cs;
   tel_.stop = cat;
-  const bool drive_cause =
-      c == FaultCause::drive && drive >= 0 && static_cast<std::size_t>(drive) < master_.drive_count();
-  tel_.fault_emcy = drive_cause ? master_.drive(static_cast<std::size_t>(drive)).emcy_code : 0;
+  const bool drive_cause = c == FaultCause::drive && drive >= 0 && static_cast<std::size_t>(drive) < bus_.drive_count();
+  tel_.fault_emcy = drive_cause ? bus_.input(static_cast<std::size_t>(drive)).fault_code : 0;
   // Timed out, or not heard again since the enable's fault reset restarted its monitoring.
-  tel_.fault_heartbeat =
-      drive_cause && master_.drive(static_cast<std::size_t>(drive)).heartbeat != canopen::HeartbeatStatus::alive;
+  tel_.fault_heartbeat = drive_cause && bus_.input(static_cast<std::size_t>(drive)).silent;
   Event e{Event::Kind::fault};
   e.cycle = cycle_;
   e.fault = c;
@@ -199,7 +191,7 @@ void MotionCore::trip(FaultCause c, int drive, ControllerStatus cs, int bus) noe
 
 void MotionCore::disable_for_fault() noexcept {
   fault_stop_ = false;
-  master_.set_target(Cia402Target::switch_on_disabled, t_ns_);  // torque off at once
+  bus_.request_disable(t_ns_);  // torque off at once
   drop_motion(MotionEnd::faulted);
   set_state(MachineState::faulted);
 }
@@ -239,12 +231,10 @@ bool MotionCore::stroke_ahead(int& drive) const noexcept {
 // error-passive are events and telemetry only: frames still flow, and a stop for every
 // burst of errors would make a noisy bus unusable. Missing frames are judged on their own.
 void MotionCore::watch_buses() noexcept {
-  auto degraded = [](drivers::ControllerState st) {
-    return st == drivers::ControllerState::error_warning || st == drivers::ControllerState::error_passive;
-  };
+  auto degraded = [](LinkState st) { return st == LinkState::warning || st == LinkState::degraded; };
   std::uint8_t mask = 0;
-  for (std::size_t b = 0; b < master_.bus_count() && b < bus_states_.size(); ++b) {
-    const drivers::ControllerState st = master_.bus_state(b);
+  for (std::size_t b = 0; b < bus_.link_count() && b < bus_states_.size(); ++b) {
+    const LinkState st = bus_.link(b).state;
     // An event on entering, changing within and leaving the degraded states (bus-off is the fault below).
     if (st != bus_states_[b] && (degraded(st) || degraded(bus_states_[b]))) {
       Event e{Event::Kind::bus_state};
@@ -255,8 +245,7 @@ void MotionCore::watch_buses() noexcept {
     }
     bus_states_[b] = st;
     if (degraded(st)) mask = static_cast<std::uint8_t>(mask | (1u << b));
-    if (st == drivers::ControllerState::bus_off && under_control())
-      trip(FaultCause::bus, -1, ControllerStatus::ok, static_cast<int>(b));
+    if (st == LinkState::down && under_control()) trip(FaultCause::bus, -1, ControllerStatus::ok, static_cast<int>(b));
   }
   tel_.bus_degraded_mask = mask;
 }
@@ -267,8 +256,8 @@ void MotionCore::handle(const Command& c) noexcept {
       // Also while disabling: the drives are walked back up, as an enable right after a
       // disable asks (ignoring it would leave the machine disabled after "enabling").
       if (state_ == MachineState::disabled || state_ == MachineState::faulted || state_ == MachineState::disabling) {
-        for (std::size_t j = 0; j < master_.drive_count(); ++j)
-          if (master_.drive(j).faulted()) master_.fault_reset(j, t_ns_);
+        for (std::size_t j = 0; j < bus_.drive_count(); ++j)
+          if (bus_.input(j).faulted) bus_.reset_fault(j, t_ns_);
         fault_ = FaultCause::none;
         tel_.fault_drive = -1;
         tel_.fault_bus = -1;
@@ -281,13 +270,13 @@ void MotionCore::handle(const Command& c) noexcept {
         fault_stop_ = false;
         positions_seen_ = 0;  // fresh ones from now on
         controller_ready_ = false;
-        master_.set_target(Cia402Target::operation_enabled, t_ns_);
+        bus_.request_enable(t_ns_);
         enable_since_ns_ = t_ns_;
         set_state(MachineState::enabling);
       }
       break;
     case Command::Kind::disable:
-      master_.set_target(Cia402Target::switch_on_disabled, t_ns_);
+      bus_.request_disable(t_ns_);
       if (fault_stop_) {
         disable_for_fault();  // the fault stays latched: disabling ends its braking early
       } else {
@@ -330,38 +319,54 @@ void MotionCore::handle(const Command& c) noexcept {
 void MotionCore::begin(std::int64_t t_ns) noexcept {
   if (start_ns_ < 0) start_ns_ = t_ns;
   t_ns_ = t_ns;
-  master_.begin_cycle(t_ns);
+  bus_.begin_cycle(t_ns);
 }
 
-bool MotionCore::collect(std::int64_t now_ns) noexcept { return master_.poll(now_ns); }
+bool MotionCore::collect(std::int64_t now_ns) noexcept { return bus_.read(now_ns); }
 
+// One cycle's computation, as named steps in their order (each below).
 void MotionCore::finish(std::int64_t now_ns) noexcept {
-  const double T = options_.period;
   ++cycle_;
-  // Machine time since the previous cycle: one period in lockstep; more after skipped slots
-  // on real buses (machine time is the cycle grid's clock). The motion's time follows it: the
-  // drives kept applying the last current through the skipped slots and the machine moved on,
-  // so a trajectory that advanced by one period only would now lie behind the machine.
+  const double dt = advance_time();
+  const PositionEstimate positions = estimate_positions(dt);
+  supervise();
+  TrajectorySample d = hold_;
+  advance_motion(dt, d);
+  const bool controlling = control(dt, d, positions.fresh);
+  const bool torque = command(now_ns);
+  publish(d, positions, controlling, torque);
+}
+
+// Machine time since the previous cycle: one period in lockstep; more after skipped slots
+// on real buses (machine time is the cycle grid's clock). The motion's time follows it: the
+// drives kept applying the last current through the skipped slots and the machine moved on,
+// so a trajectory that advanced by one period only would now lie behind the machine.
+double MotionCore::advance_time() noexcept {
+  const double T = options_.period;
   double dt = T;
   if (prev_cycle_ns_ >= 0 && t_ns_ > prev_cycle_ns_)
     dt = T * std::max(1.0, std::round(static_cast<double>(t_ns_ - prev_cycle_ns_) / (T * 1e9)));
   prev_cycle_ns_ = t_ns_;
+  return dt;
+}
 
-  // Positions: fresh ones, or extrapolated at the last measured rate over the machine time
-  // elapsed when a TPDO is missing (after skipped slots that is more than one period: one
-  // period's step would leave the estimate behind by the rest, and the next fresh sample would
-  // show up as a jump in position and speed). Rate and extrapolation start from the drive's
-  // last fresh sample: a rate taken against an extrapolated count would carry the estimate's
-  // error into the next run of misses, scaled up by its length, run after run.
+// Positions: fresh ones, or extrapolated at the last measured rate over the machine time
+// elapsed when a TPDO is missing (after skipped slots that is more than one period: one
+// period's step would leave the estimate behind by the rest, and the next fresh sample would
+// show up as a jump in position and speed). Rate and extrapolation start from the drive's
+// last fresh sample: a rate taken against an extrapolated count would carry the estimate's
+// error into the next run of misses, scaled up by its length, run after run.
+MotionCore::PositionEstimate MotionCore::estimate_positions(double dt) noexcept {
+  const double T = options_.period;
   const double elapsed = dt / T;  // [periods]
   std::uint16_t missing = 0;
   std::uint8_t fresh = 0;
-  for (std::size_t j = 0; j < kNumStruts && j < master_.drive_count(); ++j) {
-    const auto& d = master_.drive(j);
+  for (std::size_t j = 0; j < kNumStruts && j < bus_.drive_count(); ++j) {
+    const DriveInput d = bus_.input(j);
     // Bounded: a drive silent for ever must not grow it without end (the controller's cap).
     since_fresh_[j] = std::min(since_fresh_[j] + elapsed, 1e6);
-    if (d.position_fresh) {
-      counts_[j] = master_.position(j);
+    if (d.fresh) {
+      counts_[j] = d.position;
       fresh = static_cast<std::uint8_t>(fresh | (1u << j));
       const bool had_sample = (positions_seen_ & (1u << j)) != 0;
       positions_seen_ = static_cast<std::uint8_t>(positions_seen_ | (1u << j));
@@ -378,107 +383,131 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
       counts_[j] = static_cast<std::int32_t>(static_cast<std::uint32_t>(last_fresh_counts_[j]) +
                                              static_cast<std::uint32_t>(std::llround(last_rate_[j] * since_fresh_[j])));
       ++missing;
-      // This cycle's miss is not yet in the master's counter (end_cycle counts it).
-      if (controller_ready_ && d.tpdo_missed_in_a_row + 1 > options_.max_missing_tpdos)
+      // This cycle's miss is not yet in the bus's counter (write counts it).
+      if (controller_ready_ && d.missed_in_a_row + 1 > options_.max_missing_tpdos)
         trip(FaultCause::tpdo_missing, static_cast<int>(j));
     }
   }
+  return {missing, fresh};
+}
 
-  // While enabling, drives are being fault-reset and walked up: a fault they still report
-  // is judged at the enable timeout, not on the first cycle after the reset was sent.
+// The bus and the drives, under control only. While enabling, drives are being fault-reset
+// and walked up: a fault they still report is judged at the enable timeout, not on the first
+// cycle after the reset was sent.
+void MotionCore::supervise() noexcept {
   const bool active = under_control();
   watch_buses();
-  if (active) {
-    if (master_.phase() == canopen::MasterPhase::failed) trip(FaultCause::bus, -1);
-    for (std::size_t j = 0; j < master_.drive_count(); ++j)
-      if (master_.drive(j).faulted()) {
-        trip(FaultCause::drive, static_cast<int>(j));
-        break;
-      }
-    // Once every drive was enabled, one that reports another state without a fault was
-    // stopped at the drive (safe torque off, a local disable or quick stop). The master would
-    // walk it straight back up, under torque: that is a restart nobody asked for.
-    if (const int j = first_drive_not_enabled(); j >= 0) trip(FaultCause::drive_dropped, j);
-  }
+  if (!active) return;
+  if (bus_.phase() == BusPhase::failed) trip(FaultCause::bus, -1);
+  for (std::size_t j = 0; j < bus_.drive_count(); ++j)
+    if (bus_.input(j).faulted) {
+      trip(FaultCause::drive, static_cast<int>(j));
+      break;
+    }
+  // Once every drive was enabled, one that reports another state without a fault was
+  // stopped at the drive (safe torque off, a local disable or quick stop). The bus would
+  // walk it straight back up, under torque: that is a restart nobody asked for.
+  if (const int j = first_drive_not_enabled(); j >= 0) trip(FaultCause::drive_dropped, j);
+}
 
-  TrajectorySample d = hold_;
+// The machine state's step: the desired sample `d` of this cycle (hold_ unless a motion or
+// the enable's start of the controller says otherwise), and the state's transitions.
+void MotionCore::advance_motion(double dt, TrajectorySample& d) noexcept {
   switch (state_) {
-    case MachineState::enabling:
-      // The controller starts from measured positions only: FK from counts never received
-      // would start it from nonsense. Until every drive has sent one in time, keep waiting.
-      // Bumpless enable: from then on the controller holds the measured pose and its current
-      // (gravity, in the model modes) is commanded while the drives are still being walked up.
-      // A drive applies it once enabled; the brake opens when the last one is, so the first
-      // SYNC after that already carries the holding current and a vertical machine does not
-      // drop for as long as the first non-zero command takes (one cycle, or a late wake-up).
-      if (!controller_ready_ && first_drive_without_position() < 0) {
-        const Pose guess = controller_started_ ? controller_.measured_pose() : model_.machine.home_pose;
-        controller_stepped_ = false;
-        if (controller_.reset(counts_, guess) != ControllerStatus::ok) {
-          trip(FaultCause::controller, -1, ControllerStatus::fk_failed);
-          break;
-        }
-        controller_ready_ = controller_started_ = true;
-        hold_here();
-      }
-      if (controller_ready_) d = hold_;
-      if (controller_ready_ && master_.all_reached()) {
-        set_state(MachineState::holding);
-      } else if (static_cast<double>(t_ns_ - enable_since_ns_) * 1e-9 > options_.enable_timeout) {
-        // A drive whose only complaint is the master's CiA 402 transition timeout did not
-        // fault: it did not follow (safe torque off, no power stage). That is the enable
-        // timeout, named below, not a "drive fault" without an EMCY.
-        int faulted = -1;
-        for (std::size_t j = 0; j < master_.drive_count() && faulted < 0; ++j)
-          if (master_.drive(j).fault_reported()) faulted = static_cast<int>(j);
-        const int unseen = first_drive_without_position();
-        if (faulted >= 0)
-          trip(FaultCause::drive, faulted);
-        else if (master_.all_reached() && unseen >= 0)
-          trip(FaultCause::tpdo_missing, unseen);  // enabled, but its positions never arrived in time
-        else
-          // Names the drive that did not get there (one held off by its safe-torque-off input
-          // stays in switch on disabled without a fault): what to look at on the machine.
-          trip(FaultCause::enable_timeout, first_drive_not_enabled());
-      }
-      break;
-    case MachineState::moving: {
-      int j = -1;
-      if (stroke_ahead(j)) {
-        trip(FaultCause::stroke_ahead, j);  // -> stopping (controlled), handled below
-      } else {
-        tau_ += dt;
-        motion_->sample(tau_, d);
-        if (tau_ >= motion_->duration()) end_motion(d.pose, true);
-        break;
-      }
-    }
-      [[fallthrough]];
-    case MachineState::stopping: {
-      // Time scaling tau(t) with rate r = (1 + cos(pi s / t_stop)) / 2: r and dr/dt are
-      // continuous at both ends, so the desired motion stays on the path, jerk-bounded.
-      stop_elapsed_ += dt;
-      const double x = std::min(stop_elapsed_ / options_.stop_time, 1.0);
-      rate_ = 0.5 * (1 + std::cos(std::numbers::pi * x));
-      const double rate_dot = -0.5 * std::numbers::pi / options_.stop_time * std::sin(std::numbers::pi * x);
-      tau_ += rate_ * dt;
-      motion_->sample(tau_, d);
-      d.accel = rate_ * rate_ * d.accel + rate_dot * d.twist;
-      d.q_ddot = rate_ * rate_ * d.q_ddot + rate_dot * d.q_dot;
-      d.twist *= rate_;
-      d.q_dot *= rate_;
-      if (x >= 1.0 || tau_ >= motion_->duration()) {
-        end_motion(d.pose, tau_ >= motion_->duration());
-        if (fault_stop_) disable_for_fault();  // category 1: at rest, now torque off
-      }
-      break;
-    }
+    case MachineState::enabling: advance_enabling(d); break;
+    case MachineState::moving:
+      if (!advance_moving(dt, d)) break;
+      [[fallthrough]];  // a stroke end ahead: the fault's controlled stop brakes from this cycle
+    case MachineState::stopping: advance_stopping(dt, d); break;
     case MachineState::disabling:
-      if (master_.all_reached()) set_state(MachineState::disabled);
+      if (bus_.all_reached()) set_state(MachineState::disabled);
       break;
-    default: break;
+    case MachineState::disabled:
+    case MachineState::holding:
+    case MachineState::faulted: break;
   }
+}
 
+// The controller starts from measured positions only: FK from counts never received would
+// start it from nonsense. Until every drive has sent one in time, keep waiting. Bumpless
+// enable: from then on the controller holds the measured pose and its current (gravity, in
+// the model modes) is commanded while the drives are still being walked up. A drive applies
+// it once enabled; the brake opens when the last one is, so the first SYNC after that already
+// carries the holding current and a vertical machine does not drop for as long as the first
+// non-zero command takes (one cycle, or a late wake-up).
+void MotionCore::advance_enabling(TrajectorySample& d) noexcept {
+  if (!controller_ready_ && first_drive_without_position() < 0) {
+    const Pose guess = controller_started_ ? controller_.measured_pose() : model_.machine.home_pose;
+    controller_stepped_ = false;
+    if (controller_.reset(counts_, guess) != ControllerStatus::ok) {
+      trip(FaultCause::controller, -1, ControllerStatus::fk_failed);
+      return;
+    }
+    controller_ready_ = controller_started_ = true;
+    hold_here();
+  }
+  if (controller_ready_) d = hold_;
+  if (controller_ready_ && bus_.all_reached()) {
+    set_state(MachineState::holding);
+  } else if (static_cast<double>(t_ns_ - enable_since_ns_) * 1e-9 > options_.enable_timeout) {
+    trip_enable_timeout();
+  }
+}
+
+// A drive whose only complaint is the bus's state transition timeout did not fault: it did
+// not follow (safe torque off, no power stage). That is the enable timeout, named below, not
+// a "drive fault" without an EMCY.
+void MotionCore::trip_enable_timeout() noexcept {
+  int faulted = -1;
+  for (std::size_t j = 0; j < bus_.drive_count() && faulted < 0; ++j)
+    if (bus_.input(j).fault_reported) faulted = static_cast<int>(j);
+  const int unseen = first_drive_without_position();
+  if (faulted >= 0)
+    trip(FaultCause::drive, faulted);
+  else if (bus_.all_reached() && unseen >= 0)
+    trip(FaultCause::tpdo_missing, unseen);  // enabled, but its positions never arrived in time
+  else
+    // Names the drive that did not get there (one held off by its safe-torque-off input
+    // stays in switch on disabled without a fault): what to look at on the machine.
+    trip(FaultCause::enable_timeout, first_drive_not_enabled());
+}
+
+// Along the path at full rate. True when a stroke end lies ahead: the fault's controlled stop
+// has begun (state stopping) and brakes in this cycle already.
+bool MotionCore::advance_moving(double dt, TrajectorySample& d) noexcept {
+  int j = -1;
+  if (stroke_ahead(j)) {
+    trip(FaultCause::stroke_ahead, j);  // -> stopping (controlled)
+    return true;
+  }
+  tau_ += dt;
+  motion_->sample(tau_, d);
+  if (tau_ >= motion_->duration()) end_motion(d.pose, true);
+  return false;
+}
+
+// Time scaling tau(t) with rate r = (1 + cos(pi s / t_stop)) / 2: r and dr/dt are continuous
+// at both ends, so the desired motion stays on the path, jerk-bounded.
+void MotionCore::advance_stopping(double dt, TrajectorySample& d) noexcept {
+  stop_elapsed_ += dt;
+  const double x = std::min(stop_elapsed_ / options_.stop_time, 1.0);
+  rate_ = 0.5 * (1 + std::cos(std::numbers::pi * x));
+  const double rate_dot = -0.5 * std::numbers::pi / options_.stop_time * std::sin(std::numbers::pi * x);
+  tau_ += rate_ * dt;
+  motion_->sample(tau_, d);
+  d.accel = rate_ * rate_ * d.accel + rate_dot * d.twist;
+  d.q_ddot = rate_ * rate_ * d.q_ddot + rate_dot * d.q_dot;
+  d.twist *= rate_;
+  d.q_dot *= rate_;
+  if (x >= 1.0 || tau_ >= motion_->duration()) {
+    end_motion(d.pose, tau_ >= motion_->duration());
+    if (fault_stop_) disable_for_fault();  // category 1: at rest, now torque off
+  }
+}
+
+// Pending gains (at standstill), the controller's step towards `d`, the saturation
+// supervision. True when the controller stepped in this cycle.
+bool MotionCore::control(double dt, const TrajectorySample& d, std::uint8_t fresh) noexcept {
   const bool controlling = commanding_torque();
   if (controlling && gains_pending_ && state_ == MachineState::holding) {
     controller_.set_gains(pending_gains_);
@@ -487,23 +516,34 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
     e.cycle = cycle_;
     emit(e);
   }
-  if (controlling) {
-    // The interval since its last step: the cycle's (it steps in every cycle from its reset
-    // on), one period for the first step after a reset.
-    const ControllerStatus s = controller_.step(counts_, d, out_, controller_stepped_ ? elapsed : 1.0, fresh);
-    controller_stepped_ = true;
-    if (s != ControllerStatus::ok) {
-      trip(FaultCause::controller, out_.fault_drive, s);
-    } else {
-      saturated_for_ = out_.saturated ? saturated_for_ + dt : 0.0;
-      if (saturated_for_ > options_.max_saturation_time) trip(FaultCause::current_saturated, -1);
-    }
+  if (!controlling) return false;
+  // The interval since its last step: the cycle's (it steps in every cycle from its reset
+  // on), one period for the first step after a reset.
+  const double elapsed = dt / options_.period;  // [periods]
+  const ControllerStatus s = controller_.step(counts_, d, out_, controller_stepped_ ? elapsed : 1.0, fresh);
+  controller_stepped_ = true;
+  if (s != ControllerStatus::ok) {
+    trip(FaultCause::controller, out_.fault_drive, s);
+  } else {
+    saturated_for_ = out_.saturated ? saturated_for_ + dt : 0.0;
+    if (saturated_for_ > options_.max_saturation_time) trip(FaultCause::current_saturated, -1);
   }
-  const bool torque = commanding_torque();
-  for (std::size_t j = 0; j < master_.drive_count(); ++j)
-    master_.set_current(j, torque ? out_.current(static_cast<Eigen::Index>(j)) : 0.0);
-  master_.end_cycle(now_ns);
+  return true;
+}
 
+// The currents to the drives (zero without torque, e.g. after a fault in this cycle) and the
+// bus's write. True when torque was commanded.
+bool MotionCore::command(std::int64_t now_ns) noexcept {
+  const bool torque = commanding_torque();
+  for (std::size_t j = 0; j < bus_.drive_count(); ++j)
+    bus_.set_current(j, torque ? out_.current(static_cast<Eigen::Index>(j)) : 0.0);
+  bus_.write(now_ns);
+  return torque;
+}
+
+// This cycle's telemetry sample.
+void MotionCore::publish(const TrajectorySample& d, const PositionEstimate& positions, bool controlling,
+                         bool torque) noexcept {
   tel_.cycle = cycle_;
   tel_.t = static_cast<double>(t_ns_ - start_ns_) * 1e-9;
   tel_.state = state_;
@@ -520,10 +560,10 @@ void MotionCore::finish(std::int64_t now_ns) noexcept {
   tel_.inertia = to_six(out_.effective_inertia);
   tel_.pose = to_six(controller_.measured_pose());
   tel_.pose_measured = controller_started_;
-  tel_.fresh_mask = fresh;
+  tel_.fresh_mask = positions.fresh;
   tel_.saturated = torque ? out_.saturated : 0;
-  tel_.missing_tpdos = missing;
-  tel_.master_phase = master_.phase();
+  tel_.missing_tpdos = positions.missing;
+  tel_.bus_phase = bus_.phase();
 }
 
 }  // namespace pkmd::core

@@ -90,8 +90,13 @@ const char* wire_state(MachineState s) noexcept {
   switch (s) {
     case MachineState::holding: return "enabled";
     case MachineState::disabling: return "disabled";
-    default: return core::to_string(s);
+    case MachineState::disabled:
+    case MachineState::enabling:
+    case MachineState::moving:
+    case MachineState::stopping:
+    case MachineState::faulted: return core::to_string(s);
   }
+  return "unknown";  // a value outside the enum
 }
 
 Decision decide(RequestKind kind, const MachineSnapshot& m) {

@@ -16,7 +16,8 @@ std::string open_rt_buses(RtSide& s, std::string& info) {
     return "buses mix loopback and socketcan: the in-process plant needs all buses on loopback";
   std::vector<drivers::Transport*> mt;
   for (std::size_t b = 0; b < layout.buses.size(); ++b) {
-    auto opened = drivers::open_configured_bus(layout.buses[b].name, layout.buses[b].spec, layout.buses[b].fd, canopen::master_receive_filters(layout, b), s.registry);
+    auto opened = drivers::open_configured_bus(layout.buses[b].name, layout.buses[b].spec, layout.buses[b].fd,
+                                               canopen::master_receive_filters(layout, b), s.registry);
     if (!opened.transport) return opened.error;
     mt.push_back(opened.transport.get());
     s.master_ports.push_back(std::move(opened.transport));
@@ -26,7 +27,8 @@ std::string open_rt_buses(RtSide& s, std::string& info) {
     // RT loop in lockstep (README.md, "Running it": the loopback buses).
     std::vector<drivers::Transport*> dt;
     for (const auto& d : layout.drives) {
-      auto opened = drivers::open_configured_bus(layout.buses[d.bus].name, layout.buses[d.bus].spec, layout.buses[d.bus].fd, sim::drive_receive_filters(d), s.registry);
+      auto opened = drivers::open_configured_bus(layout.buses[d.bus].name, layout.buses[d.bus].spec,
+                                                 layout.buses[d.bus].fd, sim::drive_receive_filters(d), s.registry);
       if (!opened.transport) return "drive " + std::to_string(d.node_id) + ": " + opened.error;
       dt.push_back(opened.transport.get());
       s.drive_ports.push_back(std::move(opened.transport));
@@ -42,6 +44,7 @@ std::string open_rt_buses(RtSide& s, std::string& info) {
   canopen::MasterOptions mo;
   mo.sdo_timeout_ns = s.cfg.supervision.sdo_timeout_ns;
   s.master = std::make_unique<canopen::Master>(layout, mt, mo);
+  s.drive_bus = std::make_unique<canopen::CanopenDriveBus>(*s.master);
   return {};
 }
 

@@ -190,15 +190,15 @@ TEST_F(FaultMatrix, LateFramesInARowAreAnImmediateStop) {
 // against one, each run would multiply the extrapolation's error by about -3 (a run's error
 // lands in one period's rate, which the next run extrapolates over 3 periods): from a count's
 // rounding to more than the speed limit, or the 2 mm jump limit, within the 8 runs.
-rig::RigOptions late_runs() {
-  rig::RigOptions ro;
+sim::RigOptions late_runs() {
+  sim::RigOptions ro;
   for (int r = 0; r < 8; ++r) {
     const double t0 = kT + 2e-3 * r;  // 4 cycles per run: 3 late, 1 in time
     char on[64], off[64];
     std::snprintf(on, sizeof on, "delay_tx:1=300@%.4f", t0);
     std::snprintf(off, sizeof off, "clear:1=delay_tx@%.4f", t0 + 1.5e-3);
-    ro.faults.add(rig::parse_fault_spec(on).entry);
-    ro.faults.add(rig::parse_fault_spec(off).entry);
+    ro.faults.add(sim::parse_fault_spec(on).entry);
+    ro.faults.add(sim::parse_fault_spec(off).entry);
   }
   return ro;
 }
@@ -371,8 +371,8 @@ TEST_F(FaultMatrix, ErrorPassiveIsReportedAndRiddenThrough) {
   m->cycle();
   bool reported = false;
   for (const core::Event& e : m->events)
-    reported = reported || (e.kind == core::Event::Kind::bus_state && e.bus == 1 &&
-                            e.bus_state == drivers::ControllerState::error_passive);
+    reported =
+        reported || (e.kind == core::Event::Kind::bus_state && e.bus == 1 && e.bus_state == core::LinkState::degraded);
   EXPECT_TRUE(reported);
   EXPECT_EQ(m->tel().bus_degraded_mask, 0b010);
   m->cycles(100);

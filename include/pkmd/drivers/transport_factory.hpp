@@ -39,7 +39,7 @@ OpenedTransport open_transport(std::string_view spec, const TransportOptions& op
 // which would refuse every PDO over 8 bytes, cycle after cycle. The error names the bus:
 // "bus 'NAME' (SPEC): why"; the caller says whose endpoint it was.
 // `name` is how the config calls the bus, `spec` its transport, `fd` whether it is configured FD.
-OpenedTransport open_configured_bus(std::string_view name, std::string_view spec, bool fd, std::vector<CanFilter> filters,
-                                    LoopbackRegistry& registry);
+OpenedTransport open_configured_bus(std::string_view name, std::string_view spec, bool fd,
+                                    std::vector<CanFilter> filters, LoopbackRegistry& registry);
 
 }  // namespace pkmd::drivers
