@@ -12,5 +12,5 @@ pkmd_add_test(daemon_sandbox_hint_tests SOURCES sandbox_hint_test.cpp LIBS pkmd:
 pkmd_add_test(daemon_recorder_tests SOURCES recorder_test.cpp LIBS pkmd::daemon pkmd::daemon_server pkmd::test_temp_dir LABELS unit daemon)
 pkmd_add_test(daemon_error_window_tests SOURCES error_window_test.cpp LIBS pkmd::daemon_protocol LABELS unit daemon)
 pkmd_add_test(daemon_request_policy_tests SOURCES request_policy_test.cpp LIBS pkmd::daemon LABELS unit daemon)
-pkmd_add_test(daemon_motion_plan_tests SOURCES motion_plan_test.cpp LIBS pkmd::daemon pkmd::daemon_server LABELS unit daemon)
-pkmd_add_test(daemon_record_requests_tests SOURCES record_requests_test.cpp LIBS pkmd::daemon pkmd::daemon_server LABELS unit daemon)
+pkmd_add_test(daemon_motion_plan_tests SOURCES motion_plan_test.cpp LIBS pkmd::daemon pkmd::daemon_server pkmd::test_temp_dir LABELS unit daemon)
+pkmd_add_test(daemon_record_requests_tests SOURCES record_requests_test.cpp LIBS pkmd::daemon pkmd::daemon_server pkmd::test_temp_dir LABELS unit daemon)
