@@ -26,5 +26,5 @@ target_link_libraries(pkmctl PRIVATE pkmd::daemon_protocol nlohmann_json::nlohma
 install(TARGETS pkmctl RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
 add_executable(pkm-report pkm_report.cpp)
-target_link_libraries(pkm-report PRIVATE pkmd_plot nlohmann_json::nlohmann_json CLI11::CLI11 pkmd_warnings)
+target_link_libraries(pkm-report PRIVATE pkmd_plot pkmd::control nlohmann_json::nlohmann_json CLI11::CLI11 pkmd_warnings)
 install(TARGETS pkm-report RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

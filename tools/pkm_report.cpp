@@ -21,6 +21,8 @@
 #include "plot.hpp"
 #include "tool_support.hpp"
 
+#include "pkmd/control/control_mode.hpp"
+
 namespace {
 
 struct Run {
@@ -29,8 +31,6 @@ struct Run {
   std::size_t n = 0;
   std::vector<std::array<double, 7>> trace;  // t, e1..e6 [s, um] while moving
 };
-
-constexpr std::array<const char*, 3> kModes = {"pid", "feedforward", "decoupled"};
 
 // Where each column the report needs is, by its header name: the recorder may reorder or add
 // columns. Numeric columns it knows (t_s, qd, q, e, i) are checked in every row.
@@ -140,8 +140,9 @@ bool read_run(const std::string& path, Run& r, std::string& err) {
     std::vector<double> v(c.size(), 0.0);
     for (std::size_t k : l.numeric)
       if (std::string why = parse_finite(c[k], v[k]); !why.empty()) return cell_error(k, why);
-    if (std::find(kModes.begin(), kModes.end(), c[l.mode]) == kModes.end())
-      return cell_error(l.mode, "unknown mode '" + std::string(c[l.mode]) + "' (pid, feedforward or decoupled)");
+    if (!pkmd::parse_control_mode(c[l.mode]))
+      return cell_error(l.mode,
+                        "unknown mode '" + std::string(c[l.mode]) + "' (" + pkmd::control_mode_list(", ") + ")");
     if (c[l.state] != "moving") continue;
     r.mode = std::string(c[l.mode]);
     const double t = v[l.t];

@@ -325,7 +325,9 @@ void Master::startup_step(DriveRt& d, BusRt& bus, std::int64_t now_ns) noexcept 
           }
           s.startup = StartupStep::ready;
           return;
-        default: return;
+        case StartupStep::idle:
+        case StartupStep::ready:
+        case StartupStep::failed: return;  // no transfer of the start-up is pending in these
       }
       break;
     }
@@ -346,7 +348,9 @@ void Master::startup_step(DriveRt& d, BusRt& bus, std::int64_t now_ns) noexcept 
       started = d.sdo.download(object::kModesOfOperation, 0, kModeCyclicSyncTorque, 1, now_ns, out);
       break;
     case StartupStep::read_mode: started = d.sdo.upload(object::kModesDisplay, 0, now_ns, out); break;
-    default: return;
+    case StartupStep::idle:
+    case StartupStep::ready:
+    case StartupStep::failed: return;  // nothing to transfer
   }
   if (!started) return;
   const std::uint64_t failures = bus.health.send_failures;
@@ -527,7 +531,11 @@ std::string Master::describe_startup_error(std::size_t j) const {
           .append(std::to_string(static_cast<std::int8_t>(s.value_read)))
           .append(", expected 10");
       break;
-    default: break;
+    case StartupError::none:
+    case StartupError::sdo_timeout:
+    case StartupError::sdo_protocol:
+    case StartupError::send_failed:
+    case StartupError::rebooting: break;  // the name says it all
   }
   return m;
 }

@@ -71,8 +71,13 @@ bool fault_kind_takes_value(FaultKind k) noexcept {
     case FaultKind::delay_tx:
     case FaultKind::corrupt_tx:
     case FaultKind::clear: return true;
-    default: return false;
+    case FaultKind::stuck_encoder:
+    case FaultKind::silence:
+    case FaultKind::bus_off:
+    case FaultKind::block:
+    case FaultKind::safe_torque_off: return false;
   }
+  return false;  // a value outside the enum takes none
 }
 
 std::string check_fault(const FaultEntry& e) {
