@@ -20,6 +20,7 @@
 
 #include "pkmd/common/unique_fd.hpp"
 #include "pkmd/daemon/sandbox_hint.hpp"
+#include "pkmd/model/regular_file.hpp"
 
 namespace pkmd::daemon {
 
@@ -40,21 +41,11 @@ struct AllowedDir {
   UniqueFd fd;            // O_PATH: the directory as it was at start-up
 };
 
-const char* kind_of(mode_t m) {
-  if (S_ISDIR(m)) return "a directory";
-  if (S_ISLNK(m)) return "a symbolic link";
-  if (S_ISFIFO(m)) return "a FIFO";
-  if (S_ISCHR(m)) return "a character device";
-  if (S_ISBLK(m)) return "a block device";
-  if (S_ISSOCK(m)) return "a socket";
-  return "not a regular file";
-}
-
 // Why an existing name cannot be recorded to (lstat of the name, not of what it points to).
 std::string why_existing(const struct stat& st) {
   if (S_ISREG(st.st_mode)) return "the file exists (a recording never overwrites a file: choose a new name)";
   if (S_ISLNK(st.st_mode)) return "it is a symbolic link (a recording never follows one)";
-  return std::string("it exists and is not a regular file (") + kind_of(st.st_mode) + ")";
+  return std::string("it exists and is not a regular file (") + file_kind(st.st_mode) + ")";
 }
 
 long sys_openat2(int dirfd, const char* path, open_how* how) {
@@ -169,7 +160,7 @@ struct Recorder::Impl {
     struct stat st {};
     // Only to say what it is: a device or /proc file named by mistake reads better as such.
     if (::lstat(path.c_str(), &st) == 0 && !S_ISREG(st.st_mode))
-      m += std::string("not a regular file (") + kind_of(st.st_mode) + "), and ";
+      m += std::string("not a regular file (") + file_kind(st.st_mode) + "), and ";
     m += "not in a directory allowed for recordings (allowed: " + allowed_list() + "; pkmd --record-dir DIR adds one)";
     return m;
   }

@@ -8,14 +8,9 @@
 #include <cstdio>
 #include <iterator>
 
-namespace pkmd {
+#include "pkmd/common/unique_fd.hpp"
 
-namespace {
-struct FdCloser {
-  int fd;
-  ~FdCloser() { ::close(fd); }
-};
-}  // namespace
+namespace pkmd {
 
 // "2 MiB", "12.5 KiB", "101 bytes": a size as the person who made the file would say it.
 std::string describe_size(std::uintmax_t bytes) {
@@ -33,12 +28,14 @@ std::string describe_size(std::uintmax_t bytes) {
 }
 
 const char* file_kind(mode_t mode) {
+  if (S_ISREG(mode)) return "a regular file";
   if (S_ISDIR(mode)) return "a directory";
-  if (S_ISFIFO(mode)) return "a FIFO (named pipe)";
+  if (S_ISLNK(mode)) return "a symbolic link";
+  if (S_ISFIFO(mode)) return "a FIFO";
   if (S_ISCHR(mode)) return "a character device";
   if (S_ISBLK(mode)) return "a block device";
   if (S_ISSOCK(mode)) return "a socket";
-  return "not a plain file";
+  return "of an unknown file type";
 }
 
 RegularFileRead read_regular_file(const std::string& path, std::size_t max_bytes) {
@@ -49,7 +46,7 @@ RegularFileRead read_regular_file(const std::string& path, std::size_t max_bytes
     r.err = errno;
     return r;
   }
-  const FdCloser closer{fd};
+  const UniqueFd closer{fd};
   struct stat st {};
   if (::fstat(fd, &st) != 0) {
     r.status = RegularFileRead::Status::read_error;
