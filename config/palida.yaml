@@ -157,7 +157,7 @@ motion:
     full_speed_turns: 1.0          # turns at full speed [-] >= 1
 
 # Fault thresholds of the running machine (all optional; these are the defaults). Crossing
-# one is a fault with a defined stop (README, "Faults and reactions").
+# one is a fault with a defined stop (docs/faults.md).
 supervision:
   max_missing_tpdos: 3        # position TPDOs extrapolated in a row; one more is a fault [1]
   enable_timeout: 2.0         # from enable to every drive in operation enabled [s]

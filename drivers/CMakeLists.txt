@@ -12,4 +12,4 @@ target_link_libraries(pkmd_drivers_api PRIVATE pkmd_warnings)
 
 add_library(pkmd_drivers transport.cpp bus_error.cpp loopback.cpp socketcan.cpp transport_factory.cpp)
 add_library(pkmd::drivers ALIAS pkmd_drivers)
-target_link_libraries(pkmd_drivers PUBLIC pkmd::drivers_api Threads::Threads PRIVATE pkmd_warnings)
+target_link_libraries(pkmd_drivers PUBLIC pkmd::drivers_api pkmd::rt Threads::Threads PRIVATE pkmd_warnings)  # rt: the loopback bus's SPSC rings

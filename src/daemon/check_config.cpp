@@ -44,7 +44,7 @@ std::string fixed(double v, int digits) {
 std::string check_transports(const canopen::BusLayout& layout, std::string& summary) {
   std::size_t loopback = 0;
   for (const auto& b : layout.buses)
-    if (canopen::parse_bus_spec(b.spec).spec.kind == canopen::BusKind::loopback) ++loopback;
+    if (drivers::parse_bus_spec(b.spec).spec.kind == drivers::BusKind::loopback) ++loopback;
   const std::size_t n = layout.buses.size();
   summary = loopback == n ? std::to_string(n) + " loopback (the in-process emulated drives and plant, lockstep)"
                           : std::to_string(n) + " socketcan (not opened by --check)";
@@ -105,7 +105,8 @@ void check_closed_loop(const SystemConfig& cfg, Report& rep) {
   json runs = json::array();
   rep.lines.push_back("benchmark in closed loop, simulated time (configured gains, limits and plant, " +
                       fixed(cfg.base.control.rate_hz, 0) + " Hz):");
-  for (ControlMode mode : {ControlMode::pid, ControlMode::feedforward, ControlMode::decoupled}) {
+  for (const ControlModeRow& row : kControlModes) {
+    const ControlMode mode = row.mode;
     sim::SimOptions o = closed_loop_options(cfg, mode);
     o.record = true;
     const sim::SimResult r = sim::run_benchmark(cfg.base.machine, o);

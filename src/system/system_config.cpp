@@ -41,7 +41,7 @@ sim::PlantConfig parse_plant(yaml::MapReader& p, const Machine& m) {
   return c;
 }
 
-// plant.faults: the rig's fault schedule (rig/fault_schedule.hpp), one mapping per entry:
+// plant.faults: the rig's fault schedule (sim/fault_schedule.hpp), one mapping per entry:
 // {at [s since power-on], kind, drive (0..5; absent = every drive), value (by kind)}.
 sim::FaultSchedule parse_faults(yaml::MapReader& p) {
   sim::FaultSchedule schedule;

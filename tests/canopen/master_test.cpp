@@ -65,17 +65,17 @@ TEST(Master, ATpdoStampedBeforeTheSyncIsLateNotFresh) {
   rig.master_view[0]->by_ns = 5'000'000;
   rig.master->begin_cycle(rig.now);
   for (auto& d : rig.drives) d->step(rig.now);
-  rig.master->poll(rig.now + 100'000);
+  rig.master->poll(rig.now + sim::kLockstepCollectNs);
   EXPECT_FALSE(rig.master->drive(0).position_fresh);
   EXPECT_EQ(rig.master->drive(0).tpdo_late, late0 + 1);
   for (std::size_t j = 1; j < 6; ++j) EXPECT_TRUE(rig.master->drive(j).position_fresh) << j;
-  rig.master->end_cycle(rig.now + 300'000);
+  rig.master->end_cycle(rig.now + sim::kLockstepFinishNs);
   rig.now += CanRig::kPeriod;
   rig.master_view[0]->id = 0;  // stamped as sent: fresh again
   rig.cycle();
   rig.master->begin_cycle(rig.now);
   for (auto& d : rig.drives) d->step(rig.now);
-  EXPECT_TRUE(rig.master->poll(rig.now + 100'000));
+  EXPECT_TRUE(rig.master->poll(rig.now + sim::kLockstepCollectNs));
 }
 
 TEST(Master, DisableAndQuickStop) {

@@ -49,7 +49,7 @@ TEST(MotionCheck, AcceptsTheDefaultBenchmark) {
   const MotionFigures& f = r.figures;
   EXPECT_EQ(f.samples, static_cast<int>(std::ceil(seq->duration() / 0.5e-3)) + 1);
 
-  // The circle alone: its figures (machine-parameters.yaml: 0.777-1.062 m, cond 10-13).
+  // The circle alone: its figures (config/palida.yaml: 0.777-1.062 m, cond 10-13).
   auto c = BenchmarkCircle::create(model());
   ASSERT_TRUE(c);
   const MotionCheckResult rc = check_motion(model(), *c);

@@ -206,13 +206,7 @@ TEST(MotionCore, BenchmarkOverTheBusTracksLikeTheSimulation) {
   for (ControlMode mode : {ControlMode::feedforward, ControlMode::decoupled}) {
     test::BusMachine m(config());
     const Tracking bus = run_benchmark_over_bus(m, mode);
-    sim::SimOptions o;
-    o.mode = mode;
-    o.gains = config().controller.gains;
-    o.limits = config().controller.limits;
-    o.plant = config().plant;
-    o.circle = config().benchmark;
-    const sim::SimResult simulated = sim::run_benchmark(config().base.machine, o);
+    const sim::SimResult simulated = sim::run_benchmark(config().base.machine, closed_loop_options(config(), mode));
     ASSERT_GT(bus.n, 3000);
     for (int j = 0; j < 6; ++j) {
       EXPECT_NEAR(bus.rms()(j), simulated.rms_error(j), 0.05 * simulated.rms_error(j) + 2e-6)

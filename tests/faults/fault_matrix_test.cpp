@@ -1,4 +1,4 @@
-// The fault matrix (README, "Faults and reactions"): every fault a user can meet on the bus or
+// The fault matrix (docs/faults.md): every fault a user can meet on the bus or
 // the machine, injected through the rig's fault schedule (pkm-plant's --fault switches, the
 // config's plant.faults) or straight on the loopback bus, with the machine running the
 // benchmark in lockstep. Each test checks the detection (cause, drive or bus, how soon), the

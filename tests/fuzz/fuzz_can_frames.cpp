@@ -38,6 +38,8 @@
 #include "pkmd/canopen/sync.hpp"
 #include "pkmd/drivers/bus_error.hpp"
 #include "pkmd/sim/emulated_drive.hpp"
+#include "pkmd/sim/lockstep.hpp"
+#include "pkmd/sim/plant_rig.hpp"
 #include "pkmd/drivers/loopback.hpp"
 
 namespace {
@@ -181,14 +183,6 @@ struct Hardware final : sim::DriveHardware {
   }
 };
 
-std::vector<drivers::CanFilter> drive_filters(const DriveConfig& d) {
-  return {{kNmtId, kStandardIdMask},
-          {kSyncId, kStandardIdMask},
-          {d.rpdo.cob_id, kStandardIdMask},
-          {d.control_rpdo.cob_id, kStandardIdMask},
-          {sdo_request_id(d.node_id), kStandardIdMask}};
-}
-
 // The master and six emulated drives on three loopback buses, stepped in lockstep (as the
 // CANopen tests' rig), plus one more endpoint per bus for the fuzzer's frames.
 struct Rig {
@@ -216,7 +210,7 @@ struct Rig {
     }
     for (std::size_t j = 0; j < layout.drives.size(); ++j) {
       drive_ports.push_back(buses[layout.drives[j].bus]->open());
-      if (drive_filters_on) drive_ports.back()->set_filters(drive_filters(layout.drives[j]));
+      if (drive_filters_on) drive_ports.back()->set_filters(sim::drive_receive_filters(layout.drives[j]));
       sim::EmulatedDriveConfig c;
       c.can = layout.drives[j];
       c.sync_period_ns = kPeriod;
@@ -229,8 +223,8 @@ struct Rig {
   void cycle() {
     master->begin_cycle(now);
     for (auto& d : drives) d->step(now);
-    master->poll(now + 100'000);
-    master->end_cycle(now + 300'000);
+    master->poll(now + sim::kLockstepCollectNs);
+    master->end_cycle(now + sim::kLockstepFinishNs);
     Frame f;
     for (auto& p : intruders) {  // what the master and drives sent: only shapes the bus takes
       while (p->receive(f) == drivers::IoResult::ok) PKMD_FUZZ_CHECK(f.err() || valid_shape(f));

@@ -6,7 +6,7 @@ namespace pkmd::process_test {
 namespace {
 
 // Bounds on the benchmark's max |q_d - q| in the in-process plant (lockstep: deterministic).
-// The simulation gives ~76 um decoupled (README's table: 75.9); the bound leaves 2x.
+// The simulation gives ~76 um decoupled (docs/results.md: 75.9); the bound leaves 2x.
 constexpr double kDecoupledMaxErrorBoundUm = 150.0;
 
 class PkmdMotion : public PkmdTest {

@@ -21,16 +21,7 @@ const SystemConfig& config() {
   return c;
 }
 
-sim::SimOptions options(ControlMode mode) {
-  sim::SimOptions o;
-  o.mode = mode;
-  o.gains = config().controller.gains;
-  o.limits = config().controller.limits;
-  o.plant = config().plant;
-  o.circle = config().benchmark;
-  o.rate_hz = config().base.control.rate_hz;
-  return o;
-}
+sim::SimOptions options(ControlMode mode) { return closed_loop_options(config(), mode); }
 
 const sim::SimResult& run(ControlMode mode) {
   static std::map<ControlMode, sim::SimResult> cache;
@@ -133,8 +124,8 @@ TEST(ClosedLoop, BlockedPlantRaisesFollowingError) {
 // from the feedforward run and the mass matrix alone, must match the decoupled run per drive.
 // The ratio per drive is then set by how e_ff projects onto the coupled modes of M_q (off-
 // diagonal terms up to 70 % of the diagonal), not by one diagonal entry's variation: the
-// rank correlation between the two is negative (the README's rho), and stays so as long as
-// this explanation is the README's. Were the drives weakly coupled, each would be stiffened
+// rank correlation between the two is negative (docs/results.md's rho), and stays so as long as
+// this explanation is docs/results.md's. Were the drives weakly coupled, each would be stiffened
 // by its own diagonal entry; that prediction misses the decoupled run by a factor 2.
 TEST(ClosedLoop, DecoupledErrorIsTheFeedforwardErrorThroughTheCoupledInertia) {
   sim::SimOptions of = options(ControlMode::feedforward), od = options(ControlMode::decoupled);

@@ -9,6 +9,8 @@
 
 #include "pkmd/canopen/master.hpp"
 #include "pkmd/sim/emulated_drive.hpp"
+#include "pkmd/sim/lockstep.hpp"
+#include "pkmd/sim/plant_rig.hpp"
 #include "pkmd/drivers/loopback.hpp"
 
 namespace pkmd::test {
@@ -54,14 +56,6 @@ struct BackdatingPort final : drivers::Transport {
   const char* kind() const noexcept override { return inner->kind(); }
 };
 
-inline std::vector<drivers::CanFilter> drive_filters(const canopen::DriveConfig& d) {
-  return {{0x000, 0x7FF},
-          {0x080, 0x7FF},
-          {d.rpdo.cob_id, 0x7FF},
-          {d.control_rpdo.cob_id, 0x7FF},
-          {0x600U + d.node_id, 0x7FF}};
-}
-
 struct CanRig {
   static constexpr std::int64_t kPeriod = 500'000;  // [ns] 2 kHz
 
@@ -89,7 +83,7 @@ struct CanRig {
     for (std::size_t j = 0; j < layout.drives.size(); ++j) {
       auto& bus = registry.bus(layout.buses[layout.drives[j].bus].name);
       drive_ports.push_back(bus.open());
-      if (filters) drive_ports.back()->set_filters(drive_filters(layout.drives[j]));
+      if (filters) drive_ports.back()->set_filters(sim::drive_receive_filters(layout.drives[j]));
       sim::EmulatedDriveConfig c = base;
       c.can = layout.drives[j];
       c.sync_period_ns = kPeriod;
@@ -102,8 +96,8 @@ struct CanRig {
   void cycle() {
     master->begin_cycle(now);
     for (auto& d : drives) d->step(now);
-    master->poll(now + 100'000);
-    master->end_cycle(now + 300'000);
+    master->poll(now + sim::kLockstepCollectNs);
+    master->end_cycle(now + sim::kLockstepFinishNs);
     now += kPeriod;
   }
   // Cycle until pred() or max cycles; true if pred() held.

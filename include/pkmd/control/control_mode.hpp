@@ -10,6 +10,8 @@
 #include <string_view>
 #include <vector>
 
+#include "pkmd/common/enum_table.hpp"
+
 namespace pkmd {
 
 enum class ControlMode {
@@ -44,9 +46,17 @@ constexpr bool control_mode_table_is_sound() {
 }
 }  // namespace detail
 static_assert(detail::control_mode_table_is_sound(), "kControlModes: one row per ControlMode, in order, unique names");
-// decoupled is the last enumerator: a mode added after it needs its row (and the switches
-// over ControlMode, which have no default, name it too: -Wswitch).
-static_assert(kControlModes.size() == static_cast<std::size_t>(ControlMode::decoupled) + 1,
+namespace detail {
+constexpr bool is_control_mode(ControlMode m) noexcept {
+  switch (m) {
+    case ControlMode::pid:
+    case ControlMode::feedforward:
+    case ControlMode::decoupled: return true;
+  }
+  return false;
+}
+}  // namespace detail
+static_assert(every_enumerator_has_its_row<ControlMode>(detail::is_control_mode, kControlModes.size()),
               "kControlModes: a row for every ControlMode");
 
 // The mode's name; "unknown" for a value outside the enum (never another mode's name).

@@ -22,6 +22,8 @@
 #include "pkmd/kinematics/forward_kinematics.hpp"
 #include "pkmd/model/model.hpp"
 
+#include "pkmd/common/enum_table.hpp"
+
 namespace pkmd {
 
 enum class ControllerStatus {
@@ -80,8 +82,24 @@ constexpr bool controller_status_table_is_sound() {
 }  // namespace detail
 static_assert(detail::controller_status_table_is_sound(),
               "kControllerStatuses: one row per ControllerStatus, in order, unique texts and specific codes");
-// mode_invalid is the last enumerator: one added after it needs its row.
-static_assert(kControllerStatuses.size() == static_cast<std::size_t>(ControllerStatus::mode_invalid) + 1,
+namespace detail {
+constexpr bool is_controller_status(ControllerStatus s) noexcept {
+  switch (s) {
+    case ControllerStatus::ok:
+    case ControllerStatus::not_initialised:
+    case ControllerStatus::following_error:
+    case ControllerStatus::stroke_limit:
+    case ControllerStatus::velocity_limit:
+    case ControllerStatus::encoder_jump:
+    case ControllerStatus::encoder_invalid:
+    case ControllerStatus::fk_failed:
+    case ControllerStatus::desired_invalid:
+    case ControllerStatus::mode_invalid: return true;
+  }
+  return false;
+}
+}  // namespace detail
+static_assert(every_enumerator_has_its_row<ControllerStatus>(detail::is_controller_status, kControllerStatuses.size()),
               "kControllerStatuses: a row for every ControllerStatus");
 
 // The row of s; null for a value outside the enum.

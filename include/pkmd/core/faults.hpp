@@ -12,6 +12,8 @@
 
 #include "pkmd/control/controller.hpp"
 
+#include "pkmd/common/enum_table.hpp"
+
 namespace pkmd::core {
 
 // Why the machine faulted (the first cause; latched).
@@ -92,10 +94,34 @@ constexpr bool fault_tables_are_sound() {
 }  // namespace detail
 static_assert(detail::fault_tables_are_sound(),
               "kFaults: one row per FaultCause, in order, unique codes and texts, a stop category for every fault");
-// drive_dropped and controlled are the last enumerators: one added after them needs its row.
-static_assert(kFaults.size() == static_cast<std::size_t>(FaultCause::drive_dropped) + 1,
+namespace detail {
+constexpr bool is_fault_cause(FaultCause c) noexcept {
+  switch (c) {
+    case FaultCause::none:
+    case FaultCause::controller:
+    case FaultCause::drive:
+    case FaultCause::tpdo_missing:
+    case FaultCause::enable_timeout:
+    case FaultCause::bus:
+    case FaultCause::current_saturated:
+    case FaultCause::stroke_ahead:
+    case FaultCause::overruns:
+    case FaultCause::drive_dropped: return true;
+  }
+  return false;
+}
+constexpr bool is_stop_category(StopCategory c) noexcept {
+  switch (c) {
+    case StopCategory::none:
+    case StopCategory::immediate:
+    case StopCategory::controlled: return true;
+  }
+  return false;
+}
+}  // namespace detail
+static_assert(every_enumerator_has_its_row<FaultCause>(detail::is_fault_cause, kFaults.size()),
               "kFaults: a row for every FaultCause");
-static_assert(kStopCategories.size() == static_cast<std::size_t>(StopCategory::controlled) + 1,
+static_assert(every_enumerator_has_its_row<StopCategory>(detail::is_stop_category, kStopCategories.size()),
               "kStopCategories: a row for every StopCategory");
 
 // The row of c; null for a value outside the enum.

@@ -5,7 +5,7 @@
 // of threads, sockets or logs: the daemon hands it commands and takes its telemetry and events,
 // both as plain values.
 //
-// One cycle (model of architecture.md):
+// One cycle:
 //   begin(t_k)            the sync on every bus (bus.begin_cycle)
 //   [the in-process plant reacts here, when there is one]
 //   collect(now) ...      positions until all are in or the receive deadline passes (bus.read)
