@@ -19,10 +19,11 @@ if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/control_server.cpp)
   target_link_libraries(pkmd_daemon_server PUBLIC pkmd::daemon_protocol PRIVATE pkmd_warnings)
 endif()
 
-# The daemon itself (supervisor + RT loop wiring) and its sd_notify wrapper.
+# The daemon itself (supervisor + RT loop wiring; bus_setup.cpp builds the field bus) and its
+# sd_notify wrapper.
 include(${CMAKE_CURRENT_SOURCE_DIR}/sd_notify.cmake)
 find_package(spdlog REQUIRED)
-add_library(pkmd_daemon daemon.cpp request_policy.cpp motion_plan.cpp record_requests.cpp rt_side.cpp recorder.cpp
+add_library(pkmd_daemon daemon.cpp request_policy.cpp motion_plan.cpp record_requests.cpp rt_side.cpp bus_setup.cpp recorder.cpp
   check_config.cpp)
 add_library(pkmd::daemon ALIAS pkmd_daemon)
 target_link_libraries(pkmd_daemon PUBLIC pkmd::core pkmd::sim pkmd::system pkmd::rt pkmd::daemon_server pkmd::sd_notify

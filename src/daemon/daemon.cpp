@@ -23,10 +23,9 @@
 #include <system_error>
 #include <thread>
 
-#include "pkmd/canopen/bus_budget.hpp"
 #include "pkmd/common/escaped.hpp"
-#include "pkmd/canopen/master.hpp"
 #include "pkmd/core/motion_core.hpp"
+#include "pkmd/daemon/bus_setup.hpp"
 #include "pkmd/daemon/control_server.hpp"
 #include "pkmd/daemon/error_window.hpp"
 #include "pkmd/daemon/motion_plan.hpp"
@@ -37,8 +36,6 @@
 #include "pkmd/daemon/rt_side.hpp"
 #include "pkmd/daemon/sandbox_hint.hpp"
 #include "pkmd/daemon/sd_notify.hpp"
-#include "pkmd/drivers/transport_factory.hpp"
-#include "pkmd/sim/plant_rig.hpp"
 #include "pkmd/rt/cyclic_timer.hpp"
 #include "pkmd/rt/rt_setup.hpp"
 #include "pkmd/rt/spsc_ring.hpp"
@@ -82,22 +79,21 @@ core::Command command(core::Command::Kind k) {
 std::string fault_code(const core::Telemetry& t) { return core::fault_wire_code(t.fault, t.controller_status); }
 
 // A bus by its configured name ("can1"), or its index where the layout has none.
-std::string bus_name(const canopen::BusLayout& layout, std::size_t b) {
-  return b < layout.buses.size() ? layout.buses[b].name : std::to_string(b);
+std::string bus_name(const BusNames& names, std::size_t b) {
+  return b < names.links.size() ? names.links[b] : std::to_string(b);
 }
 
 // Drives are named 1..6 as on the machine, with their node and bus: what the person at the
 // cabinet looks for. (Fault injection, plant.faults / pkm-plant --fault, counts them 0..5.)
-std::string fault_message(const core::Telemetry& t, const canopen::BusLayout& layout) {
+std::string fault_message(const core::Telemetry& t, const BusNames& names) {
   std::string m = t.fault == core::FaultCause::controller ? to_string(t.controller_status) : core::to_string(t.fault);
   if (t.fault_drive >= 0) {
     const auto j = static_cast<std::size_t>(t.fault_drive);
     m += " (drive " + std::to_string(t.fault_drive + 1);
-    if (j < layout.drives.size())
-      m += ": node " + std::to_string(layout.drives[j].node_id) + " on " + bus_name(layout, layout.drives[j].bus);
+    if (j < names.drives.size()) m += ": " + names.drives[j];
     m += ")";
   }
-  if (t.fault_bus >= 0) m += " (bus " + bus_name(layout, static_cast<std::size_t>(t.fault_bus)) + ")";
+  if (t.fault_bus >= 0) m += " (bus " + bus_name(names, static_cast<std::size_t>(t.fault_bus)) + ")";
   if (t.fault_emcy != 0) {
     char code[32];
     std::snprintf(code, sizeof code, ": EMCY 0x%04X", static_cast<unsigned>(t.fault_emcy));
@@ -202,6 +198,7 @@ class Daemon {
 
   DaemonOptions opt_;
   RtSide rt_;
+  BusNames bus_names_;  // drives and links as messages name them (from the configuration)
   std::shared_ptr<spdlog::logger> log_;
   core::Telemetry last_{};
   double last_motion_t_ = 0;  // [s] into the running motion, from its last sample
@@ -283,7 +280,7 @@ StatusReport Daemon::status() const {
   s.standstill = last_.state != MachineState::moving && last_.state != MachineState::stopping;
   // Also while a fault's controlled stop is still braking (state "stopping").
   if (last_.fault != core::FaultCause::none)
-    s.fault = FaultInfo{fault_code(last_), fault_message(last_, rt_.cfg.can), core::to_string(last_.stop)};
+    s.fault = FaultInfo{fault_code(last_), fault_message(last_, bus_names_), core::to_string(last_.stop)};
   if (motion_running()) {
     MotionProgress m = *motions_.current;
     m.t = last_.motion_t;
@@ -399,7 +396,7 @@ MachineSnapshot Daemon::snapshot() const {
   MachineSnapshot m;
   m.state = last_.state;
   m.fault_latched = last_.fault != core::FaultCause::none;
-  m.fault_message = fault_message(last_, rt_.cfg.can);
+  m.fault_message = fault_message(last_, bus_names_);
   if (motions_.current) m.motion = BookedMotion{motions_.current->id, motions_.current->name};
   m.motion_running = motion_running();
   return m;
@@ -486,9 +483,9 @@ void Daemon::on_event(const core::Event& e) {
       t.fault_heartbeat = e.heartbeat_lost;
       if (e.stop == core::StopCategory::controlled)
         log_->error("FAULT: {}; controlled stop on the path, then drives disabled; latched until enable",
-                    fault_message(t, rt_.cfg.can));
+                    fault_message(t, bus_names_));
       else
-        log_->error("FAULT: {}; drives disabled at once; latched until enable", fault_message(t, rt_.cfg.can));
+        log_->error("FAULT: {}; drives disabled at once; latched until enable", fault_message(t, bus_names_));
       break;
     }
     case core::Event::Kind::motion_done:
@@ -505,7 +502,7 @@ void Daemon::on_event(const core::Event& e) {
     case core::Event::Kind::mode_changed: log_->info("mode changed (in effect from cycle {})", e.cycle); break;
     case core::Event::Kind::bus_state: {
       const std::string name =
-          e.bus >= 0 ? bus_name(rt_.cfg.can, static_cast<std::size_t>(e.bus)) : std::to_string(e.bus);
+          e.bus >= 0 ? bus_name(bus_names_, static_cast<std::size_t>(e.bus)) : std::to_string(e.bus);
       if (e.bus_state == core::LinkState::ok)
         log_->info("bus {}: CAN controller error-active again", name);
       else
@@ -639,20 +636,20 @@ int Daemon::load_configuration() {
     return kExitConfig;
   }
   rt_.model = make_model(rt_.cfg.base.machine);
+  bus_names_ = describe_buses(rt_.cfg);
   errors_ = ErrorWindow(static_cast<std::uint64_t>(std::llround(0.1 * rt_.cfg.base.control.rate_hz)));
   return 0;
 }
 
 int Daemon::check_bus_budget() {
-  const canopen::BudgetReport budget = canopen::compute_budget(rt_.cfg.can, rt_.cfg.base.control.rate_hz);
-  if (!budget.ok) {
-    log_->error("CAN bus budget exceeded:\n{}", canopen::format_budget(budget));
+  if (const std::string err = daemon::check_bus_budget(rt_.cfg); !err.empty()) {
+    log_->error("{}", err);
     return kExitBudget;
   }
   return 0;
 }
 
-// The motion core over the master, the TPDO window and the timing statistics.
+// The motion core over the drive bus, the TPDO window and the timing statistics.
 int Daemon::create_core() {
   core::CoreOptions co = rt_.cfg.supervision.core;
   co.period = 1.0 / rt_.cfg.base.control.rate_hz;
@@ -677,8 +674,7 @@ int Daemon::create_core() {
 // RT thread owns is touched here for the last time before it starts.
 int Daemon::start_drives() {
   const std::int64_t t0 = rt_.lockstep ? 0 : rt::MonotonicClock{}.now_ns();
-  if (rt_.rig) rt_.rig->power_on(t0);
-  rt_.master->start(t0);
+  rt_.bus_owner->start(t0);
   return 0;
 }
 
@@ -811,18 +807,15 @@ int Daemon::shut_down(bool startup_failed) {
   if (recorder_)
     if (const auto report = end_at_shutdown(*recorder_)) log_->info("at shutdown: {}", *report);
   if (startup_failed) {
-    // The RT thread has ended: the master may be read from here now.
-    for (std::size_t j = 0; j < rt_.master->drive_count(); ++j)
-      if (auto why = rt_.master->describe_startup_error(j); !why.empty()) log_->error("drive {}: {}", j + 1, why);
+    // The RT thread has ended: the bus may be read from here now.
+    for (std::size_t j = 0; j < rt_.drive_bus->drive_count(); ++j)
+      if (auto why = rt_.bus_owner->startup_error(j); !why.empty()) log_->error("drive {}: {}", j + 1, why);
     log_->error("CANopen start-up of the drives failed (phase {})", core::to_string(last_.bus_phase));
   }
   const auto snap = rt_.stats->snapshotFromNonRT();
   log_->info("loop statistics at shutdown{}:\n{}", rt::kernel_is_preempt_rt() ? "" : " (not a PREEMPT_RT kernel)",
              rt::format_timing_text(rt::make_timing_report(snap)));
-  if (rt_.rig) {
-    const auto& rc = rt_.rig->counters();
-    log_->info("in-process plant: {} periods simulated, {} plant faults", rc.syncs, rc.plant_faults);
-  }
+  if (const std::string plant = rt_.bus_owner->plant_report(); !plant.empty()) log_->info("{}", plant);
   log_->flush();
   spdlog::shutdown();
   if (sfd_ >= 0) close(sfd_);

@@ -3,5 +3,5 @@ pkmd_add_test(motion_core_test SOURCES motion_core_test.cpp LIBS pkmd::test_mach
 pkmd_add_test(faults_test SOURCES faults_test.cpp LIBS pkmd::core)
 target_compile_definitions(faults_test PRIVATE PKMD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 # The core over a fake drive bus: no CANopen, no plant, no system config (the seam's proof).
-pkmd_add_test(motion_core_fake_bus_test SOURCES motion_core_fake_bus_test.cpp LIBS pkmd::core LABELS unit)
+pkmd_add_test(motion_core_fake_bus_test SOURCES motion_core_fake_bus_test.cpp LIBS pkmd::core pkmd::test_fake_bus LABELS unit)
 target_compile_definitions(motion_core_fake_bus_test PRIVATE PKMD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -8,7 +8,10 @@
 #include <thread>
 
 #include "alloc_counter.hpp"
+#include "fake_drive_bus.hpp"
 #include "lock_counter.hpp"
+#include "pkmd/drivers/transport.hpp"
+#include "pkmd/kinematics/inverse_kinematics.hpp"
 
 using namespace pkmd;
 
@@ -39,8 +42,7 @@ std::string build_rt_side(daemon::RtSide& s, core::CoreOptions co = {}) {
   co.period = 1.0 / s.cfg.base.control.rate_hz;
   s.core = std::make_unique<core::MotionCore>(*s.drive_bus, s.model, s.cfg.controller, co);
   s.stats = std::make_unique<rt::TimingStats>(500'000);
-  s.rig->power_on(0);
-  s.master->start(0);
+  s.bus_owner->start(0);
   return {};
 }
 
@@ -150,9 +152,10 @@ TEST(RtLoop, AnFdBusIsOpenedFd) {
   s.model = make_model(s.cfg.base.machine);
   std::string info;
   ASSERT_EQ(daemon::open_rt_buses(s, info), "");
-  ASSERT_EQ(s.master_ports.size(), s.cfg.can.buses.size());
-  for (const auto& p : s.master_ports) EXPECT_TRUE(p->fd_enabled());
-  for (const auto& p : s.drive_ports) EXPECT_TRUE(p->fd_enabled());
+  // The master's transport of every bus, then the in-process drives' one each.
+  const auto ports = s.bus_owner->transports();
+  ASSERT_EQ(ports.size(), s.cfg.can.buses.size() + s.cfg.can.drives.size());
+  for (const auto* p : ports) EXPECT_TRUE(p->fd_enabled());
 }
 
 // The command queue full (64 mode requests the RT thread has not taken yet): a disable is
@@ -205,4 +208,69 @@ TEST(RtLoop, EachSampleCountsTheCommandsTakenFromTheQueue) {
   daemon::rt_loop(s, clock);
   ASSERT_TRUE(s.telemetry.try_pop(t));
   EXPECT_EQ(t.commands_taken, 3u + static_cast<std::uint64_t>(queued));
+}
+
+namespace {
+
+// A clock that moves on by `step_ns` [ns] each time it is read: the receive wait's loop
+// sees time pass while it waits on the bus.
+class SteppingClock final {
+ public:
+  explicit SteppingClock(std::int64_t step_ns) : step_(step_ns) {}
+  std::int64_t now_ns() noexcept { return t_ += step_; }
+  int sleep_until_ns(std::int64_t t) noexcept {
+    if (t > t_) t_ = t;
+    return 0;
+  }
+
+ private:
+  std::int64_t step_, t_ = 0;
+};
+
+}  // namespace
+
+// The RT cycle needs nothing of CANopen: on an ideal drive bus of the test's own (no bus
+// owner, no plant, wall time), it takes the enable to holding; a drive whose position does
+// not come in has the cycle sleep on that bus (wait_for_inputs) up to the receive deadline,
+// which is then counted as missed.
+TEST(RtLoop, TheCycleRunsOnADriveBusThatIsNotCanopen) {
+  daemon::RtSide s;
+  s.cfg = load_system_config(PKMD_SOURCE_DIR "/config/palida.yaml");
+  s.model = make_model(s.cfg.base.machine);
+  auto owned = std::make_unique<test::FakeBus>();
+  test::FakeBus& bus = *owned;
+  s.drive_bus = std::move(owned);
+  IkData<double> ik;
+  inverse_kinematics(s.model, s.cfg.base.machine.home_pose, ik);
+  bus.set_positions(ik.q, s.cfg.base.machine.drives.encoder_resolution);
+  core::CoreOptions co;
+  co.period = 1.0 / s.cfg.base.control.rate_hz;
+  s.core = std::make_unique<core::MotionCore>(*s.drive_bus, s.model, s.cfg.controller, co);
+  s.stats = std::make_unique<rt::TimingStats>(500'000);
+  ASSERT_FALSE(s.lockstep);
+
+  core::Command c;
+  c.kind = core::Command::Kind::enable;
+  ASSERT_TRUE(s.sendFromSupervisor(c));
+  InstantClock clock;
+  s.max_cycles = 50;
+  daemon::rt_loop(s, clock);
+  EXPECT_EQ(bus.enable_requests, 1);
+  EXPECT_EQ(s.core->state(), core::MachineState::holding) << to_string(s.core->telemetry().fault);
+  EXPECT_EQ(bus.waits, 0) << "every input in at the first read: no wait";
+  core::Telemetry t;
+  std::uint64_t samples = 0;
+  while (s.telemetry.try_pop(t)) ++samples;
+  EXPECT_EQ(samples, 50u);
+  EXPECT_EQ(t.commands_taken, 1u);
+
+  bus.drop[2] = true;
+  SteppingClock stepping(10'000);
+  rt::CycleTick tick;
+  tick.scheduled_ns = stepping.now_ns();
+  daemon::rt_cycle(s, stepping, tick, tick.scheduled_ns);
+  // 300 us of receive window read every 10 us: a wait for each read that came back short.
+  EXPECT_GE(bus.waits, 10);
+  EXPECT_LE(bus.waits, 31);
+  EXPECT_EQ(s.stats->snapshotFromNonRT().receive_deadline_misses, 1u);
 }

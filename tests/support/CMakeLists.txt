@@ -28,3 +28,9 @@ pkmd_add_test(temp_dir_test SOURCES temp_dir_test.cpp LIBS pkmd::test_temp_dir)
 add_library(pkmd_test_clocks INTERFACE)
 add_library(pkmd::test_clocks ALIAS pkmd_test_clocks)
 target_include_directories(pkmd_test_clocks INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
+
+# An ideal core::DriveBus for tests without a field bus (fake_drive_bus.hpp), header-only.
+add_library(pkmd_test_fake_bus INTERFACE)
+add_library(pkmd::test_fake_bus ALIAS pkmd_test_fake_bus)
+target_include_directories(pkmd_test_fake_bus INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(pkmd_test_fake_bus INTERFACE pkmd::core)

@@ -1,7 +1,7 @@
 #pragma once
 // The motion core's drive bus over CANopen: core::DriveBus on a canopen::Master (SYNC, TPDO
 // positions, CiA 402 states, EMCY and heartbeat supervision, RPDO currents). The master stays
-// the daemon's to start, to wait on for frames and to ask about start-up errors; this adapter
+// its owner's to start and to ask about start-up errors; this adapter
 // only translates, allocates nothing and holds no state of its own.
 #include "pkmd/canopen/master.hpp"
 #include "pkmd/core/drive_bus.hpp"
@@ -22,6 +22,8 @@ class CanopenDriveBus final : public core::DriveBus {
   core::DriveInput input(std::size_t j) const noexcept override { return to_drive_input(master_.drive(j)); }
   void set_current(std::size_t j, double amps) noexcept override { master_.set_current(j, amps); }
   void write(std::int64_t now_ns) noexcept override { master_.end_cycle(now_ns); }
+  // The transports' descriptors, as Master::wait_for_frames (same returns).
+  int wait_for_inputs(std::int64_t timeout_ns) noexcept override { return master_.wait_for_frames(timeout_ns); }
 
   void request_enable(std::int64_t now_ns) noexcept override {
     master_.set_target(Cia402Target::operation_enabled, now_ns);

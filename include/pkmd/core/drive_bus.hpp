@@ -11,6 +11,7 @@
 //   input(j)             position, freshness, state, faults of drive j
 //   set_current(j, A)    the controller's outputs
 //   write(now)           the outputs out; the bus's own supervision and state machines step
+// Between reads the caller may sleep on wait_for_inputs(timeout) instead of polling read().
 // An implementation allocates nothing, throws nothing and takes no lock in any of these.
 #include <cstddef>
 #include <cstdint>
@@ -87,6 +88,10 @@ class DriveBus {
   virtual DriveInput input(std::size_t j) const noexcept = 0;
   virtual void set_current(std::size_t j, double amps) noexcept = 0;  // [A] for this cycle's write
   virtual void write(std::int64_t now_ns) noexcept = 0;
+  // Block until some input may have arrived (read() has something to take) or timeout_ns
+  // [ns] passed, bounded. Returns 1 (something arrived), 0 (timeout), -1 (the bus cannot
+  // wait: the caller reads again at once) or -errno.
+  virtual int wait_for_inputs(std::int64_t timeout_ns) noexcept = 0;
 
   // --- requests (motion core, between or inside cycles; carried out over the next writes) ---
   virtual void request_enable(std::int64_t now_ns) noexcept = 0;   // every drive to enabled

@@ -1,36 +1,33 @@
 #pragma once
-// What pkmd's RT thread owns, and its loop. The supervisor builds an RtSide, opens the buses
-// (open_rt_buses), creates the motion core and the timing statistics, starts the master, then
+// What pkmd's RT thread owns, and its loop. The supervisor builds an RtSide, opens the bus
+// (open_rt_buses), creates the motion core and the timing statistics, starts the bus, then
 // hands the whole object to the RT thread; from then on it touches it only through the rings
-// and atomics marked "supervisor side" below.
+// and atomics marked "supervisor side" below. The bus is seen only as the core's
+// core::DriveBus and its BusOwner (bus_setup.hpp): the loop runs on any drive bus.
 #include <atomic>
 #include <cmath>
 #include <cstdint>
 #include <memory>
 #include <string>
-#include <vector>
 
-#include "pkmd/canopen/canopen_drive_bus.hpp"
-#include "pkmd/canopen/master.hpp"
+#include "pkmd/core/drive_bus.hpp"
 #include "pkmd/core/motion_core.hpp"
-#include "pkmd/drivers/loopback.hpp"
-#include "pkmd/sim/plant_rig.hpp"
+#include "pkmd/daemon/bus_setup.hpp"
 #include "pkmd/rt/cyclic_timer.hpp"
 #include "pkmd/rt/spsc_ring.hpp"
 #include "pkmd/rt/timing_stats.hpp"
-#include "pkmd/system/system_config.hpp"
 #include "pkmd/sim/lockstep.hpp"
+#include "pkmd/system/system_config.hpp"
 
 namespace pkmd::daemon {
 
 struct RtSide {
   SystemConfig cfg;
   Model model;
-  drivers::LoopbackRegistry registry;
-  std::vector<std::unique_ptr<drivers::Transport>> master_ports, drive_ports;
-  std::unique_ptr<sim::PlantRig> rig;  // the in-process plant (loopback buses only)
-  std::unique_ptr<canopen::Master> master;
-  std::unique_ptr<core::DriveBus> drive_bus;  // the core's view of `master` (open_rt_buses)
+  // What keeps the bus running (transports, the bus's master, the in-process plant); may be
+  // null where a test hands the core a drive bus of its own.
+  std::unique_ptr<BusOwner> bus_owner;
+  std::unique_ptr<core::DriveBus> drive_bus;  // the core's bus, built on *bus_owner (open_rt_buses)
   std::unique_ptr<core::MotionCore> core;
   bool lockstep = false;  // machine time = cycle index x period (in-process plant)
   // Overruns are a fault only where the drives run on wall time: with the in-process
@@ -69,10 +66,8 @@ struct RtSide {
   std::uint64_t max_cycles = 0;  // the loop ends by itself after this many; 0 = never
 };
 
-// Opens the master's transports and, when every bus is a loopback bus, the in-process plant
-// (emulated drives around the plant, lockstep); creates the master and the core's drive bus
-// over it (drive_bus). Returns an error message, or "" (and a line
-// for the log in `info`).
+// The configured bus, opened (open_bus): bus_owner, drive_bus, and lockstep with the
+// in-process plant. Returns an error message, or "" (and a line for the log in `info`).
 std::string open_rt_buses(RtSide& s, std::string& info);
 
 // One cycle, given its wake-up: commands, SYNC, the in-process plant, TPDOs until complete or
@@ -93,23 +88,23 @@ void rt_cycle(RtSide& s, Clock& clock, const rt::CycleTick& tick, std::int64_t t
   }
   if (s.supervise_overruns) s.core->note_wake(tick.overrun, tick.missed);
   s.core->begin(t_k);
-  if (s.rig) s.rig->step(t_k + sim::kLockstepDrivesAnswerNs);
+  if (s.bus_owner) s.bus_owner->step_plant(t_k + sim::kLockstepDrivesAnswerNs);
   bool complete = s.core->collect(s.lockstep ? t_k + sim::kLockstepCollectNs : clock.now_ns());
   // Wait for the TPDOs only once the drives send them (NMT operational): during start-up
   // there are none, and spinning to the deadline would take 60 % of the CPU for nothing.
   const bool expect_tpdos = s.core->telemetry().bus_phase == core::BusPhase::operational;
   if (!s.lockstep && expect_tpdos) {
     const auto deadline = tick.scheduled_ns + static_cast<std::int64_t>(s.receive_deadline_ns);
-    // Sleep on the sockets until a frame or the deadline rather than spin: the CPU stays free
+    // Sleep on the bus until an input or the deadline rather than spin: the CPU stays free
     // for the rest of the controller (and, in an emulated guest, for the emulated drives).
     for (std::int64_t now = clock.now_ns(); !complete && now < deadline; now = clock.now_ns()) {
-      (void)s.master->wait_for_frames(deadline - now);  // -1 (no descriptors): poll again at once
+      (void)s.drive_bus->wait_for_inputs(deadline - now);  // -1 (cannot wait): read again at once
       complete = s.core->collect(clock.now_ns());
     }
   }
   if (!complete && expect_tpdos) s.stats->recordReceiveDeadlineMissFromRT();
   s.core->finish(s.lockstep ? t_k + sim::kLockstepFinishNs : clock.now_ns());
-  if (s.rig) s.rig->step(t_k + sim::kLockstepDrivesApplyNs);
+  if (s.bus_owner) s.bus_owner->step_plant(t_k + sim::kLockstepDrivesApplyNs);
   // Events before the cycle's sample: a supervisor that has read the sample of cycle k has
   // every event up to k to read (a motion's end is never seen after the sample without it).
   for (int i = 0; i < s.core->event_count(); ++i) s.events.try_push(s.core->event(i));

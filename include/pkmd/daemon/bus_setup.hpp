@@ -1,0 +1,73 @@
+#pragma once
+// The configured field bus, built: the one place of the daemon that knows which bus carries
+// the drives (CANopen over SocketCAN or loopback) and, for loopback buses, the in-process
+// plant. Everything else in the daemon sees the core's core::DriveBus, a BusOwner that keeps
+// the bus running and a BusNames table for its messages; another field bus changes
+// bus_setup.cpp only.
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "pkmd/core/drive_bus.hpp"
+#include "pkmd/system/system_config.hpp"
+
+namespace pkmd::drivers {
+class Transport;
+}
+
+namespace pkmd::daemon {
+
+// Drives and links by the names the person at the cabinet looks for, in log lines and
+// replies. Built off the RT path.
+struct BusNames {
+  std::vector<std::string> drives;  // drive j (0-based): its address on its link ("node 1 on can0")
+  std::vector<std::string> links;   // link b (0-based): its configured name ("can0")
+};
+BusNames describe_buses(const SystemConfig& cfg);
+
+// Whether the configured bus carries the cyclic traffic at the control rate: "" if so, else
+// the error for the log (the start-up refuses to run).
+std::string check_bus_budget(const SystemConfig& cfg);
+
+// What keeps the drive bus running behind the core's DriveBus: its transports, the bus's own
+// master and, for loopback buses, the in-process plant. Outlives the DriveBus built on it.
+class BusOwner {
+ public:
+  virtual ~BusOwner() = default;
+  // Off the RT path, once before the first cycle: power the plant on (if any) and begin
+  // the drives' start-up at t0_ns [ns, machine time].
+  virtual void start(std::int64_t t0_ns) noexcept = 0;
+  // RT thread: the in-process plant acts at now_ns [ns, machine time] (lockstep offsets of
+  // the cycle); nothing without a plant. RT-safe.
+  virtual void step_plant(std::int64_t now_ns) noexcept = 0;
+  // Off the RT path, once the RT thread has ended: a sentence on why drive j (0-based)
+  // failed start-up, or "" if it did not.
+  virtual std::string startup_error(std::size_t j) const = 0;
+  // Off the RT path: the plant's line for the shutdown log, or "" without a plant.
+  virtual std::string plant_report() const = 0;
+  // Off the RT path: every transport opened, the bus side's then the plant's drives' (tests).
+  virtual std::vector<const drivers::Transport*> transports() const = 0;
+
+ protected:
+  BusOwner() = default;
+  BusOwner(const BusOwner&) = default;
+  BusOwner& operator=(const BusOwner&) = default;
+};
+
+struct OpenedBus {
+  std::unique_ptr<BusOwner> owner;
+  std::unique_ptr<core::DriveBus> drive_bus;  // built on *owner
+  // Machine time = cycle index x period (the in-process plant): overruns are then no fault.
+  bool lockstep = false;
+  std::string info;   // a line for the log, or ""
+  std::string error;  // why the bus could not be opened ("" on success: owner and drive_bus set)
+};
+
+// Opens the configured buses' transports and, when every bus is a loopback bus, the
+// in-process plant (emulated drives around the plant, lockstep); builds the bus's master and
+// the core's drive bus over it.
+OpenedBus open_bus(const SystemConfig& cfg);
+
+}  // namespace pkmd::daemon
