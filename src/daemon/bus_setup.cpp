@@ -53,6 +53,15 @@ BusNames describe_buses(const SystemConfig& cfg) {
   for (const auto& d : layout.drives)
     n.drives.push_back("node " + std::to_string(d.node_id) + " on " + link_name(layout, d.bus));
   for (std::size_t b = 0; b < layout.buses.size(); ++b) n.links.push_back(link_name(layout, b));
+  n.up = "drives up over CANopen (NMT operational)";
+  n.startup = "CANopen start-up of the drives";
+  // Above error-active the error counters are high: frames are lost or repeated.
+  const auto high = [](const char* state) {
+    return std::string("CAN controller ") + state +
+           " (error counters high: frames are being lost or repeated; motion goes on, missing TPDOs are "
+           "supervised)";
+  };
+  n.link_states = {"CAN controller error-active again", high("error-warning"), high("error-passive"), high("bus-off")};
   return n;
 }
 

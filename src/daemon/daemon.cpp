@@ -504,15 +504,9 @@ void Daemon::on_event(const core::Event& e) {
       const std::string name =
           e.bus >= 0 ? bus_name(bus_names_, static_cast<std::size_t>(e.bus)) : std::to_string(e.bus);
       if (e.bus_state == core::LinkState::ok)
-        log_->info("bus {}: CAN controller error-active again", name);
+        log_->info("bus {}: {}", name, bus_names_.link_state(e.bus_state));
       else
-        log_->warn(
-            "bus {}: CAN controller {} (error counters high: frames are being lost or repeated; "
-            "motion goes on, missing TPDOs are supervised)",
-            name,
-            e.bus_state == core::LinkState::warning ? "error-warning"
-            : e.bus_state == core::LinkState::down  ? "bus-off"
-                                                    : "error-passive");
+        log_->warn("bus {}: {}", name, bus_names_.link_state(e.bus_state));
       break;
     }
   }
@@ -754,7 +748,7 @@ int Daemon::start_rt_thread() {
 // The supervisor's loop: requests, telemetry, READY=1 once the drives are up, the watchdog,
 // signals. Until SIGTERM/SIGINT (false) or the drives' start-up failed (true).
 bool Daemon::supervise() {
-  log_->info("pkmd: {} drives on {} buses, control socket {}", rt_.cfg.can.drives.size(), rt_.cfg.can.buses.size(),
+  log_->info("pkmd: {} drives on {} buses, control socket {}", bus_names_.drives.size(), bus_names_.links.size(),
              server_->path());
   bool ready = false;
   watchdog_ = watchdog_interval();
@@ -767,7 +761,7 @@ bool Daemon::supervise() {
     if (!ready && last_.bus_phase == core::BusPhase::operational) {
       ready = true;
       notify_ready("drives up, disabled");
-      log_->info("drives up over CANopen (NMT operational); ready");
+      log_->info("{}; ready", bus_names_.up);
     }
     if (!ready && last_.bus_phase == core::BusPhase::failed) {
       startup_failed = true;
@@ -810,7 +804,7 @@ int Daemon::shut_down(bool startup_failed) {
     // The RT thread has ended: the bus may be read from here now.
     for (std::size_t j = 0; j < rt_.drive_bus->drive_count(); ++j)
       if (auto why = rt_.bus_owner->startup_error(j); !why.empty()) log_->error("drive {}: {}", j + 1, why);
-    log_->error("CANopen start-up of the drives failed (phase {})", core::to_string(last_.bus_phase));
+    log_->error("{} failed (phase {})", bus_names_.startup, core::to_string(last_.bus_phase));
   }
   const auto snap = rt_.stats->snapshotFromNonRT();
   log_->info("loop statistics at shutdown{}:\n{}", rt::kernel_is_preempt_rt() ? "" : " (not a PREEMPT_RT kernel)",

@@ -4,6 +4,7 @@
 // plant. Everything else in the daemon sees the core's core::DriveBus, a BusOwner that keeps
 // the bus running and a BusNames table for its messages; another field bus changes
 // bus_setup.cpp only.
+#include <array>
 #include <cstddef>
 #include <cstdint>
 #include <memory>
@@ -19,11 +20,19 @@ class Transport;
 
 namespace pkmd::daemon {
 
-// Drives and links by the names the person at the cabinet looks for, in log lines and
-// replies. Built off the RT path.
+// Drives and links by the names the person at the cabinet looks for, and the bus's own
+// words for the daemon's log lines. Built off the RT path.
 struct BusNames {
   std::vector<std::string> drives;  // drive j (0-based): its address on its link ("node 1 on can0")
   std::vector<std::string> links;   // link b (0-based): its configured name ("can0")
+  std::string up;                   // every drive up and cyclic ("drives up over CANopen (NMT operational)")
+  std::string startup;              // the drives' start-up, that failed ("CANopen start-up of the drives")
+  // A link's new state, after "bus can0: ", by core::LinkState (ok first: back to health).
+  std::array<std::string, 4> link_states;
+  const std::string& link_state(core::LinkState s) const noexcept {
+    const auto i = static_cast<std::size_t>(s);
+    return link_states[i < link_states.size() ? i : static_cast<std::size_t>(core::LinkState::degraded)];
+  }
 };
 BusNames describe_buses(const SystemConfig& cfg);
 
