@@ -70,8 +70,9 @@ struct RtSide {
 // in-process plant. Returns an error message, or "" (and a line for the log in `info`).
 std::string open_rt_buses(RtSide& s, std::string& info);
 
-// One cycle, given its wake-up: commands, SYNC, the in-process plant, TPDOs until complete or
-// the receive deadline, the controller, RPDOs, telemetry, events, statistics. RT-safe.
+// One cycle, given its wake-up: commands, the bus's sync, the in-process plant, the drives'
+// inputs until complete or the receive deadline, the controller, the outputs, telemetry,
+// events, statistics. RT-safe.
 template <class Clock>
 void rt_cycle(RtSide& s, Clock& clock, const rt::CycleTick& tick, std::int64_t t_k) noexcept {
   s.stats->recordWakeFromRT(tick.latency_ns, tick.overrun, tick.missed);
@@ -90,7 +91,7 @@ void rt_cycle(RtSide& s, Clock& clock, const rt::CycleTick& tick, std::int64_t t
   s.core->begin(t_k);
   if (s.bus_owner) s.bus_owner->step_plant(t_k + sim::kLockstepDrivesAnswerNs);
   bool complete = s.core->collect(s.lockstep ? t_k + sim::kLockstepCollectNs : clock.now_ns());
-  // Wait for the TPDOs only once the drives send them (NMT operational): during start-up
+  // Wait for the inputs only once the drives send them (bus operational): during start-up
   // there are none, and spinning to the deadline would take 60 % of the CPU for nothing.
   const bool expect_tpdos = s.core->telemetry().bus_phase == core::BusPhase::operational;
   if (!s.lockstep && expect_tpdos) {
