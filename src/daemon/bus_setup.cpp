@@ -5,6 +5,7 @@
 #include "pkmd/canopen/master.hpp"
 #include "pkmd/drivers/loopback.hpp"
 #include "pkmd/drivers/transport_factory.hpp"
+#include "pkmd/sim/lockstep.hpp"
 #include "pkmd/sim/plant_rig.hpp"
 
 namespace pkmd::daemon {
@@ -112,6 +113,8 @@ OpenedBus open_bus(const SystemConfig& cfg) {
     ro.faults = cfg.faults;  // plant.faults: injected from power-on, on machine time
     owner->rig = std::make_unique<sim::PlantRig>(cfg.base.machine, cfg.plant, layout, dt, ro);
     out.lockstep = true;
+    out.timeline = {sim::kLockstepDrivesAnswerNs, sim::kLockstepCollectNs, sim::kLockstepFinishNs,
+                    sim::kLockstepDrivesApplyNs};
     out.info = "buses: " + std::to_string(loopback) + " loopback buses with the in-process plant (lockstep on SYNC)";
   }
   canopen::MasterOptions mo;

@@ -8,6 +8,7 @@ std::string open_rt_buses(RtSide& s, std::string& info) {
   s.bus_owner = std::move(bus.owner);
   s.drive_bus = std::move(bus.drive_bus);
   s.lockstep = bus.lockstep;
+  s.timeline = bus.timeline;
   if (bus.lockstep) s.supervise_overruns = false;
   info = std::move(bus.info);
   return {};

@@ -9,6 +9,8 @@
 #include <string>
 #include <vector>
 
+#include "pkmd/sim/lockstep.hpp"
+
 using namespace pkmd;
 
 namespace {
@@ -56,6 +58,17 @@ TEST(BusSetup, LoopbackBusesComeWithTheInProcessPlantInLockstep) {
   ASSERT_TRUE(b.owner);
   ASSERT_TRUE(b.drive_bus);
   EXPECT_TRUE(b.lockstep);
+  // The lockstep timeline every in-process plant runs on (pkm-plant --clock lockstep too),
+  // in order within the shortest period the daemon runs (500 us).
+  EXPECT_EQ(b.timeline.drives_answer_ns, sim::kLockstepDrivesAnswerNs);
+  EXPECT_EQ(b.timeline.collect_ns, sim::kLockstepCollectNs);
+  EXPECT_EQ(b.timeline.finish_ns, sim::kLockstepFinishNs);
+  EXPECT_EQ(b.timeline.drives_apply_ns, sim::kLockstepDrivesApplyNs);
+  EXPECT_LT(0, b.timeline.drives_answer_ns);
+  EXPECT_LT(b.timeline.drives_answer_ns, b.timeline.collect_ns);
+  EXPECT_LT(b.timeline.collect_ns, b.timeline.finish_ns);
+  EXPECT_LT(b.timeline.finish_ns, b.timeline.drives_apply_ns);
+  EXPECT_LT(b.timeline.drives_apply_ns, 500'000);
   EXPECT_EQ(b.info, "buses: 3 loopback buses with the in-process plant (lockstep on SYNC)");
   EXPECT_EQ(b.drive_bus->drive_count(), 6u);
   EXPECT_EQ(b.drive_bus->link_count(), 3u);

@@ -65,13 +65,23 @@ class BusOwner {
   BusOwner& operator=(const BusOwner&) = default;
 };
 
+// When machine time is the cycle count (lockstep with the in-process plant): when each side
+// acts after the cycle's sync at t_k [ns after t_k].
+struct LockstepTimeline {
+  std::int64_t drives_answer_ns = 0;  // the plant's drives answer the sync
+  std::int64_t collect_ns = 0;        // the core collects the inputs
+  std::int64_t finish_ns = 0;         // the controller is done, the outputs out
+  std::int64_t drives_apply_ns = 0;   // the plant's drives take the outputs
+};
+
 struct OpenedBus {
   std::unique_ptr<BusOwner> owner;
   std::unique_ptr<core::DriveBus> drive_bus;  // built on *owner
   // Machine time = cycle index x period (the in-process plant): overruns are then no fault.
   bool lockstep = false;
-  std::string info;   // a line for the log, or ""
-  std::string error;  // why the bus could not be opened ("" on success: owner and drive_bus set)
+  LockstepTimeline timeline;  // with lockstep
+  std::string info;           // a line for the log, or ""
+  std::string error;          // why the bus could not be opened ("" on success: owner and drive_bus set)
 };
 
 // Opens the configured buses' transports and, when every bus is a loopback bus, the

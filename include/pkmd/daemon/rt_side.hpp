@@ -16,7 +16,6 @@
 #include "pkmd/rt/cyclic_timer.hpp"
 #include "pkmd/rt/spsc_ring.hpp"
 #include "pkmd/rt/timing_stats.hpp"
-#include "pkmd/sim/lockstep.hpp"
 #include "pkmd/system/system_config.hpp"
 
 namespace pkmd::daemon {
@@ -29,7 +28,8 @@ struct RtSide {
   std::unique_ptr<BusOwner> bus_owner;
   std::unique_ptr<core::DriveBus> drive_bus;  // the core's bus, built on *bus_owner (open_rt_buses)
   std::unique_ptr<core::MotionCore> core;
-  bool lockstep = false;  // machine time = cycle index x period (in-process plant)
+  bool lockstep = false;      // machine time = cycle index x period (in-process plant)
+  LockstepTimeline timeline;  // when each side acts in a lockstep cycle (open_rt_buses)
   // Overruns are a fault only where the drives run on wall time: with the in-process
   // lockstep plant the machine's time is the cycle count, whatever the host's latency.
   // open_rt_buses sets it to !lockstep; tests may set it.
@@ -89,8 +89,8 @@ void rt_cycle(RtSide& s, Clock& clock, const rt::CycleTick& tick, std::int64_t t
   }
   if (s.supervise_overruns) s.core->note_wake(tick.overrun, tick.missed);
   s.core->begin(t_k);
-  if (s.bus_owner) s.bus_owner->step_plant(t_k + sim::kLockstepDrivesAnswerNs);
-  bool complete = s.core->collect(s.lockstep ? t_k + sim::kLockstepCollectNs : clock.now_ns());
+  if (s.bus_owner) s.bus_owner->step_plant(t_k + s.timeline.drives_answer_ns);
+  bool complete = s.core->collect(s.lockstep ? t_k + s.timeline.collect_ns : clock.now_ns());
   // Wait for the inputs only once the drives send them (bus operational): during start-up
   // there are none, and spinning to the deadline would take 60 % of the CPU for nothing.
   const bool expect_tpdos = s.core->telemetry().bus_phase == core::BusPhase::operational;
@@ -104,8 +104,8 @@ void rt_cycle(RtSide& s, Clock& clock, const rt::CycleTick& tick, std::int64_t t
     }
   }
   if (!complete && expect_tpdos) s.stats->recordReceiveDeadlineMissFromRT();
-  s.core->finish(s.lockstep ? t_k + sim::kLockstepFinishNs : clock.now_ns());
-  if (s.bus_owner) s.bus_owner->step_plant(t_k + sim::kLockstepDrivesApplyNs);
+  s.core->finish(s.lockstep ? t_k + s.timeline.finish_ns : clock.now_ns());
+  if (s.bus_owner) s.bus_owner->step_plant(t_k + s.timeline.drives_apply_ns);
   // Events before the cycle's sample: a supervisor that has read the sample of cycle k has
   // every event up to k to read (a motion's end is never seen after the sample without it).
   for (int i = 0; i < s.core->event_count(); ++i) s.events.try_push(s.core->event(i));
