@@ -14,3 +14,5 @@ pkmd_add_test(daemon_error_window_tests SOURCES error_window_test.cpp LIBS pkmd:
 pkmd_add_test(daemon_request_policy_tests SOURCES request_policy_test.cpp LIBS pkmd::daemon LABELS unit daemon)
 pkmd_add_test(daemon_motion_plan_tests SOURCES motion_plan_test.cpp LIBS pkmd::daemon pkmd::daemon_server pkmd::test_temp_dir LABELS unit daemon)
 pkmd_add_test(daemon_record_requests_tests SOURCES record_requests_test.cpp LIBS pkmd::daemon pkmd::daemon_server pkmd::test_temp_dir LABELS unit daemon)
+pkmd_add_test(daemon_bus_setup_tests SOURCES bus_setup_test.cpp LIBS pkmd::daemon LABELS unit daemon)
+target_compile_definitions(daemon_bus_setup_tests PRIVATE PKMD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
