@@ -166,9 +166,9 @@ void MotionCore::trip(FaultCause c, int drive, ControllerStatus cs, int bus) noe
   tel_.controller_status = cs;
   tel_.stop = cat;
   const bool drive_cause = c == FaultCause::drive && drive >= 0 && static_cast<std::size_t>(drive) < bus_.drive_count();
-  tel_.fault_emcy = drive_cause ? bus_.input(static_cast<std::size_t>(drive)).fault_code : 0;
+  tel_.fault_drive_code = drive_cause ? bus_.input(static_cast<std::size_t>(drive)).fault_code : 0;
   // Timed out, or not heard again since the enable's fault reset restarted its monitoring.
-  tel_.fault_heartbeat = drive_cause && bus_.input(static_cast<std::size_t>(drive)).silent;
+  tel_.fault_drive_silent = drive_cause && bus_.input(static_cast<std::size_t>(drive)).silent;
   Event e{Event::Kind::fault};
   e.cycle = cycle_;
   e.fault = c;
@@ -176,8 +176,8 @@ void MotionCore::trip(FaultCause c, int drive, ControllerStatus cs, int bus) noe
   e.drive = static_cast<std::int8_t>(drive);
   e.bus = static_cast<std::int8_t>(bus);
   e.stop = cat;
-  e.emcy = tel_.fault_emcy;
-  e.heartbeat_lost = tel_.fault_heartbeat;
+  e.drive_code = tel_.fault_drive_code;
+  e.drive_silent = tel_.fault_drive_silent;
   emit(e);
   if (cat == StopCategory::controlled && (state_ == MachineState::moving || state_ == MachineState::stopping)) {
     // Category 1: brake on the path first (the stop's time scaling), disable at rest.
@@ -261,8 +261,8 @@ void MotionCore::handle(const Command& c) noexcept {
         fault_ = FaultCause::none;
         tel_.fault_drive = -1;
         tel_.fault_bus = -1;
-        tel_.fault_emcy = 0;
-        tel_.fault_heartbeat = false;
+        tel_.fault_drive_code = 0;
+        tel_.fault_drive_silent = false;
         tel_.stop = StopCategory::none;
         tel_.controller_status = ControllerStatus::ok;
         saturated_for_ = 0;
@@ -384,7 +384,7 @@ MotionCore::PositionEstimate MotionCore::estimate_positions(double dt) noexcept 
                                              static_cast<std::uint32_t>(std::llround(last_rate_[j] * since_fresh_[j])));
       ++missing;
       // This cycle's miss is not yet in the bus's counter (write counts it).
-      if (controller_ready_ && d.missed_in_a_row + 1 > options_.max_missing_tpdos)
+      if (controller_ready_ && d.missed_in_a_row + 1 > options_.max_missing_positions)
         trip(FaultCause::tpdo_missing, static_cast<int>(j));
     }
   }
@@ -562,7 +562,7 @@ void MotionCore::publish(const TrajectorySample& d, const PositionEstimate& posi
   tel_.pose_measured = controller_started_;
   tel_.fresh_mask = positions.fresh;
   tel_.saturated = torque ? out_.saturated : 0;
-  tel_.missing_tpdos = positions.missing;
+  tel_.missing_positions = positions.missing;
   tel_.bus_phase = bus_.phase();
 }
 

@@ -94,12 +94,12 @@ std::string fault_message(const core::Telemetry& t, const BusNames& names) {
     m += ")";
   }
   if (t.fault_bus >= 0) m += " (bus " + bus_name(names, static_cast<std::size_t>(t.fault_bus)) + ")";
-  if (t.fault_emcy != 0) {
+  if (t.fault_drive_code != 0) {
     char code[32];
-    std::snprintf(code, sizeof code, ": EMCY 0x%04X", static_cast<unsigned>(t.fault_emcy));
+    std::snprintf(code, sizeof code, ": EMCY 0x%04X", static_cast<unsigned>(t.fault_drive_code));
     m += code;
   }
-  if (t.fault_heartbeat) m += ": no heartbeat";
+  if (t.fault_drive_silent) m += ": no heartbeat";
   return m;
 }
 
@@ -479,8 +479,8 @@ void Daemon::on_event(const core::Event& e) {
       t.controller_status = e.controller_status;
       t.fault_drive = e.drive;
       t.fault_bus = e.bus;
-      t.fault_emcy = e.emcy;
-      t.fault_heartbeat = e.heartbeat_lost;
+      t.fault_drive_code = e.drive_code;
+      t.fault_drive_silent = e.drive_silent;
       if (e.stop == core::StopCategory::controlled)
         log_->error("FAULT: {}; controlled stop on the path, then drives disabled; latched until enable",
                     fault_message(t, bus_names_));

@@ -92,8 +92,8 @@ Supervision parse_supervision(yaml::MapReader& m, double rate_hz) {
   Supervision s;
   core::CoreOptions& c = s.core;
   c.period = 1.0 / rate_hz;
-  c.max_missing_tpdos = static_cast<std::uint32_t>(
-      m.integer_or("max_missing_tpdos", c.max_missing_tpdos, "", yaml::Range::closed(0, 100)));
+  c.max_missing_positions = static_cast<std::uint32_t>(
+      m.integer_or("max_missing_tpdos", c.max_missing_positions, "", yaml::Range::closed(0, 100)));
   c.enable_timeout = m.number_or("enable_timeout", c.enable_timeout, "s", yaml::Range::open(0.0, 60.0));
   c.stop_time = m.number_or("stop_time", c.stop_time, "s", yaml::Range::closed(0.01, 5.0));
   c.max_saturation_time =

@@ -10,3 +10,7 @@ pkmd_add_test(trajectory_alloc_test SOURCES trajectory_alloc_test.cpp LIBS pkmd:
 # The mode table and the per-mode gains (header-only).
 pkmd_add_test(control_mode_test SOURCES control_mode_test.cpp LIBS pkmd::control)
 pkmd_add_test(gains_test SOURCES gains_test.cpp LIBS pkmd::control)
+pkmd_add_test(gain_design_test SOURCES gain_design_test.cpp LIBS pkmd::control)
+pkmd_add_test(controller_test SOURCES controller_test.cpp LIBS pkmd::control pkmd::sim pkmd::test_support)
+pkmd_add_test(controller_config_test SOURCES controller_config_test.cpp LIBS pkmd::control pkmd::system)
+target_compile_definitions(controller_config_test PRIVATE PKMD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -177,7 +177,7 @@ TEST(MotionCoreFakeBus, EnablesOnceTheDrivesAreEnabledAndHoldsTheMeasuredPose) {
   for (double a : m.bus.current) sum += a;
   EXPECT_GT(sum, 0.0) << "struts pushing up against gravity";
   EXPECT_EQ(m.tel().fresh_mask, 0x3F);
-  EXPECT_EQ(m.tel().missing_tpdos, 0);
+  EXPECT_EQ(m.tel().missing_positions, 0);
 }
 
 TEST(MotionCoreFakeBus, WaitsInEnablingWithoutPositionsThenTimesOutNamingTheSilentDrive) {
@@ -231,15 +231,15 @@ TEST(MotionCoreFakeBus, ExtrapolatesMissingPositionsUpToTheLimitThenFaults) {
   ASSERT_TRUE(m.enable());
   const std::int32_t held = m.bus.in[2].position;
   m.bus.drop[2] = true;
-  for (std::uint32_t i = 0; i < m.options.max_missing_tpdos; ++i) {
+  for (std::uint32_t i = 0; i < m.options.max_missing_positions; ++i) {
     m.cycle();
     EXPECT_EQ(m.core.state(), MachineState::holding) << i;
-    EXPECT_EQ(m.tel().missing_tpdos, 1);
+    EXPECT_EQ(m.tel().missing_positions, 1);
     EXPECT_EQ(m.tel().fresh_mask, 0b111011);
     // At rest the estimate is the last position (its rate was zero).
     EXPECT_NEAR(m.tel().q[2], held * m.resolution(), 1e-12);
   }
-  m.cycle();  // one more than max_missing_tpdos in a row
+  m.cycle();  // one more than max_missing_positions in a row
   EXPECT_EQ(m.core.state(), MachineState::faulted);
   EXPECT_EQ(m.tel().fault, FaultCause::tpdo_missing);
   EXPECT_EQ(m.tel().fault_drive, 2);
@@ -262,7 +262,7 @@ TEST(MotionCoreFakeBus, ADriveFaultIsAnImmediateStopAndEnableResetsIt) {
   EXPECT_EQ(m.core.state(), MachineState::faulted);
   EXPECT_EQ(m.tel().fault, FaultCause::drive);
   EXPECT_EQ(m.tel().fault_drive, 4);
-  EXPECT_EQ(m.tel().fault_emcy, 0x2310);
+  EXPECT_EQ(m.tel().fault_drive_code, 0x2310);
   EXPECT_EQ(m.tel().stop, StopCategory::immediate);
   EXPECT_TRUE(all_zero(m.bus.current));  // torque off in the cycle it was seen
   const core::Event* done = m.last(core::Event::Kind::motion_done);
@@ -274,7 +274,7 @@ TEST(MotionCoreFakeBus, ADriveFaultIsAnImmediateStopAndEnableResetsIt) {
   EXPECT_EQ(m.bus.resets[4], 1);
   EXPECT_EQ(m.bus.resets[0] + m.bus.resets[1] + m.bus.resets[2] + m.bus.resets[3] + m.bus.resets[5], 0);
   EXPECT_EQ(m.tel().fault, FaultCause::none);
-  EXPECT_EQ(m.tel().fault_emcy, 0);
+  EXPECT_EQ(m.tel().fault_drive_code, 0);
 }
 
 TEST(MotionCoreFakeBus, ADriveThatDropsOutWithoutAFaultStopsTheMachine) {

@@ -16,3 +16,7 @@ pkmd_add_test(daemon_motion_plan_tests SOURCES motion_plan_test.cpp LIBS pkmd::d
 pkmd_add_test(daemon_record_requests_tests SOURCES record_requests_test.cpp LIBS pkmd::daemon pkmd::daemon_server pkmd::test_temp_dir LABELS unit daemon)
 pkmd_add_test(daemon_bus_setup_tests SOURCES bus_setup_test.cpp LIBS pkmd::daemon LABELS unit daemon)
 target_compile_definitions(daemon_bus_setup_tests PRIVATE PKMD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# The RT side's loop and cycle (rt_side.hpp) over the in-process plant and over a fake bus.
+pkmd_add_test(rt_side_test SOURCES rt_side_test.cpp LIBS pkmd::daemon pkmd::test_support pkmd::test_locks pkmd::test_fake_bus pkmd::drivers
+  LABELS unit loop)
+target_compile_definitions(rt_side_test PRIVATE PKMD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

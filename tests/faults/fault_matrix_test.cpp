@@ -102,7 +102,7 @@ class FaultMatrix : public ::testing::Test {
         w.controller = t.controller_status;
       }
       if (w.torque_off_cycle < 0 && all_outputs_off()) w.torque_off_cycle = i;
-      w.missing_total = static_cast<std::uint16_t>(w.missing_total + t.missing_tpdos);
+      w.missing_total = static_cast<std::uint16_t>(w.missing_total + t.missing_positions);
       if (t.state == MachineState::moving || t.state == MachineState::stopping || t.state == MachineState::holding)
         for (double e : t.error) w.max_error = std::max(w.max_error, std::abs(e));
       const StrutVec q = m->rig->plant().q();
@@ -147,7 +147,7 @@ TEST_F(FaultMatrix, OneLostTpdoIsExtrapolatedAndCounted) {
   EXPECT_LT(w.max_error, 150e-6);  // the decoupled mode's undisturbed bound (README)
 }
 
-// A run of lost TPDOs: max_missing_tpdos (3) are extrapolated, the 4th is an immediate stop.
+// A run of lost TPDOs: max_missing_positions (3) are extrapolated, the 4th is an immediate stop.
 TEST_F(FaultMatrix, RunOfLostTpdosIsAnImmediateStop) {
   start(with({"silence:2@1.0", "clear:2=silence@1.1"}));
   const Watch w = run();
@@ -183,7 +183,7 @@ TEST_F(FaultMatrix, LateFramesInARowAreAnImmediateStop) {
   expect_latched_then_recovers();
 }
 
-// Runs of late TPDOs, each within max_missing_tpdos (3), one in time between them: drive 1
+// Runs of late TPDOs, each within max_missing_positions (3), one in time between them: drive 1
 // answers late 3 cycles of 4 for 16 ms of the benchmark (8 runs, 24 TPDOs late). The machine
 // does nothing unphysical (the plant moves as commanded), so nothing may trip. Were the rate
 // of a fresh sample taken against an extrapolated count, or the jump and the speed judged
@@ -293,7 +293,7 @@ TEST_F(FaultMatrix, DriveFaultWithEmcyIsAnImmediateStop) {
   EXPECT_LE(w.fault_cycle, 1);
   EXPECT_LE(w.torque_off_cycle, w.fault_cycle + 2);
   EXPECT_EQ(m->master->drive(3).emcy_code, 0x2310);
-  EXPECT_EQ(m->tel().fault_emcy, 0x2310) << "the status message names the code";
+  EXPECT_EQ(m->tel().fault_drive_code, 0x2310) << "the status message names the code";
   expect_latched_then_recovers();  // enable sends the fault reset
 }
 
@@ -309,7 +309,7 @@ TEST_F(FaultMatrix, DriveStoppedAtTheDriveIsAnImmediateStopNotARestart) {
   EXPECT_EQ(w.stop, StopCategory::immediate);
   EXPECT_LE(w.fault_cycle, 2);
   EXPECT_LE(w.torque_off_cycle, w.fault_cycle + 2);
-  EXPECT_EQ(m->tel().fault_emcy, 0) << "no EMCY: only the statusword told";
+  EXPECT_EQ(m->tel().fault_drive_code, 0) << "no EMCY: only the statusword told";
   EXPECT_NE(m->rig->drive(2).state(), canopen::Cia402State::operation_enabled);
   expect_latched_then_recovers();  // the input is released at 1.3 s, within the enable timeout
 }
@@ -345,7 +345,7 @@ TEST_F(FaultMatrix, HeartbeatLostAtRestRefusesTheEnable) {
   ASSERT_TRUE(m->run_until([&] { return m->state() == MachineState::faulted; }, 5000));
   EXPECT_EQ(m->tel().fault, FaultCause::drive);
   EXPECT_EQ(m->tel().fault_drive, 5);
-  EXPECT_TRUE(m->tel().fault_heartbeat) << "the status message says the heartbeat was lost";
+  EXPECT_TRUE(m->tel().fault_drive_silent) << "the status message says the heartbeat was lost";
   m->run_to(3.1);  // the drive talks again
   m->command(c);
   EXPECT_TRUE(m->run_until([&] { return m->state() == MachineState::holding; }, 6000)) << to_string(m->tel().fault);

@@ -187,6 +187,12 @@ SCENARIO_BUDGET_S=${SCENARIO_BUDGET_S:-0}
 # The cycle rate of the config (control.rate_hz), for the drives' watchdog time.
 RATE_HZ=$(sed -n 's/^  rate_hz: *\([0-9][0-9.]*\).*/\1/p' "$PKMD_CONFIG" 2>/dev/null | head -n 1)
 RATE_HZ=${RATE_HZ:-2000}
+# The supervision limits the drives' TPDOs are judged against: pkmd's receive deadline after
+# the SYNC [s] and the missing positions it rides through in a row (one more is a fault).
+RECEIVE_DEADLINE_S=$(sed -n 's/^  receive_deadline: *\([0-9][0-9.e+-]*\).*/\1/p' "$PKMD_CONFIG" 2>/dev/null | head -n 1)
+RECEIVE_DEADLINE_S=${RECEIVE_DEADLINE_S:-300.0e-6}
+MAX_MISSING_TPDOS=$(sed -n 's/^  max_missing_tpdos: *\([0-9][0-9]*\).*/\1/p' "$PKMD_CONFIG" 2>/dev/null | head -n 1)
+MAX_MISSING_TPDOS=${MAX_MISSING_TPDOS:-3}
 SCENARIO_DRIVE_TIMEOUT_MS=${SCENARIO_DRIVE_TIMEOUT_MS:-$(awk -v n="$SCENARIO_PLANT_SYNC_TIMEOUT_PERIODS" -v r="$RATE_HZ" 'BEGIN { printf "%d", n * 1000 / r + 0.5 }')}
 SCENARIO_KILL_SLACK_MS=${SCENARIO_KILL_SLACK_MS:-50}
 # 95 %: on an idle host the guest ran 250 SYNCs/s with 10-33 overruns in about 1050 cycles; a
@@ -368,6 +374,15 @@ json_string() {
 }
 json_is_null() { grep -q "\"$1\"[[:space:]]*:[[:space:]]*null" "$2"; }
 le() { awk -v a="$1" -v b="$2" 'BEGIN { exit !(a + 0 <= b + 0) }'; }
+# H = a non-negative decimal ("1", "1.0", "1.02") in hundredths, by the shell alone: no process
+# (the kill phase reads the motion's progress with it).
+hundredths() {
+  _i=${1%%.*}
+  _f=${1#"$_i"}
+  _f=${_f#.}00
+  _f=${_f%"${_f#??}"}
+  H=$((${_i:-0} * 100 + 1$_f - 100))
+}
 tail_log() {
   [ -s "$1" ] || return 0
   echo "----- last lines of $1"
@@ -653,11 +668,42 @@ sync_timing() { # capture
       if (kept >= 0) printf "%.1f %.1f\n", kept, gap * 1000
     }' "$1"
 }
+# The drives' answers in a candump -L capture: the longest run of cycles in which one drive's
+# position TPDO (0x181 + node - 1) came later than the receive deadline after its bus's SYNC, or
+# not at all: "RUN NODE", or nothing. A run longer than the missing positions pkmd rides
+# through is the emulated drive answering late (its process starved on the emulated CPU), not
+# pkmd: pkmd sent the SYNCs; were the TPDOs on the bus in time and pkmd faulted all the same,
+# that stays a defect.
+late_tpdo_runs() { # capture
+  awk -v buses="$PKMD_BUSES" -v deadline="$RECEIVE_DEADLINE_S" '
+    function hexval(s,   i, c, v) { v = 0; s = toupper(s); for (i = 1; i <= length(s); i++) { c = index("0123456789ABCDEF", substr(s, i, 1)) - 1; v = v * 16 + c } return v }
+    function close_cycle(b,   n) {
+      for (n in on_bus) if (on_bus[n] == b) {
+        run[n] = (n in ontime) ? 0 : run[n] + 1
+        if (run[n] > best) { best = run[n]; best_node = n }
+        delete ontime[n]
+      }
+    }
+    BEGIN { nb = split(buses, B, " "); for (i = 1; i <= nb; i++) bus_index[B[i]] = i; best = 0; deadline += 0 }
+    {
+      t = $1; gsub(/[()]/, "", t); b = $2; split($3, f, "#"); id = toupper(f[1])
+      if (!(b in bus_index)) next
+      if (id == "080") { if (b in sync_t) close_cycle(b); sync_t[b] = t; next }
+      v = hexval(id)
+      if (v > 384 && v < 512 && (b in sync_t)) {
+        n = v - 384; on_bus[n] = b
+        if (t - sync_t[b] <= deadline) ontime[n] = 1
+      }
+    }
+    END { if (best_node != "") printf "%d %d\n", best, best_node }' "$1"
+}
 # Whether the guest kept time in a phase well enough for its timing-dependent verdicts to mean
 # anything, from what it achieved there: the share of the cycle's slots pkmd kept (its stats:
 # cycles against cycles + missed cycles; the SYNCs on the buses against control.rate_hz), the
-# share of cycles whose TPDOs missed the receive deadline, and the largest gap between two
-# SYNCs against the drives' watchdog (a gap that long trips the drives whatever pkmd does).
+# share of cycles whose TPDOs missed the receive deadline, the largest gap between two SYNCs
+# against the drives' watchdog (a gap that long trips the drives whatever pkmd does), and the
+# longest run of a drive's late TPDOs on the bus against the missing positions pkmd rides
+# through (a run that long faults the motion whatever pkmd does).
 # Writes timing-PHASE.txt: "ok FIGURES" or "slow THE FIGURE AND ITS THRESHOLD; FIGURES".
 judge_timing() { # judge_timing PHASE STATS_TEXT CAPTURE
   jt_phase=$1 jt_stats=$2 jt_capture=$3
@@ -683,6 +729,14 @@ judge_timing() { # judge_timing PHASE STATS_TEXT CAPTURE
     le "$SCENARIO_TIMING_MIN_KEPT_PCT" "$1" || slow="${slow:+$slow; }the buses saw $1 % of the ${RATE_HZ} SYNCs/s (>= $SCENARIO_TIMING_MIN_KEPT_PCT % needed)"
     awk -v a="$2" -v b="$SCENARIO_DRIVE_TIMEOUT_MS" 'BEGIN { exit !(a + 0 < b + 0) }' ||
       slow="${slow:+$slow; }a SYNC gap of $2 ms (< the drives' ${SCENARIO_DRIVE_TIMEOUT_MS} ms watchdog needed)"
+    lt_out=$(late_tpdo_runs "$jt_capture")
+    if [ -n "$lt_out" ]; then
+      # shellcheck disable=SC2086 # two numbers
+      set -- $lt_out
+      figures="$figures, longest run of late TPDOs $1 cycles (node $2)"
+      [ "$1" -le "$MAX_MISSING_TPDOS" ] ||
+        slow="${slow:+$slow; }node $2's TPDOs came later than the receive deadline ($RECEIVE_DEADLINE_S s after the SYNC) or not at all in $1 cycles in a row (<= $MAX_MISSING_TPDOS needed: the missing positions pkmd rides through)"
+    fi
   fi
   [ -n "$figures" ] || [ -n "$slow" ] || slow="no timing figures measured"
   if [ -n "$slow" ]; then
@@ -926,17 +980,43 @@ elif [ "$SCENARIO_SIGKILL" = 1 ] && [ -z "$PLANT_PID" ] && [ -z "$PKMD_PID" ]; t
     else
       # One client follows the motion (pkmctl run --wait: a progress line per 10 %, "t=T/D s"):
       # a pkmctl started every 0.1 s to poll the status stalled the emulated guest enough to
-      # fault the motion (every attempt, measured), where one client in phase 1 did not.
-      ctl run benchmark --wait >"$WORK/kill-progress.txt" 2>&1 &
+      # fault the motion (every attempt, measured), where one client in phase 1 did not. Its
+      # lines come through a FIFO and are read by the shell itself, so that nothing is started
+      # while the motion runs: reading its output with sed, tail, awk and sleep every 0.1 s
+      # started some 50 processes a second, each a flush of the emulated TLB and new code to
+      # translate, and the drives' TPDOs came late in runs long enough to fault the motion
+      # (tpdo_missing, or before missed positions were estimated from fresh samples only,
+      # encoder_jump) while the SYNCs kept time.
+      rm -f "$WORK/kill-progress.fifo"
+      mkfifo "$WORK/kill-progress.fifo"
+      : >"$WORK/kill-progress.txt"
+      ctl run benchmark --wait >"$WORK/kill-progress.fifo" 2>&1 &
       WAIT_PID=$!
-      # Well into the motion: motion time >= SCENARIO_KILL_AFTER_S, the client still waiting.
-      n=$((RUN_TIMEOUT * 10))
+      # The bound: the client killed (EOF on the FIFO) after RUN_TIMEOUT at the latest. The
+      # guard's sleep dies with it (TERM), and neither holds the script's output open.
+      (
+        exec >/dev/null 2>&1 </dev/null
+        sleep "$RUN_TIMEOUT" &
+        guard_sleep=$!
+        trap 'kill "$guard_sleep" 2>/dev/null; exit 0' TERM
+        wait "$guard_sleep" && kill "$WAIT_PID" 2>/dev/null
+      ) &
+      GUARD_PID=$!
+      exec 3<"$WORK/kill-progress.fifo"  # held open until the client is reaped (no SIGPIPE)
+      hundredths "$SCENARIO_KILL_AFTER_S"
+      kill_at=$H
       t=
-      while [ "$n" -gt 0 ] && alive "$WAIT_PID"; do
-        t=$(sed -n 's/.* t=\([0-9.]*\)\/.*/\1/p' "$WORK/kill-progress.txt" | tail -n 1)
-        [ -n "$t" ] && le "$SCENARIO_KILL_AFTER_S" "$t" && break
-        sleep 0.1
-        n=$((n - 1))
+      while IFS= read -r line <&3; do
+        printf '%s\n' "$line" >>"$WORK/kill-progress.txt"
+        case $line in *" t="*/*)
+          t=${line##* t=}
+          t=${t%%/*}
+          ;;
+        esac
+        if [ -n "$t" ]; then
+          hundredths "$t"
+          [ "$H" -ge "$kill_at" ] && break
+        fi
       done
       last=$(tail -n 1 "$WORK/kill-progress.txt" 2>/dev/null)
       killed_enabled=1
@@ -972,6 +1052,11 @@ elif [ "$SCENARIO_SIGKILL" = 1 ] && [ -z "$PLANT_PID" ] && [ -z "$PKMD_PID" ]; t
     PKMD_PID=
     [ -z "${WAIT_PID:-}" ] || wait_exit "$WAIT_PID" 10 || stop_process "$WAIT_PID"  # its server is gone: it ends
     WAIT_PID=
+    if [ -n "${GUARD_PID:-}" ]; then
+      kill "$GUARD_PID" 2>/dev/null
+      exec 3<&-
+      GUARD_PID=
+    fi
     # The drives were enabled by pkmd at the kill if its log's last state is: a fault logged
     # just before it had disabled them already.
     last_state=$(pkmd_state "$WORK/pkmd-kill.log")

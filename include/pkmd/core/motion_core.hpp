@@ -38,12 +38,12 @@ enum class MachineState : std::uint8_t { disabled, enabling, holding, moving, st
 const char* to_string(MachineState s) noexcept;
 
 struct CoreOptions {
-  double period = 5e-4;                 // [s]
-  std::uint32_t max_missing_tpdos = 3;  // in a row, extrapolated; one more is a fault
-  double enable_timeout = 2.0;          // [s] from enable to operation enabled
-  double stop_time = 0.25;              // [s] controlled stop: path speed ramped to zero
-  double max_saturation_time = 0.05;    // [s] continuous current saturation allowed
-  double standstill_speed = 1e-3;       // [m/s] max |q_dot_d| that counts as standstill
+  double period = 5e-4;                     // [s]
+  std::uint32_t max_missing_positions = 3;  // in a row, extrapolated; one more is a fault (config: max_missing_tpdos)
+  double enable_timeout = 2.0;              // [s] from enable to operation enabled
+  double stop_time = 0.25;                  // [s] controlled stop: path speed ramped to zero
+  double max_saturation_time = 0.05;        // [s] continuous current saturation allowed
+  double standstill_speed = 1e-3;           // [m/s] max |q_dot_d| that counts as standstill
   // Overrun supervision (see note_wake): cycles overrun or missed in a row before a fault
   // (controlled stop). 10 = 5 ms at 2 kHz, half the drives' SYNC watchdog. 0: off.
   std::uint32_t max_overruns_in_a_row = 10;
@@ -93,8 +93,10 @@ struct Telemetry {
   ControlMode mode = ControlMode::decoupled;
   std::int8_t fault_drive = -1;
   std::int8_t fault_bus = -1;
-  std::uint16_t fault_emcy = 0;            // drive faults: the drive's EMCY error code (0: none)
-  bool fault_heartbeat = false;            // drive faults: no heartbeat from it (lost, or silent since reset)
+  std::uint16_t fault_drive_code =
+      0;  // drive faults: the drive's own fault code (CANopen: its EMCY error code; 0: none)
+  bool fault_drive_silent =
+      false;  // drive faults: no sign of life from it (CANopen: no heartbeat; lost, or silent since reset)
   StopCategory stop = StopCategory::none;  // of the latched fault
   bool fault_stop_pending = false;         // a controlled stop of a fault is still braking
   std::uint32_t motion_id = 0;
@@ -109,7 +111,7 @@ struct Telemetry {
   bool pose_measured = false;   // pose is a measurement (the controller has started once)
   std::uint8_t fresh_mask = 0;  // bit j: drive j's position arrived this cycle
   std::uint8_t saturated = 0;
-  std::uint16_t missing_tpdos = 0;      // extrapolated this cycle
+  std::uint16_t missing_positions = 0;  // extrapolated this cycle
   std::uint32_t overruns_in_a_row = 0;  // as note_wake() counts them
   std::uint8_t bus_degraded_mask = 0;   // bit b: bus b's link warning or degraded
   BusPhase bus_phase = BusPhase::idle;  // the drive bus's start-up
@@ -136,9 +138,9 @@ struct Event {
   std::int8_t drive = -1;
   std::int8_t bus = -1;                    // bus_state, bus faults
   StopCategory stop = StopCategory::none;  // fault
-  std::uint16_t emcy = 0;                  // drive faults: the drive's EMCY error code (0: none)
-  bool heartbeat_lost = false;             // drive faults: no heartbeat from it
-  LinkState bus_state = LinkState::ok;     // bus_state
+  std::uint16_t drive_code = 0;  // drive faults: the drive's own fault code (CANopen: its EMCY error code; 0: none)
+  bool drive_silent = false;     // drive faults: no sign of life from it (CANopen: no heartbeat)
+  LinkState bus_state = LinkState::ok;  // bus_state
   std::uint32_t motion_id = 0;
   MotionEnd end = MotionEnd::completed;  // motion_done
   bool completed = false;                // motion_done: end == completed
