@@ -204,7 +204,7 @@ std::string pose_text(const std::array<double, 6>& p) {
 void print_status(const json& reply) {
   const StatusReport s = status_from_json(reply);
   row("state", s.state);
-  row("mode", mode_name(s.mode));
+  row("mode", s.mode ? mode_name(*s.mode) : "unknown (not a mode this pkmctl knows)");
   row("standstill", s.standstill ? "yes" : "no");
   row("fault", s.fault ? s.fault->code + ": " + s.fault->message + " (stop: " + s.fault->stop + ")" : "none");
   row("motion", s.motion ? motion_text(*s.motion) : "none");

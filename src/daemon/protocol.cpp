@@ -516,7 +516,7 @@ Reply read_reply(const json& j) {
 json to_json(const StatusReport& s) {
   json j = json::object();
   j["state"] = s.state;
-  j["mode"] = mode_name(s.mode);
+  j["mode"] = s.mode ? mode_name(*s.mode) : "unknown";
   j["standstill"] = s.standstill;
   j["fault"] =
       s.fault ? json{{"code", s.fault->code}, {"message", s.fault->message}, {"stop", s.fault->stop}} : json(nullptr);
@@ -554,7 +554,7 @@ StatusReport status_from_json(const json& j) {
   StatusReport s;
   if (!j.is_object()) return s;
   s.state = str_or(j, "state", s.state);
-  s.mode = mode_from_string(str_or(j, "mode", "")).value_or(s.mode);
+  s.mode = mode_from_string(str_or(j, "mode", ""));
   s.standstill = bool_or(j, "standstill", s.standstill);
   if (const json* f = object_at(j, "fault"))
     s.fault = FaultInfo{str_or(*f, "code", ""), str_or(*f, "message", ""), str_or(*f, "stop", "")};

@@ -442,6 +442,11 @@ TEST(Protocol, StatusRoundTripAndTolerance) {
   EXPECT_FALSE(junk.pose);
   EXPECT_EQ(junk.cycles, 0u);
   EXPECT_NO_THROW((void)status_from_json(json::array()));
+  // A mode this client does not know, or none, is no mode: never read as pid (the default).
+  EXPECT_FALSE(junk.mode) << "no mode field";
+  EXPECT_FALSE(status_from_json(json{{"mode", "turbo"}}).mode);
+  EXPECT_FALSE(status_from_json(json{{"mode", 2}}).mode);
+  EXPECT_EQ(status_from_json(json{{"mode", "feedforward"}}).mode, ControlMode::feedforward);
 
   const auto acc = motion_accepted_from_json(ok_reply(to_json(MotionAccepted{9, "move", 0.8})));
   ASSERT_TRUE(acc);

@@ -275,7 +275,9 @@ struct FaultInfo {
 
 struct StatusReport {
   std::string state = "disabled";
-  ControlMode mode = ControlMode::pid;
+  // None when a reply names no mode this client knows (a newer daemon's, or none): shown as
+  // unknown, never as another mode.
+  std::optional<ControlMode> mode = ControlMode::pid;
   bool standstill = true;
   std::optional<FaultInfo> fault;
   std::optional<MotionProgress> motion;
