@@ -73,7 +73,7 @@ inline constexpr std::array<FaultRow, 10> kFaults{{
 }};
 
 namespace detail {
-constexpr bool same(const char* a, const char* b) { return std::string_view(a) == std::string_view(b); }
+using pkmd::detail::same_text;  // the controller statuses' table's comparison
 constexpr bool fault_tables_are_sound() {
   for (std::size_t i = 0; i < kStopCategories.size(); ++i)
     if (static_cast<std::size_t>(kStopCategories[i].stop) != i) return false;
@@ -84,10 +84,10 @@ constexpr bool fault_tables_are_sound() {
     // Only "no fault" stops nothing.
     if ((r.cause == FaultCause::none) != (r.stop == StopCategory::none)) return false;
     for (std::size_t k = 0; k < i; ++k)
-      if (same(r.code, kFaults[k].code) || same(r.text, kFaults[k].text)) return false;
+      if (same_text(r.code, kFaults[k].code) || same_text(r.text, kFaults[k].text)) return false;
     // A cause's code must not be mistaken for a controller status's specific one.
     for (const ControllerStatusRow& s : kControllerStatuses)
-      if (!same(s.code, kControllerCode) && same(r.code, s.code)) return false;
+      if (!same_text(s.code, kControllerCode) && same_text(r.code, s.code)) return false;
   }
   return true;
 }
