@@ -669,14 +669,18 @@ sync_timing() { # capture
     }' "$1"
 }
 # The drives' answers in a candump -L capture: the longest run of cycles in which one drive's
-# position TPDO (0x181 + node - 1) came later than the receive deadline after its bus's SYNC, or
-# not at all: "RUN NODE", or nothing. A run longer than the missing positions pkmd rides
+# position TPDO (0x181 + node - 1) came later than the receive deadline after the cycle's
+# scheduled start, or not at all: "RUN NODE", or nothing. A run longer than the missing positions pkmd rides
 # through is the emulated drive answering late (its process starved on the emulated CPU), not
 # pkmd: pkmd sent the SYNCs; were the TPDOs on the bus in time and pkmd faulted all the same,
 # that stays a defect.
 late_tpdo_runs() { # capture
-  awk -v buses="$PKMD_BUSES" -v deadline="$RECEIVE_DEADLINE_S" '
+  # Late as pkmd counts it: after the receive deadline from the cycle's scheduled start, not
+  # from the SYNC on the wire (which leaves a wake-up latency after it). The schedule is the
+  # SYNCs' grid of control periods, placed at the earliest SYNC (first pass over the capture).
+  awk -v buses="$PKMD_BUSES" -v deadline="$RECEIVE_DEADLINE_S" -v period="$(awk -v r="$RATE_HZ" 'BEGIN { print 1 / r }')" '
     function hexval(s,   i, c, v) { v = 0; s = toupper(s); for (i = 1; i <= length(s); i++) { c = index("0123456789ABCDEF", substr(s, i, 1)) - 1; v = v * 16 + c } return v }
+    function grid(b, t,   k) { k = int((t - s0[b]) / period + 0.5); return s0[b] + k * period }
     function close_cycle(b,   n) {
       for (n in on_bus) if (on_bus[n] == b) {
         run[n] = (n in ontime) ? 0 : run[n] + 1
@@ -684,18 +688,25 @@ late_tpdo_runs() { # capture
         delete ontime[n]
       }
     }
-    BEGIN { nb = split(buses, B, " "); for (i = 1; i <= nb; i++) bus_index[B[i]] = i; best = 0; deadline += 0 }
+    BEGIN { nb = split(buses, B, " "); for (i = 1; i <= nb; i++) bus_index[B[i]] = i; best = 0; deadline += 0; period += 0 }
     {
       t = $1; gsub(/[()]/, "", t); b = $2; split($3, f, "#"); id = toupper(f[1])
       if (!(b in bus_index)) next
-      if (id == "080") { if (b in sync_t) close_cycle(b); sync_t[b] = t; next }
+      if (NR == FNR) {
+        if (id != "080") next
+        if (!(b in s0)) s0[b] = t
+        off = t - grid(b, t)
+        if (!(b in lead) || off < lead[b]) lead[b] = off
+        next
+      }
+      if (id == "080") { if (b in start) close_cycle(b); start[b] = grid(b, t) + lead[b]; next }
       v = hexval(id)
-      if (v > 384 && v < 512 && (b in sync_t)) {
+      if (v > 384 && v < 512 && (b in start)) {
         n = v - 384; on_bus[n] = b
-        if (t - sync_t[b] <= deadline) ontime[n] = 1
+        if (t - start[b] <= deadline) ontime[n] = 1
       }
     }
-    END { if (best_node != "") printf "%d %d\n", best, best_node }' "$1"
+    END { if (best_node != "") printf "%d %d\n", best, best_node }' "$1" "$1"
 }
 # Whether the guest kept time in a phase well enough for its timing-dependent verdicts to mean
 # anything, from what it achieved there: the share of the cycle's slots pkmd kept (its stats:
