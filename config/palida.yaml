@@ -95,16 +95,23 @@ control:
 controller:
   mode: decoupled                  # pid | feedforward | decoupled
   # The one tuning rule of all modes: crossover and phase margin of the loop of one drive
-  # (a double integrator behind 1.5 cycles of delay: the synchronous drives' one-cycle
-  # command delay plus the zero-order hold) at the least favourable pose. 40 Hz leaves a
-  # 14 dB gain margin at 2 kHz; the delay costs 11 deg of phase there. The kp/kd/ki below
-  # are what `pkm-sim --design` computes from these three figures.
+  # (a double integrator behind command_delay periods of delay) at the least favourable
+  # pose. The kp/ki/kd below are what `pkm-sim --design` computes from these figures.
   design:
-    bandwidth_hz: 40.0             # [Hz], below rate/4
+    bandwidth_hz: 60.0             # [Hz], below rate/4
     phase_margin_deg: 50.0         # [deg]
-    integral_ratio: 40.0           # pid only: crossover / integral corner [-]; the heaviest
-                                   # coupled mode crosses over at 7 Hz, so the integral
-                                   # corner (1 Hz) must sit well below that
+    integral_ratio:                # crossover / integral corner per mode [-]; 0: no integral
+      pid: 40.0
+      feedforward: 40.0
+      decoupled: 6.0
+  # From the encoder sample to the middle of the period its current acts [periods]: the
+  # synchronous drives apply a command at the next SYNC (1) and hold it for a period (0.5).
+  # The design's delay, and how far the computed force is extrapolated (0: not at all).
+  command_delay: 1.5               # [periods] in [0, 10]
+  # The PD modes' error rate: matched (the desired positions through the same difference and
+  # filter as the encoders', so that their lags cancel) or measured (q_d' - filtered q', the
+  # paper's; mode pid always).
+  velocity_estimate: matched       # matched | measured
   # m_nom: the smallest modal inertia (eigenvalue of M_q) along the benchmark motion,
   # 5.07 kg. A larger m_nom would give the lightest coupled mode more loop gain than the
   # design: with the smallest diagonal (M_q)_jj, 18.3 kg, it would cross over at 131 Hz with
@@ -113,14 +120,14 @@ controller:
   velocity_filter_hz: 500.0        # first-order filter on the encoder difference [Hz]
   integral_limit: 2.0e-4           # anti-windup bound on the integrated error [m s]
   gains:
-    pid:         {kp: 22814.0, ki: 143344.5, kd: 224.649}  # [1/s^2, 1/s^3, 1/s]
-    feedforward: {kp: 22895.9, kd: 222.349}                # [1/s^2, 1/s]
-    decoupled:   {kp: 22895.9, kd: 222.349}                # [1/s^2, 1/s]
+    pid:         {kp: 38470.4, ki: 362575.1, kd: 353.652}  # [1/s^2, 1/s^3, 1/s]
+    feedforward: {kp: 38470.4, ki: 362575.1, kd: 353.652}  # [1/s^2, 1/s^3, 1/s]
+    decoupled:   {kp: 37703.3, ki: 2368966.4, kd: 368.020} # [1/s^2, 1/s^3, 1/s]
   # The controller's friction estimate, added to the computed force in the model modes.
   friction_estimate:
     coulomb: 15.0                  # [N] >= 0
     viscous: 40.0                  # [N s/m] >= 0
-    ramp_velocity: 0.002           # below this speed the Coulomb term is ramped [m/s] > 0
+    ramp_velocity: 0.0002          # below this desired speed the Coulomb term is ramped [m/s] > 0
   # Crossing one is a fault: the drives are disabled and the fault latches (never a clamp).
   limits:
     following_error: 0.005         # max |q_d - q| per drive [m]; pid peaks at 2.7 mm on the benchmark

@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "pkmd/sim/closed_loop.hpp"
+#include "pkmd/sim/error_budget.hpp"
 #include "pkmd/system/system_config.hpp"
 #include "plot.hpp"
 #include "tool_support.hpp"
@@ -92,6 +93,42 @@ bool write_trace_csv(const std::string& path, const std::vector<sim::SimResult>&
   return static_cast<bool>(f);
 }
 
+// The budget as a table: each row's figures for this controller and the previous one, and
+// the ratio to the row "none" (what is left of the error with that effect off).
+void print_budget(ControlMode mode, const std::vector<sim::BudgetLine>& lines) {
+  const sim::BudgetLine& base = lines.front();
+  std::printf("Error budget of mode %s on the benchmark: RMS error summed over the drives and the largest error,\n",
+              to_string(mode));
+  std::printf("with one effect switched off per row (ratio: to the first row of the same controller).\n");
+  std::printf("%-58s %26s   %26s\n", "", "this controller", "previous controller");
+  std::printf("%-58s %9s %6s %9s %6s   %9s %6s %9s %6s\n", "switched off", "RMS um", "ratio", "max um", "ratio",
+              "RMS um", "ratio", "max um", "ratio");
+  const auto ratio = [](double a, double b) { return b > 0 ? a / b : 0.0; };
+  for (const sim::BudgetLine& l : lines) {
+    const char* what = sim::kBudgetEffects[static_cast<std::size_t>(l.effect)].what;
+    std::printf("%-58s %9.1f %6.2f %9.1f %6.2f   %9.1f %6.2f %9.1f %6.2f%s\n", what, l.current.rms_sum * 1e6,
+                ratio(l.current.rms_sum, base.current.rms_sum), l.current.max * 1e6,
+                ratio(l.current.max, base.current.max), l.previous.rms_sum * 1e6,
+                ratio(l.previous.rms_sum, base.previous.rms_sum), l.previous.max * 1e6,
+                ratio(l.previous.max, base.previous.max), l.current.faulted || l.previous.faulted ? "  (faulted)" : "");
+  }
+  std::printf("this controller / previous, as configured: RMS %.3f, max %.3f\n",
+              ratio(base.current.rms_sum, base.previous.rms_sum), ratio(base.current.max, base.previous.max));
+}
+
+json budget_json(ControlMode mode, const std::vector<sim::BudgetLine>& lines) {
+  json rows = json::array();
+  for (const sim::BudgetLine& l : lines) {
+    const auto fig = [](const sim::BudgetFigures& f) {
+      return json{{"rms_sum_um", f.rms_sum * 1e6}, {"max_um", f.max * 1e6}, {"faulted", f.faulted}};
+    };
+    rows.push_back({{"effect", sim::kBudgetEffects[static_cast<std::size_t>(l.effect)].name},
+                    {"current", fig(l.current)},
+                    {"previous", fig(l.previous)}});
+  }
+  return json{{"mode", to_string(mode)}, {"budget", rows}};
+}
+
 }  // namespace
 
 int simulate(int argc, char** argv) {
@@ -100,7 +137,7 @@ int simulate(int argc, char** argv) {
       "home, 0.3 m circle inclined 45 deg, 1 m/s), in simulated time. Reports per drive the RMS and maximum\n"
       "tracking error q_d - q. Exit codes: 0 ok, 2 invalid config, 4 a run faulted, 1 other errors."};
   std::string config = "config/palida.yaml", mode_name = to_string(ControlMode::decoupled), csv, plot_dir;
-  bool as_json = false, compare = false, design = false;
+  bool as_json = false, compare = false, design = false, budget = false;
   app.add_option("--config", config, "config YAML (machine, controller, plant, motion)")->capture_default_str();
   app.add_option("--mode", mode_name, control_mode_list(" | "))
       ->check(CLI::IsMember(control_mode_names()))
@@ -111,6 +148,11 @@ int simulate(int argc, char** argv) {
   app.add_option("--plot", plot_dir,
                  "write PNG figures like the paper's Figs. 5-7 into this directory (with --compare)");
   app.add_flag("--design", design, "print the gains the config's design rule gives, and the loop margins");
+  app.add_flag("--budget", budget,
+               "the error budget of --mode: the benchmark with each effect switched off in turn (parameter error,\n"
+               "friction, command delay, velocity estimation, encoder quantisation, plant integration, PD design),\n"
+               "for this controller and the previous one (docs/tracking.md)")
+      ->excludes("--compare");
   if (const auto rc = tools::parse_command_line(app, argc, argv)) return *rc;
 
   SystemConfig cfg;
@@ -123,20 +165,51 @@ int simulate(int argc, char** argv) {
 
   if (design) {
     const LoopDesign& d = cfg.controller.design;
-    const PidGains pd = design_gains(d, false), pid = design_gains(d, true);
-    std::printf("design: crossover %.1f Hz, phase margin %.1f deg, T = %.0f us, velocity filter %.0f Hz\n",
-                d.bandwidth_hz, d.phase_margin_deg, d.period * 1e6, d.velocity_filter_hz);
-    std::printf("PD  (feedforward, decoupled): kp %.1f 1/s^2, kd %.3f 1/s\n", pd.kp, pd.kd);
-    std::printf("PID (pid):                    kp %.1f 1/s^2, ki %.1f 1/s^3, kd %.3f 1/s\n", pid.kp, pid.ki, pid.kd);
-    for (double ratio : {1.0, 0.5, 0.1}) {
-      const LoopMargins m = loop_margins(d, cfg.controller.gains.decoupled, ratio);
-      const LoopMargins mi = loop_margins(d, cfg.controller.gains.pid, ratio);
-      std::printf(
-          "configured gains, loop gain x%.2f: PD %5.1f Hz PM %5.1f deg GM %5.1f dB | PID %5.1f Hz PM %5.1f deg GM "
-          "%5.1f dB\n",
-          ratio, m.crossover_hz, m.phase_margin_deg, m.gain_margin_db, mi.crossover_hz, mi.phase_margin_deg,
-          mi.gain_margin_db);
+    std::printf(
+        "design: crossover %.1f Hz, phase margin %.1f deg, T = %.0f us, delay %.2f T, velocity filter %.0f Hz\n",
+        d.bandwidth_hz, d.phase_margin_deg, d.period * 1e6, d.delay_periods, d.velocity_filter_hz);
+    for (const ControlModeRow& row : kControlModes) {
+      const double ratio = cfg.controller.integral_ratio_of(row.mode);
+      const PidGains g = design_gains(d, ratio);
+      std::printf("%-12s integral ratio %5.1f: kp %.1f 1/s^2, ki %.1f 1/s^3, kd %.3f 1/s\n", row.name, ratio, g.kp,
+                  g.ki, g.kd);
     }
+    for (const ControlModeRow& row : kControlModes) {
+      const PidGains* g = cfg.controller.gains.of(row.mode);
+      if (g == nullptr) continue;  // never for a row of the table
+      std::printf("configured %-12s", row.name);
+      for (double ratio : {1.0, 0.5, 0.1}) {
+        const LoopMargins m = loop_margins(d, *g, ratio);
+        std::printf(" | x%.2f: %5.1f Hz PM %5.1f deg GM %5.1f dB", ratio, m.crossover_hz, m.phase_margin_deg,
+                    m.gain_margin_db);
+      }
+      std::printf("\n");
+    }
+    return 0;
+  }
+
+  if (budget) {
+    if (!csv.empty() || !plot_dir.empty()) {
+      std::cerr << "pkm-sim: --budget writes no trace (--csv, --plot)\n";
+      return 1;
+    }
+    const auto m = parse_control_mode(mode_name);
+    if (!m) {
+      std::cerr << "pkm-sim: " << unknown_control_mode(mode_name) << "\n";
+      return 1;
+    }
+    std::string why;
+    const auto lines = sim::error_budget(cfg.base.machine, options_from(cfg, *m, false), cfg.controller, why);
+    if (lines.empty()) {
+      std::cerr << "pkm-sim: " << why << "\n";
+      return 1;
+    }
+    if (as_json)
+      std::cout << tools::json_line(budget_json(*m, lines)) << "\n";
+    else
+      print_budget(*m, lines);
+    for (const sim::BudgetLine& l : lines)
+      if (l.current.faulted || l.previous.faulted) return kExitFault;
     return 0;
   }
 

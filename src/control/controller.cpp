@@ -46,6 +46,9 @@ ControllerStatus Controller::reset(const EncoderCounts& counts, const Pose& pose
   q_fresh_ = q;
   since_fresh_.setZero();
   q_dot_.setZero();
+  e_rate_.setZero();
+  e_rate_started_ = false;
+  ff_prev_valid_ = false;
   integral_.setZero();
   last_error_.setZero();
   last_e_dot_.setZero();
@@ -81,8 +84,51 @@ StrutVec Controller::friction_estimate(const StrutVec& v) const noexcept {
   return f;
 }
 
+// H(e) per drive: the error's change since the drive's last measurement, over the time since
+// that one, through the velocity filter. An estimated count (missed TPDO) is no measurement:
+// the rate is held, as q_dot_ is.
+void Controller::update_error_rate(const StrutVec& e, const StrutVec& span, std::uint8_t fresh) noexcept {
+  if (!e_rate_started_) {
+    e_fresh_ = e;  // the first error after a reset has no previous one: its rate starts at 0
+    e_rate_started_ = true;
+    return;
+  }
+  for (int j = 0; j < kNumStruts; ++j) {
+    if ((fresh & (1u << j)) == 0) continue;
+    e_rate_(j) += filter_alpha_ * ((e(j) - e_fresh_(j)) / (period_ * span(j)) - e_rate_(j));
+    e_fresh_(j) = e(j);
+  }
+}
+
+// The rate of the error the law's kd acts on. pid: always the measured estimate (the paper's
+// single-joint baseline). No default: a VelocityEstimate added without its case does not
+// compile; false for a value outside the enum (no estimate is guessed).
+bool Controller::error_rate(const TrajectorySample& d, StrutVec& rate) const noexcept {
+  rate = d.q_dot - q_dot_;
+  if (mode_ == ControlMode::pid) return true;
+  switch (gains_.velocity_estimate) {
+    case VelocityEstimate::measured: return true;
+    case VelocityEstimate::matched: rate = e_rate_; return true;
+  }
+  return false;
+}
+
+// f_ff for when its current acts: the rigid-body part extrapolated linearly from the last
+// cycle's by feedforward_lead periods (exact for a force changing at a constant rate; a step
+// in it, e.g. a trajectory file's acceleration step, gives the impulse the delay withholds),
+// and the friction estimate at the desired velocity of that instant. The friction is not
+// extrapolated: its Coulomb part steps where q_d' changes sign.
+StrutVec Controller::lead_feedforward(const StrutVec& rigid, const TrajectorySample& d, double periods) noexcept {
+  const double lead = gains_.feedforward_lead;
+  StrutVec ahead = rigid;
+  if (ff_prev_valid_) ahead += (lead / periods) * (rigid - ff_rigid_prev_);
+  ff_rigid_prev_ = rigid;
+  ff_prev_valid_ = true;
+  return ahead + friction_estimate(d.q_dot + (lead * period_) * d.q_ddot);
+}
+
 ControllerStatus Controller::step(const EncoderCounts& counts, const TrajectorySample& d, ControllerOutput& out,
-                                  double periods, std::uint8_t fresh) noexcept {
+                                  double periods, std::uint8_t fresh, const StrutVec* exact_q_dot) noexcept {
   out.fault_drive = -1;
   if (!initialised_) return trip(ControllerStatus::not_initialised, -1, out);
   if (fault_ != ControllerStatus::ok) return trip(fault_, out.fault_drive, out);
@@ -125,7 +171,11 @@ ControllerStatus Controller::step(const EncoderCounts& counts, const TrajectoryS
   out.error = d.q - q;
   for (int j = 0; j < kNumStruts; ++j)
     if (!(std::abs(out.error(j)) <= limits_.following_error)) return trip(ControllerStatus::following_error, j, out);
-  const StrutVec e_dot = d.q_dot - q_dot_;
+  update_error_rate(out.error, span, fresh);
+  StrutVec e_dot;
+  if (!error_rate(d, e_dot)) return trip(ControllerStatus::mode_invalid, -1, out);
+  if (exact_q_dot != nullptr) e_dot = d.q_dot - *exact_q_dot;
+  out.error_rate = e_dot;
 
   // Measured pose (warm start: last cycle's), its M and M_q. A failed solve keeps the last
   // good pose: it is what the telemetry shows and where the next enable starts from.
@@ -156,23 +206,31 @@ ControllerStatus Controller::step(const EncoderCounts& counts, const TrajectoryS
         as_des_.compute(actuator_jacobian(ik_des_), m.min_jacobian_rcond) != KinStatus::ok)
       return false;
     out.feedforward =
-        as_des_.strut_forces(inverse_dynamics(model_, ik_des_, d.twist, d.accel)) + friction_estimate(d.q_dot);
+        lead_feedforward(as_des_.strut_forces(inverse_dynamics(model_, ik_des_, d.twist, d.accel)), d, periods);
     return true;
   };
+  // The model modes integrate only while the desired motion moves. At standstill static
+  // friction holds the drives, and an integrator winding against it breaks them loose in
+  // steps of several counts, one after another (hunting); held, it keeps the force the motion
+  // ended with. Mode pid integrates always: the integral is all it has against gravity.
+  const bool integrate = mode_ == ControlMode::pid || !d.q_dot.isZero(0.0) || !d.q_ddot.isZero(0.0);
+  if (integrate)
+    integral_ = (integral_ + out.error * dt).cwiseMax(-gains_.integral_limit).cwiseMin(gains_.integral_limit);
+  const StrutVec a_pid = g->kp * out.error + g->ki * integral_ + g->kd * e_dot;  // [m/s^2]
   StrutVec f;
   switch (mode_) {
     case ControlMode::pid:
-      integral_ = (integral_ + out.error * dt).cwiseMax(-gains_.integral_limit).cwiseMin(gains_.integral_limit);
-      f = gains_.nominal_inertia * (g->kp * out.error + g->ki * integral_ + g->kd * e_dot);
+      f = gains_.nominal_inertia * a_pid;
       out.feedforward.setZero();
+      ff_prev_valid_ = false;  // a model mode entered later starts its extrapolation afresh
       break;
     case ControlMode::feedforward:
       if (!model_force()) return trip(ControllerStatus::desired_invalid, -1, out);
-      f = out.feedforward + gains_.nominal_inertia * (g->kp * out.error + g->kd * e_dot);  // a_pd [m/s^2] * m_nom
+      f = out.feedforward + gains_.nominal_inertia * a_pid;  // a [m/s^2] * m_nom
       break;
     case ControlMode::decoupled:
       if (!model_force()) return trip(ControllerStatus::desired_invalid, -1, out);
-      f = out.feedforward + StrutVec(Mq * (g->kp * out.error + g->kd * e_dot));  // M_q * a_pd
+      f = out.feedforward + StrutVec(Mq * a_pid);  // M_q * a
       break;
   }
 

@@ -15,14 +15,23 @@ ControlMode choose_mode(yaml::MapReader& c, std::index_sequence<I...>) {
   return c.choice<ControlMode>("mode", {{kControlModes[I].name, kControlModes[I].mode}...});
 }
 
-PidGains read_gains(yaml::MapReader& g, bool integral) {
+PidGains read_gains(yaml::MapReader& g) {
   PidGains p;
   // Far above any rate's design (kp ~ (2 pi f_c)^2: 2.5e8 for 2.5 kHz at 10 kHz), so that a
   // gain merely too high meets the stability check below with its reason.
   p.kp = g.number("kp", "1/s^2", yaml::Range::left_open(0.0, 1e12));
   p.kd = g.number("kd", "1/s", yaml::Range::closed(0.0, 1e8));
-  if (integral) p.ki = g.number_or("ki", 0.0, "1/s^3", yaml::Range::closed(0.0, 1e16));
+  p.ki = g.number_or("ki", 0.0, "1/s^3", yaml::Range::closed(0.0, 1e16));  // absent: a PD
   return p;
+}
+
+// design.integral_ratio.<mode>: 0 (no integral action) or a corner at least at the crossover.
+double read_integral_ratio(yaml::MapReader& r, const char* mode) {
+  const double v = r.number(mode, "", yaml::Range::closed(0.0, 1000.0));
+  if (v > 0 && v < 1.0)
+    throw ConfigError(r.file(), r.line_of(mode), r.key_path(mode),
+                      "0 (no integral action) or at least 1 (the integral corner at or below the crossover)");
+  return v;
 }
 }  // namespace
 
@@ -33,20 +42,26 @@ ControllerConfig parse_controller(yaml::MapReader& c, double drive_current_limit
     LoopDesign ld;
     ld.bandwidth_hz = d.number("bandwidth_hz", "Hz", yaml::Range::open(0.0, rate_hz / 4));
     ld.phase_margin_deg = d.number("phase_margin_deg", "deg", yaml::Range::open(0.0, 90.0));
-    ld.integral_ratio = d.number("integral_ratio", "", yaml::Range::closed(1.0, 1000.0));
+    d.section("integral_ratio", [&](yaml::MapReader& r) {
+      for (const ControlModeRow& row : kControlModes)
+        cfg.integral_ratio[static_cast<std::size_t>(row.mode)] = read_integral_ratio(r, row.name);
+    });
     return ld;
   });
   cfg.design.period = 1.0 / rate_hz;
   ControllerGains& g = cfg.gains;
+  g.feedforward_lead = c.number("command_delay", "periods", yaml::Range::closed(0.0, 10.0));
+  cfg.design.delay_periods = g.feedforward_lead;
+  g.velocity_estimate = c.choice<VelocityEstimate>(
+      "velocity_estimate", {{"matched", VelocityEstimate::matched}, {"measured", VelocityEstimate::measured}});
   g.nominal_inertia = c.number("nominal_inertia", "kg", yaml::bounds::mass);
   g.velocity_filter_hz = c.number("velocity_filter_hz", "Hz", yaml::Range::closed(1.0, rate_hz / 2));
   cfg.design.velocity_filter_hz = g.velocity_filter_hz;
   g.integral_limit = c.number("integral_limit", "m s", yaml::Range::closed(0.0, 1.0));
   c.section("gains", [&](yaml::MapReader& gs) {
-    // One section per mode, named as the mode; only pid's has an integral gain.
+    // One section per mode, named as the mode.
     for (const ControlModeRow& row : kControlModes) {
-      const bool integral = row.mode == ControlMode::pid;
-      const PidGains read = gs.section(row.name, [&](yaml::MapReader& r) { return read_gains(r, integral); });
+      const PidGains read = gs.section(row.name, [&](yaml::MapReader& r) { return read_gains(r); });
       if (PidGains* slot = g.of(row.mode)) *slot = read;  // never null for a row of the table
     }
     // A mistyped gain moves the machine: refuse one whose loop is unstable at the inertia it
@@ -54,17 +69,12 @@ ControllerConfig parse_controller(yaml::MapReader& c, double drive_current_limit
     for (const ControlModeRow& row : kControlModes) {
       const char* key = row.name;
       const PidGains* gains = g.of(row.mode);
-      const bool integral = row.mode == ControlMode::pid;
       if (gains == nullptr) continue;  // never for a row of the table
       if (const std::string why = instability(cfg.design, *gains, 1.0); !why.empty()) {
-        const PidGains ok = design_gains(cfg.design, integral);
+        const PidGains ok = design_gains(cfg.design, cfg.integral_ratio_of(row.mode));
         char hint[160];
-        if (integral)
-          std::snprintf(hint, sizeof hint, "; the design rule (controller.design) gives kp %.1f, ki %.1f, kd %.3f",
-                        ok.kp, ok.ki, ok.kd);
-        else
-          std::snprintf(hint, sizeof hint, "; the design rule (controller.design) gives kp %.1f, kd %.3f", ok.kp,
-                        ok.kd);
+        std::snprintf(hint, sizeof hint, "; the design rule (controller.design) gives kp %.1f, ki %.1f, kd %.3f", ok.kp,
+                      ok.ki, ok.kd);
         throw ConfigError(gs.file(), gs.line_of(key), gs.key_path(key),
                           "these gains make the drive loop " + why + hint + " (pkm-sim --design)");
       }
@@ -88,7 +98,8 @@ ControllerConfig parse_controller(yaml::MapReader& c, double drive_current_limit
 
 bool reloadable_key(std::string_view key) {
   for (std::string_view k : {"controller.gains", "controller.nominal_inertia", "controller.velocity_filter_hz",
-                             "controller.integral_limit", "controller.friction_estimate", "controller.design"}) {
+                             "controller.integral_limit", "controller.friction_estimate", "controller.design",
+                             "controller.command_delay", "controller.velocity_estimate"}) {
     if (key == k || (key.size() > k.size() && key.substr(0, k.size()) == k && key[k.size()] == '.')) return true;
   }
   return false;

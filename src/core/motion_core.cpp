@@ -554,6 +554,7 @@ void MotionCore::publish(const TrajectorySample& d, const PositionEstimate& posi
   tel_.motion_t = motion_ ? tau_ : 0;
   tel_.motion_duration = motion_ ? motion_->duration() : 0;
   tel_.q_d = to_six(d.q);
+  tel_.pose_d = to_six(d.pose);
   tel_.q = to_six(out_.q);
   tel_.error = controlling ? to_six(out_.error) : Six{};
   tel_.current = torque ? to_six(out_.current) : Six{};

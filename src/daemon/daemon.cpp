@@ -444,11 +444,16 @@ json Daemon::perform(const cmd::Record& c, const Decision&) {
   return std::move(a.reply);
 }
 
-// Home, move, run: planned and checked from the measured pose (motion_plan), then sent.
+// Home, move, run: planned and checked (motion_plan) from the pose being held, then sent. The
+// held pose is where the desired motion is now: starting from the measured one instead steps
+// the desired motion by the static error (the drives' friction holds the machine a few um
+// off) and drops the PD's share of the load in one cycle, a bump at every start (pkmd's
+// benchmark peaked 3 um above pkm-sim's from it). Motions are accepted at standstill only.
 template <class MotionRequest>
 json Daemon::plan_and_start(const MotionRequest& c) {
-  const MotionPlanContext ctx{rt_.model, rt_.cfg.benchmark, core::as_vec(last_.pose), running_as_service(),
-                              keep_alive()};
+  const bool holding = last_.pose_measured && last_.state == core::MachineState::holding;
+  const MotionPlanContext ctx{rt_.model, rt_.cfg.benchmark, core::as_vec(holding ? last_.pose_d : last_.pose),
+                              running_as_service(), keep_alive()};
   MotionPlan plan = plan_motion(ctx, c);
   if (!plan) {
     if (!plan.error().log.empty()) log_->warn("{}", plan.error().log);

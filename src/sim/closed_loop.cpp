@@ -1,5 +1,6 @@
 #include "pkmd/sim/closed_loop.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 namespace pkmd::sim {
@@ -32,10 +33,31 @@ SimResult run_benchmark(const Machine& nominal, const SimOptions& opt) {
     return res;
   }
 
+  // Enabled and holding before the motion, as the daemon is when a motion starts: the
+  // controller holds home with its own model (the truth's payload and mass errors are the
+  // PD's to carry) and the plant comes to rest where static friction leaves it.
+  TrajectorySample hold;
+  set_at_rest(model, nominal.home_pose, hold);
+  const int n_hold = static_cast<int>(std::lround(std::max(0.0, opt.hold_time) / T));
+  ControllerOutput out;
+  for (int i = 0; i < n_hold; ++i) {
+    if (i > 0) plant.latch_and_apply();
+    if (ctrl.step(plant.latched_counts(), hold, out) != ControllerStatus::ok) {
+      res.setup_error =
+          std::string("the controller faulted while holding home before the motion: ") + to_string(ctrl.fault());
+      return res;
+    }
+    plant.set_pending_currents(out.current);
+    if (opt.command_at_sample) plant.latch_and_apply();
+    if (plant.advance(T) != PlantStatus::ok) {
+      res.setup_error = "the plant stopped while holding home before the motion";
+      return res;
+    }
+  }
+
   const int n = static_cast<int>(std::ceil((traj.duration() + opt.settle_time) / T));
   if (opt.record) res.trace.reserve(static_cast<std::size_t>(n));
   TrajectorySample d;
-  ControllerOutput out;
   StrutVec sum_sq = StrutVec::Zero();
   res.inertia_min.setConstant(1e300);
   res.inertia_max.setConstant(0.0);
@@ -44,10 +66,13 @@ SimResult run_benchmark(const Machine& nominal, const SimOptions& opt) {
     const double t = k * T;
     if (opt.block_at >= 0 && t >= opt.block_at && !plant.blocked()) plant.block(true);
     // SYNC k: encoders latched, the command of cycle k-1 becomes active.
-    if (k > 0) plant.latch_and_apply();
+    if (k > 0 || n_hold > 0) plant.latch_and_apply();
     traj.sample(t, d);
     const StrutVec err_truth = d.q - plant.q();
-    const ControllerStatus s = ctrl.step(plant.latched_counts(), d, out);
+    // The latched counts are those of this instant, so the true velocity is this instant's too.
+    const StrutVec exact_q_dot = plant.q_dot();
+    const ControllerStatus s =
+        ctrl.step(plant.latched_counts(), d, out, 1.0, kAllFresh, opt.exact_velocity ? &exact_q_dot : nullptr);
     if (s != ControllerStatus::ok) {
       res.status = s;
       res.fault_drive = out.fault_drive;
@@ -59,6 +84,7 @@ SimResult run_benchmark(const Machine& nominal, const SimOptions& opt) {
       break;
     }
     plant.set_pending_currents(out.current);
+    if (opt.command_at_sample) plant.latch_and_apply();  // the same instant again: counts unchanged
     sum_sq += err_truth.cwiseAbs2();
     res.max_error = res.max_error.cwiseMax(err_truth.cwiseAbs());
     res.max_current = res.max_current.cwiseMax(out.current.cwiseAbs());

@@ -2,9 +2,13 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <limits>
+#include <numbers>
+#include <vector>
 
 #include "alloc_counter.hpp"
+#include "pkmd/control/benchmark_circle.hpp"
 #include "pkmd/control/gain_design.hpp"
 #include "pkmd/sim/plant.hpp"
 
@@ -19,10 +23,9 @@ const Model& model() {
 
 ControllerGains default_gains() {
   LoopDesign d;
-  d.integral_ratio = 40;
   ControllerGains g;
-  g.pid = design_gains(d, true);
-  g.feedforward = g.decoupled = design_gains(d, false);
+  g.pid = design_gains(d, 40.0);
+  g.feedforward = g.decoupled = design_gains(d, 0.0);  // PDs: the law's parts one at a time
   g.nominal_inertia = 5.0;
   return g;
 }
@@ -327,4 +330,155 @@ TEST_F(Fixture, StepAllocatesNothing) {
   }
   EXPECT_EQ(scope.count(), 0u);
   EXPECT_EQ(out.status, ControllerStatus::ok);
+}
+
+namespace {
+// A drive moving as q_j(t) = q_rest,j + A sin(w t), sampled every period and quantised to the
+// encoder's 1 um: the analytic motion the estimators are judged against.
+struct Sine {
+  double A = 2e-3, w = 2 * std::numbers::pi * 10.0;  // [m], [rad/s]: 0.13 m/s, 7.9 m/s^2
+  double q(double t) const { return A * std::sin(w * t); }
+  double v(double t) const { return A * w * std::cos(w * t); }
+  double a(double t) const { return -A * w * w * std::sin(w * t); }
+};
+
+// Least-squares slope of y on x (both zero-mean over whole periods).
+double slope(const std::vector<double>& x, const std::vector<double>& y) {
+  double sxy = 0, sxx = 0;
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    sxy += x[i] * y[i];
+    sxx += x[i] * x[i];
+  }
+  return sxy / sxx;
+}
+
+// Steps `c` over `periods` of the sine on every drive, the desired motion 50 um ahead of the
+// measured one (a constant error: its true rate is 0); calls f(t, out) after the settling
+// of the filter (the first 0.05 s are skipped).
+template <class F>
+void run_sine(Controller& c, const TrajectorySample& rest, double seconds, F f) {
+  const Sine s;
+  const double T = c.period();
+  ControllerOutput out;
+  for (int k = 0; k * T < seconds; ++k) {
+    const double t = k * T;
+    StrutVec q = rest.q.array() + s.q(t);
+    TrajectorySample d = rest;
+    d.q = q.array() + 50e-6;
+    d.q_dot.setConstant(s.v(t));
+    d.q_ddot.setConstant(s.a(t));
+    ASSERT_EQ(c.step(counts_of(q), d, out), ControllerStatus::ok) << "t " << t;
+    if (t >= 0.05) f(t, out);
+  }
+}
+}  // namespace
+
+// The velocity estimators against the analytic motion. The measured estimate is the true
+// velocity delayed by the backward difference's T/2 and the discrete filter's T (1 - a) / a
+// (a = 1 - exp(-2 pi f_c T)): 0.38 ms at 2 kHz and 500 Hz, so q_d' - that reads the error's
+// rate high by 0.38 ms x q''. Matched, the desired positions
+// pass the same difference and filter and the lag cancels: what is left is the encoder's
+// quantisation, uncorrelated with the acceleration. Judged by the regression slope of the
+// error rate on q'' over 1 s (50 periods of the sine).
+TEST_F(Fixture, TheMatchedErrorRateHasNoLagTermTheMeasuredOneHasTheFiltersLag) {
+  const double T = ctrl.period();
+  const double a = 1 - std::exp(-2 * std::numbers::pi * default_gains().velocity_filter_hz * T);
+  const double tau = T / 2 + T * (1 - a) / a;  // [s]
+  const Sine s;
+  for (VelocityEstimate ve : {VelocityEstimate::measured, VelocityEstimate::matched}) {
+    ControllerGains g = default_gains();
+    g.velocity_estimate = ve;
+    ctrl.set_gains(g);
+    ASSERT_EQ(ctrl.reset(home, model().machine.home_pose), ControllerStatus::ok);
+    std::vector<double> acc, rate, lag_err;
+    run_sine(ctrl, rest, 1.05, [&](double t, const ControllerOutput& out) {
+      acc.push_back(s.a(t));
+      rate.push_back(out.error_rate(2));
+      lag_err.push_back(out.q_dot(2) - s.v(t - tau));  // the measured estimate vs the delayed truth
+    });
+    const double k = slope(acc, rate);  // [s]: the error rate per unit acceleration
+    if (ve == VelocityEstimate::measured) {
+      EXPECT_NEAR(k, tau, 0.05 * tau) << "measured: the lag term";
+      // The delayed truth within the quantisation's noise: 1 um per 0.5 ms, filtered.
+      double rms = 0;
+      for (double x : lag_err) rms += x * x;
+      rms = std::sqrt(rms / static_cast<double>(lag_err.size()));
+      EXPECT_LT(rms, 2e-3) << "measured estimate vs v(t - tau) [m/s]";
+      EXPECT_LT(rms, 0.05 * s.A * s.w);
+    } else {
+      EXPECT_LT(std::abs(k), 0.03 * tau) << "matched: no lag term, slope " << k;
+    }
+  }
+}
+
+// The feedforward lead: f_ff for when the current acts. Oracle: a second controller with
+// lead 0, stepped with the desired motion 1.5 periods later, computes f_ff at that instant
+// directly.
+TEST(Controller, TheFeedforwardLeadGivesTheForceOfTheInstantTheCurrentActs) {
+  const double T = 5e-4;
+  auto motion = make_benchmark_motion(model(), model().machine.home_pose);
+  ASSERT_TRUE(motion);
+  ControllerGains lead = default_gains(), none = default_gains();
+  lead.feedforward_lead = 1.5;
+  none.feedforward_lead = 0.0;
+  lead.friction_coulomb = none.friction_coulomb = 0.0;  // the rigid-body part; friction steps at reversals
+  Controller a(model(), ControlMode::feedforward, lead, ControllerLimits{}, T);
+  Controller late(model(), ControlMode::feedforward, none, ControllerLimits{}, T);
+  Controller now(model(), ControlMode::feedforward, none, ControllerLimits{}, T);
+  TrajectorySample d, d_late;
+  motion->sample(0.0, d);
+  const EncoderCounts c = counts_of(d.q);
+  for (Controller* x : {&a, &late, &now}) ASSERT_EQ(x->reset(c, d.pose), ControllerStatus::ok);
+  ControllerOutput oa, ol, on;
+  double err_lead = 0, err_none = 0;
+  int outliers = 0, cycles = 0;
+  for (int k = 0; (k + 2) * T < motion->duration(); ++k) {
+    motion->sample(k * T, d);
+    motion->sample((k + 1.5) * T, d_late);
+    // The counts follow the desired motion so that no limit trips; the PD terms are the same.
+    const EncoderCounts ck = counts_of(d.q);
+    ASSERT_EQ(a.step(ck, d, oa), ControllerStatus::ok);
+    ASSERT_EQ(now.step(ck, d, on), ControllerStatus::ok);
+    ASSERT_EQ(late.step(ck, d_late, ol), ControllerStatus::ok);
+    if (k == 0) continue;  // the lead has no previous cycle yet
+    const double e_lead = (oa.feedforward - ol.feedforward).cwiseAbs().maxCoeff();
+    const double e_none = (on.feedforward - ol.feedforward).cwiseAbs().maxCoeff();
+    if (e_lead > 0.05 * e_none) ++outliers;
+    ++cycles;
+    err_lead += e_lead * e_lead;
+    err_none += e_none * e_none;
+  }
+  // Measured: RMS 10 %, all of it in the two cycles at each of the profiles' jerk steps
+  // (0.7 % of the cycles), which no extrapolation sees coming; elsewhere below 1 %.
+  EXPECT_LT(std::sqrt(err_lead), 0.15 * std::sqrt(err_none));
+  EXPECT_LT(outliers, cycles / 100) << "cycles where the lead leaves more than 5 % of the delay's error";
+}
+
+// The model modes' integral acts while the desired motion moves and holds at standstill
+// (against static friction an integrator winds up and breaks the drives loose in steps: the
+// settle test of the process suite saw 16 um of ripple that way). Mode pid integrates at
+// standstill too: it has nothing else against gravity.
+TEST_F(Fixture, TheModelModesIntegrateOnlyWhileTheDesiredMotionMoves) {
+  ControllerGains g = default_gains();
+  g.decoupled = g.feedforward = g.pid;  // with integral action
+  ctrl.set_gains(g);
+  TrajectorySample off = rest;
+  off.q(1) += 20e-6;  // a standing error of 20 um on drive 2
+  for (ControlMode m : {ControlMode::feedforward, ControlMode::decoupled, ControlMode::pid}) {
+    ctrl.set_mode(m);
+    ASSERT_EQ(ctrl.reset(home, model().machine.home_pose), ControllerStatus::ok);
+    ControllerOutput first, out;
+    ASSERT_EQ(ctrl.step(home, off, first), ControllerStatus::ok);
+    for (int i = 0; i < 400; ++i) ASSERT_EQ(ctrl.step(home, off, out), ControllerStatus::ok);
+    const double grew = std::abs(out.force(1) - first.force(1));
+    if (m == ControlMode::pid) {
+      EXPECT_GT(grew, 1.0) << "pid integrates at standstill [N]";
+    } else {
+      EXPECT_LT(grew, 1e-9) << to_string(m) << ": held at standstill [N]";
+      TrajectorySample moving = off;
+      moving.q_dot(1) = 1e-9;  // the desired motion moves (any speed)
+      for (int i = 0; i < 400; ++i) ASSERT_EQ(ctrl.step(home, moving, out), ControllerStatus::ok);
+      EXPECT_GT(std::abs(out.force(1) - first.force(1)), 1.0) << to_string(m) << ": integrates while moving [N]";
+    }
+  }
 }

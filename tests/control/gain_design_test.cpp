@@ -16,7 +16,7 @@ TEST(GainDesign, PdMeetsCrossoverAndPhaseMargin) {
       LoopDesign d;
       d.bandwidth_hz = bw;
       d.phase_margin_deg = pm;
-      const PidGains g = design_gains(d, false);
+      const PidGains g = design_gains(d, 0.0);
       EXPECT_GT(g.kp, 0);
       EXPECT_GT(g.kd, 0);
       const LoopMargins m = loop_margins(d, g, 1.0);
@@ -29,9 +29,9 @@ TEST(GainDesign, PdMeetsCrossoverAndPhaseMargin) {
 
 TEST(GainDesign, PidMeetsCrossoverAndPhaseMargin) {
   LoopDesign d;
-  d.integral_ratio = 40;
-  const PidGains g = design_gains(d, true);
-  EXPECT_NEAR(g.ki / g.kp, 2 * std::numbers::pi * d.bandwidth_hz / d.integral_ratio, 1e-9);
+  const double ratio = 40;
+  const PidGains g = design_gains(d, ratio);
+  EXPECT_NEAR(g.ki / g.kp, 2 * std::numbers::pi * d.bandwidth_hz / ratio, 1e-9);
   const LoopMargins m = loop_margins(d, g, 1.0);
   EXPECT_NEAR(m.crossover_hz, d.bandwidth_hz, 0.1);
   EXPECT_NEAR(m.phase_margin_deg, d.phase_margin_deg, 0.5);
@@ -40,7 +40,7 @@ TEST(GainDesign, PidMeetsCrossoverAndPhaseMargin) {
 // |L(j w_c)| = 1 and arg L = PM - 180 deg, evaluated at w_c directly.
 TEST(GainDesign, OpenLoopAtCrossoverIsExact) {
   LoopDesign d;
-  const PidGains g = design_gains(d, false);
+  const PidGains g = design_gains(d, 0.0);
   const double wc = 2 * std::numbers::pi * d.bandwidth_hz;
   const auto L = open_loop(d, g, 1.0, wc);
   EXPECT_NEAR(std::abs(L), 1.0, 1e-9);
@@ -51,10 +51,10 @@ TEST(GainDesign, OpenLoopAtCrossoverIsExact) {
 // up and eats the margin: why m_nom must not exceed the lightest modal inertia.
 TEST(GainDesign, ExcessLoopGainErodesMargins) {
   LoopDesign d;
-  const PidGains g = design_gains(d, false);
+  const PidGains g = design_gains(d, 0.0);
   const LoopMargins nominal = loop_margins(d, g, 1.0), heavy = loop_margins(d, g, 3.6);
   EXPECT_GT(heavy.crossover_hz, 2.5 * nominal.crossover_hz);
-  EXPECT_LT(heavy.phase_margin_deg, nominal.phase_margin_deg - 20.0);
+  EXPECT_LT(heavy.phase_margin_deg, nominal.phase_margin_deg - 15.0);
   EXPECT_LT(heavy.gain_margin_db, nominal.gain_margin_db - 10.0);
 }
 
@@ -91,9 +91,8 @@ double simulated_residual(const LoopDesign& d, const PidGains& g, double ratio) 
 // the stability limit (the 14 dB gain margin: 5x) are left out, where the sweep's
 // continuous-delay model and the sampled loop may differ by a little.
 TEST(GainDesign, InstabilityAgreesWithATimeDomainSimulationOfTheLoop) {
-  for (bool integral : {false, true}) {
+  for (double integral : {0.0, 40.0, 6.0}) {
     LoopDesign d;
-    d.integral_ratio = 40;
     const PidGains g = design_gains(d, integral);
     for (double ratio : {0.1, 0.3, 1.0, 2.0, 3.0, 8.0, 15.0, 30.0}) {
       const double residual = simulated_residual(d, g, ratio);
@@ -108,7 +107,7 @@ TEST(GainDesign, InstabilityAgreesWithATimeDomainSimulationOfTheLoop) {
 
 TEST(GainDesign, InstabilitySaysWhy) {
   LoopDesign d;
-  const PidGains g = design_gains(d, false);
+  const PidGains g = design_gains(d, 0.0);
   EXPECT_EQ(instability(d, g, 1.0), "");
   EXPECT_NE(instability(d, g, 8.0).find("unstable: phase margin"), std::string::npos) << instability(d, g, 8.0);
   PidGains huge = g;

@@ -11,8 +11,9 @@ pkmd_add_test(pkmd_process_tests
   LIBS pkmd::daemon_protocol pkmd::test_temp_dir nlohmann_json::nlohmann_json Threads::Threads
   LABELS unit process)
 target_compile_definitions(pkmd_process_tests PRIVATE
-  PKMD_BIN="$<TARGET_FILE:pkmd>" PKMCTL_BIN="$<TARGET_FILE:pkmctl>" PKMD_CONFIG="${PROJECT_SOURCE_DIR}/config/palida.yaml")
-add_dependencies(pkmd_process_tests pkmd pkmctl)
+  PKMD_BIN="$<TARGET_FILE:pkmd>" PKMCTL_BIN="$<TARGET_FILE:pkmctl>" PKM_SIM_BIN="$<TARGET_FILE:pkm-sim>"
+  PKMD_CONFIG="${PROJECT_SOURCE_DIR}/config/palida.yaml")
+add_dependencies(pkmd_process_tests pkmd pkmctl pkm-sim)
 
 # The config file and the command line: start-up refusals and `pkmd --check` (and pkm-model's
 # reading of a config), each through the real binary.

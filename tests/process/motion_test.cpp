@@ -1,13 +1,16 @@
 // enable -> run benchmark -> status/stats -> stop -> disable, and the three controller modes
 // on the benchmark circle, through the real pkmctl against a real pkmd.
+#include <cmath>
+
+#include "../support/csv_rows.hpp"
 #include "pkmd_process.hpp"
 
 namespace pkmd::process_test {
 namespace {
 
 // Bounds on the benchmark's max |q_d - q| in the in-process plant (lockstep: deterministic).
-// The simulation gives ~76 um decoupled (docs/results.md: 75.9); the bound leaves 2x.
-constexpr double kDecoupledMaxErrorBoundUm = 150.0;
+// The simulation gives 24.3 um decoupled (docs/tracking.md); the bound leaves 2x.
+constexpr double kDecoupledMaxErrorBoundUm = 50.0;
 
 class PkmdMotion : public PkmdTest {
  protected:
@@ -165,6 +168,115 @@ TEST_F(PkmdMotion, SettleWaitsUntilTheLastMotionHasStoppedRinging) {
     std::cout << "[ measured ] feedforward after pid and settle: max_error_um " << emax.back() << "\n";
   }
   EXPECT_NEAR(emax[0], emax[1], 2.0);
+}
+
+// The figures through pkmd (loopback buses, emulated drives, CANopen master, the RT cycle)
+// match pkm-sim's closed loop (the controller stepped against the plant directly) on the same
+// config, for the sequence pkm-sim simulates: enabled at home, held, the benchmark. Lockstep
+// gives both the same timing, so what may differ is what the daemon adds: the error is taken
+// from the encoder (1 um counts) rather than from the plant's truth, and the hold before the
+// motion lasts as long as the enable and the settle take rather than pkm-sim's 0.25 s. The
+// run is recorded from its first cycle to 0.05 s after its end, pkm-sim's window. (A second
+// benchmark starts from the first one's end, with the integral of the model modes preloaded
+// by it: other figures, as the README's demo shows.)
+class PkmdModeFigures : public PkmdMotion, public ::testing::WithParamInterface<const char*> {
+ protected:
+  std::string adjust_config(std::string text) const override {
+    return replace_once(text, "  mode: decoupled ", std::string("  mode: ") + GetParam() + " ");
+  }
+};
+
+TEST_P(PkmdModeFigures, TheFirstBenchmarkAfterEnablingMatchesPkmSim) {
+  const std::string mode = GetParam();
+  const CtlResult sim = run_bounded(PKM_SIM_BIN, "--config " + shell_quote(config_) + " --mode " + mode + " --json",
+                                    120, dir_.file("pkm-sim.err"));
+  ASSERT_EQ(sim.exit_code, 0) << sim.describe();
+  const json r = sim.out_json();
+  ASSERT_EQ(r.value("mode", ""), mode) << sim.out;
+  ASSERT_NO_FATAL_FAILURE(enable());
+  ASSERT_EQ(status().value("mode", ""), mode);
+  ASSERT_EQ(ctl("settle --within 2 --max-wait 20", 30).exit_code, 0) << log_excerpt();
+  const std::string f = dir_.file("run-" + mode + ".csv");
+  ASSERT_EQ(ctl("record start " + shell_quote(f), 15).exit_code, 0);
+  const json lm = run_benchmark();
+  ASSERT_EQ(lm.value("outcome", ""), "completed") << lm.dump();
+  const json s0 = raw_status();  // 0.05 s of machine time after the end, and some
+  wait_status([&](const json& s) { return s.value("cycles", 0ULL) > s0.value("cycles", 0ULL) + 200; }, 20s);
+  ASSERT_EQ(ctl("record stop", 15).exit_code, 0);
+
+  const auto rows = test_support::csv_rows(read_file(f));
+  ASSERT_GT(rows.size(), 4000u) << f;
+  const auto col = [&](const std::string& name) {
+    return static_cast<std::size_t>(std::find(rows[0].begin(), rows[0].end(), name) - rows[0].begin());
+  };
+  const std::size_t state = col("state"), e1 = col("e1");
+  ASSERT_LT(e1 + 5, rows[0].size());
+  std::size_t first = 0, last = 0;
+  for (std::size_t i = 1; i < rows.size(); ++i)
+    if (rows[i][state] == "moving") {
+      if (first == 0) first = i;
+      last = i;
+    }
+  ASSERT_GT(first, 0u) << "no moving rows in " << f;
+  last = std::min(rows.size() - 1, last + 100);  // + 0.05 s
+  double rms_sum = 0, max = 0;
+  for (std::size_t j = 0; j < 6; ++j) {
+    double sq = 0;
+    for (std::size_t i = first; i <= last; ++i) {
+      const double e = std::stod(rows[i][e1 + j]);
+      sq += e * e;
+      max = std::max(max, std::abs(e));
+    }
+    rms_sum += std::sqrt(sq / static_cast<double>(last - first + 1));
+  }
+  rms_sum *= 1e6;
+  max *= 1e6;
+  double sim_rms = 0, sim_max = 0;
+  for (const json& v : r["rms_error_um"]) sim_rms += v.get<double>();
+  for (const json& v : r["max_error_um"]) sim_max = std::max(sim_max, v.get<double>());
+  std::cout << "[ measured ] " << mode << ": pkmd RMS sum " << rms_sum << " um, max " << max << " um; pkm-sim "
+            << sim_rms << " um, " << sim_max << " um\n";
+  // Within 5 % and a count per drive (the encoder's 1 um, which pkm-sim's truth has not).
+  EXPECT_NEAR(rms_sum, sim_rms, 0.05 * sim_rms + 6.0) << mode;
+  EXPECT_NEAR(max, sim_max, 0.05 * sim_max + 1.0) << mode;
+}
+
+INSTANTIATE_TEST_SUITE_P(EveryMode, PkmdModeFigures, ::testing::Values("pid", "feedforward", "decoupled"));
+
+// A motion starts where the desired motion stands: at the pose being held, not at the
+// measured one. At standstill the drives' static friction holds the machine off the held pose
+// (feedforward mode ends the benchmark up to 50 um off); a motion planned from the measured
+// pose stepped q_d by that much in its first cycle and dropped the PD's share of the load.
+// Oracle: across the start, q_d moves by no more than the jerk-limited start allows (< 1 um
+// in the first cycles), while the standing error is well above that.
+TEST_F(PkmdMotion, AMotionStartsFromTheHeldPoseWithoutAStepInTheDesiredMotion) {
+  ASSERT_NO_FATAL_FAILURE(enable());
+  ASSERT_EQ(ctl("mode feedforward", 15).exit_code, 0);
+  ASSERT_EQ(run_benchmark().value("outcome", ""), "completed") << log_excerpt();
+  ASSERT_EQ(ctl("settle --within 2 --max-wait 20", 30).exit_code, 0) << log_excerpt();
+  const std::string f = dir_.file("start.csv");
+  ASSERT_EQ(ctl("record start " + shell_quote(f), 15).exit_code, 0);
+  ASSERT_EQ(ctl("home --wait", 60).exit_code, 0) << log_excerpt();
+  ASSERT_EQ(ctl("record stop", 15).exit_code, 0);
+  const auto rows = test_support::csv_rows(read_file(f));
+  ASSERT_GT(rows.size(), 10u);
+  const auto col = [&](const std::string& name) {
+    return static_cast<std::size_t>(std::find(rows[0].begin(), rows[0].end(), name) - rows[0].begin());
+  };
+  const std::size_t state = col("state"), qd1 = col("qd1"), e1 = col("e1");
+  std::size_t first = 0;
+  for (std::size_t i = 2; i < rows.size() && first == 0; ++i)
+    if (rows[i][state] == "moving" && rows[i - 1][state] == "holding") first = i;
+  ASSERT_GT(first, 0u) << "no start of a motion in " << f;
+  double standing = 0, step = 0;
+  for (std::size_t j = 0; j < 6; ++j) {
+    standing = std::max(standing, std::abs(std::stod(rows[first - 1][e1 + j])));
+    step = std::max(step, std::abs(std::stod(rows[first][qd1 + j]) - std::stod(rows[first - 1][qd1 + j])));
+  }
+  std::cout << "[ measured ] standing error " << standing * 1e6 << " um, q_d step at the start " << step * 1e6
+            << " um\n";
+  EXPECT_GT(standing, 5e-6) << "the test needs a machine standing off its held pose";
+  EXPECT_LT(step, 1e-6);
 }
 
 }  // namespace

@@ -8,8 +8,8 @@
 namespace pkmd::process_test {
 namespace {
 
-constexpr double kKp = 22895.9;  // decoupled kp in config/palida.yaml
-const std::string kKpText = "decoupled:   {kp: 22895.9,";
+constexpr double kKp = 37703.3;  // decoupled kp in config/palida.yaml
+const std::string kKpText = "decoupled:   {kp: 37703.3,";
 
 std::string with_decoupled_kp(const std::string& config, double kp) {
   char b[64];
@@ -63,8 +63,9 @@ class PkmdReload : public PkmdTest {
                    line_of(config_text_, from), "nominal_inertai"});
     }
     {  // not YAML: an unterminated flow mapping
-      const std::string from = "    feedforward: {kp: 22895.9, kd: 222.349}";
-      v.push_back({"invalid YAML", replace_once(config_text_, from, "    feedforward: {kp: 22895.9, kd: 222.349"),
+      const std::string from = "    feedforward: {kp: 38470.4, ki: 362575.1, kd: 353.652}";
+      v.push_back({"invalid YAML",
+                   replace_once(config_text_, from, "    feedforward: {kp: 38470.4, ki: 362575.1, kd: 353.652"),
                    line_of(config_text_, from), ""});
     }
     return v;

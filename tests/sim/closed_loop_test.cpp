@@ -82,14 +82,37 @@ TEST(ClosedLoop, ErrorOrderingMatchesThePaper) {
   EXPECT_GT(ff, 1.5 * dec);
 }
 
-// Bound on the decoupled mode's maximum error: 76 um measured with the default plant errors
-// (2 kg payload, 2-5 % mass errors, friction off by up to 15 %); 150 um keeps a factor 2.
+// Bound on the decoupled mode's maximum error: 24.3 um measured with the default plant errors
+// (2 kg payload, 2-5 % mass errors, friction off by up to 15 %); 50 um keeps a factor 2 and
+// stays below the 76 um of the controller before the tracking work (docs/tracking.md).
 TEST(ClosedLoop, DecoupledMaximumErrorIsBounded) {
-  EXPECT_LT(run(ControlMode::decoupled).max_error.maxCoeff(), 150e-6);
+  EXPECT_LT(run(ControlMode::decoupled).max_error.maxCoeff(), 50e-6);
+  EXPECT_LT(run(ControlMode::decoupled).rms_error.sum(), 50e-6);  // 18.4 um measured (246.5 before)
+}
+
+// With the plant's exact parameters (the controller's model is the truth) the model modes
+// track to the encoder: decoupled RMS summed 1.1 um, max 1.7 um; feedforward 1.8 and 2.5 um
+// (before the tracking work 63 / 32 and 90 / 64 um: the velocity estimate's lag, the
+// computed force acting 1.5 periods late, the friction ramp). Asserted at the targets.
+TEST(ClosedLoop, WithTheExactParametersTheModelModesTrackToTheEncoder) {
+  for (ControlMode m : {ControlMode::feedforward, ControlMode::decoupled}) {
+    sim::SimOptions o = options(m);
+    o.plant.payload.mass = 0.0;
+    o.plant.payload.inertia.setZero();
+    o.plant.mass_error = sim::BodyMassErrors{0.0, 0.0, 0.0, 0.0};
+    o.plant.coulomb_scale.fill(1.0);
+    o.plant.viscous_scale.fill(1.0);
+    const sim::SimResult r = sim::run_benchmark(config().base.machine, o);
+    ASSERT_TRUE(r.faults.empty()) << to_string(m) << ": " << (r.faults.empty() ? "" : r.faults[0]);
+    std::printf("%s, exact parameters: RMS sum %.2f um, max %.2f um\n", to_string(m), r.rms_error.sum() * 1e6,
+                r.max_error.maxCoeff() * 1e6);
+    EXPECT_LT(r.rms_error.sum(), 20e-6) << to_string(m);
+    EXPECT_LT(r.max_error.maxCoeff(), 10e-6) << to_string(m);
+  }
 }
 
 // A payload 20 % of the platform's mass heavier than the default plant's: every mode
-// stays fault-free, the decoupled one within twice its bound.
+// stays fault-free, the decoupled one within twice its bound (measured 29 um).
 TEST(ClosedLoop, RobustToTwentyPercentMorePayload) {
   for (ControlMode m : {ControlMode::pid, ControlMode::feedforward, ControlMode::decoupled}) {
     sim::SimOptions o = options(m);
@@ -97,7 +120,7 @@ TEST(ClosedLoop, RobustToTwentyPercentMorePayload) {
     const sim::SimResult r = sim::run_benchmark(config().base.machine, o);
     EXPECT_TRUE(r.faults.empty()) << to_string(m) << ": " << (r.faults.empty() ? "" : r.faults[0]);
     if (m == ControlMode::decoupled) {
-      EXPECT_LT(r.max_error.maxCoeff(), 300e-6);
+      EXPECT_LT(r.max_error.maxCoeff(), 100e-6);
     }
   }
 }
@@ -122,6 +145,9 @@ TEST(ClosedLoop, BlockedPlantRaisesFollowingError) {
 // feedforward mode its stiffness is m_nom * kp on every drive, so e_ff = Delta f / (m_nom kp);
 // decoupled it is M_q kp, so e_dec = M_q^-1 Delta f / kp = m_nom M_q^-1 e_ff. That prediction,
 // from the feedforward run and the mass matrix alone, must match the decoupled run per drive.
+// The finding is about the inertia alone: both modes run the same PD, without the integral
+// action (whose corners differ between the modes) and with the previous controller's
+// measured velocity (whose lag error is the quasi-static force error the argument needs).
 // The ratio per drive is then set by how e_ff projects onto the coupled modes of M_q (off-
 // diagonal terms up to 70 % of the diagonal), not by one diagonal entry's variation: the
 // rank correlation between the two is negative (docs/results.md's rho), and stays so as long as
@@ -129,7 +155,11 @@ TEST(ClosedLoop, BlockedPlantRaisesFollowingError) {
 // by its own diagonal entry; that prediction misses the decoupled run by a factor 2.
 TEST(ClosedLoop, DecoupledErrorIsTheFeedforwardErrorThroughTheCoupledInertia) {
   sim::SimOptions of = options(ControlMode::feedforward), od = options(ControlMode::decoupled);
-  of.record = od.record = true;
+  for (sim::SimOptions* o : {&of, &od}) {
+    o->gains.decoupled = o->gains.feedforward = design_gains(config().controller.design, 0.0);
+    o->gains.velocity_estimate = VelocityEstimate::measured;
+    o->record = true;
+  }
   const sim::SimResult ff = sim::run_benchmark(config().base.machine, of);
   const sim::SimResult dec = sim::run_benchmark(config().base.machine, od);
   ASSERT_TRUE(ff.faults.empty() && dec.faults.empty());
@@ -181,14 +211,14 @@ TEST(ClosedLoop, DecoupledErrorIsTheFeedforwardErrorThroughTheCoupledInertia) {
 // modes meet the design there) and not much smaller.
 TEST(ClosedLoop, ConfiguredGainsFollowTheStatedRule) {
   const ControllerConfig& c = config().controller;
-  const PidGains pd = design_gains(c.design, false), pid = design_gains(c.design, true);
-  for (const PidGains* g : {&c.gains.feedforward, &c.gains.decoupled}) {
-    EXPECT_NEAR(g->kp, pd.kp, 1e-4 * pd.kp);
-    EXPECT_NEAR(g->kd, pd.kd, 1e-4 * pd.kd);
+  for (const ControlModeRow& row : kControlModes) {
+    const PidGains rule = design_gains(c.design, c.integral_ratio_of(row.mode));
+    const PidGains* g = c.gains.of(row.mode);
+    ASSERT_NE(g, nullptr);
+    EXPECT_NEAR(g->kp, rule.kp, 1e-4 * rule.kp) << row.name;
+    EXPECT_NEAR(g->ki, rule.ki, 1e-4 * rule.ki) << row.name;
+    EXPECT_NEAR(g->kd, rule.kd, 1e-4 * rule.kd) << row.name;
   }
-  EXPECT_NEAR(c.gains.pid.kp, pid.kp, 1e-4 * pid.kp);
-  EXPECT_NEAR(c.gains.pid.ki, pid.ki, 1e-4 * pid.ki);
-  EXPECT_NEAR(c.gains.pid.kd, pid.kd, 1e-4 * pid.kd);
 
   const Model model = make_model(config().base.machine);
   auto motion = make_benchmark_motion(model, model.machine.home_pose, config().benchmark);

@@ -6,10 +6,12 @@
 // Per cycle: counts -> q (absolute scale) -> checks (jump, stroke) -> filtered velocity ->
 // FK, warm-started from the last cycle's pose -> mode law -> force / k_F, saturated.
 //   pid:          f = m_nom (kp e + ki int e + kd e')
-//   feedforward:  f = f_ff + m_nom (kp e + kd e')
-//   decoupled:    f = f_ff + M_q(lambda_measured) (kp e + kd e')
-// with e = q_d - q, f_ff = J_q(lambda_d)^-T Q(lambda_d, theta_dot_d, theta_ddot_d) + the
-// friction estimate at q_dot_d.
+//   feedforward:  f = f_ff + m_nom (kp e + ki int e + kd e')
+//   decoupled:    f = f_ff + M_q(lambda_measured) (kp e + ki int e + kd e')
+// with e = q_d - q; e' estimated as ControllerGains::velocity_estimate says (pid: measured);
+// f_ff = J_q(lambda_d)^-T Q(lambda_d, theta_dot_d, theta_ddot_d), extrapolated by
+// feedforward_lead periods to when its current acts, plus the friction estimate at q_dot_d
+// of that instant. docs/tracking.md derives each term from the error budget.
 #include <array>
 #include <cstddef>
 #include <cstdint>
@@ -37,7 +39,8 @@ enum class ControllerStatus {
   fk_failed,        // forward kinematics did not converge or the pose is singular
   desired_invalid,  // the desired pose is unreachable or singular, or the desired motion is
                     // not finite (a trajectory bug)
-  mode_invalid      // the mode is a value outside ControlMode (corrupted memory): no law runs
+  mode_invalid      // the mode or the velocity estimate is a value outside its enum (corrupted
+                    // memory): no law runs
 };
 
 // Each status's stable wire code (what the control socket reports for a controller fault;
@@ -124,6 +127,7 @@ struct ControllerOutput {
   StrutVec error = StrutVec::Zero();              // q_d - q [m]
   StrutVec q = StrutVec::Zero();                  // measured strut lengths [m]
   StrutVec q_dot = StrutVec::Zero();              // estimated strut speeds [m/s]
+  StrutVec error_rate = StrutVec::Zero();         // the rate of the error the law's kd acts on [m/s]
   StrutVec effective_inertia = StrutVec::Zero();  // diag M_q at the measured pose [kg]
   Pose pose = Pose::Zero();                       // measured pose by FK [m, rad]
   std::uint8_t saturated = 0;                     // bit j: drive j's current was clipped this cycle
@@ -150,8 +154,11 @@ class Controller {
   // jump or a speed: the jump check and the velocity estimate take a drive's measurement
   // against its last measurement, over the time since that one; an estimate is only used
   // for the pose, the error and the stroke check, and its speed estimate is held.
+  // exact_q_dot: simulation only (the error budget's "velocity estimation off"): the true
+  // strut velocities [m/s] replace the estimate in the law; the checks still use the estimate.
   ControllerStatus step(const EncoderCounts& counts, const TrajectorySample& desired, ControllerOutput& out,
-                        double periods = 1.0, std::uint8_t fresh = kAllFresh) noexcept;
+                        double periods = 1.0, std::uint8_t fresh = kAllFresh,
+                        const StrutVec* exact_q_dot = nullptr) noexcept;
 
   // Swapped in whole between cycles (the daemon only does so at standstill).
   void set_gains(const ControllerGains& g) noexcept {
@@ -177,6 +184,9 @@ class Controller {
   ControllerStatus trip(ControllerStatus s, int drive, ControllerOutput& out) noexcept;
   void update_filter() noexcept;
   StrutVec friction_estimate(const StrutVec& q_dot) const noexcept;
+  void update_error_rate(const StrutVec& e, const StrutVec& span, std::uint8_t fresh) noexcept;
+  bool error_rate(const TrajectorySample& d, StrutVec& rate) const noexcept;
+  StrutVec lead_feedforward(const StrutVec& rigid, const TrajectorySample& d, double periods) noexcept;
 
   Model model_;
   ControlMode mode_;
@@ -190,6 +200,13 @@ class Controller {
   StrutVec q_fresh_ = StrutVec::Zero();      // each strut's last measured length [m] (reset's q to begin with)
   StrutVec since_fresh_ = StrutVec::Zero();  // [periods] from that measurement to the last step
   StrutVec q_dot_ = StrutVec::Zero();
+  // VelocityEstimate::matched: each strut's error at its last measurement [m] and H(e) [m/s].
+  StrutVec e_fresh_ = StrutVec::Zero(), e_rate_ = StrutVec::Zero();
+  bool e_rate_started_ = false;
+  // The last cycle's rigid-body f_ff [N], for the feedforward lead; invalid after a reset or a
+  // cycle without f_ff.
+  StrutVec ff_rigid_prev_ = StrutVec::Zero();
+  bool ff_prev_valid_ = false;
   StrutVec integral_ = StrutVec::Zero();
   Pose pose_ = Pose::Zero();
   // The last ok step's PD inputs and force, for a bumpless mode change.

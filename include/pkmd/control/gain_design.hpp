@@ -4,9 +4,12 @@
 //
 //   L(jw) = (m_ctrl / m_eff) C(jw) e^(-jw tau) / (jw)^2,   C = kp + kd jw H_v(jw) [+ ki / jw]
 //
-// with tau = 1.5 T (one cycle of command delay of synchronous drives plus the zero-order
-// hold) and H_v the velocity estimate (backward difference, T/2 of delay, times the
-// first-order filter). kp, kd (and ki = kp w_c / integral_ratio) are solved so that at the
+// with tau = delay_periods T (1.5 T: one cycle of command delay of synchronous drives plus
+// the zero-order hold) and H_v the velocity estimate as the controller computes it (the
+// backward difference through the discrete first-order filter, evaluated at z = e^(jwT);
+// the PD modes pass the desired motion through the same H_v, so it is the error's rate that
+// H_v delays). kp, kd (and ki = kp w_c / integral_ratio) are
+// solved so that at the
 // design crossover w_c the loop has magnitude 1 and the stated phase margin, for
 // m_ctrl = m_eff. In mode decoupled m_ctrl = M_q is exact at every pose; in modes pid and
 // feedforward m_ctrl = m_nom is a constant, and the least favourable pose is where m_eff is
@@ -24,11 +27,15 @@ struct LoopDesign {
   double phase_margin_deg = 50.0;   // at w_c [deg]
   double period = 5e-4;             // control period T [s]
   double velocity_filter_hz = 500;  // corner of the velocity filter [Hz]
-  double integral_ratio = 8.0;      // pid only: w_c / (ki / kp), the integral corner below w_c
+  double delay_periods = 1.5;       // tau / T: encoder sample to the middle of the period the current acts [-]
+  // false: the filter taken as a continuous first order (the rule before the sampled-loop
+  // model, which the error budget's previous controller is designed by).
+  bool discrete_filter = true;
 };
 
-// The PD (integral = false) or PID gains meeting the design exactly at w_c.
-PidGains design_gains(const LoopDesign& d, bool integral);
+// The gains meeting the design exactly at w_c: a PD for integral_ratio 0, else a PID whose
+// integral corner ki / kp sits integral_ratio below w_c.
+PidGains design_gains(const LoopDesign& d, double integral_ratio);
 
 // Open-loop response L(jw) for gains g and inertia ratio m_ctrl/m_eff (1 = exact).
 std::complex<double> open_loop(const LoopDesign& d, const PidGains& g, double inertia_ratio, double w);

@@ -18,16 +18,34 @@ struct PidGains {
   double kd = 0.0;  // [1/s]: acceleration per m/s of velocity error
 };
 
+// How the PD modes estimate the rate of the error e = q_d - q from the encoder.
+enum class VelocityEstimate {
+  // q_d' - H(q): the desired velocity as given against the measured one through H (backward
+  // difference and first-order filter). H's lag (0.57 ms at 2 kHz, 500 Hz) makes the error's
+  // rate read high by that lag times q'': a correction of kd 0.57 ms q'' that the PD must
+  // fight with a position error (the mode pid always does this: the paper's baseline).
+  measured,
+  // H(q_d) - H(q) = H(e): the desired positions sampled with the encoders and passed through
+  // the same H, so that the lags cancel and only the error's own rate remains.
+  matched
+};
+
 struct ControllerGains {
-  PidGains pid;                     // mode pid (ki used)
-  PidGains feedforward;             // mode feedforward (ki ignored)
-  PidGains decoupled;               // mode decoupled (ki ignored)
+  PidGains pid;                     // mode pid
+  PidGains feedforward;             // mode feedforward (ki: integral action on the model's residual)
+  PidGains decoupled;               // mode decoupled (likewise)
   double nominal_inertia = 20.0;    // m_nom [kg]: scales the pid and feedforward corrections
   double velocity_filter_hz = 500;  // corner of the first-order filter on the encoder difference [Hz]
   double integral_limit = 2e-4;     // anti-windup bound on |integral of error| [m s]
   double friction_coulomb = 15.0;   // the controller's Coulomb friction estimate [N] (model modes)
   double friction_viscous = 40.0;   // its viscous friction estimate [N s/m] (model modes)
-  double friction_velocity = 2e-3;  // speed below which the Coulomb estimate is ramped [m/s]
+  double friction_velocity = 2e-4;  // desired speed below which the Coulomb estimate is ramped [m/s]
+  VelocityEstimate velocity_estimate = VelocityEstimate::matched;  // modes feedforward and decoupled
+  // The model modes' f_ff is computed for the desired motion of the sample's instant and
+  // extrapolated by this many periods, to the middle of the period in which its current acts
+  // (1.5: synchronous drives apply it at the next SYNC and hold it for one period) [periods].
+  // 0: f_ff of the sample's instant, acting 1.5 periods late.
+  double feedforward_lead = 1.5;
 
   // The gains of mode m; null for a value outside the enum, never another mode's. No default:
   // a mode added without its gains is a compile error (-Wswitch, -Werror).

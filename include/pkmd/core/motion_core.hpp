@@ -100,15 +100,19 @@ struct Telemetry {
   StopCategory stop = StopCategory::none;  // of the latched fault
   bool fault_stop_pending = false;         // a controlled stop of a fault is still braking
   std::uint32_t motion_id = 0;
-  double motion_t = 0;          // [s] into the running motion
-  double motion_duration = 0;   // [s]
-  Six q_d{};                    // [m]
-  Six q{};                      // [m] measured
-  Six error{};                  // [m]
-  Six current{};                // [A] commanded
-  Six inertia{};                // [kg] diag M_q
-  Six pose{};                   // measured [m, rad]
-  bool pose_measured = false;   // pose is a measurement (the controller has started once)
+  double motion_t = 0;         // [s] into the running motion
+  double motion_duration = 0;  // [s]
+  Six q_d{};                   // [m]
+  Six q{};                     // [m] measured
+  Six error{};                 // [m]
+  Six current{};               // [A] commanded
+  Six inertia{};               // [kg] diag M_q
+  Six pose{};                  // measured [m, rad]
+  bool pose_measured = false;  // pose is a measurement (the controller has started once)
+  // The desired pose of this cycle [m, rad]; at standstill the pose being held, which a motion
+  // planned now starts from (docs/tracking.md: from the measured pose instead, the desired
+  // motion would step by the static error and drop the PD's share of the load in one cycle).
+  Six pose_d{};
   std::uint8_t fresh_mask = 0;  // bit j: drive j's position arrived this cycle
   std::uint8_t saturated = 0;
   std::uint16_t missing_positions = 0;  // extrapolated this cycle

@@ -17,7 +17,7 @@ namespace pkmd::daemon {
 struct MotionPlanContext {
   const Model& model;
   const BenchmarkCircleConfig& benchmark;  // motion.benchmark of the config
-  Pose here;                               // measured pose the motion starts from [m, rad]
+  Pose here;                               // pose the motion starts from: the one held [m, rad]
   bool service = false;                    // running as pkmd.service (a file it cannot open gets a hint)
   KeepAlive keep_alive;                    // called during the long checks (watchdog, telemetry)
 };

@@ -20,10 +20,17 @@ struct SimOptions {
   BenchmarkCircleConfig circle;
   PtpLimits approach;
   double rate_hz = 2000.0;    // control rate [Hz]
+  double hold_time = 0.25;    // holding home under control before the motion, not counted [s]
   double settle_time = 0.05;  // at rest after the motion [s]
   bool record = false;        // keep a per-cycle trace (for CSV and plots)
   // Fault injection for tests: block the platform from this time on [s] (< 0: never).
   double block_at = -1.0;
+  // The error budget's switches (error_budget.hpp); off, the loop is the machine's.
+  // A command acts from the instant of the counts it was computed from, not from the next
+  // SYNC: no command delay (the zero-order hold over the period stays).
+  bool command_at_sample = false;
+  // The controller's law takes the plant's true strut velocities instead of its estimate.
+  bool exact_velocity = false;
 };
 
 struct SimTracePoint {

@@ -58,8 +58,10 @@ controller:
   design:
     bandwidth_hz: 40.0
     phase_margin_deg: 50.0
-    integral_ratio: 40.0
+    integral_ratio: {pid: 40.0, feedforward: 40.0, decoupled: 6.0}
   nominal_inertia: 5.0
+  command_delay: 1.5
+  velocity_estimate: matched
   velocity_filter_hz: 500.0
   integral_limit: 2.0e-4
   gains:
