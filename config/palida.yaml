@@ -95,12 +95,18 @@ control:
 controller:
   mode: decoupled                  # pid | feedforward | decoupled
   # The one tuning rule of all modes: crossover and phase margin of the loop of one drive
-  # (a double integrator behind command_delay periods of delay) at the least favourable
-  # pose. The kp/ki/kd below are what `pkm-sim --design` computes from these figures.
+  # (a double integrator behind command_delay periods of delay, the velocity estimate as
+  # computed) at the least favourable pose. The kp/ki/kd below are what `pkm-sim --design`
+  # computes from these figures. 60 Hz: kp is within 3 % of the largest any crossover gives
+  # at 2 kHz (65 Hz), with a 12 dB gain margin (docs/tracking.md).
   design:
     bandwidth_hz: 60.0             # [Hz], below rate/4
     phase_margin_deg: 50.0         # [deg]
-    integral_ratio:                # crossover / integral corner per mode [-]; 0: no integral
+    # Crossover / integral corner per mode [-], 0 (no integral) or >= 1: the corner a factor
+    # 6 below the lowest crossover the mode's loop has. Decoupled crosses over at 60 Hz at
+    # every pose (corner 10 Hz); under the constant m_nom the heaviest coupled mode (62 kg)
+    # crosses over at 9.2 Hz (corner 1.5 Hz). The model modes integrate while moving only.
+    integral_ratio:
       pid: 40.0
       feedforward: 40.0
       decoupled: 6.0

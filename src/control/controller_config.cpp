@@ -57,6 +57,19 @@ ControllerConfig parse_controller(yaml::MapReader& c, double drive_current_limit
   g.nominal_inertia = c.number("nominal_inertia", "kg", yaml::bounds::mass);
   g.velocity_filter_hz = c.number("velocity_filter_hz", "Hz", yaml::Range::closed(1.0, rate_hz / 2));
   cfg.design.velocity_filter_hz = g.velocity_filter_hz;
+  // A design the loop cannot meet (the delay eats more phase than the PD can give back)
+  // solves to a negative kp or kd: refused at the design, not offered as a hint below.
+  for (const ControlModeRow& row : kControlModes) {
+    const PidGains rule = design_gains(cfg.design, cfg.integral_ratio_of(row.mode));
+    if (rule.kp > 0 && rule.kd >= 0 && rule.ki >= 0) continue;
+    char why[240];
+    std::snprintf(why, sizeof why,
+                  "no gains give a %.1f Hz crossover with %.1f deg of phase margin behind %.2f periods of delay at "
+                  "%.0f Hz (the rule solves to kp %.1f, kd %.3f for mode %s): lower the crossover or the phase margin",
+                  cfg.design.bandwidth_hz, cfg.design.phase_margin_deg, cfg.design.delay_periods, rate_hz, rule.kp,
+                  rule.kd, row.name);
+    throw ConfigError(c.file(), c.line_of("design"), c.key_path("design"), why);
+  }
   g.integral_limit = c.number("integral_limit", "m s", yaml::Range::closed(0.0, 1.0));
   c.section("gains", [&](yaml::MapReader& gs) {
     // One section per mode, named as the mode.

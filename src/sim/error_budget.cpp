@@ -21,9 +21,7 @@ void redesign(const ControllerConfig& config, double bandwidth_hz, const double*
   }
 }
 
-BudgetFigures figures(const SimResult& r) {
-  return {r.rms_error.sum(), r.max_error.maxCoeff(), !r.faults.empty()};
-}
+BudgetFigures figures(const SimResult& r) { return {r.rms_error.sum(), r.max_error.maxCoeff(), !r.faults.empty()}; }
 }  // namespace
 
 SimOptions previous_controller(const SimOptions& current, const ControllerConfig& config) {
@@ -69,9 +67,9 @@ void apply_budget_effect(BudgetEffect e, const ControllerConfig& config, Machine
     case BudgetEffect::plant_integration: o.plant.substeps = std::min(1000, 8 * o.plant.substeps); return;
     case BudgetEffect::crossover_40hz: redesign(config, 40.0, nullptr, o.gains); return;
     case BudgetEffect::all:
-      for (BudgetEffect x : {BudgetEffect::parameter_error, BudgetEffect::friction, BudgetEffect::command_delay,
-                             BudgetEffect::velocity_estimation, BudgetEffect::encoder_quantisation,
-                             BudgetEffect::plant_integration})
+      for (BudgetEffect x :
+           {BudgetEffect::parameter_error, BudgetEffect::friction, BudgetEffect::command_delay,
+            BudgetEffect::velocity_estimation, BudgetEffect::encoder_quantisation, BudgetEffect::plant_integration})
         apply_budget_effect(x, config, nominal, o);
       return;
   }

@@ -94,12 +94,13 @@ TEST(ControllerConfig, TheTrackingKeysAreCheckedWithFileLineAndKey) {
   const std::vector<Case> cases{
       {"      decoupled: 6.0", "      decoupled: 0.5", "controller.design.integral_ratio.decoupled", "at least 1"},
       {"      pid: 40.0", "      pid: -1", "controller.design.integral_ratio.pid", ""},
-      {"    integral_ratio:                # crossover / integral corner per mode [-]; 0: no integral\n"
-       "      pid: 40.0\n      feedforward: 40.0\n      decoupled: 6.0",
+      {"    integral_ratio:\n      pid: 40.0\n      feedforward: 40.0\n      decoupled: 6.0",
        "    integral_ratio: 40.0", "controller.design.integral_ratio", ""},
       {"  command_delay: 1.5 ", "  command_delay: 11 ", "controller.command_delay", ""},
       {"  command_delay: 1.5 ", "  command_delay: .nan ", "controller.command_delay", ""},
       {"  velocity_estimate: matched ", "  velocity_estimate: lagged  ", "controller.velocity_estimate", "matched"},
+      // 9 periods of delay leave no PD meeting 60 Hz with 50 deg: refused at the design.
+      {"  command_delay: 1.5 ", "  command_delay: 9   ", "controller.design", "lower the crossover"},
   };
   for (const Case& c : cases) {
     std::string t = palida_text();
@@ -113,8 +114,10 @@ TEST(ControllerConfig, TheTrackingKeysAreCheckedWithFileLineAndKey) {
     } catch (const ConfigError& e) {
       EXPECT_EQ(e.key(), c.key) << e.what();
       EXPECT_EQ(e.file(), "palida.yaml");
-      EXPECT_GE(e.line(), line) << e.what();
-      EXPECT_LE(e.line(), line + 1) << e.what();  // the key's line, or its value's on the next
+      if (c.key != "controller.design") {  // the design's own line, above the changed key
+        EXPECT_GE(e.line(), line) << e.what();
+        EXPECT_LE(e.line(), line + 1) << e.what();  // the key's line, or its value's on the next
+      }
       EXPECT_NE(std::string(e.what()).find(c.says), std::string::npos) << e.what();
     }
   }

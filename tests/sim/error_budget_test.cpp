@@ -22,8 +22,8 @@ const SystemConfig& config() {
   return c;
 }
 
-constexpr BudgetEffect kEffects[] = {BudgetEffect::parameter_error,     BudgetEffect::friction,
-                                     BudgetEffect::command_delay,       BudgetEffect::velocity_estimation,
+constexpr BudgetEffect kEffects[] = {BudgetEffect::parameter_error,      BudgetEffect::friction,
+                                     BudgetEffect::command_delay,        BudgetEffect::velocity_estimation,
                                      BudgetEffect::encoder_quantisation, BudgetEffect::plant_integration};
 
 struct Loop {
@@ -161,8 +161,8 @@ TEST(ErrorBudget, PlantIntegrationIsConverged) {
 // configured; the targets of the tracking work hold with margin.
 TEST(ErrorBudget, TheBudgetOfTheDecoupledModeMeetsTheTargets) {
   std::string why;
-  const auto lines =
-      sim::error_budget(config().base.machine, closed_loop_options(config(), ControlMode::decoupled), config().controller, why);
+  const auto lines = sim::error_budget(config().base.machine, closed_loop_options(config(), ControlMode::decoupled),
+                                       config().controller, why);
   ASSERT_EQ(lines.size(), sim::kBudgetEffects.size()) << why;
   for (std::size_t i = 0; i < lines.size(); ++i) {
     EXPECT_EQ(lines[i].effect, sim::kBudgetEffects[i].effect);

@@ -57,7 +57,7 @@
 #   SCENARIO_PLANT_PRIORITY  SCHED_FIFO priority of pkm-plant, through chrt; 0: normal
 #                            scheduling (default: 90, above pkmd's 80, as root with chrt; else 0)
 #   SCENARIO_MAX_TRACKING_UM bound on the run's largest tracking error [um] (default: 1000;
-#                            the simulation gives 76 um in mode decoupled. Under emulation a
+#                            the simulation gives 24 um in mode decoupled. Under emulation a
 #                            cycle is often late, the TPDOs miss the receive deadline and are
 #                            extrapolated, the current lands a cycle later; the bound checks
 #                            that the loop tracks, not how well it does on real time)

@@ -95,12 +95,18 @@ control:
 controller:
   mode: decoupled                  # pid | feedforward | decoupled
   # The one tuning rule of all modes: crossover and phase margin of the loop of one drive
-  # (a double integrator behind command_delay periods of delay) at the least favourable
-  # pose. The kp/ki/kd below are what `pkm-sim --design` computes from these figures.
+  # (a double integrator behind command_delay periods of delay, the velocity estimate as
+  # computed) at the least favourable pose. The kp/ki/kd below are what `pkm-sim --design`
+  # computes from these figures. 60 Hz: kp is within 3 % of the largest any crossover gives
+  # at 2 kHz (65 Hz), with a 12 dB gain margin (docs/tracking.md).
   design:
     bandwidth_hz: 60.0             # [Hz], below rate/4
     phase_margin_deg: 50.0         # [deg]
-    integral_ratio:                # crossover / integral corner per mode [-]; 0: no integral
+    # Crossover / integral corner per mode [-], 0 (no integral) or >= 1: the corner a factor
+    # 6 below the lowest crossover the mode's loop has. Decoupled crosses over at 60 Hz at
+    # every pose (corner 10 Hz); under the constant m_nom the heaviest coupled mode (62 kg)
+    # crosses over at 9.2 Hz (corner 1.5 Hz). The model modes integrate while moving only.
+    integral_ratio:
       pid: 40.0
       feedforward: 40.0
       decoupled: 6.0
@@ -120,9 +126,9 @@ controller:
   velocity_filter_hz: 500.0        # first-order filter on the encoder difference [Hz]
   integral_limit: 2.0e-4           # anti-windup bound on the integrated error [m s]
   gains:
-    pid:         {kp: 28979.1, ki: 273121.9, kd: 357.471}  # [1/s^2, 1/s^3, 1/s]
-    feedforward: {kp: 28979.1, ki: 273121.9, kd: 357.471}  # [1/s^2, 1/s^3, 1/s]
-    decoupled:   {kp: 28119.4, ki: 1766794.3, kd: 368.303} # [1/s^2, 1/s^3, 1/s]
+    pid:         {kp: 38470.4, ki: 362575.1, kd: 353.652}  # [1/s^2, 1/s^3, 1/s]
+    feedforward: {kp: 38470.4, ki: 362575.1, kd: 353.652}  # [1/s^2, 1/s^3, 1/s]
+    decoupled:   {kp: 37703.3, ki: 2368966.4, kd: 368.020} # [1/s^2, 1/s^3, 1/s]
   # The controller's friction estimate, added to the computed force in the model modes.
   friction_estimate:
     coulomb: 15.0                  # [N] >= 0
