@@ -106,6 +106,13 @@ void print_budget(ControlMode mode, const std::vector<sim::BudgetLine>& lines) {
   const auto ratio = [](double a, double b) { return b > 0 ? a / b : 0.0; };
   for (const sim::BudgetLine& l : lines) {
     const char* what = sim::kBudgetEffects[static_cast<std::size_t>(l.effect)].what;
+    if (!l.current.unavailable.empty() || !l.previous.unavailable.empty()) {
+      std::printf("%-58s %s\n", what,
+                  (!l.current.unavailable.empty() ? "this controller: " + l.current.unavailable
+                                                  : "previous controller: " + l.previous.unavailable)
+                      .c_str());
+      continue;
+    }
     std::printf("%-58s %9.1f %6.2f %9.1f %6.2f   %9.1f %6.2f %9.1f %6.2f%s\n", what, l.current.rms_sum * 1e6,
                 ratio(l.current.rms_sum, base.current.rms_sum), l.current.max * 1e6,
                 ratio(l.current.max, base.current.max), l.previous.rms_sum * 1e6,
@@ -120,6 +127,7 @@ json budget_json(ControlMode mode, const std::vector<sim::BudgetLine>& lines) {
   json rows = json::array();
   for (const sim::BudgetLine& l : lines) {
     const auto fig = [](const sim::BudgetFigures& f) {
+      if (!f.unavailable.empty()) return json{{"unavailable", f.unavailable}};
       return json{{"rms_sum_um", f.rms_sum * 1e6}, {"max_um", f.max * 1e6}, {"faulted", f.faulted}};
     };
     rows.push_back({{"effect", sim::kBudgetEffects[static_cast<std::size_t>(l.effect)].name},

@@ -19,6 +19,19 @@ void Controller::update_filter() noexcept {
 }
 
 namespace {
+// The inertia the correction is scaled by, and its inverse: a constant m_nom or M_q.
+struct ScalarInertia {
+  double m;
+  StrutVec apply(const StrutVec& a) const noexcept { return m * a; }
+  StrutVec solve(const StrutVec& f) const noexcept { return f / m; }
+};
+struct MatrixInertia {
+  const Mat6& M;
+  const Eigen::LDLT<Mat6>& ldlt;
+  StrutVec apply(const StrutVec& a) const noexcept { return M * a; }
+  StrutVec solve(const StrutVec& f) const noexcept { return ldlt.solve(f); }
+};
+
 StrutVec counts_to_q(const EncoderCounts& c, double res) {
   StrutVec q;
   for (int j = 0; j < kNumStruts; ++j) q(j) = static_cast<double>(c[j]) * res;
@@ -30,13 +43,19 @@ void Controller::set_mode(ControlMode m) noexcept {
   if (m == mode_) return;
   mode_ = m;
   integral_.setZero();
-  if (m != ControlMode::pid) return;
-  const PidGains& g = gains_.pid;
-  if (!(g.ki > 0) || !(gains_.nominal_inertia > 0)) return;
-  const StrutVec pd = gains_.nominal_inertia * (g.kp * last_error_ + g.kd * last_e_dot_);
-  integral_ = ((last_force_ - pd) / (gains_.nominal_inertia * g.ki))
-                  .cwiseMax(-gains_.integral_limit)
-                  .cwiseMin(gains_.integral_limit);
+  preload_pending_ = have_last_;  // the next step takes over the last force (bumpless)
+}
+
+void Controller::set_gains(const ControllerGains& g) noexcept {
+  gains_ = g;
+  update_filter();
+  preload_pending_ = have_last_;  // new gains, the same force in the next step (bumpless)
+}
+
+// |ki int e| <= integral_acceleration_limit per drive: the bound on int e [m s] for gains g.
+StrutVec Controller::integral_bound(const PidGains& g) const noexcept {
+  const double b = g.ki > 0 ? gains_.integral_acceleration_limit / g.ki : 0.0;
+  return StrutVec::Constant(b);
 }
 
 ControllerStatus Controller::reset(const EncoderCounts& counts, const Pose& pose_guess) {
@@ -47,11 +66,11 @@ ControllerStatus Controller::reset(const EncoderCounts& counts, const Pose& pose
   since_fresh_.setZero();
   q_dot_.setZero();
   e_rate_.setZero();
-  e_rate_started_ = false;
+  e_started_ = 0;
   ff_prev_valid_ = false;
   integral_.setZero();
-  last_error_.setZero();
-  last_e_dot_.setZero();
+  have_last_ = preload_pending_ = false;
+  last_saturated_ = 0;
   last_force_.setZero();
   if (fk.status != KinStatus::ok) {
     // Not the diverged iterate: the next reset starts from the guess, not from nonsense.
@@ -88,13 +107,15 @@ StrutVec Controller::friction_estimate(const StrutVec& v) const noexcept {
 // that one, through the velocity filter. An estimated count (missed TPDO) is no measurement:
 // the rate is held, as q_dot_ is.
 void Controller::update_error_rate(const StrutVec& e, const StrutVec& span, std::uint8_t fresh) noexcept {
-  if (!e_rate_started_) {
-    e_fresh_ = e;  // the first error after a reset has no previous one: its rate starts at 0
-    e_rate_started_ = true;
-    return;
-  }
   for (int j = 0; j < kNumStruts; ++j) {
-    if ((fresh & (1u << j)) == 0) continue;
+    const auto bit = static_cast<std::uint8_t>(1u << j);
+    if ((fresh & bit) == 0) continue;
+    if ((e_started_ & bit) == 0) {
+      // A drive's first measurement since the reset has no previous one: its rate starts at 0.
+      e_fresh_(j) = e(j);
+      e_started_ = static_cast<std::uint8_t>(e_started_ | bit);
+      continue;
+    }
     e_rate_(j) += filter_alpha_ * ((e(j) - e_fresh_(j)) / (period_ * span(j)) - e_rate_(j));
     e_fresh_(j) = e(j);
   }
@@ -124,6 +145,10 @@ StrutVec Controller::lead_feedforward(const StrutVec& rigid, const TrajectorySam
   if (ff_prev_valid_) ahead += (lead / periods) * (rigid - ff_rigid_prev_);
   ff_rigid_prev_ = rigid;
   ff_prev_valid_ = true;
+  // Not clamped at the velocity's zero: at a reversal it does change sign within the lead.
+  // Where a jerk-limited stop ends within the lead the extrapolation overshoots by at most
+  // j tau^2 / 2 (56 um/s at 200 m/s^3), a quarter of the ramp: a few N for 1.5 ms. Clamped,
+  // the benchmark's largest error with exact parameters rose from 2.0 to 3.5 um.
   return ahead + friction_estimate(d.q_dot + (lead * period_) * d.q_ddot);
 }
 
@@ -166,7 +191,8 @@ ControllerStatus Controller::step(const EncoderCounts& counts, const TrajectoryS
 
   // A non-finite desired motion would pass std::clamp as a NaN current (sent as 0 A, with
   // the drive counted as saturated): a trajectory bug, stopped here.
-  if (!d.q.allFinite() || !d.q_dot.allFinite() || !d.pose.allFinite() || !d.twist.allFinite() || !d.accel.allFinite())
+  if (!d.q.allFinite() || !d.q_dot.allFinite() || !d.q_ddot.allFinite() || !d.pose.allFinite() ||
+      !d.twist.allFinite() || !d.accel.allFinite())
     return trip(ControllerStatus::desired_invalid, -1, out);
   out.error = d.q - q;
   for (int j = 0; j < kNumStruts; ++j)
@@ -209,36 +235,60 @@ ControllerStatus Controller::step(const EncoderCounts& counts, const TrajectoryS
         lead_feedforward(as_des_.strut_forces(inverse_dynamics(model_, ik_des_, d.twist, d.accel)), d, periods);
     return true;
   };
-  // The model modes integrate only while the desired motion moves. At standstill static
-  // friction holds the drives, and an integrator winding against it breaks them loose in
-  // steps of several counts, one after another (hunting); held, it keeps the force the motion
-  // ended with. Mode pid integrates always: the integral is all it has against gravity.
-  const bool integrate = mode_ == ControlMode::pid || !d.q_dot.isZero(0.0) || !d.q_ddot.isZero(0.0);
-  if (integrate)
-    integral_ = (integral_ + out.error * dt).cwiseMax(-gains_.integral_limit).cwiseMin(gains_.integral_limit);
-  const StrutVec a_pid = g->kp * out.error + g->ki * integral_ + g->kd * e_dot;  // [m/s^2]
+  // The integral, drive by drive. Mode pid integrates always: the integral is all it has
+  // against gravity. The model modes integrate a drive fully while its desired motion moves
+  // (faster than the friction ramp). Standing (or creeping), static friction holds the drive
+  // anywhere within its deadband, |e| < F_c / (w kp) (w: the drive's inertia, m_nom or
+  // (M_q)_jj), and an integrator winding against that breaks it loose in steps of several
+  // counts, one after another (hunting): there only the error beyond the deadband is
+  // integrated, so the integral keeps the force the motion ended with and takes away what
+  // friction cannot explain (a controlled stop's transient left in it), without hunting. No
+  // drive integrates while its current was clipped last cycle (anti-windup), and
+  // |ki int e| stays within integral_acceleration_limit.
+  const StrutVec bound = integral_bound(*g);
+  for (int j = 0; j < kNumStruts; ++j) {
+    if ((last_saturated_ & (1u << j)) != 0) continue;
+    double e = out.error(j);
+    if (mode_ != ControlMode::pid && std::abs(d.q_dot(j)) <= gains_.friction_velocity) {
+      const double w = mode_ == ControlMode::decoupled ? Mq(j, j) : gains_.nominal_inertia;
+      const double band = g->kp > 0 && w > 0 ? gains_.friction_coulomb / (w * g->kp) : 0.0;  // [m]
+      e -= std::clamp(e, -band, band);
+    }
+    integral_(j) += e * dt;
+  }
+  integral_ = integral_.cwiseMax(-bound).cwiseMin(bound);
+  // The mode's inertia W (m_nom, or M_q) and f_ff: f = f_ff + W (kp e + ki int e + kd e').
   StrutVec f;
+  const auto law = [&](const auto& W) noexcept {
+    if (preload_pending_ && g->ki > 0) {
+      // Bumpless (a mode or gains changed): the integral that makes this force the last one.
+      const StrutVec a_last = W.solve(last_force_ - out.feedforward);
+      integral_ = ((a_last - g->kp * out.error - g->kd * e_dot) / g->ki).cwiseMax(-bound).cwiseMin(bound);
+    }
+    preload_pending_ = false;
+    return StrutVec(W.apply(g->kp * out.error + g->ki * integral_ + g->kd * e_dot));
+  };
   switch (mode_) {
     case ControlMode::pid:
-      f = gains_.nominal_inertia * a_pid;
       out.feedforward.setZero();
       ff_prev_valid_ = false;  // a model mode entered later starts its extrapolation afresh
+      f = law(ScalarInertia{gains_.nominal_inertia});
       break;
     case ControlMode::feedforward:
       if (!model_force()) return trip(ControllerStatus::desired_invalid, -1, out);
-      f = out.feedforward + gains_.nominal_inertia * a_pid;  // a [m/s^2] * m_nom
+      f = out.feedforward + law(ScalarInertia{gains_.nominal_inertia});
       break;
     case ControlMode::decoupled:
       if (!model_force()) return trip(ControllerStatus::desired_invalid, -1, out);
-      f = out.feedforward + StrutVec(Mq * a_pid);  // M_q * a
+      mq_ldlt_.compute(Mq);
+      f = out.feedforward + law(MatrixInertia{Mq, mq_ldlt_});
       break;
   }
 
   if (!f.allFinite()) return trip(ControllerStatus::desired_invalid, -1, out);
   out.force = f;
-  last_error_ = out.error;
-  last_e_dot_ = e_dot;
   last_force_ = f;
+  have_last_ = true;
   out.saturated = 0;
   const double kF = m.drives.force_constant;
   for (int j = 0; j < kNumStruts; ++j) {
@@ -246,6 +296,7 @@ ControllerStatus Controller::step(const EncoderCounts& counts, const TrajectoryS
     out.current(j) = std::clamp(i, -limits_.current, limits_.current);
     if (out.current(j) != i) out.saturated = static_cast<std::uint8_t>(out.saturated | (1u << j));
   }
+  last_saturated_ = out.saturated;
   out.status = ControllerStatus::ok;
   return ControllerStatus::ok;
 }

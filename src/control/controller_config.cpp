@@ -50,8 +50,8 @@ ControllerConfig parse_controller(yaml::MapReader& c, double drive_current_limit
   });
   cfg.design.period = 1.0 / rate_hz;
   ControllerGains& g = cfg.gains;
-  g.feedforward_lead = c.number("command_delay", "periods", yaml::Range::closed(0.0, 10.0));
-  cfg.design.delay_periods = g.feedforward_lead;
+  cfg.design.delay_periods = c.number("command_delay", "periods", yaml::Range::closed(0.0, 10.0));
+  g.feedforward_lead = c.number("feedforward_lead", "periods", yaml::Range::closed(0.0, 10.0));
   g.velocity_estimate = c.choice<VelocityEstimate>(
       "velocity_estimate", {{"matched", VelocityEstimate::matched}, {"measured", VelocityEstimate::measured}});
   g.nominal_inertia = c.number("nominal_inertia", "kg", yaml::bounds::mass);
@@ -62,15 +62,17 @@ ControllerConfig parse_controller(yaml::MapReader& c, double drive_current_limit
   for (const ControlModeRow& row : kControlModes) {
     const PidGains rule = design_gains(cfg.design, cfg.integral_ratio_of(row.mode));
     if (rule.kp > 0 && rule.kd >= 0 && rule.ki >= 0) continue;
-    char why[240];
+    char why[420];
     std::snprintf(why, sizeof why,
-                  "no gains give a %.1f Hz crossover with %.1f deg of phase margin behind %.2f periods of delay at "
-                  "%.0f Hz (the rule solves to kp %.1f, kd %.3f for mode %s): lower the crossover or the phase margin",
-                  cfg.design.bandwidth_hz, cfg.design.phase_margin_deg, cfg.design.delay_periods, rate_hz, rule.kp,
-                  rule.kd, row.name);
+                  "no gains give a %.1f Hz crossover (design.bandwidth_hz) with %.1f deg of phase margin "
+                  "(design.phase_margin_deg) behind %.2f periods of delay (command_delay) and a %.0f Hz velocity "
+                  "filter (velocity_filter_hz) at %.0f Hz: the rule solves to kp %.1f, ki %.1f, kd %.3f for mode %s; "
+                  "lower the crossover or the phase margin",
+                  cfg.design.bandwidth_hz, cfg.design.phase_margin_deg, cfg.design.delay_periods,
+                  cfg.design.velocity_filter_hz, rate_hz, rule.kp, rule.ki, rule.kd, row.name);
     throw ConfigError(c.file(), c.line_of("design"), c.key_path("design"), why);
   }
-  g.integral_limit = c.number("integral_limit", "m s", yaml::Range::closed(0.0, 1.0));
+  g.integral_acceleration_limit = c.number("integral_acceleration_limit", "m/s^2", yaml::Range::closed(0.0, 1000.0));
   c.section("gains", [&](yaml::MapReader& gs) {
     // One section per mode, named as the mode.
     for (const ControlModeRow& row : kControlModes) {
@@ -110,9 +112,10 @@ ControllerConfig parse_controller(yaml::MapReader& c, double drive_current_limit
 }
 
 bool reloadable_key(std::string_view key) {
-  for (std::string_view k : {"controller.gains", "controller.nominal_inertia", "controller.velocity_filter_hz",
-                             "controller.integral_limit", "controller.friction_estimate", "controller.design",
-                             "controller.command_delay", "controller.velocity_estimate"}) {
+  for (std::string_view k :
+       {"controller.gains", "controller.nominal_inertia", "controller.velocity_filter_hz",
+        "controller.integral_acceleration_limit", "controller.friction_estimate", "controller.design",
+        "controller.command_delay", "controller.feedforward_lead", "controller.velocity_estimate"}) {
     if (key == k || (key.size() > k.size() && key.substr(0, k.size()) == k && key[k.size()] == '.')) return true;
   }
   return false;

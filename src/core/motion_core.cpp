@@ -136,6 +136,15 @@ void MotionCore::drop_motion(MotionEnd how) noexcept {
   emit(e);
 }
 
+// A motion must start where the desired motion stands: the supervisor plans it from the pose
+// being held, but the hold may have moved since (a disable and enable in between holds the
+// pose measured then). A motion starting elsewhere would step q_d by the difference in one
+// cycle: refused if that is more than kMotionStartTolerance on any strut.
+bool MotionCore::starts_where_held(const Trajectory& t) const noexcept {
+  t.sample(0.0, ahead_);
+  return (ahead_.q - hold_.q).cwiseAbs().maxCoeff() <= kMotionStartTolerance;  // false for NaN too
+}
+
 void MotionCore::refuse_motion(const Command& c) noexcept {
   retire(c.trajectory);
   Event e{Event::Kind::motion_done};
@@ -285,7 +294,7 @@ void MotionCore::handle(const Command& c) noexcept {
       }
       break;
     case Command::Kind::motion:
-      if (state_ == MachineState::holding && c.trajectory && !motion_) {
+      if (state_ == MachineState::holding && c.trajectory && !motion_ && starts_where_held(*c.trajectory)) {
         motion_ = c.trajectory;
         motion_id_ = c.motion_id;
         tau_ = 0;

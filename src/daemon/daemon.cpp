@@ -494,7 +494,12 @@ void Daemon::on_event(const core::Event& e) {
       break;
     }
     case core::Event::Kind::motion_done:
-      if (e.end == core::MotionEnd::refused)
+      if (e.end == core::MotionEnd::refused && e.state == MachineState::holding)
+        log_->warn(
+            "motion {} refused by the RT side: it does not start at the pose being held (more than {:.0f} um "
+            "off: the hold moved since it was planned); send it again",
+            e.motion_id, core::kMotionStartTolerance * 1e6);
+      else if (e.end == core::MotionEnd::refused)
         log_->warn("motion {} refused by the RT side (state {})", e.motion_id, core::to_string(e.state));
       if (motions_.current && motions_.current->id == e.motion_id) end_motion(core::to_string(e.end));
       break;

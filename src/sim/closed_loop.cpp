@@ -42,7 +42,9 @@ SimResult run_benchmark(const Machine& nominal, const SimOptions& opt) {
   ControllerOutput out;
   for (int i = 0; i < n_hold; ++i) {
     if (i > 0) plant.latch_and_apply();
-    if (ctrl.step(plant.latched_counts(), hold, out) != ControllerStatus::ok) {
+    const StrutVec exact_q_dot = plant.q_dot();
+    if (ctrl.step(plant.latched_counts(), hold, out, 1.0, kAllFresh, opt.exact_velocity ? &exact_q_dot : nullptr) !=
+        ControllerStatus::ok) {
       res.setup_error =
           std::string("the controller faulted while holding home before the motion: ") + to_string(ctrl.fault());
       return res;

@@ -1,10 +1,17 @@
 #include "pkmd/system/system_config.hpp"
 
+#include <Eigen/Eigenvalues>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
+#include <limits>
 #include <numbers>
+#include <utility>
 
 #include "pkmd/canopen/bus_config_yaml.hpp"
+#include "pkmd/control/benchmark_circle.hpp"
+#include "pkmd/dynamics/actuator_space.hpp"
+#include "pkmd/dynamics/mass_matrix.hpp"
 #include "pkmd/model/yaml_reader.hpp"
 
 namespace pkmd {
@@ -155,6 +162,64 @@ void check_current_limit(const YAML::Node& doc, const std::string& file, const S
   }
 }
 
+// The smallest and largest modal inertia (eigenvalues of M_q) along the benchmark motion
+// [kg], sampled every 10 ms; {0, 0} when the motion cannot be made (its own checks say why).
+std::pair<double, double> modal_inertia_range(const SystemConfig& s) {
+  const Model model = make_model(s.base.machine);
+  const auto motion = make_benchmark_motion(model, s.base.machine.home_pose, s.benchmark);
+  if (!motion) return {0.0, 0.0};
+  double lo = std::numeric_limits<double>::infinity(), hi = 0.0;
+  IkData<double> ik;
+  MassMatrixData<double> mm;
+  Mat6 M;
+  ActuatorSpace as;
+  TrajectorySample d;
+  for (double t = 0; t <= motion->duration(); t += 0.01) {
+    motion->sample(t, d);
+    if (inverse_kinematics_checked(model, d.pose, ik) != KinStatus::ok ||
+        as.compute(actuator_jacobian(ik), model.machine.min_jacobian_rcond) != KinStatus::ok)
+      continue;
+    mass_matrix(model, ik, mm, M);
+    const Vec6 ev = Eigen::SelfAdjointEigenSolver<Mat6>(as.mass_matrix(M), Eigen::EigenvaluesOnly).eigenvalues();
+    lo = std::min(lo, ev(0));
+    hi = std::max(hi, ev(5));
+  }
+  if (!(hi > 0) || !std::isfinite(lo) || !std::isfinite(hi)) return {0.0, 0.0};
+  return {lo, hi};
+}
+
+// The constant-gain modes (pid, feedforward) meet every coupled mode of M_q through the one
+// nominal_inertia: their loop gain ranges over m_nom / lambda for the modal inertias lambda
+// of the motion. Gains (with an integral corner) stable at the design's inertia can be
+// unstable on the heaviest mode (integral_ratio.feedforward 6: -22 deg of phase margin there,
+// a following-error fault 0.68 s into the benchmark): refused here, where machine and motion
+// are known.
+void check_constant_gain_loops(const YAML::Node& doc, const std::string& file, const SystemConfig& s) {
+  const auto [lightest, heaviest] = modal_inertia_range(s);
+  if (!(heaviest > 0)) return;
+  const ControllerConfig& c = s.controller;
+  for (ControlMode mode : {ControlMode::pid, ControlMode::feedforward}) {
+    const PidGains* g = c.gains.of(mode);
+    if (g == nullptr) continue;  // never for these modes
+    for (const double lambda : {heaviest, lightest}) {
+      const double ratio = c.gains.nominal_inertia / lambda;
+      const std::string why = instability(c.design, *g, ratio);
+      if (why.empty()) continue;
+      const char* name = to_string(mode);
+      const YAML::Node node = doc["controller"]["gains"][name];
+      char what[200];
+      std::snprintf(what, sizeof what,
+                    "these gains are stable at nominal_inertia but make the drive loop of the %s coupled mode "
+                    "(%.1f kg along the benchmark: loop gain x%.3f) ",
+                    lambda == heaviest ? "heaviest" : "lightest", lambda, ratio);
+      throw ConfigError(
+          file, node ? node.Mark().line + 1 : 0, std::string("controller.gains.") + name,
+          what + why +
+              (lambda == heaviest ? "; lower ki (controller.design.integral_ratio)" : "; lower nominal_inertia"));
+    }
+  }
+}
+
 SystemConfig read_system(const YAML::Node& doc, const std::string& file) {
   yaml::MapReader root = yaml::MapReader::document(doc, file);
   SystemConfig s;
@@ -180,6 +245,7 @@ SystemConfig read_system(const YAML::Node& doc, const std::string& file) {
     sv->finish();
   }
   check_encoder_resolution(doc, file, s);
+  check_constant_gain_loops(doc, file, s);
   // The bus section has its own parser (canopen floor), reading the raw node. Required: the
   // in-process emulated drives and plant run only where the file asks for loopback buses.
   if (!root.has("can"))

@@ -75,8 +75,9 @@ TEST(ControllerConfig, GainsThatMakeTheLoopUnstableAreRefusedWithFileLineAndKey)
 TEST(ControllerConfig, ReloadAppliesTheGainKeysOnly) {
   for (const char* k :
        {"controller.gains", "controller.gains.pid.kp", "controller.nominal_inertia", "controller.velocity_filter_hz",
-        "controller.integral_limit", "controller.friction_estimate.coulomb", "controller.design.bandwidth_hz",
-        "controller.design.integral_ratio.decoupled", "controller.command_delay", "controller.velocity_estimate"}) {
+        "controller.integral_acceleration_limit", "controller.friction_estimate.coulomb",
+        "controller.design.bandwidth_hz", "controller.design.integral_ratio.decoupled", "controller.command_delay",
+        "controller.feedforward_lead", "controller.velocity_estimate"}) {
     EXPECT_TRUE(reloadable_key(k)) << k;
   }
   for (const char* k : {"controller.mode", "controller.limits.following_error", "controller.gainsx", "controller",

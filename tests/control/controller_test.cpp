@@ -454,31 +454,123 @@ TEST(Controller, TheFeedforwardLeadGivesTheForceOfTheInstantTheCurrentActs) {
   EXPECT_LT(outliers, cycles / 100) << "cycles where the lead leaves more than 5 % of the delay's error";
 }
 
-// The model modes' integral acts while the desired motion moves and holds at standstill
-// (against static friction an integrator winds up and breaks the drives loose in steps: the
-// settle test of the process suite saw 16 um of ripple that way). Mode pid integrates at
-// standstill too: it has nothing else against gravity.
-TEST_F(Fixture, TheModelModesIntegrateOnlyWhileTheDesiredMotionMoves) {
+// The model modes' integral acts on a drive while its desired motion moves faster than the
+// friction ramp. Standing or creeping, it takes only the error beyond the drive's friction
+// deadband F_c / (w kp): within it static friction holds the drive, and an integrator winding
+// against that breaks it loose in steps (the settle test of the process suite saw 16 um of
+// ripple that way); beyond it the error is one friction cannot explain (a stop's transient
+// left in the integral: the hostile test found a machine standing 230 um off home for ever).
+// Mode pid integrates at standstill too: it has nothing else against gravity.
+TEST_F(Fixture, TheModelModesIntegrateWhileMovingAndBeyondTheFrictionDeadbandWhileStanding) {
   ControllerGains g = default_gains();
   g.decoupled = g.feedforward = g.pid;  // with integral action
   ctrl.set_gains(g);
-  TrajectorySample off = rest;
-  off.q(1) += 20e-6;  // a standing error of 20 um on drive 2
+  // Force change over 400 steps (0.2 s) towards d, from the first of them.
+  const auto growth = [&](const TrajectorySample& d) {
+    ControllerOutput first, out;
+    EXPECT_EQ(ctrl.step(home, d, first), ControllerStatus::ok);
+    for (int i = 0; i < 400; ++i) EXPECT_EQ(ctrl.step(home, d, out), ControllerStatus::ok);
+    return std::abs(out.force(1) - first.force(1));
+  };
   for (ControlMode m : {ControlMode::feedforward, ControlMode::decoupled, ControlMode::pid}) {
     ctrl.set_mode(m);
     ASSERT_EQ(ctrl.reset(home, model().machine.home_pose), ControllerStatus::ok);
-    ControllerOutput first, out;
-    ASSERT_EQ(ctrl.step(home, off, first), ControllerStatus::ok);
-    for (int i = 0; i < 400; ++i) ASSERT_EQ(ctrl.step(home, off, out), ControllerStatus::ok);
-    const double grew = std::abs(out.force(1) - first.force(1));
+    // The deadband of drive 2: 15 N over m_nom kp (117 um) or (M_q)_22 kp (about 30 um).
+    TrajectorySample in_band = rest, beyond = rest;
+    in_band.q(1) += 15e-6;
+    beyond.q(1) += 400e-6;
     if (m == ControlMode::pid) {
-      EXPECT_GT(grew, 1.0) << "pid integrates at standstill [N]";
-    } else {
-      EXPECT_LT(grew, 1e-9) << to_string(m) << ": held at standstill [N]";
-      TrajectorySample moving = off;
-      moving.q_dot(1) = 1e-9;  // the desired motion moves (any speed)
-      for (int i = 0; i < 400; ++i) ASSERT_EQ(ctrl.step(home, moving, out), ControllerStatus::ok);
-      EXPECT_GT(std::abs(out.force(1) - first.force(1)), 1.0) << to_string(m) << ": integrates while moving [N]";
+      EXPECT_GT(growth(in_band), 1.0) << "pid integrates at standstill [N]";
+      continue;
     }
+    EXPECT_LT(growth(in_band), 1e-9) << to_string(m) << ": held within the deadband [N]";
+    TrajectorySample creeping = in_band;
+    creeping.q_dot(1) = 0.5 * g.friction_velocity;  // below the friction ramp: standing still
+    EXPECT_LT(growth(creeping), 1e-9) << to_string(m) << ": a creeping drive is held [N]";
+    ASSERT_EQ(ctrl.reset(home, model().machine.home_pose), ControllerStatus::ok);
+    EXPECT_GT(growth(beyond), 1.0) << to_string(m) << ": beyond the deadband it integrates [N]";
+    ASSERT_EQ(ctrl.reset(home, model().machine.home_pose), ControllerStatus::ok);
+    TrajectorySample moving = in_band;
+    moving.q_dot(1) = 2.0 * g.friction_velocity;  // the drive's desired motion moves
+    EXPECT_GT(growth(moving), 1.0) << to_string(m) << ": integrates while moving [N]";
   }
+}
+
+// The matched estimate against an error with a known rate: desired = measured + B sin(w2 t),
+// so e' = B w2 cos(w2 t) exactly, with the measured motion the sine of 10 Hz above. The
+// estimate is H(e'): the regression slope of it on e'(t - tau) is 1 within 5 %, on q'' 0.
+// Also with every other sample missing (periods = 2: a late cycle each time), where the
+// difference spans two periods.
+TEST_F(Fixture, TheMatchedErrorRateIsTheErrorsOwnRateDelayedByTheEstimate) {
+  const Sine s;
+  const double B = 30e-6, w2 = 2 * std::numbers::pi * 7.0;  // [m], [rad/s]
+  for (int stride : {1, 2}) {
+    ASSERT_EQ(ctrl.reset(home, model().machine.home_pose), ControllerStatus::ok);
+    const double T = ctrl.period(), Ts = stride * T;
+    const double a = 1 - std::exp(-2 * std::numbers::pi * default_gains().velocity_filter_hz * T);
+    const double tau = Ts / 2 + Ts * (1 - a) / a;  // the difference over Ts, the filter per step
+    std::vector<double> rate, truth, acc;
+    ControllerOutput out;
+    for (int k = 0; k * T < 1.05; k += stride) {
+      const double t = k * T;
+      const StrutVec q = rest.q.array() + s.q(t);
+      TrajectorySample d = rest;
+      d.q = q.array() + B * std::sin(w2 * t);
+      ASSERT_EQ(ctrl.step(counts_of(q), d, out, stride), ControllerStatus::ok);
+      if (t < 0.05) continue;
+      rate.push_back(out.error_rate(4));
+      truth.push_back(B * w2 * std::cos(w2 * (t - tau)));
+      acc.push_back(s.a(t));
+    }
+    EXPECT_NEAR(slope(truth, rate), 1.0, 0.05) << "stride " << stride;
+    EXPECT_LT(std::abs(slope(acc, rate)), 0.03 * tau) << "stride " << stride;
+  }
+}
+
+// After a reset, a drive whose position is an estimate (its TPDO missed) has no measured
+// error to take a rate from: its first measurement starts its rate at 0. Before, the
+// estimate's error was taken as the last measurement, and the measurement 20 cycles later,
+// 40 um off it, read as a rate of 3.0 mm/s.
+TEST_F(Fixture, AfterAResetADrivesFirstMeasurementStartsItsErrorRate) {
+  EncoderCounts stale = home;
+  stale[3] += 40;  // an estimate 40 um off the drive's true position
+  ControllerOutput out;
+  const std::uint8_t without_3 = kAllFresh & ~(1u << 3);
+  for (int i = 0; i < 20; ++i) ASSERT_EQ(ctrl.step(stale, rest, out, 1.0, without_3), ControllerStatus::ok);
+  for (int i = 0; i < 5; ++i) {
+    ASSERT_EQ(ctrl.step(home, rest, out), ControllerStatus::ok);
+    EXPECT_LT(std::abs(out.error_rate(3)), 1e-9) << "cycle " << i;
+  }
+}
+
+// A mode change or new gains at standstill keep the force: the first step in the new mode
+// commands the last step's force, its integral taking up the difference. Measured before
+// (the integral zeroed at every change): after a feedforward motion with a standing error,
+// feedforward -> decoupled stepped the force by 19 N, decoupled -> pid by 75 N.
+TEST_F(Fixture, AModeOrGainsChangeAtStandstillTakesOverTheLastForce) {
+  ControllerGains g = default_gains();
+  g.decoupled = g.feedforward = g.pid;  // with integral action
+  ctrl.set_gains(g);
+  ctrl.set_mode(ControlMode::feedforward);
+  ASSERT_EQ(ctrl.reset(home, model().machine.home_pose), ControllerStatus::ok);
+  TrajectorySample d = rest;
+  d.q(1) += 50e-6;  // a standing error of 50 um on drive 2, integrated while "moving"
+  d.q_dot(1) = 1e-3;
+  ControllerOutput out;
+  for (int i = 0; i < 200; ++i) ASSERT_EQ(ctrl.step(home, d, out), ControllerStatus::ok);
+  d.q_dot(1) = 0.0;  // standing: the integral holds
+  ASSERT_EQ(ctrl.step(home, d, out), ControllerStatus::ok);
+  for (ControlMode m : {ControlMode::decoupled, ControlMode::pid, ControlMode::feedforward, ControlMode::decoupled}) {
+    const StrutVec before = out.force;
+    ctrl.set_mode(m);
+    ASSERT_EQ(ctrl.step(home, d, out), ControllerStatus::ok);
+    EXPECT_LT((out.force - before).cwiseAbs().maxCoeff(), 1e-6) << "into " << to_string(m);
+  }
+  ControllerGains softer = g;
+  softer.decoupled.ki *= 0.5;
+  softer.decoupled.kp *= 0.8;
+  const StrutVec before = out.force;
+  ctrl.set_gains(softer);
+  ASSERT_EQ(ctrl.step(home, d, out), ControllerStatus::ok);
+  EXPECT_LT((out.force - before).cwiseAbs().maxCoeff(), 1e-6) << "new gains";
 }

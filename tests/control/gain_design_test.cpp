@@ -105,6 +105,25 @@ TEST(GainDesign, InstabilityAgreesWithATimeDomainSimulationOfTheLoop) {
   }
 }
 
+// The same agreement for the config's design (60 Hz, 50 deg at 2 kHz) and its integral
+// ratios: the decoupled mode's 6 is stable from 0.18x to 3.8x the loop gain, the 40 of the
+// constant-gain modes from 0.03x; ratios near those limits are left out.
+TEST(GainDesign, TheConfiguredDesignIsStableWhereTheTimeDomainLoopSettles) {
+  LoopDesign d;
+  d.bandwidth_hz = 60.0;
+  for (double integral : {0.0, 40.0, 6.0}) {
+    const PidGains g = design_gains(d, integral);
+    for (double ratio : {0.1, 0.5, 1.0, 2.0, 8.0, 30.0}) {
+      if (integral == 0.0 && ratio == 0.1) continue;  // a PD settles at 0.1 but slower than the 1.5 s window
+      const double residual = simulated_residual(d, g, ratio);
+      const bool settles = residual<1e-6, diverges = residual> 1e-3;
+      ASSERT_TRUE(settles || diverges) << "integral " << integral << ", ratio " << ratio << ": residual " << residual;
+      EXPECT_EQ(instability(d, g, ratio).empty(), settles)
+          << "integral " << integral << ", ratio " << ratio << ": " << instability(d, g, ratio);
+    }
+  }
+}
+
 TEST(GainDesign, InstabilitySaysWhy) {
   LoopDesign d;
   const PidGains g = design_gains(d, 0.0);
@@ -118,4 +137,18 @@ TEST(GainDesign, InstabilitySaysWhy) {
   soft.kp = 1.0;
   soft.kd = 1.0;
   EXPECT_EQ(instability(d, soft, 1.0), "");
+}
+
+// Without delay (command_delay 0) a PD's phase never reaches -180 deg below Nyquist: its gain
+// margin is infinite, and the loop stable. Before, the margin read 0 dB and instability()
+// called the rule's own gains unstable.
+TEST(GainDesign, ALoopWhosePhaseNeverReachesMinus180HasAnInfiniteGainMargin) {
+  LoopDesign d;
+  d.bandwidth_hz = 60.0;
+  d.delay_periods = 0.0;
+  const PidGains g = design_gains(d, 0.0);
+  const LoopMargins m = loop_margins(d, g, 1.0);
+  EXPECT_NEAR(m.crossover_hz, 60.0, 0.1);
+  EXPECT_TRUE(std::isinf(m.gain_margin_db) && m.gain_margin_db > 0) << m.gain_margin_db;
+  EXPECT_EQ(instability(d, g, 1.0), "");
 }

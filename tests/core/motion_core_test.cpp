@@ -560,3 +560,43 @@ TEST(MotionCore, AnEnableWhileDisablingEnablesAgain) {
   m.command(command(core::Command::Kind::enable));
   EXPECT_TRUE(m.run_until([&] { return m.state() == MachineState::holding; }, 4000)) << to_string(m.state());
 }
+
+namespace {
+RunningMotion start_benchmark_from(test::BusMachine& m, const Pose& from, std::uint32_t id) {
+  const Model model = make_model(m.cfg.base.machine);
+  auto b = make_benchmark_motion(model, from, m.cfg.benchmark);
+  EXPECT_TRUE(b) << b.error();
+  RunningMotion r{std::make_unique<Sequence>(std::move(*b)), id};
+  core::Command c;
+  c.kind = core::Command::Kind::motion;
+  c.trajectory = r.trajectory.get();
+  c.motion_id = id;
+  m.command(c);
+  return r;
+}
+}  // namespace
+
+// A motion starts where the desired motion stands. One planned from a pose 50 um from the
+// one being held (a hold that moved since the supervisor planned it: a disable and enable in
+// between) would step q_d by that much in one cycle: refused, and the machine keeps holding.
+// The held pose itself (telemetry pose_d) is accepted.
+TEST(MotionCore, AMotionThatDoesNotStartAtTheHeldPoseIsRefused) {
+  test::BusMachine m(config());
+  ASSERT_TRUE(m.operational());
+  ASSERT_TRUE(m.enable());
+  const Pose held = core::as_vec(m.tel().pose_d);
+  Pose off = held;
+  off(2) += 50e-6;  // 50 um higher
+  RunningMotion bad = start_benchmark_from(m, off, 31);
+  Endings e = run_collecting_endings(
+      m, [] { return false; }, 1);
+  ASSERT_NE(e.only(), nullptr) << e.events.size() << " motion_done events";
+  EXPECT_EQ(e.only()->motion_id, 31u);
+  EXPECT_EQ(e.only()->end, core::MotionEnd::refused);
+  EXPECT_EQ(m.state(), MachineState::holding);
+  EXPECT_EQ(m.core->take_retired(), bad.trajectory.get());
+  RunningMotion good = start_benchmark_from(m, held, 32);
+  m.cycles(2);
+  EXPECT_EQ(m.state(), MachineState::moving);
+  EXPECT_EQ(m.tel().motion_id, 32u);
+}

@@ -82,7 +82,7 @@ TEST(ClosedLoop, ErrorOrderingMatchesThePaper) {
   EXPECT_GT(ff, 1.5 * dec);
 }
 
-// Bound on the decoupled mode's maximum error: 24.3 um measured with the default plant errors
+// Bound on the decoupled mode's maximum error: 24.0 um measured with the default plant errors
 // (2 kg payload, 2-5 % mass errors, friction off by up to 15 %); 50 um keeps a factor 2 and
 // stays below the 76 um of the controller before the tracking work (docs/tracking.md).
 TEST(ClosedLoop, DecoupledMaximumErrorIsBounded) {
@@ -91,7 +91,7 @@ TEST(ClosedLoop, DecoupledMaximumErrorIsBounded) {
 }
 
 // With the plant's exact parameters (the controller's model is the truth) the model modes
-// track to the encoder: decoupled RMS summed 1.1 um, max 1.7 um; feedforward 1.8 and 2.5 um
+// track to the encoder: decoupled RMS summed 1.0 um, max 2.0 um; feedforward 1.8 and 2.4 um
 // (before the tracking work 63 / 32 and 90 / 64 um: the velocity estimate's lag, the
 // computed force acting 1.5 periods late, the friction ramp). Asserted at the targets.
 TEST(ClosedLoop, WithTheExactParametersTheModelModesTrackToTheEncoder) {
@@ -112,7 +112,7 @@ TEST(ClosedLoop, WithTheExactParametersTheModelModesTrackToTheEncoder) {
 }
 
 // A payload 20 % of the platform's mass heavier than the default plant's: every mode
-// stays fault-free, the decoupled one within twice its bound (measured 29 um).
+// stays fault-free, the decoupled one within twice its bound (measured 40 um).
 TEST(ClosedLoop, RobustToTwentyPercentMorePayload) {
   for (ControlMode m : {ControlMode::pid, ControlMode::feedforward, ControlMode::decoupled}) {
     sim::SimOptions o = options(m);
@@ -240,13 +240,19 @@ TEST(ClosedLoop, ConfiguredGainsFollowTheStatedRule) {
   // The other end: the heaviest coupled mode sees the constant gains 12 times too weak. It
   // crosses over low, where the PD's lead is small: stable, but with the thin margins the
   // README states (the price of one constant gain on a 12:1 inertia range).
-  const LoopMargins heavy_pd = loop_margins(c.design, c.gains.feedforward, c.gains.nominal_inertia / lambda_max);
-  const LoopMargins heavy_pid = loop_margins(c.design, c.gains.pid, c.gains.nominal_inertia / lambda_max);
-  std::printf("heaviest mode %.1f kg: PD %.1f Hz %.1f deg %.1f dB; PID %.1f Hz %.1f deg %.1f dB\n", lambda_max,
-              heavy_pd.crossover_hz, heavy_pd.phase_margin_deg, heavy_pd.gain_margin_db, heavy_pid.crossover_hz,
-              heavy_pid.phase_margin_deg, heavy_pid.gain_margin_db);
-  EXPECT_GT(heavy_pd.phase_margin_deg, 15.0);
-  EXPECT_GT(heavy_pid.phase_margin_deg, 10.0);
+  // Both constant-gain modes have integral action now (ratio 40); the PD without it is shown
+  // for what the integral costs there.
+  const double heavy = c.gains.nominal_inertia / lambda_max;
+  const LoopMargins heavy_ff = loop_margins(c.design, c.gains.feedforward, heavy);
+  const LoopMargins heavy_pid = loop_margins(c.design, c.gains.pid, heavy);
+  const LoopMargins heavy_pd = loop_margins(c.design, design_gains(c.design, 0.0), heavy);
+  std::printf(
+      "heaviest mode %.1f kg: feedforward %.1f Hz %.1f deg %.1f dB; pid %.1f Hz %.1f deg %.1f dB; a PD %.1f deg\n",
+      lambda_max, heavy_ff.crossover_hz, heavy_ff.phase_margin_deg, heavy_ff.gain_margin_db, heavy_pid.crossover_hz,
+      heavy_pid.phase_margin_deg, heavy_pid.gain_margin_db, heavy_pd.phase_margin_deg);
+  EXPECT_GT(heavy_ff.phase_margin_deg, 15.0);
+  EXPECT_GT(heavy_pid.phase_margin_deg, 15.0);
+  EXPECT_GT(heavy_pd.phase_margin_deg, heavy_ff.phase_margin_deg);
 }
 
 // Deterministic: the same run twice gives the same numbers to the bit.

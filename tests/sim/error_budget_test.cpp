@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <initializer_list>
 
+#include "pkmd/control/gain_design.hpp"
 #include "pkmd/sim/plant_config.hpp"
 #include "pkmd/system/system_config.hpp"
 
@@ -35,7 +36,7 @@ struct Loop {
 Loop loop_with_off(std::initializer_list<BudgetEffect> off, bool previous = false) {
   Loop l{config().base.machine, closed_loop_options(config(), ControlMode::decoupled)};
   if (previous) l.options = sim::previous_controller(l.options, config().controller);
-  for (BudgetEffect e : off) sim::apply_budget_effect(e, config().controller, l.machine, l.options);
+  for (BudgetEffect e : off) sim::apply_budget_effect(e, config().controller, l.machine, l.options, previous);
   return l;
 }
 
@@ -44,7 +45,7 @@ Loop loop_with_only(BudgetEffect keep, bool previous = false) {
   Loop l{config().base.machine, closed_loop_options(config(), ControlMode::decoupled)};
   if (previous) l.options = sim::previous_controller(l.options, config().controller);
   for (BudgetEffect e : kEffects)
-    if (e != keep) sim::apply_budget_effect(e, config().controller, l.machine, l.options);
+    if (e != keep) sim::apply_budget_effect(e, config().controller, l.machine, l.options, previous);
   return l;
 }
 
@@ -52,7 +53,7 @@ sim::BudgetFigures run(const Loop& l) {
   const sim::SimResult r = sim::run_benchmark(l.machine, l.options);
   EXPECT_TRUE(r.setup_error.empty()) << r.setup_error;
   EXPECT_TRUE(r.faults.empty()) << (r.faults.empty() ? "" : r.faults[0]);
-  return {r.rms_error.sum(), r.max_error.maxCoeff(), !r.faults.empty()};
+  return {r.rms_error.sum(), r.max_error.maxCoeff(), !r.faults.empty(), r.setup_error};
 }
 
 void print(const char* what, const sim::BudgetFigures& f) {
@@ -175,11 +176,46 @@ TEST(ErrorBudget, TheBudgetOfTheDecoupledModeMeetsTheTargets) {
   // The previous controller reproduces the figures it had (246.5 um RMS summed, 76 um max).
   EXPECT_NEAR(row(BudgetEffect::none).previous.rms_sum, 246.5e-6, 1e-6);
   EXPECT_NEAR(row(BudgetEffect::none).previous.max, 76.0e-6, 1e-6);
-  // With the plant's exact parameters: RMS summed <= 20 um, max <= 10 um (measured 1.1, 1.7).
+  // With the plant's exact parameters: RMS summed <= 20 um, max <= 10 um (measured 1.0, 2.0).
   EXPECT_LT(row(BudgetEffect::parameter_error).current.rms_sum, 5e-6);
   EXPECT_LT(row(BudgetEffect::parameter_error).current.max, 5e-6);
   // With the default plant errors: no worse than the previous controller (measured 18.4 vs
-  // 246.5 RMS, 24.3 vs 76.0 max).
+  // 246.5 RMS, 24.0 vs 76.0 max).
   EXPECT_LT(row(BudgetEffect::none).current.rms_sum, 0.2 * row(BudgetEffect::none).previous.rms_sum);
   EXPECT_LT(row(BudgetEffect::none).current.max, 0.5 * row(BudgetEffect::none).previous.max);
+}
+
+// The budget at another rate (the qemu test's 250 Hz, an 8 Hz design): every row of both
+// controllers runs; the previous controller is designed for two thirds of the crossover, as
+// its 40 Hz of 60 (before, its fixed 40 Hz had no gains at 250 Hz: kp -120186, and the
+// budget stopped at the first row that ran them).
+TEST(ErrorBudget, TheBudgetRunsAtAnyRate) {
+  ControllerConfig cc = config().controller;
+  cc.design.period = 1.0 / 250.0;
+  cc.design.bandwidth_hz = 8.0;
+  cc.design.velocity_filter_hz = 62.5;
+  sim::SimOptions o = closed_loop_options(config(), ControlMode::decoupled);
+  o.rate_hz = 250.0;
+  o.gains.velocity_filter_hz = 62.5;
+  for (const ControlModeRow& row : kControlModes)
+    if (PidGains* g = o.gains.of(row.mode)) *g = design_gains(cc.design, cc.integral_ratio_of(row.mode));
+  o.limits.following_error = 0.010;
+  o.limits.encoder_jump = 0.02;
+  o.limits.strut_velocity = 2.5;
+  o.plant.substeps = 1;
+  std::string why;
+  const auto lines = sim::error_budget(config().base.machine, o, cc, why);
+  ASSERT_EQ(lines.size(), sim::kBudgetEffects.size()) << why;
+  for (const sim::BudgetLine& l : lines) {
+    const char* name = sim::kBudgetEffects[static_cast<std::size_t>(l.effect)].name;
+    EXPECT_EQ(l.current.unavailable, "") << name;
+    EXPECT_EQ(l.previous.unavailable, "") << name;
+    EXPECT_GT(l.current.max, 0.0) << name;
+    EXPECT_FALSE(l.current.faulted) << name;
+    std::printf("%-22s this %8.1f %7.1f um | previous %8.1f %7.1f um%s\n", name, l.current.rms_sum * 1e6,
+                l.current.max * 1e6, l.previous.rms_sum * 1e6, l.previous.max * 1e6,
+                l.previous.faulted ? " (previous faulted)" : "");
+  }
+  // The 8 Hz loop: millimetres, this controller still the better one.
+  EXPECT_LT(lines.front().current.rms_sum, lines.front().previous.rms_sum);
 }

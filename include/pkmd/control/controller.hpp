@@ -12,6 +12,7 @@
 // f_ff = J_q(lambda_d)^-T Q(lambda_d, theta_dot_d, theta_ddot_d), extrapolated by
 // feedforward_lead periods to when its current acts, plus the friction estimate at q_dot_d
 // of that instant. docs/tracking.md derives each term from the error budget.
+#include <Eigen/Cholesky>
 #include <array>
 #include <cstddef>
 #include <cstdint>
@@ -160,15 +161,13 @@ class Controller {
                         double periods = 1.0, std::uint8_t fresh = kAllFresh,
                         const StrutVec* exact_q_dot = nullptr) noexcept;
 
-  // Swapped in whole between cycles (the daemon only does so at standstill).
-  void set_gains(const ControllerGains& g) noexcept {
-    gains_ = g;
-    update_filter();
-  }
+  // Swapped in whole between cycles (the daemon only does so at standstill). Bumpless as
+  // set_mode: the next step commands the last force, as far as the integral can carry it.
+  void set_gains(const ControllerGains& g) noexcept;
   void set_limits(const ControllerLimits& l) noexcept { limits_ = l; }
-  // Bumpless: the first cycle in the new mode commands the force of the last one in the old
-  // (into pid: the integrator is preloaded with it, within integral_limit; out of pid the
-  // feedforward takes over the load, so the step is the model's error). The same mode again
+  // Bumpless: the first step in the new mode commands the force of the last one in the old,
+  // its integral preloaded with the difference (within integral_acceleration_limit; a mode
+  // without integral action takes the step of its law's difference). The same mode again
   // changes nothing.
   void set_mode(ControlMode m) noexcept;
 
@@ -183,6 +182,7 @@ class Controller {
  private:
   ControllerStatus trip(ControllerStatus s, int drive, ControllerOutput& out) noexcept;
   void update_filter() noexcept;
+  StrutVec integral_bound(const PidGains& g) const noexcept;
   StrutVec friction_estimate(const StrutVec& q_dot) const noexcept;
   void update_error_rate(const StrutVec& e, const StrutVec& span, std::uint8_t fresh) noexcept;
   bool error_rate(const TrajectorySample& d, StrutVec& rate) const noexcept;
@@ -200,22 +200,26 @@ class Controller {
   StrutVec q_fresh_ = StrutVec::Zero();      // each strut's last measured length [m] (reset's q to begin with)
   StrutVec since_fresh_ = StrutVec::Zero();  // [periods] from that measurement to the last step
   StrutVec q_dot_ = StrutVec::Zero();
-  // VelocityEstimate::matched: each strut's error at its last measurement [m] and H(e) [m/s].
+  // VelocityEstimate::matched: each strut's error at its last measurement [m] and H(e) [m/s];
+  // bit j: drive j has had a measurement since the reset.
   StrutVec e_fresh_ = StrutVec::Zero(), e_rate_ = StrutVec::Zero();
-  bool e_rate_started_ = false;
+  std::uint8_t e_started_ = 0;
   // The last cycle's rigid-body f_ff [N], for the feedforward lead; invalid after a reset or a
   // cycle without f_ff.
   StrutVec ff_rigid_prev_ = StrutVec::Zero();
   bool ff_prev_valid_ = false;
   StrutVec integral_ = StrutVec::Zero();
   Pose pose_ = Pose::Zero();
-  // The last ok step's PD inputs and force, for a bumpless mode change.
-  StrutVec last_error_ = StrutVec::Zero(), last_e_dot_ = StrutVec::Zero(), last_force_ = StrutVec::Zero();
+  // The last ok step's force, which the next step takes over after a mode or gains change.
+  StrutVec last_force_ = StrutVec::Zero();
+  bool have_last_ = false, preload_pending_ = false;
+  std::uint8_t last_saturated_ = 0;  // bit j: drive j's current was clipped in the last step
 
   // Preallocated workspaces.
   IkData<double> ik_meas_, ik_des_;
   MassMatrixData<double> mm_data_;
   Mat6 M_ = Mat6::Zero();
+  Eigen::LDLT<Mat6> mq_ldlt_;
   ActuatorSpace as_meas_, as_des_;
 };
 

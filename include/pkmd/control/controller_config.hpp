@@ -32,7 +32,7 @@ struct ControllerConfig {
 ControllerConfig parse_controller(yaml::MapReader& section, double drive_current_limit, double rate_hz);
 
 // Whether a reload applies this dotted key of the file: the keys that make up
-// ControllerGains (gains, nominal_inertia, velocity_filter_hz, integral_limit,
+// ControllerGains (gains, nominal_inertia, velocity_filter_hz, integral_acceleration_limit,
 // friction_estimate, command_delay, velocity_estimate) and controller.design, which only
 // documents the gains. Any other
 // changed key takes a restart (controller.mode: `pkmctl mode` at standstill).

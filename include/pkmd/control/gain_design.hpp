@@ -16,6 +16,7 @@
 // smallest (the loop gain, hence the crossover, is highest there and the delay eats the
 // margin), so m_nom is set to the smallest effective inertia of the workspace in use.
 #include <complex>
+#include <limits>
 #include <string>
 
 #include "pkmd/control/gains.hpp"
@@ -43,7 +44,9 @@ std::complex<double> open_loop(const LoopDesign& d, const PidGains& g, double in
 struct LoopMargins {
   double crossover_hz = 0;      // first |L| = 1 crossing going up in frequency [Hz]
   double phase_margin_deg = 0;  // 180 + arg L there [deg]
-  double gain_margin_db = 0;    // -20 log10 |L| at the first -180 deg crossing [dB]
+  // -20 log10 |L| at the first -180 deg crossing [dB]; +infinity when the phase never gets
+  // there below the Nyquist frequency (a loop without delay).
+  double gain_margin_db = std::numeric_limits<double>::infinity();
 };
 
 // Margins by a dense frequency sweep (1 Hz .. Nyquist).

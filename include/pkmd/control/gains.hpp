@@ -21,8 +21,8 @@ struct PidGains {
 // How the PD modes estimate the rate of the error e = q_d - q from the encoder.
 enum class VelocityEstimate {
   // q_d' - H(q): the desired velocity as given against the measured one through H (backward
-  // difference and first-order filter). H's lag (0.57 ms at 2 kHz, 500 Hz) makes the error's
-  // rate read high by that lag times q'': a correction of kd 0.57 ms q'' that the PD must
+  // difference and first-order filter). H's lag (0.38 ms at 2 kHz, 500 Hz) makes the error's
+  // rate read high by that lag times q'': a correction of kd x 0.38 ms x q'' that the PD must
   // fight with a position error (the mode pid always does this: the paper's baseline).
   measured,
   // H(q_d) - H(q) = H(e): the desired positions sampled with the encoders and passed through
@@ -36,7 +36,9 @@ struct ControllerGains {
   PidGains decoupled;               // mode decoupled (likewise)
   double nominal_inertia = 20.0;    // m_nom [kg]: scales the pid and feedforward corrections
   double velocity_filter_hz = 500;  // corner of the first-order filter on the encoder difference [Hz]
-  double integral_limit = 2e-4;     // anti-windup bound on |integral of error| [m s]
+  // Anti-windup: the integral's share of the correction, |ki int e|, is at most this [m/s^2]
+  // on every drive (times the mode's inertia: the force it may carry).
+  double integral_acceleration_limit = 60.0;
   double friction_coulomb = 15.0;   // the controller's Coulomb friction estimate [N] (model modes)
   double friction_viscous = 40.0;   // its viscous friction estimate [N s/m] (model modes)
   double friction_velocity = 2e-4;  // desired speed below which the Coulomb estimate is ramped [m/s]

@@ -37,6 +37,12 @@ namespace pkmd::core {
 enum class MachineState : std::uint8_t { disabled, enabling, holding, moving, stopping, disabling, faulted };
 const char* to_string(MachineState s) noexcept;
 
+// How far a motion's first desired strut lengths may lie from the ones being held [m]: a
+// step of q_d by this much is a force step of kp M_q 10 um (under 10 N at the default gains).
+// The supervisor plans from the held pose, so a motion starts there exactly; one planned for
+// a hold that has moved since is refused.
+inline constexpr double kMotionStartTolerance = 10e-6;
+
 struct CoreOptions {
   double period = 5e-4;                     // [s]
   std::uint32_t max_missing_positions = 3;  // in a row, extrapolated; one more is a fault (config: max_missing_tpdos)
@@ -219,6 +225,7 @@ class MotionCore {
   void drop_motion(MotionEnd how) noexcept;
   // A motion command that never runs: handed back, its motion_done event sent (refused).
   void refuse_motion(const Command& c) noexcept;
+  bool starts_where_held(const Trajectory& t) const noexcept;
 
   DriveBus& bus_;
   Model model_;
@@ -253,7 +260,7 @@ class MotionCore {
   bool controller_stepped_ = false;        // the controller has stepped since its last reset
   std::uint8_t positions_seen_ = 0;        // bit j: drive j sent a position in time since enable
   std::array<LinkState, 8> bus_states_{};  // as last seen, per bus
-  mutable TrajectorySample ahead_{};       // scratch of the stroke look-ahead
+  mutable TrajectorySample ahead_{};       // scratch of the stroke look-ahead and the start check
 
   Telemetry tel_;
   std::array<Event, kMaxEvents> events_{};

@@ -5,6 +5,7 @@
 // estimated. Run for this controller and for the previous one (the controller before the
 // tracking-floor work), so that every figure has its baseline from the same run.
 #include <array>
+#include <string>
 #include <vector>
 
 #include "pkmd/control/controller_config.hpp"
@@ -20,8 +21,11 @@ enum class BudgetEffect {
   velocity_estimation,   // the law takes the true strut velocities instead of the estimate
   encoder_quantisation,  // a 1 nm encoder instead of the configured one
   plant_integration,     // the plant integrated with 8x the substeps
-  crossover_40hz,        // not an effect switched off: the design at the previous 40 Hz crossover
+  crossover_40hz,        // not an effect switched off: the design at the previous crossover (40 Hz
+                         // at 2 kHz: two thirds of the config's)
                          // (for the previous controller, its own design: the row repeats "none")
+  phase_margin_60deg,    // not an effect switched off: each controller's design with 60 deg of
+                         // phase margin instead of the config's
   all                    // every effect above switched off at once: what the PD design leaves
 };
 
@@ -31,7 +35,7 @@ struct BudgetEffectRow {
   const char* what;  // what the row changes, for the table
 };
 
-inline constexpr std::array<BudgetEffectRow, 9> kBudgetEffects{{
+inline constexpr std::array<BudgetEffectRow, 10> kBudgetEffects{{
     {BudgetEffect::none, "none", "nothing (as configured)"},
     {BudgetEffect::parameter_error, "parameter_error", "parameter error: exact masses, no payload, exact friction"},
     {BudgetEffect::friction, "friction", "friction: none in the plant, none estimated"},
@@ -40,23 +44,28 @@ inline constexpr std::array<BudgetEffectRow, 9> kBudgetEffects{{
     {BudgetEffect::encoder_quantisation, "encoder_quantisation", "encoder quantisation: 1 nm encoder"},
     {BudgetEffect::plant_integration, "plant_integration", "plant integration: 8x the RK4 substeps"},
     {BudgetEffect::crossover_40hz, "crossover_40hz", "PD design: 40 Hz crossover instead"},
+    {BudgetEffect::phase_margin_60deg, "phase_margin_60deg", "PD design: 60 deg phase margin instead"},
     {BudgetEffect::all, "all", "all of the effects above off at once"},
 }};
 
 // The controller before the tracking-floor work, for the same config: the error rate from
 // the measured velocity, the computed force of the sample's instant, a 2 mm/s friction
-// ramp, no integral action in the model modes, every mode designed for a 40 Hz crossover
-// by that controller's rule (the velocity filter taken as continuous).
+// ramp, no integral action in the model modes, pid's integral bound at 2e-4 m s, every mode
+// designed by that controller's rule (the velocity filter taken as continuous) for two
+// thirds of the config's crossover (its 40 Hz of today's 60 at 2 kHz).
 SimOptions previous_controller(const SimOptions& current, const ControllerConfig& config);
 
 // Applies one row's change to the controller's machine (which the plant's truth derives
-// from) and the loop's options. `config` gives the design for crossover_40hz.
-void apply_budget_effect(BudgetEffect e, const ControllerConfig& config, Machine& nominal, SimOptions& options);
+// from) and the loop's options. `config` gives the design for the design rows; `previous`
+// says the options are previous_controller()'s (whose design rows use its own rule).
+void apply_budget_effect(BudgetEffect e, const ControllerConfig& config, Machine& nominal, SimOptions& options,
+                         bool previous = false);
 
 struct BudgetFigures {
   double rms_sum = 0;  // RMS error summed over the drives [m]
   double max = 0;      // largest error of any drive [m]
   bool faulted = false;
+  std::string unavailable;  // non-empty: the row could not run (why); the figures are 0
 };
 struct BudgetLine {
   BudgetEffect effect = BudgetEffect::none;
@@ -64,8 +73,9 @@ struct BudgetLine {
   BudgetFigures previous;  // previous_controller()
 };
 
-// Every row of kBudgetEffects, in order, for the mode of `options`. Empty with `why` set
-// when the loop cannot start.
+// Every row of kBudgetEffects, in order, for the mode of `options`; a row that cannot run
+// (its design has no gains at this rate, the loop does not start) says why in its figures.
+// Empty with `why` set when the loop as configured cannot run.
 std::vector<BudgetLine> error_budget(const Machine& nominal, const SimOptions& options, const ControllerConfig& config,
                                      std::string& why);
 

@@ -112,8 +112,11 @@ controller:
       decoupled: 6.0
   # From the encoder sample to the middle of the period its current acts [periods]: the
   # synchronous drives apply a command at the next SYNC (1) and hold it for a period (0.5).
-  # The design's delay, and how far the computed force is extrapolated (0: not at all).
+  # The delay the design and the stability checks assume: the machine's, not a tuning knob.
   command_delay: 1.5               # [periods] in [0, 10]
+  # How far the computed force is extrapolated, to the instant its current acts [periods]:
+  # command_delay normally; 0 computes it for the sample's instant (1.5 periods late).
+  feedforward_lead: 1.5            # [periods] in [0, 10]
   # The PD modes' error rate: matched (the desired positions through the same difference and
   # filter as the encoders', so that their lags cancel) or measured (q_d' - filtered q', the
   # paper's; mode pid always).
@@ -124,7 +127,9 @@ controller:
   # 22 deg of phase margin and 3 dB of gain margin.
   nominal_inertia: 5.0             # [kg] > 0
   velocity_filter_hz: 500.0        # first-order filter on the encoder difference [Hz]
-  integral_limit: 2.0e-4           # anti-windup bound on the integrated error [m s]
+  # Anti-windup: the integral's acceleration |ki int e| per drive is at most this; no drive
+  # integrates while its current is clipped. Mode pid's integral carries the weight.
+  integral_acceleration_limit: 60.0  # [m/s^2]; pid's reaches 48 on the benchmark
   gains:
     pid:         {kp: 38470.4, ki: 362575.1, kd: 353.652}  # [1/s^2, 1/s^3, 1/s]
     feedforward: {kp: 38470.4, ki: 362575.1, kd: 353.652}  # [1/s^2, 1/s^3, 1/s]

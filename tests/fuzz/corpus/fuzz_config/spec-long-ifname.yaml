@@ -60,9 +60,10 @@ controller:
     integral_ratio: {pid: 40.0, feedforward: 40.0, decoupled: 6.0}
   nominal_inertia: 5.0
   command_delay: 1.5
+  feedforward_lead: 1.5
   velocity_estimate: matched
   velocity_filter_hz: 500.0
-  integral_limit: 2.0e-4
+  integral_acceleration_limit: 60.0
   gains:
     pid:         {kp: 22814.0, ki: 143344.5, kd: 224.649}
     feedforward: {kp: 22895.9, kd: 222.349}
