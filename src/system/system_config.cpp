@@ -163,19 +163,22 @@ void check_current_limit(const YAML::Node& doc, const std::string& file, const S
 }
 
 // The smallest and largest modal inertia (eigenvalues of M_q) along the benchmark motion
-// [kg], sampled every 10 ms; {0, 0} when the motion cannot be made (its own checks say why).
+// [kg], at 401 instants whatever its duration (a 1e-300 m/s speed is a valid config whose
+// motion lasts for ever: bounded work at load); {0, 0} when the motion cannot be made (its
+// own checks say why).
 std::pair<double, double> modal_inertia_range(const SystemConfig& s) {
   const Model model = make_model(s.base.machine);
   const auto motion = make_benchmark_motion(model, s.base.machine.home_pose, s.benchmark);
-  if (!motion) return {0.0, 0.0};
+  if (!motion || !std::isfinite(motion->duration())) return {0.0, 0.0};
   double lo = std::numeric_limits<double>::infinity(), hi = 0.0;
   IkData<double> ik;
   MassMatrixData<double> mm;
   Mat6 M;
   ActuatorSpace as;
   TrajectorySample d;
-  for (double t = 0; t <= motion->duration(); t += 0.01) {
-    motion->sample(t, d);
+  constexpr int kSamples = 400;
+  for (int i = 0; i <= kSamples; ++i) {
+    motion->sample(motion->duration() * i / kSamples, d);
     if (inverse_kinematics_checked(model, d.pose, ik) != KinStatus::ok ||
         as.compute(actuator_jacobian(ik), model.machine.min_jacobian_rcond) != KinStatus::ok)
       continue;

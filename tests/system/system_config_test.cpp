@@ -134,5 +134,32 @@ TEST(SystemConfig, EveryNumberHasABoundedRange) {
   }
 }
 
+// Loading checks the constant-gain modes on the modal inertias along the benchmark motion, at
+// a bounded number of instants. A valid benchmark speed of 1e-300 m/s makes a motion that
+// lasts for ever: before, sampling it every 10 ms never ended (and 1 mm/s took a second per
+// load). The file loads; its gains are checked on what the motion can be sampled at.
+TEST(SystemConfig, AnEndlessBenchmarkMotionStillLoads) {
+  for (const char* speed : {"1.0e-300", "1.0e-3"}) {
+    const std::string text = edit(palida(), "    speed: 1.0 ", std::string("    speed: ") + speed + " ");
+    EXPECT_NO_THROW((void)parse_system_config(text, kFile)) << speed;
+  }
+}
+
+// Gains stable at nominal_inertia but not on the heaviest coupled mode of the benchmark are
+// refused at their line: feedforward with the decoupled mode's integral corner (ratio 6) has
+// -29 deg of phase margin there, and ran into a following-error fault 0.68 s into the
+// benchmark.
+TEST(SystemConfig, FeedforwardGainsUnstableOnTheHeaviestCoupledModeAreRefused) {
+  const std::string from = "    feedforward: {kp: 38470.4, ki: 362575.1, kd: 353.652}";
+  const std::string text = edit(edit(palida(), from, "    feedforward: {kp: 37703.3, ki: 2368966.4, kd: 368.020}"),
+                                "      feedforward: 40.0", "      feedforward: 6.0");
+  const ConfigError e = rejected(text);
+  EXPECT_EQ(e.key(), "controller.gains.feedforward") << e.what();
+  EXPECT_NE(std::string(e.what()).find("heaviest coupled mode"), std::string::npos) << e.what();
+  const auto at = palida().find(from);
+  EXPECT_EQ(e.line(), 1 + static_cast<int>(
+                              std::count(palida().begin(), palida().begin() + static_cast<std::ptrdiff_t>(at), '\n')));
+}
+
 }  // namespace
 }  // namespace pkmd
