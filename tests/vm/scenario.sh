@@ -708,6 +708,14 @@ late_tpdo_runs() { # capture
     }
     END { if (best_node != "") printf "%d %d\n", best, best_node }' "$1" "$1"
 }
+# Whether a drive's run of RUN late TPDOs on the wire means the guest was too slow for a
+# verdict: pkmd faults after MAX missing positions in a row, and its count (its own cycle
+# grid, its read at the deadline) and the capture's may differ by a cycle: a run of MAX on
+# the wire was seen by pkmd as MAX + 1 and faulted (a CI run on a busy host: 13 on the wire,
+# max_missing_tpdos 13, tpdo_missing). A run one short of the limit is still pkmd's to ride.
+late_run_is_slow() { # RUN MAX
+  [ "$1" -ge "$2" ]
+}
 # Whether the guest kept time in a phase well enough for its timing-dependent verdicts to mean
 # anything, from what it achieved there: the share of the cycle's slots pkmd kept (its stats:
 # cycles against cycles + missed cycles; the SYNCs on the buses against control.rate_hz), the
@@ -745,8 +753,8 @@ judge_timing() { # judge_timing PHASE STATS_TEXT CAPTURE
       # shellcheck disable=SC2086 # two numbers
       set -- $lt_out
       figures="$figures, longest run of late TPDOs $1 cycles (node $2)"
-      [ "$1" -le "$MAX_MISSING_TPDOS" ] ||
-        slow="${slow:+$slow; }node $2's TPDOs came later than the receive deadline ($RECEIVE_DEADLINE_S s after the SYNC) or not at all in $1 cycles in a row (<= $MAX_MISSING_TPDOS needed: the missing positions pkmd rides through)"
+      late_run_is_slow "$1" "$MAX_MISSING_TPDOS" &&
+        slow="${slow:+$slow; }node $2's TPDOs came later than the receive deadline ($RECEIVE_DEADLINE_S s after the SYNC) or not at all in $1 cycles in a row (< $MAX_MISSING_TPDOS needed: the missing positions pkmd rides through, less the cycle by which its count and the capture's may differ)"
     fi
   fi
   [ -n "$figures" ] || [ -n "$slow" ] || slow="no timing figures measured"
