@@ -15,4 +15,15 @@ target_link_libraries(pkmd_canopen PUBLIC pkmd::drivers_api pkmd::drive_bus PRIV
 # yaml-cpp or on the model floor's YAML reader.
 add_library(pkmd_canopen_yaml bus_config_yaml.cpp)
 add_library(pkmd::canopen_yaml ALIAS pkmd_canopen_yaml)
-target_link_libraries(pkmd_canopen_yaml PUBLIC pkmd_canopen yaml-cpp PRIVATE pkmd::model pkmd_warnings)
+target_link_libraries(pkmd_canopen_yaml PUBLIC pkmd_canopen yaml-cpp PRIVATE pkmd::model pkmd_canopen_eds pkmd_warnings)
+
+# The drives' electronic data sheets (CiA 306 EDS, INI), read at start-up with libinih (in
+# Debian; no pkg-config module needed beyond inih.pc). Separate so that the cyclic code does
+# not link it.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(INIH REQUIRED IMPORTED_TARGET inih)
+add_library(pkmd_canopen_eds eds.cpp)
+add_library(pkmd::canopen_eds ALIAS pkmd_canopen_eds)
+target_include_directories(pkmd_canopen_eds PUBLIC
+  $<BUILD_INTERFACE:${PKMD_INCLUDE_DIR}> $<INSTALL_INTERFACE:include>)
+target_link_libraries(pkmd_canopen_eds PRIVATE PkgConfig::INIH pkmd::model pkmd_warnings)

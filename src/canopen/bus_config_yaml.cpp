@@ -1,8 +1,13 @@
 #include "pkmd/canopen/bus_config_yaml.hpp"
 
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
 #include <optional>
 
 #include "pkmd/canopen/cob_id.hpp"
+#include "pkmd/canopen/eds.hpp"
 #include "pkmd/canopen/objects.hpp"
 #include "pkmd/model/yaml_reader.hpp"
 
@@ -40,6 +45,117 @@ std::optional<PdoMapping> read_pdo(MapReader& drive, std::string_view key, bool 
   if (err != PdoError::ok) r->fail("mapping", to_string(err));
   r->finish();
   return m;
+}
+
+std::string object_name(std::uint16_t index, std::uint8_t sub) {
+  char b[16];
+  std::snprintf(b, sizeof b, "0x%04X:%u", index, sub);
+  return b;
+}
+
+// Why the drive's EDS does not allow what the configuration asks of this object; empty when
+// it does. bits: the mapped size (0: not mapped); write: the master writes it.
+std::string eds_refuses(const Eds& eds, std::uint16_t index, std::uint8_t sub, unsigned bits, bool write) {
+  const EdsEntry* e = eds.find(index, sub);
+  const std::string what = object_name(index, sub);
+  if (e == nullptr) return what + " is not in " + eds.file + " (the drive's dictionary)";
+  const std::string at = " (" + eds.file + " line " + std::to_string(e->line) + ")";
+  if (write && !writable(e->access))
+    return what + " " + e->name + " cannot be written: AccessType=" + to_string(e->access) + at;
+  if (!write && !readable(e->access)) return what + " " + e->name + " cannot be read: AccessType=wo" + at;
+  if (bits > 0 && !e->pdo_mappable) return what + " " + e->name + " is not PDO-mappable" + at;
+  if (bits > 0 && static_cast<unsigned>(e->type->bits) != bits)
+    return what + " " + e->name + " is a " + e->type->name + " (" + std::to_string(e->type->bits) +
+           " bits), mapped as " + std::to_string(bits) + " bits" + at;
+  return {};
+}
+
+// The objects this drive's PDOs map and start-up writes, against its EDS; the first refusal
+// and the config key it concerns, or empty strings.
+std::pair<std::string, std::string> check_against_eds(const DriveConfig& c, const Eds& eds) {
+  const struct {
+    const PdoMapping& pdo;
+    const char* key;
+    bool write;  // RPDOs are written by the master into the drive
+  } pdos[] = {{c.tpdo, "tpdo", false},
+              {c.status_tpdo, "status_tpdo", false},
+              {c.rpdo, "rpdo", true},
+              {c.control_rpdo, "control_rpdo", true}};
+  for (const auto& p : pdos) {
+    if (!p.pdo.used()) continue;
+    for (std::size_t i = 0; i < p.pdo.count; ++i) {
+      const PdoEntry& e = p.pdo.entries[i];
+      if (e.is_dummy()) continue;
+      // (A shared current RPDO maps the bus's other drive as a dummy in this drive's copy.)
+      if (std::string why = eds_refuses(eds, e.index, e.subindex, e.bits, p.write); !why.empty())
+        return {p.key, std::string("the ") + p.key + " maps " + why};
+    }
+  }
+  const struct {
+    std::uint16_t index;
+    std::uint8_t sub;
+    bool write;
+    const char* use;
+  } used[] = {{c.current_object, 0, true, "the current command (current_object)"},
+              {object::kModesOfOperation, 0, true, "the mode of operation"},
+              {object::kHeartbeatProducer, 0, true, "the heartbeat period"},
+              {object::kIdentity, object::kIdentityVendor, false, "the identity check"},
+              {object::kIdentity, object::kIdentityProduct, false, "the identity check"}};
+  for (const auto& u : used)
+    if (std::string why = eds_refuses(eds, u.index, u.sub, 0, u.write); !why.empty())
+      return {"eds", std::string("start-up uses ") + u.use + ", but " + why};
+  return {};
+}
+
+// The EDS path as given, relative to the config file's directory unless absolute.
+std::string resolve(const std::string& path, const std::string& config_file) {
+  const std::filesystem::path p(path);
+  if (p.is_absolute()) return path;
+  const std::filesystem::path dir = std::filesystem::path(config_file).parent_path();
+  return (dir / p).lexically_normal().string();
+}
+
+// `eds:` and `commissioning:` of one drive; the EDS checked against the drive's layout.
+DriveCommissioning read_commissioning(MapReader& d, const DriveConfig& c) {
+  DriveCommissioning dc;
+  if (!d.has("eds")) {
+    if (d.has("commissioning")) d.fail("commissioning", "needs the drive's eds: to be checked against");
+    return dc;
+  }
+  dc.eds = resolve(d.string("eds"), d.file());
+  std::optional<Eds> eds;
+  try {
+    eds = load_eds(dc.eds);
+  } catch (const EdsError& e) {
+    d.fail("eds", e.what());
+  }
+  if (auto [key, why] = check_against_eds(c, *eds); !why.empty()) d.fail(d.has(key) ? key : "eds", why);
+  if (!d.has("commissioning")) return dc;
+  std::vector<MapReader> items = d.map_list("commissioning", 1, 512);
+  for (MapReader& item : items) {
+    ObjectWrite w;
+    w.index = static_cast<std::uint16_t>(item.integer("index", "", Range::closed(0x1000, 0xFFFF)));
+    w.sub = static_cast<std::uint8_t>(item.integer_or("subindex", 0, "", Range::closed(0, 255)));
+    const EdsEntry* e = eds->find(w.index, w.sub);
+    if (std::string why = eds_refuses(*eds, w.index, w.sub, 0, true); !why.empty()) item.fail("index", why);
+    if (e->type->bits == 0 || e->type->is_real)
+      item.fail("index", object_name(w.index, w.sub) + " is a " + e->type->name + ": only integer objects are written");
+    // The value as the type allows it (32 bits at most here: the SDOs start-up sends).
+    const int bits = std::min(e->type->bits, 32);
+    const double lo = e->type->is_signed ? -std::ldexp(1.0, bits - 1) : 0.0;
+    const double hi = e->type->is_signed ? std::ldexp(1.0, bits - 1) - 1 : std::ldexp(1.0, bits) - 1;
+    w.value = item.integer("value", "", Range::closed(lo, hi));
+    const auto limit = [&](const std::optional<EdsValue>& l) { return l ? l->for_node(c.node_id) : std::nullopt; };
+    const auto low = limit(e->low_limit), high = limit(e->high_limit);
+    if ((low && w.value < *low) || (high && w.value > *high))
+      item.fail("value", std::to_string(w.value) + " lies outside " + object_name(w.index, w.sub) + "'s limits " +
+                             (low ? std::to_string(*low) : std::string("-")) + ".." +
+                             (high ? std::to_string(*high) : std::string("-")) + " (" + eds->file + " line " +
+                             std::to_string(e->line) + ")");
+    item.finish();
+    dc.writes.push_back(w);
+  }
+  return dc;
 }
 
 }  // namespace
@@ -148,8 +264,10 @@ BusLayout parse_buses(const YAML::Node& node, const std::string& file) {
       if (auto m = read_pdo(d, "status_tpdo", fd)) c.status_tpdo = *m;
       if (auto m = read_pdo(d, "rpdo", fd)) c.rpdo = *m;
       if (auto m = read_pdo(d, "control_rpdo", fd)) c.control_rpdo = *m;
+      DriveCommissioning dc = read_commissioning(d, c);
       d.finish();
       layout.drives.push_back(c);
+      layout.commissioning.push_back(std::move(dc));
     }
   }
   can.finish();

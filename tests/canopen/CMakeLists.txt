@@ -8,4 +8,6 @@ pkmd_add_test(canopen_unit_tests
   LIBS pkmd::canopen)
 pkmd_add_test(canopen_master_tests SOURCES master_test.cpp LIBS pkmd::canopen pkmd::drivers pkmd::sim)
 pkmd_add_test(canopen_no_alloc_tests SOURCES master_no_alloc_test.cpp LIBS pkmd::canopen pkmd::drivers pkmd::sim pkmd::test_support)
-pkmd_add_test(canopen_yaml_tests SOURCES bus_config_yaml_test.cpp LIBS pkmd::canopen_yaml pkmd::model)
+pkmd_add_test(canopen_yaml_tests SOURCES bus_config_yaml_test.cpp LIBS pkmd::canopen_yaml pkmd::model pkmd::test_temp_dir)
+target_compile_definitions(canopen_yaml_tests PRIVATE PKMD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+pkmd_add_test(canopen_eds_tests SOURCES eds_test.cpp LIBS pkmd::canopen_eds pkmd::test_temp_dir)

@@ -1,6 +1,15 @@
 #include "pkmd/canopen/bus_config_yaml.hpp"
 
 #include <gtest/gtest.h>
+#include <sys/stat.h>
+
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "temp_dir.hpp"
 
 #include "pkmd/canopen/bus_budget.hpp"
 #include "pkmd/canopen/objects.hpp"
@@ -220,4 +229,140 @@ TEST(BusConfigYaml, ASpecIsRequiredAndMustNameATransportThatExists) {
 }
 
 }  // namespace
+
+// ---- Commissioning: the drive's EDS and its object writes, checked at load ----------------
+
+namespace {
+
+const std::string& emulated_eds_text() {
+  static const std::string t = [] {
+    std::ifstream f(PKMD_SOURCE_DIR "/config/eds/pkmd-emulated-drive.eds");
+    std::stringstream s;
+    s << f.rdbuf();
+    return s.str();
+  }();
+  return t;
+}
+
+// Two drives on one bus (the default layout's pair), the first with `drive0` as extra keys.
+std::string two_drives(const std::string& drive0) {
+  return "can:\n  buses:\n    - {name: can0, spec: \"loopback:can0\"}\n  drives:\n"
+         "    - node_id: 1\n      bus: can0\n" +
+         drive0 + "    - node_id: 2\n      bus: can0\n";
+}
+
+}  // namespace
+
+// The shipped EDS of the emulated drive describes what the default layout maps and what
+// start-up writes: accepted; its path is taken relative to the config file; the writes come
+// out in order with their values.
+TEST(BusConfigYaml, AnEdsThatAllowsTheLayoutAndItsWritesIsAccepted) {
+  test::TempDir dir;
+  std::ofstream(dir.file("drive.eds")) << emulated_eds_text();
+  const std::string text = two_drives(
+      "      eds: drive.eds\n      commissioning:\n"
+      "        - {index: 0x1017, value: 20}\n        - {index: 0x2071, subindex: 0, value: -100}\n");
+  const YAML::Node root = YAML::Load(text);
+  const BusLayout l = parse_buses(root["can"], dir.file("pkmd.yaml"));
+  ASSERT_EQ(l.commissioning.size(), 2u);
+  EXPECT_EQ(l.commissioning[0].eds, dir.file("drive.eds"));
+  ASSERT_EQ(l.commissioning[0].writes.size(), 2u);
+  EXPECT_EQ(l.commissioning[0].writes[0].index, 0x1017);
+  EXPECT_EQ(l.commissioning[0].writes[0].value, 20);
+  EXPECT_EQ(l.commissioning[0].writes[1].value, -100);
+  EXPECT_TRUE(l.commissioning[1].eds.empty());
+}
+
+// What the config maps or writes, against what the EDS allows: each refusal names the key
+// and the EDS's line.
+TEST(BusConfigYaml, WhatTheEdsDoesNotAllowIsRefusedNamingKeyAndEdsLine) {
+  test::TempDir dir;
+  int files = 0;
+  const auto eds_with = [&](const std::string& from, const std::string& to) {
+    std::string t = emulated_eds_text();
+    const auto at = t.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    std::string edited = at == std::string::npos ? t : t.substr(0, at);
+    if (at != std::string::npos) edited.append(to).append(t, at + from.size(), std::string::npos);
+    std::string name = "d";
+    name.append(std::to_string(++files)).append(".eds");
+    const std::string path = dir.file(name);
+    std::ofstream(path) << edited;
+    return path;
+  };
+  struct Case {
+    std::string eds_from, eds_to, drive, key, says;
+  };
+  const std::vector<Case> cases{
+      // The position TPDO maps an object the drive cannot put into a PDO.
+      {"[6064]\nParameterName=Position actual value\nObjectType=0x7\nDataType=0x0004\nAccessType=ro\nPDOMapping=1",
+       "[6064]\nParameterName=Position actual value\nObjectType=0x7\nDataType=0x0004\nAccessType=ro\nPDOMapping=0", "",
+       "can.drives[0].eds", "0x6064:0 Position actual value is not PDO-mappable"},
+      // The current object has another size than mapped.
+      {"[2071]\nParameterName=Target current\nObjectType=0x7\nDataType=0x0003",
+       "[2071]\nParameterName=Target current\nObjectType=0x7\nDataType=0x0004", "", "can.drives[0].eds",
+       "INTEGER32 (32 bits), mapped as 16 bits"},
+      // The mode of operation is read-only in this drive.
+      {"[6060]\nParameterName=Modes of operation\nObjectType=0x7\nDataType=0x0002\nAccessType=rw",
+       "[6060]\nParameterName=Modes of operation\nObjectType=0x7\nDataType=0x0002\nAccessType=ro", "",
+       "can.drives[0].eds", "the mode of operation, but 0x6060:0 Modes of operation cannot be written"},
+      // A write to an object the drive does not have, one it cannot write, a value out of range
+      // for the type, and one outside the EDS's limits.
+      {"", "", "      commissioning:\n        - {index: 0x6072, value: 1000}\n", "can.drives[0].commissioning[0].index",
+       "0x6072:0 is not in"},
+      {"", "", "      commissioning:\n        - {index: 0x6075, value: 1000}\n", "can.drives[0].commissioning[0].index",
+       "cannot be written: AccessType=ro"},
+      {"", "", "      commissioning:\n        - {index: 0x1017, value: 70000}\n",
+       "can.drives[0].commissioning[0].value", ""},
+      {"[2071]\nParameterName=Target "
+       "current\nObjectType=0x7\nDataType=0x0003\nAccessType=rww\nDefaultValue=0\nLowLimit=-32767\nHighLimit=32767",
+       "[2071]\nParameterName=Target "
+       "current\nObjectType=0x7\nDataType=0x0003\nAccessType=rww\nDefaultValue=0\nLowLimit=-25000\nHighLimit=25000",
+       "      commissioning:\n        - {index: 0x2071, value: 30000}\n", "can.drives[0].commissioning[0].value",
+       "outside 0x2071:0's limits -25000..25000"},
+  };
+  for (const Case& c : cases) {
+    const std::string eds = c.eds_from.empty() ? eds_with("[FileInfo]", "[FileInfo]") : eds_with(c.eds_from, c.eds_to);
+    const std::string text = two_drives("      eds: " + eds + "\n" + c.drive);
+    try {
+      (void)parse_buses(YAML::Load(text)["can"], dir.file("pkmd.yaml"));
+      ADD_FAILURE() << "accepted: " << c.says;
+    } catch (const ConfigError& e) {
+      EXPECT_EQ(e.key(), c.key) << e.what();
+      EXPECT_NE(std::string(e.what()).find(c.says), std::string::npos) << e.what();
+      if (!c.eds_from.empty() && c.key == "can.drives[0].eds") {
+        EXPECT_NE(std::string(e.what()).find(" line "), std::string::npos) << "names the EDS line: " << e.what();
+      }
+      EXPECT_GT(e.line(), 0) << e.what();
+    }
+  }
+}
+
+// The EDS file itself: missing, a FIFO (never opened blocking), or broken: refused at the
+// eds: key, with the EDS's own file and line. A commissioning list needs an EDS to be checked.
+TEST(BusConfigYaml, AnEdsThatCannotBeReadIsRefusedAtItsKey) {
+  test::TempDir dir;
+  ASSERT_EQ(::mkfifo(dir.file("fifo.eds").c_str(), 0600), 0);
+  std::string broken = emulated_eds_text();
+  broken.replace(broken.find("DataType=0x0006\nAccessType=rw\n"), 29, "DataType=0x0006\nAccessType=xx\n");
+  std::ofstream(dir.file("broken.eds")) << broken;
+  for (const auto& [eds, says] : std::vector<std::pair<std::string, std::string>>{
+           {"missing.eds", "cannot open it"}, {"fifo.eds", "not a regular file"}, {"broken.eds", "broken.eds:"}}) {
+    try {
+      (void)parse_buses(YAML::Load(two_drives("      eds: " + eds + "\n"))["can"], dir.file("pkmd.yaml"));
+      ADD_FAILURE() << eds << " accepted";
+    } catch (const ConfigError& e) {
+      EXPECT_EQ(e.key(), "can.drives[0].eds") << e.what();
+      EXPECT_NE(std::string(e.what()).find(says), std::string::npos) << e.what();
+    }
+  }
+  try {
+    (void)parse_buses(YAML::Load(two_drives("      commissioning:\n        - {index: 0x1017, value: 20}\n"))["can"],
+                      dir.file("pkmd.yaml"));
+    ADD_FAILURE() << "commissioning without an eds accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.key(), "can.drives[0].commissioning") << e.what();
+  }
+}
+
 }  // namespace pkmd::canopen

@@ -349,9 +349,10 @@ struct RunningMotion {
   std::uint32_t id = 0;
 };
 
-RunningMotion start_benchmark(test::BusMachine& m, std::uint32_t id) {
+// The benchmark from `from`, sent as motion `id`.
+RunningMotion start_benchmark_from(test::BusMachine& m, const Pose& from, std::uint32_t id) {
   const Model model = make_model(m.cfg.base.machine);
-  auto b = make_benchmark_motion(model, Pose(core::as_vec(m.tel().pose)), m.cfg.benchmark);
+  auto b = make_benchmark_motion(model, from, m.cfg.benchmark);
   EXPECT_TRUE(b) << b.error();
   RunningMotion r{std::make_unique<Sequence>(std::move(*b)), id};
   core::Command c;
@@ -360,6 +361,10 @@ RunningMotion start_benchmark(test::BusMachine& m, std::uint32_t id) {
   c.motion_id = id;
   m.command(c);
   return r;
+}
+
+RunningMotion start_benchmark(test::BusMachine& m, std::uint32_t id) {
+  return start_benchmark_from(m, Pose(core::as_vec(m.tel().pose)), id);
 }
 
 core::Command command(core::Command::Kind k) {
@@ -560,21 +565,6 @@ TEST(MotionCore, AnEnableWhileDisablingEnablesAgain) {
   m.command(command(core::Command::Kind::enable));
   EXPECT_TRUE(m.run_until([&] { return m.state() == MachineState::holding; }, 4000)) << to_string(m.state());
 }
-
-namespace {
-RunningMotion start_benchmark_from(test::BusMachine& m, const Pose& from, std::uint32_t id) {
-  const Model model = make_model(m.cfg.base.machine);
-  auto b = make_benchmark_motion(model, from, m.cfg.benchmark);
-  EXPECT_TRUE(b) << b.error();
-  RunningMotion r{std::make_unique<Sequence>(std::move(*b)), id};
-  core::Command c;
-  c.kind = core::Command::Kind::motion;
-  c.trajectory = r.trajectory.get();
-  c.motion_id = id;
-  m.command(c);
-  return r;
-}
-}  // namespace
 
 // A motion starts where the desired motion stands. One planned from a pose 50 um from the
 // one being held (a hold that moved since the supervisor planned it: a disable and enable in

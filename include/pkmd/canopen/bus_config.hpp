@@ -71,9 +71,23 @@ struct DriveConfig {
   std::uint16_t heartbeat_timeout_ms = 60;  // consumer time: lost after this silence [ms]
 };
 
+// Commissioning of one drive: its device description and the object values start-up writes
+// (a concise DCF). Read and checked at load (bus_config_yaml): the objects exist in the EDS,
+// may be written, and the values fit their data types and limits.
+struct ObjectWrite {
+  std::uint16_t index = 0;
+  std::uint8_t sub = 0;
+  std::int64_t value = 0;
+};
+struct DriveCommissioning {
+  std::string eds;  // the EDS file as read (absolute, or relative to the config file's directory); empty: none
+  std::vector<ObjectWrite> writes;  // in the order given
+};
+
 struct BusLayout {
   std::vector<BusConfig> buses;
-  std::vector<DriveConfig> drives;  // drive j drives strut j
+  std::vector<DriveConfig> drives;                // drive j drives strut j
+  std::vector<DriveCommissioning> commissioning;  // per drive, as drives; empty: no drive has any
 
   std::size_t drives_on(std::size_t bus) const noexcept;
 };

@@ -24,6 +24,11 @@
 //         status_tpdo:  {cob_id: 0x281, mapping: [{index: 0x6041, bits: 16}]}
 //         rpdo:         {cob_id: 0x201, mapping: [{index: 0x2071, bits: 16}, {dummy: 16}]}
 //         control_rpdo: {cob_id: 0x301, mapping: [{index: 0x6040, bits: 16}]}
+//         eds: eds/drive.eds       # optional: the drive's EDS (CiA 306), relative to the config
+//                                  # file's directory; what the PDOs map and start-up writes is
+//                                  # checked against it (exists, PDO-mappable, size, access)
+//         commissioning:           # optional, needs eds: object values start-up writes, each
+//           - {index: 0x1017, subindex: 0, value: 20}   # writable, in its type's range and limits
 // Omitted PDOs take the default layout's: position TPDO1, statusword TPDO2, controlword
 // RPDO2, and the current RPDO shared by the two drives of a two-drive bus (on 0x200 + the
 // bus's first node id), or a 2-byte RPDO1 of its own on a bus with another number of drives.
