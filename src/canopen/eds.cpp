@@ -165,7 +165,8 @@ bool parse_integer(std::string_view t, std::int64_t& out) {
                   : (ch >= 'A' && ch <= 'F')                   ? ch - 'A' + 10
                                                                : 99;
     if (d >= base) return false;
-    if (v > (std::numeric_limits<std::uint64_t>::max() - static_cast<std::uint64_t>(d)) / static_cast<std::uint64_t>(base))
+    if (v >
+        (std::numeric_limits<std::uint64_t>::max() - static_cast<std::uint64_t>(d)) / static_cast<std::uint64_t>(base))
       return false;
     v = v * static_cast<std::uint64_t>(base) + static_cast<std::uint64_t>(d);
   }
@@ -216,9 +217,10 @@ EdsValue parse_value(const std::string& raw, const EdsDataType& t, std::string& 
     return v;
   }
   const int bits = t.bits;
-  const std::int64_t lo = t.is_signed ? (bits == 64 ? std::numeric_limits<std::int64_t>::min() : -(std::int64_t{1} << (bits - 1))) : 0;
+  const std::int64_t lo =
+      t.is_signed ? (bits == 64 ? std::numeric_limits<std::int64_t>::min() : -(std::int64_t{1} << (bits - 1))) : 0;
   const std::int64_t hi = t.is_signed || bits == 64 ? (bits == 64 ? std::numeric_limits<std::int64_t>::max()
-                                                                   : (std::int64_t{1} << (bits - 1)) - 1)
+                                                                  : (std::int64_t{1} << (bits - 1)) - 1)
                                                     : (std::int64_t{1} << bits) - 1;
   if (v.integer < lo || v.integer > hi)
     why = "'" + raw + "' is out of range for " + t.name + " [" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
@@ -318,9 +320,11 @@ class Interpreter {
     const auto it = sections_.find(name);
     char shown[8];
     std::snprintf(shown, sizeof shown, "%04X", index);
-    if (it == sections_.end()) fail(listed.line, std::string("object 0x") + shown + " is listed but has no [" + shown + "]");
+    if (it == sections_.end())
+      fail(listed.line, std::string("object 0x") + shown + " is listed but has no [" + shown + "]");
     const Section& s = it->second;
-    if (eds.find(index, 0) != nullptr || has_index(eds, index)) fail(listed.line, std::string("object 0x") + shown + " listed twice");
+    if (eds.find(index, 0) != nullptr || has_index(eds, index))
+      fail(listed.line, std::string("object 0x") + shown + " listed twice");
     const std::int64_t type = key(s, "objecttype") != nullptr ? integer(s, "objecttype", 0, 0xFF) : 0x7;
     switch (type) {
       case 0x2:  // DOMAIN
@@ -329,7 +333,7 @@ class Interpreter {
       case 0x7:  // VAR
         entry(s, index, 0, eds);
         return;
-      case 0x8:  // ARRAY
+      case 0x8:    // ARRAY
       case 0x9: {  // RECORD
         const auto subs = static_cast<int>(integer(s, "subnumber", 1, 255));
         int found = 0;
@@ -342,11 +346,14 @@ class Interpreter {
         }
         if (found != subs)
           fail(key(s, "subnumber")->line, std::string("[") + s.name + "] SubNumber=" + std::to_string(subs) + " but " +
-                                             std::to_string(found) + " [" + shown + "subN] sections");
-        if (eds.find(index, 0) == nullptr) fail(s.line, std::string("[") + shown + "sub0] (the number of entries) missing");
+                                              std::to_string(found) + " [" + shown + "subN] sections");
+        if (eds.find(index, 0) == nullptr)
+          fail(s.line, std::string("[") + shown + "sub0] (the number of entries) missing");
         return;
       }
-      default: fail(key(s, "objecttype")->line, "[" + s.name + "] ObjectType=" + key(s, "objecttype")->value + ": expected 0x7 (VAR), 0x8 (ARRAY) or 0x9 (RECORD)");
+      default:
+        fail(key(s, "objecttype")->line, "[" + s.name + "] ObjectType=" + key(s, "objecttype")->value +
+                                             ": expected 0x7 (VAR), 0x8 (ARRAY) or 0x9 (RECORD)");
     }
   }
 
@@ -369,13 +376,20 @@ class Interpreter {
     const Key* at = key(s, "accesstype");
     if (at == nullptr) fail(s.line, "[" + s.name + "] has no AccessType=");
     const std::string a = lower(at->value);
-    if (a == "ro") e.access = EdsAccess::ro;
-    else if (a == "wo") e.access = EdsAccess::wo;
-    else if (a == "rw") e.access = EdsAccess::rw;
-    else if (a == "rwr") e.access = EdsAccess::rwr;
-    else if (a == "rww") e.access = EdsAccess::rww;
-    else if (a == "const") e.access = EdsAccess::constant;
-    else fail(at->line, "[" + s.name + "] AccessType=" + at->value + ": expected ro, wo, rw, rwr, rww or const");
+    if (a == "ro")
+      e.access = EdsAccess::ro;
+    else if (a == "wo")
+      e.access = EdsAccess::wo;
+    else if (a == "rw")
+      e.access = EdsAccess::rw;
+    else if (a == "rwr")
+      e.access = EdsAccess::rwr;
+    else if (a == "rww")
+      e.access = EdsAccess::rww;
+    else if (a == "const")
+      e.access = EdsAccess::constant;
+    else
+      fail(at->line, "[" + s.name + "] AccessType=" + at->value + ": expected ro, wo, rw, rwr, rww or const");
     if (key(s, "pdomapping") != nullptr) e.pdo_mappable = integer(s, "pdomapping", 0, 1) == 1;
     if (e.pdo_mappable && e.type->bits == 0)
       fail(key(s, "pdomapping")->line, "[" + s.name + "] a " + e.type->name + " cannot be mapped into a PDO");
@@ -394,8 +408,8 @@ class Interpreter {
       const auto lo = e.low_limit ? numeric(*e.low_limit) : std::nullopt;
       const auto hi = e.high_limit ? numeric(*e.high_limit) : std::nullopt;
       if (d && ((lo && *d < *lo) || (hi && *d > *hi)))
-        fail(key(s, "defaultvalue")->line, "[" + s.name + "] DefaultValue=" + key(s, "defaultvalue")->value +
-                                               " lies outside LowLimit..HighLimit");
+        fail(key(s, "defaultvalue")->line,
+             "[" + s.name + "] DefaultValue=" + key(s, "defaultvalue")->value + " lies outside LowLimit..HighLimit");
     }
     eds.entries.emplace(std::make_pair(index, sub), std::move(e));
   }
@@ -448,10 +462,7 @@ std::string where(const std::string& file, int line, const std::string& why) {
 }  // namespace
 
 EdsError::EdsError(std::string file, int line, const std::string& why)
-    : std::runtime_error(where(file, line, why)),
-      file_(std::move(file)),
-      line_(line),
-      why_(why) {}
+    : std::runtime_error(where(file, line, why)), file_(std::move(file)), line_(line), why_(why) {}
 
 Eds parse_eds(std::string_view text, const std::string& file) {
   if (text.size() > kMaxEdsBytes) throw EdsError(file, 0, "larger than " + std::to_string(kMaxEdsBytes) + " bytes");

@@ -187,7 +187,9 @@ TEST(Eds, AGoodFileGivesEveryEntryWithItsTypeAccessMappingAndDefault) {
   EXPECT_TRUE(current->type->is_signed);
   EXPECT_EQ(current->access, EdsAccess::rww);
   EXPECT_EQ(current->low_limit->for_node(1), -25000);
-  EXPECT_EQ(current->line, 1 + static_cast<int>(std::count(kGood.begin(), kGood.begin() + static_cast<std::ptrdiff_t>(kGood.find("[2010]")), '\n')));
+  EXPECT_EQ(current->line,
+            1 + static_cast<int>(std::count(kGood.begin(),
+                                            kGood.begin() + static_cast<std::ptrdiff_t>(kGood.find("[2010]")), '\n')));
 
   EXPECT_EQ(eds.find(0x2010, 1), nullptr);
   EXPECT_EQ(eds.find(0x6071, 0), nullptr);
@@ -229,9 +231,8 @@ TEST(Eds, EachClassOfBadFileIsRefusedAtItsLine) {
 }
 
 TEST(Eds, TheMandatoryObjectsMustBeThere) {
-  const std::string text =
-      edited("[MandatoryObjects]\nSupportedObjects=3\n1=0x1000\n2=0x1001\n3=0x1018",
-             "[MandatoryObjects]\nSupportedObjects=2\n1=0x1000\n2=0x1001");
+  const std::string text = edited("[MandatoryObjects]\nSupportedObjects=3\n1=0x1000\n2=0x1001\n3=0x1018",
+                                  "[MandatoryObjects]\nSupportedObjects=2\n1=0x1000\n2=0x1001");
   const EdsError e = refused(text);
   EXPECT_NE(e.why().find("0x1018 is mandatory"), std::string::npos) << e.what();
   EXPECT_NE(refused("[FileInfo]\nFileName=x\n").why().find("no [MandatoryObjects]"), std::string::npos);
@@ -315,13 +316,16 @@ TEST(Eds, ValuesAreReadInEveryNotationAndCheckedAgainstTheirType) {
                                          {0x0015, "99999999999999999999", false, 0},
                                          {0x0007, "", false, 0},
                                          {0x0007, "12abc", false, 0}}) {
-    const std::string text = edited("[1001]\nParameterName=Error register\nObjectType=0x7\nDataType=0x0005",
-                                    std::string("[1001]\nParameterName=Error register\nObjectType=0x7\nDataType=0x") +
-                                        (c.type < 0x10 ? "000" : "00") + [&] {
-                                          char b[8];
-                                          std::snprintf(b, sizeof b, "%X", c.type);
-                                          return std::string(b);
-                                        }() + "\nDefaultValue=" + c.text);
+    const std::string text = edited(
+        "[1001]\nParameterName=Error register\nObjectType=0x7\nDataType=0x0005",
+        std::string("[1001]\nParameterName=Error register\nObjectType=0x7\nDataType=0x") +
+            (c.type < 0x10 ? "000" : "00") +
+            [&] {
+              char b[8];
+              std::snprintf(b, sizeof b, "%X", c.type);
+              return std::string(b);
+            }() +
+            "\nDefaultValue=" + c.text);
     if (c.ok) {
       const Eds eds = parse_eds(text, "drive.eds");
       ASSERT_TRUE(eds.find(0x1001, 0)->default_value) << c.text;

@@ -32,7 +32,9 @@ const EdsDataType* eds_data_type(std::uint16_t code) noexcept;
 
 enum class EdsAccess { ro, wo, rw, rwr, rww, constant };
 const char* to_string(EdsAccess a) noexcept;
-inline bool writable(EdsAccess a) noexcept { return a == EdsAccess::wo || a == EdsAccess::rw || a == EdsAccess::rwr || a == EdsAccess::rww; }
+inline bool writable(EdsAccess a) noexcept {
+  return a == EdsAccess::wo || a == EdsAccess::rw || a == EdsAccess::rwr || a == EdsAccess::rww;
+}
 inline bool readable(EdsAccess a) noexcept { return a != EdsAccess::wo; }
 
 // A value as the EDS states it: a number (integers exact, as 64-bit), "$NODEID+n" (the
