@@ -17,5 +17,7 @@ if(TARGET pkm-plant)
   target_compile_definitions(pkm_plant_cli_test PRIVATE PKM_PLANT="$<TARGET_FILE:pkm-plant>" PKMD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   add_dependencies(pkm_plant_cli_test pkm-plant)
 endif()
-pkmd_add_test(error_budget_test SOURCES error_budget_test.cpp LIBS pkmd::sim pkmd::system LABELS unit closed_loop)
+# Label budget: its sixty simulated benchmark runs took 6 min of the sanitizer phase; the code
+# they run is the closed loop's, which ClosedLoop.* runs under the sanitizers (scripts/sanitize).
+pkmd_add_test(error_budget_test SOURCES error_budget_test.cpp LIBS pkmd::sim pkmd::system LABELS unit closed_loop budget)
 target_compile_definitions(error_budget_test PRIVATE PKMD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
