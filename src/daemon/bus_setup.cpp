@@ -3,6 +3,7 @@
 #include "pkmd/canopen/bus_budget.hpp"
 #include "pkmd/canopen/canopen_drive_bus.hpp"
 #include "pkmd/canopen/master.hpp"
+#include "pkmd/drivers/can_netlink.hpp"
 #include "pkmd/drivers/loopback.hpp"
 #include "pkmd/drivers/transport_factory.hpp"
 #include "pkmd/sim/lockstep.hpp"
@@ -46,7 +47,44 @@ class CanopenOwner final : public BusOwner {
   }
 };
 
+// A socketcan bus's interface as the kernel describes it (rtnetlink), checked against the bus's
+// configuration. Loopback buses (or a spec that does not parse) have none.
+struct InterfaceCheck {
+  bool socketcan = false;
+  std::string line;     // describe(), or why the interface could not be read
+  std::string refusal;  // check_can_bitrate()'s sentence, with the bus named: start-up refuses
+};
+
+InterfaceCheck check_interface(const canopen::BusConfig& b) {
+  InterfaceCheck c;
+  const auto spec = drivers::parse_bus_spec(b.spec);
+  if (!spec.ok || spec.spec.kind != drivers::BusKind::socket_can) return c;
+  c.socketcan = true;
+  const std::string which = "bus '" + b.name + "' (" + b.spec + "): ";
+  const drivers::CanNetlinkResult q = drivers::query_can_interface(spec.spec.name);
+  if (!q.ok()) {
+    // Not read: no refusal here. A missing interface, or a kernel without SocketCAN, is what
+    // opening the bus reports next, in its own words; any other failure leaves the bit rate
+    // unchecked and says so in the log.
+    c.line = which + "bit rate not checked: " + q.error;
+    return c;
+  }
+  c.line = (b.name == q.info.name ? "" : "bus " + b.name + ": ") + drivers::describe(q.info);
+  if (std::string e = drivers::check_can_bitrate(q.info, b.bitrate, b.fd, b.data_bitrate); !e.empty())
+    c.refusal = which + e;
+  return c;
+}
+
 }  // namespace
+
+std::vector<std::string> describe_can_interfaces(const SystemConfig& cfg) {
+  std::vector<std::string> lines;
+  for (const auto& b : cfg.can.buses) {
+    InterfaceCheck c = check_interface(b);
+    if (c.socketcan) lines.push_back(std::move(c.line));
+  }
+  return lines;
+}
 
 BusNames describe_buses(const SystemConfig& cfg) {
   const auto& layout = cfg.can;
@@ -87,6 +125,14 @@ OpenedBus open_bus(const SystemConfig& cfg) {
   }
   if (loopback != 0 && loopback != layout.buses.size())
     return fail("buses mix loopback and socketcan: the in-process plant needs all buses on loopback");
+  // Each socketcan interface as the kernel has it: refused at the wrong bit rate, down or
+  // bus-off (check_can_bitrate), before any socket is opened on it.
+  std::string interfaces;
+  for (const auto& b : layout.buses) {
+    InterfaceCheck c = check_interface(b);
+    if (!c.refusal.empty()) return fail(std::move(c.refusal));
+    if (c.socketcan) interfaces += (interfaces.empty() ? "buses: " : "; ") + c.line;
+  }
   auto owner = std::make_unique<CanopenOwner>();
   std::vector<drivers::Transport*> mt;
   for (std::size_t b = 0; b < layout.buses.size(); ++b) {
@@ -117,6 +163,7 @@ OpenedBus open_bus(const SystemConfig& cfg) {
                     sim::kLockstepDrivesApplyNs};
     out.info = "buses: " + std::to_string(loopback) + " loopback buses with the in-process plant (lockstep on SYNC)";
   }
+  if (!loopback) out.info = std::move(interfaces);
   canopen::MasterOptions mo;
   mo.sdo_timeout_ns = cfg.supervision.sdo_timeout_ns;
   owner->master = std::make_unique<canopen::Master>(layout, mt, mo);

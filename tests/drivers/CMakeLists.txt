@@ -5,3 +5,6 @@ pkmd_add_test(drivers_unit_tests
   SOURCES frame_test.cpp bus_error_test.cpp loopback_test.cpp
           socketcan_test.cpp transport_factory_test.cpp
   LIBS pkmd::drivers pkmd::sim)
+# The rtnetlink description of a CAN interface (can_netlink.hpp): replies built in the test from
+# the kernel's UAPI structs, and one query of the kernel ("lo", a missing name).
+pkmd_add_test(drivers_can_netlink_tests SOURCES can_netlink_test.cpp LIBS pkmd::drivers)

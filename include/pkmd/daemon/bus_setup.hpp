@@ -40,6 +40,14 @@ BusNames describe_buses(const SystemConfig& cfg);
 // the error for the log (the start-up refuses to run).
 std::string check_bus_budget(const SystemConfig& cfg);
 
+// One line per socketcan bus: its interface as the kernel describes it over rtnetlink
+// ("can0: up, can, 1000000 bit/s (sample point 87.5 %), error-active, ...", drivers'
+// can_netlink.hpp), prefixed "bus NAME: " where the config names the bus otherwise, or why it
+// could not be read. Empty for loopback buses. Off the RT path: one netlink query per bus
+// (for `pkmd --check` and the stats). open_bus refuses an interface whose bit rate is not
+// the configured one, or that is down or bus-off.
+std::vector<std::string> describe_can_interfaces(const SystemConfig& cfg);
+
 // What keeps the drive bus running behind the core's DriveBus: its transports, the bus's own
 // master and, for loopback buses, the in-process plant. Outlives the DriveBus built on it.
 class BusOwner {
@@ -86,7 +94,10 @@ struct OpenedBus {
 
 // Opens the configured buses' transports and, when every bus is a loopback bus, the
 // in-process plant (emulated drives around the plant, lockstep); builds the bus's master and
-// the core's drive bus over it.
+// the core's drive bus over it. A socketcan bus's interface is read over rtnetlink first and
+// refused (error: "bus 'NAME' (SPEC): " and why) at another bit rate than the config's, not
+// in FD mode when the bus is, down, or bus-off; info then lists the interfaces as
+// describe_can_interfaces does.
 OpenedBus open_bus(const SystemConfig& cfg);
 
 }  // namespace pkmd::daemon
