@@ -183,7 +183,7 @@ supervision:
   max_saturation_time: 0.05   # current saturated without a break [s]
   max_overruns_in_a_row: 10   # RT cycles overrun or missed in a row (5 ms; drives' watchdog 10) [1]
   stroke_guard: 0.005         # a controlled stop begun now must end this far from the stroke ends [m]
-  sdo_timeout: 0.05           # one SDO transfer while bringing the drives up [s]
+  sdo_timeout: 0.2            # one SDO exchange while bringing the drives up [s]
   receive_deadline: 300.0e-6  # TPDOs collected until this long after SYNC; later ones count late [s]
 
 # CANopen buses (CiA 402 drives). The default: three 1 Mbit/s buses of two drives each, a

@@ -195,7 +195,21 @@ std::string validate_layout(const BusLayout& l) {
     if (d.heartbeat_timeout_ms <= d.heartbeat_period_ms) {
       return where + "heartbeat_timeout_ms must exceed heartbeat_period_ms";
     }
+    if (d.node_id == l.master.node_id) {
+      return where + "node id " + std::to_string(d.node_id) + " is the master's (can.master.node_id)";
+    }
+    if (d.master_heartbeat_timeout_ms != 0 && d.master_heartbeat_timeout_ms <= l.master.heartbeat_period_ms) {
+      return where + "master_heartbeat_timeout_ms (" + std::to_string(d.master_heartbeat_timeout_ms) +
+             ") must exceed can.master.heartbeat_period_ms (" + std::to_string(l.master.heartbeat_period_ms) + ")";
+    }
+    if (d.abort_connection_option < 0 || d.abort_connection_option > 3) {
+      return where + "abort_connection_option must be 0 (none), 1 (fault), 2 (disable voltage) or 3 (quick stop)";
+    }
+    if (!(d.peak_current > 0.0) || !std::isfinite(d.peak_current)) return where + "peak_current must be > 0 A";
   }
+  if (l.master.node_id < 1 || l.master.node_id > 127) return "can.master.node_id must be 1..127";
+  if (l.master.heartbeat_period_ms == 0) return "can.master.heartbeat_period_ms must be > 0";
+  if (l.cycle_period_ns <= 0) return "the cycle period must be > 0";
   for (std::size_t a = 0; a < uses.size(); ++a) {
     for (std::size_t b = 0; b < a; ++b) {
       const IdUse& u = uses[a];

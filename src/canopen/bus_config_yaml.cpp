@@ -123,12 +123,13 @@ DriveCommissioning read_commissioning(MapReader& d, const DriveConfig& c) {
     return dc;
   }
   dc.eds = resolve(d.string("eds"), d.file());
-  std::optional<Eds> eds;
+  std::shared_ptr<const Eds> eds;
   try {
-    eds = load_eds(dc.eds);
+    eds = std::make_shared<const Eds>(load_eds(dc.eds));
   } catch (const EdsError& e) {
     d.fail("eds", e.what());
   }
+  dc.eds_data = eds;
   if (auto [key, why] = check_against_eds(c, *eds); !why.empty()) d.fail(d.has(key) ? key : "eds", why);
   if (!d.has("commissioning")) return dc;
   std::vector<MapReader> items = d.map_list("commissioning", 1, 512);
@@ -165,6 +166,13 @@ BusLayout parse_buses(const YAML::Node& node, const std::string& file) {
   MapReader can(node, file, "can", line);
   BusLayout layout;
 
+  if (std::optional<MapReader> m = can.optional_map("master")) {
+    layout.master.node_id =
+        static_cast<std::uint8_t>(m->integer_or("node_id", layout.master.node_id, "", Range::closed(1, kMaxNodeId)));
+    layout.master.heartbeat_period_ms = static_cast<std::uint16_t>(
+        m->integer_or("heartbeat_period_ms", layout.master.heartbeat_period_ms, "ms", Range::closed(1, 65535)));
+    m->finish();
+  }
   std::vector<MapReader> buses = can.map_list("buses", 1, 16);
   for (MapReader& b : buses) {
     BusConfig c;
@@ -251,6 +259,16 @@ BusLayout parse_buses(const YAML::Node& node, const std::string& file) {
           d.integer_or("heartbeat_period_ms", c.heartbeat_period_ms, "ms", Range::closed(1, 65535)));
       c.heartbeat_timeout_ms = static_cast<std::uint16_t>(
           d.integer_or("heartbeat_timeout_ms", c.heartbeat_timeout_ms, "ms", Range::closed(1, 65535)));
+      c.master_heartbeat_timeout_ms = static_cast<std::uint16_t>(
+          d.integer_or("master_heartbeat_timeout_ms", c.master_heartbeat_timeout_ms, "ms", Range::closed(0, 65535)));
+      c.abort_connection_option = static_cast<std::int16_t>(
+          d.integer_or("abort_connection_option", c.abort_connection_option, "", Range::closed(0, 3)));
+      c.rpdo_timeout_ms =
+          static_cast<std::uint16_t>(d.integer_or("rpdo_timeout_ms", c.rpdo_timeout_ms, "ms", Range::closed(0, 65535)));
+      c.status_inhibit_100us = static_cast<std::uint16_t>(
+          d.integer_or("status_inhibit_100us", c.status_inhibit_100us, "100 us", Range::closed(0, 65535)));
+      c.status_event_ms =
+          static_cast<std::uint16_t>(d.integer_or("status_event_ms", c.status_event_ms, "ms", Range::closed(0, 65535)));
       if (std::optional<MapReader> id = d.optional_map("identity")) {
         c.identity.vendor_id = static_cast<std::uint32_t>(
             id->integer_or("vendor_id", c.identity.vendor_id, "", Range::closed(0, 4294967295.0)));

@@ -438,21 +438,6 @@ const char* to_string(EdsAccess a) noexcept {
   return "unknown";
 }
 
-std::optional<std::int64_t> EdsValue::for_node(int node_id) const noexcept {
-  switch (kind) {
-    case Kind::integer: return integer;
-    case Kind::node_relative: return integer + node_id;
-    case Kind::real:
-    case Kind::text: return std::nullopt;
-  }
-  return std::nullopt;
-}
-
-const EdsEntry* Eds::find(std::uint16_t index, std::uint8_t sub) const noexcept {
-  const auto it = entries.find({index, sub});
-  return it == entries.end() ? nullptr : &it->second;
-}
-
 namespace {
 std::string where(const std::string& file, int line, const std::string& why) {
   std::string w = file;

@@ -26,31 +26,13 @@ const char* to_string(MasterPhase p) noexcept {
   return "?";
 }
 
-const char* to_string(StartupStep s) noexcept {
+const char* to_string(StartupPhase s) noexcept {
   switch (s) {
-    case StartupStep::idle: return "idle";
-    case StartupStep::read_vendor: return "read vendor id 0x1018:1";
-    case StartupStep::read_product: return "read product code 0x1018:2";
-    case StartupStep::write_heartbeat: return "write heartbeat time 0x1017";
-    case StartupStep::write_mode: return "write mode of operation 0x6060 = 10";
-    case StartupStep::read_mode: return "read mode display 0x6061";
-    case StartupStep::ready: return "ready";
-    case StartupStep::failed: return "failed";
-  }
-  return "?";
-}
-
-const char* to_string(StartupError e) noexcept {
-  switch (e) {
-    case StartupError::none: return "none";
-    case StartupError::sdo_timeout: return "SDO timeout";
-    case StartupError::sdo_abort: return "SDO abort";
-    case StartupError::sdo_protocol: return "SDO protocol error";
-    case StartupError::vendor_mismatch: return "vendor id mismatch";
-    case StartupError::product_mismatch: return "product code mismatch";
-    case StartupError::mode_not_accepted: return "mode of operation not accepted";
-    case StartupError::send_failed: return "send failed";
-    case StartupError::rebooting: return "the drive kept resetting itself (boot-up) while being configured";
+    case StartupPhase::idle: return "idle";
+    case StartupPhase::wait_boot: return "waiting for boot-up";
+    case StartupPhase::commissioning: return "commissioning";
+    case StartupPhase::ready: return "ready";
+    case StartupPhase::failed: return "failed";
   }
   return "?";
 }
@@ -68,7 +50,7 @@ std::vector<drivers::CanFilter> master_receive_filters(const BusLayout& layout, 
 }
 
 Master::Master(const BusLayout& layout, std::span<drivers::Transport* const> transports, MasterOptions options)
-    : options_(options) {
+    : options_(options), master_config_(layout.master) {
   if (transports.size() != layout.buses.size()) {
     phase_ = MasterPhase::failed;
     return;
@@ -84,6 +66,12 @@ Master::Master(const BusLayout& layout, std::span<drivers::Transport* const> tra
     const DriveConfig& c = layout.drives[j];
     DriveRt& d = drives_[j];
     d.config = c;
+    d.plan = build_commissioning_plan(layout, j);
+    if (!d.plan.error.empty()) {
+      d.status.startup = StartupPhase::failed;
+      d.status.startup_error = StartupError::bad_plan;
+      phase_ = MasterPhase::failed;
+    }
     d.status.node_id = c.node_id;
     d.status.bus = c.bus;
     d.sdo = SdoClient(c.node_id, options.sdo_timeout_ns);
@@ -112,20 +100,48 @@ Master::Master(const BusLayout& layout, std::span<drivers::Transport* const> tra
 void Master::start(std::int64_t now_ns) noexcept {
   if (phase_ == MasterPhase::failed && buses_.empty()) return;  // unusable construction
   for (DriveRt& d : drives_) {
-    d.status.startup = StartupStep::read_vendor;
+    if (!d.plan.error.empty()) return;  // a plan that cannot run: failed at construction
+  }
+  // What a previous run left queued (boot-ups, answers) is not about this start-up.
+  Frame stale;
+  for (BusRt& bus : buses_) {
+    for (int i = 0; i < 4096 && bus.transport->receive(stale) == IoResult::ok; ++i) {}
+  }
+  for (DriveRt& d : drives_) {
+    d.status.startup = StartupPhase::wait_boot;
     d.status.startup_error = StartupError::none;
-    d.status.failed_step = StartupStep::idle;
+    d.status.failed_step = kNoStep;
+    d.status.startup_step = 0;
     d.status.boot_ups = 0;
     d.status.startup_restarts = 0;
+    d.deadline_ns = now_ns + options_.boot_timeout_ns;
+    d.deadline_set = true;
     d.sdo.reset();
     d.cia402.reset();
     d.heartbeat.reset();
     d.sent_controlword = 0xFFFF;
   }
   phase_ = MasterPhase::starting;
-  // Every node to pre-operational: PDOs stop, SDO works, whatever state a previous run left.
-  for (BusRt& bus : buses_) send(bus, encode_nmt(NmtCommand::enter_pre_operational, 0));
-  (void)now_ns;
+  // Every node back to its communication parameters' power-on values and pre-operational:
+  // whatever a previous run or a vendor tool left, start-up begins from the same state, and
+  // each node's boot-up says it is there (CiA 301 §7.2.8.3.1).
+  for (BusRt& bus : buses_) {
+    send(bus, encode_nmt(NmtCommand::reset_communication, 0));
+    bus.heartbeat_sent = false;
+  }
+  produce_heartbeat(now_ns);
+}
+
+void Master::produce_heartbeat(std::int64_t now_ns) noexcept {
+  if (phase_ != MasterPhase::starting && phase_ != MasterPhase::operational) return;
+  const std::int64_t period = static_cast<std::int64_t>(master_config_.heartbeat_period_ms) * 1'000'000;
+  const NmtState state = phase_ == MasterPhase::operational ? NmtState::operational : NmtState::pre_operational;
+  for (BusRt& bus : buses_) {
+    if (bus.heartbeat_sent && now_ns - bus.last_heartbeat_ns < period) continue;
+    send(bus, encode_heartbeat(master_config_.node_id, state));
+    bus.heartbeat_sent = true;
+    bus.last_heartbeat_ns = now_ns;
+  }
 }
 
 void Master::send(BusRt& bus, const Frame& f) noexcept {
@@ -233,24 +249,23 @@ void Master::dispatch(BusRt& bus, const Frame& f, std::int64_t now_ns) noexcept 
       NmtState s = NmtState::boot_up;
       if (decode_heartbeat(f, node, s) != DecodeResult::ok) break;
       d.heartbeat.on_heartbeat(s, now_ns);
-      // A boot-up once running means the drive reset itself and lost its configuration.
-      if (s == NmtState::boot_up && phase_ == MasterPhase::operational) ++d.status.boot_ups;
-      // While configuring (also once this drive is ready and others are not) it means the
-      // same: what it was told is gone (its mode is back to the power-on one), so it is
-      // configured again from the first step; a drive that keeps resetting fails start-up.
-      if (s == NmtState::boot_up && phase_ == MasterPhase::starting && d.status.startup != StartupStep::failed) {
-        d.sdo.reset();
-        d.heartbeat.reset();  // its producer time is gone too: armed again when it is rewritten
-        if (++d.status.startup_restarts > kMaxStartupRestarts) {
-          startup_fail(d, StartupError::rebooting);
-        } else {
-          d.status.startup = StartupStep::read_vendor;
-        }
-      }
+      if (s == NmtState::boot_up) on_boot_up(d, bus, now_ns);
+      // Running, a drive that reports pre-operational or stopped no longer takes PDOs: a
+      // fault naming it (latched until a fault reset), not a silence found cycles later.
+      // (Only once it was seen operational: a heartbeat sent just before the NMT start
+      // reached it still says pre-operational.)
+      if (s == NmtState::operational) d.seen_operational = true;
+      if (phase_ == MasterPhase::operational && d.status.startup == StartupPhase::ready && d.seen_operational &&
+          (s == NmtState::pre_operational || s == NmtState::stopped))
+        d.status.nmt_dropped = true;
       return;
     }
     if (f.id == sdo_response_id(c.node_id)) {
-      d.sdo.on_frame(f);  // malformed or stray responses are counted by the client
+      d.sdo.on_frame(f, now_ns);  // malformed or stray responses are counted by the client
+      Frame out;
+      // The next segment request, or the client's abort of an answer that does not fit: at
+      // once, not after the server's timeout.
+      if (d.sdo.take_frame(out)) send(bus, out);
       return;
     }
     continue;
@@ -277,85 +292,159 @@ void Master::set_current(std::size_t drive, double amps) noexcept {
   if (drive < drives_.size()) drives_[drive].current = amps;
 }
 
+void Master::on_boot_up(DriveRt& d, BusRt& bus, std::int64_t now_ns) noexcept {
+  (void)bus;
+  DriveStatus& s = d.status;
+  if (s.startup == StartupPhase::failed || phase_ == MasterPhase::idle || phase_ == MasterPhase::failed) return;
+  d.sdo.reset();
+  d.heartbeat.reset();  // its producer time is gone: armed again when it is rewritten
+  if (s.startup == StartupPhase::wait_boot) {
+    begin_commissioning(d);
+    return;
+  }
+  if (phase_ == MasterPhase::operational) {
+    // A reset while running: it lost its configuration and its CiA 402 state. Reported
+    // (a fault until reset), and commissioned again on its own, never left unconfigured.
+    ++s.boot_ups;
+    d.cia402.reset();
+    d.sent_controlword = 0xFFFF;
+    begin_commissioning(d);
+    return;
+  }
+  // While configuring (also once this drive is ready and others are not): what it was told
+  // is gone, so it is configured again from the first step; a drive that keeps resetting
+  // fails start-up.
+  if (++s.startup_restarts > kMaxStartupRestarts) return startup_fail(d, StartupError::rebooting);
+  begin_commissioning(d);
+  (void)now_ns;
+}
+
+void Master::begin_commissioning(DriveRt& d) noexcept {
+  d.seen_operational = false;
+  d.status.startup = StartupPhase::commissioning;
+  d.status.startup_step = 0;
+  d.verifying = false;
+  d.attempts = 0;
+  d.deadline_set = false;
+}
+
 void Master::startup_fail(DriveRt& d, StartupError e) noexcept {
-  d.status.failed_step = d.status.startup;
-  d.status.startup = StartupStep::failed;
+  d.status.failed_step = d.status.startup == StartupPhase::commissioning ? d.status.startup_step : kNoStep;
+  d.status.startup = StartupPhase::failed;
   d.status.startup_error = e;
   phase_ = MasterPhase::failed;
 }
 
+// The exchange for the current step (the write, or its read-back, or the read).
+bool Master::issue(DriveRt& d, BusRt& bus, std::int64_t now_ns) noexcept {
+  const CommissioningStep& st = d.plan.steps[d.status.startup_step];
+  Frame out;
+  const bool started = st.kind == StepKind::write && !d.verifying
+                           ? d.sdo.download(st.index, st.sub, st.value, st.size, now_ns, out)
+                           : d.sdo.upload(st.index, st.sub, now_ns, out);
+  if (!started) return false;
+  ++d.status.sdo_exchanges;
+  const std::uint64_t failures = bus.health.send_failures;
+  send(bus, out);
+  if (bus.health.send_failures != failures) {
+    startup_fail(d, StartupError::send_failed);
+    return false;
+  }
+  return true;
+}
+
+// A finished exchange of the current step; true when the step is complete.
+bool Master::step_done(DriveRt& d, std::uint32_t v, std::int64_t now_ns) noexcept {
+  const CommissioningStep& st = d.plan.steps[d.status.startup_step];
+  DriveStatus& s = d.status;
+  if (st.index == object::kIdentity && st.sub == object::kIdentityVendor) s.vendor_id = v;
+  if (st.index == object::kIdentity && st.sub == object::kIdentityProduct) s.product_code = v;
+  switch (st.kind) {
+    case StepKind::write:
+      if (!d.verifying) {
+        d.verifying = true;  // acknowledged: now read it back
+        return false;
+      }
+      d.verifying = false;
+      if ((v & st.mask) != (st.value & st.mask)) {
+        s.value_read = v;
+        startup_fail(d, st.mismatch);
+        return false;
+      }
+      if (st.arms_heartbeat) d.heartbeat.arm(now_ns);  // it produces them from now on
+      return true;
+    case StepKind::check:
+      if ((v & st.mask) != (st.value & st.mask)) {
+        s.value_read = v;
+        startup_fail(d, st.mismatch);
+        return false;
+      }
+      return true;
+    case StepKind::read: return true;
+    case StepKind::poll:
+      if ((v & st.mask) == (st.value & st.mask)) {
+        d.deadline_set = false;
+        return true;
+      }
+      if (!d.deadline_set) {
+        d.deadline_ns = now_ns + options_.poll_timeout_ns;
+        d.deadline_set = true;
+      }
+      if (now_ns >= d.deadline_ns) {
+        s.value_read = v;
+        startup_fail(d, st.mismatch);
+      }
+      return false;  // asked again
+    case StepKind::read_statusword:
+      // Before the first controlword: the state it is in, whether or not its TPDO comes.
+      d.cia402.on_statusword(static_cast<std::uint16_t>(v), now_ns);
+      return true;
+  }
+  return false;
+}
+
 void Master::startup_step(DriveRt& d, BusRt& bus, std::int64_t now_ns) noexcept {
+  DriveStatus& s = d.status;
+  if (s.startup == StartupPhase::wait_boot) {
+    if (d.deadline_set && now_ns >= d.deadline_ns) startup_fail(d, StartupError::boot_timeout);
+    return;
+  }
+  if (s.startup != StartupPhase::commissioning) return;
   Frame out;
   if (d.sdo.poll(now_ns, out)) send(bus, out);  // timeout: tell the server
-  DriveStatus& s = d.status;
   switch (d.sdo.status()) {
     case SdoStatus::pending: return;
-    case SdoStatus::timeout: return startup_fail(d, StartupError::sdo_timeout);
+    case SdoStatus::timeout:
+      if (d.attempts < options_.sdo_retries) {  // the same exchange again
+        ++d.attempts;
+        ++s.sdo_retries;
+        d.sdo.reset();
+        break;
+      }
+      return startup_fail(d, StartupError::sdo_timeout);
     case SdoStatus::aborted: s.sdo_abort_code = d.sdo.abort_code(); return startup_fail(d, StartupError::sdo_abort);
-    case SdoStatus::protocol: return startup_fail(d, StartupError::sdo_protocol);
+    case SdoStatus::protocol: s.sdo_abort_code = d.sdo.abort_code(); return startup_fail(d, StartupError::sdo_protocol);
     case SdoStatus::done: {
       const std::uint32_t v = d.sdo.value();
       d.sdo.reset();
-      switch (s.startup) {
-        case StartupStep::read_vendor:
-          s.vendor_id = v;
-          if (d.config.identity.check && v != d.config.identity.vendor_id) {
-            s.value_read = v;
-            return startup_fail(d, StartupError::vendor_mismatch);
-          }
-          s.startup = StartupStep::read_product;
-          break;
-        case StartupStep::read_product:
-          s.product_code = v;
-          if (d.config.identity.check && v != d.config.identity.product_code) {
-            s.value_read = v;
-            return startup_fail(d, StartupError::product_mismatch);
-          }
-          s.startup = StartupStep::write_heartbeat;
-          break;
-        case StartupStep::write_heartbeat:
-          d.heartbeat.arm(now_ns);  // it produces them from now on (validate_layout: period > 0)
-          s.startup = StartupStep::write_mode;
-          break;
-        case StartupStep::write_mode: s.startup = StartupStep::read_mode; break;
-        case StartupStep::read_mode:
-          if (static_cast<std::int8_t>(v) != static_cast<std::int8_t>(kModeCyclicSyncTorque)) {
-            s.value_read = v;
-            return startup_fail(d, StartupError::mode_not_accepted);
-          }
-          s.startup = StartupStep::ready;
+      d.attempts = 0;
+      if (step_done(d, v, now_ns)) {
+        ++s.startup_step;
+        if (s.startup_step >= d.plan.steps.size()) {
+          s.startup = StartupPhase::ready;
           return;
-        case StartupStep::idle:
-        case StartupStep::ready:
-        case StartupStep::failed: return;  // no transfer of the start-up is pending in these
+        }
       }
+      if (s.startup != StartupPhase::commissioning) return;
       break;
     }
     case SdoStatus::idle: break;
   }
-  bool started = false;
-  switch (s.startup) {
-    case StartupStep::read_vendor:
-      started = d.sdo.upload(object::kIdentity, object::kIdentityVendor, now_ns, out);
-      break;
-    case StartupStep::read_product:
-      started = d.sdo.upload(object::kIdentity, object::kIdentityProduct, now_ns, out);
-      break;
-    case StartupStep::write_heartbeat:
-      started = d.sdo.download(object::kHeartbeatProducer, 0, d.config.heartbeat_period_ms, 2, now_ns, out);
-      break;
-    case StartupStep::write_mode:
-      started = d.sdo.download(object::kModesOfOperation, 0, kModeCyclicSyncTorque, 1, now_ns, out);
-      break;
-    case StartupStep::read_mode: started = d.sdo.upload(object::kModesDisplay, 0, now_ns, out); break;
-    case StartupStep::idle:
-    case StartupStep::ready:
-    case StartupStep::failed: return;  // nothing to transfer
+  if (s.startup_step >= d.plan.steps.size()) {
+    s.startup = StartupPhase::ready;
+    return;
   }
-  if (!started) return;
-  const std::uint64_t failures = bus.health.send_failures;
-  send(bus, out);
-  if (bus.health.send_failures != failures) startup_fail(d, StartupError::send_failed);
+  (void)issue(d, bus, now_ns);
 }
 
 void Master::refresh_status(DriveRt& d, std::int64_t now_ns) noexcept {
@@ -365,6 +454,10 @@ void Master::refresh_status(DriveRt& d, std::int64_t now_ns) noexcept {
   s.emcy_latched = d.emcy.latched();
   s.emcy_code = d.emcy.latched_code();
   s.emcy_count = d.emcy.count();
+  s.emcy_informational = d.emcy.informational();
+  s.last_emcy_code = d.emcy.last().code;
+  s.error_register = d.emcy.last().error_register;
+  s.heartbeat_age_ns = d.heartbeat.seen() ? now_ns - d.heartbeat.last_ns() : -1;
   s.state = d.cia402.state();
   s.statusword = d.cia402.statusword();
 }
@@ -387,14 +480,27 @@ void Master::end_cycle(std::int64_t now_ns) noexcept {
     bool all_ready = true;
     for (DriveRt& d : drives_) {
       startup_step(d, buses_[d.config.bus], now_ns);
-      all_ready = all_ready && d.status.startup == StartupStep::ready;
+      all_ready = all_ready && d.status.startup == StartupPhase::ready;
       if (phase_ == MasterPhase::failed) break;
     }
     if (phase_ == MasterPhase::starting && all_ready) {
       for (BusRt& bus : buses_) send(bus, encode_nmt(NmtCommand::start, 0));
       phase_ = MasterPhase::operational;
     }
+  } else if (phase_ == MasterPhase::operational) {
+    // A drive commissioned again after a reset of its own is started on its own.
+    for (DriveRt& d : drives_) {
+      if (d.status.startup != StartupPhase::commissioning) continue;
+      BusRt& bus = buses_[d.config.bus];
+      startup_step(d, bus, now_ns);
+      if (d.status.startup == StartupPhase::ready) {
+        send(bus, encode_nmt(NmtCommand::start, d.config.node_id));
+        ++d.status.recommissioned;
+      }
+      if (phase_ == MasterPhase::failed) break;
+    }
   }
+  produce_heartbeat(now_ns);
   for (DriveRt& d : drives_) {
     d.status.progress = d.cia402.step(now_ns);
     refresh_status(d, now_ns);
@@ -466,6 +572,14 @@ void Master::fault_reset(std::size_t drive, std::int64_t now_ns) noexcept {
   DriveRt& d = drives_[drive];
   d.cia402.request_fault_reset(now_ns);
   d.emcy.clear();
+  // A reset of its own is acknowledged once it is commissioned and started again; a drive
+  // that fell out of operational is started again.
+  if (d.status.startup == StartupPhase::ready) d.status.boot_ups = 0;
+  if (d.status.nmt_dropped && phase_ == MasterPhase::operational) {
+    d.status.nmt_dropped = false;
+    d.seen_operational = false;
+    send(buses_[d.config.bus], encode_nmt(NmtCommand::start, d.config.node_id));
+  }
   if (d.heartbeat.timed_out()) {
     // Monitoring restarts, armed: a node still silent one consumer time from now is lost
     // again (before, it stayed "not seen" and unsupervised for good).
@@ -501,41 +615,67 @@ BusHealth Master::bus_health(std::size_t b) const noexcept {
 }
 
 std::string Master::describe_startup_error(std::size_t j) const {
-  const DriveStatus& s = drives_[j].status;
+  const DriveRt& d = drives_[j];
+  const DriveStatus& s = d.status;
   if (s.startup_error == StartupError::none) return {};
   std::string m = "drive " + std::to_string(j) + " (node " + std::to_string(s.node_id) + ", bus " +
-                  buses_[s.bus].config.name + "): " + to_string(s.failed_step) + ": " + to_string(s.startup_error);
-  auto hex = [](std::uint32_t v) {
+                  buses_[s.bus].config.name + "): ";
+  if (s.startup_error == StartupError::bad_plan) return m + d.plan.error;
+  const CommissioningStep* st = s.failed_step < d.plan.steps.size() ? &d.plan.steps[s.failed_step] : nullptr;
+  if (st != nullptr)
+    m += "step " + std::to_string(s.failed_step + 1) + "/" + std::to_string(d.plan.steps.size()) + " " + describe(*st) +
+         ": ";
+  m += to_string(s.startup_error);
+  const auto hex = [](std::uint32_t v, int digits) {
     char buf[16];
-    std::snprintf(buf, sizeof buf, "0x%08X", v);
+    std::snprintf(buf, sizeof buf, "0x%0*X", digits, v);
     return std::string(buf);
   };
+  const int digits = st != nullptr ? 2 * st->size : 8;
   switch (s.startup_error) {
     case StartupError::sdo_abort:
-      m.append(" ").append(hex(s.sdo_abort_code)).append(" (").append(sdo_abort_name(s.sdo_abort_code)).append(")");
+    case StartupError::sdo_protocol:
+      if (s.sdo_abort_code != 0)
+        m.append(" ")
+            .append(hex(s.sdo_abort_code, 8))
+            .append(" (")
+            .append(sdo_abort_name(s.sdo_abort_code))
+            .append(")");
       break;
     case StartupError::vendor_mismatch:
-      m.append(": read ")
-          .append(hex(s.value_read))
-          .append(", configured ")
-          .append(hex(drives_[j].config.identity.vendor_id));
-      break;
     case StartupError::product_mismatch:
-      m.append(": read ")
-          .append(hex(s.value_read))
-          .append(", configured ")
-          .append(hex(drives_[j].config.identity.product_code));
+    case StartupError::device_type_mismatch:
+    case StartupError::value_mismatch:
+    case StartupError::readback_mismatch:
+      if (st != nullptr) {
+        m.append(": ")
+            .append(st->kind == StepKind::write ? "wrote " : "expected ")
+            .append(hex(st->value & st->mask, digits))
+            .append(", read ")
+            .append(hex(s.value_read & st->mask, digits));
+      }
       break;
     case StartupError::mode_not_accepted:
-      m.append(": drive reports mode ")
+      m.append(": the drive shows mode ")
           .append(std::to_string(static_cast<std::int8_t>(s.value_read)))
-          .append(", expected 10");
+          .append(", expected 10, after ")
+          .append(std::to_string(options_.poll_timeout_ns / 1'000'000))
+          .append(" ms");
+      break;
+    case StartupError::sdo_timeout:
+      m.append(" (no answer in ")
+          .append(std::to_string(options_.sdo_timeout_ns / 1'000'000))
+          .append(" ms, ")
+          .append(std::to_string(options_.sdo_retries + 1))
+          .append(" times)");
+      break;
+    case StartupError::boot_timeout:
+      m.append(" within ").append(std::to_string(options_.boot_timeout_ns / 1'000'000)).append(" ms");
       break;
     case StartupError::none:
-    case StartupError::sdo_timeout:
-    case StartupError::sdo_protocol:
     case StartupError::send_failed:
-    case StartupError::rebooting: break;  // the name says it all
+    case StartupError::rebooting:
+    case StartupError::bad_plan: break;  // the name says it all
   }
   return m;
 }

@@ -93,6 +93,37 @@ Frame encode_sdo_abort(std::uint32_t cob_id, std::uint16_t index, std::uint8_t s
   return f;
 }
 
+Frame encode_sdo_download_initiate(std::uint8_t node, std::uint16_t index, std::uint8_t subindex,
+                                   std::uint32_t size) noexcept {
+  Frame f = sdo_frame(sdo_request_id(node), static_cast<std::uint8_t>(kCcsDownload | kSizeIndicated), index, subindex);
+  put_le(f, 4, 4, size);
+  return f;
+}
+
+Frame encode_sdo_segment(std::uint32_t cob_id, bool toggle, std::span<const std::uint8_t> data, bool last) noexcept {
+  const std::size_t n = data.size() < 7 ? data.size() : 7;
+  Frame f = make_frame(cob_id, {});
+  f.len = 8;
+  f.data[0] = static_cast<std::uint8_t>((toggle ? sdo_command::kToggle : 0U) | ((7U - n) << 1) |
+                                        (last ? sdo_command::kLastSegment : 0U));
+  for (std::size_t i = 0; i < n; ++i) f.data[1 + i] = data[i];
+  return f;
+}
+
+Frame encode_sdo_upload_segment_request(std::uint8_t node, bool toggle) noexcept {
+  Frame f = make_frame(sdo_request_id(node), {});
+  f.len = 8;
+  f.data[0] = static_cast<std::uint8_t>(sdo_command::kUploadSegment | (toggle ? sdo_command::kToggle : 0U));
+  return f;
+}
+
+Frame encode_sdo_download_segment_response(std::uint8_t node, bool toggle) noexcept {
+  Frame f = make_frame(sdo_response_id(node), {});
+  f.len = 8;
+  f.data[0] = static_cast<std::uint8_t>(sdo_command::kDownloadSegmentResponse | (toggle ? sdo_command::kToggle : 0U));
+  return f;
+}
+
 Frame encode_sdo_response(std::uint8_t node, const SdoResponse& r) noexcept {
   const std::uint32_t id = sdo_response_id(node);
   switch (r.kind) {
@@ -135,7 +166,7 @@ DecodeResult decode_sdo_request(const Frame& f, std::uint8_t& node, SdoRequest& 
     return DecodeResult::ok;
   }
   if (cs == kCcsDownload) {
-    if ((cmd & kExpedited) == 0) return DecodeResult::bad_value;  // segmented download: unsupported
+    if ((cmd & kExpedited) == 0) return DecodeResult::bad_value;  // segmented: SdoServer reads those itself
     out.service = SdoService::download;
     out.size = (cmd & kSizeIndicated) != 0 ? static_cast<std::uint8_t>(4U - ((cmd >> 2) & 0x03U)) : 4;
     out.value = mask_to(get_le(f, 4, 4), out.size);
@@ -178,71 +209,267 @@ DecodeResult decode_sdo_response(const Frame& f, std::uint8_t& node, SdoResponse
   return DecodeResult::bad_value;
 }
 
-bool SdoClient::start(const SdoRequest& r, std::int64_t now_ns, Frame& out) noexcept {
+namespace {
+
+std::uint32_t little_endian(std::span<const std::uint8_t> bytes) {
+  std::uint32_t v = 0;
+  for (std::size_t i = 0; i < bytes.size() && i < 4; ++i) v |= static_cast<std::uint32_t>(bytes[i]) << (8U * i);
+  return v;
+}
+
+}  // namespace
+
+bool SdoClient::begin(const SdoRequest& r, std::int64_t now_ns) noexcept {
   if (busy()) return false;
   request_ = r;
   status_ = SdoStatus::pending;
+  phase_ = Phase::initiate;
+  segmented_download_ = false;
+  toggle_ = false;
+  size_indicated_ = false;
+  restart_timer_ = false;
+  has_outbox_ = false;  // an undrained frame belongs to the previous transfer
   sent_ns_ = now_ns;
   value_ = 0;
   size_ = 0;
   abort_code_ = 0;
-  out = encode_sdo_request(node_, r);
+  announced_ = 0;
+  length_ = 0;
+  offset_ = 0;
   return true;
 }
 
 bool SdoClient::upload(std::uint16_t index, std::uint8_t subindex, std::int64_t now_ns, Frame& out) noexcept {
-  return start({SdoService::upload, index, subindex, 0, 0}, now_ns, out);
+  if (!begin({SdoService::upload, index, subindex, 0, 0}, now_ns)) return false;
+  out = encode_sdo_request(node_, request_);
+  return true;
 }
 
 bool SdoClient::download(std::uint16_t index, std::uint8_t subindex, std::uint32_t value, std::uint8_t size,
                          std::int64_t now_ns, Frame& out) noexcept {
   if (size < 1 || size > 4) return false;
-  return start({SdoService::download, index, subindex, size, mask_to(value, size)}, now_ns, out);
+  if (!begin({SdoService::download, index, subindex, size, mask_to(value, size)}, now_ns)) return false;
+  out = encode_sdo_request(node_, request_);
+  return true;
 }
 
-bool SdoClient::on_frame(const Frame& f) noexcept {
+bool SdoClient::download_bytes(std::uint16_t index, std::uint8_t subindex, std::span<const std::uint8_t> data,
+                               std::int64_t now_ns, Frame& out) noexcept {
+  if (data.size() > kSdoMaxData) return false;
+  if (data.size() >= 1 && data.size() <= 4) {
+    return download(index, subindex, little_endian(data), static_cast<std::uint8_t>(data.size()), now_ns, out);
+  }
+  if (!begin({SdoService::download, index, subindex, 0, 0}, now_ns)) return false;
+  segmented_download_ = true;
+  for (std::size_t i = 0; i < data.size(); ++i) buffer_[i] = data[i];
+  length_ = data.size();
+  out = encode_sdo_download_initiate(node_, index, subindex, static_cast<std::uint32_t>(length_));
+  return true;
+}
+
+void SdoClient::fail(std::uint32_t code) noexcept {
+  status_ = SdoStatus::protocol;
+  abort_code_ = code;
+  queue(encode_sdo_abort(sdo_request_id(node_), request_.index, request_.subindex, code));
+}
+
+void SdoClient::finish_upload() noexcept {
+  const std::size_t n = length_ < 4 ? length_ : 4;
+  value_ = little_endian(std::span<const std::uint8_t>(buffer_.data(), n));
+  size_ = static_cast<std::uint8_t>(n);
+  status_ = SdoStatus::done;
+}
+
+void SdoClient::queue_download_segment() noexcept {
+  const std::size_t left = length_ - offset_;
+  const std::size_t n = left < 7 ? left : 7;
+  const bool last = offset_ + n == length_;
+  queue(encode_sdo_segment(sdo_request_id(node_), toggle_, std::span<const std::uint8_t>(buffer_.data() + offset_, n),
+                           last));
+  offset_ += n;
+}
+
+bool SdoClient::consume(const Frame& f, bool& continued) noexcept {
+  namespace cmd = sdo_command;
+  continued = false;
   if (f.id != sdo_response_id(node_) || !f.is_standard_data()) return false;
-  std::uint8_t node = 0;
-  SdoResponse r;
-  if (decode_sdo_response(f, node, r) != DecodeResult::ok || status_ != SdoStatus::pending) {
+  if (f.fd() || f.len != 8 || status_ != SdoStatus::pending) {
     ++unexpected_;  // malformed, or nothing asked: a stray answer changes nothing
     return true;
   }
-  if (r.index != request_.index || r.subindex != request_.subindex) {
-    // An answer about another object: a late reply to an aborted request, or a confused server.
-    // Aborts name the object too, so this covers them.
-    ++unexpected_;
-    status_ = SdoStatus::protocol;
+  const std::uint8_t command = f.data[0];
+  const std::uint8_t cs = command & cmd::kSpecifierMask;
+  // Initiate responses and aborts name the object; segments do not.
+  const bool ours = get_le(f, 1, 2) == request_.index && f.data[3] == request_.subindex;
+  if (cs == cmd::kAbort) {
+    if (!ours) {  // an abort of some other transfer: a late reply, or a confused server
+      ++unexpected_;
+      fail(sdo_abort::kParameterIncompatible);
+      return true;
+    }
+    abort_code_ = get_le(f, 4, 4);
+    status_ = SdoStatus::aborted;
     return true;
   }
-  switch (r.kind) {
-    case SdoResponseKind::abort:
-      abort_code_ = r.abort_code;
-      status_ = SdoStatus::aborted;
-      break;
-    case SdoResponseKind::upload_data:
-      if (request_.service != SdoService::upload) {
-        status_ = SdoStatus::protocol;
-        break;
+  switch (phase_) {
+    case Phase::initiate: {
+      const bool up = request_.service == SdoService::upload;
+      if (cs != (up ? cmd::kInitiateUploadResponse : cmd::kInitiateDownloadResponse)) {
+        fail(sdo_abort::kCommandSpecifier);  // the other service, a segment, a block response
+        return true;
       }
-      value_ = r.value;
-      size_ = r.size == 0 ? 4 : r.size;
-      status_ = SdoStatus::done;
-      break;
-    case SdoResponseKind::download_done:
-      status_ = request_.service == SdoService::download ? SdoStatus::done : SdoStatus::protocol;
-      break;
-    case SdoResponseKind::segmented: status_ = SdoStatus::protocol; break;
+      if (!ours) {
+        // An answer about another object: a late reply to an aborted request, or a confused
+        // server. CANopenNode's client aborts this with the same code.
+        ++unexpected_;
+        fail(sdo_abort::kParameterIncompatible);
+        return true;
+      }
+      if (!up) {
+        if (!segmented_download_) {
+          status_ = SdoStatus::done;
+          return true;
+        }
+        phase_ = Phase::download_segments;
+        toggle_ = false;
+        queue_download_segment();
+        continued = true;
+        return true;
+      }
+      if ((command & cmd::kExpedited) != 0) {
+        const std::size_t n = (command & cmd::kSizeIndicated) != 0 ? 4U - ((command >> 2) & 0x03U) : 4U;
+        for (std::size_t i = 0; i < n; ++i) buffer_[i] = f.data[4 + i];
+        length_ = n;
+        finish_upload();
+        return true;
+      }
+      size_indicated_ = (command & cmd::kSizeIndicated) != 0;
+      announced_ = size_indicated_ ? get_le(f, 4, 4) : 0;
+      if (size_indicated_ && announced_ > kSdoMaxData) {
+        fail(sdo_abort::kOutOfMemory);
+        return true;
+      }
+      phase_ = Phase::upload_segments;
+      toggle_ = false;
+      length_ = 0;
+      queue(encode_sdo_upload_segment_request(node_, toggle_));
+      continued = true;
+      return true;
+    }
+    case Phase::upload_segments: {
+      if (cs != cmd::kUploadSegmentResponse) {
+        fail(sdo_abort::kCommandSpecifier);
+        return true;
+      }
+      if (((command & cmd::kToggle) != 0) != toggle_) {
+        fail(sdo_abort::kToggleBit);
+        return true;
+      }
+      const std::size_t n = cmd::segment_length(command);
+      if (size_indicated_ && length_ + n > announced_) {
+        fail(sdo_abort::kTypeLength);  // more than announced
+        return true;
+      }
+      if (length_ + n > kSdoMaxData) {
+        fail(sdo_abort::kOutOfMemory);  // size not indicated and too long for the buffer
+        return true;
+      }
+      for (std::size_t i = 0; i < n; ++i) buffer_[length_ + i] = f.data[1 + i];
+      length_ += n;
+      if ((command & cmd::kLastSegment) != 0) {
+        if (size_indicated_ && length_ != announced_) {
+          fail(sdo_abort::kTypeLength);  // fewer than announced
+          return true;
+        }
+        finish_upload();
+        return true;
+      }
+      toggle_ = !toggle_;
+      queue(encode_sdo_upload_segment_request(node_, toggle_));
+      continued = true;
+      return true;
+    }
+    case Phase::download_segments: {
+      if (cs != cmd::kDownloadSegmentResponse) {
+        fail(sdo_abort::kCommandSpecifier);
+        return true;
+      }
+      if (((command & cmd::kToggle) != 0) != toggle_) {
+        fail(sdo_abort::kToggleBit);
+        return true;
+      }
+      if (offset_ == length_) {  // the last segment was acknowledged
+        status_ = SdoStatus::done;
+        return true;
+      }
+      toggle_ = !toggle_;
+      queue_download_segment();
+      continued = true;
+      return true;
+    }
   }
+  return true;
+}
+
+bool SdoClient::on_frame(const Frame& f, std::int64_t now_ns) noexcept {
+  bool continued = false;
+  const bool mine = consume(f, continued);
+  if (continued) {
+    sent_ns_ = now_ns;  // a new exchange: its own timeout
+    restart_timer_ = false;
+  }
+  return mine;
+}
+
+bool SdoClient::on_frame(const Frame& f) noexcept {
+  bool continued = false;
+  const bool mine = consume(f, continued);
+  if (continued) restart_timer_ = true;  // no clock here: the next poll() restarts it
+  return mine;
+}
+
+bool SdoClient::take_frame(Frame& out) noexcept {
+  if (!has_outbox_) return false;
+  out = outbox_;
+  has_outbox_ = false;
   return true;
 }
 
 bool SdoClient::poll(std::int64_t now_ns, Frame& abort_out) noexcept {
-  if (status_ != SdoStatus::pending || now_ns - sent_ns_ <= timeout_ns_) return false;
+  if (status_ != SdoStatus::pending) return false;
+  if (restart_timer_) {
+    restart_timer_ = false;
+    sent_ns_ = now_ns;
+    return false;
+  }
+  if (now_ns - sent_ns_ <= timeout_ns_) return false;
   status_ = SdoStatus::timeout;
   abort_code_ = sdo_abort::kTimeout;
+  has_outbox_ = false;  // an undrained request is moot now
   abort_out = encode_sdo_abort(sdo_request_id(node_), request_.index, request_.subindex, sdo_abort::kTimeout);
   return true;
+}
+
+bool SdoClient::cancel(std::uint32_t code, Frame& abort_out) noexcept {
+  if (status_ != SdoStatus::pending) return false;
+  abort_out = encode_sdo_abort(sdo_request_id(node_), request_.index, request_.subindex, code);
+  reset();
+  return true;
+}
+
+void SdoClient::reset() noexcept {
+  status_ = SdoStatus::idle;
+  phase_ = Phase::initiate;
+  segmented_download_ = false;
+  restart_timer_ = false;
+  has_outbox_ = false;
+  length_ = 0;
+  offset_ = 0;
+}
+
+std::span<const std::uint8_t> SdoClient::data() const noexcept {
+  if (status_ != SdoStatus::done || request_.service != SdoService::upload) return {};
+  return {buffer_.data(), length_};
 }
 
 }  // namespace pkmd::canopen

@@ -7,6 +7,9 @@
 #include <nlohmann/json.hpp>
 
 #include "pkmd/canopen/bus_budget.hpp"
+#include "pkmd/canopen/commissioning.hpp"
+#include "pkmd/canopen/eds.hpp"
+#include "pkmd/daemon/bus_setup.hpp"
 #include "pkmd/control/motion_check.hpp"
 #include "pkmd/daemon/daemon.hpp"
 #include "pkmd/system/system_config.hpp"
@@ -62,6 +65,78 @@ double longest_saturation(const sim::SimResult& r, double current_limit, double 
     longest = std::max(longest, run);
   }
   return longest * period;
+}
+
+std::string hex(std::uint32_t v, int digits) {
+  char b[16];
+  std::snprintf(b, sizeof b, "0x%0*X", digits, v);
+  return b;
+}
+
+// "0x181 [0x6064:00 32] [dummy 16]": a PDO as start-up maps it.
+std::string describe_pdo(const canopen::PdoMapping& m) {
+  if (!m.used()) return "not used";
+  std::string s = hex(m.cob_id, 3);
+  for (const canopen::PdoEntry& e : m.view())
+    s += e.is_dummy()
+             ? " [dummy " + std::to_string(e.bits) + "]"
+             : " [" + hex(e.index, 4) + ":" + hex(e.subindex, 2).substr(2) + " " + std::to_string(e.bits) + "]";
+  return s;
+}
+
+json pdo_json(const canopen::PdoMapping& m) {
+  json entries = json::array();
+  for (const canopen::PdoEntry& e : m.view())
+    entries.push_back({{"index", e.index}, {"subindex", e.subindex}, {"bits", e.bits}, {"dummy", e.is_dummy()}});
+  return {{"cob_id", m.cob_id}, {"used", m.used()}, {"length", m.length_bytes()}, {"entries", entries}};
+}
+
+// Per drive: the device description, the SDO sequence start-up will run (commissioning.hpp)
+// and the PDO layout it leaves the drive in.
+json commissioning_json(const SystemConfig& cfg, std::vector<std::string>& lines) {
+  json drives = json::array();
+  lines.push_back("commissioning (each write read back; the order start-up runs):");
+  for (std::size_t j = 0; j < cfg.can.drives.size(); ++j) {
+    const canopen::DriveConfig& d = cfg.can.drives[j];
+    const canopen::CommissioningPlan plan = canopen::build_commissioning_plan(cfg.can, j);
+    const std::string eds = j < cfg.can.commissioning.size() && !cfg.can.commissioning[j].eds.empty()
+                                ? cfg.can.commissioning[j].eds
+                                : "none configured (a CiA 402 drive with family A's objects is assumed)";
+    std::size_t writes = 0;
+    json steps = json::array();
+    for (const canopen::CommissioningStep& st : plan.steps) {
+      writes += st.kind == canopen::StepKind::write ? 1 : 0;
+      steps.push_back({{"kind", canopen::to_string(st.kind)},
+                       {"index", st.index},
+                       {"subindex", st.sub},
+                       {"size", st.size},
+                       {"value", st.value},
+                       {"mask", st.mask},
+                       {"what", st.what},
+                       {"source", st.source}});
+    }
+    lines.push_back("  drive " + std::to_string(j) + " (node " + std::to_string(d.node_id) + ", bus " +
+                    cfg.can.buses[d.bus].name + "), EDS " + eds + ": " + std::to_string(plan.steps.size()) +
+                    " steps, " + std::to_string(writes) + " writes");
+    for (const canopen::CommissioningStep& st : plan.steps) lines.push_back("    " + canopen::describe(st));
+    for (const std::string& n : plan.notes) lines.push_back("    note: " + n);
+    lines.push_back("    PDOs: TPDO1 " + describe_pdo(d.tpdo) + "; TPDO2 " + describe_pdo(d.status_tpdo) + "; RPDO1 " +
+                    describe_pdo(d.rpdo) + "; RPDO2 " + describe_pdo(d.control_rpdo));
+    drives.push_back({{"drive", j},
+                      {"node_id", d.node_id},
+                      {"bus", cfg.can.buses[d.bus].name},
+                      {"eds", eds},
+                      {"steps", steps},
+                      {"notes", plan.notes},
+                      {"pdos",
+                       {{"tpdo1", pdo_json(d.tpdo)},
+                        {"tpdo2", pdo_json(d.status_tpdo)},
+                        {"rpdo1", pdo_json(d.rpdo)},
+                        {"rpdo2", pdo_json(d.control_rpdo)}}}});
+  }
+  lines.push_back("master: node " + std::to_string(cfg.can.master.node_id) + ", heartbeat every " +
+                  std::to_string(cfg.can.master.heartbeat_period_ms) + " ms on every bus");
+  return drives;
 }
 
 struct Report {
@@ -157,6 +232,12 @@ int check_config(const std::string& path, bool as_json) {
   std::string transports;
   if (std::string why = check_transports(cfg.can, transports); !why.empty()) rep.problems.push_back(std::move(why));
   const canopen::BudgetReport budget = canopen::compute_budget(cfg.can, cfg.base.control.rate_hz);
+  const std::vector<std::string> interfaces = describe_can_interfaces(cfg);
+  for (const std::string& l : interfaces) rep.lines.push_back("interface " + l);
+  rep.out["interfaces"] = interfaces;
+  rep.out["drives"] = commissioning_json(cfg, rep.lines);
+  rep.out["master"] = {{"node_id", cfg.can.master.node_id},
+                       {"heartbeat_period_ms", cfg.can.master.heartbeat_period_ms}};
   const Model model = make_model(cfg.base.machine);
   if (check_benchmark_motion(cfg, model, rep)) check_closed_loop(cfg, rep);
 

@@ -17,11 +17,10 @@ const char* to_string(RigClock c) noexcept {
 }
 
 std::vector<drivers::CanFilter> drive_receive_filters(const canopen::DriveConfig& d) {
-  return {{0x000, 0x7FF},  // NMT
-          {0x080, 0x7FF},  // SYNC
-          {d.rpdo.cob_id, 0x7FF},
-          {d.control_rpdo.cob_id, 0x7FF},
-          {0x600U + d.node_id, 0x7FF}};  // SDO requests
+  return {{0x000, 0x7FF},                                                                       // NMT
+          {0x080, 0x7FF},                                                                       // SYNC
+          {d.rpdo.cob_id, 0x7FF}, {d.control_rpdo.cob_id, 0x7FF}, {0x600U + d.node_id, 0x7FF},  // SDO requests
+          {0x700, 0x780}};  // heartbeats: the master's, which the drive consumes
 }
 
 std::int32_t PlantRig::Axis::counts_of(double q) const {
@@ -52,6 +51,9 @@ PlantRig::PlantRig(const Machine& nominal, const PlantConfig& plant, const canop
     axes_[j].index = static_cast<int>(j);
     sim::EmulatedDriveConfig c;
     c.can = layout.drives[j];
+    if (j < layout.commissioning.size()) c.eds = layout.commissioning[j].eds_data;
+    // As from its vendor: the EDS's PDO defaults, which pkmd's start-up must remap.
+    c.preconfigured = false;
     c.sync_period_ns = period_ns_;
     c.sync_timeout_periods = options.sync_timeout_periods;
     c.heartbeat_period_ms = options.heartbeat_period_ms;

@@ -9,6 +9,7 @@
 #include <utility>
 
 #include "pkmd/canopen/bus_config_yaml.hpp"
+#include "pkmd/canopen/commissioning.hpp"
 #include "pkmd/control/benchmark_circle.hpp"
 #include "pkmd/dynamics/actuator_space.hpp"
 #include "pkmd/dynamics/mass_matrix.hpp"
@@ -268,8 +269,20 @@ SystemConfig read_system(const YAML::Node& doc, const std::string& file) {
                           std::to_string(s.can.drives.size()) + " drives");
   }
   check_current_limit(doc, file, s);
+  // What commissioning writes of the machine: its peak current as the drives' limits, the
+  // cycle as their communication cycle period.
+  for (canopen::DriveConfig& d : s.can.drives) d.peak_current = s.base.machine.drives.current_limit;
+  s.can.cycle_period_ns = std::llround(1e9 / rate);
   if (const std::string err = canopen::validate_layout(s.can); !err.empty())
     throw ConfigError(file, root.line_of("can"), "can", err);
+  for (std::size_t j = 0; j < s.can.drives.size(); ++j) {
+    const canopen::CommissioningPlan plan = canopen::build_commissioning_plan(s.can, j);
+    if (plan.error.empty()) continue;
+    const YAML::Node drives = doc["can"]["drives"];
+    const YAML::Node at = drives && drives.IsSequence() && j < drives.size() ? drives[j] : doc["can"];
+    throw ConfigError(file, at.Mark().is_null() ? root.line_of("can") : at.Mark().line + 1,
+                      "can.drives[" + std::to_string(j) + "]", plan.error);
+  }
   root.finish();
   return s;
 }

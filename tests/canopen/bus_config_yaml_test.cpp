@@ -295,12 +295,14 @@ TEST(BusConfigYaml, WhatTheEdsDoesNotAllowIsRefusedNamingKeyAndEdsLine) {
   };
   const std::vector<Case> cases{
       // The position TPDO maps an object the drive cannot put into a PDO.
-      {"[6064]\nParameterName=Position actual value\nObjectType=0x7\nDataType=0x0004\nAccessType=ro\nPDOMapping=1",
-       "[6064]\nParameterName=Position actual value\nObjectType=0x7\nDataType=0x0004\nAccessType=ro\nPDOMapping=0", "",
-       "can.drives[0].eds", "0x6064:0 Position actual value is not PDO-mappable"},
+      {"[6064]\nParameterName=Position actual value [counts]\nObjectType=0x7\nDataType=0x0004\nAccessType=ro\n"
+       "DefaultValue=0\nPDOMapping=1",
+       "[6064]\nParameterName=Position actual value [counts]\nObjectType=0x7\nDataType=0x0004\nAccessType=ro\n"
+       "DefaultValue=0\nPDOMapping=0",
+       "", "can.drives[0].eds", "0x6064:0 Position actual value [counts] is not PDO-mappable"},
       // The current object has another size than mapped.
-      {"[2071]\nParameterName=Target current\nObjectType=0x7\nDataType=0x0003",
-       "[2071]\nParameterName=Target current\nObjectType=0x7\nDataType=0x0004", "", "can.drives[0].eds",
+      {"[2071]\nParameterName=Target current [mA]\nObjectType=0x7\nDataType=0x0003",
+       "[2071]\nParameterName=Target current [mA]\nObjectType=0x7\nDataType=0x0004", "", "can.drives[0].eds",
        "INTEGER32 (32 bits), mapped as 16 bits"},
       // The mode of operation is read-only in this drive.
       {"[6060]\nParameterName=Modes of operation\nObjectType=0x7\nDataType=0x0002\nAccessType=rw",
@@ -314,10 +316,10 @@ TEST(BusConfigYaml, WhatTheEdsDoesNotAllowIsRefusedNamingKeyAndEdsLine) {
        "cannot be written: AccessType=ro"},
       {"", "", "      commissioning:\n        - {index: 0x1017, value: 70000}\n",
        "can.drives[0].commissioning[0].value", ""},
-      {"[2071]\nParameterName=Target "
-       "current\nObjectType=0x7\nDataType=0x0003\nAccessType=rww\nDefaultValue=0\nLowLimit=-32767\nHighLimit=32767",
-       "[2071]\nParameterName=Target "
-       "current\nObjectType=0x7\nDataType=0x0003\nAccessType=rww\nDefaultValue=0\nLowLimit=-25000\nHighLimit=25000",
+      {"[2071]\nParameterName=Target current [mA]\nObjectType=0x7\nDataType=0x0003\nAccessType=rww\nDefaultValue=0\n"
+       "LowLimit=-32767\nHighLimit=32767",
+       "[2071]\nParameterName=Target current [mA]\nObjectType=0x7\nDataType=0x0003\nAccessType=rww\nDefaultValue=0\n"
+       "LowLimit=-25000\nHighLimit=25000",
        "      commissioning:\n        - {index: 0x2071, value: 30000}\n", "can.drives[0].commissioning[0].value",
        "outside 0x2071:0's limits -25000..25000"},
   };

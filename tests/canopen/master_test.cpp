@@ -8,11 +8,14 @@
 #include <random>
 
 #include "../support/can_rig.hpp"
+#include "pkmd/canopen/eds.hpp"
+#include "pkmd/canopen/emcy.hpp"
 #include "pkmd/canopen/objects.hpp"
 
 namespace pkmd::canopen {
 namespace {
 
+using test::BackdatingPort;
 using test::CanRig;
 
 TEST(Master, StartsUpEnablesAndCommandsCurrents) {
@@ -20,7 +23,7 @@ TEST(Master, StartsUpEnablesAndCommandsCurrents) {
   ASSERT_TRUE(rig.start_up());
   rig.cycle();  // NMT start was sent at the end of the last cycle
   for (std::size_t j = 0; j < 6; ++j) {
-    EXPECT_EQ(rig.master->drive(j).startup, StartupStep::ready);
+    EXPECT_EQ(rig.master->drive(j).startup, StartupPhase::ready);
     EXPECT_EQ(rig.master->drive(j).vendor_id, 0x504BU);
     EXPECT_EQ(rig.drives[j]->mode(), 10);
     EXPECT_EQ(rig.drives[j]->heartbeat_period_ms(), 20);
@@ -192,9 +195,9 @@ TEST(Master, ADriveThatResetsWhileOthersAreConfiguredIsConfiguredAgain) {
   rig.master->start(rig.now);
   bool reset = false;
   std::uint32_t restarts = 0;  // its power-on boot-up, when it arrives after start()
-  for (int k = 0; k < 400 && rig.master->phase() == MasterPhase::starting; ++k) {
-    if (!reset && rig.master->drive(0).startup == StartupStep::ready) {
-      ASSERT_NE(rig.master->drive(5).startup, StartupStep::ready) << "drive 5 must still be configuring";
+  for (int k = 0; k < 4000 && rig.master->phase() == MasterPhase::starting; ++k) {
+    if (!reset && rig.master->drive(0).startup == StartupPhase::ready) {
+      ASSERT_NE(rig.master->drive(5).startup, StartupPhase::ready) << "drive 5 must still be configuring";
       restarts = rig.master->drive(0).startup_restarts;
       rig.drives[0]->power_on(rig.now);
       reset = true;
@@ -237,29 +240,57 @@ TEST(Master, IdentityMismatchFailsStartUp) {
   EXPECT_EQ(rig.master->drive(3).startup_error, StartupError::product_mismatch);
   EXPECT_EQ(rig.master->drive(3).value_read, 0x402U);
   EXPECT_EQ(rig.master->describe_startup_error(3),
-            "drive 3 (node 4, bus can1): read product code 0x1018:2: product code mismatch: read 0x00000402, "
-            "configured 0x00000999");
+            "drive 3 (node 4, bus can1): step 3/39 check 0x1018:02 == 0x00000999  product code  "
+            "[can.drives[3].identity.product_code]: product code mismatch: expected 0x00000999, read 0x00000402");
   EXPECT_EQ(rig.master->describe_startup_error(0), "");
 }
 
-TEST(Master, SilentDriveIsAnSdoTimeout) {
-  CanRig rig(default_bus_layout(), MasterOptions{20'000'000, {}, 20});
+TEST(Master, SilentDriveIsABootTimeout) {
+  MasterOptions o;
+  o.boot_timeout_ns = 30'000'000;
+  CanRig rig(default_bus_layout(), o);
   rig.drives[5]->set_tx_faults({1, 0, 0});
   EXPECT_FALSE(rig.start_up());
+  EXPECT_EQ(rig.master->drive(5).startup_error, StartupError::boot_timeout);
+  EXPECT_EQ(rig.master->drive(5).failed_step, kNoStep);
+  // 30 ms at 0.5 ms a cycle: failed after about 60 cycles, not at the first silence.
+  EXPECT_GE(rig.master->cycles(), 60U);
+  EXPECT_LE(rig.master->cycles(), 65U);
+  EXPECT_NE(rig.master->describe_startup_error(5).find("no boot-up after reset communication within 30 ms"),
+            std::string::npos)
+      << rig.master->describe_startup_error(5);
+}
+
+// A drive that booted and then falls silent: each exchange is sent again sdo_retries times,
+// then start-up fails naming the step.
+TEST(Master, DriveSilentAfterBootUpIsAnSdoTimeoutAfterTheRetries) {
+  MasterOptions o;
+  o.sdo_timeout_ns = 20'000'000;
+  o.sdo_retries = 2;
+  CanRig rig(default_bus_layout(), o);
+  rig.master->start(rig.now);
+  rig.run_until([&] { return rig.master->drive(5).startup == StartupPhase::commissioning; }, 20);
+  ASSERT_EQ(rig.master->drive(5).startup, StartupPhase::commissioning);
+  const std::uint64_t from = rig.master->cycles();
+  rig.drives[5]->set_tx_faults({1, 0, 0});
+  rig.run_until([&] { return rig.master->phase() != MasterPhase::starting; }, 400);
   EXPECT_EQ(rig.master->drive(5).startup_error, StartupError::sdo_timeout);
-  EXPECT_EQ(rig.master->drive(5).failed_step, StartupStep::read_vendor);
-  // 20 ms at 0.5 ms a cycle: failed after about 40 cycles, not at the first silence.
-  EXPECT_GE(rig.master->cycles(), 40U);
-  EXPECT_LE(rig.master->cycles(), 45U);
+  EXPECT_NE(rig.master->drive(5).failed_step, kNoStep);
+  EXPECT_EQ(rig.master->drive(5).sdo_retries, 2U);
+  // 3 x 20 ms at 0.5 ms a cycle: about 120 cycles, not at the first silence.
+  EXPECT_GE(rig.master->cycles() - from, 120U);
+  EXPECT_LE(rig.master->cycles() - from, 130U);
+  EXPECT_NE(rig.master->describe_startup_error(5).find("(no answer in 20 ms, 3 times)"), std::string::npos)
+      << rig.master->describe_startup_error(5);
 }
 
 TEST(Master, SdoAbortFailsStartUpWithTheAbortCode) {
   CanRig rig;
   rig.master->start(rig.now);
-  rig.cycle();  // the first SDO requests are out; answer node 2's with an abort before the drive does
+  // Node 2's first request (device type) is out; answer it with an abort before the drive does.
+  rig.run_until([&] { return rig.master->drive(1).sdo_exchanges == 1; }, 20);
   auto spare = rig.registry.bus("can0").open();
-  const Frame abort =
-      encode_sdo_abort(sdo_response_id(2), object::kIdentity, object::kIdentityVendor, sdo_abort::kNoObject);
+  const Frame abort = encode_sdo_abort(sdo_response_id(2), object::kDeviceType, 0, sdo_abort::kNoObject);
   ASSERT_EQ(spare->send(abort), drivers::IoResult::ok);
   rig.run_until([&] { return rig.master->phase() != MasterPhase::starting; }, 50);
   EXPECT_EQ(rig.master->phase(), MasterPhase::failed);
@@ -383,4 +414,190 @@ TEST(Master, WaitForFramesSleepsOnTheDescriptors) {
   CanRig rig(default_bus_layout());
   EXPECT_EQ(rig.master->wait_for_frames(1'000'000), -1) << "loopback: no descriptors";
 }
+
+namespace {
+
+namespace commissioning {
+
+// Family B on the drives whose index is in `b`: 0x6071 in per mille of 2.5 A.
+BusLayout with_family_b(std::initializer_list<std::size_t> b) {
+  BusLayout l = default_bus_layout();
+  l.commissioning.resize(l.drives.size());
+  for (std::size_t j : b) {
+    l.commissioning[j].eds_data = std::shared_ptr<const Eds>(&builtin_eds(BuiltinEds::emulated_b), [](const Eds*) {});
+    DriveConfig& d = l.drives[j];
+    d.current_unit = CurrentUnit::per_mille_rated;
+    d.current_object = object::kTargetTorque;
+    d.rated_current = 2.5;
+    d.identity.product_code = 0x403;
+    for (std::size_t i = 0; i < d.rpdo.count; ++i)
+      if (d.rpdo.entries[i].index == object::kTargetCurrent) d.rpdo.entries[i].index = object::kTargetTorque;
+  }
+  EXPECT_EQ(validate_layout(l), "");
+  return l;
+}
+
+std::size_t writes_in(const CommissioningPlan& p) {
+  std::size_t n = 0;
+  for (const CommissioningStep& s : p.steps) n += s.kind == StepKind::write ? 1 : 0;
+  return n;
+}
+
+}  // namespace commissioning
+
+// Drives fresh from the vendor (the EDS's PDO defaults) are commissioned from their plans:
+// every write is read back (two exchanges), every other step one, and the drives end with
+// pkmd's layout, mode, heartbeat and supervision of the master.
+TEST(MasterCommissioning, EveryWriteIsReadBackAndTheDrivesEndAsPlanned) {
+  CanRig rig;
+  ASSERT_TRUE(rig.start_up()) << rig.master->describe_startup_error(0);
+  for (std::size_t j = 0; j < 6; ++j) {
+    const CommissioningPlan& p = rig.master->plan(j);
+    const std::size_t writes = commissioning::writes_in(p);
+    EXPECT_GT(writes, 25U);
+    // The poll of 0x6061 may take more than one exchange; here the drive shows the mode at once.
+    EXPECT_EQ(rig.master->drive(j).sdo_exchanges, p.steps.size() + writes) << j;
+    const sim::ObjectDictionary& od = rig.drives[j]->dictionary();
+    EXPECT_EQ(od.get(0x1016, 1), (127U << 16) | 100U);
+    EXPECT_EQ(od.get_integer(0x6007, 0), 1);
+    EXPECT_EQ(od.get(0x1006, 0), 500U);
+    EXPECT_EQ(rig.drives[j]->tpdo(0), rig.layout.drives[j].tpdo);
+    EXPECT_EQ(rig.drives[j]->tpdo(1), rig.layout.drives[j].status_tpdo);
+    EXPECT_EQ(rig.drives[j]->rpdo(0), rig.layout.drives[j].rpdo);
+    EXPECT_EQ(rig.drives[j]->rpdo(1), rig.layout.drives[j].control_rpdo);
+  }
+  ASSERT_TRUE(rig.enable());
+}
+
+// The statusword is read by SDO as the last step: the master knows each drive's state before
+// its first controlword, whether or not the drive sends its TPDO on entering operational.
+TEST(MasterCommissioning, TheStateIsKnownBeforeAnyStatuswordTpdo) {
+  CanRig rig;
+  rig.master->start(rig.now);
+  rig.run_until([&] { return rig.master->phase() != MasterPhase::starting; }, 2000);
+  ASSERT_EQ(rig.master->phase(), MasterPhase::operational);
+  for (std::size_t j = 0; j < 6; ++j) {
+    EXPECT_EQ(rig.drives[j]->nmt_state(), NmtState::pre_operational) << "NMT start is only now on its way";
+    EXPECT_EQ(rig.master->drive(j).state, Cia402State::switch_on_disabled) << j;
+  }
+}
+
+TEST(MasterCommissioning, AReadBackMismatchFailsStartUpNamingDriveObjectWrittenAndRead) {
+  CanRig rig;
+  BackdatingPort& port = *rig.master_view[1];  // bus can1: drives 2 and 3
+  port.tamper_id = sdo_response_id(4);
+  port.tamper_index = 0x1A00;
+  port.tamper_sub = 1;
+  port.tamper_xor = 0x00000010;  // the mapping entry reads back 16 bits longer
+  EXPECT_FALSE(rig.start_up());
+  EXPECT_EQ(rig.master->drive(3).startup_error, StartupError::readback_mismatch);
+  const std::string why = rig.master->describe_startup_error(3);
+  EXPECT_NE(why.find("drive 3 (node 4, bus can1): step "), std::string::npos) << why;
+  EXPECT_NE(why.find("write 0x1A00:01 = 0x60640020"), std::string::npos) << why;
+  EXPECT_NE(why.find("wrote 0x60640020, read 0x60640030"), std::string::npos) << why;
+  for (std::size_t j : {0U, 1U, 2U, 4U, 5U}) EXPECT_EQ(rig.master->drive(j).startup_error, StartupError::none) << j;
+}
+
+TEST(MasterCommissioning, ADriveThatBootsLateIsCommissionedOnceItBoots) {
+  CanRig rig;
+  rig.drives[4]->set_tx_faults({1, 0, 0});  // powered, but not on the bus yet
+  rig.master->start(rig.now);
+  for (int k = 0; k < 400; ++k) rig.cycle();  // 200 ms
+  EXPECT_EQ(rig.master->phase(), MasterPhase::starting);
+  EXPECT_EQ(rig.master->drive(4).startup, StartupPhase::wait_boot);
+  EXPECT_EQ(rig.master->drive(0).startup, StartupPhase::ready) << "the others are configured meanwhile";
+  rig.drives[4]->set_tx_faults({});
+  rig.drives[4]->power_on(rig.now);
+  EXPECT_TRUE(rig.run_until([&] { return rig.master->phase() != MasterPhase::starting; }, 2000));
+  EXPECT_EQ(rig.master->phase(), MasterPhase::operational) << rig.master->describe_startup_error(4);
+  EXPECT_EQ(rig.master->drive(4).startup_restarts, 0U) << "a first boot-up is not a restart";
+  EXPECT_TRUE(rig.enable());
+}
+
+TEST(MasterCommissioning, ADriveThatBootsAgainWhileRunningIsCommissionedAgainAndReported) {
+  CanRig rig;
+  ASSERT_TRUE(rig.start_up());
+  ASSERT_TRUE(rig.enable());
+  rig.drives[2]->power_on(rig.now);  // a brown-out: everything it was told is gone
+  rig.cycle();
+  rig.cycle();
+  EXPECT_EQ(rig.master->drive(2).boot_ups, 1U);
+  EXPECT_TRUE(rig.master->drive(2).faulted()) << "motion stops: the drive lost its state";
+  EXPECT_EQ(rig.master->drive(2).startup, StartupPhase::commissioning);
+  EXPECT_TRUE(rig.run_until([&] { return rig.master->drive(2).recommissioned == 1; }, 2000));
+  rig.cycle();
+  EXPECT_EQ(rig.drives[2]->nmt_state(), NmtState::operational);
+  EXPECT_EQ(rig.drives[2]->mode(), 10);
+  EXPECT_EQ(rig.drives[2]->heartbeat_period_ms(), 20);
+  EXPECT_EQ(rig.master->phase(), MasterPhase::operational) << "the others ran on";
+  EXPECT_EQ(rig.drives[0]->state(), Cia402State::operation_enabled);
+  EXPECT_TRUE(rig.master->drive(2).faulted()) << "reported until a fault reset";
+  rig.master->fault_reset(2, rig.now);
+  EXPECT_FALSE(rig.master->drive(2).faulted());
+  EXPECT_TRUE(rig.enable());
+  EXPECT_EQ(rig.drives[2]->state(), Cia402State::operation_enabled);
+}
+
+// pkmd killed: no SYNC, no RPDO, no heartbeat. With the drives' own SYNC watchdog off, what
+// switches them off is their consumer heartbeat of the master (0x1016, 100 ms) and 0x6007.
+TEST(MasterCommissioning, APkmdThatFallsSilentHasEveryDriveSwitchOffWithinItsConsumerTime) {
+  sim::EmulatedDriveConfig base;
+  base.sync_timeout_periods = 0;
+  BusLayout l = default_bus_layout();
+  for (DriveConfig& d : l.drives) d.rpdo_timeout_ms = 0;
+  CanRig rig(l, {}, base);
+  ASSERT_TRUE(rig.start_up());
+  ASSERT_TRUE(rig.enable());
+  for (std::size_t j = 0; j < 6; ++j) rig.master->set_current(j, 1.0);
+  for (int k = 0; k < 80; ++k) rig.cycle();  // the master's heartbeats reach every drive
+  for (std::size_t j = 0; j < 6; ++j) ASSERT_TRUE(rig.hw[j].enabled) << j;
+  const std::int64_t died = rig.now;
+  std::array<std::int64_t, 6> off{};
+  off.fill(-1);
+  for (int k = 0; k < 400; ++k) {  // only the drives run now
+    for (auto& d : rig.drives) d->step(rig.now);
+    for (std::size_t j = 0; j < 6; ++j)
+      if (off[j] < 0 && !rig.hw[j].enabled) off[j] = rig.now - died;
+    rig.now += CanRig::kPeriod;
+  }
+  for (std::size_t j = 0; j < 6; ++j) {
+    EXPECT_GT(off[j], 80'000'000) << j << ": not before the consumer time (100 ms since the last heartbeat)";
+    EXPECT_LE(off[j], 101'000'000) << j;
+    EXPECT_EQ(rig.drives[j]->state(), Cia402State::fault) << j;
+    EXPECT_EQ(rig.drives[j]->last_emcy_code(), emcy_code::kHeartbeat) << j;
+  }
+}
+
+class MasterFamilies : public ::testing::TestWithParam<int> {};
+
+// The same master on family A, family B and a mix: commissioned, enabled, and a current in
+// amperes arrives as that current at every drive, whatever its unit.
+TEST_P(MasterFamilies, CommissionEnableAndCommandInAmperes) {
+  const int which = GetParam();
+  const BusLayout l = which == 0   ? default_bus_layout()
+                      : which == 1 ? commissioning::with_family_b({0, 1, 2, 3, 4, 5})
+                                   : commissioning::with_family_b({1, 2, 5});
+  CanRig rig(l);
+  ASSERT_TRUE(rig.start_up()) << rig.master->describe_startup_error(1);
+  ASSERT_TRUE(rig.enable());
+  for (std::size_t j = 0; j < 6; ++j) rig.master->set_current(j, 7.3 - 2.9 * static_cast<double>(j));
+  rig.cycle();
+  rig.cycle();
+  for (std::size_t j = 0; j < 6; ++j) {
+    const bool b = rig.layout.drives[j].current_unit == CurrentUnit::per_mille_rated;
+    EXPECT_NEAR(rig.hw[j].amps, 7.3 - 2.9 * static_cast<double>(j), b ? 1.25e-3 : 0.5e-3) << j;
+    EXPECT_EQ(rig.master->drive(j).product_code, b ? 0x403U : 0x402U);
+  }
+  // The peak current gets through family B's limits, raised at commissioning from 1000 per mille.
+  rig.master->set_current(1, 24.0);
+  rig.cycle();
+  rig.cycle();
+  EXPECT_NEAR(rig.hw[1].amps, 24.0, 1.25e-3);
+}
+
+INSTANTIATE_TEST_SUITE_P(AOrBOrAMix, MasterFamilies, ::testing::Values(0, 1, 2), [](const auto& p) {
+  return p.param == 0 ? std::string("FamilyA") : p.param == 1 ? std::string("FamilyB") : std::string("Mixed");
+});
+
+}  // namespace
 }  // namespace pkmd::canopen

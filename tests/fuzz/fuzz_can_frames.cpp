@@ -142,7 +142,10 @@ void check_decoders(const Frame& f, const BusLayout& layout) {
       Frame out;
       (void)c.on_frame(f);
       PKMD_FUZZ_CHECK(c.upload(r.index, r.subindex, 0, out));
-      PKMD_FUZZ_CHECK(c.on_frame(f) && c.status() != SdoStatus::pending);
+      PKMD_FUZZ_CHECK(c.on_frame(f));
+      // A segmented initiate is followed: pending, with the first segment request to send.
+      PKMD_FUZZ_CHECK(c.status() != SdoStatus::pending ||
+                      (r.kind == SdoResponseKind::segmented && c.take_frame(out) && out.data[0] == 0x60));
       PKMD_FUZZ_CHECK(c.status() != SdoStatus::done || c.size() >= 1);
     }
   }

@@ -39,8 +39,8 @@ struct Bench {
   std::unique_ptr<EmulatedDrive> drive;
   std::int64_t now = 0;
 
-  explicit Bench(EmulatedDriveConfig c = {}) : config(c) {
-    config.can = canopen::default_bus_layout().drives[0];
+  explicit Bench(EmulatedDriveConfig c = {}, bool keep_can = false) : config(c) {
+    if (!keep_can) config.can = canopen::default_bus_layout().drives[0];
     drive = std::make_unique<EmulatedDrive>(config, hw, *port);
     drive->power_on(now);
   }
@@ -62,6 +62,13 @@ struct Bench {
     }
     ADD_FAILURE() << "no SDO response";
     return {};
+  }
+  std::uint32_t write(std::uint16_t index, std::uint8_t sub, std::uint32_t value, std::uint8_t size) {
+    const canopen::SdoResponse r = sdo({canopen::SdoService::download, index, sub, size, value});
+    return r.kind == canopen::SdoResponseKind::abort ? r.abort_code : 0;
+  }
+  std::uint32_t read(std::uint16_t index, std::uint8_t sub) {
+    return sdo({canopen::SdoService::upload, index, sub, 0, 0}).value;
   }
   void controlword(std::uint16_t cw) {
     Frame f = drivers::make_frame(0x301, {});
@@ -467,6 +474,247 @@ TEST(EmulatedDrive, NextDueTimeCoversTheWatchdogAndTheHeartbeat) {
   b.step(0);
   EXPECT_EQ(b.drive->state(), Cia402State::fault);
   EXPECT_GT(b.drive->next_due_ns(), b.now);  // only the heartbeat now
+}
+
+namespace dyn {
+constexpr std::uint32_t kInvalid = 0x80000000U;
+using canopen::sdo_abort::kInvalidValue;
+using canopen::sdo_abort::kNoObject;
+using canopen::sdo_abort::kNotMappable;
+using canopen::sdo_abort::kPdoLength;
+using canopen::sdo_abort::kUnsupportedAccess;
+using canopen::sdo_abort::kValueTooHigh;
+using canopen::sdo_abort::kValueTooLow;
+
+// A drive fresh from its vendor: the EDS's PDO defaults.
+EmulatedDriveConfig fresh() {
+  EmulatedDriveConfig c;
+  c.preconfigured = false;
+  return c;
+}
+std::vector<Frame> with_id(const std::vector<Frame>& frames, std::uint32_t id) {
+  std::vector<Frame> out;
+  for (const Frame& f : frames)
+    if (f.id == id) out.push_back(f);
+  return out;
+}
+}  // namespace dyn
+
+TEST(EmulatedDriveMapping, ARemappedTpduSendsTheNewLayout) {
+  using namespace dyn;
+  Bench b(fresh());
+  b.hw.position = 0x01020304;
+  // Family A's default TPDO1 is the statusword alone, event-driven: remapped to position +
+  // statusword, every SYNC, by the CiA 301 procedure.
+  EXPECT_EQ(b.read(0x1A00, 0), 1U);
+  EXPECT_EQ(b.write(0x1800, 1, kInvalid | 0x181, 4), 0U);
+  EXPECT_EQ(b.write(0x1800, 2, 1, 1), 0U);
+  EXPECT_EQ(b.write(0x1A00, 0, 0, 1), 0U);
+  EXPECT_EQ(b.write(0x1A00, 1, 0x60640020, 4), 0U);
+  EXPECT_EQ(b.write(0x1A00, 2, 0x60410010, 4), 0U);
+  EXPECT_EQ(b.write(0x1A00, 0, 2, 1), 0U);
+  EXPECT_EQ(b.write(0x1800, 1, 0x181, 4), 0U);
+  EXPECT_EQ(b.write(0x1801, 1, kInvalid | 0x281, 4), 0U);  // its default TPDO2 off
+  b.send(canopen::encode_nmt(canopen::NmtCommand::start, 1));
+  b.step();
+  b.send(canopen::encode_sync());
+  const std::vector<Frame> tpdo = with_id(b.step(), 0x181);
+  ASSERT_EQ(tpdo.size(), 1U);
+  EXPECT_EQ(tpdo[0].len, 6);
+  EXPECT_EQ(drivers::get_le(tpdo[0], 0, 4), 0x01020304U);
+  EXPECT_EQ(drivers::get_le(tpdo[0], 4, 2), b.drive->statusword());
+  EXPECT_TRUE(with_id(b.step(), 0x281).empty()) << "TPDO2 switched off";
+  // A controlword through its default RPDO2 (0x301, mode 0x6060) is not one: RPDO1 (0x201,
+  // controlword + current) is. An RPDO of the wrong length is counted, not processed.
+  Frame f = drivers::make_frame(0x201, {0x06, 0x00, 0x00, 0x00});
+  b.send(f);
+  b.step();
+  EXPECT_EQ(b.drive->state(), Cia402State::ready_to_switch_on);
+  b.send(drivers::make_frame(0x201, {0x07, 0x00}));
+  b.step();
+  EXPECT_EQ(b.drive->counters().pdo_length_errors, 1U);
+  EXPECT_EQ(b.drive->state(), Cia402State::ready_to_switch_on);
+}
+
+TEST(EmulatedDriveMapping, InvalidMappingsAreAbortedWithTheirCodes) {
+  using namespace dyn;
+  Bench b;  // preconfigured: pkmd's layout, valid
+  EXPECT_EQ(b.write(0x1A00, 0, 0, 1), kUnsupportedAccess) << "mapping of a valid PDO";
+  EXPECT_EQ(b.write(0x1800, 1, 0x182, 4), kInvalidValue) << "COB-ID of a valid PDO";
+  EXPECT_EQ(b.write(0x1800, 1, 0x20000181, 4), kInvalidValue) << "29-bit identifiers";
+  ASSERT_EQ(b.write(0x1800, 1, kInvalid | 0x181, 4), 0U);
+  EXPECT_EQ(b.write(0x1A00, 1, 0x60640020, 4), kUnsupportedAccess) << "entry while the count is not 0";
+  ASSERT_EQ(b.write(0x1A00, 0, 0, 1), 0U);
+  EXPECT_EQ(b.write(0x1A00, 1, 0x20000010, 4), kNoObject);
+  EXPECT_EQ(b.write(0x1A00, 1, 0x10170010, 4), kNotMappable) << "0x1017 has PDOMapping=0";
+  EXPECT_EQ(b.write(0x1A00, 1, 0x60640010, 4), kNotMappable) << "a 32-bit object mapped as 16";
+  EXPECT_EQ(b.write(0x1A00, 1, 0x00060020, 4), kNotMappable) << "a 16-bit dummy mapped as 32";
+  ASSERT_EQ(b.write(0x1A00, 1, 0x60640020, 4), 0U);
+  ASSERT_EQ(b.write(0x1A00, 2, 0x60640020, 4), 0U);
+  ASSERT_EQ(b.write(0x1A00, 3, 0x60410010, 4), 0U);
+  EXPECT_EQ(b.write(0x1A00, 0, 3, 1), kPdoLength) << "80 bits in a classical frame";
+  EXPECT_EQ(b.write(0x1A00, 0, 9, 1), kValueTooHigh) << "the EDS's HighLimit=8";
+  ASSERT_EQ(b.write(0x1A00, 0, 2, 1), 0U);
+  EXPECT_EQ(b.write(0x1800, 2, 241, 1), kInvalidValue) << "transmission type 241..253";
+  EXPECT_EQ(b.write(0x1800, 1, 0x080, 4), kInvalidValue) << "the SYNC identifier";
+  EXPECT_EQ(b.write(0x1800, 1, 0x181, 4), 0U);
+  // An RPDO maps only what the master may write.
+  ASSERT_EQ(b.write(0x1400, 1, kInvalid | 0x201, 4), 0U);
+  ASSERT_EQ(b.write(0x1600, 0, 0, 1), 0U);
+  EXPECT_EQ(b.write(0x1600, 1, 0x60410010, 4), kNotMappable) << "the statusword is read-only";
+  // Values against the EDS's limits and the profile's.
+  EXPECT_EQ(b.write(0x1019, 0, 250, 1), kValueTooHigh);
+  EXPECT_EQ(b.write(0x6007, 0, 5, 2), kValueTooHigh);
+  EXPECT_EQ(b.write(0x6007, 0, static_cast<std::uint16_t>(-1), 2), kInvalidValue) << "manufacturer-specific: none";
+  EXPECT_EQ(b.write(0x6007, 0, static_cast<std::uint16_t>(-4), 2), kValueTooLow);
+}
+
+TEST(EmulatedDriveMapping, ResetCommunicationRestoresTheEdsDefaults) {
+  using namespace dyn;
+  Bench b(fresh());
+  ASSERT_EQ(b.write(0x1800, 1, kInvalid | 0x181, 4), 0U);
+  ASSERT_EQ(b.write(0x1017, 0, 30, 2), 0U);
+  b.send(canopen::encode_nmt(canopen::NmtCommand::reset_communication, 0));
+  b.step();
+  EXPECT_EQ(b.read(0x1800, 1), 0x181U) << "$NODEID+0x180";
+  EXPECT_EQ(b.read(0x1017, 0), 0U);
+  EXPECT_TRUE(b.drive->tpdo_valid(0));
+}
+
+TEST(EmulatedDriveMapping, TheDeviceNameIsReadBySegmentedUpload) {
+  Bench b;
+  canopen::SdoClient client(1, 100'000'000);
+  Frame out;
+  ASSERT_TRUE(client.upload(0x1008, 0, b.now, out));
+  b.send(out);
+  for (int k = 0; k < 20 && client.busy(); ++k) {
+    for (const Frame& f : b.step()) {
+      if (!client.on_frame(f, b.now)) continue;
+      if (client.take_frame(out)) b.send(out);
+    }
+  }
+  ASSERT_EQ(client.status(), canopen::SdoStatus::done);
+  const auto data = client.data();
+  EXPECT_EQ(std::string(data.begin(), data.end()), "pkmd emulated linear drive A");
+}
+
+namespace {
+// Enabled, consuming node 127's heartbeat with a 100 ms consumer time, no SYNC watchdog (so
+// that only the consumer heartbeat acts), 0x6007 = option.
+struct HeartbeatBench {
+  Bench b;
+  explicit HeartbeatBench(std::int16_t option) : b(config()) {
+    EXPECT_EQ(b.write(0x6007, 0, static_cast<std::uint16_t>(option), 2), 0U);
+    EXPECT_EQ(b.write(0x1016, 1, (127U << 16) | 100U, 4), 0U);
+    b.bring_up();
+  }
+  static EmulatedDriveConfig config() {
+    EmulatedDriveConfig c;
+    c.sync_timeout_periods = 0;
+    return c;
+  }
+  void master_heartbeat() { b.send(canopen::encode_heartbeat(127, NmtState::operational)); }
+};
+}  // namespace
+
+TEST(EmulatedDriveSupervision, MonitoringStartsWithTheMastersFirstHeartbeat) {
+  HeartbeatBench h(1);
+  for (int k = 0; k < 1000; ++k) h.b.step();  // 500 ms, no heartbeat ever
+  EXPECT_EQ(h.b.drive->state(), Cia402State::operation_enabled);
+  EXPECT_EQ(h.b.drive->counters().heartbeat_losses, 0U);
+}
+
+TEST(EmulatedDriveSupervision, ASilentMasterFaultsTheDriveAfterItsConsumerTime) {
+  HeartbeatBench h(1);
+  h.master_heartbeat();
+  h.b.step();
+  for (int k = 0; k < 199; ++k) {  // 99.5 ms
+    h.b.step();
+    ASSERT_EQ(h.b.drive->state(), Cia402State::operation_enabled) << k;
+  }
+  bool emcy = false;
+  for (int k = 0; k < 4; ++k) {
+    for (const Frame& f : h.b.step()) {
+      std::uint8_t node = 0;
+      canopen::Emcy e;
+      if (canopen::decode_emcy(f, node, e) == drivers::DecodeResult::ok && e.code == canopen::emcy_code::kHeartbeat)
+        emcy = true;
+    }
+  }
+  EXPECT_TRUE(emcy) << "EMCY 0x8130";
+  EXPECT_EQ(h.b.drive->state(), Cia402State::fault);
+  EXPECT_FALSE(h.b.hw.enabled);
+  EXPECT_DOUBLE_EQ(h.b.hw.amps, 0.0);
+  EXPECT_EQ(h.b.drive->counters().heartbeat_losses, 1U);
+}
+
+TEST(EmulatedDriveSupervision, AHeartbeatEveryTwentyMillisecondsKeepsItEnabled) {
+  HeartbeatBench h(1);
+  for (int k = 0; k < 2000; ++k) {
+    if (k % 40 == 0) h.master_heartbeat();
+    h.b.step();
+  }
+  EXPECT_EQ(h.b.drive->state(), Cia402State::operation_enabled);
+}
+
+TEST(EmulatedDriveSupervision, TheAbortConnectionOptionChoosesTheReaction) {
+  for (const auto& [option, after] : {std::pair<std::int16_t, Cia402State>{2, Cia402State::switch_on_disabled},
+                                      {3, Cia402State::quick_stop_active},
+                                      {0, Cia402State::operation_enabled}}) {
+    HeartbeatBench h(option);
+    h.master_heartbeat();
+    for (int k = 0; k < 203; ++k) h.b.step();
+    EXPECT_EQ(h.b.drive->state(), after) << "0x6007 = " << option;
+    EXPECT_EQ(h.b.drive->counters().heartbeat_losses, 1U);
+    if (option != 0) {
+      EXPECT_DOUBLE_EQ(h.b.hw.amps, 0.0);
+    }
+  }
+}
+
+TEST(EmulatedDriveSupervision, TheRpdoDeadlineActsAsTheMastersLoss) {
+  HeartbeatBench h(1);
+  ASSERT_EQ(h.b.write(0x1400, 5, 10, 2), 0U);  // 10 ms (the PDO is valid: the event timer may change)
+  for (int k = 0; k < 10; ++k) {
+    h.b.current_ma(100);
+    h.b.step();
+  }
+  for (int k = 0; k < 19; ++k) {
+    h.b.step();
+    ASSERT_EQ(h.b.drive->state(), Cia402State::operation_enabled) << k;
+  }
+  for (int k = 0; k < 3; ++k) h.b.step();  // the deadline, then the fault reaction's end
+  EXPECT_EQ(h.b.drive->state(), Cia402State::fault);
+  EXPECT_EQ(h.b.drive->last_emcy_code(), canopen::emcy_code::kRpdoTimeout);
+}
+
+TEST(EmulatedDriveFamilyB, TargetTorqueInPerMilleOfTheRatedCurrentWithinItsLimits) {
+  EmulatedDriveConfig c;
+  c.eds = std::shared_ptr<const canopen::Eds>(&canopen::builtin_eds(canopen::BuiltinEds::emulated_b),
+                                              [](const canopen::Eds*) {});
+  c.can = canopen::default_bus_layout().drives[0];
+  c.can.rpdo.entries[0].index = obj::kTargetTorque;
+  c.can.current_object = obj::kTargetTorque;
+  Bench b(c, true);
+  EXPECT_EQ(b.read(0x1018, 2), 0x403U);
+  EXPECT_EQ(b.read(obj::kMotorRatedCurrent, 0), 4000U) << "its EDS default, 4 A";
+  b.bring_up();
+  const auto command = [&](std::int16_t per_mille) {
+    b.current_ma(per_mille);  // the same 2-byte slot, here in per mille
+    b.send(canopen::encode_sync());
+    b.step();
+    b.send(canopen::encode_sync());
+    b.step();
+    return b.hw.amps;
+  };
+  EXPECT_DOUBLE_EQ(command(500), 2.0) << "500 per mille of 4 A";
+  EXPECT_DOUBLE_EQ(command(2000), 4.0) << "clamped at 0x6073 = 1000 per mille (its default)";
+  ASSERT_EQ(b.write(0x6073, 0, 5000, 2), 0U);
+  ASSERT_EQ(b.write(0x6072, 0, 5000, 2), 0U);
+  EXPECT_DOUBLE_EQ(command(2000), 8.0);
+  ASSERT_EQ(b.write(obj::kMotorRatedCurrent, 0, 2500, 4), 0U);
+  EXPECT_DOUBLE_EQ(command(-2000), -5.0) << "-2000 per mille of 2.5 A";
+  EXPECT_EQ(b.write(obj::kMotorRatedCurrent, 0, 50, 4), canopen::sdo_abort::kValueTooLow);
 }
 
 }  // namespace

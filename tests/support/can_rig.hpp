@@ -40,11 +40,20 @@ struct BackdatingPort final : drivers::Transport {
   drivers::Transport* inner = nullptr;
   std::uint32_t id = 0;    // the identifier to back-date; 0: none
   std::int64_t by_ns = 0;  // [ns]
+  // And able to falsify one object's SDO upload responses (a drive that does not keep what it
+  // was told): bytes 4..7 of expedited upload responses for (index, sub) on tamper_id XORed.
+  std::uint32_t tamper_id = 0;
+  std::uint16_t tamper_index = 0;
+  std::uint8_t tamper_sub = 0;
+  std::uint32_t tamper_xor = 0;
   explicit BackdatingPort(drivers::Transport* t) : inner(t) {}
   drivers::IoResult send(const drivers::Frame& f) noexcept override { return inner->send(f); }
   drivers::IoResult receive(drivers::Frame& f) noexcept override {
     const drivers::IoResult r = inner->receive(f);
     if (r == drivers::IoResult::ok && id != 0 && f.id == id) f.timestamp_ns -= by_ns;
+    if (r == drivers::IoResult::ok && tamper_id != 0 && f.id == tamper_id && f.len == 8 && (f.data[0] & 0xE2) == 0x42 &&
+        drivers::get_le(f, 1, 2) == tamper_index && f.data[3] == tamper_sub)
+      drivers::put_le(f, 4, 4, drivers::get_le(f, 4, 4) ^ tamper_xor);
     return r;
   }
   drivers::IoResult set_filters(std::span<const drivers::CanFilter> fl) noexcept override {
@@ -86,6 +95,8 @@ struct CanRig {
       if (filters) drive_ports.back()->set_filters(sim::drive_receive_filters(layout.drives[j]));
       sim::EmulatedDriveConfig c = base;
       c.can = layout.drives[j];
+      if (j < layout.commissioning.size() && !c.eds) c.eds = layout.commissioning[j].eds_data;
+      c.preconfigured = false;  // as from the vendor: the master's commissioning maps the PDOs
       c.sync_period_ns = kPeriod;
       drives.push_back(std::make_unique<sim::EmulatedDrive>(c, hw[j], *drive_ports.back()));
     }
@@ -109,7 +120,7 @@ struct CanRig {
     }
     return pred();
   }
-  bool start_up(int max_cycles = 200) {
+  bool start_up(int max_cycles = 2000) {
     master->start(now);
     return run_until([&] { return master->phase() != canopen::MasterPhase::starting; }, max_cycles) &&
            master->phase() == canopen::MasterPhase::operational;

@@ -15,6 +15,7 @@
 // standard alternative, selected per drive in the config.
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -69,6 +70,13 @@ struct DriveConfig {
   double rated_current = 10.0;              // [A]; the per-mille reference (0x6075)
   std::uint16_t heartbeat_period_ms = 20;   // producer time written to the drive's 0x1017 [ms]
   std::uint16_t heartbeat_timeout_ms = 60;  // consumer time: lost after this silence [ms]
+  // What the drive is told to watch and do (commissioning.hpp):
+  std::uint16_t master_heartbeat_timeout_ms = 100;  // the drive's consumer time for the master (0x1016) [ms]
+  std::int16_t abort_connection_option = 1;         // 0x6007: 0 none, 1 fault, 2 disable voltage, 3 quick stop
+  std::uint16_t rpdo_timeout_ms = 50;               // the current RPDO's deadline (0x14xx:5) [ms]; 0 = off
+  std::uint16_t status_inhibit_100us = 10;          // statusword TPDO's inhibit time (0x18xx:3) [100 us]
+  std::uint16_t status_event_ms = 100;              // statusword TPDO's event timer (0x18xx:5) [ms]
+  double peak_current = 25.0;  // [A] the machine's peak current (drives.current_limit): the drive's limits
 };
 
 // Commissioning of one drive: its device description and the object values start-up writes
@@ -79,12 +87,23 @@ struct ObjectWrite {
   std::uint8_t sub = 0;
   std::int64_t value = 0;
 };
+struct Eds;
 struct DriveCommissioning {
   std::string eds;  // the EDS file as read (absolute, or relative to the config file's directory); empty: none
-  std::vector<ObjectWrite> writes;  // in the order given
+  std::shared_ptr<const Eds> eds_data;  // it, parsed; null: the built-in family A (eds.hpp)
+  std::vector<ObjectWrite> writes;      // in the order given
+};
+
+// pkmd as the NMT master: the heartbeat it produces on every bus (0x700 + node_id), which
+// the drives consume (0x1016) to switch their output off when pkmd falls silent.
+struct MasterConfig {
+  std::uint8_t node_id = 127;              // 1..127, used by no drive on any bus
+  std::uint16_t heartbeat_period_ms = 20;  // [ms]; below every drive's master_heartbeat_timeout_ms
 };
 
 struct BusLayout {
+  MasterConfig master;
+  std::int64_t cycle_period_ns = 500'000;  // the SYNC period written to the drives (0x1006, 0x60C2) [ns]
   std::vector<BusConfig> buses;
   std::vector<DriveConfig> drives;                // drive j drives strut j
   std::vector<DriveCommissioning> commissioning;  // per drive, as drives; empty: no drive has any

@@ -66,7 +66,8 @@ struct Eds {
   std::uint32_t vendor_number = 0, product_number = 0, revision_number = 0;
   std::map<std::pair<std::uint16_t, std::uint8_t>, EdsEntry> entries;
 
-  // The entry (index, sub); null when the drive has none.
+  // The entry (index, sub); null when the drive has none. (Defined in the CANopen floor,
+  // eds_lookup.cpp: the commissioning plan reads an Eds without linking the parser.)
   const EdsEntry* find(std::uint16_t index, std::uint8_t sub) const noexcept;
 };
 
@@ -94,5 +95,16 @@ inline constexpr std::size_t kMaxEdsEntries = 20000;
 Eds parse_eds(std::string_view text, const std::string& file);
 // Reads a regular file of at most kMaxEdsBytes and parses it. Throws EdsError.
 Eds load_eds(const std::string& path);
+
+// The device descriptions shipped in config/eds/, compiled in: the emulated drives build
+// their dictionaries from them, and a drive configured without `eds:` is checked and
+// commissioned against family A (the emulated drive of the embedded default; a real drive of
+// another make fails its identity check at start-up, before anything is written).
+enum class BuiltinEds : std::uint8_t {
+  emulated_a,  // pkmd-emulated-drive.eds: current in mA through 0x2071
+  emulated_b,  // pkmd-emulated-drive-b.eds: 0x6071 in per mille of 0x6075
+};
+// Parsed once (thread-safe static), never throws for the shipped files (a test parses them).
+const Eds& builtin_eds(BuiltinEds which);
 
 }  // namespace pkmd::canopen

@@ -22,6 +22,8 @@ inline constexpr std::uint16_t kTemperature = 0x4200;      // device temperature
 inline constexpr std::uint16_t kPositionSensor = 0x7300;   // sensor (encoder)
 inline constexpr std::uint16_t kCommunication = 0x8100;    // communication, generic (used for SYNC loss)
 inline constexpr std::uint16_t kHeartbeat = 0x8130;        // life guard / heartbeat error
+inline constexpr std::uint16_t kCanOverrun = 0x8110;       // CAN overrun: a frame was lost
+inline constexpr std::uint16_t kErrorPassive = 0x8120;     // the node's CAN controller is error-passive
 inline constexpr std::uint16_t kBusOffRecovered = 0x8140;  // recovered from bus-off
 inline constexpr std::uint16_t kPdoLength = 0x8210;        // PDO not processed due to length error
 inline constexpr std::uint16_t kRpdoTimeout = 0x8250;      // RPDO timeout
@@ -65,6 +67,14 @@ constexpr DecodeResult decode_emcy(const Frame& f, std::uint8_t& node, Emcy& out
   return DecodeResult::ok;
 }
 
+// An EMCY that reports a condition of the bus, not of the drive: the node's controller went
+// error-passive, lost a frame, or came back from bus-off. The drive still works; what the
+// condition costs (lost frames) is supervised where it shows (missing TPDOs, the bus state).
+// Logged and counted, ridden through, never latched as a drive fault (docs/faults.md).
+constexpr bool emcy_is_informational(std::uint16_t code) noexcept {
+  return code == emcy_code::kCanOverrun || code == emcy_code::kErrorPassive || code == emcy_code::kBusOffRecovered;
+}
+
 // The master's view of one node's emergencies.
 class EmcyConsumer {
  public:
@@ -72,11 +82,14 @@ class EmcyConsumer {
     ++count_;
     last_ = e;
     last_ns_ = now_ns;
-    if (e.code != emcy_code::kNoError) {
+    if (emcy_is_informational(e.code)) {
+      ++informational_;
+    } else if (e.code != emcy_code::kNoError) {
       latched_ = true;
       latched_code_ = e.code;
     }
   }
+  std::uint32_t informational() const noexcept { return informational_; }  // ridden through
   // The application acknowledges (after a fault reset); the count is kept.
   void clear() noexcept {
     latched_ = false;
@@ -90,6 +103,7 @@ class EmcyConsumer {
 
  private:
   std::uint32_t count_ = 0;
+  std::uint32_t informational_ = 0;
   bool latched_ = false;
   std::uint16_t latched_code_ = 0;
   Emcy last_{};

@@ -13,10 +13,14 @@
 //   end_cycle(now)       state machines, SDO, heartbeat/EMCY supervision, then one RPDO per
 //                        distinct cyclic RPDO per bus (shared ones packed together), and the
 //                        controlword RPDOs that need sending
-// Start-up runs inside the same calls after start(): per drive, by expedited SDO, read the
-// identity 0x1018:1/:2 and compare it with the config, write the heartbeat period 0x1017,
-// write 0x6060 = 10 (cyclic synchronous torque) and read 0x6061 back; then NMT start. Then
-// set_target(kOperationEnabled) walks every drive's CiA 402 state machine up.
+// Start-up runs inside the same calls after start(): NMT reset communication to every node,
+// then per drive, once its boot-up is in (bounded: boot_timeout_ns), the commissioning plan
+// derived from its config and EDS (commissioning.hpp), step by step by SDO, every write read
+// back; then NMT start. Meanwhile and after, pkmd produces its own heartbeat on every bus
+// (can.master), which the drives consume. set_target(kOperationEnabled) then walks every
+// drive's CiA 402 state machine up. A drive that boots again while running (a brown-out) is
+// commissioned again and started on its own, and reported (DriveStatus::boot_ups) until a
+// fault reset.
 //
 // No allocation, no exceptions, no system calls other than the transports' send/receive
 // after construction. Single-threaded: every call from one thread (the RT thread).
@@ -28,6 +32,7 @@
 
 #include "pkmd/canopen/bus_config.hpp"
 #include "pkmd/canopen/cia402.hpp"
+#include "pkmd/canopen/commissioning.hpp"
 #include "pkmd/canopen/emcy.hpp"
 #include "pkmd/canopen/heartbeat.hpp"
 #include "pkmd/canopen/nmt.hpp"
@@ -39,53 +44,46 @@
 namespace pkmd::canopen {
 
 struct MasterOptions {
-  std::int64_t sdo_timeout_ns = 50'000'000;      // one SDO transfer [ns]
+  // One SDO exchange (request to response) [ns]: 200 ms, four times what the first master
+  // allowed, because real drives answer writes to mapping and limit objects in tens of ms.
+  std::int64_t sdo_timeout_ns = 200'000'000;
   Cia402Timeouts cia402{};                       // per transition
   std::uint32_t controlword_repeat_cycles = 20;  // resend an unanswered controlword every N cycles
+  std::uint32_t sdo_retries = 2;                 // a timed-out exchange is sent again this often
+  std::int64_t boot_timeout_ns = 5'000'000'000;  // boot-up after the reset communication [ns]
+  std::int64_t poll_timeout_ns = 1'000'000'000;  // 0x6061 showing the mode [ns]
 };
 
 enum class MasterPhase : std::uint8_t { idle, starting, operational, failed };
 const char* to_string(MasterPhase p) noexcept;
 
-enum class StartupStep : std::uint8_t {
+enum class StartupPhase : std::uint8_t {
   idle,
-  read_vendor,      // SDO upload 0x1018:1
-  read_product,     // SDO upload 0x1018:2
-  write_heartbeat,  // SDO download 0x1017 = heartbeat_period_ms
-  write_mode,       // SDO download 0x6060 = 10
-  read_mode,        // SDO upload 0x6061, must be 10
-  ready,            // configured; waiting for / after NMT start
+  wait_boot,      // NMT reset communication sent: waiting for the drive's boot-up
+  commissioning,  // running its plan (DriveStatus::startup_step)
+  ready,          // configured; waiting for / after NMT start
   failed,
 };
-const char* to_string(StartupStep s) noexcept;
+const char* to_string(StartupPhase s) noexcept;
 
 // Boot-ups of one drive accepted while the master configures it (each restarts its
 // configuration): one is a drive powered on late; more than 3 is a drive that keeps resetting.
 inline constexpr std::uint32_t kMaxStartupRestarts = 3;
-
-enum class StartupError : std::uint8_t {
-  none,
-  sdo_timeout,
-  sdo_abort,        // abort code in DriveStatus::sdo_abort_code
-  sdo_protocol,     // a response that did not fit the request
-  vendor_mismatch,  // read value in DriveStatus::value_read
-  product_mismatch,
-  mode_not_accepted,  // 0x6061 read back something else than 10
-  send_failed,        // the transport refused the request
-  rebooting,          // the drive reset itself again and again while it was being configured
-};
-const char* to_string(StartupError e) noexcept;
+inline constexpr std::uint16_t kNoStep = 0xFFFF;
 
 struct DriveStatus {
   std::uint8_t node_id = 0;
   std::size_t bus = 0;
   // start-up
-  StartupStep startup = StartupStep::idle;
+  StartupPhase startup = StartupPhase::idle;
   StartupError startup_error = StartupError::none;
-  StartupStep failed_step = StartupStep::idle;  // which step failed
+  std::uint16_t startup_step = 0;       // index into the plan (Master::plan)
+  std::uint16_t failed_step = kNoStep;  // the plan's step that failed
   std::uint32_t sdo_abort_code = 0;
-  std::uint32_t value_read = 0;  // what a failed comparison read
-  std::uint32_t vendor_id = 0;   // identity as read
+  std::uint32_t value_read = 0;     // what a failed comparison read
+  std::uint32_t sdo_exchanges = 0;  // SDO transfers of its start-ups
+  std::uint32_t sdo_retries = 0;    // of them sent again after a timeout
+  std::uint32_t vendor_id = 0;      // identity as read
   std::uint32_t product_code = 0;
   // CiA 402
   Cia402State state = Cia402State::unknown;
@@ -94,11 +92,17 @@ struct DriveStatus {
   // supervision
   NmtState nmt = NmtState::boot_up;  // from the last heartbeat
   HeartbeatStatus heartbeat = HeartbeatStatus::not_seen;
-  std::uint32_t boot_ups = 0;          // boot-ups while operational: the drive reset itself
+  std::uint32_t boot_ups = 0;          // boot-ups while operational: the drive reset itself (latched until fault reset)
+  std::uint32_t recommissioned = 0;    // of them commissioned again and started
   std::uint32_t startup_restarts = 0;  // boot-ups while being configured: configured again from the start
   bool emcy_latched = false;
   std::uint16_t emcy_code = 0;  // latched (last non-zero) code
   std::uint32_t emcy_count = 0;
+  std::uint32_t emcy_informational = 0;  // of them bus conditions ridden through (emcy_is_informational)
+  std::uint16_t last_emcy_code = 0;      // the last EMCY received, whatever its class
+  std::uint8_t error_register = 0;       // 0x1001 as the last EMCY reported it
+  std::int64_t heartbeat_age_ns = -1;    // [ns] since its last heartbeat; -1: none yet
+  bool nmt_dropped = false;              // a heartbeat showed another state than operational while running
   // cyclic
   std::int32_t position_counts = 0;        // [counts] last received
   std::int64_t position_timestamp_ns = 0;  // [ns] its receive timestamp (transport clock)
@@ -118,7 +122,8 @@ struct DriveStatus {
   // as against a drive that simply did not follow (held off by safe torque off).
   bool fault_reported() const noexcept {
     return state == Cia402State::fault || state == Cia402State::fault_reaction_active ||
-           heartbeat == HeartbeatStatus::timed_out || startup == StartupStep::failed || emcy_latched || boot_ups != 0;
+           heartbeat == HeartbeatStatus::timed_out || startup == StartupPhase::failed || emcy_latched ||
+           boot_ups != 0 || nmt_dropped;
   }
 };
 
@@ -173,11 +178,19 @@ class Master {
 
   // Off the RT path: a sentence on why drive j failed start-up (or "" if it did not).
   std::string describe_startup_error(std::size_t j) const;
+  // Drive j's commissioning plan, as derived at construction.
+  const CommissioningPlan& plan(std::size_t j) const noexcept { return drives_[j].plan; }
 
  private:
   struct DriveRt {
     DriveConfig config;
     DriveStatus status;
+    CommissioningPlan plan;
+    bool verifying = false;        // a write acknowledged: its read-back is pending
+    std::uint32_t attempts = 0;    // of the current exchange (retries after timeouts)
+    std::int64_t deadline_ns = 0;  // wait_boot: boot-up due; poll: the mode due
+    bool deadline_set = false;
+    bool seen_operational = false;  // a heartbeat showed it operational since commissioning
     SdoClient sdo;
     Cia402Master cia402;
     HeartbeatConsumer heartbeat;
@@ -202,17 +215,25 @@ class Master {
     std::vector<std::size_t> drives;  // indices into drives_
     std::vector<RpdoFrame> rpdos;     // distinct cyclic RPDOs of this bus
     BusHealth health;
+    std::int64_t last_heartbeat_ns = 0;  // pkmd's own heartbeat on this bus
+    bool heartbeat_sent = false;
   };
 
   void dispatch(BusRt& bus, const Frame& f, std::int64_t now_ns) noexcept;
   void send(BusRt& bus, const Frame& f) noexcept;
   void startup_step(DriveRt& d, BusRt& bus, std::int64_t now_ns) noexcept;
+  bool step_done(DriveRt& d, std::uint32_t value, std::int64_t now_ns) noexcept;  // true: next step
+  bool issue(DriveRt& d, BusRt& bus, std::int64_t now_ns) noexcept;
   void startup_fail(DriveRt& d, StartupError e) noexcept;
+  void begin_commissioning(DriveRt& d) noexcept;
+  void on_boot_up(DriveRt& d, BusRt& bus, std::int64_t now_ns) noexcept;
+  void produce_heartbeat(std::int64_t now_ns) noexcept;
   void send_rpdos(BusRt& bus) noexcept;
   void send_controlwords(BusRt& bus) noexcept;
   void refresh_status(DriveRt& d, std::int64_t now_ns) noexcept;
 
   MasterOptions options_;
+  MasterConfig master_config_;
   std::vector<DriveRt> drives_;
   std::vector<BusRt> buses_;
   MasterPhase phase_ = MasterPhase::idle;

@@ -55,6 +55,7 @@ struct PdoMapping {
     return static_cast<std::uint8_t>((total_bits() + 7U) / 8U);
   }
   constexpr std::span<const PdoEntry> view() const noexcept { return {entries.data(), count}; }
+  constexpr bool operator==(const PdoMapping&) const noexcept = default;  // unused entries are zero
 };
 
 constexpr PdoMapping make_pdo(std::uint32_t cob_id, std::initializer_list<PdoEntry> entries) noexcept {

@@ -20,8 +20,8 @@ namespace pkmd {
 // supervision: (optional; these defaults when absent) the running machine's fault thresholds.
 // Looser values are for emulated timing only (the qemu test); each one says what it trades.
 struct Supervision {
-  core::CoreOptions core;                    // period is control.rate_hz's; the rest from YAML
-  std::int64_t sdo_timeout_ns = 50'000'000;  // one SDO transfer of the drives' start-up [ns]
+  core::CoreOptions core;                     // period is control.rate_hz's; the rest from YAML
+  std::int64_t sdo_timeout_ns = 200'000'000;  // one SDO exchange of the drives' start-up [ns] (canopen::MasterOptions)
   // TPDOs are collected until this long after SYNC (real buses); later ones are counted late
   // and the cycle extrapolates [ns]. At most 90 % of the period.
   std::int64_t receive_deadline_ns = 300'000;

@@ -1,0 +1,348 @@
+#include "pkmd/canopen/commissioning.hpp"
+
+#include <cmath>
+#include <cstdio>
+
+#include "pkmd/canopen/cia402.hpp"
+#include "pkmd/canopen/eds.hpp"
+#include "pkmd/canopen/objects.hpp"
+
+namespace pkmd::canopen {
+
+const char* to_string(StartupError e) noexcept {
+  switch (e) {
+    case StartupError::none: return "none";
+    case StartupError::sdo_timeout: return "SDO timeout";
+    case StartupError::sdo_abort: return "SDO abort";
+    case StartupError::sdo_protocol: return "SDO protocol error";
+    case StartupError::vendor_mismatch: return "vendor id mismatch";
+    case StartupError::product_mismatch: return "product code mismatch";
+    case StartupError::device_type_mismatch: return "not a CiA 402 drive";
+    case StartupError::value_mismatch: return "value differs from the configuration";
+    case StartupError::readback_mismatch: return "read back another value than written";
+    case StartupError::mode_not_accepted: return "mode of operation not accepted";
+    case StartupError::boot_timeout: return "no boot-up after reset communication";
+    case StartupError::send_failed: return "send failed";
+    case StartupError::rebooting: return "the drive kept resetting itself (boot-up) while being configured";
+    case StartupError::bad_plan: return "cannot be commissioned as configured";
+  }
+  return "?";
+}
+
+const char* to_string(StepKind k) noexcept {
+  switch (k) {
+    case StepKind::check: return "check";
+    case StepKind::read: return "read";
+    case StepKind::write: return "write";
+    case StepKind::poll: return "poll";
+    case StepKind::read_statusword: return "read";
+  }
+  return "?";
+}
+
+namespace {
+
+constexpr std::uint32_t kCobInvalid = 0x80000000U;
+constexpr std::uint32_t kCobMask = 0xBFFFFFFFU;  // bit 30 (RTR) is the drive's to set
+constexpr std::uint16_t kRpdoComm = 0x1400, kRpdoMap = 0x1600, kTpdoComm = 0x1800, kTpdoMap = 0x1A00;
+
+// The objects a CiA 301/402 drive without EDS is taken to have: index, sub (0xFF: any), size.
+struct Generic {
+  std::uint16_t index;
+  std::uint8_t sub;
+  std::uint8_t size;
+};
+constexpr Generic kGeneric[] = {
+    {0x1000, 0, 4}, {0x1006, 0, 4}, {0x1016, 1, 4}, {0x1017, 0, 2}, {0x1018, 1, 4}, {0x1018, 2, 4},
+    {0x1019, 0, 1}, {0x6007, 0, 2}, {0x6041, 0, 2}, {0x6060, 0, 1}, {0x6061, 0, 1}, {0x6075, 0, 4},
+};
+
+struct Planner {
+  const BusLayout& layout;
+  std::size_t j;
+  const DriveConfig& d;
+  const Eds* eds;
+  CommissioningPlan plan;
+
+  std::string key(const std::string& k) const { return "can.drives[" + std::to_string(j) + "]." + k; }
+
+  bool pdo_object(std::uint16_t index) const {
+    return (index >= kRpdoComm && index < kRpdoComm + 4) || (index >= kRpdoMap && index < kRpdoMap + 4) ||
+           (index >= kTpdoComm && index < kTpdoComm + 4) || (index >= kTpdoMap && index < kTpdoMap + 4);
+  }
+  // Size [bytes] of (index, sub), 0 when the drive has no such object.
+  std::uint8_t size(std::uint16_t index, std::uint8_t sub) const {
+    if (eds != nullptr) {
+      const EdsEntry* e = eds->find(index, sub);
+      if (e == nullptr || e->type == nullptr || e->type->bits == 0 || e->type->bits > 32) return 0;
+      return static_cast<std::uint8_t>(e->type->bits / 8);
+    }
+    for (const Generic& g : kGeneric)
+      if (g.index == index && g.sub == sub) return g.size;
+    if (pdo_object(index)) {  // PDOs 1 and 2 of each direction, as CiA 301 lays them out
+      if ((index & 0xFFU) > 1) return 0;
+      const bool comm = index < kRpdoMap || (index >= kTpdoComm && index < kTpdoMap);
+      if (comm) return sub == 1 ? 4 : sub == 2 ? 1 : (sub == 3 || sub == 5) ? 2 : 0;
+      return sub == 0 ? 1 : sub <= kMaxPdoEntries ? 4 : 0;
+    }
+    if (index == d.current_object && sub == 0) return 2;
+    return 0;
+  }
+  bool has(std::uint16_t index, std::uint8_t sub = 0) const { return size(index, sub) != 0; }
+  bool can_write(std::uint16_t index, std::uint8_t sub = 0) const {
+    if (eds == nullptr) return has(index, sub);
+    const EdsEntry* e = eds->find(index, sub);
+    return e != nullptr && writable(e->access);
+  }
+  std::int64_t eds_default(std::uint16_t index, std::uint8_t sub, std::int64_t fallback) const {
+    if (eds == nullptr) return fallback;
+    const EdsEntry* e = eds->find(index, sub);
+    if (e == nullptr || !e->default_value) return fallback;
+    return e->default_value->for_node(d.node_id).value_or(fallback);
+  }
+  std::string describe_object(std::uint16_t index, std::uint8_t sub) const {
+    char b[16];
+    std::snprintf(b, sizeof b, "0x%04X:%02X", index, sub);
+    return b;
+  }
+
+  void step(StepKind kind, std::uint16_t index, std::uint8_t sub, std::uint32_t value, const char* what,
+            std::string source, std::uint32_t mask = 0xFFFFFFFF,
+            StartupError mismatch = StartupError::readback_mismatch) {
+    CommissioningStep s;
+    s.kind = kind;
+    s.index = index;
+    s.sub = sub;
+    s.size = size(index, sub);
+    if (s.size == 0) s.size = 4;
+    s.value = s.size >= 4 ? value : value & ((1U << (8U * s.size)) - 1U);
+    s.mask = s.size >= 4 ? mask : mask & ((1U << (8U * s.size)) - 1U);
+    s.mismatch = kind == StepKind::write ? StartupError::readback_mismatch : mismatch;
+    s.what = what;
+    s.source = std::move(source);
+    plan.steps.push_back(std::move(s));
+  }
+  void write(std::uint16_t index, std::uint8_t sub, std::uint32_t value, const char* what, std::string source,
+             std::uint32_t mask = 0xFFFFFFFF) {
+    step(StepKind::write, index, sub, value, what, std::move(source), mask);
+  }
+  void fail(std::string why) {
+    if (plan.error.empty()) plan.error = std::move(why);
+  }
+  void require(std::uint16_t index, std::uint8_t sub, const std::string& use) {
+    if (!can_write(index, sub))
+      fail(describe_object(index, sub) + " " + use + ": the drive's EDS has no writable " +
+           describe_object(index, sub));
+  }
+
+  void identity() {
+    step(StepKind::check, object::kDeviceType, 0, 402, "device type (profile in the low word)", "CiA 402", 0xFFFF,
+         StartupError::device_type_mismatch);
+    const bool check = d.identity.check;
+    step(check ? StepKind::check : StepKind::read, object::kIdentity, object::kIdentityVendor, d.identity.vendor_id,
+         "vendor id", key("identity.vendor_id"), 0xFFFFFFFF, StartupError::vendor_mismatch);
+    step(check ? StepKind::check : StepKind::read, object::kIdentity, object::kIdentityProduct, d.identity.product_code,
+         "product code", key("identity.product_code"), 0xFFFFFFFF, StartupError::product_mismatch);
+  }
+
+  // One PDO by the CiA 301 mapping procedure.
+  void pdo(std::uint16_t comm, std::uint16_t map, const PdoMapping& m, std::uint8_t type, const std::string& role,
+           bool rx) {
+    if (!has(comm, 1) || !has(map, 0)) {
+      if (m.used())
+        plan.notes.push_back(role + ": the EDS has no " + describe_object(comm, 1) + " / " + describe_object(map, 0) +
+                             ": the drive's own PDO layout must be the configured one (not written, not checked)");
+      return;
+    }
+    const std::string src = key(role);
+    if (!m.used()) {
+      write(comm, 1, kCobInvalid | static_cast<std::uint32_t>(eds_default(comm, 1, 0) & 0x7FF),
+            "COB-ID (not valid: unused)", src, kCobMask);
+      return;
+    }
+    write(comm, 1, kCobInvalid | m.cob_id, "COB-ID (not valid while mapping)", src, kCobMask);
+    write(comm, 2, type, type == 255 ? "transmission type (event-driven)" : "transmission type (synchronous)", src);
+    if (!rx && type == 255) {
+      if (can_write(comm, 3))
+        write(comm, 3, d.status_inhibit_100us, "inhibit time [100 us]", key("status_inhibit_100us"));
+      if (can_write(comm, 5)) write(comm, 5, d.status_event_ms, "event timer [ms]", key("status_event_ms"));
+    }
+    if (rx && type == 1 && can_write(comm, 5))
+      write(comm, 5, d.rpdo_timeout_ms, "deadline (event timer) [ms]", key("rpdo_timeout_ms"));
+    write(map, 0, 0, "mapping count 0 (mapping may change)", src);
+    for (std::uint8_t i = 0; i < m.count; ++i) {
+      const PdoEntry& e = m.entries[i];
+      if (!has(map, static_cast<std::uint8_t>(i + 1))) {
+        fail(role + " maps " + std::to_string(m.count) + " objects; the drive's " + describe_object(map, 0) +
+             " takes fewer");
+        return;
+      }
+      write(map, static_cast<std::uint8_t>(i + 1),
+            static_cast<std::uint32_t>(e.index) << 16 | static_cast<std::uint32_t>(e.subindex) << 8 | e.bits,
+            e.is_dummy() ? "mapped dummy" : "mapped object", src);
+    }
+    write(map, 0, m.count, "mapping count", src);
+    write(comm, 1, m.cob_id, "COB-ID (valid)", src, kCobMask);
+  }
+
+  void pdos() {
+    pdo(kTpdoComm, kTpdoMap, d.tpdo, 1, "tpdo", false);
+    pdo(kTpdoComm + 1, kTpdoMap + 1, d.status_tpdo, 255, "status_tpdo", false);
+    pdo(kRpdoComm, kRpdoMap, d.rpdo, 1, "rpdo", true);
+    pdo(kRpdoComm + 1, kRpdoMap + 1, d.control_rpdo, 255, "control_rpdo", true);
+    for (std::uint16_t n = 2; n < 4; ++n) {  // whatever else the drive would send or take
+      for (std::uint16_t comm :
+           {static_cast<std::uint16_t>(kTpdoComm + n), static_cast<std::uint16_t>(kRpdoComm + n)}) {
+        if (!has(comm, 1)) continue;
+        write(comm, 1, kCobInvalid | static_cast<std::uint32_t>(eds_default(comm, 1, 0) & 0x7FF),
+              "COB-ID (not valid: unused by pkmd)", "EDS default", kCobMask);
+      }
+    }
+  }
+
+  void mode() {
+    write(object::kModesOfOperation, 0, kModeCyclicSyncTorque, "modes of operation (cyclic synchronous torque)",
+          "CiA 402");
+    step(StepKind::poll, object::kModesDisplay, 0, kModeCyclicSyncTorque, "modes of operation display", "CiA 402", 0xFF,
+         StartupError::mode_not_accepted);
+  }
+
+  void scaling() {
+    const bool limits = can_write(0x6073) || can_write(0x6072);
+    const bool per_mille = d.current_unit == CurrentUnit::per_mille_rated;
+    const auto rated_ma = static_cast<std::uint32_t>(std::lround(d.rated_current * 1000.0));
+    if (per_mille || limits) {
+      if (!has(object::kMotorRatedCurrent)) {
+        if (per_mille) fail("the current is in per mille of the rated current, but the EDS has no 0x6075");
+      } else if (can_write(object::kMotorRatedCurrent)) {
+        write(object::kMotorRatedCurrent, 0, rated_ma, "motor rated current [mA]", key("rated_current"));
+      } else {
+        step(StepKind::check, object::kMotorRatedCurrent, 0, rated_ma, "motor rated current [mA]", key("rated_current"),
+             0xFFFFFFFF, StartupError::value_mismatch);
+      }
+    }
+    if (!limits) return;
+    const double pm = std::ceil(d.peak_current / d.rated_current * 1000.0);
+    for (const auto& [index, what] : {std::pair<std::uint16_t, const char*>{0x6073, "max current [per mille of rated]"},
+                                      {0x6072, "max torque [per mille of rated]"}}) {
+      if (!can_write(index)) continue;
+      const EdsEntry* e = eds != nullptr ? eds->find(index, 0) : nullptr;
+      const auto high = e != nullptr && e->high_limit ? e->high_limit->for_node(d.node_id) : std::nullopt;
+      if (pm > 65535.0 || (high && pm > static_cast<double>(*high))) {
+        fail("the peak current " + std::to_string(d.peak_current) + " A is " + std::to_string(static_cast<long>(pm)) +
+             " per mille of the rated " + std::to_string(d.rated_current) + " A, above what " +
+             describe_object(index, 0) + " takes");
+        return;
+      }
+      write(index, 0, static_cast<std::uint32_t>(pm), what, "drives.current_limit");
+    }
+  }
+
+  void supervision() {
+    if (d.master_heartbeat_timeout_ms != 0) {
+      if (!can_write(0x1016, 1)) {
+        fail(
+            "the drive cannot watch pkmd's heartbeat: its EDS has no writable 0x1016:01 (set "
+            "master_heartbeat_timeout_ms: 0 to run without)");
+      } else {
+        write(0x1016, 1, static_cast<std::uint32_t>(layout.master.node_id) << 16 | d.master_heartbeat_timeout_ms,
+              "consumer heartbeat: pkmd's node << 16 | time [ms]", key("master_heartbeat_timeout_ms"));
+      }
+    } else if (can_write(0x1016, 1)) {
+      write(0x1016, 1, 0, "consumer heartbeat (off)", key("master_heartbeat_timeout_ms"));
+    }
+    if (can_write(0x6007)) {
+      write(0x6007, 0, static_cast<std::uint16_t>(d.abort_connection_option), "abort connection option",
+            key("abort_connection_option"));
+    } else {
+      plan.notes.push_back("no 0x6007 in the EDS: the drive's reaction to a lost master is its own");
+    }
+    const auto us = static_cast<std::uint32_t>(layout.cycle_period_ns / 1000);
+    if (can_write(0x1006)) write(0x1006, 0, us, "communication cycle period [us]", "controller.rate");
+    if (can_write(0x60C2, 1) && can_write(0x60C2, 2)) {
+      // value x 10^index s: in 100 us where that is exact and fits, else in ms.
+      const bool fine = us % 100 == 0 && us / 100 <= 255;
+      write(0x60C2, 1, fine ? us / 100 : us / 1000, "interpolation time period value", "controller.rate");
+      write(0x60C2, 2, static_cast<std::uint8_t>(static_cast<std::int8_t>(fine ? -4 : -3)),
+            "interpolation time index (10^n s)", "controller.rate");
+    }
+    const std::uint8_t overflow = layout.buses[d.bus].sync_counter_overflow;
+    if (overflow != 0) {
+      if (!can_write(object::kSyncCounterOverflow))
+        fail("the bus sends a SYNC counter, but the drive's EDS has no writable 0x1019");
+      else
+        write(object::kSyncCounterOverflow, 0, overflow, "SYNC counter overflow", "can.buses.sync_counter_overflow");
+    } else if (can_write(object::kSyncCounterOverflow)) {
+      write(object::kSyncCounterOverflow, 0, 0, "SYNC counter overflow (no counter)",
+            "can.buses.sync_counter_overflow");
+    }
+  }
+
+  void heartbeat() {
+    write(object::kHeartbeatProducer, 0, d.heartbeat_period_ms, "producer heartbeat time [ms]",
+          key("heartbeat_period_ms"));
+    plan.steps.back().arms_heartbeat = true;
+  }
+
+  void config_writes() {
+    if (j >= layout.commissioning.size()) return;
+    const auto& writes = layout.commissioning[j].writes;
+    for (std::size_t k = 0; k < writes.size(); ++k) {
+      const ObjectWrite& w = writes[k];
+      for (const CommissioningStep& s : plan.steps) {
+        if (s.index == w.index && s.sub == w.sub && s.kind == StepKind::write) {
+          fail(key("commissioning[" + std::to_string(k) + "]") + " writes " + describe_object(w.index, w.sub) +
+               ", which start-up derives from " + s.source + "; set that instead");
+          return;
+        }
+      }
+      if (pdo_object(w.index)) {
+        fail(key("commissioning[" + std::to_string(k) + "]") + " writes the PDO object " +
+             describe_object(w.index, w.sub) + "; PDOs are set from tpdo/status_tpdo/rpdo/control_rpdo");
+        return;
+      }
+      write(w.index, w.sub, static_cast<std::uint32_t>(w.value), "configured value",
+            key("commissioning[" + std::to_string(k) + "]"));
+    }
+  }
+};
+
+}  // namespace
+
+CommissioningPlan build_commissioning_plan(const BusLayout& layout, std::size_t j) {
+  const Eds* eds = j < layout.commissioning.size() ? layout.commissioning[j].eds_data.get() : nullptr;
+  Planner p{layout, j, layout.drives[j], eds, {}};
+  p.identity();
+  p.pdos();
+  p.mode();
+  p.scaling();
+  p.supervision();
+  p.heartbeat();
+  p.config_writes();
+  p.step(StepKind::read_statusword, object::kStatusword, 0, 0, "statusword", "CiA 402");
+  return std::move(p.plan);
+}
+
+std::string describe(const CommissioningStep& s) {
+  char b[96];
+  const int digits = 2 * s.size;
+  switch (s.kind) {
+    case StepKind::write:
+      std::snprintf(b, sizeof b, "write 0x%04X:%02X = 0x%0*X", s.index, s.sub, digits, s.value);
+      break;
+    case StepKind::check:
+    case StepKind::poll:
+      if (s.mask == (s.size >= 4 ? 0xFFFFFFFFU : (1U << (8U * s.size)) - 1U)) {
+        std::snprintf(b, sizeof b, "%-5s 0x%04X:%02X == 0x%0*X", to_string(s.kind), s.index, s.sub, digits, s.value);
+      } else {
+        std::snprintf(b, sizeof b, "%-5s 0x%04X:%02X & 0x%0*X == 0x%0*X", to_string(s.kind), s.index, s.sub, digits,
+                      s.mask, digits, s.value);
+      }
+      break;
+    case StepKind::read:
+    case StepKind::read_statusword: std::snprintf(b, sizeof b, "read  0x%04X:%02X", s.index, s.sub); break;
+  }
+  return std::string(b) + "  " + s.what + "  [" + s.source + "]";
+}
+
+}  // namespace pkmd::canopen

@@ -1,0 +1,244 @@
+#include "pkmd/canopen/commissioning.hpp"
+
+#include <gtest/gtest.h>
+
+#include <map>
+#include <memory>
+#include <set>
+
+#include "pkmd/canopen/eds.hpp"
+#include "pkmd/canopen/objects.hpp"
+
+namespace pkmd::canopen {
+namespace {
+
+constexpr std::uint32_t kInvalid = 0x80000000U;
+
+// Drive j of the default layout on a family's EDS; family B in per mille of 2.5 A.
+BusLayout layout_for(BuiltinEds family) {
+  BusLayout l = default_bus_layout();
+  l.commissioning.resize(l.drives.size());
+  for (std::size_t j = 0; j < l.drives.size(); ++j) {
+    l.commissioning[j].eds_data = std::shared_ptr<const Eds>(&builtin_eds(family), [](const Eds*) {});
+    if (family == BuiltinEds::emulated_b) {
+      DriveConfig& d = l.drives[j];
+      d.current_unit = CurrentUnit::per_mille_rated;
+      d.current_object = object::kTargetTorque;
+      d.rated_current = 2.5;
+      d.identity.product_code = 0x403;
+      for (std::size_t i = 0; i < d.rpdo.count; ++i)
+        if (d.rpdo.entries[i].index == object::kTargetCurrent) d.rpdo.entries[i].index = object::kTargetTorque;
+    }
+  }
+  return l;
+}
+
+// The CiA 301 mapping procedure, replayed on the plan's writes: per PDO, what the drive's
+// communication and mapping objects hold after each write, and whether the write was allowed
+// when it came (mapping only while not valid; entries only while the count is 0).
+struct PdoReplay {
+  std::map<std::uint16_t, std::uint32_t> cob;                          // comm index -> :1
+  std::map<std::uint16_t, std::map<std::uint8_t, std::uint32_t>> map;  // map index -> sub -> value
+  std::vector<std::string> violations;
+
+  static bool is_comm(std::uint16_t i) { return (i >= 0x1400 && i < 0x1404) || (i >= 0x1800 && i < 0x1804); }
+  static bool is_map(std::uint16_t i) { return (i >= 0x1600 && i < 0x1604) || (i >= 0x1A00 && i < 0x1A04); }
+  static std::uint16_t comm_of(std::uint16_t map_index) { return static_cast<std::uint16_t>(map_index - 0x200); }
+
+  void apply(const CommissioningStep& s) {
+    if (s.kind != StepKind::write) return;
+    if (is_comm(s.index) && s.sub == 1) {
+      const bool enabling = (s.value & kInvalid) == 0;
+      const auto it = cob.find(s.index);
+      const bool was_valid = it != cob.end() && (it->second & kInvalid) == 0;
+      if (enabling && was_valid && (it->second & 0x7FF) != (s.value & 0x7FF))
+        violations.push_back("COB-ID of a valid PDO changed: " + describe(s));
+      if (enabling && map[static_cast<std::uint16_t>(s.index + 0x200)][0] == 0)
+        violations.push_back("PDO made valid with no mapping: " + describe(s));
+      cob[s.index] = s.value;
+    }
+    if (is_map(s.index)) {
+      const auto c = cob.find(comm_of(s.index));
+      if (c == cob.end() || (c->second & kInvalid) == 0)
+        violations.push_back("mapping written while the PDO is (or may be) valid: " + describe(s));
+      if (s.sub != 0 && map[s.index][0] != 0)
+        violations.push_back("mapping entry written while the count is not 0: " + describe(s));
+      map[s.index][s.sub] = s.value;
+    }
+  }
+  PdoMapping result(std::uint16_t comm) {
+    PdoMapping m;
+    m.cob_id = cob[comm] & 0x7FF;
+    const std::uint16_t mi = static_cast<std::uint16_t>(comm + 0x200);
+    for (std::uint8_t i = 1; i <= map[mi][0]; ++i) {
+      const std::uint32_t w = map[mi][i];
+      m.add({static_cast<std::uint16_t>(w >> 16), static_cast<std::uint8_t>(w >> 8), static_cast<std::uint8_t>(w)});
+    }
+    return m;
+  }
+};
+
+class CommissioningFamily : public ::testing::TestWithParam<BuiltinEds> {};
+
+TEST_P(CommissioningFamily, FollowsTheMappingProcedureAndEndsInTheConfiguredLayout) {
+  const BusLayout l = layout_for(GetParam());
+  for (std::size_t j = 0; j < l.drives.size(); ++j) {
+    const CommissioningPlan plan = build_commissioning_plan(l, j);
+    ASSERT_EQ(plan.error, "") << "drive " << j;
+    PdoReplay r;
+    for (const CommissioningStep& s : plan.steps) r.apply(s);
+    EXPECT_TRUE(r.violations.empty()) << "drive " << j << ": " << r.violations.front();
+    const DriveConfig& d = l.drives[j];
+    EXPECT_EQ(r.result(0x1800), d.tpdo) << "TPDO1 = the position TPDO";
+    EXPECT_EQ(r.result(0x1801), d.status_tpdo) << "TPDO2 = the statusword TPDO";
+    EXPECT_EQ(r.result(0x1400), d.rpdo) << "RPDO1 = the current RPDO";
+    EXPECT_EQ(r.result(0x1401), d.control_rpdo) << "RPDO2 = the controlword RPDO";
+    for (int comm : {0x1800, 0x1801, 0x1400, 0x1401}) EXPECT_EQ(r.cob[static_cast<std::uint16_t>(comm)] & kInvalid, 0U);
+    // Every other PDO the EDS has is switched off.
+    const Eds& eds = builtin_eds(GetParam());
+    for (int c : {0x1402, 0x1403, 0x1802, 0x1803}) {
+      const auto comm = static_cast<std::uint16_t>(c);
+      if (eds.find(comm, 1) == nullptr) continue;
+      ASSERT_TRUE(r.cob.count(comm)) << std::hex << comm;
+      EXPECT_NE(r.cob[comm] & kInvalid, 0U) << std::hex << comm;
+    }
+  }
+}
+
+TEST_P(CommissioningFamily, OrdersIdentityFirstThenModeSupervisionHeartbeatStatusword) {
+  const BusLayout l = layout_for(GetParam());
+  const CommissioningPlan plan = build_commissioning_plan(l, 2);
+  ASSERT_EQ(plan.error, "");
+  const auto at = [&](std::uint16_t index, std::uint8_t sub, StepKind kind) {
+    for (std::size_t i = 0; i < plan.steps.size(); ++i)
+      if (plan.steps[i].index == index && plan.steps[i].sub == sub && plan.steps[i].kind == kind) return i;
+    ADD_FAILURE() << std::hex << index << ":" << int{sub} << " not in the plan";
+    return plan.steps.size();
+  };
+  // Nothing is written before the drive is known to be the configured one.
+  EXPECT_EQ(at(object::kDeviceType, 0, StepKind::check), 0U);
+  EXPECT_EQ(plan.steps[0].mask, 0xFFFFU);
+  EXPECT_EQ(plan.steps[0].value, 402U);
+  EXPECT_EQ(at(object::kIdentity, 1, StepKind::check), 1U);
+  EXPECT_EQ(at(object::kIdentity, 2, StepKind::check), 2U);
+  const std::size_t mode = at(object::kModesOfOperation, 0, StepKind::write);
+  EXPECT_EQ(plan.steps[mode].value, 10U);
+  EXPECT_EQ(at(object::kModesDisplay, 0, StepKind::poll), mode + 1) << "0x6061 polled right after 0x6060";
+  const std::size_t consumer = at(0x1016, 1, StepKind::write);
+  EXPECT_EQ(plan.steps[consumer].value, (127U << 16) | 100U) << "pkmd's node id 127, 100 ms";
+  EXPECT_EQ(plan.steps[at(0x6007, 0, StepKind::write)].value, 1U) << "fault when the master is lost";
+  EXPECT_EQ(plan.steps[at(0x1006, 0, StepKind::write)].value, 500U) << "the 2 kHz cycle in us";
+  const std::size_t heartbeat = at(object::kHeartbeatProducer, 0, StepKind::write);
+  EXPECT_TRUE(plan.steps[heartbeat].arms_heartbeat);
+  EXPECT_GT(heartbeat, consumer);
+  EXPECT_EQ(plan.steps.back().kind, StepKind::read_statusword);
+  EXPECT_EQ(plan.steps.back().index, object::kStatusword);
+  // Writes have the EDS's sizes.
+  for (const CommissioningStep& s : plan.steps) {
+    const EdsEntry* e = builtin_eds(GetParam()).find(s.index, s.sub);
+    ASSERT_NE(e, nullptr) << describe(s);
+    EXPECT_EQ(s.size * 8, e->type->bits) << describe(s);
+    if (s.kind == StepKind::write) {
+      EXPECT_TRUE(writable(e->access)) << describe(s);
+    }
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(EachShippedFamily, CommissioningFamily,
+                         ::testing::Values(BuiltinEds::emulated_a, BuiltinEds::emulated_b),
+                         [](const auto& p) { return p.param == BuiltinEds::emulated_a ? "A" : "B"; });
+
+TEST(Commissioning, FamilyBGetsItsRatedCurrentAndLimitsFromTheConfig) {
+  const BusLayout l = layout_for(BuiltinEds::emulated_b);
+  const CommissioningPlan plan = build_commissioning_plan(l, 0);
+  std::map<std::uint16_t, std::uint32_t> written;
+  for (const CommissioningStep& s : plan.steps)
+    if (s.kind == StepKind::write && s.sub == 0) written[s.index] = s.value;
+  EXPECT_EQ(written[object::kMotorRatedCurrent], 2500U) << "2.5 A in mA";
+  EXPECT_EQ(written[0x6073], 10000U) << "25 A peak = 10000 per mille of 2.5 A";
+  EXPECT_EQ(written[0x6072], 10000U);
+  // 0x60C2: 5 x 10^-4 s.
+  std::map<std::uint8_t, std::uint32_t> interpolation;
+  for (const CommissioningStep& s : plan.steps)
+    if (s.index == 0x60C2) interpolation[s.sub] = s.value;
+  EXPECT_EQ(interpolation[1], 5U);
+  EXPECT_EQ(static_cast<std::int8_t>(interpolation[2]), -4);
+}
+
+TEST(Commissioning, FamilyAChecksNothingOfARatedCurrentItDoesNotUse) {
+  const BusLayout l = layout_for(BuiltinEds::emulated_a);
+  for (const CommissioningStep& s : build_commissioning_plan(l, 0).steps)
+    EXPECT_NE(s.index, object::kMotorRatedCurrent) << "mA needs no rated current: " << describe(s);
+}
+
+TEST(Commissioning, APeakCurrentAboveTheLimitObjectsRangeIsRefusedNamingIt) {
+  BusLayout l = layout_for(BuiltinEds::emulated_b);
+  l.drives[1].peak_current = 80.0;  // 32000 per mille of 2.5 A: above 0x6073's HighLimit 30000
+  const CommissioningPlan plan = build_commissioning_plan(l, 1);
+  EXPECT_NE(plan.error.find("0x6073"), std::string::npos) << plan.error;
+  EXPECT_NE(plan.error.find("32000 per mille"), std::string::npos) << plan.error;
+}
+
+TEST(Commissioning, AConfigWriteOfADerivedObjectIsRefusedNamingWhereItComesFrom) {
+  BusLayout l = layout_for(BuiltinEds::emulated_a);
+  l.commissioning[0].writes.push_back({object::kHeartbeatProducer, 0, 50});
+  const CommissioningPlan plan = build_commissioning_plan(l, 0);
+  EXPECT_NE(plan.error.find("can.drives[0].commissioning[0] writes 0x1017:00"), std::string::npos) << plan.error;
+  EXPECT_NE(plan.error.find("heartbeat_period_ms"), std::string::npos) << plan.error;
+  l.commissioning[0].writes = {{0x1A00, 8, 0}};  // an entry the layout does not use
+  EXPECT_NE(build_commissioning_plan(l, 0).error.find("PDO object"), std::string::npos);
+}
+
+TEST(Commissioning, ConfigWritesComeLastBeforeTheStatuswordAndNeverOverrideDerivedOnes) {
+  BusLayout l = layout_for(BuiltinEds::emulated_b);
+  l.commissioning[4].writes.push_back({0x6072, 0, 12000});
+  EXPECT_NE(build_commissioning_plan(l, 4).error, "") << "0x6072 is derived from the peak current";
+  l.commissioning[4].writes = {{0x1019, 0, 0}};
+  EXPECT_NE(build_commissioning_plan(l, 4).error, "") << "0x1019 is derived from the bus";
+  l.commissioning[4].writes = {{object::kTargetTorque, 0, 0}, {0x6060, 0, 10}};
+  EXPECT_NE(build_commissioning_plan(l, 4).error.find("0x6060"), std::string::npos);
+  l.commissioning[4].writes = {{object::kTargetTorque, 0, -5}};
+  const CommissioningPlan plan = build_commissioning_plan(l, 4);
+  ASSERT_EQ(plan.error, "");
+  const CommissioningStep& w = plan.steps[plan.steps.size() - 2];
+  EXPECT_EQ(w.index, object::kTargetTorque);
+  EXPECT_EQ(w.value, 0xFFFBU) << "-5 as INTEGER16";
+  EXPECT_EQ(w.source, "can.drives[4].commissioning[0]");
+}
+
+TEST(Commissioning, ADriveWithoutAConsumerHeartbeatIsRefusedUnlessTheConfigSaysSo) {
+  Eds eds = builtin_eds(BuiltinEds::emulated_a);
+  eds.entries.erase({0x1016, 1});
+  BusLayout l = layout_for(BuiltinEds::emulated_a);
+  l.commissioning[0].eds_data = std::make_shared<const Eds>(eds);
+  EXPECT_NE(build_commissioning_plan(l, 0).error.find("0x1016"), std::string::npos);
+  l.drives[0].master_heartbeat_timeout_ms = 0;
+  EXPECT_EQ(build_commissioning_plan(l, 0).error, "");
+}
+
+TEST(Commissioning, AnEdsWithoutPdoObjectsLeavesTheLayoutToTheDriveAndSaysSo) {
+  Eds eds = builtin_eds(BuiltinEds::emulated_a);
+  for (auto it = eds.entries.begin(); it != eds.entries.end();) {
+    const std::uint16_t i = it->first.first;
+    it = i >= 0x1400 && i < 0x1C00 ? eds.entries.erase(it) : std::next(it);
+  }
+  BusLayout l = layout_for(BuiltinEds::emulated_a);
+  l.commissioning[0].eds_data = std::make_shared<const Eds>(eds);
+  const CommissioningPlan plan = build_commissioning_plan(l, 0);
+  EXPECT_EQ(plan.error, "");
+  for (const CommissioningStep& s : plan.steps) EXPECT_FALSE(s.index >= 0x1400 && s.index < 0x1C00) << describe(s);
+  ASSERT_EQ(plan.notes.size(), 4U);
+  EXPECT_NE(plan.notes[0].find("must be the configured one"), std::string::npos);
+}
+
+TEST(Commissioning, DescribeNamesKindObjectValueAndSource) {
+  const BusLayout l = layout_for(BuiltinEds::emulated_a);
+  const CommissioningPlan plan = build_commissioning_plan(l, 0);
+  EXPECT_EQ(describe(plan.steps[0]),
+            "check 0x1000:00 & 0x0000FFFF == 0x00000192  device type (profile in the low word)  [CiA 402]");
+  EXPECT_EQ(describe(plan.steps[3]),
+            "write 0x1800:01 = 0x80000181  COB-ID (not valid while mapping)  [can.drives[0].tpdo]");
+}
+
+}  // namespace
+}  // namespace pkmd::canopen
