@@ -7,6 +7,7 @@
 
 #include <CLI/CLI.hpp>
 #include <algorithm>
+#include <array>
 #include <cerrno>
 #include <chrono>
 #include <cmath>
@@ -22,6 +23,7 @@
 #include <string>
 #include <system_error>
 #include <thread>
+#include <vector>
 
 #include "pkmd/daemon/line_client.hpp"
 #include "pkmd/daemon/protocol.hpp"
@@ -272,6 +274,12 @@ void print_stats(const json& reply, bool histogram) {
   }
   for (const auto& [k, v] : reply.items()) {
     if (!v.is_array()) continue;
+    // Lines of text (the CAN interfaces as the kernel has them): printed as they are.
+    if (!v.empty() && v.front().is_string()) {
+      std::printf("\n%s\n", label_of(k).c_str());
+      for (const auto& line : v) std::printf("  %s\n", scalar_text(line).c_str());
+      continue;
+    }
     if (!histogram) {
       std::printf("\n%s: %zu rows (--histogram shows them)\n", label_of(k).c_str(), v.size());
       continue;
@@ -285,6 +293,108 @@ void print_stats(const json& reply, bool histogram) {
       } else {
         std::printf("  %s\n", scalar_text(bin).c_str());
       }
+    }
+  }
+}
+
+// ---- drives -------------------------------------------------------------------------------
+
+// One column of the drives table: its header, how a drive's object fills it, its alignment.
+struct DriveColumn {
+  const char* header;
+  std::string (*cell)(const json& d);
+  bool right = false;  // numbers
+};
+
+std::string field(const json& d, const char* key) {
+  const auto it = d.find(key);
+  return it == d.end() ? "-" : scalar_text(*it);
+}
+
+// Columns as in docs/can.md ("pkmctl drives"); a key the daemon did not send shows "-".
+const DriveColumn kDriveColumns[] = {
+    {"drive", [](const json& d) { return field(d, "drive"); }, true},
+    {"node", [](const json& d) { return field(d, "node_id"); }, true},
+    {"bus", [](const json& d) { return field(d, "bus"); }},
+    {"vendor", [](const json& d) { return field(d, "vendor_id"); }},
+    {"product", [](const json& d) { return field(d, "product_code"); }},
+    {"startup", [](const json& d) { return field(d, "startup"); }},
+    {"state", [](const json& d) { return field(d, "state"); }},
+    {"statusword", [](const json& d) { return field(d, "statusword"); }},
+    {"nmt", [](const json& d) { return field(d, "nmt"); }},
+    {"heartbeat", [](const json& d) { return field(d, "heartbeat"); }},
+    {"age ms",
+     [](const json& d) {
+       const auto it = d.find("heartbeat_age_ms");
+       return it != d.end() && it->is_number() ? fixed(it->get<double>(), 1) : std::string("-");
+     },
+     true},
+    {"err reg", [](const json& d) { return field(d, "error_register"); }},
+    {"last emcy",
+     [](const json& d) {
+       const auto it = d.find("last_emcy");
+       return it != d.end() && it->is_object() ? field(*it, "code") : std::string("-");
+     }},
+    {"latched", [](const json& d) { return field(d, "emcy_latched"); }},
+    {"emcy", [](const json& d) { return field(d, "emcy_count"); }, true},
+    {"info", [](const json& d) { return field(d, "emcy_informational"); }, true},
+    {"boot-ups", [](const json& d) { return field(d, "boot_ups"); }, true},
+    {"recomm", [](const json& d) { return field(d, "recommissioned"); }, true},
+    {"sdo", [](const json& d) { return field(d, "sdo_exchanges"); }, true},
+    {"missed", [](const json& d) { return field(d, "tpdo_missed"); }, true},
+    {"late", [](const json& d) { return field(d, "tpdo_late"); }, true},
+    {"malformed", [](const json& d) { return field(d, "malformed"); }, true},
+    {"eds", [](const json& d) { return field(d, "eds"); }},
+};
+
+// The drives reply: a line on the publication, one aligned line per drive, then a line per
+// drive on what the table only names by code (its last EMCY, a start-up error).
+void print_drives(const json& reply) {
+  const auto num = [&](const char* k) { return reply.contains(k) ? scalar_text(reply[k]) : std::string("-"); };
+  std::string head = "bus " + num("bus_phase") + ", cycle " + num("cycle");
+  if (reply.contains("time_s") && reply["time_s"].is_number())
+    head += " (machine time " + fixed(reply["time_s"].get<double>(), 3) + " s)";
+  if (reply.contains("published_every_ms") && reply["published_every_ms"].is_number())
+    head += ", published every " + fixed(reply["published_every_ms"].get<double>(), 0) + " ms";
+  std::printf("%s\n", head.c_str());
+  const json none = json::array();
+  const auto it = reply.find("drives");
+  const json& drives = it != reply.end() && it->is_array() ? *it : none;
+  constexpr std::size_t kColumns = std::size(kDriveColumns);
+  std::vector<std::array<std::string, kColumns>> rows;
+  std::array<std::size_t, kColumns> width{};
+  for (std::size_t c = 0; c < kColumns; ++c) width[c] = std::strlen(kDriveColumns[c].header);
+  for (const json& d : drives) {
+    if (!d.is_object()) continue;
+    auto& r = rows.emplace_back();
+    for (std::size_t c = 0; c < kColumns; ++c) {
+      r[c] = kDriveColumns[c].cell(d);
+      width[c] = std::max(width[c], r[c].size());
+    }
+  }
+  const auto print_row = [&](const auto& cell_of) {
+    std::string line;
+    for (std::size_t c = 0; c < kColumns; ++c) {
+      const std::string text = cell_of(c);
+      const std::string pad(width[c] - std::min(width[c], text.size()), ' ');
+      if (c != 0) line += "  ";
+      line += kDriveColumns[c].right ? pad + text : (c + 1 == kColumns ? text : text + pad);
+    }
+    std::printf("%s\n", line.c_str());
+  };
+  print_row([](std::size_t c) { return std::string(kDriveColumns[c].header); });
+  for (const auto& r : rows) print_row([&](std::size_t c) { return r[c]; });
+  for (const json& d : drives) {
+    if (!d.is_object()) continue;
+    const std::string who =
+        "drive " + field(d, "drive") + " (node " + field(d, "node_id") + " on " + field(d, "bus") + ")";
+    if (const auto e = d.find("startup_error"); e != d.end() && e->is_string())
+      std::printf("%s: start-up error: %s\n", who.c_str(), e->get<std::string>().c_str());
+    if (const auto e = d.find("last_emcy"); e != d.end() && e->is_object()) {
+      std::string line = who + ": last EMCY " + field(*e, "code") + " " + field(*e, "meaning");
+      if (e->value("informational", false)) line += " (a bus condition, ridden through)";
+      if (d.value("emcy_latched", false)) line += "; latched " + field(d, "emcy_latched_code") + " until enable";
+      std::printf("%s\n", line.c_str());
     }
   }
 }
@@ -504,6 +614,30 @@ int ctl(int argc, char** argv) {
     label = "stats";
   });
 
+  auto* drives = app.add_subcommand(
+      "drives", "each drive's identity, EDS, CiA 402 and NMT state, heartbeat age, last EMCY (a table)");
+  drives->footer(
+      "One line per drive, as the RT side last published it (every 10 ms):\n"
+      "  drive, node, bus    drive 1..6, its CANopen node id and bus\n"
+      "  vendor, product     identity 0x1018:1/2 as read at start-up\n"
+      "  startup             start-up phase (waiting for boot-up, commissioning, ready, failed)\n"
+      "  state, statusword   CiA 402 state and the last statusword 0x6041\n"
+      "  nmt, heartbeat      NMT state of its last heartbeat; not-seen, alive or timed-out\n"
+      "  age ms              since its last heartbeat [ms, machine time]\n"
+      "  err reg             error register 0x1001 as its last EMCY reported it\n"
+      "  last emcy, latched  its last EMCY's code (its meaning below the table); a fault latched until enable\n"
+      "  emcy, info          EMCYs received; of them bus conditions ridden through\n"
+      "  boot-ups, recomm    resets while running; of them commissioned again\n"
+      "  sdo                 SDO exchanges of its start-ups\n"
+      "  missed, late        cycles without its position TPDO; TPDOs after their cycle\n"
+      "  malformed           frames on its identifiers that did not decode\n"
+      "  eds                 its configured EDS file, or the built-in one\n"
+      "\n--json prints the reply (daemon/protocol.hpp, \"drives\").");
+  drives->callback([&] {
+    req.command = cmd::Drives{};
+    label = "drives";
+  });
+
   auto* home = app.add_subcommand("home", "move to the home pose");
   home->add_flag("--wait", wait, "wait for the end of the motion, showing progress");
   home->callback([&] {
@@ -628,6 +762,8 @@ int ctl(int argc, char** argv) {
         print_status(reply);
       } else if (std::holds_alternative<cmd::Stats>(req.command)) {
         print_stats(reply, histogram);
+      } else if (std::holds_alternative<cmd::Drives>(req.command)) {
+        print_drives(reply);
       } else {
         print_ok(label, reply);
       }

@@ -24,6 +24,7 @@ class CanopenOwner final : public BusOwner {
   std::vector<std::unique_ptr<drivers::Transport>> master_ports, drive_ports;
   std::unique_ptr<sim::PlantRig> rig;  // the in-process plant (loopback buses only)
   std::unique_ptr<canopen::Master> master;
+  DriveDiagnostics diagnostics;  // the master's statuses, written by the RT thread
 
   void start(std::int64_t t0_ns) noexcept override {
     if (rig) rig->power_on(t0_ns);
@@ -32,6 +33,12 @@ class CanopenOwner final : public BusOwner {
   void step_plant(std::int64_t now_ns) noexcept override {
     if (rig) rig->step(now_ns);
   }
+  void publish_diagnostics(std::uint64_t cycle, std::int64_t now_ns) noexcept override {
+    const std::size_t n = master->drive_count();
+    for (std::size_t j = 0; j < n && j < kMaxDiagnosedDrives; ++j) diagnostics.recordFromRT(j, master->drive(j));
+    diagnostics.publishFromRT(n, master->phase(), cycle, now_ns);
+  }
+  DriveDiagnosticsSnapshot drive_diagnostics() const noexcept override { return diagnostics.snapshotFromNonRT(); }
   std::string startup_error(std::size_t j) const override { return master->describe_startup_error(j); }
   std::string plant_report() const override {
     if (!rig) return {};

@@ -27,6 +27,7 @@
 #include "pkmd/core/motion_core.hpp"
 #include "pkmd/daemon/bus_setup.hpp"
 #include "pkmd/daemon/control_server.hpp"
+#include "pkmd/daemon/drive_diagnostics.hpp"
 #include "pkmd/daemon/error_window.hpp"
 #include "pkmd/daemon/motion_plan.hpp"
 #include "pkmd/daemon/protocol.hpp"
@@ -159,6 +160,7 @@ class Daemon {
   json perform(const cmd::Disable& c, const Decision& d);
   json perform(const cmd::Stop& c, const Decision& d);
   json perform(const cmd::Stats& c, const Decision& d);
+  json perform(const cmd::Drives& c, const Decision& d);
   json perform(const cmd::Reload& c, const Decision& d);
   json perform(const cmd::Mode& c, const Decision& d);
   json perform(const cmd::Record& c, const Decision& d);
@@ -209,6 +211,10 @@ class Daemon {
   Clock::time_point last_ping_{};
   std::uint64_t last_ping_cycles_ = 0;
   std::uint64_t commands_sent_ = 0;  // through the queue (compared with Telemetry::commands_taken)
+  // The socketcan interfaces as rtnetlink last described them (stats): read at most once a
+  // second, so that clients asking in a loop cannot keep the supervisor in netlink.
+  std::vector<std::string> interfaces_;
+  std::optional<Clock::time_point> interfaces_at_;
   ControllerGains active_gains_{};   // what the RT side runs (after gains_applied)
   ControllerGains pending_gains_{};  // sent, waiting for standstill
   bool gains_pending_ = false;
@@ -425,7 +431,19 @@ json Daemon::perform(const cmd::Stop&, const Decision& d) {
 json Daemon::perform(const cmd::Stats&, const Decision&) {
   json j = rt::make_timing_report(rt_.stats->snapshotFromNonRT());
   j["note"] = rt::kernel_is_preempt_rt() ? "PREEMPT_RT kernel" : "not a PREEMPT_RT kernel: not real-time figures";
+  const Clock::time_point now = Clock::now();
+  if (!interfaces_at_ || now - *interfaces_at_ >= std::chrono::seconds(1)) {
+    interfaces_ = describe_can_interfaces(rt_.cfg);
+    interfaces_at_ = now;
+  }
+  if (!interfaces_.empty()) j["can_interfaces"] = interfaces_;
   return ok_reply(j);
+}
+
+// The drives' status as the RT side last published it (every 10 ms): read from its seqlock,
+// never from the master, which the RT thread owns.
+json Daemon::perform(const cmd::Drives&, const Decision&) {
+  return ok_reply(drives_report(rt_.bus_owner->drive_diagnostics(), rt_.cfg));
 }
 
 json Daemon::perform(const cmd::Reload&, const Decision&) { return do_reload("request"); }

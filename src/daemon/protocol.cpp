@@ -182,6 +182,7 @@ constexpr CommandSpec kCommands[] = {
     {"run", {"trajectory", "file"}},
     {"mode", {"mode"}},
     {"record", {"action", "file"}},
+    {"drives", {}},
 };
 
 std::string allowed_list(const CommandSpec& spec) {
@@ -348,6 +349,7 @@ ParseResult parse_impl(std::string_view line) {
   if (n == "stop") return Request{cmd::Stop{}, id};
   if (n == "stats") return Request{cmd::Stats{}, id};
   if (n == "reload") return Request{cmd::Reload{}, id};
+  if (n == "drives") return Request{cmd::Drives{}, id};
   if (n == "move") return parse_move(j, id);
   if (n == "run") return parse_run(j, id);
   if (n == "mode") return parse_mode(j, id);
@@ -417,6 +419,7 @@ const char* command_name(const Command& c) noexcept {
     const char* operator()(const cmd::Run&) const { return "run"; }
     const char* operator()(const cmd::Mode&) const { return "mode"; }
     const char* operator()(const cmd::Record&) const { return "record"; }
+    const char* operator()(const cmd::Drives&) const { return "drives"; }
   };
   return std::visit(V{}, c);
 }

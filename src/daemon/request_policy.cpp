@@ -82,6 +82,7 @@ RequestKind request_kind(const Command& c) noexcept {
         if constexpr (std::is_same_v<T, cmd::Run>) return RequestKind::run;
         if constexpr (std::is_same_v<T, cmd::Mode>) return RequestKind::mode;
         if constexpr (std::is_same_v<T, cmd::Record>) return RequestKind::record;
+        if constexpr (std::is_same_v<T, cmd::Drives>) return RequestKind::drives;
       },
       c);
 }
@@ -103,6 +104,7 @@ Decision decide(RequestKind kind, const MachineSnapshot& m) {
   switch (kind) {
     case RequestKind::status:
     case RequestKind::stats:
+    case RequestKind::drives:
     case RequestKind::reload:
     case RequestKind::record: return act();
     case RequestKind::enable: return enable(m);

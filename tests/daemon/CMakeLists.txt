@@ -14,6 +14,10 @@ pkmd_add_test(daemon_error_window_tests SOURCES error_window_test.cpp LIBS pkmd:
 pkmd_add_test(daemon_request_policy_tests SOURCES request_policy_test.cpp LIBS pkmd::daemon LABELS unit daemon)
 pkmd_add_test(daemon_motion_plan_tests SOURCES motion_plan_test.cpp LIBS pkmd::daemon pkmd::daemon_server pkmd::test_temp_dir LABELS unit daemon)
 pkmd_add_test(daemon_record_requests_tests SOURCES record_requests_test.cpp LIBS pkmd::daemon pkmd::daemon_server pkmd::test_temp_dir LABELS unit daemon)
+# The drives' status published by the RT side for `pkmctl drives` and the reply built from it.
+pkmd_add_test(daemon_drive_diagnostics_tests SOURCES drive_diagnostics_test.cpp
+  LIBS pkmd::daemon pkmd::test_support pkmd::test_locks Threads::Threads LABELS unit daemon)
+target_compile_definitions(daemon_drive_diagnostics_tests PRIVATE PKMD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 pkmd_add_test(daemon_bus_setup_tests SOURCES bus_setup_test.cpp LIBS pkmd::daemon LABELS unit daemon)
 target_compile_definitions(daemon_bus_setup_tests PRIVATE PKMD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 # The RT side's loop and cycle (rt_side.hpp) over the in-process plant and over a fake bus.

@@ -74,13 +74,16 @@ class FakeDaemon {
     const Command& c = r.command;
     if (std::holds_alternative<cmd::Status>(c)) return ok_reply(to_json(advance()));
     if (std::holds_alternative<cmd::Stats>(c)) {
-      return ok_reply({{"period_us", 500.0},
-                       {"cycles", 40000},
-                       {"wake_latency", {{"count", 40000}, {"min_us", 1.5}, {"mean_us", 4.25}, {"max_us", 87.5}}},
-                       {"compute_time", {{"count", 40000}, {"min_us", 2.0}, {"mean_us", 2.7}, {"max_us", 9.0}}},
-                       {"overruns", 0},
-                       {"latency_histogram", json::array({{{"lower_us", 0.0}, {"upper_us", 10.0}, {"count", 39990}},
-                                                          {{"lower_us", 80.0}, {"upper_us", 90.0}, {"count", 10}}})}});
+      return ok_reply(
+          {{"period_us", 500.0},
+           {"cycles", 40000},
+           {"wake_latency", {{"count", 40000}, {"min_us", 1.5}, {"mean_us", 4.25}, {"max_us", 87.5}}},
+           {"compute_time", {{"count", 40000}, {"min_us", 2.0}, {"mean_us", 2.7}, {"max_us", 9.0}}},
+           {"overruns", 0},
+           {"can_interfaces", json::array({"can0: up, can, 1000000 bit/s (sample point 87.5 %), error-active",
+                                           "can1: up, can, 1000000 bit/s, error-passive, tx errors 130"})},
+           {"latency_histogram", json::array({{{"lower_us", 0.0}, {"upper_us", 10.0}, {"count", 39990}},
+                                              {{"lower_us", 80.0}, {"upper_us", 90.0}, {"count", 10}}})}});
     }
     if (std::holds_alternative<cmd::Run>(c) || std::holds_alternative<cmd::Move>(c) ||
         std::holds_alternative<cmd::Home>(c)) {
@@ -91,9 +94,66 @@ class FakeDaemon {
       status_.state = "moving";
       return ok_reply(to_json(MotionAccepted{next_motion_, name, 2.0}));
     }
+    if (std::holds_alternative<cmd::Drives>(c)) return ok_reply(drives_reply());
     if (std::holds_alternative<cmd::Reload>(c))
       return ok_reply({{"message", "gains reloaded from /etc/pkmd/pkmd.yaml"}});
     return ok_reply();
+  }
+
+  // Two drives of the `drives` reply (protocol.hpp): one up, one faulted with a latched EMCY
+  // and a bus condition after it.
+  static json drives_reply() {
+    json up = {{"index", 0},
+               {"drive", 1},
+               {"node_id", 1},
+               {"bus", "can0"},
+               {"eds", "built-in (family A)"},
+               {"vendor_id", "0x0000504B"},
+               {"product_code", "0x00000402"},
+               {"startup", "ready"},
+               {"startup_error", nullptr},
+               {"state", "operation-enabled"},
+               {"statusword", "0x1237"},
+               {"nmt", "operational"},
+               {"heartbeat", "alive"},
+               {"heartbeat_age_ms", 14.75},
+               {"error_register", "0x00"},
+               {"last_emcy", nullptr},
+               {"emcy_latched", false},
+               {"emcy_latched_code", nullptr},
+               {"emcy_count", 0},
+               {"emcy_informational", 0},
+               {"boot_ups", 0},
+               {"recommissioned", 0},
+               {"sdo_exchanges", 73},
+               {"tpdo_missed", 0},
+               {"tpdo_late", 0},
+               {"malformed", 0},
+               {"faulted", false}};
+    json down = up;
+    down["index"] = 1;
+    down["drive"] = 2;
+    down["node_id"] = 12;
+    down["bus"] = "can1";
+    down["eds"] = "/etc/pkmd/eds/drive.eds";
+    down["state"] = "fault";
+    down["statusword"] = "0x0218";
+    down["heartbeat_age_ms"] = nullptr;
+    down["nmt"] = nullptr;
+    down["heartbeat"] = "not-seen";
+    down["error_register"] = "0x03";
+    down["last_emcy"] = {{"code", "0x8120"}, {"meaning", "CAN controller error-passive"}, {"informational", true}};
+    down["emcy_latched"] = true;
+    down["emcy_latched_code"] = "0x2310";
+    down["emcy_count"] = 2;
+    down["emcy_informational"] = 1;
+    down["tpdo_missed"] = 12345;
+    down["startup_error"] = "sdo_timeout";
+    return {{"cycle", 4000},
+            {"time_s", 2.0},
+            {"bus_phase", "operational"},
+            {"published_every_ms", 10.0},
+            {"drives", json::array({up, down})}};
   }
 
   StatusReport advance() {
@@ -422,6 +482,67 @@ TEST(Pkmctl, StatsTable) {
   EXPECT_EQ(row_of(p.out, "overruns"), "overruns 0") << p.out;
   EXPECT_LT(p.out.find("period"), p.out.find("overruns"));  // period and cycles first
   EXPECT_TRUE(contains(p.out, "latency histogram: 2 rows")) << p.out;
+  // The CAN interfaces as the kernel has them, line by line, without --histogram.
+  EXPECT_TRUE(contains(
+      p.out, "\ncan interfaces\n  can0: up, can, 1000000 bit/s (sample point 87.5 %), error-active\n  can1: up"))
+      << p.out;
   p = rig.run("stats --histogram");
   EXPECT_TRUE(contains(p.out, "[   80.0,    90.0) us  10")) << p.out;
+}
+
+// One aligned line per drive under a header; what the table shows by code only is spelt out
+// below it; --json is the reply as sent.
+TEST(Pkmctl, DrivesTable) {
+  Rig rig;
+  const Proc p = rig.run("drives");
+  ASSERT_EQ(p.status, 0) << p.err;
+  EXPECT_TRUE(std::holds_alternative<cmd::Drives>(rig.daemon.last().command));
+  std::istringstream in(p.out);
+  std::vector<std::string> lines;
+  for (std::string l; std::getline(in, l);) lines.push_back(l);
+  ASSERT_GE(lines.size(), 4u) << p.out;
+  EXPECT_EQ(lines[0], "bus operational, cycle 4000 (machine time 2.000 s), published every 10 ms") << p.out;
+  EXPECT_EQ(row_of(p.out, "drive  node"),
+            "drive node bus vendor product startup state statusword nmt heartbeat age ms err reg last emcy latched "
+            "emcy info boot-ups recomm sdo missed late malformed eds")
+      << p.out;
+  EXPECT_EQ(row_of(p.out, "    1"),
+            " 1 1 can0 0x0000504B 0x00000402 ready operation-enabled 0x1237 operational alive 14.8 0x00 - no 0 0 0 "
+            "0 73 0 0 0 built-in (family A)")
+      << p.out;
+  EXPECT_EQ(row_of(p.out, "    2"),
+            " 2 12 can1 0x0000504B 0x00000402 ready fault 0x0218 - not-seen - 0x03 0x8120 yes 2 1 0 0 73 12345 0 0 "
+            "/etc/pkmd/eds/drive.eds")
+      << p.out;
+  // Aligned: the columns start where their headers do.
+  for (const char* col : {"state", "nmt", "last emcy", "eds"}) {
+    const std::size_t at = lines[1].find(col);
+    EXPECT_NE(lines[2].substr(at, 1), " ") << col << "\n" << p.out;
+    EXPECT_NE(lines[3].substr(at, 1), " ") << col << "\n" << p.out;
+  }
+  EXPECT_TRUE(contains(p.out, "drive 2 (node 12 on can1): start-up error: sdo_timeout")) << p.out;
+  EXPECT_TRUE(contains(p.out,
+                       "drive 2 (node 12 on can1): last EMCY 0x8120 CAN controller error-passive (a bus condition, "
+                       "ridden through); latched 0x2310 until enable"))
+      << p.out;
+  EXPECT_FALSE(contains(p.out, "drive 1 (node 1")) << "nothing to say of drive 1\n" << p.out;
+
+  const Proc j = rig.run("drives --json");
+  ASSERT_EQ(j.status, 0) << j.err;
+  const json r = json::parse(j.out);
+  EXPECT_EQ(r["drives"][1]["emcy_latched_code"], "0x2310");
+  EXPECT_EQ(r["ok"], true);
+}
+
+TEST(Pkmctl, DrivesHelpSaysWhatItShows) {
+  Rig rig;
+  const Proc top = rig.run("--help");
+  EXPECT_EQ(top.status, 0);
+  EXPECT_TRUE(contains(top.out, "drives")) << top.out;
+  EXPECT_TRUE(contains(top.out, "heartbeat age")) << top.out;
+  const Proc sub = rig.run("drives --help");
+  EXPECT_EQ(sub.status, 0);
+  for (const char* what : {"identity 0x1018", "CiA 402", "NMT", "age ms", "error register 0x1001", "EMCY", "eds"})
+    EXPECT_TRUE(contains(sub.out, what)) << what << "\n" << sub.out;
+  EXPECT_TRUE(rig.daemon.requests().empty()) << "help sends nothing";
 }

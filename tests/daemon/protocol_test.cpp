@@ -41,6 +41,8 @@ TEST(Protocol, ArgumentLessCommands) {
   EXPECT_TRUE(std::holds_alternative<cmd::Stop>(ok(R"({"cmd":"stop"})").command));
   EXPECT_TRUE(std::holds_alternative<cmd::Stats>(ok(R"({"cmd":"stats"})").command));
   EXPECT_TRUE(std::holds_alternative<cmd::Reload>(ok(R"({"cmd":"reload"})").command));
+  EXPECT_TRUE(std::holds_alternative<cmd::Drives>(ok(R"({"cmd":"drives"})").command));
+  EXPECT_EQ(code(R"({"cmd":"drives","drive":1})"), ErrorCode::bad_request);  // it takes no arguments
   // Surrounding whitespace and a CR (a telnet/socat CRLF line) are JSON whitespace.
   EXPECT_TRUE(std::holds_alternative<cmd::Status>(ok(" \t{ \"cmd\" : \"status\" }\r").command));
 }
@@ -345,6 +347,7 @@ TEST(Protocol, RequestRoundTrip) {
       {cmd::Mode{ControlMode::feedforward}, nullptr},
       {cmd::Record{cmd::Record::Action::start, "/r.csv"}, nullptr},
       {cmd::Record{cmd::Record::Action::stop, ""}, nullptr},
+      {cmd::Drives{}, 7},
   };
   for (const Request& r : requests) {
     const std::string line = to_json(r).dump();

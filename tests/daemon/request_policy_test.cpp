@@ -21,7 +21,7 @@ namespace {
 
 constexpr std::array kAllKinds = {RequestKind::status, RequestKind::enable, RequestKind::disable, RequestKind::home,
                                   RequestKind::stop,   RequestKind::stats,  RequestKind::reload,  RequestKind::move,
-                                  RequestKind::run,    RequestKind::mode,   RequestKind::record};
+                                  RequestKind::run,    RequestKind::mode,   RequestKind::record,  RequestKind::drives};
 
 // One situation of the machine as the supervisor sees it.
 struct Situation {
@@ -40,7 +40,7 @@ MachineSnapshot snap(MachineState s, bool fault = false, bool booked = false, bo
 }
 
 // Expected: verdict and, when refused, the code. Columns in kAllKinds order:
-//   status enable disable home stop stats reload move run mode record
+//   status enable disable home stop stats reload move run mode record drives
 struct Expect {
   V verdict;
   ErrorCode code = ErrorCode::internal;
@@ -51,39 +51,39 @@ constexpr Expect busy{V::refuse, ErrorCode::busy}, not_enabled{V::refuse, ErrorC
 
 struct Row {
   Situation situation;
-  std::array<Expect, 11> expect;
+  std::array<Expect, 12> expect;
 };
 
 const std::vector<Row>& table() {
   static const std::vector<Row> rows = {
-      //                                           status enable disable home stop stats reload move run mode record
+      //                                   status enable disable home stop stats reload move run mode record drives
       {{"disabled", snap(MachineState::disabled)},
-       {act, act, act, not_enabled, ans, act, act, not_enabled, not_enabled, act, act}},
+       {act, act, act, not_enabled, ans, act, act, not_enabled, not_enabled, act, act, act}},
       {{"enabling", snap(MachineState::enabling)},
-       {act, ans, act, not_enabled, ans, act, act, not_enabled, not_enabled, not_still, act}},
-      {{"enabled at rest", snap(MachineState::holding)}, {act, ans, act, act, ans, act, act, act, act, act, act}},
+       {act, ans, act, not_enabled, ans, act, act, not_enabled, not_enabled, not_still, act, act}},
+      {{"enabled at rest", snap(MachineState::holding)}, {act, ans, act, act, ans, act, act, act, act, act, act, act}},
       {{"moving", snap(MachineState::moving, false, true, true)},
-       {act, ans, act, busy, act, act, act, busy, busy, not_still, act}},
+       {act, ans, act, busy, act, act, act, busy, busy, not_still, act, act}},
       {{"stopping (pkmctl stop)", snap(MachineState::stopping, false, true, true)},
-       {act, ans, act, busy, ans, act, act, busy, busy, not_still, act}},
+       {act, ans, act, busy, ans, act, act, busy, busy, not_still, act, act}},
       {{"stopping, no motion booked", snap(MachineState::stopping)},
-       {act, ans, act, busy, ans, act, act, busy, busy, not_still, act}},
+       {act, ans, act, busy, ans, act, act, busy, busy, not_still, act, act}},
       {{"a fault's controlled stop", snap(MachineState::stopping, true, true, true)},
-       {act, busy, act, busy, ans, act, act, busy, busy, not_still, act}},
+       {act, busy, act, busy, ans, act, act, busy, busy, not_still, act, act}},
       {{"disabling", snap(MachineState::disabling)},
-       {act, act, act, not_enabled, ans, act, act, not_enabled, not_enabled, not_still, act}},
+       {act, act, act, not_enabled, ans, act, act, not_enabled, not_enabled, not_still, act, act}},
       {{"faulted", snap(MachineState::faulted, true)},
-       {act, act, act, faulted, ans, act, act, faulted, faulted, act, act}},
+       {act, act, act, faulted, ans, act, act, faulted, faulted, act, act, act}},
       // Accepted a moment ago: the RT side has not shown it yet, the sample still says holding.
       {{"enabled, a motion booked not yet taken", snap(MachineState::holding, false, true, true)},
-       {act, ans, act, busy, act, act, act, busy, busy, not_still, act}},
+       {act, ans, act, busy, act, act, act, busy, busy, not_still, act, act}},
   };
   return rows;
 }
 
 std::string kind_name(RequestKind k) {
-  constexpr std::array<const char*, 11> names = {"status", "enable", "disable", "home", "stop",  "stats",
-                                                 "reload", "move",   "run",     "mode", "record"};
+  constexpr std::array<const char*, 12> names = {"status", "enable", "disable", "home", "stop",   "stats",
+                                                 "reload", "move",   "run",     "mode", "record", "drives"};
   return names[static_cast<std::size_t>(k)];
 }
 
@@ -159,7 +159,7 @@ TEST(RequestPolicy, EachRequestHasItsKind) {
       {cmd::Stop{}, RequestKind::stop},       {cmd::Stats{}, RequestKind::stats},
       {cmd::Reload{}, RequestKind::reload},   {cmd::Move{}, RequestKind::move},
       {cmd::Run{}, RequestKind::run},         {cmd::Mode{}, RequestKind::mode},
-      {cmd::Record{}, RequestKind::record}};
+      {cmd::Record{}, RequestKind::record},   {cmd::Drives{}, RequestKind::drives}};
   ASSERT_EQ(cases.size(), std::variant_size_v<Command>) << "every alternative of the request variant";
   for (const auto& [c, k] : cases) EXPECT_EQ(request_kind(c), k) << command_name(c);
 }

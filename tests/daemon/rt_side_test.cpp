@@ -274,3 +274,63 @@ TEST(RtLoop, TheCycleRunsOnADriveBusThatIsNotCanopen) {
   EXPECT_LE(bus.waits, 31);
   EXPECT_EQ(s.stats->snapshotFromNonRT().receive_deadline_misses, 1u);
 }
+
+// The drives' status reaches the supervisor through the bus owner's seqlock, published from
+// the first cycle on every diagnostics_every_cycles (20: 10 ms), with the cycle and its
+// machine time: the drives' start-up and then their enable show in it.
+TEST(RtLoop, TheDrivesStatusIsPublishedEveryTwentyCycles) {
+  daemon::RtSide s;
+  ASSERT_EQ(build_rt_side(s), "");
+  ASSERT_EQ(s.diagnostics_every_cycles, 20u);
+  EXPECT_EQ(s.bus_owner->drive_diagnostics().publications, 0u);
+  InstantClock clock;
+  rt::CycleTick tick;
+  std::int64_t t = 0;
+  std::uint64_t k = 0;
+  auto cycle = [&] {
+    tick.scheduled_ns = t;
+    daemon::rt_cycle(s, clock, tick, t);
+    t += 500'000;
+    ++k;
+  };
+  cycle();
+  daemon::DriveDiagnosticsSnapshot d = s.bus_owner->drive_diagnostics();
+  EXPECT_EQ(d.publications, 1u);
+  EXPECT_EQ(d.cycle, 0u);
+  EXPECT_EQ(d.time_ns, 0);
+  EXPECT_EQ(d.phase, canopen::MasterPhase::starting);
+  ASSERT_EQ(d.count, s.cfg.can.drives.size());
+  for (int i = 0; i < 45; ++i) cycle();  // cycles 1..45: published at 20 and 40
+  d = s.bus_owner->drive_diagnostics();
+  EXPECT_EQ(d.publications, 3u);
+  EXPECT_EQ(d.cycle, 40u);
+  EXPECT_EQ(d.time_ns, 40 * 500'000);
+  // Up (NMT operational), then enabled.
+  while (k < 8000 && s.core->telemetry().bus_phase != core::BusPhase::operational) cycle();
+  ASSERT_EQ(s.core->telemetry().bus_phase, core::BusPhase::operational);
+  core::Command c;
+  c.kind = core::Command::Kind::enable;
+  ASSERT_TRUE(s.sendFromSupervisor(c));
+  while (k < 16000 && s.core->state() != core::MachineState::holding) cycle();
+  ASSERT_EQ(s.core->state(), core::MachineState::holding);
+  for (int i = 0; i < 20; ++i) cycle();  // one more publication
+  d = s.bus_owner->drive_diagnostics();
+  EXPECT_EQ(d.publications, (k + 19) / 20);
+  EXPECT_EQ(d.cycle % 20, 0u);
+  EXPECT_GT(d.cycle + 20, k - 1);
+  EXPECT_EQ(d.phase, canopen::MasterPhase::operational);
+  for (std::size_t j = 0; j < d.count; ++j) {
+    SCOPED_TRACE(j);
+    const canopen::DriveStatus& st = d.drives[j];
+    EXPECT_EQ(st.node_id, s.cfg.can.drives[j].node_id);
+    EXPECT_EQ(st.state, canopen::Cia402State::operation_enabled);
+    EXPECT_EQ(st.nmt, canopen::NmtState::operational);
+    EXPECT_EQ(st.heartbeat, canopen::HeartbeatStatus::alive);
+    EXPECT_EQ(st.vendor_id, s.cfg.can.drives[j].identity.vendor_id);
+  }
+  // 0: never published again.
+  s.diagnostics_every_cycles = 0;
+  const std::uint64_t before = d.publications;
+  for (int i = 0; i < 40; ++i) cycle();
+  EXPECT_EQ(s.bus_owner->drive_diagnostics().publications, before);
+}

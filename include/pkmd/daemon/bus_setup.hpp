@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "pkmd/core/drive_bus.hpp"
+#include "pkmd/daemon/drive_diagnostics.hpp"
 #include "pkmd/system/system_config.hpp"
 
 namespace pkmd::drivers {
@@ -59,6 +60,13 @@ class BusOwner {
   // RT thread: the in-process plant acts at now_ns [ns, machine time] (lockstep offsets of
   // the cycle); nothing without a plant. RT-safe.
   virtual void step_plant(std::int64_t now_ns) noexcept = 0;
+  // RT thread, every kDiagnosticsEveryCycles cycles (rt_cycle, after the cycle's outputs):
+  // publish each drive's status as of `cycle` at now_ns [ns, machine time] for
+  // drive_diagnostics(). RT-safe: a seqlock copy, no allocation, no lock.
+  virtual void publish_diagnostics(std::uint64_t cycle, std::int64_t now_ns) noexcept = 0;
+  // Any thread but the RT one, while it runs: the statuses last published (never torn;
+  // publications 0 before the first).
+  virtual DriveDiagnosticsSnapshot drive_diagnostics() const noexcept = 0;
   // Off the RT path, once the RT thread has ended: a sentence on why drive j (0-based)
   // failed start-up, or "" if it did not.
   virtual std::string startup_error(std::size_t j) const = 0;

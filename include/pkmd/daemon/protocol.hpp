@@ -20,7 +20,7 @@
 // are duplicate keys (nlohmann would silently keep the last one: ambiguous on a machine that
 // moves). Nesting deeper than kMaxDepth is refused before the DOM is built.
 //
-//   status | enable | disable | home | stop | stats | reload     no arguments
+//   status | enable | disable | home | stop | stats | reload | drives     no arguments
 //   move    "pose": [x, y, z, a, b, c]  [m, rad], finite, |x|,|y|,|z| <= 10 m (catches a pose
 //                  typed in mm), |a|,|b|,|c| <= pi (cardan angles; beyond is ambiguous);
 //           "speed_scale": optional, in (0, 1], default 1 (fraction of the configured limits)
@@ -45,6 +45,22 @@
 //   stats    rt::TimingReport's keys (rt/timing_report.hpp); pkmctl renders any object of
 //            {count, min_us, mean_us, max_us} as a table row and scalars as rows, so extra
 //            counters the daemon adds are shown without a change here.
+//   drives   each drive's field-bus status, as the RT side last published it (every 10 ms;
+//            daemon/drive_diagnostics.hpp): "cycle", "time_s" (its machine time), "bus_phase" (the
+//            master's: "idle" | "starting" | "operational" | "failed"; these three null before the
+//            first publication), "published_every_ms", and "drives": one object per configured
+//            drive with "index" (0-based, strut j), "drive" (1-based, as messages name it),
+//            "node_id", "bus" (its name), "eds" (as configured: a path or "builtin:NAME"; "built-in
+//            (family A)" where none is named), and its status: "vendor_id", "product_code" (as
+//            read, "0x%08X"), "startup" (phase), "startup_error" (null or its kind), "state" (CiA
+//            402, "operation-enabled", ...), "statusword" ("0x%04X"), "nmt" (from the last
+//            heartbeat, "operational", ...; null before the first), "heartbeat" ("not-seen" |
+//            "alive" | "timed-out"), "heartbeat_age_ms" (machine time; null before the first),
+//            "error_register" ("0x%02X", as the last EMCY reported it), "last_emcy" (null, or
+//            {"code", "meaning", "informational"}), "emcy_latched", "emcy_latched_code" (null or
+//            "0x%04X"), "emcy_count", "emcy_informational", "boot_ups", "recommissioned",
+//            "sdo_exchanges", "tpdo_missed", "tpdo_late", "malformed", "faulted". The status keys
+//            are all present, null while nothing is published of the drive.
 //   move, run, home
 //            "motion": {"id": <uint>, "name": <string>, "duration": <s>} (MotionAccepted):
 //            the motion's id as it will appear in status.motion.id and later in
@@ -153,6 +169,9 @@ struct Stats {
 struct Reload {
   bool operator==(const Reload&) const = default;
 };
+struct Drives {  // each drive's field-bus status
+  bool operator==(const Drives&) const = default;
+};
 struct Move {
   std::array<double, 6> pose{};  // [x, y, z, a, b, c] target [m, rad]
   double speed_scale = 1.0;      // (0, 1] of the configured velocity/acceleration/jerk limits
@@ -177,7 +196,7 @@ struct Record {
 }  // namespace cmd
 
 using Command = std::variant<cmd::Status, cmd::Enable, cmd::Disable, cmd::Home, cmd::Stop, cmd::Stats, cmd::Reload,
-                             cmd::Move, cmd::Run, cmd::Mode, cmd::Record>;
+                             cmd::Move, cmd::Run, cmd::Mode, cmd::Record, cmd::Drives>;
 
 struct Request {
   Command command;

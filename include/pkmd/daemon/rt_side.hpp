@@ -24,7 +24,8 @@ struct RtSide {
   SystemConfig cfg;
   Model model;
   // What keeps the bus running (transports, the bus's master, the in-process plant); may be
-  // null where a test hands the core a drive bus of its own.
+  // null where a test hands the core a drive bus of its own. Supervisor side, while the RT
+  // thread runs: drive_diagnostics() only (the RT thread publishes it).
   std::unique_ptr<BusOwner> bus_owner;
   std::unique_ptr<core::DriveBus> drive_bus;  // the core's bus, built on *bus_owner (open_rt_buses)
   std::unique_ptr<core::MotionCore> core;
@@ -35,6 +36,9 @@ struct RtSide {
   // open_rt_buses sets it to !lockstep; tests may set it.
   bool supervise_overruns = true;
   double receive_deadline_ns = 300e3;  // TPDO window after SYNC [ns] (real buses)
+  // The drives' field-bus status is published for the supervisor (BusOwner::drive_diagnostics)
+  // every this many cycles, from the first on; 0: never.
+  std::uint64_t diagnostics_every_cycles = kDiagnosticsEveryCycles;
 
   // Supervisor side: push commands, pop the rest; the RT thread does the opposite.
   rt::SpscRing<core::Command> commands{64};
@@ -72,7 +76,7 @@ std::string open_rt_buses(RtSide& s, std::string& info);
 
 // One cycle, given its wake-up: commands, the bus's sync, the in-process plant, the drives'
 // inputs until complete or the receive deadline, the controller, the outputs, telemetry,
-// events, statistics. RT-safe.
+// events, the drives' status every diagnostics_every_cycles, statistics. RT-safe.
 template <class Clock>
 void rt_cycle(RtSide& s, Clock& clock, const rt::CycleTick& tick, std::int64_t t_k) noexcept {
   s.stats->recordWakeFromRT(tick.latency_ns, tick.overrun, tick.missed);
@@ -106,6 +110,10 @@ void rt_cycle(RtSide& s, Clock& clock, const rt::CycleTick& tick, std::int64_t t
   if (!complete && expect_tpdos) s.stats->recordReceiveDeadlineMissFromRT();
   s.core->finish(s.lockstep ? t_k + s.timeline.finish_ns : clock.now_ns());
   if (s.bus_owner) s.bus_owner->step_plant(t_k + s.timeline.drives_apply_ns);
+  // The drives' status as this cycle left it, for `pkmctl drives` (a seqlock copy).
+  if (const std::uint64_t k = s.cycles.load(std::memory_order_relaxed);
+      s.bus_owner && s.diagnostics_every_cycles != 0 && k % s.diagnostics_every_cycles == 0)
+    s.bus_owner->publish_diagnostics(k, t_k);
   // Events before the cycle's sample: a supervisor that has read the sample of cycle k has
   // every event up to k to read (a motion's end is never seen after the sample without it).
   for (int i = 0; i < s.core->event_count(); ++i) s.events.try_push(s.core->event(i));
