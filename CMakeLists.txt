@@ -72,6 +72,18 @@ endif()
 # Absolute: where the units look (ExecStart=... --config ${CMAKE_INSTALL_FULL_SYSCONFDIR}/pkmd/
 # pkmd.yaml). With prefix /usr that is /etc/pkmd, not /usr/etc/pkmd (GNUInstallDirs).
 install(FILES config/palida.yaml DESTINATION ${CMAKE_INSTALL_FULL_SYSCONFDIR}/pkmd RENAME pkmd.yaml)
+# The test rig's config (pkmd-rig.service, pkm-plant.service): the same file with its loopback
+# buses on vcan (socketcan:vcanN), generated here so that it cannot drift from the main one.
+file(READ config/palida.yaml _pkmd_rig_text)
+string(REGEX REPLACE "spec: *\"loopback:can([0-9]+)\"" "spec: \"socketcan:vcan\\1\"" _pkmd_rig_text "${_pkmd_rig_text}")
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/pkmd-rig.yaml
+  "# pkmd-rig.yaml: the test rig's config, generated from config/palida.yaml by CMake with the\n"
+  "# buses on the vcan interfaces of pkmd-vcan.service (pkmd-rig.target). Do not edit the\n"
+  "# installed copy for the machine: that is pkmd.yaml.\n${_pkmd_rig_text}")
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/config/palida.yaml)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/pkmd-rig.yaml DESTINATION ${CMAKE_INSTALL_FULL_SYSCONFDIR}/pkmd)
+# The shipped device descriptions, for can.drives[].eds (relative to the config's directory).
+install(DIRECTORY config/eds DESTINATION ${CMAKE_INSTALL_FULL_SYSCONFDIR}/pkmd FILES_MATCHING PATTERN "*.eds")
 
 # The service: systemd units, sysusers, udev rule, vcan helper (and, until tests/ lists it, tests/service).
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/systemd/CMakeLists.txt)

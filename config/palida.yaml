@@ -188,13 +188,27 @@ supervision:
 
 # CANopen buses (CiA 402 drives). The default: three 1 Mbit/s buses of two drives each, a
 # 4-byte position TPDO per drive, one RPDO per bus carrying both drives' currents (dummy
-# mapping), statusword event-driven: 55 + 2 x 95 + 95 = 340 bit times per 500 us = 68 %.
-# Drive j is node j+1 on bus j/2 (default drive layout, see `pkmd --check`). `loopback:NAME`
-# is the in-process bus with the emulated drives and plant (no hardware, no kernel CAN);
-# `socketcan:can0` a real interface or vcan.
+# mapping), statusword event-driven with a 10 ms inhibit time: 347.5 bit times per 500 us =
+# 69.5 %. Drive j is node j+1 on bus j/2 (the default drive layout); `pkmd --check` lists what
+# start-up writes to each drive. `loopback:NAME` is the in-process bus with the emulated
+# drives and plant (no hardware, no kernel CAN); `socketcan:can0` a real interface or vcan.
 can:
   buses:
     - {name: can0, spec: "loopback:can0", bitrate: 1.0e6, load_limit: 0.70}
     - {name: can1, spec: "loopback:can1", bitrate: 1.0e6, load_limit: 0.70}
     - {name: can2, spec: "loopback:can2", bitrate: 1.0e6, load_limit: 0.70}
+  # The drives take the CiA 402 target torque 0x6071 in per mille of their rated current
+  # (0x6075, written: 2.5 A, so 2.5 mA steps; 8 A's 8 mA steps made feedforward's standstill
+  # creep by 5 um in 200 ms), limited to the peak current by 0x6073/0x6072 (written from
+  # machine.drives.current_limit: 10000 per mille); position 0x6064 in encoder
+  # counts (these drives have no factor group; a drive with one gets 0x6091/0x6092 = 1 in its
+  # commissioning: list). Their EDS is family B of config/eds/, compiled in ("builtin:"); a
+  # real drive names its own file (eds: relative to this file's directory, or absolute).
+  drives:
+    - {node_id: 1, bus: can0, eds: builtin:pkmd-emulated-drive-b.eds, current_unit: per_mille, rated_current: 2.5, identity: {product_code: 0x403}}
+    - {node_id: 2, bus: can0, eds: builtin:pkmd-emulated-drive-b.eds, current_unit: per_mille, rated_current: 2.5, identity: {product_code: 0x403}}
+    - {node_id: 3, bus: can1, eds: builtin:pkmd-emulated-drive-b.eds, current_unit: per_mille, rated_current: 2.5, identity: {product_code: 0x403}}
+    - {node_id: 4, bus: can1, eds: builtin:pkmd-emulated-drive-b.eds, current_unit: per_mille, rated_current: 2.5, identity: {product_code: 0x403}}
+    - {node_id: 5, bus: can2, eds: builtin:pkmd-emulated-drive-b.eds, current_unit: per_mille, rated_current: 2.5, identity: {product_code: 0x403}}
+    - {node_id: 6, bus: can2, eds: builtin:pkmd-emulated-drive-b.eds, current_unit: per_mille, rated_current: 2.5, identity: {product_code: 0x403}}
 

@@ -1,8 +1,11 @@
 #include "pkmd/canopen/bus_budget.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <limits>
+
+#include "pkmd/canopen/eds.hpp"
 
 namespace pkmd::canopen {
 namespace {
@@ -39,11 +42,23 @@ BudgetReport compute_budget(const BusLayout& layout, double rate_hz) {
     bb.frames_per_cycle = 1;
     bb.bits_per_cycle = static_cast<double>(classical_frame_bits(bus.sync_counter_overflow != 0 ? 1U : 0U));
     std::vector<std::uint32_t> rpdo_ids;
-    for (const DriveConfig& d : layout.drives) {
+    for (std::size_t j = 0; j < layout.drives.size(); ++j) {
+      const DriveConfig& d = layout.drives[j];
       if (d.bus != b) continue;
       if (d.tpdo.used()) {
         ++bb.frames_per_cycle;
         bb.bits_per_cycle += frame_nominal_bits(bus, d.tpdo.length_bytes());
+      }
+      // The statusword TPDO changes with the torque in CST (bits 11, 12): at worst one per
+      // inhibit time, priced as that fraction of a frame per cycle (one per cycle without one).
+      if (d.status_tpdo.used()) {
+        // An inhibit time the drive does not take (none in its EDS) is no inhibit time.
+        const Eds* eds = j < layout.commissioning.size() ? layout.commissioning[j].eds_data.get() : nullptr;
+        const EdsEntry* inhibit = eds != nullptr ? eds->find(0x1801, 3) : nullptr;
+        const bool inhibited =
+            d.status_inhibit_100us != 0 && (eds == nullptr || (inhibit != nullptr && writable(inhibit->access)));
+        const double per_cycle = !inhibited ? 1.0 : std::min(1.0, 1.0 / (rate_hz * 1e-4 * d.status_inhibit_100us));
+        bb.bits_per_cycle += per_cycle * frame_nominal_bits(bus, d.status_tpdo.length_bytes());
       }
       if (d.rpdo.used()) {
         bool seen = false;

@@ -198,14 +198,25 @@ std::string validate_layout(const BusLayout& l) {
     if (d.node_id == l.master.node_id) {
       return where + "node id " + std::to_string(d.node_id) + " is the master's (can.master.node_id)";
     }
-    if (d.master_heartbeat_timeout_ms != 0 && d.master_heartbeat_timeout_ms <= l.master.heartbeat_period_ms) {
+    // pkmd's heartbeat is sent from the cycle, behind the cycle's frames: a consumer time
+    // that leaves it less than half a period of slack trips the drives on ordinary jitter.
+    if (d.master_heartbeat_timeout_ms != 0 && 2 * d.master_heartbeat_timeout_ms < 3 * l.master.heartbeat_period_ms) {
       return where + "master_heartbeat_timeout_ms (" + std::to_string(d.master_heartbeat_timeout_ms) +
-             ") must exceed can.master.heartbeat_period_ms (" + std::to_string(l.master.heartbeat_period_ms) + ")";
+             ") must be at least 1.5 x can.master.heartbeat_period_ms (" +
+             std::to_string(l.master.heartbeat_period_ms) + ")";
     }
+    // The RPDO comes every cycle: a deadline of fewer than 3 cycles trips on one late frame.
+    if (d.rpdo_timeout_ms != 0 && static_cast<std::int64_t>(d.rpdo_timeout_ms) * 1'000'000 < 3 * l.cycle_period_ns) {
+      return where + "rpdo_timeout_ms (" + std::to_string(d.rpdo_timeout_ms) + ") must be 0 (off) or at least 3 cycles";
+    }
+    // The statusword's inhibit time delays what the master sees of a state change: more than
+    // 100 ms would stretch every enable past the CiA 402 transition timeout.
+    if (d.status_inhibit_100us > 1000) return where + "status_inhibit_100us must be at most 1000 (100 ms)";
     if (d.abort_connection_option < 0 || d.abort_connection_option > 3) {
       return where + "abort_connection_option must be 0 (none), 1 (fault), 2 (disable voltage) or 3 (quick stop)";
     }
     if (!(d.peak_current > 0.0) || !std::isfinite(d.peak_current)) return where + "peak_current must be > 0 A";
+    if (d.direction != 1 && d.direction != -1) return where + "direction must be 1 or -1";
   }
   if (l.master.node_id < 1 || l.master.node_id > 127) return "can.master.node_id must be 1..127";
   if (l.master.heartbeat_period_ms == 0) return "can.master.heartbeat_period_ms must be > 0";

@@ -120,14 +120,36 @@ DriveCommissioning read_commissioning(MapReader& d, const DriveConfig& c) {
   DriveCommissioning dc;
   if (!d.has("eds")) {
     if (d.has("commissioning")) d.fail("commissioning", "needs the drive's eds: to be checked against");
+    // Without one the drive is taken for family A, and checked and commissioned as one (a
+    // real drive of another make then fails its identity check before anything is written).
+    dc.eds_data = std::shared_ptr<const Eds>(&builtin_eds(BuiltinEds::emulated_a), [](const Eds*) {});
+    if (auto [key, why] = check_against_eds(c, *dc.eds_data); !why.empty())
+      d.fail(d.has(key) ? key : "eds",
+             why + " (no eds: given, so the drive is taken for the built-in family A; name its EDS)");
     return dc;
   }
-  dc.eds = resolve(d.string("eds"), d.file());
+  const std::string given = d.string("eds");
   std::shared_ptr<const Eds> eds;
-  try {
-    eds = std::make_shared<const Eds>(load_eds(dc.eds));
-  } catch (const EdsError& e) {
-    d.fail("eds", e.what());
+  if (given.rfind(kBuiltinEdsPrefix, 0) == 0) {
+    // One of the shipped files as compiled in: the same text, no file to find.
+    const std::string name = given.substr(std::string_view(kBuiltinEdsPrefix).size());
+    const BuiltinEds* which = nullptr;
+    static constexpr BuiltinEds a = BuiltinEds::emulated_a, b = BuiltinEds::emulated_b;
+    if (name == "pkmd-emulated-drive.eds") which = &a;
+    if (name == "pkmd-emulated-drive-b.eds") which = &b;
+    if (which == nullptr)
+      d.fail("eds",
+             "no built-in EDS '" + name +
+                 "': the built-in ones are builtin:pkmd-emulated-drive.eds and builtin:pkmd-emulated-drive-b.eds");
+    dc.eds = given;
+    eds = std::shared_ptr<const Eds>(&builtin_eds(*which), [](const Eds*) {});
+  } else {
+    dc.eds = resolve(given, d.file());
+    try {
+      eds = std::make_shared<const Eds>(load_eds(dc.eds));
+    } catch (const EdsError& e) {
+      d.fail("eds", e.what());
+    }
   }
   dc.eds_data = eds;
   if (auto [key, why] = check_against_eds(c, *eds); !why.empty()) d.fail(d.has(key) ? key : "eds", why);
@@ -208,6 +230,10 @@ BusLayout parse_buses(const YAML::Node& node, const std::string& file) {
     }
     const BusLayout def = default_bus_layout();
     layout.drives = def.drives;
+    // No EDS named: each drive is taken for the built-in family A (as a drive without eds:).
+    DriveCommissioning a;
+    a.eds_data = std::shared_ptr<const Eds>(&builtin_eds(BuiltinEds::emulated_a), [](const Eds*) {});
+    layout.commissioning.assign(layout.drives.size(), a);
   } else {
     std::vector<MapReader> drives = can.map_list("drives", 1, 64);
     // First pass: node ids and buses, needed for the default shared RPDO.
@@ -267,6 +293,10 @@ BusLayout parse_buses(const YAML::Node& node, const std::string& file) {
           static_cast<std::uint16_t>(d.integer_or("rpdo_timeout_ms", c.rpdo_timeout_ms, "ms", Range::closed(0, 65535)));
       c.status_inhibit_100us = static_cast<std::uint16_t>(
           d.integer_or("status_inhibit_100us", c.status_inhibit_100us, "100 us", Range::closed(0, 65535)));
+      c.direction = static_cast<std::int8_t>(d.integer_or("direction", c.direction, "", Range::closed(-1, 1)));
+      if (c.direction == 0) d.fail("direction", "must be 1 or -1 (the drive's counts and force against the strut's)");
+      c.position_offset = static_cast<std::int32_t>(
+          d.integer_or("position_offset", c.position_offset, "counts", Range::closed(-2147483648.0, 2147483647.0)));
       c.status_event_ms =
           static_cast<std::uint16_t>(d.integer_or("status_event_ms", c.status_event_ms, "ms", Range::closed(0, 65535)));
       if (std::optional<MapReader> id = d.optional_map("identity")) {

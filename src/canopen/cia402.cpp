@@ -54,11 +54,13 @@ const char* to_string(Cia402Progress p) noexcept {
 
 void Cia402Master::set_target(Cia402Target target, std::int64_t now_ns) noexcept {
   if (target == target_ && !timed_out_) return;
+  if (target != target_) target_ns_ = now_ns;
   target_ = target;
   timed_out_ = false;
   since_ns_ = now_ns;
   // reached() must not report the old target until the next step().
-  if (progress_ == Cia402Progress::reached && !target_reached()) progress_ = Cia402Progress::in_progress;
+  if (progress_ == Cia402Progress::reached && (!target_reached() || status_ns_ < target_ns_))  // until step()
+    progress_ = Cia402Progress::in_progress;
 }
 
 void Cia402Master::request_fault_reset(std::int64_t now_ns) noexcept {
@@ -71,6 +73,7 @@ void Cia402Master::request_fault_reset(std::int64_t now_ns) noexcept {
 
 void Cia402Master::on_statusword(std::uint16_t sw, std::int64_t now_ns) noexcept {
   statusword_ = sw;
+  status_ns_ = now_ns;
   const Cia402State s = decode_statusword(sw);
   if (s != state_) {
     state_ = s;
@@ -156,7 +159,7 @@ Cia402Progress Cia402Master::step(std::int64_t now_ns) noexcept {
   const std::uint16_t want = command_for();
   if (want != controlword_) since_ns_ = now_ns;
   controlword_ = want;
-  if (target_reached()) {
+  if (target_reached() && (status_ns_ >= target_ns_ || now_ns - target_ns_ > timeouts_.status_grace_ns)) {
     timed_out_ = false;
     progress_ = Cia402Progress::reached;
     return progress_;

@@ -65,6 +65,11 @@ struct Planner {
   CommissioningPlan plan;
 
   std::string key(const std::string& k) const { return "can.drives[" + std::to_string(j) + "]." + k; }
+  static std::string format(double v) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%g", v);
+    return b;
+  }
 
   bool pdo_object(std::uint16_t index) const {
     return (index >= kRpdoComm && index < kRpdoComm + 4) || (index >= kRpdoMap && index < kRpdoMap + 4) ||
@@ -89,6 +94,13 @@ struct Planner {
     return 0;
   }
   bool has(std::uint16_t index, std::uint8_t sub = 0) const { return size(index, sub) != 0; }
+  // CiA 301's predefined connection set: TPDO1..4 0x180/0x280/0x380/0x480 + node, RPDO1..4
+  // 0x200/0x300/0x400/0x500 + node.
+  std::uint32_t predefined_cob(std::uint16_t comm) const {
+    const std::uint32_t n = comm & 0x3U;
+    const std::uint32_t base = comm >= kTpdoComm ? 0x180U + 0x100U * n : 0x200U + 0x100U * n;
+    return base + d.node_id;
+  }
   bool can_write(std::uint16_t index, std::uint8_t sub = 0) const {
     if (eds == nullptr) return has(index, sub);
     const EdsEntry* e = eds->find(index, sub);
@@ -106,6 +118,24 @@ struct Planner {
     return b;
   }
 
+  // The size CiA 301/402 give an object start-up derives [bytes]; 0: not one of them.
+  std::uint8_t profile_size(std::uint16_t index, std::uint8_t sub) const {
+    if (pdo_object(index)) {
+      const bool comm = index < kRpdoMap || (index >= kTpdoComm && index < kTpdoMap);
+      if (comm) return sub == 1 ? 4 : sub == 2 ? 1 : (sub == 3 || sub == 5) ? 2 : 0;
+      return sub == 0 ? 1 : 4;
+    }
+    for (const Generic& g : kGeneric)
+      if (g.index == index && (g.sub == sub || index == 0x1016)) return g.size;
+    switch (index) {
+      case 0x6072:
+      case 0x6073: return 2;
+      case 0x607E:
+      case 0x60C2: return 1;
+      default: return 0;
+    }
+  }
+
   void step(StepKind kind, std::uint16_t index, std::uint8_t sub, std::uint32_t value, const char* what,
             std::string source, std::uint32_t mask = 0xFFFFFFFF,
             StartupError mismatch = StartupError::readback_mismatch) {
@@ -114,7 +144,17 @@ struct Planner {
     s.index = index;
     s.sub = sub;
     s.size = size(index, sub);
-    if (s.size == 0) s.size = 4;
+    // An object start-up derives must have its profile's type: a 16-bit COB-ID would drop bit
+    // 31 (the PDO would stay valid while it is remapped), a 16-bit 0x1016 entry the node id.
+    const std::uint8_t expected = profile_size(index, sub);
+    if (eds != nullptr && expected != 0 && s.size != 0 && s.size != expected &&
+        source.find("commissioning[") == std::string::npos) {
+      const EdsEntry* e = eds->find(index, sub);
+      fail(describe_object(index, sub) + " is a " + (e != nullptr ? e->type->name : "?") + " in the EDS" +
+           (e != nullptr ? " (line " + std::to_string(e->line) + ")" : "") + "; CiA 301/402 define it as " +
+           std::to_string(8 * expected) + " bits");
+    }
+    if (s.size == 0) s.size = expected != 0 ? expected : 4;
     s.value = s.size >= 4 ? value : value & ((1U << (8U * s.size)) - 1U);
     s.mask = s.size >= 4 ? mask : mask & ((1U << (8U * s.size)) - 1U);
     s.mismatch = kind == StepKind::write ? StartupError::readback_mismatch : mismatch;
@@ -155,20 +195,54 @@ struct Planner {
       return;
     }
     const std::string src = key(role);
-    if (!m.used()) {
-      write(comm, 1, kCobInvalid | static_cast<std::uint32_t>(eds_default(comm, 1, 0) & 0x7FF),
-            "COB-ID (not valid: unused)", src, kCobMask);
+    // After the reset communication the drive holds its power-on COB-ID (the EDS default, or
+    // CiA 301's predefined connection set): it is made not valid with that identifier, since a
+    // strict stack refuses a new one on a valid PDO; bit 30 (RTR) stays as the drive has it.
+    const auto power_on = static_cast<std::uint32_t>(eds_default(comm, 1, predefined_cob(comm)));
+    const std::uint32_t rtr = power_on & 0x40000000U;
+    if (!can_write(comm, 1)) {
+      fail(describe_object(comm, 1) + " (" + role +
+           " COB-ID) cannot be written (EDS AccessType): a fixed PDO; "
+           "map it in the config as the drive has it and remove the EDS's communication object, or choose another "
+           "drive");
       return;
     }
-    write(comm, 1, kCobInvalid | m.cob_id, "COB-ID (not valid while mapping)", src, kCobMask);
+    if (!m.used()) {
+      write(comm, 1, kCobInvalid | rtr | (power_on & 0x7FF), "COB-ID (not valid: unused)", src, kCobMask);
+      return;
+    }
+    for (std::uint8_t sub : {std::uint8_t{2}, std::uint8_t{0}}) {
+      const std::uint16_t at = sub == 0 ? map : comm;
+      if (!can_write(at, sub)) {
+        fail(describe_object(at, sub) + " (" + role + ") cannot be written (EDS AccessType)");
+        return;
+      }
+    }
+    write(comm, 1, kCobInvalid | rtr | (power_on & 0x7FF), "COB-ID (not valid while mapping)", src, kCobMask);
     write(comm, 2, type, type == 255 ? "transmission type (event-driven)" : "transmission type (synchronous)", src);
     if (!rx && type == 255) {
-      if (can_write(comm, 3))
+      if (can_write(comm, 3)) {
         write(comm, 3, d.status_inhibit_100us, "inhibit time [100 us]", key("status_inhibit_100us"));
-      if (can_write(comm, 5)) write(comm, 5, d.status_event_ms, "event timer [ms]", key("status_event_ms"));
+      } else {
+        plan.notes.push_back(role + ": no writable inhibit time " + describe_object(comm, 3) +
+                             ": the drive sends its statusword on every change (priced at one frame a cycle)");
+      }
+      if (can_write(comm, 5)) {
+        write(comm, 5, d.status_event_ms, "event timer [ms]", key("status_event_ms"));
+      } else {
+        plan.notes.push_back(role + ": no writable event timer " + describe_object(comm, 5) +
+                             ": the statusword is sent on changes only");
+      }
     }
-    if (rx && type == 1 && can_write(comm, 5))
-      write(comm, 5, d.rpdo_timeout_ms, "deadline (event timer) [ms]", key("rpdo_timeout_ms"));
+    if (rx && type == 1) {
+      if (can_write(comm, 5)) {
+        write(comm, 5, d.rpdo_timeout_ms, "deadline (event timer) [ms]", key("rpdo_timeout_ms"));
+      } else if (d.rpdo_timeout_ms != 0) {
+        plan.notes.push_back(role + ": no writable " + describe_object(comm, 5) +
+                             ": the drive has no RPDO deadline (rpdo_timeout_ms not applied); it relies on "
+                             "the consumer heartbeat and its own watchdog");
+      }
+    }
     write(map, 0, 0, "mapping count 0 (mapping may change)", src);
     for (std::uint8_t i = 0; i < m.count; ++i) {
       const PdoEntry& e = m.entries[i];
@@ -182,7 +256,7 @@ struct Planner {
             e.is_dummy() ? "mapped dummy" : "mapped object", src);
     }
     write(map, 0, m.count, "mapping count", src);
-    write(comm, 1, m.cob_id, "COB-ID (valid)", src, kCobMask);
+    write(comm, 1, rtr | m.cob_id, "COB-ID (valid)", src, kCobMask);
   }
 
   void pdos() {
@@ -194,8 +268,13 @@ struct Planner {
       for (std::uint16_t comm :
            {static_cast<std::uint16_t>(kTpdoComm + n), static_cast<std::uint16_t>(kRpdoComm + n)}) {
         if (!has(comm, 1)) continue;
-        write(comm, 1, kCobInvalid | static_cast<std::uint32_t>(eds_default(comm, 1, 0) & 0x7FF),
-              "COB-ID (not valid: unused by pkmd)", "EDS default", kCobMask);
+        const auto power_on = static_cast<std::uint32_t>(eds_default(comm, 1, 0));
+        if (!can_write(comm, 1)) {
+          fail(describe_object(comm, 1) + " (a PDO pkmd does not use) cannot be written: it could not be switched off");
+          return;
+        }
+        write(comm, 1, kCobInvalid | (power_on & 0x4000'07FFU), "COB-ID (not valid: unused by pkmd)", "EDS default",
+              kCobMask);
       }
     }
   }
@@ -213,15 +292,26 @@ struct Planner {
     const auto rated_ma = static_cast<std::uint32_t>(std::lround(d.rated_current * 1000.0));
     if (per_mille || limits) {
       if (!has(object::kMotorRatedCurrent)) {
-        if (per_mille) fail("the current is in per mille of the rated current, but the EDS has no 0x6075");
-      } else if (can_write(object::kMotorRatedCurrent)) {
+        fail(std::string(per_mille ? "the current is in per mille of the rated current"
+                                   : "the drive's current limits 0x6072/0x6073 are in per mille of the rated current") +
+             ", but the EDS has no 0x6075");
+        return;
+      }
+      if (per_mille && can_write(object::kMotorRatedCurrent)) {
+        // The unit of the command: the config's rated current is what pkmd scales with.
         write(object::kMotorRatedCurrent, 0, rated_ma, "motor rated current [mA]", key("rated_current"));
       } else {
+        // A motor parameter pkmd does not own (in mA mode it only scales the limits): the
+        // drive's value must be the config's, never overwritten with a default.
         step(StepKind::check, object::kMotorRatedCurrent, 0, rated_ma, "motor rated current [mA]", key("rated_current"),
              0xFFFFFFFF, StartupError::value_mismatch);
       }
     }
-    if (!limits) return;
+    if (!limits) {
+      if (per_mille)
+        plan.notes.push_back("no writable 0x6072/0x6073: the drive's own current limit must cover the peak current");
+      return;
+    }
     const double pm = std::ceil(d.peak_current / d.rated_current * 1000.0);
     for (const auto& [index, what] : {std::pair<std::uint16_t, const char*>{0x6073, "max current [per mille of rated]"},
                                       {0x6072, "max torque [per mille of rated]"}}) {
@@ -229,13 +319,19 @@ struct Planner {
       const EdsEntry* e = eds != nullptr ? eds->find(index, 0) : nullptr;
       const auto high = e != nullptr && e->high_limit ? e->high_limit->for_node(d.node_id) : std::nullopt;
       if (pm > 65535.0 || (high && pm > static_cast<double>(*high))) {
-        fail("the peak current " + std::to_string(d.peak_current) + " A is " + std::to_string(static_cast<long>(pm)) +
-             " per mille of the rated " + std::to_string(d.rated_current) + " A, above what " +
-             describe_object(index, 0) + " takes");
+        fail("the peak current " + format(d.peak_current) + " A is " + std::to_string(static_cast<long>(pm)) +
+             " per mille of the rated " + format(d.rated_current) + " A, above what " + describe_object(index, 0) +
+             " takes (" + (high ? std::to_string(*high) : std::string("65535")) + ")");
         return;
       }
-      write(index, 0, static_cast<std::uint32_t>(pm), what, "drives.current_limit");
+      write(index, 0, static_cast<std::uint32_t>(pm), what, "machine.drives.current_limit");
     }
+  }
+
+  // Position: pkmd applies direction and offset (DriveConfig); a drive that would invert by
+  // itself (0x607E polarity: bit 7 position, bit 6 velocity) is told not to.
+  void polarity() {
+    if (can_write(0x607E)) write(0x607E, 0, 0, "polarity (pkmd applies the direction)", key("direction"));
   }
 
   void supervision() {
@@ -257,15 +353,8 @@ struct Planner {
     } else {
       plan.notes.push_back("no 0x6007 in the EDS: the drive's reaction to a lost master is its own");
     }
-    const auto us = static_cast<std::uint32_t>(layout.cycle_period_ns / 1000);
-    if (can_write(0x1006)) write(0x1006, 0, us, "communication cycle period [us]", "controller.rate");
-    if (can_write(0x60C2, 1) && can_write(0x60C2, 2)) {
-      // value x 10^index s: in 100 us where that is exact and fits, else in ms.
-      const bool fine = us % 100 == 0 && us / 100 <= 255;
-      write(0x60C2, 1, fine ? us / 100 : us / 1000, "interpolation time period value", "controller.rate");
-      write(0x60C2, 2, static_cast<std::uint8_t>(static_cast<std::int8_t>(fine ? -4 : -3)),
-            "interpolation time index (10^n s)", "controller.rate");
-    }
+    // 0x1019 first: CiA 301 lets it change only while 0x1006 is 0 (its value after the reset
+    // communication), and strict stacks abort the write once 0x1006 is set.
     const std::uint8_t overflow = layout.buses[d.bus].sync_counter_overflow;
     if (overflow != 0) {
       if (!can_write(object::kSyncCounterOverflow))
@@ -275,6 +364,24 @@ struct Planner {
     } else if (can_write(object::kSyncCounterOverflow)) {
       write(object::kSyncCounterOverflow, 0, 0, "SYNC counter overflow (no counter)",
             "can.buses.sync_counter_overflow");
+    }
+    const auto us = static_cast<std::uint32_t>(layout.cycle_period_ns / 1000);
+    if (can_write(0x1006)) write(0x1006, 0, us, "communication cycle period [us]", "controller.rate");
+    if (can_write(0x60C2, 1) && can_write(0x60C2, 2)) {
+      // value x 10^index s, value an UNSIGNED8: the finest exact one (500 us: 50 x 10^-5).
+      bool written = false;
+      std::int64_t unit_ns = 1000;  // 10^-6 s
+      for (int exponent = -6; exponent <= -3 && !written; ++exponent, unit_ns *= 10) {
+        if (layout.cycle_period_ns % unit_ns != 0 || layout.cycle_period_ns / unit_ns > 255) continue;
+        write(0x60C2, 1, static_cast<std::uint32_t>(layout.cycle_period_ns / unit_ns),
+              "interpolation time period value", "controller.rate");
+        write(0x60C2, 2, static_cast<std::uint8_t>(static_cast<std::int8_t>(exponent)),
+              "interpolation time index (10^n s)", "controller.rate");
+        written = true;
+      }
+      if (!written)
+        plan.notes.push_back("the cycle (" + std::to_string(layout.cycle_period_ns) +
+                             " ns) is no UNSIGNED8 x 10^-6..-3 s: 0x60C2 left as the drive has it");
     }
   }
 
@@ -296,10 +403,29 @@ struct Planner {
           return;
         }
       }
-      if (pdo_object(w.index)) {
-        fail(key("commissioning[" + std::to_string(k) + "]") + " writes the PDO object " +
-             describe_object(w.index, w.sub) + "; PDOs are set from tpdo/status_tpdo/rpdo/control_rpdo");
+      const std::string at = key("commissioning[" + std::to_string(k) + "]");
+      if (w.index >= 0x1400 && w.index <= 0x1BFF) {
+        fail(at + " writes the PDO object " + describe_object(w.index, w.sub) +
+             "; PDOs are set from tpdo/status_tpdo/rpdo/control_rpdo");
         return;
+      }
+      // What the cycle and the state machine own, and what start-up cannot undo.
+      const struct {
+        std::uint16_t index;
+        const char* why;
+      } owned[] = {{object::kControlword, "the controlword is the CiA 402 state machine's"},
+                   {object::kModesOfOperation, "the mode is derived (10, cyclic synchronous torque)"},
+                   {object::kTargetCurrent, "a target current is the controller's to command"},
+                   {object::kTargetTorque, "a target torque is the controller's to command"},
+                   {d.current_object, "the current object is the controller's to command"},
+                   {0x1016, "the consumer heartbeat is derived (master_heartbeat_timeout_ms, can.master.node_id)"},
+                   {0x1010, "storing parameters would make this start-up's values the drive's power-on ones"},
+                   {0x1011, "restoring defaults would undo what start-up wrote"}};
+      for (const auto& o : owned) {
+        if (w.index == o.index) {
+          fail(at + " writes " + describe_object(w.index, w.sub) + ": " + o.why);
+          return;
+        }
       }
       write(w.index, w.sub, static_cast<std::uint32_t>(w.value), "configured value",
             key("commissioning[" + std::to_string(k) + "]"));
@@ -316,6 +442,7 @@ CommissioningPlan build_commissioning_plan(const BusLayout& layout, std::size_t 
   p.pdos();
   p.mode();
   p.scaling();
+  p.polarity();
   p.supervision();
   p.heartbeat();
   p.config_writes();

@@ -2,6 +2,7 @@
 
 #include <poll.h>
 
+#include <algorithm>
 #include <array>
 #include <cerrno>
 #include <ctime>
@@ -75,7 +76,12 @@ Master::Master(const BusLayout& layout, std::span<drivers::Transport* const> tra
     d.status.node_id = c.node_id;
     d.status.bus = c.bus;
     d.sdo = SdoClient(c.node_id, options.sdo_timeout_ns);
-    d.cia402 = Cia402Master(options.cia402);
+    // The statusword TPDO's inhibit time delays what the drive reports: the graces cover it.
+    const std::int64_t inhibit_ns = static_cast<std::int64_t>(c.status_inhibit_100us) * 100'000;
+    Cia402Timeouts t = options.cia402;
+    t.status_grace_ns = std::max(t.status_grace_ns, inhibit_ns + 5'000'000);
+    d.obey_grace_ns = std::max(kStatuswordGraceNs, inhibit_ns + 5'000'000);
+    d.cia402 = Cia402Master(t);
     d.heartbeat = HeartbeatConsumer(static_cast<std::int64_t>(c.heartbeat_timeout_ms) * 1'000'000);
     d.position_slot = find_slot(c.tpdo, object::kPositionActual, 0);
     d.status_slot = find_slot(c.status_tpdo, object::kStatusword, 0);
@@ -114,10 +120,21 @@ void Master::start(std::int64_t now_ns) noexcept {
     d.status.startup_step = 0;
     d.status.boot_ups = 0;
     d.status.startup_restarts = 0;
+    d.status.nmt_dropped = false;
+    d.status.not_obeying = false;
+    d.status.sdo_abort_code = 0;
+    d.status.value_read = 0;
+    d.disobeying_since_ns = -1;
+    d.seen_operational = false;
+    d.verifying = false;
+    d.attempts = 0;
+    d.current = 0.0;
+    d.emcy.clear();
     d.deadline_ns = now_ns + options_.boot_timeout_ns;
     d.deadline_set = true;
     d.sdo.reset();
     d.cia402.reset();
+    d.cia402.set_target(Cia402Target::switch_on_disabled, now_ns);  // enabled again only on request
     d.heartbeat.reset();
     d.sent_controlword = 0xFFFF;
   }
@@ -226,7 +243,11 @@ void Master::dispatch(BusRt& bus, const Frame& f, std::int64_t now_ns) noexcept 
         ++d.status.tpdo_late;  // the previous SYNC's answer: not this cycle's position
         return;
       }
-      d.status.position_counts = read_slot_signed(f, d.position_slot);
+      // The strut's counts: mounting applied (modulo 2^32, as the drive's counter wraps).
+      d.status.position_counts = static_cast<std::int32_t>(
+          static_cast<std::uint32_t>(c.direction < 0 ? -static_cast<std::int64_t>(read_slot_signed(f, d.position_slot))
+                                                     : read_slot_signed(f, d.position_slot)) +
+          static_cast<std::uint32_t>(c.position_offset));
       d.status.position_timestamp_ns = f.timestamp_ns;
       d.status.position_fresh = true;
       if (!in_cycle_) ++d.status.tpdo_late;
@@ -307,6 +328,9 @@ void Master::on_boot_up(DriveRt& d, BusRt& bus, std::int64_t now_ns) noexcept {
     // (a fault until reset), and commissioned again on its own, never left unconfigured.
     ++s.boot_ups;
     d.cia402.reset();
+    // Not walked back up on its own once commissioned: it is enabled again by a fault reset
+    // and an enable, like any drive that faulted (its current stays 0 until then).
+    d.cia402.set_target(Cia402Target::switch_on_disabled, now_ns);
     d.sent_controlword = 0xFFFF;
     begin_commissioning(d);
     return;
@@ -332,7 +356,10 @@ void Master::startup_fail(DriveRt& d, StartupError e) noexcept {
   d.status.failed_step = d.status.startup == StartupPhase::commissioning ? d.status.startup_step : kNoStep;
   d.status.startup = StartupPhase::failed;
   d.status.startup_error = e;
-  phase_ = MasterPhase::failed;
+  // At start-up the machine never ran: the whole start-up fails. Running, only this drive
+  // does (a fault the core reports); SYNC, heartbeat, zero currents and disable controlwords
+  // must keep reaching the others, or the stop could not disable them.
+  if (phase_ != MasterPhase::operational) phase_ = MasterPhase::failed;
 }
 
 // The exchange for the current step (the write, or its read-back, or the read).
@@ -460,6 +487,14 @@ void Master::refresh_status(DriveRt& d, std::int64_t now_ns) noexcept {
   s.heartbeat_age_ns = d.heartbeat.seen() ? now_ns - d.heartbeat.last_ns() : -1;
   s.state = d.cia402.state();
   s.statusword = d.cia402.statusword();
+  const bool obeys = (s.statusword & statusword::kRemote) != 0 && (s.statusword & statusword::kTargetUsed) != 0;
+  if (s.state != Cia402State::operation_enabled || obeys) {
+    d.disobeying_since_ns = -1;
+  } else if (d.disobeying_since_ns < 0) {
+    d.disobeying_since_ns = now_ns;
+  } else if (now_ns - d.disobeying_since_ns > d.obey_grace_ns) {
+    s.not_obeying = true;
+  }
 }
 
 void Master::end_cycle(std::int64_t now_ns) noexcept {
@@ -497,7 +532,6 @@ void Master::end_cycle(std::int64_t now_ns) noexcept {
         send(bus, encode_nmt(NmtCommand::start, d.config.node_id));
         ++d.status.recommissioned;
       }
-      if (phase_ == MasterPhase::failed) break;
     }
   }
   produce_heartbeat(now_ns);
@@ -529,7 +563,8 @@ void Master::send_rpdos(BusRt& bus) noexcept {
       const bool live = d.cia402.target() == Cia402Target::operation_enabled &&
                         (s == Cia402State::operation_enabled || s == Cia402State::switched_on);
       bool saturated = false;
-      const std::int16_t raw = live ? current_to_raw(d.config, d.current, &saturated) : 0;
+      const double amps = d.config.direction < 0 ? -d.current : d.current;  // the drive's sign
+      const std::int16_t raw = live ? current_to_raw(d.config, amps, &saturated) : 0;
       if (saturated) ++d.status.current_saturations;
       d.status.current_raw = raw;
       write_slot(f, d.current_slot, static_cast<std::uint16_t>(raw));
@@ -570,11 +605,20 @@ void Master::set_target(std::size_t drive, Cia402Target target, std::int64_t now
 void Master::fault_reset(std::size_t drive, std::int64_t now_ns) noexcept {
   if (drive >= drives_.size()) return;
   DriveRt& d = drives_[drive];
+  // A drive whose commissioning failed while the others ran is commissioned again.
+  if (d.status.startup == StartupPhase::failed && phase_ == MasterPhase::operational) {
+    d.status.startup_error = StartupError::none;
+    d.status.failed_step = kNoStep;
+    d.sdo.reset();
+    begin_commissioning(d);
+  }
   d.cia402.request_fault_reset(now_ns);
   d.emcy.clear();
   // A reset of its own is acknowledged once it is commissioned and started again; a drive
   // that fell out of operational is started again.
   if (d.status.startup == StartupPhase::ready) d.status.boot_ups = 0;
+  d.status.not_obeying = false;
+  d.disobeying_since_ns = -1;
   if (d.status.nmt_dropped && phase_ == MasterPhase::operational) {
     d.status.nmt_dropped = false;
     d.seen_operational = false;

@@ -144,7 +144,11 @@ void EmulatedDrive::rebuild_consumers() noexcept {
 }
 
 std::uint16_t EmulatedDrive::statusword() const noexcept {
-  std::uint16_t extra = canopen::statusword::kRemote;
+  std::uint16_t extra = local_ ? 0 : canopen::statusword::kRemote;
+  // CST: the target is used while operation is enabled in the mode and the bus has control.
+  if (state_ == Cia402State::operation_enabled && mode_ == static_cast<std::int8_t>(canopen::kModeCyclicSyncTorque) &&
+      !local_)
+    extra |= canopen::statusword::kTargetUsed;
   if (state_ == Cia402State::ready_to_switch_on || state_ == Cia402State::switched_on ||
       state_ == Cia402State::operation_enabled || state_ == Cia402State::quick_stop_active) {
     extra |= canopen::statusword::kVoltageEnabled;
@@ -181,6 +185,7 @@ void EmulatedDrive::reset_communication(std::int64_t now_ns) noexcept {
   od_.reset_communication_area();
   heartbeat_ms_ = static_cast<std::uint16_t>(od_.get(obj::kHeartbeatProducer, 0));
   rebuild_pdos();
+  for (Pdo& p : rpdos_) p.seen = false;
   for (Consumer& c : consumers_) c = {};
   rebuild_consumers();
   sdo_.reset();
@@ -541,6 +546,7 @@ void EmulatedDrive::on_nmt(const drivers::Frame& f, std::int64_t now_ns) noexcep
     case canopen::NmtCommand::start:
       nmt_ = NmtState::operational;
       for (Pdo& p : tpdos_) p.sent = false;  // announce the event TPDOs at once
+      for (Pdo& p : rpdos_) p.seen = false;  // the RPDO deadline is armed by the next RPDO
       break;
     case canopen::NmtCommand::stop: nmt_ = NmtState::stopped; break;
     case canopen::NmtCommand::enter_pre_operational: nmt_ = NmtState::pre_operational; break;
@@ -596,7 +602,8 @@ void EmulatedDrive::on_sync(std::int64_t now_ns, std::int64_t sync_age_ns) noexc
   }
   rpdo_since_sync_ = false;
   // Synchronous behaviour: the command received since the last SYNC acts now.
-  if (state_ == Cia402State::operation_enabled && mode_ == static_cast<std::int8_t>(canopen::kModeCyclicSyncTorque)) {
+  if (state_ == Cia402State::operation_enabled && mode_ == static_cast<std::int8_t>(canopen::kModeCyclicSyncTorque) &&
+      !local_) {
     active_current_ = commanded_amps();
     hw_.apply_current(active_current_, true);
   } else if (state_ == Cia402State::operation_enabled) {
@@ -622,6 +629,7 @@ void EmulatedDrive::on_sync(std::int64_t now_ns, std::int64_t sync_age_ns) noexc
 
 void EmulatedDrive::on_controlword(std::uint16_t cw, std::int64_t now_ns) noexcept {
   ++counters_.controlwords;
+  if (local_) return;  // not the bus's to command
   controlword_ = cw;
   evaluate_controlword(now_ns);
 }
@@ -680,16 +688,19 @@ std::uint32_t EmulatedDrive::check_pdo_write(std::uint16_t index, std::uint8_t s
       // CiA 301: the identifier of a valid PDO cannot change; 29-bit frames are not supported.
       if ((raw & 0x20000000U) != 0 || (raw & 0x1FFFF800U) != 0) return abort_code::kInvalidValue;
       if (enable && valid && id != (od_.get(p->comm, 1) & 0x7FFU)) return abort_code::kInvalidValue;
-      if (enable && (id == 0 || id == canopen::kSyncId || canopen::function_of(id) == canopen::kSdoRequestBase ||
-                     canopen::function_of(id) == canopen::kSdoResponseBase ||
-                     canopen::function_of(id) == canopen::kHeartbeatBase))
-        return abort_code::kInvalidValue;
+      // The identifiers CiA 301 reserves (NMT, TIME, SDO, LSS, NMT error control: CANopenNode's
+      // restricted set).
+      // SYNC (0x080) and the EMCY range (0x081..0x0FF) besides.
+      const bool restricted = id <= 0x0FF || (id >= 0x101 && id <= 0x180) || (id >= 0x581 && id <= 0x5FF) ||
+                              (id >= 0x601 && id <= 0x67F) || (id >= 0x6E0 && id <= 0x6FF) || id >= 0x701;
+      if (enable && restricted) return abort_code::kInvalidValue;
       if (enable && !valid) {
         const auto count = static_cast<std::uint8_t>(od_.get(p->map, 0));
         if (const std::uint32_t a = check_mapping(*p, rx, count)) return a;
       }
     }
     if (sub == 2 && !(raw <= 240 || raw == 254 || raw == 255)) return abort_code::kInvalidValue;
+    if (sub == 3 && valid) return abort_code::kInvalidValue;  // the inhibit time only while not valid
     return 0;
   }
   // Mapping (CiA 301 §7.5.2.36): only while the PDO is not valid; entries only while the count is 0.
@@ -720,8 +731,10 @@ std::uint32_t EmulatedDrive::sdo_write(std::uint16_t index, std::uint8_t sub,
   }
   if (index == kAbortConnection) {
     const auto v = static_cast<std::int16_t>(raw);
-    if (v < 0 || v > 3) return abort_code::kInvalidValue;
+    if (v < 0 || v > 3) return abort_code::kInvalidValue;  // no manufacturer-specific (negative) options
   }
+  // CiA 301 §7.5.2.22: the SYNC counter overflow changes only while 0x1006 is 0.
+  if (index == canopen::object::kSyncCounterOverflow && od_.get(kCycle, 0) != 0) return abort_code::kDeviceState;
   od_.store(index, sub, data);
   after_write(index, sub, now_ns_);
   return 0;

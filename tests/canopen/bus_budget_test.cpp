@@ -45,25 +45,27 @@ TEST(BusBudget, CanFdAgainstAHandCount) {
   EXPECT_EQ(fd_frame_bits(20).data - fd_frame_bits(16).data, 8U * 4U + 8U + 4U + 1U);  // data, stuff, CRC, FSB
 }
 
-TEST(BusBudget, DefaultLayoutIs340BitTimesAnd68Percent) {
+TEST(BusBudget, DefaultLayoutIs347AndAHalfBitTimesAnd69Point5Percent) {
   const BudgetReport r = compute_budget(default_bus_layout(), 2000.0);
   ASSERT_EQ(r.buses.size(), 3U);
   EXPECT_TRUE(r.ok);
   for (const BusBudget& b : r.buses) {
-    EXPECT_EQ(b.frames_per_cycle, 4U);          // SYNC, two TPDOs, one shared RPDO
-    EXPECT_DOUBLE_EQ(b.bits_per_cycle, 340.0);  // 55 + 2 x 95 + 95
-    EXPECT_NEAR(b.load, 0.68, 1e-12);
+    EXPECT_EQ(b.frames_per_cycle, 4U);  // SYNC, two TPDOs, one shared RPDO
+    // 55 + 2 x 95 + 95, and the two statusword TPDOs at one per 10 ms (inhibit time): 2 x 75 / 20
+    EXPECT_DOUBLE_EQ(b.bits_per_cycle, 347.5);
+    EXPECT_NEAR(b.load, 0.695, 1e-12);
     EXPECT_TRUE(b.within_limit);
   }
   EXPECT_EQ(check_budget(default_bus_layout(), 2000.0), "");
   const std::string table = format_budget(r);
-  EXPECT_NE(table.find("can1: 4 frames, 340 bit times per cycle, load 68.0 % (limit 70 %) ok"), std::string::npos)
+  EXPECT_NE(table.find("can1: 4 frames, 347.50 bit times per cycle, load 69.5 % (limit 70 %) ok"), std::string::npos)
       << table;
 }
 
 TEST(BusBudget, SixDrivesOnOneBusAreRefused) {
   // Each drive with its own 6-byte TPDO (position + statusword) and 4-byte RPDO (current +
-  // controlword): 55 + 6 (115 + 95) = 1315 bit times = 263 % of a 1 Mbit/s bus at 2 kHz.
+  // controlword): 55 + 6 (115 + 95) = 1315 bit times, and six statusword TPDOs at 1/20 of a
+  // frame: 1337.5 = 267.5 % of a 1 Mbit/s bus at 2 kHz.
   BusLayout l = default_bus_layout();
   l.buses.resize(1);
   for (DriveConfig& d : l.drives) {
@@ -76,14 +78,26 @@ TEST(BusBudget, SixDrivesOnOneBusAreRefused) {
   const BudgetReport r = compute_budget(l, 2000.0);
   ASSERT_EQ(r.buses.size(), 1U);
   EXPECT_EQ(r.buses[0].frames_per_cycle, 13U);
-  EXPECT_DOUBLE_EQ(r.buses[0].bits_per_cycle, 1315.0);
-  EXPECT_NEAR(r.buses[0].load, 2.63, 1e-12);
+  EXPECT_DOUBLE_EQ(r.buses[0].bits_per_cycle, 1337.5);
+  EXPECT_NEAR(r.buses[0].load, 2.675, 1e-12);
   EXPECT_FALSE(r.ok);
   const std::string msg = check_budget(l, 2000.0);
   EXPECT_NE(msg.find("bus load above its limit on can0"), std::string::npos) << msg;
-  EXPECT_NE(msg.find("can0: 13 frames, 1315 bit times per cycle, load 263.0 % (limit 70 %) OVER LIMIT"),
+  EXPECT_NE(msg.find("can0: 13 frames, 1337.50 bit times per cycle, load 267.5 % (limit 70 %) OVER LIMIT"),
             std::string::npos)
       << msg;
+}
+
+// The statusword TPDO at the rate its inhibit time lets it go: without one, every cycle.
+TEST(BusBudget, TheStatuswordTpdoCountsAtItsInhibitTimesRate) {
+  BusLayout l = default_bus_layout();
+  l.drives[0].status_inhibit_100us = 0;   // on every change: once a cycle at worst
+  l.drives[1].status_inhibit_100us = 10;  // 1 ms: every second cycle
+  l.drives[2].status_inhibit_100us = 2;   // 0.2 ms: shorter than the cycle, still once a cycle
+  const BudgetReport r = compute_budget(l, 2000.0);
+  EXPECT_DOUBLE_EQ(r.buses[0].bits_per_cycle, 340.0 + 75.0 + 37.5);
+  EXPECT_DOUBLE_EQ(r.buses[1].bits_per_cycle, 340.0 + 75.0 + 3.75);
+  EXPECT_FALSE(r.ok) << "a statusword TPDO without inhibit time does not fit the default bus";
 }
 
 TEST(BusBudget, SyncCounterAndFdAndRate) {
@@ -92,17 +106,17 @@ TEST(BusBudget, SyncCounterAndFdAndRate) {
   l.buses[1].fd = true;
   l.buses[1].data_bitrate = 5e6;
   const BudgetReport r = compute_budget(l, 2000.0);
-  EXPECT_DOUBLE_EQ(r.buses[0].bits_per_cycle, 350.0);
+  EXPECT_DOUBLE_EQ(r.buses[0].bits_per_cycle, 357.5);
   // Frames of up to 8 bytes are sent classical on an FD bus too (the master's RPDO, the
   // drives' 4-byte TPDOs): priced as classical, not as the faster FD+BRS frame they are not.
-  EXPECT_DOUBLE_EQ(r.buses[1].bits_per_cycle, 340.0);
+  EXPECT_DOUBLE_EQ(r.buses[1].bits_per_cycle, 347.5);
   // A 12-byte PDO is FD, with the bit-rate switch.
   BusLayout big = l;
   for (auto& d : big.drives)
     if (d.bus == 1) d.tpdo = make_pdo(d.tpdo.cob_id, {PdoEntry::object(0x6064, 0, 32), PdoEntry::dummy(64)});
   ASSERT_EQ(big.drives[2].tpdo.length_bytes(), 12U);
   const double fd12 = fd_frame_nominal_bits(12, 1e6, 5e6);
-  EXPECT_NEAR(compute_budget(big, 2000.0).buses[1].bits_per_cycle, 55.0 + 95.0 + 2.0 * fd12, 1e-9);
+  EXPECT_NEAR(compute_budget(big, 2000.0).buses[1].bits_per_cycle, 55.0 + 95.0 + 2.0 * fd12 + 7.5, 1e-9);
   EXPECT_LT(fd12, static_cast<double>(classical_frame_bits(8)) + 20.0);
   // At 4 kHz the default layout no longer fits (136 %).
   EXPECT_NE(check_budget(default_bus_layout(), 4000.0), "");

@@ -1,5 +1,7 @@
 #include "pkmd/canopen/bus_config_yaml.hpp"
 
+#include "pkmd/canopen/eds.hpp"
+
 #include <gtest/gtest.h>
 #include <sys/stat.h>
 
@@ -69,6 +71,7 @@ TEST(BusConfigYaml, ExplicitDrivesAndMappings) {
   drives:
     - node_id: 10
       bus: a
+      eds: builtin:pkmd-emulated-drive-b.eds
       current_unit: per_mille
       rated_current: 8.0
       identity: {vendor_id: 0x9A, product_code: 0x1234}
@@ -94,6 +97,42 @@ TEST(BusConfigYaml, ExplicitDrivesAndMappings) {
   EXPECT_EQ(find_slot(b.rpdo, object::kTargetCurrent, 0).offset, 2);
   EXPECT_EQ(b.heartbeat_period_ms, 10);
   EXPECT_TRUE(l.buses[0].fd);
+  // No eds: the built-in family A, checked against the drive's layout like a named one.
+  ASSERT_EQ(l.commissioning.size(), 2U);
+  EXPECT_EQ(l.commissioning[0].eds, "builtin:pkmd-emulated-drive-b.eds");
+  EXPECT_EQ(l.commissioning[0].eds_data.get(), &builtin_eds(BuiltinEds::emulated_b));
+  EXPECT_EQ(l.commissioning[1].eds, "");
+  EXPECT_EQ(l.commissioning[1].eds_data.get(), &builtin_eds(BuiltinEds::emulated_a));
+}
+
+// A drive without eds: is family A: a layout family A cannot take is refused, saying so.
+TEST(BusConfigYaml, ADriveWithoutEdsIsCheckedAsFamilyA) {
+  try {
+    (void)parse(R"(can:
+  buses:
+    - {name: a, spec: loopback:a}
+  drives:
+    - {node_id: 1, bus: a, current_unit: per_mille}
+)");
+    ADD_FAILURE() << "accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.key(), "can.drives[0].eds") << e.what();
+    EXPECT_NE(std::string(e.what()).find("0x6071:0 is not in pkmd-emulated-drive.eds (built in)"), std::string::npos)
+        << e.what();
+    EXPECT_NE(std::string(e.what()).find("taken for the built-in family A"), std::string::npos) << e.what();
+  }
+  try {
+    (void)parse(R"(can:
+  buses:
+    - {name: a, spec: loopback:a}
+  drives:
+    - {node_id: 1, bus: a, eds: "builtin:nothing.eds"}
+)");
+    ADD_FAILURE() << "accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.key(), "can.drives[0].eds") << e.what();
+    EXPECT_NE(std::string(e.what()).find("no built-in EDS 'nothing.eds'"), std::string::npos) << e.what();
+  }
 }
 
 TEST(BusConfigYaml, DummyEntriesAndOwnRpdos) {

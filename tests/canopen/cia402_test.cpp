@@ -108,6 +108,33 @@ TEST(Cia402Master, DisableAndQuickStop) {
   EXPECT_EQ(m.step(6), Cia402Progress::reached);
 }
 
+// The statusword TPDO has an inhibit time: the statusword in hand may predate a command. A
+// disable then an enable within it must not read the old "operation enabled" as reached; a
+// target the drive is already in (no change, so no statusword) is reached after the grace.
+TEST(Cia402Master, ATargetIsReachedOnAStatuswordNewerThanItOrAfterTheGrace) {
+  Cia402Timeouts t;
+  t.status_grace_ns = 25;
+  Cia402Master m(t);
+  m.on_statusword(encode_statusword(S::operation_enabled), 0);
+  m.set_target(Cia402Target::operation_enabled, 0);
+  EXPECT_EQ(m.step(1), Cia402Progress::reached);
+  m.set_target(Cia402Target::switch_on_disabled, 2);  // the drive goes there; its statusword is held
+  m.step(3);
+  m.set_target(Cia402Target::operation_enabled, 4);  // the stale statusword still says enabled
+  EXPECT_EQ(m.step(5), Cia402Progress::in_progress) << "not on a statusword older than the target";
+  m.on_statusword(encode_statusword(S::switch_on_disabled), 12);  // the held one arrives
+  EXPECT_EQ(m.step(13), Cia402Progress::in_progress);
+  EXPECT_EQ(m.controlword(), controlword::kShutdown) << "walked up from switch on disabled";
+  // Held in switch on disabled (safe torque off), asked to disable: no change, no statusword.
+  Cia402Master h(t);
+  h.on_statusword(encode_statusword(S::switch_on_disabled), 0);
+  h.set_target(Cia402Target::operation_enabled, 10);
+  h.step(11);
+  h.set_target(Cia402Target::switch_on_disabled, 20);
+  EXPECT_EQ(h.step(30), Cia402Progress::in_progress);
+  EXPECT_EQ(h.step(46), Cia402Progress::reached) << "after the grace";
+}
+
 TEST(Cia402Master, TransitionTimeout) {
   Cia402Master m({1000});
   m.on_statusword(encode_statusword(S::switch_on_disabled), 0);

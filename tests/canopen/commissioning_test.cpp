@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <map>
 #include <memory>
 #include <set>
@@ -157,12 +158,101 @@ TEST(Commissioning, FamilyBGetsItsRatedCurrentAndLimitsFromTheConfig) {
   EXPECT_EQ(written[object::kMotorRatedCurrent], 2500U) << "2.5 A in mA";
   EXPECT_EQ(written[0x6073], 10000U) << "25 A peak = 10000 per mille of 2.5 A";
   EXPECT_EQ(written[0x6072], 10000U);
-  // 0x60C2: 5 x 10^-4 s.
-  std::map<std::uint8_t, std::uint32_t> interpolation;
-  for (const CommissioningStep& s : plan.steps)
-    if (s.index == 0x60C2) interpolation[s.sub] = s.value;
-  EXPECT_EQ(interpolation[1], 5U);
-  EXPECT_EQ(static_cast<std::int8_t>(interpolation[2]), -4);
+}
+
+// 0x60C2 = value x 10^index s with an UNSIGNED8 value: the finest exact one, at every rate.
+TEST(Commissioning, TheInterpolationPeriodIsExactAtEveryRateOrLeftWithANote) {
+  BusLayout l = layout_for(BuiltinEds::emulated_b);
+  const auto interpolation = [&](std::int64_t period_ns) {
+    l.cycle_period_ns = period_ns;
+    const CommissioningPlan plan = build_commissioning_plan(l, 0);
+    EXPECT_EQ(plan.error, "");
+    std::map<std::uint8_t, std::uint32_t> v;
+    for (const CommissioningStep& s : plan.steps)
+      if (s.index == 0x60C2) v[s.sub] = s.value;
+    if (v.empty()) return std::pair<double, std::size_t>{0.0, plan.notes.size()};
+    return std::pair<double, std::size_t>{v[1] * std::pow(10.0, static_cast<std::int8_t>(v[2])), plan.notes.size()};
+  };
+  for (const std::int64_t ns : {500'000LL, 250'000LL, 125'000LL, 1'000'000LL, 4'000'000LL, 200'000'000LL}) {
+    const auto [seconds, notes] = interpolation(ns);
+    EXPECT_NEAR(seconds, static_cast<double>(ns) * 1e-9, 1e-15) << ns << " ns";
+  }
+  // 3 kHz: 333,333 ns is no UNSIGNED8 x 10^-6..-3 s: not written, and said.
+  const auto [seconds, notes] = interpolation(333'333);
+  EXPECT_EQ(seconds, 0.0);
+  EXPECT_GE(notes, 1U);
+}
+
+// CiA 301 lets 0x1019 change only while 0x1006 is 0: the SYNC counter comes first.
+TEST(Commissioning, TheSyncCounterIsWrittenBeforeTheCyclePeriod) {
+  for (std::uint8_t overflow : {std::uint8_t{0}, std::uint8_t{10}}) {
+    BusLayout l = layout_for(BuiltinEds::emulated_b);
+    for (BusConfig& b : l.buses) b.sync_counter_overflow = overflow;
+    const CommissioningPlan plan = build_commissioning_plan(l, 3);
+    std::size_t counter = plan.steps.size(), cycle = plan.steps.size();
+    for (std::size_t i = 0; i < plan.steps.size(); ++i) {
+      if (plan.steps[i].index == 0x1019) counter = i;
+      if (plan.steps[i].index == 0x1006) cycle = i;
+    }
+    ASSERT_LT(cycle, plan.steps.size());
+    EXPECT_LT(counter, cycle) << int{overflow};
+    EXPECT_EQ(plan.steps[counter].value, overflow);
+  }
+}
+
+// Objects start-up derives must have their profile's type: a COB-ID of 16 bits would lose
+// bit 31 (the PDO stays valid while remapped), a 0x1016 entry of 16 bits the node id.
+TEST(Commissioning, ADerivedObjectOfAnotherTypeThanTheProfilesIsRefused) {
+  for (const auto& [index, sub] : {std::pair<std::uint16_t, std::uint8_t>{0x1800, 1}, {0x1016, 1}, {0x1A00, 1}}) {
+    Eds eds = builtin_eds(BuiltinEds::emulated_a);
+    EdsEntry& e = eds.entries.at({index, sub});
+    e.type = eds_data_type(0x0006);  // UNSIGNED16
+    BusLayout l = layout_for(BuiltinEds::emulated_a);
+    l.commissioning[0].eds_data = std::make_shared<const Eds>(eds);
+    const std::string why = build_commissioning_plan(l, 0).error;
+    EXPECT_NE(why.find("is a UNSIGNED16 in the EDS"), std::string::npos) << why;
+    EXPECT_NE(why.find("define it as 32 bits"), std::string::npos) << why;
+  }
+}
+
+// A PDO object the drive does not let pkmd write fails the plan at load, not start-up.
+TEST(Commissioning, AReadOnlyPdoObjectIsRefusedAtLoad) {
+  for (const auto& [index, sub] : {std::pair<std::uint16_t, std::uint8_t>{0x1800, 1}, {0x1A01, 0}, {0x1401, 2}}) {
+    Eds eds = builtin_eds(BuiltinEds::emulated_a);
+    eds.entries.at({index, sub}).access = EdsAccess::ro;
+    BusLayout l = layout_for(BuiltinEds::emulated_a);
+    l.commissioning[2].eds_data = std::make_shared<const Eds>(eds);
+    const std::string why = build_commissioning_plan(l, 2).error;
+    EXPECT_NE(why.find("cannot be written"), std::string::npos) << std::hex << index << ": " << why;
+  }
+}
+
+// In mA the rated current is the drive's (a motor parameter): compared, never overwritten;
+// limits in per mille need it.
+TEST(Commissioning, AMilliampDriveWithLimitsHasItsRatedCurrentCheckedNotWritten) {
+  Eds eds = builtin_eds(BuiltinEds::emulated_a);
+  EdsEntry limit = eds.entries.at({0x2010, 0});
+  limit.index = 0x6073;
+  limit.access = EdsAccess::rw;
+  limit.high_limit.reset();
+  eds.entries[{0x6073, 0}] = limit;
+  eds.entries.at({object::kMotorRatedCurrent, 0}).access = EdsAccess::rw;
+  BusLayout l = layout_for(BuiltinEds::emulated_a);
+  l.commissioning[0].eds_data = std::make_shared<const Eds>(eds);
+  CommissioningPlan plan = build_commissioning_plan(l, 0);
+  ASSERT_EQ(plan.error, "");
+  bool checked = false;
+  for (const CommissioningStep& s : plan.steps) {
+    if (s.index != object::kMotorRatedCurrent) continue;
+    EXPECT_EQ(s.kind, StepKind::check) << describe(s);
+    EXPECT_EQ(s.value, 10000U);
+    checked = true;
+  }
+  EXPECT_TRUE(checked);
+  eds.entries.erase({object::kMotorRatedCurrent, 0});
+  l.commissioning[0].eds_data = std::make_shared<const Eds>(eds);
+  plan = build_commissioning_plan(l, 0);
+  EXPECT_NE(plan.error.find("no 0x6075"), std::string::npos) << plan.error;
 }
 
 TEST(Commissioning, FamilyAChecksNothingOfARatedCurrentItDoesNotUse) {
@@ -189,21 +279,30 @@ TEST(Commissioning, AConfigWriteOfADerivedObjectIsRefusedNamingWhereItComesFrom)
   EXPECT_NE(build_commissioning_plan(l, 0).error.find("PDO object"), std::string::npos);
 }
 
-TEST(Commissioning, ConfigWritesComeLastBeforeTheStatuswordAndNeverOverrideDerivedOnes) {
+TEST(Commissioning, ConfigWritesComeLastBeforeTheStatuswordAndNeverOverrideDerivedOrOwnedOnes) {
   BusLayout l = layout_for(BuiltinEds::emulated_b);
-  l.commissioning[4].writes.push_back({0x6072, 0, 12000});
-  EXPECT_NE(build_commissioning_plan(l, 4).error, "") << "0x6072 is derived from the peak current";
-  l.commissioning[4].writes = {{0x1019, 0, 0}};
-  EXPECT_NE(build_commissioning_plan(l, 4).error, "") << "0x1019 is derived from the bus";
-  l.commissioning[4].writes = {{object::kTargetTorque, 0, 0}, {0x6060, 0, 10}};
-  EXPECT_NE(build_commissioning_plan(l, 4).error.find("0x6060"), std::string::npos);
-  l.commissioning[4].writes = {{object::kTargetTorque, 0, -5}};
+  const auto refused = [&](ObjectWrite w, const char* says) {
+    l.commissioning[4].writes = {w};
+    const std::string why = build_commissioning_plan(l, 4).error;
+    EXPECT_NE(why.find(says), std::string::npos) << std::hex << w.index << ":" << int{w.sub} << ": " << why;
+  };
+  refused({0x6072, 0, 12000}, "machine.drives.current_limit");  // derived from the peak current
+  refused({0x1019, 0, 0}, "sync_counter_overflow");             // derived from the bus
+  refused({0x6060, 0, 10}, "CiA 402");                          // derived: the mode
+  refused({object::kTargetTorque, 0, 0}, "the controller's to command");
+  refused({object::kControlword, 0, 0x0F}, "the CiA 402 state machine's");
+  refused({0x1016, 2, 0x7F0064}, "consumer heartbeat is derived");
+  refused({0x1010, 1, 0x65766173}, "power-on ones");
+  refused({0x1A05, 0, 0}, "PDO object");
+  l.commissioning[4].writes = {{0x2010, 0, 1500}};  // a manufacturer's tuning object
   const CommissioningPlan plan = build_commissioning_plan(l, 4);
   ASSERT_EQ(plan.error, "");
   const CommissioningStep& w = plan.steps[plan.steps.size() - 2];
-  EXPECT_EQ(w.index, object::kTargetTorque);
-  EXPECT_EQ(w.value, 0xFFFBU) << "-5 as INTEGER16";
+  EXPECT_EQ(w.index, 0x2010);
+  EXPECT_EQ(w.value, 1500U);
+  EXPECT_EQ(w.kind, StepKind::write);
   EXPECT_EQ(w.source, "can.drives[4].commissioning[0]");
+  EXPECT_EQ(plan.steps.back().kind, StepKind::read_statusword);
 }
 
 TEST(Commissioning, ADriveWithoutAConsumerHeartbeatIsRefusedUnlessTheConfigSaysSo) {

@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <array>
+#include <limits>
 
 #include <random>
 
@@ -91,24 +92,27 @@ TEST(Master, DisableAndQuickStop) {
   EXPECT_NEAR(rig.hw[0].amps, 2.0, 1e-9);
   // Disable operation: switched on, no torque.
   rig.master->set_target(Cia402Target::switched_on, rig.now);
-  ASSERT_TRUE(rig.run_until([&] { return rig.master->all_reached(); }, 50));
+  ASSERT_TRUE(rig.run_until([&] { return rig.master->all_reached(); }, 100));
   EXPECT_EQ(rig.drives[0]->state(), Cia402State::switched_on);
   EXPECT_FALSE(rig.hw[0].enabled);
   // Back up, then quick stop.
   ASSERT_TRUE(rig.enable());
   rig.master->set_target(Cia402Target::quick_stop, rig.now);
-  ASSERT_TRUE(rig.run_until([&] { return rig.master->all_reached(); }, 50));
-  EXPECT_EQ(rig.drives[0]->state(), Cia402State::quick_stop_active);
+  ASSERT_TRUE(rig.run_until([&] { return rig.master->all_reached(); }, 100));
+  // In quick stop, or past its 5 ms ramp already: the statusword TPDO's 10 ms inhibit time
+  // may report the state after the ramp.
+  EXPECT_TRUE(rig.drives[0]->state() == Cia402State::quick_stop_active ||
+              rig.drives[0]->state() == Cia402State::switch_on_disabled);
   EXPECT_DOUBLE_EQ(rig.hw[0].amps, 0.0);
   // The drive's quick-stop ramp ends in switch-on disabled; still "reached".
-  rig.run_until([&] { return rig.drives[0]->state() == Cia402State::switch_on_disabled; }, 50);
+  rig.run_until([&] { return rig.drives[0]->state() == Cia402State::switch_on_disabled; }, 100);
   EXPECT_EQ(rig.drives[0]->state(), Cia402State::switch_on_disabled);
   rig.cycle();
   EXPECT_TRUE(rig.master->all_reached());
   // Disable voltage from anywhere.
   ASSERT_TRUE(rig.enable());
   rig.master->set_target(Cia402Target::switch_on_disabled, rig.now);
-  ASSERT_TRUE(rig.run_until([&] { return rig.master->all_reached(); }, 50));
+  ASSERT_TRUE(rig.run_until([&] { return rig.master->all_reached(); }, 100));
   EXPECT_EQ(rig.drives[3]->state(), Cia402State::switch_on_disabled);
 }
 
@@ -120,6 +124,10 @@ TEST(Master, DriveFaultWithEmcyAndFaultReset) {
   rig.cycle();
   rig.cycle();
   const DriveStatus& s = rig.master->drive(2);
+  // The EMCY at once; the statusword within its TPDO's inhibit time (10 ms).
+  EXPECT_TRUE(s.emcy_latched);
+  EXPECT_TRUE(s.faulted());
+  ASSERT_TRUE(rig.run_until([&] { return s.state == Cia402State::fault; }, 20));
   EXPECT_EQ(s.state, Cia402State::fault);
   EXPECT_EQ(s.progress, Cia402Progress::fault);
   EXPECT_TRUE(s.emcy_latched);
@@ -149,7 +157,7 @@ TEST(Master, HeartbeatLossIsDetected) {
   // 60 ms consumer time = 120 cycles after the last heartbeat.
   ASSERT_TRUE(rig.run_until([&] { return rig.master->drive(4).heartbeat == HeartbeatStatus::timed_out; }, 200));
   EXPECT_TRUE(rig.master->drive(4).faulted());
-  EXPECT_GT(rig.master->drive(4).tpdo_missed_in_a_row, 100U);
+  EXPECT_GT(rig.master->drive(4).tpdo_missed_in_a_row, 90U);
   EXPECT_EQ(rig.master->drive(5).heartbeat, HeartbeatStatus::alive);
   EXPECT_EQ(rig.master->drive(5).tpdo_missed, 0U);
 }
@@ -532,6 +540,13 @@ TEST(MasterCommissioning, ADriveThatBootsAgainWhileRunningIsCommissionedAgainAnd
   EXPECT_EQ(rig.master->phase(), MasterPhase::operational) << "the others ran on";
   EXPECT_EQ(rig.drives[0]->state(), Cia402State::operation_enabled);
   EXPECT_TRUE(rig.master->drive(2).faulted()) << "reported until a fault reset";
+  // Not walked back up on its own, and no current, until the reset and an enable.
+  rig.master->set_current(2, 3.0);
+  for (int k = 0; k < 200; ++k) {
+    rig.cycle();
+    ASSERT_NE(rig.drives[2]->state(), Cia402State::operation_enabled) << k;
+    ASSERT_DOUBLE_EQ(rig.hw[2].amps, 0.0) << k;
+  }
   rig.master->fault_reset(2, rig.now);
   EXPECT_FALSE(rig.master->drive(2).faulted());
   EXPECT_TRUE(rig.enable());
@@ -566,6 +581,163 @@ TEST(MasterCommissioning, APkmdThatFallsSilentHasEveryDriveSwitchOffWithinItsCon
     EXPECT_EQ(rig.drives[j]->state(), Cia402State::fault) << j;
     EXPECT_EQ(rig.drives[j]->last_emcy_code(), emcy_code::kHeartbeat) << j;
   }
+}
+
+// Supervision while running (CiA 301/402 as real masters do it).
+TEST(MasterSupervision, AnInformationalEmcyIsCountedAndRiddenThroughAFaultOneIsNot) {
+  CanRig rig;
+  ASSERT_TRUE(rig.start_up());
+  ASSERT_TRUE(rig.enable());
+  auto spare = rig.registry.bus("can1").open();
+  for (std::uint16_t code : {emcy_code::kErrorPassive, emcy_code::kCanOverrun, emcy_code::kBusOffRecovered}) {
+    Emcy e;
+    e.code = code;
+    e.error_register = error_register::kCommunication;
+    ASSERT_EQ(spare->send(encode_emcy(3, e)), drivers::IoResult::ok);
+    rig.cycle();
+    EXPECT_FALSE(rig.master->drive(2).faulted()) << std::hex << code;
+    EXPECT_EQ(rig.master->drive(2).last_emcy_code, code);
+  }
+  EXPECT_EQ(rig.master->drive(2).emcy_informational, 3U);
+  EXPECT_EQ(rig.master->drive(2).error_register, error_register::kCommunication);
+  EXPECT_FALSE(rig.master->drive(2).emcy_latched);
+  Emcy e;
+  e.code = emcy_code::kTemperature;
+  ASSERT_EQ(spare->send(encode_emcy(3, e)), drivers::IoResult::ok);
+  rig.cycle();
+  EXPECT_TRUE(rig.master->drive(2).faulted());
+  EXPECT_EQ(rig.master->drive(2).emcy_code, emcy_code::kTemperature);
+}
+
+TEST(MasterSupervision, ADriveThatFallsToPreOperationalIsAFaultNamingItAndIsStartedAgainOnReset) {
+  CanRig rig;
+  ASSERT_TRUE(rig.start_up());
+  ASSERT_TRUE(rig.enable());
+  for (int k = 0; k < 100; ++k) rig.cycle();  // heartbeats show every drive operational
+  auto spare = rig.registry.bus("can2").open();
+  ASSERT_EQ(spare->send(encode_nmt(NmtCommand::enter_pre_operational, 6)), drivers::IoResult::ok);
+  ASSERT_TRUE(rig.run_until([&] { return rig.master->drive(5).nmt_dropped; }, 60)) << "within a heartbeat period";
+  EXPECT_TRUE(rig.master->drive(5).faulted());
+  EXPECT_FALSE(rig.master->drive(4).faulted());
+  rig.master->fault_reset(5, rig.now);
+  rig.cycle();
+  EXPECT_EQ(rig.drives[5]->nmt_state(), NmtState::operational) << "NMT start sent with the reset";
+  EXPECT_TRUE(rig.enable());
+  EXPECT_FALSE(rig.master->any_faulted());
+}
+
+TEST(MasterSupervision, ADriveUnderLocalControlIsAFaultAfterTheGrace) {
+  CanRig rig;
+  ASSERT_TRUE(rig.start_up());
+  ASSERT_TRUE(rig.enable());
+  for (int k = 0; k < 100; ++k) rig.cycle();
+  for (std::size_t j = 0; j < 6; ++j) {
+    EXPECT_NE(rig.master->drive(j).statusword & statusword::kTargetUsed, 0) << "CST: the target is used";
+    EXPECT_NE(rig.master->drive(j).statusword & statusword::kRemote, 0);
+  }
+  rig.drives[1]->set_local_control(true);  // someone took the drive at its panel
+  rig.master->set_current(1, 1.0);
+  // The statusword TPDO (10 ms inhibit), then the 25 ms grace.
+  for (int k = 0; k < 40; ++k) {
+    rig.cycle();
+    ASSERT_FALSE(rig.master->drive(1).faulted()) << k;
+  }
+  EXPECT_TRUE(rig.run_until([&] { return rig.master->drive(1).not_obeying; }, 60));
+  EXPECT_TRUE(rig.master->drive(1).faulted());
+  EXPECT_DOUBLE_EQ(rig.hw[1].amps, 0.0) << "the drive itself ignores the bus";
+  rig.drives[1]->set_local_control(false);
+  rig.master->fault_reset(1, rig.now);
+  for (int k = 0; k < 40; ++k) rig.cycle();
+  EXPECT_FALSE(rig.master->drive(1).faulted());
+}
+
+// A drive mounted against the strut: pkmd applies the direction and offset from the config,
+// to the position it reads and the current it writes.
+TEST(MasterCommissioning, DirectionAndOffsetAreAppliedToPositionAndCurrent) {
+  BusLayout l = default_bus_layout();
+  l.drives[3].direction = -1;
+  l.drives[3].position_offset = 1'000'000;
+  l.drives[4].position_offset = -20;
+  CanRig rig(l);
+  ASSERT_TRUE(rig.start_up());
+  ASSERT_TRUE(rig.enable());
+  for (std::size_t j = 0; j < 6; ++j) rig.hw[j].position = 250'000;
+  rig.master->set_current(3, 2.5);
+  rig.master->set_current(4, 2.5);
+  rig.cycle();
+  rig.cycle();
+  EXPECT_EQ(rig.master->position(3), 1'000'000 - 250'000);
+  EXPECT_EQ(rig.master->position(4), 250'000 - 20);
+  EXPECT_EQ(rig.master->position(2), 250'000);
+  EXPECT_NEAR(rig.hw[3].amps, -2.5, 1e-9) << "the drive's force points the other way";
+  EXPECT_NEAR(rig.hw[4].amps, 2.5, 1e-9);
+  // Wrapping as the counter does: a direction of -1 on INT32_MIN.
+  rig.hw[3].position = std::numeric_limits<std::int32_t>::min();
+  rig.cycle();
+  EXPECT_EQ(rig.master->position(3), static_cast<std::int32_t>(static_cast<std::uint32_t>(0x80000000U) + 1'000'000U));
+}
+
+// One drive's commissioning failing while the others run fails that drive only: SYNC, the
+// heartbeat and controlwords keep reaching the others, so the stop can still disable them.
+TEST(MasterCommissioning, ARecommissioningThatFailsFaultsThatDriveAloneAndTheOthersCanBeDisabled) {
+  sim::EmulatedDriveConfig base;
+  base.sync_timeout_periods = 0;  // only what the master sends keeps or takes their state
+  BusLayout l = default_bus_layout();
+  for (DriveConfig& d : l.drives) {
+    d.rpdo_timeout_ms = 0;
+    d.master_heartbeat_timeout_ms = 0;
+  }
+  MasterOptions o;
+  o.sdo_timeout_ns = 20'000'000;
+  o.sdo_retries = 0;
+  CanRig rig(l, o, base);
+  ASSERT_TRUE(rig.start_up());
+  ASSERT_TRUE(rig.enable());
+  for (std::size_t j = 0; j < 6; ++j) rig.master->set_current(j, 3.0);
+  rig.drives[2]->power_on(rig.now);
+  ASSERT_TRUE(rig.run_until([&] { return rig.master->drive(2).startup == StartupPhase::commissioning; }, 10));
+  rig.drives[2]->set_tx_faults({1, 0, 0});  // and silent from now on
+  ASSERT_TRUE(rig.run_until([&] { return rig.master->drive(2).startup == StartupPhase::failed; }, 200));
+  EXPECT_EQ(rig.master->drive(2).startup_error, StartupError::sdo_timeout);
+  EXPECT_EQ(rig.master->phase(), MasterPhase::operational);
+  EXPECT_TRUE(rig.master->drive(2).faulted());
+  EXPECT_NE(rig.master->describe_startup_error(2), "");
+  // The stop: every other drive disabled.
+  rig.master->set_target(Cia402Target::switch_on_disabled, rig.now);
+  for (int k = 0; k < 100; ++k) rig.cycle();
+  for (std::size_t j : {0U, 1U, 3U, 4U, 5U}) {
+    EXPECT_EQ(rig.drives[j]->state(), Cia402State::switch_on_disabled) << j;
+    EXPECT_FALSE(rig.hw[j].enabled) << j;
+  }
+  // A fault reset commissions it again once it talks.
+  rig.drives[2]->set_tx_faults({});
+  rig.master->fault_reset(2, rig.now);
+  EXPECT_TRUE(rig.run_until([&] { return rig.master->drive(2).startup == StartupPhase::ready; }, 2000));
+}
+
+// start() again (a second start-up): nothing of the first run carries over, and no drive
+// is enabled before it is asked to be.
+TEST(MasterCommissioning, ASecondStartBeginsFromNothing) {
+  CanRig rig;
+  ASSERT_TRUE(rig.start_up());
+  ASSERT_TRUE(rig.enable());
+  for (std::size_t j = 0; j < 6; ++j) rig.master->set_current(j, 2.0);
+  auto spare = rig.registry.bus("can0").open();
+  for (int k = 0; k < 100; ++k) rig.cycle();
+  ASSERT_EQ(spare->send(encode_nmt(NmtCommand::enter_pre_operational, 1)), drivers::IoResult::ok);
+  ASSERT_TRUE(rig.run_until([&] { return rig.master->drive(0).nmt_dropped; }, 60));
+  ASSERT_TRUE(rig.start_up());
+  rig.cycle();
+  for (int k = 0; k < 100; ++k) rig.cycle();
+  for (std::size_t j = 0; j < 6; ++j) {
+    EXPECT_FALSE(rig.master->drive(j).faulted()) << j;
+    EXPECT_NE(rig.drives[j]->state(), Cia402State::operation_enabled) << j << ": not before an enable";
+    EXPECT_DOUBLE_EQ(rig.hw[j].amps, 0.0) << j;
+  }
+  EXPECT_TRUE(rig.enable());
+  rig.cycle();
+  rig.cycle();
+  EXPECT_DOUBLE_EQ(rig.hw[0].amps, 0.0) << "the first run's current is not commanded again";
 }
 
 class MasterFamilies : public ::testing::TestWithParam<int> {};

@@ -264,9 +264,10 @@ TEST(MotionCore, DriveFaultDisablesAtOnceAndLatchesUntilEnable) {
 }
 
 // A drive that leaves operation enabled without a fault while holding (here a controlword
-// "disable voltage" from elsewhere on the bus: another master, a service tool) is a fault at
-// once. Before, the master walked it back up within 3 cycles and it carried the load again
-// with no fault and no event.
+// "disable voltage" from elsewhere on the bus: another master, a service tool) is a fault as
+// soon as its statusword says so (within the statusword TPDO's inhibit time, 10 ms). Before,
+// the master walked it back up within 3 cycles and it carried the load again with no fault
+// and no event.
 TEST(MotionCore, ADriveThatLeavesOperationEnabledIsAFaultNotWalkedBackUp) {
   test::BusMachine m(config());
   ASSERT_TRUE(m.enable());
@@ -278,7 +279,7 @@ TEST(MotionCore, ADriveThatLeavesOperationEnabledIsAFaultNotWalkedBackUp) {
   canopen::write_slot(f, canopen::find_slot(rpdo, canopen::object::kControlword, 0), 0x0000);
   d.on_frame(f, m.now);
   ASSERT_EQ(d.state(), canopen::Cia402State::switch_on_disabled);
-  ASSERT_TRUE(m.run_until([&] { return m.state() == MachineState::faulted; }, 3));
+  ASSERT_TRUE(m.run_until([&] { return m.state() == MachineState::faulted; }, 23));
   EXPECT_EQ(m.core->telemetry().fault, core::FaultCause::drive_dropped);
   EXPECT_EQ(m.core->telemetry().fault_drive, 2);
   EXPECT_EQ(m.core->telemetry().stop, core::StopCategory::immediate);

@@ -1,6 +1,7 @@
 // enable -> run benchmark -> status/stats -> stop -> disable, and the three controller modes
 // on the benchmark circle, through the real pkmctl against a real pkmd.
 #include <cmath>
+#include <filesystem>
 
 #include "../support/csv_rows.hpp"
 #include "pkmd_process.hpp"
@@ -22,6 +23,62 @@ class PkmdMotion : public PkmdTest {
     const json s = status();
     EXPECT_TRUE(s.contains("last_motion") && s["last_motion"].is_object()) << s.dump();
     return s.value("last_motion", json::object());
+  }
+
+  // The first benchmark after enabling in `mode`, recorded from its first cycle to 0.05 s
+  // after its end, against pkm-sim's closed loop on the same config.
+  void expect_first_benchmark_matches_pkm_sim(const std::string& mode) {
+    const CtlResult sim = run_bounded(PKM_SIM_BIN, "--config " + shell_quote(config_) + " --mode " + mode + " --json",
+                                      120, dir_.file("pkm-sim.err"));
+    ASSERT_EQ(sim.exit_code, 0) << sim.describe();
+    const json r = sim.out_json();
+    ASSERT_EQ(r.value("mode", ""), mode) << sim.out;
+    ASSERT_NO_FATAL_FAILURE(enable());
+    ASSERT_EQ(status().value("mode", ""), mode);
+    ASSERT_EQ(ctl("settle --within 2 --max-wait 20", 30).exit_code, 0) << log_excerpt();
+    const std::string f = dir_.file("run-" + mode + ".csv");
+    ASSERT_EQ(ctl("record start " + shell_quote(f), 15).exit_code, 0);
+    const json lm = run_benchmark();
+    ASSERT_EQ(lm.value("outcome", ""), "completed") << lm.dump();
+    const json s0 = raw_status();  // 0.05 s of machine time after the end, and some
+    wait_status([&](const json& s) { return s.value("cycles", 0ULL) > s0.value("cycles", 0ULL) + 200; }, 20s);
+    ASSERT_EQ(ctl("record stop", 15).exit_code, 0);
+
+    const auto rows = test_support::csv_rows(read_file(f));
+    ASSERT_GT(rows.size(), 4000u) << f;
+    const auto col = [&](const std::string& name) {
+      return static_cast<std::size_t>(std::find(rows[0].begin(), rows[0].end(), name) - rows[0].begin());
+    };
+    const std::size_t state = col("state"), e1 = col("e1");
+    ASSERT_LT(e1 + 5, rows[0].size());
+    std::size_t first = 0, last = 0;
+    for (std::size_t i = 1; i < rows.size(); ++i)
+      if (rows[i][state] == "moving") {
+        if (first == 0) first = i;
+        last = i;
+      }
+    ASSERT_GT(first, 0u) << "no moving rows in " << f;
+    last = std::min(rows.size() - 1, last + 100);  // + 0.05 s
+    double rms_sum = 0, max = 0;
+    for (std::size_t j = 0; j < 6; ++j) {
+      double sq = 0;
+      for (std::size_t i = first; i <= last; ++i) {
+        const double e = std::stod(rows[i][e1 + j]);
+        sq += e * e;
+        max = std::max(max, std::abs(e));
+      }
+      rms_sum += std::sqrt(sq / static_cast<double>(last - first + 1));
+    }
+    rms_sum *= 1e6;
+    max *= 1e6;
+    double sim_rms = 0, sim_max = 0;
+    for (const json& v : r["rms_error_um"]) sim_rms += v.get<double>();
+    for (const json& v : r["max_error_um"]) sim_max = std::max(sim_max, v.get<double>());
+    std::cout << "[ measured ] " << mode << ": pkmd RMS sum " << rms_sum << " um, max " << max << " um; pkm-sim "
+              << sim_rms << " um, " << sim_max << " um\n";
+    // Within 5 % and a count per drive (the encoder's 1 um, which pkm-sim's truth has not).
+    EXPECT_NEAR(rms_sum, sim_rms, 0.05 * sim_rms + 6.0) << mode;
+    EXPECT_NEAR(max, sim_max, 0.05 * sim_max + 1.0) << mode;
   }
 };
 
@@ -194,61 +251,45 @@ class PkmdModeFigures : public PkmdMotion, public ::testing::WithParamInterface<
 };
 
 TEST_P(PkmdModeFigures, TheFirstBenchmarkAfterEnablingMatchesPkmSim) {
-  const std::string mode = GetParam();
-  const CtlResult sim = run_bounded(PKM_SIM_BIN, "--config " + shell_quote(config_) + " --mode " + mode + " --json",
-                                    120, dir_.file("pkm-sim.err"));
-  ASSERT_EQ(sim.exit_code, 0) << sim.describe();
-  const json r = sim.out_json();
-  ASSERT_EQ(r.value("mode", ""), mode) << sim.out;
-  ASSERT_NO_FATAL_FAILURE(enable());
-  ASSERT_EQ(status().value("mode", ""), mode);
-  ASSERT_EQ(ctl("settle --within 2 --max-wait 20", 30).exit_code, 0) << log_excerpt();
-  const std::string f = dir_.file("run-" + mode + ".csv");
-  ASSERT_EQ(ctl("record start " + shell_quote(f), 15).exit_code, 0);
-  const json lm = run_benchmark();
-  ASSERT_EQ(lm.value("outcome", ""), "completed") << lm.dump();
-  const json s0 = raw_status();  // 0.05 s of machine time after the end, and some
-  wait_status([&](const json& s) { return s.value("cycles", 0ULL) > s0.value("cycles", 0ULL) + 200; }, 20s);
-  ASSERT_EQ(ctl("record stop", 15).exit_code, 0);
-
-  const auto rows = test_support::csv_rows(read_file(f));
-  ASSERT_GT(rows.size(), 4000u) << f;
-  const auto col = [&](const std::string& name) {
-    return static_cast<std::size_t>(std::find(rows[0].begin(), rows[0].end(), name) - rows[0].begin());
-  };
-  const std::size_t state = col("state"), e1 = col("e1");
-  ASSERT_LT(e1 + 5, rows[0].size());
-  std::size_t first = 0, last = 0;
-  for (std::size_t i = 1; i < rows.size(); ++i)
-    if (rows[i][state] == "moving") {
-      if (first == 0) first = i;
-      last = i;
-    }
-  ASSERT_GT(first, 0u) << "no moving rows in " << f;
-  last = std::min(rows.size() - 1, last + 100);  // + 0.05 s
-  double rms_sum = 0, max = 0;
-  for (std::size_t j = 0; j < 6; ++j) {
-    double sq = 0;
-    for (std::size_t i = first; i <= last; ++i) {
-      const double e = std::stod(rows[i][e1 + j]);
-      sq += e * e;
-      max = std::max(max, std::abs(e));
-    }
-    rms_sum += std::sqrt(sq / static_cast<double>(last - first + 1));
-  }
-  rms_sum *= 1e6;
-  max *= 1e6;
-  double sim_rms = 0, sim_max = 0;
-  for (const json& v : r["rms_error_um"]) sim_rms += v.get<double>();
-  for (const json& v : r["max_error_um"]) sim_max = std::max(sim_max, v.get<double>());
-  std::cout << "[ measured ] " << mode << ": pkmd RMS sum " << rms_sum << " um, max " << max << " um; pkm-sim "
-            << sim_rms << " um, " << sim_max << " um\n";
-  // Within 5 % and a count per drive (the encoder's 1 um, which pkm-sim's truth has not).
-  EXPECT_NEAR(rms_sum, sim_rms, 0.05 * sim_rms + 6.0) << mode;
-  EXPECT_NEAR(max, sim_max, 0.05 * sim_max + 1.0) << mode;
+  expect_first_benchmark_matches_pkm_sim(GetParam());
 }
 
 INSTANTIATE_TEST_SUITE_P(EveryMode, PkmdModeFigures, ::testing::Values("pid", "feedforward", "decoupled"));
+
+// config/palida.yaml runs family B (0x6071 in per mille of an 8 A rated current, limits
+// raised at commissioning; PkmdModeFigures above). The same benchmark on family A (current in
+// mA through 0x2071, its own EDS, identity and PDO defaults) and on a mix of both, with only
+// the config's drive lines changed: the tracking is today's, as pkm-sim computes it without
+// any bus.
+class PkmdDriveFamilies : public PkmdMotion, public ::testing::WithParamInterface<const char*> {
+ protected:
+  std::string adjust_config(std::string text) const override {
+    const bool mixed = std::string(GetParam()) == "mixed";
+    const std::string b =
+        "eds: builtin:pkmd-emulated-drive-b.eds, current_unit: per_mille, rated_current: 2.5, "
+        "identity: {product_code: 0x403}}";
+    for (int j = 0; j < 6; ++j) {
+      if (mixed && j % 3 != 0) continue;  // mixed: drives 0 and 3 of family A
+      const std::string node = "    - {node_id: " + std::to_string(j + 1) + ", bus: can" + std::to_string(j / 2) + ", ";
+      text = replace_once(text, node + b, node + "eds: builtin:pkmd-emulated-drive.eds}");
+    }
+    return text;
+  }
+};
+
+TEST_P(PkmdDriveFamilies, TheBenchmarkTracksAsOnFamilyB) {
+  const CtlResult check =
+      run_bounded(PKMD_BIN, "--check --json --config " + shell_quote(config_), 120, dir_.file("check.err"));
+  ASSERT_EQ(check.exit_code, 0) << check.describe();
+  const json plan = check.out_json();
+  ASSERT_EQ(plan["drives"].size(), 6U) << check.out;
+  EXPECT_EQ(plan["drives"][0].value("eds", ""), "builtin:pkmd-emulated-drive.eds");
+  EXPECT_EQ(plan["drives"][1].value("eds", ""), std::string(GetParam()) == "mixed" ? "builtin:pkmd-emulated-drive-b.eds"
+                                                                                   : "builtin:pkmd-emulated-drive.eds");
+  expect_first_benchmark_matches_pkm_sim("decoupled");
+}
+
+INSTANTIATE_TEST_SUITE_P(AOrMixed, PkmdDriveFamilies, ::testing::Values("familyA", "mixed"));
 
 // A motion starts where the desired motion stands: at the pose being held, not at the
 // measured one. At standstill the drives' static friction holds the machine off the held pose

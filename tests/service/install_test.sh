@@ -45,7 +45,7 @@ expect_line() { # expect_line FILE LINE
 }
 
 units=$(at "$unitdir")
-for u in pkmd.service pkm-plant.service pkmd-vcan.service pkmd-rig.target; do
+for u in pkmd.service pkmd-rig.service pkm-plant.service pkmd-vcan.service pkmd-rig.target; do
   expect -f "$units/$u" "unit $u"
 done
 expect -f "$(at "$sysusersdir")/pkmd.conf" "sysusers file"
@@ -55,13 +55,29 @@ expect -x "$(at "$libexecdir")/vcan-setup" "vcan-setup (executable)"
 # prefix /usr). Before, it went to <prefix>/etc/pkmd, i.e. /usr/etc/pkmd, and the service
 # failed at its first start.
 expect -f "$DESTDIR$sysconfdir/pkmd.yaml" "config"
+# The rig's config: the same machine on vcan, so that the rig's pkmd runs no plant of its own.
+expect -f "$DESTDIR$sysconfdir/pkmd-rig.yaml" "rig config"
+expect -f "$DESTDIR$sysconfdir/eds/pkmd-emulated-drive.eds" "EDS of family A"
+expect -f "$DESTDIR$sysconfdir/eds/pkmd-emulated-drive-b.eds" "EDS of family B"
+if [ -f "$DESTDIR$sysconfdir/pkmd-rig.yaml" ]; then
+  if grep -q 'spec: *"loopback' "$DESTDIR$sysconfdir/pkmd-rig.yaml"; then
+    echo "FAIL pkmd-rig.yaml still has a loopback bus (a second plant inside pkmd)"
+    fails=$((fails + 1))
+  fi
+  expect_line "$DESTDIR$sysconfdir/pkmd-rig.yaml" '    - {name: can0, spec: "socketcan:vcan0", bitrate: 1.0e6, load_limit: 0.70}'
+fi
 
 # The units name the configured locations, and no placeholder survived.
 if [ -f "$units/pkmd.service" ]; then
   expect_line "$units/pkmd.service" \
     "ExecStart=$bindir/pkmd --config $sysconfdir/pkmd.yaml --socket-group pkmd --rt-cpu \${PKMD_RT_CPU} \$PKMD_OPTIONS"
+  expect_line "$units/pkmd-rig.service" \
+    "ExecStart=$bindir/pkmd --config $sysconfdir/pkmd-rig.yaml --socket-group pkmd --rt-cpu \${PKMD_RT_CPU} \$PKMD_OPTIONS"
+  expect_line "$units/pkmd-rig.service" "Conflicts=pkmd.service"
+  expect_line "$units/pkmd.service" "Conflicts=pkmd-rig.service"
+  expect_line "$units/pkmd-rig.target" "Wants=pkmd-vcan.service pkm-plant.service pkmd-rig.service"
   expect_line "$units/pkm-plant.service" \
-    "ExecStart=$bindir/pkm-plant --config $sysconfdir/pkmd.yaml --bus socketcan:vcan0 --bus socketcan:vcan1 --bus socketcan:vcan2 --clock wall"
+    "ExecStart=$bindir/pkm-plant --config $sysconfdir/pkmd-rig.yaml --bus socketcan:vcan0 --bus socketcan:vcan1 --bus socketcan:vcan2 --clock wall"
   case $libexecdir in /*) lx=$libexecdir ;; *) lx=$(dirname "$bindir")/$libexecdir ;; esac
   expect_line "$units/pkmd-vcan.service" "ExecStart=$lx/vcan-setup create \${PKMD_VCAN_COUNT}"
   if grep -n '@[A-Z_]*@' "$units"/*; then

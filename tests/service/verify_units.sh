@@ -39,7 +39,7 @@ done
 
 for u in "$@"; do
   case $(basename "$u") in
-    pkmd.service | pkm-plant.service) ;;
+    pkmd.service | pkmd-rig.service | pkm-plant.service) ;;
     *) continue ;;
   esac
   # --offline: judge the file as it is, without a running manager (systemd >= 250).

@@ -565,8 +565,18 @@ TEST(EmulatedDriveMapping, InvalidMappingsAreAbortedWithTheirCodes) {
   // Values against the EDS's limits and the profile's.
   EXPECT_EQ(b.write(0x1019, 0, 250, 1), kValueTooHigh);
   EXPECT_EQ(b.write(0x6007, 0, 5, 2), kValueTooHigh);
-  EXPECT_EQ(b.write(0x6007, 0, static_cast<std::uint16_t>(-1), 2), kInvalidValue) << "manufacturer-specific: none";
-  EXPECT_EQ(b.write(0x6007, 0, static_cast<std::uint16_t>(-4), 2), kValueTooLow);
+  EXPECT_EQ(b.write(0x6007, 0, static_cast<std::uint16_t>(-1), 2), kValueTooLow) << "manufacturer-specific: none";
+  // CiA 301: the SYNC counter only while 0x1006 is 0; the inhibit time only while not valid.
+  EXPECT_EQ(b.write(0x1019, 0, 10, 1), 0U);
+  ASSERT_EQ(b.write(0x1006, 0, 500, 4), 0U);
+  EXPECT_EQ(b.write(0x1019, 0, 0, 1), canopen::sdo_abort::kDeviceState);
+  EXPECT_EQ(b.write(0x1801, 3, 10, 2), kInvalidValue) << "TPDO2 is valid";
+  // The identifiers CiA 301 reserves.
+  ASSERT_EQ(b.write(0x1801, 1, kInvalid | 0x281, 4), 0U);
+  EXPECT_EQ(b.write(0x1801, 3, 10, 2), 0U);
+  for (std::uint32_t id : {0x001U, 0x07FU, 0x101U, 0x180U, 0x581U, 0x601U, 0x6E0U, 0x701U, 0x7FFU})
+    EXPECT_EQ(b.write(0x1801, 1, id, 4), kInvalidValue) << std::hex << id;
+  EXPECT_EQ(b.write(0x1801, 1, 0x281, 4), 0U);
 }
 
 TEST(EmulatedDriveMapping, ResetCommunicationRestoresTheEdsDefaults) {
@@ -686,6 +696,23 @@ TEST(EmulatedDriveSupervision, TheRpdoDeadlineActsAsTheMastersLoss) {
   for (int k = 0; k < 3; ++k) h.b.step();  // the deadline, then the fault reaction's end
   EXPECT_EQ(h.b.drive->state(), Cia402State::fault);
   EXPECT_EQ(h.b.drive->last_emcy_code(), canopen::emcy_code::kRpdoTimeout);
+}
+
+// The deadline runs while operational only: a drive held in pre-operational longer than it,
+// then started, does not fault on the RPDO it could not have received.
+TEST(EmulatedDriveSupervision, TheRpdoDeadlineIsArmedAgainOnEnteringOperational) {
+  HeartbeatBench h(1);
+  ASSERT_EQ(h.b.write(0x1400, 5, 10, 2), 0U);
+  for (int k = 0; k < 4; ++k) {
+    h.b.current_ma(100);
+    h.b.step();
+  }
+  h.b.send(canopen::encode_nmt(canopen::NmtCommand::enter_pre_operational, 1));
+  for (int k = 0; k < 300; ++k) h.b.step();  // 150 ms
+  h.b.send(canopen::encode_nmt(canopen::NmtCommand::start, 1));
+  for (int k = 0; k < 10; ++k) h.b.step();
+  EXPECT_EQ(h.b.drive->counters().rpdo_timeouts, 0U);
+  EXPECT_NE(h.b.drive->state(), Cia402State::fault);
 }
 
 TEST(EmulatedDriveFamilyB, TargetTorqueInPerMilleOfTheRatedCurrentWithinItsLimits) {

@@ -50,6 +50,8 @@ TEST(RigFaults, DriveFaultAtItsCycleMasterSeesEmcyAndFault) {
   m.cycles(5);
   const auto& d = m.master->drive(3);
   EXPECT_TRUE(d.emcy_latched);
+  EXPECT_EQ(m.core->state(), MachineState::faulted) << "by the EMCY, at once";
+  m.cycles(20);  // the statusword within its TPDO's inhibit time (10 ms)
   EXPECT_EQ(d.emcy_code, 0x2310);
   EXPECT_EQ(d.state, Cia402State::fault);
   EXPECT_EQ(m.core->state(), MachineState::faulted);

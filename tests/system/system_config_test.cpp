@@ -26,6 +26,26 @@ std::string edit(std::string text, const std::string& from, const std::string& t
   return text.replace(at, from.size(), to);
 }
 
+// config/palida.yaml without its can.drives (the default layout then, family A's objects).
+std::string palida_without_drives() {
+  const std::string t = palida();
+  const auto at = t.find("  # The drives take the CiA 402");
+  if (at == std::string::npos || t.find("\n  drives:\n") == std::string::npos)
+    throw std::runtime_error("config/palida.yaml's can.drives moved");
+  return t.substr(0, at);
+}
+
+// Its drives on family A (current in mA through 0x2071) instead of B.
+std::string palida_on_family_a() {
+  std::string t = palida();
+  const std::string b =
+      "eds: builtin:pkmd-emulated-drive-b.eds, current_unit: per_mille, rated_current: 2.5, "
+      "identity: {product_code: 0x403}}";
+  for (std::size_t at; (at = t.find(b)) != std::string::npos;)
+    t.replace(at, b.size(), "eds: builtin:pkmd-emulated-drive.eds}");
+  return t;
+}
+
 ConfigError rejected(const std::string& text) {
   try {
     (void)parse_system_config(text, kFile);
@@ -59,7 +79,7 @@ TEST(SystemConfig, TheCanSectionIsRequired) {
 // kinematics at the first enable. Six given explicitly load.
 TEST(SystemConfig, ADriveForEveryStrutNoMoreNoFewer) {
   const auto with = [](int n) {
-    std::string t = palida() + "  drives:\n";
+    std::string t = palida_without_drives() + "  drives:\n";
     for (int j = 0; j < n; ++j)
       t += "    - {node_id: " + std::to_string(j + 1) + ", bus: can" + std::to_string(std::min(j / 2, 2)) + "}\n";
     return t;
@@ -85,15 +105,28 @@ TEST(SystemConfig, AnEncoderTooCoarseForTheVelocityLimitIsRefused) {
   EXPECT_NO_THROW((void)parse_system_config(edit(palida(), from, "encoder_resolution: 5.0e-5 "), kFile));
 }
 
-// The drives take their current as INTEGER16 (mA by default): a peak current beyond it would
+// The drives take their current as INTEGER16: in mA (family A) a peak current beyond it would
 // be clipped at 32.767 A by the conversion, below what the controller plans with.
 TEST(SystemConfig, ACurrentLimitTheDrivesCannotBeCommandedIsRefused) {
-  const ConfigError e = rejected(edit(palida(), "current_limit: 25.0 ", "current_limit: 40.0 "));
+  const std::string a = palida_on_family_a();
+  const ConfigError e = rejected(edit(a, "current_limit: 25.0 ", "current_limit: 40.0 "));
   EXPECT_EQ(e.key(), "machine.drives.current_limit");
   EXPECT_GT(e.line(), 0);
   EXPECT_NE(e.detail().find("drive 1"), std::string::npos) << e.what();
   EXPECT_NE(e.detail().find("32.767 A"), std::string::npos) << e.what();
-  EXPECT_NO_THROW((void)parse_system_config(edit(palida(), "current_limit: 25.0 ", "current_limit: 32.0 "), kFile));
+  EXPECT_NO_THROW((void)parse_system_config(edit(a, "current_limit: 25.0 ", "current_limit: 32.0 "), kFile));
+}
+
+// Family B takes it in per mille of its 2.5 A: INTEGER16 reaches 81.9 A, but its limit objects
+// 0x6073/0x6072 take at most 30000 per mille (75 A, the EDS's HighLimit): a peak current above
+// is refused at load, naming the drive and the object, before any drive is touched.
+TEST(SystemConfig, APeakCurrentAboveTheDrivesLimitObjectsIsRefused) {
+  const ConfigError e = rejected(edit(palida(), "current_limit: 25.0 ", "current_limit: 80.0 "));
+  EXPECT_EQ(e.key(), "can.drives[0]") << e.what();
+  EXPECT_GT(e.line(), 0);
+  EXPECT_NE(e.detail().find("0x6073"), std::string::npos) << e.what();
+  EXPECT_NE(e.detail().find("32000 per mille"), std::string::npos) << e.what();
+  EXPECT_NO_THROW((void)parse_system_config(edit(palida(), "current_limit: 25.0 ", "current_limit: 75.0 "), kFile));
 }
 
 // Every number of the file, one at a time, made absurdly large or small: each is refused on

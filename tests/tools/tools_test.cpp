@@ -209,8 +209,9 @@ TEST(PkmSim, JsonReportHasEveryDriveAndNoFaults) {
   for (int i = 0; i < 6; ++i) EXPECT_LE(j["rms_error_um"][i].get<double>(), j["max_error_um"][i].get<double>());
 }
 
-// pkmd --check: the default layout fits (68 % per bus); at 500 kbit/s the same frames need
-// 136 % of a cycle and the layout is refused with the budget printed.
+// pkmd --check: the default layout fits (69.5 % per bus: the cyclic frames and the statusword
+// TPDOs at their inhibit time's rate); at 500 kbit/s the same frames need 139 % of a cycle
+// and the layout is refused with the budget printed.
 TEST(PkmdCheck, BudgetOfTheDefaultLayoutAndARefusal) {
   const Proc ok = run(std::string(PKMD) + " --check --json" + kConfig);
   ASSERT_EQ(ok.status, 0) << ok.out;
@@ -218,8 +219,8 @@ TEST(PkmdCheck, BudgetOfTheDefaultLayoutAndARefusal) {
   ASSERT_EQ(j["buses"].size(), 3u);
   for (const auto& b : j["buses"]) {
     EXPECT_EQ(b["frames_per_cycle"], 4);
-    EXPECT_DOUBLE_EQ(b["bits_per_cycle"].get<double>(), 55 + 2 * 95 + 95);
-    EXPECT_NEAR(b["load"].get<double>(), 340.0 / 500.0, 1e-12);
+    EXPECT_DOUBLE_EQ(b["bits_per_cycle"].get<double>(), 55 + 2 * 95 + 95 + 2 * 75 / 20.0);
+    EXPECT_NEAR(b["load"].get<double>(), 347.5 / 500.0, 1e-12);
   }
   std::ifstream in(std::string(PKMD_SOURCE_DIR) + "/config/palida.yaml");
   std::ostringstream text;
@@ -231,7 +232,7 @@ TEST(PkmdCheck, BudgetOfTheDefaultLayoutAndARefusal) {
   const Proc refused = run(std::string(PKMD) + " --check --config " + path);
   EXPECT_EQ(refused.status, 5) << refused.out;
   EXPECT_NE(refused.out.find("REFUSED"), std::string::npos) << refused.out;
-  EXPECT_NE(refused.out.find("136.0 %"), std::string::npos) << refused.out;
+  EXPECT_NE(refused.out.find("139.0 %"), std::string::npos) << refused.out;
 }
 
 // ---- pkm-report -------------------------------------------------------------------------

@@ -443,11 +443,14 @@ bring_up() {
   sleep 1
   check "[$tag] pkm-plant runs on $PKMD_BUSES (clock $SCENARIO_PLANT_CLOCK, ${PLANT_CHRT:-normal scheduling})" alive "$PLANT_PID" || return 1
   # The drives come up over CANopen (SDO configuration, NMT start) inside pkmd's cycles; pkmd
-  # logs "ready" then. A start-up that fails on an SDO timeout (50 ms per transfer) is retried
+  # logs "ready" then. A start-up that fails on an SDO timeout (supervision.sdo_timeout per
+  # exchange, sent 3 times) is retried
   # with a fresh pkmd up to SCENARIO_STARTUP_ATTEMPTS times: an emulated CPU stalls for tens of
   # milliseconds at times (the first cycles also run code qemu translates for the first time).
   # Every attempt is reported; any other start-up failure is not retried.
   attempt=1
+  # The first run's start-up on the wire: the commissioning SDOs and pkmd's heartbeat.
+  if [ -n "$CANDUMP" ] && [ "$tag" = run ]; then dump_start "startup-$tag"; fi
   while :; do
     rm -f "$SOCK"
     pkmd_start "$WORK/pkmd-$tag.log"
@@ -458,6 +461,12 @@ bring_up() {
     done
     if grep -q 'drives up over CANopen' "$WORK/pkmd-$tag.log"; then
       pass "[$tag] pkmd brought the drives up over CANopen (attempt $attempt)"
+      if [ -n "$DUMP_PID" ] && [ "$tag" = run ]; then
+        sleep 0.5  # a heartbeat period of pkmd's after the NMT start
+        stop_process "$DUMP_PID"
+        DUMP_PID=
+        check_commissioning_frames "$WORK/candump-startup-$tag.log"
+      fi
       break
     fi
     why=$(grep -E '\[(error|critical)\]' "$WORK/pkmd-$tag.log" | head -n 3 | sed 's/^\[[^]]*\] \[pkmd\] //' | tr '\n' ' ')
@@ -618,6 +627,23 @@ analyse_frames() { # capture
       }
     }' "$1"
 }
+# The commissioning on the wire (candump -L of the start-up): NMT reset communication to all
+# nodes; per drive its SDO exchange that maps the position TPDO (download 0x1A00:01 =
+# 0x60640020) and the upload that reads it back; pkmd's own heartbeat (node 127, 0x77F).
+check_commissioning_frames() { # capture
+  cap=$1
+  check "[run] candump of the start-up: NMT reset communication (000#8200)" grep -q ' 000#8200$' "$cap"
+  node=1
+  while [ "$node" -le "$PKMD_DRIVES" ]; do
+    check "[run] candump: node $node's TPDO1 mapped by SDO (60$node#23001A0120006460) and read back (60$node#40001A01...)" \
+      sh -c "grep -q ' 60$node#23001A0120006460\$' '$cap' && grep -q ' 60$node#40001A01' '$cap'"
+    node=$((node + 1))
+  done
+  n=$(grep -c ' 77F#' "$cap")
+  check "[run] candump: pkmd's heartbeat on 0x77F ($n frames)" [ "$n" -gt 0 ]
+  echo "----- start-up on the wire: $(grep -c ' 60[0-9A-F]#' "$cap") SDO requests, $(grep -c ' 58[0-9A-F]#' "$cap") responses, $n master heartbeats"
+}
+
 # Reaction of each drive to the SIGKILL, from a candump -L capture of every bus: the time from
 # its bus's last SYNC to its first EMCY after that SYNC (an EMCY before it, e.g. an earlier
 # watchdog trip on a stall that an enable then reset, is not the reaction to the kill). One line

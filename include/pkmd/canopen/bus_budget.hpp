@@ -3,8 +3,11 @@
 // must fit in the period with margin, or the daemon refuses to start.
 //
 // Counted per bus and cycle: one SYNC, every drive's cyclic TPDO, every distinct cyclic RPDO
-// (a shared RPDO counts once). Event-driven traffic (statusword TPDOs, controlword RPDOs,
-// EMCY, heartbeat, SDO) is not cyclic; the headroom under the load limit is kept for it.
+// (a shared RPDO counts once), and every statusword TPDO at the rate its inhibit time allows
+// (in CST its bits change with the torque: 1/20 of a frame per cycle at 10 ms and 2 kHz).
+// The rest of the event-driven traffic (controlword RPDOs on a state change, EMCY, the
+// drives' and pkmd's heartbeats, about 5 bit times a cycle at 20 ms, SDO at start-up) is
+// kept in the headroom under the load limit.
 // Bit times are nominal bit times; load = bits / (bitrate / rate).
 #include <cstddef>
 #include <cstdint>

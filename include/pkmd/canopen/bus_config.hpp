@@ -70,11 +70,18 @@ struct DriveConfig {
   double rated_current = 10.0;              // [A]; the per-mille reference (0x6075)
   std::uint16_t heartbeat_period_ms = 20;   // producer time written to the drive's 0x1017 [ms]
   std::uint16_t heartbeat_timeout_ms = 60;  // consumer time: lost after this silence [ms]
+  // Mounting, applied by pkmd (the drive's own polarity 0x607E is set to 0 where it has one):
+  // strut counts = direction x drive counts + position_offset; the drive's current =
+  // direction x the strut's. A drive whose encoder and force point against the strut's
+  // extension has direction -1; its offset puts the drive's zero where the strut's is.
+  std::int8_t direction = 1;         // +1 or -1
+  std::int32_t position_offset = 0;  // [counts of the strut's encoder]
   // What the drive is told to watch and do (commissioning.hpp):
   std::uint16_t master_heartbeat_timeout_ms = 100;  // the drive's consumer time for the master (0x1016) [ms]
   std::int16_t abort_connection_option = 1;         // 0x6007: 0 none, 1 fault, 2 disable voltage, 3 quick stop
   std::uint16_t rpdo_timeout_ms = 50;               // the current RPDO's deadline (0x14xx:5) [ms]; 0 = off
-  std::uint16_t status_inhibit_100us = 10;          // statusword TPDO's inhibit time (0x18xx:3) [100 us]
+  std::uint16_t status_inhibit_100us = 100;         // statusword TPDO's inhibit time (0x18xx:3) [100 us]: at
+                                                    // most one per 10 ms (in CST its bits change with the torque)
   std::uint16_t status_event_ms = 100;              // statusword TPDO's event timer (0x18xx:5) [ms]
   double peak_current = 25.0;  // [A] the machine's peak current (drives.current_limit): the drive's limits
 };

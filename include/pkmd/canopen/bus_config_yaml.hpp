@@ -3,6 +3,7 @@
 // and throws pkmd::ConfigError(file, line, key, message) naming the offending key.
 //
 //   can:
+//     master: {node_id: 127, heartbeat_period_ms: 20}  # pkmd's NMT heartbeat on every bus
 //     buses:                       # one entry per bus, at least one
 //       - name: can0
 //         spec: loopback:can0      # required: "loopback", "loopback:NAME" or "socketcan:IFNAME"
@@ -20,6 +21,13 @@
 //         heartbeat_period_ms: 20  # [ms] the drive's heartbeat (written to its 0x1017)
 //         heartbeat_timeout_ms: 60 # [ms] lost after this silence
 //         identity: {vendor_id: 0x504B, product_code: 0x402, check: true}
+//         direction: 1             # -1: the drive's counts and force point against the strut's
+//         position_offset: 0       # [counts] added to direction x the drive's counts
+//         master_heartbeat_timeout_ms: 100  # the drive's consumer time for pkmd (0x1016); 0: none
+//         abort_connection_option: 1        # 0x6007: 0 none, 1 fault, 2 disable voltage, 3 quick stop
+//         rpdo_timeout_ms: 50      # the current RPDO's deadline in the drive (0x1400:5); 0: off
+//         status_inhibit_100us: 100  # statusword TPDO inhibit time (0x1801:3) [100 us]
+//         status_event_ms: 100     # statusword TPDO event timer (0x1801:5) [ms]
 //         tpdo:         {cob_id: 0x181, mapping: [{index: 0x6064, subindex: 0, bits: 32}]}
 //         status_tpdo:  {cob_id: 0x281, mapping: [{index: 0x6041, bits: 16}]}
 //         rpdo:         {cob_id: 0x201, mapping: [{index: 0x2071, bits: 16}, {dummy: 16}]}

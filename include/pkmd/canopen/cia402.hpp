@@ -41,6 +41,9 @@ inline constexpr std::uint16_t kWarning = 1U << 7;
 inline constexpr std::uint16_t kRemote = 1U << 9;  // the drive obeys the controlword from the bus
 inline constexpr std::uint16_t kTargetReached = 1U << 10;
 inline constexpr std::uint16_t kInternalLimit = 1U << 11;
+// Cyclic synchronous modes: 1 = the target (here 0x6071 / the current object) is used,
+// 0 = ignored (CiA 402-2 §8.4.x "target value ignored").
+inline constexpr std::uint16_t kTargetUsed = 1U << 12;
 }  // namespace statusword
 
 // The state a statusword shows (CiA 402 Table 30 masks: 0x4F or 0x6F).
@@ -162,6 +165,10 @@ const char* to_string(Cia402Progress p) noexcept;
 
 struct Cia402Timeouts {
   std::int64_t transition_ns = 200'000'000;  // one transition (state change after a command) [ns]
+  // A new target the last statusword already shows counts as reached once a statusword
+  // newer than the target came, or after this long without one: longer than the statusword
+  // TPDO's inhibit time, within which a change the drive made must have been sent [ns].
+  std::int64_t status_grace_ns = 25'000'000;
 };
 
 class Cia402Master {
@@ -200,6 +207,13 @@ class Cia402Master {
   std::uint16_t controlword_ = controlword::kDisableVoltage;
   Cia402Progress progress_ = Cia402Progress::no_status;
   std::int64_t since_ns_ = 0;  // last state change, command change or new target [ns]
+  // A new target counts as reached on a statusword received since it was set, or once
+  // status_grace_ns passed without one (a state that does not change sends none): the
+  // statusword TPDO has an inhibit time, so the one in hand may predate the last command (a
+  // disable then an enable within 10 ms read the old "operation enabled" and skipped the
+  // walk up from switch on disabled).
+  std::int64_t target_ns_ = 0;  // the target was last set [ns]
+  std::int64_t status_ns_ = 0;  // the last statusword received [ns]
   bool timed_out_ = false;
   bool reset_requested_ = false;
   bool reset_edge_low_sent_ = false;

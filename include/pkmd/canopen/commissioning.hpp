@@ -16,6 +16,8 @@
 //     shows 10 (bounded);
 //  4. current scaling and limits: 0x6075 rated current (written where writable, else checked),
 //     0x6073 max current and 0x6072 max torque (per mille of rated) raised to the peak current;
+//     polarity 0x607E = 0 where the drive has it (pkmd applies the mounting's direction and
+//     offset itself, DriveConfig::direction / position_offset);
 //  5. supervision of the master: consumer heartbeat 0x1016:1 (pkmd's node id and the consumer
 //     time), abort connection option 0x6007, communication cycle period 0x1006 and
 //     interpolation time period 0x60C2 where the drive has them, SYNC counter 0x1019;

@@ -106,5 +106,8 @@ enum class BuiltinEds : std::uint8_t {
 };
 // Parsed once (thread-safe static), never throws for the shipped files (a test parses them).
 const Eds& builtin_eds(BuiltinEds which);
+// A config names them "builtin:pkmd-emulated-drive.eds" / "builtin:pkmd-emulated-drive-b.eds"
+// (can.drives[].eds): the file as shipped, whatever directory the config is copied to.
+inline constexpr const char* kBuiltinEdsPrefix = "builtin:";
 
 }  // namespace pkmd::canopen

@@ -70,6 +70,10 @@ const char* to_string(StartupPhase s) noexcept;
 // configuration): one is a drive powered on late; more than 3 is a drive that keeps resetting.
 inline constexpr std::uint32_t kMaxStartupRestarts = 3;
 inline constexpr std::uint16_t kNoStep = 0xFFFF;
+// How long an enabled drive's statusword may say it does not obey (Remote or target bit
+// clear) before that is a fault: the statusword TPDO's inhibit time (10 ms by default) and a
+// drive's first cycles in the mode; at least the drive's inhibit time + 5 ms.
+inline constexpr std::int64_t kStatuswordGraceNs = 25'000'000;
 
 struct DriveStatus {
   std::uint8_t node_id = 0;
@@ -103,6 +107,10 @@ struct DriveStatus {
   std::uint8_t error_register = 0;       // 0x1001 as the last EMCY reported it
   std::int64_t heartbeat_age_ns = -1;    // [ns] since its last heartbeat; -1: none yet
   bool nmt_dropped = false;              // a heartbeat showed another state than operational while running
+  // Operation enabled, but the statusword says the drive does not obey: Remote (bit 9)
+  // clear (local control: the controlword is not taken), or in CST "target value ignored"
+  // (bit 12 clear: the current command is not applied), for longer than kStatuswordGraceNs.
+  bool not_obeying = false;  // latched until a fault reset
   // cyclic
   std::int32_t position_counts = 0;        // [counts] last received
   std::int64_t position_timestamp_ns = 0;  // [ns] its receive timestamp (transport clock)
@@ -123,7 +131,7 @@ struct DriveStatus {
   bool fault_reported() const noexcept {
     return state == Cia402State::fault || state == Cia402State::fault_reaction_active ||
            heartbeat == HeartbeatStatus::timed_out || startup == StartupPhase::failed || emcy_latched ||
-           boot_ups != 0 || nmt_dropped;
+           boot_ups != 0 || nmt_dropped || not_obeying;
   }
 };
 
@@ -190,7 +198,9 @@ class Master {
     std::uint32_t attempts = 0;    // of the current exchange (retries after timeouts)
     std::int64_t deadline_ns = 0;  // wait_boot: boot-up due; poll: the mode due
     bool deadline_set = false;
-    bool seen_operational = false;  // a heartbeat showed it operational since commissioning
+    bool seen_operational = false;                    // a heartbeat showed it operational since commissioning
+    std::int64_t disobeying_since_ns = -1;            // operation enabled with Remote or target bit clear, since [ns]
+    std::int64_t obey_grace_ns = kStatuswordGraceNs;  // kStatuswordGraceNs, or the inhibit time + 5 ms
     SdoClient sdo;
     Cia402Master cia402;
     HeartbeatConsumer heartbeat;

@@ -147,6 +147,9 @@ class EmulatedDrive final : private canopen::SdoObjectAccess {
   // with no fault and no EMCY, until released. What a master sees is only the statusword.
   void set_safe_torque_off(bool active, std::int64_t now_ns) noexcept;
   bool safe_torque_off() const noexcept { return sto_; }
+  // Local control (the drive's own panel or tool has it): statusword Remote clear, the bus's
+  // controlword and current ignored (the output keeps its state, the current goes to 0).
+  void set_local_control(bool local) noexcept { local_ = local; }
   void set_tx_faults(const TxFaults& f) noexcept { tx_faults_ = f; }
 
   // --- observers ---
@@ -267,6 +270,7 @@ class EmulatedDrive final : private canopen::SdoObjectAccess {
   std::int32_t latched_ = 0;     // [counts]
   bool encoder_stuck_ = false;
   bool sto_ = false;
+  bool local_ = false;
   std::uint8_t error_register_ = 0;
   std::uint16_t last_emcy_ = 0;
   TxFaults tx_faults_{};
