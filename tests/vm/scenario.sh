@@ -195,6 +195,11 @@ MAX_MISSING_TPDOS=$(sed -n 's/^  max_missing_tpdos: *\([0-9][0-9]*\).*/\1/p' "$P
 MAX_MISSING_TPDOS=${MAX_MISSING_TPDOS:-3}
 SCENARIO_DRIVE_TIMEOUT_MS=${SCENARIO_DRIVE_TIMEOUT_MS:-$(awk -v n="$SCENARIO_PLANT_SYNC_TIMEOUT_PERIODS" -v r="$RATE_HZ" 'BEGIN { printf "%d", n * 1000 / r + 0.5 }')}
 SCENARIO_KILL_SLACK_MS=${SCENARIO_KILL_SLACK_MS:-50}
+# What switches the drives off when pkmd is killed (phase 2): "heartbeat" (their consumer
+# heartbeat of pkmd, the emulated drives' SYNC watchdog off) or "watchdog" (their SYNC watchdog).
+SCENARIO_KILL_BY=${SCENARIO_KILL_BY:-heartbeat}
+MASTER_HEARTBEAT_TIMEOUT_MS=$(sed -n 's/.*master_heartbeat_timeout_ms: *\([0-9][0-9]*\).*/\1/p' "$PKMD_CONFIG" 2>/dev/null | head -n 1)
+MASTER_HEARTBEAT_TIMEOUT_MS=${MASTER_HEARTBEAT_TIMEOUT_MS:-100}
 # 95 %: on an idle host the guest ran 250 SYNCs/s with 10-33 overruns in about 1050 cycles; a
 # threshold that errs high makes a marginal run a skip, never a failure for load.
 SCENARIO_TIMING_MIN_KEPT_PCT=${SCENARIO_TIMING_MIN_KEPT_PCT:-95}
@@ -578,6 +583,7 @@ analyse_frames() { # capture
         allowed[b, hex(640 + first)] = 2; allowed[b, hex(640 + second)] = 2
         allowed[b, hex(768 + first)] = 2; allowed[b, hex(768 + second)] = 2
         allowed[b, hex(1792 + first)] = 1; allowed[b, hex(1792 + second)] = 1
+        allowed[b, "77F"] = 1  # the heartbeat of pkmd (NMT master, node 127), which the drives consume
       }
     }
     {
@@ -832,6 +838,7 @@ fi
 # The drives' watchdog for a slow guest (unless given).
 slow_watchdog() { # slow_watchdog WHY
   [ -z "$WATCHDOG_GIVEN" ] || return 0
+  [ "$SCENARIO_PLANT_SYNC_TIMEOUT_PERIODS" != 0 ] || return 0  # off: the heartbeat acts
   [ "$SCENARIO_PLANT_SYNC_TIMEOUT_PERIODS" -lt "$SCENARIO_SLOW_SYNC_TIMEOUT_PERIODS" ] || return 0
   SCENARIO_PLANT_SYNC_TIMEOUT_PERIODS=$SCENARIO_SLOW_SYNC_TIMEOUT_PERIODS
   [ -n "$WATCHDOG_GIVEN_MS" ] || SCENARIO_DRIVE_TIMEOUT_MS=$(awk -v n="$SCENARIO_PLANT_SYNC_TIMEOUT_PERIODS" -v r="$RATE_HZ" 'BEGIN { printf "%d", n * 1000 / r + 0.5 }')
@@ -992,6 +999,16 @@ elif [ "$SCENARIO_SIGKILL" = 1 ] && [ -z "$PLANT_PID" ] && [ -z "$PKMD_PID" ]; t
   esac
   FAULT_CODE=
   FAULT_MSG=
+  # The kill phase judges the drives' supervision of pkmd itself: their consumer heartbeat of
+  # the master (0x1016, written at commissioning) and 0x6007 = 1, with the emulated drives'
+  # own SYNC watchdog off. What switches them off is then pkmd's silence, within the
+  # consumer time (the config's master_heartbeat_timeout_ms; vcan-config puts the RPDO
+  # deadline at twice it, so that the heartbeat acts first).
+  if [ "$SCENARIO_KILL_BY" = heartbeat ]; then
+    SCENARIO_PLANT_SYNC_TIMEOUT_PERIODS=0
+    SCENARIO_DRIVE_TIMEOUT_MS=$MASTER_HEARTBEAT_TIMEOUT_MS
+    say "[kill] the drives' SYNC watchdog off: their consumer heartbeat of pkmd ($MASTER_HEARTBEAT_TIMEOUT_MS ms) and 0x6007 act"
+  fi
   bring_up kill
   up=$?
   if [ "$up" = 0 ]; then
@@ -1114,7 +1131,7 @@ elif [ "$SCENARIO_SIGKILL" = 1 ] && [ -z "$PLANT_PID" ] && [ -z "$PKMD_PID" ]; t
         fail "[kill] the drives were not enabled by pkmd at the SIGKILL (state ${last_state:-?}${fault_line:+; $fault_line})"
       fi
     fi
-    sleep 2 # the drives' watchdog is milliseconds; the capture sees the EMCYs and the silence
+    sleep 2 # the drives' supervision acts within 0.5 s; the capture sees the EMCYs and the silence
     if [ -n "$DUMP_PID" ]; then
       stop_process "$DUMP_PID"
       DUMP_PID=
@@ -1123,10 +1140,15 @@ elif [ "$SCENARIO_SIGKILL" = 1 ] && [ -z "$PLANT_PID" ] && [ -z "$PKMD_PID" ]; t
       plant_drives "$WORK/plant-kill.json" >"$WORK/plant-kill.txt"
       echo "----- drives after SIGKILL: drive node state output_enabled sync_timeouts rpdo_timeouts emcy_sent last_emcy"
       cat "$WORK/plant-kill.txt"
-      bad=$(awk '$3 == "operation-enabled" || $4 != "false" || $5 + $6 < 1 { printf "drive %s (%s, output %s, timeouts %s/%s); ", $1, $3, $4, $5, $6 }' "$WORK/plant-kill.txt")
+      if [ "$SCENARIO_KILL_BY" = heartbeat ]; then
+        # What did it is the EMCY's code (below): 0x8130, the consumer heartbeat.
+        bad=$(awk '$3 == "operation-enabled" || $4 != "false" { printf "drive %s (%s, output %s); ", $1, $3, $4 }' "$WORK/plant-kill.txt")
+      else
+        bad=$(awk '$3 == "operation-enabled" || $4 != "false" || $5 + $6 < 1 { printf "drive %s (%s, output %s, timeouts %s/%s); ", $1, $3, $4, $5, $6 }' "$WORK/plant-kill.txt")
+      fi
       n=$(wc -l <"$WORK/plant-kill.txt" | tr -d ' ')
       [ "$n" = "$PKMD_DRIVES" ] || bad="$bad$n drives in the summary, not $PKMD_DRIVES"
-      check "[kill] all $PKMD_DRIVES drives disabled their output by their own watchdog${bad:+: $bad}" [ -z "$bad" ]
+      check "[kill] all $PKMD_DRIVES drives disabled their output by their own supervision of pkmd${bad:+: $bad}" [ -z "$bad" ]
     fi
     if [ -n "$CANDUMP" ] && [ "$killed_enabled" = 1 ]; then
       kill_reactions "$WORK/candump-kill.log" >"$WORK/kill-reactions.txt"
@@ -1135,8 +1157,13 @@ elif [ "$SCENARIO_SIGKILL" = 1 ] && [ -z "$PLANT_PID" ] && [ -z "$PKMD_PID" ]; t
       cat "$WORK/kill-reactions.txt"
       n=$(wc -l <"$WORK/kill-reactions.txt" | tr -d ' ')
       check "[kill] an EMCY from each of the $PKMD_DRIVES drives after its bus's last SYNC ($n seen)" [ "$n" = "$PKMD_DRIVES" ]
-      bad=$(awk '$6 != "0x8100" && $6 != "0x8250" { printf "node %s: %s; ", $1, $6 }' "$WORK/kill-reactions.txt")
-      check "[kill] each EMCY a watchdog's, 0x8100 (SYNC lost) or 0x8250 (RPDO lost)${bad:+: $bad}" [ -z "$bad" ]
+      if [ "$SCENARIO_KILL_BY" = heartbeat ]; then
+        bad=$(awk '$6 != "0x8130" { printf "node %s: %s; ", $1, $6 }' "$WORK/kill-reactions.txt")
+        check "[kill] each EMCY the consumer heartbeat's, 0x8130 (pkmd's heartbeat lost: 0x1016, 0x6007)${bad:+: $bad}" [ -z "$bad" ]
+      else
+        bad=$(awk '$6 != "0x8100" && $6 != "0x8250" { printf "node %s: %s; ", $1, $6 }' "$WORK/kill-reactions.txt")
+        check "[kill] each EMCY a watchdog's, 0x8100 (SYNC lost) or 0x8250 (RPDO lost)${bad:+: $bad}" [ -z "$bad" ]
+      fi
       bad=$(awk -v lim="$limit" '$5 > lim { printf "node %s: %s ms; ", $1, $5 }' "$WORK/kill-reactions.txt")
       tcheck kill "[kill] every drive reacted within ${SCENARIO_DRIVE_TIMEOUT_MS} ms + ${SCENARIO_KILL_SLACK_MS} ms slack${bad:+: $bad}" [ -z "$bad" ]
     fi
