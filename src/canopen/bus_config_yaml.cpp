@@ -175,6 +175,21 @@ DriveCommissioning read_commissioning(MapReader& d, const DriveConfig& c) {
                              (low ? std::to_string(*low) : std::string("-")) + ".." +
                              (high ? std::to_string(*high) : std::string("-")) + " (" + eds->file + " line " +
                              std::to_string(e->line) + ")");
+    // The unit the value is in, where the object has one: the EDS names it in brackets
+    // ("Current loop bandwidth [Hz]"), and a value meant in another unit is refused.
+    if (item.has("unit")) {
+      const std::string unit = item.string("unit");
+      const auto open = e->name.rfind('['), close = e->name.rfind(']');
+      const std::string eds_unit = open != std::string::npos && close != std::string::npos && close > open
+                                       ? e->name.substr(open + 1, close - open - 1)
+                                       : std::string();
+      if (eds_unit.empty())
+        item.fail("unit", object_name(w.index, w.sub) + " " + e->name + " has no unit in " + eds->file + " (line " +
+                              std::to_string(e->line) + "): give the value alone");
+      if (unit != eds_unit)
+        item.fail("unit", "'" + unit + "', but " + object_name(w.index, w.sub) + " is in " + eds_unit + " (" +
+                              eds->file + " line " + std::to_string(e->line) + ")");
+    }
     item.finish();
     dc.writes.push_back(w);
   }

@@ -312,6 +312,29 @@ TEST(BusConfigYaml, AnEdsThatAllowsTheLayoutAndItsWritesIsAccepted) {
   EXPECT_TRUE(l.commissioning[1].eds.empty());
 }
 
+// A value may say its unit; it must be the one the EDS gives the object ("[Hz]").
+TEST(BusConfigYaml, ACommissioningValuesUnitMustBeTheObjects) {
+  const auto load = [](const std::string& item) {
+    return parse_buses(
+        YAML::Load(two_drives("      eds: builtin:pkmd-emulated-drive.eds\n      commissioning:\n        - " + item +
+                              "\n"))["can"],
+        "pkmd.yaml");
+  };
+  EXPECT_EQ(load("{index: 0x2010, value: 1500, unit: Hz}").commissioning[0].writes[0].value, 1500);
+  EXPECT_EQ(load("{index: 0x2010, value: 1500}").commissioning[0].writes[0].value, 1500);
+  for (const auto& [item, says] :
+       {std::pair<const char*, const char*>{"{index: 0x2010, value: 1500, unit: kHz}", "'kHz', but 0x2010:0 is in Hz"},
+        {"{index: 0x1019, value: 0, unit: ms}", "has no unit"}}) {
+    try {
+      (void)load(item);
+      ADD_FAILURE() << "accepted: " << item;
+    } catch (const ConfigError& e) {
+      EXPECT_EQ(e.key(), "can.drives[0].commissioning[0].unit") << e.what();
+      EXPECT_NE(std::string(e.what()).find(says), std::string::npos) << e.what();
+    }
+  }
+}
+
 // What the config maps or writes, against what the EDS allows: each refusal names the key
 // and the EDS's line.
 TEST(BusConfigYaml, WhatTheEdsDoesNotAllowIsRefusedNamingKeyAndEdsLine) {

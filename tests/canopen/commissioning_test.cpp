@@ -7,6 +7,7 @@
 #include <memory>
 #include <set>
 
+#include "../support/drive_families.hpp"
 #include "pkmd/canopen/eds.hpp"
 #include "pkmd/canopen/objects.hpp"
 
@@ -20,16 +21,8 @@ BusLayout layout_for(BuiltinEds family) {
   BusLayout l = default_bus_layout();
   l.commissioning.resize(l.drives.size());
   for (std::size_t j = 0; j < l.drives.size(); ++j) {
-    l.commissioning[j].eds_data = std::shared_ptr<const Eds>(&builtin_eds(family), [](const Eds*) {});
-    if (family == BuiltinEds::emulated_b) {
-      DriveConfig& d = l.drives[j];
-      d.current_unit = CurrentUnit::per_mille_rated;
-      d.current_object = object::kTargetTorque;
-      d.rated_current = 2.5;
-      d.identity.product_code = 0x403;
-      for (std::size_t i = 0; i < d.rpdo.count; ++i)
-        if (d.rpdo.entries[i].index == object::kTargetCurrent) d.rpdo.entries[i].index = object::kTargetTorque;
-    }
+    l.commissioning[j].eds_data = test::builtin(family);
+    if (family == BuiltinEds::emulated_b) test::make_family_b(l, j);
   }
   return l;
 }

@@ -9,6 +9,7 @@
 #include <random>
 
 #include "../support/can_rig.hpp"
+#include "../support/drive_families.hpp"
 #include "pkmd/canopen/eds.hpp"
 #include "pkmd/canopen/emcy.hpp"
 #include "pkmd/canopen/objects.hpp"
@@ -430,17 +431,7 @@ namespace commissioning {
 // Family B on the drives whose index is in `b`: 0x6071 in per mille of 2.5 A.
 BusLayout with_family_b(std::initializer_list<std::size_t> b) {
   BusLayout l = default_bus_layout();
-  l.commissioning.resize(l.drives.size());
-  for (std::size_t j : b) {
-    l.commissioning[j].eds_data = std::shared_ptr<const Eds>(&builtin_eds(BuiltinEds::emulated_b), [](const Eds*) {});
-    DriveConfig& d = l.drives[j];
-    d.current_unit = CurrentUnit::per_mille_rated;
-    d.current_object = object::kTargetTorque;
-    d.rated_current = 2.5;
-    d.identity.product_code = 0x403;
-    for (std::size_t i = 0; i < d.rpdo.count; ++i)
-      if (d.rpdo.entries[i].index == object::kTargetCurrent) d.rpdo.entries[i].index = object::kTargetTorque;
-  }
+  for (std::size_t j : b) test::make_family_b(l, j);
   EXPECT_EQ(validate_layout(l), "");
   return l;
 }

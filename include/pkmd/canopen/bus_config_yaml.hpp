@@ -36,7 +36,8 @@
 //                                  # file's directory; what the PDOs map and start-up writes is
 //                                  # checked against it (exists, PDO-mappable, size, access)
 //         commissioning:           # optional, needs eds: object values start-up writes, each
-//           - {index: 0x1017, subindex: 0, value: 20}   # writable, in its type's range and limits
+//           - {index: 0x2010, subindex: 0, value: 1500, unit: Hz}  # writable, in its type's range
+//                                  # and limits; unit (optional) must be the one the EDS names
 // Omitted PDOs take the default layout's: position TPDO1, statusword TPDO2, controlword
 // RPDO2, and the current RPDO shared by the two drives of a two-drive bus (on 0x200 + the
 // bus's first node id), or a 2-byte RPDO1 of its own on a bus with another number of drives.
