@@ -126,6 +126,7 @@ void Master::start(std::int64_t now_ns) noexcept {
     d.status.value_read = 0;
     d.disobeying_since_ns = -1;
     d.seen_operational = false;
+    d.nmt_start_due_ns = -1;
     d.verifying = false;
     d.attempts = 0;
     d.current = 0.0;
@@ -275,7 +276,10 @@ void Master::dispatch(BusRt& bus, const Frame& f, std::int64_t now_ns) noexcept 
       // fault naming it (latched until a fault reset), not a silence found cycles later.
       // (Only once it was seen operational: a heartbeat sent just before the NMT start
       // reached it still says pre-operational.)
-      if (s == NmtState::operational) d.seen_operational = true;
+      if (s == NmtState::operational) {
+        d.seen_operational = true;
+        d.nmt_start_due_ns = -1;
+      }
       if (phase_ == MasterPhase::operational && d.status.startup == StartupPhase::ready && d.seen_operational &&
           (s == NmtState::pre_operational || s == NmtState::stopped))
         d.status.nmt_dropped = true;
@@ -487,6 +491,10 @@ void Master::refresh_status(DriveRt& d, std::int64_t now_ns) noexcept {
   s.heartbeat_age_ns = d.heartbeat.seen() ? now_ns - d.heartbeat.last_ns() : -1;
   s.state = d.cia402.state();
   s.statusword = d.cia402.statusword();
+  if (d.nmt_start_due_ns >= 0 && now_ns > d.nmt_start_due_ns) {
+    d.nmt_start_due_ns = -1;
+    s.nmt_dropped = true;
+  }
   const bool obeys = (s.statusword & statusword::kRemote) != 0 && (s.statusword & statusword::kTargetUsed) != 0;
   if (s.state != Cia402State::operation_enabled || obeys) {
     d.disobeying_since_ns = -1;
@@ -622,6 +630,9 @@ void Master::fault_reset(std::size_t drive, std::int64_t now_ns) noexcept {
   if (d.status.nmt_dropped && phase_ == MasterPhase::operational) {
     d.status.nmt_dropped = false;
     d.seen_operational = false;
+    // Its heartbeat must show operational within its consumer time, or the start was lost
+    // (or refused) and the drop is reported again.
+    d.nmt_start_due_ns = now_ns + static_cast<std::int64_t>(d.config.heartbeat_timeout_ms) * 1'000'000;
     send(buses_[d.config.bus], encode_nmt(NmtCommand::start, d.config.node_id));
   }
   if (d.heartbeat.timed_out()) {

@@ -665,7 +665,8 @@ std::uint32_t EmulatedDrive::check_mapping(const Pdo& p, bool rx, std::uint8_t c
     const canopen::PdoEntry e = entry_of(od_.get(p.map, i));
     bits += e.bits;
     if (dummy_bits(e.index) != 0) {
-      if (e.bits != dummy_bits(e.index) || e.subindex != 0) return abort_code::kNotMappable;
+      // Dummies fill RPDOs only (CiA 301 §7.4.7.1): a TPDO has nothing to send for one.
+      if (!rx || e.bits != dummy_bits(e.index) || e.subindex != 0) return abort_code::kNotMappable;
       continue;
     }
     const OdEntry* o = od_.find(e.index, e.subindex);
@@ -712,7 +713,7 @@ std::uint32_t EmulatedDrive::check_pdo_write(std::uint16_t index, std::uint8_t s
   if (od_.get(p->map, 0) != 0) return abort_code::kUnsupportedAccess;
   if (raw == 0) return 0;  // an empty entry
   const canopen::PdoEntry e = entry_of(raw);
-  if (dummy_bits(e.index) != 0) return e.bits == dummy_bits(e.index) ? 0 : abort_code::kNotMappable;
+  if (dummy_bits(e.index) != 0) return rx && e.bits == dummy_bits(e.index) ? 0 : abort_code::kNotMappable;
   const OdEntry* o = od_.find(e.index, e.subindex);
   if (o == nullptr) return abort_code::kNoObject;
   if (!o->mappable || o->bits() != e.bits || (rx ? !canopen::writable(o->access) : !canopen::readable(o->access)))

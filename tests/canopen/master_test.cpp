@@ -615,6 +615,16 @@ TEST(MasterSupervision, ADriveThatFallsToPreOperationalIsAFaultNamingItAndIsStar
   EXPECT_EQ(rig.drives[5]->nmt_state(), NmtState::operational) << "NMT start sent with the reset";
   EXPECT_TRUE(rig.enable());
   EXPECT_FALSE(rig.master->any_faulted());
+  // A reset whose NMT start does not take (lost, or undone at once): within the drive's
+  // heartbeat consumer time the drop is reported again, not left to an enable timeout.
+  ASSERT_EQ(spare->send(encode_nmt(NmtCommand::enter_pre_operational, 6)), drivers::IoResult::ok);
+  ASSERT_TRUE(rig.run_until([&] { return rig.master->drive(5).nmt_dropped; }, 60));
+  rig.master->fault_reset(5, rig.now);
+  rig.cycle();
+  ASSERT_EQ(spare->send(encode_nmt(NmtCommand::enter_pre_operational, 6)), drivers::IoResult::ok);
+  rig.cycle();
+  EXPECT_FALSE(rig.master->drive(5).nmt_dropped);
+  EXPECT_TRUE(rig.run_until([&] { return rig.master->drive(5).nmt_dropped; }, 200)) << "60 ms consumer time";
 }
 
 TEST(MasterSupervision, ADriveUnderLocalControlIsAFaultAfterTheGrace) {

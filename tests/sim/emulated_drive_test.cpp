@@ -549,6 +549,7 @@ TEST(EmulatedDriveMapping, InvalidMappingsAreAbortedWithTheirCodes) {
   EXPECT_EQ(b.write(0x1A00, 1, 0x10170010, 4), kNotMappable) << "0x1017 has PDOMapping=0";
   EXPECT_EQ(b.write(0x1A00, 1, 0x60640010, 4), kNotMappable) << "a 32-bit object mapped as 16";
   EXPECT_EQ(b.write(0x1A00, 1, 0x00060020, 4), kNotMappable) << "a 16-bit dummy mapped as 32";
+  EXPECT_EQ(b.write(0x1A00, 1, 0x00060010, 4), kNotMappable) << "a dummy in a TPDO";
   ASSERT_EQ(b.write(0x1A00, 1, 0x60640020, 4), 0U);
   ASSERT_EQ(b.write(0x1A00, 2, 0x60640020, 4), 0U);
   ASSERT_EQ(b.write(0x1A00, 3, 0x60410010, 4), 0U);

@@ -199,6 +199,7 @@ class Master {
     std::int64_t deadline_ns = 0;  // wait_boot: boot-up due; poll: the mode due
     bool deadline_set = false;
     bool seen_operational = false;                    // a heartbeat showed it operational since commissioning
+    std::int64_t nmt_start_due_ns = -1;               // after a reset's NMT start: operational by then [ns]; -1: none
     std::int64_t disobeying_since_ns = -1;            // operation enabled with Remote or target bit clear, since [ns]
     std::int64_t obey_grace_ns = kStatuswordGraceNs;  // kStatuswordGraceNs, or the inhibit time + 5 ms
     SdoClient sdo;
