@@ -122,7 +122,7 @@ DriveCommissioning read_commissioning(MapReader& d, const DriveConfig& c) {
     if (d.has("commissioning")) d.fail("commissioning", "needs the drive's eds: to be checked against");
     // Without one the drive is taken for family A, and checked and commissioned as one (a
     // real drive of another make then fails its identity check before anything is written).
-    dc.eds_data = std::shared_ptr<const Eds>(&builtin_eds(BuiltinEds::emulated_a), [](const Eds*) {});
+    dc.eds_data = shared_builtin_eds(BuiltinEds::emulated_a);
     if (auto [key, why] = check_against_eds(c, *dc.eds_data); !why.empty())
       d.fail(d.has(key) ? key : "eds",
              why + " (no eds: given, so the drive is taken for the built-in family A; name its EDS)");
@@ -142,7 +142,7 @@ DriveCommissioning read_commissioning(MapReader& d, const DriveConfig& c) {
              "no built-in EDS '" + name +
                  "': the built-in ones are builtin:pkmd-emulated-drive.eds and builtin:pkmd-emulated-drive-b.eds");
     dc.eds = given;
-    eds = std::shared_ptr<const Eds>(&builtin_eds(*which), [](const Eds*) {});
+    eds = shared_builtin_eds(*which);
   } else {
     dc.eds = resolve(given, d.file());
     try {
@@ -247,7 +247,7 @@ BusLayout parse_buses(const YAML::Node& node, const std::string& file) {
     layout.drives = def.drives;
     // No EDS named: each drive is taken for the built-in family A (as a drive without eds:).
     DriveCommissioning a;
-    a.eds_data = std::shared_ptr<const Eds>(&builtin_eds(BuiltinEds::emulated_a), [](const Eds*) {});
+    a.eds_data = shared_builtin_eds(BuiltinEds::emulated_a);
     layout.commissioning.assign(layout.drives.size(), a);
   } else {
     std::vector<MapReader> drives = can.map_list("drives", 1, 64);

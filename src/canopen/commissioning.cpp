@@ -57,6 +57,15 @@ constexpr Generic kGeneric[] = {
     {0x1019, 0, 1}, {0x6007, 0, 2}, {0x6041, 0, 2}, {0x6060, 0, 1}, {0x6061, 0, 1}, {0x6075, 0, 4},
 };
 
+// CiA 301's layout of a PDO communication object (sub 1 COB-ID, 2 transmission type, 3
+// inhibit time, 5 event timer) or mapping object (sub 0 count, then the entries) [bytes];
+// 0: no such sub-index.
+std::uint8_t pdo_sub_size(std::uint16_t index, std::uint8_t sub) {
+  const bool comm = index < kRpdoMap || (index >= kTpdoComm && index < kTpdoMap);
+  if (comm) return sub == 1 ? 4 : sub == 2 ? 1 : (sub == 3 || sub == 5) ? 2 : 0;
+  return sub == 0 ? 1 : sub <= kMaxPdoEntries ? 4 : 0;
+}
+
 struct Planner {
   const BusLayout& layout;
   std::size_t j;
@@ -84,12 +93,7 @@ struct Planner {
     }
     for (const Generic& g : kGeneric)
       if (g.index == index && g.sub == sub) return g.size;
-    if (pdo_object(index)) {  // PDOs 1 and 2 of each direction, as CiA 301 lays them out
-      if ((index & 0xFFU) > 1) return 0;
-      const bool comm = index < kRpdoMap || (index >= kTpdoComm && index < kTpdoMap);
-      if (comm) return sub == 1 ? 4 : sub == 2 ? 1 : (sub == 3 || sub == 5) ? 2 : 0;
-      return sub == 0 ? 1 : sub <= kMaxPdoEntries ? 4 : 0;
-    }
+    if (pdo_object(index)) return (index & 0xFFU) > 1 ? 0 : pdo_sub_size(index, sub);  // PDOs 1 and 2
     if (index == d.current_object && sub == 0) return 2;
     return 0;
   }
@@ -120,11 +124,7 @@ struct Planner {
 
   // The size CiA 301/402 give an object start-up derives [bytes]; 0: not one of them.
   std::uint8_t profile_size(std::uint16_t index, std::uint8_t sub) const {
-    if (pdo_object(index)) {
-      const bool comm = index < kRpdoMap || (index >= kTpdoComm && index < kTpdoMap);
-      if (comm) return sub == 1 ? 4 : sub == 2 ? 1 : (sub == 3 || sub == 5) ? 2 : 0;
-      return sub == 0 ? 1 : 4;
-    }
+    if (pdo_object(index)) return pdo_sub_size(index, sub);
     for (const Generic& g : kGeneric)
       if (g.index == index && (g.sub == sub || index == 0x1016)) return g.size;
     switch (index) {

@@ -21,7 +21,7 @@ BusLayout layout_for(BuiltinEds family) {
   BusLayout l = default_bus_layout();
   l.commissioning.resize(l.drives.size());
   for (std::size_t j = 0; j < l.drives.size(); ++j) {
-    l.commissioning[j].eds_data = test::builtin(family);
+    l.commissioning[j].eds_data = shared_builtin_eds(family);
     if (family == BuiltinEds::emulated_b) test::make_family_b(l, j);
   }
   return l;

@@ -718,8 +718,7 @@ TEST(EmulatedDriveSupervision, TheRpdoDeadlineIsArmedAgainOnEnteringOperational)
 
 TEST(EmulatedDriveFamilyB, TargetTorqueInPerMilleOfTheRatedCurrentWithinItsLimits) {
   EmulatedDriveConfig c;
-  c.eds = std::shared_ptr<const canopen::Eds>(&canopen::builtin_eds(canopen::BuiltinEds::emulated_b),
-                                              [](const canopen::Eds*) {});
+  c.eds = canopen::shared_builtin_eds(canopen::BuiltinEds::emulated_b);
   c.can = canopen::default_bus_layout().drives[0];
   c.can.rpdo.entries[0].index = obj::kTargetTorque;
   c.can.current_object = obj::kTargetTorque;

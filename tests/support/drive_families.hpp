@@ -10,16 +10,11 @@
 
 namespace pkmd::test {
 
-// The built-in EDS, not owned.
-inline std::shared_ptr<const canopen::Eds> builtin(canopen::BuiltinEds family) {
-  return std::shared_ptr<const canopen::Eds>(&canopen::builtin_eds(family), [](const canopen::Eds*) {});
-}
-
 // Drive j of `l` made a family B drive (its current RPDO entry re-pointed at 0x6071).
 inline void make_family_b(canopen::BusLayout& l, std::size_t j) {
   namespace object = canopen::object;
   l.commissioning.resize(l.drives.size());
-  l.commissioning[j].eds_data = builtin(canopen::BuiltinEds::emulated_b);
+  l.commissioning[j].eds_data = canopen::shared_builtin_eds(canopen::BuiltinEds::emulated_b);
   canopen::DriveConfig& d = l.drives[j];
   d.current_unit = canopen::CurrentUnit::per_mille_rated;
   d.current_object = object::kTargetTorque;

@@ -10,6 +10,7 @@
 // and its default value (what the drive holds unless the config says otherwise).
 #include <cstdint>
 #include <map>
+#include <memory>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -106,6 +107,8 @@ enum class BuiltinEds : std::uint8_t {
 };
 // Parsed once (thread-safe static), never throws for the shipped files (a test parses them).
 const Eds& builtin_eds(BuiltinEds which);
+// The same as a DriveCommissioning holds it (shared, not owned: it lives for the program).
+std::shared_ptr<const Eds> shared_builtin_eds(BuiltinEds which);
 // A config names them "builtin:pkmd-emulated-drive.eds" / "builtin:pkmd-emulated-drive-b.eds"
 // (can.drives[].eds): the file as shipped, whatever directory the config is copied to.
 inline constexpr const char* kBuiltinEdsPrefix = "builtin:";
