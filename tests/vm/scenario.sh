@@ -204,6 +204,8 @@ MASTER_HEARTBEAT_TIMEOUT_MS=${MASTER_HEARTBEAT_TIMEOUT_MS:-100}
 # threshold that errs high makes a marginal run a skip, never a failure for load.
 SCENARIO_TIMING_MIN_KEPT_PCT=${SCENARIO_TIMING_MIN_KEPT_PCT:-95}
 SCENARIO_TIMING_MAX_DEADLINE_MISS_PCT=${SCENARIO_TIMING_MAX_DEADLINE_MISS_PCT:-10}
+# Longest SYNC gap a verdict is made with [periods] (sync_gap_is_slow; 0: no such bound).
+SCENARIO_TIMING_MAX_STALL_PERIODS=${SCENARIO_TIMING_MAX_STALL_PERIODS:-3}
 SCENARIO_TIMING_LABEL=${SCENARIO_TIMING_LABEL:-host timing}
 SCENARIO_STARTUP_ATTEMPTS=${SCENARIO_STARTUP_ATTEMPTS:-3}
 STARTUP_RETRIES=0
@@ -748,6 +750,15 @@ late_tpdo_runs() { # capture
 late_run_is_slow() { # RUN MAX
   [ "$1" -ge "$2" ]
 }
+# Whether a gap between two SYNCs (pkmd's cycle not scheduled for that long) is longer than the
+# motion can ride: the drives hold the last current while the path goes on, and the error grows
+# as 1/2 a t^2 with the path's ~10 m/s^2; the benchmark at 250 Hz tracks to 4.2 mm in the guest
+# against the 5 mm following-error limit, so 0.8 mm of margin lasts 12.6 ms (3 periods at 250 Hz).
+# A CI run stalled 26.3 ms in its run phase (10 TPDOs late in a row, under max_missing_tpdos) and
+# tripped the following error on drive 1: the guest's, not pkmd's. GAP_MS PERIOD_MS MAX_PERIODS.
+sync_gap_is_slow() {
+  awk -v g="$1" -v p="$2" -v n="$3" 'BEGIN { exit !(n > 0 && g + 0 >= n * p) }'
+}
 # Whether the guest kept time in a phase well enough for its timing-dependent verdicts to mean
 # anything, from what it achieved there: the share of the cycle's slots pkmd kept (its stats:
 # cycles against cycles + missed cycles; the SYNCs on the buses against control.rate_hz), the
@@ -780,6 +791,9 @@ judge_timing() { # judge_timing PHASE STATS_TEXT CAPTURE
     le "$SCENARIO_TIMING_MIN_KEPT_PCT" "$1" || slow="${slow:+$slow; }the buses saw $1 % of the ${RATE_HZ} SYNCs/s (>= $SCENARIO_TIMING_MIN_KEPT_PCT % needed)"
     awk -v a="$2" -v b="$SCENARIO_DRIVE_TIMEOUT_MS" 'BEGIN { exit !(a + 0 < b + 0) }' ||
       slow="${slow:+$slow; }a SYNC gap of $2 ms (< the drives' ${SCENARIO_DRIVE_TIMEOUT_MS} ms watchdog needed)"
+    jt_period_ms=$(awk -v r="$RATE_HZ" 'BEGIN { printf "%.3f", 1000 / r }')
+    ! sync_gap_is_slow "$2" "$jt_period_ms" "$SCENARIO_TIMING_MAX_STALL_PERIODS" ||
+      slow="${slow:+$slow; }pkmd's cycle stalled $2 ms between two SYNCs (< $SCENARIO_TIMING_MAX_STALL_PERIODS periods of $jt_period_ms ms needed: longer than the motion's tracking margin rides through)"
     lt_out=$(late_tpdo_runs "$jt_capture")
     if [ -n "$lt_out" ]; then
       # shellcheck disable=SC2086 # two numbers
