@@ -54,6 +54,10 @@ machine:
       mass: 12.0                   # [kg], with everything mounted on it
       com: [0.0, 0.0, 0.04]        # centre of gravity [m], platform frame, from the TCP
       inertia: [0.20, 0.20, 0.36]  # [kg m^2] about x, y, z of the platform frame
+      # Optional: products of inertia [Ixy, Ixz, Iyz] about the COM, platform frame [kg m^2],
+      # tensor elements (Ixy = -sum m x y); zero when the platform axes are principal. With
+      # them the full tensor must be positive definite, its principal moments a rigid body's.
+      inertia_products: [0.0, 0.0, 0.0]
     ring:                          # cardan cross, one per strut; its centre of gravity is a_j
       mass: 1.0                    # [kg]
       inertia: [0.002, 0.003, 0.003]  # [kg m^2] about (n, s, n x s); only the first matters

@@ -1,5 +1,6 @@
 #include "pkmd/model/config.hpp"
 
+#include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 #include <Eigen/LU>
 #include <cmath>
@@ -43,6 +44,34 @@ Vec3 read_inertia(MapReader& body) {
     }
   }
   return I;
+}
+
+// The platform's optional products of inertia (Ixy, Ixz, Iyz; tensor elements, Ixy = -sum m x y)
+// about its COM; absent: the platform axes are principal. With them the diagonal read above is
+// no longer the principal moments: those are the tensor's eigenvalues, which must be positive
+// (the mass matrix positive definite) and satisfy the triangle inequalities as well.
+Vec3 read_inertia_products(MapReader& body, const Vec3& diagonal) {
+  constexpr const char* key = "inertia_products";
+  if (!body.has(key)) return Vec3::Zero();
+  const Vec3 P = body.vec3(key, kInertiaUnit, Range::closed(-yaml::bounds::inertia.hi, yaml::bounds::inertia.hi));
+  PlatformBody pl;
+  pl.inertia = diagonal;
+  pl.products = P;
+  const Vec3 I = Eigen::SelfAdjointEigenSolver<Mat3>(platform_inertia_com(pl), Eigen::EigenvaluesOnly).eigenvalues();
+  const std::string moments =
+      "principal moments " + format_number(I(0)) + ", " + format_number(I(1)) + ", " + format_number(I(2)) + " kg m^2";
+  // Relative to the largest moment: products typed as rounded decimals may leave a thin
+  // body's smallest moment a hair below zero or its triangle a hair open.
+  const double slack = kInertiaSlack * I.cwiseAbs().maxCoeff();
+  if (!(I.minCoeff() > slack))
+    body.fail(key, "not a rigid body's inertia: with these products the tensor is not positive definite (" + moments +
+                       "); products too large for the diagonal inertia");
+  for (int k = 0; k < 3; ++k) {
+    if (I(k) > I.sum() - I(k) + slack)
+      body.fail(key, "not a rigid body's inertia: with these products the " + moments +
+                         " break I_1 + I_2 >= I_3 (and its permutations)");
+  }
+  return P;
 }
 
 double read_mass(MapReader& body) { return body.number("mass", "kg", yaml::bounds::mass); }
@@ -158,6 +187,7 @@ Machine parse_machine(MapReader& r) {
       m.platform.mass = read_mass(b);
       m.platform.com = b.vec3("com", "m", yaml::bounds::length);
       m.platform.inertia = read_inertia(b);
+      m.platform.products = read_inertia_products(b, m.platform.inertia);
     });
     bodies.section("ring", [&m](MapReader& b) {
       m.ring.mass = read_mass(b);

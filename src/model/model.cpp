@@ -18,7 +18,7 @@ Model make_model(const Machine& machine) {
   const auto& pl = machine.platform;
   k.platform_first_moment = pl.mass * pl.com;
   k.platform_inertia_tcp =
-      Mat3(pl.inertia.asDiagonal()) + pl.mass * (pl.com.squaredNorm() * Mat3::Identity() - pl.com * pl.com.transpose());
+      platform_inertia_com(pl) + pl.mass * (pl.com.squaredNorm() * Mat3::Identity() - pl.com * pl.com.transpose());
   return k;
 }
 

@@ -68,6 +68,29 @@ TEST(InverseDynamics, MatchesOracleForAsymmetricBodies) {
   }
 }
 
+// The platform with products of inertia (its axes not principal) and its COM off all three
+// axes: the full tensor in the platform term. Also: the products move Q by far more than the
+// tolerance, so the comparison sees them.
+TEST(InverseDynamics, MatchesOracleWithPlatformInertiaProducts) {
+  const Machine machine = oracle::inertia_products_machine();
+  Machine diagonal = machine;
+  diagonal.platform.products.setZero();
+  for (std::uint64_t seed : {315u, 316u}) {
+    const oracle::Trajectory traj = oracle::smooth_trajectory(machine, seed);
+    const double worst = worst_along(machine, traj);
+    test::record("worst_rel_seed_" + std::to_string(seed), worst);
+    EXPECT_LT(worst, kTol) << "seed " << seed;
+    double effect = 0;
+    for (int i = 0; i < kPoints; ++i) {
+      const double t = kTimeSpacing * i;
+      const Vec6 Q = oracle::inverse_dynamics(machine, traj, t).Q;
+      effect = std::max(effect, test::rel_blockwise(oracle::inverse_dynamics(diagonal, traj, t).Q, Q));
+    }
+    test::record("largest_rel_effect_products_seed_" + std::to_string(seed), effect);
+    EXPECT_GT(effect, 100 * kTol) << "seed " << seed;
+  }
+}
+
 // Gravity alone: Q(lambda, 0, 0)_i = dV/d eps along theta_dot = e_i, V the potential energy
 // of all 19 bodies, by 4th-order central differences of the oracle's V (error ~1e-12).
 TEST(InverseDynamics, GravityTermIsThePotentialGradient) {

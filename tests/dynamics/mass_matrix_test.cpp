@@ -62,6 +62,12 @@ TEST(MassMatrix, MatchesOracleForAsymmetricBodies) {
   expect_below("worst_rel", worst_vs_oracle(oracle::asymmetric_machine(), 103, kPoses), kTol);
 }
 
+// The platform's full tensor: products of inertia (rotate_inertia's non-diagonal path) and
+// its COM off all three axes.
+TEST(MassMatrix, MatchesOracleWithPlatformInertiaProducts) {
+  expect_below("worst_rel", worst_vs_oracle(oracle::inertia_products_machine(), 105, kPoses), kTol);
+}
+
 // Nothing in the derivation needs the first cardan axes horizontal or the platform joints in
 // the TCP plane: tilt the axes and lower the joints.
 TEST(MassMatrix, MatchesOracleForGeneralGeometry) {

@@ -40,8 +40,12 @@ struct NamedMachine {
   const char* name;
   Machine machine;
 };
-inline std::array<NamedMachine, 2> test_machines() {
-  return {{{"default", default_machine()}, {"asymmetric", oracle::asymmetric_machine()}}};
+// The default machine, an asymmetric one, and one whose platform has products of inertia (an
+// identified or payload-laden platform).
+inline std::array<NamedMachine, 3> test_machines() {
+  return {{{"default", default_machine()},
+           {"asymmetric", oracle::asymmetric_machine()},
+           {"inertia_products", oracle::inertia_products_machine()}}};
 }
 
 // Measured figures go to the test report (--gtest_output=xml) as properties; nothing is

@@ -109,6 +109,7 @@ TEST(Config, DefaultFileIsTheDefaultMachine) {
   EXPECT_NEAR(m.platform.mass, d.platform.mass, 1e-12);
   expect_near(m.platform.com, d.platform.com, "platform.com");
   expect_near(m.platform.inertia, d.platform.inertia, "platform.inertia");
+  expect_near(m.platform.products, d.platform.products, "platform.inertia_products");
   EXPECT_NEAR(m.ring.mass, d.ring.mass, 1e-12);
   expect_near(m.ring.inertia, d.ring.inertia, "ring.inertia");
   EXPECT_NEAR(m.stator.mass, d.stator.mass, 1e-12);
@@ -230,6 +231,37 @@ TEST(ConfigRejects, InertiaViolatesTriangleInequality) {
   const std::string text = edit(good_text(), "[0.20, 0.20, 0.36]", "[0.20, 0.20, 0.46]");
   expect_rejected(text, "machine.bodies.platform.inertia", line_of(text, "[0.20, 0.20, 0.46]"),
                   {"I_x + I_y >= I_z", "0.46"});
+}
+
+TEST(Config, InertiaProductsAreReadAndOptional) {
+  const std::string text =
+      edit(good_text(), "inertia_products: [0.0, 0.0, 0.0]", "inertia_products: [0.01, -0.02, 0.005]");
+  expect_near(parse_config(text, kBadName).machine.platform.products, Vec3(0.01, -0.02, 0.005), "products");
+  const std::string absent = remove_line(good_text(), "inertia_products:");
+  expect_near(parse_config(absent, kBadName).machine.platform.products, Vec3::Zero(), "absent products");
+}
+
+// Products too large for the diagonal: the tensor [[0.2, 0.25], [0.25, 0.2]] has a moment -0.05.
+TEST(ConfigRejects, InertiaProductsNotPositiveDefinite) {
+  const std::string text = edit(good_text(), "inertia_products: [0.0, 0.0, 0.0]", "inertia_products: [0.25, 0.0, 0.0]");
+  expect_rejected(text, "machine.bodies.platform.inertia_products", line_of(text, "inertia_products: [0.25"),
+                  {"not positive definite", "principal moments"});
+}
+
+// The diagonal (0.2, 0.2, 0.36) is a rigid body's, but with Ixy = 0.19 the principal moments
+// are 0.01, 0.36, 0.39: 0.01 + 0.36 < 0.39.
+TEST(ConfigRejects, InertiaProductsBreakTheTriangleInequality) {
+  const std::string text = edit(good_text(), "inertia_products: [0.0, 0.0, 0.0]", "inertia_products: [0.19, 0.0, 0.0]");
+  expect_rejected(text, "machine.bodies.platform.inertia_products", line_of(text, "inertia_products: [0.19"),
+                  {"I_1 + I_2 >= I_3", "0.39"});
+}
+
+TEST(ConfigRejects, InertiaProductsWrongLength) {
+  const std::string text = edit(good_text(), "inertia_products: [0.0, 0.0, 0.0]", "inertia_products: [0.0, 0.0]");
+  const ConfigError e = rejected(text);
+  EXPECT_EQ(e.file(), kBadName);
+  EXPECT_EQ(e.line(), line_of(text, "inertia_products: [0.0, 0.0]"));
+  EXPECT_NE(e.key().find("machine.bodies.platform.inertia_products"), std::string::npos) << e.what();
 }
 
 TEST(ConfigRejects, NonUnitAxis) {

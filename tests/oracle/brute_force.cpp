@@ -22,7 +22,15 @@ void pose_along_twist(const Vec3& rE, const Mat3& RE, const Twist& tw, double s,
   R = rotation_exp(tw.tail<3>() * s) * RE;
 }
 
-Mat3 world_inertia(const Mat3& R, const Vec3& diag) { return R * diag.asDiagonal() * R.transpose(); }
+Mat3 world_inertia(const Mat3& R, const Mat3& body) { return R * body * R.transpose(); }
+
+// A tensor about the COM in the body frame from its principal-frame diagonal and, for the
+// platform, the off-diagonal tensor elements (Ixy, Ixz, Iyz) as machine.hpp defines them.
+Mat3 tensor(const Vec3& diag, const Vec3& off = Vec3::Zero()) {
+  Mat3 I;
+  I << diag.x(), off.x(), off.y(), off.x(), diag.y(), off.z(), off.y(), off.z(), diag.z();
+  return I;
+}
 
 }  // namespace
 
@@ -78,11 +86,11 @@ Pose pose_from(const Vec3& rE, const Mat3& RE) {
 
 std::array<BodyParams, kNumBodies> body_params(const Machine& m) {
   std::array<BodyParams, kNumBodies> b;
-  b[kPlatformBody] = {m.platform.mass, m.platform.inertia};
+  b[kPlatformBody] = {m.platform.mass, tensor(m.platform.inertia, m.platform.products)};
   for (int j = 0; j < kNumStruts; ++j) {
-    b[ring_body(j)] = {m.ring.mass, m.ring.inertia};
-    b[stator_body(j)] = {m.stator.mass, m.stator.inertia};
-    b[slider_body(j)] = {m.slider.mass, m.slider.inertia};
+    b[ring_body(j)] = {m.ring.mass, tensor(m.ring.inertia)};
+    b[stator_body(j)] = {m.stator.mass, tensor(m.stator.inertia)};
+    b[slider_body(j)] = {m.slider.mass, tensor(m.slider.inertia)};
   }
   return b;
 }
@@ -373,6 +381,13 @@ Machine asymmetric_machine() {
   m.ring.inertia = Vec3(0.0025, 0.004, 0.0015);
   m.stator.inertia = Vec3(0.12, 0.085, 0.008);
   m.slider.inertia = Vec3(0.04, 0.065, 0.003);
+  return m;
+}
+
+Machine inertia_products_machine() {
+  Machine m = asymmetric_machine();
+  m.platform.com = Vec3(0.025, -0.015, 0.045);
+  m.platform.products = Vec3(0.015, -0.01, 0.012);
   return m;
 }
 

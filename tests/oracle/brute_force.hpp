@@ -55,7 +55,7 @@ Pose pose_from(const Vec3& rE, const Mat3& RE);
 
 struct BodyParams {
   double mass = 0;
-  Vec3 inertia = Vec3::Zero();  // diagonal in the body frame, about the body's COM
+  Mat3 inertia = Mat3::Zero();  // full tensor in the body frame, about the body's COM
 };
 std::array<BodyParams, kNumBodies> body_params(const Machine& m);
 
@@ -186,5 +186,9 @@ class PoseSampler {
 // The default machine with non-axisymmetric stator and slider inertias, an unequal ring
 // inertia and a platform COM offset in x and y (and a non-diagonal-looking platform).
 Machine asymmetric_machine();
+
+// asymmetric_machine() with products of inertia on the platform (its axes not principal) and
+// its COM off all three axes: the full platform tensor.
+Machine inertia_products_machine();
 
 }  // namespace pkmd::oracle

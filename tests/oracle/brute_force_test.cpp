@@ -26,6 +26,15 @@ void record(const std::string& key, double value) {
 
 double rel(const Mat6& a, const Mat6& b) { return (a - b).norm() / b.norm(); }
 
+// The platform's tensor about its COM, platform frame, written out here from machine.hpp's
+// definition (products = the off-diagonal tensor elements Ixy, Ixz, Iyz).
+Mat3 platform_tensor(const PlatformBody& p) {
+  Mat3 I;
+  I << p.inertia.x(), p.products.x(), p.products.y(), p.products.x(), p.inertia.y(), p.products.z(), p.products.y(),
+      p.products.z(), p.inertia.z();
+  return I;
+}
+
 struct Fixture : ::testing::Test {
   Machine m = default_machine();
 };
@@ -183,9 +192,10 @@ TEST_F(MassMatrix, FiniteDifferencesConvergeAtFourthOrder) {
   EXPECT_LT(worst_default, 1e-10);
 }
 
-// A lone rigid body (the platform; struts massless): T = 1/2 m |v + w x c|^2 + 1/2 w^T I0 w.
+// A lone rigid body (the platform, with products of inertia; struts massless):
+// T = 1/2 m |v + w x c|^2 + 1/2 w^T I0 w.
 TEST_F(MassMatrix, PlatformAloneIsTheRigidBodyInertia) {
-  Machine pl = asymmetric_machine();
+  Machine pl = inertia_products_machine();
   pl.ring = {0.0, Vec3::Zero()};
   pl.stator.mass = 0;
   pl.stator.inertia.setZero();
@@ -199,8 +209,7 @@ TEST_F(MassMatrix, PlatformAloneIsTheRigidBodyInertia) {
     const Mat3 C = skew_matrix(c);
     const double mE = pl.platform.mass;
     Mat6 expected;
-    expected << mE * Mat3::Identity(), -mE * C, mE * C,
-        R * pl.platform.inertia.asDiagonal() * R.transpose() - mE * C * C;
+    expected << mE * Mat3::Identity(), -mE * C, mE * C, R * platform_tensor(pl.platform) * R.transpose() - mE * C * C;
     EXPECT_LT(rel(mass_matrix(pl, p), expected), 1e-11);
   }
 }
@@ -380,7 +389,7 @@ TEST_F(Dynamics, PowerBalanceAlongSmoothTrajectories) {
 // The platform alone (struts massless), about the TCP: with the COM acceleration
 // a_c = a_E + alpha x c + w x (w x c), Q = [m (a_c - g); c x m (a_c - g) + I0 alpha + w x I0 w].
 TEST_F(Dynamics, LoneRigidBodyFollowsNewtonEuler) {
-  Machine pl = asymmetric_machine();
+  Machine pl = inertia_products_machine();
   pl.ring = {0.0, Vec3::Zero()};
   pl.stator.mass = 0;
   pl.stator.inertia.setZero();
@@ -392,7 +401,7 @@ TEST_F(Dynamics, LoneRigidBodyFollowsNewtonEuler) {
     const DynamicsSample s = inverse_dynamics(pl, traj, 0.1 * i);
     const Vec3 w = s.theta_dot.tail<3>(), al = s.theta_ddot.tail<3>();
     const Vec3 c = s.RE * pl.platform.com;
-    const Mat3 I0 = s.RE * pl.platform.inertia.asDiagonal() * s.RE.transpose();
+    const Mat3 I0 = s.RE * platform_tensor(pl.platform) * s.RE.transpose();
     const Vec3 F = pl.platform.mass * (s.theta_ddot.head<3>() + al.cross(c) + w.cross(w.cross(c)) - pl.gravity);
     Vec6 expected;
     expected << F, c.cross(F) + I0 * al + w.cross(I0 * w);
@@ -435,7 +444,7 @@ Mat6 mass_matrix_lambda(const Machine& m, const Pose& lam) {
   }
   Mat6 M = Mat6::Zero();
   for (int b = 0; b < kNumBodies; ++b) {
-    const Mat3 I0 = c.R[b] * params[b].inertia.asDiagonal() * c.R[b].transpose();
+    const Mat3 I0 = c.R[b] * params[b].inertia * c.R[b].transpose();
     M += params[b].mass * JT[b].transpose() * JT[b] + JR[b].transpose() * I0 * JR[b];
   }
   return M;

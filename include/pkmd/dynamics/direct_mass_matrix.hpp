@@ -32,7 +32,12 @@ void direct_mass_matrix(const Model& k, const IkData<S>& ik, Mat6T<S>& M) {
     JR.template leftCols<3>().setZero();
     JR.template rightCols<3>().setIdentity();
     add_translational(S(m.platform.mass), JT);
-    add_rotational(ik.R * m.platform.inertia.template cast<S>().asDiagonal() * ik.R.transpose(), JR);
+    // The full tensor where the platform has products of inertia (an identified or payload-laden
+    // one); the diagonal product otherwise, so the baseline's operation count stays the paper's.
+    if (m.platform.products.isZero(0.0))
+      add_rotational(ik.R * m.platform.inertia.template cast<S>().asDiagonal() * ik.R.transpose(), JR);
+    else
+      add_rotational(ik.R * platform_inertia_com(m.platform).template cast<S>() * ik.R.transpose(), JR);
   }
   for (int j = 0; j < kNumStruts; ++j) {
     const Vec3T<S>& u = ik.u[j];

@@ -75,7 +75,11 @@ Vec6T<S> platform_force(const Model& k, const Mat3T<S>& R, const TwistT<S>& tw, 
   const Vec3T<S> c = R * pl.com.template cast<S>();
   const Vec3T<S> a_c = acc.template head<3>() + al.cross(c) + w.cross(w.cross(c));
   const Vec3T<S> F = S(pl.mass) * (a_c - g);
-  const Mat3T<S> I0 = R * pl.inertia.template cast<S>().asDiagonal() * R.transpose();
+  // The full tensor, rotated to the base frame. Products of inertia are zero on most machines
+  // (a structural property, fixed at load): then the diagonal's cheaper product.
+  const bool principal = (pl.products.array() == 0.0).all();
+  const Mat3T<S> I0 = principal ? Mat3T<S>(R * pl.inertia.template cast<S>().asDiagonal() * R.transpose())
+                                : Mat3T<S>(R * platform_inertia_com(pl).template cast<S>() * R.transpose());
   Vec6T<S> Q;
   Q.template head<3>() = F;
   Q.template tail<3>() = c.cross(F) + I0 * al + w.cross(I0 * w);

@@ -12,8 +12,20 @@ namespace pkmd {
 struct PlatformBody {
   double mass = 12.0;              // m_E [kg]
   Vec3 com{0.0, 0.0, 0.04};        // c_E [m], platform frame, from the TCP
-  Vec3 inertia{0.20, 0.20, 0.36};  // diagonal, platform frame, about the COM [kg m^2]
+  Vec3 inertia{0.20, 0.20, 0.36};  // diagonal elements, platform frame, about the COM [kg m^2]
+  // Off-diagonal tensor elements (Ixy, Ixz, Iyz) about the COM, platform frame [kg m^2];
+  // tensor elements, Ixy = -sum m x y. Zero when the platform axes are principal.
+  Vec3 products{0.0, 0.0, 0.0};
 };
+
+// The platform's full inertia tensor about its COM, platform frame [kg m^2].
+inline Mat3 platform_inertia_com(const PlatformBody& p) {
+  Mat3 I = p.inertia.asDiagonal();
+  I(0, 1) = I(1, 0) = p.products.x();
+  I(0, 2) = I(2, 0) = p.products.y();
+  I(1, 2) = I(2, 1) = p.products.z();
+  return I;
+}
 
 struct RingBody {
   double mass = 1.0;                  // [kg]; its COM is the base joint centre a_j
