@@ -224,6 +224,7 @@ int run(const Options& o) {
       cfg = load_system_config(o.config);
     } else {
       cfg.base.machine = default_machine();
+      cfg.plant_nominal = cfg.base.machine;
       cfg.can = canopen::default_bus_layout();
     }
   } catch (const std::exception& e) {
@@ -301,7 +302,8 @@ int run(const Options& o) {
                  loopback, layout.buses.size());
     return kExitUsage;
   }
-  sim::PlantRig rig(cfg.base.machine, cfg.plant, layout, dt, ro);
+  // The physical machine (plant_nominal), not the controller's possibly identified model.
+  sim::PlantRig rig(cfg.plant_nominal, cfg.plant, layout, dt, ro);
   if (rig.plant().status() != sim::PlantStatus::ok) {
     std::fprintf(stderr, "pkm-plant: the plant refuses the config: %s\n", to_string(rig.plant().status()));
     return kExitConfig;

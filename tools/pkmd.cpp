@@ -14,6 +14,9 @@ int main(int argc, char** argv) {
       "Exit codes: 0 clean stop, 2 invalid config, 3 real-time set-up refused, 4 buses/drives could not\n"
       "be brought up, 5 CAN bus budget exceeded, 1 a bad command line or other errors."};
   app.add_option("--config", o.config_path, "config YAML")->capture_default_str();
+  app.add_option("--overlay", o.overlay_path,
+                 "identified.yaml (pkm-identify estimate) whose machine.bodies and controller.friction_estimate "
+                 "override the config's; re-read at every reload");
   app.add_flag("--check", check, "validate the config, print the CAN bus budget per bus, exit");
   app.add_flag("--json", json, "with --check: JSON output");
   app.add_flag("--require-rt", o.require_rt, "refuse to start unless every real-time set-up step succeeds");
@@ -43,6 +46,6 @@ int main(int argc, char** argv) {
           "LEVEL"))
       ->capture_default_str();
   if (auto rc = pkmd::tools::parse_command_line(app, argc, argv)) return *rc;
-  if (check) return pkmd::daemon::check_config(o.config_path, json);
+  if (check) return pkmd::daemon::check_config(o.config_path, json, o.overlay_path);
   return pkmd::daemon::run_daemon(o);
 }

@@ -46,6 +46,12 @@ void Controller::set_mode(ControlMode m) noexcept {
   preload_pending_ = have_last_;  // the next step takes over the last force (bumpless)
 }
 
+void Controller::set_model(const Model& m) noexcept {
+  model_ = m;
+  integral_.setZero();
+  preload_pending_ = false;
+}
+
 void Controller::set_gains(const ControllerGains& g) noexcept {
   gains_ = g;
   update_filter();
@@ -98,7 +104,7 @@ StrutVec Controller::friction_estimate(const StrutVec& v) const noexcept {
   StrutVec f;
   for (int j = 0; j < kNumStruts; ++j) {
     const double ramp = std::clamp(v(j) / gains_.friction_velocity, -1.0, 1.0);
-    f(j) = gains_.friction_coulomb * ramp + gains_.friction_viscous * v(j);
+    f(j) = gains_.friction_coulomb[j] * ramp + gains_.friction_viscous[j] * v(j);
   }
   return f;
 }
@@ -251,7 +257,7 @@ ControllerStatus Controller::step(const EncoderCounts& counts, const TrajectoryS
     double e = out.error(j);
     if (mode_ != ControlMode::pid && std::abs(d.q_dot(j)) <= gains_.friction_velocity) {
       const double w = mode_ == ControlMode::decoupled ? Mq(j, j) : gains_.nominal_inertia;
-      const double band = g->kp > 0 && w > 0 ? gains_.friction_coulomb / (w * g->kp) : 0.0;  // [m]
+      const double band = g->kp > 0 && w > 0 ? gains_.friction_coulomb[j] / (w * g->kp) : 0.0;  // [m]
       e -= std::clamp(e, -band, band);
     }
     integral_(j) += e * dt;

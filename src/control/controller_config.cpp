@@ -1,5 +1,6 @@
 #include "pkmd/control/controller_config.hpp"
 
+#include <array>
 #include <cstdio>
 #include <string>
 #include <utility>
@@ -32,6 +33,37 @@ double read_integral_ratio(yaml::MapReader& r, const char* mode) {
     throw ConfigError(r.file(), r.line_of(mode), r.key_path(mode),
                       "0 (no integral action) or at least 1 (the integral corner at or below the crossover)");
   return v;
+}
+// One number (every drive) or a list of six (drive by drive, e.g. identified per drive).
+// MapReader tells a list from a scalar only by failing, so the scalar is tried first: a
+// number out of range keeps its own message, a list its own (count, element); anything else
+// is told that either form is accepted.
+std::array<double, kNumStruts> read_per_drive(yaml::MapReader& f, std::string_view key, std::string_view unit,
+                                              yaml::Range range) {
+  std::array<double, kNumStruts> v{};
+  if (!f.has(key)) {
+    v.fill(f.number(key, unit, range));  // throws: missing
+    return v;
+  }
+  try {
+    v.fill(f.number(key, unit, range));
+    return v;
+  } catch (const ConfigError& e) {
+    if (e.detail().rfind("expected ", 0) != 0) throw;  // a number, out of range
+  }
+  try {
+    const Vec6 x = f.vector<kNumStruts>(key, unit, range);
+    for (int j = 0; j < kNumStruts; ++j) v[static_cast<std::size_t>(j)] = x(j);
+    return v;
+  } catch (const ConfigError& e) {
+    const std::string& d = e.detail();
+    const std::size_t got = d.rfind("; got ");
+    // An element's error (key[i]) or a list of the wrong length: the list's message stands.
+    if (e.key() != f.key_path(key) || got == std::string::npos || d.compare(got, 15, "; got a list of") == 0) throw;
+    throw ConfigError(e.file(), e.line(), e.key(),
+                      "expected a number in " + std::string(unit) + " (every drive) or a list of " +
+                          std::to_string(kNumStruts) + " (drive 1..6), each " + range.describe(unit) + d.substr(got));
+  }
 }
 }  // namespace
 
@@ -96,8 +128,8 @@ ControllerConfig parse_controller(yaml::MapReader& c, double drive_current_limit
     }
   });
   c.section("friction_estimate", [&](yaml::MapReader& f) {
-    g.friction_coulomb = f.number("coulomb", "N", yaml::bounds::coulomb);
-    g.friction_viscous = f.number("viscous", "N s/m", yaml::bounds::viscous);
+    g.friction_coulomb = read_per_drive(f, "coulomb", "N", yaml::bounds::coulomb);
+    g.friction_viscous = read_per_drive(f, "viscous", "N s/m", yaml::bounds::viscous);
     g.friction_velocity = f.number("ramp_velocity", "m/s", yaml::Range::left_open(0.0, 10.0));
   });
   c.section("limits", [&](yaml::MapReader& l) {

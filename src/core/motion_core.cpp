@@ -294,6 +294,9 @@ void MotionCore::handle(const Command& c) noexcept {
       }
       break;
     case Command::Kind::motion:
+      // Gains and parameters sent before a motion run it: "reload, then run" must not run the
+      // motion on the old ones (they would wait for the next standstill).
+      if (state_ == MachineState::holding && controller_stepped_) apply_pending_gains();
       if (state_ == MachineState::holding && c.trajectory && !motion_ && starts_where_held(*c.trajectory)) {
         motion_ = c.trajectory;
         motion_id_ = c.motion_id;
@@ -321,6 +324,10 @@ void MotionCore::handle(const Command& c) noexcept {
     case Command::Kind::gains:
       pending_gains_ = c.gains;
       gains_pending_ = true;
+      if (c.model != nullptr) {
+        pending_model_ = *c.model;
+        model_pending_ = true;
+      }
       break;
   }
 }
@@ -514,17 +521,25 @@ void MotionCore::advance_stopping(double dt, TrajectorySample& d) noexcept {
   }
 }
 
+void MotionCore::apply_pending_gains() noexcept {
+  if (!gains_pending_) return;
+  controller_.set_gains(pending_gains_);
+  if (model_pending_) {
+    model_ = pending_model_;
+    controller_.set_model(model_);
+    model_pending_ = false;
+  }
+  gains_pending_ = false;
+  Event e{Event::Kind::gains_applied};
+  e.cycle = cycle_;
+  emit(e);
+}
+
 // Pending gains (at standstill), the controller's step towards `d`, the saturation
 // supervision. True when the controller stepped in this cycle.
 bool MotionCore::control(double dt, const TrajectorySample& d, std::uint8_t fresh) noexcept {
   const bool controlling = commanding_torque();
-  if (controlling && gains_pending_ && state_ == MachineState::holding) {
-    controller_.set_gains(pending_gains_);
-    gains_pending_ = false;
-    Event e{Event::Kind::gains_applied};
-    e.cycle = cycle_;
-    emit(e);
-  }
+  if (controlling && state_ == MachineState::holding) apply_pending_gains();
   if (!controlling) return false;
   // The interval since its last step: the cycle's (it steps in every cycle from its reset
   // on), one period for the first step after a reset.

@@ -164,7 +164,8 @@ OpenedBus open_bus(const SystemConfig& cfg) {
     sim::RigOptions ro;
     ro.period = 1.0 / cfg.base.control.rate_hz;
     ro.faults = cfg.faults;  // plant.faults: injected from power-on, on machine time
-    owner->rig = std::make_unique<sim::PlantRig>(cfg.base.machine, cfg.plant, layout, dt, ro);
+    // The physical machine: an identified overlay changes the controller's model, not this.
+    owner->rig = std::make_unique<sim::PlantRig>(cfg.plant_nominal, cfg.plant, layout, dt, ro);
     out.lockstep = true;
     out.timeline = {sim::kLockstepDrivesAnswerNs, sim::kLockstepCollectNs, sim::kLockstepFinishNs,
                     sim::kLockstepDrivesApplyNs};

@@ -216,10 +216,10 @@ void check_closed_loop(const SystemConfig& cfg, Report& rep) {
 
 }  // namespace
 
-int check_config(const std::string& path, bool as_json) {
+int check_config(const std::string& path, bool as_json, const std::string& overlay) {
   SystemConfig cfg;
   try {
-    cfg = load_system_config(path);
+    cfg = load_system_config(path, overlay);
   } catch (const ConfigError& e) {
     if (as_json)
       std::cout << dump({{"ok", false}, {"error", e.what()}, {"file", e.file()}, {"line", e.line()}, {"key", e.key()}})

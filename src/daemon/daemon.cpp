@@ -11,6 +11,8 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
+#include <deque>
 #include <fstream>
 #include <iostream>
 #include <map>
@@ -110,11 +112,24 @@ struct LoadedConfig {
   SystemConfig cfg;
   YAML::Node doc;
 };
-LoadedConfig load_config(const std::string& path) {
+LoadedConfig load_config(const std::string& path, const std::string& overlay) {
   LoadedConfig l;
-  l.doc = yaml::parse_text(yaml::read_text_file(path), path);
-  l.cfg = read_system_config(l.doc, path);
+  const std::string text = yaml::read_text_file(path);
+  if (overlay.empty()) {
+    l.doc = yaml::parse_text(text, path);
+    l.cfg = read_system_config(l.doc, path);
+  } else {
+    l.cfg = read_system_config(text, path, yaml::read_text_file(overlay), overlay, &l.doc);
+  }
   return l;
+}
+
+// The dynamic parameters a reload applies with the gains (at standstill): the bodies.
+bool body_key(const std::string& k) { return k.rfind("machine.bodies.", 0) == 0; }
+
+bool same_bodies(const Machine& a, const Machine& b) {
+  auto eq = [](const auto& x, const auto& y) { return std::memcmp(&x, &y, sizeof x) == 0; };
+  return eq(a.platform, b.platform) && eq(a.ring, b.ring) && eq(a.stator, b.stator) && eq(a.slider, b.slider);
 }
 
 // Supervisor-side view of motions: names, ids, the trajectories' ownership, outcomes.
@@ -215,11 +230,18 @@ class Daemon {
   // second, so that clients asking in a loop cannot keep the supervisor in netlink.
   std::vector<std::string> interfaces_;
   std::optional<Clock::time_point> interfaces_at_;
-  ControllerGains active_gains_{};   // what the RT side runs (after gains_applied)
+  ControllerGains active_gains_{};               // what the RT side runs (after gains_applied)
+  std::string active_overlay_;                   // the overlay of the parameters in effect ("" none)
+  double active_platform_mass_ = 0;              // [kg] of the model in effect (the status shows it)
+  std::optional<double> pending_platform_mass_;  // sent with gains, waiting for standstill
+  std::string pending_overlay_;
   ControllerGains pending_gains_{};  // sent, waiting for standstill
   bool gains_pending_ = false;
   YAML::Node running_doc_;  // the file as the daemon started with it (for reload)
-  int sfd_ = -1;            // signalfd of SIGTERM, SIGINT, SIGHUP (-1: none could be made)
+  // Models sent with gains, kept until the RT side has taken their command (it copies them):
+  // (commands_sent_ after the send, the model).
+  std::deque<std::pair<std::uint64_t, std::unique_ptr<Model>>> models_sent_;
+  int sfd_ = -1;  // signalfd of SIGTERM, SIGINT, SIGHUP (-1: none could be made)
   std::unique_ptr<ControlServer> server_;
   // The RT thread's own set-up, handed back before its loop starts.
   std::thread rt_thread_;
@@ -322,17 +344,38 @@ json Daemon::start_motion(PlannedMotion m) {
 
 json Daemon::do_reload(const std::string& why) {
   try {
-    const LoadedConfig loaded = load_config(opt_.config_path);
+    const LoadedConfig loaded = load_config(opt_.config_path, opt_.overlay_path);
     const SystemConfig& fresh = loaded.cfg;
     // Only the gains are applied; every other changed key is named, so that "reloaded" never
     // hides a stroke limit or a bus that still runs with the value the daemon started with.
     std::vector<std::string> not_applied;
     for (std::string& k : yaml::changed_keys(running_doc_, loaded.doc))
-      if (!reloadable_key(k)) not_applied.push_back(std::move(k));
+      if (!reloadable_key(k) && !body_key(k)) not_applied.push_back(std::move(k));
     core::Command c;
     c.kind = core::Command::Kind::gains;
     c.gains = fresh.controller.gains;
+    // New bodies (an identified overlay, or the file's own): a new model for the controller,
+    // with the same geometry (a geometry change is not applied: it is named below).
+    const bool bodies = !same_bodies(fresh.base.machine, rt_.cfg.base.machine);
+    std::unique_ptr<Model> model;
+    if (bodies) {
+      Machine m = rt_.cfg.base.machine;
+      m.platform = fresh.base.machine.platform;
+      m.ring = fresh.base.machine.ring;
+      m.stator = fresh.base.machine.stator;
+      m.slider = fresh.base.machine.slider;
+      model = std::make_unique<Model>(make_model(m));
+      c.model = model.get();
+    }
     if (!send(c)) return error_reply(ErrorCode::internal, "command queue full");
+    if (model) {
+      rt_.cfg.base.machine = model->machine;
+      rt_.model = *model;  // motions are planned and checked on it from now on
+      while (!models_sent_.empty() && models_sent_.front().first <= last_.commands_taken) models_sent_.pop_front();
+      models_sent_.emplace_back(commands_sent_, std::move(model));
+      pending_platform_mass_ = rt_.model.machine.platform.mass;
+      pending_overlay_ = opt_.overlay_path;
+    }
     rt_.cfg.controller.gains = fresh.controller.gains;
     rt_.cfg.controller.design = fresh.controller.design;
     pending_gains_ = fresh.controller.gains;
@@ -342,11 +385,14 @@ json Daemon::do_reload(const std::string& why) {
                        : st == MachineState::moving || st == MachineState::stopping
                            ? "they take effect when the motion has ended (standstill)"
                            : "they take effect when the drives are next enabled";
-    std::string msg = "gains reloaded from " + opt_.config_path + "; " + when;
+    std::string msg = std::string(bodies ? "gains and body parameters" : "gains") + " reloaded from " +
+                      opt_.config_path + (opt_.overlay_path.empty() ? "" : " with " + opt_.overlay_path) + "; " + when;
     if (!not_applied.empty()) {
       std::string keys;
       for (const std::string& k : not_applied) keys += (keys.empty() ? "" : ", ") + k;
-      msg += "; changed but NOT applied (a reload applies controller gains only; restart pkmd for these";
+      msg +=
+          "; changed but NOT applied (a reload applies controller gains and machine.bodies only; restart pkmd "
+          "for these";
       msg += std::find(not_applied.begin(), not_applied.end(), "controller.mode") != not_applied.end()
                  ? ", or `pkmctl mode` for the mode): "
                  : "): ";
@@ -390,6 +436,11 @@ json Daemon::handle(const Request& r) {
           for (const ControlModeRow& m : kControlModes)
             if (const PidGains* p = active_gains_.of(m.mode)) gains[m.name] = g(*p);
           j["gains"] = std::move(gains);
+          // The dynamic parameters in effect: from the config alone or with an overlay.
+          j["parameters"] = {{"config", opt_.config_path},
+                             {"overlay", active_overlay_},
+                             {"platform_mass", active_platform_mass_},
+                             {"pending", pending_platform_mass_.has_value()}};
           return ok_reply(j);
         } else {
           return perform(c, d);
@@ -522,6 +573,14 @@ void Daemon::on_event(const core::Event& e) {
       if (motions_.current && motions_.current->id == e.motion_id) end_motion(core::to_string(e.end));
       break;
     case core::Event::Kind::gains_applied:
+      while (!models_sent_.empty() && models_sent_.front().first <= last_.commands_taken) models_sent_.pop_front();
+      if (pending_platform_mass_) {
+        active_platform_mass_ = *pending_platform_mass_;
+        active_overlay_ = pending_overlay_;
+        pending_platform_mass_.reset();
+        log_->info("new body parameters in effect (platform {:.4g} kg{}{})", active_platform_mass_,
+                   active_overlay_.empty() ? "" : ", overlay ", log_text(active_overlay_));
+      }
       active_gains_ = pending_gains_;
       gains_pending_ = false;
       log_->info("new gains in effect (decoupled kp {:.1f}, kd {:.3f})", active_gains_.decoupled.kp,
@@ -650,7 +709,7 @@ void Daemon::open_log() {
 
 int Daemon::load_configuration() {
   try {
-    LoadedConfig loaded = load_config(opt_.config_path);
+    LoadedConfig loaded = load_config(opt_.config_path, opt_.overlay_path);
     rt_.cfg = std::move(loaded.cfg);
     running_doc_ = loaded.doc;
   } catch (const ConfigError& e) {
@@ -658,6 +717,11 @@ int Daemon::load_configuration() {
     return kExitConfig;
   }
   rt_.model = make_model(rt_.cfg.base.machine);
+  active_platform_mass_ = rt_.cfg.base.machine.platform.mass;
+  active_overlay_ = opt_.overlay_path;
+  if (!opt_.overlay_path.empty())
+    log_->info("parameters: {} with the overlay {} (platform {:.4g} kg)", log_text(opt_.config_path),
+               log_text(opt_.overlay_path), active_platform_mass_);
   bus_names_ = describe_buses(rt_.cfg);
   errors_ = ErrorWindow(static_cast<std::uint64_t>(std::llround(0.1 * rt_.cfg.base.control.rate_hz)));
   return 0;

@@ -9,7 +9,6 @@
 
 #include <algorithm>
 #include <cerrno>
-#include <charconv>
 #include <climits>
 #include <cmath>
 #include <cstdlib>
@@ -19,6 +18,7 @@
 #include <utility>
 
 #include "pkmd/common/unique_fd.hpp"
+#include "pkmd/control/recording_format.hpp"
 #include "pkmd/daemon/sandbox_hint.hpp"
 #include "pkmd/model/regular_file.hpp"
 
@@ -85,18 +85,6 @@ std::vector<std::string> split(const std::string& rel) {
     i = j + 1;
   }
   return parts;
-}
-
-// Appends the shortest text that reads back as exactly x.
-void put(std::string& out, double x) {
-  char buf[32];
-  const auto r = std::to_chars(buf, buf + sizeof buf, x);
-  out.append(buf, r.ptr);
-}
-void put(std::string& out, std::uint64_t x) {
-  char buf[24];
-  const auto r = std::to_chars(buf, buf + sizeof buf, x);
-  out.append(buf, r.ptr);
 }
 
 }  // namespace
@@ -231,12 +219,10 @@ struct Recorder::Impl {
     rep.path = path;
     failed.reset();
     have_prev = false;
-    buf = "t_s,state,mode";
-    for (const char* k : {"qd", "q", "e", "i"})
-      for (int j = 1; j <= 6; ++j) buf += std::string(",") + k + std::to_string(j);
+    // The layout pkm-sim --record writes too and pkm-identify reads (recording_format.hpp).
     // fresh: bit j-1 set when drive j's position TPDO arrived within the receive window (else
     // its position was extrapolated this cycle). cycle: the RT cycle, to see gaps at a glance.
-    buf += ",fresh,cycle\n";
+    buf = recording::header() + "\n";
     return {};
   }
 
@@ -288,20 +274,8 @@ struct Recorder::Impl {
     prev_cycle = t.cycle;
     prev_t = t.t;
     rep.last_cycle = t.cycle;
-    put(buf, t.t);
-    buf += ',';
-    buf += core::to_string(t.state);
-    buf += ',';
-    buf += to_string(t.mode);
-    for (const core::Six* v : {&t.q_d, &t.q, &t.error, &t.current})
-      for (double x : *v) {
-        buf += ',';
-        put(buf, x);
-      }
-    buf += ',';
-    put(buf, static_cast<std::uint64_t>(t.fresh_mask));
-    buf += ',';
-    put(buf, t.cycle);
+    recording::append_row(buf, t.t, core::to_string(t.state), to_string(t.mode), t.q_d, t.q, t.error, t.current,
+                          t.fresh_mask, t.cycle);
     buf += '\n';
     ++rep.rows;
     if (buf.size() >= kFlushBytes) return flush();

@@ -76,14 +76,18 @@ void apply_budget_effect(BudgetEffect e, const ControllerConfig& config, Machine
       o.plant.gravity.reset();
       o.plant.encoder_resolution.reset();
       o.plant.static_friction_ratio = 1.0;
-      o.gains.friction_coulomb = nominal.drives.friction.coulomb;
-      o.gains.friction_viscous = nominal.drives.friction.viscous;
+      o.plant_nominal.reset();  // the plant is built from the controller's model itself
+      o.gains.friction_coulomb.fill(nominal.drives.friction.coulomb);
+      o.gains.friction_viscous.fill(nominal.drives.friction.viscous);
       return;
     case BudgetEffect::friction:
-      nominal.drives.friction.coulomb = 0.0;
-      nominal.drives.friction.viscous = 0.0;
-      o.gains.friction_coulomb = 0.0;
-      o.gains.friction_viscous = 0.0;
+      for (Machine* m : {&nominal, o.plant_nominal ? &*o.plant_nominal : nullptr}) {
+        if (m == nullptr) continue;
+        m->drives.friction.coulomb = 0.0;
+        m->drives.friction.viscous = 0.0;
+      }
+      o.gains.friction_coulomb.fill(0.0);
+      o.gains.friction_viscous.fill(0.0);
       return;
     case BudgetEffect::command_delay:
       o.command_at_sample = true;
@@ -92,6 +96,7 @@ void apply_budget_effect(BudgetEffect e, const ControllerConfig& config, Machine
     case BudgetEffect::velocity_estimation: o.exact_velocity = true; return;
     case BudgetEffect::encoder_quantisation:
       nominal.drives.encoder_resolution = 1e-9;
+      if (o.plant_nominal) o.plant_nominal->drives.encoder_resolution = 1e-9;
       o.plant.encoder_resolution.reset();  // the plant's encoder is the machine's
       return;
     case BudgetEffect::plant_integration: o.plant.substeps = std::min(1000, 8 * o.plant.substeps); return;

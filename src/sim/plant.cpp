@@ -63,6 +63,8 @@ Plant::Plant(const Machine& nominal, const PlantConfig& config, const Pose& pose
   model_ = make_model(truth_machine(nominal, config));
   drives_ = truth_drives(nominal, config);
   substeps_ = config.substeps;
+  current_noise_ = config.current_noise;
+  noise_seed_ = config.noise_seed;
   weight_moment_dir_ = -model_.machine.gravity;
   reset(pose, twist);
 }
@@ -79,6 +81,9 @@ PlantStatus Plant::reset(const Pose& pose, const Twist& twist) {
   state_ = State{pose, blocked_ ? Twist::Zero() : twist, 0.0, 0.0};
   time_ = 0;
   constraint_loss_ = 0;
+  // Every run from a reset draws the same noise: deterministic, whatever ran before.
+  noise_rng_.seed(noise_seed_);
+  noise_.reset();
   stuck_.fill(false);
   const StrutVec q_dot = actuator_jacobian(ik) * state_.twist;
   for (int j = 0; j < kNumStruts; ++j) slip_sign_[j] = sign(q_dot(j));
@@ -106,6 +111,8 @@ void Plant::latch_and_apply() {
     }
     const double lim = drives_.current_limit(j);
     active_current_(j) = std::clamp(pending_current_(j), -lim, lim);
+    // After saturation: the noise is the current loop's, not the command's.
+    if (current_noise_ > 0) active_current_(j) += current_noise_ * lim * noise_(noise_rng_);
   }
   motor_force_ = drives_.force_constant.cwiseProduct(active_current_);
 }

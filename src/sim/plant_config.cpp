@@ -17,6 +17,7 @@ const char* to_string(PlantStatus s) {
     case PlantStatus::bad_encoder_resolution: return "encoder resolution not positive or too fine for int32 counts";
     case PlantStatus::bad_substeps: return "substeps outside 1..1000";
     case PlantStatus::bad_gravity: return "gravity not finite";
+    case PlantStatus::bad_current_noise: return "current noise outside 0..0.1 of the peak current or not finite";
     case PlantStatus::bad_end_stop_margin: return "end-stop margin negative, not finite or not below the stroke";
     case PlantStatus::bad_initial_state: return "initial pose outside the end stops or singular, or twist not finite";
     case PlantStatus::bad_period: return "period not positive or not finite";
@@ -68,6 +69,7 @@ PlantStatus validate_plant_config(const Machine& nominal, const PlantConfig& c) 
     return PlantStatus::bad_encoder_resolution;
   if (c.substeps < 1 || c.substeps > 1000) return PlantStatus::bad_substeps;
   if (c.gravity && !finite(*c.gravity)) return PlantStatus::bad_gravity;
+  if (!finite(c.current_noise) || c.current_noise < 0 || c.current_noise > 0.1) return PlantStatus::bad_current_noise;
   return PlantStatus::ok;
 }
 
@@ -78,7 +80,7 @@ Mat3 merged_platform_inertia(const Machine& nominal, const PlantConfig& c) {
   const double m_p = c.payload.mass;
   const double m = m_e + m_p;
   const Vec3 com = m > 0 ? Vec3((m_e * pl.com + m_p * c.payload.com) / m) : pl.com;
-  return s * Mat3(pl.inertia.asDiagonal()) + steiner(m_e, pl.com - com) + Mat3(c.payload.inertia.asDiagonal()) +
+  return s * platform_inertia_com(pl) + steiner(m_e, pl.com - com) + Mat3(c.payload.inertia.asDiagonal()) +
          steiner(m_p, c.payload.com - com);
 }
 
@@ -90,7 +92,9 @@ Machine truth_machine(const Machine& nominal, const PlantConfig& c) {
   const double m = m_e + c.payload.mass;
   t.platform.mass = m;
   if (m > 0) t.platform.com = (m_e * nominal.platform.com + c.payload.mass * c.payload.com) / m;
-  t.platform.inertia = merged_platform_inertia(nominal, c).diagonal();  // products dropped: see header
+  const Mat3 I = merged_platform_inertia(nominal, c);  // about the merged COM, platform frame
+  t.platform.inertia = I.diagonal();
+  t.platform.products = Vec3(I(0, 1), I(0, 2), I(1, 2));
   t.ring.mass *= 1.0 + e.ring;
   t.ring.inertia *= 1.0 + e.ring;
   t.stator.mass *= 1.0 + e.stator;

@@ -11,6 +11,8 @@
 #include "pkmd/canopen/bus_config_yaml.hpp"
 #include "pkmd/canopen/commissioning.hpp"
 #include "pkmd/control/benchmark_circle.hpp"
+#include "pkmd/control/motion_check.hpp"
+#include "pkmd/dynamics/inverse_dynamics.hpp"
 #include "pkmd/dynamics/actuator_space.hpp"
 #include "pkmd/dynamics/mass_matrix.hpp"
 #include "pkmd/model/yaml_reader.hpp"
@@ -44,6 +46,10 @@ sim::PlantConfig parse_plant(yaml::MapReader& p, const Machine& m) {
     fs->finish();
   }
   c.substeps = static_cast<int>(p.integer_or("substeps", c.substeps, "", yaml::Range::closed(1, 100)));
+  // Share of each drive's peak current (standard deviation of white noise per period).
+  c.current_noise = p.number_or("current_noise", c.current_noise, "", yaml::Range::closed(0.0, 0.1));
+  c.noise_seed = static_cast<std::uint64_t>(
+      p.integer_or("noise_seed", static_cast<long long>(c.noise_seed), "", yaml::Range::closed(0.0, 9.0e18)));
   if (p.has("initial_pose")) c.initial_pose = p.vector<6>("initial_pose", "m (x, y, z) and rad (alpha, beta, gamma)");
   (void)m;
   return c;
@@ -211,10 +217,10 @@ void check_constant_gain_loops(const YAML::Node& doc, const std::string& file, c
       if (why.empty()) continue;
       const char* name = to_string(mode);
       const YAML::Node node = doc["controller"]["gains"][name];
-      char what[200];
+      char what[320];
       std::snprintf(what, sizeof what,
                     "these gains are stable at nominal_inertia but make the drive loop of the %s coupled mode "
-                    "(%.1f kg along the benchmark: loop gain x%.3f) ",
+                    "(%.4g kg along the benchmark: loop gain x%.4g) ",
                     lambda == heaviest ? "heaviest" : "lightest", lambda, ratio);
       throw ConfigError(
           file, node ? node.Mark().line + 1 : 0, std::string("controller.gains.") + name,
@@ -224,10 +230,37 @@ void check_constant_gain_loops(const YAML::Node& doc, const std::string& file, c
   }
 }
 
+// The machine must be able to hold itself at home with the drive forces every motion is
+// checked against (motion_check: max_strut_force, 60 % of the peak): bodies whose weight needs
+// more (an overlay with the platform's centre of gravity 10 m off, a mass typo) would fault the
+// first enable, and refuse every motion. Gravity and the bodies at rest, no friction.
+void check_holding_force(const YAML::Node& doc, const std::string& file, const SystemConfig& s) {
+  const Model model = make_model(s.base.machine);
+  IkData<double> ik;
+  ActuatorSpace as;
+  if (inverse_kinematics_checked(model, s.base.machine.home_pose, ik) != KinStatus::ok ||
+      as.compute(actuator_jacobian(ik), model.machine.min_jacobian_rcond) != KinStatus::ok)
+    return;  // the home pose's own check names that
+  const StrutVec f = as.strut_forces(gravity_force(model, ik));
+  const double limit = motion_limits_for(model).max_strut_force;
+  if (!(limit > 0)) return;
+  Eigen::Index j = 0;
+  const double worst = f.cwiseAbs().maxCoeff(&j);
+  if (worst <= limit && std::isfinite(worst)) return;
+  const YAML::Node bodies = doc["machine"]["bodies"];
+  char what[256];
+  std::snprintf(what, sizeof what,
+                "with these bodies the machine cannot hold itself at home: strut %d needs %.6g N against gravity, "
+                "more than the %.6g N every motion is allowed (60 %% of the drives' peak force)",
+                static_cast<int>(j), worst, limit);
+  throw ConfigError(file, bodies ? bodies.Mark().line + 1 : 0, "machine.bodies", what);
+}
+
 SystemConfig read_system(const YAML::Node& doc, const std::string& file) {
   yaml::MapReader root = yaml::MapReader::document(doc, file);
   SystemConfig s;
   s.base = read_config(root);
+  s.plant_nominal = s.base.machine;  // the file's own machine, before any identified overlay
   const double rate = s.base.control.rate_hz;
   const double i_max = s.base.machine.drives.current_limit;
   s.controller = root.section("controller", [&](yaml::MapReader& c) { return parse_controller(c, i_max, rate); });
@@ -249,6 +282,7 @@ SystemConfig read_system(const YAML::Node& doc, const std::string& file) {
     sv->finish();
   }
   check_encoder_resolution(doc, file, s);
+  check_holding_force(doc, file, s);
   check_constant_gain_loops(doc, file, s);
   // The bus section has its own parser (canopen floor), reading the raw node. Required: the
   // in-process emulated drives and plant run only where the file asks for loopback buses.
@@ -293,6 +327,109 @@ SystemConfig load_system_config(const std::string& path) {
   return read_system(yaml::parse_text(yaml::read_text_file(path), path), path);
 }
 
+bool overlay_key(const std::string& k) {
+  auto under = [&](std::string_view prefix) {
+    return k.size() > prefix.size() && k.compare(0, prefix.size(), prefix) == 0 && k[prefix.size()] == '.';
+  };
+  return under("machine.bodies") || under("controller.friction_estimate");
+}
+
+namespace {
+
+// Copies the overlay's leaves into `merged` (a clone of the config), refusing keys an overlay
+// may not set. The leaves keep their marks: an error found later in one names the overlay's line.
+// The overlay's leaves by dotted key, with their lines in the overlay.
+using OverlayKeys = std::vector<std::pair<std::string, int>>;
+void merge_overlay(const YAML::Node& from, YAML::Node into, const std::string& prefix, const std::string& file,
+                   OverlayKeys& keys) {
+  std::vector<std::pair<std::string, int>> seen;  // this mapping's keys, for duplicates
+  for (const auto& kv : from) {
+    const int line = kv.first.Mark().line + 1;
+    // A key must be a plain name ("? [a, b]" is YAML, but no key of the config's): as<string>
+    // would throw a yaml-cpp exception that names nothing (and aborted pkmd at start-up).
+    if (!kv.first.IsScalar())
+      throw ConfigError(file, line, prefix,
+                        "a key must be a plain name (as in the config file), not a " +
+                            std::string(kv.first.IsMap() ? "mapping" : "sequence"));
+    const std::string key = kv.first.Scalar();
+    const std::string dotted = prefix.empty() ? key : prefix + "." + key;
+    // yaml-cpp keeps both of a duplicated key and the merge would take the last one silently;
+    // the config refuses duplicates, and so does the overlay.
+    for (const auto& [k, l] : seen)
+      if (k == key)
+        throw ConfigError(file, line, dotted,
+                          "given twice (first on line " + std::to_string(l) + "): keep one of them");
+    seen.emplace_back(key, line);
+    if (prefix.empty() && key == "identified") continue;  // the overlay's own provenance
+    const bool section = dotted == "machine" || dotted == "controller" || dotted == "machine.bodies" ||
+                         dotted == "controller.friction_estimate";
+    if (!section && !overlay_key(dotted))
+      throw ConfigError(file, line, dotted,
+                        "an overlay sets machine.bodies.* and controller.friction_estimate.* only (what "
+                        "identification determines); set this key in the config file itself");
+    if (section || (kv.second.IsMap() && into[key] && into[key].IsMap())) {
+      if (!kv.second.IsMap()) throw ConfigError(file, line, dotted, "expected a mapping (as in the config file)");
+      if (!into[key]) into[key] = YAML::Node(YAML::NodeType::Map);
+      merge_overlay(kv.second, into[key], dotted, file, keys);
+      continue;
+    }
+    into[key] = kv.second;
+    keys.emplace_back(dotted, line);
+  }
+}
+
+}  // namespace
+
+SystemConfig read_system_config(const std::string& text, const std::string& name, const std::string& overlay_text,
+                                const std::string& overlay_name, YAML::Node* merged_out) {
+  SystemConfig own = read_system(yaml::parse_text(text, name), name);  // alone valid: it is the plant's machine
+  const YAML::Node overlay = yaml::parse_text(overlay_text, overlay_name);
+  // A second parse to merge into (YAML::Clone would lose every line number of the config).
+  YAML::Node merged = yaml::parse_text(text, name);
+  if (!overlay.IsMap() && !overlay.IsNull())
+    throw ConfigError(overlay_name, overlay.Mark().line + 1, "", "an overlay is a YAML mapping");
+  OverlayKeys keys;
+  if (overlay.IsMap()) merge_overlay(overlay, merged, "", overlay_name, keys);
+  // An overlay that sets nothing (truncated by a full disk, or a placeholder): refused rather
+  // than silently leaving the config's values in effect under the overlay's name.
+  if (keys.empty())
+    throw ConfigError(overlay_name, 0, "",
+                      "sets no value (no machine.bodies.* or controller.friction_estimate.* key): an overlay "
+                      "that identifies nothing is refused; run without --overlay for the config's own values");
+  try {
+    SystemConfig s = read_system(merged, name);
+    s.plant_nominal = own.plant_nominal;
+    s.overlay = overlay_name;
+    if (merged_out) *merged_out = merged;
+    return s;
+  } catch (const ConfigError& e) {
+    // A key the overlay set (or one inside a mapping it set) is the overlay's error.
+    // (Its line is the overlay's: the merged document's key nodes are the config's.)
+    for (const auto& [k, line] : keys)
+      if (e.key() == k || e.key().rfind(k + ".", 0) == 0 || e.key().rfind(k + "[", 0) == 0)
+        throw ConfigError(overlay_name, line, e.key(), e.detail());
+    // An error about a whole section the overlay set values in (machine.bodies: the machine
+    // cannot hold itself with them) is the overlay's too, at its first such value.
+    for (const auto& [k, line] : keys)
+      if (!e.key().empty() && k.rfind(e.key() + ".", 0) == 0)
+        throw ConfigError(overlay_name, line, e.key(), e.detail());
+    // The gains' stability on the machine's modal inertias: with the overlay's bodies, those
+    // inertias are the overlay's doing (a mass or a centre of gravity far off).
+    if (e.key().rfind("controller.gains.", 0) == 0)
+      for (const auto& [k, line] : keys)
+        if (k.rfind("machine.bodies.", 0) == 0)
+          throw ConfigError(overlay_name, line, k,
+                            e.detail() + " (the config's " + e.key() + " on the modal inertias these bodies give)");
+    throw ConfigError(e.file(), e.line(), e.key(), e.detail() + " (with the overlay " + overlay_name + ")");
+  }
+}
+
+SystemConfig load_system_config(const std::string& path, const std::string& overlay_path) {
+  const std::string text = yaml::read_text_file(path);
+  if (overlay_path.empty()) return read_system(yaml::parse_text(text, path), path);
+  return read_system_config(text, path, yaml::read_text_file(overlay_path), overlay_path);
+}
+
 SystemConfig parse_system_config(const std::string& text, const std::string& name) {
   return read_system(yaml::parse_text(text, name), name);
 }
@@ -307,6 +444,7 @@ sim::SimOptions closed_loop_options(const SystemConfig& cfg, ControlMode mode) {
   o.plant = cfg.plant;
   o.circle = cfg.benchmark;
   o.rate_hz = cfg.base.control.rate_hz;
+  o.plant_nominal = cfg.plant_nominal;  // the physical machine, whatever the controller believes
   return o;
 }
 

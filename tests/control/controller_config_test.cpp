@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cstdio>
 #include <string>
 #include <vector>
@@ -119,6 +120,51 @@ TEST(ControllerConfig, TheTrackingKeysAreCheckedWithFileLineAndKey) {
         EXPECT_GE(e.line(), line) << e.what();
         EXPECT_LE(e.line(), line + 1) << e.what();  // the key's line, or its value's on the next
       }
+      EXPECT_NE(std::string(e.what()).find(c.says), std::string::npos) << e.what();
+    }
+  }
+}
+
+// controller.friction_estimate.coulomb / viscous: one number for every drive, or a list of six
+// (per drive, as identification gives them); anything else is refused naming file, line, key.
+TEST(ControllerConfig, TheFrictionEstimateIsOneNumberOrOnePerDrive) {
+  const std::string c_line = "    coulomb: 15.0 ", v_line = "    viscous: 40.0 ";
+  const auto with = [&](const std::string& from, const std::string& to, int* line = nullptr) {
+    std::string t = palida_text();
+    // The controller's keys, not machine.drives.friction's of the same names.
+    const auto at = t.find(from, t.find("  friction_estimate:"));
+    EXPECT_NE(at, std::string::npos) << from;
+    if (line) *line = 1 + static_cast<int>(std::count(t.begin(), t.begin() + static_cast<std::ptrdiff_t>(at), '\n'));
+    return t.replace(at, from.size(), to);
+  };
+  const SystemConfig one = parse_system_config(palida_text(), "palida.yaml");
+  EXPECT_EQ(one.controller.gains.friction_coulomb, (std::array<double, 6>{15, 15, 15, 15, 15, 15}));
+  EXPECT_EQ(one.controller.gains.friction_viscous, (std::array<double, 6>{40, 40, 40, 40, 40, 40}));
+  std::string t6 = with(c_line, "    coulomb: [11, 12, 13, 14, 15, 16] ");
+  t6.replace(t6.find(v_line, t6.find("  friction_estimate:")), v_line.size(), "    viscous: [41, 42, 43, 44, 45, 46] ");
+  const SystemConfig six = parse_system_config(t6, "palida.yaml");
+  EXPECT_EQ(six.controller.gains.friction_coulomb, (std::array<double, 6>{11, 12, 13, 14, 15, 16}));
+  EXPECT_EQ(six.controller.gains.friction_viscous, (std::array<double, 6>{41, 42, 43, 44, 45, 46}));
+
+  struct Case {
+    std::string to, key, says;
+  };
+  const std::vector<Case> cases{
+      {"    coulomb: -1  ", "controller.friction_estimate.coulomb", "must be in [0, 10000] N"},
+      {"    coulomb: [1, 2, 3, 4, 5] ", "controller.friction_estimate.coulomb", "a list of 6 numbers"},
+      {"    coulomb: [1, 2, -3, 4, 5, 6] ", "controller.friction_estimate.coulomb[2]", "must be in [0, 10000] N"},
+      {"    coulomb: many ", "controller.friction_estimate.coulomb", "a number in N (every drive) or a list of 6"},
+  };
+  for (const Case& c : cases) {
+    int line = 0;
+    const std::string t = with(c_line, c.to, &line);
+    try {
+      (void)parse_system_config(t, "palida.yaml");
+      ADD_FAILURE() << c.to << " accepted";
+    } catch (const ConfigError& e) {
+      EXPECT_EQ(e.file(), "palida.yaml");
+      EXPECT_EQ(e.key(), c.key) << e.what();
+      EXPECT_EQ(e.line(), line) << e.what();
       EXPECT_NE(std::string(e.what()).find(c.says), std::string::npos) << e.what();
     }
   }

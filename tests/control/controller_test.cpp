@@ -421,7 +421,8 @@ TEST(Controller, TheFeedforwardLeadGivesTheForceOfTheInstantTheCurrentActs) {
   ControllerGains lead = default_gains(), none = default_gains();
   lead.feedforward_lead = 1.5;
   none.feedforward_lead = 0.0;
-  lead.friction_coulomb = none.friction_coulomb = 0.0;  // the rigid-body part; friction steps at reversals
+  lead.friction_coulomb.fill(0.0);  // the rigid-body part; friction steps at reversals
+  none.friction_coulomb.fill(0.0);
   Controller a(model(), ControlMode::feedforward, lead, ControllerLimits{}, T);
   Controller late(model(), ControlMode::feedforward, none, ControllerLimits{}, T);
   Controller now(model(), ControlMode::feedforward, none, ControllerLimits{}, T);
@@ -573,4 +574,26 @@ TEST_F(Fixture, AModeOrGainsChangeAtStandstillTakesOverTheLastForce) {
   ctrl.set_gains(softer);
   ASSERT_EQ(ctrl.step(home, d, out), ControllerStatus::ok);
   EXPECT_LT((out.force - before).cwiseAbs().maxCoeff(), 1e-6) << "new gains";
+}
+
+// The friction estimate is per drive (identified drive by drive): drive j's Coulomb and viscous
+// values act on drive j alone, f_j = F_c,j ramp(v_j) + b_j v_j.
+TEST_F(Fixture, TheFrictionEstimateIsEachDrivesOwn) {
+  ControllerGains uniform = default_gains(), per_drive = default_gains();
+  for (std::size_t j = 0; j < kNumStruts; ++j) {
+    per_drive.friction_coulomb[j] = uniform.friction_coulomb[j] + 5.0 * static_cast<double>(j);   // [N]
+    per_drive.friction_viscous[j] = uniform.friction_viscous[j] + 10.0 * static_cast<double>(j);  // [N s/m]
+  }
+  Controller a(model(), ControlMode::feedforward, uniform, ControllerLimits{}, 5e-4);
+  Controller b(model(), ControlMode::feedforward, per_drive, ControllerLimits{}, 5e-4);
+  ASSERT_EQ(a.reset(home, model().machine.home_pose), ControllerStatus::ok);
+  ASSERT_EQ(b.reset(home, model().machine.home_pose), ControllerStatus::ok);
+  TrajectorySample d = rest;
+  const double v = 0.01;  // [m/s], far beyond the Coulomb ramp (2e-4 m/s)
+  d.q_dot.setConstant(v);
+  ControllerOutput oa, ob;
+  ASSERT_EQ(a.step(home, d, oa), ControllerStatus::ok);
+  ASSERT_EQ(b.step(home, d, ob), ControllerStatus::ok);
+  for (int j = 0; j < kNumStruts; ++j)
+    EXPECT_NEAR(ob.feedforward(j) - oa.feedforward(j), 5.0 * j + 10.0 * j * v, 1e-9) << "drive " << j + 1;
 }

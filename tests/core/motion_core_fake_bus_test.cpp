@@ -398,3 +398,62 @@ TEST(MotionCoreFakeBus, DisableTurnsTheTorqueOffAndWaitsForTheDrives) {
   for (int i = 0; i < m.bus.delay; ++i) m.cycle();
   EXPECT_EQ(m.core.state(), MachineState::disabled);
 }
+
+namespace {
+double current_sum(const Rig& m) {
+  double s = 0;
+  for (double a : m.bus.current) s += a;
+  return s;
+}
+}  // namespace
+
+// New bodies (an identified overlay, at reload) come with the gains: the core copies the model
+// when it takes the command (the supervisor may free it at once), applies it at standstill, and
+// its feedforward then carries the new weight.
+TEST(MotionCoreFakeBus, ANewModelSentWithTheGainsIsCopiedAndAppliedAtStandstill) {
+  Rig m;
+  ASSERT_TRUE(m.enable());
+  m.cycles(20);
+  const double before = current_sum(m);
+  auto heavier = std::make_unique<Model>([&] {
+    Machine h = m.cfg.machine;
+    h.platform.mass += 5.0;  // [kg]
+    return make_model(h);
+  }());
+  core::Command c;
+  c.kind = core::Command::Kind::gains;
+  c.gains = Rig::make_controller(m.cfg.machine).gains;
+  c.model = heavier.get();
+  m.core.handle(c);
+  heavier.reset();  // the core has its copy
+  m.events.clear();
+  m.cycles(20);
+  EXPECT_EQ(m.count(core::Event::Kind::gains_applied), 1);
+  // 5 kg more on six struts standing about 63 deg from the horizontal: 49 N more of their
+  // vertical sum, about 0.55 A more over the six at 100 N/A.
+  const double added = current_sum(m) - before;
+  EXPECT_GT(added, 0.45);
+  EXPECT_LT(added, 0.75);
+}
+
+TEST(MotionCoreFakeBus, AMotionSentRightAfterNewGainsRunsOnThem) {
+  Rig m;
+  ASSERT_TRUE(m.enable());
+  m.cycles(5);
+  Machine h = m.cfg.machine;
+  h.platform.mass += 5.0;
+  const Model heavier = make_model(h);
+  core::Command c;
+  c.kind = core::Command::Kind::gains;
+  c.gains = Rig::make_controller(m.cfg.machine).gains;
+  c.model = &heavier;
+  m.events.clear();
+  m.core.handle(c);
+  const VerticalMove move(m.model, m.cfg.machine.home_pose, 0.02, 0.2);
+  m.start(move, 7);  // in the same cycle: before the core saw a standstill with them pending
+  EXPECT_EQ(m.core.state(), MachineState::moving);
+  m.cycle();
+  // Without applying them first they would wait for the end of the motion.
+  EXPECT_EQ(m.count(core::Event::Kind::gains_applied), 1) << "applied before the motion started";
+  EXPECT_EQ(m.core.state(), MachineState::moving);
+}

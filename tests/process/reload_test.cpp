@@ -309,3 +309,68 @@ TEST_F(PkmdReload, UnreadableReplacementsDuringAMotionAreRefusedAndTheMotionComp
 
 }  // namespace
 }  // namespace pkmd::process_test
+
+namespace pkmd::process_test {
+namespace {
+
+// pkmd --overlay identified.yaml: the overlay's bodies are the controller's from the start, and
+// a reload re-reads the overlay and applies changed bodies at standstill, like gains.
+class PkmdOverlay : public PkmdTest {
+ protected:
+  static std::string overlay(double platform_mass) {
+    char b[200];
+    std::snprintf(b, sizeof b,
+                  "identified: {from_recording: rec.csv}\nmachine:\n  bodies:\n    platform:\n      mass: %.3f  # kg\n",
+                  platform_mass);
+    return b;
+  }
+  void SetUp() override {
+    overlay_ = dir_.file("identified.yaml");
+    write_file(overlay_, overlay(13.0));
+    PkmdTest::SetUp();
+  }
+  std::vector<std::string> extra_args() const override { return {"--overlay", overlay_}; }
+  static double platform_mass(const json& s) {
+    return s.value("parameters", json::object()).value("platform_mass", -1.0);
+  }
+  static bool parameters_pending(const json& s) { return s.value("parameters", json::object()).value("pending", true); }
+  std::string overlay_;
+};
+
+TEST_F(PkmdOverlay, ItsBodiesAreInEffectFromTheStartAndAReloadAppliesNewOnesAtStandstill) {
+  const json s0 = status();
+  EXPECT_DOUBLE_EQ(platform_mass(s0), 13.0) << s0.dump();
+  EXPECT_EQ(s0["parameters"].value("overlay", ""), overlay_) << s0.dump();
+  ASSERT_NO_FATAL_FAILURE(enable());
+
+  write_file(overlay_, overlay(14.5));
+  const CtlResult r = ctl("reload", 15);
+  ASSERT_EQ(r.exit_code, 0) << r.describe() << "\n" << log_excerpt();
+  EXPECT_NE(r.out.find("body parameters"), std::string::npos) << r.describe();
+  EXPECT_EQ(r.out.find("NOT applied"), std::string::npos) << r.describe();
+  const json s1 = wait_status([](const json& s) { return !parameters_pending(s) && platform_mass(s) == 14.5; });
+  EXPECT_DOUBLE_EQ(platform_mass(s1), 14.5) << s1.dump() << "\n" << log_excerpt();
+  EXPECT_EQ(s1.value("state", ""), "enabled") << s1.dump();
+  // And the machine runs on them.
+  const CtlResult run = ctl("run benchmark --wait", 60);
+  EXPECT_EQ(run.exit_code, 0) << run.describe() << "\n" << log_excerpt();
+}
+
+TEST_F(PkmdOverlay, ABadOverlayAtReloadIsRefusedNamingItsLineAndNothingChanges) {
+  ASSERT_NO_FATAL_FAILURE(enable());
+  write_file(overlay_, "machine:\n  bodies:\n    platform:\n      mass: -3\n");
+  CtlResult r = ctl("reload", 15);
+  EXPECT_NE(r.exit_code, 0) << r.describe();
+  EXPECT_NE(r.err.find(overlay_ + ":4:"), std::string::npos) << r.describe();
+  write_file(overlay_, "machine:\n  gravity: [0, 0, -1]\n");
+  r = ctl("reload", 15);
+  EXPECT_NE(r.exit_code, 0) << r.describe();
+  EXPECT_NE(r.err.find(overlay_ + ":2:"), std::string::npos) << r.describe();
+  EXPECT_NE(r.err.find("machine.gravity"), std::string::npos) << r.describe();
+  const json s = status();
+  EXPECT_DOUBLE_EQ(platform_mass(s), 13.0) << s.dump();
+  EXPECT_EQ(s.value("state", ""), "enabled") << s.dump();
+}
+
+}  // namespace
+}  // namespace pkmd::process_test

@@ -5,11 +5,18 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
+#include <map>
 #include <numeric>
+#include <string>
+#include <vector>
 
 #include <Eigen/Eigenvalues>
 
+#include "pkmd/control/recording_format.hpp"
+#include "pkmd/control/trajectory_file.hpp"
+#include "pkmd/model/yaml_reader.hpp"
 #include "pkmd/system/system_config.hpp"
 
 using namespace pkmd;
@@ -260,4 +267,173 @@ TEST(ClosedLoop, IsDeterministic) {
   const sim::SimResult a = sim::run_benchmark(config().base.machine, options(ControlMode::feedforward));
   EXPECT_EQ(a.rms_error, run(ControlMode::feedforward).rms_error);
   EXPECT_EQ(a.cycles, run(ControlMode::feedforward).cycles);
+}
+
+// ---- identification data: trajectory runs, recordings, the plant's own machine -------------
+
+namespace {
+
+// A 2 s excitation about home in x, y, z and alpha (the kind of file pkm-identify is fed),
+// starting and ending at home at rest.
+std::string excitation_csv() {
+  std::string s = "t,x,y,z,a,b,c\n";
+  for (int i = 0; i <= 200; ++i) {
+    const double t = 0.01 * i, w = std::pow(std::sin(M_PI * t / 2.0), 2), tau = 2 * M_PI * t;
+    char row[160];
+    std::snprintf(row, sizeof row, "%.3f,%.6f,%.6f,%.6f,%.6f,0,0\n", t, 0.02 * w * std::sin(tau),
+                  0.02 * w * std::sin(1.5 * tau), 0.8 + 0.02 * w * std::sin(0.5 * tau), 0.03 * w * std::sin(1.2 * tau));
+    s += row;
+  }
+  return s;
+}
+
+std::vector<std::string> split(const std::string& s, char by) {
+  std::vector<std::string> parts;
+  std::size_t i = 0;
+  for (std::size_t j; (j = s.find(by, i)) != std::string::npos; i = j + 1) parts.push_back(s.substr(i, j - i));
+  parts.push_back(s.substr(i));
+  return parts;
+}
+
+}  // namespace
+
+// A trajectory run recorded as pkmd records: one row per cycle (the hold before the motion
+// included), pkmd's columns, holding then moving then holding, every drive fresh, consecutive
+// cycles, strictly increasing time, q the encoder's (within its resolution of the truth).
+TEST(ClosedLoop, ATrajectoryRunIsRecordedInPkmdsFormat) {
+  const Model model = make_model(config().base.machine);
+  const auto file = TrajectoryFile::parse(model, excitation_csv());
+  ASSERT_TRUE(file) << file.error();
+  sim::SimOptions o = options(ControlMode::decoupled);
+  o.record = true;
+  std::string rows;
+  int chunks = 0;
+  o.recording = [&](std::string_view r) {
+    rows += r;
+    ++chunks;
+  };
+  const sim::SimResult r = sim::run_trajectory(config().base.machine, *file, o);
+  ASSERT_TRUE(r.setup_error.empty()) << r.setup_error;
+  ASSERT_TRUE(r.faults.empty()) << r.faults[0];
+  EXPECT_EQ(r.hold_cycles, 500);  // 0.25 s at 2 kHz
+  EXPECT_EQ(r.cycles, 4100);      // 2 s + 0.05 s of settling
+  EXPECT_GT(chunks, 1) << "handed over in chunks, not in one piece at the end";
+  ASSERT_EQ(rows.back(), '\n');
+  std::vector<std::string> lines = split(rows.substr(0, rows.size() - 1), '\n');
+  ASSERT_EQ(lines.size(), static_cast<std::size_t>(r.hold_cycles + r.cycles));
+  const std::vector<std::string> head = split(recording::header(), ',');
+  ASSERT_EQ(head.size(), static_cast<std::size_t>(recording::kColumns));
+  const double res = config().base.machine.drives.encoder_resolution, T = 1.0 / config().base.control.rate_hz;
+  double t_prev = -1;
+  int moving = 0;
+  double worst = 0;  // largest |q recorded - q truth| [m]
+  for (std::size_t k = 0; k < lines.size(); ++k) {
+    const std::vector<std::string> c = split(lines[k], ',');
+    ASSERT_EQ(c.size(), head.size()) << lines[k];
+    const double t = std::stod(c[0]);
+    EXPECT_GT(t, t_prev) << k;
+    t_prev = t;
+    EXPECT_EQ(std::stoull(c[28]), k) << "consecutive cycles";
+    EXPECT_EQ(c[27], "63");
+    EXPECT_EQ(c[2], "decoupled");
+    const bool in_motion = k >= static_cast<std::size_t>(r.hold_cycles) &&
+                           static_cast<double>(k - static_cast<std::size_t>(r.hold_cycles)) * T <= file->duration();
+    EXPECT_EQ(c[1], in_motion ? "moving" : "holding") << k;
+    moving += in_motion;
+    if (k < static_cast<std::size_t>(r.hold_cycles)) continue;
+    const sim::SimTracePoint& p = r.trace[k - r.hold_cycles];
+    for (int j = 0; j < kNumStruts; ++j) {
+      EXPECT_EQ(std::stod(c[3 + j]), p.q_d(j)) << "q_d, to the bit";
+      const double q = std::stod(c[9 + j]), q_truth = p.q_d(j) - p.error(j);
+      worst = std::max(worst, std::abs(q - q_truth));
+      EXPECT_NEAR(std::round(q / res) * res, q, 1e-12) << "counts x resolution";
+      EXPECT_EQ(std::stod(c[21 + j]), p.current(j)) << "the current commanded that cycle";
+    }
+  }
+  std::printf("recorded %zu rows (%d moving); |q - q_truth| <= %.3f um (resolution %.3f um)\n", lines.size(), moving,
+              worst * 1e6, res * 1e6);
+  EXPECT_LE(worst, 0.5 * res * (1 + 1e-9));
+  EXPECT_EQ(moving, static_cast<int>(std::floor(file->duration() / T + 1e-9)) + 1);
+}
+
+// The controller given the plant's exact parameters (its masses with the payload, its per-drive
+// friction): the decoupled benchmark's error falls far below the config's parameters' error
+// (measured 18.4 -> 1.1 um RMS summed, 24.0 -> 2.0 um max).
+TEST(ClosedLoop, ExactControllerParametersReduceTheDecoupledError) {
+  const sim::SimResult& configured = run(ControlMode::decoupled);
+  sim::SimOptions o = options(ControlMode::decoupled);
+  const Machine m = sim::exact_controller(config().base.machine, o);
+  EXPECT_EQ(m.stroke_min, config().base.machine.stroke_min) << "the controller's supervision keeps its limits";
+  EXPECT_EQ(m.stroke_max, config().base.machine.stroke_max);
+  const sim::DriveTruth d = sim::truth_drives(config().base.machine, config().plant);
+  for (int j = 0; j < kNumStruts; ++j) EXPECT_EQ(o.gains.friction_coulomb[static_cast<std::size_t>(j)], d.coulomb(j));
+  const sim::SimResult exact = sim::run_benchmark(m, o);
+  ASSERT_TRUE(exact.faults.empty()) << exact.faults[0];
+  std::printf(
+      "decoupled benchmark, config parameters: RMS sum %.2f um, max %.2f um; exact: RMS sum %.2f um, max %.2f um\n",
+      configured.rms_error.sum() * 1e6, configured.max_error.maxCoeff() * 1e6, exact.rms_error.sum() * 1e6,
+      exact.max_error.maxCoeff() * 1e6);
+  EXPECT_LT(exact.rms_error.sum(), 0.25 * configured.rms_error.sum());
+  EXPECT_LT(exact.max_error.maxCoeff(), 0.25 * configured.max_error.maxCoeff());
+}
+
+// An identified overlay changes the controller's machine (base.machine), never the plant: the
+// plant is built from plant_nominal. Here base.machine is what a perfect identification would
+// give (the plant's truth): the loop is the exact one to the bit, and far better than if the
+// plant were built from base.machine (the payload and mass errors applied twice).
+TEST(ClosedLoop, ThePlantIsBuiltFromPlantNominalNotFromTheControllersMachine) {
+  EXPECT_EQ(config().plant_nominal.platform.mass, config().base.machine.platform.mass) << "set from the file";
+  EXPECT_EQ(config().plant_nominal.home_pose, config().base.machine.home_pose);
+  SystemConfig cfg = config();
+  sim::SimOptions exact_options = options(ControlMode::decoupled);
+  cfg.base.machine = sim::exact_controller(config().base.machine, exact_options);  // the "overlay"
+  cfg.controller.gains = exact_options.gains;
+  ASSERT_NE(cfg.base.machine.platform.mass, cfg.plant_nominal.platform.mass);
+  const sim::SimOptions o = closed_loop_options(cfg, ControlMode::decoupled);
+  ASSERT_TRUE(o.plant_nominal.has_value());
+  EXPECT_EQ(o.plant_nominal->platform.mass, config().base.machine.platform.mass);
+  const sim::SimResult r = sim::run_benchmark(cfg.base.machine, o);
+  const sim::SimResult exact = sim::run_benchmark(cfg.base.machine, exact_options);
+  EXPECT_EQ(r.rms_error, exact.rms_error);
+  EXPECT_EQ(r.max_error, exact.max_error);
+  sim::SimOptions from_base = o;
+  from_base.plant_nominal.reset();  // what the plant was before plant_nominal
+  const sim::SimResult wrong = sim::run_benchmark(cfg.base.machine, from_base);
+  std::printf("overlay = truth: RMS sum %.2f um on plant_nominal, %.2f um on a plant built from base.machine\n",
+              r.rms_error.sum() * 1e6, wrong.rms_error.sum() * 1e6);
+  EXPECT_LT(r.rms_error.sum(), 0.25 * wrong.rms_error.sum());
+}
+
+// plant.current_noise and plant.noise_seed: optional, read into the plant, range-checked
+// naming file, line and key.
+TEST(ClosedLoop, ThePlantsCurrentNoiseKeys) {
+  const std::string text = yaml::read_text_file(PKMD_SOURCE_DIR "/config/palida.yaml");
+  const std::string anchor = "  substeps: 4";
+  const auto at = text.find(anchor);
+  ASSERT_NE(at, std::string::npos);
+  const int line = 1 + static_cast<int>(std::count(text.begin(), text.begin() + static_cast<std::ptrdiff_t>(at), '\n'));
+  EXPECT_EQ(config().plant.current_noise, 0.0);
+  std::string t = text;
+  t.insert(at, "  current_noise: 0.002\n  noise_seed: 42\n");
+  const SystemConfig c = parse_system_config(t, "palida.yaml");
+  EXPECT_EQ(c.plant.current_noise, 0.002);
+  EXPECT_EQ(c.plant.noise_seed, 42u);
+  // With noise the loop is still deterministic (the seed), and fault-free.
+  const sim::SimResult a = sim::run_benchmark(c.base.machine, closed_loop_options(c, ControlMode::decoupled));
+  const sim::SimResult b = sim::run_benchmark(c.base.machine, closed_loop_options(c, ControlMode::decoupled));
+  ASSERT_TRUE(a.faults.empty()) << a.faults[0];
+  EXPECT_EQ(a.rms_error, b.rms_error);
+  EXPECT_NE(a.rms_error, run(ControlMode::decoupled).rms_error);
+  std::printf("decoupled benchmark with 0.2 %% current noise: RMS sum %.2f um, max %.2f um\n", a.rms_error.sum() * 1e6,
+              a.max_error.maxCoeff() * 1e6);
+  t = text;
+  t.insert(at, "  current_noise: 0.2\n");
+  try {
+    (void)parse_system_config(t, "palida.yaml");
+    ADD_FAILURE() << "current_noise 0.2 accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.key(), "plant.current_noise") << e.what();
+    EXPECT_EQ(e.line(), line) << e.what();
+    EXPECT_EQ(e.file(), "palida.yaml");
+  }
 }

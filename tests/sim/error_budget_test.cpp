@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cstdio>
 #include <initializer_list>
 
@@ -98,8 +99,8 @@ TEST(ErrorBudget, FrictionOffRemovesItFromPlantAndEstimate) {
   Loop l = loop_with_off({BudgetEffect::friction});
   const sim::DriveTruth d = sim::truth_drives(l.machine, l.options.plant);
   EXPECT_TRUE(d.coulomb.isZero(0.0) && d.viscous.isZero(0.0) && d.breakaway.isZero(0.0));
-  EXPECT_EQ(l.options.gains.friction_coulomb, 0.0);
-  EXPECT_EQ(l.options.gains.friction_viscous, 0.0);
+  EXPECT_EQ(l.options.gains.friction_coulomb, (std::array<double, kNumStruts>{}));
+  EXPECT_EQ(l.options.gains.friction_viscous, (std::array<double, kNumStruts>{}));
   const sim::BudgetFigures only = run(loop_with_only(BudgetEffect::friction));
   print("only friction", only);
   EXPECT_GT(only.max, 0.5e-6);

@@ -14,7 +14,9 @@ namespace {
 
 TEST(PlantAllocations, CycleAllocatesNothing) {
   const Machine nom = default_machine();
-  sim::Plant p(nom, sim::PlantConfig{});
+  sim::PlantConfig cfg;
+  cfg.current_noise = 0.002;  // its draws are part of the cycle
+  sim::Plant p(nom, cfg);
   ASSERT_EQ(p.status(), sim::PlantStatus::ok);
   const StrutVec hold = p.holding_currents();
   const StrutVec q0 = p.q();

@@ -171,6 +171,11 @@ TEST(PlantConfigValidation, RejectsBadValuesAsStatus) {
   EXPECT_EQ(status_of([](sim::PlantConfig& c) { c.substeps = 0; }), sim::PlantStatus::bad_substeps);
   EXPECT_EQ(status_of([](sim::PlantConfig& c) { c.gravity = Vec3(0, 0, INFINITY); }), sim::PlantStatus::bad_gravity);
   EXPECT_EQ(status_of([](sim::PlantConfig& c) { c.end_stop_margin = -0.001; }), sim::PlantStatus::bad_end_stop_margin);
+  for (double noise : {-0.001, 0.11, double(NAN), double(INFINITY)})
+    EXPECT_EQ(status_of([&](sim::PlantConfig& c) { c.current_noise = noise; }), sim::PlantStatus::bad_current_noise)
+        << noise;
+  EXPECT_EQ(status_of([](sim::PlantConfig& c) { c.current_noise = 0.1; }), sim::PlantStatus::ok);
+  EXPECT_STRNE(to_string(sim::PlantStatus::bad_current_noise), "unknown");
 
   // A refused plant stays inert.
   sim::PlantConfig bad;
@@ -566,6 +571,59 @@ TEST(PlantCost, MicrosecondsPerControlPeriod) {
   std::printf("plant cost: %.2f us per 500 us period (best of 5; %d RK4 substeps, stick-slip friction)\n", best,
               sim::PlantConfig{}.substeps);
   RecordProperty("us_per_period", std::to_string(best));
+}
+
+// Current noise: white, one independent value per drive and period, of the stated standard
+// deviation (a share of the drive's peak current) on the force each drive applies, from the
+// SYNC on; none by default; the same seed gives the same sequence, another seed another one.
+TEST(PlantNoise, TheAppliedForceCarriesTheStatedNoise) {
+  const Machine nom = default_machine();
+  sim::PlantConfig cfg;
+  cfg.current_noise = 0.01;
+  cfg.noise_seed = 7;
+  cfg.current_limit_scale = {1.0, 0.8, 1.2, 1.0, 1.0, 0.9};  // the share is of each drive's own limit
+  sim::Plant p(nom, cfg), same(nom, cfg), quiet(nom, sim::PlantConfig{});
+  cfg.noise_seed = 8;
+  sim::Plant other(nom, cfg);
+  ASSERT_EQ(p.status(), sim::PlantStatus::ok);
+  constexpr int kPeriods = 20000;
+  StrutVec sum = StrutVec::Zero(), sum_sq = StrutVec::Zero(), lag = StrutVec::Zero(), prev = StrutVec::Zero();
+  double cross = 0;  // drive 1 x drive 2
+  int differs = 0;
+  for (int k = 0; k < kPeriods; ++k) {
+    // No command: what the drives apply is the noise alone (nothing advances: the SYNC only).
+    for (sim::Plant* x : {&p, &same, &quiet, &other}) x->latch_and_apply();
+    const StrutVec f = p.motor_forces();
+    ASSERT_EQ(f, same.motor_forces()) << k;
+    ASSERT_TRUE(quiet.motor_forces().isZero(0.0)) << k;
+    differs += f != other.motor_forces();
+    sum += f;
+    sum_sq += f.cwiseAbs2();
+    lag += f.cwiseProduct(prev);
+    cross += f(0) * f(1);
+    prev = f;
+  }
+  const StrutVec sigma = 0.01 * p.drives().force_constant.cwiseProduct(p.drives().current_limit);  // [N]
+  const StrutVec mean = sum / kPeriods;
+  const StrutVec sd = (sum_sq / kPeriods - mean.cwiseAbs2()).cwiseSqrt();
+  for (int j = 0; j < kNumStruts; ++j) {
+    std::printf("drive %d: force noise %.4f N, stated %.4f N (ratio %.4f)\n", j + 1, sd(j), sigma(j), sd(j) / sigma(j));
+    EXPECT_NEAR(sd(j) / sigma(j), 1.0, 0.05) << "drive " << j + 1;
+    EXPECT_LT(std::abs(mean(j)), 5.0 * sigma(j) / std::sqrt(double(kPeriods))) << "zero mean, drive " << j + 1;
+    // White: no correlation from one period to the next (|rho| ~ 1/sqrt(N) = 0.007).
+    EXPECT_LT(std::abs(lag(j) / kPeriods) / (sd(j) * sd(j)), 0.04) << "drive " << j + 1;
+  }
+  EXPECT_LT(std::abs(cross / kPeriods) / (sd(0) * sd(1)), 0.04) << "independent per drive";
+  EXPECT_GT(differs, kPeriods - 10) << "another seed, another sequence";
+
+  // From every reset the same sequence again.
+  sim::Plant r(nom, cfg);
+  r.latch_and_apply();
+  const StrutVec first = r.motor_forces();
+  r.latch_and_apply();
+  ASSERT_EQ(r.reset(nom.home_pose), sim::PlantStatus::ok);
+  r.latch_and_apply();
+  EXPECT_EQ(r.motor_forces(), first);
 }
 
 }  // namespace

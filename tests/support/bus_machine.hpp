@@ -77,7 +77,8 @@ struct BusMachine {
       drive_ports.back()->set_filters(sim::drive_receive_filters(d));
       dt.push_back(drive_ports.back().get());
     }
-    rig = std::make_unique<sim::PlantRig>(cfg.base.machine, cfg.plant, layout, dt, ro);
+    // The physical machine is the file's own (plant_nominal), as pkmd's loopback plant.
+    rig = std::make_unique<sim::PlantRig>(cfg.plant_nominal, cfg.plant, layout, dt, ro);
     canopen::MasterOptions mo;
     mo.sdo_timeout_ns = cfg.supervision.sdo_timeout_ns;
     master = std::make_unique<canopen::Master>(layout, mt, mo);

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "pkmd/model/yaml_diff.hpp"
 #include "pkmd/model/yaml_reader.hpp"
 
 namespace pkmd {
@@ -192,6 +193,127 @@ TEST(SystemConfig, FeedforwardGainsUnstableOnTheHeaviestCoupledModeAreRefused) {
   const auto at = palida().find(from);
   EXPECT_EQ(e.line(), 1 + static_cast<int>(
                               std::count(palida().begin(), palida().begin() + static_cast<std::ptrdiff_t>(at), '\n')));
+}
+
+}  // namespace
+}  // namespace pkmd
+
+namespace pkmd {
+namespace {
+
+// ---- overlay (pkm-identify's identified.yaml over the config) ----
+
+struct Overlaid {
+  SystemConfig cfg;
+  YAML::Node merged;
+};
+Overlaid overlaid(const std::string& overlay_text, const std::string& config_text = palida()) {
+  Overlaid o;
+  o.cfg = read_system_config(config_text, kFile, overlay_text, "id.yaml", &o.merged);
+  return o;
+}
+ConfigError overlay_rejected(const std::string& overlay_text, const std::string& config_text = palida()) {
+  try {
+    (void)overlaid(overlay_text, config_text);
+  } catch (const ConfigError& e) {
+    return e;
+  }
+  ADD_FAILURE() << "accepted";
+  return ConfigError("", -1, "", "none");
+}
+
+TEST(SystemConfigOverlay, ItsBodiesAndFrictionReplaceTheConfigsTheRestStays) {
+  const SystemConfig plain = parse_system_config(palida(), kFile);
+  const Overlaid o = overlaid(
+      "identified: {from_recording: rec.csv}\n"
+      "machine:\n  bodies:\n    platform:\n      mass: 14.5\n    slider:\n      com_from_platform_joint: 0.3\n"
+      "controller:\n  friction_estimate:\n    viscous: 55.0\n");
+  EXPECT_DOUBLE_EQ(o.cfg.base.machine.platform.mass, 14.5);
+  EXPECT_DOUBLE_EQ(o.cfg.base.machine.slider.com_from_platform_joint, 0.3);
+  EXPECT_DOUBLE_EQ(o.cfg.base.machine.slider.mass, plain.base.machine.slider.mass);  // not in the overlay
+  EXPECT_EQ(o.cfg.base.machine.platform.com, plain.base.machine.platform.com);
+  // The plant stays the config's own machine: identification changes the controller, not the machine.
+  EXPECT_DOUBLE_EQ(o.cfg.plant_nominal.platform.mass, plain.base.machine.platform.mass);
+  EXPECT_EQ(o.cfg.overlay, "id.yaml");
+  EXPECT_DOUBLE_EQ(o.merged["machine"]["bodies"]["platform"]["mass"].as<double>(), 14.5);
+  EXPECT_EQ(o.cfg.controller.gains.friction_velocity, plain.controller.gains.friction_velocity);
+  EXPECT_NE(yaml::changed_keys(yaml::parse_text(palida(), kFile), o.merged).size(), 0u);
+}
+
+TEST(SystemConfigOverlay, AKeyOutsideBodiesAndFrictionIsRefusedNamingTheOverlay) {
+  for (const char* text : {"machine:\n  gravity: [0, 0, -9.7]\n", "controller:\n  gains:\n    pid: {kp: 1}\n",
+                           "\nmachine:\n  bodies: 3\n"}) {
+    const ConfigError e = overlay_rejected(text);
+    EXPECT_EQ(e.file(), "id.yaml") << text;
+    EXPECT_EQ(e.line(), 2 + (text[0] == '\n')) << text << e.what();
+  }
+  EXPECT_EQ(overlay_rejected("can: {}\n").line(), 1);
+}
+
+TEST(SystemConfigOverlay, ABadValueInTheOverlayNamesTheOverlaysFileLineAndKey) {
+  const ConfigError e = overlay_rejected("# identified\nmachine:\n  bodies:\n    platform:\n      mass: -1\n");
+  EXPECT_EQ(e.file(), "id.yaml");
+  EXPECT_EQ(e.line(), 5);
+  EXPECT_EQ(e.key(), "machine.bodies.platform.mass");
+  const ConfigError typo = overlay_rejected("machine:\n  bodies:\n    slider:\n      mas: 2.0\n");
+  EXPECT_EQ(typo.file(), "id.yaml");
+  EXPECT_EQ(typo.key(), "machine.bodies.slider.mas");
+  // The config's own errors still name the config.
+  const ConfigError own = overlay_rejected("machine:\n  bodies:\n    platform:\n      mass: 13\n",
+                                           edit(palida(), "rate_hz: 2000", "rate_hz: 1"));
+  EXPECT_EQ(own.file(), kFile);
+}
+
+// An overlay that sets nothing (empty, comments only, provenance only: an identified.yaml cut
+// short by a full disk) is refused: it would leave the config's values in effect under its name.
+TEST(SystemConfigOverlay, AnOverlayThatSetsNothingIsRefused) {
+  for (const char* text :
+       {"", "# identified\n", "identified: {from_recording: rec.csv}\n", "machine: {}\n", "machine:\n  bodies: {}\n"}) {
+    const ConfigError e = overlay_rejected(text);
+    EXPECT_EQ(e.file(), "id.yaml") << text;
+    EXPECT_NE(std::string(e.what()).find("sets no value"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(overlay_rejected("[1, 2]\n").file(), "id.yaml");
+}
+
+// Found by attacking it: an overlay with the platform's centre of gravity metres off passed the
+// load and faulted the machine while it held home (reload, or the next enable); pkmd --check
+// refused it (its motion check). The machine must hold itself at home within the motion's force.
+TEST(SystemConfigOverlay, BodiesTheMachineCannotHoldAtHomeAreRefused) {
+  for (const char* com : {"[10, 10, 10]", "[9, 9, 9]", "[10, 10, 0]", "[-10, -10, -10]"}) {
+    const ConfigError e = overlay_rejected(std::string("machine:\n  bodies:\n    platform:\n      com: ") + com + "\n");
+    EXPECT_EQ(e.file(), "id.yaml") << com << ": " << e.what();
+    EXPECT_EQ(e.line(), 4) << com;
+    EXPECT_NE(std::string(e.what()).find("cannot hold itself at home"), std::string::npos) << com << ": " << e.what();
+  }
+  // 1.5 m off: the machine holds itself, but the gains are unstable on its modal inertias; the
+  // overlay's bodies are named as the cause, and the figures read (no 60-digit loop gain).
+  const ConfigError gains = overlay_rejected("machine:\n  bodies:\n    platform:\n      com: [1.5, 0, 0]\n");
+  EXPECT_EQ(gains.file(), "id.yaml") << gains.what();
+  EXPECT_EQ(gains.line(), 4) << gains.what();
+  EXPECT_NE(std::string(gains.what()).find("controller.gains.pid"), std::string::npos) << gains.what();
+  EXPECT_LT(std::string(gains.what()).size(), 600u) << gains.what();
+  // A plausible change loads (the payload's few millimetres).
+  EXPECT_NO_THROW(overlaid("machine:\n  bodies:\n    platform:\n      com: [0.004, 0, 0.04]\n"));
+  // The config's own bodies too (a typo in the file itself).
+  const ConfigError own = rejected(edit(palida(), "      com: [0.0, 0.0, 0.04]", "      com: [9.0, 9.0, 0.04]"));
+  EXPECT_EQ(own.key(), "machine.bodies");
+}
+
+// Found by attacking it: a complex key aborted pkmd (a yaml-cpp exception naming nothing), and a
+// duplicated key was taken silently (last wins) where the config refuses one.
+TEST(SystemConfigOverlay, ComplexAndDuplicateKeysAreRefusedNamingTheOverlaysLine) {
+  const ConfigError complex = overlay_rejected("? [a, b]\n: 1\n");
+  EXPECT_EQ(complex.file(), "id.yaml");
+  EXPECT_EQ(complex.line(), 1);
+  EXPECT_NE(std::string(complex.what()).find("plain name"), std::string::npos) << complex.what();
+  const ConfigError nested = overlay_rejected("machine:\n  bodies:\n    ? {x: 1}\n    : 2\n");
+  EXPECT_EQ(nested.line(), 3) << nested.what();
+  const ConfigError dup = overlay_rejected("machine:\n  bodies:\n    platform:\n      mass: 12.0\n      mass: 40\n");
+  EXPECT_EQ(dup.file(), "id.yaml");
+  EXPECT_EQ(dup.line(), 5);
+  EXPECT_EQ(dup.key(), "machine.bodies.platform.mass");
+  EXPECT_NE(std::string(dup.what()).find("first on line 4"), std::string::npos) << dup.what();
 }
 
 }  // namespace

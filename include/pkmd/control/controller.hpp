@@ -164,6 +164,15 @@ class Controller {
   // Swapped in whole between cycles (the daemon only does so at standstill). Bumpless as
   // set_mode: the next step commands the last force, as far as the integral can carry it.
   void set_gains(const ControllerGains& g) noexcept;
+  // New dynamic parameters (identified bodies): the same geometry, other masses and inertias.
+  // Not bumpless, on purpose: the integral holds what the old parameters did not explain (it
+  // learnt it while moving, and keeps it at rest inside the friction deadband); kept, or
+  // preloaded to take over the last force, it would carry the old parameters' error into the
+  // next motion (measured through pkmd after a 20 s excitation: the first benchmark after the
+  // reload 16.8 / 29.0 um, the next 9.4 / 7.2). It is cleared instead: the force steps by the
+  // feedforward's change less the old integral (a few newtons) at rest. A copy of fixed-size
+  // data, no allocation.
+  void set_model(const Model& m) noexcept;
   void set_limits(const ControllerLimits& l) noexcept { limits_ = l; }
   // Bumpless: the first step in the new mode commands the force of the last one in the old,
   // its integral preloaded with the difference (within integral_acceleration_limit; a mode

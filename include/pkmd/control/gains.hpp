@@ -6,8 +6,11 @@
 // [m/s^2] per metre of error, turned into force by an inertia, a constant nominal one
 // (pid, feedforward) or the pose-dependent M_q (decoupled). One set of numbers thus means
 // the same loop for every mode when the inertia is right (control/gain_design.hpp).
+#include <array>
+#include <type_traits>
 #include <utility>
 
+#include "pkmd/common/types.hpp"
 #include "pkmd/control/control_mode.hpp"
 
 namespace pkmd {
@@ -39,8 +42,10 @@ struct ControllerGains {
   // Anti-windup: the integral's share of the correction, |ki int e|, is at most this [m/s^2]
   // on every drive (times the mode's inertia: the force it may carry).
   double integral_acceleration_limit = 60.0;
-  double friction_coulomb = 15.0;   // the controller's Coulomb friction estimate [N] (model modes)
-  double friction_viscous = 40.0;   // its viscous friction estimate [N s/m] (model modes)
+  // The controller's friction estimate, per drive (identified drive by drive; a plain array:
+  // the gains travel in a wait-free ring, so they stay trivially copyable). Model modes.
+  std::array<double, kNumStruts> friction_coulomb{15.0, 15.0, 15.0, 15.0, 15.0, 15.0};  // Coulomb [N]
+  std::array<double, kNumStruts> friction_viscous{40.0, 40.0, 40.0, 40.0, 40.0, 40.0};  // viscous [N s/m]
   double friction_velocity = 2e-4;  // desired speed below which the Coulomb estimate is ramped [m/s]
   VelocityEstimate velocity_estimate = VelocityEstimate::matched;  // modes feedforward and decoupled
   // The model modes' f_ff is computed for the desired motion of the sample's instant and
@@ -61,6 +66,8 @@ struct ControllerGains {
   }
   PidGains* of(ControlMode m) noexcept { return const_cast<PidGains*>(std::as_const(*this).of(m)); }
 };
+
+static_assert(std::is_trivially_copyable_v<ControllerGains>, "the gains travel in a wait-free ring");
 
 // Supervision thresholds: crossing one is a fault (the drives are disabled), never a clamp.
 struct ControllerLimits {

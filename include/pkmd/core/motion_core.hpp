@@ -77,6 +77,10 @@ struct Command {
   std::uint32_t motion_id = 0;             // motion: echoed in telemetry
   ControlMode mode = ControlMode::decoupled;
   ControllerGains gains;  // gains: applied at standstill only
+  // gains: new dynamic parameters (the same machine's bodies, identified), applied with the
+  // gains; null: the model is unchanged. Owned by the supervisor; the core copies it when it
+  // takes the command, so the supervisor may free it once commands_taken has passed it.
+  const Model* model = nullptr;
 };
 
 // Six values as a plain array: the rings carry trivially copyable types only, which Eigen's
@@ -233,6 +237,9 @@ class MotionCore {
   CoreOptions options_;
   ControllerGains pending_gains_;
   bool gains_pending_ = false;
+  Model pending_model_;  // with gains_pending_ when model_pending_
+  bool model_pending_ = false;
+  void apply_pending_gains() noexcept;  // holding only: the pending gains (and model) now
 
   MachineState state_ = MachineState::disabled;
   FaultCause fault_ = FaultCause::none;

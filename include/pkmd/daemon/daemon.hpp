@@ -10,6 +10,9 @@ namespace pkmd::daemon {
 
 struct DaemonOptions {
   std::string config_path = "/etc/pkmd/pkmd.yaml";
+  // pkm-identify's identified.yaml over the config (machine.bodies, controller.friction_estimate),
+  // read at start and at every reload; empty: none.
+  std::string overlay_path;
   bool require_rt = false;         // refuse to start when any real-time set-up step fails
   std::string socket_path;         // empty: $RUNTIME_DIRECTORY/pkmd.sock, else /run/pkmd/pkmd.sock
   std::string socket_group;        // group allowed on the socket besides root and our uid
@@ -32,6 +35,6 @@ int run_daemon(const DaemonOptions& options);
 // configured controller and plant (text, or JSON {"ok", "file", "buses": [...], "motion",
 // "closed_loop": [...], "error"}). Exit 0 when all pass, 2 invalid config (or its benchmark
 // refused, or faulting in the configured mode), 5 over budget.
-int check_config(const std::string& path, bool json);
+int check_config(const std::string& path, bool json, const std::string& overlay = "");
 
 }  // namespace pkmd::daemon

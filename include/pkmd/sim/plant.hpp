@@ -32,6 +32,7 @@
 #include <Eigen/Cholesky>
 #include <array>
 #include <cstdint>
+#include <random>
 
 #include "pkmd/dynamics/mass_matrix.hpp"
 #include "pkmd/kinematics/inverse_kinematics.hpp"
@@ -62,7 +63,7 @@ class Plant {
   // Non-finite entries are taken as 0 (a drive rejects them).
   void set_pending_currents(const StrutVec& amps);
   // SYNC: latches the encoder counts of this instant, activates the pending currents
-  // (saturated at each drive's current limit).
+  // (saturated at each drive's current limit, then PlantConfig::current_noise added).
   void latch_and_apply();
   // Integrates one control period dt [s] with the active currents.
   PlantStatus advance(double dt);
@@ -71,7 +72,7 @@ class Plant {
   // last value.
   const std::array<std::int32_t, kNumStruts>& latched_counts() const { return counts_; }
   const StrutVec& pending_currents() const { return pending_current_; }  // [A], as commanded
-  const StrutVec& active_currents() const { return active_current_; }    // [A], saturated
+  const StrutVec& active_currents() const { return active_current_; }    // [A], saturated (+ noise)
 
   // ---- Fault injection ----
 
@@ -156,6 +157,11 @@ class Plant {
   Model model_;
   DriveTruth drives_;
   int substeps_ = 4;
+  double current_noise_ = 0;  // standard deviation / peak current [-]
+  std::uint64_t noise_seed_ = 1;
+  // The noise's generator: fixed-size state, drawn from without allocating.
+  std::mt19937_64 noise_rng_;
+  std::normal_distribution<double> noise_{0.0, 1.0};
   PlantStatus config_status_ = PlantStatus::ok;
   PlantStatus status_ = PlantStatus::ok;
   KinStatus kin_status_ = KinStatus::ok;

@@ -7,6 +7,7 @@
 // factors multiply the nominal value (1.0: exact). The nominal machine is assumed validated
 // (model/config.hpp); validate_plant_config() checks only what this file adds.
 #include <array>
+#include <cstdint>
 #include <optional>
 
 #include "pkmd/common/types.hpp"
@@ -67,6 +68,14 @@ struct PlantConfig {
   // machine left elsewhere by a fault or moved by hand, for the tests of enabling there.)
   std::optional<Pose> initial_pose;
 
+  // Current noise: the standard deviation of white noise added to each drive's active current,
+  // as a share of that drive's peak current [-], 0..0.1. One independent value per drive and
+  // control period (drawn at latch_and_apply, after saturation): the current loop's ripple and
+  // measurement noise as the mechanism feels them. 0: none (and no draw at all).
+  double current_noise = 0.0;
+  // Seed of the noise [-]: the same seed gives the same sequence (from every reset()).
+  std::uint64_t noise_seed = 1;
+
   // The same truth without any friction (the energy check's plant).
   PlantConfig without_friction() const {
     PlantConfig c = *this;
@@ -96,6 +105,7 @@ enum class PlantStatus {
   bad_encoder_resolution,  // resolution <= 0, or the stroke does not fit in int32 counts
   bad_substeps,            // substeps outside 1..1000
   bad_gravity,             // gravity not finite
+  bad_current_noise,       // current noise outside 0..0.1 or not finite
   bad_end_stop_margin,     // margin < 0, not finite, or not below the shortest stroke
   bad_initial_state,       // initial pose outside the end stops / singular (see kin_status()),
                            // or a non-finite twist
@@ -128,10 +138,9 @@ Mat3 merged_platform_inertia(const Machine& nominal, const PlantConfig& config);
 // the stroke widened to the end stops. Its `drives` stay nominal: the per-drive truth
 // (k_F, current limit, friction, encoder) is truth_drives().
 //
-// Limitation: Machine (and inverse_dynamics' platform term) hold the platform inertia as a
-// diagonal in the platform frame, so the products of inertia of merged_platform_inertia()
-// are dropped. They vanish when payload COM - platform COM has at most one non-zero
-// component (the default); otherwise the truth platform is that diagonal approximation.
+// The merged platform keeps its products of inertia (PlatformBody::products, the
+// off-diagonal elements of merged_platform_inertia()): a payload off the platform's axes gives
+// the truth a non-principal platform, which the nominal model (without them) does not know.
 Machine truth_machine(const Machine& nominal, const PlantConfig& config);
 
 DriveTruth truth_drives(const Machine& nominal, const PlantConfig& config);
