@@ -18,7 +18,7 @@ function(pkmd_add_test name)
   gtest_discover_tests(${name} PROPERTIES LABELS "${label}" DISCOVERY_TIMEOUT 60)
 endfunction()
 
-set(pkmd_test_areas support common oracle model kinematics dynamics control sim system canopen drivers core faults rt daemon tools service install process fuzz vm)
+set(pkmd_test_areas support common oracle model kinematics dynamics control sim identification system canopen drivers core faults rt daemon tools service install process fuzz vm)
 if(PKMD_SANITIZE)
   # The sanitizer phase runs the unit and loopback tests only (scripts/sanitize): the tests
   # that start processes, install units or boot a VM are not built there.

@@ -28,3 +28,10 @@ install(TARGETS pkmctl RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 add_executable(pkm-report pkm_report.cpp)
 target_link_libraries(pkm-report PRIVATE pkmd_plot pkmd::control nlohmann_json::nlohmann_json CLI11::CLI11 pkmd_warnings)
 install(TARGETS pkm-report RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+# pkm-identify: the dynamic parameters from the machine's own motion (one file per subcommand).
+file(GLOB pkm_identify_commands CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/identify_*.cpp)
+add_executable(pkm-identify pkm_identify.cpp ${pkm_identify_commands})
+target_link_libraries(pkm-identify PRIVATE pkmd::identification pkmd::system pkmd::sim pkmd_plot nlohmann_json::nlohmann_json
+                                           CLI11::CLI11 pkmd_warnings)
+install(TARGETS pkm-identify RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -1,0 +1,80 @@
+// pkm-identify: the machine's dynamic parameters from its own motion (docs/identification.md).
+//   pkm-identify base      the identifiable combinations of the parameters
+//   pkm-identify excite    an excitation trajectory for `pkmctl run --file`
+//   pkm-identify estimate  identified.yaml from a recording of it
+//   pkm-identify validate  force prediction error, config against identified, on another recording
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <exception>
+
+#include "identify_commands.hpp"
+#include "tool_support.hpp"
+
+namespace {
+
+void add_common(CLI::App& sub, pkmd::tools::CommonArgs& c, bool overlay) {
+  sub.add_option("--config", c.config, "config YAML (machine, controller, plant)")->capture_default_str();
+  if (overlay) sub.add_option("--overlay", c.overlay, "identified.yaml whose values override the config's");
+  sub.add_flag("--per-strut", c.per_strut, "strut bodies per strut instead of one set for all six");
+  sub.add_flag("--friction-offset", c.friction_offset, "a constant friction offset per drive");
+  sub.add_flag("--json", c.json, "JSON on stdout");
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace pkmd::tools;
+  CLI::App app{
+      "pkm-identify: masses, centres of gravity, inertias and friction of the machine from its own motion.\n"
+      "Exit codes: 0 done, 1 refused (the input or an output path; the message says why), 2 a bad command line."};
+  app.require_subcommand(1);
+  BaseArgs base;
+  ExciteArgs excite;
+  EstimateArgs estimate;
+  ValidateArgs validate;
+
+  CLI::App* b = app.add_subcommand("base", "the base parameters: how many, and what each lumps together");
+  add_common(*b, base.common, false);
+  b->add_option("--states", base.states,
+                "random states stacked, 50 to 3000: the stacked regressor grows with them, about 25 kB a state\n"
+                "with --per-strut --friction-offset (3000: ~85 MB resident); more only cost time and memory")
+      ->capture_default_str()
+      ->check(CLI::Range(50, 3000));
+  b->add_option("--seed", base.seed, "seed of the random states, 0 to 2^64-1")
+      ->capture_default_str()
+      ->check(unsigned_64());
+
+  CLI::App* e = app.add_subcommand("excite", "an excitation trajectory (t,x,y,z,a,b,c) for `pkmctl run --file`");
+  add_common(*e, excite.common, true);
+  e->add_option("--duration", excite.duration,
+                "[s], 15 to 120: `estimate` needs 10 s of motion after the filter's edges and the ramps; 11 s is\n"
+                "the shortest it takes, 15 s (14.2 s of motion on palida.yaml) leaves a margin for a real run")
+      ->capture_default_str()
+      ->check(finite_in(15.0, 120.0, "s"));
+  e->add_option("--out", excite.out, "trajectory CSV to write (a new file)")->required();
+  e->add_option("--seed", excite.seed, "seed of the optimisation's start, 0 to 2^64-1")
+      ->capture_default_str()
+      ->check(unsigned_64());
+
+  CLI::App* s = app.add_subcommand("estimate", "identified.yaml from a recording of the excitation");
+  add_common(*s, estimate.common, true);
+  s->add_option("--record", estimate.record, "recording CSV (pkmctl record / pkm-sim --record)")->required();
+  s->add_option("--out", estimate.out, "identified.yaml to write (a new file)")->required();
+
+  CLI::App* v = app.add_subcommand("validate", "measured against predicted drive forces on a recording");
+  add_common(*v, validate.common, true);
+  v->add_option("--record", validate.record, "recording CSV of a motion not used for the estimate")->required();
+  v->add_option("--plot", validate.plot_dir, "directory for figures of measured against predicted force");
+
+  if (const auto rc = parse_command_line(app, argc, argv, 2)) return *rc;
+  try {
+    if (*b) return run_base(base);
+    if (*e) return run_excite(excite);
+    if (*s) return run_estimate(estimate);
+    if (*v) return run_validate(validate);
+  } catch (const std::exception& ex) {  // the last resort: a message, never an abort
+    std::fprintf(stderr, "pkm-identify: %s\n", ex.what());
+    return 1;
+  }
+  return 2;
+}
