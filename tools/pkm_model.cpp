@@ -2,6 +2,7 @@
 // counts and the effective-inertia path, for checking the model against other tools and for
 // the README's headline figures.
 #include <CLI/CLI.hpp>
+#include <sstream>
 #include <array>
 #include <cmath>
 #include <cstdio>
@@ -293,18 +294,18 @@ int model_tool(int argc, char** argv) {
     }
     InertiaPath path;
     if (int rc = inertia_path(model, samples, path)) return rc;
-    std::ofstream f(csv);
-    if (!f) {
-      std::cerr << "pkm-model: cannot write " << csv << "\n";
-      return 1;
-    }
+    // Built in memory, written as a new file (a planted symlink is refused, never followed).
+    std::ostringstream f;
     f << "phi_rad,m1_kg,m2_kg,m3_kg,m4_kg,m5_kg,m6_kg\n";
     for (std::size_t i = 0; i < path.phi.size(); ++i) {
       f << path.phi[i];
       for (int j = 0; j < 6; ++j) f << "," << path.inertia[i](j);
       f << "\n";
     }
-    f.close();
+    if (const std::string why = tools::write_output_file(csv, f.str()); !why.empty()) {
+      std::cerr << "pkm-model: " << csv << ": " << why << "\n";
+      return 1;
+    }
     const StrutVec var = variation(path);
     std::printf("wrote %s; effective inertia variation (max-min)/min per drive:", csv.c_str());
     for (int j = 0; j < 6; ++j) std::printf(" %.0f%%", 100 * var(j));

@@ -13,6 +13,7 @@
 #include <iostream>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <string>
 #include <string_view>
 #include <system_error>
@@ -241,14 +242,15 @@ int report(int argc, char** argv) {
                                       [&](const Run& o) { return o.mode == r.mode; });
       const std::string out =
           plot_dir + "/errors-" + r.mode + (same ? "-" + std::to_string(same + 1) : std::string()) + ".csv";
-      std::ofstream f(out);
+      // Built in memory, written as a new file (a planted symlink is refused, never followed).
+      std::ostringstream f;
       f << "t_s,e1_um,e2_um,e3_um,e4_um,e5_um,e6_um\n";
       for (const auto& row : r.trace) {
         for (std::size_t c = 0; c < row.size(); ++c) f << (c ? "," : "") << row[c];
         f << "\n";
       }
-      if (!f) {
-        std::cerr << "pkm-report: cannot write " << out << "\n";
+      if (const std::string why = pkmd::tools::write_output_file(out, f.str()); !why.empty()) {
+        std::cerr << "pkm-report: " << out << ": " << why << "\n";
         return 1;
       }
       csvs.push_back(out);

@@ -1,12 +1,27 @@
 // pkm-sim: the paper's experiment (section 5) in simulated time. The controller the daemon
 // runs, stepped against the plant (truth = the config's machine plus its `plant:` errors),
-// on the approach + benchmark circle; deterministic, as fast as it computes.
+// on the approach + benchmark circle, or on a trajectory file; deterministic, as fast as it
+// computes. --record writes the run as pkmd's recorder does (identification data).
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <CLI/CLI.hpp>
+#include <sstream>
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <iostream>
 #include <nlohmann/json.hpp>
+#include <optional>
 
+#include "pkmd/control/motion_check.hpp"
+#include "pkmd/control/recording_format.hpp"
+#include "pkmd/control/trajectory_file.hpp"
+#include "pkmd/kinematics/inverse_kinematics.hpp"
 #include "pkmd/sim/closed_loop.hpp"
 #include "pkmd/sim/error_budget.hpp"
 #include "pkmd/system/system_config.hpp"
@@ -20,10 +35,83 @@ using nlohmann::json;
 constexpr int kExitConfig = 2;  // invalid config file
 constexpr int kExitFault = 4;   // a run faulted (reported in the output)
 
+// A trajectory file must start this close to home [m]: the simulated machine starts there and
+// pkm-sim plays the file without an approach.
+constexpr double kHomeTolerance = 10e-6;
+
 sim::SimOptions options_from(const SystemConfig& cfg, ControlMode mode, bool record) {
   sim::SimOptions o = closed_loop_options(cfg, mode);
   o.record = record;
   return o;
+}
+
+// The controller's model and the run's options: the config's parameters, or (exact) the
+// plant's truth itself, the best any identification could give.
+struct Loop {
+  Machine controller;
+  sim::SimOptions options;
+};
+Loop loop_for(const SystemConfig& cfg, ControlMode mode, bool record, bool exact) {
+  Loop l{cfg.base.machine, options_from(cfg, mode, record)};
+  if (exact) l.controller = sim::exact_controller(cfg.base.machine, l.options);
+  return l;
+}
+
+// The file as pkmd would run it from home, or why not: pkmd's limits for the file and for the
+// motion check, and its first pose at home (pkm-sim has no approach).
+Expected<TrajectoryFile> load_trajectory(const Machine& controller, const std::string& path) {
+  const Model model = make_model(controller);
+  const MotionLimits limits = motion_limits_for(model);
+  FileLimits file_limits;
+  file_limits.max_duration = limits.max_duration;
+  auto f = TrajectoryFile::load(model, path, file_limits);
+  if (!f) return Expected<TrajectoryFile>::failure(f.error());
+  TrajectorySample first, home;
+  f->sample(0.0, first);
+  set_at_rest(model, controller.home_pose, home);
+  const double dr = (first.pose.head<3>() - home.pose.head<3>()).norm();
+  const double dq = (first.q - home.q).cwiseAbs().maxCoeff();
+  if (!(dr <= kHomeTolerance && dq <= kHomeTolerance)) {
+    char why[320];
+    std::snprintf(why, sizeof why,
+                  "%s: does not start at the home pose: its first row is %.1f um from it (TCP), a strut %.1f um; "
+                  "pkm-sim starts the machine at home and plays the file without an approach (within %.0f um)",
+                  path.c_str(), dr * 1e6, dq * 1e6, kHomeTolerance * 1e6);
+    return Expected<TrajectoryFile>::failure(why);
+  }
+  const MotionCheckResult chk = check_motion(model, *f, limits);
+  if (!chk.ok()) return Expected<TrajectoryFile>::failure(path + ": refused by the motion check: " + chk.message);
+  return f;
+}
+
+// The recording file (or the truth overlay: `noun` says which), created new: an existing file
+// or a symlink is refused, as pkmd's recorder refuses them (never overwritten, never followed).
+// -1 and `why` on refusal.
+int create_recording(const std::string& path, std::string& why, const char* noun = "a recording") {
+  const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0644);
+  if (fd >= 0) return fd;
+  const int e = errno;
+  struct stat st {};
+  if (e == EEXIST && ::lstat(path.c_str(), &st) == 0) {
+    why = S_ISLNK(st.st_mode) ? std::string("it is a symbolic link (") + noun + " never follows one)"
+          : S_ISREG(st.st_mode)
+              ? std::string("the file exists (") + noun + " never overwrites a file: choose a new name)"
+              : std::string("it exists and is not a regular file");
+  } else {
+    why = std::strerror(e);
+  }
+  return -1;
+}
+
+// Writes all of `data`; false (and errno) on an error.
+bool write_all(int fd, std::string_view data) {
+  while (!data.empty()) {
+    const ssize_t n = ::write(fd, data.data(), data.size());
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) return false;
+    data.remove_prefix(static_cast<std::size_t>(n));
+  }
+  return true;
 }
 
 json result_json(const sim::SimResult& r) {
@@ -39,7 +127,8 @@ json result_json(const sim::SimResult& r) {
   j["max_current_a"] = cur;
   j["faults"] = r.faults;
   j["duration_s"] = r.duration;
-  j["cycles"] = r.cycles;
+  j["cycles"] = r.cycles;            // of the motion and settling (the error statistics')
+  j["hold_cycles"] = r.hold_cycles;  // holding home before it (recorded, not counted)
   return j;
 }
 
@@ -53,8 +142,8 @@ void print_result(const sim::SimResult& r) {
               r.faults.empty() ? "no faults" : r.faults[0].c_str());
 }
 
-void print_table(const std::vector<sim::SimResult>& runs) {
-  std::printf("Tracking error per drive on the benchmark motion (approach + circle at 1 m/s):\n");
+void print_table(const std::vector<sim::SimResult>& runs, const std::string& motion) {
+  std::printf("Tracking error per drive on %s:\n", motion.c_str());
   std::printf("%-12s %-8s", "mode", "");
   for (int i = 0; i < kNumStruts; ++i) std::printf("  drive %d", i + 1);
   std::printf("  sum|max\n");  // RMS rows: the sum (the paper's comparison); max rows: the largest
@@ -70,9 +159,10 @@ void print_table(const std::vector<sim::SimResult>& runs) {
   }
 }
 
-bool write_trace_csv(const std::string& path, const std::vector<sim::SimResult>& runs) {
-  std::ofstream f(path);
-  if (!f) return false;
+// Built in memory, written as a new file (a symlink planted after the check is refused, never
+// followed). "" or why not.
+std::string write_trace_csv(const std::string& path, const std::vector<sim::SimResult>& runs) {
+  std::ostringstream f;
   f << "t_s,speed_mps";
   for (const auto& r : runs)
     for (int i = 0; i < kNumStruts; ++i) f << "," << to_string(r.mode) << "_e" << i + 1 << "_um";
@@ -90,7 +180,7 @@ bool write_trace_csv(const std::string& path, const std::vector<sim::SimResult>&
     for (int i = 0; i < kNumStruts; ++i) f << "," << p0.current(i);
     f << "\n";
   }
-  return static_cast<bool>(f);
+  return tools::write_output_file(path, f.str());
 }
 
 // The budget as a table: each row's figures for this controller and the previous one, and
@@ -137,14 +227,124 @@ json budget_json(ControlMode mode, const std::vector<sim::BudgetLine>& lines) {
   return json{{"mode", to_string(mode)}, {"budget", rows}};
 }
 
+// The plant's truth as an overlay (the bodies with the payload merged, the friction per drive):
+// pkmd --overlay on it runs the controller on the exact parameters through the whole daemon, the
+// floor identification aims for.
+std::string truth_overlay(const SystemConfig& cfg) {
+  const Machine t = sim::truth_machine(cfg.plant_nominal, cfg.plant);
+  const sim::DriveTruth d = sim::truth_drives(cfg.plant_nominal, cfg.plant);
+  std::string y =
+      "# The simulated plant's truth (pkm-sim --truth-overlay): what a perfect identification would give.\n"
+      "# An overlay of the config (pkmd --overlay): machine.bodies and controller.friction_estimate.\n"
+      "identified: {from: plant truth}\nmachine:\n  bodies:\n";
+  const auto v3 = [](const Vec3& v) {
+    std::string s = "[";
+    for (int i = 0; i < 3; ++i) {
+      if (i) s += ", ";
+      recording::append(s, v(i));
+    }
+    return s + "]";
+  };
+  const auto num = [](double x) {
+    std::string s;
+    recording::append(s, x);
+    return s;
+  };
+  y += "    platform: {mass: " + num(t.platform.mass) + ", com: " + v3(t.platform.com) +
+       ", inertia: " + v3(t.platform.inertia) + ", inertia_products: " + v3(t.platform.products) + "}\n";
+  y += "    ring: {mass: " + num(t.ring.mass) + ", inertia: " + v3(t.ring.inertia) + "}\n";
+  y += "    stator: {mass: " + num(t.stator.mass) + ", com_from_base_joint: " + num(t.stator.com_from_base_joint) +
+       ", inertia: " + v3(t.stator.inertia) + "}\n";
+  y += "    slider: {mass: " + num(t.slider.mass) +
+       ", com_from_platform_joint: " + num(t.slider.com_from_platform_joint) + ", inertia: " + v3(t.slider.inertia) +
+       "}\n";
+  const auto six = [&](const StrutVec& v) {
+    std::string s = "[";
+    for (int i = 0; i < kNumStruts; ++i) s += (i ? ", " : "") + num(v(i));
+    return s + "]";
+  };
+  y += "controller:\n  friction_estimate:\n    coulomb: " + six(d.coulomb) + "\n    viscous: " + six(d.viscous) + "\n";
+  return y;
+}
+
+// --compare-parameters: one motion, the controller on three parameter sets, the plant the same.
+int compare_parameter_sets(const SystemConfig& plain, const SystemConfig& identified, const std::string& mode_name,
+                           const std::string& trajectory, bool as_json) {
+  const auto mode = parse_control_mode(mode_name);
+  if (!mode) {
+    std::cerr << "pkm-sim: " << unknown_control_mode(mode_name) << "\n";
+    return 1;
+  }
+  struct Set {
+    const char* name;
+    Loop loop;
+  };
+  std::vector<Set> sets{{"config", loop_for(plain, *mode, false, false)},
+                        {"identified", loop_for(identified, *mode, false, false)},
+                        {"exact", loop_for(plain, *mode, false, true)}};
+  std::optional<TrajectoryFile> file;
+  if (!trajectory.empty()) {
+    auto f = load_trajectory(sets[0].loop.controller, trajectory);
+    if (!f) {
+      std::cerr << "pkm-sim: --trajectory " << f.error() << "\n";
+      return 1;
+    }
+    file.emplace(std::move(*f));
+  }
+  std::vector<sim::SimResult> runs;
+  bool faulted = false;
+  for (Set& s : sets) {
+    runs.push_back(file ? sim::run_trajectory(s.loop.controller, *file, s.loop.options)
+                        : sim::run_benchmark(s.loop.controller, s.loop.options));
+    if (!runs.back().setup_error.empty()) {
+      std::cerr << "pkm-sim: " << runs.back().setup_error << "\n";
+      return 1;
+    }
+    faulted = faulted || !runs.back().faults.empty();
+  }
+  const auto rms = [](const sim::SimResult& r) { return r.rms_error.sum(); };
+  const auto mx = [](const sim::SimResult& r) { return r.max_error.maxCoeff(); };
+  const std::string motion = file ? trajectory : std::string("benchmark");
+  if (as_json) {
+    json arr = json::array();
+    for (std::size_t k = 0; k < sets.size(); ++k) {
+      json j = result_json(runs[k]);
+      j["controller_params"] = sets[k].name;
+      arr.push_back(j);
+    }
+    std::cout << tools::json_line(json{{"mode", to_string(*mode)},
+                                       {"motion", motion},
+                                       {"current_noise", plain.plant.current_noise},
+                                       {"overlay", identified.overlay},
+                                       {"runs", arr}})
+              << "\n";
+  } else {
+    std::printf("%s in mode %s, the same plant (current noise %g of the peak current); the controller on:\n",
+                motion.c_str(), to_string(*mode), plain.plant.current_noise);
+    std::printf("%-34s %12s %10s %14s %14s\n", "parameters", "RMS sum um", "max um", "RMS / config", "RMS / exact");
+    for (std::size_t k = 0; k < sets.size(); ++k) {
+      const std::string label = k == 1 ? std::string("identified (") + identified.overlay + ")" : sets[k].name;
+      std::printf("%-34s %12.1f %10.1f %14.3f %14.3f%s\n", label.c_str(), rms(runs[k]) * 1e6, mx(runs[k]) * 1e6,
+                  rms(runs[k]) / rms(runs[0]), rms(runs[k]) / rms(runs[2]),
+                  runs[k].faults.empty() ? "" : ("  " + runs[k].faults[0]).c_str());
+    }
+  }
+  return faulted ? kExitFault : 0;
+}
+
 }  // namespace
 
 int simulate(int argc, char** argv) {
   CLI::App app{
       "pkm-sim: the controller against the simulated plant on the paper's benchmark motion (approach from\n"
-      "home, 0.3 m circle inclined 45 deg, 1 m/s), in simulated time. Reports per drive the RMS and maximum\n"
-      "tracking error q_d - q. Exit codes: 0 ok, 2 invalid config, 4 a run faulted, 1 other errors."};
+      "home, 0.3 m circle inclined 45 deg, 1 m/s), or on a trajectory file (--trajectory), in simulated time.\n"
+      "Reports per drive the RMS and maximum tracking error q_d - q; --record writes the run as pkmd records.\n"
+      "Exit codes: 0 ok, 2 invalid config, 4 a run faulted, 1 other errors."};
   std::string config = "config/palida.yaml", mode_name = to_string(ControlMode::decoupled), csv, plot_dir;
+  std::string trajectory, record_file, params = "config", overlay;
+  bool compare_parameters = false;
+  std::string truth_overlay_file;
+  std::optional<double> current_noise;
   bool as_json = false, compare = false, design = false, budget = false;
   app.add_option("--config", config, "config YAML (machine, controller, plant, motion)")->capture_default_str();
   app.add_option("--mode", mode_name, control_mode_list(" | "))
@@ -161,14 +361,78 @@ int simulate(int argc, char** argv) {
                "friction, command delay, velocity estimation, encoder quantisation, plant integration, PD design),\n"
                "for this controller and the previous one (docs/tracking.md)")
       ->excludes("--compare");
+  app.add_option("--trajectory", trajectory,
+                 "run this trajectory file (t,x,y,z,a,b,c; as pkmd plays it, starting at the home pose) instead of\n"
+                 "the benchmark: hold at home, the file, settle")
+      ->excludes("--budget");
+  app.add_option("--record", record_file,
+                 "write the run's per-cycle recording in pkmd's recorder format (pkmctl record), the hold before\n"
+                 "the motion included; a new file (an existing file or a symlink is refused)")
+      ->excludes("--budget")
+      ->excludes("--compare");
+  CLI::Option* controller_params =
+      app.add_option("--controller-params", params,
+                     "config: the controller's model is the config's machine and friction estimate; exact: the\n"
+                     "plant's truth (its masses, payload and per-drive friction), what a perfect identification\n"
+                     "would give")
+          ->check(CLI::IsMember({"config", "exact"}))
+          ->capture_default_str();
+  CLI::Option* truth_overlay_opt =
+      app.add_option("--truth-overlay", truth_overlay_file,
+                     "write the plant's truth (bodies with the payload, friction per drive) as an overlay for\n"
+                     "pkmd --overlay (a new file), and exit: the exact parameters through the whole daemon");
+  app.add_option("--overlay", overlay,
+                 "identified.yaml (pkm-identify estimate) over the config: the controller's bodies and friction\n"
+                 "estimate from it; the plant stays the config's machine. Not with --controller-params (exact\n"
+                 "replaces the controller's parameters and would drop the overlay's; --compare-parameters runs\n"
+                 "the exact set itself) nor with --truth-overlay (the plant's truth does not depend on it)")
+      ->excludes(controller_params)
+      ->excludes(truth_overlay_opt);
+  app.add_flag("--compare-parameters", compare_parameters,
+               "with --overlay: the run (--mode, benchmark or --trajectory) with the controller on the config's, the\n"
+               "overlay's (identified) and the plant's exact parameters, in one table")
+      ->needs("--overlay")
+      ->excludes("--compare")
+      ->excludes("--budget")
+      ->excludes("--record");
+  app.add_option("--current-noise", current_noise,
+                 "plant.current_noise instead of the config's: white current noise per drive and period, standard\n"
+                 "deviation as a share of the peak current [-], 0..0.1")
+      ->check(tools::finite_in(0.0, 0.1));
   if (const auto rc = tools::parse_command_line(app, argc, argv)) return *rc;
+  const bool exact = params == "exact";
 
-  SystemConfig cfg;
+  SystemConfig cfg, plain;
   try {
-    cfg = load_system_config(config);
+    cfg = load_system_config(config, overlay);
+    if (compare_parameters) plain = load_system_config(config);
   } catch (const ConfigError& e) {
     std::cerr << "pkm-sim: invalid config: " << e.what() << "\n";
     return kExitConfig;
+  }
+  if (current_noise) cfg.plant.current_noise = plain.plant.current_noise = *current_noise;
+  if (!truth_overlay_file.empty()) {
+    std::string why;
+    const int fd = create_recording(truth_overlay_file, why, "the truth overlay");
+    if (fd < 0) {
+      std::cerr << "pkm-sim: --truth-overlay " << truth_overlay_file << ": " << why << "\n";
+      return 1;
+    }
+    const bool ok = write_all(fd, truth_overlay(cfg));
+    if (::close(fd) != 0 || !ok) {
+      std::cerr << "pkm-sim: --truth-overlay " << truth_overlay_file << ": writing failed\n";
+      return 1;
+    }
+    std::printf("the plant's truth written to %s (an overlay: pkmd --overlay %s)\n", truth_overlay_file.c_str(),
+                truth_overlay_file.c_str());
+    return 0;
+  }
+  if (compare_parameters) {
+    if (exact) {
+      std::cerr << "pkm-sim: --compare-parameters runs the exact parameters itself (no --controller-params exact)\n";
+      return 1;
+    }
+    return compare_parameter_sets(plain, cfg, mode_name, trajectory, as_json);
   }
 
   if (design) {
@@ -201,6 +465,10 @@ int simulate(int argc, char** argv) {
       std::cerr << "pkm-sim: --budget writes no trace (--csv, --plot)\n";
       return 1;
     }
+    if (exact) {
+      std::cerr << "pkm-sim: --budget runs the config's controller (its parameter error row is the exact one)\n";
+      return 1;
+    }
     const auto m = parse_control_mode(mode_name);
     if (!m) {
       std::cerr << "pkm-sim: " << unknown_control_mode(mode_name) << "\n";
@@ -220,6 +488,29 @@ int simulate(int argc, char** argv) {
       if (l.current.faulted || l.previous.faulted) return kExitFault;
     return 0;
   }
+
+  std::vector<ControlMode> modes;
+  if (compare) {
+    for (const ControlModeRow& r : kControlModes) modes.push_back(r.mode);
+  } else if (const auto m = parse_control_mode(mode_name)) {
+    modes = {*m};
+  } else {  // IsMember has refused it already; no mode is ever guessed
+    std::cerr << "pkm-sim: " << unknown_control_mode(mode_name) << "\n";
+    return 1;
+  }
+
+  // The trajectory file, checked as pkmd checks it, before any output is created.
+  std::optional<TrajectoryFile> file;
+  if (!trajectory.empty()) {
+    auto f = load_trajectory(loop_for(cfg, modes.front(), false, exact).controller, trajectory);
+    if (!f) {
+      std::cerr << "pkm-sim: --trajectory " << f.error() << "\n";
+      return 1;
+    }
+    file.emplace(std::move(*f));
+  }
+  const std::string motion_name =
+      file ? "the trajectory " + trajectory : std::string("the benchmark motion (approach + circle at 1 m/s)");
 
   // Outputs are checked before the simulation (a bad path must not cost a whole run) and
   // after the config (a bad config creates nothing); --design writes none.
@@ -243,45 +534,88 @@ int simulate(int argc, char** argv) {
     }
   }
 
-  std::vector<ControlMode> modes;
-  if (compare) {
-    for (const ControlModeRow& r : kControlModes) modes.push_back(r.mode);
-  } else if (const auto m = parse_control_mode(mode_name)) {
-    modes = {*m};
-  } else {  // IsMember has refused it already; no mode is ever guessed
-    std::cerr << "pkm-sim: " << unknown_control_mode(mode_name) << "\n";
-    return 1;
+  // The recording: created last of the outputs, removed again if the run cannot start.
+  int rec_fd = -1;
+  std::size_t rec_rows = 0;
+  int rec_errno = 0;
+  if (!record_file.empty()) {
+    std::string why;
+    rec_fd = create_recording(record_file, why);
+    if (rec_fd < 0) {
+      std::cerr << "pkm-sim: --record " << record_file << ": " << why << "\n";
+      return 1;
+    }
+    if (!write_all(rec_fd, recording::header() + "\n")) rec_errno = errno;
   }
-  const bool record = !csv.empty() || !plot_dir.empty();
+  const auto drop_recording = [&] {
+    if (rec_fd < 0) return;
+    ::close(rec_fd);
+    ::unlink(record_file.c_str());
+    rec_fd = -1;
+  };
+
+  const bool keep_trace = !csv.empty() || !plot_dir.empty();
   std::vector<sim::SimResult> runs;
   bool faulted = false;
   for (ControlMode m : modes) {
-    runs.push_back(sim::run_benchmark(cfg.base.machine, options_from(cfg, m, record)));
+    Loop l = loop_for(cfg, m, keep_trace, exact);
+    if (rec_fd >= 0) {
+      l.options.recording = [&](std::string_view rows) {
+        rec_rows += static_cast<std::size_t>(std::count(rows.begin(), rows.end(), '\n'));
+        if (rec_errno == 0 && !write_all(rec_fd, rows)) rec_errno = errno;
+      };
+    }
+    runs.push_back(file ? sim::run_trajectory(l.controller, *file, l.options)
+                        : sim::run_benchmark(l.controller, l.options));
     if (!runs.back().setup_error.empty()) {
+      drop_recording();
       std::cerr << "pkm-sim: " << runs.back().setup_error << "\n";
       return 1;
     }
     faulted = faulted || !runs.back().faults.empty();
   }
+  if (rec_fd >= 0) {
+    if (::close(rec_fd) != 0 && rec_errno == 0) rec_errno = errno;
+    rec_fd = -1;
+    if (rec_errno != 0) {
+      std::cerr << "pkm-sim: --record " << record_file << ": writing failed (" << std::strerror(rec_errno)
+                << "): the file is incomplete\n";
+      return 1;
+    }
+  }
 
   if (as_json) {
+    const auto annotated = [&](const sim::SimResult& r) {
+      json j = result_json(r);
+      j["motion"] = file ? trajectory : std::string("benchmark");
+      j["controller_params"] = params;
+      j["current_noise"] = cfg.plant.current_noise;
+      if (!record_file.empty()) j["recording"] = {{"file", record_file}, {"rows", rec_rows}};
+      return j;
+    };
     if (runs.size() == 1) {
-      std::cout << tools::json_line(result_json(runs[0])) << "\n";
+      std::cout << tools::json_line(annotated(runs[0])) << "\n";
     } else {
       json arr = json::array();
-      for (const auto& r : runs) arr.push_back(result_json(r));
+      for (const auto& r : runs) arr.push_back(annotated(r));
       std::cout << tools::json_line(json{{"runs", arr}}) << "\n";
     }
-  } else if (compare) {
-    print_table(runs);
   } else {
-    print_result(runs[0]);
+    if (file || exact || cfg.plant.current_noise > 0)
+      std::printf("%s; controller parameters: %s; current noise %g of the peak current\n", motion_name.c_str(),
+                  params.c_str(), cfg.plant.current_noise);
+    if (compare)
+      print_table(runs, motion_name);
+    else
+      print_result(runs[0]);
+    if (!record_file.empty()) std::printf("recording: %s, %zu rows\n", record_file.c_str(), rec_rows);
   }
 
-  if (!trace.empty() && !write_trace_csv(trace, runs)) {
-    std::cerr << "pkm-sim: cannot write " << trace << "\n";
-    return 1;
-  }
+  if (!trace.empty())
+    if (const std::string why = write_trace_csv(trace, runs); !why.empty()) {
+      std::cerr << "pkm-sim: " << trace << ": " << why << "\n";
+      return 1;
+    }
   if (!plot_dir.empty()) {
     const int n = kNumStruts;
     // Columns: 1 t, 2 speed, then 6 per run (pid, ff, dec), then 6 inertias, 6 currents.

@@ -2,6 +2,7 @@
 // PNG figures through gnuplot (Debian's gnuplot-nox): the tools write CSV, gnuplot draws it.
 // Plotting is an offline convenience, never part of the daemon.
 #include <string>
+#include <string_view>
 #include <utility>
 #include <vector>
 
@@ -22,17 +23,46 @@ struct Figure {
   int width = 1000, height = 600;  // [px]
 };
 
-// Makes `dir` (and its parents) ready for output files: empty, or why not (it or a parent
-// is a file, it cannot be created, it is not writable). Called before the work whose results
-// it will hold, so a bad path costs nothing.
+// Every output file of the tools (figures, their data, traces) goes through the helpers below.
+//
+// Names: a path with a control character (< 0x20 or 0x7f) is refused before anything is
+// written. A newline in a name would end the gnuplot command that quotes it (and run the rest
+// as commands); the other control characters only ever come from a mistake or an attack.
+//
+// Files: an output file is created as a NEW regular file, open(O_WRONLY | O_CREAT | O_EXCL |
+// O_NOFOLLOW | O_CLOEXEC), so the tools never write through a symbolic link or into a FIFO or
+// device planted at the name. A regular file already there is replaced (unlinked, then created
+// anew): the figures have fixed names (force_drive1.png, fig5-..., errors-drive1.png, pkm-model's
+// inertia-path.png in the current directory), and running a tool again to refresh its figures
+// is how they are used. Unlinking a name never writes to the file it named (a hard link to a
+// victim leaves the victim as it was); a symlink, directory or anything else at the name is
+// refused, and a symlink planted between the unlink and the open is refused by O_EXCL.
+
+// Why `path` is refused as an output name (a control character), or empty.
+std::string output_name_error(const std::string& path);
+
+// Makes `dir` (and its parents) ready for output files: empty, or why not (a control character
+// in it; it or a parent is a file; it cannot be created; it is not writable). Called before the
+// work whose results it will hold, so a bad path costs nothing.
 std::string prepare_output_dir(const std::string& dir);
 
-// Whether a file can be written at `path`: empty, or why not (a directory; no such directory;
-// not writable). Checks only; creates nothing.
+// Whether a file can be written at `path`: empty, or why not (a control character; a
+// directory, a symbolic link or another non-regular file at the name; no such directory; not
+// writable). Checks only; creates nothing (create_output_file checks again, atomically).
 std::string check_output_file(const std::string& path);
 
-// Draws the figure. Returns an empty string on success, else what went wrong (e.g.
-// gnuplot missing), so callers can still keep the CSV and say where it is.
+// Creates `path` as a new regular file (see above: an earlier regular file is replaced,
+// anything else refused). The descriptor (O_CLOEXEC), or -1 with `why` set.
+int create_output_file(const std::string& path, std::string& why);
+
+// `text` into a new output file (create_output_file), every write and the close checked:
+// empty, or why not (the file is removed again after a failed write).
+std::string write_output_file(const std::string& path, std::string_view text);
+
+// Draws the figure. Returns an empty string on success, else what went wrong (e.g. gnuplot
+// missing, the PNG's name refused), so callers can still keep the CSV and say where it is.
+// The PNG is created by create_output_file and handed to gnuplot as its standard output:
+// gnuplot opens no output file by name (there is no `set output` path to follow or inject).
 std::string draw(const Figure& f);
 
 // Several figures stacked vertically in one PNG (gnuplot multiplot).

@@ -5,11 +5,15 @@
 #include <cmath>
 #include <cstdio>
 #include <array>
+#include <cctype>
+#include <charconv>
+#include <cstdint>
 #include <exception>
 #include <nlohmann/json.hpp>
 #include <numbers>
 #include <optional>
 #include <string>
+#include <system_error>
 
 namespace pkmd::tools {
 
@@ -75,14 +79,30 @@ inline constexpr std::array<const char*, 6> kPoseNames = {"X", "Y", "Z", "A", "B
 inline constexpr std::array<double, 6> kPoseLimits = {10, 10, 10, std::numbers::pi, std::numbers::pi, std::numbers::pi};
 inline constexpr std::array<const char*, 6> kPoseUnits = {"m", "m", "m", "rad", "rad", "rad"};
 
-// Parses the command line: nullopt to go on, else the exit code (0 after --help, 1 for a bad
-// command line: CLI11's own codes, 105 and so on, are not the ones the tools document).
-inline std::optional<int> parse_command_line(CLI::App& app, int argc, char** argv) {
+// A CLI11 check: an unsigned decimal integer that fits in 64 bits (a seed). CLI11 reads "-1"
+// into a std::uint64_t as 2^64-1; this refuses a sign, a fraction and an overflow instead.
+inline CLI::Validator unsigned_64() {
+  return CLI::Validator(
+      [](std::string& in) -> std::string {
+        std::uint64_t v = 0;
+        const char* end = in.data() + in.size();
+        const auto [p, ec] = std::from_chars(in.data(), end, v);
+        if (in.empty() || ec != std::errc() || p != end || !std::isdigit(static_cast<unsigned char>(in[0])))
+          return in + " is not an integer in [0, 18446744073709551615]";
+        return {};
+      },
+      "UINT64");
+}
+
+// Parses the command line: nullopt to go on, else the exit code: 0 after --help, `usage` for a
+// bad command line (CLI11's own codes, 105 and so on, are not the ones the tools document;
+// pkm-identify's usage code is 2, pkm-sim's and pkm-report's 1).
+inline std::optional<int> parse_command_line(CLI::App& app, int argc, char** argv, int usage = 1) {
   try {
     app.parse(argc, argv);
     return std::nullopt;
   } catch (const CLI::ParseError& e) {
-    return app.exit(e) == 0 ? 0 : 1;
+    return app.exit(e) == 0 ? 0 : usage;
   }
 }
 

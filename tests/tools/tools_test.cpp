@@ -7,7 +7,9 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <array>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -15,6 +17,7 @@
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -428,6 +431,125 @@ TEST(PkmSim, BadOutputPathsAreRefusedBeforeTheSimulation) {
   }
 }
 
+// ---- pkm-sim: trajectory files and recordings (identification data) -----------------------------
+
+namespace {
+
+// A 1 s excitation from home (z 0.8 m) and back, at rest at both ends.
+std::string excitation_file() {
+  std::string s = "t,x,y,z,a,b,c\n";
+  for (int i = 0; i <= 100; ++i) {
+    const double t = 0.01 * i, w = std::pow(std::sin(M_PI * t), 2);
+    char row[128];
+    std::snprintf(row, sizeof row, "%.3f,%.6f,0,%.6f,0,0,0\n", t, 0.02 * w * std::sin(4 * M_PI * t),
+                  0.8 + 0.01 * w * std::sin(2 * M_PI * t));
+    s += row;
+  }
+  return s;
+}
+
+std::vector<std::string> lines_of(const std::string& path) {
+  std::ifstream in(path);
+  std::vector<std::string> v;
+  for (std::string l; std::getline(in, l);) v.push_back(l);
+  return v;
+}
+
+}  // namespace
+
+TEST(PkmSim, RunsATrajectoryFileAndRecordsItAsPkmdDoes) {
+  const Scratch s;
+  const std::string traj = s.write("excite.csv", excitation_file()), rec = s.file("run.csv");
+  std::string err;
+  const Proc r = run_split(
+      std::string(PKM_SIM) + kConfig + " --mode decoupled --json --trajectory " + sq(traj) + " --record " + sq(rec),
+      err);
+  ASSERT_EQ(r.status, 0) << r.out << err;
+  const json j = json::parse(r.out);
+  EXPECT_EQ(j["motion"], traj);
+  EXPECT_EQ(j["controller_params"], "config");
+  EXPECT_TRUE(j["faults"].empty());
+  EXPECT_EQ(j["cycles"], 2100);  // 1 s + 0.05 s settling at 2 kHz
+  EXPECT_EQ(j["hold_cycles"], 500);
+  for (int i = 0; i < 6; ++i) EXPECT_GT(j["rms_error_um"][i].get<double>(), 0.0);
+  const std::vector<std::string> lines = lines_of(rec);
+  ASSERT_FALSE(lines.empty());
+  // recording::header() (recording_format.hpp; not included here: its namespace would clash
+  // with this file's recording()), as pkmd's recorder writes it.
+  EXPECT_EQ(lines[0],
+            "t_s,state,mode,qd1,qd2,qd3,qd4,qd5,qd6,q1,q2,q3,q4,q5,q6,e1,e2,e3,e4,e5,e6,i1,i2,i3,i4,i5,i6,fresh,cycle");
+  EXPECT_EQ(lines.size(), 1u + 500u + 2100u);
+  EXPECT_EQ(j["recording"]["rows"], lines.size() - 1);
+  EXPECT_EQ(lines[1].rfind("0,holding,decoupled,", 0), 0u) << lines[1];
+  EXPECT_TRUE(contains(lines[501], ",moving,decoupled,")) << lines[501];
+  EXPECT_TRUE(contains(lines.back(), ",holding,decoupled,")) << lines.back();
+  EXPECT_TRUE(contains(lines.back(), ",63,2599")) << lines.back();
+}
+
+TEST(PkmSim, ExactControllerParametersReduceTheBenchmarkError) {
+  std::map<std::string, json> by;
+  for (const char* p : {"config", "exact"}) {
+    const Proc r = run(std::string(PKM_SIM) + kConfig + " --mode decoupled --json --controller-params " + p);
+    ASSERT_EQ(r.status, 0) << r.out;
+    by[p] = json::parse(r.out);
+  }
+  const auto sum = [](const json& a) {
+    double t = 0;
+    for (const auto& x : a) t += x.get<double>();
+    return t;
+  };
+  const auto max = [](const json& a) {
+    double t = 0;
+    for (const auto& x : a) t = std::max(t, x.get<double>());
+    return t;
+  };
+  const double rc = sum(by["config"]["rms_error_um"]), re = sum(by["exact"]["rms_error_um"]);
+  const double mc = max(by["config"]["max_error_um"]), me = max(by["exact"]["max_error_um"]);
+  std::printf("pkm-sim decoupled benchmark: config RMS sum %.2f um, max %.2f um; exact RMS sum %.2f um, max %.2f um\n",
+              rc, mc, re, me);
+  EXPECT_LT(re, 0.25 * rc);
+  EXPECT_LT(me, 0.25 * mc);
+}
+
+TEST(PkmSim, RefusesATrajectoryThatDoesNotStartAtHomeOrThatTheMotionCheckRefuses) {
+  const Scratch s;
+  const std::string off = s.write("off.csv", "t,x,y,z,a,b,c\n0,0.001,0,0.8,0,0,0\n1,0,0,0.8,0,0,0\n");
+  // Reachable, but closer to the stroke end than the motion check's margin.
+  const std::string low = s.write("low.csv", "t,x,y,z,a,b,c\n0,0,0,0.8,0,0,0\n1,0,0,0.545,0,0,0\n2,0,0,0.8,0,0,0\n");
+  struct Case {
+    std::string file, says;
+  };
+  for (const Case& c : {Case{off, "does not start at the home pose"}, Case{low, "refused by the motion check"}}) {
+    std::string err;
+    const Proc r = run_split(
+        std::string(PKM_SIM) + kConfig + " --trajectory " + sq(c.file) + " --record " + sq(s.file("never.csv")), err);
+    EXPECT_EQ(r.status, 1) << err;
+    EXPECT_TRUE(r.out.empty()) << r.out;
+    EXPECT_TRUE(contains(err, "pkm-sim: --trajectory " + c.file)) << err;
+    EXPECT_TRUE(contains(err, c.says)) << err;
+    EXPECT_FALSE(std::filesystem::exists(s.file("never.csv"))) << "no recording of a refused run";
+  }
+}
+
+TEST(PkmSim, TheRecordingIsANewFileNeverAnExistingOneOrASymlink) {
+  const Scratch s;
+  const std::string existing = s.write("old.csv", "keep me\n");
+  const std::string link = s.file("link.csv"), target = s.file("target.csv");
+  std::filesystem::create_symlink(target, link);
+  struct Case {
+    std::string path, says;
+  };
+  for (const Case& c : {Case{existing, "the file exists"}, Case{link, "it is a symbolic link"}}) {
+    std::string err;
+    const Proc r = run_split(std::string(PKM_SIM) + kConfig + " --record " + sq(c.path), err);
+    EXPECT_EQ(r.status, 1) << err;
+    EXPECT_TRUE(r.out.empty()) << "the simulation ran first: " << r.out;
+    EXPECT_TRUE(contains(err, "pkm-sim: --record " + c.path + ": " + c.says)) << err;
+  }
+  EXPECT_EQ(lines_of(existing), std::vector<std::string>{"keep me"});
+  EXPECT_FALSE(std::filesystem::exists(target)) << "the link was followed";
+}
+
 // ---- numeric options: NaN, inf and absurd values are refused with the option and its range ----
 
 TEST(PkmModel, AbsurdTwistOrAccelerationIsRefusedNamingTheOptionAndTheRange) {
@@ -562,4 +684,180 @@ TEST(Pkmctl, APathThatIsNotUtf8IsRefusedBeforeSending) {
     EXPECT_TRUE(contains(err, "is not valid UTF-8")) << err;
     EXPECT_FALSE(contains(err, "json.exception")) << err;
   }
+}
+
+// ---- output files of the figures: new regular files, names without control characters ---------
+
+namespace {
+
+// pkm-sim's recording of the 1 s excitation above: what pkm-identify validate reads.
+std::string simulated_recording(const Scratch& s) {
+  const std::string traj = s.write("excitation.csv", excitation_file()), rec = s.file("rec.csv");
+  const Proc r = run(std::string(PKM_SIM) + kConfig + " --mode decoupled --trajectory " + sq(traj) + " --record " +
+                     sq(rec) + " --current-noise 0.001");
+  if (r.status != 0) ADD_FAILURE() << r.out;
+  return rec;
+}
+
+std::string contents(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+}  // namespace
+
+// A symlink planted in --plot was followed: force_drive1.csv -> victim overwrote the victim, a
+// dangling force_drive2.png -> x.png created x.png. Both refused, nothing written through them.
+TEST(PkmIdentify, ValidatePlotRefusesSymlinksAndDirectoriesInThePlotDirectory) {
+  const Scratch s;
+  const std::string rec = simulated_recording(s);
+  const std::string dir = s.file("plots");
+  std::filesystem::create_directory(dir);
+  const std::string victim = s.write("victim", "keep me\n"), dangling = s.file("x.png");
+  struct Case {
+    std::string name, says;
+    bool dir;
+  };
+  for (const Case& c :
+       {Case{"force_drive1.csv", "is a symbolic link", false}, Case{"force_drive2.png", "is a symbolic link", false},
+        Case{"force_drive3.csv", "is a directory", true}}) {
+    const std::string path = dir + "/" + c.name;
+    if (c.dir)
+      std::filesystem::create_directory(path);
+    else
+      std::filesystem::create_symlink(c.name.ends_with(".png") ? dangling : victim, path);
+    std::string err;
+    const Proc r = run_split(
+        std::string(PKM_IDENTIFY) + " validate" + kConfig + " --record " + sq(rec) + " --plot " + sq(dir), err);
+    EXPECT_EQ(r.status, 1) << c.name << ": " << err;
+    EXPECT_TRUE(contains(err, path + ": " + c.says)) << c.name << ": " << err;
+    EXPECT_TRUE(r.out.empty()) << c.name << ": the validation ran first: " << r.out;
+    EXPECT_EQ(contents(victim), "keep me\n") << c.name << ": the link was followed";
+    EXPECT_FALSE(std::filesystem::exists(dangling)) << c.name << ": the dangling link was followed";
+    std::filesystem::remove(path);
+  }
+  // Without anything in the way: the figures are written, and a second run replaces the tool's
+  // own earlier (regular) files; the victim stays as it was.
+  for (int pass = 0; pass < 2; ++pass) {
+    std::string err;
+    const Proc r = run_split(
+        std::string(PKM_IDENTIFY) + " validate" + kConfig + " --record " + sq(rec) + " --plot " + sq(dir), err);
+    ASSERT_EQ(r.status, 0) << pass << ": " << r.out << err;
+    for (int d = 1; d <= 6; ++d) {
+      const std::string base = dir + "/force_drive" + std::to_string(d);
+      EXPECT_TRUE(contents(base + ".csv").starts_with("t_s,measured_N,config_N\n")) << base;
+      EXPECT_TRUE(contents(base + ".png").starts_with("\x89PNG")) << base;
+    }
+  }
+  EXPECT_EQ(contents(victim), "keep me\n");
+}
+
+// plot.cpp's quote() doubled ' but passed a newline: the rest of a --plot path ran as a gnuplot
+// command. Every tool refuses an output name with a control character before writing anything.
+TEST(ToolsOutput, AControlCharacterInAnOutputNameIsRefusedBeforeAnythingRuns) {
+  const Scratch s;
+  const std::string pwned = s.file("PWNED");
+  const std::string evil = s.file("pl\nsystem \"touch " + pwned + "\"\n");
+  const std::string rec = s.write("rec.csv", recording(200));
+  struct Case {
+    std::string cmd, prefix;
+  };
+  const std::vector<Case> cases = {
+      {std::string(PKM_REPORT) + " --plot " + sq(evil) + " " + sq(rec), "pkm-report: --plot "},
+      {std::string(PKM_SIM) + kConfig + " --compare --plot " + sq(evil), "pkm-sim: --plot "},
+      {std::string(PKM_SIM) + kConfig + " --csv " + sq(evil), "pkm-sim: --csv "},
+      {std::string(PKM_SIM) + kConfig + " --csv " + sq(s.file("tab\there.csv")), "pkm-sim: --csv "},
+      {std::string(PKM_IDENTIFY) + " validate" + kConfig + " --record " + sq(rec) + " --plot " + sq(evil),
+       "pkm-identify validate: --plot "},
+      {std::string(PKM_IDENTIFY) + " excite" + kConfig + " --duration 20 --out " + sq(s.file("x\x7f.csv")),
+       "pkm-identify excite: --out "},
+  };
+  for (const Case& c : cases) {
+    std::string err;
+    const Proc r = run_split(c.cmd, err);
+    EXPECT_EQ(r.status, 1) << c.cmd << ": " << err;
+    EXPECT_TRUE(contains(err, c.prefix)) << err;
+    EXPECT_TRUE(contains(err, "control character")) << err;
+    EXPECT_TRUE(r.out.empty()) << c.cmd << ": ran first: " << r.out;
+    EXPECT_FALSE(std::filesystem::exists(pwned)) << c.cmd << ": gnuplot ran the injected command";
+  }
+  // Nothing was created: the scratch directory holds the recording alone.
+  std::vector<std::string> names;
+  for (const auto& e : std::filesystem::directory_iterator(s.path())) names.push_back(e.path().filename());
+  EXPECT_EQ(names, std::vector<std::string>{"rec.csv"});
+}
+
+// ---- pkm-identify: its command line --------------------------------------------------------------
+
+// CLI::Range(5, 120) took 5..9.99 s that the design or the estimate refuses later, and NaN;
+// CLI11's own exit codes (105, ...) were not pkm-identify's usage code 2.
+TEST(PkmIdentify, ExciteDurationBelowWhatTheEstimateTakesOrNanIsAUsageError) {
+  const Scratch s;
+  for (const char* v : {"5", "10", "14.9", "nan", "inf", "121"}) {
+    std::string err;
+    const Proc r = run_split(
+        std::string(PKM_IDENTIFY) + " excite" + kConfig + " --duration " + v + " --out " + sq(s.file("e.csv")), err);
+    EXPECT_EQ(r.status, 2) << v << ": " << err;
+    EXPECT_TRUE(contains(err, std::string("--duration: ") + v)) << err;
+    EXPECT_TRUE(contains(err, "[15, 120] s")) << err;
+  }
+  EXPECT_FALSE(std::filesystem::exists(s.file("e.csv")));
+  std::string err;
+  EXPECT_EQ(run_split(std::string(PKM_IDENTIFY) + " excite --no-such-option", err).status, 2) << err;
+}
+
+// --out in a missing directory failed only after the 5 s search.
+TEST(PkmIdentify, ExciteOutInAMissingDirectoryIsRefusedBeforeTheSearch) {
+  const Scratch s;
+  const std::string out = s.file("nodir/x.csv");
+  const auto t0 = std::chrono::steady_clock::now();
+  std::string err;
+  const Proc r = run_split(std::string(PKM_IDENTIFY) + " excite" + kConfig + " --duration 20 --out " + sq(out), err);
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  EXPECT_EQ(r.status, 1) << err;
+  EXPECT_TRUE(contains(err, "pkm-identify excite: --out " + out + ": no such directory " + s.file("nodir"))) << err;
+  EXPECT_LT(seconds, 1.0) << "the search ran first";
+  EXPECT_TRUE(r.out.empty()) << r.out;
+}
+
+// --states 100000 --per-strut --friction-offset took 11 s and 2.4 GB; --seed -1 became 2^64-1.
+TEST(PkmIdentify, BaseStatesOverTheCapAndNegativeOrOverflowingSeedsAreUsageErrors) {
+  for (const std::string args :
+       {" base --states 3001", " base --states 100000 --per-strut --friction-offset", " base --seed -1",
+        " base --seed 18446744073709551616", " base --seed 1.5", " excite --duration 20 --out never.csv --seed -1"}) {
+    std::string err;
+    const Proc r = run_split(std::string(PKM_IDENTIFY) + args + kConfig, err);
+    EXPECT_EQ(r.status, 2) << args << ": " << err;
+    EXPECT_TRUE(contains(err, args.find("--seed") != std::string::npos ? "--seed" : "--states")) << err;
+    EXPECT_TRUE(r.out.empty()) << args << ": " << r.out;
+  }
+  EXPECT_FALSE(std::filesystem::exists("never.csv"));
+  const Proc ok = run(std::string(PKM_IDENTIFY) + " base --states 60 --seed 18446744073709551615 --json" + kConfig);
+  ASSERT_EQ(ok.status, 0) << ok.out;
+  EXPECT_EQ(json::parse(ok.out)["seed"].get<std::uint64_t>(), 18446744073709551615ull);
+}
+
+// ---- pkm-sim: --overlay with options that would silently drop it ---------------------------------
+
+TEST(PkmSim, OverlayWithExactControllerParamsOrTruthOverlayIsRefused) {
+  const Scratch s;
+  const std::string overlay = s.write("identified.yaml", "# nothing identified\n");
+  for (const std::string& other :
+       std::vector<std::string>{" --controller-params exact", " --truth-overlay " + sq(s.file("truth.yaml"))}) {
+    std::string err;
+    const Proc r = run_split(std::string(PKM_SIM) + kConfig + " --overlay " + sq(overlay) + other, err);
+    EXPECT_EQ(r.status, 1) << other << ": " << err;
+    EXPECT_TRUE(contains(err, "excludes --overlay")) << err;
+    EXPECT_TRUE(r.out.empty()) << other << ": " << r.out;
+  }
+  EXPECT_FALSE(std::filesystem::exists(s.file("truth.yaml")));
+  // The truth overlay's own refusal names what it is.
+  const std::string existing = s.write("old.yaml", "keep\n");
+  std::string err;
+  const Proc r = run_split(std::string(PKM_SIM) + kConfig + " --truth-overlay " + sq(existing), err);
+  EXPECT_EQ(r.status, 1) << err;
+  EXPECT_TRUE(contains(err, "the truth overlay never overwrites a file")) << err;
+  EXPECT_EQ(contents(existing), "keep\n");
 }
