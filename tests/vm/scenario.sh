@@ -751,11 +751,12 @@ late_run_is_slow() { # RUN MAX
   [ "$1" -ge "$2" ]
 }
 # Whether a gap between two SYNCs (pkmd's cycle not scheduled for that long) is longer than the
-# motion can ride: the drives hold the last current while the path goes on, and the error grows
-# as 1/2 a t^2 with the path's ~10 m/s^2; the benchmark at 250 Hz tracks to 4.2 mm in the guest
-# against the 5 mm following-error limit, so 0.8 mm of margin lasts 12.6 ms (3 periods at 250 Hz).
-# A CI run stalled 26.3 ms in its run phase (10 TPDOs late in a row, under max_missing_tpdos) and
-# tripped the following error on drive 1: the guest's, not pkmd's. GAP_MS PERIOD_MS MAX_PERIODS.
+# motion can ride: the drives hold the last current while the path goes on, and after the stall
+# the loop (8 Hz crossover at 250 Hz) takes tens of ms to catch up; the benchmark tracks to
+# 4.2 mm in the guest against its 10 mm following-error limit. A CI run stalled 26.3 ms in its
+# run phase (10 TPDOs late in a row, under max_missing_tpdos) and tripped the following error on
+# drive 1: the guest's, not pkmd's. The bound, 3 periods (12 ms at 250 Hz), is under half of
+# that stall; a run with shorter stalls is judged as before. GAP_MS PERIOD_MS MAX_PERIODS.
 sync_gap_is_slow() {
   awk -v g="$1" -v p="$2" -v n="$3" 'BEGIN { exit !(n > 0 && g + 0 >= n * p) }'
 }
