@@ -35,6 +35,7 @@
 #include "pkmd/sim/plant_rig.hpp"
 #include "pkmd/system/system_config.hpp"
 #include "pkmd/sim/lockstep.hpp"
+#include "plot.hpp"
 #include "tool_support.hpp"
 
 namespace {
@@ -393,10 +394,9 @@ int run(const Options& o) {
   print_summary(s, stdout);
   std::fflush(stdout);
   if (!o.summary_json.empty()) {
-    std::ofstream f(o.summary_json);
-    f << s.dump(2) << "\n";
-    if (!f) {
-      std::fprintf(stderr, "pkm-plant: cannot write %s\n", o.summary_json.c_str());
+    // A new regular file (an earlier run's replaced; a planted symlink refused, never followed).
+    if (const std::string why = pkmd::tools::write_output_file(o.summary_json, s.dump(2) + "\n"); !why.empty()) {
+      std::fprintf(stderr, "pkm-plant: cannot write %s: %s\n", o.summary_json.c_str(), why.c_str());
       return kExitSummary;
     }
   }

@@ -117,3 +117,26 @@ TEST(PkmPlantCli, SelfTestWithAFaultAndTheSummary) {
   EXPECT_TRUE(s["drives"][5]["faults"]["silent"].get<bool>());
   EXPECT_GT(s["drives"][0]["syncs"].get<int>(), 1000);
 }
+
+// --summary-json is written as a new regular file: a symlink planted at its name is refused and
+// its target left alone (it was followed: as root, any file could be overwritten).
+TEST(PkmPlantCli, ASummaryJsonNamedByASymlinkIsRefusedAndItsTargetUntouched) {
+  const std::string dir = ::testing::TempDir();
+  const std::string victim = dir + "pkm_plant_victim.txt", link = dir + "pkm_plant_link.json";
+  ::unlink(link.c_str());
+  {
+    std::ofstream v(victim);
+    v << "victim\n";
+  }
+  ASSERT_EQ(::symlink(victim.c_str(), link.c_str()), 0);
+  const Proc r =
+      run("--config " PKMD_SOURCE_DIR "/config/palida.yaml --self-test --duration 0.2 --summary-json " + link);
+  EXPECT_EQ(r.code, 5) << r.out;
+  EXPECT_NE(r.out.find("cannot write"), std::string::npos) << r.out;
+  std::ifstream v(victim);
+  std::string text;
+  std::getline(v, text);
+  EXPECT_EQ(text, "victim");
+  ::unlink(link.c_str());
+  ::unlink(victim.c_str());
+}
