@@ -139,6 +139,8 @@ controller:
     feedforward: {kp: 38470.4, ki: 362575.1, kd: 353.652}  # [1/s^2, 1/s^3, 1/s]
     decoupled:   {kp: 37703.3, ki: 2368966.4, kd: 368.020} # [1/s^2, 1/s^3, 1/s]
   # The controller's friction estimate, added to the computed force in the model modes.
+  # One number for every drive, or a list of six (pkm-identify estimate writes six, identified on
+  # the machine, into identified.yaml: pkmd --overlay; docs/identification.md).
   friction_estimate:
     coulomb: 15.0                  # [N] >= 0
     viscous: 40.0                  # [N s/m] >= 0
@@ -165,6 +167,8 @@ plant:
   friction_scale:                  # truth / machine.drives.friction per drive [-] >= 0
     coulomb: [1.00, 1.10, 0.90, 1.05, 0.95, 1.15]
     viscous: [1.00, 0.90, 1.10, 1.05, 0.85, 0.95]
+  # Optional: current_noise, white noise on each drive's current, standard deviation as a share of
+  # the peak [-] in [0, 0.1] (0 here; scripts/identify uses 0.001), and noise_seed (default 1).
   substeps: 4                      # RK4 steps per control period (8 kHz at 2 kHz)
 
 # The benchmark motion of the paper (section 4): a circle about home in a plane inclined
