@@ -9,7 +9,6 @@
 #include <map>
 #include <nlohmann/json.hpp>
 #include <string>
-#include <type_traits>
 #include <vector>
 
 #include "identify_commands.hpp"
@@ -25,17 +24,8 @@ namespace pkmd::tools {
 
 namespace {
 
-// The controller's friction estimate per drive, whether the config holds one value or six.
-template <class V>
-double per_drive(const V& v, int j) {
-  if constexpr (std::is_arithmetic_v<V>)
-    return v;
-  else
-    return v[static_cast<std::size_t>(j)];
-}
-
-// The estimate's view of the config (and the overlay over it). Returns false after saying why.
-// The config (with `overlay` over it when not empty), as pkmd loads it.
+// The estimate's view of the config (with `overlay` over it when not empty), as pkmd loads it.
+// Returns false after saying why.
 bool load_setup(const char* cmd, const CommonArgs& c, const std::string& overlay, ident::EstimationSetup& s) {
   SystemConfig cfg;
   try {
@@ -44,16 +34,8 @@ bool load_setup(const char* cmd, const CommonArgs& c, const std::string& overlay
     std::fprintf(stderr, "pkm-identify %s: invalid config: %s\n", cmd, e.what());
     return false;
   }
-  Machine m = cfg.base.machine;
-  for (int j = 0; j < kNumStruts; ++j) {
-    s.friction.coulomb(j) = per_drive(cfg.controller.gains.friction_coulomb, j);
-    s.friction.viscous(j) = per_drive(cfg.controller.gains.friction_viscous, j);
-  }
-  s.rate_hz = cfg.base.control.rate_hz;
-  s.command_delay = cfg.controller.design.delay_periods;
-  s.coulomb_velocity = cfg.controller.gains.friction_velocity;
-  s.config_name = c.config;
-  s.model = make_model(m);
+  s = ident::estimation_setup(cfg.base.machine, cfg.controller.gains, cfg.base.control.rate_hz,
+                              cfg.controller.design.delay_periods, c.config);
   return true;
 }
 

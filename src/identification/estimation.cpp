@@ -792,6 +792,27 @@ void refuse_implausible_fit(const std::string& source, const Estimate& e, const 
 }
 }  // namespace
 
+DriveFriction friction_estimate_of(const ControllerGains& gains) {
+  DriveFriction f;
+  for (int j = 0; j < kNumStruts; ++j) {
+    f.coulomb(j) = gains.friction_coulomb[static_cast<std::size_t>(j)];
+    f.viscous(j) = gains.friction_viscous[static_cast<std::size_t>(j)];
+  }
+  return f;
+}
+
+EstimationSetup estimation_setup(const Machine& machine, const ControllerGains& gains, double rate_hz,
+                                 double command_delay, const std::string& config_name) {
+  EstimationSetup s;
+  s.model = make_model(machine);
+  s.friction = friction_estimate_of(gains);
+  s.rate_hz = rate_hz;
+  s.command_delay = command_delay;
+  s.coulomb_velocity = gains.friction_velocity;
+  s.config_name = config_name;
+  return s;
+}
+
 Estimate estimate(const Recording& rec, const EstimationSetup& setup, const EstimateOptions& options) {
   const PreparedData data = prepare(rec, setup, options, PrepareFor::estimation);
   Estimate e;

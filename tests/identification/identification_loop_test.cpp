@@ -74,14 +74,8 @@ struct Loop {
     const std::string rec = dir.file("excitation-recording.csv");
     record(cfg.base.machine, &*file, rec);
 
-    setup.model = model;
-    for (int j = 0; j < kNumStruts; ++j) {
-      setup.friction.coulomb(j) = cfg.controller.gains.friction_coulomb[j];
-      setup.friction.viscous(j) = cfg.controller.gains.friction_viscous[j];
-    }
-    setup.rate_hz = cfg.base.control.rate_hz;
-    setup.command_delay = cfg.controller.design.delay_periods;
-    setup.coulomb_velocity = cfg.controller.gains.friction_velocity;
+    setup = estimation_setup(cfg.base.machine, cfg.controller.gains, cfg.base.control.rate_hz,
+                             cfg.controller.design.delay_periods, kConfig);
     RecordingOptions ro;
     ro.period = 1.0 / setup.rate_hz;
     estimate = ident::estimate(read_recording(rec, ro), setup);
@@ -154,11 +148,7 @@ TEST(IdentificationLoop, TheForcesOfTheBenchmarkArePredictedToThreePercentOfThei
   const PreparedData data = prepare(read_recording(rec, ro), l.setup, EstimateOptions{}, PrepareFor::validation);
   const ParameterLayout layout;
   const SystemConfig identified = load_system_config(kConfig, l.overlay);
-  DriveFriction fi;
-  for (int j = 0; j < kNumStruts; ++j) {
-    fi.coulomb(j) = identified.controller.gains.friction_coulomb[j];
-    fi.viscous(j) = identified.controller.gains.friction_viscous[j];
-  }
+  const DriveFriction fi = friction_estimate_of(identified.controller.gains);
   const auto predicted_config =
       predict_forces(data, l.setup, layout, pack(layout, l.cfg.base.machine, l.setup.friction));
   const auto predicted = predict_forces(data, l.setup, layout, pack(layout, identified.base.machine, fi));

@@ -19,6 +19,7 @@
 
 #include <Eigen/Core>
 
+#include "pkmd/control/gains.hpp"
 #include "pkmd/identification/base_parameters.hpp"
 #include "pkmd/identification/parameters.hpp"
 #include "pkmd/identification/recording.hpp"
@@ -61,6 +62,14 @@ struct EstimationSetup {
   double coulomb_velocity = 2e-4;  // controller.friction_estimate.ramp_velocity [m/s]
   std::string config_name;         // for the metadata
 };
+
+// The controller's friction estimate per drive (controller.friction_estimate).
+DriveFriction friction_estimate_of(const ControllerGains& gains);
+
+// The setup of a configuration: its machine, its controller's friction estimate and Coulomb ramp,
+// control.rate_hz [Hz] and command_delay [periods]; `config_name` for the metadata.
+EstimationSetup estimation_setup(const Machine& machine, const ControllerGains& gains, double rate_hz,
+                                 double command_delay, const std::string& config_name = "");
 
 // One prepared sample (after filtering, at a kept instant).
 struct PreparedSample {
