@@ -18,11 +18,11 @@ function(pkmd_add_test name)
   gtest_discover_tests(${name} PROPERTIES LABELS "${label}" DISCOVERY_TIMEOUT 60)
 endfunction()
 
-set(pkmd_test_areas support common oracle model kinematics dynamics control sim identification system canopen drivers core faults rt daemon tools service install process fuzz vm)
+set(pkmd_test_areas support common oracle model kinematics dynamics control sim identification system canopen drivers core faults rt daemon tools service install process web fuzz vm)
 if(PKMD_SANITIZE)
   # The sanitizer phase runs the unit and loopback tests only (scripts/sanitize): the tests
   # that start processes, install units or boot a VM are not built there.
-  list(REMOVE_ITEM pkmd_test_areas service install process vm)
+  list(REMOVE_ITEM pkmd_test_areas service install process web vm)
 endif()
 foreach(area ${pkmd_test_areas})
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)

@@ -35,3 +35,6 @@ add_executable(pkm-identify pkm_identify.cpp ${pkm_identify_commands})
 target_link_libraries(pkm-identify PRIVATE pkmd::identification pkmd::system pkmd::sim pkmd_plot nlohmann_json::nlohmann_json
                                            CLI11::CLI11 pkmd_warnings)
 install(TARGETS pkm-identify RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+# pkm-web: the live view (a separate process; talks to pkmd over the control socket only).
+include(${CMAKE_CURRENT_SOURCE_DIR}/pkm_web.cmake OPTIONAL)

@@ -16,6 +16,7 @@
 #include <chrono>
 #include <cstring>
 #include <fstream>
+#include <optional>
 #include <sstream>
 #include <system_error>
 #include <utility>
@@ -102,8 +103,23 @@ struct Client {
   // byte a minute would keep its slot for ever.
   std::chrono::steady_clock::time_point last_heard{};
   bool spare = false;  // admitted over max_clients: one request, only those answered_when_full()
+  // The telemetry stream (subscribe): every decimation-th cycle's sample; 0: not subscribed.
+  std::uint32_t decimation = 0;
+  std::uint64_t lost_samples = 0, lost_events = 0;  // since the last "lost" line it was sent
+  std::uint64_t total_lost_samples = 0, total_lost_events = 0;
+  // A subscriber is idle when it takes nothing, not when it asks nothing: the last time its
+  // socket took bytes, or had nothing left to take.
+  std::chrono::steady_clock::time_point last_taken{};
 
   std::size_t pending() const noexcept { return out.size() - out_sent; }
+  // What is written is dropped from the front once it is most of the buffer: a subscriber
+  // that always has something queued would otherwise grow `out` without bound.
+  void compact() {
+    if (out_sent >= 64 * 1024 && out_sent * 2 >= out.size()) {
+      out.erase(0, out_sent);
+      out_sent = 0;
+    }
+  }
 };
 
 // Writes a short reply to a socket about to be closed, best effort and without blocking: the
@@ -168,6 +184,9 @@ struct ControlServer::Impl {
   std::chrono::steady_clock::time_point accept_paused_until{};
   const Peer* current_peer = nullptr;
   std::size_t answered = 0;  // in this round
+  // The handler's subscribe/unsubscribe of the client it answers: taken into effect after its
+  // reply is queued, so that the reply comes before the first stream line.
+  std::optional<std::uint32_t> subscription_request;
 
   std::chrono::steady_clock::time_point now() const {
     return cfg.clock ? cfg.clock() : std::chrono::steady_clock::now();
@@ -211,7 +230,48 @@ struct ControlServer::Impl {
       c.out.clear();
       c.out_sent = 0;
     }
+    c.compact();
     c.out += line;
+  }
+
+  // A stream line for a subscriber, within `limit` bytes queued; else dropped and counted.
+  // After a loss, the next line that gets through is preceded by a "lost" line saying how many.
+  void offer(Client& c, std::string_view line, std::size_t limit, bool sample) {
+    if (c.dead || c.closing) return;
+    std::string notice;
+    if (c.lost_samples != 0 || c.lost_events != 0) {
+      notice = serialize_line(json{{"stream", "lost"},
+                                   {"samples", c.lost_samples},
+                                   {"events", c.lost_events},
+                                   {"total_samples", c.total_lost_samples},
+                                   {"total_events", c.total_lost_events}});
+    }
+    if (c.pending() + notice.size() + line.size() > limit) {
+      ++(sample ? c.lost_samples : c.lost_events);
+      ++(sample ? c.total_lost_samples : c.total_lost_events);
+      return;
+    }
+    if (c.pending() == 0) {
+      c.out.clear();
+      c.out_sent = 0;
+    }
+    c.compact();
+    c.out += notice;
+    c.out.append(line.data(), line.size());
+    c.lost_samples = c.lost_events = 0;
+  }
+
+  // Events and timing lines may fill half of what is left beyond the samples' share, so
+  // that a reply to the subscriber's own request still fits after them.
+  std::size_t event_limit() const {
+    return cfg.stream_buffer_bytes + (cfg.max_output_bytes - cfg.stream_buffer_bytes) / 2;
+  }
+
+  void apply_subscription(Client& c) {
+    if (!subscription_request) return;
+    c.decimation = *subscription_request;
+    c.last_taken = now();
+    subscription_request.reset();
   }
 
   json answer(Client& c, std::string_view line) {
@@ -236,6 +296,7 @@ struct ControlServer::Impl {
       reply = error_reply(ErrorCode::internal, "the daemon failed to answer");
     }
     current_peer = nullptr;
+    if (!well_formed(reply) || !reply.value("ok", false)) subscription_request.reset();
     if (!well_formed(reply)) reply = error_reply(ErrorCode::internal, "the daemon returned a malformed reply");
     reply["id"] = req.id;
     return reply;
@@ -279,6 +340,7 @@ struct ControlServer::Impl {
         } else if (at_eof && partial > 0) {
           // Lenient with `printf '{"cmd":"status"}' | nc -U`: EOF ends the last line.
           queue(c, answer(c, std::string_view(c.in).substr(consumed)));
+          apply_subscription(c);
           answered_one(c);
           consumed = c.in.size();
         }
@@ -290,6 +352,7 @@ struct ControlServer::Impl {
         break;
       }
       queue(c, answer(c, std::string_view(c.in).substr(consumed, len)));
+      apply_subscription(c);
       answered_one(c);
       consumed = nl + 1;
     }
@@ -334,6 +397,7 @@ struct ControlServer::Impl {
       const ssize_t n = ::send(c.fd.get(), c.out.data() + c.out_sent, c.pending(), MSG_NOSIGNAL | MSG_DONTWAIT);
       if (n > 0) {
         c.out_sent += static_cast<std::size_t>(n);
+        c.last_taken = now();
         continue;
       }
       if (n < 0 && errno == EINTR) continue;
@@ -342,6 +406,7 @@ struct ControlServer::Impl {
       c.close_reason = n < 0 ? "send: " + errno_text(errno) : "send returned 0";
       return;
     }
+    c.compact();
     if (c.pending() == 0) {
       c.out.clear();
       c.out_sent = 0;
@@ -459,6 +524,16 @@ struct ControlServer::Impl {
         queue(*c, error_reply(ErrorCode::busy, full_message()));
         c->closing = true;
         c->close_reason = "over the session limit: no request";
+      } else if (c->decimation != 0) {
+        if (c->pending() == 0) c->last_taken = t;
+        if (cfg.idle_timeout.count() > 0 && t - c->last_taken > cfg.idle_timeout) {
+          emit(ServerEventKind::stream_stalled, c->peer,
+               "subscriber pid " + std::to_string(c->peer.pid) + " took no stream data for " +
+                   std::to_string(cfg.idle_timeout.count()) + " ms (" + std::to_string(c->total_lost_samples) +
+                   " samples lost); closed");
+          c->dead = true;
+          c->close_reason = "stream stalled";
+        }
       } else if (!c->spare && cfg.idle_timeout.count() > 0 && c->pending() == 0 &&
                  t - c->last_heard > cfg.idle_timeout) {
         c->dead = true;
@@ -523,6 +598,7 @@ Result<std::unique_ptr<ControlServer>, std::string> ControlServer::open(ControlS
   cfg.max_line_bytes = std::clamp<std::size_t>(cfg.max_line_bytes, 1, kMaxLineBytes);
   cfg.max_clients = std::max<std::size_t>(cfg.max_clients, 1);
   cfg.max_output_bytes = std::max<std::size_t>(cfg.max_output_bytes, 4096);
+  cfg.stream_buffer_bytes = std::clamp<std::size_t>(cfg.stream_buffer_bytes, 1024, cfg.max_output_bytes / 2);
 
   sockaddr_un addr{};
   if (!fill_sockaddr(cfg.path, addr)) {
@@ -583,6 +659,44 @@ void ControlServer::run(const std::atomic<bool>& stop, int poll_ms) {
 }
 
 const Peer* ControlServer::current_peer() const noexcept { return impl_->current_peer; }
+
+void ControlServer::set_current_subscription(std::uint32_t decimation) noexcept {
+  if (impl_->current_peer != nullptr) impl_->subscription_request = decimation;
+}
+
+bool ControlServer::wants_sample(std::uint64_t cycle) const noexcept {
+  for (const auto& c : impl_->clients)
+    if (c->decimation != 0 && cycle % c->decimation == 0 && !c->dead && !c->closing) return true;
+  return false;
+}
+
+bool ControlServer::has_subscribers() const noexcept {
+  for (const auto& c : impl_->clients)
+    if (c->decimation != 0 && !c->dead && !c->closing) return true;
+  return false;
+}
+
+void ControlServer::publish_sample(std::uint64_t cycle, std::string_view line) {
+  for (const auto& c : impl_->clients)
+    if (c->decimation != 0 && cycle % c->decimation == 0) impl_->offer(*c, line, impl_->cfg.stream_buffer_bytes, true);
+}
+
+void ControlServer::publish_event(std::string_view line) {
+  const std::size_t limit = impl_->event_limit();
+  for (const auto& c : impl_->clients)
+    if (c->decimation != 0) impl_->offer(*c, line, limit, false);
+}
+
+std::vector<SubscriberInfo> ControlServer::subscribers() const {
+  std::vector<SubscriberInfo> v;
+  for (const auto& c : impl_->clients)
+    if (c->decimation != 0)
+      v.push_back(
+          SubscriberInfo{c->peer.pid, c->decimation, c->total_lost_samples, c->total_lost_events, c->pending()});
+  return v;
+}
+
+std::size_t ControlServer::stream_buffer_bytes() const noexcept { return impl_->cfg.stream_buffer_bytes; }
 std::size_t ControlServer::client_count() const noexcept { return impl_->clients.size(); }
 const std::string& ControlServer::path() const noexcept { return impl_->cfg.path; }
 int ControlServer::listen_fd() const noexcept { return impl_->listen.get(); }

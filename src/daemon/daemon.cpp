@@ -13,6 +13,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <deque>
+#include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <map>
@@ -31,6 +32,7 @@
 #include "pkmd/daemon/control_server.hpp"
 #include "pkmd/daemon/drive_diagnostics.hpp"
 #include "pkmd/daemon/error_window.hpp"
+#include "pkmd/daemon/flight_recorder.hpp"
 #include "pkmd/daemon/motion_plan.hpp"
 #include "pkmd/daemon/protocol.hpp"
 #include "pkmd/daemon/record_requests.hpp"
@@ -39,6 +41,7 @@
 #include "pkmd/daemon/rt_side.hpp"
 #include "pkmd/daemon/sandbox_hint.hpp"
 #include "pkmd/daemon/sd_notify.hpp"
+#include "pkmd/daemon/telemetry_stream.hpp"
 #include "pkmd/rt/cyclic_timer.hpp"
 #include "pkmd/rt/rt_setup.hpp"
 #include "pkmd/rt/spsc_ring.hpp"
@@ -179,6 +182,9 @@ class Daemon {
   json perform(const cmd::Reload& c, const Decision& d);
   json perform(const cmd::Mode& c, const Decision& d);
   json perform(const cmd::Record& c, const Decision& d);
+  json perform(const cmd::Subscribe& c, const Decision& d);
+  json perform(const cmd::Unsubscribe& c, const Decision& d);
+  json perform(const cmd::Geometry& c, const Decision& d);
   json perform(const cmd::Home& c, const Decision&) { return plan_and_start(c); }
   json perform(const cmd::Move& c, const Decision&) { return plan_and_start(c); }
   json perform(const cmd::Run& c, const Decision&) { return plan_and_start(c); }
@@ -188,6 +194,10 @@ class Daemon {
   json do_reload(const std::string& why);
   void drain();
   void on_event(const core::Event& e);
+  // An event line to the subscribers (none: nothing is built).
+  void publish(std::string_view kind, std::uint64_t cycle, json fields);
+  void publish_timing();
+  void write_flight_record(bool at_shutdown);
   bool send(const core::Command& c) {
     if (!rt_.sendFromSupervisor(c)) return false;
     ++commands_sent_;
@@ -222,6 +232,16 @@ class Daemon {
   MotionBook motions_;
   ErrorWindow errors_{200};             // the last 0.1 s of following error (sized for the rate in run())
   std::unique_ptr<Recorder> recorder_;  // `pkmctl record`; set up before the control socket opens
+  // The fault flight recorder: its ring, and the writer of its files (a Recorder allowed only
+  // the first recording directory); null when off or nowhere to write.
+  std::unique_ptr<FlightRecorder> flight_;
+  std::unique_ptr<Recorder> flight_writer_;
+  std::string flight_dir_;
+  std::string last_flight_record_;  // the newest fault file written ("" none)
+  std::uint64_t last_flight_fault_cycle_ = 0;
+  std::uint64_t fault_cycle_ = 0;                      // the cycle the latched fault came in
+  std::string sample_line_;                            // the stream's sample line, reused
+  Clock::time_point last_timing_{};                    // the stream's last timing line
   std::optional<std::chrono::microseconds> watchdog_;  // WATCHDOG=1 period, if systemd asks for one
   Clock::time_point last_ping_{};
   std::uint64_t last_ping_cycles_ = 0;
@@ -282,6 +302,8 @@ void Daemon::end_motion(const std::string& outcome) {
   motions_.last = MotionOutcome{m.id, m.name, outcome, t, m.duration, motions_.max_error_um};
   log_->info("motion {} '{}' {}: t {:.2f}/{:.2f} s, max error {:.1f} um", m.id, log_text(m.name), outcome, t,
              m.duration, motions_.max_error_um);
+  publish("motion_ended", last_.cycle,
+          {{"id", m.id}, {"name", m.name}, {"outcome", outcome}, {"t", t}, {"max_error_um", motions_.max_error_um}});
   motions_.current.reset();
   motions_.unseen_samples = 0;
 }
@@ -339,6 +361,7 @@ json Daemon::start_motion(PlannedMotion m) {
   last_motion_t_ = 0;
   motions_.max_error_um = 0;
   log_->info("motion {} '{}' accepted: {:.3f} s", c.motion_id, log_text(name), duration);
+  publish("motion_started", last_.cycle, {{"id", c.motion_id}, {"name", name}, {"duration", duration}});
   return ok_reply(to_json(MotionAccepted{c.motion_id, name, duration}));
 }
 
@@ -401,11 +424,13 @@ json Daemon::do_reload(const std::string& why) {
     } else {
       log_->info("reload ({}): {}", why, msg);
     }
+    publish("reload", last_.cycle, {{"ok", true}, {"message", msg}});
     json reply{{"message", msg}};
     if (!not_applied.empty()) reply["not_applied"] = not_applied;
     return ok_reply(reply);
   } catch (const ConfigError& e) {
     log_->error("reload ({}) refused, nothing changed: {}", why, e.what());
+    publish("reload", last_.cycle, {{"ok", false}, {"message", std::string("nothing changed: ") + e.what()}});
     return error_reply(ErrorCode::config_error, std::string("nothing changed: ") + e.what());
   } catch (const std::exception& e) {  // never out of the supervisor's loop: that would abort mid-motion
     log_->error("reload ({}) failed, nothing changed: {}", why, e.what());
@@ -441,6 +466,10 @@ json Daemon::handle(const Request& r) {
                              {"overlay", active_overlay_},
                              {"platform_mass", active_platform_mass_},
                              {"pending", pending_platform_mass_.has_value()}};
+          // The newest fault file; on the latched fault too when it is that fault's.
+          j["last_flight_record"] = last_flight_record_.empty() ? json(nullptr) : json(last_flight_record_);
+          if (j["fault"].is_object() && !last_flight_record_.empty() && last_flight_fault_cycle_ == fault_cycle_)
+            j["fault"]["flight_record"] = last_flight_record_;
           return ok_reply(j);
         } else {
           return perform(c, d);
@@ -488,6 +517,17 @@ json Daemon::perform(const cmd::Stats&, const Decision&) {
     interfaces_at_ = now;
   }
   if (!interfaces_.empty()) j["can_interfaces"] = interfaces_;
+  // Samples the RT thread could not hand over (the supervisor fell 4 s behind): 0 unless the
+  // supervisor stalled. And who streams telemetry, with what each of them lost.
+  j["telemetry_dropped"] = rt_.telemetry_dropped.load(std::memory_order_relaxed);
+  json subs = json::array();
+  for (const SubscriberInfo& s : server_->subscribers())
+    subs.push_back({{"pid", s.pid},
+                    {"rate_hz", rt_.cfg.base.control.rate_hz / s.decimation},
+                    {"lost_samples", s.lost_samples},
+                    {"lost_events", s.lost_events},
+                    {"queued_bytes", s.queued_bytes}});
+  j["subscribers"] = std::move(subs);
   return ok_reply(j);
 }
 
@@ -505,6 +545,83 @@ json Daemon::perform(const cmd::Mode& c, const Decision&) {
   if (!send(k)) return error_reply(ErrorCode::internal, "command queue full; the mode is unchanged");
   log_->info("request: mode {} (was {})", mode_name(c.mode), mode_name(last_.mode));
   return ok_reply({{"message", std::string("mode ") + mode_name(c.mode)}});
+}
+
+json Daemon::perform(const cmd::Subscribe& c, const Decision&) {
+  const double rate = rt_.cfg.base.control.rate_hz;
+  if (c.rate_hz > rate * (1 + 1e-9))
+    return error_reply(ErrorCode::bad_request,
+                       fmt::format("rate_hz {:g} is above the cycle rate ({:g} Hz): every cycle is at most {:g} Hz",
+                                   c.rate_hz, rate, rate));
+  const std::uint32_t d = stream_decimation(rate, c.rate_hz);
+  server_->set_current_subscription(d);
+  if (const Peer* p = server_->current_peer())
+    log_->info("telemetry stream: pid {} subscribed at {:g} Hz (every {} cycles)", p->pid, rate / d, d);
+  return ok_reply({{"subscribed",
+                    {{"rate_hz", rate / d},
+                     {"decimation", d},
+                     {"cycle_rate_hz", rate},
+                     {"buffer_bytes", server_->stream_buffer_bytes()}}}});
+}
+
+json Daemon::perform(const cmd::Unsubscribe&, const Decision&) {
+  server_->set_current_subscription(0);
+  return ok_reply({{"message", "unsubscribed"}});
+}
+
+json Daemon::perform(const cmd::Geometry&, const Decision&) { return ok_reply(geometry_json(rt_.cfg.base.machine)); }
+
+void Daemon::publish(std::string_view kind, std::uint64_t cycle, json fields) {
+  if (!server_ || !server_->has_subscribers()) return;
+  server_->publish_event(
+      event_line(kind, cycle, static_cast<double>(cycle) / rt_.cfg.base.control.rate_hz, std::move(fields)));
+}
+
+// Once a second while anyone subscribes: the loop's timing, as `stats` has it.
+void Daemon::publish_timing() {
+  if (!server_ || !server_->has_subscribers() || Clock::now() - last_timing_ < std::chrono::seconds(1)) return;
+  last_timing_ = Clock::now();
+  json j = rt::make_timing_report(rt_.stats->snapshotFromNonRT());
+  j["telemetry_dropped"] = rt_.telemetry_dropped.load(std::memory_order_relaxed);
+  server_->publish_event(timing_line(std::move(j)));
+}
+
+// The flight recorder's window, once complete (or at shutdown, what there is), to a new file.
+void Daemon::write_flight_record(bool at_shutdown) {
+  auto w = flight_->take(at_shutdown);
+  if (!w) return;
+  const auto unix_ms =
+      std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::system_clock::now().time_since_epoch())
+          .count();
+  std::string name = flight_record_name(unix_ms, w->cause);
+  std::string path = flight_dir_ + "/" + name;
+  std::string err = flight_writer_->start(path);
+  for (int k = 2; !err.empty() && k <= 9 && err.find("exists") != std::string::npos; ++k) {
+    path = flight_dir_ + "/" + name.substr(0, name.size() - 4) + "-" + std::to_string(k) + ".csv";
+    err = flight_writer_->start(path);
+  }
+  if (err.empty()) {
+    for (const core::Telemetry& t : w->samples)
+      if (!flight_writer_->write(t)) break;
+    const auto rep = flight_writer_->stop();
+    err = rep && !rep->error.empty() ? rep->error : std::string();
+    if (err.empty()) {
+      last_flight_record_ = path;
+      last_flight_fault_cycle_ = w->fault_cycle;
+      const double before = static_cast<double>(w->fault_cycle - std::min(w->fault_cycle, w->samples.front().cycle)) /
+                            rt_.cfg.base.control.rate_hz;
+      log_->warn("flight record: {} ({} samples, {:.2f} s before the fault{})", log_text(path), w->samples.size(),
+                 before, at_shutdown ? ", cut short by the shutdown" : "");
+      publish("flight_record", last_.cycle, {{"file", path}, {"samples", w->samples.size()}});
+      std::vector<std::string> errors;
+      for (const std::string& old : trim_flight_records(flight_dir_, flight_->config().max_files, errors))
+        log_->info("flight record: removed the oldest, {}", log_text(old));
+      for (const std::string& e : errors) log_->warn("flight record: {}", log_text(e));
+      return;
+    }
+  }
+  log_->error("flight record: not written: {}", log_text(err));
+  publish("flight_record", last_.cycle, {{"error", err}});
 }
 
 json Daemon::perform(const cmd::Record& c, const Decision&) {
@@ -544,6 +661,7 @@ void Daemon::on_event(const core::Event& e) {
     case core::Event::Kind::state:
       // The status reply calls holding "enabled": the log names both.
       log_->info("state: {}{}", core::to_string(e.state), e.state == MachineState::holding ? " (enabled)" : "");
+      publish("state", e.cycle, {{"state", wire_state(e.state)}});
       if (e.state == MachineState::holding) notify_status("enabled");
       break;
     case core::Event::Kind::fault: {
@@ -560,6 +678,10 @@ void Daemon::on_event(const core::Event& e) {
                     fault_message(t, bus_names_));
       else
         log_->error("FAULT: {}; drives disabled at once; latched until enable", fault_message(t, bus_names_));
+      fault_cycle_ = e.cycle;
+      publish("fault", e.cycle,
+              {{"code", fault_code(t)}, {"message", fault_message(t, bus_names_)}, {"stop", core::to_string(e.stop)}});
+      if (flight_) flight_->trigger(e.cycle, fault_code(t));
       break;
     }
     case core::Event::Kind::motion_done:
@@ -585,8 +707,12 @@ void Daemon::on_event(const core::Event& e) {
       gains_pending_ = false;
       log_->info("new gains in effect (decoupled kp {:.1f}, kd {:.3f})", active_gains_.decoupled.kp,
                  active_gains_.decoupled.kd);
+      publish("gains", e.cycle, {{"message", "new gains in effect"}, {"platform_mass", active_platform_mass_}});
       break;
-    case core::Event::Kind::mode_changed: log_->info("mode changed (in effect from cycle {})", e.cycle); break;
+    case core::Event::Kind::mode_changed:
+      log_->info("mode changed (in effect from cycle {})", e.cycle);
+      publish("mode", e.cycle, {{"mode", mode_name(last_.mode)}});
+      break;
     case core::Event::Kind::bus_state: {
       const std::string name =
           e.bus >= 0 ? bus_name(bus_names_, static_cast<std::size_t>(e.bus)) : std::to_string(e.bus);
@@ -594,6 +720,7 @@ void Daemon::on_event(const core::Event& e) {
         log_->info("bus {}: {}", name, bus_names_.link_state(e.bus_state));
       else
         log_->warn("bus {}: {}", name, bus_names_.link_state(e.bus_state));
+      publish("bus", e.cycle, {{"bus", name}, {"link", bus_names_.link_state(e.bus_state)}});
       break;
     }
   }
@@ -606,6 +733,7 @@ void Daemon::drain() {
     any = true;
     // Disk full, I/O error: said now, and again by `record stop`.
     if (recorder_ && !recorder_->write(t)) log_->error("{}", recorder_->failure());
+    if (flight_) flight_->add(t);
     if (t.state == MachineState::moving || t.state == MachineState::stopping)
       motions_.max_error_um = std::max(motions_.max_error_um, core::as_vec(t.error).cwiseAbs().maxCoeff() * 1e6);
     last_ = t;
@@ -617,6 +745,12 @@ void Daemon::drain() {
     core::Event e;
     while (rt_.events.try_pop(e)) on_event(e);
     reconcile_motion(t);
+    // After its cycle's events: a subscriber sees a fault's event before the first faulted sample.
+    if (server_ && server_->wants_sample(t.cycle)) {
+      sample_line(sample_line_, t);
+      server_->publish_sample(t.cycle, sample_line_);
+    }
+    if (flight_ && flight_->triggered()) write_flight_record(false);
   }
   if (!any) {
     core::Event e;
@@ -772,6 +906,25 @@ int Daemon::open_recorder() {
   }
   recorder_ = std::move(rec).value();
   log_line(allowed_dirs_line(*recorder_));
+  const FlightRecorderConfig& fc = rt_.cfg.flight_recorder;
+  if (fc.before_s > 0) {
+    const RecorderOptions ro = recorder_options(opt_.record_dirs, rt_.cfg.base.control.rate_hz);
+    std::error_code ec;
+    const std::string dir = ro.dirs.empty() ? std::string() : std::filesystem::absolute(ro.dirs.front(), ec).string();
+    RecorderOptions fo = ro;
+    fo.dirs = {dir};
+    auto w =
+        dir.empty() || ec ? decltype(Recorder::open(fo))(std::string("no recording directory")) : Recorder::open(fo);
+    if (!w) {
+      log_->warn("flight recorder off: {} (pkmd --record-dir DIR gives it one)", w.error());
+    } else {
+      flight_writer_ = std::move(w).value();
+      flight_dir_ = dir;
+      flight_ = std::make_unique<FlightRecorder>(fc, rt_.cfg.base.control.rate_hz);
+      log_->info("flight recorder: {:g} s before and {:g} s after a fault to {}/fault-*.csv (newest {} kept)",
+                 fc.before_s, fc.after_s, log_text(dir), fc.max_files);
+    }
+  }
   return 0;
 }
 
@@ -863,6 +1016,7 @@ bool Daemon::supervise() {
       startup_failed = true;
       break;
     }
+    publish_timing();
     service_watchdog();
     if (serve_signals()) break;
   }
@@ -892,6 +1046,7 @@ int Daemon::shut_down(bool startup_failed) {
   drain();
   if (recorder_)
     if (const auto report = end_at_shutdown(*recorder_)) log_->info("at shutdown: {}", *report);
+  if (flight_ && flight_->triggered()) write_flight_record(true);
   if (startup_failed) {
     // The RT thread has ended: the bus may be read from here now.
     for (std::size_t j = 0; j < rt_.drive_bus->drive_count(); ++j)

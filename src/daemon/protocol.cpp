@@ -183,6 +183,9 @@ constexpr CommandSpec kCommands[] = {
     {"mode", {"mode"}},
     {"record", {"action", "file"}},
     {"drives", {}},
+    {"subscribe", {"rate_hz"}},
+    {"unsubscribe", {}},
+    {"geometry", {}},
 };
 
 std::string allowed_list(const CommandSpec& spec) {
@@ -287,6 +290,21 @@ ParseResult parse_record(const json& j, const json& id) {
   return Request{r, id};
 }
 
+ParseResult parse_subscribe(const json& j, const json& id) {
+  cmd::Subscribe s;
+  if (const auto r = j.find("rate_hz"); r != j.end()) {
+    const auto v = finite_number(*r);
+    if (!v) return bad(std::string("\"rate_hz\" must be a finite number; got ") + type_name(*r), id);
+    // The daemon bounds it by its cycle rate; here only what no machine runs at.
+    if (!(*v > 0.0 && *v <= kMaxStreamRateHz))
+      return bad(
+          "\"rate_hz\" must be in (0, " + std::to_string(static_cast<int>(kMaxStreamRateHz)) + "] Hz; got " + r->dump(),
+          id);
+    s.rate_hz = *v;
+  }
+  return Request{s, id};
+}
+
 ParseResult parse_impl(std::string_view line) {
   if (line.size() > kMaxLineBytes) {
     return RequestError{
@@ -350,6 +368,9 @@ ParseResult parse_impl(std::string_view line) {
   if (n == "stats") return Request{cmd::Stats{}, id};
   if (n == "reload") return Request{cmd::Reload{}, id};
   if (n == "drives") return Request{cmd::Drives{}, id};
+  if (n == "unsubscribe") return Request{cmd::Unsubscribe{}, id};
+  if (n == "geometry") return Request{cmd::Geometry{}, id};
+  if (n == "subscribe") return parse_subscribe(j, id);
   if (n == "move") return parse_move(j, id);
   if (n == "run") return parse_run(j, id);
   if (n == "mode") return parse_mode(j, id);
@@ -420,6 +441,9 @@ const char* command_name(const Command& c) noexcept {
     const char* operator()(const cmd::Mode&) const { return "mode"; }
     const char* operator()(const cmd::Record&) const { return "record"; }
     const char* operator()(const cmd::Drives&) const { return "drives"; }
+    const char* operator()(const cmd::Subscribe&) const { return "subscribe"; }
+    const char* operator()(const cmd::Unsubscribe&) const { return "unsubscribe"; }
+    const char* operator()(const cmd::Geometry&) const { return "geometry"; }
   };
   return std::visit(V{}, c);
 }
@@ -450,6 +474,8 @@ json to_json(const Request& r) {
     }
   } else if (const auto* mode = std::get_if<cmd::Mode>(&r.command)) {
     j["mode"] = mode_name(mode->mode);
+  } else if (const auto* sub = std::get_if<cmd::Subscribe>(&r.command)) {
+    j["rate_hz"] = sub->rate_hz;
   } else if (const auto* rec = std::get_if<cmd::Record>(&r.command)) {
     if (rec->action == cmd::Record::Action::start) {
       j["action"] = "start";

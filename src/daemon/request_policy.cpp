@@ -83,6 +83,9 @@ RequestKind request_kind(const Command& c) noexcept {
         if constexpr (std::is_same_v<T, cmd::Mode>) return RequestKind::mode;
         if constexpr (std::is_same_v<T, cmd::Record>) return RequestKind::record;
         if constexpr (std::is_same_v<T, cmd::Drives>) return RequestKind::drives;
+        if constexpr (std::is_same_v<T, cmd::Subscribe>) return RequestKind::subscribe;
+        if constexpr (std::is_same_v<T, cmd::Unsubscribe>) return RequestKind::unsubscribe;
+        if constexpr (std::is_same_v<T, cmd::Geometry>) return RequestKind::geometry;
       },
       c);
 }
@@ -105,6 +108,9 @@ Decision decide(RequestKind kind, const MachineSnapshot& m) {
     case RequestKind::status:
     case RequestKind::stats:
     case RequestKind::drives:
+    case RequestKind::subscribe:
+    case RequestKind::unsubscribe:
+    case RequestKind::geometry:
     case RequestKind::reload:
     case RequestKind::record: return act();
     case RequestKind::enable: return enable(m);

@@ -281,6 +281,15 @@ SystemConfig read_system(const YAML::Node& doc, const std::string& file) {
     s.supervision = parse_supervision(*sv, rate);
     sv->finish();
   }
+  if (auto fr = root.optional_map("flight_recorder")) {
+    // Bounded so that the ring (allocated at start-up, one sample per cycle) stays tens of MB.
+    s.flight_recorder.before_s =
+        fr->number_or("before_s", s.flight_recorder.before_s, "s", yaml::Range::closed(0.0, 30.0));
+    s.flight_recorder.after_s = fr->number_or("after_s", s.flight_recorder.after_s, "s", yaml::Range::closed(0.0, 5.0));
+    s.flight_recorder.max_files = static_cast<std::uint32_t>(
+        fr->integer_or("max_files", s.flight_recorder.max_files, "", yaml::Range::closed(1, 1000)));
+    fr->finish();
+  }
   check_encoder_resolution(doc, file, s);
   check_holding_force(doc, file, s);
   check_constant_gain_loops(doc, file, s);

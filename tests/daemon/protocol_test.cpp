@@ -348,6 +348,9 @@ TEST(Protocol, RequestRoundTrip) {
       {cmd::Record{cmd::Record::Action::start, "/r.csv"}, nullptr},
       {cmd::Record{cmd::Record::Action::stop, ""}, nullptr},
       {cmd::Drives{}, 7},
+      {cmd::Subscribe{250.0}, 8},
+      {cmd::Unsubscribe{}, nullptr},
+      {cmd::Geometry{}, "g"},
   };
   for (const Request& r : requests) {
     const std::string line = to_json(r).dump();
@@ -355,6 +358,22 @@ TEST(Protocol, RequestRoundTrip) {
     ASSERT_TRUE(p.ok()) << line << ": " << p.error().message;
     EXPECT_EQ(p.value(), r) << line;
   }
+}
+
+TEST(Protocol, SubscribeRateIsBoundedAndOptional) {
+  const ParseResult plain = parse_request(R"({"cmd":"subscribe"})");
+  ASSERT_TRUE(plain.ok());
+  EXPECT_EQ(std::get<cmd::Subscribe>(plain.value().command).rate_hz, 100.0);  // the documented default
+  for (const char* bad : {R"({"cmd":"subscribe","rate_hz":0})", R"({"cmd":"subscribe","rate_hz":-5})",
+                          R"({"cmd":"subscribe","rate_hz":1e300})", R"({"cmd":"subscribe","rate_hz":"100"})",
+                          R"({"cmd":"subscribe","rate_hz":null})", R"({"cmd":"subscribe","rate":100})",
+                          R"({"cmd":"unsubscribe","rate_hz":1})", R"({"cmd":"geometry","x":1})"}) {
+    const ParseResult p = parse_request(bad);
+    ASSERT_FALSE(p.ok()) << bad;
+    EXPECT_EQ(p.error().code, ErrorCode::bad_request) << bad;
+  }
+  const ParseResult top = parse_request(R"({"cmd":"subscribe","rate_hz":100000})");
+  ASSERT_TRUE(top.ok());  // the daemon, not the parser, knows the cycle rate
 }
 
 TEST(Protocol, ErrorCodeNames) {

@@ -153,13 +153,21 @@ TEST(RequestPolicy, WireStatesAreTheProtocolsNames) {
 }
 
 TEST(RequestPolicy, EachRequestHasItsKind) {
-  const std::vector<std::pair<Command, RequestKind>> cases = {
-      {cmd::Status{}, RequestKind::status},   {cmd::Enable{}, RequestKind::enable},
-      {cmd::Disable{}, RequestKind::disable}, {cmd::Home{}, RequestKind::home},
-      {cmd::Stop{}, RequestKind::stop},       {cmd::Stats{}, RequestKind::stats},
-      {cmd::Reload{}, RequestKind::reload},   {cmd::Move{}, RequestKind::move},
-      {cmd::Run{}, RequestKind::run},         {cmd::Mode{}, RequestKind::mode},
-      {cmd::Record{}, RequestKind::record},   {cmd::Drives{}, RequestKind::drives}};
+  const std::vector<std::pair<Command, RequestKind>> cases = {{cmd::Status{}, RequestKind::status},
+                                                              {cmd::Enable{}, RequestKind::enable},
+                                                              {cmd::Disable{}, RequestKind::disable},
+                                                              {cmd::Home{}, RequestKind::home},
+                                                              {cmd::Stop{}, RequestKind::stop},
+                                                              {cmd::Stats{}, RequestKind::stats},
+                                                              {cmd::Reload{}, RequestKind::reload},
+                                                              {cmd::Move{}, RequestKind::move},
+                                                              {cmd::Run{}, RequestKind::run},
+                                                              {cmd::Mode{}, RequestKind::mode},
+                                                              {cmd::Record{}, RequestKind::record},
+                                                              {cmd::Drives{}, RequestKind::drives},
+                                                              {cmd::Subscribe{}, RequestKind::subscribe},
+                                                              {cmd::Unsubscribe{}, RequestKind::unsubscribe},
+                                                              {cmd::Geometry{}, RequestKind::geometry}};
   ASSERT_EQ(cases.size(), std::variant_size_v<Command>) << "every alternative of the request variant";
   for (const auto& [c, k] : cases) EXPECT_EQ(request_kind(c), k) << command_name(c);
 }

@@ -15,7 +15,14 @@
 // closed. At most `max_clients` sessions are served; `spare_clients` more connections are
 // accepted for one request each (stop, disable and status answered, anything else `busy`);
 // beyond those a connection is told `busy` and closed. Idleness counts from the last complete
-// request line, not the last byte.
+// request line, not the last byte; a subscriber's from the last byte it took.
+//
+// The telemetry stream: the handler of a subscribe request marks the client it answers
+// (set_current_subscription); its reply is queued first, then the daemon's publish_sample()
+// and publish_event() lines reach it. Each subscriber's queue is bounded (stream_buffer_bytes
+// for samples, more for events): a line that does not fit is dropped for that client only and
+// counted, and the next one that fits is preceded by {"stream":"lost",...}. Publishing never
+// waits for a client; a subscriber that takes nothing for idle_timeout is closed.
 //
 // Access (two layers):
 //  1. The socket file: created with `mode` (default 0660) and, when `group` is set, owned by
@@ -52,6 +59,7 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "pkmd/daemon/protocol.hpp"
 
@@ -69,7 +77,10 @@ struct ControlServerConfig {
   std::size_t spare_clients = 4;
   std::chrono::milliseconds spare_timeout{2'000};
   std::size_t max_output_bytes = 256 * 1024;  // replies queued for one client before it is dropped
-  int backlog = 16;                           // listen() backlog
+  // A subscriber's samples queued at most (then dropped for it, counted); its events and
+  // timing lines may take half of the rest, so that a reply to its own request still fits.
+  std::size_t stream_buffer_bytes = 128 * 1024;
+  int backlog = 16;  // listen() backlog
   // A client that sends nothing for this long is closed, so that forgotten connections (an
   // idle `nc`, a crashed client's half-open socket) cannot hold every slot. 0: never.
   // pkmctl --wait polls several times a second and is never idle.
@@ -98,12 +109,21 @@ enum class ServerEventKind {
   output_overflow,    // a client did not read its replies (and was dropped)
   closed,             // a client disconnected or was closed
   handler_exception,  // the handler threw; the client got `internal`
+  stream_stalled,     // a subscriber took no stream data for the idle timeout (and was closed)
   error               // a syscall failed (message says which)
 };
 struct ServerEvent {
   ServerEventKind kind;
   Peer peer;            // zero for `error`
   std::string message;  // human-readable
+};
+
+// A subscriber as stats report it.
+struct SubscriberInfo {
+  pid_t pid = 0;
+  std::uint32_t decimation = 0;
+  std::uint64_t lost_samples = 0, lost_events = 0;  // since it subscribed
+  std::size_t queued_bytes = 0;
 };
 
 class ControlServer {
@@ -133,6 +153,21 @@ class ControlServer {
 
   // The peer whose request the handler is answering now; null outside the handler.
   const Peer* current_peer() const noexcept;
+
+  // In the handler: the client it answers subscribes (every `decimation`-th cycle's sample,
+  // >= 1) or unsubscribes (0), in effect once its reply is queued and only if that reply is
+  // ok. Outside the handler: nothing.
+  void set_current_subscription(std::uint32_t decimation) noexcept;
+  // Whether any subscriber takes the sample of this cycle (the caller builds its line only then).
+  bool wants_sample(std::uint64_t cycle) const noexcept;
+  bool has_subscribers() const noexcept;
+  // A '\n'-terminated stream line: a sample to the subscribers whose decimation divides
+  // `cycle`; an event (or timing) line to every subscriber. Never blocks; never throws on a
+  // full client (the line is dropped for it and counted).
+  void publish_sample(std::uint64_t cycle, std::string_view line);
+  void publish_event(std::string_view line);
+  std::vector<SubscriberInfo> subscribers() const;
+  std::size_t stream_buffer_bytes() const noexcept;
 
   std::size_t client_count() const noexcept;
   const std::string& path() const noexcept;

@@ -27,6 +27,8 @@
 //   run     exactly one of "trajectory": "benchmark" or "file": "/abs/path.csv"
 //   mode    "mode": "pid" | "feedforward" | "decoupled" (taken at standstill only)
 //   record  "action": "start" with "file": "/abs/path.csv", or "action": "stop"
+//   subscribe   "rate_hz": optional, (0, cycle rate], default 100: the telemetry stream
+//   unsubscribe | geometry                                             no arguments
 //
 // Paths must be absolute (the daemon's working directory is not the caller's; pkmctl makes
 // them absolute), at most 4095 bytes, without NUL bytes.
@@ -73,6 +75,10 @@
 //            recording makes it an io_error reply (the same counts under "recording").
 //            start is refused (io_error, with the reason) unless the file is new, beneath
 //            an allowed directory (pkmd --record-dir) and reached without a symlink.
+//   subscribe  "subscribed": {"rate_hz" (delivered), "decimation", "cycle_rate_hz",
+//            "buffer_bytes"}; from then on the connection also carries stream lines (objects
+//            with "stream" instead of "ok"; docs/telemetry.md).
+//   geometry "geometry": {"base_joints", "platform_joints", "home_pose", "stroke", "orientation"}
 //   others   no data required; "message" optional.
 //
 // ## Status (the contract for pkmctl status and its --wait progress line)
@@ -116,6 +122,7 @@ inline constexpr int kMaxDepth = 8;                      // JSON nesting; a vali
 inline constexpr std::size_t kMaxIdBytes = 256;          // a string id
 inline constexpr std::size_t kMaxPathBytes = 4095;       // PATH_MAX - 1
 inline constexpr double kMaxPositionM = 10.0;            // |x|, |y|, |z| of a move [m]
+inline constexpr double kMaxStreamRateHz = 100e3;        // subscribe's rate_hz; the daemon's cycle rate bounds it
 
 // ---- error codes ---------------------------------------------------------------------
 
@@ -187,6 +194,19 @@ struct Mode {
   ControlMode mode = ControlMode::pid;
   bool operator==(const Mode&) const = default;
 };
+// The telemetry stream on this connection (docs/telemetry.md): every d-th cycle's sample,
+// d = max(1, round(cycle rate / rate_hz)), and every event, until unsubscribe or the end of
+// the connection. A second subscribe changes the rate.
+struct Subscribe {
+  double rate_hz = 100.0;  // [Hz] in (0, the daemon's cycle rate]
+  bool operator==(const Subscribe&) const = default;
+};
+struct Unsubscribe {
+  bool operator==(const Unsubscribe&) const = default;
+};
+struct Geometry {  // the joints and limits a view draws the machine from
+  bool operator==(const Geometry&) const = default;
+};
 struct Record {
   enum class Action { start, stop };
   Action action = Action::stop;
@@ -195,8 +215,9 @@ struct Record {
 };
 }  // namespace cmd
 
-using Command = std::variant<cmd::Status, cmd::Enable, cmd::Disable, cmd::Home, cmd::Stop, cmd::Stats, cmd::Reload,
-                             cmd::Move, cmd::Run, cmd::Mode, cmd::Record, cmd::Drives>;
+using Command =
+    std::variant<cmd::Status, cmd::Enable, cmd::Disable, cmd::Home, cmd::Stop, cmd::Stats, cmd::Reload, cmd::Move,
+                 cmd::Run, cmd::Mode, cmd::Record, cmd::Drives, cmd::Subscribe, cmd::Unsubscribe, cmd::Geometry>;
 
 struct Request {
   Command command;

@@ -4,7 +4,8 @@
 // every command sent before), so that the rules are testable without a daemon.
 //
 // The rules (protocol.hpp's error codes, README):
-//   - status, stats, drives, reload, record: answered in every state (reload's gains wait for
+//   - status, stats, drives, reload, record, subscribe, unsubscribe, geometry: answered in every state (reload's gains
+//   wait for
 //     standstill by themselves).
 //   - disable: always sent, whatever the state (the state is the last sample: an enable sent
 //     just before may not show in it yet); the reply says what it does.
@@ -25,7 +26,23 @@
 
 namespace pkmd::daemon {
 
-enum class RequestKind { status, enable, disable, home, stop, stats, reload, move, run, mode, record, drives };
+enum class RequestKind {
+  status,
+  enable,
+  disable,
+  home,
+  stop,
+  stats,
+  reload,
+  move,
+  run,
+  mode,
+  record,
+  drives,
+  subscribe,
+  unsubscribe,
+  geometry
+};
 
 RequestKind request_kind(const Command& c) noexcept;
 

@@ -45,9 +45,10 @@ struct RtSide {
   rt::SpscRing<core::Telemetry> telemetry{8192};  // 4 s at 2 kHz
   rt::SpscRing<core::Event> events{256};
   rt::SpscRing<const Trajectory*> retired{64};
-  std::unique_ptr<rt::TimingStats> stats;  // snapshotFromNonRT() from the supervisor
-  std::atomic<std::uint64_t> cycles{0};    // RT loop progress (the watchdog reads it)
-  std::atomic<bool> stop{false};           // set by the supervisor to end the loop
+  std::unique_ptr<rt::TimingStats> stats;           // snapshotFromNonRT() from the supervisor
+  std::atomic<std::uint64_t> cycles{0};             // RT loop progress (the watchdog reads it)
+  std::atomic<std::uint64_t> telemetry_dropped{0};  // samples the full ring refused (the supervisor stalled)
+  std::atomic<bool> stop{false};                    // set by the supervisor to end the loop
   // Stop and disable are never lost to a full command queue: the supervisor then sets these
   // bits (kUrgentStop | kUrgentDisable), and the RT thread acts on them every cycle after
   // the queue, so at worst they win over a command queued in the same cycle.
@@ -120,7 +121,7 @@ void rt_cycle(RtSide& s, Clock& clock, const rt::CycleTick& tick, std::int64_t t
   s.core->clear_events();
   core::Telemetry sample = s.core->telemetry();
   sample.commands_taken = s.commands_taken;
-  s.telemetry.try_push(sample);
+  if (!s.telemetry.try_push(sample)) s.telemetry_dropped.fetch_add(1, std::memory_order_relaxed);
   while (const Trajectory* done = s.core->take_retired()) s.retired.try_push(done);
   s.stats->recordComputeFromRT(clock.now_ns() - begin_ns);
   s.stats->updateFromRT();

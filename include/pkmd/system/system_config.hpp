@@ -27,19 +27,28 @@ struct Supervision {
   std::int64_t receive_deadline_ns = 300'000;
 };
 
+// flight_recorder: (optional; these defaults when absent) what the daemon keeps of the samples
+// around a fault (docs/telemetry.md).
+struct FlightRecorderConfig {
+  double before_s = 2.0;         // [s] of samples before the fault, at the full cycle rate; 0: off
+  double after_s = 0.3;          // [s] after it
+  std::uint32_t max_files = 20;  // fault files kept in the directory (the oldest removed)
+};
+
 struct SystemConfig {
   Config base;  // machine:, control:
   // The machine the plant's errors (plant:) are relative to: the config file's own machine,
   // before any identified overlay replaces base.machine (the controller's model). Every
   // simulated plant built from this config starts from it, never from base.machine.
   Machine plant_nominal;
-  ControllerConfig controller;      // controller:
-  sim::PlantConfig plant;           // plant: (optional; defaults when absent)
-  sim::FaultSchedule faults;        // plant.faults: (optional; none) for the emulated drives' rig
-  BenchmarkCircleConfig benchmark;  // motion.benchmark: (optional)
-  canopen::BusLayout can;           // can: (required; loopback buses ask for the in-process plant)
-  Supervision supervision;          // supervision: (optional)
-  std::string overlay;              // the overlay file applied over the config, empty when none
+  ControllerConfig controller;           // controller:
+  sim::PlantConfig plant;                // plant: (optional; defaults when absent)
+  sim::FaultSchedule faults;             // plant.faults: (optional; none) for the emulated drives' rig
+  BenchmarkCircleConfig benchmark;       // motion.benchmark: (optional)
+  canopen::BusLayout can;                // can: (required; loopback buses ask for the in-process plant)
+  Supervision supervision;               // supervision: (optional)
+  FlightRecorderConfig flight_recorder;  // flight_recorder: (optional)
+  std::string overlay;                   // the overlay file applied over the config, empty when none
 };
 
 // The closed loop in simulated time as the config runs it in `mode`: its gains, limits, plant
