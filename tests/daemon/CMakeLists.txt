@@ -24,3 +24,7 @@ target_compile_definitions(daemon_bus_setup_tests PRIVATE PKMD_SOURCE_DIR="${PRO
 pkmd_add_test(rt_side_test SOURCES rt_side_test.cpp LIBS pkmd::daemon pkmd::test_support pkmd::test_locks pkmd::test_fake_bus pkmd::drivers
   LABELS unit loop)
 target_compile_definitions(rt_side_test PRIVATE PKMD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# The telemetry stream: the server's side (bounded queues, decimation), its lines, the flight recorder.
+pkmd_add_test(daemon_server_stream_tests SOURCES control_server_stream_test.cpp LIBS pkmd::daemon_server pkmd::test_temp_dir Threads::Threads LABELS unit daemon)
+pkmd_add_test(daemon_telemetry_stream_tests SOURCES telemetry_stream_test.cpp LIBS pkmd::daemon LABELS unit daemon)
+pkmd_add_test(daemon_flight_recorder_tests SOURCES flight_recorder_test.cpp LIBS pkmd::daemon pkmd::test_temp_dir LABELS unit daemon)

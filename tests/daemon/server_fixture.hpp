@@ -13,6 +13,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
+#include <functional>
 #include <mutex>
 #include <optional>
 #include <string>
@@ -65,14 +66,26 @@ class EventLog {
   std::vector<ServerEvent> events_;
 };
 
-// The server opened on the test thread, then run on its own thread until destruction.
+// The server opened on the test thread, then run on its own thread until destruction. With
+// `each_round`, that thread calls it after every round (e.g. to publish stream lines, as the
+// daemon's supervisor does between rounds), with the server: nothing else may touch it.
 class ServerThread {
  public:
-  ServerThread(ControlServerConfig cfg, ControlServer::Handler handler, ControlServer::EventSink events = {}) {
+  using Round = std::function<void(ControlServer&)>;
+  ServerThread(ControlServerConfig cfg, ControlServer::Handler handler, ControlServer::EventSink events = {},
+               Round each_round = {}) {
     auto r = ControlServer::open(std::move(cfg), std::move(handler), std::move(events));
     if (!r.ok()) throw std::runtime_error(r.error());
     server_ = std::move(r).value();
-    thread_ = std::thread([this] { server_->run(stop_, 10); });
+    if (each_round)
+      thread_ = std::thread([this, round = std::move(each_round)] {
+        while (!stop_) {
+          server_->run_once(1);
+          round(*server_);
+        }
+      });
+    else
+      thread_ = std::thread([this] { server_->run(stop_, 10); });
   }
   ~ServerThread() { stop(); }
   void stop() {
