@@ -183,7 +183,8 @@ struct ControlServer::Impl {
   std::vector<char> scratch = std::vector<char>(kReadChunk);
   std::chrono::steady_clock::time_point accept_paused_until{};
   const Peer* current_peer = nullptr;
-  std::size_t answered = 0;  // in this round
+  const Client* current_client = nullptr;  // whose request the handler answers
+  std::size_t answered = 0;                // in this round
   // The handler's subscribe/unsubscribe of the client it answers: taken into effect after its
   // reply is queued, so that the reply comes before the first stream line.
   std::optional<std::uint32_t> subscription_request;
@@ -286,6 +287,7 @@ struct ControlServer::Impl {
     }
     json reply;
     current_peer = &c.peer;
+    current_client = &c;
     try {
       reply = handler ? handler(req) : error_reply(ErrorCode::internal, "no handler");
     } catch (const std::exception& e) {
@@ -296,6 +298,7 @@ struct ControlServer::Impl {
       reply = error_reply(ErrorCode::internal, "the daemon failed to answer");
     }
     current_peer = nullptr;
+    current_client = nullptr;
     if (!well_formed(reply) || !reply.value("ok", false)) subscription_request.reset();
     if (!well_formed(reply)) reply = error_reply(ErrorCode::internal, "the daemon returned a malformed reply");
     reply["id"] = req.id;
@@ -662,6 +665,10 @@ const Peer* ControlServer::current_peer() const noexcept { return impl_->current
 
 void ControlServer::set_current_subscription(std::uint32_t decimation) noexcept {
   if (impl_->current_peer != nullptr) impl_->subscription_request = decimation;
+}
+
+std::uint32_t ControlServer::current_subscription() const noexcept {
+  return impl_->current_client != nullptr ? impl_->current_client->decimation : 0;
 }
 
 bool ControlServer::wants_sample(std::uint64_t cycle) const noexcept {

@@ -554,8 +554,10 @@ json Daemon::perform(const cmd::Subscribe& c, const Decision&) {
                        fmt::format("rate_hz {:g} is above the cycle rate ({:g} Hz): every cycle is at most {:g} Hz",
                                    c.rate_hz, rate, rate));
   const std::uint32_t d = stream_decimation(rate, c.rate_hz);
+  // Said once per connection: a client that resubscribes in a loop must not flood the log.
+  const bool again = server_->current_subscription() != 0;
   server_->set_current_subscription(d);
-  if (const Peer* p = server_->current_peer())
+  if (const Peer* p = server_->current_peer(); p && !again)
     log_->info("telemetry stream: pid {} subscribed at {:g} Hz (every {} cycles)", p->pid, rate / d, d);
   return ok_reply({{"subscribed",
                     {{"rate_hz", rate / d},

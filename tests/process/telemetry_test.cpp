@@ -134,6 +134,37 @@ TEST_F(PkmdTelemetry, SubscribeRepliesWithTheDeliveredRateAndRefusesOneAboveTheC
   EXPECT_FALSE(c.read_line(300ms)) << "a stream line after unsubscribe";
 }
 
+// A client resubscribing in a loop changes its rate each time but is logged once: it cannot
+// flood the log.
+TEST_F(PkmdTelemetry, ResubscribingChangesTheRateAndIsLoggedOnce) {
+  RawClient c(socket_);
+  std::string batch;
+  for (int i = 0; i < 500; ++i) batch += R"({"cmd":"subscribe","rate_hz":)" + std::to_string(1 + i % 7) + "}\n";
+  batch += R"({"cmd":"subscribe","rate_hz":2000,"id":"last"})"
+           "\n";
+  ASSERT_TRUE(c.send_all(batch));
+  json last;
+  for (int i = 0; i < 100000 && !last.is_object(); ++i) {
+    const auto l = c.read_line(10s);
+    ASSERT_TRUE(l);
+    const json j = json::parse(*l, nullptr, false);
+    if (j.value("id", json()) == "last") last = j;
+  }
+  EXPECT_EQ(last["subscribed"]["decimation"], 1) << last.dump();
+  // The full rate from here on: consecutive cycles.
+  std::vector<std::uint64_t> cycles;
+  while (cycles.size() < 200) {
+    const auto l = c.read_line(10s);
+    ASSERT_TRUE(l);
+    const json j = json::parse(*l, nullptr, false);
+    if (is_stream(j, "sample")) cycles.push_back(j["cycle"]);
+  }
+  for (std::size_t i = 1; i < cycles.size(); ++i) EXPECT_EQ(cycles[i], cycles[i - 1] + 1);
+  std::size_t logged = 0;
+  for (std::size_t at = 0; (at = pkmd_->log().find("subscribed at", at)) != std::string::npos; ++at) ++logged;
+  EXPECT_EQ(logged, 1u) << log_excerpt();
+}
+
 TEST_F(PkmdTelemetry, GeometryIsTheConfigsJoints) {
   RawClient c(socket_);
   const json r = c.request(R"({"cmd":"geometry"})");

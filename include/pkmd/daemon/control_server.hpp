@@ -158,6 +158,8 @@ class ControlServer {
   // >= 1) or unsubscribes (0), in effect once its reply is queued and only if that reply is
   // ok. Outside the handler: nothing.
   void set_current_subscription(std::uint32_t decimation) noexcept;
+  // In the handler: the decimation the client it answers streams at now (0: none).
+  std::uint32_t current_subscription() const noexcept;
   // Whether any subscriber takes the sample of this cycle (the caller builds its line only then).
   bool wants_sample(std::uint64_t cycle) const noexcept;
   bool has_subscribers() const noexcept;
