@@ -912,7 +912,10 @@ int Daemon::open_recorder() {
   if (fc.before_s > 0) {
     const RecorderOptions ro = recorder_options(opt_.record_dirs, rt_.cfg.base.control.rate_hz);
     std::error_code ec;
-    const std::string dir = ro.dirs.empty() ? std::string() : std::filesystem::absolute(ro.dirs.front(), ec).string();
+    // Absolute and without "." or "..": the writer refuses paths with them (--record-dir . is fine).
+    std::string dir =
+        ro.dirs.empty() ? std::string() : std::filesystem::absolute(ro.dirs.front(), ec).lexically_normal().string();
+    while (dir.size() > 1 && dir.back() == '/') dir.pop_back();
     RecorderOptions fo = ro;
     fo.dirs = {dir};
     auto w =

@@ -442,5 +442,29 @@ TEST_F(PkmdFlightRecorder, AFaultInTheBenchmarkLeavesTheSecondsBeforeIt) {
   EXPECT_EQ(read_file(dir_.file("notes.txt")), "keep me too\n");
 }
 
+// The recording directory given with "." and ".." (as `--record-dir .` from a shell): the
+// flight record still goes there (the writer refuses such components in a path, so the
+// directory is normalised first; it was not, and the record was refused).
+class PkmdFlightRecorderDotDir : public PkmdTelemetry {
+ protected:
+  std::vector<std::string> extra_args() const override {
+    std::filesystem::create_directories(dir_.file("sub"));
+    return {"--record-dir", dir_.path() + "/sub/../."};
+  }
+  std::string adjust_config(std::string text) const override {
+    return replace_once(std::move(text), "plant:\n",
+                        "plant:\n  faults:\n    - {at: 3.0, kind: drive_fault, drive: 0, value: 0x2310}\n");
+  }
+};
+
+TEST_F(PkmdFlightRecorderDotDir, TheRecordGoesToTheNormalisedDirectory) {
+  ASSERT_NO_FATAL_FAILURE(enable());
+  const json s = wait_status([](const json& j) { return j.value("last_flight_record", json()).is_string(); }, 30s);
+  ASSERT_TRUE(s.value("last_flight_record", json()).is_string()) << s.dump() << "\n" << log_excerpt();
+  const std::string file = s["last_flight_record"];
+  EXPECT_EQ(std::filesystem::path(file).parent_path(), std::filesystem::path(dir_.path())) << file;
+  EXPECT_TRUE(std::filesystem::is_regular_file(file)) << file;
+}
+
 }  // namespace
 }  // namespace pkmd::process_test
