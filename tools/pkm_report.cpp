@@ -1,5 +1,6 @@
 // pkm-report: the comparison table (RMS and maximum tracking error per drive) and figures from
-// telemetry recordings of pkmd (`pkmctl record start FILE` around each run).
+// telemetry recordings of pkmd (`pkmctl record start FILE` around each run), and the figure of
+// a fault's flight record (fault-<UTC time>-<cause>.csv: the seconds around the fault).
 #include <sys/stat.h>
 
 #include <CLI/CLI.hpp>
@@ -8,11 +9,15 @@
 #include <cerrno>
 #include <charconv>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <fstream>
+#include <functional>
 #include <iostream>
+#include <limits>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <string_view>
@@ -22,23 +27,50 @@
 #include "plot.hpp"
 #include "tool_support.hpp"
 
+#include "pkmd/common/escaped.hpp"
 #include "pkmd/control/control_mode.hpp"
+#include "pkmd/control/recording_format.hpp"
 
 namespace {
 
+namespace rec = pkmd::recording;
+using Six = std::array<double, 6>;
+
 struct Run {
   std::string file, mode;
-  std::array<double, 6> sum_sq{}, max{};
+  Six sum_sq{}, max{};
   std::size_t n = 0;
   std::vector<std::array<double, 7>> trace;  // t, e1..e6 [s, um] while moving
 };
 
+// A flight record: every row, for the figure around the fault.
+struct Flight {
+  std::string file, stem;  // as given; the base name without ".csv" (names the figure)
+  std::string cause, utc;  // from the name fault-<UTC time>-<cause>.csv; empty when it is not so named
+  std::vector<double> t;   // [s] machine time, strictly increasing
+  std::vector<std::uint8_t> state;
+  std::vector<std::string> state_names;
+  std::vector<Six> e_um, i_A;  // following error [um], commanded current [A]
+  std::string mode;            // of the last row
+  // The rows marked: the first in state faulted; the start of the stopping run right before it
+  // (a controlled stop: the fault latched there, braked on the path, then disabled).
+  std::optional<std::size_t> faulted, stopping;
+  std::size_t reference = 0;  // t = 0 of the figure: faulted, else stopping, else the last row
+};
+
+// At most this many rows in a flight record (the flight recorder writes at most 70 s, 140,000
+// rows at 2 kHz): a longer file is no flight record, and would be held in memory whole.
+constexpr std::size_t kMaxFlightRows = 1'000'000;
+constexpr std::size_t kMaxStateNames = 32;
+
 // Where each column the report needs is, by its header name: the recorder may reorder or add
-// columns. Numeric columns it knows (t_s, qd, q, e, i) are checked in every row.
+// columns. Numeric columns it knows (t_s, qd, q, e, i) are checked in every row. A column is
+// found by today's name (e1_m, i1_A) or by that of earlier versions (e1, i1).
 struct Layout {
   std::vector<std::string> names;
   std::size_t t = 0, state = 0, mode = 0;
-  std::array<std::size_t, 6> e{};
+  std::array<std::size_t, 6> e{}, i{};
+  bool has_current = false;
   std::vector<std::size_t> numeric;
 };
 
@@ -54,40 +86,57 @@ std::vector<std::string_view> split(std::string_view line) {
 
 bool known_numeric(const std::string& name) {
   if (name == "t_s") return true;
-  for (const char* family : {"qd", "q", "e", "i"}) {
-    const std::string f = family;
-    if (name.size() == f.size() + 1 && name.compare(0, f.size(), f) == 0 && name.back() >= '1' && name.back() <= '6')
-      return true;
-  }
+  for (const rec::Family& f : rec::kFamilies)
+    for (int j = 1; j <= 6; ++j)
+      if (name == rec::column(f, j) || name == rec::legacy_column(f, j)) return true;
   return false;
 }
 
 // The recording's header: the columns needed, or why not (message without the location).
-std::string read_layout(std::string_view header, Layout& l) {
+// `need_current`: the i columns too (a flight record's figure shows them).
+std::string read_layout(std::string_view header, Layout& l, bool need_current) {
   std::map<std::string, std::size_t> at;
   for (std::string_view c : split(header)) {
     const std::string name(c);
-    if (!at.emplace(name, l.names.size()).second) return "column '" + name + "' twice in the header";
+    if (!at.emplace(name, l.names.size()).second) return "column '" + pkmd::escaped(name) + "' twice in the header";
     if (known_numeric(name)) l.numeric.push_back(l.names.size());
     l.names.push_back(name);
   }
-  auto need = [&](const std::string& name, std::size_t& where) {
+  auto find = [&](const std::string& name, std::size_t& where) {
     const auto it = at.find(name);
     if (it == at.end()) return false;
     where = it->second;
     return true;
   };
-  for (const char* name : {"t_s", "state", "mode"})
-    if (!need(name, name[0] == 't' ? l.t : name[0] == 's' ? l.state : l.mode))
-      return std::string("no column '") + name + "' in the header (not a pkmd recording?)";
-  for (std::size_t j = 0; j < 6; ++j)
-    if (!need("e" + std::to_string(j + 1), l.e[j])) return "no column 'e" + std::to_string(j + 1) + "' in the header";
+  if (!find("t_s", l.t)) return "no column 't_s' in the header (not a pkmd recording?)";
+  if (!find("state", l.state)) return "no column 'state' in the header (not a pkmd recording?)";
+  if (!find("mode", l.mode)) return "no column 'mode' in the header (not a pkmd recording?)";
+  // Today's name first; the legacy name where a file of an earlier version has it.
+  auto drive_column = [&](const rec::Family& f, int j, std::size_t& where) {
+    return find(rec::column(f, j), where) || find(rec::legacy_column(f, j), where);
+  };
+  const rec::Family& e = rec::kFamilies[2];
+  const rec::Family& i = rec::kFamilies[3];
+  for (int j = 1; j <= 6; ++j) {
+    const auto k = static_cast<std::size_t>(j - 1);
+    if (!drive_column(e, j, l.e[k]))
+      return "no column '" + rec::column(e, j) + "' (or '" + rec::legacy_column(e, j) + "') in the header";
+  }
+  l.has_current = true;
+  for (int j = 1; j <= 6; ++j) {
+    const auto k = static_cast<std::size_t>(j - 1);
+    if (drive_column(i, j, l.i[k])) continue;
+    l.has_current = false;
+    if (need_current)
+      return "no column '" + rec::column(i, j) + "' (or '" + rec::legacy_column(i, j) +
+             "') in the header (a flight record's figure shows the currents)";
+  }
   return {};
 }
 
 // A whole cell as a finite number, or why not.
 std::string parse_finite(std::string_view cell, double& v) {
-  const std::string quoted = "'" + std::string(cell) + "'";
+  const std::string quoted = "'" + pkmd::escaped(cell) + "'";
   std::string_view digits = cell;
   if (!digits.empty() && digits.front() == '+') digits.remove_prefix(1);  // from_chars takes no '+'
   const char* end = digits.data() + digits.size();
@@ -98,10 +147,20 @@ std::string parse_finite(std::string_view cell, double& v) {
   return {};
 }
 
-// Reads pkmd's recording (columns by name: t_s, state, mode, e1..e6 needed). Only cycles in
-// state "moving" count: the motion itself, as pkm-sim measures it. A bad cell, a row of the
-// wrong length or a missing column refuses the file, naming file, line and column.
-bool read_run(const std::string& path, Run& r, std::string& err) {
+// One row of a recording as the report uses it.
+struct Row {
+  std::size_t line = 0;  // 1-based, in the file
+  double t = 0;          // [s]
+  std::string_view state, mode;
+  Six e{}, i{};  // [m], [A] (i zero without the columns)
+};
+
+// Reads pkmd's recording (columns by name: t_s, state, mode, e1..e6, i1..i6 with
+// need_current), calling `each` on every row; `each` returns an error (without the location)
+// or empty. A bad cell, a row of the wrong length or a missing column refuses the file,
+// naming file, line and column.
+bool scan(const std::string& path, bool need_current, const std::function<std::string(const Row&)>& each,
+          std::string& err) {
   struct stat st {};
   if (::stat(path.c_str(), &st) != 0) {
     err = path + ": cannot read: " + std::generic_category().message(errno);
@@ -128,40 +187,62 @@ bool read_run(const std::string& path, Run& r, std::string& err) {
   std::getline(f, line);
   strip_cr(line);
   Layout l;
-  if (std::string why = read_layout(line, l); !why.empty()) return at(1, why);
-  double t0 = -1;
+  if (std::string why = read_layout(line, l, need_current); !why.empty()) return at(1, why);
+  std::vector<double> v;
   for (std::size_t line_no = 2; std::getline(f, line); ++line_no) {
     strip_cr(line);
     const std::vector<std::string_view> c = split(line);
     if (c.size() != l.names.size())
       return at(line_no, std::to_string(c.size()) + " cells; the header has " + std::to_string(l.names.size()));
     const auto cell_error = [&](std::size_t k, const std::string& why) {
-      return at(line_no, "column " + std::to_string(k + 1) + " (" + l.names[k] + "): " + why);
+      return at(line_no, "column " + std::to_string(k + 1) + " (" + pkmd::escaped(l.names[k]) + "): " + why);
     };
-    std::vector<double> v(c.size(), 0.0);
+    v.assign(c.size(), 0.0);
     for (std::size_t k : l.numeric)
       if (std::string why = parse_finite(c[k], v[k]); !why.empty()) return cell_error(k, why);
     if (!pkmd::parse_control_mode(c[l.mode]))
       return cell_error(l.mode,
-                        "unknown mode '" + std::string(c[l.mode]) + "' (" + pkmd::control_mode_list(", ") + ")");
-    if (c[l.state] != "moving") continue;
-    r.mode = std::string(c[l.mode]);
-    const double t = v[l.t];
-    if (t0 < 0) t0 = t;
-    std::array<double, 7> row{t - t0};
+                        "unknown mode '" + pkmd::escaped(c[l.mode]) + "' (" + pkmd::control_mode_list(", ") + ")");
+    Row r;
+    r.line = line_no;
+    r.t = v[l.t];
+    r.state = c[l.state];
+    r.mode = c[l.mode];
     for (std::size_t j = 0; j < 6; ++j) {
-      const double e = v[l.e[j]] * 1e6;  // e_j [um]
-      r.sum_sq[j] += e * e;
-      r.max[j] = std::max(r.max[j], std::abs(e));
-      row[j + 1] = e;
+      r.e[j] = v[l.e[j]];
+      r.i[j] = l.has_current ? v[l.i[j]] : 0.0;
     }
-    r.trace.push_back(row);
-    ++r.n;
+    if (std::string why = each(r); !why.empty()) return at(line_no, why);
   }
   if (f.bad()) {
     err = path + ": read error";
     return false;
   }
+  return true;
+}
+
+// Only cycles in state "moving" count: the motion itself, as pkm-sim measures it.
+bool read_run(const std::string& path, Run& r, std::string& err) {
+  double t0 = -1;
+  const bool ok = scan(
+      path, false,
+      [&](const Row& row) {
+        if (row.state != "moving") return std::string();
+        r.mode = std::string(row.mode);
+        if (t0 < 0) t0 = row.t;
+        std::array<double, 7> tr{row.t - t0};
+        for (std::size_t j = 0; j < 6; ++j) {
+          const double e = row.e[j] * 1e6;  // e_j [um]
+          r.sum_sq[j] += e * e;
+          r.max[j] = std::max(r.max[j], std::abs(e));
+          tr[j + 1] = e;
+        }
+        r.trace.push_back(tr);
+        ++r.n;
+        return std::string();
+      },
+      err);
+  if (!ok) return false;
   if (r.n == 0) {
     err = path + ": no cycle in state moving";
     return false;
@@ -170,24 +251,310 @@ bool read_run(const std::string& path, Run& r, std::string& err) {
   return true;
 }
 
+std::string base_name(const std::string& path) {
+  const std::size_t slash = path.rfind('/');
+  return slash == std::string::npos ? path : path.substr(slash + 1);
+}
+
+// Whether `path` is named as the flight recorder names its files: fault-<UTC time>-<cause>.csv.
+bool is_flight_record_name(const std::string& path) {
+  const std::string b = base_name(path);
+  return b.size() > 10 && b.starts_with("fault-") && b.ends_with(".csv");
+}
+
+// The cause and the time from fault-<UTC time>-<cause>.csv, or fault-<UTC time>-<cause>-<k>.csv
+// (the flight recorder's k-th file of one millisecond and cause). The cause is the part after
+// the last '-' (fault codes have none, a UTC time may); one that is no fault code's spelling
+// (lower case, digits, '_') is left empty.
+void name_parts(const std::string& stem, std::string& utc, std::string& cause) {
+  if (!stem.starts_with("fault-")) return;
+  std::string rest = stem.substr(6);
+  if (const std::size_t k = rest.rfind('-');
+      k != std::string::npos && k + 1 < rest.size() && rest.find_first_not_of("0123456789", k + 1) == std::string::npos)
+    rest.resize(k);
+  const std::size_t dash = rest.rfind('-');
+  if (dash == std::string::npos || dash == 0 || dash + 1 == rest.size()) return;
+  const std::string c = rest.substr(dash + 1);
+  for (const char ch : c)
+    if (!((ch >= 'a' && ch <= 'z') || (ch >= '0' && ch <= '9') || ch == '_')) return;
+  cause = c;
+  utc = rest.substr(0, dash);
+}
+
+bool read_flight(const std::string& path, Flight& fr, std::string& err) {
+  const bool ok = scan(
+      path, true,
+      [&](const Row& row) {
+        if (fr.t.size() >= kMaxFlightRows)
+          return "more than " + std::to_string(kMaxFlightRows) +
+                 " rows: longer than a flight record can be (a recording? leave out --flight)";
+        if (!fr.t.empty() && !(row.t > fr.t.back()))
+          return "t = " + pkmd::tools::num(row.t) + " s does not increase (previous row " +
+                 pkmd::tools::num(fr.t.back()) + " s)";
+        std::size_t s = 0;
+        while (s < fr.state_names.size() && fr.state_names[s] != row.state) ++s;
+        if (s == fr.state_names.size()) {
+          if (s >= kMaxStateNames) return "more than " + std::to_string(kMaxStateNames) + " distinct states";
+          fr.state_names.emplace_back(row.state);
+        }
+        fr.t.push_back(row.t);
+        fr.state.push_back(static_cast<std::uint8_t>(s));
+        Six e{};
+        for (std::size_t j = 0; j < 6; ++j) e[j] = row.e[j] * 1e6;
+        fr.e_um.push_back(e);
+        fr.i_A.push_back(row.i);
+        fr.mode = std::string(row.mode);
+        return std::string();
+      },
+      err);
+  if (!ok) return false;
+  if (fr.t.empty()) {
+    err = path + ": no rows after the header";
+    return false;
+  }
+  fr.file = path;
+  fr.stem = base_name(path);
+  if (fr.stem.ends_with(".csv")) fr.stem.resize(fr.stem.size() - 4);
+  name_parts(fr.stem, fr.utc, fr.cause);
+  auto named = [&](std::size_t k, const char* n) { return fr.state_names[fr.state[k]] == n; };
+  for (std::size_t k = 0; k < fr.t.size() && !fr.faulted; ++k)
+    if (named(k, "faulted")) fr.faulted = k;
+  // The stopping run right before faulted; without a faulted row, the last stopping run (the
+  // window ended while a controlled stop was braking).
+  std::optional<std::size_t> end = fr.faulted;
+  if (!end) {
+    for (std::size_t k = fr.t.size(); k-- > 0;)
+      if (named(k, "stopping")) {
+        end = k + 1;
+        break;
+      }
+  }
+  if (end && *end > 0 && named(*end - 1, "stopping")) {
+    std::size_t k = *end - 1;
+    while (k > 0 && named(k - 1, "stopping")) --k;
+    fr.stopping = k;
+  }
+  fr.reference = fr.faulted ? *fr.faulted : fr.stopping ? *fr.stopping : fr.t.size() - 1;
+  return true;
+}
+
+// ---- flight records -----------------------------------------------------------------------
+
+// What row fr.reference is, in words and in the JSON.
+const char* reference_kind(const Flight& fr) { return fr.faulted ? "faulted" : fr.stopping ? "stopping" : "end"; }
+
+double rel(const Flight& fr, std::size_t k) { return fr.t[k] - fr.t[fr.reference]; }
+
+// The state changes: (row, state), the first row included; at most `max` of them.
+std::vector<std::pair<std::size_t, std::uint8_t>> state_changes(const Flight& fr, std::size_t max, std::size_t& more) {
+  std::vector<std::pair<std::size_t, std::uint8_t>> out;
+  more = 0;
+  for (std::size_t k = 0; k < fr.t.size(); ++k) {
+    if (k > 0 && fr.state[k] == fr.state[k - 1]) continue;
+    if (out.size() < max)
+      out.emplace_back(k, fr.state[k]);
+    else
+      ++more;
+  }
+  return out;
+}
+
+struct FlightFigures {
+  // Up to t = 0: the largest |e| [um]; the whole window: the largest |i| [A]; the last cycle
+  // before t = 0 (at a fault the faulted rows have the loop open: e and i published as 0).
+  Six e_max_before{}, e_last{}, i_max{}, i_last{};  // [um], [um], [A], [A]
+  double e_span = 0, i_span = 0;                    // largest |e| [um], |i| [A] in the window
+};
+
+FlightFigures figures_of(const Flight& fr) {
+  FlightFigures f;
+  for (std::size_t k = 0; k < fr.t.size(); ++k)
+    for (std::size_t j = 0; j < 6; ++j) {
+      if (k <= fr.reference) f.e_max_before[j] = std::max(f.e_max_before[j], std::abs(fr.e_um[k][j]));
+      f.i_max[j] = std::max(f.i_max[j], std::abs(fr.i_A[k][j]));
+      f.e_span = std::max(f.e_span, std::abs(fr.e_um[k][j]));
+      f.i_span = std::max(f.i_span, std::abs(fr.i_A[k][j]));
+    }
+  const std::size_t last = fr.reference > 0 ? fr.reference - 1 : 0;
+  f.e_last = fr.e_um[last];
+  f.i_last = fr.i_A[last];
+  return f;
+}
+
+std::string fixed(double v, int prec) {
+  char b[64];
+  std::snprintf(b, sizeof b, "%.*f", prec, v);
+  return b;
+}
+
+std::string cause_text(const Flight& fr) { return fr.cause.empty() ? std::string("unknown") : fr.cause; }
+
+void print_flight(const Flight& fr) {
+  const FlightFigures f = figures_of(fr);
+  const std::size_t r = fr.reference;
+  std::printf("flight record %s\n", pkmd::escaped(fr.file).c_str());
+  if (fr.cause.empty())
+    std::printf("  cause not in the file name (the flight recorder names it fault-<UTC time>-<cause>.csv)\n");
+  else
+    std::printf("  cause %s, written %s (UTC, from the file name)\n", fr.cause.c_str(), pkmd::escaped(fr.utc).c_str());
+  const std::string at = "t = " + fixed(fr.t[r], 4) + " s (line " + std::to_string(r + 2) + ")";
+  if (fr.faulted)
+    std::printf("  state faulted at %s: t = 0 below\n", at.c_str());
+  else if (fr.stopping)
+    std::printf("  no row in state faulted; the controlled stop from %s: t = 0 below\n", at.c_str());
+  else
+    std::printf("  no row in state faulted or stopping: t = 0 below is the last row, %s\n", at.c_str());
+  std::printf("  %s s before, %s s after, %zu rows, mode %s\n", fixed(fr.t[r] - fr.t.front(), 3).c_str(),
+              fixed(fr.t.back() - fr.t[r], 3).c_str(), fr.t.size(), fr.mode.c_str());
+  std::size_t more = 0;
+  std::string states;
+  for (const auto& [k, s] : state_changes(fr, 12, more))
+    states += (states.empty() ? "" : ", ") + pkmd::escaped(fr.state_names[s]) + " at " + fixed(rel(fr, k), 4) + " s";
+  if (more) states += ", ... (" + std::to_string(more) + " more changes)";
+  std::printf("  states: %s\n", states.c_str());
+  std::printf("  %-22s", "");
+  for (int j = 1; j <= 6; ++j) std::printf("  drive %d", j);
+  std::printf("\n");
+  auto line = [](const char* label, const Six& v, int prec) {
+    std::printf("  %-22s", label);
+    for (const double x : v) std::printf(" %8.*f", prec, x);
+    std::printf("\n");
+  };
+  line("|e| max to t = 0 um", f.e_max_before, 1);
+  line("e before t = 0 um", f.e_last, 1);  // the last cycle before it
+  line("|i| max A", f.i_max, 3);
+  line("i before t = 0 A", f.i_last, 3);
+}
+
+nlohmann::json flight_json(const Flight& fr) {
+  const FlightFigures f = figures_of(fr);
+  const std::size_t r = fr.reference;
+  std::size_t more = 0;
+  nlohmann::json states = nlohmann::json::array();
+  for (const auto& [k, s] : state_changes(fr, 1000, more))
+    states.push_back({{"state", fr.state_names[s]}, {"t_rel_s", rel(fr, k)}, {"line", k + 2}});
+  return {{"file", fr.file},
+          {"cause", fr.cause.empty() ? nlohmann::json(nullptr) : nlohmann::json(fr.cause)},
+          {"utc", fr.utc.empty() ? nlohmann::json(nullptr) : nlohmann::json(fr.utc)},
+          {"reference", reference_kind(fr)},
+          {"t_s", fr.t[r]},
+          {"line", r + 2},
+          {"before_s", fr.t[r] - fr.t.front()},
+          {"after_s", fr.t.back() - fr.t[r]},
+          {"rows", fr.t.size()},
+          {"mode", fr.mode},
+          {"states", states},
+          {"states_not_listed", more},
+          {"max_error_before_um", f.e_max_before},
+          {"error_before_um", f.e_last},
+          {"max_current_A", f.i_max},
+          {"current_before_A", f.i_last}};
+}
+
+// The figure's data: t relative to the reference, e [um], i [A], then the markers' columns
+// (NaN except on their row: drawn as impulses up and down, a vertical line across each panel).
+std::string flight_csv(const Flight& fr, const FlightFigures& f) {
+  std::string out = "t_rel_s";
+  for (int j = 1; j <= 6; ++j) out += ",e" + std::to_string(j) + "_um";
+  for (int j = 1; j <= 6; ++j) out += ",i" + std::to_string(j) + "_A";
+  out +=
+      ",faulted_e_hi,faulted_e_lo,faulted_i_hi,faulted_i_lo,stopping_e_hi,stopping_e_lo,stopping_i_hi,stopping_i_lo\n";
+  const double eh = std::max(1.0, 1.05 * f.e_span), ih = std::max(0.01, 1.05 * f.i_span);
+  out.reserve(fr.t.size() * 260);
+  for (std::size_t k = 0; k < fr.t.size(); ++k) {
+    rec::append(out, rel(fr, k));
+    for (const Six* v : {&fr.e_um[k], &fr.i_A[k]})
+      for (const double x : *v) {
+        out += ',';
+        rec::append(out, x);
+      }
+    for (const std::optional<std::size_t>& m : {fr.faulted, fr.stopping}) {
+      const bool here = m && *m == k;
+      for (const double x : {eh, -eh, ih, -ih}) {
+        out += ',';
+        if (here)
+          rec::append(out, x);
+        else
+          out += "NaN";
+      }
+    }
+    out += '\n';
+  }
+  return out;
+}
+
+std::string plot_flight(const Flight& fr, const std::string& dir, const std::string& name, std::string& png) {
+  const FlightFigures f = figures_of(fr);
+  const std::string csv = dir + "/" + name + ".csv";
+  png = dir + "/" + name + ".png";
+  if (std::string why = pkmd::tools::write_output_file(csv, flight_csv(fr, f)); !why.empty()) return csv + ": " + why;
+  const std::string cause = cause_text(fr);
+  std::string when = fr.faulted    ? "faulted at t = " + fixed(fr.t[fr.reference], 4) + " s"
+                     : fr.stopping ? "stop from t = " + fixed(fr.t[fr.reference], 4) + " s, not faulted yet"
+                                   : "no fault in it";
+  const std::string head = "flight record " + cause + ", " + when + (fr.utc.empty() ? "" : " (" + fr.utc + ")");
+  const std::string xlabel = std::string("t [s] relative to ") + (fr.faulted    ? "the fault (state faulted)"
+                                                                  : fr.stopping ? "the stop"
+                                                                                : "the last row");
+  auto panel = [&](const std::string& title, const std::string& ylabel, int first, int marker) {
+    pkmd::tools::Figure p;
+    p.csv = csv;
+    p.title = title;
+    p.xlabel = xlabel;
+    p.ylabel = ylabel;
+    for (int j = 0; j < 6; ++j) p.series.push_back({"drive " + std::to_string(j + 1), first + j, "lines lw 1.5"});
+    // Column 14 on: faulted e hi/lo, i hi/lo, then stopping's (flight_csv).
+    if (fr.faulted) {
+      p.series.push_back({"faulted: " + cause, 14 + marker, "impulses lw 2 lc rgb 'red'"});
+      p.series.push_back({"", 15 + marker, "impulses lw 2 lc rgb 'red'"});
+    }
+    if (fr.stopping) {
+      p.series.push_back({"stopping (controlled stop)", 18 + marker, "impulses lw 2 dt 2 lc rgb 'dark-orange'"});
+      p.series.push_back({"", 19 + marker, "impulses lw 2 dt 2 lc rgb 'dark-orange'"});
+    }
+    return p;
+  };
+  const std::vector<pkmd::tools::Figure> panels = {panel(head, "following error q_d - q [um]", 2, 0),
+                                                   panel("commanded current per drive", "current [A]", 8, 2)};
+  return pkmd::tools::draw_stacked(png, panels, 1100, 380);
+}
+
 }  // namespace
 
 int report(int argc, char** argv) {
   CLI::App app{
-      "pkm-report: tracking-error table and figures from pkmd telemetry recordings (pkmctl record).\n"
+      "pkm-report: tracking-error table and figures from pkmd telemetry recordings (pkmctl record), and the\n"
+      "figure of a fault's flight record (fault-<UTC time>-<cause>.csv: the error and current per drive around\n"
+      "the fault, its moment marked).\n"
       "Exit codes: 0 ok, 1 a bad command line, recording or output path (the message says which)."};
   std::vector<std::string> files;
   std::string plot_dir;
-  bool as_json = false;
-  app.add_option("recordings", files, "CSV recordings, one per run (e.g. pid, feedforward, decoupled)")->required();
-  app.add_option("--plot", plot_dir, "write error figures (drives 1, 3, 6, as the paper's Figs. 6-7) here");
+  bool as_json = false, flight = false;
+  app.add_option("recordings", files,
+                 "CSV recordings, one per run (e.g. pid, feedforward, decoupled); files named fault-*.csv are "
+                 "flight records")
+      ->required();
+  app.add_option("--plot", plot_dir,
+                 "write error figures (drives 1, 3, 6, as the paper's Figs. 6-7) here, and one figure per flight "
+                 "record (flight-<name>.png)");
+  app.add_flag("--flight", flight, "read every file as a flight record, whatever its name");
   app.add_flag("--json", as_json, "JSON output");
   if (const auto rc = pkmd::tools::parse_command_line(app, argc, argv)) return *rc;
 
   std::vector<Run> runs;
+  std::vector<Flight> flights;
   for (const auto& f : files) {
-    Run r;
     std::string err;
+    if (flight || is_flight_record_name(f)) {
+      Flight fr;
+      if (!read_flight(f, fr, err)) {
+        std::cerr << "pkm-report: " << err << "\n";
+        return 1;
+      }
+      flights.push_back(std::move(fr));
+      continue;
+    }
+    Run r;
     if (!read_run(f, r, err)) {
       std::cerr << "pkm-report: " << err << "\n";
       return 1;
@@ -203,7 +570,7 @@ int report(int argc, char** argv) {
     }
   }
   if (as_json) {
-    nlohmann::json arr = nlohmann::json::array();
+    nlohmann::json arr = nlohmann::json::array(), fl = nlohmann::json::array();
     for (const auto& r : runs) {
       nlohmann::json rms = nlohmann::json::array(), mx = nlohmann::json::array();
       for (std::size_t j = 0; j < 6; ++j) {
@@ -212,11 +579,14 @@ int report(int argc, char** argv) {
       }
       arr.push_back({{"file", r.file}, {"mode", r.mode}, {"cycles", r.n}, {"rms_error_um", rms}, {"max_error_um", mx}});
     }
-    std::cout << pkmd::tools::json_line(nlohmann::json{{"runs", arr}}) << "\n";
+    for (const auto& fr : flights) fl.push_back(flight_json(fr));
+    std::cout << pkmd::tools::json_line(nlohmann::json{{"runs", arr}, {"flight_records", fl}}) << "\n";
   } else {
-    std::printf("Tracking error per drive while moving (from pkmd's telemetry):\n%-12s %-7s", "mode", "");
-    for (int j = 1; j <= 6; ++j) std::printf("  drive %d", j);
-    std::printf("  sum|max\n");  // RMS rows: the sum over the drives; max rows: the largest
+    if (!runs.empty()) {
+      std::printf("Tracking error per drive while moving (from pkmd's telemetry):\n%-12s %-7s", "mode", "");
+      for (int j = 1; j <= 6; ++j) std::printf("  drive %d", j);
+      std::printf("  sum|max\n");  // RMS rows: the sum over the drives; max rows: the largest
+    }
     for (const auto& r : runs) {
       double srms = 0, smax = 0;
       std::printf("%-12s %-7s", r.mode.c_str(), "RMS um");
@@ -232,8 +602,12 @@ int report(int argc, char** argv) {
       }
       std::printf(" %8.1f\n", smax);
     }
+    for (std::size_t k = 0; k < flights.size(); ++k) {
+      if (k > 0 || !runs.empty()) std::printf("\n");
+      print_flight(flights[k]);
+    }
   }
-  if (!plot_dir.empty()) {
+  if (!plot_dir.empty() && !runs.empty()) {
     std::vector<std::string> csvs;
     for (std::size_t k = 0; k < runs.size(); ++k) {
       // Two runs in one mode must not share (and overwrite) one data file.
@@ -267,6 +641,20 @@ int report(int argc, char** argv) {
       }
     }
     if (!as_json) std::printf("figures in %s (errors-drive1/3/6.png)\n", plot_dir.c_str());
+  }
+  if (!plot_dir.empty()) {
+    for (std::size_t k = 0; k < flights.size(); ++k) {
+      // Two records of one name (from two directories) must not share one figure.
+      const auto same = std::count_if(flights.begin(), flights.begin() + static_cast<std::ptrdiff_t>(k),
+                                      [&](const Flight& o) { return o.stem == flights[k].stem; });
+      const std::string name = "flight-" + flights[k].stem + (same ? "-" + std::to_string(same + 1) : std::string());
+      std::string png;
+      if (std::string err = plot_flight(flights[k], plot_dir, name, png); !err.empty()) {
+        std::cerr << "pkm-report: no plot: " << err << "\n";
+        return 1;
+      }
+      if (!as_json) std::printf("figure %s\n", pkmd::escaped(png).c_str());
+    }
   }
   return 0;
 }

@@ -31,24 +31,32 @@ std::string shown(std::string_view f) {
   return s;
 }
 
-const std::array<std::string, recording::kColumns>& column_names() {
-  static const std::array<std::string, recording::kColumns> names = [] {
-    std::array<std::string, recording::kColumns> n;
-    const std::string h = recording::header();
-    std::size_t k = 0, start = 0;
-    for (std::size_t i = 0; i <= h.size(); ++i)
-      if (i == h.size() || h[i] == ',') {
-        n[k++] = h.substr(start, i - start);
-        start = i + 1;
-      }
-    return n;
-  }();
-  return names;
+using ColumnNames = std::array<std::string, recording::kColumns>;
+
+ColumnNames split_header(const std::string& h) {
+  ColumnNames n;
+  std::size_t k = 0, start = 0;
+  for (std::size_t i = 0; i <= h.size(); ++i)
+    if (i == h.size() || h[i] == ',') {
+      n[k++] = h.substr(start, i - start);
+      start = i + 1;
+    }
+  return n;
+}
+
+// The column names of the header a file has: today's (units in the names) or the legacy one
+// (recordings of earlier versions; the same columns, order and units). Messages name a column
+// as the file does.
+const ColumnNames& column_names(bool legacy) {
+  static const ColumnNames current = split_header(recording::header());
+  static const ColumnNames old = split_header(recording::legacy_header());
+  return legacy ? old : current;
 }
 
 class RowParser {
  public:
-  RowParser(const std::string& name, int line) : name_(name), line_(line) {}
+  RowParser(const std::string& name, int line, const ColumnNames& columns)
+      : name_(name), line_(line), columns_(columns) {}
 
   [[noreturn]] void refuse(const std::string& why) const {
     throw Refusal(name_ + ":" + std::to_string(line_) + ": " + why);
@@ -57,23 +65,24 @@ class RowParser {
     double v = 0;
     const auto r = std::from_chars(f.data(), f.data() + f.size(), v);
     if (f.empty() || r.ec != std::errc() || r.ptr != f.data() + f.size())
-      refuse("column " + column_names()[static_cast<std::size_t>(column)] + ": " + shown(f) + " is not a number");
+      refuse("column " + columns_[static_cast<std::size_t>(column)] + ": " + shown(f) + " is not a number");
     if (!std::isfinite(v))
-      refuse("column " + column_names()[static_cast<std::size_t>(column)] + ": " + shown(f) + " is not finite");
+      refuse("column " + columns_[static_cast<std::size_t>(column)] + ": " + shown(f) + " is not finite");
     return v;
   }
   std::uint64_t integer(std::string_view f, int column, std::uint64_t max) const {
     std::uint64_t v = 0;
     const auto r = std::from_chars(f.data(), f.data() + f.size(), v);
     if (f.empty() || r.ec != std::errc() || r.ptr != f.data() + f.size() || v > max)
-      refuse("column " + column_names()[static_cast<std::size_t>(column)] + ": " + shown(f) +
-             " is not an integer in [0, " + std::to_string(max) + "]");
+      refuse("column " + columns_[static_cast<std::size_t>(column)] + ": " + shown(f) + " is not an integer in [0, " +
+             std::to_string(max) + "]");
     return v;
   }
 
  private:
   const std::string& name_;
   int line_;
+  const ColumnNames& columns_;
 };
 
 std::uint8_t name_index(std::vector<std::string>& names, std::string_view f, const RowParser& p, const char* what) {
@@ -113,10 +122,11 @@ Recording parse_recording(std::string_view text, const std::string& name, const 
   std::size_t pos = 0;
   int line = 0;
   std::array<std::string_view, recording::kColumns> f;
+  bool legacy = false;
   while (pos < text.size()) {
     ++line;
     const std::size_t nl = text.find('\n', pos);
-    const RowParser p(name, line);
+    const RowParser p(name, line, column_names(legacy));
     if (nl == std::string_view::npos) p.refuse("truncated: the last line has no newline (the recording was cut short)");
     std::string_view l = text.substr(pos, nl - pos);
     pos = nl + 1;
@@ -124,8 +134,10 @@ Recording parse_recording(std::string_view text, const std::string& name, const 
       p.refuse("line of " + std::to_string(l.size()) + " bytes, longer than " + std::to_string(options.max_line));
     if (!l.empty() && l.back() == '\r') l.remove_suffix(1);
     if (line == 1) {
-      if (l != recording::header())
-        p.refuse("not a pkmd recording: the header is " + shown(l) + ", expected '" + recording::header() + "'");
+      legacy = l == recording::legacy_header();
+      if (l != recording::header() && !legacy)
+        p.refuse("not a pkmd recording: the header is " + shown(l) + ", expected '" + recording::header() +
+                 "' (or the layout of earlier versions, without the units)");
       continue;
     }
     std::size_t n = 0, start = 0;

@@ -220,7 +220,7 @@ TEST(Recorder, RowsKeepFullPrecisionAndStrictlyIncreasingTime) {
   const auto& h = rows[0];
   ASSERT_EQ(h.size(), 3u + 24u + 2u);
   EXPECT_EQ(h[0], "t_s");
-  EXPECT_EQ(h[3], "qd1");
+  EXPECT_EQ(h[3], "qd1_m");
   EXPECT_EQ(h[27], "fresh");
   EXPECT_EQ(h[28], "cycle");
   std::set<double> times;

@@ -55,6 +55,52 @@ TEST(Recording, RoundTripsExactly) {
   EXPECT_EQ(b.where(3), "rec.csv:5");
 }
 
+// Every column names its unit; the recorder's header is exactly this (docs/recordings.md).
+TEST(Recording, TheHeaderNamesEveryUnit) {
+  EXPECT_EQ(recording::header(),
+            "t_s,state,mode,qd1_m,qd2_m,qd3_m,qd4_m,qd5_m,qd6_m,q1_m,q2_m,q3_m,q4_m,q5_m,q6_m,e1_m,e2_m,e3_m,e4_m,e5_m,"
+            "e6_m,i1_A,i2_A,i3_A,i4_A,i5_A,i6_A,fresh,cycle");
+  EXPECT_EQ(recording::legacy_header(),
+            "t_s,state,mode,qd1,qd2,qd3,qd4,qd5,qd6,q1,q2,q3,q4,q5,q6,e1,e2,e3,e4,e5,e6,i1,i2,i3,i4,i5,i6,fresh,cycle");
+  EXPECT_TRUE(recording_csv(small()).starts_with(recording::header() + "\n"));
+}
+
+// Recordings of earlier versions (no units in the names, the same columns) are read as they
+// were, and messages name their columns as the file does.
+TEST(Recording, ReadsTheLegacyHeader) {
+  const Recording r = small();
+  std::string csv = recording_csv(r);
+  csv.replace(0, recording::header().size(), recording::legacy_header());
+  const Recording b = parse_recording(csv, "old.csv");
+  ASSERT_EQ(b.size(), r.size());
+  for (std::size_t k = 0; k < r.size(); ++k) {
+    EXPECT_EQ(b.t[k], r.t[k]);
+    EXPECT_EQ(b.q_d[k], r.q_d[k]);
+    EXPECT_EQ(b.q[k], r.q[k]);
+    EXPECT_EQ(b.current[k], r.current[k]);
+    EXPECT_EQ(b.fresh[k], r.fresh[k]);
+    EXPECT_EQ(b.cycle[k], r.cycle[k]);
+  }
+  std::string line = "0.0015,moving,decoupled";
+  for (int k = 0; k < 24; ++k) line += k == 8 ? ",abc" : ",0.9";
+  line += ",63,10";
+  const std::string bad = refusal(with_row(csv, 3, line));
+  EXPECT_NE(bad.find("rec.csv:5: column q3: 'abc' is not a number"), std::string::npos) << bad;
+  // Written again, it has today's header.
+  EXPECT_TRUE(recording_csv(b).starts_with(recording::header() + "\n"));
+}
+
+// Half of each is neither layout: refused, naming both.
+TEST(Recording, RefusesAHeaderMixingTheLayouts) {
+  std::string csv = recording_csv(small());
+  const std::size_t at = csv.find("e1_m");
+  ASSERT_NE(at, std::string::npos);
+  csv.replace(at, 4, "e1");
+  const std::string why = refusal(csv);
+  EXPECT_NE(why.find("rec.csv:1: not a pkmd recording"), std::string::npos) << why;
+  EXPECT_NE(why.find("without the units"), std::string::npos) << why;
+}
+
 TEST(Recording, RefusesAWrongHeader) {
   std::string csv = recording_csv(small());
   csv.replace(0, 3, "time");
@@ -72,12 +118,12 @@ TEST(Recording, RefusesANonNumberAndANaN) {
   std::string line = "0.0015,moving,decoupled";
   for (int k = 0; k < 24; ++k) line += k == 8 ? ",abc" : ",0.9";
   line += ",63,10";
-  EXPECT_NE(refusal(with_row(csv, 3, line)).find("rec.csv:5: column q3: 'abc' is not a number"), std::string::npos)
+  EXPECT_NE(refusal(with_row(csv, 3, line)).find("rec.csv:5: column q3_m: 'abc' is not a number"), std::string::npos)
       << refusal(with_row(csv, 3, line));
   std::string nan_line = "0.0015,moving,decoupled";
   for (int k = 0; k < 24; ++k) nan_line += k == 20 ? ",nan" : ",0.9";
   nan_line += ",63,10";
-  EXPECT_NE(refusal(with_row(csv, 3, nan_line)).find("rec.csv:5: column i3: 'nan' is not finite"), std::string::npos)
+  EXPECT_NE(refusal(with_row(csv, 3, nan_line)).find("rec.csv:5: column i3_A: 'nan' is not finite"), std::string::npos)
       << refusal(with_row(csv, 3, nan_line));
 }
 

@@ -21,7 +21,7 @@ struct Tracking {
 Tracking tracking_of(const std::string& path) {
   std::ifstream f(path);
   std::string line;
-  std::getline(f, line);  // header: t_s,state,mode,qd1..6,q1..6,e1..6,...
+  std::getline(f, line);  // header: t_s,state,mode,qd1_m..6,q1_m..6,e1_m..6,...
   std::array<double, 6> ss{};
   Tracking t;
   while (std::getline(f, line)) {

@@ -49,7 +49,7 @@ class PkmdMotion : public PkmdTest {
     const auto col = [&](const std::string& name) {
       return static_cast<std::size_t>(std::find(rows[0].begin(), rows[0].end(), name) - rows[0].begin());
     };
-    const std::size_t state = col("state"), e1 = col("e1");
+    const std::size_t state = col("state"), e1 = col("e1_m");
     ASSERT_LT(e1 + 5, rows[0].size());
     std::size_t first = 0, last = 0;
     for (std::size_t i = 1; i < rows.size(); ++i)
@@ -311,7 +311,7 @@ TEST_F(PkmdMotion, AMotionStartsFromTheHeldPoseWithoutAStepInTheDesiredMotion) {
   const auto col = [&](const std::string& name) {
     return static_cast<std::size_t>(std::find(rows[0].begin(), rows[0].end(), name) - rows[0].begin());
   };
-  const std::size_t state = col("state"), qd1 = col("qd1"), e1 = col("e1");
+  const std::size_t state = col("state"), qd1 = col("qd1_m"), e1 = col("e1_m");
   std::size_t first = 0;
   for (std::size_t i = 2; i < rows.size() && first == 0; ++i)
     if (rows[i][state] == "moving" && rows[i - 1][state] == "holding") first = i;

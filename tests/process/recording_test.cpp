@@ -4,6 +4,9 @@
 // stop` reports the rows and the gaps; names that are not UTF-8 get well-formed replies.
 #include <sys/ptrace.h>
 
+#include <charconv>
+#include <cmath>
+
 #include "../support/csv_rows.hpp"
 #include "pkmd_process.hpp"
 
@@ -127,6 +130,64 @@ TEST_F(PkmdRecording, FullPrecisionStrictlyIncreasingTimeAndTheRowsReported) {
     ASSERT_NEAR(t - t0, static_cast<double>(c - c0) * 0.0005, 1e-9) << "row " << i << ": " << rows[i][t_col];
     prev = t;
   }
+}
+
+// The header names every unit (recording_format.hpp); each number in a row is the shortest
+// text that reads back to the double pkmd had: it reads back and prints again to the same
+// text, e = q_d - q holds to the last bit (a rounded q_d or q would break it), and t is an
+// exact multiple of the period in nanoseconds; t strictly increases. Through a move, so
+// that the values are not those of a machine at rest.
+TEST_F(PkmdRecording, EveryNumberRoundTripsAndTimeStrictlyIncreases) {
+  ASSERT_NO_FATAL_FAILURE(enable());
+  const std::string f = dir_.file("move.csv");
+  ASSERT_EQ(record(f).exit_code, 0);
+  ASSERT_EQ(ctl("move 0.003 0.002 0.801 0.008 0.005 0.012 --wait", 60).exit_code, 0) << log_excerpt();
+  ASSERT_EQ(ctl("record stop", 15).exit_code, 0);
+  const auto rows = rows_of(f);
+  ASSERT_GT(rows.size(), 100u);
+  std::string header;
+  for (const auto& c : rows[0]) header += (header.empty() ? "" : ",") + c;
+  EXPECT_EQ(header,
+            "t_s,state,mode,qd1_m,qd2_m,qd3_m,qd4_m,qd5_m,qd6_m,q1_m,q2_m,q3_m,q4_m,q5_m,q6_m,e1_m,e2_m,e3_m,e4_m,e5_m,"
+            "e6_m,i1_A,i2_A,i3_A,i4_A,i5_A,i6_A,fresh,cycle");
+  const auto shortest = [](const std::string& cell) {
+    const double v = std::stod(cell);
+    char b[32];
+    const auto r = std::to_chars(b, b + sizeof b, v);
+    return std::string(b, r.ptr) == cell;
+  };
+  double prev = -1;
+  long long ns0 = -1;
+  std::uint64_t c0 = 0;
+  std::size_t checked_e = 0, moving = 0;
+  for (std::size_t i = 1; i < rows.size(); ++i) {
+    const auto& r = rows[i];
+    ASSERT_EQ(r.size(), 29u) << i;
+    ASSERT_TRUE(shortest(r[0])) << "row " << i << ": t " << r[0];
+    for (std::size_t k = 3; k < 27; ++k) ASSERT_TRUE(shortest(r[k])) << "row " << i << " column " << k << ": " << r[k];
+    const double t = std::stod(r[0]);
+    ASSERT_GT(t, prev) << "row " << i;
+    prev = t;
+    // Machine time is an integer count of nanoseconds times 1e-9, in lockstep one period a cycle.
+    const long long ns = std::llround(t * 1e9);
+    ASSERT_EQ(static_cast<double>(ns) * 1e-9, t) << "row " << i << ": " << r[0];
+    const std::uint64_t c = std::stoull(r[28]);
+    if (ns0 < 0) {
+      ns0 = ns;
+      c0 = c;
+    }
+    ASSERT_EQ(ns - ns0, static_cast<long long>(c - c0) * 500000) << "row " << i;
+    moving += r[1] == "moving";
+    bool any = false;
+    for (std::size_t j = 0; j < 6; ++j) any = any || std::stod(r[15 + j]) != 0.0;
+    if (!any) continue;  // not controlling: the error is published as 0
+    for (std::size_t j = 0; j < 6; ++j)
+      ASSERT_EQ(std::stod(r[15 + j]), std::stod(r[3 + j]) - std::stod(r[9 + j]))
+          << "row " << i << " drive " << j + 1 << ": " << r[15 + j] << " = " << r[3 + j] << " - " << r[9 + j];
+    ++checked_e;
+  }
+  EXPECT_GT(moving, 100u);
+  EXPECT_GT(checked_e, rows.size() / 2);
 }
 
 // The supervisor stalls (its thread stopped by ptrace; the RT loop runs on) for longer than

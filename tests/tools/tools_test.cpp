@@ -80,8 +80,13 @@ std::string sq(const std::string& s) {
   return q + "'";
 }
 
-// A recording as `pkmctl record` writes it: t_s,state,mode,qd1..6,q1..6,e1..6,i1..6,fresh.
+// A recording as `pkmctl record` writes it, the units in the column names:
+// t_s,state,mode,qd1_m..6,q1_m..6,e1_m..6,i1_A..6,fresh (without the cycle: the report reads by name).
 const std::string kRecordingHeader =
+    "t_s,state,mode,qd1_m,qd2_m,qd3_m,qd4_m,qd5_m,qd6_m,q1_m,q2_m,q3_m,q4_m,q5_m,q6_m,e1_m,e2_m,e3_m,e4_m,e5_m,e6_m,"
+    "i1_A,i2_A,i3_A,i4_A,i5_A,i6_A,fresh\n";
+// The same as recordings of earlier versions name the columns (without the units).
+const std::string kLegacyRecordingHeader =
     "t_s,state,mode,qd1,qd2,qd3,qd4,qd5,qd6,q1,q2,q3,q4,q5,q6,e1,e2,e3,e4,e5,e6,i1,i2,i3,i4,i5,i6,fresh\n";
 
 // One cycle in `state`: q = 0.5 m, the error of drive j is `scale` * j um, currents 0.1 A.
@@ -329,7 +334,7 @@ TEST(PkmReport, ColumnsAreReadByTheirHeaderName) {
 
 TEST(PkmReport, AMissingColumnIsNamed) {
   const Scratch s;
-  for (const std::string gone : {"e4", "t_s", "state", "mode"}) {
+  for (const std::string gone : {"e4_m", "t_s", "state", "mode"}) {
     std::string header = kRecordingHeader, rows = recording(3);
     const std::string rec = s.write("missing.csv", [&] {
       // Drop the column from the header and every row.
@@ -407,6 +412,277 @@ TEST(PkmReport, MissingGnuplotIsAClearError) {
   EXPECT_TRUE(contains(err, "pkm-report: no plot: gnuplot not found")) << err;
 }
 
+// Recordings of earlier versions (no units in the column names) are read as they were.
+TEST(PkmReport, ReadsRecordingsOfEarlierVersions) {
+  const Scratch s;
+  std::string old = recording(10);
+  old.replace(0, kRecordingHeader.size(), kLegacyRecordingHeader);
+  const std::string rec_new = s.write("new.csv", recording(10)), rec_old = s.write("old.csv", old);
+  const Proc a = run(std::string(PKM_REPORT) + " --json " + sq(rec_new)),
+             b = run(std::string(PKM_REPORT) + " --json " + sq(rec_old));
+  ASSERT_EQ(a.status, 0) << a.out;
+  ASSERT_EQ(b.status, 0) << b.out;
+  const json ja = json::parse(a.out), jb = json::parse(b.out);
+  EXPECT_EQ(ja["runs"][0]["rms_error_um"], jb["runs"][0]["rms_error_um"]);
+  EXPECT_EQ(jb["runs"][0]["cycles"], 10);
+  // A bad cell is named by the file's own column name.
+  const std::string bad = s.write(
+      "old-bad.csv", kLegacyRecordingHeader + recording_row(0) + [] {
+        std::string r = recording_row(1);
+        const std::size_t at = r.find(",0.1");  // i1
+        return r.replace(at, 4, ",x");
+      }());
+  const Proc c = run(std::string(PKM_REPORT) + " " + sq(bad));
+  EXPECT_EQ(c.status, 1) << c.out;
+  EXPECT_TRUE(contains(c.out, bad + ":3: column 22 (i1): not a number: 'x'")) << c.out;
+  // Without either name: both are said.
+  std::string no_e4 = kLegacyRecordingHeader;
+  no_e4.replace(no_e4.find(",e4,"), 4, ",x4,");
+  const Proc d = run(std::string(PKM_REPORT) + " " + sq(s.write("no-e4.csv", no_e4 + recording_row(0))));
+  EXPECT_EQ(d.status, 1) << d.out;
+  EXPECT_TRUE(contains(d.out, "no column 'e4_m' (or 'e4')")) << d.out;
+}
+
+// ---- pkm-report: flight records ---------------------------------------------------------------
+
+// A synthetic flight record as the flight recorder writes it (the recording format, every
+// number in its shortest form): `before` rows moving (the error of drive 3 growing to 10.5 mm,
+// the following-error limit crossed), `stopping` rows of a controlled stop, then `after` rows
+// faulted (the currents off). t from 61.5 s at 2 kHz; drive j's error j um + the ramp,
+// current 0.1 j A.
+namespace {
+struct FlightRows {
+  int before = 4000, stopping = 0, after = 600;
+  bool with_cycle = true;
+};
+std::string flight_record(const FlightRows& f) {
+  std::string s = kRecordingHeader.substr(0, kRecordingHeader.size() - 1) + (f.with_cycle ? ",cycle\n" : "\n");
+  const int n = f.before + f.stopping + f.after;
+  char b[64];
+  for (int k = 0; k < n; ++k) {
+    const std::string state = k < f.before ? "moving" : k < f.before + f.stopping ? "stopping" : "faulted";
+    std::snprintf(b, sizeof b, "%.17g", 61.5 + 0.0005 * k);
+    std::string r = std::string(b) + "," + state + ",decoupled";
+    for (int j = 1; j <= 12; ++j) r += ",0.8";  // qd, q
+    for (int j = 1; j <= 6; ++j) {
+      double e = j * 1e-6;
+      if (j == 3) e += 0.0105 * std::min(1.0, static_cast<double>(k) / f.before);
+      std::snprintf(b, sizeof b, ",%.17g", e);
+      r += b;
+    }
+    for (int j = 1; j <= 6; ++j) {
+      std::snprintf(b, sizeof b, ",%.17g", state == "faulted" ? 0.0 : 0.1 * j);
+      r += b;
+    }
+    r += ",63";
+    if (f.with_cycle) {
+      r += ',';  // appended, not "," + ...: GCC 12 warns falsely (-Wrestrict) on that
+      r += std::to_string(123000 + k);
+    }
+    s += r;
+    s += '\n';
+  }
+  return s;
+}
+
+const std::string kFlightName = "fault-20260102T030405.678Z-following_error.csv";  // as pkmd names it
+}  // namespace
+
+TEST(PkmReport, AFlightRecordIsSummarisedAroundTheFault) {
+  const Scratch s;
+  const std::string f = s.write(kFlightName, flight_record({}));
+  const Proc r = run(std::string(PKM_REPORT) + " --json " + sq(f));
+  ASSERT_EQ(r.status, 0) << r.out;
+  const json j = json::parse(r.out);
+  EXPECT_TRUE(j["runs"].empty());  // not a run: no table of a motion
+  ASSERT_EQ(j["flight_records"].size(), 1u) << r.out;
+  const json& fr = j["flight_records"][0];
+  EXPECT_EQ(fr["cause"], "following_error");
+  EXPECT_EQ(fr["utc"], "20260102T030405.678Z");
+  EXPECT_EQ(fr["reference"], "faulted");
+  EXPECT_EQ(fr["t_s"].get<double>(), 61.5 + 0.0005 * 4000);  // exactly the first faulted row's
+  EXPECT_EQ(fr["line"], 4002);
+  EXPECT_NEAR(fr["before_s"].get<double>(), 2.0, 1e-9);
+  EXPECT_NEAR(fr["after_s"].get<double>(), 0.2995, 1e-9);
+  EXPECT_EQ(fr["rows"], 4600);
+  ASSERT_EQ(fr["states"].size(), 2u);
+  EXPECT_EQ(fr["states"][0]["state"], "moving");
+  EXPECT_NEAR(fr["states"][0]["t_rel_s"].get<double>(), -2.0, 1e-9);
+  EXPECT_EQ(fr["states"][1]["state"], "faulted");
+  EXPECT_EQ(fr["states"][1]["t_rel_s"].get<double>(), 0.0);
+  EXPECT_NEAR(fr["max_error_before_um"][2].get<double>(), 10503.0, 1e-6);
+  EXPECT_NEAR(fr["error_before_um"][2].get<double>(), 3.0 + 10500.0 * 3999 / 4000, 1e-6);  // the last cycle before
+  EXPECT_NEAR(fr["max_current_A"][5].get<double>(), 0.6, 1e-12);
+  EXPECT_NEAR(fr["current_before_A"][5].get<double>(), 0.6, 1e-12);  // the faulted rows have it off
+  // The text says the same.
+  const Proc t = run(std::string(PKM_REPORT) + " " + sq(f));
+  ASSERT_EQ(t.status, 0) << t.out;
+  EXPECT_TRUE(contains(t.out, "cause following_error, written 20260102T030405.678Z")) << t.out;
+  EXPECT_TRUE(contains(t.out, "state faulted at t = 63.5000 s (line 4002)")) << t.out;
+  EXPECT_TRUE(contains(t.out, "states: moving at -2.0000 s, faulted at 0.0000 s")) << t.out;
+  EXPECT_TRUE(contains(t.out, "10503.0")) << t.out;
+}
+
+// The figure: the data file has the error and current per drive against t relative to the
+// fault, and the marker (a vertical line, titled with the cause) exactly on the faulted row.
+TEST(PkmReport, AFlightRecordsFigureMarksTheFault) {
+  const Scratch s;
+  const std::string f = s.write(kFlightName, flight_record({}));
+  const std::string plots = s.file("plots");
+  const Proc r = run(std::string(PKM_REPORT) + " --plot " + sq(plots) + " " + sq(f));
+  ASSERT_EQ(r.status, 0) << r.out;
+  const std::string stem = "flight-" + kFlightName.substr(0, kFlightName.size() - 4);
+  EXPECT_TRUE(contains(r.out, "figure " + plots + "/" + stem + ".png")) << r.out;
+  ASSERT_TRUE(std::filesystem::exists(plots + "/" + stem + ".png"));
+  EXPECT_GT(std::filesystem::file_size(plots + "/" + stem + ".png"), 10000u);
+  std::ifstream in(plots + "/" + stem + ".csv");
+  std::string line;
+  std::getline(in, line);
+  EXPECT_EQ(line,
+            "t_rel_s,e1_um,e2_um,e3_um,e4_um,e5_um,e6_um,i1_A,i2_A,i3_A,i4_A,i5_A,i6_A,faulted_e_hi,faulted_e_lo,"
+            "faulted_i_hi,faulted_i_lo,stopping_e_hi,stopping_e_lo,stopping_i_hi,stopping_i_lo");
+  int rows = 0, marked = 0;
+  while (std::getline(in, line)) {
+    std::vector<std::string> c;
+    std::stringstream ls(line);
+    for (std::string cell; std::getline(ls, cell, ',');) c.push_back(cell);
+    ASSERT_EQ(c.size(), 21u) << line;
+    const bool at_fault = rows == 4000;
+    if (at_fault) {
+      EXPECT_EQ(c[0], "0");
+      EXPECT_NEAR(std::stod(c[13]), 1.05 * 10503.0, 1e-6);  // the error panel's whole height
+      EXPECT_EQ(std::stod(c[14]), -std::stod(c[13]));
+      EXPECT_NEAR(std::stod(c[15]), 0.63, 1e-12);
+    }
+    for (int k = 13; k < 17; ++k) marked += c[static_cast<std::size_t>(k)] != "NaN";
+    for (int k = 17; k < 21; ++k) EXPECT_EQ(c[static_cast<std::size_t>(k)], "NaN");  // no controlled stop
+    ++rows;
+  }
+  EXPECT_EQ(rows, 4600);
+  EXPECT_EQ(marked, 4);
+}
+
+// A controlled stop (category 1): the fault latched at the start of stopping, the drives
+// disabled at rest: both moments marked, t = 0 at faulted. Cut off while braking (no faulted
+// row in the window), the stop is t = 0.
+TEST(PkmReport, AFlightRecordOfAControlledStopMarksTheStopToo) {
+  const Scratch s;
+  const std::string f = s.write("fault-20260102T030405Z-current_saturated.csv", flight_record({4000, 500, 100}));
+  const Proc r = run(std::string(PKM_REPORT) + " --json " + sq(f));
+  ASSERT_EQ(r.status, 0) << r.out;
+  const json fr = json::parse(r.out)["flight_records"][0];
+  EXPECT_EQ(fr["cause"], "current_saturated");
+  EXPECT_EQ(fr["utc"], "20260102T030405Z");
+  EXPECT_EQ(fr["reference"], "faulted");
+  ASSERT_EQ(fr["states"].size(), 3u);
+  EXPECT_EQ(fr["states"][1]["state"], "stopping");
+  EXPECT_NEAR(fr["states"][1]["t_rel_s"].get<double>(), -0.25, 1e-9);
+  const Proc p = run(std::string(PKM_REPORT) + " --plot " + sq(s.file("plots")) + " " + sq(f));
+  ASSERT_EQ(p.status, 0) << p.out;
+  std::ifstream in(s.file("plots/flight-fault-20260102T030405Z-current_saturated.csv"));
+  std::string line;
+  int stop_marks = 0, fault_marks = 0;
+  for (int row = -1; std::getline(in, line); ++row) {
+    if (row < 0) continue;
+    std::vector<std::string> c;
+    std::stringstream ls(line);
+    for (std::string cell; std::getline(ls, cell, ',');) c.push_back(cell);
+    if (c[17] != "NaN") {
+      EXPECT_EQ(row, 4000) << line;
+      ++stop_marks;
+    }
+    if (c[13] != "NaN") {
+      EXPECT_EQ(row, 4500) << line;
+      ++fault_marks;
+    }
+  }
+  EXPECT_EQ(stop_marks, 1);
+  EXPECT_EQ(fault_marks, 1);
+
+  const std::string cut = s.write("fault-20260102T030406Z-current_saturated.csv", flight_record({4000, 300, 0}));
+  const Proc c = run(std::string(PKM_REPORT) + " --json " + sq(cut));
+  ASSERT_EQ(c.status, 0) << c.out;
+  const json fc = json::parse(c.out)["flight_records"][0];
+  EXPECT_EQ(fc["reference"], "stopping");
+  EXPECT_EQ(fc["line"], 4002);
+  const Proc ct = run(std::string(PKM_REPORT) + " --plot " + sq(s.file("plots")) + " " + sq(cut));
+  ASSERT_EQ(ct.status, 0) << ct.out;
+  EXPECT_TRUE(contains(ct.out, "no row in state faulted; the controlled stop from t = 63.5000 s")) << ct.out;
+}
+
+// Any file with --flight; one that shows no fault at all is still drawn (t = 0 its last row).
+// A name pkm-report did not choose reaches gnuplot only quoted: a quote in it is no command.
+TEST(PkmReport, FlightRecordsOfOtherNamesAndHostileNames) {
+  const Scratch s;
+  const std::string plain = s.write("renamed.csv", flight_record({}));
+  Proc r = run(std::string(PKM_REPORT) + " --flight --json " + sq(plain));
+  ASSERT_EQ(r.status, 0) << r.out;
+  json fr = json::parse(r.out)["flight_records"][0];
+  EXPECT_TRUE(fr["cause"].is_null());
+  EXPECT_EQ(fr["reference"], "faulted");
+  const std::string calm = s.write("fault-x-none.csv", flight_record({1000, 0, 0}));
+  r = run(std::string(PKM_REPORT) + " --json " + sq(calm));
+  ASSERT_EQ(r.status, 0) << r.out;
+  fr = json::parse(r.out)["flight_records"][0];
+  EXPECT_EQ(fr["reference"], "end");
+  EXPECT_EQ(fr["line"], 1001);
+  const std::string quoted = s.write("fault-it's\"-following_error.csv", flight_record({200, 0, 20}));
+  r = run(std::string(PKM_REPORT) + " --plot " + sq(s.file("plots")) + " " + sq(quoted) + " " + sq(calm));
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_TRUE(std::filesystem::exists(s.file("plots/flight-fault-it's\"-following_error.png")));
+  EXPECT_TRUE(std::filesystem::exists(s.file("plots/flight-fault-x-none.png")));
+  // The second file of one millisecond and cause (pkmd adds -2), a time with dashes.
+  for (const std::string name : {"fault-20260102T030405.678Z-bus-2.csv", "fault-2026-01-02T03:04:05Z-bus.csv"}) {
+    r = run(std::string(PKM_REPORT) + " --json " + sq(s.write(name, flight_record({200, 0, 20}))));
+    ASSERT_EQ(r.status, 0) << r.out;
+    EXPECT_EQ(json::parse(r.out)["flight_records"][0]["cause"], "bus") << name;
+  }
+  // A cause that is no fault code's spelling is not taken from the name.
+  const std::string odd = s.write("fault-2026-Bad Cause.csv", flight_record({200, 0, 20}));
+  r = run(std::string(PKM_REPORT) + " --json " + sq(odd));
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_TRUE(json::parse(r.out)["flight_records"][0]["cause"].is_null()) << r.out;
+}
+
+// A flight record needs the currents, increasing time and at least one row; what is wrong is
+// named with the line. A run and a flight record in one call: the table and the record.
+TEST(PkmReport, FlightRecordRefusalsAndAMixedCall) {
+  const Scratch s;
+  std::string no_i = flight_record({10, 0, 10});
+  no_i.replace(no_i.find("i4_A"), 4, "x4_A");
+  Proc r = run(std::string(PKM_REPORT) + " " + sq(s.write("fault-a-bus.csv", no_i)));
+  EXPECT_EQ(r.status, 1) << r.out;
+  EXPECT_TRUE(contains(r.out, ":1: no column 'i4_A' (or 'i4')")) << r.out;
+  std::string back = flight_record({10, 0, 10});
+  const std::size_t l5 = [&] {
+    std::size_t p = 0;
+    for (int k = 0; k < 4; ++k) p = back.find('\n', p) + 1;
+    return p;
+  }();
+  back.replace(l5, 4, "61.4");  // line 5 earlier than line 4
+  r = run(std::string(PKM_REPORT) + " " + sq(s.write("fault-b-bus.csv", back)));
+  EXPECT_EQ(r.status, 1) << r.out;
+  EXPECT_TRUE(contains(r.out, "fault-b-bus.csv:5: t = ")) << r.out;
+  EXPECT_TRUE(contains(r.out, "does not increase")) << r.out;
+  // At most 32 distinct states (a file of made-up names is no flight record).
+  std::string states = flight_record({40, 0, 0});
+  for (int k = 0, at = 0; k < 40; ++k) {
+    at = static_cast<int>(states.find(",moving,", static_cast<std::size_t>(at)));
+    states.replace(static_cast<std::size_t>(at), 8, ",s" + std::to_string(100 + k) + ",");
+  }
+  r = run(std::string(PKM_REPORT) + " " + sq(s.write("fault-d-bus.csv", states)));
+  EXPECT_EQ(r.status, 1) << r.out;
+  EXPECT_TRUE(contains(r.out, "fault-d-bus.csv:34: more than 32 distinct states")) << r.out;
+  r = run(std::string(PKM_REPORT) + " " + sq(s.write("fault-c-bus.csv", kRecordingHeader)));
+  EXPECT_EQ(r.status, 1) << r.out;
+  EXPECT_TRUE(contains(r.out, "no rows after the header")) << r.out;
+  const std::string run_file = s.write("run.csv", recording(10)), f = s.write(kFlightName, flight_record({}));
+  r = run(std::string(PKM_REPORT) + " " + sq(run_file) + " " + sq(f));
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_TRUE(contains(r.out, "Tracking error per drive while moving")) << r.out;
+  EXPECT_TRUE(contains(r.out, "flight record " + f)) << r.out;
+}
+
 // ---- pkm-sim: outputs are checked before the simulation --------------------------------------
 
 TEST(PkmSim, BadOutputPathsAreRefusedBeforeTheSimulation) {
@@ -477,7 +753,8 @@ TEST(PkmSim, RunsATrajectoryFileAndRecordsItAsPkmdDoes) {
   // recording::header() (recording_format.hpp; not included here: its namespace would clash
   // with this file's recording()), as pkmd's recorder writes it.
   EXPECT_EQ(lines[0],
-            "t_s,state,mode,qd1,qd2,qd3,qd4,qd5,qd6,q1,q2,q3,q4,q5,q6,e1,e2,e3,e4,e5,e6,i1,i2,i3,i4,i5,i6,fresh,cycle");
+            "t_s,state,mode,qd1_m,qd2_m,qd3_m,qd4_m,qd5_m,qd6_m,q1_m,q2_m,q3_m,q4_m,q5_m,q6_m,e1_m,e2_m,e3_m,e4_m,e5_m,"
+            "e6_m,i1_A,i2_A,i3_A,i4_A,i5_A,i6_A,fresh,cycle");
   EXPECT_EQ(lines.size(), 1u + 500u + 2100u);
   EXPECT_EQ(j["recording"]["rows"], lines.size() - 1);
   EXPECT_EQ(lines[1].rfind("0,holding,decoupled,", 0), 0u) << lines[1];

@@ -9,7 +9,7 @@
 // component) is never followed and ".." cannot leave the directory. pkmd may run as root: a
 // recording to /proc/sys/kernel/hostname must not rename the host. Every refusal says why.
 //
-// What: one CSV row per RT cycle, t_s,state,mode,qd1..6,q1..6,e1..6,i1..6,fresh,cycle; every
+// What: one CSV row per RT cycle, t_s,state,mode,qd1_m..,q1_m..,e1_m..,i1_A..,fresh,cycle; every
 // number in the shortest form that reads back to the same double (full precision), rows in
 // strictly increasing cycle and time. Samples the supervisor never got (the telemetry ring
 // overflowed while it stalled) or slots the RT loop skipped are gaps: counted (cycles missing,

@@ -27,7 +27,7 @@ class Refusal : public std::runtime_error {
 
 struct RecordingOptions {
   double period = 5e-4;                            // the config's control period [s] (> 0)
-  std::size_t max_bytes = std::size_t{256} << 20;  // larger files are refused [bytes] (1 h at 2 kHz is ~250 MiB)
+  std::size_t max_bytes = std::size_t{256} << 20;  // larger files are refused [bytes] (about 9.5 min at 2 kHz, ~450 bytes a row)
   std::size_t max_line = 4096;                     // longest accepted line [bytes] (a row is ~400)
 };
 
@@ -55,7 +55,7 @@ struct Recording {
 };
 
 // Reads and checks the whole file: a regular file (not a FIFO, device or a link to one; judged
-// on the opened descriptor), at most max_bytes, the header of recording::header() on line 1,
+// on the opened descriptor), at most max_bytes, the header of recording::header() (or legacy_header(), before the units) on line 1,
 // every row 29 fields, every number finite, the last line ended by a newline (a missing one is
 // a truncated file), t strictly increasing, cycle + 1 from row to row and t steps at most 1.5
 // periods (a gap), at least 0.5 periods (a recording at another rate than the config's).
