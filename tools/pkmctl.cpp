@@ -1,6 +1,8 @@
 // pkmctl: the command-line client of pkmd's control socket. One connection per invocation,
 // one JSON request per line (daemon/protocol.hpp); human-readable output by default, the raw
-// replies with --json, and a progress line while a motion runs (--wait).
+// replies with --json, a progress line while a motion runs (--wait), and a live view of the
+// telemetry stream (watch).
+#include <sys/ioctl.h>
 #include <sys/stat.h>
 #include <sys/un.h>
 #include <unistd.h>
@@ -28,6 +30,7 @@
 #include "pkmd/daemon/line_client.hpp"
 #include "pkmd/daemon/protocol.hpp"
 #include "tool_support.hpp"
+#include "watch_view.hpp"
 
 namespace {
 
@@ -49,6 +52,44 @@ constexpr auto kPollInterval = std::chrono::milliseconds(100);
 
 volatile std::sig_atomic_t g_interrupted = 0;
 void on_sigint(int) { g_interrupted = 1; }
+volatile std::sig_atomic_t g_resized = 0;  // SIGWINCH, SIGCONT: the next frame is drawn whole, for the size now
+void on_sigwinch(int) { g_resized = 1; }
+
+// watch on a terminal, Ctrl-Z: the cursor shown before the stop (the shell gets it back as it
+// was), hidden again on SIGCONT and the screen redrawn. write(2) and sigaction(2) only: both
+// async-signal-safe.
+void on_sigtstp(int);
+void install(int sig, void (*handler)(int)) {
+  struct sigaction sa {};
+  sa.sa_handler = handler;
+  sigemptyset(&sa.sa_mask);
+  ::sigaction(sig, &sa, nullptr);
+}
+void write_raw(const char* s, std::size_t n) {
+  while (n > 0) {
+    const ssize_t w = ::write(STDOUT_FILENO, s, n);
+    if (w < 0 && errno == EINTR) continue;
+    if (w <= 0) return;
+    s += w;
+    n -= static_cast<std::size_t>(w);
+  }
+}
+void on_sigtstp(int) {
+  const int saved = errno;
+  static constexpr char kShow[] = "\x1b[?25h";
+  write_raw(kShow, sizeof kShow - 1);
+  install(SIGTSTP, SIG_DFL);
+  ::raise(SIGTSTP);  // blocked while this handler runs: the stop comes as it returns
+  errno = saved;
+}
+void on_sigcont(int) {
+  const int saved = errno;
+  static constexpr char kHide[] = "\x1b[?25l";
+  write_raw(kHide, sizeof kHide - 1);
+  install(SIGTSTP, on_sigtstp);
+  g_resized = 1;
+  errno = saved;
+}
 
 // Failure to talk to pkmd (as opposed to pkmd saying no): exit 3.
 struct CommError {
@@ -112,6 +153,9 @@ class Connection {
     }
     if (e != 0) throw CommError{connect_failure(path, e)};
   }
+
+  // The connection's line client, for the stream (watch), which reads lines with no request.
+  LineClient& client() { return client_; }
 
   // Sends one request, returns the reply line; throws CommError.
   std::string exchange(const json& request, int timeout_ms) {
@@ -504,6 +548,169 @@ int wait_for_motion(Session& s, const std::string& label, const json& accepted_r
   }
 }
 
+// ---- watch ---------------------------------------------------------------------------------
+
+constexpr auto kFramePeriod = std::chrono::milliseconds(100);  // about ten frames a second, whatever the rate
+constexpr auto kFirstSampleWait = std::chrono::seconds(1);     // --plain: frames wait this long for a sample
+
+struct WatchOptions {
+  double rate_hz = 100.0;  // [Hz] asked of the stream
+  long long count = 0;     // frames (stream lines with --json), then exit 0; 0: until Ctrl-C
+  bool plain = false;      // one line per frame even on a terminal
+  bool raw = false;        // --json: the stream lines as they come
+  std::string socket;
+};
+
+void write_out(const std::string& s) {
+  std::fwrite(s.data(), 1, s.size(), stdout);
+  std::fflush(stdout);
+}
+
+// The terminal while watch draws on it: the cursor hidden, and shown again however watch ends
+// (its return, an exception unwinding; SIGINT and SIGTERM only set a flag, so the loop ends
+// and this runs). Each frame: cursor home, the lines each cleared to their end, the rest of
+// the screen cleared; one write, so the terminal never shows half a frame.
+class Screen {
+ public:
+  explicit Screen(bool tty) : tty_(tty) {
+    if (tty_) write_out("\x1b[?25l\x1b[H\x1b[2J");
+  }
+  ~Screen() {
+    if (tty_) write_out("\x1b[?25h");
+  }
+  Screen(const Screen&) = delete;
+  Screen& operator=(const Screen&) = delete;
+
+  // Columns and rows of the terminal now (100 x 40 when it does not say).
+  static std::pair<int, int> size() {
+    winsize ws{};
+    if (::ioctl(STDOUT_FILENO, TIOCGWINSZ, &ws) != 0 || ws.ws_col == 0 || ws.ws_row == 0) return {100, 40};
+    return {ws.ws_col, ws.ws_row};
+  }
+
+  void frame(const std::vector<std::string>& lines, int rows, bool resized) {
+    std::string f = resized ? "\x1b[H\x1b[2J" : "\x1b[H";
+    // One row fewer than the terminal has: the last '\n' must not scroll the frame away.
+    const std::size_t n = std::min(lines.size(), static_cast<std::size_t>(std::max(1, rows - 1)));
+    for (std::size_t i = 0; i < n; ++i) f += lines[i] + "\x1b[K\n";
+    f += "\x1b[J";
+    write_out(f);
+  }
+
+ private:
+  bool tty_;
+};
+
+// The stream ended under watch: said on stderr, below the last frame; exit 1.
+int stream_ended(bool tty, const tools::watch::View& v, const std::string& why) {
+  if (tty) write_out("\n");
+  std::fprintf(stderr, "pkmctl: watch: %s, after %llu samples\n", why.c_str(),
+               static_cast<unsigned long long>(v.samples));
+  return kExitError;
+}
+
+// `pkmctl watch`: status (what the first frame shows before a sample: the motion's name, the
+// fault's message), subscribe, then the stream folded into the view and drawn every 0.1 s.
+// Exit 0 after --count frames or on Ctrl-C / SIGTERM, 1 when pkmd ends the stream or refuses
+// the subscription.
+int watch(Session& s, const WatchOptions& o) {
+  namespace w = tools::watch;
+  using Clock = std::chrono::steady_clock;
+  LineClient& c = s.conn.client();
+  w::View v;
+  v.socket = o.socket;
+  {
+    auto [reply, line] = s.call(to_json(Request{cmd::Status{}, nullptr}));
+    const Reply r = read_reply(reply);
+    if (!r.ok) return print_error("watch: status", r);
+    w::apply_status(v, reply);
+  }
+  // Subscribe; stream lines that come before its reply are folded in like any other (pkmd's
+  // cycle rate bounds rate_hz further: a rate above it is refused in the reply).
+  const long id = s.next_id++;
+  if (c.send_all(serialize_line(to_json(Request{cmd::Subscribe{o.rate_hz}, id}))) == EINTR) return kExitOk;
+  const auto reply_by = Clock::now() + std::chrono::milliseconds(s.timeout_ms);
+  std::string line;
+  for (;;) {
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(reply_by - Clock::now());
+    switch (c.read_line(line, std::max(left, std::chrono::milliseconds(0)))) {
+      case LineClient::Read::line: break;
+      case LineClient::Read::timeout:
+        throw CommError{"no reply to subscribe from pkmd within " + fixed(s.timeout_ms / 1000.0, 1) + " s"};
+      case LineClient::Read::closed: throw CommError{"pkmd closed the connection without a reply to subscribe"};
+      case LineClient::Read::too_long: throw CommError{"reply longer than 16 MiB; not pkmd?"};
+      case LineClient::Read::interrupted: return kExitOk;
+      case LineClient::Read::error:
+        throw CommError{"reading the reply: " + std::generic_category().message(c.last_errno())};
+    }
+    if (w::apply(v, line) != w::Line::reply) continue;
+    const json j = json::parse(line, nullptr, false);
+    const Reply r = read_reply(j);
+    if (!r.ok) {
+      if (r.code == ErrorCode::unknown_command)
+        std::fprintf(stderr, "pkmctl: watch: this pkmd has no telemetry stream (older than this pkmctl)\n");
+      return print_error("watch: subscribe", r);
+    }
+    const json* sub = j.contains("subscribed") && j["subscribed"].is_object() ? &j["subscribed"] : nullptr;
+    if (sub && sub->contains("rate_hz") && (*sub)["rate_hz"].is_number()) v.rate_hz = (*sub)["rate_hz"].get<double>();
+    break;
+  }
+
+  const bool tty = !o.plain && !o.raw && ::isatty(STDOUT_FILENO) == 1;
+  Screen screen(tty);
+  if (tty) {
+    install(SIGTSTP, on_sigtstp);
+    install(SIGCONT, on_sigcont);
+  }
+  const auto start = Clock::now();
+  auto next_frame = start + kFramePeriod;
+  auto last_sample = start;
+  long long frames = 0, raw_lines = 0;
+  bool resized = false;
+  for (;;) {
+    if (g_interrupted) return kExitOk;
+    const auto now = Clock::now();
+    if (!o.raw && now >= next_frame) {
+      v.sample_age_s = std::chrono::duration<double>(now - last_sample).count();
+      if (g_resized) {
+        g_resized = 0;
+        resized = true;
+      }
+      if (tty) {
+        const auto [cols, rows] = Screen::size();
+        screen.frame(w::render(v, cols), rows, resized);
+        resized = false;
+        ++frames;
+      } else if (v.have_sample || now - start >= kFirstSampleWait) {
+        write_out(w::render_line(v) + "\n");
+        ++frames;
+      }
+      if (o.count > 0 && frames >= o.count) return kExitOk;
+      next_frame += kFramePeriod;
+      if (next_frame <= now) next_frame = now + kFramePeriod;  // fell behind (a stopped terminal): no burst
+    }
+    const auto wait = o.raw ? std::chrono::milliseconds(1000)
+                            : std::chrono::duration_cast<std::chrono::milliseconds>(next_frame - Clock::now());
+    switch (c.read_line(line, std::max(wait, std::chrono::milliseconds(0)))) {
+      case LineClient::Read::line: {
+        const w::Line kind = w::apply(v, line);
+        if (kind == w::Line::sample) last_sample = Clock::now();
+        if (o.raw && kind != w::Line::reply) {
+          write_out(line + "\n");
+          if (o.count > 0 && ++raw_lines >= o.count) return kExitOk;
+        }
+        break;
+      }
+      case LineClient::Read::timeout: break;
+      case LineClient::Read::interrupted: return kExitOk;
+      case LineClient::Read::closed: return stream_ended(tty, v, "pkmd closed the connection (stopped or restarted?)");
+      case LineClient::Read::too_long: return stream_ended(tty, v, "pkmd sent a line longer than 16 MiB (not pkmd?)");
+      case LineClient::Read::error:
+        return stream_ended(tty, v, "reading the stream: " + std::generic_category().message(c.last_errno()));
+    }
+  }
+}
+
 // ---- settle --------------------------------------------------------------------------------
 
 // Polls status until the machine is enabled, at rest and has stopped ringing: every drive's
@@ -736,6 +943,30 @@ int ctl(int argc, char** argv) {
     label = "record stop";
   });
 
+  WatchOptions watch_opts;
+  auto* watch_cmd = app.add_subcommand(
+      "watch", "a live view of the telemetry stream: state, fault, motion, pose, per drive error and current, timing");
+  watch_cmd
+      ->add_option("--rate", watch_opts.rate_hz,
+                   "stream rate asked of pkmd [Hz]; it sends every d-th cycle, d = round(cycle rate / rate)")
+      ->check(tools::finite_in(1e-3, kMaxStreamRateHz, "Hz"))
+      ->capture_default_str();
+  watch_cmd
+      ->add_option("--count", watch_opts.count,
+                   "draw this many frames (with --json: print this many lines), then exit 0")
+      ->check(CLI::Range(1LL, 1'000'000'000LL));
+  watch_cmd->add_flag("--plain", watch_opts.plain, "one line per frame, also on a terminal (the default without one)");
+  watch_cmd->footer(
+      "On a terminal the view is redrawn in place about ten times a second (Ctrl-C ends it, exit 0); without one, or\n"
+      "with --plain, each frame is one line of key=value. --json prints the stream lines as they come.\n"
+      "Lines pkmctl does not understand are skipped and counted (\"skipped\"); \"lost\" counts the samples pkmd\n"
+      "dropped because this client read too slowly. Exit codes: 0 after --count or Ctrl-C, 1 when pkmd ends the\n"
+      "stream (or refuses it), 2 usage, 3 cannot connect.");
+  watch_cmd->callback([&] {
+    req.command = cmd::Status{};
+    label = "watch";
+  });
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -749,10 +980,23 @@ int ctl(int argc, char** argv) {
   sa.sa_handler = on_sigint;
   sigemptyset(&sa.sa_mask);
   ::sigaction(SIGINT, &sa, nullptr);
+  if (watch_cmd->parsed()) {
+    // watch ends on SIGTERM as on Ctrl-C (the terminal restored); SIGWINCH redraws.
+    ::sigaction(SIGTERM, &sa, nullptr);
+    struct sigaction winch {};
+    winch.sa_handler = on_sigwinch;
+    sigemptyset(&winch.sa_mask);
+    ::sigaction(SIGWINCH, &winch, nullptr);
+  }
 
   try {
     Session s{Connection(socket_path), static_cast<int>(std::lround(timeout_s * 1000.0))};
     if (settle->parsed()) return wait_settled(s, settle_within_um, settle_max_wait_s, raw);
+    if (watch_cmd->parsed()) {
+      watch_opts.raw = raw;
+      watch_opts.socket = socket_path;
+      return watch(s, watch_opts);
+    }
     auto [reply, line] = s.call(to_json(req));
     if (raw) std::printf("%s\n", line.c_str());
     const Reply r = read_reply(reply);

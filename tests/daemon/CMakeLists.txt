@@ -24,6 +24,13 @@ target_compile_definitions(daemon_bus_setup_tests PRIVATE PKMD_SOURCE_DIR="${PRO
 pkmd_add_test(rt_side_test SOURCES rt_side_test.cpp LIBS pkmd::daemon pkmd::test_support pkmd::test_locks pkmd::test_fake_bus pkmd::drivers
   LABELS unit loop)
 target_compile_definitions(rt_side_test PRIVATE PKMD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# pkmctl watch: its view of the telemetry stream (tools/watch_view.hpp) from the lines pkmd's own
+# builders make, and the binary against a fake pkmd, on a pipe and on a pseudo-terminal.
+pkmd_add_test(daemon_pkmctl_watch_tests SOURCES pkmctl_watch_test.cpp LIBS pkmd::daemon pkmd::test_temp_dir Threads::Threads
+  LABELS unit daemon tools)
+target_include_directories(daemon_pkmctl_watch_tests PRIVATE ${PROJECT_SOURCE_DIR}/tools)
+target_compile_definitions(daemon_pkmctl_watch_tests PRIVATE PKMCTL="$<TARGET_FILE:pkmctl>")
+add_dependencies(daemon_pkmctl_watch_tests pkmctl)
 # The telemetry stream: the server's side (bounded queues, decimation), its lines, the flight recorder.
 pkmd_add_test(daemon_server_stream_tests SOURCES control_server_stream_test.cpp LIBS pkmd::daemon_server pkmd::test_temp_dir Threads::Threads LABELS unit daemon)
 pkmd_add_test(daemon_telemetry_stream_tests SOURCES telemetry_stream_test.cpp LIBS pkmd::daemon LABELS unit daemon)
