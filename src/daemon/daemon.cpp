@@ -17,6 +17,7 @@
 #include <fstream>
 #include <iostream>
 #include <map>
+#include <set>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <spdlog/async.h>
@@ -241,6 +242,7 @@ class Daemon {
   std::uint64_t last_flight_fault_cycle_ = 0;
   std::uint64_t fault_cycle_ = 0;                      // the cycle the latched fault came in
   std::string sample_line_;                            // the stream's sample line, reused
+  std::set<pid_t> announced_subscribers_;              // whose subscription the log has told (bounded)
   Clock::time_point last_timing_{};                    // the stream's last timing line
   std::optional<std::chrono::microseconds> watchdog_;  // WATCHDOG=1 period, if systemd asks for one
   Clock::time_point last_ping_{};
@@ -302,8 +304,9 @@ void Daemon::end_motion(const std::string& outcome) {
   motions_.last = MotionOutcome{m.id, m.name, outcome, t, m.duration, motions_.max_error_um};
   log_->info("motion {} '{}' {}: t {:.2f}/{:.2f} s, max error {:.1f} um", m.id, log_text(m.name), outcome, t,
              m.duration, motions_.max_error_um);
-  publish("motion_ended", last_.cycle,
-          {{"id", m.id}, {"name", m.name}, {"outcome", outcome}, {"t", t}, {"max_error_um", motions_.max_error_um}});
+  publish(
+      "motion_ended", last_.cycle,
+      {{"id", m.id}, {"name", m.name}, {"outcome", outcome}, {"motion_t", t}, {"max_error_um", motions_.max_error_um}});
   motions_.current.reset();
   motions_.unseen_samples = 0;
 }
@@ -554,11 +557,13 @@ json Daemon::perform(const cmd::Subscribe& c, const Decision&) {
                        fmt::format("rate_hz {:g} is above the cycle rate ({:g} Hz): every cycle is at most {:g} Hz",
                                    c.rate_hz, rate, rate));
   const std::uint32_t d = stream_decimation(rate, c.rate_hz);
-  // Said once per connection: a client that resubscribes in a loop must not flood the log.
-  const bool again = server_->current_subscription() != 0;
   server_->set_current_subscription(d);
-  if (const Peer* p = server_->current_peer(); p && !again)
+  // Said once per client process: one that resubscribes (or alternates subscribe and
+  // unsubscribe) in a loop must not flood the log and push a fault's lines out of the journal.
+  if (const Peer* p = server_->current_peer(); p && announced_subscribers_.insert(p->pid).second) {
+    if (announced_subscribers_.size() > 1024) announced_subscribers_ = {p->pid};
     log_->info("telemetry stream: pid {} subscribed at {:g} Hz (every {} cycles)", p->pid, rate / d, d);
+  }
   return ok_reply({{"subscribed",
                     {{"rate_hz", rate / d},
                      {"decimation", d},
@@ -598,7 +603,9 @@ void Daemon::write_flight_record(bool at_shutdown) {
   std::string name = flight_record_name(unix_ms, w->cause);
   std::string path = flight_dir_ + "/" + name;
   std::string err = flight_writer_->start(path);
-  for (int k = 2; !err.empty() && k <= 9 && err.find("exists") != std::string::npos; ++k) {
+  // The name taken (by a file, a FIFO, a symlink): the next of a few others; a directory that
+  // refuses every name fails them all at once.
+  for (int k = 2; !err.empty() && k <= 9; ++k) {
     path = flight_dir_ + "/" + name.substr(0, name.size() - 4) + "-" + std::to_string(k) + ".csv";
     err = flight_writer_->start(path);
   }
@@ -616,7 +623,8 @@ void Daemon::write_flight_record(bool at_shutdown) {
                  before, at_shutdown ? ", cut short by the shutdown" : "");
       publish("flight_record", last_.cycle, {{"file", path}, {"samples", w->samples.size()}});
       std::vector<std::string> errors;
-      for (const std::string& old : trim_flight_records(flight_dir_, flight_->config().max_files, errors))
+      const std::string written = std::filesystem::path(path).filename().string();
+      for (const std::string& old : trim_flight_records(flight_dir_, flight_->config().max_files, errors, written))
         log_->info("flight record: removed the oldest, {}", log_text(old));
       for (const std::string& e : errors) log_->warn("flight record: {}", log_text(e));
       return;

@@ -54,20 +54,29 @@ std::string flight_record_name(std::int64_t unix_ms, const std::string& cause) {
   return std::string("fault-") + stamp + "-" + c + ".csv";
 }
 
-std::vector<std::string> trim_flight_records(const std::string& dir, std::size_t keep,
-                                             std::vector<std::string>& errors) {
+std::vector<std::string> trim_flight_records(const std::string& dir, std::size_t keep, std::vector<std::string>& errors,
+                                             const std::string& written) {
   namespace fs = std::filesystem;
-  std::vector<std::string> names;
+  std::vector<std::pair<fs::file_time_type, std::string>> found;
+  bool has_written = false;
   std::error_code ec;
   for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
     const std::string n = it->path().filename().string();
     if (n.size() < 10 || n.rfind("fault-", 0) != 0 || n.compare(n.size() - 4, 4, ".csv") != 0) continue;
     std::error_code sec;
     if (!fs::is_regular_file(it->symlink_status(sec)) || sec) continue;  // a symlink or anything else: not ours
-    names.push_back(n);
+    if (n == written) {
+      has_written = true;
+      continue;
+    }
+    const auto t = it->last_write_time(sec);
+    found.emplace_back(sec ? fs::file_time_type::min() : t, n);
   }
   if (ec) errors.push_back(dir + ": " + ec.message());
-  std::sort(names.begin(), names.end());
+  std::sort(found.begin(), found.end());
+  std::vector<std::string> names;
+  for (auto& f : found) names.push_back(std::move(f.second));
+  if (has_written) keep = keep > 0 ? keep - 1 : 0;
   std::vector<std::string> removed;
   for (std::size_t i = 0; names.size() - i > keep; ++i) {
     std::error_code rec;

@@ -99,6 +99,28 @@ TEST(FlightRecorder, NamesAreTimeStampedAndSafe) {
   EXPECT_LT(flight_record_name(1798083901123, "z"), flight_record_name(1798083901124, "a"));
 }
 
+// Files named for a later time (copied in, or left by a clock stepped back) must not push out
+// the record just written: it is never removed, and age is the files' modification time.
+TEST(FlightRecorder, TrimNeverRemovesTheRecordJustWritten) {
+  test::TempDir dir;
+  namespace fs = std::filesystem;
+  const auto now = fs::file_time_type::clock::now();
+  int k = 0;
+  for (const char* n :
+       {"fault-20990101T000000.000Z-a.csv", "fault-20990102T000000.000Z-b.csv", "fault-20990103T000000.000Z-c.csv"}) {
+    touch(dir.file(n));
+    fs::last_write_time(dir.file(n), now - std::chrono::hours(10 - k++));  // a: oldest
+  }
+  const std::string written = "fault-20261224T045419.321Z-drive_fault.csv";
+  touch(dir.file(written));
+  std::vector<std::string> errors;
+  const auto removed = trim_flight_records(dir.path(), 3, errors, written);
+  EXPECT_EQ(removed, (std::vector<std::string>{"fault-20990101T000000.000Z-a.csv"}));
+  EXPECT_TRUE(fs::exists(dir.file(written)));
+  EXPECT_EQ(trim_flight_records(dir.path(), 1, errors, written).size(), 2u);
+  EXPECT_TRUE(fs::exists(dir.file(written))) << "kept even when only one may stay";
+}
+
 TEST(FlightRecorder, TrimKeepsTheNewestRealFaultFilesOnly) {
   test::TempDir dir;
   for (const char* n : {"fault-20260101T000000.000Z-a.csv", "fault-20260102T000000.000Z-b.csv",

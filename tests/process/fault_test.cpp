@@ -43,7 +43,7 @@ class PkmdFault : public PkmdTest {
       std::istringstream h(header);
       for (std::string c; std::getline(h, c, ',');) cols.push_back(c);
     }
-    const auto i1 = std::find(cols.begin(), cols.end(), "i1") - cols.begin();
+    const auto i1 = std::find(cols.begin(), cols.end(), "i1_A") - cols.begin();
     const auto st = std::find(cols.begin(), cols.end(), "state") - cols.begin();
     const auto fresh = std::find(cols.begin(), cols.end(), "fresh") - cols.begin();
     ASSERT_LT(static_cast<std::size_t>(i1 + 5), cols.size()) << header;
@@ -94,7 +94,11 @@ class PkmdFault : public PkmdTest {
     std::this_thread::sleep_for(500ms);
     json s = raw_status();
     EXPECT_EQ(s.value("state", ""), "faulted") << s.dump();
-    EXPECT_EQ(s["fault"], faulted["fault"]) << s.dump();
+    // The same fault; its flight record is named once written (0.3 s after it).
+    json now = s["fault"], then = faulted["fault"];
+    for (json* f : {&now, &then})
+      if (f->is_object()) f->erase("flight_record");
+    EXPECT_EQ(now, then) << s.dump();
     EXPECT_NE(pkmd_->log().find("FAULT: drive fault (drive " + drive_name() + ": node "), std::string::npos)
         << log_excerpt();
     // The log line carries the drive's EMCY code, as the status does.

@@ -139,7 +139,12 @@ TEST_F(PkmdTelemetry, SubscribeRepliesWithTheDeliveredRateAndRefusesOneAboveTheC
 TEST_F(PkmdTelemetry, ResubscribingChangesTheRateAndIsLoggedOnce) {
   RawClient c(socket_);
   std::string batch;
-  for (int i = 0; i < 500; ++i) batch += R"({"cmd":"subscribe","rate_hz":)" + std::to_string(1 + i % 7) + "}\n";
+  for (int i = 0; i < 500; ++i) {
+    batch += R"({"cmd":"subscribe","rate_hz":)" + std::to_string(1 + i % 7) + "}\n";
+    if (i % 2 == 0)
+      batch += R"({"cmd":"unsubscribe"})"
+               "\n";  // alternating: still one log line
+  }
   batch += R"({"cmd":"subscribe","rate_hz":2000,"id":"last"})"
            "\n";
   ASSERT_TRUE(c.send_all(batch));

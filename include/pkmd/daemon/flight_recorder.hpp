@@ -55,10 +55,12 @@ class FlightRecorder {
 // anything but [a-z0-9_] replaced by '_' (at most 48 characters).
 std::string flight_record_name(std::int64_t unix_ms, const std::string& cause);
 
-// Removes the oldest fault-*.csv regular files in `dir` (by name: time-stamped names sort by
-// time) until at most `keep` remain. Returns the names removed; errors are skipped (listed in
-// `errors`). Never follows a symlink, never touches another file.
-std::vector<std::string> trim_flight_records(const std::string& dir, std::size_t keep,
-                                             std::vector<std::string>& errors);
+// Removes the oldest fault-*.csv regular files in `dir` until at most `keep` remain, never
+// `written` (the record just written: a file named for a later time, copied in or left by a
+// clock stepped back, must not push it out). Oldest by modification time, then by name.
+// Returns the names removed; errors are skipped (listed in `errors`). Never follows a symlink,
+// never touches another file.
+std::vector<std::string> trim_flight_records(const std::string& dir, std::size_t keep, std::vector<std::string>& errors,
+                                             const std::string& written = {});
 
 }  // namespace pkmd::daemon
