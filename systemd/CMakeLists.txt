@@ -13,6 +13,9 @@ pkmd_configure_units(${CMAKE_CURRENT_BINARY_DIR}/units
   "${PKMD_UNIT_BINDIR}" "${PKMD_UNIT_LIBEXECDIR}" "${PKMD_UNIT_SYSCONFDIR}" pkmd_units)
 
 install(FILES ${pkmd_units} DESTINATION ${PKMD_SYSTEMD_UNITDIR} COMPONENT service)
+# pkm-web.service: the live web view (installed, not enabled).
+pkmd_configure_web_unit(${CMAKE_CURRENT_BINARY_DIR}/units "${PKMD_UNIT_BINDIR}" "${PKM_WEB_UNIT_ASSETSDIR}" pkm_web_unit)
+install(FILES ${pkm_web_unit} DESTINATION ${PKMD_SYSTEMD_UNITDIR} COMPONENT service)
 install(FILES pkmd.sysusers DESTINATION ${PKMD_SYSUSERSDIR} RENAME pkmd.conf COMPONENT service)
 install(FILES 60-pkmd.rules DESTINATION ${PKMD_UDEV_RULESDIR} COMPONENT service)
 install(PROGRAMS ${PROJECT_SOURCE_DIR}/scripts/vcan-setup DESTINATION ${PKMD_LIBEXECDIR} COMPONENT service)

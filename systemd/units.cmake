@@ -91,3 +91,15 @@ else()
   set(PKMD_UNIT_LIBEXECDIR "${CMAKE_INSTALL_PREFIX}/${PKMD_LIBEXECDIR}")
 endif()
 set(PKMD_UNIT_SYSCONFDIR "${CMAKE_INSTALL_FULL_SYSCONFDIR}/pkmd")
+
+# pkmd_configure_web_unit(<outdir> <bindir> <assetsdir> <out-var>): pkm-web.service (the live web
+# view, systemd/pkm-web.service.in) with @PKMD_BINDIR@ and @PKM_WEB_ASSETS@ (the page's files)
+# filled in; <out-var> receives the file. Separate from pkmd_configure_units: its own binary
+# and data directory.
+function(pkmd_configure_web_unit outdir bindir assetsdir out_var)
+  set(PKMD_BINDIR "${bindir}")
+  set(PKM_WEB_ASSETS "${assetsdir}")
+  configure_file(${CMAKE_CURRENT_FUNCTION_LIST_DIR}/pkm-web.service.in ${outdir}/pkm-web.service @ONLY)
+  set(${out_var} ${outdir}/pkm-web.service PARENT_SCOPE)
+endfunction()
+set(PKM_WEB_UNIT_ASSETSDIR "${CMAKE_INSTALL_FULL_DATADIR}/pkmd/web")

@@ -22,7 +22,7 @@ set(pkmd_test_areas support common oracle model kinematics dynamics control sim 
 if(PKMD_SANITIZE)
   # The sanitizer phase runs the unit and loopback tests only (scripts/sanitize): the tests
   # that start processes, install units or boot a VM are not built there.
-  list(REMOVE_ITEM pkmd_test_areas service install process web vm)
+  list(REMOVE_ITEM pkmd_test_areas service install process vm)
 endif()
 foreach(area ${pkmd_test_areas})
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)

@@ -4,6 +4,7 @@
 #    linked with -fsanitize=fuzzer. Only these targets and the libraries they need are built.
 #  - otherwise (the ordinary suite, and build-asan/): the same source with replay_main.cpp,
 #    run by ctest over the seed corpus, so a regression shows without clang.
+find_package(nlohmann_json 3 REQUIRED)
 set(PKMD_FUZZ_CORPUS ${CMAKE_CURRENT_SOURCE_DIR}/corpus)
 
 function(pkmd_fuzz_target name)
@@ -23,7 +24,8 @@ pkmd_fuzz_target(fuzz_can_frames LIBS pkmd::drivers pkmd::canopen pkmd::sim)
 pkmd_fuzz_target(fuzz_config LIBS pkmd::system pkmd::model)
 pkmd_fuzz_target(fuzz_request LIBS pkmd::daemon_protocol)
 pkmd_fuzz_target(fuzz_eds LIBS pkmd::canopen_eds)
+pkmd_fuzz_target(fuzz_web_request LIBS pkmd::web_policy nlohmann_json::nlohmann_json)
 
 if(PKMD_FUZZ)
-  add_custom_target(pkmd_fuzz_targets DEPENDS fuzz_can_frames fuzz_config fuzz_request fuzz_eds)
+  add_custom_target(pkmd_fuzz_targets DEPENDS fuzz_can_frames fuzz_config fuzz_request fuzz_eds fuzz_web_request)
 endif()

@@ -45,10 +45,14 @@ expect_line() { # expect_line FILE LINE
 }
 
 units=$(at "$unitdir")
-for u in pkmd.service pkmd-rig.service pkm-plant.service pkmd-vcan.service pkmd-rig.target; do
+for u in pkmd.service pkmd-rig.service pkm-plant.service pkmd-vcan.service pkmd-rig.target pkm-web.service; do
   expect -f "$units/$u" "unit $u"
 done
 expect -f "$(at "$sysusersdir")/pkmd.conf" "sysusers file"
+# pkm-web's page, where the binary looks for it by default (share/pkmd/web of the prefix).
+for f in index.html pkm-web.js pkm-web.css; do
+  expect -f "$(at share/pkmd/web)/$f" "pkm-web page"
+done
 expect -f "$(at "$udevdir")/60-pkmd.rules" "udev rule"
 expect -x "$(at "$libexecdir")/vcan-setup" "vcan-setup (executable)"
 # The config: exactly where the units look for it (the absolute sysconfdir, /etc/pkmd for
