@@ -97,6 +97,9 @@ struct Client {
   std::string out;           // replies queued
   std::size_t out_sent = 0;  // prefix of `out` already written
   bool closing = false;      // read nothing more; close once `out` is written
+  // The peer shut its side (EOF): read nothing more. A non-subscriber is closed once what it
+  // sent is answered; a subscriber keeps streaming (`nc -N`, socat half-close after a request).
+  bool eof = false;
   bool dead = false;         // remove at the end of the round
   std::string close_reason;  // for the `closed` event
   // Connect, or the last complete request: bytes alone do not count, or a client sending one
@@ -107,8 +110,8 @@ struct Client {
   std::uint32_t decimation = 0;
   std::uint64_t lost_samples = 0, lost_events = 0;  // since the last "lost" line it was sent
   std::uint64_t total_lost_samples = 0, total_lost_events = 0;
-  // A subscriber is idle when it takes nothing, not when it asks nothing: the last time its
-  // socket took bytes, or had nothing left to take.
+  // The last time its socket took bytes, or had nothing left to take: output that has not
+  // moved for the idle timeout closes any client (a subscriber is idle when it takes nothing).
   std::chrono::steady_clock::time_point last_taken{};
 
   std::size_t pending() const noexcept { return out.size() - out_sent; }
@@ -216,17 +219,17 @@ struct ControlServer::Impl {
     unlink_if_ours();
   }
 
-  // Queues a reply; drops the client when its unread replies exceed the bound.
+  // Above this much queued output a client's further requests wait (unread, in c.in and the
+  // kernel) until it takes some: a pipelining client that reads is slowed, never dropped.
+  // Samples alone (at most stream_buffer_bytes <= half) never hold a subscriber's requests.
+  bool held(const Client& c) const { return c.pending() > cfg.max_output_bytes / 2; }
+
+  // Queues a reply. Never dropped: requests are answered only while the client is not held(),
+  // so its queue stays within half of max_output_bytes plus one reply plus its stream share;
+  // a client that never reads is closed by the stall rule in run_once().
   void queue(Client& c, const json& reply) {
     std::string line = serialize_line(reply);
-    if (c.pending() + line.size() > cfg.max_output_bytes) {
-      emit(ServerEventKind::output_overflow, c.peer,
-           "client pid " + std::to_string(c.peer.pid) + " does not read its replies (" + std::to_string(c.pending()) +
-               " bytes queued); dropped");
-      c.dead = true;
-      c.close_reason = "output overflow";
-      return;
-    }
+    if (c.pending() == 0) c.last_taken = now();  // the stall clock starts with the first byte queued
     if (c.out_sent > 0 && c.out_sent == c.out.size()) {
       c.out.clear();
       c.out_sent = 0;
@@ -255,6 +258,7 @@ struct ControlServer::Impl {
     if (c.pending() == 0) {
       c.out.clear();
       c.out_sent = 0;
+      c.last_taken = now();
     }
     c.compact();
     c.out += notice;
@@ -330,10 +334,11 @@ struct ControlServer::Impl {
     c.close_reason = "line too long";
   }
 
-  // Answers every complete line in c.in; at EOF a final unterminated line too.
+  // Answers the complete lines in c.in while the client is not held(); at EOF a final
+  // unterminated line too. What is held back stays in c.in for a later round.
   void process_lines(Client& c, bool at_eof) {
     std::size_t consumed = 0;
-    while (!c.closing && !c.dead) {
+    while (!c.closing && !c.dead && !held(c)) {
       const std::size_t nl = c.in.find('\n', std::max(c.scanned, consumed));
       if (nl == std::string::npos) {
         c.scanned = c.in.size();
@@ -366,11 +371,16 @@ struct ControlServer::Impl {
     }
     c.in.erase(0, consumed);
     c.scanned = c.scanned > consumed ? c.scanned - consumed : 0;
+    // After EOF, once all it sent is answered: a non-subscriber is done; a subscriber streams on.
+    if (at_eof && c.in.empty() && c.decimation == 0) {
+      c.closing = true;
+      if (c.close_reason.empty()) c.close_reason = "peer closed";
+    }
   }
 
   void read_from(Client& c) {
     bool eof = false;
-    for (int chunk = 0; chunk < kReadChunksPerRound && !c.closing && !c.dead; ++chunk) {
+    for (int chunk = 0; chunk < kReadChunksPerRound && !c.closing && !c.dead && !held(c); ++chunk) {
       const ssize_t n = ::recv(c.fd.get(), scratch.data(), scratch.size(), MSG_DONTWAIT);
       if (n > 0) {
         c.in.append(scratch.data(), static_cast<std::size_t>(n));
@@ -389,9 +399,8 @@ struct ControlServer::Impl {
       return;
     }
     if (eof) {
+      c.eof = true;
       process_lines(c, true);
-      c.closing = true;
-      if (c.close_reason.empty()) c.close_reason = "peer closed";
     }
   }
 
@@ -470,6 +479,7 @@ struct ControlServer::Impl {
       c->fd = std::move(conn);
       c->peer = peer;
       c->last_heard = now();
+      c->last_taken = c->last_heard;
       c->spare = over;
       emit(ServerEventKind::accepted, peer,
            "client pid " + std::to_string(peer.pid) + " uid " + std::to_string(peer.uid) + " connected" +
@@ -490,7 +500,7 @@ struct ControlServer::Impl {
     pfds.push_back(pollfd{listen.get(), static_cast<short>(accepting ? POLLIN : 0), 0});
     for (const auto& c : clients) {
       short ev = 0;
-      if (!c->closing) ev |= POLLIN;
+      if (!c->closing && !c->eof && !held(*c)) ev |= POLLIN;
       if (c->pending() > 0) ev |= POLLOUT;
       pfds.push_back(pollfd{c->fd.get(), ev, 0});
     }
@@ -509,17 +519,44 @@ struct ControlServer::Impl {
         continue;
       }
       // POLLHUP/POLLERR are read too: the data a client sent before hanging up still counts.
-      if ((re & (POLLIN | POLLHUP | POLLERR)) && !c.closing) read_from(c);
+      if ((re & (POLLIN | POLLHUP | POLLERR)) && !c.closing && !c.eof && !held(c)) read_from(c);
       if (!c.dead) write_to(c);  // answers go out at once, not one poll later
-      if (!c.dead && c.closing && (re & (POLLHUP | POLLERR)) && c.pending() > 0) {
-        c.dead = true;  // the peer is gone; what is queued cannot be delivered
+      // Lines held back while its output was above the threshold, now that it has drained.
+      if (!c.dead && !c.closing && !held(c) && (!c.in.empty() || c.eof)) {
+        process_lines(c, c.eof);
+        if (!c.dead) write_to(c);
+      }
+      // The peer is gone (POLLHUP: both directions shut): what is queued or still to be
+      // answered cannot be delivered, and a hung-up socket would make every poll return at once.
+      if (!c.dead && (c.closing || c.eof) && (re & (POLLHUP | POLLERR))) {
+        c.dead = true;
         if (c.close_reason.empty()) c.close_reason = "peer hung up";
       }
     }
     if (accepting && (pfds[0].revents & POLLIN)) accept_all();
     const auto t = now();
     for (auto& c : clients) {
-      if (c->dead || c->closing) continue;
+      if (c->dead) continue;
+      // Whatever it is (subscriber or not, closing or not): output that has not moved for the
+      // idle timeout closes it, or it would hold its slot and its queue for ever.
+      if (c->pending() == 0) c->last_taken = t;
+      if (cfg.idle_timeout.count() > 0 && c->pending() > 0 && t - c->last_taken > cfg.idle_timeout) {
+        if (c->decimation != 0) {
+          emit(ServerEventKind::stream_stalled, c->peer,
+               "subscriber pid " + std::to_string(c->peer.pid) + " took no stream data for " +
+                   std::to_string(cfg.idle_timeout.count()) + " ms (" + std::to_string(c->total_lost_samples) +
+                   " samples lost); closed");
+          c->close_reason = "stream stalled";
+        } else {
+          emit(ServerEventKind::output_overflow, c->peer,
+               "client pid " + std::to_string(c->peer.pid) + " took none of its " + std::to_string(c->pending()) +
+                   " queued bytes for " + std::to_string(cfg.idle_timeout.count()) + " ms; dropped");
+          c->close_reason = "output stalled";
+        }
+        c->dead = true;
+        continue;
+      }
+      if (c->closing) continue;
       if (c->spare && t - c->last_heard > cfg.spare_timeout) {
         emit(ServerEventKind::busy, c->peer,
              "pid " + std::to_string(c->peer.pid) + " turned away: no request within " +
@@ -527,17 +564,7 @@ struct ControlServer::Impl {
         queue(*c, error_reply(ErrorCode::busy, full_message()));
         c->closing = true;
         c->close_reason = "over the session limit: no request";
-      } else if (c->decimation != 0) {
-        if (c->pending() == 0) c->last_taken = t;
-        if (cfg.idle_timeout.count() > 0 && t - c->last_taken > cfg.idle_timeout) {
-          emit(ServerEventKind::stream_stalled, c->peer,
-               "subscriber pid " + std::to_string(c->peer.pid) + " took no stream data for " +
-                   std::to_string(cfg.idle_timeout.count()) + " ms (" + std::to_string(c->total_lost_samples) +
-                   " samples lost); closed");
-          c->dead = true;
-          c->close_reason = "stream stalled";
-        }
-      } else if (!c->spare && cfg.idle_timeout.count() > 0 && c->pending() == 0 &&
+      } else if (c->decimation == 0 && !c->spare && cfg.idle_timeout.count() > 0 && c->pending() == 0 &&
                  t - c->last_heard > cfg.idle_timeout) {
         c->dead = true;
         c->close_reason = "idle for " + std::to_string(cfg.idle_timeout.count()) + " ms";
@@ -665,6 +692,11 @@ const Peer* ControlServer::current_peer() const noexcept { return impl_->current
 
 void ControlServer::set_current_subscription(std::uint32_t decimation) noexcept {
   if (impl_->current_peer != nullptr) impl_->subscription_request = decimation;
+}
+
+void ControlServer::flush() {
+  for (const auto& c : impl_->clients)
+    if (!c->dead) impl_->write_to(*c);
 }
 
 std::uint32_t ControlServer::current_subscription() const noexcept {

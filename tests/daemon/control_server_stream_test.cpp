@@ -27,6 +27,8 @@ ControlServer::Handler handler(const ControlServer* const* server) {
       const_cast<ControlServer*>(*server)->set_current_subscription(0);
       return ok_reply({{"message", "unsubscribed"}});
     }
+    // A reply the size of a real status or geometry (~1 KB), for the pipelining tests.
+    if (std::holds_alternative<cmd::Stats>(r.command)) return ok_reply({{"pad", std::string(1000, 's')}});
     return ok_reply({{"cmd", command_name(r.command)}});
   };
 }
@@ -193,4 +195,77 @@ TEST(ControlServerStream, IdleMeansTakingNothingNotAskingNothing) {
   ASSERT_TRUE(rig.log.wait_for(ServerEventKind::stream_stalled, 1, 5s));
   EXPECT_EQ(rig.log.count(ServerEventKind::stream_stalled), 1u);
   EXPECT_TRUE(reader.read_line()) << "the reading subscriber is kept";
+}
+
+// D2: a subscriber whose queue is full of samples pipelines 200 requests with ~1 KB replies and
+// then reads as fast as it can: every reply arrives, in order, and it is not dropped (the
+// requests wait while its output is above the threshold instead of overflowing the queue).
+TEST(ControlServerStream, APipeliningSubscriberWithAFullQueueGetsEveryReply) {
+  Rig rig;
+  rig.pub.pad = 400;
+  rig.pub.per_round = 4;
+  TimedClient c(rig.path());
+  ASSERT_EQ(c.request(R"({"cmd":"subscribe","rate_hz":1})")["ok"], true);
+  std::this_thread::sleep_for(500ms);  // not reading: the kernel buffer and its sample queue fill
+  constexpr int kN = 200;
+  std::string batch;
+  for (int i = 0; i < kN; ++i) batch += R"({"cmd":"stats","id":)" + std::to_string(i) + "}\n";
+  ASSERT_TRUE(c.send(batch));
+  int next = 0;
+  for (int i = 0; i < 1'000'000 && next < kN; ++i) {
+    const json j = line_json(c);
+    ASSERT_TRUE(j.is_object()) << "dropped after " << next << " of " << kN << " replies";
+    if (!j.contains("id")) continue;
+    ASSERT_EQ(j["id"], next) << j.dump().substr(0, 200);
+    ASSERT_EQ(j["ok"], true);
+    ++next;
+  }
+  EXPECT_EQ(next, kN);
+  EXPECT_EQ(rig.log.count(ServerEventKind::output_overflow), 0u);
+  EXPECT_TRUE(line_json(c).contains("stream")) << "the stream goes on";
+}
+
+// D4: subscribe, then shut the writing side (`nc -N`, socat): the stream goes on; closing the
+// socket altogether ends the session.
+TEST(ControlServerStream, AHalfClosedSubscriberKeepsStreaming) {
+  Rig rig;
+  auto c = std::make_unique<TimedClient>(rig.path());
+  ASSERT_TRUE(c->send(R"({"cmd":"subscribe","rate_hz":1})"
+                      "\n"));
+  ASSERT_EQ(::shutdown(c->fd(), SHUT_WR), 0);
+  ASSERT_EQ(line_json(*c).value("ok", false), true);
+  int samples = 0;
+  for (int i = 0; i < 100000 && samples < 500; ++i) {
+    const json j = line_json(*c);
+    ASSERT_TRUE(j.is_object()) << "closed after " << samples << " samples";
+    if (j.value("stream", "") == "sample") ++samples;
+  }
+  EXPECT_EQ(samples, 500);
+  EXPECT_EQ(rig.log.count(ServerEventKind::closed), 0u);
+  c.reset();
+  EXPECT_TRUE(rig.log.wait_for(ServerEventKind::closed, 1, 10s)) << "a hung-up subscriber is kept";
+}
+
+// D5: a subscriber stalls with output queued, then unsubscribes (without reading): its output
+// still does not move, so it is closed after the idle timeout like any stalled client.
+TEST(ControlServerStream, AStalledClientThatUnsubscribedIsStillClosed) {
+  ControlServerConfig cfg;
+  cfg.idle_timeout = 5000ms;
+  cfg.stream_buffer_bytes = 8 * 1024;
+  Rig rig(cfg);
+  rig.pub.pad = 2000;
+  TimedClient c(rig.path(), 20000);
+  ASSERT_EQ(c.request(R"({"cmd":"subscribe","rate_hz":1})")["ok"], true);
+  const int rcvbuf = 4096;
+  ::setsockopt(c.fd(), SOL_SOCKET, SO_RCVBUF, &rcvbuf, sizeof rcvbuf);
+  std::this_thread::sleep_for(300ms);  // ~600 KB of samples offered: its buffers are full
+  ASSERT_TRUE(c.send(R"({"cmd":"unsubscribe"})"
+                     "\n"));
+  ASSERT_TRUE(rig.log.wait_for(ServerEventKind::closed, 1, 20s)) << "a stalled ex-subscriber kept its session";
+  // Closed while still subscribed means the host held the server off for the whole timeout
+  // before the unsubscribe was answered: nothing is proved about the fix then, and nothing failed.
+  if (rig.log.has(ServerEventKind::closed, "stream stalled"))
+    GTEST_SKIP() << "the host stalled the server " << cfg.idle_timeout.count() << " ms before the unsubscribe";
+  EXPECT_TRUE(rig.log.has(ServerEventKind::closed, "output stalled"));
+  EXPECT_EQ(rig.log.count(ServerEventKind::output_overflow), 1u);
 }

@@ -389,12 +389,40 @@ TEST(ControlServer, IdleClientsAreClosedActiveOnesKept) {
   EXPECT_TRUE(log.has(ServerEventKind::closed, "idle for 1000 ms"));
 }
 
+// D2: pipelining with big replies is slowed by back-pressure, not punished: 2000 requests in one
+// write, 2000 replies of ~2 KB (16 times the output bound), every one delivered in order.
+TEST(ControlServer, PipelinedRequestsWithBigRepliesAreSlowedNotDropped) {
+  TempDir dir;
+  FakeDaemon d;
+  d.padding = std::string(2000, 'p');
+  EventLog log;
+  ServerThread s(config_at(dir), d.handler(), log.sink());
+  TimedClient c(dir.file("pkmd.sock"));
+  ASSERT_TRUE(c.connected());
+  constexpr int kN = 2000;
+  std::string batch;
+  for (int i = 0; i < kN; ++i) batch += R"({"cmd":"status","id":)" + std::to_string(i) + "}\n";
+  ASSERT_TRUE(c.send(batch));
+  for (int i = 0; i < kN; ++i) {
+    const auto line = c.read_line();
+    ASSERT_TRUE(line) << "dropped after " << i << " replies";
+    EXPECT_EQ(json::parse(*line)["id"], i);
+  }
+  EXPECT_EQ(log.count(ServerEventKind::output_overflow), 0u);
+  EXPECT_EQ(c.request(R"({"cmd":"status"})")["ok"], true);
+}
+
+// A client that never reads is held (not read, not answered) once its queue is half full, and
+// dropped when its output has not moved for the idle timeout (the stall rule; it used to be
+// dropped as soon as its queue overflowed, which also dropped pipelining clients that read).
 TEST(ControlServer, AClientThatNeverReadsDoesNotBlockOthersAndIsDropped) {
   TempDir dir;
   FakeDaemon d;
   d.padding = std::string(2000, 'p');  // ~2 KB per status reply
   EventLog log;
-  ServerThread s(config_at(dir), d.handler(), log.sink());
+  ControlServerConfig cfg = config_at(dir);
+  cfg.idle_timeout = 1500ms;
+  ServerThread s(cfg, d.handler(), log.sink());
   TimedClient hog(dir.file("pkmd.sock"));
   TimedClient other(dir.file("pkmd.sock"));
   ASSERT_TRUE(hog.connected() && other.connected());
@@ -418,7 +446,14 @@ TEST(ControlServer, AClientThatNeverReadsDoesNotBlockOthersAndIsDropped) {
       break;  // dropped: EPIPE/ECONNRESET
     }
   }
-  ASSERT_TRUE(log.wait_for(ServerEventKind::output_overflow));
+  // Meanwhile (the other one keeps asking, so it is not idle) the hog is dropped.
+  const auto end = std::chrono::steady_clock::now() + 20s;
+  while (log.count(ServerEventKind::output_overflow) == 0 && std::chrono::steady_clock::now() < end) {
+    EXPECT_EQ(other.request(R"({"cmd":"enable"})")["ok"], true);
+    std::this_thread::sleep_for(100ms);
+  }
+  ASSERT_EQ(log.count(ServerEventKind::output_overflow), 1u);
+  EXPECT_TRUE(log.has(ServerEventKind::closed, "output stalled"));
   const auto t0 = std::chrono::steady_clock::now();
   EXPECT_EQ(other.request(R"({"cmd":"status"})")["ok"], true);
   EXPECT_LT(std::chrono::steady_clock::now() - t0, 1s);

@@ -9,13 +9,18 @@
 // snapshots, never wait on the RT thread. Nothing here is thread-safe; nothing needs to be.
 //
 // Never blocking the supervisor: every socket is non-blocking and every wait is the one
-// poll() in run_once(). A client that sends slowly has its partial line buffered; one that
-// does not read has its replies queued up to `max_output_bytes`, after which it is dropped.
+// poll() in run_once(). A client that sends slowly has its partial line buffered. Replies are
+// never dropped: while a client has more than half of `max_output_bytes` queued, its further
+// requests wait unread (back-pressure: it is not read until it takes some), so a client that
+// pipelines and reads is slowed, not dropped. A client (subscriber or not) whose queued output
+// has not moved for idle_timeout is closed (output_overflow, or stream_stalled for a subscriber).
 // A line longer than `max_line_bytes` is answered with line_too_long and the connection is
 // closed. At most `max_clients` sessions are served; `spare_clients` more connections are
 // accepted for one request each (stop, disable and status answered, anything else `busy`);
 // beyond those a connection is told `busy` and closed. Idleness counts from the last complete
-// request line, not the last byte; a subscriber's from the last byte it took.
+// request line, not the last byte; a subscriber's from the last byte it took. At EOF (the peer
+// shut its writing side) a client is read no more: a non-subscriber is answered what it sent,
+// then closed; a subscriber keeps streaming until a send fails or it stalls.
 //
 // The telemetry stream: the handler of a subscribe request marks the client it answers
 // (set_current_subscription); its reply is queued first, then the daemon's publish_sample()
@@ -76,13 +81,15 @@ struct ControlServerConfig {
   // anything else is told busy; then closed. Beyond these, busy at once.
   std::size_t spare_clients = 4;
   std::chrono::milliseconds spare_timeout{2'000};
-  std::size_t max_output_bytes = 256 * 1024;  // replies queued for one client before it is dropped
+  // Output queued for one client: above half of it, its further requests wait (back-pressure).
+  std::size_t max_output_bytes = 256 * 1024;
   // A subscriber's samples queued at most (then dropped for it, counted); its events and
   // timing lines may take half of the rest, so that a reply to its own request still fits.
   std::size_t stream_buffer_bytes = 128 * 1024;
   int backlog = 16;  // listen() backlog
   // A client that sends nothing for this long is closed, so that forgotten connections (an
-  // idle `nc`, a crashed client's half-open socket) cannot hold every slot. 0: never.
+  // idle `nc`, a crashed client's half-open socket) cannot hold every slot; so is any client
+  // whose queued output has not moved for this long. 0: never.
   // pkmctl --wait polls several times a second and is never idle.
   std::chrono::milliseconds idle_timeout{60'000};
   // The time idleness is judged by; empty: steady_clock. Tests pass a fake one.
@@ -106,7 +113,7 @@ enum class ServerEventKind {
   refused,            // a peer failed the credentials check
   busy,               // a client over the limits was turned away (the daemon logs it as a warning)
   line_too_long,      // a client sent an oversized line (and was closed)
-  output_overflow,    // a client did not read its replies (and was dropped)
+  output_overflow,    // a client took none of its queued replies for the idle timeout (and was dropped)
   closed,             // a client disconnected or was closed
   handler_exception,  // the handler threw; the client got `internal`
   stream_stalled,     // a subscriber took no stream data for the idle timeout (and was closed)
@@ -169,6 +176,11 @@ class ControlServer {
   void publish_sample(std::uint64_t cycle, std::string_view line);
   void publish_event(std::string_view line);
   std::vector<SubscriberInfo> subscribers() const;
+  // Writes what is queued to every client as far as its socket takes it, without reading,
+  // accepting or waiting: for a caller that publishes from inside a long step (a file being
+  // checked, a flight record being written), so that its subscribers are not left to lose
+  // samples until the next round.
+  void flush();
   std::size_t stream_buffer_bytes() const noexcept;
 
   std::size_t client_count() const noexcept;
