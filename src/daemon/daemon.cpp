@@ -221,6 +221,7 @@ class Daemon {
     return [this] {
       service_watchdog();
       drain();
+      if (server_) server_->flush();
     };
   }
 
@@ -610,8 +611,16 @@ void Daemon::write_flight_record(bool at_shutdown) {
     err = flight_writer_->start(path);
   }
   if (err.empty()) {
-    for (const core::Telemetry& t : w->samples)
+    // A long window (up to 35 s at the cycle rate) takes a while: the watchdog and the
+    // subscribers stay served meanwhile.
+    std::size_t i = 0;
+    for (const core::Telemetry& t : w->samples) {
       if (!flight_writer_->write(t)) break;
+      if (++i % 4096 == 0) {
+        service_watchdog();
+        if (server_) server_->flush();
+      }
+    }
     const auto rep = flight_writer_->stop();
     err = rep && !rep->error.empty() ? rep->error : std::string();
     if (err.empty()) {
