@@ -62,6 +62,12 @@ class Subscriber {
     }
     return false;
   }
+  // Waits until at least n samples have come (bounded); whether they did.
+  bool wait_samples(std::size_t n, std::chrono::milliseconds timeout = 30s) const {
+    for (const auto end = Clock::now() + timeout; sample_cycles().size() < n && Clock::now() < end;)
+      std::this_thread::sleep_for(10ms);
+    return sample_cycles().size() >= n;
+  }
   std::vector<std::uint64_t> sample_cycles() const {
     std::vector<std::uint64_t> v;
     for (const json& j : lines())
@@ -199,7 +205,9 @@ TEST_F(PkmdTelemetry, EveryDecimatedCycleAndTheEventsInOrder) {
   ASSERT_EQ(m.exit_code, 0) << m.describe();
   ASSERT_TRUE(slow.wait_for([](const json& j) { return is_stream(j, "event") && j["event"] == "motion_ended"; }))
       << log_excerpt();
-  std::this_thread::sleep_for(200ms);
+  // Enough samples at the slow rate, however fast the host got through the motion (waiting on
+  // a count, not a time).
+  ASSERT_TRUE(slow.wait_samples(60));
   slow.stop();
   full.stop();
 
@@ -323,11 +331,10 @@ TEST_F(PkmdTelemetry, SixteenSubscribersEachAtItsRateOneLeavingMidStream) {
     EXPECT_TRUE(spare.request(R"({"cmd":"stop"})").value("ok", false)) << "stop must always reach the machine";
   }
   // The slowest (5 Hz) sees three samples.
-  ASSERT_TRUE(subs.back()->wait_for([n = 0](const json& j) mutable { return is_stream(j, "sample") && ++n >= 3; }));
+  ASSERT_TRUE(subs.back()->wait_samples(3));
   subs[6]->close();  // a 100 Hz one leaves mid-stream
   const std::size_t before = subs[7]->sample_cycles().size();
-  ASSERT_TRUE(subs[7]->wait_for(
-      [&, n = std::size_t{0}](const json& j) mutable { return is_stream(j, "sample") && ++n >= before + 100; }));
+  ASSERT_TRUE(subs[7]->wait_samples(before + 100));
   for (std::size_t i = 0; i < subs.size(); ++i) {
     if (i == 6) continue;
     subs[i]->stop();

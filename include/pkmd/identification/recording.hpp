@@ -26,9 +26,10 @@ class Refusal : public std::runtime_error {
 };
 
 struct RecordingOptions {
-  double period = 5e-4;                            // the config's control period [s] (> 0)
-  std::size_t max_bytes = std::size_t{256} << 20;  // larger files are refused [bytes] (about 9.5 min at 2 kHz, ~450 bytes a row)
-  std::size_t max_line = 4096;                     // longest accepted line [bytes] (a row is ~400)
+  double period = 5e-4;  // the config's control period [s] (> 0)
+  std::size_t max_bytes = std::size_t{256}
+                          << 20;  // larger files are refused [bytes] (about 9.5 min at 2 kHz, ~450 bytes a row)
+  std::size_t max_line = 4096;    // longest accepted line [bytes] (a row is ~400)
 };
 
 struct Recording {
@@ -55,11 +56,10 @@ struct Recording {
 };
 
 // Reads and checks the whole file: a regular file (not a FIFO, device or a link to one; judged
-// on the opened descriptor), at most max_bytes, the header of recording::header() (or legacy_header(), before the units) on line 1,
-// every row 29 fields, every number finite, the last line ended by a newline (a missing one is
-// a truncated file), t strictly increasing, cycle + 1 from row to row and t steps at most 1.5
-// periods (a gap), at least 0.5 periods (a recording at another rate than the config's).
-// Throws Refusal ("file:line: reason").
+// on the opened descriptor), at most max_bytes, the header of recording::header() (or legacy_header(), before the
+// units) on line 1, every row 29 fields, every number finite, the last line ended by a newline (a missing one is a
+// truncated file), t strictly increasing, cycle + 1 from row to row and t steps at most 1.5 periods (a gap), at least
+// 0.5 periods (a recording at another rate than the config's). Throws Refusal ("file:line: reason").
 Recording read_recording(const std::string& path, const RecordingOptions& options = {});
 // The same from text in memory; `name` stands for the file in messages.
 Recording parse_recording(std::string_view text, const std::string& name, const RecordingOptions& options = {});
