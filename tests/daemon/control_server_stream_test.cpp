@@ -27,6 +27,16 @@ ControlServer::Handler handler(const ControlServer* const* server) {
       const_cast<ControlServer*>(*server)->set_current_subscription(0);
       return ok_reply({{"message", "unsubscribed"}});
     }
+    // A long step (the daemon checking a trajectory file): samples published meanwhile, with
+    // flush() after each as the daemon's keep-alive does; cycles from 1e6 on.
+    if (std::holds_alternative<cmd::Reload>(r.command)) {
+      auto* s = const_cast<ControlServer*>(*server);
+      for (std::uint64_t k = 1'000'000; k < 1'001'000; ++k) {
+        s->publish_sample(k, serialize_line(json{{"stream", "sample"}, {"cycle", k}, {"pad", std::string(400, 'p')}}));
+        s->flush();
+      }
+      return ok_reply({{"message", "done"}});
+    }
     // A reply the size of a real status or geometry (~1 KB), for the pipelining tests.
     if (std::holds_alternative<cmd::Stats>(r.command)) return ok_reply({{"pad", std::string(1000, 's')}});
     return ok_reply({{"cmd", command_name(r.command)}});
@@ -115,6 +125,28 @@ TEST(ControlServerStream, ReplyFirstThenEveryDecimatedCycleAndEveryEvent) {
     answered = j.value("id", json()) == 42 && j.value("ok", false);
   }
   EXPECT_TRUE(answered);
+}
+
+// Samples published while another client's request is being answered reach the socket then
+// (flush), not only at the next round: before, a subscriber got its 16 KB queue's worth of a
+// long step's samples and lost the rest, although it read.
+TEST(ControlServerStream, SamplesPublishedDuringALongRequestAreWrittenMeanwhile) {
+  ControlServerConfig cfg;
+  cfg.stream_buffer_bytes = 16 * 1024;
+  Rig rig(cfg);
+  TimedClient sub(rig.path()), other(rig.path(), 20000);
+  ASSERT_EQ(sub.request(R"({"cmd":"subscribe","rate_hz":1})")["ok"], true);
+  EXPECT_EQ(other.request(R"({"cmd":"reload"})")["message"], "done");
+  // Even if the subscriber read nothing during the step, the kernel's socket buffer took
+  // what flush() wrote (about 160 lines of this size) besides the queue's 36.
+  std::size_t got = 0;
+  for (int i = 0; i < 20000 && got < 1000; ++i) {
+    const json j = line_json(sub);
+    ASSERT_TRUE(j.is_object());
+    if (j.value("stream", "") == "sample" && j["cycle"].get<std::uint64_t>() >= 1'000'000) ++got;
+    if (j.value("stream", "") == "sample" && j["cycle"].get<std::uint64_t>() < 1'000'000 && got > 0) break;
+  }
+  EXPECT_GT(got, 120u) << "of the 1000 samples published during the request";
 }
 
 TEST(ControlServerStream, ARefusedSubscribeSubscribesNothingAndUnsubscribeEndsTheStream) {

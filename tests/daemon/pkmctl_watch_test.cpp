@@ -77,8 +77,14 @@ std::string strip_nl(std::string s) {
   return s;
 }
 
+// The event's cycle from its time at 2 kHz; an absurd time (the test feeds 1e300) gets the
+// largest cycle, not a conversion out of range (undefined: UBSan aborts).
 std::string event(const std::string& kind, double t, json fields) {
-  return strip_nl(pkmd::daemon::event_line(kind, static_cast<std::uint64_t>(t * 2000), t, std::move(fields)));
+  const double c = t * 2000;
+  const std::uint64_t cycle = c >= 1.8e19 ? std::numeric_limits<std::uint64_t>::max()
+                              : c > 0     ? static_cast<std::uint64_t>(c)
+                                          : 0;
+  return strip_nl(pkmd::daemon::event_line(kind, cycle, t, std::move(fields)));
 }
 
 std::string timing() {
