@@ -318,6 +318,7 @@ void MotionCore::handle(const Command& c) noexcept {
         controller_.set_mode(c.mode);
         Event e{Event::Kind::mode_changed};
         e.cycle = cycle_;
+        e.mode = c.mode;
         emit(e);
       }
       break;

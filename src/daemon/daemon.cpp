@@ -730,7 +730,7 @@ void Daemon::on_event(const core::Event& e) {
       break;
     case core::Event::Kind::mode_changed:
       log_->info("mode changed (in effect from cycle {})", e.cycle);
-      publish("mode", e.cycle, {{"mode", mode_name(last_.mode)}});
+      publish("mode", e.cycle, {{"mode", mode_name(e.mode)}});
       break;
     case core::Event::Kind::bus_state: {
       const std::string name =

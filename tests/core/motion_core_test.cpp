@@ -557,6 +557,27 @@ TEST(MotionCore, AMotionEndIsNotDroppedAmongManyEventsInOneCycle) {
   EXPECT_EQ(e.only()->end, core::MotionEnd::refused);
 }
 
+// A mode change's event names the new mode: the supervisor streams it from the event, since
+// its last sample may be of the cycle before the change (it named the old mode then).
+TEST(MotionCore, AModeChangeEventNamesTheNewMode) {
+  test::BusMachine m(config());
+  ASSERT_TRUE(m.operational());
+  for (const ControlMode mode : {ControlMode::pid, ControlMode::feedforward, ControlMode::decoupled}) {
+    core::Command c = command(core::Command::Kind::mode);
+    c.mode = mode;
+    m.command(c);
+    m.cycle();
+    bool seen = false;
+    for (int i = 0; i < m.events.n; ++i) {
+      const core::Event& e = m.events.e[static_cast<std::size_t>(i)];
+      if (e.kind != core::Event::Kind::mode_changed) continue;
+      seen = true;
+      EXPECT_EQ(e.mode, mode) << to_string(mode);
+    }
+    EXPECT_TRUE(seen) << to_string(mode);
+  }
+}
+
 // An enable right after a disable (handled while disabling) is carried out, not ignored.
 TEST(MotionCore, AnEnableWhileDisablingEnablesAgain) {
   test::BusMachine m(config());

@@ -155,6 +155,9 @@ struct Event {
   std::uint16_t drive_code = 0;  // drive faults: the drive's own fault code (CANopen: its EMCY error code; 0: none)
   bool drive_silent = false;     // drive faults: no sign of life from it (CANopen: no heartbeat)
   LinkState bus_state = LinkState::ok;  // bus_state
+  // mode_changed: the mode now in effect (the supervisor's last sample may be of the cycle
+  // before the change, still showing the old one)
+  ControlMode mode = ControlMode::decoupled;
   std::uint32_t motion_id = 0;
   MotionEnd end = MotionEnd::completed;  // motion_done
   bool completed = false;                // motion_done: end == completed
