@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 find_package(benchmark REQUIRED)
 add_executable(pkmd-bench-model model_bench.cpp)
 target_link_libraries(pkmd-bench-model PRIVATE pkmd::dynamics benchmark::benchmark pkmd_warnings)

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Speed of the estimation (identification/estimation.hpp) from a 60 s recording at 2 kHz:
 // preparation (filter, differences, FK), the base regressor stacked, OLS and WLS, and the
 // physically consistent solution, reported as seconds per run. The synthetic recording (the

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Speed of the per-cycle model computations (Google Benchmark). Wall-clock figures on a
 // shared machine are noisy, so the figures that matter are ratios measured in the same run:
 // direct / chain for M, and the whole cycle against the 500 us period.

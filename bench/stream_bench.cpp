@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The telemetry stream's cost on the supervisor: one sample line per streamed cycle (up to the
 // cycle rate), built once and shared by every subscriber. Measured against the baseline it
 // replaced in the design: the same object through nlohmann-json's DOM and dump(), in the same

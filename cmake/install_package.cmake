@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # The installable package of the public floors (component "development"): their headers,
 # static libraries and an exported CMake package, so that another program can
 #   find_package(pkmd 0.1 REQUIRED)  target_link_libraries(app PRIVATE pkmd::dynamics)

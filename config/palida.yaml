@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # pkmd configuration: a PaLiDA-like 6-UPS hexapod with linear direct drives.
 # Installed as /etc/pkmd/pkmd.yaml; another file is chosen with `pkmd --config PATH`.
 #

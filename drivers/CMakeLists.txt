@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # The hardware-facing floor, below CANopen: the CAN frame, the Transport interface and the
 # bus-spec grammar (pkmd::drivers_api, no system dependency: what CANopen builds on), and the
 # transports themselves with their factory, bus-error decoding and the SocketCAN interfaces'

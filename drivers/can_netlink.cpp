@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "pkmd/drivers/can_netlink.hpp"
 
 #include <errno.h>

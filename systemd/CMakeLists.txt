@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # The service: systemd units, the daemon's system user, the udev rule for /dev/cpu_dma_latency,
 # the vcan helper of the test rig. The binaries (pkmd, pkmctl, pkm-plant) are installed by their
 # own CMake, the config (etc/pkmd/pkmd.yaml) by the top CMakeLists.

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # The service files' install directories and pkmd_configure_units(), shared by
 # systemd/CMakeLists.txt (the installed units) and tests/service (the same templates, with
 # paths that exist on the build machine, for systemd-analyze verify). Either may include it

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // pkm-identify base: how many combinations of the dynamic parameters the drive forces
 // determine, what each lumps together, and which parameters cannot be identified and why
 // (identification/base_parameters.hpp). The machine's geometry decides it; the bodies only

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // pkm-identify's subcommands, one source file each (identify_<name>.cpp); pkm_identify.cpp
 // only parses the command line. Each returns the process's exit code: 0 done, 1 refused (the

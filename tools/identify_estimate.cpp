@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // pkm-identify estimate: identified.yaml from a recording of the excitation
 // (identification/estimation.hpp, identified_yaml.hpp); pkm-identify validate: the measured
 // drive forces of a recording against those the config's (and the overlay's) parameters predict.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // pkm-identify excite: an optimised periodic excitation trajectory file (identification/excitation.hpp),
 // checked as pkmd's `run --file` checks it, written only as a new file.
 #include <fcntl.h>

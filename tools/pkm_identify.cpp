@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // pkm-identify: the machine's dynamic parameters from its own motion (docs/identification.md).
 //   pkm-identify base      the identifiable combinations of the parameters
 //   pkm-identify excite    an excitation trajectory for `pkmctl run --file`

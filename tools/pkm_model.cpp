@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // pkm-model: the model core from the command line. Mass matrix, inverse dynamics, operation
 // counts and the effective-inertia path, for checking the model against other tools and for
 // the README's headline figures.

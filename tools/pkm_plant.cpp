@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // pkm-plant: the emulated CiA 402 drives and the hexapod plant as a process of their own, on
 // the configured buses (normally SocketCAN: vcan for tests, or a bench's real bus), for a pkmd
 // running elsewhere. The core is sim::PlantRig, the same rig pkmd embeds for loopback buses.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // pkm-report: the comparison table (RMS and maximum tracking error per drive) and figures from
 // telemetry recordings of pkmd (`pkmctl record start FILE` around each run), and the figure of
 // a fault's flight record (fault-<UTC time>-<cause>.csv: the seconds around the fault).

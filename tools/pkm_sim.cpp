@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // pkm-sim: the paper's experiment (section 5) in simulated time. The controller the daemon
 // runs, stepped against the plant (truth = the config's machine plus its `plant:` errors),
 // on the approach + benchmark circle, or on a trajectory file; deterministic, as fast as it

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # pkm-web: the live web view; its page (web/) installs to share/pkmd/web, where the binary
 # looks by default (--assets).
 if(TARGET pkmd::web)

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // pkm-web: the live web view of pkmd. A separate process: one connection to pkmd's control
 // socket (subscribe, geometry, status; commands when allowed), one page served on a loopback
 // address. docs/web.md says how to reach it (an SSH tunnel) and what it lets a browser do.

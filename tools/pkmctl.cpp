@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // pkmctl: the command-line client of pkmd's control socket. One connection per invocation,
 // one JSON request per line (daemon/protocol.hpp); human-readable output by default, the raw
 // replies with --json, a progress line while a motion runs (--wait), and a live view of the

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // pkmd: the hexapod's real-time motion-control daemon (see README.md; pkmctl talks to it).
 #include <CLI/CLI.hpp>
 

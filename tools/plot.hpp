@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // PNG figures through gnuplot (Debian's gnuplot-nox): the tools write CSV, gnuplot draws it.
 // Plotting is an offline convenience, never part of the daemon.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // What the tools' mains share: JSON output that never throws on the user's text, numeric
 // options checked for a finite value in a stated range, and the last-resort catch.

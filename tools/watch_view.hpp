@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // pkmctl watch: the view of pkmd's telemetry stream (docs/telemetry.md, "The stream") and its
 // rendering as text. apply() folds one stream line into a View; render() draws a View as the

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // pkm-web's page: the live view of pkmd from /api/stream (Server-Sent Events), plain JavaScript
 // without a build step. Libraries: three.js (global THREE, r111) for the 3D view and dygraphs
 // (global Dygraph) for the strip charts, both served by pkm-web from Debian's packages; the page

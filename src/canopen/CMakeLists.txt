@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # CANopen floor: frame codecs, PDO layouts, the CiA 402 state machine, the master, the bus
 # budget, and the motion core's drive bus over the master (canopen_drive_bus). Built on the
 # drivers' frame and Transport interface (pkmd::drivers_api) and the DriveBus interface

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The lookups of a parsed EDS (eds.hpp), in the CANopen floor: the commissioning plan reads
 // an Eds without linking the parser (pkmd::canopen_eds, libinih).
 #include "pkmd/canopen/eds.hpp"

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "pkmd/canopen/pdo.hpp"
 
 namespace pkmd::canopen {

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "pkmd/canopen/sdo.hpp"
 
 namespace pkmd::canopen {

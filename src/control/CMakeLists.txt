@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Control floor: trajectory generation (this list) and the per-cycle controller. Extend
 # PKMD_CONTROL_SOURCES for further files of the floor; controller.cpp joins when present.
 set(PKMD_CONTROL_SOURCES

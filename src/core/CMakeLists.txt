@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # The drive-bus interface (header-only, no dependency): what the cycle reads from and writes to
 # the drives. Bus implementations (the CANopen adapter in the canopen floor) link it; so does
 # the core, which links no bus.

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Daemon floor: the supervisor side of pkmd. Libraries, each as small as its users need:
 #   pkmd::daemon_protocol  the control-socket wire format and its line client (nlohmann-json
 #                          only: the fuzz target and pkmctl link it without the model or the

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "pkmd/daemon/bus_setup.hpp"
 
 #include "pkmd/canopen/bus_budget.hpp"

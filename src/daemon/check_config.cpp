@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // `pkmd --check`: what start-up does with a config, short of opening the hardware. A config it
 // passes starts and runs its benchmark motion; otherwise it says why not.
 #include <algorithm>

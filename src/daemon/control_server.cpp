@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The control socket server (see control_server.hpp for the policy). Single-threaded,
 // poll()-driven, every socket non-blocking; all buffers bounded by the config.
 #include "pkmd/daemon/control_server.hpp"

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The `drives` reply from the RT side's published snapshot of the drives' CANopen status
 // (drive_diagnostics.hpp). Off the RT path.
 #include "pkmd/daemon/drive_diagnostics.hpp"

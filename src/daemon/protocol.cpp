@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The control-socket protocol: request parsing and validation, reply building. See
 // protocol.hpp for the wire format; this file only enforces it.
 #include "pkmd/daemon/protocol.hpp"

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "pkmd/daemon/record_requests.hpp"
 
 #include "pkmd/common/escaped.hpp"

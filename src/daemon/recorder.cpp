@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Telemetry recording: where a recording may go, and what it writes (see recorder.hpp).
 #include "pkmd/daemon/recorder.hpp"
 

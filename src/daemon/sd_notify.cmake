@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # sd_notify wrapper (pkmd::sd_notify): READY/WATCHDOG/RELOADING/STOPPING/STATUS for the
 # Type=notify service, and the watchdog period. Included by src/daemon/CMakeLists.txt
 # (`include(${CMAKE_CURRENT_SOURCE_DIR}/sd_notify.cmake)`); tests/service includes it itself

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Explicit instantiations for double: the cycle's code is compiled once here, and the
 // headers stay usable with any scalar (the op counter instantiates its own).
 #include "pkmd/dynamics/direct_mass_matrix.hpp"

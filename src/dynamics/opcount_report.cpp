@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "pkmd/dynamics/opcount_report.hpp"
 
 #include "pkmd/dynamics/direct_mass_matrix.hpp"

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Identification of the machine's dynamic parameters (pkm-identify): the regressor of the drive
 # forces, the base parameters, the excitation trajectory, the recording reader and the
 # estimation (weighted least squares, then the physically consistent solution with Ceres).

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "pkmd/identification/identified_yaml.hpp"
 
 #include <algorithm>

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 add_library(pkmd_model machine.cpp model.cpp config.cpp yaml_reader.cpp yaml_diff.cpp regular_file.cpp)
 add_library(pkmd::model ALIAS pkmd_model)
 target_include_directories(pkmd_model PUBLIC

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "pkmd/model/regular_file.hpp"
 
 #include <fcntl.h>

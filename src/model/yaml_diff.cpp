@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "pkmd/model/yaml_diff.hpp"
 
 #include "pkmd/model/yaml_reader.hpp"

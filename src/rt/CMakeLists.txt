@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # rt floor: RT set-up functions, the cyclic timer and its clocks, timing statistics, and the
 # wait-free exchange (SPSC ring, seqlock). Knows nothing of CAN,
 # dynamics or the controller; the daemon wires it to them.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "pkmd/rt/rt_setup.hpp"
 
 #include <alloca.h>

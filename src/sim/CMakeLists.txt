@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Simulation, in one place: the plant (the machine's forward dynamics with drives, friction,
 # encoders), the emulated CiA 402 drives around it and their fault schedule (the rig of
 # pkm-plant and of the daemon's loopback buses), the lockstep timing, and the closed loop in

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "pkmd/sim/emulated_drive.hpp"
 
 #include <algorithm>

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # The whole configuration file, composed from every floor's section parser.
 add_library(pkmd_system system_config.cpp)
 add_library(pkmd::system ALIAS pkmd_system)

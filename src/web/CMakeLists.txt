@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # web floor: pkm-web, the live web view, as two libraries:
 #   pkmd::web_policy  the pure admission and routing decision (http_policy.hpp), the start-up
 #                     checks (listen address, token file) and the fan-out to the browsers;

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # CANopen floor tests: one source file per header. Codec and configuration tests share one
 # executable to keep the build short on two cores; the master and the allocation test (whose
 # binary gets the counting operator new/malloc of pkmd::test_support) have their own.

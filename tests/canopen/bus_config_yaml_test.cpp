@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "pkmd/canopen/bus_config_yaml.hpp"
 
 #include "pkmd/canopen/eds.hpp"

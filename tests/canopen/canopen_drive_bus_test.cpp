@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The CANopen drive bus's translation into the motion core's bus-neutral terms: each CiA 402
 // state, each CAN controller state, and which drive conditions count as a fault, a reported
 // fault and silence (the definitions of DriveInput in core/drive_bus.hpp).

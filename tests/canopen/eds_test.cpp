@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // EDS parsing (CiA 306): a good file read entry by entry, and each class of bad file refused
 // with its file and the line at fault; hostile files (long lines, NUL bytes, FIFOs,
 // directories, huge files) refused without reading them whole.

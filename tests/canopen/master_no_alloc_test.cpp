@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The cyclic path allocates nothing: pkmd::test_support replaces global operator new (and,
 // outside sanitizer builds, malloc) with counting versions; after start-up and enable,
 // thousands of master + emulated drive cycles over the loopback buses must not add to the

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Control floor tests: one executable per header (trajectories), plus the allocation test,
 # which links the counting operator new / malloc of tests/support.
 pkmd_add_test(trajectory_test SOURCES trajectory_test.cpp LIBS pkmd::control)

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The benchmark motion of model.md: geometry, speed profile, rest at both ends, bounded
 // jerk, all checked on the sampled poses; strut motion against differences of an
 // independent IK; continuity across the approach -> circle join.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The `controller:` section as read from the project's own config file: gains that would
 // make a drive loop unstable are refused where they stand; which keys a reload applies.
 #include "pkmd/control/controller_config.hpp"

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Independent references for the control tests: pose -> R and strut lengths by Eigen's
 // AngleAxis (not kinematics/rotation.hpp), and finite differences of sampled trajectories.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The 1-D jerk-limited profile: limits hold and the end is exact, checked on the sampled
 // positions by finite differences, not only on the profile's own formulas.
 #include "pkmd/control/jerk_limited.hpp"

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The strut-space check before a motion starts: accepts the default benchmark, refuses
 // out-of-stroke, too-fast, too-hard, singular and discontinuous motions with the reason,
 // the time and the pose of the first violation.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Point-to-point moves in pose space: straight, synchronised, within the translation and
 // rotation limits (by finite differences of the sampled poses), exact ends at rest.
 #include "pkmd/control/point_to_point.hpp"

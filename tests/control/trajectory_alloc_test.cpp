@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // sample() runs in the RT thread: it must not allocate. Linked with pkmd::test_support,
 // whose operator new and malloc count every allocation of this thread.
 #include <gtest/gtest.h>

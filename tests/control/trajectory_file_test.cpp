@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // CSV playback: parsing (header, comments, blank lines, CRLF), C2 quintic Hermite
 // interpolation through the rows, rest at the ends, and refusals that name the line.
 #include "pkmd/control/trajectory_file.hpp"

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The shared sample formulas (twist from pose rates, strut motion) against independent
 // finite differences, and the Sequence: joins, capacity, dispatch.
 #include "pkmd/control/trajectory.hpp"

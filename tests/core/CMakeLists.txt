@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 pkmd_add_test(motion_core_test SOURCES motion_core_test.cpp LIBS pkmd::test_machine pkmd::sim pkmd::test_support LABELS unit closed_loop)
 # The fault tables: codes, texts, stop categories, and docs/faults.md's list of them.
 pkmd_add_test(faults_test SOURCES faults_test.cpp LIBS pkmd::core)

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The motion core over a fake drive bus, without any CANopen code: the seam core::DriveBus is
 // all the cycle needs. The fake's drives follow the enable/disable requests after a fixed
 // number of writes and report the positions the test gives them; the machine behind them is

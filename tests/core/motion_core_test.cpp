@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The machine's cycle over the loopback buses: start-up over CANopen, enabling, the
 // benchmark motion with the same tracking as the in-process simulation, stop, faults.
 #include "pkmd/core/motion_core.hpp"

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Daemon floor tests: the protocol (pure), its line client (against a socket of the test), the
 # control server (sockets in a temp dir, the server on a thread of the test), pkmctl end to end
 # (the binary against an in-process server).

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The daemon's one bus-setup file: the names its messages give drives and links, the bus
 // budget at start-up, and the bus it opens (CANopen on loopback buses with the in-process
 // plant for the default config). Expectations from config/palida.yaml's documented default

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The control server's telemetry stream (control_server.hpp): a subscriber's reply before its
 // first line, decimation by cycle, events to all, bounded queues with losses counted and told,
 // unsubscribe, and a subscriber judged idle by what it takes, not by what it asks.

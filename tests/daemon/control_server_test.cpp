@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The control socket server, over real Unix sockets in a temp dir: framing, pipelining,
 // limits, many and misbehaving clients, file mode, peer credentials, stale sockets, shutdown.
 #include "pkmd/daemon/control_server.hpp"

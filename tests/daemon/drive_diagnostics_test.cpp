@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The drives' status as the RT side publishes it for `pkmctl drives` (drive_diagnostics.hpp):
 // the copy a reader gets is what was recorded, never torn while the writer publishes, and
 // publishing allocates nothing and takes no lock; the reply built from it names every field

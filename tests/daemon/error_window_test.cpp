@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // ErrorWindow against a brute-force oracle: the peak-to-peak of every drive's error over the
 // same cycles, computed from all samples kept in a plain vector.
 #include "pkmd/daemon/error_window.hpp"

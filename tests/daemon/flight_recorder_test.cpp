@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The flight recorder's window (flight_recorder.hpp) on synthetic samples: exactly before_s
 // before the fault and after_s after it, oldest first; names; the directory trimmed to the
 // newest files without touching symlinks or other files.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // LineClient against a listening Unix socket of the test's own: the peer's bytes are written
 // by the test, so every framing case (split lines, several lines in one write, a partial line
 // before EOF, an endless line, a signal in the wait) is produced exactly.

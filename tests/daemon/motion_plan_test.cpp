@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The motion requests planned and checked without a daemon: what is refused before anything
 // is sent (a target outside the workspace or beyond the pitch bound, a file that cannot be
 // read, a motion the strut-space check refuses), with which words and which of them are

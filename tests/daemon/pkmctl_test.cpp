@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // pkmctl end to end: the real binary (popen) against a ControlServer with a fake daemon in
 // this process. Checks what it sends, what it prints and its exit codes.
 #include <fcntl.h>

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // pkmctl watch: the view of the telemetry stream (tools/watch_view.hpp) folded from the lines
 // pkmd's own builders make (daemon/telemetry_stream.hpp) and from hostile ones, its frames
 // bounded to 100 columns of printable text; and the real binary against a fake pkmd on a Unix

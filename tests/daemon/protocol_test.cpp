@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The control-socket protocol: every command parses to its typed request, every kind of bad
 // input gets its error code (and never a crash or an exception), replies round-trip.
 #include "pkmd/daemon/protocol.hpp"

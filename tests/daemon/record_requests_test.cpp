@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The daemon's side of recording: the recorder set up from the daemon's options, its
 // requests answered with a log line at the right level and the client's file name escaped,
 // and a recording still running at shutdown ended with its report.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The telemetry recorder: only new regular files beneath an allowed directory (hostile paths
 // refused with the reason, nothing they name changed), rows at full precision with strictly
 // increasing time, gaps counted, write errors reported.

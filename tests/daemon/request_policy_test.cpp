@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The daemon's request policy, without a daemon: every request kind in every machine state
 // (and the situations the states do not tell apart: a fault's controlled stop, a motion
 // booked but not yet taken) against a table written from the documented rules

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // pkmd's RT loop, the real one (rt_loop with its timer, the motion core, the master, the
 // in-process plant), run for more than 10,000 cycles on its own thread while the test plays
 // the supervisor: after start-up the RT thread allocates nothing and takes no lock.

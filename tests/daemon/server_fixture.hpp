@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Test support for the control socket: a temp directory, a ControlServer on its own thread
 // (the test's stand-in for the supervisor) and a blocking line client with timeouts.

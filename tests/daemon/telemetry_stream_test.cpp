@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The stream's lines (telemetry_stream.hpp): what a client parses, checked against the sample
 // it was built from (every double back exactly), the decimation rule, events and geometry.
 #include "pkmd/daemon/telemetry_stream.hpp"

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Driver floor tests: the frame, the transports, their factory, bus-error decoding and the
 # descriptor. socketcan_test's vcan case also brings a master and two emulated drives up over
 # a real kernel bus, hence pkmd::sim (test only: the drivers library includes nothing above it).

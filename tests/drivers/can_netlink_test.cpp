@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The rtnetlink description of a SocketCAN interface. This kernel has no SocketCAN, so the
 // replies are built here the way the kernel's rtnl_fill_ifinfo and can_fill_info write them:
 // nlmsghdr, ifinfomsg and rtattrs from the UAPI headers, every attribute padded to 4 bytes, a

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Fast dynamics against the brute-force oracle (tests/oracle): one executable per header.
 pkmd_add_test(mass_matrix_test SOURCES mass_matrix_test.cpp LIBS pkmd::dynamics pkmd::oracle)
 pkmd_add_test(direct_mass_matrix_test SOURCES direct_mass_matrix_test.cpp LIBS pkmd::dynamics pkmd::oracle)

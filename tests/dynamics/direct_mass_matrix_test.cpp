@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The direct mass matrix (paper eq. 1 with analytic body Jacobians, the speed baseline)
 // against the chain method (same quantity, different algebra: agreement to round-off) and
 // against the brute-force oracle (1e-6, model.md).

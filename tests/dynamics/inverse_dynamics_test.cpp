@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Inverse dynamics Q(lambda, theta_dot, theta_ddot) against the brute-force oracle: virtual
 // power over all 19 bodies with accelerations differenced in time from geometry alone along
 // smooth trajectories (tests/oracle). Every component is compared.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The chain-decomposition mass matrix (paper eq. 7) against the brute-force oracle: M from
 // the kinetic energy of all 19 bodies, their velocities differenced from geometry alone
 // (tests/oracle). The oracle is good to ~1e-12 relative (see its self-checks); the

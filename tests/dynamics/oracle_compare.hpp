@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Shared helpers of the dynamics tests that compare the fast code with the brute-force oracle.
 #include <algorithm>

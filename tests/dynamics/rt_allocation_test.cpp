@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The RT path allocates nothing: M, M_q, inverse dynamics and FK run with a counting
 // operator new/malloc (pkmd::test_support) and with Eigen's malloc guard armed.
 #define EIGEN_RUNTIME_NO_MALLOC

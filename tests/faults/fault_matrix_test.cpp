@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The fault matrix (docs/faults.md): every fault a user can meet on the bus or
 // the machine, injected through the rig's fault schedule (pkm-plant's --fault switches, the
 // config's plant.faults) or straight on the loopback bus, with the machine running the

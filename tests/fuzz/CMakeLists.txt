@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Fuzz targets. Two ways to build each:
 #  - PKMD_FUZZ=ON (clang, scripts/fuzz, build-fuzz/): a libFuzzer binary, everything compiled
 #    with -fsanitize=fuzzer-no-link,address,undefined (top CMakeLists.txt) and the target

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // A cursor over the fuzzer's input: reads past the end give zeros, so every byte string is a
 // valid (if short) program. Plain C++ (no FuzzedDataProvider) so that the targets also build

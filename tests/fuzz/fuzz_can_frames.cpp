@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Hostile frames on the field bus. The input is a little program:
 //
 //   byte 0      set-up: bit 0 master receive filters on, bit 1 drive filters on, bit 2 start

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Hostile input to the config loader: any byte string as the YAML text of the config file.
 // parse_system_config throws only pkmd::ConfigError (naming file, line and key); anything
 // else escaping (YAML::Exception, std::out_of_range, std::bad_variant_access, ...) is a bug

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Hostile input to the EDS parser: any byte string as a drive's EDS. parse_eds throws only
 // pkmd::canopen::EdsError (naming file and line); anything else escaping is a bug and reaches
 // libFuzzer as an uncaught exception. A file it accepts is usable: every entry has a data

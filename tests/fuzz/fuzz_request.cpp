@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Hostile input on the control socket: any byte string as one request line.
 // parse_request is total and noexcept (an escaping exception would terminate: a crash here).
 // When it accepts, to_json(request) must parse back to an equal Request (what pkmctl sends is

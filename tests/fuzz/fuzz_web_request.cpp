@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Hostile HTTP requests at pkm-web's decision (web/http_policy.hpp): any bytes, split into a
 // request as an HTTP server would hand it over, must give a complete response, and the
 // response must keep every promise of the policy whatever the input:

@@ -1,4 +1,5 @@
 #!/usr/bin/env python3
+# SPDX-License-Identifier: Apache-2.0
 """Writes the seed corpus of the fuzz targets (tests/fuzz/corpus/<target>/). Deterministic:
 run again after changing the config or the CAN fuzz program format, and commit the result.
 Seeds are small valid inputs of every kind plus near misses; the fuzzer finds the rest."""

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The fuzz targets without libFuzzer (GCC builds, or clang without PKMD_FUZZ): runs
 // LLVMFuzzerTestOneInput once per file given, descending into directories. ctest runs the
 // seed corpus through every target this way, so a regression shows in the ordinary suite and

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Identification: one test executable per header (pkmd_add_test), each named <header>_test.
 # The excitation's search and the whole loop in closed loop (excitation_test,
 # identification_loop_test) are labelled search: each of their cases runs the search again in its

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The base parameters of the default machine: their count by hand and numerically, the
 // combinations, and that the base regressor reproduces Y p on states it was not found from.
 //

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Estimation from recordings of known parameters along seeded random motions (no closed loop):
 // the forces computed with drive_regressor and a known p (the default machine with the plant's
 // payload and mass errors, friction per drive), written as a recording (commanded current =

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The excitation trajectory (identification/excitation.hpp): what pkmd's `run --file` would do
 // with the written file, the envelope's rest at both ends, periodicity between, the
 // conditioning reached, and the refusals.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The zero-phase low-pass: unity DC gain, no lag, -6 dB at the cut-off (twice -3 dB), the
 // stop band far down, constants and straight lines unchanged to the ends.
 #include "pkmd/identification/filter.hpp"

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // What the identification tests share: a machine whose bodies differ from the default in every
 // parameter the regressor has (platform products and a centre of gravity off every axis,

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The whole identification in simulated time, as a user runs it on the machine: the excitation
 // designed for the config's machine, played in closed loop against the plant (whose truth
 // differs from the config as it does by default: payload, mass errors, friction per drive) with

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // identified.yaml: written to a new file only, re-read by yaml-cpp with every key of the config's
 // bodies and the friction lists, the values at full precision, each with its comment; read back
 // by the config loader (load_system_config with the overlay).

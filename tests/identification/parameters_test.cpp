@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The parameter vector's layout and the conversions between a machine and p.
 #include "pkmd/identification/parameters.hpp"
 

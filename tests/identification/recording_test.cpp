@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The recording reader: the recorder's layout read back exactly; every malformed, truncated
 // or non-consecutive file refused naming file, line and reason; special files refused.
 #include "pkmd/identification/recording.hpp"

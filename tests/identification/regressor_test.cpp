@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The regressor against the model it is written from, by independent routes:
 //   (1) Y_Q p = inverse_dynamics(make_model(unpack(p))) and Y p = J_q^-T Q + friction;
 //   (2) each column = the central difference of the inverse dynamics in its parameter

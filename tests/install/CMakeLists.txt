@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # The installed package: a program outside the tree built against `cmake --install`'s
 # development component (find_package(pkmd), pkmd::dynamics).
 add_test(NAME install_consumer

@@ -1,4 +1,5 @@
 #!/bin/sh
+# SPDX-License-Identifier: Apache-2.0
 # Installs pkmd's development component (headers, static libraries, CMake package) from the
 # build tree into a temporary prefix, builds tests/install/consumer against it with nothing but
 # find_package(pkmd), and runs it. Fails if the package does not configure, link or run.

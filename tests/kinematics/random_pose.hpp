@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Seeded random poses inside the default machine's workspace, for the kinematics sweeps.
 #include <random>

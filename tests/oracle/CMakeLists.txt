@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # The brute-force oracle: 19 body poses from geometry, derivatives by finite differences.
 # Independent of pkmd::kinematics and pkmd::dynamics on purpose: it links the model only.
 add_library(pkmd_oracle STATIC brute_force.cpp)

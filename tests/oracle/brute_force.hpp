@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Brute-force reference for the hexapod's dynamics, independent of the fast code.
 //

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Self-checks of the brute-force oracle. It is the reference the fast dynamics is judged by,
 // so it is checked here against what can be derived by hand (a single rigid body, a point
 // mass on a strut, the strut's angular velocity), against itself along independent paths

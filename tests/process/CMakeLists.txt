@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Process-level tests: each starts a real `pkmd` (embedded loopback default: emulated drives
 # and the plant in-process, in lockstep with the loop) with a temp socket and a temp copy of
 # config/palida.yaml, and drives it through the real `pkmctl` and, for input pkmctl never

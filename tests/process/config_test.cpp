@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The config file and the command line at start-up and in `pkmd --check`: what is refused,
 // with what message and exit code, without starting anything. Every run is bounded by
 // coreutils `timeout` (exit 124 when it hangs).

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // `pkmctl drives` through a real pkmd on the default config (loopback buses, the in-process
 // plant in lockstep): every drive's identity as read at start-up against the emulated drive's
 // EDS in config/eds/ (an independent source: the file the drives are built from, not the

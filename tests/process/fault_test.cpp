@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // A fault injected in the in-process plant (plant.faults, the rig's fault schedule, on machine
 // time since power-on: lockstep, so it fires at a determined cycle): a drive fault while
 // holding, and one mid-benchmark, latches, disables the drives (currents zero in the recorded

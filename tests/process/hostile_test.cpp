@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // A seeded random mix of requests, disables, stops, mode changes, reloads, recordings, garbage
 // and signals against the loopback daemon, for a bounded number of steps, with the invariants
 // checked after each step: every request is answered within a bound; stop and disable always

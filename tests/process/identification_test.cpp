@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Identification through pkmd end to end, as scripts/identify and a user on the machine run it:
 // pkm-identify excite, the excitation played by `pkmctl run --file` while `pkmctl record` writes
 // it, pkm-identify estimate, the overlay replaced and `pkmctl reload`, and the decoupled

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Motion requests through pkmd and pkmctl: every check of a request is bounded before it
 // samples anything (a trajectory file spanning 1e15 s held the supervisor, and with it every
 // client, stop, SIGTERM and the watchdog), messages say what is wrong with the value, and a

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // enable -> run benchmark -> status/stats -> stop -> disable, and the three controller modes
 // on the benchmark circle, through the real pkmctl against a real pkmd.
 #include <cmath>

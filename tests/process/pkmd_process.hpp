@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Process-level test support: a real `pkmd` child process on the embedded loopback default
 // (plant in-process, lockstep), in a temp directory with its own socket and a copy of

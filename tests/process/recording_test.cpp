@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Recordings through the real daemon: only a new regular file in an allowed directory (the
 // fixture passes its temp dir as --record-dir), never an existing file, a symlink's target or
 // a place outside; rows at full precision with strictly increasing time and the cycle; `record

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Gain reload (pkmctl reload and SIGHUP): a good file changes the gains in effect (at
 // standstill), a bad one is refused with file:line and key and changes nothing.
 #include <sys/stat.h>

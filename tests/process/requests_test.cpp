@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Requests that are malformed, oversized or out of order: each gets its documented error
 // code (protocol.hpp) and changes nothing.
 #include "pkmd_process.hpp"

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // SIGTERM/SIGINT during a motion: controlled stop (decelerate on the path, hold, disable),
 // then exit 0; at standstill: disable, exit 0. The socket is removed.
 #include "pkmd_process.hpp"

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Socket security: the socket file's mode and group, peers outside the
 // group refused (by the kernel on the file's mode, by pkmd on the peer's credentials when
 // the mode was widened), many clients at once, and a client that never finishes its line.

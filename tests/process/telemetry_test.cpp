@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The telemetry stream and the flight recorder of a real pkmd (docs/telemetry.md), on the
 // loopback default in lockstep: machine time is the cycle count, so rates, decimation and the
 // flight record's window are exact facts, whatever the host's load. What the stream must never

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // `pkmctl watch` against a real pkmd: frames from the telemetry stream (--plain: one line
 // each), the motion's name from status, exit 0 after --count and on SIGINT, exit 1 when pkmd
 // goes away; and the stream against the recording of the same cycles: every double alike.

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # rt floor tests: one source per header. Pure logic and the two-thread stresses share one
 # executable (short build on two cores); RT set-up (forks children, may change scheduling) and
 # the allocation counter (replaces operator new/malloc for the whole binary) have their own.

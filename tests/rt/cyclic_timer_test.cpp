@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "pkmd/rt/cyclic_timer.hpp"
 
 #include "test_clocks.hpp"

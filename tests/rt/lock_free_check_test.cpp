@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Every atomic the rt floor uses must be lock-free on this target: a "lock-free" exchange
 // built on an atomic that is secretly a mutex would block the RT thread.
 #include <gtest/gtest.h>

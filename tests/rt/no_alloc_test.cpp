@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The RT-side calls of the rt floor allocate nothing: this binary links pkmd::test_support,
 // which replaces operator new and malloc with counting versions, and each call is made 10^5
 // times inside an AllocationScope after the objects were constructed (off the "RT" path).

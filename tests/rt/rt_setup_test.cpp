@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // RT set-up functions return sensible statuses. CI runs these as root, where SCHED_FIFO,
 // mlockall and /dev/cpu_dma_latency succeed; a developer runs them unprivileged, where they
 // fail with EPERM: both are accepted, and the message must say what happened. Nothing here

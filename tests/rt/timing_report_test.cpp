@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "pkmd/rt/timing_report.hpp"
 
 #include <gtest/gtest.h>

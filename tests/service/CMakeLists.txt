@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # service area: the systemd units (systemd-analyze verify, security exposure), the install
 # layout, the sysusers file, the scripts (vcan-setup, vcan-test), and the sd_notify wrapper.
 # Labels: service (all), unit (the C++ test), install.

@@ -1,4 +1,5 @@
 #!/bin/sh
+# SPDX-License-Identifier: Apache-2.0
 # install_test.sh CMAKE BUILD_DIR UNITDIR SYSUSERSDIR UDEVRULESDIR LIBEXECDIR SYSCONFDIR BINDIR
 #
 # `cmake --install BUILD_DIR --prefix <tmp>` (with DESTDIR=<tmp>/destdir, so that a directory

@@ -1,4 +1,5 @@
 #!/bin/sh
+# SPDX-License-Identifier: Apache-2.0
 # scripts_test.sh SOURCE_DIR
 # The service's shell scripts: they parse (sh -n; vcan-setup under busybox sh too when that is
 # installed: the qemu guest runs it), pass shellcheck when it is installed, and vcan-setup's

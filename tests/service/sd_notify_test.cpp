@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The sd_notify wrapper against a notification socket of the test's own (what systemd does for a
 // Type=notify service: a datagram socket named by NOTIFY_SOCKET), and without one (every call a
 // harmless no-op). The watchdog period comes from WATCHDOG_USEC/WATCHDOG_PID as systemd sets them.

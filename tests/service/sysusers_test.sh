@@ -1,4 +1,5 @@
 #!/bin/sh
+# SPDX-License-Identifier: Apache-2.0
 # sysusers_test.sh SYSTEMD_SYSUSERS SYSUSERS_FILE
 # systemd-sysusers, run on an empty root, creates system user and group pkmd from our file:
 # the User=/Group= of pkmd.service, with no login shell. Exit 77 (skip) without systemd-sysusers.

@@ -1,4 +1,5 @@
 #!/bin/sh
+# SPDX-License-Identifier: Apache-2.0
 # verify_units.sh SYSTEMD_ANALYZE UNIT_FILE...
 #
 # `systemd-analyze verify` on the units in their verify form: the same templates as the

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Simulation tests: the plant, the emulated drive, the fault schedule and the rig (faults
 # applied in lockstep against the master), the closed loop, and pkm-plant's command line.
 find_package(nlohmann_json 3 REQUIRED)

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The paper's experiment, closed loop in simulated time, on the project's own config file:
 // the default gains, the default plant errors, the benchmark motion.
 #include "pkmd/sim/closed_loop.hpp"

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The error budget's switches, each shown to remove the effect it names: from a loop in
 // which that effect is the only one left (every other switch off), switching it off too
 // takes the error down to what the PD leaves on an ideal machine; and the budget itself,

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The fault schedule's forms: the command line (KIND[:DRIVE][=VALUE]@T) and the config's
 // plant.faults list, with their refusals; the schedule's order and capacity.
 #include "pkmd/sim/fault_schedule.hpp"

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // pkm-plant as a process: --help, refusals with their exit codes, SocketCAN missing from
 // the kernel (this machine), and the in-process self-test with a fault and its summary.
 #include <sys/socket.h>

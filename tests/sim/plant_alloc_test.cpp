@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // advance() and the drive interface allocate nothing: malloc and operator new are counted
 // (tests/support's counter, this thread) over thousands of cycles of a moving, sticking and slipping plant, with fault
 // injection.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The plant: energy balance (the check), static equilibrium, friction, drives,
 // encoders, timing, fault injection, and the truth model's payload merge.
 #include "pkmd/sim/plant.hpp"

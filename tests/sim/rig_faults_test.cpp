@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Each fault kind of the schedule, applied at its cycle in a lockstep rig, seen from the
 // master's side of the loopback buses; and the schedule allocating nothing while it runs.
 #include <gtest/gtest.h>

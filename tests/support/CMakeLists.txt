@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Linked whole into a test executable, it replaces operator new and malloc with counting
 # versions (see alloc_counter.hpp). An OBJECT library so the replacements always link in.
 add_library(pkmd_test_support OBJECT alloc_counter.cpp)

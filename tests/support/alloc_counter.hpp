@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Counts heap allocations made by the calling thread, by replacing the global operator new
 // and (outside sanitizer builds) malloc/calloc/realloc in any test binary that links

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The whole machine over loopback CAN buses, in lockstep, in one thread: the master and the
 // motion core on one side, the emulated drives and the plant (the rig, with an optional fault

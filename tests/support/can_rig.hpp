@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Test rig: the master and six emulated drives on loopback buses, stepped in lockstep in one
 // thread. Each cycle: SYNC at t_k, the drives react (apply last cycle's command, latch, send

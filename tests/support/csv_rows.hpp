@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The rows of a CSV text split at ',' (no quoting: pkmd's recordings have none), for tests
 // that read recordings back.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The shipped drive families as test layouts: drive j of the default layout on family B
 // (0x6071 in per mille of a 2.5 A rated current, its EDS compiled in), as config/palida.yaml

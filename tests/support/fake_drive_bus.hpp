@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // An ideal drive bus for tests of what runs on core::DriveBus (the motion core, the daemon's
 // RT cycle) without any field bus's code: every read delivers every position (unless dropped),

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Counts pthread mutex acquisitions per thread by interposing pthread_mutex_lock/trylock
 // (std::mutex and most library locks go through them), so a test can prove that a thread
 // took no lock. Linked into a test binary via pkmd::test_support's lock counter object.

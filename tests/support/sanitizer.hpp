@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Whether this test binary runs under AddressSanitizer: a few mechanisms cannot be tested
 // there (ASan owns malloc, runs functions on fake stacks, intercepts pthread), and their tests

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // A fresh directory of the test's own under $TMPDIR (mkdtemp: mode 0700, a name no other run
 // shares), removed with everything in it when the object goes. Throws when it cannot be made:

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Clocks for the tests of the cyclic timer and of loops built on it (CycleClock, see
 // pkmd/rt/cyclic_timer.hpp): time moves only when the test says, so a test is deterministic

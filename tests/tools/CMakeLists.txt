@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 find_package(nlohmann_json 3 REQUIRED)
 pkmd_add_test(tools_test SOURCES tools_test.cpp LIBS pkmd::dynamics pkmd::model pkmd::test_temp_dir nlohmann_json::nlohmann_json LABELS unit tools)
 target_compile_definitions(tools_test PRIVATE

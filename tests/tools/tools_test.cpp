@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The command-line tools as users call them: their JSON against the library, their exit
 // codes and messages on bad input.
 #include <gtest/gtest.h>

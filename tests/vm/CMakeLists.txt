@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # The end-to-end test over real SocketCAN (vcan) on a PREEMPT_RT kernel, in qemu: see
 # tests/vm/run-vm-test. It installs qemu and busybox-static if missing and downloads Debian's
 # linux-image-rt-amd64 into a cache outside the tree (${XDG_CACHE_HOME:-~/.cache}/pkmd-vm).

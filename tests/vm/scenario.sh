@@ -1,4 +1,5 @@
 #!/bin/sh
+# SPDX-License-Identifier: Apache-2.0
 # The end-to-end scenario over real SocketCAN (vcan): emulated drives and plant (pkm-plant) on
 # the buses, pkmd bringing the drives up over CANopen, the benchmark circle through pkmctl, a
 # candump of the buses, a SIGTERM, the checks; then (SCENARIO_SIGKILL=1) a second pkmd killed

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # web area: pkm-web, the live web view. Labels: web on every test; unit for the pure ones
 # (policy, options, fan-out, the upstream against an in-process fake pkmd), process for
 # those that start pkm-web (against the fake, and against a real pkmd).

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // A stand-in for pkmd's control socket, for pkm-web's tests: a Unix socket server in the test
 // process that answers geometry, status, subscribe and commands the way docs/telemetry.md and

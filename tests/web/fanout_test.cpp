@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The fan-out to the browsers (web/fanout.hpp): bounded queues per browser, a stalled browser
 // loses lines (counted, and told) without slowing the others or the publisher, the client
 // limit, the preamble, shutdown.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // pkm-web's admission and routing decision (web/http_policy.hpp): every rule, traversal
 // attempts of every kind, oversized and malformed requests, the token and Host checks, the
 // command body's validation and the security headers.

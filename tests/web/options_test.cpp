@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // pkm-web's start-up checks (web/options.hpp): the listen address and the token file.
 #include "pkmd/web/options.hpp"
 

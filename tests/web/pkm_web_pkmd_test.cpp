@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // pkm-web against a real pkmd (tests/process/pkmd_process.hpp: the loopback default, lockstep):
 // the hello from pkmd's own subscribe, geometry and status; samples on the decimated cycles;
 // timing lines; commands through the page's endpoint moving the real machine; a fault reaching

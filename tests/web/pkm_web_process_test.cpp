@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // pkm-web as a process against the fake pkmd (fake_pkmd.hpp): the listen checks and exit
 // codes, the page and its assets, 404 elsewhere, the event stream (hello, pkmd's lines
 // verbatim, pkmd going away and coming back), commands refused without --allow-commands or the

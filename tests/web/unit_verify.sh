@@ -1,4 +1,5 @@
 #!/bin/sh
+# SPDX-License-Identifier: Apache-2.0
 # unit_verify.sh SYSTEMD_ANALYZE UNIT_FILE
 #
 # pkm-web.service in its verify form (the installed template, its ExecStart pointed at

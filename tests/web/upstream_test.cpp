@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // pkm-web's connection to pkmd (web/upstream.hpp) against the in-process fake pkmd: the
 // handshake, verbatim forwarding, commands matched to replies among stream lines, reconnection
 // with backoff when pkmd goes away, refuses, hangs, floods or falls silent.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Test support for pkm-web as a process: start it (its port read from its log line
 // "pkm-web: listening on http://127.0.0.1:PORT/"), stop it, and talk to it over HTTP: plain

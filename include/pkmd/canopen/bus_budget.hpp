@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Worst-case bus time per control cycle, from the layout: what the configuration promises
 // must fit in the period with margin, or the daemon refuses to start.

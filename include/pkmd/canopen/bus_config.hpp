@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Configuration of the field buses and of each drive's CANopen face: which bus, which node
 // id, which PDO identifiers and byte layouts, what identity to expect, in what unit the

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The `can:` section of the configuration file -> BusLayout. Off the RT path: it allocates
 // and throws pkmd::ConfigError(file, line, key, message) naming the offending key.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The motion core's drive bus over CANopen: core::DriveBus on a canopen::Master (SYNC, TPDO
 // positions, CiA 402 states, EMCY and heartbeat supervision, RPDO currents). The master stays

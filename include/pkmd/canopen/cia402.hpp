@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // CiA 402 drive state machine (IEC 61800-7-201 / CiA 402 part 2, §6.3): statusword 0x6041
 // decoding, controlword 0x6040 commands, the device's transition table (used by the emulated

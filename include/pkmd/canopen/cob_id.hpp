@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // CANopen identifiers of the predefined connection set (CiA 301 §7.3.5): function code in
 // bits 10..7, node id in bits 6..0. PDO identifiers are configurable (see pdo.hpp); these are

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Commissioning of one drive: the SDO sequence start-up runs on it, derived once, off the
 // cycle, from the drive's configuration (bus_config.hpp) and its device description (eds.hpp),

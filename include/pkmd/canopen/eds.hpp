@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // A drive's electronic data sheet (EDS, CiA 306: an INI file): its object dictionary as
 // the vendor describes it, read once at start-up, off the cycle. Parsed with libinih and

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // EMCY (CiA 301 §7.2.7): a node's emergency message on 0x080 + node, 8 bytes: error code
 // (u16), error register (object 0x1001, u8), 5 manufacturer bytes. Code 0x0000 means "error

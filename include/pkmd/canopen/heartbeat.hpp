@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Heartbeat (CiA 301 §7.2.8.3.2): each node sends its NMT state on 0x700 + node every
 // producer period (object 0x1017 [ms]); its first one after reset is the boot-up message

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The CANopen master of the machine: one object for all buses and drives, driven by the
 // daemon's cycle. It knows frames, identifiers, states and currents in amperes; nothing of

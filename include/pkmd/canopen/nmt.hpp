@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // NMT (network management, CiA 301 §7.2.8.3): the master's node control command on COB-ID
 // 0x000 (2 bytes: command, node id or 0 for all) and the NMT states a node reports in its

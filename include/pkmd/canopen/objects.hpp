@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The object dictionary entries this project reads or writes (CiA 301 communication area,
 // CiA 402 drive profile area, one manufacturer-specific object), with their types and units.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // PDO layouts (CiA 301 §7.2.2): a PDO is one frame whose bytes are the concatenation of the
 // mapped objects, in mapping order, little-endian. Its COB-ID and mapping come from the

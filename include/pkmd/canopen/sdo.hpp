@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // SDO (CiA 301 §7.2.4.3): read (upload) or write (download) one object of the server's object
 // dictionary, request on 0x600 + node, response on 0x580 + node, 8 bytes each way.

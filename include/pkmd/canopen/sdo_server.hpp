@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The server side of SDO (CiA 301 §7.2.4.3) for an emulated drive, independent of any object
 // dictionary: it runs the protocol (expedited and segmented upload and download, toggle bits,

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // SYNC (CiA 301 §7.2.5): the cycle's time mark on COB-ID 0x080. Without counter it carries
 // no data (the shortest frame: 55 bit times worst case); with the optional counter (object

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Compile-time completeness of a table of names (one row per enumerator, row i for the
 // enumerator of value i, checked by each table). The enumerators are listed once more in a

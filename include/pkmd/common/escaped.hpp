@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Text from outside (a file's bytes, a name a client chose) as a message or a log line may
 // carry it: control bytes as \xNN, so that a NUL cannot cut a message short where it passes

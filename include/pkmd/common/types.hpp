@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Fixed-size Eigen types shared by every floor. Everything numeric is templated on the
 // scalar S so that the same code runs on double and on the operation-counting scalar.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // A file descriptor owned by exactly one object and closed when that object goes: a socket
 // or file (a CAN bus, the control socket and its clients, a recording) is never leaked on an

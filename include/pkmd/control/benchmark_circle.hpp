@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The benchmark motion of model.md (paper section 4): a circle of 0.3 m diameter about the
 // home position, its plane inclined 45 deg about the base x-axis, platform orientation

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The controller's modes and their one table of names: the config file (controller.mode),
 // the control socket (mode requests, status), the CLIs (pkmctl mode, pkm-sim --mode) and the

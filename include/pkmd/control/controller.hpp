@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The per-cycle controller the RT loop calls (paper Fig. 1): encoder counts and the desired
 // sample in, drive currents out. No allocation, no exception, no logging, bounded time;

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The `controller:` section of the config file: mode, gains (with the design rule they came
 // from, which a test re-checks), friction estimate and supervision limits.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The one tuning rule for every mode (issue: "the same design bandwidth and phase margin for
 // both PD modes at their least favourable pose"): the loop of one drive is

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Controller gains and limits: plain structs with defaults, filled once from YAML
 // (control/controller_config.hpp) outside the cycle and swapped in whole.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The 1-D jerk-limited rest-to-rest profile (the "S-curve", Biagiotti & Melchiorri,
 // Trajectory Planning for Automatic Machines, sec. 3.4): the building block of every

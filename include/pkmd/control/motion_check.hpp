@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Strut-space validation of a whole trajectory before it starts (off the RT thread).
 // The trajectory is sampled at a fixed period (the control period by default) plus its

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Jerk-limited point-to-point move in pose space: a straight line in lambda
 // = [x, y, z, alpha, beta, gamma] from `from` to `to`, all six coordinates synchronised

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The recording's CSV layout, written by pkmd's recorder (`pkmctl record`), its flight recorder
 // and `pkm-sim --record`, read by pkm-identify and pkm-report: one place, so that writers and

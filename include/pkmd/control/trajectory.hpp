@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Trajectories: the desired motion the RT controller reads once per cycle.
 //

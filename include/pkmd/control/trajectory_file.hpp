@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Playback of a trajectory file: CSV rows `t,x,y,z,a,b,c` (time [s], TCP position [m],
 // pose angles alpha, beta, gamma [rad] as in model.md). `#` starts a comment (to the end of

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The motion core's view of the field bus that carries its drives: what one cycle reads from
 // the drives and writes to them, the enable/disable requests, and the bus's start-up phase and

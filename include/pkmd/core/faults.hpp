@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The machine's fault causes and their one table: for each cause its stable wire code (what
 // the control socket's status reports and pkmctl and scripts match; docs/faults.md lists

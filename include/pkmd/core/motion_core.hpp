@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The machine's cycle: what the RT thread runs every period, from SYNC to the current
 // commands, with the machine state machine around the controller. Knows the drive bus (the

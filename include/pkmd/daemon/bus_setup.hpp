@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The configured field bus, built: the one place of the daemon that knows which bus carries
 // the drives (CANopen over SocketCAN or loopback) and, for loopback buses, the in-process

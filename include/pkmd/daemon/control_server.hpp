@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The control socket: a Unix stream socket that frames request lines, checks who is
 // connecting, answers malformed requests itself and hands valid ones to the daemon.

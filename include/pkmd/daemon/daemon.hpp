@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // pkmd, the daemon: loads the config, sets up real time, brings the drives up over CANopen and
 // runs the 2 kHz loop (RT thread) under a supervisor (control socket, reload, telemetry

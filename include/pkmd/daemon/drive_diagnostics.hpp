@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Each drive's field-bus status as the supervisor may see it (`pkmctl drives`): identity,
 // start-up phase, CiA 402 state, NMT state and heartbeat age, EMCY, error register, counters.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Whether the machine has come to rest, from its following error: per drive the extremes of
 // e = q_d - q over the last `window` cycles (kept as kBlocks blocks, so memory and work per

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The fault flight recorder (docs/telemetry.md): the supervisor keeps the last `before_s` of
 // samples at the full cycle rate in a ring allocated once; when a fault latches it goes on for

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The client side of the control socket's framing (daemon/protocol.hpp): a Unix stream
 // socket carrying one JSON request per line out and one reply per line back. pkmctl and the

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The motion requests (home, move, run) turned into a checked trajectory, or refused with the
 // reason, on the supervisor thread: the target pose's checks, the point-to-point or benchmark

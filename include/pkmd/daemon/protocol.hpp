@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The control-socket protocol of pkmd: one JSON object per line, each way.
 //

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The daemon's side of telemetry recording (`pkmctl record`): the recorder set up from the
 // daemon's options, its requests answered with the line the log gets, and a recording still

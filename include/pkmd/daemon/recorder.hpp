@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Telemetry recording (`pkmctl record start F.csv` / `record stop`), on the supervisor thread.
 //

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // What the daemon lets a request do in which machine state: a pure function of the request's
 // kind and a snapshot of the machine as the supervisor last saw it (after the RT side took

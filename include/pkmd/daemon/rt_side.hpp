@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // What pkmd's RT thread owns, and its loop. The supervisor builds an RtSide, opens the bus
 // (open_rt_buses), creates the motion core and the timing statistics, starts the bus, then

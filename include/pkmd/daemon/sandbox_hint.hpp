@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // What to tell an operator whose file pkmd could not open when it runs as the service:
 // pkmd.service hides /home and /root (ProtectHome=), gives pkmd its own /tmp (PrivateTmp=,

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The daemon's side of the systemd service protocol (sd_notify(3)): readiness, watchdog pings,
 // reload/stop announcements and a one-line status for `systemctl status pkmd`.

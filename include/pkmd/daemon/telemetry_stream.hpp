@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The telemetry stream's lines (docs/telemetry.md), built on the supervisor from the samples and
 // events it drains: pure functions, so that the wire format is tested without a daemon. Every

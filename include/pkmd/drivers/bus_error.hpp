@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // CAN bus errors as the controller reports them. SocketCAN delivers them as error frames
 // (CAN_ERR_FLAG, class bits in the identifier, details in 8 data bytes; linux/can/error.h);

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // A SocketCAN interface as the kernel describes it over rtnetlink (RTM_GETLINK, what
 // `ip -details -statistics link show can0` prints): up or down, its link kind ("can" for a

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // One CAN frame as every floor above the transports sees it: classical or FD, fixed size,
 // trivially copyable, so that queues of frames are preallocated arrays and the cyclic path

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The in-process CAN bus: the embedded default, so that the daemon, the emulated drives and
 // the plant run on any Linux machine without kernel CAN or privileges. Same semantics as a

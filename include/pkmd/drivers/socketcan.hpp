@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // SocketCAN raw socket transport ("socketcan:IFNAME"): real CAN hardware or vcan. One
 // non-blocking CAN_RAW socket per bus with

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // A CAN frame transport: one endpoint on one bus. Non-blocking both ways, results as
 // values, counters of everything that went wrong; the RT thread calls send()/receive() in

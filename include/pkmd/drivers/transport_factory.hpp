@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Bus specs, as written in the config and on command lines, to transports:
 //   "loopback"          the in-process bus called "default"

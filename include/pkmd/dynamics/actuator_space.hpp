@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Actuator space (model.md): M_q = J_q^-T M J_q^-1, the effective inertias (M_q)_jj of the
 // drives (paper Fig. 5), and strut forces f = J_q^-T Q for a generalised force Q.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The direct method the paper improves on, and the speed baseline: eq. (1) summed over all
 // 19 bodies, each with its analytic 3x6 translational and rotational Jacobians w.r.t.

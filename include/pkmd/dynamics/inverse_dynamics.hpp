@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Inverse dynamics for computed force (model.md): Q(lambda, theta_dot, theta_ddot) =
 // M theta_ddot + c(lambda, theta_dot) + g(lambda) in the theta_dot coordinates, by virtual

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The manipulator's mass matrix by chain decomposition (paper eq. 7):
 //

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // An operation-counting scalar: a double that counts every +/-, x, /, sqrt and trigonometric
 // call made on it, so that the templated model code reports its own cost (paper Table 1).

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Operation counts of pose -> M, per stage as in the paper's Table 1, obtained by running the
 // very same templated code on the counting scalar (dynamics/opcount.hpp).

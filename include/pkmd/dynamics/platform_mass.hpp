@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Mass matrix of the platform chain (paper eq. 5 for the single-body chain) in the
 // generalised velocities theta_dot = [v_E; omega_E] (model.md):

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Mass matrix of one strut chain (paper eq. 5) in its minimal velocities r_j' (base frame):
 // T_j = 1/2 r_j'^T M_j r_j'. Closed form for diagonal body inertias (model.md):

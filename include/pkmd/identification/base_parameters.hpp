@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The base parameters (Khalil and Dombre): the combinations of p that the drive forces
 // determine. Found numerically for the configured geometry: Y stacked over many random states,

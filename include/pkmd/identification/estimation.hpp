@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Estimation of the dynamic parameters from a recording (docs/identification.md, "Estimation"):
 //

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The excitation trajectory of identification (pkm-identify excite): a periodic, band-limited
 // motion about the home pose whose drive-force regressor is as well conditioned as the

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The zero-phase low-pass of identification's data preparation: a 4th-order Butterworth as
 // two biquads (bilinear transform, pre-warped at the cut-off), run forward and then backward

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // identified.yaml: the estimate as an overlay of the config (pkmd --config palida.yaml
 // --overlay identified.yaml): `identified:` (where it came from), `machine: bodies:` with

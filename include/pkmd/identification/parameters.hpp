@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The dynamic parameters identification estimates, as one vector p, and their order.
 //

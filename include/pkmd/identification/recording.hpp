@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The recording reader of pkm-identify: the CSV of control/recording_format.hpp (pkmctl
 // record, pkm-sim --record) read into columns, every row checked, nothing guessed. A file

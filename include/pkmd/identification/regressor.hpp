@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The regressor of the drive forces, f = Y(lambda, theta', theta'', q') p, p as laid out in
 // identification/parameters.hpp. Written from the same kinematic quantities as

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Forward kinematics by Newton-Raphson (model.md): solve q(lambda) = q_measured, warm-started
 // from the last cycle's pose. Each step is solved with J_q itself, for the position and a

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Inverse kinematics (paper eqs. 8-10, model.md): from the pose lambda to the strut vectors
 // r_j, lengths q_j, unit axes u_j and the actuator Jacobian J_q (q' = J_q theta_dot).

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Orientation conventions of model.md: R_E = Rz(gamma) Ry(beta) Rx(alpha), and the map
 // E from Euler-angle rates to the angular velocity in the base frame, omega = E [a', b', g'].

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The strut chain's own inverse kinematics (model.md, "Strut kinematics"): the cardan
 // frames and the rates of the two cardan angles. The ring turns about n (fixed in the

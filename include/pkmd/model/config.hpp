@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The configuration file (config/palida.yaml, installed as /etc/pkmd/pkmd.yaml): read and
 // validated completely before anything starts, and again on reload. Every function here

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The one exception type of configuration loading. Thrown only off the RT path (at start-up
 // and on reload, by the supervisor); it names the file, the line and the key at fault.

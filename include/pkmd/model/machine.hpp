@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Immutable machine parameters (Pinocchio's "Model"): geometry, bodies, drives. Filled once
 // from YAML (model/config.hpp), never written in the cycle. All SI; frames as in

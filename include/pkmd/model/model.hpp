@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The immutable model the algorithms read: the machine's parameters plus constants derived
 // from them once at load time, so that the cycle does not recompute them.

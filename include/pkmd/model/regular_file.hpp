@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Reading a file the supervisor was told to read (a configuration, a trajectory file) without
 // ever blocking on it or reading without bound: opened O_NONBLOCK (open() of a FIFO waits for

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Which keys differ between two configuration documents: what a reload must name when it
 // applies only part of a file (the daemon reloads gains; a changed stroke limit or bus

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Typed, located reading of one YAML configuration file, shared by every section's loader
 // (machine here; gains, buses, plant, daemon on the floors above). A misread parameter

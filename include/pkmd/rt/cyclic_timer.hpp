@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Absolute-time periodic wake-up for the RT loop, and the clocks it runs on.
 //

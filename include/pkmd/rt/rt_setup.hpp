@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Real-time set-up of the process and of the RT thread: small free functions, each called
 // once before the cyclic loop, each returning its outcome as a value and never throwing.

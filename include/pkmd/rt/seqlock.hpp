@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Seqlock: one writer (the RT thread) publishes a plain value that any number of readers
 // (supervisor, control socket, shutdown log) copy out. The writer never waits: it bumps the

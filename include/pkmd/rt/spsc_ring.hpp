@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Bounded single-producer single-consumer ring of plain values: the RT thread's exchange with
 // the rest of the process (telemetry and events out of it, commands into it), and the loopback

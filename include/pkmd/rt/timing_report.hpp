@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Off-RT presentation of the timing statistics: a JSON-able struct in microseconds (what the
 // control socket's `stats` reply carries and pkmctl parses back), and a text rendering (what

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The loop's timing statistics, what a user of a real-time system reads first: wake-up
 // latency (min/mean/max and a histogram), compute time, receive-deadline misses, overruns,

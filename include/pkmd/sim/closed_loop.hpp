@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The closed loop in simulated time: the very controller the RT loop runs, stepped cycle by
 // cycle against the plant with synchronous-drive timing (a command computed from the counts

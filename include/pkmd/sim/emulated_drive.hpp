@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // An emulated CiA 402 drive: the slave side of what the master uses, one per strut, on any
 // Transport (normally its own endpoint of a loopback bus, or its own socket on vcan). The

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The error budget of a mode on the benchmark (docs/tracking.md): the closed loop run as
 // configured, then once with each effect switched off in the plant or the controller, so

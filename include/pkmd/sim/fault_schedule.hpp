@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Fault injection on a timetable: what the rig (plant_rig.hpp) does to its drives, its plant
 // and its buses, and when. Plain data plus parsing; no dependency on the drivers or the plant,

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Lockstep: the emulated drives and the master share one timeline, cycle by cycle, so that a
 // simulated run is deterministic whatever the host's load. Within the cycle that starts with

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The object dictionary of an emulated drive, built from its EDS: one entry per object and
 // sub-index the file describes, holding the value (the EDS default, $NODEID resolved, at

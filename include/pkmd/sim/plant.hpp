@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The plant: the hexapod's rigid-body forward dynamics with its six linear direct drives,
 //

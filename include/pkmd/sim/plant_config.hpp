@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The plant's truth model: what the simulated machine really is, relative to the nominal
 // machine the controller believes in. Every error here defaults to a small non-zero value so

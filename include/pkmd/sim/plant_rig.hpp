@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The test rig: six emulated CiA 402 drives (one per strut) wrapped around the plant, on the
 // configured buses. The core of pkm-plant and of pkmd's embedded loopback default.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The whole configuration file, every floor's section: what pkmd, pkm-plant and pkm-sim
 // load. Each section is parsed by its own floor's parser; this only composes them and

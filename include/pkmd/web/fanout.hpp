@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Fan-out of pkmd's stream lines to the browsers' event streams.
 //

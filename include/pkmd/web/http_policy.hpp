@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // pkm-web's admission and routing decision as one pure function: a request (method, raw
 // target, headers, body) and the server's fixed policy in, a response out. No I/O, no clock,

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // pkm-web's log: one line per message on stderr, "pkm-web: <text>". Under systemd (stderr is
 // the journal: $JOURNAL_STREAM set) each line starts with its syslog priority ("<4>") so that

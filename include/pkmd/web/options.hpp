@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // pkm-web's start-up inputs checked before anything listens: the listen address (loopback
 // unless remote access is allowed), the token file (a private regular file), the rate.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // pkm-web's HTTP side: cpp-httplib's server carrying out http_policy's decisions. The page and
 // its assets are read once at start-up (load_assets) from constant paths; the event stream is

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // pkm-web's one connection to pkmd's control socket, owned by one thread.
 //

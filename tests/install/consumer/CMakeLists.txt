@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # A program outside pkmd's build tree, built against an installed pkmd: what a user of the
 # model library writes (tests/install/consumer_test.sh installs, configures and runs it).
 cmake_minimum_required(VERSION 3.20)

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The installed model library at work: the shipped machine's mass matrix at its home pose,
 // by the chain decomposition, must be symmetric positive definite (kinetic energy), the home
 // pose's struts within their stroke, and the controller, reset from the encoder counts of

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # The headless-browser test of pkm-web's page (issue #19): Chromium driven over the DevTools
 # protocol on --remote-debugging-pipe (devtools_client.hpp: no websocket, no port), the page's
 # window.pkmWeb and DOM read while a real pkmd runs the benchmark and faults. Every test here

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The browser test's judgements as pure functions, so that each is tested on made-up input
 // (browser_checks_test.cpp) apart from the browser: the time stamp of a pkmd log line, the

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The browser test's judgements on made-up input: each must reject what a broken page or
 // stream would give it, not only accept the good case.
 #include "browser_checks.hpp"

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Issue #19's browser test: a real pkmd (loopback default, lockstep plant) and pkm-web, the
 // page opened in headless Chromium, the benchmark run, and every judgement made from the page
 // itself (window.pkmWeb and the DOM, read over the DevTools protocol; no screenshot diff):

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "devtools_client.hpp"
 
 #include <dirent.h>

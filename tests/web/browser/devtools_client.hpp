@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // A headless Chromium driven over the DevTools protocol on --remote-debugging-pipe: the
 // browser reads commands from its file descriptor 3 and writes replies and events to its

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The DevTools-protocol client itself, on pages of its own (files in a temp dir): values by
 // value, exceptions and endless scripts as errors, a promise that never settles bounded, a
 // 10 MB value, a flood of events bounded, a navigation that never loads bounded, a PNG
