@@ -91,6 +91,12 @@ if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/systemd/CMakeLists.txt)
   add_subdirectory(systemd)
 endif()
 
+if(PKMD_SANITIZE)
+  # The sanitizer phase runs tests, not the programs: a tool is built there only where a test
+  # depends on it (tools_test, the pkmctl tests), pkm-web and the benchmarks not at all.
+  set_property(DIRECTORY tools PROPERTY EXCLUDE_FROM_ALL TRUE)
+endif()
+
 if(PKMD_FUZZ)
   add_subdirectory(tests/fuzz)
   # Everything else is built only as far as the fuzz targets need it.

@@ -16,8 +16,17 @@ function(pkmd_add_test name)
   # labels are joined into one: "unit_process". ctest -L/-LE take regular expressions, so
   # `ctest -L process` and `ctest -LE 'process|vm'` still select by each part.
   string(REPLACE ";" "_" label "${labels}")
+  # The sanitizer build (scripts/sanitize) runs neither the tests that start processes nor the
+  # slow simulation sweeps (its ctest leaves out these labels): it does not build them either,
+  # nor what only they need (the tools are built there only as far as a test depends on them).
+  if(PKMD_SANITIZE AND label MATCHES "${PKMD_SANITIZE_SKIPPED_LABELS}")
+    set_target_properties(${name} PROPERTIES EXCLUDE_FROM_ALL TRUE)
+    return()
+  endif()
   gtest_discover_tests(${name} PROPERTIES LABELS "${label}" DISCOVERY_TIMEOUT 60)
 endfunction()
+# What scripts/sanitize's ctest leaves out (-LE): keep the two in step.
+set(PKMD_SANITIZE_SKIPPED_LABELS "process|vm|service|budget|search")
 
 set(pkmd_test_areas support common oracle model kinematics dynamics control sim identification system canopen drivers core faults rt daemon tools service install process web fuzz vm)
 if(PKMD_SANITIZE)
