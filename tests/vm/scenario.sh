@@ -290,19 +290,20 @@ tcheck() { # tcheck PHASE "what" command...
   if "$@"; then pass "$what"; else tfail "$phase" "$what"; fi
 }
 # A fault late cycles can cause on their own: tracking and supervision limits, missing
-# TPDOs, a drive's SYNC/RPDO watchdog (EMCY 0x8100, 0x8250), a lost heartbeat, and forward
+# TPDOs, a drive's SYNC/RPDO watchdog (EMCY 0x8100, 0x8250), a lost heartbeat either way (pkmd's
+# of a drive; a drive's consumer of pkmd's, EMCY 0x8130: seen on a guest at host load 6-7), and forward
 # kinematics failing on positions extrapolated over many missed TPDOs (seen in a guest that
 # kept 20 % of its slots). Any other fault (a bus error, a drive's own fault code, a strut
 # outside its stroke, an invalid pose or encoder value) is functional.
 timing_fault() { # timing_fault CODE MESSAGE (CODE empty: judged by pkmd's log message alone)
   case $1 in
     following_error | velocity_limit | encoder_jump | tpdo_missing | enable_timeout | drive_dropped | current_saturated | rt_overruns | forward_kinematics) return 0 ;;
-    drive_fault) case $2 in *"EMCY 0x8100"* | *"EMCY 0x8250"* | *"no heartbeat"*) return 0 ;; esac ;;
+    drive_fault) case $2 in *"EMCY 0x8100"* | *"EMCY 0x8250"* | *"EMCY 0x8130"* | *"no heartbeat"*) return 0 ;; esac ;;
     "")
       case $2 in
         *"following error exceeded"* | *"strut velocity limit exceeded"* | *"encoder jump"* | *"position TPDOs missing"* | \
           *"did not reach operation enabled in time"* | *"current saturated too long"* | *"overran too many cycles"* | \
-          *"drive left operation enabled without a fault"* | *"forward kinematics failed"* | *"EMCY 0x8100"* | *"EMCY 0x8250"* | *"no heartbeat"*) return 0 ;;
+          *"drive left operation enabled without a fault"* | *"forward kinematics failed"* | *"EMCY 0x8100"* | *"EMCY 0x8250"* | *"EMCY 0x8130"* | *"no heartbeat"*) return 0 ;;
       esac
       ;;
   esac
@@ -973,8 +974,8 @@ if [ "$up" = 0 ] || [ "$up" = 3 ]; then
     bad=$(awk '$5 != 0 || $6 != 0 { printf "drive %s: %s SYNC, %s RPDO timeouts; ", $1, $5, $6 }' "$WORK/plant-run.txt")
     tcheck run "[run] no SYNC/RPDO watchdog trip in any drive${bad:+: $bad}" [ -z "$bad" ]
     # 0x0000: the "error reset" EMCY a drive sends when an enable resets its watchdog fault.
-    bad=$(awk '$7 != 0 && $8 != "0x8100" && $8 != "0x8250" && $8 != "0x0000" { printf "drive %s: %s EMCY, last %s; ", $1, $7, $8 }' "$WORK/plant-run.txt")
-    check "[run] no drive's last EMCY other than a watchdog's (0x8100, 0x8250) or its reset (0x0000)${bad:+: $bad}" [ -z "$bad" ]
+    bad=$(awk '$7 != 0 && $8 != "0x8100" && $8 != "0x8250" && $8 != "0x8130" && $8 != "0x0000" { printf "drive %s: %s EMCY, last %s; ", $1, $7, $8 }' "$WORK/plant-run.txt")
+    check "[run] no drive's last EMCY other than a watchdog's (0x8100, 0x8250), the consumer heartbeat's (0x8130) or its reset (0x0000)${bad:+: $bad}" [ -z "$bad" ]
     bad=$(awk '$7 != 0 { printf "drive %s: %s EMCY, last %s; ", $1, $7, $8 }' "$WORK/plant-run.txt")
     tcheck run "[run] no drive sent an EMCY${bad:+: $bad}" [ -z "$bad" ]
   fi
