@@ -70,9 +70,12 @@ if(PKMD_BUILD_BENCHMARKS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists
   add_subdirectory(bench)
 endif()
 
-# Absolute: where the units look (ExecStart=... --config ${CMAKE_INSTALL_FULL_SYSCONFDIR}/pkmd/
-# pkmd.yaml). With prefix /usr that is /etc/pkmd, not /usr/etc/pkmd (GNUInstallDirs).
-install(FILES config/palida.yaml DESTINATION ${CMAKE_INSTALL_FULL_SYSCONFDIR}/pkmd RENAME pkmd.yaml)
+# The config files under <sysconfdir>/pkmd (cmake/install_config.cmake): relative to the
+# install-time prefix (`cmake --install BUILD --prefix P` writes P/etc/pkmd, nothing outside P;
+# prefix /usr gives /etc/pkmd; Debian's -DCMAKE_INSTALL_SYSCONFDIR=/etc is taken as it is).
+# An existing file is never overwritten: the default goes beside it as <name>.default.
+include(cmake/install_config.cmake)
+pkmd_install_config(config/palida.yaml . pkmd.yaml)
 # The test rig's config (pkmd-rig.service, pkm-plant.service): the same file with its loopback
 # buses on vcan (socketcan:vcanN), generated here so that it cannot drift from the main one.
 file(READ config/palida.yaml _pkmd_rig_text)
@@ -82,9 +85,15 @@ file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/pkmd-rig.yaml
   "# buses on the vcan interfaces of pkmd-vcan.service (pkmd-rig.target). Do not edit the\n"
   "# installed copy for the machine: that is pkmd.yaml.\n${_pkmd_rig_text}")
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/config/palida.yaml)
-install(FILES ${CMAKE_CURRENT_BINARY_DIR}/pkmd-rig.yaml DESTINATION ${CMAKE_INSTALL_FULL_SYSCONFDIR}/pkmd)
+pkmd_install_config(${CMAKE_CURRENT_BINARY_DIR}/pkmd-rig.yaml . pkmd-rig.yaml)
 # The shipped device descriptions, for can.drives[].eds (relative to the config's directory).
-install(DIRECTORY config/eds DESTINATION ${CMAKE_INSTALL_FULL_SYSCONFDIR}/pkmd FILES_MATCHING PATTERN "*.eds")
+file(GLOB _pkmd_eds CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/config/eds/*.eds)
+foreach(_eds IN LISTS _pkmd_eds)
+  get_filename_component(_name "${_eds}" NAME)
+  pkmd_install_config(${_eds} eds ${_name})
+endforeach()
+# Man pages of the executables (help2man; -DPKMD_MAN_PAGES=ON, as the Debian package builds).
+include(cmake/manpages.cmake)
 
 # The service: systemd units, sysusers, udev rule, vcan helper (and, until tests/ lists it, tests/service).
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/systemd/CMakeLists.txt)

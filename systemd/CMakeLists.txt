@@ -7,16 +7,21 @@
 #   cmake --install build                 # then: systemd-sysusers pkmd.conf; udevadm trigger;
 #                                         # systemctl daemon-reload (see pkmd.service.in)
 # Directories: PKMD_SYSTEMD_UNITDIR, PKMD_SYSUSERSDIR, PKMD_UDEV_RULESDIR, PKMD_LIBEXECDIR
-# (units.cmake); relative ones are under the install prefix. Component "service".
+# (units.cmake); relative ones are under the install prefix (the one given to cmake --install,
+# --prefix P, if any), absolute ones as they are (DESTDIR prepended). Component "service".
 include(${CMAKE_CURRENT_SOURCE_DIR}/units.cmake)
 
-pkmd_configure_units(${CMAKE_CURRENT_BINARY_DIR}/units
-  "${PKMD_UNIT_BINDIR}" "${PKMD_UNIT_LIBEXECDIR}" "${PKMD_UNIT_SYSCONFDIR}" pkmd_units)
-
-install(FILES ${pkmd_units} DESTINATION ${PKMD_SYSTEMD_UNITDIR} COMPONENT service)
-# pkm-web.service: the live web view (installed, not enabled).
-pkmd_configure_web_unit(${CMAKE_CURRENT_BINARY_DIR}/units "${PKMD_UNIT_BINDIR}" "${PKM_WEB_UNIT_ASSETSDIR}" pkm_web_unit)
-install(FILES ${pkm_web_unit} DESTINATION ${PKMD_SYSTEMD_UNITDIR} COMPONENT service)
+# The units are made at install time (install_units.cmake), for the prefix given then: `cmake
+# --install BUILD --prefix P` installs units that name P/bin/pkmd, P/etc/pkmd/pkmd.yaml, ...
+# (and with prefix /usr: /usr/bin/pkmd, /etc/pkmd/pkmd.yaml). pkm-web.service (the live web
+# view) is installed with them, not enabled.
+install(CODE "set(_PKMD_BINDIR \"${CMAKE_INSTALL_BINDIR}\")
+set(_PKMD_LIBEXECDIR \"${PKMD_LIBEXECDIR}\")
+set(_PKMD_SYSCONFDIR \"${CMAKE_INSTALL_SYSCONFDIR}\")
+set(_PKMD_DATADIR \"${CMAKE_INSTALL_DATADIR}\")
+set(_PKMD_UNITDIR \"${PKMD_SYSTEMD_UNITDIR}\")
+set(_PKMD_OUTDIR \"${CMAKE_CURRENT_BINARY_DIR}/units-installed\")
+include(\"${CMAKE_CURRENT_SOURCE_DIR}/install_units.cmake\")" COMPONENT service)
 install(FILES pkmd.sysusers DESTINATION ${PKMD_SYSUSERSDIR} RENAME pkmd.conf COMPONENT service)
 install(FILES 60-pkmd.rules DESTINATION ${PKMD_UDEV_RULESDIR} COMPONENT service)
 install(PROGRAMS ${PROJECT_SOURCE_DIR}/scripts/vcan-setup DESTINATION ${PKMD_LIBEXECDIR} COMPONENT service)

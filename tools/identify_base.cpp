@@ -27,8 +27,7 @@ int run_base(const BaseArgs& a) {
   try {
     cfg = load_system_config(a.common.config);
   } catch (const ConfigError& e) {
-    std::fprintf(stderr, "pkm-identify base: invalid config: %s\n", e.what());
-    return 1;
+    return config_failure("base", e, a.common, "");
   }
   const Model model = make_model(cfg.base.machine);
   const ident::ParameterLayout layout(ident::ParameterOptions{a.common.per_strut, a.common.friction_offset});

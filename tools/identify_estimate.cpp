@@ -26,18 +26,17 @@ namespace pkmd::tools {
 namespace {
 
 // The estimate's view of the config (with `overlay` over it when not empty), as pkmd loads it.
-// Returns false after saying why.
-bool load_setup(const char* cmd, const CommonArgs& c, const std::string& overlay, ident::EstimationSetup& s) {
+// 0, or the exit code after saying why.
+int load_setup(const char* cmd, const CommonArgs& c, const std::string& overlay, ident::EstimationSetup& s) {
   SystemConfig cfg;
   try {
     cfg = load_system_config(c.config, overlay);
   } catch (const ConfigError& e) {
-    std::fprintf(stderr, "pkm-identify %s: invalid config: %s\n", cmd, e.what());
-    return false;
+    return config_failure(cmd, e, c, overlay);
   }
   s = ident::estimation_setup(cfg.base.machine, cfg.controller.gains, cfg.base.control.rate_hz,
                               cfg.controller.design.delay_periods, c.config);
-  return true;
+  return 0;
 }
 
 std::string fmt(double v, int digits = 6) {
@@ -71,15 +70,15 @@ int run_estimate(const EstimateArgs& a) {
   if (::lstat(a.out.c_str(), &st) == 0) {
     std::fprintf(stderr, "pkm-identify estimate: --out %s: exists (identified.yaml is written to a new file only)\n",
                  escaped(a.out).c_str());
-    return 1;
+    return exit_code::cant_create;
   }
   if (const std::string why = check_output_file(a.out); !why.empty()) {
     std::fprintf(stderr, "pkm-identify estimate: --out %s: %s\n", escaped(a.out).c_str(), why.c_str());
-    return 1;
+    return exit_code::cant_create;
   }
   ident::EstimationSetup setup;
   // With an overlay, the prior (and the held values) are the overlay's.
-  if (!load_setup("estimate", a.common, a.common.overlay, setup)) return 1;
+  if (const int rc = load_setup("estimate", a.common, a.common.overlay, setup)) return rc;
   try {
     ident::RecordingOptions ro;
     ro.period = 1.0 / setup.rate_hz;
@@ -153,7 +152,7 @@ int run_estimate(const EstimateArgs& a) {
     return 0;
   } catch (const ident::Refusal& r) {
     std::fprintf(stderr, "pkm-identify estimate: %s\n", r.what());
-    return 1;
+    return recording_failure(a.record);
   }
 }
 
@@ -164,22 +163,23 @@ int run_validate(const ValidateArgs& a) {
   if (!a.plot_dir.empty()) {
     if (const std::string why = prepare_output_dir(a.plot_dir); !why.empty()) {
       std::fprintf(stderr, "pkm-identify validate: --plot %s: %s\n", escaped(a.plot_dir).c_str(), why.c_str());
-      return 1;
+      return exit_code::cant_create;
     }
     for (int d = 0; d < kNumStruts; ++d)
       for (const char* ext : {".csv", ".png"}) {
         const std::string path = figure_base(a.plot_dir, d) + ext;
         if (const std::string why = check_output_file(path); !why.empty()) {
           std::fprintf(stderr, "pkm-identify validate: --plot: %s: %s\n", escaped(path).c_str(), why.c_str());
-          return 1;
+          return exit_code::cant_create;
         }
       }
   }
   const bool table = !a.common.json;
   ident::EstimationSetup setup;
-  if (!load_setup("validate", a.common, "", setup)) return 1;
+  if (const int rc = load_setup("validate", a.common, "", setup)) return rc;
   ident::EstimationSetup identified;
-  if (!a.common.overlay.empty() && !load_setup("validate", a.common, a.common.overlay, identified)) return 1;
+  if (!a.common.overlay.empty())
+    if (const int rc = load_setup("validate", a.common, a.common.overlay, identified)) return rc;
   try {
     ident::RecordingOptions ro;
     ro.period = 1.0 / setup.rate_hz;
@@ -267,7 +267,7 @@ int run_validate(const ValidateArgs& a) {
         }
         if (const std::string why = write_output_file(base + ".csv", csv); !why.empty()) {
           std::fprintf(stderr, "pkm-identify validate: --plot: %s.csv: %s\n", escaped(base).c_str(), why.c_str());
-          return 1;
+          return exit_code::cant_create;
         }
         Figure f;
         f.png = base + ".png";
@@ -289,7 +289,7 @@ int run_validate(const ValidateArgs& a) {
     return 0;
   } catch (const ident::Refusal& r) {
     std::fprintf(stderr, "pkm-identify validate: %s\n", r.what());
-    return 1;
+    return recording_failure(a.record);
   }
 }
 

@@ -63,16 +63,21 @@ int run_excite(const ExciteArgs& a) {
   if (::lstat(a.out.c_str(), &st) == 0) {
     std::fprintf(stderr, "pkm-identify excite: %s: exists (a file or a symlink): refused, --out must be a new file\n",
                  a.out.c_str());
-    return 1;
+    return exit_code::cant_create;
   }
   // The rest of what the write needs (its directory exists and is writable, no control character
   // in the name), also before the search, as estimate checks its --out.
   if (const std::string why = check_output_file(a.out); !why.empty()) {
     std::fprintf(stderr, "pkm-identify excite: --out %s: %s\n", escaped(a.out).c_str(), why.c_str());
-    return 1;
+    return exit_code::cant_create;
   }
   // With an overlay, designed and checked on the identified bodies (the current check uses them).
-  const SystemConfig cfg = load_system_config(a.common.config, a.common.overlay);
+  SystemConfig cfg;
+  try {
+    cfg = load_system_config(a.common.config, a.common.overlay);
+  } catch (const ConfigError& e) {
+    return config_failure("excite", e, a.common, a.common.overlay);
+  }
   const Model model = make_model(cfg.base.machine);
   const ident::ParameterLayout layout(ident::ParameterOptions{a.common.per_strut, a.common.friction_offset});
 
@@ -87,7 +92,7 @@ int run_excite(const ExciteArgs& a) {
   }
   if (const std::string why = write_new_file(a.out, r->csv); !why.empty()) {
     std::fprintf(stderr, "pkm-identify excite: %s\n", why.c_str());
-    return 1;
+    return exit_code::cant_create;
   }
 
   const ident::Excitation& e = r->excitation;

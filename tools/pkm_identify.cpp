@@ -8,13 +8,17 @@
 #include <cstdio>
 #include <exception>
 
+#include "default_paths.hpp"
 #include "identify_commands.hpp"
+#include "pkmd/identification/recording.hpp"
 #include "tool_support.hpp"
 
 namespace {
 
-void add_common(CLI::App& sub, pkmd::tools::CommonArgs& c, bool overlay) {
-  sub.add_option("--config", c.config, "config YAML (machine, controller, plant)")->capture_default_str();
+void add_common(CLI::App& sub, pkmd::tools::CommonArgs& c, bool overlay, const pkmd::tools::DefaultFile& config) {
+  c.config = config.path;
+  sub.add_option("--config", c.config,
+                 "config YAML (machine, controller, plant); default " + pkmd::tools::describe_default(config));
   if (overlay) sub.add_option("--overlay", c.overlay, "identified.yaml whose values override the config's");
   sub.add_flag("--per-strut", c.per_strut, "strut bodies per strut instead of one set for all six");
   sub.add_flag("--friction-offset", c.friction_offset, "a constant friction offset per drive");
@@ -23,19 +27,28 @@ void add_common(CLI::App& sub, pkmd::tools::CommonArgs& c, bool overlay) {
 
 }  // namespace
 
-int main(int argc, char** argv) {
+int identify(int argc, char** argv) {
   using namespace pkmd::tools;
-  CLI::App app{
-      "pkm-identify: masses, centres of gravity, inertias and friction of the machine from its own motion.\n"
-      "Exit codes: 0 done, 1 refused (the input or an output path; the message says why), 2 a bad command line."};
+  namespace ec = pkmd::exit_code;
+  CLI::App app{"pkm-identify: masses, centres of gravity, inertias and friction of the machine from its own motion."};
+  add_version_flag(app, "pkm-identify");
+  set_footer(app, "",
+             {{ec::ok, "done"},
+              {ec::failed, "refused: the recording, the estimate or a figure (the message says why)"},
+              {ec::usage, "usage: an unknown command or option, a bad value"},
+              {ec::no_input, "the config, the overlay or the recording cannot be read"},
+              {ec::software, "internal error"},
+              {ec::cant_create, "an output (--out, --plot) cannot be created"},
+              {ec::config, "invalid config or overlay (file, line and key named)"}});
   app.require_subcommand(1);
+  const DefaultFile default_config = pkmd::tools::default_config();
   BaseArgs base;
   ExciteArgs excite;
   EstimateArgs estimate;
   ValidateArgs validate;
 
   CLI::App* b = app.add_subcommand("base", "the base parameters: how many, and what each lumps together");
-  add_common(*b, base.common, false);
+  add_common(*b, base.common, false, default_config);
   b->add_option("--states", base.states,
                 "random states stacked, 50 to 3000: the stacked regressor grows with them, about 25 kB a state\n"
                 "with --per-strut --friction-offset (3000: ~85 MB resident); more only cost time and memory")
@@ -46,7 +59,7 @@ int main(int argc, char** argv) {
       ->check(unsigned_64());
 
   CLI::App* e = app.add_subcommand("excite", "an excitation trajectory (t,x,y,z,a,b,c) for `pkmctl run --file`");
-  add_common(*e, excite.common, true);
+  add_common(*e, excite.common, true, default_config);
   e->add_option("--duration", excite.duration,
                 "[s], 15 to 120: `estimate` needs 10 s of motion after the filter's edges and the ramps; 11 s is\n"
                 "the shortest it takes, 15 s (14.2 s of motion on palida.yaml) leaves a margin for a real run")
@@ -58,24 +71,34 @@ int main(int argc, char** argv) {
       ->check(unsigned_64());
 
   CLI::App* s = app.add_subcommand("estimate", "identified.yaml from a recording of the excitation");
-  add_common(*s, estimate.common, true);
+  add_common(*s, estimate.common, true, default_config);
   s->add_option("--record", estimate.record, "recording CSV (pkmctl record / pkm-sim --record)")->required();
   s->add_option("--out", estimate.out, "identified.yaml to write (a new file)")->required();
 
   CLI::App* v = app.add_subcommand("validate", "measured against predicted drive forces on a recording");
-  add_common(*v, validate.common, true);
+  add_common(*v, validate.common, true, default_config);
   v->add_option("--record", validate.record, "recording CSV of a motion not used for the estimate")->required();
   v->add_option("--plot", validate.plot_dir, "directory for figures of measured against predicted force");
 
-  if (const auto rc = parse_command_line(app, argc, argv, 2)) return *rc;
+  if (const auto rc = parse_command_line(app, argc, argv)) return *rc;
+  for (CLI::App* sub : {b, e, s, v}) {
+    if (sub->parsed() && sub->count("--config") == 0 && !default_config.found) {
+      std::fprintf(stderr, "pkm-identify: %s\n", missing_default(default_config, "config").c_str());
+      return ec::no_input;
+    }
+  }
   try {
     if (*b) return run_base(base);
     if (*e) return run_excite(excite);
     if (*s) return run_estimate(estimate);
     if (*v) return run_validate(validate);
-  } catch (const std::exception& ex) {  // the last resort: a message, never an abort
+  } catch (const pkmd::ident::Refusal& ex) {  // a refusal no subcommand caught: still a refusal
     std::fprintf(stderr, "pkm-identify: %s\n", ex.what());
-    return 1;
+    return ec::failed;
   }
-  return 2;
+  return ec::usage;
+}
+
+int main(int argc, char** argv) {
+  return pkmd::tools::guarded_main("pkm-identify", [&] { return identify(argc, argv); });
 }

@@ -17,6 +17,7 @@
 #include "pkmd/dynamics/mass_matrix.hpp"
 #include "pkmd/dynamics/opcount_report.hpp"
 #include "pkmd/model/config.hpp"
+#include "pkmd/exit_codes.hpp"
 #include "plot.hpp"
 #include "tool_support.hpp"
 
@@ -35,9 +36,9 @@ constexpr std::array<double, 6> kAccelLimits = {1e4, 1e4, 1e4, 1e4, 1e4, 1e4};  
 constexpr std::array<const char*, 6> kAccelUnits = {"m/s^2", "m/s^2", "m/s^2", "rad/s^2", "rad/s^2", "rad/s^2"};
 constexpr const char* kPoseHelp = "X Y Z A B C [m, rad]; |X|, |Y|, |Z| <= 10 m, |A|, |B|, |C| <= pi";
 
-// Exit codes, stated in --help.
-constexpr int kExitConfig = 2;  // the config file is invalid (message names file, line, key)
-constexpr int kExitPose = 3;    // the pose is unreachable or singular
+// Exit codes, stated in --help (docs/exit-codes.md).
+constexpr int kExitPose = exit_code::failed;         // the pose is unreachable or singular
+constexpr int kExitOutput = exit_code::cant_create;  // --csv or --png cannot be created or written
 
 json to_json(const Mat6& m) {
   json rows = json::array();
@@ -164,9 +165,16 @@ int model_tool(int argc, char** argv) {
   CLI::App app{
       "pkm-model: the hexapod model of pkmd (kinematics, chain-decomposition mass matrix, inverse dynamics).\n"
       "Units SI, angles in rad; pose = X Y Z A B C with R = Rz(C) Ry(B) Rx(A); twist and acceleration in\n"
-      "the base frame (v_E, omega_E). Without --config the embedded default machine is used.\n"
-      "Exit codes: 0 ok, 2 invalid config, 3 pose unreachable or singular, 1 a bad command line (e.g. a\n"
-      "value out of range) or other errors."};
+      "the base frame (v_E, omega_E). Without --config the embedded default machine is used."};
+  tools::add_version_flag(app, "pkm-model");
+  tools::set_footer(app, "",
+                    {{exit_code::ok, "ok"},
+                     {kExitPose, "the pose is unreachable or singular, or another failure (the message says which)"},
+                     {exit_code::usage, "usage: an unknown command or option, a value out of range"},
+                     {exit_code::no_input, "the config cannot be read"},
+                     {exit_code::software, "internal error"},
+                     {kExitOutput, "--csv or --png cannot be created or written"},
+                     {exit_code::config, "invalid config (file, line and key named)"}});
   app.require_subcommand(1);
   std::string config;
   bool as_json = false;
@@ -219,8 +227,10 @@ int model_tool(int argc, char** argv) {
   try {
     model = load_model(config);
   } catch (const ConfigError& e) {
-    std::cerr << "pkm-model: invalid config: " << e.what() << "\n";
-    return kExitConfig;
+    const int rc = exit_code::for_config_error({e.file(), config});
+    std::cerr << "pkm-model: " << (rc == exit_code::no_input ? "cannot read the config: " : "invalid config: ")
+              << e.what() << "\n";
+    return rc;
   }
 
   if (*mm) {
@@ -290,7 +300,7 @@ int model_tool(int argc, char** argv) {
     for (const auto& [opt, path] : {std::pair{"--csv", csv}, std::pair{"--png", png}}) {
       if (std::string why = tools::check_output_file(path); !why.empty()) {
         std::cerr << "pkm-model: " << opt << " " << path << ": " << why << "\n";
-        return 1;
+        return kExitOutput;
       }
     }
     InertiaPath path;
@@ -305,7 +315,7 @@ int model_tool(int argc, char** argv) {
     }
     if (const std::string why = tools::write_output_file(csv, f.str()); !why.empty()) {
       std::cerr << "pkm-model: " << csv << ": " << why << "\n";
-      return 1;
+      return kExitOutput;
     }
     const StrutVec var = variation(path);
     std::printf("wrote %s; effective inertia variation (max-min)/min per drive:", csv.c_str());

@@ -36,6 +36,7 @@
 #include "pkmd/sim/plant_rig.hpp"
 #include "pkmd/system/system_config.hpp"
 #include "pkmd/sim/lockstep.hpp"
+#include "pkmd/exit_codes.hpp"
 #include "plot.hpp"
 #include "tool_support.hpp"
 
@@ -44,13 +45,14 @@ namespace {
 using namespace pkmd;
 using nlohmann::json;
 
-// Exit codes, stated in --help.
-constexpr int kExitOk = 0;
-constexpr int kExitSelfTest = 1;  // --self-test: the in-process master did not get the drives going
-constexpr int kExitUsage = 2;     // bad command line (options, --bus, --fault, loopback without --self-test)
-constexpr int kExitConfig = 3;    // the config file is invalid (message names file, line, key)
-constexpr int kExitBus = 4;       // a bus could not be opened (no kernel SocketCAN, no interface, ...)
-constexpr int kExitSummary = 5;   // --summary-json could not be written
+// Exit codes, stated in --help: pkmd's for the same causes (docs/exit-codes.md).
+constexpr int kExitOk = exit_code::ok;
+constexpr int kExitSelfTest = exit_code::failed;  // --self-test: the in-process master did not get the drives going
+constexpr int kExitUsage =
+    exit_code::usage;  // bad command line (options, --bus, --fault, loopback without --self-test)
+constexpr int kExitConfig = exit_code::config;    // the config file is invalid (message names file, line, key)
+constexpr int kExitBus = exit_code::unavailable;  // a bus could not be opened (no kernel SocketCAN, no interface, ...)
+constexpr int kExitSummary = exit_code::cant_create;  // --summary-json could not be written
 
 volatile sig_atomic_t g_stop = 0;
 extern "C" void on_signal(int) { g_stop = 1; }
@@ -97,10 +99,7 @@ Buses: --bus overrides can.buses[i].spec in order (socketcan:IFNAME, loopback[:N
   buses live inside one process: they are refused here unless --self-test, which runs a
   CANopen master and the motion core in this process (lockstep, simulated time; --duration
   default 2 s) and checks that the drives start and enable.
-Without --config: the built-in machine and the default three-bus layout (can0..can2).
-Exit codes: 0 ok (duration reached or SIGTERM/SIGINT), 1 self-test failed, 2 bad command line,
-  3 invalid config, 4 a bus could not be opened (e.g. no kernel SocketCAN: EAFNOSUPPORT),
-  5 summary file not written.)";
+Without --config: the built-in machine and the default three-bus layout (can0..can2).)";
 
 // ---- summary --------------------------------------------------------------------------
 
@@ -229,9 +228,12 @@ int run(const Options& o) {
       cfg.plant_nominal = cfg.base.machine;
       cfg.can = canopen::default_bus_layout();
     }
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "pkm-plant: invalid config: %s\n", e.what());
-    return kExitConfig;
+  } catch (const ConfigError& e) {
+    // As pkmd: 66 when the file cannot be read, 78 when its text is invalid.
+    const int rc = exit_code::for_config_error({e.file(), o.config});
+    std::fprintf(stderr, "pkm-plant: %s: %s\n", rc == exit_code::no_input ? "cannot read the config" : "invalid config",
+                 e.what());
+    return rc;
   }
   canopen::BusLayout& layout = cfg.can;
   if (o.buses.size() > layout.buses.size()) {
@@ -404,13 +406,21 @@ int run(const Options& o) {
   return rc;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
+int plant_main(int argc, char** argv) {
   CLI::App app{
       "pkm-plant: six emulated CiA 402 drives and the hexapod plant on the configured CAN buses, "
       "with fault injection and a summary at exit."};
-  app.footer(kHelpFooter);
+  pkmd::tools::add_version_flag(app, "pkm-plant");
+  pkmd::tools::set_footer(
+      app, kHelpFooter,
+      {{kExitOk, "ok: --duration reached, or SIGTERM/SIGINT"},
+       {kExitSelfTest, "--self-test failed: the drives did not start or enable"},
+       {kExitUsage, "usage: an unknown option, a bad value (--bus, --fault), loopback buses without --self-test"},
+       {pkmd::exit_code::no_input, "the config does not exist or cannot be read"},
+       {kExitBus, "a bus could not be opened (no interface; no kernel SocketCAN: EAFNOSUPPORT)"},
+       {pkmd::exit_code::software, "internal error"},
+       {kExitSummary, "the --summary-json file could not be written"},
+       {kExitConfig, "invalid config (file, line and key named), or a config the plant refuses"}});
   Options o;
   app.add_option("--config", o.config, "config YAML (SystemConfig: machine, plant incl. plant.faults, can)");
   app.add_option("--bus", o.buses, "bus spec overriding can.buses[i].spec, in order (repeat)");
@@ -427,13 +437,12 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0u, 100000u))
       ->capture_default_str();
   app.add_flag("--self-test", o.self_test, "loopback buses, with a master and the motion core in this process");
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::CallForHelp& e) {
-    return app.exit(e);
-  } catch (const CLI::ParseError& e) {
-    (void)app.exit(e);
-    return kExitUsage;
-  }
+  if (const auto rc = pkmd::tools::parse_command_line(app, argc, argv)) return *rc;
   return run(o);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  return pkmd::tools::guarded_main("pkm-plant", [&] { return plant_main(argc, argv); });
 }

@@ -526,8 +526,16 @@ int report(int argc, char** argv) {
   CLI::App app{
       "pkm-report: tracking-error table and figures from pkmd telemetry recordings (pkmctl record), and the\n"
       "figure of a fault's flight record (fault-<UTC time>-<cause>.csv: the error and current per drive around\n"
-      "the fault, its moment marked).\n"
-      "Exit codes: 0 ok, 1 a bad command line, recording or output path (the message says which)."};
+      "the fault, its moment marked)."};
+  namespace ec = pkmd::exit_code;
+  pkmd::tools::add_version_flag(app, "pkm-report");
+  pkmd::tools::set_footer(app, "",
+                          {{ec::ok, "ok"},
+                           {ec::failed, "a recording refused (its file, line and column named), or no figure drawn"},
+                           {ec::usage, "usage: an unknown option, no recording given"},
+                           {ec::no_input, "a recording does not exist or cannot be read"},
+                           {ec::software, "internal error"},
+                           {ec::cant_create, "the --plot directory or a file in it cannot be created"}});
   std::vector<std::string> files;
   std::string plot_dir;
   bool as_json = false, flight = false;
@@ -550,7 +558,7 @@ int report(int argc, char** argv) {
       Flight fr;
       if (!read_flight(f, fr, err)) {
         std::cerr << "pkm-report: " << err << "\n";
-        return 1;
+        return pkmd::exit_code::readable_regular_file(f) ? ec::failed : ec::no_input;
       }
       flights.push_back(std::move(fr));
       continue;
@@ -558,7 +566,7 @@ int report(int argc, char** argv) {
     Run r;
     if (!read_run(f, r, err)) {
       std::cerr << "pkm-report: " << err << "\n";
-      return 1;
+      return pkmd::exit_code::readable_regular_file(f) ? ec::failed : ec::no_input;
     }
     runs.push_back(std::move(r));
   }
@@ -567,7 +575,7 @@ int report(int argc, char** argv) {
   if (!plot_dir.empty()) {
     if (std::string why = pkmd::tools::prepare_output_dir(plot_dir); !why.empty()) {
       std::cerr << "pkm-report: --plot " << plot_dir << ": " << why << "\n";
-      return 1;
+      return ec::cant_create;
     }
   }
   if (as_json) {
@@ -626,7 +634,7 @@ int report(int argc, char** argv) {
       }
       if (const std::string why = pkmd::tools::write_output_file(out, f.str()); !why.empty()) {
         std::cerr << "pkm-report: " << out << ": " << why << "\n";
-        return 1;
+        return ec::cant_create;
       }
       csvs.push_back(out);
     }

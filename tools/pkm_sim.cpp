@@ -26,6 +26,8 @@
 #include "pkmd/sim/closed_loop.hpp"
 #include "pkmd/sim/error_budget.hpp"
 #include "pkmd/system/system_config.hpp"
+#include "default_paths.hpp"
+#include "pkmd/exit_codes.hpp"
 #include "plot.hpp"
 #include "tool_support.hpp"
 
@@ -33,8 +35,16 @@ namespace {
 using namespace pkmd;
 using nlohmann::json;
 
-constexpr int kExitConfig = 2;  // invalid config file
-constexpr int kExitFault = 4;   // a run faulted (reported in the output)
+// Exit codes, stated in --help (docs/exit-codes.md).
+constexpr int kExitFault = exit_code::failed;        // a run faulted (reported in the output), or another failure
+constexpr int kExitUsage = exit_code::usage;         // options that do not go together
+constexpr int kExitOutput = exit_code::cant_create;  // an output file or directory cannot be created or written
+
+// A trajectory file refused: 66 when it cannot be read at all, else 1 (its content; the
+// message says why).
+int trajectory_exit(const std::string& path) {
+  return exit_code::readable_regular_file(path) ? exit_code::failed : exit_code::no_input;
+}
 
 // A trajectory file must start this close to home [m]: the simulated machine starts there and
 // pkm-sim plays the file without an approach.
@@ -274,7 +284,7 @@ int compare_parameter_sets(const SystemConfig& plain, const SystemConfig& identi
   const auto mode = parse_control_mode(mode_name);
   if (!mode) {
     std::cerr << "pkm-sim: " << unknown_control_mode(mode_name) << "\n";
-    return 1;
+    return kExitUsage;
   }
   struct Set {
     const char* name;
@@ -288,7 +298,7 @@ int compare_parameter_sets(const SystemConfig& plain, const SystemConfig& identi
     auto f = load_trajectory(sets[0].loop.controller, trajectory);
     if (!f) {
       std::cerr << "pkm-sim: --trajectory " << f.error() << "\n";
-      return 1;
+      return trajectory_exit(trajectory);
     }
     file.emplace(std::move(*f));
   }
@@ -339,15 +349,26 @@ int simulate(int argc, char** argv) {
   CLI::App app{
       "pkm-sim: the controller against the simulated plant on the paper's benchmark motion (approach from\n"
       "home, 0.3 m circle inclined 45 deg, 1 m/s), or on a trajectory file (--trajectory), in simulated time.\n"
-      "Reports per drive the RMS and maximum tracking error q_d - q; --record writes the run as pkmd records.\n"
-      "Exit codes: 0 ok, 2 invalid config, 4 a run faulted, 1 other errors."};
-  std::string config = "config/palida.yaml", mode_name = to_string(ControlMode::decoupled), csv, plot_dir;
+      "Reports per drive the RMS and maximum tracking error q_d - q; --record writes the run as pkmd records."};
+  tools::add_version_flag(app, "pkm-sim");
+  tools::set_footer(app, "",
+                    {{exit_code::ok, "ok"},
+                     {kExitFault, "a run faulted (reported in the output), or it could not run (the message says why)"},
+                     {kExitUsage, "usage: an unknown option, a bad value, options that do not go together"},
+                     {exit_code::no_input, "the config, the overlay or the trajectory file cannot be read"},
+                     {exit_code::software, "internal error"},
+                     {kExitOutput, "an output (--csv, --plot, --record, --truth-overlay) cannot be created or written"},
+                     {exit_code::config, "invalid config or overlay (file, line and key named)"}});
+  const tools::DefaultFile default_config = tools::default_config();
+  std::string config = default_config.path, mode_name = to_string(ControlMode::decoupled), csv, plot_dir;
   std::string trajectory, record_file, params = "config", overlay;
   bool compare_parameters = false;
   std::string truth_overlay_file;
   std::optional<double> current_noise;
   bool as_json = false, compare = false, design = false, budget = false;
-  app.add_option("--config", config, "config YAML (machine, controller, plant, motion)")->capture_default_str();
+  app.add_option(
+      "--config", config,
+      "config YAML (machine, controller, plant, motion); default " + tools::describe_default(default_config));
   app.add_option("--mode", mode_name, control_mode_list(" | "))
       ->check(CLI::IsMember(control_mode_names()))
       ->capture_default_str();
@@ -402,14 +423,20 @@ int simulate(int argc, char** argv) {
       ->check(tools::finite_in(0.0, 0.1));
   if (const auto rc = tools::parse_command_line(app, argc, argv)) return *rc;
   const bool exact = params == "exact";
+  if (app.count("--config") == 0 && !default_config.found) {
+    std::cerr << "pkm-sim: " << tools::missing_default(default_config, "config") << "\n";
+    return exit_code::no_input;
+  }
 
   SystemConfig cfg, plain;
   try {
     cfg = load_system_config(config, overlay);
     if (compare_parameters) plain = load_system_config(config);
   } catch (const ConfigError& e) {
-    std::cerr << "pkm-sim: invalid config: " << e.what() << "\n";
-    return kExitConfig;
+    const int rc = exit_code::for_config_error({e.file(), config, overlay});
+    std::cerr << "pkm-sim: " << (rc == exit_code::no_input ? "cannot read the config: " : "invalid config: ")
+              << e.what() << "\n";
+    return rc;
   }
   if (current_noise) cfg.plant.current_noise = plain.plant.current_noise = *current_noise;
   if (!truth_overlay_file.empty()) {
@@ -417,12 +444,12 @@ int simulate(int argc, char** argv) {
     const int fd = create_recording(truth_overlay_file, why, "the truth overlay");
     if (fd < 0) {
       std::cerr << "pkm-sim: --truth-overlay " << truth_overlay_file << ": " << why << "\n";
-      return 1;
+      return kExitOutput;
     }
     const bool ok = write_all(fd, truth_overlay(cfg));
     if (::close(fd) != 0 || !ok) {
       std::cerr << "pkm-sim: --truth-overlay " << truth_overlay_file << ": writing failed\n";
-      return 1;
+      return kExitOutput;
     }
     std::printf("the plant's truth written to %s (an overlay: pkmd --overlay %s)\n", truth_overlay_file.c_str(),
                 truth_overlay_file.c_str());
@@ -431,7 +458,7 @@ int simulate(int argc, char** argv) {
   if (compare_parameters) {
     if (exact) {
       std::cerr << "pkm-sim: --compare-parameters runs the exact parameters itself (no --controller-params exact)\n";
-      return 1;
+      return kExitUsage;
     }
     return compare_parameter_sets(plain, cfg, mode_name, trajectory, as_json);
   }
@@ -464,16 +491,16 @@ int simulate(int argc, char** argv) {
   if (budget) {
     if (!csv.empty() || !plot_dir.empty()) {
       std::cerr << "pkm-sim: --budget writes no trace (--csv, --plot)\n";
-      return 1;
+      return kExitUsage;
     }
     if (exact) {
       std::cerr << "pkm-sim: --budget runs the config's controller (its parameter error row is the exact one)\n";
-      return 1;
+      return kExitUsage;
     }
     const auto m = parse_control_mode(mode_name);
     if (!m) {
       std::cerr << "pkm-sim: " << unknown_control_mode(mode_name) << "\n";
-      return 1;
+      return kExitUsage;
     }
     std::string why;
     const auto lines = sim::error_budget(cfg.base.machine, options_from(cfg, *m, false), cfg.controller, why);
@@ -497,7 +524,7 @@ int simulate(int argc, char** argv) {
     modes = {*m};
   } else {  // IsMember has refused it already; no mode is ever guessed
     std::cerr << "pkm-sim: " << unknown_control_mode(mode_name) << "\n";
-    return 1;
+    return kExitUsage;
   }
 
   // The trajectory file, checked as pkmd checks it, before any output is created.
@@ -506,7 +533,7 @@ int simulate(int argc, char** argv) {
     auto f = load_trajectory(loop_for(cfg, modes.front(), false, exact).controller, trajectory);
     if (!f) {
       std::cerr << "pkm-sim: --trajectory " << f.error() << "\n";
-      return 1;
+      return trajectory_exit(trajectory);
     }
     file.emplace(std::move(*f));
   }
@@ -519,11 +546,11 @@ int simulate(int argc, char** argv) {
   if (!plot_dir.empty()) {
     if (!compare) {
       std::cerr << "pkm-sim: --plot needs --compare (the figures compare modes)\n";
-      return 1;
+      return kExitUsage;
     }
     if (std::string why = tools::prepare_output_dir(plot_dir); !why.empty()) {
       std::cerr << "pkm-sim: --plot " << plot_dir << ": " << why << "\n";
-      return 1;
+      return kExitOutput;
     }
     if (trace.empty()) trace = plot_dir + "/trace.csv";
   }
@@ -531,7 +558,7 @@ int simulate(int argc, char** argv) {
     if (std::string why = tools::check_output_file(trace); !why.empty()) {
       std::cerr << "pkm-sim: " << (csv.empty() ? "--plot " + plot_dir + ": " : "--csv ") << trace << ": " << why
                 << "\n";
-      return 1;
+      return kExitOutput;
     }
   }
 
@@ -544,7 +571,7 @@ int simulate(int argc, char** argv) {
     rec_fd = create_recording(record_file, why);
     if (rec_fd < 0) {
       std::cerr << "pkm-sim: --record " << record_file << ": " << why << "\n";
-      return 1;
+      return kExitOutput;
     }
     if (!write_all(rec_fd, recording::header() + "\n")) rec_errno = errno;
   }
@@ -581,7 +608,7 @@ int simulate(int argc, char** argv) {
     if (rec_errno != 0) {
       std::cerr << "pkm-sim: --record " << record_file << ": writing failed (" << std::strerror(rec_errno)
                 << "): the file is incomplete\n";
-      return 1;
+      return kExitOutput;
     }
   }
 
@@ -615,7 +642,7 @@ int simulate(int argc, char** argv) {
   if (!trace.empty())
     if (const std::string why = write_trace_csv(trace, runs); !why.empty()) {
       std::cerr << "pkm-sim: " << trace << ": " << why << "\n";
-      return 1;
+      return kExitOutput;
     }
   if (!plot_dir.empty()) {
     const int n = kNumStruts;

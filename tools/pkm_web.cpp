@@ -3,9 +3,10 @@
 // socket (subscribe, geometry, status; commands when allowed), one page served on a loopback
 // address. docs/web.md says how to reach it (an SSH tunnel) and what it lets a browser do.
 //
-// Exit codes: 0 after SIGTERM/SIGINT, 2 usage or configuration (a non-loopback --listen without
-// --allow-remote, a token file that is not private, the page's files missing), 1 anything else
-// (the port is taken, ...).
+// Exit codes (docs/exit-codes.md): 0 after SIGTERM/SIGINT, 2 usage (a non-loopback --listen
+// without --allow-remote, --allow-commands without --token-file), 66 the token file or the
+// page's files cannot be read, 71 the port cannot be bound (taken), 78 a token file that is not
+// private or not a token.
 #include <signal.h>
 
 #include <CLI/CLI.hpp>
@@ -20,31 +21,28 @@
 #include "pkmd/web/options.hpp"
 #include "pkmd/web/server.hpp"
 #include "pkmd/web/upstream.hpp"
+#include "default_paths.hpp"
 #include "tool_support.hpp"
-
-#ifndef PKM_WEB_DEFAULT_ASSETS
-#define PKM_WEB_DEFAULT_ASSETS "/usr/share/pkmd/web"
-#endif
 
 namespace {
 
-constexpr int kExitOk = 0;
-constexpr int kExitError = 1;
-constexpr int kExitUsage = 2;
+namespace ec = pkmd::exit_code;
+constexpr int kExitOk = ec::ok;
+constexpr int kExitUsage = ec::usage;
+constexpr int kExitOs = ec::os_error;  // the port cannot be bound, a thread or signal mask refused
 
 constexpr double kMaxRateHz = 2000.0;  // pkmd's cycle rate on the default machine
 
 using pkmd::web::log;
 using pkmd::web::LogLevel;
 
-int usage_error(const std::string& message) {
+int fail(const std::string& message, int code) {
   log(LogLevel::error, message);
-  return kExitUsage;
+  return code;
 }
+int usage_error(const std::string& message) { return fail(message, kExitUsage); }
 
-}  // namespace
-
-int main(int argc, char** argv) {
+int web_main(int argc, char** argv) {
   CLI::App app{
       "pkm-web: pkmd's live web view (strip charts, 3D view, state and faults; read-only unless --allow-commands).\n"
       "Serves one page on a loopback address; reach it from another machine through an SSH tunnel:\n"
@@ -52,7 +50,8 @@ int main(int argc, char** argv) {
   std::string socket_path = "/run/pkmd/pkmd.sock";
   std::string listen_text = "127.0.0.1:8080";
   double rate_hz = 50.0;
-  std::string assets_dir = PKM_WEB_DEFAULT_ASSETS;
+  const pkmd::tools::DefaultFile default_assets = pkmd::tools::default_web_assets();
+  std::string assets_dir = default_assets.path;
   std::string js_dir = "/usr/share/javascript";
   bool allow_commands = false, allow_remote = false;
   std::string token_file;
@@ -64,8 +63,9 @@ int main(int argc, char** argv) {
   app.add_option("--rate", rate_hz, "stream rate asked of pkmd [Hz]")
       ->check(pkmd::tools::finite_in(0.1, kMaxRateHz, "Hz"))
       ->capture_default_str();
-  app.add_option("--assets", assets_dir, "directory of the page's files (index.html, pkm-web.js, pkm-web.css)")
-      ->capture_default_str();
+  app.add_option("--assets", assets_dir,
+                 "directory of the page's files (index.html, pkm-web.js, pkm-web.css); default " +
+                     pkmd::tools::describe_default(default_assets));
   app.add_option("--js-dir", js_dir, "Debian's JavaScript libraries (three/three.min.js, dygraphs/dygraph.min.js)")
       ->capture_default_str();
   app.add_flag("--allow-commands", allow_commands,
@@ -79,13 +79,18 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(std::size_t{1}, std::size_t{64}))
       ->capture_default_str();
   app.add_flag("--verbose", verbose, "log debug messages");
-  app.footer("Exit codes: 0 after SIGTERM or SIGINT, 1 an error (the port is taken), 2 usage or configuration.");
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    const int rc = app.exit(e);
-    return rc == 0 ? kExitOk : kExitUsage;
-  }
+  pkmd::tools::add_version_flag(app, "pkm-web");
+  pkmd::tools::set_footer(
+      app, "",
+      {{kExitOk, "after SIGTERM or SIGINT"},
+       {kExitUsage,
+        "usage: an unknown option, a bad value, a non-loopback --listen without --allow-remote, "
+        "--allow-commands without --token-file"},
+       {ec::no_input, "the token file or the page's files cannot be read"},
+       {ec::software, "internal error"},
+       {kExitOs, "the address cannot be bound (the port is taken), or a thread could not be started"},
+       {ec::config, "the token file is not private (others may read it) or holds no usable token"}});
+  if (const auto rc = pkmd::tools::parse_command_line(app, argc, argv)) return *rc;
   if (verbose) pkmd::web::set_log_level(LogLevel::debug);
 
   const pkmd::web::ListenParse listen = pkmd::web::parse_listen(listen_text);
@@ -104,15 +109,17 @@ int main(int argc, char** argv) {
   if (allow_commands) {
     if (token_file.empty()) return usage_error("--allow-commands needs --token-file FILE (the bearer token)");
     const pkmd::web::TokenRead t = pkmd::web::read_token_file(token_file);
-    if (!t.ok) return usage_error(t.error);
+    if (!t.ok) return fail(t.error, ec::readable_regular_file(token_file) ? ec::config : ec::no_input);
     policy.commands_enabled = true;
     policy.token = t.token;
   } else if (!token_file.empty()) {
     log(LogLevel::warning, "--token-file without --allow-commands: the page stays read-only");
   }
 
+  if (app.count("--assets") == 0 && !default_assets.found)
+    return fail(pkmd::tools::missing_default(default_assets, "page directory", "--assets", "DIR"), ec::no_input);
   pkmd::web::AssetLoad assets = pkmd::web::load_assets(assets_dir, js_dir);
-  if (!assets.ok) return usage_error(assets.error);
+  if (!assets.ok) return fail(assets.error, ec::no_input);
   for (const std::string& w : assets.warnings) log(LogLevel::warning, w);
 
   // SIGTERM and SIGINT are taken by sigwait below; every thread started from here on
@@ -123,7 +130,7 @@ int main(int argc, char** argv) {
   sigaddset(&stop_signals, SIGINT);
   if (pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr) != 0) {
     log(LogLevel::error, "cannot block SIGTERM/SIGINT");
-    return kExitError;
+    return kExitOs;
   }
   ::signal(SIGPIPE, SIG_IGN);
 
@@ -143,11 +150,11 @@ int main(int argc, char** argv) {
   const int port = server.bind(error);
   if (port < 0) {
     log(LogLevel::error, error);
-    return kExitError;
+    return kExitOs;
   }
   if (const int e = upstream.start(); e != 0) {
     log(LogLevel::error, std::string("cannot start the upstream thread: ") + std::strerror(e));
-    return kExitError;
+    return kExitOs;
   }
   std::thread http([&] { server.run(); });
   // Until the server runs, its stop() would do nothing and the join below never return.
@@ -165,4 +172,10 @@ int main(int argc, char** argv) {
   http.join();
   upstream.stop();
   return kExitOk;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  return pkmd::tools::guarded_main("pkm-web", [&] { return web_main(argc, argv); });
 }

@@ -30,6 +30,7 @@
 
 #include "pkmd/daemon/line_client.hpp"
 #include "pkmd/daemon/protocol.hpp"
+#include "pkmd/exit_codes.hpp"
 #include "tool_support.hpp"
 #include "watch_view.hpp"
 
@@ -39,12 +40,14 @@ using namespace pkmd;
 using namespace pkmd::daemon;
 using nlohmann::json;
 
-// Exit codes, stated in --help.
-constexpr int kExitOk = 0;
-constexpr int kExitError = 1;    // the daemon answered with an error (or the motion did not complete)
-constexpr int kExitUsage = 2;    // bad command line
-constexpr int kExitConnect = 3;  // cannot connect, or no usable reply
-constexpr int kExitInterrupted = 130;
+// Exit codes, stated in --help (docs/exit-codes.md).
+constexpr int kExitOk = exit_code::ok;
+constexpr int kExitError = exit_code::failed;         // pkmd answered with an error (or the motion did not complete)
+constexpr int kExitUsage = exit_code::usage;          // bad command line
+constexpr int kExitConnect = exit_code::unavailable;  // cannot connect, or no usable reply
+constexpr int kExitPermission = exit_code::no_permission;  // the socket refused us (not in its group)
+constexpr int kExitInternal = exit_code::software;         // an exception nothing expected
+constexpr int kExitInterrupted = exit_code::interrupted;
 
 constexpr const char* kDefaultSocket = "/run/pkmd/pkmd.sock";
 constexpr std::size_t kMaxReplyBytes = 16 * 1024 * 1024;                   // a bogus peer cannot exhaust memory
@@ -92,9 +95,11 @@ void on_sigcont(int) {
   errno = saved;
 }
 
-// Failure to talk to pkmd (as opposed to pkmd saying no): exit 3.
+// Failure to talk to pkmd (as opposed to pkmd saying no): exit 69, or 77 when the socket
+// refused us.
 struct CommError {
   std::string message;
+  int code = kExitConnect;
 };
 
 constexpr const char* kCheckPath =
@@ -152,7 +157,7 @@ class Connection {
       throw CommError{"socket path '" + path + "' is empty or longer than " + std::to_string(kMaxSocketPath) +
                       " bytes"};
     }
-    if (e != 0) throw CommError{connect_failure(path, e)};
+    if (e != 0) throw CommError{connect_failure(path, e), e == EACCES || e == EPERM ? kExitPermission : kExitConnect};
   }
 
   // The connection's line client, for the stream (watch), which reads lines with no request.
@@ -181,6 +186,24 @@ class Connection {
   LineClient client_;
 };
 
+// Once per run, on stderr, when pkmd speaks another protocol than this pkmctl: from any reply
+// that says it, and from a status reply without one (a pkmd before protocol 1). pkmctl goes
+// on: what both versions know still works, and the warning says what to update.
+void check_protocol(const json& reply, bool is_status) {
+  static bool warned = false;
+  std::optional<std::int64_t> theirs = protocol_of(reply);
+  if (!theirs && is_status) theirs = 0;
+  if (!theirs || *theirs == kProtocolVersion || warned) return;
+  warned = true;
+  std::fprintf(stderr, "pkmctl: pkmd speaks protocol %lld, this pkmctl %lld: %s\n", static_cast<long long>(*theirs),
+               static_cast<long long>(kProtocolVersion),
+               *theirs < kProtocolVersion
+                   ? "pkmd is older (restart it after an upgrade, or install the pkmctl of its version); what it "
+                     "does not know is refused or missing from its replies"
+                   : "pkmd is newer (update pkmctl); what this pkmctl does not know of its replies is shown raw or "
+                     "not at all");
+}
+
 struct Session {
   Connection conn;
   int timeout_ms;
@@ -193,6 +216,8 @@ struct Session {
     std::string line = conn.exchange(request, timeout_ms);
     json j = json::parse(line, nullptr, /*allow_exceptions=*/false);
     if (j.is_discarded() || !j.is_object()) throw CommError{"pkmd sent a reply that is not a JSON object"};
+    const auto ok = j.find("ok");
+    check_protocol(j, request["cmd"] == "status" && ok != j.end() && ok->is_boolean() && ok->get<bool>());
     // A reply to someone else's request would mean a broken server; do not act on it.
     const auto it = j.find("id");
     const bool echoed = it != j.end() && it->is_number_integer() && it->get<long>() == id;
@@ -265,9 +290,12 @@ void print_status(const json& reply) {
   row("error now", fixed(s.error_um, 1) + " um, ripple over 0.1 s " +
                        (s.ripple_um ? fixed(*s.ripple_um, 1) + " um" : std::string("not known yet")));
   row("cycles", std::to_string(s.cycles));
+  row("pkmd", (s.version.empty() ? std::string("version not stated") : s.version) +
+                  (s.protocol > 0 ? ", protocol " + std::to_string(s.protocol) : std::string(", protocol not stated")));
   // Fields of a newer daemon: shown, not interpreted.
-  static const char* known[] = {"ok",          "id",   "state",        "mode",     "standstill", "fault",  "motion",
-                                "last_motion", "pose", "max_error_um", "error_um", "ripple_um",  "cycles", "message"};
+  static const char* known[] = {"ok",     "id",          "state",   "mode",         "standstill", "fault",
+                                "motion", "last_motion", "pose",    "max_error_um", "error_um",   "ripple_um",
+                                "cycles", "message",     "version", "protocol"};
   for (const auto& item : reply.items()) {
     // Not a structured binding: clang 14 cannot capture one in a lambda.
     const std::string& k = item.key();
@@ -775,14 +803,21 @@ std::string absolute_path(const std::string& p, const std::string& option) {
 }  // namespace
 
 int ctl(int argc, char** argv) {
-  CLI::App app{
-      "pkmctl: control the pkmd hexapod daemon over its Unix socket.\n"
-      "Exit codes: 0 ok, 1 error reply (code and message on stderr) or motion not completed,\n"
-      "2 usage, 3 cannot connect or no reply from pkmd."};
-  app.footer(
+  CLI::App app{"pkmctl: control the pkmd hexapod daemon over its Unix socket."};
+  tools::add_version_flag(app, "pkmctl");
+  tools::set_footer(
+      app,
       "--wait (home, move, run) polls status until the motion ends: a progress line on a terminal, a line per\n"
       "10 % otherwise. Ctrl-C stops waiting, not the machine: 'pkmctl stop' does that.\n"
-      "Relative paths (run --file, record start) are made absolute here: pkmd reads and writes them itself.");
+      "Relative paths (run --file, record start) are made absolute here: pkmd reads and writes them itself.\n"
+      "A pkmd of another protocol version is named in a warning on stderr; pkmctl goes on.",
+      {{kExitOk, "ok"},
+       {kExitError, "pkmd refused (its code and message on stderr), or the motion waited for did not complete"},
+       {kExitUsage, "usage: an unknown command or option, a bad value"},
+       {kExitConnect, "pkmd not reachable: cannot connect, no reply in time, or no usable reply"},
+       {kExitInternal, "internal error"},
+       {kExitPermission, "permission denied on the socket (not in its group)"},
+       {kExitInterrupted, "Ctrl-C while waiting (--wait, settle; the motion goes on)"}});
   app.fallthrough();  // --json, --socket also after the subcommand
   app.require_subcommand(1);
 
@@ -962,18 +997,13 @@ int ctl(int argc, char** argv) {
       "with --plain, each frame is one line of key=value. --json prints the stream lines as they come.\n"
       "Lines pkmctl does not understand are skipped and counted (\"skipped\"); \"lost\" counts the samples pkmd\n"
       "dropped because this client read too slowly. Exit codes: 0 after --count or Ctrl-C, 1 when pkmd ends the\n"
-      "stream (or refuses it), 2 usage, 3 cannot connect.");
+      "stream (or refuses it), 2 usage, 69 cannot connect, 77 permission denied on the socket.");
   watch_cmd->callback([&] {
     req.command = cmd::Status{};
     label = "watch";
   });
 
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    const int rc = app.exit(e);
-    return rc == 0 ? kExitOk : kExitUsage;
-  }
+  if (const auto rc = tools::parse_command_line(app, argc, argv)) return *rc;
 
   // Ctrl-C during --wait stops waiting (and says the motion goes on); no SA_RESTART, so a
   // blocking poll returns at once.
@@ -1019,10 +1049,10 @@ int ctl(int argc, char** argv) {
     return kExitOk;
   } catch (const CommError& e) {
     std::fprintf(stderr, "pkmctl: %s\n", e.message.c_str());
-    return g_interrupted ? kExitInterrupted : kExitConnect;
+    return g_interrupted ? kExitInterrupted : e.code;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "pkmctl: %s\n", e.what());
-    return kExitConnect;
+    return kExitInternal;
   }
 }
 

@@ -1,20 +1,42 @@
 // SPDX-License-Identifier: Apache-2.0
 // pkmd: the hexapod's real-time motion-control daemon (see README.md; pkmctl talks to it).
 #include <CLI/CLI.hpp>
+#include <cstdio>
 
+#include "default_paths.hpp"
 #include "pkmd/daemon/daemon.hpp"
+#include "pkmd/exit_codes.hpp"
 #include "tool_support.hpp"
 
-int main(int argc, char** argv) {
+namespace {
+
+namespace ec = pkmd::exit_code;
+
+int pkmd_main(int argc, char** argv) {
   pkmd::daemon::DaemonOptions o;
+  o.version = pkmd::build_info::version_text();
+  const pkmd::tools::DefaultFile default_config = pkmd::tools::default_config();
+  o.config_path = default_config.path;
   bool check = false, json = false;
   CLI::App app{
       "pkmd: 2 kHz motion control of a 6-DOF hexapod with linear direct drives over CANopen (CiA 402).\n"
       "Loads and validates the config, sets up real time, brings the drives up, runs the loop; controlled\n"
-      "stop on SIGTERM/SIGINT, gain reload on SIGHUP. Control it with pkmctl.\n"
-      "Exit codes: 0 clean stop, 2 invalid config, 3 real-time set-up refused, 4 buses/drives could not\n"
-      "be brought up, 5 CAN bus budget exceeded, 1 a bad command line or other errors."};
-  app.add_option("--config", o.config_path, "config YAML")->capture_default_str();
+      "stop on SIGTERM/SIGINT, gain reload on SIGHUP. Control it with pkmctl."};
+  pkmd::tools::add_version_flag(app, "pkmd");
+  pkmd::tools::set_footer(
+      app, "",
+      {{ec::ok, "clean stop (SIGTERM/SIGINT: the controlled stop done); --check: the config passes"},
+       {ec::failed, "another error (logged)"},
+       {ec::usage,
+        "usage: an unknown option, a bad option value (--receive-deadline-us beyond the period, an "
+        "unknown --socket-group)"},
+       {ec::no_input, "the config (or the overlay) does not exist or cannot be read"},
+       {ec::unavailable, "buses or drives could not be brought up (systemd restarts it)"},
+       {ec::software, "internal error"},
+       {ec::cant_create, "the control socket or a --record-dir cannot be created"},
+       {ec::no_permission, "real-time set-up refused (--require-rt), or no permission on the socket's directory"},
+       {ec::config, "invalid config (file, line and key logged), or the CAN bus budget exceeded"}});
+  app.add_option("--config", o.config_path, "config YAML; default " + pkmd::tools::describe_default(default_config));
   app.add_option("--overlay", o.overlay_path,
                  "identified.yaml (pkm-identify estimate) whose machine.bodies and controller.friction_estimate "
                  "override the config's; re-read at every reload");
@@ -47,6 +69,20 @@ int main(int argc, char** argv) {
           "LEVEL"))
       ->capture_default_str();
   if (auto rc = pkmd::tools::parse_command_line(app, argc, argv)) return *rc;
-  if (check) return pkmd::daemon::check_config(o.config_path, json, o.overlay_path);
+  if (app.count("--config") == 0 && !default_config.found) {
+    std::fprintf(stderr, "pkmd: %s\n", pkmd::tools::missing_default(default_config, "config").c_str());
+    return ec::no_input;
+  }
+  if (check) {
+    // check_config says why on stdout/stderr; the code is the scheme's: the files, else the config.
+    const int rc = pkmd::daemon::check_config(o.config_path, json, o.overlay_path);
+    return rc == 0 ? ec::ok : ec::for_config_error({o.config_path, o.overlay_path});
+  }
   return pkmd::daemon::run_daemon(o);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  return pkmd::tools::guarded_main("pkmd", [&] { return pkmd_main(argc, argv); });
 }

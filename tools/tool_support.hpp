@@ -1,7 +1,8 @@
 // SPDX-License-Identifier: Apache-2.0
 #pragma once
 // What the tools' mains share: JSON output that never throws on the user's text, numeric
-// options checked for a finite value in a stated range, and the last-resort catch.
+// options checked for a finite value in a stated range, --version, the exit codes (usage
+// errors 2, the last-resort catch 70; include/pkmd/exit_codes.hpp) and their --help footer.
 #include <CLI/CLI.hpp>
 #include <cmath>
 #include <cstdio>
@@ -12,9 +13,15 @@
 #include <exception>
 #include <nlohmann/json.hpp>
 #include <numbers>
+#include <initializer_list>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <system_error>
+#include <vector>
+
+#include "pkmd/build_info.hpp"
+#include "pkmd/exit_codes.hpp"
 
 namespace pkmd::tools {
 
@@ -95,20 +102,55 @@ inline CLI::Validator unsigned_64() {
       "UINT64");
 }
 
-// Parses the command line: nullopt to go on, else the exit code: 0 after --help, `usage` for a
-// bad command line (CLI11's own codes, 105 and so on, are not the ones the tools document;
-// pkm-identify's usage code is 2, pkm-sim's and pkm-report's 1).
-inline std::optional<int> parse_command_line(CLI::App& app, int argc, char** argv, int usage = 1) {
+// --version: one line, "<tool> 0.1.0 (git 1a2b3c4)" (the commit when built from a checkout),
+// on stdout, exit 0.
+inline void add_version_flag(CLI::App& app, std::string_view tool) {
+  app.set_version_flag("--version", build_info::version_line(tool),
+                       "print the version (and the git commit it was built from) and exit");
+}
+
+// One exit code of a tool and what it means there, for the --help footer.
+struct ExitCodeRow {
+  int code;
+  const char* meaning;
+};
+
+// "Exit codes:" and a line per code: what every tool's --help (and so its man page) ends with.
+inline std::string exit_codes_text(std::initializer_list<ExitCodeRow> rows) {
+  std::string s = "Exit codes:";
+  for (const ExitCodeRow& r : rows) {
+    char code[16];
+    std::snprintf(code, sizeof code, "\n  %-4d", r.code);
+    s.append(code).append(r.meaning);
+  }
+  return s;
+}
+
+// The footer of --help: `text` (may be empty), then the exit codes.
+inline void set_footer(CLI::App& app, const std::string& text, std::initializer_list<ExitCodeRow> rows) {
+  app.footer(text.empty() ? exit_codes_text(rows) : text + "\n\n" + exit_codes_text(rows));
+}
+
+// Parses the command line: nullopt to go on, else the exit code: 0 after --help or
+// --version, 2 (exit_code::usage) for a bad command line, the message naming the option on
+// stderr. CLI11's own codes (105 and so on) never leak out.
+inline std::optional<int> parse_command_line(CLI::App& app, int argc, char** argv) {
   try {
     app.parse(argc, argv);
     return std::nullopt;
+  } catch (const CLI::RequiredError& e) {
+    // CLI11 checks what is required before what is unknown: `pkmctl --no-such-option` would
+    // say "A subcommand is required". The unknown option is the mistake to name.
+    if (std::vector<std::string> extra = app.remaining(true); !extra.empty())
+      return app.exit(CLI::ExtrasError(std::move(extra))) == 0 ? exit_code::ok : exit_code::usage;
+    return app.exit(e) == 0 ? exit_code::ok : exit_code::usage;
   } catch (const CLI::ParseError& e) {
-    return app.exit(e) == 0 ? 0 : usage;
+    return app.exit(e) == 0 ? exit_code::ok : exit_code::usage;
   }
 }
 
-// Runs a tool's main; an exception nothing else caught is "<tool>: error: ..." and exit 1,
-// never an abort.
+// Runs a tool's main; an exception nothing else caught is "<tool>: error: ..." and exit 70
+// (EX_SOFTWARE: an internal error), never an abort.
 template <class Body>
 int guarded_main(const char* tool, Body&& body) noexcept {
   try {
@@ -118,7 +160,7 @@ int guarded_main(const char* tool, Body&& body) noexcept {
   } catch (...) {
     std::fprintf(stderr, "%s: error: unexpected exception\n", tool);
   }
-  return 1;
+  return exit_code::software;
 }
 
 }  // namespace pkmd::tools

@@ -23,10 +23,11 @@ endif()
 # The daemon itself (supervisor + RT loop wiring; bus_setup.cpp builds the field bus) and its
 # sd_notify wrapper.
 include(${CMAKE_CURRENT_SOURCE_DIR}/sd_notify.cmake)
+include(${CMAKE_CURRENT_SOURCE_DIR}/journal_sink.cmake)
 find_package(spdlog REQUIRED)
 add_library(pkmd_daemon daemon.cpp request_policy.cpp motion_plan.cpp record_requests.cpp rt_side.cpp bus_setup.cpp recorder.cpp
   telemetry_stream.cpp flight_recorder.cpp
   check_config.cpp drive_diagnostics.cpp)
 add_library(pkmd::daemon ALIAS pkmd_daemon)
 target_link_libraries(pkmd_daemon PUBLIC pkmd::core pkmd::sim pkmd::system pkmd::rt pkmd::daemon_server pkmd::sd_notify
-  PRIVATE pkmd::drivers spdlog::spdlog Threads::Threads pkmd_warnings)
+  PRIVATE pkmd::drivers pkmd::journal_sink spdlog::spdlog Threads::Threads pkmd_warnings)

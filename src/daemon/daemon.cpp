@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -22,8 +23,6 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <spdlog/async.h>
-#include <spdlog/pattern_formatter.h>
-#include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 #include <system_error>
 #include <thread>
@@ -35,6 +34,7 @@
 #include "pkmd/daemon/drive_diagnostics.hpp"
 #include "pkmd/daemon/error_window.hpp"
 #include "pkmd/daemon/flight_recorder.hpp"
+#include "pkmd/daemon/journal_sink.hpp"
 #include "pkmd/daemon/motion_plan.hpp"
 #include "pkmd/daemon/protocol.hpp"
 #include "pkmd/daemon/record_requests.hpp"
@@ -44,6 +44,7 @@
 #include "pkmd/daemon/sandbox_hint.hpp"
 #include "pkmd/daemon/sd_notify.hpp"
 #include "pkmd/daemon/telemetry_stream.hpp"
+#include "pkmd/exit_codes.hpp"
 #include "pkmd/rt/cyclic_timer.hpp"
 #include "pkmd/rt/rt_setup.hpp"
 #include "pkmd/rt/spsc_ring.hpp"
@@ -60,21 +61,16 @@ using core::MachineState;
 using nlohmann::json;
 using Clock = std::chrono::steady_clock;
 
-constexpr int kExitConfig = 2, kExitRt = 3, kExitBus = 4, kExitBudget = 5;
+// Start-up's exit codes (docs/exit-codes.md): the sysexits names systemd shows.
+constexpr int kExitUsage = exit_code::usage;         // an option's value refused (it names it)
+constexpr int kExitConfig = exit_code::config;       // invalid config, CAN bus budget exceeded
+constexpr int kExitBus = exit_code::unavailable;     // buses or drives not brought up
+constexpr int kExitCreate = exit_code::cant_create;  // control socket, recording directory
+constexpr int kExitRt = exit_code::no_permission;    // real-time set-up refused (--require-rt)
 
 // Text a client chose (a file name, a motion named after it), as it goes into a log line:
 // a name with a newline cannot forge a line of its own.
 std::string log_text(std::string_view s) { return escaped(s); }
-
-// spdlog flag %* : the syslog priority of the message's level, as journald reads it.
-class JournalPriority final : public spdlog::custom_flag_formatter {
- public:
-  void format(const spdlog::details::log_msg& msg, const std::tm&, spdlog::memory_buf_t& dest) override {
-    static constexpr char kPriority[] = {'7', '7', '6', '4', '3', '2', '6'};  // trace .. off
-    dest.push_back(kPriority[static_cast<int>(msg.level)]);
-  }
-  std::unique_ptr<custom_flag_formatter> clone() const override { return std::make_unique<JournalPriority>(); }
-};
 
 core::Command command(core::Command::Kind k) {
   core::Command c;
@@ -109,6 +105,18 @@ std::string fault_message(const core::Telemetry& t, const BusNames& names) {
   }
   if (t.fault_drive_silent) m += ": no heartbeat";
   return m;
+}
+
+// A fault's journal fields (journal_sink.hpp): the cause's wire code, the drive 1..6 and the bus
+// as the message names them (left out when the fault has none), the stop category.
+std::string fault_fields(const core::Telemetry& t, const BusNames& names, core::StopCategory stop) {
+  const std::string drive = t.fault_drive >= 0 ? std::to_string(t.fault_drive + 1) : "";
+  const std::string bus = t.fault_bus >= 0 ? bus_name(names, static_cast<std::size_t>(t.fault_bus)) : "";
+  return journal_fields({{"PKMD_EVENT", "fault"},
+                         {"PKMD_FAULT", fault_code(t)},
+                         {"PKMD_DRIVE", drive},
+                         {"PKMD_BUS", bus},
+                         {"PKMD_STOP", core::to_string(stop)}});
 }
 
 // The config file read and parsed once: the configuration, and the document it came from
@@ -175,6 +183,7 @@ class Daemon {
 
   // Requests: judged by request_policy, then carried out here.
   json handle(const Request& r);
+  json answer(const Request& r);
   MachineSnapshot snapshot() const;
   json perform(const cmd::Enable& c, const Decision& d);
   json perform(const cmd::Disable& c, const Decision& d);
@@ -348,6 +357,7 @@ StatusReport Daemon::status() const {
   s.error_um = errors_.newest_abs_max() * 1e6;
   if (const auto r = errors_.ripple()) s.ripple_um = *r * 1e6;
   s.cycles = last_.cycle;
+  s.version = opt_.version;
   return s;
 }
 
@@ -443,10 +453,18 @@ json Daemon::do_reload(const std::string& why) {
   }
 }
 
+// Every reply says the protocol it speaks (protocol.hpp), so that a client of another version
+// can tell whatever it asked.
+json Daemon::handle(const Request& r) {
+  json reply = answer(r);
+  if (reply.is_object()) reply["protocol"] = kProtocolVersion;
+  return reply;
+}
+
 // Each request is judged against the state the requests before it leave (await_rt), by the
 // policy; what it allows is carried out by the request's own perform() (status, a pure read
 // with the gains in effect, is answered in place).
-json Daemon::handle(const Request& r) {
+json Daemon::answer(const Request& r) {
   await_rt();
   const Decision d = decide(request_kind(r.command), snapshot());
   switch (d.verdict) {
@@ -680,7 +698,8 @@ void Daemon::on_event(const core::Event& e) {
   switch (e.kind) {
     case core::Event::Kind::state:
       // The status reply calls holding "enabled": the log names both.
-      log_->info("state: {}{}", core::to_string(e.state), e.state == MachineState::holding ? " (enabled)" : "");
+      log_->info("{}state: {}{}", journal_fields({{"PKMD_EVENT", "state"}, {"PKMD_STATE", wire_state(e.state)}}),
+                 core::to_string(e.state), e.state == MachineState::holding ? " (enabled)" : "");
       publish("state", e.cycle, {{"state", wire_state(e.state)}});
       if (e.state == MachineState::holding) notify_status("enabled");
       break;
@@ -693,11 +712,13 @@ void Daemon::on_event(const core::Event& e) {
       t.fault_bus = e.bus;
       t.fault_drive_code = e.drive_code;
       t.fault_drive_silent = e.drive_silent;
+      // Searchable in the journal: `journalctl -u pkmd PKMD_FAULT=tpdo_missing PKMD_DRIVE=3`.
+      const std::string fields = fault_fields(t, bus_names_, e.stop);
       if (e.stop == core::StopCategory::controlled)
-        log_->error("FAULT: {}; controlled stop on the path, then drives disabled; latched until enable",
+        log_->error("{}FAULT: {}; controlled stop on the path, then drives disabled; latched until enable", fields,
                     fault_message(t, bus_names_));
       else
-        log_->error("FAULT: {}; drives disabled at once; latched until enable", fault_message(t, bus_names_));
+        log_->error("{}FAULT: {}; drives disabled at once; latched until enable", fields, fault_message(t, bus_names_));
       fault_cycle_ = e.cycle;
       publish("fault", e.cycle,
               {{"code", fault_code(t)}, {"message", fault_message(t, bus_names_)}, {"stop", core::to_string(e.stop)}});
@@ -822,6 +843,9 @@ void Daemon::controlled_shutdown() {
 int Daemon::run() {
   install_signals();
   open_log();
+  // The first line: which pkmd this is (the journal of a machine keeps it across upgrades).
+  log_->info("pkmd {} (protocol {}) starting, config {}", opt_.version.empty() ? "(version unknown)" : opt_.version,
+             kProtocolVersion, log_text(opt_.config_path));
   for (const Step step :
        {&Daemon::load_configuration, &Daemon::check_bus_budget, &Daemon::open_buses, &Daemon::create_core,
         &Daemon::start_drives, &Daemon::open_recorder, &Daemon::open_control_socket, &Daemon::start_rt_thread}) {
@@ -847,16 +871,11 @@ void Daemon::install_signals() {
 
 void Daemon::open_log() {
   spdlog::init_thread_pool(8192, 1);
-  auto sink = std::make_shared<spdlog::sinks::stderr_color_sink_mt>();
-  log_ = std::make_shared<spdlog::async_logger>("pkmd", sink, spdlog::thread_pool(),
+  // Under systemd (stderr is journald's stream) each message goes to the journal as one entry
+  // with its priority and fields (journal_sink.hpp: they travel in the message, the logger being
+  // asynchronous); otherwise to stderr as it always did.
+  log_ = std::make_shared<spdlog::async_logger>("pkmd", make_log_sink(stderr_is_journal()), spdlog::thread_pool(),
                                                 spdlog::async_overflow_policy::overrun_oldest);
-  // Under systemd the journal adds time stamps and the unit name; a "<N>" prefix (sd-daemon's
-  // syslog priority) lets journald file each line at its level.
-  if (stderr_is_journal()) {
-    auto f = std::make_unique<spdlog::pattern_formatter>();
-    f->add_flag<JournalPriority>('*').set_pattern("<%*>%v");
-    log_->set_formatter(std::move(f));
-  }
   log_->set_level(spdlog::level::from_str(opt_.log_level));
   log_->flush_on(spdlog::level::warn);
 }
@@ -867,8 +886,10 @@ int Daemon::load_configuration() {
     rt_.cfg = std::move(loaded.cfg);
     running_doc_ = loaded.doc;
   } catch (const ConfigError& e) {
-    log_->error("invalid config: {}", e.what());
-    return kExitConfig;
+    // 66 when the file itself cannot be read (systemd: NOINPUT), 78 when its text is invalid.
+    const int rc = exit_code::for_config_error({e.file(), opt_.config_path, opt_.overlay_path});
+    log_->error("{}: {}", rc == exit_code::no_input ? "cannot read the config" : "invalid config", e.what());
+    return rc;
   }
   rt_.model = make_model(rt_.cfg.base.machine);
   active_platform_mass_ = rt_.cfg.base.machine.platform.mass;
@@ -884,7 +905,7 @@ int Daemon::load_configuration() {
 int Daemon::check_bus_budget() {
   if (const std::string err = daemon::check_bus_budget(rt_.cfg); !err.empty()) {
     log_->error("{}", err);
-    return kExitBudget;
+    return kExitConfig;
   }
   return 0;
 }
@@ -901,7 +922,7 @@ int Daemon::create_core() {
     if (opt_.receive_deadline_us > 0.9 * period_us) {
       log_->error("--receive-deadline-us {}: must be at most 90 % of the period ({:.0f} us)", opt_.receive_deadline_us,
                   0.9 * period_us);
-      return kExitConfig;
+      return kExitUsage;
     }
     rt_.receive_deadline_ns = opt_.receive_deadline_us * 1e3;
   }
@@ -922,7 +943,7 @@ int Daemon::open_recorder() {
   auto rec = daemon::open_recorder(opt_.record_dirs, rt_.cfg.base.control.rate_hz);
   if (!rec) {
     log_->error("{}", rec.error());
-    return kExitConfig;
+    return kExitCreate;
   }
   recorder_ = std::move(rec).value();
   log_line(allowed_dirs_line(*recorder_));
@@ -961,8 +982,8 @@ int Daemon::open_control_socket() {
   if (!opt_.socket_group.empty()) {
     auto g = resolve_group(opt_.socket_group);
     if (!g) {
-      log_->error("socket group: {}", g.error());
-      return 1;
+      log_->error("--socket-group: {}", g.error());
+      return kExitUsage;
     }
     sc.group = g.value();
   }
@@ -977,7 +998,10 @@ int Daemon::open_control_socket() {
       });
   if (!server) {
     log_->error("control socket: {}", server.error());
-    return 1;
+    // No permission to create it in its directory: 77 (systemd: NOPERM); anything else, 73.
+    const std::string dir = std::filesystem::path(sc.path).parent_path().string();
+    return ::access(dir.empty() ? "." : dir.c_str(), W_OK | X_OK) != 0 && errno == EACCES ? exit_code::no_permission
+                                                                                          : kExitCreate;
   }
   server_ = std::move(server).value();
   return 0;

@@ -577,6 +577,8 @@ json to_json(const StatusReport& s) {
   j["error_um"] = s.error_um;
   j["ripple_um"] = s.ripple_um ? json(*s.ripple_um) : json(nullptr);
   j["cycles"] = s.cycles;
+  j["version"] = s.version;
+  j["protocol"] = s.protocol;
   return j;
 }
 
@@ -605,7 +607,18 @@ StatusReport status_from_json(const json& j) {
   s.error_um = num_or(j, "error_um", 0.0);
   if (const auto r = j.find("ripple_um"); r != j.end() && r->is_number()) s.ripple_um = r->get<double>();
   s.cycles = uint_or(j, "cycles", 0);
+  s.version = str_or(j, "version", "");
+  s.protocol = protocol_of(j).value_or(0);
   return s;
+}
+
+std::optional<std::int64_t> protocol_of(const json& reply) noexcept {
+  if (!reply.is_object()) return std::nullopt;
+  const auto it = reply.find("protocol");
+  if (it == reply.end() || !it->is_number_integer()) return std::nullopt;
+  // An unsigned beyond int64 is no version of ours: the largest, so that it differs.
+  if (it->is_number_unsigned() && it->get<std::uint64_t>() > static_cast<std::uint64_t>(INT64_MAX)) return INT64_MAX;
+  return it->get<std::int64_t>();
 }
 
 json to_json(const MotionAccepted& m) {

@@ -185,9 +185,19 @@ class FakeDaemon {
 
   std::mutex m_;
   std::vector<Request> requests_;
-  StatusReport status_{
-      "enabled", ControlMode::decoupled, true, {}, {}, {}, std::array<double, 6>{0.0, 0.0, 0.82, 0.0, 0.0, 0.0}, 0.0,
-      0.0,       std::nullopt,           1234};
+  StatusReport status_{"enabled",
+                       ControlMode::decoupled,
+                       true,
+                       {},
+                       {},
+                       {},
+                       std::array<double, 6>{0.0, 0.0, 0.82, 0.0, 0.0, 0.0},
+                       0.0,
+                       0.0,
+                       std::nullopt,
+                       1234,
+                       "0.1.0 (git 1a2b3c4)",
+                       kProtocolVersion};
   std::uint64_t next_motion_ = 0;
 };
 
@@ -290,10 +300,10 @@ TEST(Pkmctl, UsageErrorsExitTwoAndSendNothing) {
   EXPECT_TRUE(contains(help.out, "Exit codes")) << help.out;
 }
 
-TEST(Pkmctl, CannotConnectExitsThreeWithAHint) {
+TEST(Pkmctl, CannotConnectExits69WithAHint) {
   TempDir dir;
   Proc p = pkmctl(dir, "--socket " + dir.file("none.sock") + " status");
-  EXPECT_EQ(p.status, 3);
+  EXPECT_EQ(p.status, 69);
   EXPECT_TRUE(contains(p.err, "cannot connect")) << p.err;
   EXPECT_TRUE(contains(p.err, "Is pkmd running")) << p.err;
   // A stale socket file: nothing listens.
@@ -304,14 +314,14 @@ TEST(Pkmctl, CannotConnectExitsThreeWithAHint) {
     ::close(fd);
   }
   p = pkmctl(dir, "--socket " + dir.file("stale.sock") + " status");
-  EXPECT_EQ(p.status, 3);
+  EXPECT_EQ(p.status, 69);
   EXPECT_TRUE(contains(p.err, "not running")) << p.err;
   p = pkmctl(dir, "status", "PKMD_SOCKET=" + dir.file("none.sock"));
-  EXPECT_EQ(p.status, 3);
+  EXPECT_EQ(p.status, 69);
   EXPECT_TRUE(contains(p.err, dir.file("none.sock"))) << p.err;
 }
 
-TEST(Pkmctl, NoReplyInTimeExitsThree) {
+TEST(Pkmctl, NoReplyInTimeExits69) {
   TempDir dir;
   ControlServerConfig cfg;
   cfg.path = dir.file("pkmd.sock");
@@ -320,7 +330,7 @@ TEST(Pkmctl, NoReplyInTimeExitsThree) {
     return ok_reply();
   });
   const Proc p = pkmctl(dir, "--socket " + cfg.path + " --timeout 0.1 enable");
-  EXPECT_EQ(p.status, 3);
+  EXPECT_EQ(p.status, 69);
   EXPECT_TRUE(contains(p.err, "no reply")) << p.err;
 }
 

@@ -433,6 +433,7 @@ class FakePkmd {
         if (c == "status") {
           json st = json::parse(R"({"ok":true,"state":"moving","mode":"decoupled","fault":null,
               "motion":{"id":3,"name":"benchmark","t":1.0,"duration":11.0,"progress":0.09},"pose":[0,0,0.8,0,0,0]})");
+          st["protocol"] = pkmd::daemon::kProtocolVersion;  // a pkmd of this pkmctl's protocol
           st["id"] = id;
           send(fd, st.dump());
         } else if (c == "subscribe") {
@@ -569,7 +570,7 @@ TEST(PkmctlWatch, UsageErrorsAreExitTwo) {
     EXPECT_EQ(r.status, 2) << args << ": " << r.err;
   }
   const Proc r = pkmctl(dir, dir.file("none.sock"), "watch");
-  EXPECT_EQ(r.status, 3) << r.err;  // cannot connect, as every subcommand
+  EXPECT_EQ(r.status, 69) << r.err;  // cannot connect (EX_UNAVAILABLE), as every subcommand
 }
 
 // ---- on a terminal -------------------------------------------------------------------------

@@ -17,9 +17,10 @@ PkmdRun pkmd(const TempDir& dir, const std::string& args, int timeout_s = 30) {
   return run_bounded(PKMD_BIN, args, timeout_s, dir.file("pkmd.err"));
 }
 
-// A config that is not a regular file is refused at start with exit 2 and the reason, at
-// once: /dev/zero used to grow pkmd until bad_alloc aborted it, a FIFO to block it in open().
-TEST(PkmdConfigFile, NotARegularFileIsRefusedAtStartWithExit2) {
+// A config that is not a regular file is refused at start with exit 66 (EX_NOINPUT: it cannot
+// be read as a config) and the reason, at once: /dev/zero used to grow pkmd until bad_alloc
+// aborted it, a FIFO to block it in open().
+TEST(PkmdConfigFile, NotARegularFileIsRefusedAtStartWithExit66) {
   const TempDir dir;
   const std::string fifo = dir.file("fifo.yaml");
   ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
@@ -29,7 +30,7 @@ TEST(PkmdConfigFile, NotARegularFileIsRefusedAtStartWithExit2) {
     for (const std::string mode : {"", "--check "}) {
       const PkmdRun r =
           pkmd(dir, mode + "--config " + shell_quote(c.path) + " --socket " + shell_quote(dir.file("s.sock")));
-      EXPECT_EQ(r.exit_code, 2) << mode << r.describe();
+      EXPECT_EQ(r.exit_code, 66) << mode << r.describe();
       EXPECT_NE((r.out + r.err).find(c.path + ": cannot read the configuration: it is " + c.says), std::string::npos)
           << mode << r.describe();
       EXPECT_FALSE(std::filesystem::exists(dir.file("s.sock")));
@@ -86,7 +87,7 @@ TEST(PkmdConfigFile, CheckJsonSurvivesBytesThatAreNotUtf8) {
   const struct {
     std::string path;
     int exit_code;
-  } cases[] = {{odd_name, 0}, {odd_key, 2}, {odd_value, 2}};
+  } cases[] = {{odd_name, 0}, {odd_key, 78}, {odd_value, 78}};
   for (const auto& c : cases) {
     SCOPED_TRACE(c.path);
     const PkmdRun r = pkmd(dir, "--check --json --config " + shell_quote(c.path));
@@ -142,10 +143,10 @@ TEST(PkmdConfigFile, CheckRefusesWhatWouldNotStartOrWouldFault) {
     const std::string path = dir.file("check.yaml");
     write_file(path, c.text);
     const PkmdRun r = pkmd(dir, "--check --config " + shell_quote(path));
-    EXPECT_EQ(r.exit_code, 2) << r.describe();
+    EXPECT_EQ(r.exit_code, 78) << r.describe();  // EX_CONFIG
     EXPECT_NE((r.out + r.err).find(c.says), std::string::npos) << r.describe();
     const PkmdRun j = pkmd(dir, "--check --json --config " + shell_quote(path));
-    EXPECT_EQ(j.exit_code, 2) << j.describe();
+    EXPECT_EQ(j.exit_code, 78) << j.describe();
     const json reply = json::parse(j.out, nullptr, false);
     EXPECT_FALSE(reply.value("ok", true)) << j.describe();
     EXPECT_NE(reply.value("error", "").find(c.says), std::string::npos) << j.describe();

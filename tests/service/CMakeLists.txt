@@ -18,11 +18,12 @@ pkmd_add_test(service_sd_notify_tests SOURCES sd_notify_test.cpp LIBS pkmd::sd_n
 
 # The units in their verify form: the installed templates, with the executables they name
 # pointed at files that exist here (systemd-analyze verify checks that ExecStart's executable
-# exists; it does not run it): pkmd and pkm-plant -> /bin/true, vcan-setup -> the source script.
+# exists; it does not run it): pkmd, pkm-plant and pkmctl (ExecReload=) -> /bin/true, vcan-setup ->
+# the source script.
 find_program(PKMD_TRUE_EXE true PATHS /bin /usr/bin REQUIRED)
 set(verify_dir ${CMAKE_CURRENT_BINARY_DIR}/verify)
 file(MAKE_DIRECTORY ${verify_dir}/bin ${verify_dir}/libexec)
-foreach(exe pkmd pkm-plant)
+foreach(exe pkmd pkm-plant pkmctl)
   file(CREATE_LINK ${PKMD_TRUE_EXE} ${verify_dir}/bin/${exe} SYMBOLIC)
 endforeach()
 file(CREATE_LINK ${PROJECT_SOURCE_DIR}/scripts/vcan-setup ${verify_dir}/libexec/vcan-setup SYMBOLIC)
@@ -43,15 +44,19 @@ add_test(NAME service.units_verify
 add_test(NAME service.sysusers
   COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/sysusers_test.sh "${PKMD_SYSTEMD_SYSUSERS}"
           ${PROJECT_SOURCE_DIR}/systemd/pkmd.sysusers)
-# Installs the whole build tree into a temporary prefix: needs everything built (as after
-# scripts/setup).
+# Installs the whole build tree into temporary prefixes (--prefix P alone: nothing outside P;
+# DESTDIR with prefix /usr) and an operator's edited config survives a second install: needs
+# everything built (as after scripts/setup). The directories as configured.
 add_test(NAME service.install
   COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/install_test.sh ${CMAKE_COMMAND} ${PROJECT_BINARY_DIR}
-          ${PKMD_SYSTEMD_UNITDIR} ${PKMD_SYSUSERSDIR} ${PKMD_UDEV_RULESDIR} ${PKMD_LIBEXECDIR}
-          ${PKMD_UNIT_SYSCONFDIR} ${PKMD_UNIT_BINDIR})
+          ${PROJECT_SOURCE_DIR} ${PKMD_SYSTEMD_UNITDIR} ${PKMD_SYSUSERSDIR} ${PKMD_UDEV_RULESDIR}
+          ${PKMD_LIBEXECDIR} ${CMAKE_INSTALL_SYSCONFDIR} ${CMAKE_INSTALL_BINDIR} ${CMAKE_INSTALL_DATADIR})
 add_test(NAME service.scripts COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/scripts_test.sh ${PROJECT_SOURCE_DIR})
 
 set_tests_properties(service.units_verify service.sysusers PROPERTIES
   LABELS "service" SKIP_RETURN_CODE 77 TIMEOUT 60)
-set_tests_properties(service.install PROPERTIES LABELS "service;install" TIMEOUT 120)
+# RESOURCE_LOCK: cmake --install of the whole tree writes BUILD/install_manifest.txt, which the
+# test reads; another whole-tree install at the same time would write it too.
+set_tests_properties(service.install PROPERTIES LABELS "service;install" TIMEOUT 120
+                     RESOURCE_LOCK pkmd_install_manifest)
 set_tests_properties(service.scripts PROPERTIES LABELS "service" TIMEOUT 60)

@@ -58,7 +58,7 @@ TEST(PkmPlantCli, HelpStatesClocksFaultsAndExitCodes) {
 TEST(PkmPlantCli, NoKernelSocketCanIsAClearError) {
   if (kernel_has_can()) GTEST_SKIP() << "this kernel has SocketCAN";
   const Proc r = run("--bus socketcan:vcan0 --duration 0.1");
-  EXPECT_EQ(r.code, 4) << r.out;
+  EXPECT_EQ(r.code, 69) << r.out;  // EX_UNAVAILABLE, as pkmd's buses that cannot be brought up
   EXPECT_NE(r.out.find("EAFNOSUPPORT"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("vcan0"), std::string::npos) << r.out;
 }
@@ -84,7 +84,7 @@ TEST(PkmPlantCli, OtherUsageErrors) {
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("overrides can.buses in order"), std::string::npos) << r.out;
   r = run("--config /nonexistent/pkmd.yaml");
-  EXPECT_EQ(r.code, 3) << r.out;
+  EXPECT_EQ(r.code, 66) << r.out;  // EX_NOINPUT, as pkmd's
 }
 
 TEST(PkmPlantCli, LoopbackIsRefusedWithoutSelfTest) {
@@ -132,7 +132,7 @@ TEST(PkmPlantCli, ASummaryJsonNamedByASymlinkIsRefusedAndItsTargetUntouched) {
   ASSERT_EQ(::symlink(victim.c_str(), link.c_str()), 0);
   const Proc r =
       run("--config " PKMD_SOURCE_DIR "/config/palida.yaml --self-test --duration 0.2 --summary-json " + link);
-  EXPECT_EQ(r.code, 5) << r.out;
+  EXPECT_EQ(r.code, 73) << r.out;  // EX_CANTCREAT
   EXPECT_NE(r.out.find("cannot write"), std::string::npos) << r.out;
   std::ifstream v(victim);
   std::string text;

@@ -171,7 +171,7 @@ TEST(PkmModel, InverseDynamicsJsonMatchesTheLibrary) {
 
 TEST(PkmModel, UnreachablePoseIsAClearErrorAndNonZeroExit) {
   const Proc r = run(std::string(PKM_MODEL) + " mass-matrix --pose 0 0 0.3 0 0 0 --json");
-  EXPECT_EQ(r.status, 3);
+  EXPECT_EQ(r.status, 1);  // the operation ran and failed
   EXPECT_NE(r.out.find("strut shorter than its stroke limit"), std::string::npos) << r.out;
 }
 
@@ -181,7 +181,7 @@ TEST(PkmModel, BadConfigNamesFileLineAndKey) {
   std::fputs("machine:\n  gravity: [0, 0]\n", f);
   std::fclose(f);
   const Proc r = run(std::string(PKM_MODEL) + " summary --config " + bad);
-  EXPECT_EQ(r.status, 2);
+  EXPECT_EQ(r.status, 78);  // EX_CONFIG
   EXPECT_NE(r.out.find(bad), std::string::npos) << r.out;
 }
 
@@ -239,7 +239,7 @@ TEST(PkmdCheck, BudgetOfTheDefaultLayoutAndARefusal) {
   const std::string path = testing::TempDir() + "/slow-buses.yaml";
   std::ofstream(path) << slow;
   const Proc refused = run(std::string(PKMD) + " --check --config " + path);
-  EXPECT_EQ(refused.status, 5) << refused.out;
+  EXPECT_EQ(refused.status, 78) << refused.out;  // EX_CONFIG, as an invalid config
   EXPECT_NE(refused.out.find("REFUSED"), std::string::npos) << refused.out;
   EXPECT_NE(refused.out.find("139.0 %"), std::string::npos) << refused.out;
 }
@@ -366,10 +366,10 @@ TEST(PkmReport, AMissingColumnIsNamed) {
 TEST(PkmReport, ADirectoryOrAMissingFileIsAClearError) {
   const Scratch s;
   Proc r = run(std::string(PKM_REPORT) + " " + sq(s.path()));
-  EXPECT_EQ(r.status, 1) << r.out;
+  EXPECT_EQ(r.status, 66) << r.out;  // EX_NOINPUT: it cannot be read as a recording
   EXPECT_TRUE(contains(r.out, s.path() + ": not a regular file")) << r.out;
   r = run(std::string(PKM_REPORT) + " " + sq(s.file("none.csv")));
-  EXPECT_EQ(r.status, 1) << r.out;
+  EXPECT_EQ(r.status, 66) << r.out;
   EXPECT_TRUE(contains(r.out, s.file("none.csv") + ": cannot read: No such file or directory")) << r.out;
 }
 
@@ -381,7 +381,7 @@ TEST(PkmReport, PlotIntoAFileIsAClearErrorBeforeAnyOutput) {
   for (const std::string& dir : {file, file + "/sub"}) {
     std::string err;
     const Proc r = run_split(std::string(PKM_REPORT) + " --plot " + sq(dir) + " " + sq(rec), err);
-    EXPECT_EQ(r.status, 1) << err;
+    EXPECT_EQ(r.status, 73) << err;  // EX_CANTCREAT
     EXPECT_TRUE(r.out.empty()) << r.out;
     EXPECT_TRUE(contains(err, "pkm-report: --plot " + dir + ": ")) << err;
     EXPECT_TRUE(contains(err, "not a directory")) << err;
@@ -691,18 +691,19 @@ TEST(PkmSim, BadOutputPathsAreRefusedBeforeTheSimulation) {
   const std::string file = s.write("afile", "x");
   struct Case {
     std::string args, message;
+    int status;  // 73 EX_CANTCREAT; 2 options that do not go together
   };
   const std::vector<Case> cases = {
-      {" --compare --plot " + sq(file), "pkm-sim: --plot " + file + ": "},
-      {" --compare --plot " + sq(file + "/sub"), "pkm-sim: --plot " + file + "/sub: "},
-      {" --plot " + sq(s.file("plots")), "--plot needs --compare"},
-      {" --csv " + sq(s.file("none/trace.csv")), "pkm-sim: --csv " + s.file("none/trace.csv") + ": "},
-      {" --csv " + sq(s.path()), "pkm-sim: --csv " + s.path() + ": "},
+      {" --compare --plot " + sq(file), "pkm-sim: --plot " + file + ": ", 73},
+      {" --compare --plot " + sq(file + "/sub"), "pkm-sim: --plot " + file + "/sub: ", 73},
+      {" --plot " + sq(s.file("plots")), "--plot needs --compare", 2},
+      {" --csv " + sq(s.file("none/trace.csv")), "pkm-sim: --csv " + s.file("none/trace.csv") + ": ", 73},
+      {" --csv " + sq(s.path()), "pkm-sim: --csv " + s.path() + ": ", 73},
   };
   for (const auto& c : cases) {
     std::string err;
     const Proc r = run_split(std::string(PKM_SIM) + kConfig + c.args, err);
-    EXPECT_EQ(r.status, 1) << c.args << ": " << err;
+    EXPECT_EQ(r.status, c.status) << c.args << ": " << err;
     EXPECT_TRUE(r.out.empty()) << c.args << ": the simulation ran first: " << r.out;
     EXPECT_TRUE(contains(err, c.message)) << err;
   }
@@ -820,7 +821,7 @@ TEST(PkmSim, TheRecordingIsANewFileNeverAnExistingOneOrASymlink) {
   for (const Case& c : {Case{existing, "the file exists"}, Case{link, "it is a symbolic link"}}) {
     std::string err;
     const Proc r = run_split(std::string(PKM_SIM) + kConfig + " --record " + sq(c.path), err);
-    EXPECT_EQ(r.status, 1) << err;
+    EXPECT_EQ(r.status, 73) << err;  // EX_CANTCREAT
     EXPECT_TRUE(r.out.empty()) << "the simulation ran first: " << r.out;
     EXPECT_TRUE(contains(err, "pkm-sim: --record " + c.path + ": " + c.says)) << err;
   }
@@ -838,7 +839,7 @@ TEST(PkmModel, AbsurdTwistOrAccelerationIsRefusedNamingTheOptionAndTheRange) {
       target.replace(target.find(" 0 "), 3, std::string(" ") + v + " ");
       const Proc r = run(std::string(PKM_MODEL) + " inverse-dynamics --pose 0 0 0.8 0 0 0" + twist + accel + " --json");
       SCOPED_TRACE(twist + accel);
-      EXPECT_EQ(r.status, 1) << r.out;
+      EXPECT_EQ(r.status, 2) << r.out;  // a usage error
       EXPECT_TRUE(contains(r.out, opt == 0 ? "--twist: " : "--accel: ")) << r.out;
       EXPECT_FALSE(contains(r.out, "nan,")) << r.out;
       // CLI11 reads "-inf" as an option, so that one is "At least 6 required": refused all the same.
@@ -852,14 +853,14 @@ TEST(PkmModel, AbsurdTwistOrAccelerationIsRefusedNamingTheOptionAndTheRange) {
 TEST(PkmModel, AFiniteButAbsurdPoseIsOutOfRangeNotNonFinite) {
   for (const char* sub : {" mass-matrix", " inverse-dynamics --twist 0 0 0 0 0 0 --accel 0 0 0 0 0 0", " opcount"}) {
     Proc r = run(std::string(PKM_MODEL) + sub + " --pose 1e308 0 0.8 0 0 0");
-    EXPECT_EQ(r.status, 1) << sub << ": " << r.out;
+    EXPECT_EQ(r.status, 2) << sub << ": " << r.out;
     EXPECT_TRUE(contains(r.out, "--pose: X = 1e308 is out of range [-10, 10] m")) << r.out;
     EXPECT_FALSE(contains(r.out, "non-finite")) << r.out;
     r = run(std::string(PKM_MODEL) + sub + " --pose 0 0 0.8 0 0 7");
-    EXPECT_EQ(r.status, 1) << sub << ": " << r.out;
+    EXPECT_EQ(r.status, 2) << sub << ": " << r.out;
     EXPECT_TRUE(contains(r.out, "--pose: C = 7 is out of range [-3.14159, 3.14159] rad")) << r.out;
     r = run(std::string(PKM_MODEL) + sub + " --pose 0 nan 0.8 0 0 0");
-    EXPECT_EQ(r.status, 1) << sub << ": " << r.out;
+    EXPECT_EQ(r.status, 2) << sub << ": " << r.out;
     EXPECT_TRUE(contains(r.out, "--pose: Y = nan is not a finite number")) << r.out;
   }
 }
@@ -870,7 +871,7 @@ TEST(PkmModel, InertiaPathIntoAMissingDirectoryIsAClearError) {
   const std::string png = s.file("none/inertia.png");
   const Proc r =
       run(std::string(PKM_MODEL) + " inertia-path --samples 8 --csv " + sq(s.file("path.csv")) + " --png " + sq(png));
-  EXPECT_EQ(r.status, 1) << r.out;
+  EXPECT_EQ(r.status, 73) << r.out;  // EX_CANTCREAT
   EXPECT_TRUE(contains(r.out, "pkm-model: --png " + png + ": no such directory " + s.file("none"))) << r.out;
   EXPECT_FALSE(contains(r.out, "wrote")) << r.out;
 }
@@ -904,7 +905,7 @@ TEST(Pkmctl, ASocketPathThatIsNoSocketGetsItsOwnMessage) {
   for (const auto& c : cases) {
     std::string err;
     const Proc r = run_split(std::string(PKMCTL) + " --socket " + sq(c.path) + " status", err);
-    EXPECT_EQ(r.status, 3) << c.path;
+    EXPECT_EQ(r.status, 69) << c.path;  // EX_UNAVAILABLE: pkmd not reachable
     EXPECT_TRUE(contains(err, "cannot connect to " + c.path + ": " + c.says)) << err;
     EXPECT_FALSE(contains(err, "stale")) << err;
   }
@@ -920,7 +921,7 @@ TEST(Pkmctl, ASocketPathThatIsNoSocketGetsItsOwnMessage) {
   }
   std::string err;
   const Proc r = run_split(std::string(PKMCTL) + " --socket " + sq(s.file("stale.sock")) + " status", err);
-  EXPECT_EQ(r.status, 3);
+  EXPECT_EQ(r.status, 69);
   EXPECT_TRUE(contains(err, "stale")) << err;
 }
 
@@ -1009,7 +1010,7 @@ TEST(PkmIdentify, ValidatePlotRefusesSymlinksAndDirectoriesInThePlotDirectory) {
     std::string err;
     const Proc r = run_split(
         std::string(PKM_IDENTIFY) + " validate" + kConfig + " --record " + sq(rec) + " --plot " + sq(dir), err);
-    EXPECT_EQ(r.status, 1) << c.name << ": " << err;
+    EXPECT_EQ(r.status, 73) << c.name << ": " << err;  // EX_CANTCREAT
     EXPECT_TRUE(contains(err, path + ": " + c.says)) << c.name << ": " << err;
     EXPECT_TRUE(r.out.empty()) << c.name << ": the validation ran first: " << r.out;
     EXPECT_EQ(contents(victim), "keep me\n") << c.name << ": the link was followed";
@@ -1055,7 +1056,7 @@ TEST(ToolsOutput, AControlCharacterInAnOutputNameIsRefusedBeforeAnythingRuns) {
   for (const Case& c : cases) {
     std::string err;
     const Proc r = run_split(c.cmd, err);
-    EXPECT_EQ(r.status, 1) << c.cmd << ": " << err;
+    EXPECT_EQ(r.status, 73) << c.cmd << ": " << err;  // EX_CANTCREAT: the output is not created
     EXPECT_TRUE(contains(err, c.prefix)) << err;
     EXPECT_TRUE(contains(err, "control character")) << err;
     EXPECT_TRUE(r.out.empty()) << c.cmd << ": ran first: " << r.out;
@@ -1094,7 +1095,7 @@ TEST(PkmIdentify, ExciteOutInAMissingDirectoryIsRefusedBeforeTheSearch) {
   std::string err;
   const Proc r = run_split(std::string(PKM_IDENTIFY) + " excite" + kConfig + " --duration 20 --out " + sq(out), err);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  EXPECT_EQ(r.status, 1) << err;
+  EXPECT_EQ(r.status, 73) << err;  // EX_CANTCREAT
   EXPECT_TRUE(contains(err, "pkm-identify excite: --out " + out + ": no such directory " + s.file("nodir"))) << err;
   EXPECT_LT(seconds, 1.0) << "the search ran first";
   EXPECT_TRUE(r.out.empty()) << r.out;
@@ -1126,7 +1127,7 @@ TEST(PkmSim, OverlayWithExactControllerParamsOrTruthOverlayIsRefused) {
        std::vector<std::string>{" --controller-params exact", " --truth-overlay " + sq(s.file("truth.yaml"))}) {
     std::string err;
     const Proc r = run_split(std::string(PKM_SIM) + kConfig + " --overlay " + sq(overlay) + other, err);
-    EXPECT_EQ(r.status, 1) << other << ": " << err;
+    EXPECT_EQ(r.status, 2) << other << ": " << err;  // a usage error
     EXPECT_TRUE(contains(err, "excludes --overlay")) << err;
     EXPECT_TRUE(r.out.empty()) << other << ": " << r.out;
   }
@@ -1135,7 +1136,7 @@ TEST(PkmSim, OverlayWithExactControllerParamsOrTruthOverlayIsRefused) {
   const std::string existing = s.write("old.yaml", "keep\n");
   std::string err;
   const Proc r = run_split(std::string(PKM_SIM) + kConfig + " --truth-overlay " + sq(existing), err);
-  EXPECT_EQ(r.status, 1) << err;
+  EXPECT_EQ(r.status, 73) << err;  // EX_CANTCREAT
   EXPECT_TRUE(contains(err, "the truth overlay never overwrites a file")) << err;
   EXPECT_EQ(contents(existing), "keep\n");
 }

@@ -394,7 +394,7 @@ TEST_F(PkmWeb, ASecondInstanceOnTheSamePortFails) {
   const RunResult r = run_web({"--socket", socket_, "--listen", "127.0.0.1:" + std::to_string(port_), "--assets",
                                PKM_WEB_ASSETS, "--js-dir", PKM_WEB_JS_DIR},
                               dir_.file("second.log"));
-  EXPECT_EQ(r.exit_code, 1) << r.log;
+  EXPECT_EQ(r.exit_code, 71) << r.log;  // EX_OSERR: bind refused
   EXPECT_NE(r.log.find("cannot listen"), std::string::npos) << r.log;
   EXPECT_EQ(client().Get("/")->status, 200);  // the first one keeps serving
 }
@@ -523,18 +523,24 @@ TEST_F(PkmWebStart, UsageErrorsExit2) {
 
 TEST_F(PkmWebStart, TheTokenFileMustBePrivateRegularAndSane) {
   const std::string good = std::string(kToken) + "\n";
-  for (const auto& f :
-       {token_file(good, 0644), token_file(good, 0606), token_file("short\n", 0600), token_file("", 0600),
-        token_file(std::string(5000, 'a'), 0600), dir_.file("missing"), dir_.path(), std::string("/dev/null")}) {
+  // 78 (EX_CONFIG) for a file that is there but will not do, 66 (EX_NOINPUT) for none to read.
+  for (const auto& [f, code] : std::vector<std::pair<std::string, int>>{{token_file(good, 0644), 78},
+                                                                        {token_file(good, 0606), 78},
+                                                                        {token_file("short\n", 0600), 78},
+                                                                        {token_file("", 0600), 78},
+                                                                        {token_file(std::string(5000, 'a'), 0600), 78},
+                                                                        {dir_.file("missing"), 66},
+                                                                        {dir_.path(), 66},
+                                                                        {std::string("/dev/null"), 66}}) {
     const RunResult r = run({"--listen", "127.0.0.1:0", "--allow-commands", "--token-file", f});
-    EXPECT_EQ(r.exit_code, 2) << f << "\n" << r.log;
+    EXPECT_EQ(r.exit_code, code) << f << "\n" << r.log;
     EXPECT_EQ(r.log.find(kToken), std::string::npos) << "the token must never be logged";
   }
 }
 
 TEST_F(PkmWebStart, ThePagesFilesMustBeThere) {
   const RunResult r = run({"--listen", "127.0.0.1:0"}, dir_.path());
-  EXPECT_EQ(r.exit_code, 2) << r.log;
+  EXPECT_EQ(r.exit_code, 66) << r.log;  // EX_NOINPUT
   EXPECT_NE(r.log.find("index.html"), std::string::npos) << r.log;
 }
 

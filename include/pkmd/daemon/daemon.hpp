@@ -10,7 +10,12 @@
 namespace pkmd::daemon {
 
 struct DaemonOptions {
-  std::string config_path = "/etc/pkmd/pkmd.yaml";
+  // The config file. No default here: pkmd's main finds the installed one
+  // (tools/default_paths.hpp), which depends on where it is installed.
+  std::string config_path;
+  // What this pkmd is ("0.1.0 (git 1a2b3c4)", build_info.hpp): in the start-up log line and
+  // in status ("version"). Passed in, so that the daemon's libraries do not depend on the build.
+  std::string version;
   // pkm-identify's identified.yaml over the config (machine.bodies, controller.friction_estimate),
   // read at start and at every reload; empty: none.
   std::string overlay_path;
@@ -26,16 +31,21 @@ struct DaemonOptions {
   std::vector<std::string> record_dirs;
 };
 
-// Runs until SIGTERM/SIGINT (controlled stop, then exit 0). Exit codes: 0 clean, 2 invalid
-// config, 3 real-time set-up refused (--require-rt), 4 buses could not be opened, 1 other.
+// Runs until SIGTERM/SIGINT (controlled stop, then exit 0). Exit codes (pkmd/exit_codes.hpp,
+// docs/exit-codes.md): 0 clean stop, 2 a bad option value (--receive-deadline-us, --socket-group),
+// 66 the config or overlay cannot be read, 69 buses or drives could not be brought up,
+// 73 the control socket or a recording directory cannot be created, 77 real-time set-up
+// refused (--require-rt) or no permission on the socket's directory, 78 invalid config or the
+// CAN bus budget exceeded, 1 other.
 int run_daemon(const DaemonOptions& options);
 
 // `pkmd --check`: what start-up does, short of opening the hardware: loads and validates the
 // whole config (bus specs included), prints the CAN bus budget per bus, checks the benchmark
 // motion from home as the daemon would, and runs it in closed loop in simulated time with the
 // configured controller and plant (text, or JSON {"ok", "file", "buses": [...], "motion",
-// "closed_loop": [...], "error"}). Exit 0 when all pass, 2 invalid config (or its benchmark
-// refused, or faulting in the configured mode), 5 over budget.
+// "closed_loop": [...], "error"}). Exit 0 when all pass, non-zero otherwise (2 invalid config,
+// its benchmark refused or faulting in the configured mode; 5 over budget); pkmd's main turns
+// a non-zero one into the scheme's 66 (a file cannot be read) or 78 (EX_CONFIG).
 int check_config(const std::string& path, bool json, const std::string& overlay = "");
 
 }  // namespace pkmd::daemon

@@ -41,6 +41,9 @@
 //
 // `id` is always present (null when the request had none or it could not be read). An ok
 // reply may carry "message": a human sentence pkmctl prints (e.g. what `reload` changed).
+// Every reply the daemon builds carries "protocol": kProtocolVersion below (the server's own
+// answers, to a line it could not read or a connection beyond its sessions, do not); a
+// client of another version warns and goes on (pkmctl does, once).
 //
 // Data of the ok replies (the daemon fills them; pkmctl reads them):
 //
@@ -100,6 +103,9 @@
 //   max_error_um max |q_d - q| over the six drives since the current motion started, or over
 //                the last one when none runs [um]
 //   cycles       RT cycles since start
+//   version      what `pkmd --version` says after the name: "0.1.0 (git 1a2b3c4)"
+//   protocol     the daemon's kProtocolVersion (an integer); absent from a daemon before
+//                protocol 1
 //
 // Extra keys are allowed in replies (pkmctl prints the ones it does not know), never in
 // requests.
@@ -115,6 +121,14 @@
 #include "pkmd/control/control_mode.hpp"
 
 namespace pkmd::daemon {
+
+// ---- version ---------------------------------------------------------------------------
+
+// The protocol's version, in every reply of the daemon ("protocol") and compared by its
+// clients: raised when a request or a reply changes so that a client of the previous version
+// would misread it (a key's meaning, a removed key or command), not for an added key or
+// command. 1: the first that states it.
+inline constexpr std::int64_t kProtocolVersion = 1;
 
 // ---- limits --------------------------------------------------------------------------
 
@@ -287,6 +301,8 @@ struct Reply {
   nlohmann::json data;                   // the whole object
 };
 Reply read_reply(const nlohmann::json& j);
+// A reply's "protocol", or none (absent, or not an integer).
+std::optional<std::int64_t> protocol_of(const nlohmann::json& reply) noexcept;
 
 // ---- status and motion data ------------------------------------------------------------
 
@@ -332,6 +348,8 @@ struct StatusReport {
   double error_um = 0.0;
   std::optional<double> ripple_um;
   std::uint64_t cycles = 0;
+  std::string version;                       // the daemon's ("0.1.0 (git 1a2b3c4)"); empty: not stated
+  std::int64_t protocol = kProtocolVersion;  // the daemon's; read as 0 from a reply without one
 };
 
 // The data part of a status reply (wrap with ok_reply).
