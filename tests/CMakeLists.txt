@@ -28,7 +28,7 @@ endfunction()
 # What scripts/sanitize's ctest leaves out (-LE): keep the two in step.
 set(PKMD_SANITIZE_SKIPPED_LABELS "process|vm|service|budget|search")
 
-set(pkmd_test_areas support common oracle model kinematics dynamics control sim identification system canopen drivers core faults rt daemon tools service install process web fuzz vm systemd-vm)
+set(pkmd_test_areas support common oracle model kinematics dynamics control sim identification system canopen drivers core faults rt daemon tools service install process web fuzz vm systemd-vm package)
 if(PKMD_SANITIZE)
   # The sanitizer phase runs the unit and loopback tests only (scripts/sanitize): the tests
   # that start processes, install units or boot a VM are not built there.
