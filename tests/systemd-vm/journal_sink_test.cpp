@@ -10,6 +10,7 @@
 #include <unistd.h>
 
 #include <cstdio>
+#include <functional>
 #include <mutex>
 #include <spdlog/async.h>
 #include <spdlog/async_logger.h>
@@ -222,28 +223,39 @@ TEST(FieldStrippingSink, OutputIsAsWithoutFields) {
   EXPECT_EQ(with.str(), "[pkmd] [error] FAULT: drive fault (drive 2)\n[pkmd] [info] plain\nmulti-line\n");
 }
 
-// make_log_sink(false): stderr, no prefix bytes, the default layout.
-TEST(MakeLogSink, NotUnderSystemdWritesStderrWithoutFields) {
+// What `write` puts on file descriptor 2 (at most 255 bytes), stderr restored after it.
+std::string captured_stderr(const std::function<void()>& write) {
   std::FILE* tmp = std::tmpfile();
-  ASSERT_NE(tmp, nullptr);
-  std::fflush(stderr);
-  const int saved = ::dup(2);
-  ASSERT_GE(saved, 0);
-  ASSERT_EQ(::dup2(::fileno(tmp), 2), 2);
-  {
-    spdlog::logger l("pkmd", make_log_sink(false));
-    l.set_pattern("%l %v");
-    l.warn("{}bus can1: error passive", journal_fields({{"PKMD_EVENT", "bus"}}));
-    l.flush();
+  if (tmp == nullptr) {
+    ADD_FAILURE() << "tmpfile";
+    return {};
   }
   std::fflush(stderr);
-  ASSERT_EQ(::dup2(saved, 2), 2);
+  const int saved = ::dup(2);
+  if (saved < 0 || ::dup2(::fileno(tmp), 2) != 2) {
+    ADD_FAILURE() << "dup2";
+    std::fclose(tmp);
+    return {};
+  }
+  write();
+  std::fflush(stderr);
+  EXPECT_EQ(::dup2(saved, 2), 2);
   ::close(saved);
   std::rewind(tmp);
   char buf[256] = {};
   const std::size_t n = std::fread(buf, 1, sizeof buf - 1, tmp);
   std::fclose(tmp);
-  const std::string out(buf, n);
+  return std::string(buf, n);
+}
+
+// make_log_sink(false): stderr, no prefix bytes, the default layout.
+TEST(MakeLogSink, NotUnderSystemdWritesStderrWithoutFields) {
+  const std::string out = captured_stderr([] {
+    spdlog::logger l("pkmd", make_log_sink(false));
+    l.set_pattern("%l %v");
+    l.warn("{}bus can1: error passive", journal_fields({{"PKMD_EVENT", "bus"}}));
+    l.flush();
+  });
   // The colour sink writes escape codes only to a terminal; this is a file.
   EXPECT_EQ(out, "warning bus can1: error passive\n");
 }
@@ -253,26 +265,13 @@ TEST(MakeLogSink, NotUnderSystemdWritesStderrWithoutFields) {
 // priority prefix, the fields stripped.
 TEST(MakeLogSink, UnderSystemdWithoutJournaldFallsBackToTheStream) {
   if (::access("/run/systemd/journal/socket", F_OK) == 0) GTEST_SKIP() << "journald is running here";
-  std::FILE* tmp = std::tmpfile();
-  ASSERT_NE(tmp, nullptr);
-  std::fflush(stderr);
-  const int saved = ::dup(2);
-  ASSERT_GE(saved, 0);
-  ASSERT_EQ(::dup2(::fileno(tmp), 2), 2);
-  {
+  const std::string out = captured_stderr([] {
     spdlog::logger l("pkmd", make_log_sink(true));
     l.error("{}FAULT: {}", journal_fields({{"PKMD_FAULT", "tpdo_missing"}}), "position TPDOs missing");
     l.info("plain");
     l.flush();
-  }
-  std::fflush(stderr);
-  ASSERT_EQ(::dup2(saved, 2), 2);
-  ::close(saved);
-  std::rewind(tmp);
-  char buf[256] = {};
-  const std::size_t n = std::fread(buf, 1, sizeof buf - 1, tmp);
-  std::fclose(tmp);
-  EXPECT_EQ(std::string(buf, n), "<3>FAULT: position TPDOs missing\n<6>plain\n");
+  });
+  EXPECT_EQ(out, "<3>FAULT: position TPDOs missing\n<6>plain\n");
 }
 
 // A sink that takes each message apart as the journal sink does, and keeps what it found.
