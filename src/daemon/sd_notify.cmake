@@ -18,11 +18,22 @@ if(PKMD_WITH_SYSTEMD)
   # libsystemd-dev (scripts/setup installs it). Required when ON: a daemon built without it never
   # sends READY=1, and a Type=notify unit would kill it at TimeoutStartSec.
   find_package(PkgConfig REQUIRED)
-  pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
-  target_link_libraries(pkmd_sd_notify PRIVATE PkgConfig::SYSTEMD)
-  target_compile_definitions(pkmd_sd_notify PRIVATE PKMD_HAVE_LIBSYSTEMD=1)
+  pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET GLOBAL libsystemd)
 else()
-  # Every call returns not_under_systemd, or unsupported when NOTIFY_SOCKET is set.
-  message(STATUS "pkmd: built without libsystemd; sd_notify calls are no-ops")
-  target_compile_definitions(pkmd_sd_notify PRIVATE PKMD_HAVE_LIBSYSTEMD=0)
+  message(STATUS "pkmd: built without libsystemd; sd_notify calls are no-ops, logs go to stderr")
 endif()
+
+# Links libsystemd into TARGET when PKMD_WITH_SYSTEMD is on and tells its sources which it is
+# (PKMD_HAVE_LIBSYSTEMD 1 or 0): the one place the option turns into a link (sd_notify here, the
+# journal sink in journal_sink.cmake).
+function(pkmd_link_libsystemd target)
+  if(PKMD_WITH_SYSTEMD)
+    target_link_libraries(${target} PRIVATE PkgConfig::SYSTEMD)
+    target_compile_definitions(${target} PRIVATE PKMD_HAVE_LIBSYSTEMD=1)
+  else()
+    target_compile_definitions(${target} PRIVATE PKMD_HAVE_LIBSYSTEMD=0)
+  endif()
+endfunction()
+
+# Without libsystemd every call returns not_under_systemd, or unsupported when NOTIFY_SOCKET is set.
+pkmd_link_libsystemd(pkmd_sd_notify)
