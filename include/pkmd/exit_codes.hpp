@@ -42,13 +42,27 @@ inline bool readable_regular_file(const std::string& path) {
 }
 
 // The code for a configuration that was refused: no_input when one of the files it was read
-// from (the config, an overlay; empty names skipped) cannot be read as a regular file, else
-// config (the text is invalid). Judged after the refusal, on the files themselves, so the
-// loader's messages need not carry a kind.
+// from cannot be read as a regular file, else config (the text is invalid). Judged after the
+// refusal, on the files themselves, so the loader's messages need not carry a kind.
+// `inputs`: the files in play, the overlay last where the tool takes one ({e.file(), config,
+// overlay}). An empty name names no file: the option that gave it (`--config ""`) was
+// misused, a usage error, as the tools' option checks (tools::a_path) say before any loading;
+// only the last entry may be empty, as the overlay is when none was given.
 inline int for_config_error(std::initializer_list<std::string> inputs) {
+  const std::string* const last = inputs.size() > 0 ? inputs.end() - 1 : nullptr;
+  for (const std::string& p : inputs)
+    if (p.empty() && &p != last) return usage;
   for (const std::string& p : inputs)
     if (!p.empty() && !readable_regular_file(p)) return no_input;
   return config;
+}
+
+// The words every tool puts before a refused configuration's message (ConfigError::what(),
+// which names the file), for `code` from for_config_error and the file the error names: an
+// overlay that cannot be read is the overlay's failure, not the config's.
+inline const char* config_error_words(int code, const std::string& error_file, const std::string& overlay) {
+  if (code == config) return "invalid config";
+  return !overlay.empty() && error_file == overlay ? "cannot read the overlay" : "cannot read the config";
 }
 
 }  // namespace pkmd::exit_code

@@ -13,19 +13,28 @@
 
 namespace pkmd {
 
-// "2 MiB", "12.5 KiB", "101 bytes": a size as the person who made the file would say it.
+// "2 MiB", "12.5 KiB", "101 bytes": a size as the person who made the file would say it,
+// when that is the size exactly. Otherwise the exact count comes first, rounded down after it
+// ("1048577 bytes (1.0 MiB)"): a refusal's size must never read as its limit, and a file one
+// byte over 1 MiB rounded alone reads "1 MiB, more than ... (limit 1 MiB)".
 std::string describe_size(std::uintmax_t bytes) {
   if (bytes < 1024) return std::to_string(bytes) + (bytes == 1 ? " byte" : " bytes");
   const char* units[] = {"KiB", "MiB", "GiB", "TiB"};
-  double v = static_cast<double>(bytes) / 1024.0;
+  std::uintmax_t unit = 1024;
   std::size_t u = 0;
-  while (v >= 1024.0 && u + 1 < std::size(units)) {
-    v /= 1024.0;
+  while (bytes / unit >= 1024 && u + 1 < std::size(units)) {
+    unit *= 1024;
     ++u;
   }
-  char buf[32];
-  std::snprintf(buf, sizeof buf, v < 10.0 ? "%.3g %s" : "%.0f %s", v, units[u]);
-  return buf;
+  const std::uintmax_t whole = bytes / unit;
+  const std::uintmax_t rest = bytes % unit;
+  if (rest == 0) return std::to_string(whole) + " " + units[u];
+  // Tenths, in integers (no rounding up to the next unit or to the limit): exact when the
+  // rest is a whole number of tenths of the unit, as 12.5 KiB is.
+  const std::uintmax_t tenths = rest * 10 / unit;  // rest < unit <= 2^40: no overflow
+  const std::string approx = std::to_string(whole) + "." + std::to_string(tenths) + " " + units[u];
+  if (tenths * unit == rest * 10) return approx;
+  return std::to_string(bytes) + " bytes (" + approx + ")";
 }
 
 const char* file_kind(mode_t mode) {

@@ -34,13 +34,96 @@ int node_line(const YAML::Node& n, int fallback) {
 // yaml-cpp tags non-plain (quoted) scalars "!": "12" is then a string, not a number.
 bool is_quoted(const YAML::Node& n) { return n.Tag() == "!"; }
 
+// Code points that print nothing (or act on the text around them) but may sit in a key a
+// person typed or pasted: C1 controls, the soft hyphen, zero-width spaces and joiners, bidi
+// marks and overrides, line and paragraph separators, variation selectors, the byte order
+// mark (U+FEFF: an editor shows none, yaml-cpp skips it only at the very start of the file).
+bool invisible(char32_t cp) {
+  return (cp >= 0x80 && cp <= 0x9F) || cp == 0xAD || cp == 0x34F || cp == 0x61C || cp == 0x115F || cp == 0x1160 ||
+         cp == 0x180E || (cp >= 0x200B && cp <= 0x200F) || (cp >= 0x2028 && cp <= 0x202E) ||
+         (cp >= 0x2060 && cp <= 0x206F) || cp == 0x3164 || (cp >= 0xFE00 && cp <= 0xFE0F) || cp == 0xFEFF ||
+         cp == 0xFFA0 || (cp >= 0xFFF0 && cp <= 0xFFFB) || (cp >= 0xE0000 && cp <= 0xE0FFF);
+}
+
+// The length of the well-formed UTF-8 sequence at s[i] (no overlong forms, no surrogates,
+// nothing above U+10FFFF), its code point in cp; 0 when the byte there does not start one.
+std::size_t utf8_at(std::string_view s, std::size_t i, char32_t& cp) {
+  const auto c = static_cast<unsigned char>(s[i]);
+  std::size_t n = 0;
+  char32_t min = 0;
+  if (c >= 0xC2 && c <= 0xDF) {
+    n = 2, cp = c & 0x1Fu, min = 0x80;
+  } else if (c >= 0xE0 && c <= 0xEF) {
+    n = 3, cp = c & 0x0Fu, min = 0x800;
+  } else if (c >= 0xF0 && c <= 0xF4) {
+    n = 4, cp = c & 0x07u, min = 0x10000;
+  } else {
+    return 0;
+  }
+  if (i + n > s.size()) return 0;
+  for (std::size_t k = 1; k < n; ++k) {
+    const auto cc = static_cast<unsigned char>(s[i + k]);
+    if ((cc & 0xC0u) != 0x80u) return 0;
+    cp = (cp << 6) | (cc & 0x3Fu);
+  }
+  if (cp < min || cp > 0x10FFFF || (cp >= 0xD800 && cp <= 0xDFFF)) return 0;
+  return n;
+}
+
+// What an editor shows of a name: without control bytes, bytes that are not UTF-8 and
+// invisible code points. Keys are compared on it for the "misspelling?" hints, so that a key
+// behind a byte order mark or a zero-width space is named next to the key it was meant to be.
+std::string visible_part(std::string_view s) {
+  std::string out;
+  out.reserve(s.size());
+  for (std::size_t i = 0; i < s.size();) {
+    const auto c = static_cast<unsigned char>(s[i]);
+    if (c < 0x80) {
+      if (c >= 0x20 && c != 0x7F) out += s[i];
+      ++i;
+      continue;
+    }
+    char32_t cp = 0;
+    const std::size_t n = utf8_at(s, i, cp);
+    if (n == 0) {
+      ++i;  // not UTF-8: shown as \xNN in the message, no letter of the name
+      continue;
+    }
+    if (!invisible(cp)) out.append(s.substr(i, n));
+    i += n;
+  }
+  return out;
+}
+
+// For a hint naming a key or quoting a value that has bytes an editor does not show: "it
+// has bytes that do not print, ...", "" when there are none.
+std::string hidden_note(std::string_view s) {
+  if (visible_part(s).size() == s.size()) return {};
+  std::string note = "it has bytes that do not print, shown as \\xNN";
+  if (s.find("\xEF\xBB\xBF") != std::string_view::npos)
+    note += " (\\xEF\\xBB\\xBF is a UTF-8 byte order mark, which only the very start of a file may have)";
+  return note;
+}
+
+// The note as a sentence after a question: " It has ... .", or "".
+std::string hidden_sentence(std::string_view s) {
+  std::string note = hidden_note(s);
+  if (note.empty()) return note;
+  note[0] = 'I';
+  return " " + note + ".";
+}
+
 std::string describe(const YAML::Node& n) {
   switch (n.Type()) {
     case YAML::NodeType::Null: return "nothing";
     case YAML::NodeType::Sequence:
       return "a list of " + std::to_string(n.size()) + (n.size() == 1 ? " entry" : " entries");
     case YAML::NodeType::Map: return "a mapping";
-    case YAML::NodeType::Scalar: return (is_quoted(n) ? "the quoted string \"" : "\"") + n.Scalar() + "\"";
+    case YAML::NodeType::Scalar:
+      // Escaped here too (ConfigError escapes its whole text, idempotently), so that detail(),
+      // which other floors quote from, is one printable line as well; long values are cut.
+      return (is_quoted(n) ? "the quoted string \"" : "\"") + config_text(n.Scalar()) + "\"" +
+             (hidden_note(n.Scalar()).empty() ? "" : " (" + hidden_note(n.Scalar()) + ")");
     case YAML::NodeType::Undefined: break;
   }
   return "an undefined value";
@@ -109,10 +192,18 @@ std::size_t edit_distance(std::string_view a_in, std::string_view b_in) {
   return row[b.size()];
 }
 
-// Close enough to be a typo of each other: one edit for short names, two for longer ones.
-bool near_miss(std::string_view a, std::string_view b) {
+// Close enough to be a typo of each other, as an editor shows them (bytes that do not print
+// left out): one edit for short names, two for longer ones. The distance, or nullopt.
+std::optional<std::size_t> near_miss(std::string_view a_in, std::string_view b_in) {
+  const std::string a = visible_part(a_in);
+  const std::string b = visible_part(b_in);
+  if (a.empty() || b.empty()) return std::nullopt;
   const std::size_t allowed = std::min(a.size(), b.size()) <= 4 ? 1 : 2;
-  return edit_distance(a, b) <= allowed;
+  // The length difference bounds the distance from below: a long key costs nothing here.
+  if ((a.size() > b.size() ? a.size() - b.size() : b.size() - a.size()) > allowed) return std::nullopt;
+  const std::size_t d = edit_distance(a, b);
+  if (d > allowed) return std::nullopt;
+  return d;
 }
 
 std::string join(const std::vector<std::string>& names) {
@@ -170,28 +261,97 @@ std::string format_number(double v) {
 // --- files and documents ----------------------------------------------------------------
 
 std::string read_text_file(const std::string& path, std::size_t max_bytes) {
+  return read_text_file(path, "the configuration", max_bytes);
+}
+
+std::string read_text_file(const std::string& path, std::string_view what_in, std::size_t max_bytes) {
+  const std::string what(what_in);
   const auto refuse = [&](const std::string& why) { return ConfigError(path, 0, "", why); };
+  // open() would read "" as no such file and a name with a NUL as the name up to it (another
+  // file): neither names the file meant.
+  if (path.empty()) throw refuse("cannot open " + what + ": the file name is empty");
+  if (path.find('\0') != std::string::npos) throw refuse("cannot open " + what + ": the file name contains a NUL byte");
   RegularFileRead r = read_regular_file(path, max_bytes);
   const auto too_big = [&](const std::string& size) {
-    return refuse("the configuration is " + size + ", more than a configuration file may have (limit " +
+    return refuse(what + " is " + size + ", more than a configuration file may have (limit " +
                   describe_size(max_bytes) + ")");
   };
   switch (r.status) {
     case RegularFileRead::Status::ok: return std::move(r.text);
     case RegularFileRead::Status::cannot_open:
-      throw refuse("cannot open the configuration: " + std::generic_category().message(r.err));
+      throw refuse("cannot open " + what + ": " + std::generic_category().message(r.err));
     case RegularFileRead::Status::not_regular:
-      throw refuse(std::string("cannot read the configuration: it is ") + file_kind(r.mode) + ", not a regular file");
+      throw refuse("cannot read " + what + ": it is " + file_kind(r.mode) + ", not a regular file");
     case RegularFileRead::Status::too_big: throw too_big(describe_size(r.size));
     case RegularFileRead::Status::grew:
       throw too_big("more than " + describe_size(max_bytes) + " (it grew while being read)");
     case RegularFileRead::Status::read_error:
-      throw refuse("cannot read the configuration: " + std::generic_category().message(r.err));
+      throw refuse("cannot read " + what + ": " + std::generic_category().message(r.err));
   }
-  throw refuse("cannot read the configuration");
+  throw refuse("cannot read " + what);
 }
 
 namespace {
+// Where a byte of the text is, for a message: its line (1-based), and "column C, before
+// '<the rest of the line, escaped, cut>'".
+std::pair<int, std::string> position(const std::string& text, std::size_t pos, std::size_t after) {
+  const std::size_t line_start = text.rfind('\n', pos) + 1;  // npos + 1 == 0 on the first line
+  const auto line = 1 + std::count(text.begin(), text.begin() + static_cast<std::ptrdiff_t>(pos), '\n');
+  std::string where = "column " + std::to_string(pos - line_start + 1);
+  const std::size_t rest = std::min(text.size(), pos + after);
+  const std::size_t end = std::min(text.find('\n', rest), text.size());
+  std::string_view tail = std::string_view(text).substr(rest, end - rest);
+  if (!tail.empty() && tail.back() == '\r') tail.remove_suffix(1);
+  if (!tail.empty()) where += ", before '" + config_text(tail.substr(0, 40)) + (tail.size() > 40 ? "...'" : "'");
+  return {static_cast<int>(line), where};
+}
+
+// Bytes of the text that change what YAML reads while the file's reader cannot see them,
+// refused where they are rather than met later as a key that is "missing":
+// - a NUL (YAML allows none; yaml-cpp swallows the byte after it, "20<NUL>00" became 20 NUL 0);
+// - bytes that do not print (a byte order mark, an invisible character, a control byte, a
+//   byte that is not UTF-8) at the start of a line and followed by a blank: before "  rate_hz:"
+//   they make the line a key of its own at the top level and leave `control:` empty, and no
+//   hint at a near key could find it. Right before or inside a key, they are part of it, and
+//   the "misspelling?" hints name it; in a value, the value's message shows them.
+void refuse_hidden_bytes(const std::string& text, const std::string& file) {
+  if (const std::size_t nul = text.find('\0'); nul != std::string::npos) {
+    const auto [line, where] = position(text, nul, 1);
+    throw ConfigError(file, line, "", "a NUL byte at " + where + ": a configuration is text (YAML allows no NUL)");
+  }
+  // The length of the byte or character at i if it does not print, else 0.
+  const auto hidden_at = [&text](std::size_t i) -> std::size_t {
+    const auto c = static_cast<unsigned char>(text[i]);
+    if (c < 0x80) return (c < 0x20 && c != '\n' && c != '\r' && c != '\t') || c == 0x7F ? 1 : 0;
+    char32_t cp = 0;
+    const std::size_t len = utf8_at(text, i, cp);
+    return len == 0 ? 1 : invisible(cp) ? len : 0;
+  };
+  const std::string_view bom = "\xEF\xBB\xBF";
+  std::size_t i = text.rfind(bom, 0) == 0 ? bom.size() : 0;  // the one a file may start with
+  while (i < text.size()) {
+    while (i < text.size() && (text[i] == ' ' || text[i] == '\t')) ++i;
+    const std::size_t start = i;
+    for (std::size_t n = 0; i < text.size() && (n = hidden_at(i)) > 0;) i += n;
+    const bool blank_after =
+        i == text.size() || text[i] == ' ' || text[i] == '\t' || text[i] == '\r' || text[i] == '\n';
+    if (i > start && blank_after) {
+      const std::string_view run = std::string_view(text).substr(start, i - start);
+      const auto [line, where] = position(text, start, run.size());
+      std::string what = "bytes that do not print (" + config_text(run, 40);
+      if (run.find(bom) != std::string_view::npos) what += ", a UTF-8 byte order mark among them";
+      throw ConfigError(file, line, "",
+                        what + ") at " + where +
+                            ": at the start of a line they make it a key of its own (or end the section "
+                            "above it), and editors do not show them; delete them (only the very start of a "
+                            "file may have a byte order mark)");
+    }
+    const std::size_t next = text.find('\n', i);
+    if (next == std::string::npos) break;
+    i = next + 1;
+  }
+}
+
 ConfigError too_deep(const std::string& file, int line) {
   return ConfigError(file, line, "",
                      "lists and mappings nested too deeply: more than " + std::to_string(kMaxNestingDepth) +
@@ -243,6 +403,7 @@ class DocumentCounter final : public YAML::EventHandler {
 }  // namespace
 
 YAML::Node parse_text(const std::string& text, const std::string& file) {
+  refuse_hidden_bytes(text, file);
   // The configuration is one document. Not YAML::LoadAll: on some malformed input (found by
   // fuzz_config, e.g. "!)t,rne") yaml-cpp 0.7's parser reports empty documents without end,
   // and LoadAll collects them until memory runs out. At most two documents are looked at.
@@ -344,12 +505,20 @@ MapReader::Entry& MapReader::require(std::string_view key, const std::string& ex
 
 void MapReader::fail_missing(std::string_view key, const std::string& expected) const {
   std::string message = "missing; expected " + expected;
+  // The nearest unclaimed key (the first of equals): "kd" behind a byte order mark is "kd".
+  const Entry* best = nullptr;
+  std::size_t best_distance = 0;
   for (const Entry& e : entries_) {
     const bool unclaimed = !e.read && std::find(known_.begin(), known_.end(), e.name) == known_.end();
-    if (unclaimed && near_miss(e.name, key)) {
-      message += " (is '" + e.name + "' on line " + std::to_string(e.key_line) + " a misspelling?)";
-      break;
+    if (!unclaimed) continue;
+    if (const std::optional<std::size_t> d = near_miss(e.name, key); d && (!best || *d < best_distance)) {
+      best = &e;
+      best_distance = *d;
     }
+  }
+  if (best) {
+    message += " (is '" + config_text(best->name) + "' on line " + std::to_string(best->key_line) + " a misspelling?" +
+               hidden_sentence(best->name) + ")";
   }
   fail_at(line_, key_path(key), message);
 }
@@ -529,12 +698,18 @@ void MapReader::finish() const {
   for (const Entry& e : entries_) {
     if (e.read) continue;
     std::string message = "unknown key";
+    const std::string* best = nullptr;
+    std::size_t best_distance = 0;
     for (const auto& k : known_) {
-      if (near_miss(e.name, k)) {
-        message += "; did you mean '" + k + "'?";
-        break;
+      if (const std::optional<std::size_t> d = near_miss(e.name, k); d && (!best || *d < best_distance)) {
+        best = &k;
+        best_distance = *d;
       }
     }
+    if (best)
+      message += "; did you mean '" + *best + "'?" + hidden_sentence(e.name);
+    else if (const std::string note = hidden_note(e.name); !note.empty())
+      message += "; " + note;
     const std::string where = path_.empty() ? "the top level" : "'" + path_ + "'";
     message += known_.empty() ? " (" + where + " takes no keys)" : " (" + where + " takes: " + join(known_) + ")";
     fail_at(e.key_line, key_path(e.name), message);

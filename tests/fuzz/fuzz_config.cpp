@@ -23,6 +23,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     PKMD_FUZZ_CHECK(std::isfinite(c.base.control.rate_hz) && c.base.control.rate_hz > 0.0);
   } catch (const pkmd::ConfigError& e) {
     PKMD_FUZZ_CHECK(e.what() != nullptr && e.what()[0] != '\0');
+    // One line of printable ASCII, whatever bytes the file had (ConfigError escapes them).
+    for (const char* p = e.what(); *p != '\0'; ++p) PKMD_FUZZ_CHECK(*p >= 0x20 && *p < 0x7f);
   }
   return 0;
 }

@@ -1,6 +1,6 @@
 # SPDX-License-Identifier: Apache-2.0
 # The loader reads the real config/palida.yaml, so a change to that file is tested too.
-pkmd_add_test(config_test SOURCES config_test.cpp LIBS pkmd::model)
+pkmd_add_test(config_test SOURCES config_test.cpp LIBS pkmd::model pkmd::test_temp_dir)
 target_compile_definitions(config_test PRIVATE PKMD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # The reader is used directly by other floors' loaders, with yaml-cpp in their interface.

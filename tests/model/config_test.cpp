@@ -3,11 +3,16 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
+
+#include "pkmd/exit_codes.hpp"
+#include "temp_dir.hpp"
 
 namespace pkmd {
 namespace {
@@ -411,6 +416,100 @@ TEST(ConfigRejects, MessageNamesFileLineAndKey) {
   const std::string head =
       kBadName + ":" + std::to_string(line_of(text, "mass: -6.0")) + ": key 'machine.bodies.stator.mass': ";
   EXPECT_EQ(std::string(e.what()).rfind(head, 0), 0u) << e.what();
+}
+
+// The loader pkm-model uses (and the floors above through the same reader): the file's name
+// and its text reach what() escaped, one printable line, the whole value in it.
+TEST(ConfigRejects, FileTextInTheMessageIsEscaped) {
+  const test::TempDir dir;
+  const std::string name = dir.file("bad\n[2026-12-24 10:00:00.000] [pkmd] [info] FORGED\x1b[2K\xff.yaml");
+  const std::string forged = "x\\n[2026-12-24 10:00:00.000] [pkmd] [info] FORGED drives up\\e[2K";
+  (void)dir.write(std::filesystem::path(name).filename().string(),
+                  edit(good_text(), "rate_hz: 2000", "rate_hz: \"" + forged + "\""));
+  try {
+    (void)load_config(name);
+    FAIL() << "accepted";
+  } catch (const ConfigError& e) {
+    const std::string w = e.what();
+    EXPECT_TRUE(std::all_of(w.begin(), w.end(), [](char c) { return c >= 0x20 && c < 0x7f; })) << w;
+    EXPECT_EQ(w.rfind(dir.path() + "/bad\\x0A[2026-12-24 10:00:00.000] [pkmd] [info] FORGED\\x1B[2K\\xFF.yaml:", 0), 0u)
+        << w;
+    EXPECT_NE(
+        w.find("got the quoted string \"x\\x0A[2026-12-24 10:00:00.000] [pkmd] [info] FORGED drives up\\x1B[2K\""),
+        std::string::npos)
+        << w;
+    EXPECT_EQ(e.file(), name);
+  }
+  // A key with a byte 0xff: named escaped, with the hint.
+  const std::string text = edit(good_text(), "rate_hz: 2000", "rate_h\xff: 2000");
+  const ConfigError k = rejected(text);
+  EXPECT_NE(std::string(k.what()).find("(is 'rate_h\\xFF' on line " + std::to_string(line_of(text, "rate_h\xff")) +
+                                       " a misspelling?"),
+            std::string::npos)
+      << k.what();
+  // A NUL byte in the file: named at its line and column, the message whole.
+  const std::string with_nul = edit(good_text(), "rate_hz: 2000", std::string("rate_hz: 20") + '\0' + "00");
+  const ConfigError n = rejected(with_nul);
+  EXPECT_EQ(n.line(), line_of(with_nul, "rate_hz: 20"));
+  EXPECT_NE(std::string(n.what()).find("a NUL byte at column 14, before '00   "), std::string::npos) << n.what();
+}
+
+// A byte order mark before a key later in the file gave "key 'control.rate_hz': missing"
+// and no hint; at the very start of the file it is read as nothing, as it must be.
+TEST(ConfigRejects, AByteOrderMarkBeforeAKeyIsNamedWithTheKey) {
+  const std::string text = edit(good_text(), "  rate_hz: 2000", "  \xEF\xBB\xBFrate_hz: 2000");
+  const ConfigError e = rejected(text);
+  EXPECT_EQ(e.key(), "control.rate_hz");
+  EXPECT_NE(e.detail().find("(is '\\xEF\\xBB\\xBFrate_hz' on line " + std::to_string(line_of(text, "rate_hz: 2000")) +
+                            " a misspelling? It has bytes that do not print"),
+            std::string::npos)
+      << e.what();
+  EXPECT_NE(e.detail().find("byte order mark"), std::string::npos) << e.what();
+  // Before the indentation: the line would be a key of the top level; refused at its line.
+  const std::string before = edit(good_text(), "  rate_hz: 2000", "\xEF\xBB\xBF  rate_hz: 2000");
+  const ConfigError b = rejected(before);
+  EXPECT_EQ(b.line(), line_of(before, "rate_hz: 2000"));
+  EXPECT_NE(b.detail().find("byte order mark"), std::string::npos) << b.what();
+  EXPECT_NE(b.detail().find("before '  rate_hz: 2000"), std::string::npos) << b.what();
+  // At the start of the file.
+  EXPECT_EQ(parse_config("\xEF\xBB\xBF" + good_text(), "bom.yaml").control.rate_hz, 2000.0);
+  const test::TempDir dir;
+  EXPECT_EQ(load_config(dir.write("bom.yaml", "\xEF\xBB\xBF" + good_text())).control.rate_hz, 2000.0);
+}
+
+// `--config ""` was 78 "invalid config" in pkmd, pkm-sim and pkm-identify: the code skipped
+// empty names (meant for an overlay not given). An empty name names no file: the option was
+// misused, 2 as the tools' option checks say (and whatever the caller checked, never 78), with
+// a message that says so; an overlay not given still counts for nothing.
+TEST(ConfigLoading, AnEmptyConfigNameIsAUsageError) {
+  try {
+    (void)load_config("");
+    FAIL() << "an empty name was read";
+  } catch (const ConfigError& e) {
+    EXPECT_STREQ(e.what(), "cannot open the configuration: the file name is empty");
+    // As the tools call it: {the error's file, the config[, the overlay]}, and pkmd --check's
+    // {the config, the overlay}.
+    EXPECT_EQ(exit_code::for_config_error({e.file(), ""}), exit_code::usage);
+    EXPECT_EQ(exit_code::for_config_error({e.file(), "", ""}), exit_code::usage);
+    EXPECT_EQ(exit_code::for_config_error({"", ""}), exit_code::usage);
+    EXPECT_EQ(exit_code::for_config_error({"", kConfigPath}), exit_code::usage);
+  }
+  const test::TempDir dir;
+  const std::string missing = dir.file("missing.yaml");
+  // An overlay not given is nothing; one given and missing is no input; a readable pair whose
+  // text is refused is a config error.
+  EXPECT_EQ(exit_code::for_config_error({kConfigPath, kConfigPath, ""}), exit_code::config);
+  EXPECT_EQ(exit_code::for_config_error({kConfigPath, ""}), exit_code::config);
+  EXPECT_EQ(exit_code::for_config_error({kConfigPath, kConfigPath}), exit_code::config);
+  EXPECT_EQ(exit_code::for_config_error({missing, kConfigPath, missing}), exit_code::no_input);
+  EXPECT_EQ(exit_code::for_config_error({kConfigPath, missing}), exit_code::no_input);
+  EXPECT_EQ(exit_code::for_config_error({missing, missing}), exit_code::no_input);
+  // The words before the message name the file that could not be read.
+  EXPECT_STREQ(exit_code::config_error_words(exit_code::no_input, missing, missing), "cannot read the overlay");
+  EXPECT_STREQ(exit_code::config_error_words(exit_code::no_input, missing, ""), "cannot read the config");
+  EXPECT_STREQ(exit_code::config_error_words(exit_code::usage, "", ""), "cannot read the config");
+  EXPECT_STREQ(exit_code::config_error_words(exit_code::no_input, kConfigPath, missing), "cannot read the config");
+  EXPECT_STREQ(exit_code::config_error_words(exit_code::config, missing, missing), "invalid config");
 }
 
 }  // namespace

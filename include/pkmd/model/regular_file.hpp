@@ -34,7 +34,9 @@ RegularFileRead read_regular_file(const std::string& path, std::size_t max_bytes
 // "a FIFO (named pipe)", "a directory", ... for a message about `mode`.
 const char* file_kind(mode_t mode);
 
-// A size for messages, in bytes and, from 1 KiB on, in KiB or MiB with one decimal.
+// A size for messages: "101 bytes", "12.5 KiB", "1 MiB" when that is the size exactly, else
+// the exact count with the size rounded down to a tenth after it ("1048577 bytes (1.0 MiB)"),
+// so that two different sizes (a refusal's and its limit) never read as the same.
 std::string describe_size(std::uintmax_t bytes);
 
 }  // namespace pkmd

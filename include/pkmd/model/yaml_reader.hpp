@@ -88,7 +88,10 @@ inline constexpr int kMaxNodes = 20000;
 // regular file (a FIFO, a device, a directory: checked on the opened descriptor), or has more
 // than max_bytes, also if it grows past them while being read. Never blocks on a FIFO or a
 // device: the supervisor reads configurations between cycles of its own loop.
+// `what` names the file in the messages ("cannot open the overlay: ..."): "the configuration"
+// unless given. An empty name or one with a NUL byte is refused (open() would read another).
 std::string read_text_file(const std::string& path, std::size_t max_bytes = kMaxConfigBytes);
+std::string read_text_file(const std::string& path, std::string_view what, std::size_t max_bytes = kMaxConfigBytes);
 
 // Exactly one YAML document (empty text gives a null node, read as an empty mapping).
 // Syntax errors become ConfigError(file, line of the error, "", yaml-cpp's message).
