@@ -13,7 +13,7 @@
 #include <sstream>
 #include <system_error>
 
-#include "pkmd/common/escaped.hpp"
+#include "pkmd/common/quoted_text.hpp"
 #include "pkmd/kinematics/inverse_kinematics.hpp"
 #include "pkmd/model/regular_file.hpp"
 
@@ -30,6 +30,8 @@ std::string_view trim(std::string_view s) {
   return s;
 }
 
+// The fields of a row; only called once the count is known to be right (a line of 16 million
+// commas would otherwise be 16 million views).
 std::vector<std::string_view> split_commas(std::string_view s) {
   std::vector<std::string_view> out;
   for (;;) {
@@ -59,6 +61,8 @@ bool parse_double(std::string_view s, double& v) {
 }
 
 constexpr std::string_view kBom = "\xEF\xBB\xBF";
+// Bytes scanned between two keep_alive calls when a line is long (a 32 MiB line is one row).
+constexpr std::size_t kKeepAliveBytes = 256 * 1024;
 
 // Numbers for messages: `digits` significant (g) or after the point (f).
 std::string g(double v, int digits = 6) {
@@ -78,19 +82,21 @@ Expected<TrajectoryFile> TrajectoryFile::load(const Model& model, const std::str
                                               const KeepAlive& keep_alive) {
   // The supervisor reads it between requests: a FIFO or a device would stall it (and its
   // watchdog) until someone writes, and /dev/zero would fill memory locked by mlockall.
+  // The name as a client chose it: escaped and bounded in every message.
+  const std::string shown = shown_path(path);
   const auto cannot_open = [&](int err) {
     return Expected<TrajectoryFile>::failure(
-        path + ": cannot open the trajectory file: " + std::generic_category().message(err));
+        shown + ": cannot open the trajectory file: " + std::generic_category().message(err));
   };
   // The system calls take the path up to its first NUL: another file than the one named.
   if (path.find('\0') != std::string::npos)
-    return Expected<TrajectoryFile>::failure(escaped(path, false) + ": the file name contains a NUL byte: refused");
+    return Expected<TrajectoryFile>::failure(shown + ": the file name contains a NUL byte: refused");
   // Judged on the opened descriptor, read without blocking and to at most the limit: a name
   // checked and then swapped for a FIFO or a link to /dev/zero, or /proc/kmsg (a "regular"
   // file whose read waits), must not hold the supervisor.
   RegularFileRead r = read_regular_file(path, kMaxFileBytes);
   const auto too_big = [&](const std::string& size) {
-    return Expected<TrajectoryFile>::failure(path + ": " + size + ", more than a trajectory file may have (" +
+    return Expected<TrajectoryFile>::failure(shown + ": " + size + ", more than a trajectory file may have (" +
                                              std::to_string(kMaxFileBytes) +
                                              " bytes = " + std::to_string(kMaxFileBytes / (1024 * 1024)) + " MiB)");
   };
@@ -98,7 +104,7 @@ Expected<TrajectoryFile> TrajectoryFile::load(const Model& model, const std::str
     case RegularFileRead::Status::ok: break;
     case RegularFileRead::Status::cannot_open: return cannot_open(r.err);
     case RegularFileRead::Status::not_regular:
-      return Expected<TrajectoryFile>::failure(path + ": not a regular file (it is " + file_kind(r.mode) +
+      return Expected<TrajectoryFile>::failure(shown + ": not a regular file (it is " + file_kind(r.mode) +
                                                "; a FIFO, a device or a directory is refused)");
     case RegularFileRead::Status::too_big: {
       // In bytes: rounded to MiB, a file over the limit could read as the limit itself.
@@ -109,7 +115,7 @@ Expected<TrajectoryFile> TrajectoryFile::load(const Model& model, const std::str
     case RegularFileRead::Status::grew: return too_big("more than the limit (it grew while being read)");
     case RegularFileRead::Status::read_error:
       return Expected<TrajectoryFile>::failure(
-          path + ": cannot read the trajectory file: " + std::generic_category().message(r.err) +
+          shown + ": cannot read the trajectory file: " + std::generic_category().message(r.err) +
           (r.err == EAGAIN ? " (a special file that would block: refused)" : ""));
   }
   return parse(model, r.text, limits, path, keep_alive);
@@ -122,7 +128,7 @@ Expected<TrajectoryFile> TrajectoryFile::parse(const Model& model, std::string_v
     if (keep_alive && ++work % kKeepAliveSamples == 0) keep_alive();
   };
   using R = Expected<TrajectoryFile>;
-  const std::string shown = escaped(name, false);
+  const std::string shown = shown_path(name);
   const auto at_line = [&](int line, const std::string& what) {
     return R::failure(shown + ":" + std::to_string(line) + ": " + what);
   };
@@ -148,7 +154,11 @@ Expected<TrajectoryFile> TrajectoryFile::parse(const Model& model, std::string_v
   f.model_ = model;
   std::vector<int> lines;  // source line of each row, for messages
   std::vector<double> t_raw;
-  const std::size_t max_rows = static_cast<std::size_t>(std::count(text.begin(), text.end(), '\n')) + 1;
+  // Rows beyond what the span and spacing limits allow are refused before they are stored:
+  // reserved for no more of them (a file of 32 million empty lines would otherwise reserve 2 GB).
+  const double allowed_rows = std::floor(lim.max_duration / (lim.check_period * (1.0 - 1e-9))) + 2.0;
+  const std::size_t max_rows = std::min(static_cast<std::size_t>(std::count(text.begin(), text.end(), '\n')) + 1,
+                                        static_cast<std::size_t>(allowed_rows));
   lines.reserve(max_rows);
   t_raw.reserve(max_rows);
   f.poses_.reserve(max_rows);
@@ -163,6 +173,7 @@ Expected<TrajectoryFile> TrajectoryFile::parse(const Model& model, std::string_v
     // Named by line and column (1-based, bytes, as in the file), never copied into the message.
     const std::size_t col0 = line_no == 1 && bom ? kBom.size() + 1 : 1;
     for (std::size_t i = 0; i < line.size(); ++i) {
+      if (keep_alive && i % kKeepAliveBytes == kKeepAliveBytes - 1) keep_alive();
       const auto c = static_cast<unsigned char>(line[i]);
       const auto where = [&] { return shown + ":" + std::to_string(line_no) + ":" + std::to_string(i + col0) + ": "; };
       if ((c < 0x20 && c != '\t' && c != '\r') || c == 0x7f) {
@@ -177,27 +188,30 @@ Expected<TrajectoryFile> TrajectoryFile::parse(const Model& model, std::string_v
     if (const std::size_t hash = line.find('#'); hash != std::string_view::npos) line = line.substr(0, hash);
     line = trim(line);
     if (line.empty()) continue;
-    const std::vector<std::string_view> fields = split_commas(line);
+    // Counted before anything is split: a line of commas is refused without storing its fields.
+    const std::size_t n_fields = static_cast<std::size_t>(std::count(line.begin(), line.end(), ',')) + 1;
     const bool was_first = first;
     first = false;
     // A header is allowed as the first line; a line starting with a letter is taken as one.
-    const char c0 = fields[0].empty() ? '\0' : fields[0].front();
+    const char c0 = line.front();
     if (was_first && ((c0 >= 'a' && c0 <= 'z') || (c0 >= 'A' && c0 <= 'Z'))) {
-      bool ok = fields.size() == kColumns.size();
-      for (std::size_t i = 0; ok && i < kColumns.size(); ++i) ok = equals_ci(fields[i], kColumns[i]);
-      if (!ok) return at_line(line_no, "header must be 't,x,y,z,a,b,c', got '" + escaped(line, true) + "'");
+      bool ok = n_fields == kColumns.size();
+      const std::vector<std::string_view> names = ok ? split_commas(line) : std::vector<std::string_view>{};
+      for (std::size_t i = 0; ok && i < kColumns.size(); ++i) ok = equals_ci(names[i], kColumns[i]);
+      if (!ok) return at_line(line_no, "header must be 't,x,y,z,a,b,c', got '" + quoted_text(line) + "'");
       continue;
     }
-    if (fields.size() != kColumns.size())
-      return at_line(line_no, "expected 7 columns t,x,y,z,a,b,c, found " + std::to_string(fields.size()));
+    if (n_fields != kColumns.size())
+      return at_line(line_no, "expected 7 columns t,x,y,z,a,b,c, found " + std::to_string(n_fields));
+    const std::vector<std::string_view> fields = split_commas(line);
     std::array<double, 7> v{};
     for (std::size_t i = 0; i < fields.size(); ++i) {
       if (!parse_double(fields[i], v[i]))
         return at_line(line_no,
-                       std::string("column '") + kColumns[i] + "': not a number: '" + escaped(fields[i], true) + "'");
+                       std::string("column '") + kColumns[i] + "': not a number: '" + quoted_text(fields[i]) + "'");
       if (!std::isfinite(v[i]))
         return at_line(line_no,
-                       std::string("column '") + kColumns[i] + "': not finite: '" + escaped(fields[i], true) + "'");
+                       std::string("column '") + kColumns[i] + "': not finite: '" + quoted_text(fields[i]) + "'");
     }
     if (!t_raw.empty()) {
       if (!(v[0] > t_raw.back()))

@@ -12,6 +12,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <array>
 #include <cerrno>
 #include <charconv>
 #include <chrono>
@@ -20,9 +21,11 @@
 #include <optional>
 #include <sstream>
 #include <system_error>
+#include <tuple>
 #include <utility>
 #include <vector>
 
+#include "pkmd/common/quoted_text.hpp"
 #include "pkmd/common/unique_fd.hpp"
 
 namespace pkmd::daemon {
@@ -50,6 +53,15 @@ constexpr auto kAcceptPause = std::chrono::milliseconds(100);
 // Unread input discarded before closing a client, so that it sees EOF after our last reply
 // rather than a reset (a Unix socket reports ECONNRESET when closed with unread data).
 constexpr std::size_t kDrainBeforeClose = 256 * 1024;
+// Warnings a client can cause at will (turned away, refused, a line too long, ...): the first
+// kToldPerWindow of a kind in kWarningWindow are told one by one, the rest counted and summed
+// up once the window is over, so that a connect flood cannot push a fault's line out of the
+// journal (journald drops a service's messages beyond its rate limit).
+constexpr std::size_t kToldPerWindow = 5;
+constexpr auto kWarningWindow = std::chrono::seconds(10);
+constexpr std::size_t kEventKinds = static_cast<std::size_t>(ServerEventKind::error) + 1;
+// Bytes read from one client per serve_urgent() call: enough for a few request lines.
+constexpr int kUrgentReadChunks = 1;
 
 bool fill_sockaddr(const std::string& path, sockaddr_un& addr) {
   std::memset(&addr, 0, sizeof addr);
@@ -107,6 +119,9 @@ struct Client {
   // byte a minute would keep its slot for ever.
   std::chrono::steady_clock::time_point last_heard{};
   bool spare = false;  // admitted over max_clients: one request, only those answered_when_full()
+  // Its next line is not one serve_urgent() answers: read no more of it during the handler's
+  // long work (its lines are answered in order once that is done).
+  bool urgent_blocked = false;
   // The telemetry stream (subscribe): every decimation-th cycle's sample; 0: not subscribed.
   std::uint32_t decimation = 0;
   std::uint64_t lost_samples = 0, lost_events = 0;  // since the last "lost" line it was sent
@@ -157,8 +172,9 @@ void drain(int fd) {
   }
 }
 
-// What a spare connection (every session taken) is answered: what must always reach the
-// machine, and the status that shows it did.
+// What a spare connection (every session taken) is answered, and what serve_urgent() answers
+// while the handler is busy with another request: what must always reach the machine, and the
+// status that shows it did.
 bool answered_when_full(const Command& c) {
   return std::holds_alternative<cmd::Stop>(c) || std::holds_alternative<cmd::Disable>(c) ||
          std::holds_alternative<cmd::Status>(c);
@@ -169,6 +185,33 @@ bool well_formed(const json& reply) {
   if (!reply.is_object()) return false;
   const auto ok = reply.find("ok");
   return ok != reply.end() && ok->is_boolean();
+}
+
+// The server's own replies (busy, line_too_long, malformed lines, permission, internal) say the
+// protocol as the daemon's do; a handler's reply is sent as the handler built it (pkmd's say
+// it), so that a stand-in of an older daemon can still be one.
+json server_error(ErrorCode code, const std::string& message, json id = nullptr) {
+  json reply = error_reply(code, message, std::move(id));
+  reply["protocol"] = kProtocolVersion;
+  return reply;
+}
+json server_error(const RequestError& e) {
+  json reply = error_reply(e);
+  reply["protocol"] = kProtocolVersion;
+  return reply;
+}
+
+// A reply line within kMaxReplyBytes: one the handler built longer (a bug: every message bounds
+// what it quotes) is replaced by an internal error saying so, never sent whole.
+std::string reply_line(const json& reply) {
+  std::string line = serialize_line(reply);
+  if (line.size() <= kMaxReplyBytes) return line;
+  const std::size_t n = line.size() - 1;
+  json id = reply.is_object() && reply.contains("id") ? reply["id"] : json(nullptr);
+  return serialize_line(server_error(ErrorCode::internal,
+                                     "the reply was " + std::to_string(n) + " bytes, more than the " +
+                                         std::to_string(kMaxReplyBytes) + " a reply may have; not sent",
+                                     std::move(id)));
 }
 
 }  // namespace
@@ -189,6 +232,18 @@ struct ControlServer::Impl {
   const Peer* current_peer = nullptr;
   const Client* current_client = nullptr;  // whose request the handler answers
   std::size_t answered = 0;                // in this round
+  bool in_urgent = false;                  // inside serve_urgent(): no second one nested
+  std::vector<pollfd> urgent_pfds;         // serve_urgent()'s own (pfds is indexed by run_once)
+  std::vector<Client*> urgent_clients;
+  // Per event kind: the warning window (kToldPerWindow told, the rest counted).
+  struct Throttle {
+    std::chrono::steady_clock::time_point since{};
+    std::size_t told = 0;
+    std::uint64_t untold = 0;
+    Peer last_peer{};
+    std::string last;  // the last message not told
+  };
+  std::array<Throttle, kEventKinds> throttles{};
   // The handler's subscribe/unsubscribe of the client it answers: taken into effect after its
   // reply is queued, so that the reply comes before the first stream line.
   std::optional<std::uint32_t> subscription_request;
@@ -197,13 +252,62 @@ struct ControlServer::Impl {
     return cfg.clock ? cfg.clock() : std::chrono::steady_clock::now();
   }
 
-  void emit(ServerEventKind kind, const Peer& peer, std::string message) {
+  void emit_now(ServerEventKind kind, const Peer& peer, std::string message) {
     if (!events) return;
     try {
       events(ServerEvent{kind, peer, std::move(message)});
     } catch (...) {
       // A failing log sink must not take the control socket down with it.
     }
+  }
+
+  // What a client causes (every kind but accepted and closed, which the daemon logs at debug
+  // level) is told kToldPerWindow times per window, then summed up (flush_throttles).
+  void emit(ServerEventKind kind, const Peer& peer, std::string message) {
+    if (kind == ServerEventKind::accepted || kind == ServerEventKind::closed) {
+      emit_now(kind, peer, std::move(message));
+      return;
+    }
+    Throttle& th = throttles[static_cast<std::size_t>(kind)];
+    const auto t = now();
+    if (th.told == 0 || t - th.since >= kWarningWindow) {
+      summarize(kind, t);
+      th.since = t;
+    }
+    if (th.told < kToldPerWindow) {
+      ++th.told;
+      emit_now(kind, peer, std::move(message));
+      return;
+    }
+    ++th.untold;
+    th.last_peer = peer;
+    th.last = std::move(message);
+  }
+
+  // The count of a kind's warnings not told in its window, once the window is over.
+  void summarize(ServerEventKind kind, std::chrono::steady_clock::time_point t) {
+    Throttle& th = throttles[static_cast<std::size_t>(kind)];
+    if (th.untold > 0) {
+      const double secs = std::chrono::duration<double>(t - th.since).count();
+      char span[32];
+      std::snprintf(span, sizeof span, "%.1f", secs);
+      std::string m = std::to_string(th.untold) + " more like this in the last " + span + " s, not logged one by one";
+      m += kind == ServerEventKind::busy || kind == ServerEventKind::refused
+               ? " (refused " + std::to_string(th.told + th.untold) + " connections or requests in all)"
+               : "";
+      m += "; the last: " + th.last;
+      emit_now(kind, th.last_peer, std::move(m));
+    }
+    th.told = 0;
+    th.untold = 0;
+    th.last.clear();
+  }
+
+  void flush_throttles() {
+    const auto t = now();
+    for (std::size_t k = 0; k < kEventKinds; ++k)
+      if (throttles[k].untold > 0 && t - throttles[k].since >= kWarningWindow)
+        summarize(static_cast<ServerEventKind>(k), t);
   }
 
   void unlink_if_ours() {
@@ -229,7 +333,7 @@ struct ControlServer::Impl {
   // so its queue stays within half of max_output_bytes plus one reply plus its stream share;
   // a client that never reads is closed by the stall rule in run_once().
   void queue(Client& c, const json& reply) {
-    std::string line = serialize_line(reply);
+    std::string line = reply_line(reply);
     if (c.pending() == 0) c.last_taken = now();  // the stall clock starts with the first byte queued
     if (c.out_sent > 0 && c.out_sent == c.out.size()) {
       c.out.clear();
@@ -280,32 +384,38 @@ struct ControlServer::Impl {
     subscription_request.reset();
   }
 
-  json answer(Client& c, std::string_view line) {
-    ParseResult parsed = parse_request(line);
-    if (!parsed.ok()) return error_reply(parsed.error());
+  json answer(Client& c, std::string_view line) { return answer(c, parse_request(line)); }
+
+  json answer(Client& c, const ParseResult& parsed) {
+    if (!parsed.ok()) return server_error(parsed.error());
     const Request& req = parsed.value();
     if (c.spare && !answered_when_full(req.command)) {
       emit(ServerEventKind::busy, c.peer,
            "pid " + std::to_string(c.peer.pid) + " turned away: " + command_name(req.command) + " while all " +
                std::to_string(cfg.max_clients) + " sessions are taken (only stop, disable and status are answered)");
-      return error_reply(ErrorCode::busy, full_message(), req.id);
+      return server_error(ErrorCode::busy, full_message(), req.id);
     }
     json reply;
+    // Saved: serve_urgent() answers another client from inside a handler's long work.
+    const Peer* const outer_peer = current_peer;
+    const Client* const outer_client = current_client;
     current_peer = &c.peer;
     current_client = &c;
     try {
-      reply = handler ? handler(req) : error_reply(ErrorCode::internal, "no handler");
+      reply = handler ? handler(req) : server_error(ErrorCode::internal, "no handler");
     } catch (const std::exception& e) {
-      emit(ServerEventKind::handler_exception, c.peer, std::string("handler threw: ") + e.what());
-      reply = error_reply(ErrorCode::internal, std::string("the daemon failed to answer: ") + e.what());
+      // what() may quote outside text (a parser's token): bounded and escaped, as every such text.
+      const std::string what = quoted_text(e.what(), 200);
+      emit(ServerEventKind::handler_exception, c.peer, "handler threw: " + what);
+      reply = server_error(ErrorCode::internal, "the daemon failed to answer: " + what);
     } catch (...) {
       emit(ServerEventKind::handler_exception, c.peer, "handler threw a non-exception");
-      reply = error_reply(ErrorCode::internal, "the daemon failed to answer");
+      reply = server_error(ErrorCode::internal, "the daemon failed to answer");
     }
-    current_peer = nullptr;
-    current_client = nullptr;
+    current_peer = outer_peer;
+    current_client = outer_client;
     if (!well_formed(reply) || !reply.value("ok", false)) subscription_request.reset();
-    if (!well_formed(reply)) reply = error_reply(ErrorCode::internal, "the daemon returned a malformed reply");
+    if (!well_formed(reply)) reply = server_error(ErrorCode::internal, "the daemon returned a malformed reply");
     reply["id"] = req.id;
     return reply;
   }
@@ -329,16 +439,31 @@ struct ControlServer::Impl {
     emit(ServerEventKind::line_too_long, c.peer,
          "client pid " + std::to_string(c.peer.pid) + " sent a line over " + std::to_string(cfg.max_line_bytes) +
              " bytes; closed");
-    queue(c, error_reply(ErrorCode::line_too_long,
-                         "request line longer than " + std::to_string(cfg.max_line_bytes) + " bytes; closing"));
+    queue(c, server_error(ErrorCode::line_too_long,
+                          "request line longer than " + std::to_string(cfg.max_line_bytes) + " bytes; closing"));
     c.closing = true;
     c.close_reason = "line too long";
   }
 
   // Answers the complete lines in c.in while the client is not held(); at EOF a final
-  // unterminated line too. What is held back stays in c.in for a later round.
-  void process_lines(Client& c, bool at_eof) {
+  // unterminated line too. What is held back stays in c.in for a later round. `urgent_only`
+  // (serve_urgent): only while the next line is one answered_when_full() names; the first
+  // other one and everything after it wait, in order, for the normal rounds.
+  void process_lines(Client& c, bool at_eof, bool urgent_only = false) {
+    if (!urgent_only) c.urgent_blocked = false;
     std::size_t consumed = 0;
+    // The line [from, from + len) answered, unless urgent_only and it must wait (false).
+    const auto take = [&](std::size_t from, std::size_t len) {
+      const ParseResult parsed = parse_request(std::string_view(c.in).substr(from, len));
+      if (urgent_only && parsed.ok() && !answered_when_full(parsed.value().command)) {
+        c.urgent_blocked = true;
+        return false;
+      }
+      queue(c, answer(c, parsed));
+      apply_subscription(c);
+      answered_one(c);
+      return true;
+    };
     while (!c.closing && !c.dead && !held(c)) {
       const std::size_t nl = c.in.find('\n', std::max(c.scanned, consumed));
       if (nl == std::string::npos) {
@@ -348,10 +473,7 @@ struct ControlServer::Impl {
           too_long(c);
         } else if (at_eof && partial > 0) {
           // Lenient with `printf '{"cmd":"status"}' | nc -U`: EOF ends the last line.
-          queue(c, answer(c, std::string_view(c.in).substr(consumed)));
-          apply_subscription(c);
-          answered_one(c);
-          consumed = c.in.size();
+          if (take(consumed, partial)) consumed = c.in.size();
         }
         break;
       }
@@ -360,9 +482,7 @@ struct ControlServer::Impl {
         too_long(c);
         break;
       }
-      queue(c, answer(c, std::string_view(c.in).substr(consumed, len)));
-      apply_subscription(c);
-      answered_one(c);
+      if (!take(consumed, len)) break;
       consumed = nl + 1;
     }
     if (c.closing || c.dead) {
@@ -379,14 +499,16 @@ struct ControlServer::Impl {
     }
   }
 
-  void read_from(Client& c) {
+  void read_from(Client& c, bool urgent_only = false) {
     bool eof = false;
-    for (int chunk = 0; chunk < kReadChunksPerRound && !c.closing && !c.dead && !held(c); ++chunk) {
+    const int chunks = urgent_only ? kUrgentReadChunks : kReadChunksPerRound;
+    for (int chunk = 0; chunk < chunks && !c.closing && !c.dead && !held(c) && !(urgent_only && c.urgent_blocked);
+         ++chunk) {
       const ssize_t n = ::recv(c.fd.get(), scratch.data(), scratch.size(), MSG_DONTWAIT);
       if (n > 0) {
         c.in.append(scratch.data(), static_cast<std::size_t>(n));
         // Frame as we go: a line over the limit is refused after at most one more chunk.
-        process_lines(c, false);
+        process_lines(c, false, urgent_only);
         continue;
       }
       if (n == 0) {
@@ -401,7 +523,7 @@ struct ControlServer::Impl {
     }
     if (eof) {
       c.eof = true;
-      process_lines(c, true);
+      process_lines(c, true, urgent_only);
     }
   }
 
@@ -430,6 +552,46 @@ struct ControlServer::Impl {
     }
   }
 
+  // Sessions and spare connections held now; the dead ones (to be removed at the end of the
+  // round) hold nothing.
+  std::pair<std::size_t, std::size_t> slots_taken() const {
+    std::size_t sessions = 0, spares = 0;
+    for (const auto& k : clients) {
+      if (k->dead) continue;
+      ++(k->spare ? spares : sessions);
+    }
+    return {sessions, spares};
+  }
+
+  // Before a connection is turned away for want of a slot: the clients whose peer has hung up
+  // (POLLHUP: both directions shut) are answered what they sent and let go, so that connections
+  // already closed (a connect-and-close flood) do not hold the slots until the next round.
+  // Its own vectors (allocated only when every slot is taken): a request answered here may be
+  // a long one whose keep-alive runs serve_urgent(), which accepts and reaps in turn.
+  void reap_hung_up() {
+    std::vector<pollfd> fds;
+    std::vector<Client*> of;
+    for (const auto& c : clients) {
+      if (c->dead || c.get() == current_client) continue;
+      fds.push_back(pollfd{c->fd.get(), 0, 0});  // POLLHUP and POLLERR are always reported
+      of.push_back(c.get());
+    }
+    if (fds.empty()) return;
+    if (::poll(fds.data(), static_cast<nfds_t>(fds.size()), 0) <= 0) return;
+    for (std::size_t i = 0; i < of.size(); ++i) {
+      Client& c = *of[i];
+      if (!(fds[i].revents & (POLLHUP | POLLERR | POLLNVAL)) || c.dead) continue;
+      if (!c.closing && !c.eof && !held(c)) read_from(c, in_urgent);
+      if (!c.dead && !c.closing && !held(c) && (!c.in.empty() || c.eof)) process_lines(c, c.eof, in_urgent);
+      // Nothing can be delivered to it; what it sent is answered (acted on), or waits in order
+      // behind a request that is being answered now.
+      if (!c.dead && (c.closing || (c.eof && c.in.empty()))) {
+        c.dead = true;
+        if (c.close_reason.empty()) c.close_reason = "peer hung up";
+      }
+    }
+  }
+
   void accept_all() {
     for (int i = 0; i < kAcceptsPerRound; ++i) {
       const int fd = ::accept4(listen.get(), nullptr, nullptr, SOCK_NONBLOCK | SOCK_CLOEXEC);
@@ -446,6 +608,10 @@ struct ControlServer::Impl {
         return;
       }
       Fd conn(fd);
+      // Closed by its peer before it sent anything (connect and close): nothing to answer,
+      // no slot taken, nothing logged.
+      char first = 0;
+      if (::recv(conn.get(), &first, 1, MSG_PEEK | MSG_DONTWAIT) == 0) continue;
       ucred cred{};
       socklen_t len = sizeof cred;
       if (::getsockopt(conn.get(), SOL_SOCKET, SO_PEERCRED, &cred, &len) != 0 || len != sizeof cred) {
@@ -459,19 +625,24 @@ struct ControlServer::Impl {
                           ") is not allowed on this socket: it needs uid 0, uid " + std::to_string(self_uid);
         why += cfg.group ? " or group " + std::to_string(*cfg.group) : std::string(" (no group configured)");
         emit(ServerEventKind::refused, peer, "pid " + std::to_string(cred.pid) + ": " + why);
-        send_once(conn.get(), serialize_line(error_reply(ErrorCode::permission_denied, why)));
+        send_once(conn.get(), reply_line(server_error(ErrorCode::permission_denied, why)));
         drain(conn.get());
         continue;
       }
-      const auto spares = static_cast<std::size_t>(
-          std::count_if(clients.begin(), clients.end(), [](const auto& k) { return k->spare; }));
-      const bool over = clients.size() - spares >= cfg.max_clients;
+      // Every time they are all taken (a poll of at most max_clients + spare_clients sockets):
+      // in a flood, the connections accepted a moment ago have hung up by the next one.
+      auto [sessions, spares] = slots_taken();
+      if (sessions >= cfg.max_clients && spares >= cfg.spare_clients) {
+        reap_hung_up();
+        std::tie(sessions, spares) = slots_taken();
+      }
+      const bool over = sessions >= cfg.max_clients;
       if (over && spares >= cfg.spare_clients) {
         emit(ServerEventKind::busy, peer,
-             "pid " + std::to_string(cred.pid) + " turned away: " + std::to_string(clients.size() - spares) +
-                 " sessions and " + std::to_string(spares) + " spare connections taken");
+             "pid " + std::to_string(cred.pid) + " turned away: " + std::to_string(sessions) + " sessions and " +
+                 std::to_string(spares) + " spare connections taken");
         send_once(conn.get(),
-                  serialize_line(error_reply(
+                  reply_line(server_error(
                       ErrorCode::busy, "too many clients (" + std::to_string(cfg.max_clients) + "); try again later")));
         drain(conn.get());
         continue;
@@ -510,8 +681,10 @@ struct ControlServer::Impl {
       if (errno != EINTR) emit(ServerEventKind::error, {}, "poll: " + errno_text(errno));
       return 0;
     }
-    // Clients first (the vector must not grow while pfds indexes it), then new connections.
-    for (std::size_t i = 0; i < clients.size(); ++i) {
+    // Clients first, then new connections. Only those polled: a handler's serve_urgent() may
+    // accept more meanwhile (pfds does not index them).
+    const std::size_t polled = pfds.size() - 1;
+    for (std::size_t i = 0; i < polled; ++i) {
       Client& c = *clients[i];
       const short re = pfds[i + 1].revents;
       if (re & POLLNVAL) {
@@ -562,7 +735,7 @@ struct ControlServer::Impl {
         emit(ServerEventKind::busy, c->peer,
              "pid " + std::to_string(c->peer.pid) + " turned away: no request within " +
                  std::to_string(cfg.spare_timeout.count()) + " ms while all sessions are taken");
-        queue(*c, error_reply(ErrorCode::busy, full_message()));
+        queue(*c, server_error(ErrorCode::busy, full_message()));
         c->closing = true;
         c->close_reason = "over the session limit: no request";
       } else if (c->decimation == 0 && !c->spare && cfg.idle_timeout.count() > 0 && c->pending() == 0 &&
@@ -578,7 +751,57 @@ struct ControlServer::Impl {
                ((*it)->close_reason.empty() ? std::string() : ": " + (*it)->close_reason));
     }
     clients.erase(dead, clients.end());
+    flush_throttles();
     return answered;
+  }
+
+  // See ControlServer::serve_urgent.
+  std::size_t serve_urgent() {
+    if (in_urgent) return 0;
+    in_urgent = true;
+    const std::size_t answered_before = answered;
+    const Peer* const outer_peer = current_peer;
+    const Client* const outer_client = current_client;
+    const std::optional<std::uint32_t> outer_subscription = subscription_request;
+    subscription_request.reset();
+    const auto wall = std::chrono::steady_clock::now();
+    const bool accepting = wall >= accept_paused_until;
+    urgent_pfds.clear();
+    urgent_clients.clear();
+    urgent_pfds.push_back(pollfd{listen.get(), static_cast<short>(accepting ? POLLIN : 0), 0});
+    for (const auto& c : clients) {
+      if (c->dead || c->closing || c->eof || c->urgent_blocked || held(*c) || c.get() == outer_client) continue;
+      urgent_pfds.push_back(pollfd{c->fd.get(), POLLIN, 0});
+      urgent_clients.push_back(c.get());
+    }
+    if (::poll(urgent_pfds.data(), static_cast<nfds_t>(urgent_pfds.size()), 0) > 0) {
+      std::vector<Client*> ready;
+      for (std::size_t i = 0; i < urgent_clients.size(); ++i)
+        if (urgent_pfds[i + 1].revents != 0) ready.push_back(urgent_clients[i]);
+      const bool listen_ready = (urgent_pfds[0].revents & POLLIN) != 0;
+      for (Client* c : ready) {
+        if (c->dead) continue;
+        read_from(*c, true);
+        if (!c->dead) write_to(*c);
+      }
+      if (listen_ready) {
+        // A new connection's request (pkmctl stop connects anew) is read at once: it was sent
+        // before this call, so it is answered in this one.
+        const std::size_t before = clients.size();
+        accept_all();
+        for (std::size_t i = before; i < clients.size(); ++i) {
+          Client& c = *clients[i];
+          if (c.dead) continue;
+          read_from(c, true);
+          if (!c.dead) write_to(c);
+        }
+      }
+    }
+    current_peer = outer_peer;
+    current_client = outer_client;
+    subscription_request = outer_subscription;
+    in_urgent = false;
+    return answered - answered_before;
   }
 };
 
@@ -694,6 +917,8 @@ const Peer* ControlServer::current_peer() const noexcept { return impl_->current
 void ControlServer::set_current_subscription(std::uint32_t decimation) noexcept {
   if (impl_->current_peer != nullptr) impl_->subscription_request = decimation;
 }
+
+std::size_t ControlServer::serve_urgent() { return impl_->serve_urgent(); }
 
 void ControlServer::flush() {
   for (const auto& c : impl_->clients)

@@ -28,8 +28,10 @@
 #include <thread>
 
 #include "pkmd/common/escaped.hpp"
+#include "pkmd/common/quoted_text.hpp"
 #include "pkmd/core/motion_core.hpp"
 #include "pkmd/daemon/bus_setup.hpp"
+#include "pkmd/daemon/command_line.hpp"
 #include "pkmd/daemon/control_server.hpp"
 #include "pkmd/daemon/drive_diagnostics.hpp"
 #include "pkmd/daemon/error_window.hpp"
@@ -71,6 +73,15 @@ constexpr int kExitRt = exit_code::no_permission;    // real-time set-up refused
 // Text a client chose (a file name, a motion named after it), as it goes into a log line:
 // a name with a newline cannot forge a line of its own.
 std::string log_text(std::string_view s) { return escaped(s); }
+// The same, bounded: a file name (a client's: up to 4095 bytes).
+std::string log_path(std::string_view s) { return shown_path(s); }
+
+// What a motion request is called while it is checked (status "checking") and once booked.
+std::string motion_request_name(const cmd::Home&) { return "home"; }
+std::string motion_request_name(const cmd::Move&) { return "move"; }
+std::string motion_request_name(const cmd::Run& r) {
+  return r.source == cmd::Run::Source::file ? r.file : std::string("benchmark");
+}
 
 core::Command command(core::Command::Kind k) {
   core::Command c;
@@ -132,7 +143,7 @@ LoadedConfig load_config(const std::string& path, const std::string& overlay) {
     l.doc = yaml::parse_text(text, path);
     l.cfg = read_system_config(l.doc, path);
   } else {
-    l.cfg = read_system_config(text, path, yaml::read_text_file(overlay), overlay, &l.doc);
+    l.cfg = read_system_config(text, path, yaml::read_text_file(overlay, "the overlay"), overlay, &l.doc);
   }
   return l;
 }
@@ -225,13 +236,18 @@ class Daemon {
   StatusReport status() const;
   void controlled_shutdown();
   void service_watchdog();
-  // For the checks of a request, which run on this thread: the watchdog and the telemetry
-  // stay served while a long file is checked.
+  // For the long work of a request (a file checked, a flight record written), which runs on
+  // this thread: the watchdog and the telemetry stay served, and stop, disable and status from
+  // other connections are answered and taken to the machine meanwhile (serve_urgent), never
+  // left to wait behind it.
   KeepAlive keep_alive() {
     return [this] {
       service_watchdog();
       drain();
-      if (server_) server_->flush();
+      if (server_) {
+        server_->serve_urgent();
+        server_->flush();
+      }
     };
   }
 
@@ -276,6 +292,10 @@ class Daemon {
   std::deque<std::pair<std::uint64_t, std::unique_ptr<Model>>> models_sent_;
   int sfd_ = -1;  // signalfd of SIGTERM, SIGINT, SIGHUP (-1: none could be made)
   std::unique_ptr<ControlServer> server_;
+  // The motion request being checked now (its name; status shows it), and the stop or disable
+  // answered meanwhile that keeps it from starting ("" none).
+  std::optional<std::string> checking_;
+  std::string check_cancelled_by_;
   // The RT thread's own set-up, handed back before its loop starts.
   std::thread rt_thread_;
   std::atomic<int> setup_state_{0};  // 0 pending, 1 ok, 2 refused, 3 ok without full guarantees
@@ -285,10 +305,10 @@ class Daemon {
 int Daemon::open_buses() {
   std::string info;
   if (std::string err = open_rt_buses(rt_, info); !err.empty()) {
-    log_->error("{}", err);
+    log_->error("{}", log_text(err));
     return kExitBus;
   }
-  if (!info.empty()) log_->info("{}", info);
+  if (!info.empty()) log_->info("{}", log_text(info));
   return 0;
 }
 
@@ -313,7 +333,7 @@ void Daemon::end_motion(const std::string& outcome) {
   const MotionProgress& m = *motions_.current;
   const double t = outcome == "completed" ? m.duration : outcome == "refused" ? 0.0 : last_motion_t_;
   motions_.last = MotionOutcome{m.id, m.name, outcome, t, m.duration, motions_.max_error_um};
-  log_->info("motion {} '{}' {}: t {:.2f}/{:.2f} s, max error {:.1f} um", m.id, log_text(m.name), outcome, t,
+  log_->info("motion {} '{}' {}: t {:.2f}/{:.2f} s, max error {:.1f} um", m.id, log_path(m.name), outcome, t,
              m.duration, motions_.max_error_um);
   publish(
       "motion_ended", last_.cycle,
@@ -333,7 +353,7 @@ void Daemon::reconcile_motion(const core::Telemetry& t) {
   }
   if (++motions_.unseen_samples < kUnseenSamples) return;
   log_->warn("motion {} '{}': the RT side no longer runs it and reported no end; taken as ended", motions_.current->id,
-             motions_.current->name);
+             log_path(motions_.current->name));
   end_motion("unknown");
 }
 
@@ -375,7 +395,7 @@ json Daemon::start_motion(PlannedMotion m) {
   motions_.current = MotionProgress{c.motion_id, name, 0.0, duration, 0.0};
   last_motion_t_ = 0;
   motions_.max_error_um = 0;
-  log_->info("motion {} '{}' accepted: {:.3f} s", c.motion_id, log_text(name), duration);
+  log_->info("motion {} '{}' accepted: {:.3f} s", c.motion_id, log_path(name), duration);
   publish("motion_started", last_.cycle, {{"id", c.motion_id}, {"name", name}, {"duration", duration}});
   return ok_reply(to_json(MotionAccepted{c.motion_id, name, duration}));
 }
@@ -424,10 +444,15 @@ json Daemon::do_reload(const std::string& why) {
                            ? "they take effect when the motion has ended (standstill)"
                            : "they take effect when the drives are next enabled";
     std::string msg = std::string(bodies ? "gains and body parameters" : "gains") + " reloaded from " +
-                      opt_.config_path + (opt_.overlay_path.empty() ? "" : " with " + opt_.overlay_path) + "; " + when;
+                      log_path(opt_.config_path) +
+                      (opt_.overlay_path.empty() ? "" : " with " + log_path(opt_.overlay_path)) + "; " + when;
     if (!not_applied.empty()) {
+      // Keys are the file's text: escaped, and the list bounded (the reply stays a few KiB).
+      constexpr std::size_t kKeysNamed = 40;
       std::string keys;
-      for (const std::string& k : not_applied) keys += (keys.empty() ? "" : ", ") + k;
+      for (std::size_t i = 0; i < not_applied.size() && i < kKeysNamed; ++i)
+        keys += (keys.empty() ? "" : ", ") + quoted_text(not_applied[i], 120);
+      if (not_applied.size() > kKeysNamed) keys += " and " + std::to_string(not_applied.size() - kKeysNamed) + " more";
       msg +=
           "; changed but NOT applied (a reload applies controller gains and machine.bodies only; restart pkmd "
           "for these";
@@ -435,21 +460,33 @@ json Daemon::do_reload(const std::string& why) {
                  ? ", or `pkmctl mode` for the mode): "
                  : "): ";
       msg += keys;
-      log_->warn("reload ({}): {}", why, msg);
+      log_->warn("reload ({}): {}", why, log_text(msg));
     } else {
-      log_->info("reload ({}): {}", why, msg);
+      log_->info("reload ({}): {}", why, log_text(msg));
     }
     publish("reload", last_.cycle, {{"ok", true}, {"message", msg}});
     json reply{{"message", msg}};
-    if (!not_applied.empty()) reply["not_applied"] = not_applied;
+    if (!not_applied.empty()) {
+      // At most 100 keys listed (bounded reply); the count says how many there were.
+      constexpr std::size_t kKeysListed = 100;
+      json keys = json::array();
+      for (std::size_t i = 0; i < not_applied.size() && i < kKeysListed; ++i)
+        keys.push_back(quoted_text(not_applied[i], 200));
+      reply["not_applied"] = std::move(keys);
+      reply["not_applied_count"] = not_applied.size();
+    }
     return ok_reply(reply);
   } catch (const ConfigError& e) {
-    log_->error("reload ({}) refused, nothing changed: {}", why, e.what());
-    publish("reload", last_.cycle, {{"ok", false}, {"message", std::string("nothing changed: ") + e.what()}});
-    return error_reply(ErrorCode::config_error, std::string("nothing changed: ") + e.what());
+    // what() of a ConfigError is printable ASCII already; escaped and bounded all the same, as
+    // every text the daemon did not write itself.
+    const std::string what = quoted_text(e.what(), 8000);
+    log_->error("reload ({}) refused, nothing changed: {}", why, what);
+    publish("reload", last_.cycle, {{"ok", false}, {"message", "nothing changed: " + what}});
+    return error_reply(ErrorCode::config_error, "nothing changed: " + what);
   } catch (const std::exception& e) {  // never out of the supervisor's loop: that would abort mid-motion
-    log_->error("reload ({}) failed, nothing changed: {}", why, e.what());
-    return error_reply(ErrorCode::internal, std::string("nothing changed: ") + e.what());
+    const std::string what = quoted_text(e.what(), 8000);
+    log_->error("reload ({}) failed, nothing changed: {}", why, what);
+    return error_reply(ErrorCode::internal, "nothing changed: " + what);
   }
 }
 
@@ -491,6 +528,8 @@ json Daemon::answer(const Request& r) {
                              {"pending", pending_platform_mass_.has_value()}};
           // The newest fault file; on the latched fault too when it is that fault's.
           j["last_flight_record"] = last_flight_record_.empty() ? json(nullptr) : json(last_flight_record_);
+          // The motion request being checked now (answered during its check: protocol.hpp).
+          j["checking"] = checking_ ? json{{"name", *checking_}} : json(nullptr);
           if (j["fault"].is_object() && !last_flight_record_.empty() && last_flight_fault_cycle_ == fault_cycle_)
             j["fault"]["flight_record"] = last_flight_record_;
           return ok_reply(j);
@@ -508,6 +547,7 @@ MachineSnapshot Daemon::snapshot() const {
   m.fault_message = fault_message(last_, bus_names_);
   if (motions_.current) m.motion = BookedMotion{motions_.current->id, motions_.current->name};
   m.motion_running = motion_running();
+  m.checking = checking_;
   return m;
 }
 
@@ -521,13 +561,16 @@ json Daemon::perform(const cmd::Disable&, const Decision& d) {
   // Always sent: the state is the last telemetry, and an enable queued in the same batch of
   // requests may not show in it yet.
   send_always(core::Command::Kind::disable);
-  log_->info("request: disable (state {})", wire_state(last_.state));
+  if (checking_ && check_cancelled_by_.empty()) check_cancelled_by_ = "disable";
+  log_->info("request: disable (state {}{})", wire_state(last_.state),
+             checking_ ? "; the motion being checked will not start" : "");
   return ok_reply({{"message", d.message}});
 }
 
 json Daemon::perform(const cmd::Stop&, const Decision& d) {
   send_always(core::Command::Kind::stop);
-  log_->info("request: stop (controlled, on the path)");
+  if (checking_ && check_cancelled_by_.empty()) check_cancelled_by_ = "stop";
+  log_->info("request: stop (controlled, on the path{})", checking_ ? "; the motion being checked will not start" : "");
   return ok_reply({{"message", d.message}});
 }
 
@@ -592,6 +635,8 @@ json Daemon::perform(const cmd::Subscribe& c, const Decision&) {
 }
 
 json Daemon::perform(const cmd::Unsubscribe&, const Decision&) {
+  if (server_->current_subscription() == 0)
+    return ok_reply({{"message", "not subscribed on this connection: nothing to unsubscribe"}});
   server_->set_current_subscription(0);
   return ok_reply({{"message", "unsubscribed"}});
 }
@@ -630,30 +675,34 @@ void Daemon::write_flight_record(bool at_shutdown) {
     err = flight_writer_->start(path);
   }
   if (err.empty()) {
-    // A long window (up to 35 s at the cycle rate) takes a while: the watchdog and the
-    // subscribers stay served meanwhile.
+    if (!flight_writer_->notice().empty()) log_->warn("flight record: {}", log_text(flight_writer_->notice()));
+    // A long window (up to 35 s at the cycle rate) takes a while: the watchdog, the
+    // subscribers, and stop and disable from clients stay served meanwhile.
+    const KeepAlive alive = keep_alive();
     std::size_t i = 0;
     for (const core::Telemetry& t : w->samples) {
       if (!flight_writer_->write(t)) break;
-      if (++i % 4096 == 0) {
-        service_watchdog();
-        if (server_) server_->flush();
-      }
+      if (++i % 4096 == 0) alive();
     }
     const auto rep = flight_writer_->stop();
     err = rep && !rep->error.empty() ? rep->error : std::string();
     if (err.empty()) {
+      // Where the file really is (its directory moved meanwhile: where it went).
+      path = rep && !rep->moved_to.empty() ? rep->moved_to : flight_writer_->path();
       last_flight_record_ = path;
       last_flight_fault_cycle_ = w->fault_cycle;
       const double before = static_cast<double>(w->fault_cycle - std::min(w->fault_cycle, w->samples.front().cycle)) /
                             rt_.cfg.base.control.rate_hz;
-      log_->warn("flight record: {} ({} samples, {:.2f} s before the fault{})", log_text(path), w->samples.size(),
+      log_->warn("flight record: {} ({} samples, {:.2f} s before the fault{})", log_path(path), w->samples.size(),
                  before, at_shutdown ? ", cut short by the shutdown" : "");
       publish("flight_record", last_.cycle, {{"file", path}, {"samples", w->samples.size()}});
       std::vector<std::string> errors;
       const std::string written = std::filesystem::path(path).filename().string();
-      for (const std::string& old : trim_flight_records(flight_dir_, flight_->config().max_files, errors, written))
-        log_->info("flight record: removed the oldest, {}", log_text(old));
+      const std::string dir = std::filesystem::path(path).parent_path().string();
+      // Trimmed through the descriptor the record was written beneath, never by the name.
+      for (const std::string& old :
+           trim_flight_records(flight_writer_->directory_fd(), dir, flight_->config().max_files, errors, written))
+        log_->info("flight record: removed the oldest, {}/{}", log_path(dir), log_text(old));
       for (const std::string& e : errors) log_->warn("flight record: {}", log_text(e));
       return;
     }
@@ -676,9 +725,27 @@ json Daemon::perform(const cmd::Record& c, const Decision&) {
 template <class MotionRequest>
 json Daemon::plan_and_start(const MotionRequest& c) {
   const bool holding = last_.pose_measured && last_.state == core::MachineState::holding;
-  const MotionPlanContext ctx{rt_.model, rt_.cfg.benchmark, core::as_vec(holding ? last_.pose_d : last_.pose),
-                              running_as_service(), keep_alive()};
+  // A stop or disable answered during the check (keep_alive serves them) keeps the motion from
+  // starting: the operator who pressed stop must not see the machine move a second later.
+  const MotionPlanContext ctx{rt_.model,
+                              rt_.cfg.benchmark,
+                              core::as_vec(holding ? last_.pose_d : last_.pose),
+                              running_as_service(),
+                              keep_alive(),
+                              [this] { return !check_cancelled_by_.empty(); }};
+  checking_ = motion_request_name(c);
+  check_cancelled_by_.clear();
   MotionPlan plan = plan_motion(ctx, c);
+  const std::string name = std::move(*checking_);
+  const std::string cancelled = std::move(check_cancelled_by_);
+  checking_.reset();
+  check_cancelled_by_.clear();
+  if (!cancelled.empty()) {
+    const std::string m =
+        "motion '" + shown_path(name) + "' not started: a " + cancelled + " was answered while it was being checked";
+    log_->info("{}", log_text(m));
+    return error_reply(ErrorCode::refused, m);
+  }
   if (!plan) {
     if (!plan.error().log.empty()) log_->warn("{}", plan.error().log);
     return error_reply(ErrorCode::refused, plan.error().message);
@@ -716,9 +783,10 @@ void Daemon::on_event(const core::Event& e) {
       const std::string fields = fault_fields(t, bus_names_, e.stop);
       if (e.stop == core::StopCategory::controlled)
         log_->error("{}FAULT: {}; controlled stop on the path, then drives disabled; latched until enable", fields,
-                    fault_message(t, bus_names_));
+                    log_text(fault_message(t, bus_names_)));
       else
-        log_->error("{}FAULT: {}; drives disabled at once; latched until enable", fields, fault_message(t, bus_names_));
+        log_->error("{}FAULT: {}; drives disabled at once; latched until enable", fields,
+                    log_text(fault_message(t, bus_names_)));
       fault_cycle_ = e.cycle;
       publish("fault", e.cycle,
               {{"code", fault_code(t)}, {"message", fault_message(t, bus_names_)}, {"stop", core::to_string(e.stop)}});
@@ -758,9 +826,9 @@ void Daemon::on_event(const core::Event& e) {
       const std::string name =
           e.bus >= 0 ? bus_name(bus_names_, static_cast<std::size_t>(e.bus)) : std::to_string(e.bus);
       if (e.bus_state == core::LinkState::ok)
-        log_->info("bus {}: {}", name, bus_names_.link_state(e.bus_state));
+        log_->info("bus {}: {}", log_text(name), bus_names_.link_state(e.bus_state));
       else
-        log_->warn("bus {}: {}", name, bus_names_.link_state(e.bus_state));
+        log_->warn("bus {}: {}", log_text(name), bus_names_.link_state(e.bus_state));
       publish("bus", e.cycle, {{"bus", name}, {"link", bus_names_.link_state(e.bus_state)}});
       break;
     }
@@ -773,7 +841,7 @@ void Daemon::drain() {
   while (rt_.telemetry.try_pop(t)) {
     any = true;
     // Disk full, I/O error: said now, and again by `record stop`.
-    if (recorder_ && !recorder_->write(t)) log_->error("{}", recorder_->failure());
+    if (recorder_ && !recorder_->write(t)) log_->error("{}", log_text(recorder_->failure()));
     if (flight_) flight_->add(t);
     if (t.state == MachineState::moving || t.state == MachineState::stopping)
       motions_.max_error_um = std::max(motions_.max_error_um, core::as_vec(t.error).cwiseAbs().maxCoeff() * 1e6);
@@ -817,6 +885,7 @@ void Daemon::controlled_shutdown() {
     const auto until = Clock::now() + std::chrono::duration<double>(seconds);
     while (Clock::now() < until) {
       drain();
+      service_watchdog();  // up to 11 s of waiting: the watchdog is served while the loop runs
       if (pred()) return true;
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
     }
@@ -861,10 +930,17 @@ int Daemon::run() {
 // Signals go to a signalfd read by this (supervisor) thread. Blocked before any thread
 // exists (the logger's, the RT thread), so every thread inherits the mask: a SIGTERM must
 // reach the controlled stop, never a thread's default action.
+//
+// None may end the daemon without that stop: SIGXFSZ (a recording or the log at the file-size
+// limit) and SIGPIPE (stderr a pipe whose reader went away) are ignored, so that the write
+// fails (EFBIG, EPIPE) and is reported; SIGTTIN and SIGTTOU (a background job reading or
+// writing its terminal) are ignored too, or the kernel would stop the process, RT loop and
+// all. SIGTSTP, SIGUSR1 and SIGUSR2 (whose default would stop or end it) are read and logged.
 void Daemon::install_signals() {
+  for (int s : {SIGXFSZ, SIGPIPE, SIGTTIN, SIGTTOU}) ::signal(s, SIG_IGN);
   sigset_t sigs;
   sigemptyset(&sigs);
-  for (int s : {SIGTERM, SIGINT, SIGHUP}) sigaddset(&sigs, s);
+  for (int s : {SIGTERM, SIGINT, SIGHUP, SIGTSTP, SIGUSR1, SIGUSR2}) sigaddset(&sigs, s);
   pthread_sigmask(SIG_BLOCK, &sigs, nullptr);
   sfd_ = signalfd(-1, &sigs, SFD_NONBLOCK | SFD_CLOEXEC);
 }
@@ -888,7 +964,7 @@ int Daemon::load_configuration() {
   } catch (const ConfigError& e) {
     // 66 when the file itself cannot be read (systemd: NOINPUT), 78 when its text is invalid.
     const int rc = exit_code::for_config_error({e.file(), opt_.config_path, opt_.overlay_path});
-    log_->error("{}: {}", rc == exit_code::no_input ? "cannot read the config" : "invalid config", e.what());
+    log_->error("{}: {}", exit_code::config_error_words(rc, e.file(), opt_.overlay_path), log_text(e.what()));
     return rc;
   }
   rt_.model = make_model(rt_.cfg.base.machine);
@@ -904,7 +980,7 @@ int Daemon::load_configuration() {
 
 int Daemon::check_bus_budget() {
   if (const std::string err = daemon::check_bus_budget(rt_.cfg); !err.empty()) {
-    log_->error("{}", err);
+    log_->error("{}", log_text(err));
     return kExitConfig;
   }
   return 0;
@@ -918,11 +994,10 @@ int Daemon::create_core() {
   active_gains_ = rt_.cfg.controller.gains;
   rt_.receive_deadline_ns = static_cast<double>(rt_.cfg.supervision.receive_deadline_ns);
   if (opt_.receive_deadline_us > 0) {
-    const double period_us = 1e6 / rt_.cfg.base.control.rate_hz;
-    if (opt_.receive_deadline_us > 0.9 * period_us) {
-      log_->error("--receive-deadline-us {}: must be at most 90 % of the period ({:.0f} us)", opt_.receive_deadline_us,
-                  0.9 * period_us);
-      return kExitUsage;
+    // The rule --check applies too (command_line.hpp).
+    if (const OptionRefusal r = check_receive_deadline(opt_.receive_deadline_us, rt_.cfg.base.control.rate_hz)) {
+      log_->error("{}", r.message);
+      return r.exit_code;
     }
     rt_.receive_deadline_ns = opt_.receive_deadline_us * 1e3;
   }
@@ -942,7 +1017,7 @@ int Daemon::start_drives() {
 int Daemon::open_recorder() {
   auto rec = daemon::open_recorder(opt_.record_dirs, rt_.cfg.base.control.rate_hz);
   if (!rec) {
-    log_->error("{}", rec.error());
+    log_->error("{}", log_text(rec.error()));
     return kExitCreate;
   }
   recorder_ = std::move(rec).value();
@@ -960,7 +1035,7 @@ int Daemon::open_recorder() {
     auto w =
         dir.empty() || ec ? decltype(Recorder::open(fo))(std::string("no recording directory")) : Recorder::open(fo);
     if (!w) {
-      log_->warn("flight recorder off: {} (pkmd --record-dir DIR gives it one)", w.error());
+      log_->warn("flight recorder off: {} (pkmd --record-dir DIR gives it one)", log_text(w.error()));
     } else {
       flight_writer_ = std::move(w).value();
       flight_dir_ = dir;
@@ -982,7 +1057,7 @@ int Daemon::open_control_socket() {
   if (!opt_.socket_group.empty()) {
     auto g = resolve_group(opt_.socket_group);
     if (!g) {
-      log_->error("--socket-group: {}", g.error());
+      log_->error("--socket-group: {}", log_text(g.error()));
       return kExitUsage;
     }
     sc.group = g.value();
@@ -997,7 +1072,7 @@ int Daemon::open_control_socket() {
           log_->debug("control socket: {}", log_text(e.message));
       });
   if (!server) {
-    log_->error("control socket: {}", server.error());
+    log_->error("control socket: {}", log_text(server.error()));
     // No permission to create it in its directory: 77 (systemd: NOPERM); anything else, 73.
     const std::string dir = std::filesystem::path(sc.path).parent_path().string();
     return ::access(dir.empty() ? "." : dir.c_str(), W_OK | X_OK) != 0 && errno == EACCES ? exit_code::no_permission
@@ -1041,7 +1116,7 @@ int Daemon::start_rt_thread() {
 // signals. Until SIGTERM/SIGINT (false) or the drives' start-up failed (true).
 bool Daemon::supervise() {
   log_->info("pkmd: {} drives on {} buses, control socket {}", bus_names_.drives.size(), bus_names_.links.size(),
-             server_->path());
+             log_text(server_->path()));
   bool ready = false;
   watchdog_ = watchdog_interval();
   last_ping_ = Clock::now();
@@ -1053,7 +1128,7 @@ bool Daemon::supervise() {
     if (!ready && last_.bus_phase == core::BusPhase::operational) {
       ready = true;
       notify_ready("drives up, disabled");
-      log_->info("{}; ready", bus_names_.up);
+      log_->info("{}; ready", log_text(bus_names_.up));
     }
     if (!ready && last_.bus_phase == core::BusPhase::failed) {
       startup_failed = true;
@@ -1080,6 +1155,14 @@ bool Daemon::serve_signals() {
     notify_ready();
     return false;
   }
+  if (si.ssi_signo != SIGTERM && si.ssi_signo != SIGINT) {
+    log_->warn("signal {} from pid {} ignored (SIGTERM or SIGINT stops pkmd, SIGHUP reloads)",
+               si.ssi_signo == SIGTSTP   ? "SIGTSTP"
+               : si.ssi_signo == SIGUSR1 ? "SIGUSR1"
+                                         : "SIGUSR2",
+               si.ssi_pid);
+    return false;
+  }
   log_->info("signal {}: stopping", si.ssi_signo == SIGTERM ? "SIGTERM" : "SIGINT");
   controlled_shutdown();
   return true;
@@ -1097,8 +1180,8 @@ int Daemon::shut_down(bool startup_failed) {
   if (startup_failed) {
     // The RT thread has ended: the bus may be read from here now.
     for (std::size_t j = 0; j < rt_.drive_bus->drive_count(); ++j)
-      if (auto why = rt_.bus_owner->startup_error(j); !why.empty()) log_->error("drive {}: {}", j + 1, why);
-    log_->error("{} failed (phase {})", bus_names_.startup, core::to_string(last_.bus_phase));
+      if (auto why = rt_.bus_owner->startup_error(j); !why.empty()) log_->error("drive {}: {}", j + 1, log_text(why));
+    log_->error("{} failed (phase {})", log_text(bus_names_.startup), core::to_string(last_.bus_phase));
   }
   const auto snap = rt_.stats->snapshotFromNonRT();
   log_->info("loop statistics at shutdown{}:\n{}", rt::kernel_is_preempt_rt() ? "" : " (not a PREEMPT_RT kernel)",

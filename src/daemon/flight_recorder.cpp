@@ -1,11 +1,19 @@
 // SPDX-License-Identifier: Apache-2.0
 #include "pkmd/daemon/flight_recorder.hpp"
 
+#include <dirent.h>
+#include <fcntl.h>
+#include <sys/stat.h>
+
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <ctime>
-#include <filesystem>
+#include <memory>
 #include <system_error>
+
+#include "pkmd/common/quoted_text.hpp"
+#include "pkmd/common/unique_fd.hpp"
 
 namespace pkmd::daemon {
 
@@ -55,36 +63,60 @@ std::string flight_record_name(std::int64_t unix_ms, const std::string& cause) {
   return std::string("fault-") + stamp + "-" + c + ".csv";
 }
 
-std::vector<std::string> trim_flight_records(const std::string& dir, std::size_t keep, std::vector<std::string>& errors,
-                                             const std::string& written) {
-  namespace fs = std::filesystem;
-  std::vector<std::pair<fs::file_time_type, std::string>> found;
+std::vector<std::string> trim_flight_records(int dir_fd, const std::string& shown_dir, std::size_t keep,
+                                             std::vector<std::string>& errors, const std::string& written) {
+  const auto fail = [&](const std::string& what, int e) {
+    errors.push_back(shown_path(shown_dir) + ": " + what + ": " + std::generic_category().message(e));
+    return std::vector<std::string>{};
+  };
+  // A readable descriptor of the very directory dir_fd holds (an O_PATH one cannot be listed):
+  // never the name, which may lead elsewhere by now.
+  UniqueFd listing(::openat(dir_fd, ".", O_RDONLY | O_DIRECTORY | O_CLOEXEC));
+  if (!listing.valid()) return fail("cannot list it", errno);
+  DIR* d = ::fdopendir(listing.get());
+  if (d == nullptr) return fail("cannot list it", errno);
+  listing.release();  // closedir() closes it
+  const std::unique_ptr<DIR, int (*)(DIR*)> closer(d, ::closedir);
+  const int fd = ::dirfd(d);
+  struct Found {
+    std::timespec mtime;
+    std::string name;
+  };
+  std::vector<Found> found;
   bool has_written = false;
-  std::error_code ec;
-  for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
-    const std::string n = it->path().filename().string();
+  // Bounded: a directory of millions of entries is not read to its end by the supervisor.
+  std::size_t seen = 0;
+  for (errno = 0; const dirent* e = ::readdir(d); errno = 0) {
+    if (++seen > kMaxTrimEntries) {
+      errors.push_back(shown_path(shown_dir) + ": more than " + std::to_string(kMaxTrimEntries) +
+                       " entries; only the first were looked at");
+      break;
+    }
+    const std::string n = e->d_name;
     if (n.size() < 10 || n.rfind("fault-", 0) != 0 || n.compare(n.size() - 4, 4, ".csv") != 0) continue;
-    std::error_code sec;
-    if (!fs::is_regular_file(it->symlink_status(sec)) || sec) continue;  // a symlink or anything else: not ours
+    struct stat st {};
+    // lstat beneath the descriptor: a symlink or anything else is not ours.
+    if (::fstatat(fd, n.c_str(), &st, AT_SYMLINK_NOFOLLOW) != 0 || !S_ISREG(st.st_mode)) continue;
     if (n == written) {
       has_written = true;
       continue;
     }
-    const auto t = it->last_write_time(sec);
-    found.emplace_back(sec ? fs::file_time_type::min() : t, n);
+    found.push_back(Found{st.st_mtim, n});
   }
-  if (ec) errors.push_back(dir + ": " + ec.message());
-  std::sort(found.begin(), found.end());
-  std::vector<std::string> names;
-  for (auto& f : found) names.push_back(std::move(f.second));
+  if (errno != 0) errors.push_back(shown_path(shown_dir) + ": " + std::generic_category().message(errno));
+  std::sort(found.begin(), found.end(), [](const Found& a, const Found& b) {
+    if (a.mtime.tv_sec != b.mtime.tv_sec) return a.mtime.tv_sec < b.mtime.tv_sec;
+    if (a.mtime.tv_nsec != b.mtime.tv_nsec) return a.mtime.tv_nsec < b.mtime.tv_nsec;
+    return a.name < b.name;
+  });
   if (has_written) keep = keep > 0 ? keep - 1 : 0;
   std::vector<std::string> removed;
-  for (std::size_t i = 0; names.size() - i > keep; ++i) {
-    std::error_code rec;
-    if (fs::remove(fs::path(dir) / names[i], rec))
-      removed.push_back(names[i]);
-    else if (rec)
-      errors.push_back(names[i] + ": " + rec.message());
+  for (std::size_t i = 0; found.size() - i > keep; ++i) {
+    // unlinkat beneath the same descriptor: the name is looked up in this directory only.
+    if (::unlinkat(fd, found[i].name.c_str(), 0) == 0)
+      removed.push_back(found[i].name);
+    else if (errno != ENOENT)
+      errors.push_back(shown_path(found[i].name) + ": " + std::generic_category().message(errno));
   }
   return removed;
 }

@@ -2,6 +2,7 @@
 #include "pkmd/daemon/motion_plan.hpp"
 
 #include "pkmd/common/escaped.hpp"
+#include "pkmd/common/quoted_text.hpp"
 #include "pkmd/control/point_to_point.hpp"
 #include "pkmd/control/trajectory_file.hpp"
 #include "pkmd/daemon/sandbox_hint.hpp"
@@ -15,10 +16,12 @@ MotionRefusal refusal(std::string message) { return MotionRefusal{std::move(mess
 // Every motion is checked in full in strut space before it starts; a refusal is logged (the
 // other refusals are the client's own input, answered only).
 MotionPlan checked(const MotionPlanContext& ctx, std::unique_ptr<const Trajectory> t, std::string name) {
+  // Stopped while the file was read and parsed: the motion is not checked (the caller refuses it).
+  if (ctx.cancelled && ctx.cancelled()) return refusal("not checked: a stop or disable came first");
   const MotionCheckResult chk = check_motion(ctx.model, *t, motion_limits_for(ctx.model), ctx.keep_alive);
   if (!chk.ok())
-    return MotionRefusal{name + " refused: " + chk.message,
-                         "motion '" + escaped(name) + "' refused: " + escaped(chk.message)};
+    return MotionRefusal{shown_path(name) + " refused: " + chk.message,
+                         "motion '" + shown_path(name) + "' refused: " + escaped(chk.message)};
   return PlannedMotion{std::move(t), std::move(name)};
 }
 
@@ -37,7 +40,7 @@ MotionPlan file_motion(const MotionPlanContext& ctx, const std::string& path) {
   if (!f) {
     const bool unopened = f.error().find("cannot open") != std::string::npos;
     const std::string hint =
-        unopened ? sandbox_hint(path, FileUse::read, ctx.service, "trajectory files", "/var/lib/pkmd") : "";
+        unopened ? sandbox_hint(shown_path(path), FileUse::read, ctx.service, "trajectory files", "/var/lib/pkmd") : "";
     return refusal(f.error() + hint);
   }
   // Approach from here to the file's first pose, then the file.

@@ -33,7 +33,7 @@ RecordReply answer_record(Recorder& r, const cmd::Record& c) {
 
 std::optional<std::string> end_at_shutdown(Recorder& r) {
   if (!r.recording()) return std::nullopt;
-  return r.request(cmd::Record{}).log;
+  return escaped(r.request(cmd::Record{}).log);
 }
 
 }  // namespace pkmd::daemon

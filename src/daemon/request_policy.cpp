@@ -4,6 +4,8 @@
 #include <type_traits>
 #include <variant>
 
+#include "pkmd/common/quoted_text.hpp"
+
 namespace pkmd::daemon {
 namespace {
 
@@ -14,7 +16,13 @@ Decision act(std::string message = {}) { return {Verdict::act, ErrorCode::intern
 Decision answer(std::string message) { return {Verdict::answer, ErrorCode::internal, std::move(message)}; }
 Decision refuse(ErrorCode code, std::string message) { return {Verdict::refuse, code, std::move(message)}; }
 
-std::string motion_words(const BookedMotion& b) { return "motion " + std::to_string(b.id) + " '" + b.name + "'"; }
+std::string motion_words(const BookedMotion& b) {
+  return "motion " + std::to_string(b.id) + " '" + shown_path(b.name) + "'";
+}
+
+std::string checked_words(const MachineSnapshot& m) {
+  return m.checking ? "the motion being checked ('" + shown_path(*m.checking) + "') will not start" : std::string();
+}
 
 // The RT side enables from disabled, disabling or faulted only; the answer says what it does
 // with this one.
@@ -36,20 +44,33 @@ Decision enable(const MachineSnapshot& m) {
 }
 
 Decision disable(const MachineSnapshot& m) {
-  if (m.state == MachineState::faulted) return act("drives already disabled by the fault (latched until enable)");
-  if (m.state == MachineState::disabled) return act("already disabled");
-  if (m.motion) return act("disabling; " + motion_words(*m.motion) + " ends here");
-  return act("disabling");
+  const std::string checked = m.checking ? "; " + checked_words(m) : std::string();
+  if (m.state == MachineState::faulted)
+    return act("drives already disabled by the fault (latched until enable)" + checked);
+  if (m.state == MachineState::disabled) return act("already disabled" + checked);
+  if (m.state == MachineState::disabling) return act("already disabling" + checked);
+  if (m.motion) return act("disabling; " + motion_words(*m.motion) + " ends here" + checked);
+  return act("disabling" + checked);
 }
 
 // The RT side stops a moving machine only.
 Decision stop(const MachineSnapshot& m) {
   if (m.state == MachineState::stopping) return answer("already stopping on the path");
-  if (m.state != MachineState::moving && !m.motion_running) return answer("no motion to stop");
+  if (m.state != MachineState::moving && !m.motion_running) {
+    if (m.checking) return act("stopped: " + checked_words(m));
+    return answer("no motion to stop");
+  }
   return act("stopping on the path");
 }
 
 Decision mode(const MachineSnapshot& m) {
+  // The RT side changes the mode at rest only; enabling and disabling are not at rest, and the
+  // refusal names them (the machine is still, it is the drives that are switching).
+  if (m.state == MachineState::enabling)
+    return refuse(ErrorCode::not_at_standstill,
+                  "the drives are enabling: the mode changes once they are enabled (state \"enabled\")");
+  if (m.state == MachineState::disabling)
+    return refuse(ErrorCode::not_at_standstill, "the drives are disabling: the mode changes once they are disabled");
   const bool at_rest =
       m.state == MachineState::holding || m.state == MachineState::disabled || m.state == MachineState::faulted;
   if (!at_rest || m.motion) return refuse(ErrorCode::not_at_standstill, "the mode changes only at standstill");

@@ -389,5 +389,57 @@ TEST(TrajectoryFile, RefusesControlBytesNamingLineAndColumn) {
   EXPECT_CONTAINS(f.error(), "/etc/passwd\\x00.csv: the file name contains a NUL byte");
 }
 
+// Refusals quote a few dozen bytes of what they refuse, whatever its length: a first line of
+// 'a' and 32 MiB of 0xff was quoted whole (a 128 MiB message, 168 MB as a reply line); a field
+// of 1 MiB the same; a line of 16 million commas is counted, never split into 16 million
+// fields; a name of 4000 bytes is shown by its head and tail.
+TEST(TrajectoryFile, ARefusalQuotesAFewDozenBytesWhateverTheInput) {
+  const std::size_t big = kMaxFileBytes - 100;
+  std::string header(1, 'a');  // (appended: gcc 12 warns about a + std::string(n, c) here)
+  header.append(big - 20, '\xff').append("\n0,0,0,0.8,0,0,0\n");
+  std::string e = error_of(header);
+  EXPECT_CONTAINS(e, "test.csv:1: header must be 't,x,y,z,a,b,c', got 'a\\xFF\\xFF");
+  EXPECT_CONTAINS(e, "... (" + std::to_string(big - 19) + " bytes)");
+  EXPECT_LT(e.size(), 400u);
+  header.clear();
+  header.shrink_to_fit();
+
+  const std::string head = "t,x,y,z,a,b,c\n0,0,0,0.8,0,0,0\n";
+  const auto row = [&](const std::string& start, std::size_t n, char c) {
+    std::string r = head;
+    r.append(start).append(n, c).append("\n");
+    return r;
+  };
+  e = error_of(row("0.5,0,0,0.8,0,0,", 1 << 20, '\xff'));
+  EXPECT_CONTAINS(e, "test.csv:3: column 'c': not a number: '\\xFF");
+  EXPECT_LT(e.size(), 400u);
+  e = error_of(row("0.5,0,0,0.8,0,0,1e", 1 << 20, '9'));
+  EXPECT_LT(e.size(), 400u) << e.substr(0, 400);
+
+  e = error_of(row("", 16u << 20, ','));
+  EXPECT_CONTAINS(e, "test.csv:3: expected 7 columns t,x,y,z,a,b,c, found " + std::to_string((16u << 20) + 1));
+  EXPECT_LT(e.size(), 400u);
+
+  std::string name = "/srv/";
+  name.append(4000, '\x01').append("/end.csv");
+  auto f = TrajectoryFile::parse(model(), "x\n", {}, name);
+  ASSERT_FALSE(f);
+  EXPECT_LT(f.error().size(), 1200u) << f.error().substr(0, 1200);
+  EXPECT_CONTAINS(f.error(), "/end.csv:1: header must be");
+  EXPECT_CONTAINS(f.error(), "bytes left out");
+}
+
+// A single long line (a row of 4 MiB) keeps the supervisor alive while it is scanned: the
+// keep-alive counted rows only, and a one-row file called it not at all.
+TEST(TrajectoryFile, ALongLineKeepsTheSupervisorAliveWhileItIsScanned) {
+  int calls = 0;
+  const KeepAlive alive = [&] { ++calls; };
+  std::string text = "t,x,y,z,a,b,c\n0,0,0,0.8,0,0,0 #";
+  text.append(4u << 20, 'x').append("\n");
+  auto f = TrajectoryFile::parse(model(), text, {}, "long.csv", alive);
+  ASSERT_FALSE(f);
+  EXPECT_GE(calls, 8) << "4 MiB scanned with " << calls << " keep-alive calls";
+}
+
 }  // namespace
 }  // namespace pkmd

@@ -725,3 +725,228 @@ TEST(ControlServer, RepliesWithTextThatIsNotUtf8AreStillWellFormed) {
   // And the connection goes on.
   EXPECT_EQ(c.request(R"({"cmd":"status"})")["ok"], true);
 }
+
+// ---- requests that must not wait behind a long one (issue 14, defect 1) --------------------
+
+// While the handler works on a long request (the daemon checks a trajectory file for a second,
+// calling its keep-alive), serve_urgent() answers stop, disable and status from the other
+// connections, a new one (pkmctl stop connects anew) and an existing session alike, in the first
+// call after they were sent; a connection whose next request is anything else keeps its order
+// (its status is answered, then its move and stop wait for the long request's reply). Nothing is
+// nested: serve_urgent() inside a request it answers does nothing. Single-threaded: the
+// handler sends the other clients' requests itself, so "sent before the call" is certain.
+TEST(ControlServer, StopAndDisableFromOtherConnectionsAreAnsweredDuringALongRequest) {
+  TempDir dir;
+  const std::string path = dir.file("pkmd.sock");
+  std::vector<std::string> order;
+  ControlServer* srv = nullptr;
+  std::unique_ptr<TimedClient> fresh, session, pipelined;
+  int rounds_to_answer = -1;
+  std::size_t nested = 99;
+  const ControlServer::Handler handler = [&](const Request& r) -> json {
+    const std::string name = command_name(r.command);
+    if (!std::holds_alternative<cmd::Run>(r.command)) {
+      order.push_back(name + ":" + r.id.dump());
+      if (std::holds_alternative<cmd::Stop>(r.command)) nested = srv->serve_urgent();
+      return ok_reply({{"cmd", name}});
+    }
+    order.push_back("run");
+    fresh = std::make_unique<TimedClient>(path, 2000);
+    EXPECT_TRUE(fresh->send(R"({"cmd":"stop","id":"fresh"})"
+                            "\n"));
+    EXPECT_TRUE(session->send(R"({"cmd":"disable","id":"session"})"
+                              "\n"));
+    EXPECT_TRUE(pipelined->send(R"({"cmd":"status","id":"p1"})"
+                                "\n"
+                                R"({"cmd":"move","pose":[0,0,0.8,0,0,0],"id":"p2"})"
+                                "\n"
+                                R"({"cmd":"stop","id":"p3"})"
+                                "\n"));
+    // The check's keep-alive intervals, each with one serve_urgent().
+    for (int k = 1; k <= 10; ++k) {
+      srv->serve_urgent();
+      if (order.size() >= 4) {
+        rounds_to_answer = k;
+        break;
+      }
+    }
+    order.push_back("run done");
+    return ok_reply({{"cmd", name}});
+  };
+  auto opened = ControlServer::open(config_at(dir), handler);
+  ASSERT_TRUE(opened.ok()) << opened.error();
+  const std::unique_ptr<ControlServer> server = std::move(opened).value();
+  srv = server.get();
+  TimedClient runner(path, 2000);
+  session = std::make_unique<TimedClient>(path, 2000);
+  pipelined = std::make_unique<TimedClient>(path, 2000);
+  for (int i = 0; i < 3; ++i) srv->run_once(0);
+  ASSERT_EQ(srv->client_count(), 3u);
+  ASSERT_TRUE(runner.send(R"({"cmd":"run","trajectory":"benchmark","id":"run"})"
+                          "\n"));
+  for (int i = 0; i < 5; ++i) srv->run_once(0);
+
+  EXPECT_EQ(rounds_to_answer, 1) << "answered in the first keep-alive interval after they were sent";
+  ASSERT_GE(order.size(), 7u);
+  EXPECT_EQ(order[0], "run");
+  const std::vector<std::string> during(order.begin() + 1, order.begin() + 4);
+  for (const char* k : {"stop:\"fresh\"", "disable:\"session\"", "status:\"p1\""})
+    EXPECT_NE(std::find(during.begin(), during.end(), k), during.end()) << k << " answered during the long request";
+  EXPECT_EQ(order[4], "run done");
+  EXPECT_EQ(order[5], "move:\"p2\"") << "the pipelined move waited, in order";
+  EXPECT_EQ(order[6], "stop:\"p3\"") << "and the stop behind it too";
+  EXPECT_EQ(nested, 0u) << "serve_urgent() inside a request it answers does nothing";
+  EXPECT_EQ(json::parse(fresh->read_line().value_or("{}")).value("id", ""), "fresh");
+  EXPECT_EQ(json::parse(session->read_line().value_or("{}")).value("id", ""), "session");
+  for (const char* id : {"p1", "p2", "p3"})
+    EXPECT_EQ(json::parse(pipelined->read_line().value_or("{}")).value("id", ""), id) << "replies in request order";
+  EXPECT_EQ(json::parse(runner.read_line().value_or("{}")).value("id", ""), "run");
+}
+
+// ---- a connect-and-close flood (issue 14, defect 3) -----------------------------------------
+
+namespace {
+ControlServerConfig flood_config(const TempDir& dir) {
+  ControlServerConfig c = config_at(dir);
+  c.backlog = 128;  // the test's connections wait in it, none blocks
+  return c;
+}
+}  // namespace
+
+// Connections whose peer has hung up hold no slot: those accepted and closed since (all 16
+// sessions and 4 spares), and those closed before they were even accepted (connect and close).
+// A stop after them is answered. (The dead ones counted until the end of the round, and closed
+// ones were accepted into the slots: two connect/close loops turned 14 stops in a row away.)
+TEST(ControlServer, ConnectionsClosedByTheirPeersHoldNoSlot) {
+  TempDir dir;
+  FakeDaemon d;
+  EventLog log;
+  FakeClockServer s(flood_config(dir), d.handler(), log.sink());
+  const std::string path = dir.file("pkmd.sock");
+  {
+    std::vector<std::unique_ptr<TimedClient>> held;
+    for (int i = 0; i < 20; ++i) held.push_back(std::make_unique<TimedClient>(path, 1000));
+    s.pump();
+    ASSERT_EQ(s.server->client_count(), 20u);
+  }  // all 20 closed by their peers
+  TimedClient stop1(path, 1000);
+  ASSERT_TRUE(stop1.send(R"({"cmd":"stop","id":1})"
+                         "\n"));
+  s.pump();
+  EXPECT_EQ(json::parse(stop1.read_line().value_or("{}")).value("ok", false), true) << "after 20 hung-up sessions";
+
+  for (int i = 0; i < 40; ++i) TimedClient(path, 1000);  // connect and close, never accepted
+  TimedClient stop2(path, 1000);
+  ASSERT_TRUE(stop2.send(R"({"cmd":"stop","id":2})"
+                         "\n"));
+  s.pump();
+  EXPECT_EQ(json::parse(stop2.read_line().value_or("{}")).value("ok", false), true) << "after 40 connect-and-close";
+  EXPECT_EQ(log.count(ServerEventKind::busy), 0u);
+  EXPECT_LE(s.server->client_count(), 2u);
+}
+
+// Within one round: every slot is taken when a connection comes in, but the peers of most of
+// them hung up after the round's poll. They are found (and let go) before it is turned away.
+TEST(ControlServer, HungUpClientsAreFoundBeforeAConnectionIsTurnedAway) {
+  TempDir dir;
+  EventLog log;
+  const std::string path = dir.file("pkmd.sock");
+  std::vector<std::unique_ptr<TimedClient>> others;
+  std::unique_ptr<TimedClient> late;
+  FakeDaemon d;
+  const ControlServer::Handler inner = d.handler();
+  // The first session's request closes the others' side and connects `late`, which asks for a
+  // stop: after the poll, before the round's accepts.
+  const ControlServer::Handler handler = [&](const Request& r) -> json {
+    if (std::holds_alternative<cmd::Home>(r.command)) {
+      others.clear();
+      late = std::make_unique<TimedClient>(path, 1000);
+      EXPECT_TRUE(late->send(R"({"cmd":"stop","id":"late"})"
+                             "\n"));
+    }
+    return inner(r);
+  };
+  FakeClockServer s(flood_config(dir), handler, log.sink());
+  TimedClient first(path, 1000);
+  s.pump();
+  for (int i = 0; i < 19; ++i) others.push_back(std::make_unique<TimedClient>(path, 1000));
+  s.pump();
+  ASSERT_EQ(s.server->client_count(), 20u) << "16 sessions and 4 spares";
+  TimedClient pending(path, 1000);  // waits in the backlog: the round's poll sees the socket readable
+  ASSERT_TRUE(first.send(R"({"cmd":"home","id":"home"})"
+                         "\n"));
+  s.server->run_once(0);
+  s.pump();
+  EXPECT_EQ(json::parse(first.read_line().value_or("{}")).value("id", ""), "home");
+  ASSERT_TRUE(late);
+  const json r = json::parse(late->read_line().value_or("{}"));
+  EXPECT_EQ(r.value("ok", false), true) << r.dump();
+  EXPECT_EQ(log.count(ServerEventKind::busy), 0u) << "nobody turned away";
+}
+
+// Refusals a client causes at will are logged five times per kind in 10 s, then counted and
+// summed up once the window is over (86,885 warnings in 8 s came from a connect flood).
+TEST(ControlServer, TurnedAwayConnectionsAreToldAFewTimesThenSummedUp) {
+  TempDir dir;
+  FakeDaemon d;
+  EventLog log;
+  ControlServerConfig cfg = flood_config(dir);
+  cfg.max_clients = 1;
+  cfg.spare_clients = 0;
+  FakeClockServer s(cfg, d.handler(), log.sink());
+  const std::string path = dir.file("pkmd.sock");
+  TimedClient session(path, 1000);
+  s.pump();
+  std::vector<std::unique_ptr<TimedClient>> turned;
+  for (int i = 0; i < 30; ++i) turned.push_back(std::make_unique<TimedClient>(path, 1000));
+  s.pump();
+  for (const auto& c : turned) {
+    const json r = json::parse(c->read_line().value_or("{}"));
+    EXPECT_EQ(r["error"].value("code", ""), "busy") << r.dump();
+    EXPECT_EQ(r.value("protocol", 0), kProtocolVersion) << "the server's own replies say the protocol too";
+  }
+  EXPECT_EQ(log.count(ServerEventKind::busy), 5u) << "five told";
+  s.advance(std::chrono::seconds(11));
+  EXPECT_EQ(log.count(ServerEventKind::busy), 6u) << "and one line for the rest";
+  EXPECT_TRUE(log.has(ServerEventKind::busy, "25 more like this in the last 11.0 s")) << "the count of the rest";
+  EXPECT_TRUE(log.has(ServerEventKind::busy, "refused 30 connections or requests in all"));
+  // A new window: told again.
+  TimedClient again(path, 1000);
+  s.pump();
+  EXPECT_EQ(log.count(ServerEventKind::busy), 7u);
+}
+
+// Every reply says the protocol (the server's own answers too) and none is unbounded: a reply
+// the handler built over kMaxReplyBytes becomes an internal error naming its size (a refused
+// file once answered a 167,771,799-byte line).
+TEST(ControlServer, EveryReplySaysTheProtocolAndNoneIsLongerThanTheLimit) {
+  TempDir dir;
+  const ControlServer::Handler handler = [](const Request& r) -> json {
+    if (std::holds_alternative<cmd::Run>(r.command)) return error_reply(ErrorCode::refused, std::string(1u << 20, 'x'));
+    return ok_reply();
+  };
+  FakeClockServer s(config_at(dir), handler);
+  TimedClient c(dir.file("pkmd.sock"), 1000);
+  s.pump();
+  ASSERT_TRUE(c.send(R"({"cmd":"run","trajectory":"benchmark","id":7})"
+                     "\n"
+                     "not json\n"
+                     R"({"cmd":"status"})"
+                     "\n"));
+  s.pump();
+  const auto big = c.read_line();
+  ASSERT_TRUE(big);
+  EXPECT_LE(big->size() + 1, kMaxReplyBytes);
+  const json r = json::parse(*big);
+  EXPECT_EQ(r["error"].value("code", ""), "internal") << r.dump();
+  EXPECT_NE(r["error"].value("message", "").find("a reply may have"), std::string::npos) << r.dump();
+  EXPECT_EQ(r["id"], 7);
+  // The server's own reply (to a line that is no request) says the protocol; a handler's is
+  // sent as the handler built it (pkmd's handler adds it), so a stand-in of an older pkmd
+  // stays one.
+  const json bad = json::parse(c.read_line().value_or("{}"));
+  EXPECT_EQ(bad.value("protocol", 0), kProtocolVersion) << bad.dump();
+  const json handled = json::parse(c.read_line().value_or("{}"));
+  EXPECT_TRUE(handled.value("ok", false)) << handled.dump();
+  EXPECT_FALSE(handled.contains("protocol")) << handled.dump();
+}

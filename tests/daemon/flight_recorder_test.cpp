@@ -4,12 +4,14 @@
 // newest files without touching symlinks or other files.
 #include "pkmd/daemon/flight_recorder.hpp"
 
+#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
 
+#include "pkmd/common/unique_fd.hpp"
 #include "temp_dir.hpp"
 
 using namespace pkmd;
@@ -23,6 +25,9 @@ core::Telemetry sample(std::uint64_t cycle) {
   t.t = static_cast<double>(cycle) / 1000.0;
   return t;
 }
+
+// The directory as the daemon holds it (O_PATH, as the recorder opens it).
+UniqueFd dir_fd(const std::string& path) { return UniqueFd(::open(path.c_str(), O_PATH | O_DIRECTORY | O_CLOEXEC)); }
 
 FlightRecorderConfig cfg(double before, double after, std::uint32_t files = 20) {
   FlightRecorderConfig c;
@@ -115,10 +120,11 @@ TEST(FlightRecorder, TrimNeverRemovesTheRecordJustWritten) {
   const std::string written = "fault-20261224T045419.321Z-drive_fault.csv";
   touch(dir.file(written));
   std::vector<std::string> errors;
-  const auto removed = trim_flight_records(dir.path(), 3, errors, written);
+  const UniqueFd fd = dir_fd(dir.path());
+  const auto removed = trim_flight_records(fd.get(), dir.path(), 3, errors, written);
   EXPECT_EQ(removed, (std::vector<std::string>{"fault-20990101T000000.000Z-a.csv"}));
   EXPECT_TRUE(fs::exists(dir.file(written)));
-  EXPECT_EQ(trim_flight_records(dir.path(), 1, errors, written).size(), 2u);
+  EXPECT_EQ(trim_flight_records(fd.get(), dir.path(), 1, errors, written).size(), 2u);
   EXPECT_TRUE(fs::exists(dir.file(written))) << "kept even when only one may stay";
 }
 
@@ -133,7 +139,8 @@ TEST(FlightRecorder, TrimKeepsTheNewestRealFaultFilesOnly) {
   touch(dir.file("fault-notes.txt"));
   touch(dir.file("other.csv"));
   std::vector<std::string> errors;
-  const auto removed = trim_flight_records(dir.path(), 2, errors);
+  const UniqueFd fd = dir_fd(dir.path());
+  const auto removed = trim_flight_records(fd.get(), dir.path(), 2, errors);
   EXPECT_TRUE(errors.empty());
   EXPECT_EQ(removed,
             (std::vector<std::string>{"fault-20260101T000000.000Z-a.csv", "fault-20260102T000000.000Z-b.csv"}));
@@ -142,7 +149,35 @@ TEST(FlightRecorder, TrimKeepsTheNewestRealFaultFilesOnly) {
     EXPECT_TRUE(std::filesystem::exists(dir.file(n))) << n;
   EXPECT_TRUE(std::filesystem::is_symlink(dir.file("fault-20000101T000000.000Z-link.csv")));
   EXPECT_TRUE(std::filesystem::is_directory(dir.file("fault-19990101T000000.000Z-dir.csv")));
-  EXPECT_TRUE(trim_flight_records(dir.path(), 2, errors).empty()) << "nothing more to remove";
-  EXPECT_TRUE(trim_flight_records(dir.file("missing"), 2, errors).empty());
-  EXPECT_EQ(errors.size(), 1u) << "a missing directory is an error, said";
+  EXPECT_TRUE(trim_flight_records(fd.get(), dir.path(), 2, errors).empty()) << "nothing more to remove";
+  EXPECT_TRUE(trim_flight_records(-1, dir.file("missing"), 2, errors).empty());
+  EXPECT_EQ(errors.size(), 1u) << "a directory that cannot be listed is an error, said";
+}
+
+// The record directory moved away and its name made a symlink to another directory (the
+// daemon's writer holds the directory it opened at start-up): the trim goes through that
+// directory's descriptor, never the name, so the other directory's fault-*.csv files stay.
+// (It went by name: four files of the victim directory were deleted.)
+TEST(FlightRecorder, TrimGoesThroughTheDescriptorNeverTheNameNowASymlink) {
+  test::TempDir base;
+  namespace fs = std::filesystem;
+  const std::string rec = base.file("rec"), victim = base.file("victim");
+  fs::create_directory(rec);
+  fs::create_directory(victim);
+  const UniqueFd fd = dir_fd(rec);
+  ASSERT_TRUE(fd.valid());
+  const std::vector<std::string> names = {"fault-20000101T000000.000Z-x.csv", "fault-20000102T000000.000Z-x.csv",
+                                          "fault-20000103T000000.000Z-x.csv"};
+  for (const std::string& n : names) touch(victim + "/" + n, "precious\n");
+  touch(rec + "/fault-19990101T000000.000Z-old.csv");
+  touch(rec + "/fault-19990102T000000.000Z-new.csv");
+  fs::rename(rec, base.file("rec.old"));
+  ASSERT_EQ(::symlink(victim.c_str(), rec.c_str()), 0);
+  std::vector<std::string> errors;
+  const auto removed = trim_flight_records(fd.get(), rec, 1, errors, "fault-19990102T000000.000Z-new.csv");
+  EXPECT_TRUE(errors.empty()) << errors.front();
+  EXPECT_EQ(removed, (std::vector<std::string>{"fault-19990101T000000.000Z-old.csv"}));
+  for (const std::string& n : names) EXPECT_TRUE(fs::exists(victim + "/" + n)) << n << " of the other directory";
+  EXPECT_TRUE(fs::exists(base.file("rec.old/fault-19990102T000000.000Z-new.csv")));
+  EXPECT_FALSE(fs::exists(base.file("rec.old/fault-19990101T000000.000Z-old.csv")));
 }

@@ -31,7 +31,9 @@ const BenchmarkCircleConfig& benchmark() {
   return b;
 }
 
-MotionPlanContext at_home() { return MotionPlanContext{model(), benchmark(), model().machine.home_pose, false, {}}; }
+MotionPlanContext at_home() {
+  return MotionPlanContext{model(), benchmark(), model().machine.home_pose, false, {}, {}};
+}
 
 cmd::Move move_to(double x, double y, double z, double a, double b, double c, double scale = 1.0) {
   cmd::Move m;
@@ -144,7 +146,8 @@ TEST(MotionPlan, AMotionTheStrutCheckRefusesIsLoggedWithItsNameEscaped) {
        "4,0,0,1.0,0,0,0\n5,0,0,1.05,0,0,0\n");
   const MotionPlan p = plan_motion(at_home(), run_file(path));
   ASSERT_FALSE(p);
-  EXPECT_TRUE(starts_with(p.error().message, path + " refused: ")) << p.error().message;
+  // The reply names it escaped too (pkmctl prints the message to a terminal).
+  EXPECT_TRUE(starts_with(p.error().message, dir.path() + "/up\\x0AFAULT: forged.csv refused: ")) << p.error().message;
   EXPECT_NE(p.error().message.find("strut longer than its stroke limit"), std::string::npos) << p.error().message;
   ASSERT_FALSE(p.error().log.empty()) << "a refusal by the motion check is logged";
   EXPECT_EQ(p.error().log.find('\n'), std::string::npos) << p.error().log;

@@ -64,20 +64,29 @@ TEST(RecordRequests, RequestsAreAnsweredAndLoggedWithTheNameEscaped) {
   ASSERT_TRUE(opened) << opened.error();
   Recorder& rec = *opened.value();
 
+  // A name with a newline is refused (refused: the policy's), logged as a warning, escaped.
   const std::string forged = dir.file("a\nFAULT: forged.csv");
-  const RecordReply started = answer_record(rec, start(forged));
+  const RecordReply bad = answer_record(rec, start(forged));
+  EXPECT_FALSE(bad.reply.value("ok", true)) << bad.reply.dump();
+  EXPECT_EQ(bad.reply["error"].value("code", ""), "refused") << bad.reply.dump();
+  EXPECT_NE(bad.reply["error"].value("message", "").find("control byte 0x0A"), std::string::npos) << bad.reply.dump();
+  EXPECT_EQ(bad.log.level, Level::warn);
+  EXPECT_EQ(bad.log.text.find('\n'), std::string::npos) << bad.log.text;
+  EXPECT_NE(bad.log.text.find("\\x0AFAULT: forged.csv"), std::string::npos) << bad.log.text;
+  EXPECT_FALSE(std::filesystem::exists(forged));
+
+  const std::string file = dir.file("run.csv");
+  const RecordReply started = answer_record(rec, start(file));
   EXPECT_TRUE(started.reply.value("ok", false)) << started.reply.dump();
   EXPECT_EQ(started.log.level, Level::info);
-  EXPECT_EQ(started.log.text.find('\n'), std::string::npos) << started.log.text;
-  EXPECT_NE(started.log.text.find("forged.csv"), std::string::npos) << started.log.text;
-  EXPECT_TRUE(std::filesystem::exists(forged));
+  EXPECT_NE(started.log.text.find("run.csv"), std::string::npos) << started.log.text;
+  EXPECT_TRUE(std::filesystem::exists(file));
 
-  // A second start while one runs, or an existing file, is refused (io_error), logged as a warning.
-  const RecordReply again = answer_record(rec, start(forged));
+  // A second start while one runs is busy; logged as a warning.
+  const RecordReply again = answer_record(rec, start(dir.file("other.csv")));
   EXPECT_FALSE(again.reply.value("ok", true)) << again.reply.dump();
-  EXPECT_EQ(again.reply["error"].value("code", ""), "io_error") << again.reply.dump();
+  EXPECT_EQ(again.reply["error"].value("code", ""), "busy") << again.reply.dump();
   EXPECT_EQ(again.log.level, Level::warn);
-  EXPECT_EQ(again.log.text.find('\n'), std::string::npos) << again.log.text;
 
   const RecordReply stopped = answer_record(rec, cmd::Record{});
   EXPECT_TRUE(stopped.reply.value("ok", false)) << stopped.reply.dump();

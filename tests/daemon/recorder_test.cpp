@@ -176,6 +176,120 @@ TEST_P(RecorderPaths, FifosDirectoriesAndBadNamesAreRefused) {
   EXPECT_EQ(slurp(dir.file("plain")), "p");
 }
 
+// "/dir//x1.csv" names "/dir/x1.csv": recorded there (it was refused as "a symbolic link": the
+// part beneath the directory kept its leading slash, and openat2 refuses an absolute path).
+TEST_P(RecorderPaths, RepeatedSlashesAreCollapsedNotTakenForASymlink) {
+  TempDir dir;
+  std::filesystem::create_directory(dir.file("day"));
+  auto rec = recorder_for({dir.path()}, GetParam());
+  EXPECT_EQ(rec->start(dir.path() + "//x1.csv"), "");
+  EXPECT_EQ(rec->path(), dir.file("x1.csv"));
+  ASSERT_TRUE(rec->stop());
+  EXPECT_EQ(rec->start(dir.path() + "/day///x2.csv"), "");
+  ASSERT_TRUE(rec->stop());
+  EXPECT_TRUE(std::filesystem::is_regular_file(dir.file("x1.csv")));
+  EXPECT_TRUE(std::filesystem::is_regular_file(dir.file("day/x2.csv")));
+}
+
+// Control bytes in a name (which the tools refuse for their own output) are refused, the
+// byte named; no such file is created.
+TEST_P(RecorderPaths, NamesWithControlBytesAreRefusedNamingTheByte) {
+  TempDir dir;
+  auto rec = recorder_for({dir.path()}, GetParam());
+  for (const std::string& c :
+       {std::string("\x01"), std::string("\x1b"), std::string("\t"), std::string("\n"), std::string("\x7f")}) {
+    const std::string name = "a" + c + "b.csv";
+    const std::string why = rec->start(dir.file(name));
+    char byte[8];
+    std::snprintf(byte, sizeof byte, "0x%02X", static_cast<unsigned>(static_cast<unsigned char>(c[0])));
+    EXPECT_TRUE(contains(why, std::string("control byte ") + byte)) << why;
+    EXPECT_EQ(why.find_first_of("\x01\x1b\t\n\x7f"), std::string::npos) << "the message escapes it: " << why;
+    EXPECT_FALSE(std::filesystem::exists(dir.file(name))) << why;
+  }
+  EXPECT_FALSE(rec->recording());
+  EXPECT_TRUE(std::filesystem::is_empty(dir.path()));
+}
+
+// The allowed directory removed while a recording runs (rm -rf): record stop says the file was
+// removed, not "stopped: N rows"; a start then names the removed directory and what to do; once
+// it is created again, it is recorded into (pkmd held the removed one's descriptor: "a directory
+// in the path does not exist" although it did).
+TEST_P(RecorderPaths, ARemovedDirectoryIsSaidAndOneCreatedAgainIsUsed) {
+  TempDir base;
+  namespace fs = std::filesystem;
+  const std::string rec_dir = base.file("rec2");
+  fs::create_directory(rec_dir);
+  auto rec = recorder_for({rec_dir}, GetParam());
+  ASSERT_EQ(rec->start(rec_dir + "/r1.csv"), "");
+  for (std::uint64_t c = 1; c <= 10; ++c) rec->write(sample(c));
+  fs::remove_all(rec_dir);
+  const RecordAnswer stopped = rec->request(cmd::Record{cmd::Record::Action::stop, ""});
+  EXPECT_EQ(stopped.reply["ok"], false) << stopped.reply.dump();
+  EXPECT_EQ(stopped.reply["error"]["code"], "io_error");
+  EXPECT_TRUE(contains(stopped.reply["error"].value("message", ""), "was removed while it was recorded"))
+      << stopped.reply.dump();
+
+  const std::string why = rec->start(rec_dir + "/r2.csv");
+  EXPECT_TRUE(contains(why, "the recording directory " + rec_dir + " was removed")) << why;
+  EXPECT_TRUE(contains(why, "mkdir")) << why;
+  const RecordAnswer refused = rec->request(cmd::Record{cmd::Record::Action::start, rec_dir + "/r2.csv"});
+  EXPECT_EQ(refused.reply["error"]["code"], "io_error") << refused.reply.dump();
+
+  fs::create_directory(rec_dir);
+  EXPECT_EQ(rec->start(rec_dir + "/r3.csv"), "");
+  EXPECT_TRUE(contains(rec->notice(), "a directory is there again")) << rec->notice();
+  rec->write(sample(20));
+  const auto rep = rec->stop();
+  ASSERT_TRUE(rep);
+  EXPECT_TRUE(rep->error.empty()) << rep->error;
+  EXPECT_EQ(rows_of(rec_dir + "/r3.csv").size(), 2u) << "the header and the row, in the new directory";
+
+  // Removed again and a symlink put in its place: not followed.
+  TempDir elsewhere;
+  fs::remove_all(rec_dir);
+  ASSERT_EQ(::symlink(elsewhere.path().c_str(), rec_dir.c_str()), 0);
+  const std::string linked = rec->start(rec_dir + "/r4.csv");
+  EXPECT_TRUE(contains(linked, "symbolic link")) << linked;
+  EXPECT_TRUE(fs::is_empty(elsewhere.path()));
+}
+
+// The allowed directory moved while pkmd runs (and its name left empty, or made a symlink to
+// somewhere else): recordings go on into it where it is now, and every reply names the file
+// where it really is.
+TEST_P(RecorderPaths, AMovedDirectoryIsRecordedIntoAndNamedWhereItIsNow) {
+  TempDir base;
+  namespace fs = std::filesystem;
+  const std::string rec_dir = base.file("rec"), victim = base.file("victim");
+  fs::create_directory(rec_dir);
+  fs::create_directory(victim);
+  auto rec = recorder_for({rec_dir}, GetParam());
+  ASSERT_EQ(rec->start(rec_dir + "/a.csv"), "");
+  fs::rename(rec_dir, base.file("rec.old"));
+  const auto rep = rec->stop();
+  ASSERT_TRUE(rep);
+  EXPECT_EQ(rep->moved_to, base.file("rec.old/a.csv"));
+  ASSERT_EQ(::symlink(victim.c_str(), rec_dir.c_str()), 0);
+  const RecordAnswer a = rec->request(cmd::Record{cmd::Record::Action::start, rec_dir + "/b.csv"});
+  ASSERT_EQ(a.reply["ok"], true) << a.reply.dump();
+  EXPECT_EQ(a.reply["file"], base.file("rec.old/b.csv")) << a.reply.dump();
+  EXPECT_TRUE(contains(a.reply.value("message", ""), "was moved")) << a.reply.dump();
+  EXPECT_TRUE(fs::is_regular_file(base.file("rec.old/b.csv")));
+  EXPECT_TRUE(fs::is_empty(victim)) << "nothing written through the symlink";
+  ASSERT_TRUE(rec->stop());
+}
+
+// Only the file removed while it was recorded (its directory kept): said by record stop.
+TEST(Recorder, AFileRemovedWhileItWasRecordedIsSaidByStop) {
+  TempDir dir;
+  auto rec = recorder_for({dir.path()});
+  ASSERT_EQ(rec->start(dir.file("gone.csv")), "");
+  rec->write(sample(1));
+  ASSERT_EQ(::unlink(dir.file("gone.csv").c_str()), 0);
+  const auto rep = rec->stop();
+  ASSERT_TRUE(rep);
+  EXPECT_TRUE(contains(rep->error, "was removed while it was recorded")) << rep->error;
+}
+
 INSTANTIATE_TEST_SUITE_P(Openat2AndWalk, RecorderPaths, ::testing::Bool(),
                          [](const ::testing::TestParamInfo<bool>& p) { return p.param ? "Openat2" : "Walk"; });
 
@@ -320,14 +434,22 @@ TEST(Recorder, AWriteErrorStopsTheRecordingAndRecordStopFails) {
   EXPECT_EQ(rec->request(cmd::Record{cmd::Record::Action::stop, ""}).reply["ok"], true);
 }
 
-TEST(Recorder, RefusalsAreIoErrorsAndNamesThatAreNotUtf8SerializeCleanly) {
+// The policy's refusals (an existing file, a name outside, a control byte) are `refused`; one
+// while a recording runs `busy`; the file system's own (a missing directory) `io_error`.
+TEST(Recorder, RefusalsAreCodedByWhoSaysNoAndNamesThatAreNotUtf8SerializeCleanly) {
   TempDir dir;
   auto rec = recorder_for({dir.path()});
   const std::string bad = dir.path() + "/\xff\xfe.csv";
   spit(bad, "x");
   const RecordAnswer a = rec->request(cmd::Record{cmd::Record::Action::start, bad});
   EXPECT_EQ(a.reply["ok"], false);
-  EXPECT_EQ(a.reply["error"]["code"], "io_error");
+  EXPECT_EQ(a.reply["error"]["code"], "refused");
+  const auto code = [&](const std::string& p) {
+    return rec->request(cmd::Record{cmd::Record::Action::start, p}).reply["error"].value("code", "");
+  };
+  EXPECT_EQ(code("/etc/x.csv"), "refused");
+  EXPECT_EQ(code(dir.path() + "/a\x1b[31m.csv"), "refused");
+  EXPECT_EQ(code(dir.path() + "/missing/x.csv"), "io_error");
   EXPECT_EQ(a.level, RecordAnswer::Level::warn);
   const std::string line = serialize_line(a.reply);
   EXPECT_TRUE(nlohmann::json::accept(line)) << line;

@@ -172,3 +172,29 @@ TEST(RequestPolicy, EachRequestHasItsKind) {
   ASSERT_EQ(cases.size(), std::variant_size_v<Command>) << "every alternative of the request variant";
   for (const auto& [c, k] : cases) EXPECT_EQ(request_kind(c), k) << command_name(c);
 }
+
+// A second disable while the drives are disabling says so (as a second stop does); a mode
+// while they are enabling or disabling names that, not "standstill" of a machine at rest.
+TEST(RequestPolicy, DisablingAndEnablingAreNamedForWhatTheyAre) {
+  EXPECT_EQ(decide(RequestKind::disable, snap(MachineState::disabling)).message, "already disabling");
+  const Decision enabling = decide(RequestKind::mode, snap(MachineState::enabling));
+  EXPECT_EQ(enabling.verdict, V::refuse);
+  EXPECT_EQ(enabling.code, ErrorCode::not_at_standstill);
+  EXPECT_NE(enabling.message.find("the drives are enabling"), std::string::npos) << enabling.message;
+  const Decision disabling = decide(RequestKind::mode, snap(MachineState::disabling));
+  EXPECT_NE(disabling.message.find("the drives are disabling"), std::string::npos) << disabling.message;
+}
+
+// During the check of a motion request (it runs for up to a second), a stop is sent and says
+// the motion being checked will not start (not "no motion to stop"); a disable says it too.
+TEST(RequestPolicy, AStopOrDisableDuringAMotionsCheckSaysItWillNotStart) {
+  MachineSnapshot m = snap(MachineState::holding);
+  m.checking = "/srv/a\nb.csv";
+  const Decision stop = decide(RequestKind::stop, m);
+  EXPECT_EQ(stop.verdict, V::act);
+  EXPECT_EQ(stop.message, "stopped: the motion being checked ('/srv/a\\x0Ab.csv') will not start");
+  const Decision disable = decide(RequestKind::disable, m);
+  EXPECT_EQ(disable.verdict, V::act);
+  EXPECT_EQ(disable.message, "disabling; the motion being checked ('/srv/a\\x0Ab.csv') will not start");
+  EXPECT_EQ(decide(RequestKind::stop, snap(MachineState::holding)).message, "no motion to stop");
+}

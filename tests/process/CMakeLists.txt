@@ -9,7 +9,7 @@ find_package(Threads REQUIRED)
 pkmd_add_test(pkmd_process_tests
   SOURCES motion_test.cpp reload_test.cpp shutdown_test.cpp requests_test.cpp socket_security_test.cpp
           fault_test.cpp recording_test.cpp hostile_test.cpp motion_requests_test.cpp drives_test.cpp
-          identification_test.cpp telemetry_test.cpp watch_test.cpp
+          identification_test.cpp telemetry_test.cpp watch_test.cpp signals_test.cpp
   LIBS pkmd::daemon_protocol pkmd::test_temp_dir nlohmann_json::nlohmann_json yaml-cpp Threads::Threads
   LABELS unit process)
 # drives_test reads the drives' identity from the emulated drive's EDS (not from the config)

@@ -12,6 +12,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <fstream>
 
 #include "pkmd_process.hpp"
 
@@ -233,6 +234,122 @@ TEST_F(PkmdMotionRequests, ANulByteInAFileIsNamedAndTheMessageArrivesWhole) {
   EXPECT_NE(r.err.find("nul.csv:3:8: control byte 0x00 (NUL) in the file: a trajectory file is text"),
             std::string::npos)
       << r.describe();
+}
+
+// pkmd's peak resident memory [kB] (VmHWM: with mlockall every page it ever touched).
+long peak_rss_kb(pid_t pid) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/status");
+  std::string line;
+  while (std::getline(in, line))
+    if (line.rfind("VmHWM:", 0) == 0) return std::stol(line.substr(6));
+  return -1;
+}
+
+// Files just under the 32 MiB limit that are refused at once: a first line of 'a' and 0xff
+// bytes (quoted whole it was a 167,771,799-byte reply, which pkmctl refused as "not pkmd?",
+// and seconds of the supervisor), a line of commas (16 million fields split before counting
+// them), 32 million empty lines (2 GB reserved for rows the limits never allow). The replies are
+// a few hundred bytes, the daemon's memory stays far below what the files would have taken.
+TEST_F(PkmdMotionRequests, HugeFilesRefusedAtTheirFirstLineGetShortRepliesAndTakeLittleMemory) {
+  ASSERT_NO_FATAL_FAILURE(enable());
+  const std::size_t size = 32u * 1024 * 1024 - 100;
+  std::string ff(1, 'a');
+  ff.append(size - 20, '\xff').append("\n0,0,0,0.8,0,0,0\n");
+  std::string commas(size, ',');
+  commas.back() = '\n';
+  std::string empty(size, '\n');
+  const struct {
+    const char* name;
+    std::string* text;
+    std::string says;
+  } files[] = {{"ff.csv", &ff, "ff.csv:1: header must be 't,x,y,z,a,b,c', got 'a\\xFF"},
+               {"commas.csv", &commas, "commas.csv:1: expected 7 columns t,x,y,z,a,b,c, found " + std::to_string(size)},
+               {"empty.csv", &empty, "empty.csv: needs at least two rows, found 0"}};
+  for (const auto& f : files) {
+    const std::string path = write_csv(f.name, *f.text);
+    f.text->clear();
+    f.text->shrink_to_fit();
+    const CtlResult r = run_file(path, f.name);
+    EXPECT_EQ(r.exit_code, 1) << r.describe().substr(0, 2000);
+    EXPECT_NE(r.err.find("[refused]"), std::string::npos) << r.describe().substr(0, 2000);
+    EXPECT_NE(r.err.find(f.says), std::string::npos) << r.describe().substr(0, 2000);
+    EXPECT_LT(r.err.size(), 600u) << r.describe().substr(0, 2000);
+    const json reply = RawClient(socket_).request(json{{"cmd", "run"}, {"file", path}}.dump(), 60s);
+    EXPECT_LT(reply.dump().size(), 600u) << reply.dump().substr(0, 2000);
+  }
+  const long peak = peak_rss_kb(pkmd_->pid());
+  std::cout << "[ measured ] pkmd's peak resident memory after the files: " << peak << " kB\n";
+  EXPECT_GT(peak, 0);
+  EXPECT_LT(peak, 1'000'000) << "kB: memory for rows the limits never allow";
+  EXPECT_EQ(raw_status().value("state", ""), "enabled");
+}
+
+// A stop or a disable from another client while a long file is checked (the largest the limits
+// allow, about a second here) is answered at once, reaches the machine, and the motion being
+// checked is refused, never started. Status is answered meanwhile too and names the file being
+// checked, which is how this test knows the check runs: it waits for that, however slow the
+// host. (Before, every other client waited for the check: 8 such files held a disable off for
+// 26.5 s, and a stop sent meanwhile was judged before the motion it was meant for started.)
+TEST_F(PkmdMotionRequests, AStopOrDisableDuringALongCheckIsAnsweredAndTheMotionNeverStarts) {
+  ASSERT_NO_FATAL_FAILURE(enable());
+  std::string text = "t,x,y,z,a,b,c\n";
+  text.reserve(16u << 20);
+  char row[96];
+  for (int i = 0; i < 475'600; ++i) {
+    std::snprintf(row, sizeof row, "%.5f,0,0,0.8,0,0,0\n", i * 0.00025);
+    text += row;
+  }
+  const std::string path = write_csv("long-check.csv", text);
+  for (const std::string which : {"stop", "disable"}) {
+    if (which == "disable") {
+      ASSERT_NO_FATAL_FAILURE(enable());
+    }
+    bool seen = false;
+    // A host so loaded that no status got in during the check: tried again (the file passes
+    // every check, so such a motion is stopped first).
+    for (int attempt = 0; attempt < 3 && !seen; ++attempt) {
+      const json before = raw_status();
+      std::atomic<bool> replied{false};
+      json reply;
+      std::thread runner([&] {
+        RawClient c(socket_);
+        reply = c.request(json{{"cmd", "run"}, {"file", path}, {"id", "long"}}.dump(), 60s);
+        replied = true;
+      });
+      const auto until = Clock::now() + 60s;
+      while (!replied && Clock::now() < until) {
+        const json s = raw_status();
+        if (s["checking"].is_object() && s["checking"].value("name", "") == path) {
+          seen = true;
+          break;
+        }
+        std::this_thread::sleep_for(5ms);
+      }
+      CtlResult r;
+      if (seen) r = ctl(which, 30);
+      runner.join();
+      if (!seen) {
+        std::cout << "[ note ] the check ended before a status was answered during it; again\n";
+        ASSERT_EQ(ctl("stop", 15).exit_code, 0);
+        wait_status([](const json& j) { return is_state(j, "enabled") && j["motion"].is_null(); }, 30s);
+        continue;
+      }
+      EXPECT_EQ(r.exit_code, 0) << r.describe();
+      EXPECT_NE(r.out.find("will not start"), std::string::npos) << r.describe();
+      ASSERT_TRUE(reply.is_object()) << "no reply to the run";
+      EXPECT_EQ(reply.value("ok", true), false) << reply.dump();
+      EXPECT_EQ(reply["error"].value("code", ""), "refused") << reply.dump();
+      EXPECT_NE(reply["error"].value("message", "").find("not started: a " + which + " was answered while it was"),
+                std::string::npos)
+          << reply.dump();
+      const json after =
+          wait_status([&](const json& j) { return is_state(j, which == "stop" ? "enabled" : "disabled"); }, 15s);
+      EXPECT_TRUE(after["motion"].is_null()) << after.dump();
+      EXPECT_TRUE(after["checking"].is_null()) << after.dump();
+      EXPECT_EQ(after["last_motion"], before["last_motion"]) << "no motion started: " << after.dump();
+    }
+    EXPECT_TRUE(seen) << "status was never answered while the file was checked\n" << log_excerpt();
+  }
 }
 
 // The plant starts pitched 86 deg (beyond the bound: as a fault or a hand may leave the

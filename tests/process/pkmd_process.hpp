@@ -13,6 +13,7 @@
 #include <poll.h>
 #include <signal.h>
 #include <sys/prctl.h>
+#include <sys/resource.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
 #include <sys/un.h>
@@ -207,6 +208,13 @@ class PkmdProcess {
   PkmdProcess(const PkmdProcess&) = delete;
   PkmdProcess& operator=(const PkmdProcess&) = delete;
 
+  // Before start(): the child's RLIMIT_FSIZE [bytes] (a write beyond it raises SIGXFSZ, or
+  // fails with EFBIG where that is ignored).
+  void set_file_size_limit(rlim_t bytes) { file_size_limit_ = bytes; }
+  // Before start(): the child's stdout and stderr go to this descriptor instead of the log file
+  // (e.g. a pipe whose reader is gone); the caller keeps it and closes it after start().
+  void set_output_fd(int fd) { output_fd_ = fd; }
+
   void start() {
     std::vector<std::string> args = {PKMD_BIN, "--config", config_, "--socket", socket_};
     args.insert(args.end(), extra_.begin(), extra_.end());
@@ -222,8 +230,13 @@ class PkmdProcess {
       // Child: async-signal-safe calls only until exec.
       ::prctl(PR_SET_PDEATHSIG, SIGKILL);
       if (::getppid() != parent) ::_exit(127);
-      ::dup2(log_fd, STDOUT_FILENO);
-      ::dup2(log_fd, STDERR_FILENO);
+      const int out_fd = output_fd_ >= 0 ? output_fd_ : log_fd;
+      ::dup2(out_fd, STDOUT_FILENO);
+      ::dup2(out_fd, STDERR_FILENO);
+      if (file_size_limit_) {
+        const rlimit lim{*file_size_limit_, *file_size_limit_};
+        if (::setrlimit(RLIMIT_FSIZE, &lim) != 0) ::_exit(126);
+      }
       const int null_fd = ::open("/dev/null", O_RDONLY);
       if (null_fd >= 0) ::dup2(null_fd, STDIN_FILENO);
       // The test binary blocks nothing; make sure the child starts with default signals.
@@ -300,6 +313,8 @@ class PkmdProcess {
 
   std::string config_, socket_, log_;
   std::vector<std::string> extra_;
+  std::optional<rlim_t> file_size_limit_;
+  int output_fd_ = -1;
   pid_t pid_ = -1;
   std::optional<int> status_;
   bool killed_ = false;
@@ -321,6 +336,8 @@ class PkmdTest : public ::testing::Test {
   virtual std::vector<std::string> extra_args() const { return {}; }
   // The config pkmd starts with, from config/palida.yaml's text (override to change it).
   virtual std::string adjust_config(std::string text) const { return text; }
+  // The process before it is started (override to set its limits or its output).
+  virtual void configure(PkmdProcess&) {}
 
   void SetUp() override {
     config_text_ = read_file(PKMD_CONFIG);
@@ -332,6 +349,7 @@ class PkmdTest : public ::testing::Test {
     std::vector<std::string> args = extra_args();
     args.insert(args.end(), {"--record-dir", dir_.path()});  // recordings go to the test's temp dir
     pkmd_ = std::make_unique<PkmdProcess>(config_, socket_, dir_.file("pkmd.log"), args);
+    configure(*pkmd_);
     pkmd_->start();
     ASSERT_TRUE(pkmd_->wait_until_answering(10s)) << "pkmd did not answer status within 10 s\n" << log_excerpt();
   }

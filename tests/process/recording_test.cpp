@@ -94,7 +94,7 @@ TEST_F(PkmdRecording, PlacesOutsideTheAllowedDirectoryAreRefusedListingIt) {
       dir_.path() + "/../" + std::filesystem::path(outside.path()).filename().string() + "/x.csv";
   const json r = c.request(json{{"cmd", "record"}, {"action", "start"}, {"file", escape}}.dump());
   EXPECT_EQ(r.value("ok", true), false) << r.dump();
-  EXPECT_EQ(r["error"].value("code", ""), "io_error") << r.dump();
+  EXPECT_EQ(r["error"].value("code", ""), "refused") << r.dump();
   std::this_thread::sleep_for(200ms);
   EXPECT_TRUE(std::filesystem::is_empty(outside.path()));
 }
@@ -253,6 +253,66 @@ TEST_F(PkmdRecording, NamesThatAreNotUtf8GetWellFormedReplies) {
     EXPECT_TRUE(r.is_object()) << req;
   }
   EXPECT_TRUE(raw_status().value("ok", false));
+}
+
+// "/dir//x1.csv" is recorded (it was refused as "a symbolic link"); control bytes in a name are
+// refused with the reason; the policy's refusals are `refused`, a second start `busy`.
+TEST_F(PkmdRecording, RepeatedSlashesAreRecordedControlBytesRefusedAndRefusalsCoded) {
+  const CtlResult r = ctl("record start " + shell_quote(dir_.path() + "//x1.csv"), 15);
+  EXPECT_EQ(r.exit_code, 0) << r.describe();
+  RawClient c(socket_);
+  const auto start = [&](const std::string& f) {
+    return c.request(json{{"cmd", "record"}, {"action", "start"}, {"file", f}}.dump());
+  };
+  json again = start(dir_.file("x2.csv"));
+  EXPECT_EQ(again["error"].value("code", ""), "busy") << again.dump();
+  EXPECT_NE(again["error"].value("message", "").find("already recording to " + dir_.file("x1.csv")), std::string::npos)
+      << again.dump();
+  EXPECT_EQ(ctl("record stop", 15).exit_code, 0);
+  EXPECT_TRUE(std::filesystem::is_regular_file(dir_.file("x1.csv")));
+  for (const char* bad : {"a\x01.csv", "a\x1b[2J.csv", "a\tb.csv", "a\x7f.csv"}) {
+    const json j = start(dir_.file(bad));
+    EXPECT_EQ(j["error"].value("code", ""), "refused") << j.dump();
+    EXPECT_NE(j["error"].value("message", "").find("control byte"), std::string::npos) << j.dump();
+    EXPECT_FALSE(std::filesystem::exists(dir_.file(bad))) << j.dump();
+  }
+  const json outside = start("/var/tmp/x.csv");
+  EXPECT_EQ(outside["error"].value("code", ""), "refused") << outside.dump();
+}
+
+// The allowed directory removed while a recording runs (rm -rf), then created again: record
+// stop says the file was removed (it said "stopped: 6252 rows, no gaps"), a start meanwhile names
+// the removed directory and what to do, and once it exists again it is recorded into (pkmd held
+// the removed one: "a directory in the path does not exist" although it did).
+class PkmdRecordingDirRemoved : public PkmdRecording {
+ protected:
+  std::vector<std::string> extra_args() const override {
+    std::filesystem::create_directories(dir_.file("rec2"));
+    return {"--record-dir", dir_.file("rec2")};
+  }
+};
+
+TEST_F(PkmdRecordingDirRemoved, IsSaidByRecordStopAndOneCreatedAgainIsUsed) {
+  ASSERT_NO_FATAL_FAILURE(enable());
+  const std::string rec = dir_.file("rec2");
+  ASSERT_EQ(record(rec + "/r1.csv").exit_code, 0);
+  std::filesystem::remove_all(rec);
+  std::this_thread::sleep_for(300ms);
+  const CtlResult stop = ctl("record stop", 15);
+  EXPECT_EQ(stop.exit_code, 1) << stop.describe();
+  EXPECT_NE(stop.err.find("was removed while it was recorded"), std::string::npos) << stop.describe();
+  EXPECT_NE(stop.err.find("[io_error]"), std::string::npos) << stop.describe();
+  const CtlResult refused = record(rec + "/r2.csv");
+  EXPECT_EQ(refused.exit_code, 1) << refused.describe();
+  EXPECT_NE(refused.err.find("the recording directory " + rec + " was removed"), std::string::npos)
+      << refused.describe();
+  EXPECT_NE(refused.err.find("mkdir " + rec), std::string::npos) << refused.describe();
+  std::filesystem::create_directory(rec);
+  const CtlResult again = record(rec + "/r3.csv");
+  EXPECT_EQ(again.exit_code, 0) << again.describe();
+  std::this_thread::sleep_for(100ms);
+  EXPECT_EQ(ctl("record stop", 15).exit_code, 0);
+  EXPECT_GT(rows_of(rec + "/r3.csv").size(), 1u);
 }
 
 }  // namespace

@@ -373,5 +373,29 @@ TEST_F(PkmdOverlay, ABadOverlayAtReloadIsRefusedNamingItsLineAndNothingChanges) 
   EXPECT_EQ(s.value("state", ""), "enabled") << s.dump();
 }
 
+// A config file whose name carries a newline (a name outside text chose): its reload's log
+// line and reply name it escaped, so that it cannot forge a line of the log ("reloaded from
+// <path>" went into the log raw), a good reload and a refused one alike.
+TEST(PkmdReloadNames, AConfigNameWithANewlineCannotForgeALogLine) {
+  TempDir dir;
+  const std::string forged = "[2026-01-01 00:00:00.000] [pkmd] [error] FAULT: forged";
+  const std::string cfg = dir.file("pk\n" + forged + ".yaml");
+  const std::string text = read_file(PKMD_CONFIG);
+  write_file(cfg, text);
+  PkmdProcess p(cfg, dir.file("pkmd.sock"), dir.file("pkmd.log"), {"--record-dir", dir.path()});
+  p.start();
+  ASSERT_TRUE(p.wait_until_answering()) << p.log();
+  const CtlResult ok = pkmctl(dir.file("pkmd.sock"), "reload", 30);
+  EXPECT_EQ(ok.exit_code, 0) << ok.describe();
+  EXPECT_EQ(ok.out.find("\n" + forged), std::string::npos) << ok.describe();
+  write_file(cfg, with_decoupled_kp(text, -1.0));
+  const CtlResult bad = pkmctl(dir.file("pkmd.sock"), "reload", 30);
+  EXPECT_EQ(bad.exit_code, 1) << bad.describe();
+  p.terminate();
+  const std::string log = p.log();
+  EXPECT_EQ(log.find("\n" + forged), std::string::npos) << log;
+  EXPECT_NE(log.find("reloaded from " + dir.path() + "/pk\\x0A" + forged), std::string::npos) << log;
+}
+
 }  // namespace
 }  // namespace pkmd::process_test

@@ -441,5 +441,36 @@ TEST_F(PkmdAnswers, AModeRightAfterAnEnableIsAppliedOrRefusedNeverDropped) {
   }
 }
 
+// disable, enable, mode in one write: the mode is refused while the drives are enabling, and
+// the refusal says so (it said "only at standstill" of a machine at rest).
+TEST_F(PkmdAnswers, AModeWhileTheDrivesAreEnablingSaysEnabling) {
+  ASSERT_NO_FATAL_FAILURE(enable());
+  const std::vector<json> r =
+      pipelined({R"({"cmd":"disable"})", R"({"cmd":"enable"})", R"({"cmd":"mode","mode":"pid"})"});
+  if (!r[2].value("ok", false)) {
+    const std::string m = r[2].value("error", json::object()).value("message", "");
+    EXPECT_NE(m.find("the drives are enabling"), std::string::npos) << r[2].dump();
+    EXPECT_EQ(m.find("only at standstill"), std::string::npos) << r[2].dump();
+  }
+  EXPECT_TRUE(is_state(wait_status([](const json& j) { return is_state(j, "enabled"); }), "enabled"));
+}
+
+// A second disable in one write is "already disabling" (as a second stop is "already stopping").
+TEST_F(PkmdAnswers, ASecondDisableInOneWriteIsAlreadyDisabling) {
+  ASSERT_NO_FATAL_FAILURE(enable());
+  const std::vector<json> r = pipelined({R"({"cmd":"disable"})", R"({"cmd":"disable"})"});
+  EXPECT_EQ(message(r[0]), "disabling") << r[0].dump();
+  EXPECT_EQ(message(r[1]).rfind("already disabl", 0), 0u) << r[1].dump();
+}
+
+// unsubscribe without a subscription says there was none; with one, "unsubscribed".
+TEST_F(PkmdAnswers, UnsubscribeWithoutASubscriptionSaysThereWasNone) {
+  const std::vector<json> r =
+      pipelined({R"({"cmd":"unsubscribe"})", R"({"cmd":"subscribe","rate_hz":1})", R"({"cmd":"unsubscribe"})"});
+  EXPECT_TRUE(r[0].value("ok", false)) << r[0].dump();
+  EXPECT_NE(message(r[0]).find("not subscribed"), std::string::npos) << r[0].dump();
+  EXPECT_EQ(message(r[2]), "unsubscribed") << r[2].dump();
+}
+
 }  // namespace
 }  // namespace pkmd::process_test

@@ -3,9 +3,13 @@
 // group refused (by the kernel on the file's mode, by pkmd on the peer's credentials when
 // the mode was widened), many clients at once, and a client that never finishes its line.
 #include <grp.h>
+#include <sys/socket.h>
 #include <sys/types.h>
+#include <sys/un.h>
 
 #include <atomic>
+#include <cstdio>
+#include <thread>
 
 #include "pkmd_process.hpp"
 
@@ -288,6 +292,69 @@ TEST_F(PkmdSocket, APartialLineDoesNotBlockOthers) {
   }
   const CtlResult r2 = ctl("--json status", 10);
   EXPECT_EQ(r2.exit_code, 0) << r2.describe();
+}
+
+// A connect-and-close flood (two loops, connect and close as fast as they can; one more that
+// sends a status and closes) during a motion: every stop is answered (14 in a row were told
+// "busy: too many clients" while closed connections filled the slots), the motion's own
+// requests too, and the refusals the flood causes do not fill the log one line each (86,885
+// warnings in 8 s, enough for journald's rate limit to drop a FAULT line).
+TEST_F(PkmdSocket, AConnectAndCloseFloodTurnsNoStopAwayAndIsNotLoggedLineByLine) {
+  ASSERT_NO_FATAL_FAILURE(enable());
+  std::atomic<bool> done{false};
+  std::atomic<long> connects{0};
+  const sockaddr_un addr = [&] {
+    sockaddr_un a{};
+    a.sun_family = AF_UNIX;
+    std::snprintf(a.sun_path, sizeof a.sun_path, "%s", socket_.c_str());
+    return a;
+  }();
+  const auto flood = [&](bool with_request) {
+    for (long i = 0; i < 2'000'000 && !done; ++i) {
+      const int fd = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+      if (fd < 0) continue;
+      if (::connect(fd, reinterpret_cast<const sockaddr*>(&addr), sizeof addr) == 0) {
+        ++connects;
+        if (with_request) (void)!::send(fd, "{\"cmd\":\"status\"}\n", 17, MSG_NOSIGNAL);
+      }
+      ::close(fd);
+    }
+  };
+  std::vector<std::thread> floods;
+  floods.emplace_back(flood, false);
+  floods.emplace_back(flood, false);
+  floods.emplace_back(flood, true);
+  const auto end_flood = [&] {
+    done = true;
+    for (auto& t : floods) t.join();
+    floods.clear();
+  };
+  std::this_thread::sleep_for(200ms);
+  int answered = 0, busy = 0;
+  for (int k = 0; k < 4; ++k) {
+    RawClient m(socket_);
+    const json mv = m.request(R"({"cmd":"move","pose":[0.01,0,0.8,0,0,0],"speed_scale":0.05})");
+    if (mv.value("ok", false)) break;
+    if (mv.is_object() && mv["error"].value("code", "") == "busy") ++busy;
+  }
+  for (int i = 0; i < 15; ++i) {
+    RawClient c(socket_);
+    const json r = c.request(R"({"cmd":"stop"})");
+    if (r.value("ok", false)) ++answered;
+    if (r.is_object() && r.contains("error") && r["error"].value("code", "") == "busy") ++busy;
+    std::this_thread::sleep_for(50ms);
+  }
+  end_flood();
+  std::cout << "[ measured ] " << connects.load() << " connections of the flood\n";
+  EXPECT_EQ(answered, 15) << busy << " turned away busy\n" << log_excerpt().substr(0, 4000);
+  EXPECT_EQ(busy, 0);
+  const json s = wait_status([](const json& j) { return is_state(j, "enabled") && j["motion"].is_null(); });
+  EXPECT_TRUE(is_state(s, "enabled")) << s.dump();
+  std::this_thread::sleep_for(200ms);
+  const std::string log = pkmd_->log();
+  std::size_t lines = 0;
+  for (std::size_t at = log.find("turned away"); at != std::string::npos; at = log.find("turned away", at + 1)) ++lines;
+  EXPECT_LE(lines, 12u) << "refusals logged one by one";
 }
 
 }  // namespace

@@ -479,5 +479,48 @@ TEST_F(PkmdFlightRecorderDotDir, TheRecordGoesToTheNormalisedDirectory) {
   EXPECT_TRUE(std::filesystem::is_regular_file(file)) << file;
 }
 
+// The recording directory moved away while pkmd runs and its name made a symlink to another
+// directory holding fault-*.csv files of its own (max_files 1): the record goes into the
+// directory pkmd opened (where it is now), is named there in the log and in status, and the trim
+// goes through that directory's descriptor: the other directory's files all stay. (The trim
+// went by name: four of its five files were deleted, and status named rec/... which led there.)
+class PkmdFlightRecorderMovedDir : public PkmdTelemetry {
+ protected:
+  std::vector<std::string> extra_args() const override {
+    std::filesystem::create_directories(dir_.file("rec"));
+    std::filesystem::create_directories(dir_.file("victim"));
+    return {"--record-dir", dir_.file("rec")};
+  }
+  std::string adjust_config(std::string text) const override {
+    return replace_once(std::move(text), "plant:\n",
+                        "plant:\n  faults:\n    - {at: 6.0, kind: drive_fault, drive: 2, value: 0x2310}\n") +
+           "\nflight_recorder:\n  max_files: 1\n";
+  }
+};
+
+TEST_F(PkmdFlightRecorderMovedDir, TheTrimNeverReachesTheDirectoryNowAtItsName) {
+  std::vector<std::string> theirs;
+  for (int d = 1; d <= 5; ++d) {
+    theirs.push_back(dir_.file("victim/fault-2000010" + std::to_string(d) + "T000000.000Z-x.csv"));
+    write_file(theirs.back(), "theirs\n");
+  }
+  ASSERT_NO_FATAL_FAILURE(enable());
+  const json s0 = raw_status();
+  std::filesystem::rename(dir_.file("rec"), dir_.file("rec.old"));
+  ASSERT_EQ(::symlink(dir_.file("victim").c_str(), dir_.file("rec").c_str()), 0);
+  ASSERT_LT(s0.value("cycles", 0ULL), 5 * 2000ULL) << "moved before the fault at 6 s";
+  const json s = wait_status([](const json& j) { return j.value("last_flight_record", json()).is_string(); }, 30s);
+  ASSERT_TRUE(s.value("last_flight_record", json()).is_string()) << s.dump() << "\n" << log_excerpt();
+  const std::string file = s["last_flight_record"];
+  EXPECT_EQ(std::filesystem::path(file).parent_path(), std::filesystem::path(dir_.file("rec.old"))) << file;
+  EXPECT_TRUE(std::filesystem::is_regular_file(file)) << file;
+  for (const std::string& t : theirs) {
+    EXPECT_TRUE(std::filesystem::exists(t)) << t << " deleted";
+    EXPECT_EQ(read_file(t), "theirs\n") << t;
+  }
+  std::this_thread::sleep_for(200ms);
+  EXPECT_NE(pkmd_->log().find("was moved since pkmd opened it"), std::string::npos) << log_excerpt();
+}
+
 }  // namespace
 }  // namespace pkmd::process_test

@@ -20,6 +20,11 @@
 // checks), and the interpolated motion within the speed and acceleration limits (sampled
 // at check_period inside every segment; the message names the segment's two lines).
 // Strut-space limits are check_motion's job (motion_check.hpp), as for every trajectory.
+// A refusal quotes at most 40 bytes of the field or line it refuses, escaped (quoted_text.hpp),
+// and names the file by at most 200 bytes of its name: its length never depends on the input's.
+// Work and memory are bounded by the limits before anything is stored: fields are counted
+// before a line is split, rows reserved for no more than the span and spacing allow, and a
+// long line calls keep_alive every 256 KiB scanned.
 #include <cstddef>
 #include <string>
 #include <string_view>

@@ -18,7 +18,9 @@
 // A line longer than `max_line_bytes` is answered with line_too_long and the connection is
 // closed. At most `max_clients` sessions are served; `spare_clients` more connections are
 // accepted for one request each (stop, disable and status answered, anything else `busy`);
-// beyond those a connection is told `busy` and closed. Idleness counts from the last complete
+// beyond those a connection is told `busy` and closed (before it is, the clients whose peer has
+// hung up are answered what they sent and let go, and a connection closed before it sent
+// anything never takes a slot: a connect-and-close flood cannot fill them). Idleness counts from the last complete
 // request line, not the last byte; a subscriber's from the last byte it took. At EOF (the peer
 // shut its writing side) a client is read no more: a non-subscriber is answered what it sent,
 // then closed; a subscriber keeps streaming until a send fails or it stalls.
@@ -108,7 +110,11 @@ struct Peer {
   gid_t gid = 0;
 };
 
-// Events worth a log line (the daemon routes them to spdlog); none is on the RT thread.
+// Events worth a log line (the daemon routes them to spdlog); none is on the RT thread. Those
+// a client causes at will (all but accepted and closed) are passed on 5 times per kind in 10 s;
+// the rest of that window are counted and passed on as one event once it is over ("N more like
+// this in the last 10.0 s, not logged one by one (refused N connections or requests in all);
+// the last: ..."), so that a flood cannot fill the journal and push a fault's line out of it.
 enum class ServerEventKind {
   accepted,           // a client was admitted
   refused,            // a peer failed the credentials check
@@ -177,6 +183,15 @@ class ControlServer {
   void publish_sample(std::uint64_t cycle, std::string_view line);
   void publish_event(std::string_view line);
   std::vector<SubscriberInfo> subscribers() const;
+  // From inside the handler's long work (a trajectory file being checked, a flight record
+  // being written: the daemon's keep-alive), what must never wait behind it: accepts new
+  // connections and, on every connection but the one whose request is being answered, answers
+  // the requests answered when every slot is taken (stop, disable, status) while they come
+  // first in its input, in order; the first other request and everything after it wait for
+  // the normal rounds, so that no connection's replies change order. Never blocks (one
+  // poll() with no timeout). Not nested: inside it (its own handler calls), it does nothing.
+  // Returns the requests answered.
+  std::size_t serve_urgent();
   // Writes what is queued to every client as far as its socket takes it, without reading,
   // accepting or waiting: for a caller that publishes from inside a long step (a file being
   // checked, a flight record being written), so that its subscribers are not left to lose

@@ -56,12 +56,18 @@ class FlightRecorder {
 // anything but [a-z0-9_] replaced by '_' (at most 48 characters).
 std::string flight_record_name(std::int64_t unix_ms, const std::string& cause);
 
-// Removes the oldest fault-*.csv regular files in `dir` until at most `keep` remain, never
-// `written` (the record just written: a file named for a later time, copied in or left by a
-// clock stepped back, must not push it out). Oldest by modification time, then by name.
-// Returns the names removed; errors are skipped (listed in `errors`). Never follows a symlink,
-// never touches another file.
-std::vector<std::string> trim_flight_records(const std::string& dir, std::size_t keep, std::vector<std::string>& errors,
-                                             const std::string& written = {});
+// Entries of the directory looked at by one trim at most.
+inline constexpr std::size_t kMaxTrimEntries = 100'000;
+
+// Removes the oldest fault-*.csv regular files in the directory `dir_fd` holds (any descriptor
+// of it, O_PATH too) until at most `keep` remain, never `written` (the record just written: a
+// file named for a later time, copied in or left by a clock stepped back, must not push it
+// out). Oldest by modification time, then by name. Everything goes through the descriptor
+// (listed, lstat'ed and unlinked beneath it), never through the directory's name: the one the
+// record was written into, even if its name has since been moved or swapped for a symlink to
+// somewhere else. Returns the names removed; errors are skipped (listed in `errors`, naming
+// the directory as `shown_dir`). Never follows a symlink, never touches another file.
+std::vector<std::string> trim_flight_records(int dir_fd, const std::string& shown_dir, std::size_t keep,
+                                             std::vector<std::string>& errors, const std::string& written = {});
 
 }  // namespace pkmd::daemon

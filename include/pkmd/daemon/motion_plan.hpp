@@ -5,6 +5,7 @@
 // planning, a trajectory file's loading, then the whole motion's strut-space check
 // (check_motion with motion_limits_for the model). Sending and booking the motion is the
 // daemon's; nothing here touches the RT side.
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -20,7 +21,10 @@ struct MotionPlanContext {
   const BenchmarkCircleConfig& benchmark;  // motion.benchmark of the config
   Pose here;                               // pose the motion starts from: the one held [m, rad]
   bool service = false;                    // running as pkmd.service (a file it cannot open gets a hint)
-  KeepAlive keep_alive;                    // called during the long checks (watchdog, telemetry)
+  KeepAlive keep_alive;                    // called during the long checks (watchdog, telemetry, stop)
+  // True once a stop or disable was answered during the checks (empty: never): the rest of
+  // them is skipped (the file loaded, its motion not checked) and the request refused.
+  std::function<bool()> cancelled;
 };
 
 struct PlannedMotion {

@@ -41,9 +41,15 @@
 //
 // `id` is always present (null when the request had none or it could not be read). An ok
 // reply may carry "message": a human sentence pkmctl prints (e.g. what `reload` changed).
-// Every reply the daemon builds carries "protocol": kProtocolVersion below (the server's own
-// answers, to a line it could not read or a connection beyond its sessions, do not); a
-// client of another version warns and goes on (pkmctl does, once).
+// Every reply carries "protocol": kProtocolVersion below (the server's own answers too, to a
+// line it could not read or a connection beyond its sessions); a client of another version
+// warns and goes on (pkmctl does, once). A reply line is at most kMaxReplyBytes: messages quote
+// at most a few dozen bytes of a client's or a file's text (escaped), file names at most 200.
+//
+// Order: the replies on one connection come in the order of its requests. While the daemon
+// works on a long request (a trajectory file checked for a second), stop, disable and status
+// from OTHER connections are answered (and stop and disable taken to the machine) at once; a
+// motion request being checked when a stop or disable arrives is then refused, never started.
 //
 // Data of the ok replies (the daemon fills them; pkmctl reads them):
 //
@@ -76,9 +82,13 @@
 //            motion in status from the moment it replies.
 //   record   start: "file". stop: "file", "rows", "gaps", "missing_cycles", "longest_gap_cycles",
 //            "dropped_samples" and a "message" saying them; a write error during the
-//            recording makes it an io_error reply (the same counts under "recording").
-//            start is refused (io_error, with the reason) unless the file is new, beneath
-//            an allowed directory (pkmd --record-dir) and reached without a symlink.
+//            recording, or its file removed meanwhile, makes it an io_error reply (the same
+//            counts under "recording"); a file moved meanwhile is named where it is now.
+//            start: "file" is where the file really is. Refused with the reason: `busy` while
+//            a recording runs; `refused` unless the file is new, beneath an allowed directory
+//            (pkmd --record-dir), reached without a symlink and named without control bytes;
+//            `io_error` when the file system says no (a missing directory, permissions, space).
+//   unsubscribe  "message": "unsubscribed", or that there was no subscription (ok either way).
 //   subscribe  "subscribed": {"rate_hz" (delivered), "decimation", "cycle_rate_hz",
 //            "buffer_bytes"}; from then on the connection also carries stream lines (objects
 //            with "stream" instead of "ok"; docs/telemetry.md).
@@ -102,6 +112,8 @@
 //                once (the pose comes from forward kinematics, which runs from then on)
 //   max_error_um max |q_d - q| over the six drives since the current motion started, or over
 //                the last one when none runs [um]
+//   checking     null, or {"name"}: the motion request being checked now (a file's check takes
+//                up to a second; a stop or disable meanwhile keeps it from starting)
 //   cycles       RT cycles since start
 //   version      what `pkmd --version` says after the name: "0.1.0 (git 1a2b3c4)"
 //   protocol     the daemon's kProtocolVersion (an integer); absent from a daemon before
@@ -138,6 +150,8 @@ inline constexpr std::size_t kMaxIdBytes = 256;          // a string id
 inline constexpr std::size_t kMaxPathBytes = 4095;       // PATH_MAX - 1
 inline constexpr double kMaxPositionM = 10.0;            // |x|, |y|, |z| of a move [m]
 inline constexpr double kMaxStreamRateHz = 100e3;        // subscribe's rate_hz; the daemon's cycle rate bounds it
+// A reply line with its '\n' at most; one the daemon built longer is replaced by `internal`.
+inline constexpr std::size_t kMaxReplyBytes = 64 * 1024;
 
 // ---- error codes ---------------------------------------------------------------------
 
@@ -147,9 +161,10 @@ enum class ErrorCode {
   line_too_long,      // a line over the server's limit; the connection is closed after it
   not_enabled,        // a motion requested while the drives are disabled
   faulted,            // a motion or enable refused while a fault is latched (message says why)
-  busy,               // a motion is running; or the server has too many clients
-  not_at_standstill,  // e.g. mode change while moving
-  refused,            // a check failed (workspace, singularity, trajectory file); message says why
+  busy,               // a motion is running, a recording runs; or the server has too many clients
+  not_at_standstill,  // e.g. mode change while moving, or while the drives are enabling or disabling
+  refused,            // a check or a policy said no (workspace, singularity, trajectory file, where a recording
+                      // may go, a stop or disable during the motion's check); message says why
   config_error,       // reload: the file is invalid (message names file, line, key)
   io_error,           // a file could not be read or written
   permission_denied,  // the peer is not allowed on this socket

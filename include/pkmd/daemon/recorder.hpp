@@ -8,7 +8,14 @@
 // (openat2 RESOLVE_BENEATH|RESOLVE_NO_SYMLINKS, or a component-by-component walk where the
 // kernel lacks openat2), so that an existing file is never truncated, a symlink (last or any
 // component) is never followed and ".." cannot leave the directory. pkmd may run as root: a
-// recording to /proc/sys/kernel/hostname must not rename the host. Every refusal says why.
+// recording to /proc/sys/kernel/hostname must not rename the host. Every refusal says why;
+// names with control bytes are refused, repeated slashes collapsed ("/dir//x.csv").
+//
+// The allowed directories are held open from start-up. One removed (or moved) since is looked
+// for again at every start, at its real path (realpath() at start-up) reached without any
+// symlink: a directory there again is taken; none there, a moved one is kept and the reply
+// says where it is now, a removed one is refused saying what to do (mkdir it). A recording
+// whose file was removed meanwhile (st_nlink 0) or moved is said to be so by `record stop`.
 //
 // What: one CSV row per RT cycle, t_s,state,mode,qd1_m..,q1_m..,e1_m..,i1_A..,fresh,cycle; every
 // number in the shortest form that reads back to the same double (full precision), rows in
@@ -49,7 +56,8 @@ struct RecordingReport {
   std::uint64_t longest_gap = 0;     // [cycles]
   std::uint64_t dropped = 0;         // of missing_cycles: samples the supervisor never got (ring full)
   double missing_s = 0.0;            // missing_cycles x period [s]
-  std::string error;                 // non-empty: a write error ended the recording early
+  std::string error;                 // non-empty: a write error ended the recording early, or the file was removed
+  std::string moved_to;              // non-empty: the file is no longer at `path` but here
   std::string summary() const;       // "N rows, no gaps" / "... K gaps: M cycles (x s) missing ..."
 };
 
@@ -74,6 +82,13 @@ class Recorder {
 
   // Starts a recording to a new file: "" or why not (nothing changed then).
   std::string start(const std::string& path);
+  // After start(): what it found about the directory ("" nothing: it was where it was opened).
+  const std::string& notice() const noexcept;
+  // The file being (or last) recorded to, where it really is (a moved directory: its place now).
+  const std::string& path() const noexcept;
+  // The directory of the last recording started, as it was opened (-1: none yet): what the
+  // flight recorder trims, so that a name swapped for a symlink since leads nowhere else.
+  int directory_fd() const noexcept;
   // One telemetry sample. False only when the recording failed just now (write error):
   // failure() says why; the rest of the run is not recorded.
   bool write(const core::Telemetry& t);

@@ -11,11 +11,14 @@
 //   - disable: always sent, whatever the state (the state is the last sample: an enable sent
 //     just before may not show in it yet); the reply says what it does.
 //   - stop: sent while a motion moves; a second stop answers "already stopping", none
-//     running "no motion to stop".
+//     running "no motion to stop"; during the check of a motion request, it is sent and the
+//     motion being checked will not start (said). disable says that too.
+//   - a second disable while the drives are disabling answers "already disabling".
 //   - enable: from disabled, disabling or faulted (a latched fault is reset by it); already
 //     enabled or enabling is answered as such; during a fault's controlled stop it is busy
 //     until the machine has come to rest.
-//   - mode: at standstill only (holding, disabled or faulted, no motion booked).
+//   - mode: at standstill only (holding, disabled or faulted, no motion booked); while the drives
+//     are enabling or disabling the refusal says so (not_at_standstill, "enabling").
 //   - home, move, run: only enabled and at standstill: faulted, then busy (a motion booked,
 //     moving or stopping), then not_enabled.
 #include <cstdint>
@@ -62,6 +65,9 @@ struct MachineSnapshot {
   std::string fault_message;   // the latched fault as the replies name it
   std::optional<BookedMotion> motion;
   bool motion_running = false;  // the booked motion shows in the last sample, or its command is not taken yet
+  // A motion request being checked now (its name): a stop or disable answered during the check
+  // keeps it from starting, and says so.
+  std::optional<std::string> checking;
 };
 
 struct Decision {
