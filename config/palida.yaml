@@ -187,7 +187,8 @@ motion:
 # one is a fault with a defined stop (docs/faults.md).
 supervision:
   max_missing_tpdos: 3        # position TPDOs extrapolated in a row; one more is a fault [1]
-  enable_timeout: 2.0         # from enable to every drive in operation enabled [s]
+  enable_timeout: 2.0         # from enable to every drive in operation enabled [s]; at least twice the
+                              # CiA 402 walk: 2 x 4 statusword changes x (TPDO inhibit + 2 cycles), 0.088 s here
   stop_time: 0.25             # controlled stop: the path's speed ramped to zero [s]
   max_saturation_time: 0.05   # current saturated without a break [s]
   max_overruns_in_a_row: 10   # RT cycles overrun or missed in a row (5 ms; drives' watchdog 10) [1]

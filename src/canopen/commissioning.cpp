@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: Apache-2.0
 #include "pkmd/canopen/commissioning.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 
@@ -161,14 +162,79 @@ struct Planner {
     s.mismatch = kind == StepKind::write ? StartupError::readback_mismatch : mismatch;
     s.what = what;
     s.source = std::move(source);
+    if (eds != nullptr) judge_against_eds(s, value);
     plan.steps.push_back(std::move(s));
+  }
+
+  static std::string hex(std::uint32_t v, int bytes) {
+    char b[16];
+    std::snprintf(b, sizeof b, "0x%0*X", 2 * std::clamp(bytes, 1, 4), v);
+    return b;
+  }
+  bool on_loopback() const {
+    return d.bus < layout.buses.size() &&
+           parse_bus_spec(layout.buses[d.bus].spec).spec.kind == drivers::BusKind::loopback;
+  }
+
+  // Every value start-up sends or expects, against the drive's EDS, at load: a write the
+  // drive would abort (0x06090031, value too high: pkmd exited 69 at step 35 of 45) or a check
+  // it would fail (its identity) is the config's error, named by its key and the EDS line.
+  void judge_against_eds(const CommissioningStep& s, std::uint32_t unmasked) {
+    const EdsEntry* e = eds->find(s.index, s.sub);
+    if (e == nullptr || e->type == nullptr || e->type->bits == 0 || e->type->bits > 32 || e->type->is_real) return;
+    const std::string object = describe_object(s.index, s.sub) + " " + e->name;
+    const std::string where = " (" + eds->file + " line " + std::to_string(e->line) + ")";
+    // A config key ("can.drives[0].rated_current"), not "CiA 402" or "EDS default".
+    const std::string key = s.source.find('.') != std::string::npos ? s.source : "";
+    // The config error names the key (error_key); the value is said in the object's unit.
+    if (s.kind == StepKind::write) {
+      const std::uint32_t max = s.size >= 4 ? 0xFFFFFFFFU : (1U << (8U * s.size)) - 1U;
+      if (unmasked > max)
+        return fail(std::to_string(unmasked) + " does not fit " + object + ", a " + e->type->name + where, key);
+      // As the drive reads it: signed types sign-extended from their size.
+      std::int64_t v = s.value;
+      if (e->type->is_signed && s.size < 4 && (s.value >> (8U * s.size - 1U)) != 0)
+        v -= static_cast<std::int64_t>(1) << (8U * s.size);
+      else if (e->type->is_signed && s.size >= 4)
+        v = static_cast<std::int32_t>(s.value);
+      const auto limit = [&](const std::optional<EdsValue>& l) { return l ? l->for_node(d.node_id) : std::nullopt; };
+      const auto low = limit(e->low_limit), high = limit(e->high_limit);
+      if ((low && v < *low) || (high && v > *high))
+        fail("start-up would write " + object + " = " + std::to_string(v) + ", " +
+                 (low && v < *low ? "below its LowLimit " + std::to_string(*low)
+                                  : "above its HighLimit " + std::to_string(*high)) +
+                 where + ": the drive would refuse it (SDO abort 0x0609003" + (low && v < *low ? "2" : "1") + ")",
+             key);
+      return;
+    }
+    if (s.kind != StepKind::check || !e->default_value) return;
+    const auto dv = e->default_value->for_node(d.node_id);
+    if (!dv) return;
+    const std::uint32_t def =
+        static_cast<std::uint32_t>(*dv) & (s.size >= 4 ? 0xFFFFFFFFU : (1U << (8U * s.size)) - 1U);
+    if ((def & s.mask) == (s.value & s.mask)) return;
+    const std::string both = "start-up checks " + object + " == " + hex(s.value & s.mask, s.size) +
+                             ", but the EDS's DefaultValue is " + hex(def & s.mask, s.size) + where;
+    // The emulated drives are their EDS: the check would fail at every start. A real drive
+    // may hold another value than its EDS's default (one EDS for a family of products, a
+    // motor parameter set with the vendor's tool): checked against the drive at start-up.
+    if (on_loopback())
+      return fail(both + ": the loopback bus's emulated drive answers the EDS's value, so start-up would fail; set " +
+                      (key.empty() ? std::string("the config") : s.source) + " to " + hex(def & s.mask, s.size) +
+                      " or name the drive's EDS",
+                  key);
+    plan.notes.push_back("warning: " + (key.empty() ? std::string() : key + ": ") + both +
+                         "; a real drive may differ from its EDS's default (one EDS for several products, a value "
+                         "set with the vendor's tool): start-up checks the drive itself and refuses a mismatch");
   }
   void write(std::uint16_t index, std::uint8_t sub, std::uint32_t value, const char* what, std::string source,
              std::uint32_t mask = 0xFFFFFFFF) {
     step(StepKind::write, index, sub, value, what, std::move(source), mask);
   }
-  void fail(std::string why) {
-    if (plan.error.empty()) plan.error = std::move(why);
+  void fail(std::string why, std::string key = {}) {
+    if (!plan.error.empty()) return;
+    plan.error = std::move(why);
+    plan.error_key = std::move(key);
   }
   void require(std::uint16_t index, std::uint8_t sub, const std::string& use) {
     if (!can_write(index, sub))
@@ -321,8 +387,9 @@ struct Planner {
       const auto high = e != nullptr && e->high_limit ? e->high_limit->for_node(d.node_id) : std::nullopt;
       if (pm > 65535.0 || (high && pm > static_cast<double>(*high))) {
         fail("the peak current " + format(d.peak_current) + " A is " + std::to_string(static_cast<long>(pm)) +
-             " per mille of the rated " + format(d.rated_current) + " A, above what " + describe_object(index, 0) +
-             " takes (" + (high ? std::to_string(*high) : std::string("65535")) + ")");
+                 " per mille of the rated " + format(d.rated_current) + " A, above what " + describe_object(index, 0) +
+                 " takes (" + (high ? std::to_string(*high) : std::string("65535")) + ")",
+             "machine.drives.current_limit");
         return;
       }
       write(index, 0, static_cast<std::uint32_t>(pm), what, "machine.drives.current_limit");

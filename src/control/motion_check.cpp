@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <numbers>
 
 #include "pkmd/dynamics/actuator_space.hpp"
@@ -59,6 +60,37 @@ struct Violation {
   int strut;
   double value, limit;
   const char* unit;
+  // The limit itself where `limit` is the allowance of a motion that started beyond it; NaN: none.
+  double configured = std::numeric_limits<double>::quiet_NaN();
+  const char* quantity = nullptr;  // what `value` is, where the fault's name does not say it
+  std::string note = {};           // appended in parentheses
+};
+
+// A limit a motion may start beyond: where a fault, a payload's sag or a hand left the machine,
+// a move home must be possible. Beyond it, the motion is allowed as far as it started and, from
+// then on, as far as it has come back; never further (a value may not grow past the limit
+// again). `sense` +1: the value must stay at most the limit; -1: at least the limit.
+class Allowance {
+ public:
+  Allowance() = default;
+  Allowance(double limit, double sense) : limit_(limit), sense_(sense) {}
+  // Whether v keeps within the allowance at this sample; the allowance follows it back in.
+  bool admits(double v) {
+    const double x = sense_ * v, lim = sense_ * limit_;
+    if (first_) allowed_ = std::max(lim, x);
+    first_ = false;
+    // Rounding of a value that stays put is no growth (1e-12 relative).
+    if (x > allowed_ + 1e-12 * std::max(1.0, std::abs(allowed_))) return false;
+    allowed_ = std::max(lim, std::min(allowed_, x));
+    return true;
+  }
+  // The bound in force: the limit, or where the motion has been beyond it.
+  double allowed() const { return first_ ? limit_ : sense_ * allowed_; }
+  double limit() const { return limit_; }
+
+ private:
+  double limit_ = 0.0, sense_ = 1.0, allowed_ = 0.0;
+  bool first_ = true;
 };
 
 std::string describe(const Violation& v, double t, const Pose& p) {
@@ -71,8 +103,16 @@ std::string describe(const Violation& v, double t, const Pose& p) {
   if (v.strut >= 0) s += ", strut " + std::to_string(v.strut + 1);  // 1..6, as drives are named
   if (v.unit != nullptr) {
     const auto [value, limit] = format_apart(v.value, v.limit, 6);
-    s += ": " + value + " " + v.unit + ", limit " + limit + " " + v.unit;
+    s += std::string(": ") + (v.quantity != nullptr ? v.quantity : "") + (v.quantity != nullptr ? " " : "") + value +
+         " " + v.unit + ", limit " + limit + " " + v.unit;
+    if (!std::isnan(v.configured) && v.configured != v.limit) {
+      // Started beyond the limit: the motion may come back, not go further than it has been.
+      const auto [at, configured] = format_apart(v.limit, v.configured, 6);
+      s += " (the motion started beyond the limit " + configured + " " + v.unit +
+           ": it may come back, not go further than " + at + " " + v.unit + ")";
+    }
   }
+  if (!v.note.empty()) s += " (" + v.note + ")";
   return s;
 }
 
@@ -122,9 +162,30 @@ MotionCheckResult check_motion(const Model& model, const Trajectory& traj, const
   ActuatorSpace as;
   MotionFigures& fig = res.figures;
   double t_prev = 0.0;
-  // |beta| allowed: kMaxPitch, or where a motion from beyond it (a fault or a hand left the
-  // machine there) has been since it started, so that it can come back but not go further.
-  double pitch_allowed = -1.0;
+  // Every limit on where the machine is (pitch, stroke, cardan joints, conditioning) and on what
+  // holding it there takes (drive force) as an Allowance: a motion that starts beyond one (a
+  // fault or a hand left the machine there, PID's sag put it microns past the margin) can come
+  // back, not go further. Speed, acceleration and continuity are not: the machine stands at
+  // the start of every motion (it starts at the held pose, at rest).
+  Allowance pitch_ok(kMaxPitch, +1.0), rcond_ok(rcond_min, -1.0), force_ok[kNumStruts], q_lo_ok[kNumStruts],
+      q_hi_ok[kNumStruts], sigma_ok[kNumStruts];
+  for (int j = 0; j < kNumStruts; ++j) {
+    force_ok[j] = Allowance(lim.max_strut_force, +1.0);
+    q_lo_ok[j] = Allowance(q_lo, -1.0);
+    q_hi_ok[j] = Allowance(q_hi, +1.0);
+    sigma_ok[j] = Allowance(sigma_min, -1.0);
+  }
+  // A refusal by an Allowance: the bound it broke, and the limit when that was farther out.
+  const auto beyond = [](MotionFault f, int j, double v, const Allowance& a, const char* unit, double scale = 1.0) {
+    return Violation{f, j, v * scale, a.allowed() * scale, unit, a.limit() * scale};
+  };
+  // The drive force is a budget, not a place: moving at all takes more than standing (friction
+  // breaks away, the masses accelerate), so a motion that starts where holding the machine
+  // already takes more than the budget could never start under it. For such a strut the force
+  // holding the machine (gravity, at rest) is the Allowance, and the total is judged against
+  // the drive's peak force, the budget's 1 / kForceBudget (what the drive has at all).
+  bool held_beyond[kNumStruts] = {};
+  const double peak_force = lim.max_strut_force / kForceBudget;
 
   for (long k = 0; k <= n; ++k) {
     const double t = std::min(static_cast<double>(k) * dt, T);
@@ -145,28 +206,28 @@ MotionCheckResult check_motion(const Model& model, const Trajectory& traj, const
         !s.q_dot.allFinite() || !s.q_ddot.allFinite())
       return refuse({MotionFault::non_finite, -1, 0.0, 0.0, nullptr});
     const double pitch = std::abs(s.pose(4));
-    if (pitch_allowed < 0.0) pitch_allowed = std::max(kMaxPitch, pitch);
-    if (pitch > pitch_allowed) {
-      constexpr double deg = 180.0 / std::numbers::pi;
-      return refuse({MotionFault::pitch, -1, pitch * deg, pitch_allowed * deg, "deg"});
-    }
-    pitch_allowed = std::max(kMaxPitch, std::min(pitch_allowed, pitch));
+    if (!pitch_ok.admits(pitch))
+      return refuse(beyond(MotionFault::pitch, -1, pitch, pitch_ok, "deg", 180.0 / std::numbers::pi));
     inverse_kinematics(model, s.pose, ik);
     for (int j = 0; j < kNumStruts; ++j) {
       const double q = ik.q(j);
       if (std::abs(q - s.q(j)) > 1e-9) return refuse({MotionFault::inconsistent, j, s.q(j), q, "m"});
       fig.q_min(j) = std::min(fig.q_min(j), q);
       fig.q_max(j) = std::max(fig.q_max(j), q);
-      if (q < q_lo) return refuse({MotionFault::stroke_below_min, j, q, q_lo, "m"});
-      if (q > q_hi) return refuse({MotionFault::stroke_above_max, j, q, q_hi, "m"});
+      if (!q_lo_ok[j].admits(q)) return refuse(beyond(MotionFault::stroke_below_min, j, q, q_lo_ok[j], "m"));
+      if (!q_hi_ok[j].admits(q)) return refuse(beyond(MotionFault::stroke_above_max, j, q, q_hi_ok[j], "m"));
       const double sigma = ik.u[j].cross(m.first_axes[j]).norm();
       fig.min_sigma = std::min(fig.min_sigma, sigma);
-      if (sigma < sigma_min) return refuse({MotionFault::cardan_singular, j, sigma, sigma_min, "(sigma)"});
+      if (!sigma_ok[j].admits(sigma))
+        return refuse(beyond(MotionFault::cardan_singular, j, sigma, sigma_ok[j], "(sigma)"));
     }
     const Mat6 Jq = actuator_jacobian(ik);
-    const KinStatus js = as.compute(Jq, rcond_min);
+    // Factorised whatever its conditioning (the forces below need it), judged by the allowance;
+    // an exactly singular J_q has rcond 0, which no allowance admits (rcond_min > 0).
+    const KinStatus js = as.compute(Jq, 0.0);
     fig.min_rcond = std::min(fig.min_rcond, as.rcond());
-    if (js != KinStatus::ok) return refuse({MotionFault::jacobian_singular, -1, as.rcond(), rcond_min, "(rcond)"});
+    if (js != KinStatus::ok || !std::isfinite(as.rcond()) || !(as.rcond() > 0.0) || !rcond_ok.admits(as.rcond()))
+      return refuse(beyond(MotionFault::jacobian_singular, -1, as.rcond(), rcond_ok, "(rcond)"));
     for (int j = 0; j < kNumStruts; ++j) {
       const double v = std::abs(s.q_dot(j)), a = std::abs(s.q_ddot(j));
       fig.q_dot_max(j) = std::max(fig.q_dot_max(j), v);
@@ -177,13 +238,37 @@ MotionCheckResult check_motion(const Model& model, const Trajectory& traj, const
     }
     if (lim.max_strut_force > 0.0) {
       const StrutVec f = as.strut_forces(inverse_dynamics(model, ik, s.twist, s.accel));
+      // Holding the machine where it is (gravity, at rest): at the start, and then only for a
+      // motion that started beyond the budget.
+      StrutVec holding = StrutVec::Zero();
+      bool have_holding = false;
       for (int j = 0; j < kNumStruts; ++j) {
         const double qd = s.q_dot(j);
         // Coulomb friction only while moving: at rest it is whatever holds the strut.
         const double coulomb = qd > 0.0 ? fr.coulomb : (qd < 0.0 ? -fr.coulomb : 0.0);
         const double force = std::abs(f(j) + coulomb + fr.viscous * qd);
         fig.force_max(j) = std::max(fig.force_max(j), force);
-        if (force > lim.max_strut_force) return refuse({MotionFault::strut_force, j, force, lim.max_strut_force, "N"});
+        if (!have_holding && (k == 0 || held_beyond[j])) {
+          holding = as.strut_forces(gravity_force(model, ik)).cwiseAbs();
+          have_holding = true;
+        }
+        if (k == 0) held_beyond[j] = holding(j) > lim.max_strut_force;
+        if (!held_beyond[j]) {
+          if (force > lim.max_strut_force)
+            return refuse({MotionFault::strut_force, j, force, lim.max_strut_force, "N"});
+          continue;
+        }
+        if (!force_ok[j].admits(holding(j))) {
+          Violation v = beyond(MotionFault::strut_force, j, holding(j), force_ok[j], "N");
+          v.quantity = "holding the machine takes";
+          return refuse(v);
+        }
+        if (force > peak_force) {
+          Violation v{MotionFault::strut_force, j, force, peak_force, "N"};
+          v.note = "the drive's peak force: the motion started where holding the machine takes more than the " +
+                   format_apart(lim.max_strut_force, 0.0, 6).first + " N budget";
+          return refuse(v);
+        }
       }
     }
     if (k > 0) {

@@ -5,6 +5,8 @@
 #include <cmath>
 #include <limits>
 
+#include "pkmd/kinematics/rotation.hpp"
+
 namespace pkmd {
 
 namespace {
@@ -29,7 +31,13 @@ Expected<PointToPoint> PointToPoint::create(const Model& model, const Pose& from
     if (!positive_finite(c.v))
       return R::failure(std::string("point-to-point: limit ") + c.name + " must be finite and > 0");
 
-  const Vec6 delta = to - from;
+  // The start's orientation in the cardan set nearest the target's (see the header); kept
+  // bit for bit when it already is that set, so that a hold from a pose to itself stays a hold.
+  Pose start = from;
+  const Vec3 nearest = cardan_angles(rotation_matrix(from), to.tail<3>());
+  if ((nearest - from.tail<3>()).cwiseAbs().maxCoeff() > 1e-9) start.tail<3>() = nearest;
+
+  const Vec6 delta = to - start;
   const double d_lin = delta.head<3>().norm();  // [m]
   const double d_ang = delta.tail<3>().norm();  // [rad]
   // s' = v_s means |v_E| = v_s d_lin: the tightest of the two sets of limits governs s.
@@ -46,10 +54,10 @@ Expected<PointToPoint> PointToPoint::create(const Model& model, const Pose& from
     s_lim.jerk = std::min(s_lim.jerk, lim.angular_jerk / d_ang);
   }
   if (d_lin == 0.0 && d_ang == 0.0)  // no move: a zero-length profile holds `to`
-    return PointToPoint(model, from, to, JerkLimitedProfile());
+    return PointToPoint(model, start, to, JerkLimitedProfile());
   auto prof = JerkLimitedProfile::create(1.0, s_lim);
   if (!prof) return R::failure("point-to-point: " + prof.error());
-  return PointToPoint(model, from, to, *prof);
+  return PointToPoint(model, start, to, *prof);
 }
 
 void PointToPoint::sample(double t, TrajectorySample& out) const noexcept {

@@ -1,18 +1,34 @@
 // SPDX-License-Identifier: Apache-2.0
 // `pkmd --check`: what start-up does with a config, short of opening the hardware. A config it
 // passes starts and runs its benchmark motion; otherwise it says why not.
+#include <sys/mman.h>
+#include <sys/socket.h>
+#include <sys/stat.h>
+#include <sys/un.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
+#include <filesystem>
 #include <iostream>
 #include <nlohmann/json.hpp>
+#include <thread>
 
 #include "pkmd/canopen/bus_budget.hpp"
 #include "pkmd/canopen/commissioning.hpp"
 #include "pkmd/canopen/eds.hpp"
-#include "pkmd/daemon/bus_setup.hpp"
+#include "pkmd/common/escaped.hpp"
 #include "pkmd/control/motion_check.hpp"
+#include "pkmd/daemon/bus_setup.hpp"
+#include "pkmd/daemon/command_line.hpp"
+#include "pkmd/daemon/control_server.hpp"
 #include "pkmd/daemon/daemon.hpp"
+#include "pkmd/daemon/record_requests.hpp"
+#include "pkmd/exit_codes.hpp"
+#include "pkmd/rt/rt_setup.hpp"
 #include "pkmd/system/system_config.hpp"
 
 namespace pkmd::daemon {
@@ -21,6 +37,7 @@ namespace {
 using nlohmann::json;
 
 constexpr int kExitConfig = 2, kExitBudget = 5;
+constexpr int kExitOption = 7;  // an option refused against the config (run_check's `refused` says how)
 
 // File names and config text are bytes, not necessarily UTF-8; the JSON library throws on
 // invalid UTF-8 (and that aborted pkmd), so such bytes are printed as U+FFFD.
@@ -44,15 +61,28 @@ std::string fixed(double v, int digits) {
   return b;
 }
 
-// The daemon runs all buses on loopback (its in-process plant, lockstep) or none.
+// The daemon runs all buses on loopback (its in-process plant, lockstep) or none (the load
+// refuses a mix, can.buses); each bus is named with its transport, and what --check did with it.
 std::string check_transports(const canopen::BusLayout& layout, std::string& summary) {
-  std::size_t loopback = 0;
-  for (const auto& b : layout.buses)
-    if (drivers::parse_bus_spec(b.spec).spec.kind == drivers::BusKind::loopback) ++loopback;
-  const std::size_t n = layout.buses.size();
-  summary = loopback == n ? std::to_string(n) + " loopback (the in-process emulated drives and plant, lockstep)"
-                          : std::to_string(n) + " socketcan (not opened by --check)";
-  if (loopback != 0 && loopback != n)
+  std::vector<std::string> loopback, socketcan;
+  for (const auto& b : layout.buses) {
+    const drivers::BusSpec spec = drivers::parse_bus_spec(b.spec).spec;
+    if (spec.kind == drivers::BusKind::loopback)
+      loopback.push_back(escaped(b.name));
+    else
+      socketcan.push_back(escaped(b.name) + " on " + escaped(spec.name));
+  }
+  const auto list = [](const std::vector<std::string>& v) {
+    std::string s;
+    for (const std::string& x : v) s += (s.empty() ? "" : ", ") + x;
+    return s;
+  };
+  const std::string lb = std::to_string(loopback.size()) + " loopback (" + list(loopback) +
+                         ": the in-process emulated drives and plant, lockstep)";
+  const std::string sc =
+      std::to_string(socketcan.size()) + " socketcan (" + list(socketcan) + "; interfaces not opened by --check)";
+  summary = socketcan.empty() ? lb : loopback.empty() ? sc : sc + " and " + lb;
+  if (!loopback.empty() && !socketcan.empty())
     return "can.buses mix loopback and socketcan: the in-process plant needs all buses on loopback";
   return {};
 }
@@ -217,7 +247,17 @@ void check_closed_loop(const SystemConfig& cfg, Report& rep) {
 
 }  // namespace
 
-int check_config(const std::string& path, bool as_json, const std::string& overlay) {
+namespace {
+
+void say_refused(const OptionRefusal& r, bool as_json) {
+  std::cerr << "pkmd: " << r.message << "\n";
+  if (as_json) std::cout << dump({{"ok", false}, {"error", r.message}, {"exit_code", r.exit_code}}) << "\n";
+}
+
+// check_config's work; with `o`, the options judged against the config too (a refusal in
+// *refused, kExitOption returned) before the motions are checked.
+int run_check(const std::string& path, bool as_json, const std::string& overlay, const DaemonOptions* o,
+              OptionRefusal* refused) {
   SystemConfig cfg;
   try {
     cfg = load_system_config(path, overlay);
@@ -226,8 +266,20 @@ int check_config(const std::string& path, bool as_json, const std::string& overl
       std::cout << dump({{"ok", false}, {"error", e.what()}, {"file", e.file()}, {"line", e.line()}, {"key", e.key()}})
                 << "\n";
     else
-      std::cerr << "pkmd: invalid config: " << e.what() << "\n";
+      std::cerr << "pkmd: "
+                << exit_code::config_error_words(exit_code::for_config_error({e.file(), path, overlay}), e.file(),
+                                                 overlay)
+                << ": " << e.what() << "\n";
     return kExitConfig;
+  }
+  if (o != nullptr) {
+    OptionRefusal r;
+    if (o->receive_deadline_us > 0) r = check_receive_deadline(o->receive_deadline_us, cfg.base.control.rate_hz);
+    if (!r) r = check_real_time(*o);
+    if (r) {
+      *refused = std::move(r);
+      return kExitOption;
+    }
   }
   Report rep;
   std::string transports;
@@ -266,6 +318,97 @@ int check_config(const std::string& path, bool as_json, const std::string& overl
   }
   if (!rep.problems.empty()) return kExitConfig;
   return budget.ok ? 0 : kExitBudget;
+}
+
+// "Permission denied" etc.; errno as it was.
+std::string errno_words(int e) { return std::strerror(e); }
+
+}  // namespace
+
+int check_config(const std::string& path, bool as_json, const std::string& overlay) {
+  return run_check(path, as_json, overlay, nullptr, nullptr);
+}
+
+OptionRefusal check_receive_deadline(double receive_deadline_us, double rate_hz) {
+  const double most = 0.9 * 1e6 / rate_hz;
+  if (!(receive_deadline_us > most)) return {};
+  char b[160];
+  std::snprintf(b, sizeof b, "--receive-deadline-us %.10g: must be at most 90 %% of the period (%.0f us at %.10g Hz)",
+                receive_deadline_us, most, rate_hz);
+  return {exit_code::usage, b};
+}
+
+OptionRefusal check_command_line(const DaemonOptions& o) {
+  if (!o.socket_group.empty())
+    if (auto g = resolve_group(o.socket_group); !g) return {exit_code::usage, "--socket-group: " + escaped(g.error())};
+  for (const std::string& d : o.record_dirs)
+    if (auto r = open_recorder({d}, 1000.0); !r) return {exit_code::cant_create, escaped(r.error())};
+  if (!o.socket_path.empty()) {
+    const std::string& p = o.socket_path;
+    const std::string shown = escaped(p);
+    if (p.size() >= sizeof(sockaddr_un{}.sun_path))
+      return {exit_code::cant_create, "control socket path '" + shown + "' must be non-empty and shorter than " +
+                                          std::to_string(sizeof(sockaddr_un{}.sun_path)) + " bytes"};
+    const std::string dir = std::filesystem::path(p).parent_path().string();
+    const std::string at = dir.empty() ? "." : dir;
+    const std::string hint =
+        " (the socket's directory must exist and be writable: under systemd RuntimeDirectory= makes it; otherwise "
+        "choose one with --socket PATH)";
+    struct stat st {};
+    if (::stat(at.c_str(), &st) != 0) {
+      const int e = errno;
+      return {e == EACCES ? exit_code::no_permission : exit_code::cant_create,
+              "control socket " + shown + ": its directory " + escaped(at) + ": " + errno_words(e) + hint};
+    }
+    if (!S_ISDIR(st.st_mode))
+      return {exit_code::cant_create, "control socket " + shown + ": " + escaped(at) + " is not a directory" + hint};
+    if (::access(at.c_str(), W_OK | X_OK) != 0) {
+      const int e = errno;
+      return {e == EACCES ? exit_code::no_permission : exit_code::cant_create,
+              "control socket " + shown + ": its directory " + escaped(at) + ": " + errno_words(e)};
+    }
+    if (::lstat(p.c_str(), &st) == 0 && !S_ISSOCK(st.st_mode))
+      return {exit_code::cant_create, "control socket path " + shown + " exists and is not a socket; not replacing it"};
+  }
+  return {};
+}
+
+OptionRefusal check_real_time(const DaemonOptions& o) {
+  if (!o.require_rt) return {};
+  bool refuse = false;
+  std::string summary;
+  // The RT thread's own set-up, as start-up runs it, on a thread of its own that ends here.
+  std::thread probe([&] {
+    rt::CpuDmaLatency dma;
+    rt::RtSetupOptions ro;
+    ro.require_rt = true;
+    ro.cpu = o.rt_cpu;
+    ro.fifo_priority = o.rt_priority;
+    const rt::RtSetupReport rep = rt::setup_this_thread_for_rt(ro, dma);
+    refuse = rep.refuse_start();
+    summary = rep.summary();
+  });
+  probe.join();
+  // mlockall is the process's: undone, so that what follows a check allocates as before (a
+  // failure leaves the memory locked until the check exits, moments later).
+  (void)::munlockall();
+  if (!refuse) return {};
+  return {exit_code::no_permission, "real-time set-up refused (--require-rt):\n" + summary};
+}
+
+int check_startup(const DaemonOptions& o, bool as_json) {
+  if (OptionRefusal r = check_command_line(o)) {
+    say_refused(r, as_json);
+    return r.exit_code;
+  }
+  OptionRefusal refused;
+  const int rc = run_check(o.config_path, as_json, o.overlay_path, &o, &refused);
+  if (rc == kExitOption) {
+    say_refused(refused, as_json);
+    return refused.exit_code;
+  }
+  if (rc != 0) return exit_code::for_config_error({o.config_path, o.overlay_path});
+  return exit_code::ok;
 }
 
 }  // namespace pkmd::daemon

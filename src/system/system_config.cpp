@@ -2,6 +2,7 @@
 #include "pkmd/system/system_config.hpp"
 
 #include <Eigen/Eigenvalues>
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -11,6 +12,7 @@
 
 #include "pkmd/canopen/bus_config_yaml.hpp"
 #include "pkmd/canopen/commissioning.hpp"
+#include "pkmd/common/escaped.hpp"
 #include "pkmd/control/benchmark_circle.hpp"
 #include "pkmd/control/motion_check.hpp"
 #include "pkmd/dynamics/inverse_dynamics.hpp"
@@ -257,6 +259,117 @@ void check_holding_force(const YAML::Node& doc, const std::string& file, const S
   throw ConfigError(file, bodies ? bodies.Mark().line + 1 : 0, "machine.bodies", what);
 }
 
+// The line of a dotted key with indices ("can.drives[2].identity.product_code") in the
+// document; 0 when the file does not have it (a default, a derived value).
+int line_of_key(const YAML::Node& doc, const std::string& key) {
+  if (key.empty()) return 0;
+  YAML::Node n = doc;  // rebound with reset() (assignment would write into the document)
+  std::size_t pos = 0;
+  int line = 0;
+  for (int depth = 0; pos < key.size() && depth < 16; ++depth) {
+    const std::size_t dot = key.find('.', pos);
+    std::string part = key.substr(pos, dot == std::string::npos ? std::string::npos : dot - pos);
+    pos = dot == std::string::npos ? key.size() : dot + 1;
+    std::size_t index = 0;
+    bool indexed = false;
+    if (const std::size_t br = part.find('['); br != std::string::npos && part.size() > br + 2 && part.back() == ']') {
+      for (std::size_t i = br + 1; i + 1 < part.size(); ++i) {
+        if (part[i] < '0' || part[i] > '9' || index > 1'000'000) return 0;
+        index = 10 * index + static_cast<std::size_t>(part[i] - '0');
+      }
+      indexed = true;
+      part.resize(br);
+    }
+    const YAML::Node& here = n;
+    if (!here.IsMap() || !here[part]) return 0;
+    n.reset(here[part]);
+    if (indexed) {
+      const YAML::Node& seq = n;
+      if (!seq.IsSequence() || index >= seq.size()) return 0;
+      n.reset(seq[index]);
+    }
+    line = n.Mark().is_null() ? 0 : n.Mark().line + 1;
+  }
+  return line;
+}
+
+// Every bus on loopback (the in-process emulated drives and plant, lockstep on the loop's
+// cycle) or none: the plant is one machine behind all buses, so some drives real and some
+// emulated is no machine at all. Refused at load, so that start-up exits 78 as --check refuses
+// it (found when the buses were opened, it was 69, which systemd restarts for ever), at the
+// spec of the bus that differs from the rest, the others named.
+void refuse_mixed_transports(const YAML::Node& doc, const std::string& file, const canopen::BusLayout& layout) {
+  std::vector<std::size_t> loopback, socketcan;
+  for (std::size_t b = 0; b < layout.buses.size(); ++b)
+    (canopen::parse_bus_spec(layout.buses[b].spec).spec.kind == drivers::BusKind::loopback ? loopback : socketcan)
+        .push_back(b);
+  if (loopback.empty() || socketcan.empty()) return;
+  // The odd one out is the likely edit (a loopback layout with one interface filled in).
+  const bool odd_socketcan = socketcan.size() <= loopback.size();
+  const std::vector<std::size_t>& odd = odd_socketcan ? socketcan : loopback;
+  const std::vector<std::size_t>& rest = odd_socketcan ? loopback : socketcan;
+  const auto names = [&](const std::vector<std::size_t>& which) {
+    std::string s;
+    for (std::size_t i = 0; i < which.size(); ++i)
+      s += (i == 0                  ? ""
+            : i + 1 == which.size() ? " and "
+                                    : ", ") +
+           std::string("'") + escaped(layout.buses[which[i]].name) + "' (" + escaped(layout.buses[which[i]].spec) + ")";
+    return s;
+  };
+  const std::string key = "can.buses[" + std::to_string(odd.front()) + "].spec";
+  throw ConfigError(file, line_of_key(doc, key), key,
+                    "can.buses mix loopback and socketcan: " + names(odd) + (odd.size() == 1 ? " is " : " are ") +
+                        (odd_socketcan ? "socketcan" : "loopback") + ", " + names(rest) +
+                        (rest.size() == 1 ? " is " : " are ") + (odd_socketcan ? "loopback" : "socketcan") +
+                        "; every bus on loopback (the in-process emulated drives and plant) or every bus on "
+                        "socketcan (the drives on CAN interfaces)");
+}
+
+// An enable walks every drive up the CiA 402 state machine: at most four statusword changes
+// (out of fault by the reset edge, ready to switch on, switched on, operation enabled), each
+// the answer to a controlword. The drive sends a change in its event TPDO no sooner than the
+// TPDO's inhibit time after the last one (status_inhibit_100us, 10 ms by default); the
+// controlword goes out at the next cycle and the answer is taken at the one after. On the
+// loopback an enable takes 25 to 33 ms so; 0.02 s faulted every enable. Twice the walk is
+// the least enable_timeout accepted: a real drive's own transitions take time too.
+constexpr int kEnableStatusChanges = 4;
+constexpr double kEnableMargin = 2.0;
+
+void check_enable_timeout(const YAML::Node& doc, const std::string& file, const SystemConfig& s) {
+  const double period = 1.0 / s.base.control.rate_hz;
+  double walk = 0.0;
+  std::size_t slowest = 0;
+  for (std::size_t j = 0; j < s.can.drives.size(); ++j) {
+    const canopen::DriveConfig& d = s.can.drives[j];
+    const double inhibit = d.status_tpdo.used() ? 100e-6 * d.status_inhibit_100us : 0.0;
+    const double w = kEnableStatusChanges * (std::max(inhibit, period) + 2.0 * period);
+    if (w > walk) {
+      walk = w;
+      slowest = j;
+    }
+  }
+  const double timeout = s.supervision.core.enable_timeout;
+  if (timeout >= kEnableMargin * walk) return;
+  // The key's line where the file sets it; else the drive's inhibit time is what to change.
+  const YAML::Node sup = doc["supervision"];
+  const YAML::Node node = sup && sup.IsMap() ? sup["enable_timeout"] : YAML::Node();
+  const canopen::DriveConfig& d = s.can.drives[slowest];
+  char what[640];
+  std::snprintf(what, sizeof what,
+                "%.6g s is shorter than an enable can take: every drive walks up to %d statusword changes (fault "
+                "reset, ready to switch on, switched on, operation enabled), each sent at most every %.6g ms "
+                "(can.drives[%zu].status_inhibit_100us: %u) and answered within 2 cycles of %.6g ms: %.6g ms; "
+                "with a margin of %g for the drives' own transitions, at least %.6g s",
+                timeout, kEnableStatusChanges, 1e3 * std::max(100e-6 * d.status_inhibit_100us, period), slowest,
+                static_cast<unsigned>(d.status_inhibit_100us), 1e3 * period, 1e3 * walk, kEnableMargin,
+                kEnableMargin * walk);
+  if (node && !node.Mark().is_null()) throw ConfigError(file, node.Mark().line + 1, "supervision.enable_timeout", what);
+  const std::string key = "can.drives[" + std::to_string(slowest) + "].status_inhibit_100us";
+  throw ConfigError(file, line_of_key(doc, key), key,
+                    std::string("supervision.enable_timeout (not set: its default) ") + what);
+}
+
 SystemConfig read_system(const YAML::Node& doc, const std::string& file) {
   yaml::MapReader root = yaml::MapReader::document(doc, file);
   SystemConfig s;
@@ -303,6 +416,7 @@ SystemConfig read_system(const YAML::Node& doc, const std::string& file) {
               "config/palida.yaml)");
   (void)root.map("can");
   s.can = canopen::parse_buses(doc["can"], file);
+  refuse_mixed_transports(doc, file, s.can);
   // One drive per strut: the CAN layer takes any count, the machine has six (five drives
   // started, then faulted forward kinematics at the first enable).
   if (s.can.drives.size() != static_cast<std::size_t>(kNumStruts)) {
@@ -313,6 +427,7 @@ SystemConfig read_system(const YAML::Node& doc, const std::string& file) {
                           std::to_string(s.can.drives.size()) + " drives");
   }
   check_current_limit(doc, file, s);
+  check_enable_timeout(doc, file, s);
   // What commissioning writes of the machine: its peak current as the drives' limits, the
   // cycle as their communication cycle period.
   for (canopen::DriveConfig& d : s.can.drives) d.peak_current = s.base.machine.drives.current_limit;
@@ -324,8 +439,17 @@ SystemConfig read_system(const YAML::Node& doc, const std::string& file) {
     if (plan.error.empty()) continue;
     const YAML::Node drives = doc["can"]["drives"];
     const YAML::Node at = drives && drives.IsSequence() && j < drives.size() ? drives[j] : doc["can"];
+    // At the key the value came from where the file has it (a rated current, an identity),
+    // else at the drive.
+    // A key outside the drive's entry (machine.drives.current_limit) is said with the drive.
+    const std::string drive = "can.drives[" + std::to_string(j) + "]";
+    const std::string what = plan.error_key.empty() || plan.error_key.rfind(drive + ".", 0) == 0
+                                 ? plan.error
+                                 : drive + " (node " + std::to_string(s.can.drives[j].node_id) + "): " + plan.error;
+    if (const int line = line_of_key(doc, plan.error_key); line > 0)
+      throw ConfigError(file, line, plan.error_key, what);
     throw ConfigError(file, at.Mark().is_null() ? root.line_of("can") : at.Mark().line + 1,
-                      "can.drives[" + std::to_string(j) + "]", plan.error);
+                      plan.error_key.empty() ? drive : plan.error_key, what);
   }
   root.finish();
   return s;
@@ -437,7 +561,7 @@ SystemConfig read_system_config(const std::string& text, const std::string& name
 SystemConfig load_system_config(const std::string& path, const std::string& overlay_path) {
   const std::string text = yaml::read_text_file(path);
   if (overlay_path.empty()) return read_system(yaml::parse_text(text, path), path);
-  return read_system_config(text, path, yaml::read_text_file(overlay_path), overlay_path);
+  return read_system_config(text, path, yaml::read_text_file(overlay_path, "the overlay"), overlay_path);
 }
 
 SystemConfig parse_system_config(const std::string& text, const std::string& name) {

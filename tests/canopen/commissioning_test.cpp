@@ -7,6 +7,7 @@
 #include <map>
 #include <memory>
 #include <set>
+#include <tuple>
 
 #include "../support/drive_families.hpp"
 #include "pkmd/canopen/eds.hpp"
@@ -331,6 +332,105 @@ TEST(Commissioning, DescribeNamesKindObjectValueAndSource) {
             "check 0x1000:00 & 0x0000FFFF == 0x00000192  device type (profile in the low word)  [CiA 402]");
   EXPECT_EQ(describe(plan.steps[3]),
             "write 0x1800:01 = 0x80000181  COB-ID (not valid while mapping)  [can.drives[0].tpdo]");
+}
+
+// Every value start-up writes, derived or configured, is judged against its EDS entry at load
+// (a rated current of 100.5 A passed --check, then pkmd exited 69 at "step 35/45 write
+// 0x6075:00 = 0x000F4240: SDO abort 0x06090031"): refused naming the config key the value came
+// from and the EDS line.
+TEST(Commissioning, EveryValueWrittenIsWithinItsEdsEntrysLimits) {
+  const auto refusal = [](BusLayout l, std::size_t j) {
+    const CommissioningPlan plan = build_commissioning_plan(l, j);
+    return std::pair{plan.error, plan.error_key};
+  };
+  BusLayout l = layout_for(BuiltinEds::emulated_b);
+  ASSERT_EQ(refusal(l, 1).first, "");
+  for (const double amps : {100.5, 1000.0}) {
+    l.drives[1].rated_current = amps;
+    l.drives[1].peak_current = amps;  // keeps 0x6073/0x6072 in range: the rated current alone
+    const auto [why, key] = refusal(l, 1);
+    EXPECT_EQ(key, "can.drives[1].rated_current") << why;
+    EXPECT_NE(why.find("0x6075:00 Motor rated current [mA] = " + std::to_string(std::lround(amps * 1000))),
+              std::string::npos)
+        << why;
+    EXPECT_NE(why.find("above its HighLimit 100000"), std::string::npos) << why;
+    EXPECT_NE(why.find("line 893"), std::string::npos) << why;  // [6075] of pkmd-emulated-drive-b.eds
+  }
+  l.drives[1].rated_current = l.drives[1].peak_current = 0.05;
+  EXPECT_NE(refusal(l, 1).first.find("below its LowLimit 100"), std::string::npos) << refusal(l, 1).first;
+
+  // Derived values of an EDS that limits them: the heartbeat, the cycle, a signed index.
+  const auto with_limit = [](std::uint16_t index, std::uint8_t sub, std::int64_t low, std::int64_t high) {
+    Eds eds = builtin_eds(BuiltinEds::emulated_b);
+    EdsEntry& e = eds.entries.at({index, sub});
+    e.low_limit = EdsValue{EdsValue::Kind::integer, low, 0, ""};
+    e.high_limit = EdsValue{EdsValue::Kind::integer, high, 0, ""};
+    BusLayout b = layout_for(BuiltinEds::emulated_b);
+    b.commissioning[0].eds_data = std::make_shared<const Eds>(eds);
+    return b;
+  };
+  BusLayout h = with_limit(object::kHeartbeatProducer, 0, 1, 1000);
+  h.drives[0].heartbeat_period_ms = 2000;
+  auto [why, key] = refusal(h, 0);
+  EXPECT_EQ(key, "can.drives[0].heartbeat_period_ms") << why;
+  EXPECT_NE(why.find("0x1017:00"), std::string::npos) << why;
+  EXPECT_NE(why.find("= 2000, above its HighLimit 1000"), std::string::npos) << why;
+  h.drives[0].heartbeat_period_ms = 1000;
+  EXPECT_EQ(refusal(h, 0).first, "");
+  std::tie(why, key) = refusal(with_limit(0x1006, 0, 0, 400), 0);  // 500 us at 2 kHz
+  EXPECT_EQ(key, "controller.rate") << why;
+  EXPECT_NE(why.find("= 500, above its HighLimit 400"), std::string::npos) << why;
+  // INTEGER8 read as the drive reads it: 500 us is 50 x 10^-5, index -5.
+  EXPECT_EQ(refusal(with_limit(0x60C2, 2, -6, 0), 0).first, "");
+  std::tie(why, key) = refusal(with_limit(0x60C2, 2, -4, 0), 0);
+  EXPECT_NE(why.find("= -5, below its LowLimit -4"), std::string::npos) << why;
+}
+
+// An identity that contradicts the drive's EDS (product_code 0x402 with family B's 0x403)
+// passed --check, and on the loopback start-up then failed "check 0x1018:02 == 0x00000402 ...
+// read 0x00000403": the emulated drive is its EDS, so that is refused at load, naming both. On
+// a real bus a drive may differ from its EDS's default (one EDS for several products): a
+// warning in the plan's notes, and start-up checks the drive itself.
+TEST(Commissioning, AnIdentityThatContradictsTheEdsIsRefusedOnLoopbackAndAWarningOnARealBus) {
+  for (const bool vendor : {false, true}) {
+    SCOPED_TRACE(vendor ? "vendor_id" : "product_code");
+    BusLayout l = layout_for(BuiltinEds::emulated_b);
+    (vendor ? l.drives[2].identity.vendor_id : l.drives[2].identity.product_code) = 0x402;
+    CommissioningPlan plan = build_commissioning_plan(l, 2);
+    const std::string key = std::string("can.drives[2].identity.") + (vendor ? "vendor_id" : "product_code");
+    EXPECT_EQ(plan.error_key, key) << plan.error;
+    EXPECT_NE(plan.error.find(std::string("0x1018:0") + (vendor ? "1" : "2")), std::string::npos) << plan.error;
+    EXPECT_NE(plan.error.find("== 0x00000402, but the EDS's DefaultValue is 0x0000"), std::string::npos) << plan.error;
+    EXPECT_NE(plan.error.find(vendor ? "0x0000504B" : "0x00000403"), std::string::npos) << plan.error;
+    EXPECT_NE(plan.error.find("pkmd-emulated-drive-b.eds"), std::string::npos) << plan.error;
+    // Not checked: nothing to contradict.
+    l.drives[2].identity.check = false;
+    EXPECT_EQ(build_commissioning_plan(l, 2).error, "");
+    // On a real bus: a warning.
+    l.drives[2].identity.check = true;
+    l.buses[l.drives[2].bus].spec = "socketcan:can1";
+    plan = build_commissioning_plan(l, 2);
+    EXPECT_EQ(plan.error, "");
+    bool warned = false;
+    for (const std::string& n : plan.notes)
+      warned = warned || (n.rfind("warning: " + key + ": start-up checks 0x1018:0", 0) == 0 &&
+                          n.find("start-up checks the drive itself") != std::string::npos);
+    EXPECT_TRUE(warned) << ::testing::PrintToString(plan.notes);
+  }
+  // A read-only rated current (family A) checked against the configured one: the same rule.
+  BusLayout a = layout_for(BuiltinEds::emulated_a);
+  Eds eds = builtin_eds(BuiltinEds::emulated_a);
+  EdsEntry limit = eds.entries.at({0x2010, 0});
+  limit.index = 0x6073;
+  limit.access = EdsAccess::rw;
+  limit.high_limit.reset();
+  eds.entries[{0x6073, 0}] = limit;
+  a.commissioning[0].eds_data = std::make_shared<const Eds>(eds);
+  a.drives[0].rated_current = 8.0;  // the EDS's 0x6075 says 10000 mA
+  const CommissioningPlan plan = build_commissioning_plan(a, 0);
+  EXPECT_EQ(plan.error_key, "can.drives[0].rated_current") << plan.error;
+  EXPECT_NE(plan.error.find("== 0x00001F40, but the EDS's DefaultValue is 0x00002710"), std::string::npos)
+      << plan.error;
 }
 
 }  // namespace

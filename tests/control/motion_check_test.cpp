@@ -282,5 +282,116 @@ TEST(MotionCheck, AcceptsAMoveBackFromBeyondThePitchBound) {
   EXPECT_EQ(check_motion(model(), in_and_out).fault, MotionFault::pitch);
 }
 
+// Every limit the check applies at a sample, from a machine left beyond it (PID's sag under a
+// payload leaves the measured pose microns past the stroke margin; `pkmctl home` was refused
+// at t = 0 and so was every move: a lockout): a move home is accepted, one further out is
+// refused naming where it started, and so is coming back in and going out again.
+class MotionCheckFromBeyond : public ::testing::Test {
+ protected:
+  static Pose home() { return model().machine.home_pose; }
+  static std::unique_ptr<Trajectory> ptp(const Pose& a, const Pose& b) {
+    auto p = PointToPoint::create(model(), a, b);
+    EXPECT_TRUE(p) << p.error();
+    return std::make_unique<PointToPoint>(std::move(*p));
+  }
+  static std::unique_ptr<Trajectory> in_and_out(const Pose& there, const Pose& in) {
+    auto seq = std::make_unique<Sequence>();
+    EXPECT_TRUE(seq->append(ptp(there, in)));
+    EXPECT_TRUE(seq->append(ptp(in, there)));
+    return seq;
+  }
+  // The figures at one pose (a motion that stands there).
+  static MotionFigures at(const Pose& p, const MotionLimits& lim = {}) {
+    MotionLimits open = lim;
+    open.min_cardan_sigma = open.min_jacobian_rcond = 0.0;
+    Model loose = model();
+    loose.machine.min_cardan_sigma = loose.machine.min_jacobian_rcond = 0.0;
+    open.max_strut_force = 1e9;
+    const MotionCheckResult r = check_motion(loose, *ptp(p, p), open);
+    EXPECT_TRUE(r.ok()) << r.message;
+    return r.figures;
+  }
+  // `there` is beyond the limit `lim` sets, home inside it, `further` farther beyond it.
+  static void expect_home_but_not_further(const Pose& there, const Pose& further, MotionFault fault,
+                                          const MotionLimits& lim = {}) {
+    const MotionCheckResult back = check_motion(model(), *ptp(there, home()), lim);
+    EXPECT_TRUE(back.ok()) << to_string(fault) << ": " << back.message;
+    const MotionCheckResult from_home = check_motion(model(), *ptp(home(), there), lim);
+    EXPECT_EQ(from_home.fault, fault) << "going there from inside is refused: " << from_home.message;
+    const MotionCheckResult out = check_motion(model(), *ptp(there, further), lim);
+    EXPECT_EQ(out.fault, fault) << out.message;
+    EXPECT_CONTAINS(out.message, "the motion started beyond the limit");
+    EXPECT_CONTAINS(out.message, "it may come back, not go further than");
+    const Pose in = there + 0.5 * (home() - there);
+    const MotionCheckResult io = check_motion(model(), *in_and_out(there, in), lim);
+    EXPECT_EQ(io.fault, fault) << "back in, then out again: " << io.message;
+  }
+};
+
+TEST_F(MotionCheckFromBeyond, StrokeBelowTheMarginThePkmctlLockout) {
+  // 7 um below the 0.71 m margin, as pkmctl left the machine (strut 4 at 0.709993 m), and
+  // halfway between the margin and the hard limit (0.70 m).
+  for (const double q_min : {0.709993, 0.705}) {
+    Pose there = home();
+    while (test::strut_lengths_ref(model(), there).minCoeff() > q_min) there(2) -= 1e-6;
+    ASSERT_GT(test::strut_lengths_ref(model(), there).minCoeff(), 0.70);
+    Pose further = there;
+    further(2) -= 1e-4;
+    expect_home_but_not_further(there, further, MotionFault::stroke_below_min);
+  }
+}
+
+TEST_F(MotionCheckFromBeyond, StrokeAboveTheMargin) {
+  Pose there = home();
+  there(2) = 1.057;
+  const StrutVec q = test::strut_lengths_ref(model(), there);
+  ASSERT_GT(q.maxCoeff(), 1.14);
+  ASSERT_LT(q.maxCoeff(), 1.15);
+  Pose further = there;
+  further(2) += 1e-3;
+  expect_home_but_not_further(there, further, MotionFault::stroke_above_max);
+}
+
+TEST_F(MotionCheckFromBeyond, CardanJointsCloserThanTheMargin) {
+  Pose there = home();
+  there(0) = 0.12;
+  there(4) = 0.3;
+  const double s_there = at(there).min_sigma, s_home = at(home()).min_sigma;
+  ASSERT_LT(s_there, s_home);
+  MotionLimits lim;
+  lim.min_cardan_sigma = 0.5 * (s_there + s_home);
+  Pose further = there;
+  further(0) += 0.01;
+  ASSERT_LT(at(further).min_sigma, s_there);
+  expect_home_but_not_further(there, further, MotionFault::cardan_singular, lim);
+}
+
+TEST_F(MotionCheckFromBeyond, JacobianWorseConditionedThanTheMargin) {
+  Pose there = home();
+  there(5) = 0.5;
+  const double r_there = at(there).min_rcond, r_home = at(home()).min_rcond;
+  ASSERT_LT(r_there, r_home);
+  MotionLimits lim;
+  lim.min_jacobian_rcond = 0.5 * (r_there + r_home);
+  Pose further = there;
+  further(5) += 0.02;
+  ASSERT_LT(at(further).min_rcond, r_there);
+  expect_home_but_not_further(there, further, MotionFault::jacobian_singular, lim);
+}
+
+TEST_F(MotionCheckFromBeyond, HoldingForceAboveTheBudget) {
+  // A heavy platform: at the low pose holding it takes more than at home.
+  Pose there = home();
+  there(2) = 0.6;
+  const double f_there = at(there).force_max.maxCoeff(), f_home = at(home()).force_max.maxCoeff();
+  ASSERT_GT(f_there, f_home);
+  MotionLimits lim;
+  lim.max_strut_force = f_there - 0.02 * (f_there - f_home);
+  Pose further = there;
+  further(2) -= 0.01;
+  ASSERT_GT(at(further).force_max.maxCoeff(), f_there);
+  expect_home_but_not_further(there, further, MotionFault::strut_force, lim);
+}
+
 }  // namespace
 }  // namespace pkmd

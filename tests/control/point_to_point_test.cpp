@@ -6,10 +6,12 @@
 #include <gtest/gtest.h>
 
 #include <limits>
+#include <numbers>
 #include <random>
 #include <vector>
 
 #include "independent.hpp"
+#include "pkmd/kinematics/rotation.hpp"
 
 namespace pkmd {
 namespace {
@@ -145,6 +147,38 @@ TEST(PointToPoint, ZeroMoveHoldsAndBadInputIsRefused) {
   auto e = PointToPoint::create(model(), a, r, lim);
   ASSERT_FALSE(e);
   EXPECT_NE(e.error().find("angular_jerk"), std::string::npos) << e.error();
+}
+
+// A start given in the other cardan set of its rotation (as forward kinematics reports a pose
+// it followed past 90 deg of pitch and back: home became (pi, pi, pi)) moves along the same
+// path as from the usual set: the same strut lengths at every sample, the same duration. As
+// given, home from (pi, pi - 0.2, pi) was a half turn about every axis, refused by the stroke.
+TEST(PointToPoint, AStartInTheOtherCardanSetTakesTheShortWay) {
+  const double pi = std::numbers::pi;
+  const Pose home = model().machine.home_pose;
+  Pose usual = home;
+  usual(4) = 0.2;
+  Pose other = usual;  // the same rotation: (a + pi, pi - b, g + pi), a turn added to a
+  other(3) += pi + 2.0 * pi;
+  other(4) = pi - usual(4);
+  other(5) += pi;
+  ASSERT_LT((rotation_matrix(other) - rotation_matrix(usual)).norm(), 1e-12);
+  auto a = PointToPoint::create(model(), usual, home);
+  auto b = PointToPoint::create(model(), other, home);
+  ASSERT_TRUE(a && b);
+  EXPECT_NEAR(b->duration(), a->duration(), 1e-12);
+  TrajectorySample sa, sb;
+  for (int i = 0; i <= 20; ++i) {
+    const double t = a->duration() * i / 20.0;
+    a->sample(t, sa);
+    b->sample(t, sb);
+    EXPECT_LT((sb.q - sa.q).cwiseAbs().maxCoeff(), 1e-9) << "t = " << t;
+  }
+  // A start already in the set nearest the target is kept bit for bit: a hold stays a hold.
+  auto hold = PointToPoint::create(model(), other, other);
+  ASSERT_TRUE(hold);
+  EXPECT_EQ(hold->duration(), 0.0);
+  EXPECT_EQ(test::pose_at(*hold, 0.0), other);
 }
 
 }  // namespace

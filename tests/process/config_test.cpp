@@ -5,6 +5,8 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <filesystem>
+
 #include "pkmd_process.hpp"
 
 namespace pkmd::process_test {
@@ -96,7 +98,10 @@ TEST(PkmdConfigFile, CheckJsonSurvivesBytesThatAreNotUtf8) {
     ASSERT_FALSE(j.is_discarded()) << r.describe();
     EXPECT_EQ(j.value("ok", !c.exit_code), c.exit_code == 0) << r.describe();
     if (c.exit_code != 0) {
-      EXPECT_NE(j.value("error", "").find("\xef\xbf\xbd"), std::string::npos) << r.describe();  // U+FFFD
+      // The byte replaced by U+FFFD, or shown escaped (\xFF) by the message itself.
+      const std::string error = j.value("error", "");
+      EXPECT_TRUE(error.find("\xef\xbf\xbd") != std::string::npos || error.find("\\xFF") != std::string::npos)
+          << r.describe();
     }
   }
   // The text output prints the name as it is.
@@ -172,6 +177,69 @@ TEST(PkmdConfigFile, CheckRefusesWhatWouldNotStartOrWouldFault) {
   EXPECT_TRUE(j["motion"].value("ok", false)) << j.dump();
   ASSERT_EQ(j["closed_loop"].size(), 3u) << j.dump();
   for (const auto& run : j["closed_loop"]) EXPECT_TRUE(run.value("ok", false)) << j.dump();
+}
+
+// What the drives or the machine would refuse, --check passed and start-up then failed (exit
+// 69, which systemd restarts for ever) or every enable faulted: a rated current above the
+// EDS's HighLimit of 0x6075 (the drive's SDO abort at step 35 of 45), an identity its EDS
+// contradicts (the start-up check read 0x403), an enable timeout shorter than an enable takes,
+// buses that mix loopback and socketcan. Each is now refused by both, with 78 (EX_CONFIG, not
+// restarted), at its key.
+TEST(PkmdConfigFile, CheckAndStartUpRefuseWhatTheDrivesOrTheMachineWouldRefuse) {
+  const TempDir dir;
+  const std::string good = read_file(PKMD_CONFIG);
+  const std::string drive1 =
+      "{node_id: 1, bus: can0, eds: builtin:pkmd-emulated-drive-b.eds, current_unit: per_mille, ";
+  const struct {
+    const char* what;
+    std::string text;
+    std::string says;
+  } cases[] = {
+      {"rated current 100.5 A", replace_once(good, drive1 + "rated_current: 2.5", drive1 + "rated_current: 100.5"),
+       "key 'can.drives[0].rated_current': start-up would write 0x6075:00 Motor rated current [mA] = 100500, above "
+       "its HighLimit 100000 (pkmd-emulated-drive-b.eds (built in) line 893)"},
+      {"rated current 1000 A", replace_once(good, drive1 + "rated_current: 2.5", drive1 + "rated_current: 1000.0"),
+       "above its HighLimit 100000"},
+      {"product code 0x402", replace_once(good, "identity: {product_code: 0x403}", "identity: {product_code: 0x402}"),
+       "key 'can.drives[0].identity.product_code': start-up checks 0x1018:02 Product code == 0x00000402, but the "
+       "EDS's DefaultValue is 0x00000403"},
+      {"enable timeout 0.02 s", replace_once(good, "enable_timeout: 2.0 ", "enable_timeout: 0.02 "),
+       "key 'supervision.enable_timeout': 0.02 s is shorter than an enable can take"},
+      {"one bus on socketcan", replace_once(good, "spec: \"loopback:can0\"", "spec: \"socketcan:nope0\""),
+       "key 'can.buses[0].spec': can.buses mix loopback and socketcan: 'can0' (socketcan:nope0) is socketcan"},
+  };
+  for (const auto& c : cases) {
+    SCOPED_TRACE(c.what);
+    const std::string path = dir.file("refused.yaml");
+    write_file(path, c.text);
+    for (const std::string mode : {"--check ", ""}) {
+      const PkmdRun r = pkmd(dir, mode + "--config " + shell_quote(path) + " --socket " +
+                                      shell_quote(dir.file("s.sock")) + " --record-dir " + shell_quote(dir.path()));
+      EXPECT_EQ(r.exit_code, 78) << mode << r.describe();
+      EXPECT_NE((r.out + r.err).find(c.says), std::string::npos) << mode << r.describe();
+      EXPECT_FALSE(std::filesystem::exists(dir.file("s.sock"))) << mode;
+    }
+  }
+}
+
+// --check's "checked:" line names each bus and what it is (a mix used to read "3 socketcan").
+TEST(PkmdConfigFile, CheckSaysWhatEachBusIs) {
+  const TempDir dir;
+  std::string real = read_file(PKMD_CONFIG);
+  for (const char* b : {"can0", "can1", "can2"})
+    real = replace_once(real, std::string("spec: \"loopback:") + b + "\"",
+                        std::string("spec: \"socketcan:") + (b == std::string("can2") ? "vcan7" : b) + "\"");
+  const std::string path = dir.file("real.yaml");
+  write_file(path, real);
+  const PkmdRun r = pkmd(dir, "--check --config " + shell_quote(path));
+  EXPECT_NE(r.out.find("buses: 3 socketcan (can0 on can0, can1 on can1, can2 on vcan7; interfaces not opened by "
+                       "--check)"),
+            std::string::npos)
+      << r.describe();
+  const PkmdRun l = pkmd(dir, "--check --config " + shell_quote(PKMD_CONFIG));
+  EXPECT_NE(l.out.find("buses: 3 loopback (can0, can1, can2: the in-process emulated drives and plant"),
+            std::string::npos)
+      << l.describe();
 }
 
 }  // namespace

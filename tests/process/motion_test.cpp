@@ -1,8 +1,10 @@
 // SPDX-License-Identifier: Apache-2.0
 // enable -> run benchmark -> status/stats -> stop -> disable, and the three controller modes
 // on the benchmark circle, through the real pkmctl against a real pkmd.
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <functional>
 
 #include "../support/csv_rows.hpp"
 #include "pkmd_process.hpp"
@@ -327,6 +329,71 @@ TEST_F(PkmdMotion, AMotionStartsFromTheHeldPoseWithoutAStepInTheDesiredMotion) {
   EXPECT_GT(standing, 5e-6) << "the test needs a machine standing off its held pose";
   EXPECT_LT(step, 1e-6);
 }
+
+// The angle [rad] of the rotation between the pose's cardan angles (Rz(c) Ry(b) Rx(a)) and
+// none: from the trace, so that (pi, pi, pi), the same orientation as (0, 0, 0), counts as home.
+double rotation_from_home(const json& pose) {
+  const double a = pose[3].get<double>(), b = pose[4].get<double>(), c = pose[5].get<double>();
+  const double trace = std::cos(b) * std::cos(c) + std::sin(a) * std::sin(b) * std::sin(c) + std::cos(a) * std::cos(c) +
+                       std::cos(a) * std::cos(b);
+  return std::acos(std::clamp(0.5 * (trace - 1.0), -1.0, 1.0));
+}
+
+// The machine at home (0, 0, 0.8 m, no rotation) after `pkmctl home --wait`, without a fault.
+void expect_sent_home(const CtlResult& home, const std::function<json()>& status_of, const std::string& log) {
+  ASSERT_EQ(home.exit_code, 0) << home.describe() << "\n" << log;
+  const json s = status_of();
+  ASSERT_TRUE(s["last_motion"].is_object()) << s.dump();
+  EXPECT_EQ(s["last_motion"].value("name", ""), "home") << s.dump();
+  EXPECT_EQ(s["last_motion"].value("outcome", ""), "completed") << s.dump();
+  EXPECT_TRUE(s["fault"].is_null()) << s.dump();
+  ASSERT_TRUE(s["pose"].is_array() && s["pose"].size() == 6) << s.dump();
+  for (int i = 0; i < 3; ++i) EXPECT_NEAR(s["pose"][i].get<double>(), i == 2 ? 0.8 : 0.0, 2e-4) << s.dump();
+  EXPECT_LT(rotation_from_home(s["pose"]), 6e-4) << s.dump();
+}
+
+// The lockout as an operator met it with ordinary commands: PID sags under the payload, so a
+// move to z = 0.548404 m (accepted: its path ends 10 mm inside the stroke) leaves the measured
+// pose microns past the motion check's 0.71 m stroke margin (strut 4 at 0.709993 m). Enabled
+// again there, the machine held that pose, and `home` was refused at t = 0 ("strut shorter
+// than its stroke limit, strut 4: 0.709993 m, limit 0.71 m"), and so was every move. Now home
+// is accepted and completes; deeper is still refused, naming where the motion started.
+TEST_F(PkmdMotion, AMachineLeftJustPastTheStrokeMarginIsSentHome) {
+  ASSERT_EQ(ctl("mode pid", 15).exit_code, 0);
+  ASSERT_NO_FATAL_FAILURE(enable());
+  const CtlResult down = ctl("move --wait 0 0 0.548404 0 0 0", 60);
+  ASSERT_EQ(down.exit_code, 0) << down.describe() << "\n" << log_excerpt();
+  ASSERT_EQ(ctl("disable", 15).exit_code, 0);
+  ASSERT_TRUE(is_state(wait_status([](const json& j) { return is_state(j, "disabled"); }), "disabled"));
+  ASSERT_NO_FATAL_FAILURE(enable());
+  const CtlResult deeper = ctl("move 0 0 0.5475 0 0 0", 15);
+  EXPECT_EQ(deeper.exit_code, 1) << deeper.describe();
+  EXPECT_NE(deeper.err.find("strut shorter than its stroke limit"), std::string::npos) << deeper.describe();
+  EXPECT_NE(deeper.err.find("the motion started beyond the limit 0.71 m"), std::string::npos) << deeper.describe();
+  expect_sent_home(
+      ctl("home --wait", 60), [&] { return status(); }, log_excerpt());
+}
+
+// The plant started anywhere between the motion check's limits (stroke 0.71 .. 1.14 m, pitch
+// 80 deg) and the mechanical ones (0.70 .. 1.15 m, 90 deg): each enabled, then `home` was
+// refused (at 90 deg pitch strut 4 stands at 1.14084 m). From any pose the machine can be
+// enabled in, home is accepted and brings it home.
+class PkmdStartedPastTheMargins : public PkmdTest, public ::testing::WithParamInterface<const char*> {
+ protected:
+  std::string adjust_config(std::string text) const override {
+    return replace_once(text, "plant:\n", std::string("plant:\n  initial_pose: [") + GetParam() + "]\n");
+  }
+};
+
+TEST_P(PkmdStartedPastTheMargins, EnablesThereAndIsSentHome) {
+  ASSERT_NO_FATAL_FAILURE(enable());
+  expect_sent_home(
+      ctl("home --wait", 60), [&] { return status(); }, log_excerpt());
+}
+
+INSTANTIATE_TEST_SUITE_P(BelowAboveAndPitched, PkmdStartedPastTheMargins,
+                         ::testing::Values("0.0, 0.0, 0.543, 0.0, 0.0, 0.0", "0.0, 0.0, 1.052, 0.0, 0.0, 0.0",
+                                           "0.0, 0.0, 1.057, 0.0, 0.0, 0.0", "0.0, 0.0, 0.8, 0.0, 1.5707963, 0.0"));
 
 }  // namespace
 }  // namespace pkmd::process_test

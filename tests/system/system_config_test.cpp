@@ -121,14 +121,95 @@ TEST(SystemConfig, ACurrentLimitTheDrivesCannotBeCommandedIsRefused) {
 
 // Family B takes it in per mille of its 2.5 A: INTEGER16 reaches 81.9 A, but its limit objects
 // 0x6073/0x6072 take at most 30000 per mille (75 A, the EDS's HighLimit): a peak current above
-// is refused at load, naming the drive and the object, before any drive is touched.
+// is refused at load, naming the drive and the object, before any drive is touched, at the key
+// to change.
 TEST(SystemConfig, APeakCurrentAboveTheDrivesLimitObjectsIsRefused) {
   const ConfigError e = rejected(edit(palida(), "current_limit: 25.0 ", "current_limit: 80.0 "));
-  EXPECT_EQ(e.key(), "can.drives[0]") << e.what();
+  EXPECT_EQ(e.key(), "machine.drives.current_limit") << e.what();
   EXPECT_GT(e.line(), 0);
+  EXPECT_NE(e.detail().find("can.drives[0] (node 1)"), std::string::npos) << e.what();
   EXPECT_NE(e.detail().find("0x6073"), std::string::npos) << e.what();
   EXPECT_NE(e.detail().find("32000 per mille"), std::string::npos) << e.what();
   EXPECT_NO_THROW((void)parse_system_config(edit(palida(), "current_limit: 25.0 ", "current_limit: 75.0 "), kFile));
+}
+
+// The 1-based line of config/palida.yaml on which `needle` stands (not a number copied from the
+// file: a comment added above moves it).
+int palida_line_of(const std::string& needle) {
+  const std::string text = palida();
+  const auto at = text.find(needle);
+  EXPECT_NE(at, std::string::npos) << needle;
+  return 1 + static_cast<int>(std::count(text.begin(), text.begin() + static_cast<std::ptrdiff_t>(at), '\n'));
+}
+
+// What commissioning writes, at load and at its key's line: a rated current above family B's
+// 0x6075 HighLimit (100000 mA) passed, then start-up exited 69 on the drive's SDO abort.
+TEST(SystemConfig, ARatedCurrentOutsideTheEdsLimitsIsRefusedAtItsKey) {
+  const std::string drive1 = "node_id: 1, bus: can0, eds: builtin:pkmd-emulated-drive-b.eds, current_unit: per_mille, ";
+  for (const char* amps : {"100.5", "1000.0"}) {
+    SCOPED_TRACE(amps);
+    const ConfigError e =
+        rejected(edit(palida(), drive1 + "rated_current: 2.5", drive1 + "rated_current: " + std::string(amps)));
+    EXPECT_EQ(e.key(), "can.drives[0].rated_current") << e.what();
+    EXPECT_EQ(e.line(), palida_line_of(drive1 + "rated_current: 2.5")) << e.what();  // the drive's line
+    EXPECT_NE(e.detail().find("0x6075:00"), std::string::npos) << e.what();
+    EXPECT_NE(e.detail().find("above its HighLimit 100000 "), std::string::npos) << e.what();
+    EXPECT_NE(e.detail().find("pkmd-emulated-drive-b.eds (built in) line 893"), std::string::npos) << e.what();
+  }
+}
+
+// The identity start-up checks, against the loopback drive's EDS: both values named.
+TEST(SystemConfig, AnIdentityTheEmulatedDriveContradictsIsRefused) {
+  const ConfigError e = rejected(edit(palida(), "identity: {product_code: 0x403}", "identity: {product_code: 0x402}"));
+  EXPECT_EQ(e.key(), "can.drives[0].identity.product_code") << e.what();
+  EXPECT_EQ(e.line(), palida_line_of("identity: {product_code: 0x403}")) << e.what();
+  EXPECT_NE(e.detail().find("0x00000402"), std::string::npos) << e.what();
+  EXPECT_NE(e.detail().find("DefaultValue is 0x00000403"), std::string::npos) << e.what();
+  // The drive without identity: expects family A's product code, which family B's EDS is not.
+  const ConfigError d = rejected(edit(palida(), ", identity: {product_code: 0x403}}", "}"));
+  EXPECT_EQ(d.key(), "can.drives[0].identity.product_code") << d.what();
+  EXPECT_GT(d.line(), 0) << d.what();
+}
+
+// An enable takes up to four statusword changes, each no sooner than the status TPDO's inhibit
+// time (10 ms) after the last: 0.02 s faulted every enable. Twice the walk (88 ms) at least.
+TEST(SystemConfig, AnEnableTimeoutShorterThanAnEnableTakesIsRefusedSayingWhy) {
+  const std::string from = "enable_timeout: 2.0 ";
+  for (const char* t : {"0.04", "0.02", "0.01", "0.005", "0.001"}) {
+    SCOPED_TRACE(t);
+    const ConfigError e = rejected(edit(palida(), from, std::string("enable_timeout: ") + t + " "));
+    EXPECT_EQ(e.key(), "supervision.enable_timeout") << e.what();
+    EXPECT_EQ(e.line(), palida_line_of(from)) << e.what();
+    EXPECT_NE(e.detail().find("4 statusword changes"), std::string::npos) << e.what();
+    EXPECT_NE(e.detail().find("status_inhibit_100us: 100"), std::string::npos) << e.what();
+    EXPECT_NE(e.detail().find("at least 0.088 s"), std::string::npos) << e.what();
+  }
+  EXPECT_NO_THROW((void)parse_system_config(edit(palida(), from, "enable_timeout: 0.088 "), kFile));
+  // The bound follows the inhibit time: with 1 ms of it, 4 x (1 ms + 2 cycles) x 2 = 16 ms.
+  std::string fast = palida();
+  for (std::size_t at; (at = fast.find("identity: {product_code: 0x403}}")) != std::string::npos;)
+    fast.replace(at, 32, "identity: {product_code: 0x403}, status_inhibit_100us: 10}");
+  EXPECT_NO_THROW((void)parse_system_config(edit(fast, from, "enable_timeout: 0.016 "), kFile));
+  EXPECT_NE(rejected(edit(fast, from, "enable_timeout: 0.015 ")).detail().find("at least 0.016 s"), std::string::npos);
+}
+
+// A bus on socketcan among loopback ones: refused at load (start-up exits 78, which systemd
+// does not restart; found when the buses were opened it was 69), naming every bus.
+TEST(SystemConfig, BusesThatMixLoopbackAndSocketcanAreRefusedAtLoad) {
+  const ConfigError e = rejected(edit(palida(), "spec: \"loopback:can0\"", "spec: \"socketcan:nope0\""));
+  EXPECT_EQ(e.key(), "can.buses[0].spec") << e.what();
+  EXPECT_EQ(e.line(), palida_line_of("spec: \"loopback:can0\"")) << e.what();
+  EXPECT_NE(e.detail().find("'can0' (socketcan:nope0) is socketcan, 'can1' (loopback:can1) and 'can2' "
+                            "(loopback:can2) are loopback"),
+            std::string::npos)
+      << e.what();
+  std::string real = palida();
+  for (const char* b : {"can0", "can1", "can2"})
+    real = edit(real, std::string("spec: \"loopback:") + b + "\"", std::string("spec: \"socketcan:") + b + "\"");
+  EXPECT_NO_THROW((void)parse_system_config(real, kFile));
+  const ConfigError one = rejected(edit(real, "spec: \"socketcan:can2\"", "spec: \"loopback:can2\""));
+  EXPECT_EQ(one.key(), "can.buses[2].spec") << one.what();
+  EXPECT_NE(one.detail().find("'can2' (loopback:can2) is loopback"), std::string::npos) << one.what();
 }
 
 // Every number of the file, one at a time, made absurdly large or small: each is refused on

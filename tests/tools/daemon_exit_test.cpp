@@ -64,22 +64,37 @@ TEST(PkmdExitCodes, AnInvalidConfigOrABusBudgetExceededIs78) {
   }
 }
 
-// Refused values of options that only start-up can judge: usage errors too, naming the option.
+// Refused values of options that only start-up can judge: usage errors too, naming the option,
+// and --check refuses them alike (it passed --receive-deadline-us 499.9 and an unknown
+// --socket-group, which start-up then refused with 2; `--socket ""` silently meant the default
+// socket).
 TEST(PkmdExitCodes, OptionValuesRefusedAtStartUpAre2) {
   const TempDir dir;
+  const std::string config = "--config " + shell_quote(PKMD_CONFIG) + " ";
   const struct {
-    std::string extra, says;
+    std::string args, says;
   } cases[] = {
-      {"--receive-deadline-us 460", "--receive-deadline-us 460: must be at most 90 % of the period"},
-      {"--socket-group no-such-group-of-pkmd", "--socket-group"},
-      {"--log-level Info", "--log-level"},
+      {args(dir, PKMD_CONFIG, "--receive-deadline-us 460"),
+       "--receive-deadline-us 460: must be at most 90 % of the period"},
+      {args(dir, PKMD_CONFIG, "--receive-deadline-us 499.9"),
+       "--receive-deadline-us 499.9: must be at most 90 % of the period (450 us"},
+      {args(dir, PKMD_CONFIG, "--socket-group no-such-group-of-pkmd"), "--socket-group"},
+      {args(dir, PKMD_CONFIG, "--log-level Info"), "--log-level"},
+      {config + "--socket '' --record-dir " + shell_quote(dir.path()), "--socket: an empty value names no file"},
+      {config + "--socket " + shell_quote(dir.file("s.sock")) + " --record-dir ''",
+       "--record-dir: an empty value names no file"},
+      {config + "--socket " + shell_quote(dir.file(std::string(120, 's'))) + " --record-dir " + shell_quote(dir.path()),
+       "--socket: the value has"},
+      {args(dir, PKMD_CONFIG, "--rt-cpu -5"), "--rt-cpu"},
   };
   for (const auto& c : cases) {
-    SCOPED_TRACE(c.extra);
-    const CtlResult r = pkmd(dir, args(dir, PKMD_CONFIG, c.extra));
-    EXPECT_EQ(r.exit_code, 2) << r.describe();
-    EXPECT_TRUE(contains(r.err, c.says)) << r.describe();
-    EXPECT_FALSE(std::filesystem::exists(dir.file("s.sock")));
+    for (const std::string mode : {"", "--check ", "--check --json "}) {
+      SCOPED_TRACE(mode + c.args);
+      const CtlResult r = pkmd(dir, mode + c.args);
+      EXPECT_EQ(r.exit_code, 2) << r.describe();
+      EXPECT_TRUE(contains(r.err, c.says)) << r.describe();
+      EXPECT_FALSE(std::filesystem::exists(dir.file("s.sock")));
+    }
   }
 }
 
@@ -99,12 +114,18 @@ TEST(PkmdExitCodes, ASocketOrRecordingDirectoryThatCannotBeCreatedIs73) {
       {"--config " + shell_quote(PKMD_CONFIG) + " --socket " + shell_quote(dir.file("s.sock")) + " --record-dir " +
            shell_quote(dir.file("none")),
        dir.file("none")},
+      {"--config " + shell_quote(PKMD_CONFIG) + " --socket " + shell_quote(dir.file("s.sock")) + " --record-dir " +
+           shell_quote(dir.path()) + " --record-dir /nonexistent/x",
+       "/nonexistent/x"},
   };
+  // --check judges them as start-up does (it passed a --record-dir that start-up refused).
   for (const auto& c : cases) {
-    SCOPED_TRACE(c.args);
-    const CtlResult r = pkmd(dir, c.args);
-    EXPECT_EQ(r.exit_code, 73) << r.describe();
-    EXPECT_TRUE(contains(r.err, c.says)) << r.describe();
+    for (const std::string mode : {"", "--check "}) {
+      SCOPED_TRACE(mode + c.args);
+      const CtlResult r = pkmd(dir, mode + c.args);
+      EXPECT_EQ(r.exit_code, 73) << r.describe();
+      EXPECT_TRUE(contains(r.err, c.says)) << r.describe();
+    }
   }
 }
 
@@ -140,17 +161,27 @@ TEST(PkmdExitCodes, NoPermissionIs77) {
     return run_bounded("/bin/sh", "-c " + shell_quote(as_user + shell_quote(PKMD_BIN) + " " + a), 60,
                        dir.file("pkmd.err"));
   };
-  CtlResult r = run_as(base + " --socket " + shell_quote(shut + "/s.sock"));
-  EXPECT_EQ(r.exit_code, 77) << r.describe();
-  EXPECT_TRUE(contains(r.err, "Permission denied")) << r.describe();
+  for (const std::string mode : {"", " --check"}) {
+    const CtlResult r = run_as(base + mode + " --socket " + shell_quote(shut + "/s.sock"));
+    EXPECT_EQ(r.exit_code, 77) << mode << r.describe();
+    EXPECT_TRUE(contains(r.err, "Permission denied")) << mode << r.describe();
+  }
+  // --check tries the real-time set-up as start-up runs it: what start-up refuses below.
+  const CtlResult check = run_as(base + " --check --require-rt --rt-priority 99");
+  CtlResult r;
   // Real time refused: or this user may have it (then pkmd starts; stopped here at once).
   r = run_as(base + " --socket " + shell_quote(open + "/s.sock") + " --require-rt --rt-priority 99 & p=$!; " +
              "i=0; while [ $i -lt 300 ] && kill -0 $p 2>/dev/null && [ ! -S " + shell_quote(open + "/s.sock") +
              " ]; do sleep 0.1; i=$((i+1)); done; " + "if [ -S " + shell_quote(open + "/s.sock") +
              " ]; then kill $p; wait $p; exit 200; fi; wait $p");
-  if (r.exit_code == 200) GTEST_SKIP() << "this user may use real time: --require-rt was not refused";
+  if (r.exit_code == 200) {
+    EXPECT_EQ(check.exit_code, 0) << check.describe();
+    GTEST_SKIP() << "this user may use real time: --require-rt was not refused";
+  }
   EXPECT_EQ(r.exit_code, 77) << r.describe();
   EXPECT_TRUE(contains(r.err, "real-time set-up refused (--require-rt)")) << r.describe();
+  EXPECT_EQ(check.exit_code, 77) << check.describe();
+  EXPECT_TRUE(contains(check.err, "real-time set-up refused (--require-rt)")) << check.describe();
 }
 
 // ---- what a running pkmd says of its version ---------------------------------------------------

@@ -26,6 +26,12 @@
 //  7. the config's own object writes (`commissioning:`), in their order;
 //  8. the statusword 0x6041, read by SDO: a drive need not send its event TPDO on entering
 //     operational, and the first controlword must answer the state it is in.
+// With an EDS every value start-up writes (derived or configured) must fit the object's type
+// and lie within its LowLimit/HighLimit, and every value it checks (identity, a read-only
+// rated current) must be the EDS's DefaultValue on a loopback bus, whose emulated drive is its
+// EDS (`error`, with the config key in `error_key`); on a real bus a check that differs from
+// the EDS's default is a warning in `notes` (one EDS may serve several products; the drive
+// itself is checked at start-up).
 // Without an EDS the drive is taken for a CiA 301/402 device with the objects above (the
 // emulated family A has them all); with one, objects it lacks are left out where optional
 // (said in `notes`) and refused where pkmd relies on them (`error`).
@@ -84,6 +90,7 @@ struct CommissioningPlan {
   std::vector<CommissioningStep> steps;
   std::vector<std::string> notes;  // what was left out and why
   std::string error;               // non-empty: the drive cannot be commissioned as configured
+  std::string error_key;           // the config key the error is about ("can.drives[0].rated_current"), or ""
 };
 
 // The plan of drive j of the layout (its EDS: layout.commissioning[j].eds_data, may be null).

@@ -17,6 +17,17 @@
 //     Coulomb + viscous friction), so the currents the motion needs exist;
 //   - continuity between samples: q and q_dot must agree with the trapezoidal integral of
 //     q_dot and q_ddot (a jump in q_d is a current spike, whatever its cause).
+//
+// A motion may start beyond a limit on where the machine is (a fault, a hand, or a payload's
+// sag under PID left it there; a move home must be possible from any pose the machine can be
+// enabled in): pitch, stroke, cardan sigma and rcond(J_q) are then allowed as far out as the
+// first sample and, from then on, as far as the motion has come back, never further (a strut
+// 7 um past the stroke margin may go home, not deeper; once back inside, the margin holds).
+// The drive force likewise: for a strut that holding the machine at the start (gravity, at
+// rest) already takes beyond max_strut_force, the holding force may not grow and the total is
+// judged against the drive's peak (max_strut_force / kForceBudget), since moving at all takes
+// more than standing. Speed, acceleration and continuity have no such allowance: every motion
+// starts at rest.
 #include <functional>
 #include <string>
 
@@ -81,8 +92,8 @@ enum class MotionFault {
   bad_trajectory,      // non-finite or negative duration, or a bad sample period
   non_finite,          // NaN/inf in a sample
   inconsistent,        // sample q differs from IK(sample pose)
-  stroke_below_min,    // q_j < stroke_min + margin
-  stroke_above_max,    // q_j > stroke_max - margin
+  stroke_below_min,    // q_j < stroke_min + margin (and below where the motion started)
+  stroke_above_max,    // q_j > stroke_max - margin (and above where the motion started)
   cardan_singular,     // sigma_j below its limit
   jacobian_singular,   // rcond(J_q) below its limit
   strut_velocity,      // |q_dot_j| too high
@@ -113,7 +124,7 @@ struct MotionCheckResult {
   double time = 0.0;         // of the first violation [s]
   Pose pose = Pose::Zero();  // desired pose then [m, rad]
   double value = 0.0;        // the offending value, in the limit's unit
-  double limit = 0.0;        // the limit it broke
+  double limit = 0.0;        // the limit it broke (the allowance, for a motion that started beyond it)
   std::string message;       // one line, with all of the above; empty when ok
   MotionFigures figures;
 

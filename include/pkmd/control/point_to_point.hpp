@@ -8,9 +8,12 @@
 // the TCP path speed |v_E| and the norm of the Euler-angle rates |o'| each stay within
 // their own limit, and so do their accelerations and jerks. Starts and ends at rest.
 //
-// Angles are interpolated as they are (no wrapping to [-pi, pi]): a hexapod's
-// orientation range is far inside (-pi, pi), and wrapping would break continuity with the
-// poses the caller gives.
+// Angles are interpolated as they are (no wrapping to [-pi, pi]), with one exception: a
+// start whose angles are the other cardan set of its rotation, (a + pi, pi - b, g + pi) or a
+// turn away (forward kinematics follows a pose continuously past 90 deg of pitch and may come
+// back on that set), starts from the set of the same rotation nearest `to`. Interpolated
+// as given, home from (pi, pi, pi) = the identity was a half turn about every axis. The start
+// is the same orientation either way: the same strut lengths, so the hold it leaves is met.
 #include "pkmd/control/jerk_limited.hpp"
 #include "pkmd/control/trajectory.hpp"
 
