@@ -50,8 +50,8 @@ struct ValidateArgs {  // `validate`: force prediction error of config (and over
 // cannot be read, else 78.
 inline int config_failure(const char* cmd, const ConfigError& e, const CommonArgs& c, const std::string& overlay) {
   const int rc = exit_code::for_config_error({e.file(), c.config, overlay});
-  std::fprintf(stderr, "pkm-identify %s: %s: %s\n", cmd,
-               rc == exit_code::no_input ? "cannot read the config" : "invalid config", e.what());
+  std::fprintf(stderr, "pkm-identify %s: %s: %s\n", cmd, exit_code::config_error_words(rc, e.file(), overlay),
+               e.what());
   return rc;
 }
 

@@ -68,8 +68,10 @@ int run_estimate(const EstimateArgs& a) {
   }
   struct stat st {};
   if (::lstat(a.out.c_str(), &st) == 0) {
-    std::fprintf(stderr, "pkm-identify estimate: --out %s: exists (identified.yaml is written to a new file only)\n",
-                 escaped(a.out).c_str());
+    std::fprintf(stderr,
+                 "pkm-identify estimate: --out %s: exists, %s: refused, identified.yaml is written to a new file "
+                 "only\n",
+                 escaped(a.out).c_str(), file_kind_of(st.st_mode));
     return exit_code::cant_create;
   }
   if (const std::string why = check_output_file(a.out); !why.empty()) {
@@ -165,6 +167,7 @@ int run_validate(const ValidateArgs& a) {
       std::fprintf(stderr, "pkm-identify validate: --plot %s: %s\n", escaped(a.plot_dir).c_str(), why.c_str());
       return exit_code::cant_create;
     }
+    std::vector<PlannedOutput> outputs;
     for (int d = 0; d < kNumStruts; ++d)
       for (const char* ext : {".csv", ".png"}) {
         const std::string path = figure_base(a.plot_dir, d) + ext;
@@ -172,7 +175,13 @@ int run_validate(const ValidateArgs& a) {
           std::fprintf(stderr, "pkm-identify validate: --plot: %s: %s\n", escaped(path).c_str(), why.c_str());
           return exit_code::cant_create;
         }
+        outputs.push_back({path, "--plot " + a.plot_dir + ":"});
       }
+    // The recording there as force_drive1.csv was replaced by the figure's data.
+    if (const std::string why = planned_outputs_error(outputs); !why.empty()) {
+      std::fprintf(stderr, "pkm-identify validate: %s\n", why.c_str());
+      return exit_code::cant_create;
+    }
   }
   const bool table = !a.common.json;
   ident::EstimationSetup setup;

@@ -30,9 +30,12 @@ std::string write_new_file(const std::string& path, const std::string& text) {
   UniqueFd fd(::open(path.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0644));
   if (!fd) {
     const int err = errno;
+    struct stat st {};
     if (err == EEXIST)
-      return path + ": exists (a file or a symlink): refused, the excitation is written only as a new file";
-    return path + ": cannot create: " + std::strerror(err);
+      return escaped(path) + ": exists, " +
+             (::lstat(path.c_str(), &st) == 0 ? file_kind_of(st.st_mode) : "a file or a symbolic link") +
+             ": refused, the excitation is written only as a new file";
+    return escaped(path) + ": cannot create: " + std::strerror(err);
   }
   const char* p = text.data();
   std::size_t left = text.size();
@@ -41,12 +44,12 @@ std::string write_new_file(const std::string& path, const std::string& text) {
     const ssize_t n = ::write(fd.get(), p, left);
     if (n < 0 && errno == EINTR) continue;
     if (n <= 0)
-      why = path + ": write failed: " + std::strerror(n < 0 ? errno : EIO);
+      why = escaped(path) + ": write failed: " + std::strerror(n < 0 ? errno : EIO);
     else
       p += n, left -= static_cast<std::size_t>(n);
   }
-  if (why.empty() && ::fsync(fd.get()) != 0) why = path + ": fsync failed: " + std::strerror(errno);
-  if (why.empty() && ::close(fd.release()) != 0) why = path + ": close failed: " + std::strerror(errno);
+  if (why.empty() && ::fsync(fd.get()) != 0) why = escaped(path) + ": fsync failed: " + std::strerror(errno);
+  if (why.empty() && ::close(fd.release()) != 0) why = escaped(path) + ": close failed: " + std::strerror(errno);
   if (!why.empty()) ::unlink(path.c_str());  // ours: created above, never a file someone else had
   return why;
 }
@@ -61,8 +64,8 @@ int run_excite(const ExciteArgs& a) {
   // Refused before the search's seconds: the write below refuses it again, atomically.
   struct stat st {};
   if (::lstat(a.out.c_str(), &st) == 0) {
-    std::fprintf(stderr, "pkm-identify excite: %s: exists (a file or a symlink): refused, --out must be a new file\n",
-                 a.out.c_str());
+    std::fprintf(stderr, "pkm-identify excite: --out %s: exists, %s: refused, --out must be a new file\n",
+                 escaped(a.out).c_str(), file_kind_of(st.st_mode));
     return exit_code::cant_create;
   }
   // The rest of what the write needs (its directory exists and is writable, no control character

@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 #include <numbers>
 
+#include "pkmd/common/escaped.hpp"
 #include "pkmd/dynamics/actuator_space.hpp"
 #include "pkmd/dynamics/inverse_dynamics.hpp"
 #include "pkmd/dynamics/mass_matrix.hpp"
@@ -173,7 +174,7 @@ int model_tool(int argc, char** argv) {
                      {exit_code::usage, "usage: an unknown command or option, a value out of range"},
                      {exit_code::no_input, "the config cannot be read"},
                      {exit_code::software, "internal error"},
-                     {kExitOutput, "--csv or --png cannot be created or written"},
+                     {kExitOutput, "--csv or --png cannot be created or written, or they name one file, or the config"},
                      {exit_code::config, "invalid config (file, line and key named)"}});
   app.require_subcommand(1);
   std::string config;
@@ -181,7 +182,8 @@ int model_tool(int argc, char** argv) {
   std::vector<double> pose, twist, accel;
 
   auto add_common = [&](CLI::App* sub) {
-    sub->add_option("--config", config, "machine config YAML (default: the embedded default machine)");
+    sub->add_option("--config", config, "machine config YAML (default: the embedded default machine)")
+        ->check(tools::a_path());
     sub->add_flag("--json", as_json, "print JSON instead of text");
   };
   auto pose_option = [&](CLI::App* sub, const char* help) {
@@ -214,8 +216,14 @@ int model_tool(int argc, char** argv) {
   int samples = 360;
   auto* ip = app.add_subcommand("inertia-path", "effective drive inertias along the benchmark circle (Fig. 5)");
   add_common(ip);
-  ip->add_option("--csv", csv, "CSV output")->capture_default_str();
-  ip->add_option("--png", png, "PNG plot output (needs gnuplot)")->capture_default_str();
+  ip->add_option("--csv", csv,
+                 "CSV output; an existing regular file of the name is replaced (never the config, a symbolic\n"
+                 "link or anything that is not a regular file)")
+      ->capture_default_str()
+      ->check(tools::a_path());
+  ip->add_option("--png", png, "PNG plot output (needs gnuplot); an existing regular file is replaced, as --csv")
+      ->capture_default_str()
+      ->check(tools::a_path());
   ip->add_option("--samples", samples, "points on the circle")->capture_default_str()->check(CLI::Range(8, 100000));
 
   auto* sm = app.add_subcommand("summary", "headline figures: op counts, M at home, inertia variation");
@@ -223,6 +231,7 @@ int model_tool(int argc, char** argv) {
 
   if (const auto rc = tools::parse_command_line(app, argc, argv)) return *rc;
 
+  tools::note_input(config, "--config");
   Model model;
   try {
     model = load_model(config);
@@ -296,12 +305,17 @@ int model_tool(int argc, char** argv) {
     return 0;
   }
   if (*ip) {
-    // Both outputs before the work, and gnuplot not blamed for a missing directory.
+    // Both outputs before the work, and gnuplot not blamed for a missing directory; neither
+    // the config nor each other (the PNG replaced the CSV gnuplot was to read: both gone).
     for (const auto& [opt, path] : {std::pair{"--csv", csv}, std::pair{"--png", png}}) {
       if (std::string why = tools::check_output_file(path); !why.empty()) {
-        std::cerr << "pkm-model: " << opt << " " << path << ": " << why << "\n";
+        std::cerr << "pkm-model: " << opt << " " << escaped(path) << ": " << why << "\n";
         return kExitOutput;
       }
+    }
+    if (const std::string why = tools::planned_outputs_error({{csv, "--csv"}, {png, "--png"}}); !why.empty()) {
+      std::cerr << "pkm-model: " << why << "\n";
+      return kExitOutput;
     }
     InertiaPath path;
     if (int rc = inertia_path(model, samples, path)) return rc;
@@ -314,13 +328,15 @@ int model_tool(int argc, char** argv) {
       f << "\n";
     }
     if (const std::string why = tools::write_output_file(csv, f.str()); !why.empty()) {
-      std::cerr << "pkm-model: " << csv << ": " << why << "\n";
+      std::cerr << "pkm-model: " << escaped(csv) << ": " << why << "\n";
       return kExitOutput;
     }
     const StrutVec var = variation(path);
-    std::printf("wrote %s; effective inertia variation (max-min)/min per drive:", csv.c_str());
-    for (int j = 0; j < 6; ++j) std::printf(" %.0f%%", 100 * var(j));
-    std::printf("\n");
+    if (!as_json) {
+      std::printf("wrote %s; effective inertia variation (max-min)/min per drive:", csv.c_str());
+      for (int j = 0; j < 6; ++j) std::printf(" %.0f%%", 100 * var(j));
+      std::printf("\n");
+    }
     tools::Figure fig{png,
                       csv,
                       "Effective drive inertia along the benchmark circle (cf. paper Fig. 5)",
@@ -330,29 +346,44 @@ int model_tool(int argc, char** argv) {
                       {}};
     for (int j = 0; j < 6; ++j) fig.series.push_back({"drive " + std::to_string(j + 1), j + 2, ""});
     if (std::string err = tools::draw(fig); !err.empty()) {
-      std::cerr << "pkm-model: no plot: " << err << "\n";
+      std::cerr << "pkm-model: no plot: " << err << " (the CSV is in " << escaped(csv) << ")\n";
       return 1;
     }
-    std::printf("wrote %s\n", png.c_str());
+    if (as_json)
+      std::cout << tools::json_line(
+                       {{"csv", csv}, {"png", png}, {"samples", samples}, {"inertia_variation", to_json(var)}})
+                << "\n";
+    else
+      std::printf("wrote %s\n", png.c_str());
     return 0;
   }
   if (*sm) {
     const OpReport chain = chain_method_opcount(model, model.machine.home_pose);
     const OpReport direct = direct_method_opcount(model, model.machine.home_pose);
-    print_opcount_table("Operation counts, chain-decomposition method, pose -> M:", chain);
-    std::printf("  direct method (eq. 1, 19 bodies): %lu +,x,/ (%.1fx the chain method)\n\n", direct.total.arithmetic(),
-                static_cast<double>(direct.total.arithmetic()) / static_cast<double>(chain.total.arithmetic()));
     PoseState st;
     std::vector<double> home(model.machine.home_pose.data(), model.machine.home_pose.data() + 6);
     if (int rc = prepare_pose(model, home, st)) return rc;
     Mat6 M;
     mass_matrix(model, st.ik, M);
-    std::printf("At home: q = [%.4f .. %.4f] m, rcond(J_q) = %.4f\n", st.ik.q.minCoeff(), st.ik.q.maxCoeff(),
-                st.as.rcond());
-    print_matrix("M at home [kg, kg m, kg m^2]", M);
     InertiaPath path;
     if (int rc = inertia_path(model, 360, path)) return rc;
     const StrutVec var = variation(path);
+    if (as_json) {
+      json j = opcount_json(chain);
+      j["direct"] = opcount_json(direct);
+      std::cout << tools::json_line(
+                       {{"opcount", j},
+                        {"home", {{"q", to_json(st.ik.q)}, {"rcond_jq", st.as.rcond()}, {"M", to_json(M)}}},
+                        {"inertia_variation", to_json(var)}})
+                << "\n";
+      return 0;
+    }
+    print_opcount_table("Operation counts, chain-decomposition method, pose -> M:", chain);
+    std::printf("  direct method (eq. 1, 19 bodies): %lu +,x,/ (%.1fx the chain method)\n\n", direct.total.arithmetic(),
+                static_cast<double>(direct.total.arithmetic()) / static_cast<double>(chain.total.arithmetic()));
+    std::printf("At home: q = [%.4f .. %.4f] m, rcond(J_q) = %.4f\n", st.ik.q.minCoeff(), st.ik.q.maxCoeff(),
+                st.as.rcond());
+    print_matrix("M at home [kg, kg m, kg m^2]", M);
     std::printf("\nEffective inertia variation along the benchmark circle (paper: about 60 %%):");
     for (int j = 0; j < 6; ++j) std::printf(" %.0f%%", 100 * var(j));
     std::printf("\n");

@@ -37,6 +37,7 @@
 #include "pkmd/system/system_config.hpp"
 #include "pkmd/sim/lockstep.hpp"
 #include "pkmd/exit_codes.hpp"
+#include "pkmd/common/escaped.hpp"
 #include "plot.hpp"
 #include "tool_support.hpp"
 
@@ -102,6 +103,10 @@ Buses: --bus overrides can.buses[i].spec in order (socketcan:IFNAME, loopback[:N
 Without --config: the built-in machine and the default three-bus layout (can0..can2).)";
 
 // ---- summary --------------------------------------------------------------------------
+
+// A name from the config as the text shows it: control bytes as \xNN, and every byte above
+// ASCII too when it is not UTF-8 (the project's escaping; a terminal gets no stray bytes).
+std::string shown_name(const std::string& name) { return pkmd::escaped(name, !pkmd::tools::is_utf8(name)); }
 
 // rx_dropped: frames the kernel dropped because this drive's socket queue was full (SO_RXQ_OVFL):
 // a plant process starved of CPU loses SYNCs and RPDOs there, not in the drive's logic.
@@ -188,7 +193,7 @@ void print_summary(const json& s, std::FILE* out) {
                "rxdrop");
   for (const json& d : s["drives"]) {
     std::fprintf(out, "%-5d %-4d %-5s %-24s %-15s %8llu %8llu %5llu %5llu %5llu %7s %7llu %7llu %6llu %6llu\n",
-                 d["drive"].get<int>(), d["node_id"].get<int>(), d["bus"].get<std::string>().c_str(),
+                 d["drive"].get<int>(), d["node_id"].get<int>(), shown_name(d["bus"].get<std::string>()).c_str(),
                  d["state"].get<std::string>().c_str(), d["nmt"].get<std::string>().c_str(),
                  static_cast<unsigned long long>(d["syncs"].get<std::uint64_t>()),
                  static_cast<unsigned long long>(d["rpdos"].get<std::uint64_t>()),
@@ -218,6 +223,20 @@ struct Opened {
 };
 
 int run(const Options& o) {
+  // The summary's file, before the run (which may last hours): a path that cannot be written,
+  // or the config's own file, is refused now, not at the end.
+  if (!o.summary_json.empty()) {
+    pkmd::tools::note_input(o.config, "--config");
+    if (std::string why = pkmd::tools::check_output_file(o.summary_json); !why.empty()) {
+      std::fprintf(stderr, "pkm-plant: cannot write --summary-json %s: %s\n", pkmd::escaped(o.summary_json).c_str(),
+                   why.c_str());
+      return kExitSummary;
+    }
+    if (std::string why = pkmd::tools::planned_outputs_error({{o.summary_json, "--summary-json"}}); !why.empty()) {
+      std::fprintf(stderr, "pkm-plant: %s\n", why.c_str());
+      return kExitSummary;
+    }
+  }
   // Config.
   SystemConfig cfg;
   try {
@@ -247,7 +266,7 @@ int run(const Options& o) {
   for (const auto& b : layout.buses) {
     const auto spec = drivers::parse_bus_spec(b.spec);
     if (!spec.ok) {
-      std::fprintf(stderr, "pkm-plant: bus '%s': %s\n", b.name.c_str(), spec.error.c_str());
+      std::fprintf(stderr, "pkm-plant: bus '%s': %s\n", shown_name(b.name).c_str(), pkmd::escaped(spec.error).c_str());
       return kExitUsage;
     }
     if (spec.spec.kind == drivers::BusKind::loopback) ++loopback;
@@ -264,14 +283,14 @@ int run(const Options& o) {
   for (const auto& spec : o.faults) {
     const auto f = sim::parse_fault_spec(spec);
     if (!f.ok) {
-      std::fprintf(stderr, "pkm-plant: %s\n", f.error.c_str());
+      std::fprintf(stderr, "pkm-plant: %s\n", pkmd::escaped(f.error).c_str());
       return kExitUsage;
     }
     if (f.entry.kind == sim::FaultKind::bus_off && loopback != layout.buses.size()) {
       std::fprintf(
           stderr,
           "pkm-plant: fault '%s': bus_off needs loopback buses (a kernel CAN bus cannot be switched off from here)\n",
-          spec.c_str());
+          pkmd::escaped(spec).c_str());
       return kExitUsage;
     }
     if (!ro.faults.add(f.entry)) {
@@ -280,7 +299,7 @@ int run(const Options& o) {
     }
   }
   if (o.clock == "wall") ro.clock = sim::RigClock::wall;
-  if (o.self_test) ro.clock = sim::RigClock::lockstep;  // simulated time: the master and the rig in one thread
+  if (o.self_test) ro.clock = sim::RigClock::lockstep;  // simulated time (--clock refused with it)
 
   // Buses: one endpoint (socket) per drive, with the drive's receive filters.
   Opened io;
@@ -398,8 +417,12 @@ int run(const Options& o) {
   std::fflush(stdout);
   if (!o.summary_json.empty()) {
     // A new regular file (an earlier run's replaced; a planted symlink refused, never followed).
-    if (const std::string why = pkmd::tools::write_output_file(o.summary_json, s.dump(2) + "\n"); !why.empty()) {
-      std::fprintf(stderr, "pkm-plant: cannot write %s: %s\n", o.summary_json.c_str(), why.c_str());
+    // Names from the config are bytes, not necessarily UTF-8 (a bus name "c\xffn0" passes
+    // pkmd --check): U+FFFD for an invalid sequence, never an exception after the whole run.
+    const std::string text = s.dump(2, ' ', false, json::error_handler_t::replace) + "\n";
+    if (const std::string why = pkmd::tools::write_output_file(o.summary_json, text); !why.empty()) {
+      std::fprintf(stderr, "pkm-plant: cannot write --summary-json %s: %s\n", pkmd::escaped(o.summary_json).c_str(),
+                   why.c_str());
       return kExitSummary;
     }
   }
@@ -419,24 +442,32 @@ int plant_main(int argc, char** argv) {
        {pkmd::exit_code::no_input, "the config does not exist or cannot be read"},
        {kExitBus, "a bus could not be opened (no interface; no kernel SocketCAN: EAFNOSUPPORT)"},
        {pkmd::exit_code::software, "internal error"},
-       {kExitSummary, "the --summary-json file could not be written"},
+       {kExitSummary, "the --summary-json file cannot be written (checked before the run), or is the config"},
        {kExitConfig, "invalid config (file, line and key named), or a config the plant refuses"}});
   Options o;
-  app.add_option("--config", o.config, "config YAML (SystemConfig: machine, plant incl. plant.faults, can)");
+  app.add_option("--config", o.config, "config YAML (SystemConfig: machine, plant incl. plant.faults, can)")
+      ->check(pkmd::tools::a_path());
   app.add_option("--bus", o.buses, "bus spec overriding can.buses[i].spec, in order (repeat)");
-  app.add_option("--clock", o.clock, "lockstep (plant advances per SYNC) or wall (per elapsed period)")
-      ->check(CLI::IsMember({"lockstep", "wall"}))
-      ->capture_default_str();
+  CLI::Option* clock =
+      app.add_option("--clock", o.clock, "lockstep (plant advances per SYNC) or wall (per elapsed period)")
+          ->check(CLI::IsMember({"lockstep", "wall"}))
+          ->capture_default_str();
   app.add_option("--fault", o.faults, "KIND[:DRIVE][=VALUE]@T (repeat); see below");
   app.add_option("--duration", o.duration, "exit after S seconds (0: until SIGTERM/SIGINT)")
       ->check(pkmd::tools::finite_in(0, 1e7, "s"));
-  app.add_option("--summary-json", o.summary_json, "also write the summary as JSON to FILE");
+  app.add_option("--summary-json", o.summary_json,
+                 "also write the summary as JSON to FILE (checked before the run); an existing regular file of\n"
+                 "the name is replaced (never the config, a symbolic link or anything but a regular file)")
+      ->check(pkmd::tools::a_path());
   app.add_option("--sync-timeout-periods", o.sync_timeout_periods,
                  "the drives' watchdog: SYNC periods without a SYNC (or SYNCs without an RPDO) before a drive "
                  "disables its output; 0: off")
       ->check(CLI::Range(0u, 100000u))
       ->capture_default_str();
-  app.add_flag("--self-test", o.self_test, "loopback buses, with a master and the motion core in this process");
+  // --self-test runs in simulated time: a --clock given with it was accepted and ignored.
+  app.add_flag("--self-test", o.self_test,
+               "loopback buses, with a master and the motion core in this process (lockstep: no --clock)")
+      ->excludes(clock);
   if (const auto rc = pkmd::tools::parse_command_line(app, argc, argv)) return *rc;
   return run(o);
 }

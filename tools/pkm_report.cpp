@@ -2,7 +2,9 @@
 // pkm-report: the comparison table (RMS and maximum tracking error per drive) and figures from
 // telemetry recordings of pkmd (`pkmctl record start FILE` around each run), and the figure of
 // a fault's flight record (fault-<UTC time>-<cause>.csv: the seconds around the fault).
+#include <fcntl.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include <CLI/CLI.hpp>
 #include <algorithm>
@@ -12,13 +14,14 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
-#include <fstream>
+#include <cstring>
 #include <functional>
 #include <iostream>
 #include <limits>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <optional>
+#include <set>
 #include <sstream>
 #include <string>
 #include <string_view>
@@ -31,6 +34,7 @@
 #include "pkmd/common/escaped.hpp"
 #include "pkmd/control/control_mode.hpp"
 #include "pkmd/control/recording_format.hpp"
+#include "pkmd/model/regular_file.hpp"
 
 namespace {
 
@@ -58,6 +62,96 @@ struct Flight {
   std::optional<std::size_t> faulted, stopping;
   std::size_t reference = 0;  // t = 0 of the figure: faulted, else stopping, else the last row
 };
+
+// The bounds of any recording pkm-report reads (its --help states them): a line of at most
+// 16 KiB (a row of pkmd's recorder has about 450 bytes; columns it may add fit many times over)
+// and a file of at most 4 GiB (2.6 h at 2 kHz). A longer line or a NUL byte is no recording
+// (a sparse or binary file would otherwise be read until memory runs out).
+constexpr std::size_t kMaxLineBytes = 16 * 1024;
+constexpr std::uint64_t kMaxRecordingBytes = std::uint64_t{4} << 30;
+constexpr std::string_view kUtf8Bom = "\xEF\xBB\xBF";
+
+// A recording's lines, read through a fixed buffer with the bounds above: never a line longer
+// than kMaxLineBytes in memory, never more than kMaxRecordingBytes read.
+class LineReader {
+ public:
+  LineReader() = default;
+  ~LineReader() {
+    if (fd_ >= 0) ::close(fd_);
+  }
+  LineReader(const LineReader&) = delete;
+  LineReader& operator=(const LineReader&) = delete;
+
+  // Opens `path` (O_NONBLOCK: a FIFO must not block; judged on the descriptor): "" or why not.
+  std::string open(const std::string& path) {
+    fd_ = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC | O_NOCTTY);
+    if (fd_ < 0) return "cannot read: " + std::generic_category().message(errno);
+    struct stat st {};
+    if (::fstat(fd_, &st) != 0) return "cannot read: " + std::generic_category().message(errno);
+    // A FIFO or /dev/zero would never end; a directory is no recording.
+    if (!S_ISREG(st.st_mode)) return "not a regular file";
+    if (static_cast<std::uint64_t>(st.st_size) > kMaxRecordingBytes)
+      return pkmd::describe_size(static_cast<std::uintmax_t>(st.st_size)) + ", more than the " +
+             pkmd::describe_size(kMaxRecordingBytes) + " a recording may have";
+    return {};
+  }
+
+  enum class Next { line, end, refused };
+  // The next line (without '\n'; a last line without one is returned too), the end, or a
+  // refusal in `why` (without the location: line() is the line it concerns).
+  Next next(std::string& out, std::string& why) {
+    out.clear();
+    ++line_;
+    for (;;) {
+      if (pos_ == len_) {
+        if (eof_) return out.empty() ? Next::end : Next::line;
+        const ssize_t n = ::read(fd_, buf_.data(), buf_.size());
+        if (n < 0 && errno == EINTR) continue;
+        if (n < 0) {
+          why = "read error: " + std::generic_category().message(errno);
+          return Next::refused;
+        }
+        total_ += static_cast<std::uint64_t>(n);
+        if (total_ > kMaxRecordingBytes) {
+          why = "the file grew past the " + pkmd::describe_size(kMaxRecordingBytes) + " a recording may have";
+          return Next::refused;
+        }
+        pos_ = 0;
+        len_ = static_cast<std::size_t>(n);
+        eof_ = n == 0;
+        continue;
+      }
+      const char* begin = buf_.data() + pos_;
+      const auto* nl = static_cast<const char*>(std::memchr(begin, '\n', len_ - pos_));
+      const std::size_t take = nl ? static_cast<std::size_t>(nl - begin) : len_ - pos_;
+      if (const void* nul = std::memchr(begin, '\0', take)) {
+        why = "a NUL byte at byte " +
+              std::to_string(out.size() + static_cast<std::size_t>(static_cast<const char*>(nul) - begin) + 1) +
+              " of the line: not a text file";
+        return Next::refused;
+      }
+      if (out.size() + take > kMaxLineBytes) {
+        why = "a line longer than " + pkmd::describe_size(kMaxLineBytes) + " (" + std::to_string(kMaxLineBytes) +
+              " bytes), the most a recording's line may have";
+        return Next::refused;
+      }
+      out.append(begin, take);
+      pos_ += take + (nl ? 1 : 0);
+      if (nl) return Next::line;
+    }
+  }
+  std::size_t line() const { return line_; }
+
+ private:
+  int fd_ = -1;
+  std::array<char, 64 * 1024> buf_{};
+  std::size_t pos_ = 0, len_ = 0, line_ = 0;
+  std::uint64_t total_ = 0;
+  bool eof_ = false;
+};
+
+// The drives of the error figures (as the paper's Figs. 6-7): errors-drive<d>.png.
+constexpr std::array<int, 3> kFigureDrives = {1, 3, 6};
 
 // At most this many rows in a flight record (the flight recorder writes at most 70 s, 140,000
 // rows at 2 kHz): a longer file is no flight record, and would be held in memory whole.
@@ -99,7 +193,8 @@ std::string read_layout(std::string_view header, Layout& l, bool need_current) {
   std::map<std::string, std::size_t> at;
   for (std::string_view c : split(header)) {
     const std::string name(c);
-    if (!at.emplace(name, l.names.size()).second) return "column '" + pkmd::escaped(name) + "' twice in the header";
+    if (!at.emplace(name, l.names.size()).second)
+      return "column '" + pkmd::escaped(name, true) + "' twice in the header";
     if (known_numeric(name)) l.numeric.push_back(l.names.size());
     l.names.push_back(name);
   }
@@ -137,7 +232,7 @@ std::string read_layout(std::string_view header, Layout& l, bool need_current) {
 
 // A whole cell as a finite number, or why not.
 std::string parse_finite(std::string_view cell, double& v) {
-  const std::string quoted = "'" + pkmd::escaped(cell) + "'";
+  const std::string quoted = "'" + pkmd::escaped(cell, true) + "'";
   std::string_view digits = cell;
   if (!digits.empty() && digits.front() == '+') digits.remove_prefix(1);  // from_chars takes no '+'
   const char* end = digits.data() + digits.size();
@@ -162,48 +257,45 @@ struct Row {
 // naming file, line and column.
 bool scan(const std::string& path, bool need_current, const std::function<std::string(const Row&)>& each,
           std::string& err) {
-  struct stat st {};
-  if (::stat(path.c_str(), &st) != 0) {
-    err = path + ": cannot read: " + std::generic_category().message(errno);
-    return false;
-  }
-  // A FIFO or /dev/zero would never end; a directory is no recording.
-  if (!S_ISREG(st.st_mode)) {
-    err = path + ": not a regular file";
-    return false;
-  }
-  std::ifstream f(path, std::ios::binary);
-  if (!f) {
-    err = path + ": cannot read: " + std::generic_category().message(errno);
+  const std::string name = pkmd::escaped(path);
+  LineReader in;
+  if (std::string why = in.open(path); !why.empty()) {
+    err = name + ": " + why;
     return false;
   }
   const auto at = [&](std::size_t line, const std::string& what) {
-    err = path + ":" + std::to_string(line) + ": " + what;
+    err = name + ":" + std::to_string(line) + ": " + what;
     return false;
   };
   const auto strip_cr = [](std::string& s) {
     if (!s.empty() && s.back() == '\r') s.pop_back();
   };
-  std::string line;
-  std::getline(f, line);
+  std::string line, why;
+  LineReader::Next got = in.next(line, why);
+  if (got == LineReader::Next::refused) return at(1, why);
+  if (got == LineReader::Next::end) return at(1, "empty file (no header)");
+  // A UTF-8 byte order mark (an editor's) before the header: read past, as pkmd and pkm-sim
+  // read trajectory files.
+  if (std::string_view(line).starts_with(kUtf8Bom)) line.erase(0, kUtf8Bom.size());
   strip_cr(line);
   Layout l;
-  if (std::string why = read_layout(line, l, need_current); !why.empty()) return at(1, why);
+  if (std::string bad = read_layout(line, l, need_current); !bad.empty()) return at(1, bad);
   std::vector<double> v;
-  for (std::size_t line_no = 2; std::getline(f, line); ++line_no) {
+  while ((got = in.next(line, why)) == LineReader::Next::line) {
+    const std::size_t line_no = in.line();
     strip_cr(line);
     const std::vector<std::string_view> c = split(line);
     if (c.size() != l.names.size())
       return at(line_no, std::to_string(c.size()) + " cells; the header has " + std::to_string(l.names.size()));
-    const auto cell_error = [&](std::size_t k, const std::string& why) {
-      return at(line_no, "column " + std::to_string(k + 1) + " (" + pkmd::escaped(l.names[k]) + "): " + why);
+    const auto cell_error = [&](std::size_t k, const std::string& bad) {
+      return at(line_no, "column " + std::to_string(k + 1) + " (" + pkmd::escaped(l.names[k], true) + "): " + bad);
     };
     v.assign(c.size(), 0.0);
     for (std::size_t k : l.numeric)
-      if (std::string why = parse_finite(c[k], v[k]); !why.empty()) return cell_error(k, why);
+      if (std::string bad = parse_finite(c[k], v[k]); !bad.empty()) return cell_error(k, bad);
     if (!pkmd::parse_control_mode(c[l.mode]))
-      return cell_error(l.mode,
-                        "unknown mode '" + pkmd::escaped(c[l.mode]) + "' (" + pkmd::control_mode_list(", ") + ")");
+      return cell_error(
+          l.mode, "unknown mode '" + pkmd::escaped(c[l.mode], true) + "' (" + pkmd::control_mode_list(", ") + ")");
     Row r;
     r.line = line_no;
     r.t = v[l.t];
@@ -213,17 +305,15 @@ bool scan(const std::string& path, bool need_current, const std::function<std::s
       r.e[j] = v[l.e[j]];
       r.i[j] = l.has_current ? v[l.i[j]] : 0.0;
     }
-    if (std::string why = each(r); !why.empty()) return at(line_no, why);
+    if (std::string bad = each(r); !bad.empty()) return at(line_no, bad);
   }
-  if (f.bad()) {
-    err = path + ": read error";
-    return false;
-  }
+  if (got == LineReader::Next::refused) return at(in.line(), why);
   return true;
 }
 
-// Only cycles in state "moving" count: the motion itself, as pkm-sim measures it.
-bool read_run(const std::string& path, Run& r, std::string& err) {
+// Only cycles in state "moving" count: the motion itself, as pkm-sim measures it. The trace
+// (for the figures) is kept only when `keep_trace`.
+bool read_run(const std::string& path, Run& r, bool keep_trace, std::string& err) {
   double t0 = -1;
   const bool ok = scan(
       path, false,
@@ -238,14 +328,14 @@ bool read_run(const std::string& path, Run& r, std::string& err) {
           r.max[j] = std::max(r.max[j], std::abs(e));
           tr[j + 1] = e;
         }
-        r.trace.push_back(tr);
+        if (keep_trace) r.trace.push_back(tr);
         ++r.n;
         return std::string();
       },
       err);
   if (!ok) return false;
   if (r.n == 0) {
-    err = path + ": no cycle in state moving";
+    err = pkmd::escaped(path) + ": no cycle in state moving";
     return false;
   }
   r.file = path;
@@ -310,7 +400,7 @@ bool read_flight(const std::string& path, Flight& fr, std::string& err) {
       err);
   if (!ok) return false;
   if (fr.t.empty()) {
-    err = path + ": no rows after the header";
+    err = pkmd::escaped(path) + ": no rows after the header";
     return false;
   }
   fr.file = path;
@@ -484,10 +574,8 @@ std::string flight_csv(const Flight& fr, const FlightFigures& f) {
   return out;
 }
 
-std::string plot_flight(const Flight& fr, const std::string& dir, const std::string& name, std::string& png) {
+std::string plot_flight(const Flight& fr, const std::string& csv, const std::string& png) {
   const FlightFigures f = figures_of(fr);
-  const std::string csv = dir + "/" + name + ".csv";
-  png = dir + "/" + name + ".png";
   if (std::string why = pkmd::tools::write_output_file(csv, flight_csv(fr, f)); !why.empty()) return csv + ": " + why;
   const std::string cause = cause_text(fr);
   std::string when = fr.faulted    ? "faulted at t = " + fixed(fr.t[fr.reference], 4) + " s"
@@ -529,27 +617,35 @@ int report(int argc, char** argv) {
       "the fault, its moment marked)."};
   namespace ec = pkmd::exit_code;
   pkmd::tools::add_version_flag(app, "pkm-report");
-  pkmd::tools::set_footer(app, "",
-                          {{ec::ok, "ok"},
-                           {ec::failed, "a recording refused (its file, line and column named), or no figure drawn"},
-                           {ec::usage, "usage: an unknown option, no recording given"},
-                           {ec::no_input, "a recording does not exist or cannot be read"},
-                           {ec::software, "internal error"},
-                           {ec::cant_create, "the --plot directory or a file in it cannot be created"}});
+  pkmd::tools::set_footer(
+      app, "",
+      {{ec::ok, "ok"},
+       {ec::failed, "a recording refused (its file, line and column named), or no figure drawn"},
+       {ec::usage, "usage: an unknown option, no recording given"},
+       {ec::no_input, "a recording does not exist or cannot be read"},
+       {ec::software, "internal error"},
+       {ec::cant_create, "the --plot directory or a file in it cannot be created, or would replace a recording"}});
   std::vector<std::string> files;
   std::string plot_dir;
   bool as_json = false, flight = false;
   app.add_option("recordings", files,
-                 "CSV recordings, one per run (e.g. pid, feedforward, decoupled); files named fault-*.csv are "
-                 "flight records")
-      ->required();
+                 "CSV recordings, one per run (e.g. pid, feedforward, decoupled); files named fault-*.csv are\n"
+                 "flight records. A recording may have at most 4 GiB and lines of at most 16 KiB (a NUL byte:\n"
+                 "not a recording); a UTF-8 byte order mark before its header is read past")
+      ->required()
+      ->check(pkmd::tools::a_path());
   app.add_option("--plot", plot_dir,
-                 "write error figures (drives 1, 3, 6, as the paper's Figs. 6-7) here, and one figure per flight "
-                 "record (flight-<name>.png)");
+                 "write error figures (drives 1, 3, 6, as the paper's Figs. 6-7) and their data (errors-<mode>.csv)\n"
+                 "here, and one figure per flight record (flight-<name>.png, .csv); earlier files of these names\n"
+                 "are replaced, never a recording of this run")
+      ->check(pkmd::tools::a_path());
   app.add_flag("--flight", flight, "read every file as a flight record, whatever its name");
   app.add_flag("--json", as_json, "JSON output");
   if (const auto rc = pkmd::tools::parse_command_line(app, argc, argv)) return *rc;
 
+  // No figure or data file replaces a recording of this run (one in the --plot directory
+  // named as an output, errors-pid.csv, was replaced by the derived trace).
+  for (const auto& f : files) pkmd::tools::note_input(f, "recording");
   std::vector<Run> runs;
   std::vector<Flight> flights;
   for (const auto& f : files) {
@@ -564,7 +660,7 @@ int report(int argc, char** argv) {
       continue;
     }
     Run r;
-    if (!read_run(f, r, err)) {
+    if (!read_run(f, r, !plot_dir.empty(), err)) {
       std::cerr << "pkm-report: " << err << "\n";
       return pkmd::exit_code::readable_regular_file(f) ? ec::failed : ec::no_input;
     }
@@ -572,9 +668,42 @@ int report(int argc, char** argv) {
   }
   // Before anything is printed, after the input is known good (a bad recording creates
   // nothing): a bad output path is an error, not half a report.
+  // The outputs' names, each taken once: two runs in one mode, two flight records of one name
+  // (from two directories), a stem that is another's name with its number (fault-1 twice, and
+  // fault-1-2) each get their own.
+  std::vector<std::string> run_data, flight_base;
+  std::vector<pkmd::tools::PlannedOutput> outputs;
   if (!plot_dir.empty()) {
     if (std::string why = pkmd::tools::prepare_output_dir(plot_dir); !why.empty()) {
-      std::cerr << "pkm-report: --plot " << plot_dir << ": " << why << "\n";
+      std::cerr << "pkm-report: --plot " << pkmd::escaped(plot_dir) << ": " << why << "\n";
+      return ec::cant_create;
+    }
+    std::set<std::string> taken;
+    const auto unique = [&](const std::string& base) {
+      std::string name = base;
+      for (std::size_t k = 2; !taken.insert(name).second; ++k) name = base + "-" + std::to_string(k);
+      return plot_dir + "/" + name;
+    };
+    const std::string label = "--plot " + plot_dir + ":";
+    if (!runs.empty())
+      for (int d : kFigureDrives) outputs.push_back({unique("errors-drive" + std::to_string(d)) + ".png", label});
+    for (const Run& r : runs) {
+      run_data.push_back(unique("errors-" + r.mode) + ".csv");
+      outputs.push_back({run_data.back(), label});
+    }
+    for (const Flight& fr : flights) {
+      flight_base.push_back(unique("flight-" + fr.stem));
+      outputs.push_back({flight_base.back() + ".csv", label});
+      outputs.push_back({flight_base.back() + ".png", label});
+    }
+    for (const auto& o : outputs)
+      if (std::string why = pkmd::tools::check_output_file(o.path); !why.empty()) {
+        std::cerr << "pkm-report: --plot " << pkmd::escaped(plot_dir) << ": " << pkmd::escaped(o.path) << ": " << why
+                  << "\n";
+        return ec::cant_create;
+      }
+    if (std::string why = pkmd::tools::planned_outputs_error(outputs); !why.empty()) {
+      std::cerr << "pkm-report: " << why << "\n";
       return ec::cant_create;
     }
   }
@@ -617,48 +746,37 @@ int report(int argc, char** argv) {
     }
   }
   if (!plot_dir.empty() && !runs.empty()) {
-    std::vector<std::string> csvs;
     for (std::size_t k = 0; k < runs.size(); ++k) {
-      // Two runs in one mode must not share (and overwrite) one data file.
-      const auto& r = runs[k];
-      const auto same = std::count_if(runs.begin(), runs.begin() + static_cast<std::ptrdiff_t>(k),
-                                      [&](const Run& o) { return o.mode == r.mode; });
-      const std::string out =
-          plot_dir + "/errors-" + r.mode + (same ? "-" + std::to_string(same + 1) : std::string()) + ".csv";
       // Built in memory, written as a new file (a planted symlink is refused, never followed).
       std::ostringstream f;
       f << "t_s,e1_um,e2_um,e3_um,e4_um,e5_um,e6_um\n";
-      for (const auto& row : r.trace) {
+      for (const auto& row : runs[k].trace) {
         for (std::size_t c = 0; c < row.size(); ++c) f << (c ? "," : "") << row[c];
         f << "\n";
       }
-      if (const std::string why = pkmd::tools::write_output_file(out, f.str()); !why.empty()) {
-        std::cerr << "pkm-report: " << out << ": " << why << "\n";
+      if (const std::string why = pkmd::tools::write_output_file(run_data[k], f.str()); !why.empty()) {
+        std::cerr << "pkm-report: " << pkmd::escaped(run_data[k]) << ": " << why << "\n";
         return ec::cant_create;
       }
-      csvs.push_back(out);
     }
     std::vector<std::pair<std::string, std::string>> series;
-    for (std::size_t r = 0; r < runs.size(); ++r) series.emplace_back(csvs[r], runs[r].mode);
-    for (int d : {1, 3, 6}) {
-      const std::string png = plot_dir + "/errors-drive" + std::to_string(d) + ".png";
+    for (std::size_t r = 0; r < runs.size(); ++r) series.emplace_back(run_data[r], runs[r].mode);
+    for (std::size_t k = 0; k < kFigureDrives.size(); ++k) {
+      const int d = kFigureDrives[k];
       const std::string title = "drive " + std::to_string(d) + ": tracking error, pkmd over CANopen (loopback plant)";
-      if (std::string err = pkmd::tools::draw_files(png, title, "t [s] into the motion", "error [um]", series, d + 1);
+      if (std::string err =
+              pkmd::tools::draw_files(outputs[k].path, title, "t [s] into the motion", "error [um]", series, d + 1);
           !err.empty()) {
         std::cerr << "pkm-report: no plot: " << err << "\n";
         return 1;
       }
     }
-    if (!as_json) std::printf("figures in %s (errors-drive1/3/6.png)\n", plot_dir.c_str());
+    if (!as_json) std::printf("figures in %s (errors-drive1/3/6.png)\n", pkmd::escaped(plot_dir).c_str());
   }
   if (!plot_dir.empty()) {
     for (std::size_t k = 0; k < flights.size(); ++k) {
-      // Two records of one name (from two directories) must not share one figure.
-      const auto same = std::count_if(flights.begin(), flights.begin() + static_cast<std::ptrdiff_t>(k),
-                                      [&](const Flight& o) { return o.stem == flights[k].stem; });
-      const std::string name = "flight-" + flights[k].stem + (same ? "-" + std::to_string(same + 1) : std::string());
-      std::string png;
-      if (std::string err = plot_flight(flights[k], plot_dir, name, png); !err.empty()) {
+      const std::string png = flight_base[k] + ".png";
+      if (std::string err = plot_flight(flights[k], flight_base[k] + ".csv", png); !err.empty()) {
         std::cerr << "pkm-report: no plot: " << err << "\n";
         return 1;
       }

@@ -8,8 +8,8 @@
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
-#include <sstream>
 #include <algorithm>
+#include <array>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -18,7 +18,11 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <optional>
+#include <sstream>
+#include <string>
+#include <vector>
 
+#include "pkmd/common/escaped.hpp"
 #include "pkmd/control/motion_check.hpp"
 #include "pkmd/control/recording_format.hpp"
 #include "pkmd/control/trajectory_file.hpp"
@@ -45,6 +49,10 @@ constexpr int kExitOutput = exit_code::cant_create;  // an output file or direct
 int trajectory_exit(const std::string& path) {
   return exit_code::readable_regular_file(path) ? exit_code::failed : exit_code::no_input;
 }
+
+// The figures of --plot, in its directory.
+constexpr std::array<const char*, 3> kFigureNames = {"fig5-effective-inertia.png", "fig6-pid-vs-decoupled.png",
+                                                     "fig7-feedforward-vs-decoupled.png"};
 
 // A trajectory file must start this close to home [m]: the simulated machine starts there and
 // pkm-sim plays the file without an approach.
@@ -99,6 +107,7 @@ Expected<TrajectoryFile> load_trajectory(const Machine& controller, const std::s
 // or a symlink is refused, as pkmd's recorder refuses them (never overwritten, never followed).
 // -1 and `why` on refusal.
 int create_recording(const std::string& path, std::string& why, const char* noun = "a recording") {
+  if (why = tools::output_name_error(path); !why.empty()) return -1;
   const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0644);
   if (fd >= 0) return fd;
   const int e = errno;
@@ -107,11 +116,58 @@ int create_recording(const std::string& path, std::string& why, const char* noun
     why = S_ISLNK(st.st_mode) ? std::string("it is a symbolic link (") + noun + " never follows one)"
           : S_ISREG(st.st_mode)
               ? std::string("the file exists (") + noun + " never overwrites a file: choose a new name)"
-              : std::string("it exists and is not a regular file");
+              : std::string("it exists and is ") + tools::file_kind_of(st.st_mode) + " (" + noun + " is a new file)";
   } else {
     why = std::strerror(e);
   }
   return -1;
+}
+
+// The ways pkm-sim runs, each with the options it takes: one given that the way would not use
+// is refused (it was accepted and ignored: --design --csv wrote no CSV, --compare --mode pid
+// ran every mode). The first way given wins, as the code below runs them; the plain run (one
+// mode or --compare) takes the rest.
+struct Way {
+  const char* flag;
+  const char* does;
+  std::vector<std::string> takes;
+};
+const std::vector<Way>& ways() {
+  static const std::vector<Way> w = {
+      {"--truth-overlay", "writes the plant's truth as an overlay and exits", {"--config", "--json"}},
+      {"--compare-parameters",
+       "runs one mode with the config's, the overlay's and the exact parameters, and writes nothing",
+       {"--config", "--overlay", "--mode", "--trajectory", "--current-noise", "--json"}},
+      {"--design", "prints the design rule's gains and the loop margins only", {"--config", "--json"}},
+      {"--budget",
+       "runs the benchmark once per effect and writes no trace",
+       {"--config", "--overlay", "--mode", "--current-noise", "--json", "--controller-params"}},
+  };
+  return w;
+}
+
+// "" or why the options given do not go together (a usage error).
+std::string ways_error(const CLI::App& app) {
+  const Way* way = nullptr;
+  for (const Way& w : ways())
+    if (app.count(w.flag) > 0) {
+      way = &w;
+      break;
+    }
+  for (const CLI::Option* o : app.get_options()) {
+    if (o->count() == 0 || o->get_lnames().empty()) continue;
+    const std::string name = "--" + o->get_lnames().front();
+    if (name == "--help" || name == "--version") continue;
+    if (way == nullptr) {
+      if (name == "--mode" && app.count("--compare") > 0)
+        return "--mode does nothing with --compare, which runs every mode (leave out one of them)";
+      continue;
+    }
+    if (name == way->flag) continue;
+    if (std::find(way->takes.begin(), way->takes.end(), name) == way->takes.end())
+      return name + " does nothing with " + way->flag + ", which " + way->does + " (leave out one of them)";
+  }
+  return {};
 }
 
 // Writes all of `data`; false (and errno) on an error.
@@ -278,6 +334,36 @@ std::string truth_overlay(const SystemConfig& cfg) {
   return y;
 }
 
+// --design as JSON: the rule's inputs, its gains per mode, the configured gains' margins.
+json design_json(const SystemConfig& cfg) {
+  const LoopDesign& d = cfg.controller.design;
+  json rule = json::array(), configured = json::array();
+  for (const ControlModeRow& row : kControlModes) {
+    const double ratio = cfg.controller.integral_ratio_of(row.mode);
+    const PidGains g = design_gains(d, ratio);
+    rule.push_back({{"mode", row.name}, {"integral_ratio", ratio}, {"kp", g.kp}, {"ki", g.ki}, {"kd", g.kd}});
+    const PidGains* c = cfg.controller.gains.of(row.mode);
+    if (c == nullptr) continue;
+    json margins = json::array();
+    for (double scale : {1.0, 0.5, 0.1}) {
+      const LoopMargins m = loop_margins(d, *c, scale);
+      margins.push_back({{"inertia_scale", scale},
+                         {"crossover_hz", m.crossover_hz},
+                         {"phase_margin_deg", m.phase_margin_deg},
+                         {"gain_margin_db", m.gain_margin_db}});
+    }
+    configured.push_back({{"mode", row.name}, {"margins", margins}});
+  }
+  return {{"design",
+           {{"crossover_hz", d.bandwidth_hz},
+            {"phase_margin_deg", d.phase_margin_deg},
+            {"period_s", d.period},
+            {"delay_periods", d.delay_periods},
+            {"velocity_filter_hz", d.velocity_filter_hz}}},
+          {"rule", rule},
+          {"configured", configured}};
+}
+
 // --compare-parameters: one motion, the controller on three parameter sets, the plant the same.
 int compare_parameter_sets(const SystemConfig& plain, const SystemConfig& identified, const std::string& mode_name,
                            const std::string& trajectory, bool as_json) {
@@ -357,7 +443,9 @@ int simulate(int argc, char** argv) {
                      {kExitUsage, "usage: an unknown option, a bad value, options that do not go together"},
                      {exit_code::no_input, "the config, the overlay or the trajectory file cannot be read"},
                      {exit_code::software, "internal error"},
-                     {kExitOutput, "an output (--csv, --plot, --record, --truth-overlay) cannot be created or written"},
+                     {kExitOutput,
+                      "an output (--csv, --plot, --record, --truth-overlay) cannot be created or written, or "
+                      "would replace an input or another output of the run"},
                      {exit_code::config, "invalid config or overlay (file, line and key named)"}});
   const tools::DefaultFile default_config = tools::default_config();
   std::string config = default_config.path, mode_name = to_string(ControlMode::decoupled), csv, plot_dir;
@@ -366,17 +454,22 @@ int simulate(int argc, char** argv) {
   std::string truth_overlay_file;
   std::optional<double> current_noise;
   bool as_json = false, compare = false, design = false, budget = false;
-  app.add_option(
-      "--config", config,
-      "config YAML (machine, controller, plant, motion); default " + tools::describe_default(default_config));
+  app.add_option("--config", config,
+                 "config YAML (machine, controller, plant, motion); default " + tools::describe_default(default_config))
+      ->check(tools::a_path());
   app.add_option("--mode", mode_name, control_mode_list(" | "))
       ->check(CLI::IsMember(control_mode_names()))
       ->capture_default_str();
   app.add_flag("--compare", compare, "run every mode and print the comparison table");
   app.add_flag("--json", as_json, "JSON output");
-  app.add_option("--csv", csv, "write the per-cycle trace (errors of every mode run, inertias, currents)");
+  app.add_option("--csv", csv,
+                 "write the per-cycle trace (errors of every mode run, inertias, currents); an existing regular\n"
+                 "file of the name is replaced (never an input, the --record file, a symlink or a non-file)")
+      ->check(tools::a_path());
   app.add_option("--plot", plot_dir,
-                 "write PNG figures like the paper's Figs. 5-7 into this directory (with --compare)");
+                 "write PNG figures like the paper's Figs. 5-7 into this directory (with --compare), and their\n"
+                 "data as trace.csv unless --csv names it; earlier figures of the same names are replaced")
+      ->check(tools::a_path());
   app.add_flag("--design", design, "print the gains the config's design rule gives, and the loop margins");
   app.add_flag("--budget", budget,
                "the error budget of --mode: the benchmark with each effect switched off in turn (parameter error,\n"
@@ -386,10 +479,12 @@ int simulate(int argc, char** argv) {
   app.add_option("--trajectory", trajectory,
                  "run this trajectory file (t,x,y,z,a,b,c; as pkmd plays it, starting at the home pose) instead of\n"
                  "the benchmark: hold at home, the file, settle")
+      ->check(tools::a_path())
       ->excludes("--budget");
   app.add_option("--record", record_file,
                  "write the run's per-cycle recording in pkmd's recorder format (pkmctl record), the hold before\n"
                  "the motion included; a new file (an existing file or a symlink is refused)")
+      ->check(tools::a_path())
       ->excludes("--budget")
       ->excludes("--compare");
   CLI::Option* controller_params =
@@ -402,12 +497,14 @@ int simulate(int argc, char** argv) {
   CLI::Option* truth_overlay_opt =
       app.add_option("--truth-overlay", truth_overlay_file,
                      "write the plant's truth (bodies with the payload, friction per drive) as an overlay for\n"
-                     "pkmd --overlay (a new file), and exit: the exact parameters through the whole daemon");
+                     "pkmd --overlay (a new file), and exit: the exact parameters through the whole daemon")
+          ->check(tools::a_path());
   app.add_option("--overlay", overlay,
                  "identified.yaml (pkm-identify estimate) over the config: the controller's bodies and friction\n"
                  "estimate from it; the plant stays the config's machine. Not with --controller-params (exact\n"
                  "replaces the controller's parameters and would drop the overlay's; --compare-parameters runs\n"
                  "the exact set itself) nor with --truth-overlay (the plant's truth does not depend on it)")
+      ->check(tools::a_path())
       ->excludes(controller_params)
       ->excludes(truth_overlay_opt);
   app.add_flag("--compare-parameters", compare_parameters,
@@ -422,6 +519,14 @@ int simulate(int argc, char** argv) {
                  "deviation as a share of the peak current [-], 0..0.1")
       ->check(tools::finite_in(0.0, 0.1));
   if (const auto rc = tools::parse_command_line(app, argc, argv)) return *rc;
+  if (const std::string why = ways_error(app); !why.empty()) {
+    std::cerr << "pkm-sim: " << why << "\n";
+    return kExitUsage;
+  }
+  // What this run reads: no output of it may replace one of them.
+  tools::note_input(config, "--config");
+  tools::note_input(overlay, "--overlay");
+  tools::note_input(trajectory, "--trajectory");
   const bool exact = params == "exact";
   if (app.count("--config") == 0 && !default_config.found) {
     std::cerr << "pkm-sim: " << tools::missing_default(default_config, "config") << "\n";
@@ -434,8 +539,7 @@ int simulate(int argc, char** argv) {
     if (compare_parameters) plain = load_system_config(config);
   } catch (const ConfigError& e) {
     const int rc = exit_code::for_config_error({e.file(), config, overlay});
-    std::cerr << "pkm-sim: " << (rc == exit_code::no_input ? "cannot read the config: " : "invalid config: ")
-              << e.what() << "\n";
+    std::cerr << "pkm-sim: " << exit_code::config_error_words(rc, e.file(), overlay) << ": " << e.what() << "\n";
     return rc;
   }
   if (current_noise) cfg.plant.current_noise = plain.plant.current_noise = *current_noise;
@@ -443,27 +547,30 @@ int simulate(int argc, char** argv) {
     std::string why;
     const int fd = create_recording(truth_overlay_file, why, "the truth overlay");
     if (fd < 0) {
-      std::cerr << "pkm-sim: --truth-overlay " << truth_overlay_file << ": " << why << "\n";
+      std::cerr << "pkm-sim: --truth-overlay " << escaped(truth_overlay_file) << ": " << why << "\n";
       return kExitOutput;
     }
     const bool ok = write_all(fd, truth_overlay(cfg));
     if (::close(fd) != 0 || !ok) {
-      std::cerr << "pkm-sim: --truth-overlay " << truth_overlay_file << ": writing failed\n";
+      std::cerr << "pkm-sim: --truth-overlay " << escaped(truth_overlay_file) << ": writing failed\n";
       return kExitOutput;
     }
-    std::printf("the plant's truth written to %s (an overlay: pkmd --overlay %s)\n", truth_overlay_file.c_str(),
-                truth_overlay_file.c_str());
+    if (as_json)
+      std::cout << tools::json_line(json{{"truth_overlay", truth_overlay_file}}) << "\n";
+    else
+      std::printf("the plant's truth written to %s (an overlay: pkmd --overlay %s)\n", truth_overlay_file.c_str(),
+                  truth_overlay_file.c_str());
     return 0;
   }
   if (compare_parameters) {
-    if (exact) {
-      std::cerr << "pkm-sim: --compare-parameters runs the exact parameters itself (no --controller-params exact)\n";
-      return kExitUsage;
-    }
     return compare_parameter_sets(plain, cfg, mode_name, trajectory, as_json);
   }
 
   if (design) {
+    if (as_json) {
+      std::cout << tools::json_line(design_json(cfg)) << "\n";
+      return 0;
+    }
     const LoopDesign& d = cfg.controller.design;
     std::printf(
         "design: crossover %.1f Hz, phase margin %.1f deg, T = %.0f us, delay %.2f T, velocity filter %.0f Hz\n",
@@ -489,10 +596,6 @@ int simulate(int argc, char** argv) {
   }
 
   if (budget) {
-    if (!csv.empty() || !plot_dir.empty()) {
-      std::cerr << "pkm-sim: --budget writes no trace (--csv, --plot)\n";
-      return kExitUsage;
-    }
     if (exact) {
       std::cerr << "pkm-sim: --budget runs the config's controller (its parameter error row is the exact one)\n";
       return kExitUsage;
@@ -549,17 +652,36 @@ int simulate(int argc, char** argv) {
       return kExitUsage;
     }
     if (std::string why = tools::prepare_output_dir(plot_dir); !why.empty()) {
-      std::cerr << "pkm-sim: --plot " << plot_dir << ": " << why << "\n";
+      std::cerr << "pkm-sim: --plot " << escaped(plot_dir) << ": " << why << "\n";
       return kExitOutput;
     }
     if (trace.empty()) trace = plot_dir + "/trace.csv";
   }
   if (!trace.empty()) {
     if (std::string why = tools::check_output_file(trace); !why.empty()) {
-      std::cerr << "pkm-sim: " << (csv.empty() ? "--plot " + plot_dir + ": " : "--csv ") << trace << ": " << why
-                << "\n";
+      std::cerr << "pkm-sim: " << (csv.empty() ? "--plot " + escaped(plot_dir) + ": " : "--csv ") << escaped(trace)
+                << ": " << why << "\n";
       return kExitOutput;
     }
+  }
+  // Every output of the run, checked together: none is an input (--csv naming the trajectory
+  // replaced it), none shares a file with another (--record x --csv x: the trace replaced the
+  // recording), and the figures' names are free.
+  std::vector<tools::PlannedOutput> outputs;
+  if (!trace.empty()) outputs.push_back({trace, csv.empty() ? "--plot " + plot_dir + ":" : "--csv"});
+  if (!plot_dir.empty())
+    for (const char* name : kFigureNames) {
+      const std::string png = plot_dir + "/" + name;
+      if (std::string why = tools::check_output_file(png); !why.empty()) {
+        std::cerr << "pkm-sim: --plot " << escaped(plot_dir) << ": " << escaped(png) << ": " << why << "\n";
+        return kExitOutput;
+      }
+      outputs.push_back({png, "--plot " + plot_dir + ":"});
+    }
+  if (!record_file.empty()) outputs.push_back({record_file, "--record"});
+  if (const std::string why = tools::planned_outputs_error(outputs); !why.empty()) {
+    std::cerr << "pkm-sim: " << why << "\n";
+    return kExitOutput;
   }
 
   // The recording: created last of the outputs, removed again if the run cannot start.
@@ -570,9 +692,10 @@ int simulate(int argc, char** argv) {
     std::string why;
     rec_fd = create_recording(record_file, why);
     if (rec_fd < 0) {
-      std::cerr << "pkm-sim: --record " << record_file << ": " << why << "\n";
+      std::cerr << "pkm-sim: --record " << escaped(record_file) << ": " << why << "\n";
       return kExitOutput;
     }
+    tools::note_output(rec_fd, record_file, "--record");
     if (!write_all(rec_fd, recording::header() + "\n")) rec_errno = errno;
   }
   const auto drop_recording = [&] {
@@ -606,7 +729,7 @@ int simulate(int argc, char** argv) {
     if (::close(rec_fd) != 0 && rec_errno == 0) rec_errno = errno;
     rec_fd = -1;
     if (rec_errno != 0) {
-      std::cerr << "pkm-sim: --record " << record_file << ": writing failed (" << std::strerror(rec_errno)
+      std::cerr << "pkm-sim: --record " << escaped(record_file) << ": writing failed (" << std::strerror(rec_errno)
                 << "): the file is incomplete\n";
       return kExitOutput;
     }
@@ -641,7 +764,7 @@ int simulate(int argc, char** argv) {
 
   if (!trace.empty())
     if (const std::string why = write_trace_csv(trace, runs); !why.empty()) {
-      std::cerr << "pkm-sim: " << trace << ": " << why << "\n";
+      std::cerr << "pkm-sim: " << escaped(trace) << ": " << why << "\n";
       return kExitOutput;
     }
   if (!plot_dir.empty()) {
@@ -649,7 +772,7 @@ int simulate(int argc, char** argv) {
     // Columns: 1 t, 2 speed, then 6 per run (pid, ff, dec), then 6 inertias, 6 currents.
     auto col = [&](int run, int drive) { return 3 + run * n + drive; };
     const int inertia0 = 3 + 3 * n;
-    tools::Figure f5{plot_dir + "/fig5-effective-inertia.png",
+    tools::Figure f5{plot_dir + "/" + kFigureNames[0],
                      trace,
                      "Effective inertia of the drives along the benchmark motion (cf. paper Fig. 5)",
                      "t [s]",
@@ -679,8 +802,8 @@ int simulate(int argc, char** argv) {
     }
     for (const auto& [err, what] :
          {std::pair{tools::draw(f5), f5.png},
-          std::pair{tools::draw_stacked(plot_dir + "/fig6-pid-vs-decoupled.png", f6), std::string("fig6")},
-          std::pair{tools::draw_stacked(plot_dir + "/fig7-feedforward-vs-decoupled.png", f7), std::string("fig7")}}) {
+          std::pair{tools::draw_stacked(plot_dir + "/" + kFigureNames[1], f6), std::string("fig6")},
+          std::pair{tools::draw_stacked(plot_dir + "/" + kFigureNames[2], f7), std::string("fig7")}}) {
       if (!err.empty()) {
         std::cerr << "pkm-sim: no plot " << what << ": " << err << " (the CSV is in " << trace << ")\n";
         return 1;

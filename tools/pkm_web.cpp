@@ -57,7 +57,9 @@ int web_main(int argc, char** argv) {
   std::string token_file;
   std::size_t max_streams = 8;
   bool verbose = false;
-  app.add_option("--socket", socket_path, "pkmd's control socket")->capture_default_str();
+  app.add_option("--socket", socket_path, "pkmd's control socket")
+      ->check(pkmd::tools::a_path(107))
+      ->capture_default_str();
   app.add_option("--listen", listen_text, "ADDR:PORT to serve on (PORT 0: any free port, printed at start)")
       ->capture_default_str();
   app.add_option("--rate", rate_hz, "stream rate asked of pkmd [Hz]")
@@ -65,14 +67,17 @@ int web_main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--assets", assets_dir,
                  "directory of the page's files (index.html, pkm-web.js, pkm-web.css); default " +
-                     pkmd::tools::describe_default(default_assets));
+                     pkmd::tools::describe_default(default_assets))
+      ->check(pkmd::tools::a_path());
   app.add_option("--js-dir", js_dir, "Debian's JavaScript libraries (three/three.min.js, dygraphs/dygraph.min.js)")
+      ->check(pkmd::tools::a_path())
       ->capture_default_str();
   app.add_flag("--allow-commands", allow_commands,
                "let the page send stop, enable, disable, mode and run benchmark (needs --token-file)");
   app.add_option("--token-file", token_file,
                  "file holding the bearer token for commands (a private regular file, <= 4 KiB; never on the "
-                 "command line)");
+                 "command line)")
+      ->check(pkmd::tools::a_path());
   app.add_flag("--allow-remote", allow_remote,
                "listen on a non-loopback address and accept any Host header (unencrypted: prefer an SSH tunnel)");
   app.add_option("--max-views", max_streams, "live views (event streams) at once; more are refused (503)")

@@ -28,6 +28,7 @@
 #include <thread>
 #include <vector>
 
+#include "pkmd/common/escaped.hpp"
 #include "pkmd/daemon/line_client.hpp"
 #include "pkmd/daemon/protocol.hpp"
 #include "pkmd/exit_codes.hpp"
@@ -145,6 +146,67 @@ std::string connect_failure(const std::string& path, int e) {
   return m;
 }
 
+// A timeout for messages: 3 s, 0.25 s (not 3.000000).
+std::string seconds_text(int timeout_ms) { return tools::num(timeout_ms / 1000.0); }
+
+// The peer closed before a whole line: without a byte of it, or in the middle of one (cut off:
+// a pkmd that ended while it answered, or not pkmd).
+std::string closed_text(const LineClient& c, const std::string& what) {
+  if (c.buffered() == 0) return "pkmd closed the connection without " + what;
+  return "pkmd closed the connection in the middle of " + what + " (" + std::to_string(c.buffered()) +
+         " bytes without the newline that ends a reply)";
+}
+
+// The offset of the first byte of `s` that is not part of a valid UTF-8 sequence, or npos.
+std::size_t first_invalid_utf8(std::string_view s) {
+  std::size_t i = 0;
+  while (i < s.size()) {
+    const auto c = static_cast<unsigned char>(s[i]);
+    std::size_t n = 0;
+    unsigned char lo = 0x80, hi = 0xBF;  // the range of the second byte
+    if (c < 0x80) {
+      ++i;
+      continue;
+    }
+    if (c >= 0xC2 && c <= 0xDF) {
+      n = 1;
+    } else if (c >= 0xE0 && c <= 0xEF) {
+      n = 2;
+      if (c == 0xE0) lo = 0xA0;  // overlong
+      if (c == 0xED) hi = 0x9F;  // surrogates
+    } else if (c >= 0xF0 && c <= 0xF4) {
+      n = 3;
+      if (c == 0xF0) lo = 0x90;  // overlong
+      if (c == 0xF4) hi = 0x8F;  // beyond U+10FFFF
+    } else {
+      return i;
+    }
+    if (i + n >= s.size()) return i;  // cut short
+    for (std::size_t k = 1; k <= n; ++k) {
+      const auto b = static_cast<unsigned char>(s[i + k]);
+      if (b < (k == 1 ? lo : 0x80) || b > (k == 1 ? hi : 0xBF)) return i;
+    }
+    i += n + 1;
+  }
+  return std::string_view::npos;
+}
+
+// The reply line as JSON, or why it is none, said of what a reply must be: JSON text is
+// UTF-8, and pkmd's replies are objects.
+json parse_reply(const std::string& line) {
+  if (const std::size_t bad = first_invalid_utf8(line); bad != std::string_view::npos) {
+    char b[8];
+    std::snprintf(b, sizeof b, "0x%02X", static_cast<unsigned>(static_cast<unsigned char>(line[bad])));
+    throw CommError{"pkmd sent a reply that is not valid UTF-8 (byte " + std::string(b) + " at offset " +
+                    std::to_string(bad) + "; JSON text is UTF-8): not pkmd?"};
+  }
+  json j = json::parse(line, nullptr, /*allow_exceptions=*/false);
+  if (j.is_discarded()) throw CommError{"pkmd sent a reply that is not JSON: '" + escaped(line.substr(0, 80)) + "'"};
+  if (!j.is_object())
+    throw CommError{std::string("pkmd sent a reply that is JSON but not an object (") + j.type_name() + ")"};
+  return j;
+}
+
 // One connection to pkmd; the framing is daemon::LineClient's, the messages say what to check.
 class Connection {
  public:
@@ -171,9 +233,8 @@ class Connection {
     std::string line;
     switch (client_.read_line(line, std::chrono::milliseconds(timeout_ms))) {
       case LineClient::Read::line: return line;
-      case LineClient::Read::timeout:
-        throw CommError{"no reply from pkmd within " + std::to_string(timeout_ms / 1000.0) + " s"};
-      case LineClient::Read::closed: throw CommError{"pkmd closed the connection without a reply"};
+      case LineClient::Read::timeout: throw CommError{"no reply from pkmd within " + seconds_text(timeout_ms) + " s"};
+      case LineClient::Read::closed: throw CommError{closed_text(client_, "a reply")};
       case LineClient::Read::too_long: throw CommError{"reply longer than 16 MiB; not pkmd?"};
       case LineClient::Read::interrupted: throw CommError{"interrupted"};
       case LineClient::Read::error: break;
@@ -214,8 +275,7 @@ struct Session {
     const long id = next_id++;
     request["id"] = id;
     std::string line = conn.exchange(request, timeout_ms);
-    json j = json::parse(line, nullptr, /*allow_exceptions=*/false);
-    if (j.is_discarded() || !j.is_object()) throw CommError{"pkmd sent a reply that is not a JSON object"};
+    json j = parse_reply(line);
     const auto ok = j.find("ok");
     check_protocol(j, request["cmd"] == "status" && ok != j.end() && ok->is_boolean() && ok->get<bool>());
     // A reply to someone else's request would mean a broken server; do not act on it.
@@ -258,8 +318,9 @@ std::string scalar_text(const json& v) {
   return tools::json_line(v);
 }
 
+// Text from the reply is pkmd's (or a stand-in's): control bytes as \xNN, never to the terminal.
 void row(const std::string& label, const std::string& value, int width = 16) {
-  std::printf("%-*s %s\n", width, label.c_str(), value.c_str());
+  std::printf("%-*s %s\n", width, escaped(label).c_str(), escaped(value).c_str());
 }
 
 std::string motion_text(const MotionProgress& m) {
@@ -273,11 +334,37 @@ std::string pose_text(const std::array<double, 6>& p) {
          " deg";
 }
 
-void print_status(const json& reply) {
+// Why `reply` lacks `key` as a value of its kind (status_from_json fills in a default, which
+// must not be shown as pkmd's: "state disabled" for no state at all), or empty.
+std::string lacks(const json& reply, const char* key, bool (json::*is)() const noexcept) {
+  const auto it = reply.find(key);
+  if (it == reply.end()) return "(not in pkmd's reply)";
+  if (!((*it).*is)())
+    return std::string("(not a ") +
+           (is == &json::is_string    ? "string"
+            : is == &json::is_boolean ? "boolean"
+                                      : "number") +
+           " in pkmd's reply: " + tools::json_line(*it) + ")";
+  return {};
+}
+
+// The status reply as a report, with the one field every decision reads, "state", checked
+// to be there: without it the reply is not pkmd's.
+StatusReport checked_status(const json& reply) {
+  if (const std::string why = lacks(reply, "state", &json::is_string); !why.empty())
+    throw CommError{"pkmd's status reply has no state " + why};
+  return status_from_json(reply);
+}
+
+// The status table; false when the reply lacks "state" (said in its row).
+bool print_status(const json& reply) {
   const StatusReport s = status_from_json(reply);
-  row("state", s.state);
-  row("mode", s.mode ? mode_name(*s.mode) : "unknown (not a mode this pkmctl knows)");
-  row("standstill", s.standstill ? "yes" : "no");
+  const std::string no_state = lacks(reply, "state", &json::is_string);
+  row("state", no_state.empty() ? s.state : no_state);
+  const std::string no_mode = lacks(reply, "mode", &json::is_string);
+  row("mode", !no_mode.empty() ? no_mode : s.mode ? mode_name(*s.mode) : "unknown (not a mode this pkmctl knows)");
+  const std::string no_standstill = lacks(reply, "standstill", &json::is_boolean);
+  row("standstill", !no_standstill.empty() ? no_standstill : s.standstill ? "yes" : "no");
   row("fault", s.fault ? s.fault->code + ": " + s.fault->message + " (stop: " + s.fault->stop + ")" : "none");
   row("motion", s.motion ? motion_text(*s.motion) : "none");
   if (s.last_motion) {
@@ -286,10 +373,13 @@ void print_status(const json& reply) {
                            " s  e_max=" + fixed(l.max_error_um, 0) + " um");
   }
   row("pose", s.pose ? pose_text(*s.pose) : "not measured yet (forward kinematics runs from the first enable on)");
-  row("max error", fixed(s.max_error_um, 1) + " um");
-  row("error now", fixed(s.error_um, 1) + " um, ripple over 0.1 s " +
+  const std::string no_max = lacks(reply, "max_error_um", &json::is_number);
+  row("max error", no_max.empty() ? fixed(s.max_error_um, 1) + " um" : no_max);
+  const std::string no_error = lacks(reply, "error_um", &json::is_number);
+  row("error now", (no_error.empty() ? fixed(s.error_um, 1) + " um" : no_error) + ", ripple over 0.1 s " +
                        (s.ripple_um ? fixed(*s.ripple_um, 1) + " um" : std::string("not known yet")));
-  row("cycles", std::to_string(s.cycles));
+  const std::string no_cycles = lacks(reply, "cycles", &json::is_number_unsigned);
+  row("cycles", no_cycles.empty() ? std::to_string(s.cycles) : no_cycles);
   row("pkmd", (s.version.empty() ? std::string("version not stated") : s.version) +
                   (s.protocol > 0 ? ", protocol " + std::to_string(s.protocol) : std::string(", protocol not stated")));
   // Fields of a newer daemon: shown, not interpreted.
@@ -303,6 +393,7 @@ void print_status(const json& reply) {
       continue;
     row(label_of(k), scalar_text(item.value()));
   }
+  return no_state.empty();
 }
 
 bool is_duration(const json& v) { return v.is_object() && (v.contains("mean_us") || v.contains("max_us")); }
@@ -342,29 +433,29 @@ void print_stats(const json& reply, bool histogram) {
       header = true;
     }
     auto num = [&](const char* key) { return v.contains(key) && v[key].is_number() ? v[key].get<double>() : 0.0; };
-    std::printf("%-*s %12.0f %10.1f %10.1f %10.1f\n", width, label_of(k).c_str(), num("count"), num("min_us"),
+    std::printf("%-*s %12.0f %10.1f %10.1f %10.1f\n", width, escaped(label_of(k)).c_str(), num("count"), num("min_us"),
                 num("mean_us"), num("max_us"));
   }
   for (const auto& [k, v] : reply.items()) {
     if (!v.is_array()) continue;
     // Lines of text (the CAN interfaces as the kernel has them): printed as they are.
     if (!v.empty() && v.front().is_string()) {
-      std::printf("\n%s\n", label_of(k).c_str());
-      for (const auto& line : v) std::printf("  %s\n", scalar_text(line).c_str());
+      std::printf("\n%s\n", escaped(label_of(k)).c_str());
+      for (const auto& line : v) std::printf("  %s\n", escaped(scalar_text(line)).c_str());
       continue;
     }
     if (!histogram) {
-      std::printf("\n%s: %zu rows (--histogram shows them)\n", label_of(k).c_str(), v.size());
+      std::printf("\n%s: %zu rows (--histogram shows them)\n", escaped(label_of(k)).c_str(), v.size());
       continue;
     }
-    std::printf("\n%s\n", label_of(k).c_str());
+    std::printf("\n%s\n", escaped(label_of(k)).c_str());
     for (const auto& bin : v) {
       if (bin.is_object() && bin.contains("lower_us") && bin.contains("upper_us") && bin.contains("count")) {
         std::printf("  [%7.1f, %7.1f) us  %s\n", bin["lower_us"].is_number() ? bin["lower_us"].get<double>() : 0.0,
                     bin["upper_us"].is_number() ? bin["upper_us"].get<double>() : 0.0,
-                    scalar_text(bin["count"]).c_str());
+                    escaped(scalar_text(bin["count"])).c_str());
       } else {
-        std::printf("  %s\n", scalar_text(bin).c_str());
+        std::printf("  %s\n", escaped(scalar_text(bin)).c_str());
       }
     }
   }
@@ -429,7 +520,7 @@ void print_drives(const json& reply) {
     head += " (machine time " + fixed(reply["time_s"].get<double>(), 3) + " s)";
   if (reply.contains("published_every_ms") && reply["published_every_ms"].is_number())
     head += ", published every " + fixed(reply["published_every_ms"].get<double>(), 0) + " ms";
-  std::printf("%s\n", head.c_str());
+  std::printf("%s\n", escaped(head).c_str());
   const json none = json::array();
   const auto it = reply.find("drives");
   const json& drives = it != reply.end() && it->is_array() ? *it : none;
@@ -441,7 +532,7 @@ void print_drives(const json& reply) {
     if (!d.is_object()) continue;
     auto& r = rows.emplace_back();
     for (std::size_t c = 0; c < kColumns; ++c) {
-      r[c] = kDriveColumns[c].cell(d);
+      r[c] = escaped(kDriveColumns[c].cell(d));
       width[c] = std::max(width[c], r[c].size());
     }
   }
@@ -462,28 +553,29 @@ void print_drives(const json& reply) {
     const std::string who =
         "drive " + field(d, "drive") + " (node " + field(d, "node_id") + " on " + field(d, "bus") + ")";
     if (const auto e = d.find("startup_error"); e != d.end() && e->is_string())
-      std::printf("%s: start-up error: %s\n", who.c_str(), e->get<std::string>().c_str());
+      std::printf("%s: start-up error: %s\n", escaped(who).c_str(), escaped(e->get<std::string>()).c_str());
     if (const auto e = d.find("last_emcy"); e != d.end() && e->is_object()) {
       std::string line = who + ": last EMCY " + field(*e, "code") + " " + field(*e, "meaning");
       if (e->value("informational", false)) line += " (a bus condition, ridden through)";
       if (d.value("emcy_latched", false)) line += "; latched " + field(d, "emcy_latched_code") + " until enable";
-      std::printf("%s\n", line.c_str());
+      std::printf("%s\n", escaped(line).c_str());
     }
   }
 }
 
 void print_ok(const std::string& what, const json& reply) {
   if (const auto m = motion_accepted_from_json(reply)) {
-    std::printf("%s: accepted as motion %llu '%s' (%.2f s)\n", what.c_str(), static_cast<unsigned long long>(m->id),
-                m->name.c_str(), m->duration);
+    std::printf("%s: accepted as motion %llu '%s' (%.2f s)\n", escaped(what).c_str(),
+                static_cast<unsigned long long>(m->id), escaped(m->name).c_str(), m->duration);
     return;
   }
   const Reply r = read_reply(reply);
-  std::printf("%s: %s\n", what.c_str(), r.message.empty() ? "ok" : r.message.c_str());
+  std::printf("%s: %s\n", escaped(what).c_str(), r.message.empty() ? "ok" : escaped(r.message).c_str());
 }
 
 int print_error(const std::string& what, const Reply& r) {
-  std::fprintf(stderr, "pkmctl: %s: %s [%s]\n", what.c_str(), r.message.c_str(), r.code_name.c_str());
+  std::fprintf(stderr, "pkmctl: %s: %s [%s]\n", escaped(what).c_str(), escaped(r.message).c_str(),
+               escaped(r.code_name).c_str());
   return kExitError;
 }
 
@@ -496,8 +588,9 @@ int wait_for_motion(Session& s, const std::string& label, const json& accepted_r
   const bool tty = ::isatty(STDOUT_FILENO) == 1;
   std::size_t shown = 0;  // length of the '\r' line, to blank it when it shrinks
   int decile = -1;
-  auto show = [&](const std::string& text, bool final) {
+  auto show = [&](const std::string& shown_text, bool final) {
     if (raw) return;
+    const std::string text = escaped(shown_text);
     if (tty) {
       std::string padded = text;
       if (padded.size() < shown) padded.append(shown - padded.size(), ' ');
@@ -530,7 +623,7 @@ int wait_for_motion(Session& s, const std::string& label, const json& accepted_r
     auto& [reply, line] = got;
     const Reply r = read_reply(reply);
     if (!r.ok) return print_error("status", r);
-    const StatusReport st = status_from_json(reply);
+    const StatusReport st = checked_status(reply);
     const bool ours_running = st.motion && (!accepted || st.motion->id == accepted->id);
     const bool ours_done = accepted ? (st.last_motion && st.last_motion->id >= accepted->id)
                                     : (!st.motion && (seen || st.state != "moving"));
@@ -563,7 +656,7 @@ int wait_for_motion(Session& s, const std::string& label, const json& accepted_r
       std::fprintf(stderr,
                    "pkmctl: %s: outcome unknown: it ended while pkmctl was not looking, and motion %llu "
                    "ended after it (the daemon's log says how it ended)\n",
-                   label.c_str(), static_cast<unsigned long long>(st.last_motion->id));
+                   escaped(label).c_str(), static_cast<unsigned long long>(st.last_motion->id));
       return kExitError;
     }
     show(label + "  " + outcome + "  t=" + fixed(t, 2) + "/" + fixed(duration, 2) + " s  e_max=" + fixed(emax, 0) +
@@ -572,7 +665,7 @@ int wait_for_motion(Session& s, const std::string& label, const json& accepted_r
     if (outcome == "completed") return kExitOk;
     std::string why = label + " did not complete: " + outcome;
     if (st.fault) why += " (" + st.fault->code + ": " + st.fault->message + ")";
-    std::fprintf(stderr, "pkmctl: %s\n", why.c_str());
+    std::fprintf(stderr, "pkmctl: %s\n", escaped(why).c_str());
     return kExitError;
   }
 }
@@ -633,7 +726,7 @@ class Screen {
 // The stream ended under watch: said on stderr, below the last frame; exit 1.
 int stream_ended(bool tty, const tools::watch::View& v, const std::string& why) {
   if (tty) write_out("\n");
-  std::fprintf(stderr, "pkmctl: watch: %s, after %llu samples\n", why.c_str(),
+  std::fprintf(stderr, "pkmctl: watch: %s, after %llu samples\n", escaped(why).c_str(),
                static_cast<unsigned long long>(v.samples));
   return kExitError;
 }
@@ -665,8 +758,8 @@ int watch(Session& s, const WatchOptions& o) {
     switch (c.read_line(line, std::max(left, std::chrono::milliseconds(0)))) {
       case LineClient::Read::line: break;
       case LineClient::Read::timeout:
-        throw CommError{"no reply to subscribe from pkmd within " + fixed(s.timeout_ms / 1000.0, 1) + " s"};
-      case LineClient::Read::closed: throw CommError{"pkmd closed the connection without a reply to subscribe"};
+        throw CommError{"no reply to subscribe from pkmd within " + seconds_text(s.timeout_ms) + " s"};
+      case LineClient::Read::closed: throw CommError{closed_text(c, "a reply to subscribe")};
       case LineClient::Read::too_long: throw CommError{"reply longer than 16 MiB; not pkmd?"};
       case LineClient::Read::interrupted: return kExitOk;
       case LineClient::Read::error:
@@ -756,12 +849,12 @@ int wait_settled(Session& s, double within_um, double max_wait_s, bool raw) {
     line = got.second;
     const Reply r = read_reply(got.first);
     if (!r.ok) return print_error("status", r);
-    st = status_from_json(got.first);
+    st = checked_status(got.first);
     const double waited = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (st.state != "enabled" && st.state != "enabling" && st.state != "moving" && st.state != "stopping") {
       if (raw) std::printf("%s\n", line.c_str());
-      std::fprintf(stderr, "pkmctl: settle: the drives are not enabled (state %s)%s\n", st.state.c_str(),
-                   st.fault ? (": " + st.fault->code + ": " + st.fault->message).c_str() : "");
+      std::fprintf(stderr, "pkmctl: settle: the drives are not enabled (state %s)%s\n", escaped(st.state).c_str(),
+                   st.fault ? escaped(": " + st.fault->code + ": " + st.fault->message).c_str() : "");
       return kExitError;
     }
     if (st.state == "enabled" && !st.motion && st.ripple_um && *st.ripple_um <= within_um) {
@@ -826,7 +919,8 @@ int ctl(int argc, char** argv) {
   bool raw = false;
   double timeout_s = 5.0;
   app.add_option("--socket", socket_path, "control socket (default $PKMD_SOCKET or /run/pkmd/pkmd.sock)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(tools::a_path(kMaxSocketPath));
   app.add_flag("--json", raw, "print the raw JSON replies, one per line");
   app.add_option("--timeout", timeout_s, "seconds to wait for each reply, up to a day")
       ->check(tools::finite_in(1e-3, 86400.0, "s"))
@@ -912,7 +1006,9 @@ int ctl(int argc, char** argv) {
       const double limit = tools::kPoseLimits[i] / unit;
       const std::string what =
           std::string(tools::kPoseNames[i]) + " = " + (i < typed.size() ? typed[i] : tools::num(pose[i]));
-      if (std::string why = tools::range_error(what, pose[i], -limit, limit, unit_name); !why.empty())
+      if (std::string why =
+              tools::range_error(what, pose[i], -limit, limit, unit_name, i < typed.size() ? typed[i] : "");
+          !why.empty())
         throw CLI::ValidationError("pose", why);
       m.pose[i] = pose[i] * unit;
     }
@@ -927,7 +1023,8 @@ int ctl(int argc, char** argv) {
   auto* file_opt = run->add_option("--file", file,
                                    "trajectory CSV file (made absolute): rows t,x,y,z,a,b,c (time [s] from 0, "
                                    "absolute TCP pose [m, rad]); # comments; an optional header row; it is "
-                                   "interpolated C2 and checked before it starts");
+                                   "interpolated C2 and checked before it starts")
+                       ->check(tools::a_path());
   traj_opt->excludes(file_opt);
   run->add_flag("--wait", wait, "wait for the end of the motion, showing progress");
   run->callback([&] {
@@ -969,7 +1066,7 @@ int ctl(int argc, char** argv) {
   auto* record = app.add_subcommand("record", "telemetry to CSV: 'record start FILE' or 'record stop'");
   record->require_subcommand(1);
   auto* rstart = record->add_subcommand("start", "start recording to FILE (made absolute; written by pkmd)");
-  rstart->add_option("file", record_file, "CSV file")->required();
+  rstart->add_option("file", record_file, "CSV file")->required()->check(tools::a_path());
   rstart->callback([&] {
     req.command = cmd::Record{cmd::Record::Action::start, absolute_path(record_file, "file")};
     label = "record start";
@@ -1004,6 +1101,19 @@ int ctl(int argc, char** argv) {
   });
 
   if (const auto rc = tools::parse_command_line(app, argc, argv)) return *rc;
+  // The default from the environment is not an option value CLI11 checks: the same bound.
+  if (app.count("--socket") == 0 && socket_path.size() > kMaxSocketPath) {
+    std::fprintf(stderr, "pkmctl: $PKMD_SOCKET: the path has %zu bytes, more than the %zu a socket's address holds\n",
+                 socket_path.size(), kMaxSocketPath);
+    return kExitUsage;
+  }
+  // watch --plain draws frames; --json prints the stream lines instead: one was ignored.
+  if (watch_cmd->parsed() && watch_opts.plain && raw) {
+    std::fprintf(stderr,
+                 "pkmctl: watch: --plain does nothing with --json, which prints the stream lines as they come "
+                 "(leave out one of them)\n");
+    return kExitUsage;
+  }
 
   // Ctrl-C during --wait stops waiting (and says the motion goes on); no SA_RESTART, so a
   // blocking poll returns at once.
@@ -1034,7 +1144,10 @@ int ctl(int argc, char** argv) {
     if (!r.ok) return print_error(label, r);
     if (!raw) {
       if (std::holds_alternative<cmd::Status>(req.command)) {
-        print_status(reply);
+        if (!print_status(reply)) {
+          std::fprintf(stderr, "pkmctl: status: pkmd's reply has no \"state\" (not pkmd?)\n");
+          return kExitConnect;
+        }
       } else if (std::holds_alternative<cmd::Stats>(req.command)) {
         print_stats(reply, histogram);
       } else if (std::holds_alternative<cmd::Drives>(req.command)) {
@@ -1048,7 +1161,7 @@ int ctl(int argc, char** argv) {
     if (wait && motion) return wait_for_motion(s, label, reply, raw);
     return kExitOk;
   } catch (const CommError& e) {
-    std::fprintf(stderr, "pkmctl: %s\n", e.message.c_str());
+    std::fprintf(stderr, "pkmctl: %s\n", escaped(e.message).c_str());
     return g_interrupted ? kExitInterrupted : e.code;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "pkmctl: %s\n", e.what());

@@ -13,11 +13,79 @@
 #include <filesystem>
 #include <sstream>
 #include <system_error>
+#include <vector>
+
+// The project's one escaping of outside text for messages (header-only; this library has no
+// include path of its own to the project's headers).
+#include "../include/pkmd/common/escaped.hpp"
 
 extern char** environ;
 
 namespace pkmd::tools {
 namespace {
+
+// A file as the run knows it: by identity when it exists (dev, ino; name empty), else by its
+// directory's identity and the name in it, else (nothing of it there) by its absolute, normal
+// path (dev = ino = 0).
+struct FileKey {
+  dev_t dev = 0;
+  ino_t ino = 0;
+  std::string name;
+  bool operator==(const FileKey&) const = default;
+};
+
+FileKey key_of(const std::string& path) {
+  namespace fs = std::filesystem;
+  struct stat st {};
+  // Through a symbolic link: the file it names is the one that would be replaced or read.
+  if (::stat(path.c_str(), &st) == 0 || ::lstat(path.c_str(), &st) == 0) return {st.st_dev, st.st_ino, {}};
+  const fs::path p(path);
+  const std::string name = p.filename().string();
+  const fs::path parent = p.has_parent_path() ? p.parent_path() : fs::path(".");
+  if (!name.empty() && name != "." && name != ".." && ::stat(parent.c_str(), &st) == 0 && S_ISDIR(st.st_mode))
+    return {st.st_dev, st.st_ino, name};
+  std::error_code ec;
+  fs::path a = fs::absolute(p, ec);
+  if (ec) a = p;
+  return {0, 0, a.lexically_normal().string()};
+}
+
+// The inputs and the outputs written so far (the tools are single-threaded, one run each).
+struct Known {
+  FileKey key;
+  std::string path, label;
+};
+std::vector<Known>& inputs() {
+  static std::vector<Known> v;
+  return v;
+}
+std::vector<Known>& written() {
+  static std::vector<Known> v;
+  return v;
+}
+
+std::string shown(const Known& k) { return k.label + " " + pkmd::escaped(k.path); }
+
+// Removes an output this run created and failed to complete (a figure gnuplot did not draw):
+// its name, and its entry (the inode may be reused by a file that is not ours).
+void remove_own(const std::string& path) {
+  struct stat st {};
+  if (::lstat(path.c_str(), &st) == 0)
+    std::erase_if(written(), [&](const Known& k) { return k.key == FileKey{st.st_dev, st.st_ino, {}}; });
+  ::unlink(path.c_str());
+}
+
+// Why the existing file `key` may not be replaced, or empty.
+std::string taken_by(const FileKey& key) {
+  for (const Known& k : inputs())
+    if (k.key == key)
+      return "is the same file as the input " + shown(k) + ": refused, an output never replaces an input of its run";
+  for (const Known& k : written())
+    if (k.key == key)
+      return "is the same file as " + shown(k) +
+             ", written earlier in this run: refused, one run never writes a file twice";
+  return {};
+}
 
 bool is_control(char c) {
   const auto u = static_cast<unsigned char>(c);
@@ -65,7 +133,7 @@ std::string run(const std::string& png, const std::string& script) {
   if (::pipe2(in, O_CLOEXEC) != 0) {
     why = "cannot start gnuplot: " + errno_text(errno);
     ::close(out);
-    ::unlink(png.c_str());
+    remove_own(png);
     return why;
   }
   posix_spawn_file_actions_t fa;
@@ -100,7 +168,7 @@ std::string run(const std::string& png, const std::string& script) {
   } else {
     ::close(in[1]);
   }
-  ::unlink(png.c_str());  // ours, created above: half a figure is no figure
+  remove_own(png);  // ours, created above: half a figure is no figure
   if (spawned == ENOENT || (spawned == 0 && WIFEXITED(status) && WEXITSTATUS(status) == 127))
     return "gnuplot not found (apt-get install gnuplot-nox)";
   if (spawned != 0) return "cannot start gnuplot: " + errno_text(spawned);
@@ -119,6 +187,46 @@ std::string blocked_by_file(const std::filesystem::path& p) {
 }
 
 }  // namespace
+
+const char* file_kind_of(unsigned mode) {
+  if (S_ISREG(mode)) return "a regular file";
+  if (S_ISDIR(mode)) return "a directory";
+  if (S_ISLNK(mode)) return "a symbolic link";
+  if (S_ISFIFO(mode)) return "a FIFO";
+  if (S_ISCHR(mode)) return "a character device";
+  if (S_ISBLK(mode)) return "a block device";
+  if (S_ISSOCK(mode)) return "a socket";
+  return "a file of an unknown type";
+}
+
+void note_input(const std::string& path, const std::string& label) {
+  struct stat st {};
+  if (path.empty() || ::stat(path.c_str(), &st) != 0) return;
+  inputs().push_back({{st.st_dev, st.st_ino, {}}, path, label});
+}
+
+void note_output(int fd, const std::string& path, const std::string& label) {
+  struct stat st {};
+  if (::fstat(fd, &st) == 0) written().push_back({{st.st_dev, st.st_ino, {}}, path, label});
+}
+
+std::string planned_outputs_error(const std::vector<PlannedOutput>& planned) {
+  std::vector<FileKey> keys;
+  keys.reserve(planned.size());
+  for (std::size_t i = 0; i < planned.size(); ++i) {
+    const PlannedOutput& o = planned[i];
+    FileKey key = key_of(o.path);
+    if (key.name.empty())  // it exists: an input's or an earlier output's?
+      if (std::string why = taken_by(key); !why.empty()) return o.label + " " + pkmd::escaped(o.path) + ": " + why;
+    for (std::size_t j = 0; j < i; ++j)
+      if (keys[j] == key)
+        return o.label + " " + pkmd::escaped(o.path) + ": is the same file as " + planned[j].label + " " +
+               pkmd::escaped(planned[j].path) +
+               ": refused, two outputs of one run never share a file (choose another name)";
+    keys.push_back(std::move(key));
+  }
+  return {};
+}
 
 std::string output_name_error(const std::string& path) {
   for (char c : path)
@@ -151,7 +259,8 @@ std::string check_output_file(const std::string& path) {
   if (::lstat(path.c_str(), &st) == 0) {
     if (S_ISDIR(st.st_mode)) return "is a directory";
     if (S_ISLNK(st.st_mode)) return "is a symbolic link: refused, an output file never follows one";
-    if (!S_ISREG(st.st_mode)) return "exists and is not a regular file: refused";
+    if (!S_ISREG(st.st_mode))
+      return std::string("exists and is ") + file_kind_of(st.st_mode) + ", not a regular file: refused";
   }
   const fs::path parent = fs::path(path).has_parent_path() ? fs::path(path).parent_path() : fs::path(".");
   if (std::string why = blocked_by_file(parent); !why.empty()) return why;
@@ -175,16 +284,22 @@ int create_output_file(const std::string& path, std::string& why) {
       return -1;
     }
     if (!S_ISREG(st.st_mode)) {
-      why = S_ISDIR(st.st_mode) ? "is a directory" : "exists and is not a regular file: refused";
+      why = S_ISDIR(st.st_mode)
+                ? std::string("is a directory")
+                : std::string("exists and is ") + file_kind_of(st.st_mode) + ", not a regular file: refused";
       return -1;
     }
+    if (why = taken_by({st.st_dev, st.st_ino, {}}); !why.empty()) return -1;
     if (::unlink(path.c_str()) != 0 && errno != ENOENT) {
       why = "cannot replace the earlier file: " + errno_text(errno);
       return -1;
     }
   }
   const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0644);
-  if (fd >= 0) return fd;
+  if (fd >= 0) {
+    note_output(fd, path, "the output");
+    return fd;
+  }
   const int e = errno;
   why = e == EEXIST ? "something was created at the name meanwhile (a file or a symbolic link): refused"
                     : "cannot create it: " + errno_text(e);
@@ -204,7 +319,7 @@ std::string write_output_file(const std::string& path, std::string_view text) {
       text.remove_prefix(static_cast<std::size_t>(n));
   }
   if (::close(fd) != 0 && why.empty()) why = "close failed: " + errno_text(errno);
-  if (!why.empty()) ::unlink(path.c_str());  // ours, created above: an incomplete file is no data
+  if (!why.empty()) remove_own(path);  // ours, created above: an incomplete file is no data
   return why;
 }
 

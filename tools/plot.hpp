@@ -35,9 +35,41 @@ struct Figure {
 // device planted at the name. A regular file already there is replaced (unlinked, then created
 // anew): the figures have fixed names (force_drive1.png, fig5-..., errors-drive1.png, pkm-model's
 // inertia-path.png in the current directory), and running a tool again to refresh its figures
-// is how they are used. Unlinking a name never writes to the file it named (a hard link to a
-// victim leaves the victim as it was); a symlink, directory or anything else at the name is
-// refused, and a symlink planted between the unlink and the open is refused by O_EXCL.
+// is how they are used (each tool's --help says which outputs it replaces). Unlinking a name
+// never writes to the file it named (a hard link to a victim leaves the victim as it was); a
+// symlink, directory or anything else at the name is refused, and a symlink planted between the
+// unlink and the open is refused by O_EXCL.
+//
+// The run's own files: no output replaces an INPUT of the same run (note_input: the config, a
+// recording, a trajectory) or another output the run has written, and two outputs of one run
+// never name one file (planned_outputs_error, before the work). Files are compared by identity
+// (st_dev, st_ino): a symbolic or hard link to an input, or another spelling of its path
+// (./x, d/../x), is the same file; a name not there yet by its directory's identity and the
+// name in it. Refused as an output that cannot be created (exit 73): the names are fine, the
+// file they resolve to is taken; the message names both options.
+
+// Registers `path` as an input of this run; `label` names it in messages ("--config",
+// "recording"). A path that does not exist (yet) is skipped: reading it fails on its own.
+void note_input(const std::string& path, const std::string& label);
+
+// Registers `fd`, just created at `path` by other means (an O_EXCL file: pkm-sim --record), as
+// an output of this run: no later output replaces it.
+void note_output(int fd, const std::string& path, const std::string& label);
+
+// One output a run is going to write: its path and the option (or the rule) that names it.
+struct PlannedOutput {
+  std::string path;
+  std::string label;  // "--csv", "--plot out:" (a name the tool chose in the directory)
+};
+
+// Why the outputs `planned` cannot all be written, or empty: one of them is (by identity) an
+// input of this run or an output it already wrote, or two of them name the same file. The
+// message starts with the output's label and path. For before the work (a run that could not
+// write its results must not run).
+std::string planned_outputs_error(const std::vector<PlannedOutput>& planned);
+
+// What is at an existing name, for messages: "a directory", "a FIFO", "a regular file", ...
+const char* file_kind_of(unsigned mode);
 
 // Why `path` is refused as an output name (a control character), or empty.
 std::string output_name_error(const std::string& path);
@@ -53,7 +85,8 @@ std::string prepare_output_dir(const std::string& dir);
 std::string check_output_file(const std::string& path);
 
 // Creates `path` as a new regular file (see above: an earlier regular file is replaced,
-// anything else refused). The descriptor (O_CLOEXEC), or -1 with `why` set.
+// anything else refused; an input of the run or an output it wrote earlier is never replaced).
+// The descriptor (O_CLOEXEC), or -1 with `why` set.
 int create_output_file(const std::string& path, std::string& why);
 
 // `text` into a new output file (create_output_file), every write and the close checked:

@@ -4,12 +4,14 @@
 // options checked for a finite value in a stated range, --version, the exit codes (usage
 // errors 2, the last-resort catch 70; include/pkmd/exit_codes.hpp) and their --help footer.
 #include <CLI/CLI.hpp>
-#include <cmath>
-#include <cstdio>
 #include <array>
 #include <cctype>
+#include <cerrno>
 #include <charconv>
+#include <cmath>
 #include <cstdint>
+#include <cstdio>
+#include <cstdlib>
 #include <exception>
 #include <nlohmann/json.hpp>
 #include <numbers>
@@ -48,10 +50,24 @@ inline std::string num(double v) {
   return b;
 }
 
+// Whether `text` is a decimal or hexadecimal literal too large for a double (1e309): a finite
+// number, out of range, not "not finite" as the inf it converts to. inf and nan are not.
+inline bool too_large_for_a_double(const std::string& text) {
+  if (text.empty()) return false;
+  errno = 0;
+  char* end = nullptr;
+  const double v = std::strtod(text.c_str(), &end);
+  return end == text.c_str() + text.size() && errno == ERANGE && std::isinf(v);
+}
+
 // Why v is refused as `what` (e.g. "X = 1e308"), or empty: finite and in [lo, hi]. Finite
-// first: a NaN passes every comparison, and 1e308 is out of range, not "non-finite".
-inline std::string range_error(const std::string& what, double v, double lo, double hi, const std::string& unit) {
+// first: a NaN passes every comparison, and 1e308 is out of range, not "non-finite". `text`:
+// the value as typed, when there is one: 1e309 reads as inf, but is out of range too.
+inline std::string range_error(const std::string& what, double v, double lo, double hi, const std::string& unit,
+                               const std::string& text = {}) {
   const std::string range = "[" + num(lo) + ", " + num(hi) + "]" + (unit.empty() ? "" : " " + unit);
+  if (!std::isfinite(v) && too_large_for_a_double(text))
+    return what + " is out of range " + range + " (too large even for a double)";
   if (!std::isfinite(v)) return what + " is not a finite number (accepted: " + range + ")";
   if (v < lo || v > hi) return what + " is out of range " + range;
   return {};
@@ -65,11 +81,33 @@ inline CLI::Validator finite_in(double lo, double hi, const std::string& unit = 
       [=](std::string& in) -> std::string {
         double v = 0;
         const std::string what = name.empty() ? in : name + " = " + in;
-        if (!CLI::detail::lexical_cast(in, v)) return what + " is not a number";
-        return range_error(what, v, lo, hi, unit);
+        if (!CLI::detail::lexical_cast(in, v)) {
+          if (too_large_for_a_double(in)) return range_error(what, HUGE_VAL, lo, hi, unit, in);
+          return what + " is not a number";
+        }
+        return range_error(what, v, lo, hi, unit, in);
       },
       "finite in [" + num(lo) + ", " + num(hi) + "]");
 }
+
+// A CLI11 check for an option (or argument) that names something (`what`: "file", "group"): an
+// empty value names none, and was taken as "not given" (the built-in machine for --config, no
+// recording for --record, the default socket for pkmd --socket): refused, a usage error naming
+// the option. `max_bytes`: a longer value is refused too (0: no bound; a socket's address has
+// 107 bytes).
+inline CLI::Validator a_name(const std::string& what, std::size_t max_bytes = 0) {
+  return CLI::Validator(
+      [=](std::string& in) -> std::string {
+        if (in.empty()) return "an empty value names no " + what + ": give one (or leave the option out)";
+        if (max_bytes > 0 && in.size() > max_bytes)
+          return "the value has " + std::to_string(in.size()) + " bytes, more than the " + std::to_string(max_bytes) +
+                 " it may have";
+        return {};
+      },
+      "");
+}
+// A file or a directory.
+inline CLI::Validator a_path(std::size_t max_bytes = 0) { return a_name("file", max_bytes); }
 
 // The same check on each element of a vector option (names[i] labels element i); the ranges
 // belong in the option's help text (six of them in the type column would be unreadable).
@@ -138,13 +176,17 @@ inline std::optional<int> parse_command_line(CLI::App& app, int argc, char** arg
   try {
     app.parse(argc, argv);
     return std::nullopt;
-  } catch (const CLI::RequiredError& e) {
-    // CLI11 checks what is required before what is unknown: `pkmctl --no-such-option` would
-    // say "A subcommand is required". The unknown option is the mistake to name.
-    if (std::vector<std::string> extra = app.remaining(true); !extra.empty())
-      return app.exit(CLI::ExtrasError(std::move(extra))) == 0 ? exit_code::ok : exit_code::usage;
-    return app.exit(e) == 0 ? exit_code::ok : exit_code::usage;
   } catch (const CLI::ParseError& e) {
+    // CLI11 answers --help and --version (and checks what is required) before it looks at
+    // what is left over: `--bogus --version` printed the version, exit 0, and `pkmctl
+    // --no-such-option` said "A subcommand is required". An unknown option or argument is a
+    // usage error whatever else is given, and the mistake to name.
+    const bool answers = e.get_exit_code() == 0;  // CallForHelp, CallForAllHelp, CallForVersion
+    if (answers || dynamic_cast<const CLI::RequiredError*>(&e) != nullptr)
+      if (std::vector<std::string> extra = app.remaining(true); !extra.empty()) {
+        (void)app.exit(CLI::ExtrasError(std::move(extra)));
+        return exit_code::usage;
+      }
     return app.exit(e) == 0 ? exit_code::ok : exit_code::usage;
   }
 }

@@ -4,6 +4,7 @@
 #include <poll.h>
 #include <sys/eventfd.h>
 #include <sys/socket.h>
+#include <sys/stat.h>
 #include <sys/un.h>
 #include <unistd.h>
 
@@ -31,6 +32,18 @@ int ms_until(Clock::time_point t) {
 
 // One message per cause: a pkmd that stays away is reported once, not every backoff.
 std::string reason_text(int err) { return std::strerror(err); }
+
+// connect() answers "connection refused" to anything at the path that is not a socket; say what
+// is there instead, so that a wrong --socket is told from a pkmd that is not running.
+std::string connect_reason(const std::string& path, int err) {
+  struct stat st {};
+  if (err == ECONNREFUSED && ::stat(path.c_str(), &st) == 0 && !S_ISSOCK(st.st_mode)) {
+    if (S_ISDIR(st.st_mode)) return "it is a directory, not a socket (is --socket right?)";
+    if (S_ISREG(st.st_mode)) return "it is a regular file, not a socket (is --socket right?)";
+    return "it is not a socket (a FIFO or a device; is --socket right?)";
+  }
+  return reason_text(err);
+}
 
 }  // namespace
 
@@ -211,7 +224,8 @@ bool Upstream::session() {
   if (::connect(s.get(), reinterpret_cast<const sockaddr*>(&addr), sizeof addr) != 0) {
     const int e = errno;
     if (e != last_errno_)
-      log(LogLevel::warning, "cannot reach pkmd at " + cfg_.socket + ": " + reason_text(e) + " (retrying)");
+      log(LogLevel::warning,
+          "cannot reach pkmd at " + cfg_.socket + ": " + connect_reason(cfg_.socket, e) + " (retrying)");
     last_errno_ = e;
     return false;
   }

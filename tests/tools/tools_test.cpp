@@ -3,13 +3,16 @@
 // codes and messages on bad input.
 #include <gtest/gtest.h>
 
+#include <poll.h>
 #include <sys/socket.h>
+#include <sys/stat.h>
 #include <sys/un.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -21,6 +24,7 @@
 #include <map>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "pkmd/dynamics/actuator_space.hpp"
@@ -1139,4 +1143,475 @@ TEST(PkmSim, OverlayWithExactControllerParamsOrTruthOverlayIsRefused) {
   EXPECT_EQ(r.status, 73) << err;  // EX_CANTCREAT
   EXPECT_TRUE(contains(err, "the truth overlay never overwrites a file")) << err;
   EXPECT_EQ(contents(existing), "keep\n");
+}
+
+// ---- a run's outputs never replace its inputs or each other (by file identity) ----------------
+
+namespace {
+
+// The bytes of `path` unchanged since `before` (and the file still there).
+void expect_unchanged(const std::string& path, const std::string& before) {
+  EXPECT_TRUE(std::filesystem::exists(path)) << path << " is gone";
+  EXPECT_EQ(contents(path), before) << path << " was replaced";
+}
+
+}  // namespace
+
+// --record x --csv x said "recording: x, 4585 rows", exit 0, and x held the trace; --csv naming
+// the trajectory, the config (or a hard link, a symlink or another spelling of them) replaced
+// it. Refused before the simulation, exit 73, the input as it was.
+TEST(ToolsOutput, PkmSimNeverReplacesItsInputsOrOneOutputByAnother) {
+  const Scratch s;
+  const std::string traj = s.write("t.csv", excitation_file()), traj_text = contents(traj);
+  const std::string config = s.write("config.yaml", contents(std::string(PKMD_SOURCE_DIR) + "/config/palida.yaml"));
+  const std::string config_text = contents(config);
+  std::filesystem::create_hard_link(traj, s.file("hard.csv"));
+  std::filesystem::create_symlink(traj, s.file("link.csv"));
+  std::filesystem::create_directory(s.file("plots"));
+  const std::string sim = std::string(PKM_SIM) + " --config " + sq(config);
+  struct Case {
+    std::string args, says;
+  };
+  const std::vector<Case> cases = {
+      {" --record " + sq(s.file("same.csv")) + " --csv " + sq(s.file("same.csv")), "is the same file as --csv"},
+      {" --record " + sq(s.file("same.csv")) + " --csv " + sq(s.path() + "/./same.csv"), "is the same file as --csv"},
+      {" --trajectory " + sq(traj) + " --csv " + sq(traj), "is the same file as the input --trajectory"},
+      {" --trajectory " + sq(traj) + " --csv " + sq(s.file("hard.csv")), "is the same file as the input --trajectory"},
+      {" --trajectory " + sq(s.file("link.csv")) + " --csv " + sq(traj), "is the same file as the input --trajectory"},
+      {" --trajectory " + sq(traj) + " --csv " + sq(s.file("plots/../t.csv")),
+       "is the same file as the input --trajectory"},
+      {" --csv " + sq(config), "is the same file as the input --config"},
+      {" --compare --plot " + sq(s.file("plots")) + " --csv " + sq(s.file("plots/fig5-effective-inertia.png")),
+       "is the same file as --csv"},
+  };
+  for (const Case& c : cases) {
+    std::string err;
+    const Proc r = run_split(sim + c.args, err);
+    SCOPED_TRACE(c.args);
+    EXPECT_EQ(r.status, 73) << err;  // EX_CANTCREAT: that output cannot be created
+    EXPECT_TRUE(contains(err, c.says)) << err;
+    EXPECT_TRUE(r.out.empty()) << "the simulation ran first: " << r.out;
+    expect_unchanged(traj, traj_text);
+    expect_unchanged(config, config_text);
+    EXPECT_FALSE(std::filesystem::exists(s.file("same.csv")));
+  }
+}
+
+// pkm-report --plot DIR replaced a recording in DIR named as one of its outputs
+// (errors-decoupled.csv, flight-<stem>.csv) by the derived trace, exit 0.
+TEST(ToolsOutput, PkmReportNeverReplacesARecordingByItsFigures) {
+  const Scratch s;
+  std::filesystem::create_directory(s.file("ow"));
+  const std::string rec = s.write("ow/errors-decoupled.csv", recording(10, "decoupled"));
+  const std::string flight_in = s.write("ow/flight-a.csv", flight_record({200, 0, 20}));
+  const std::string other = s.write("a.csv", flight_record({200, 0, 20}));
+  const std::string rec_text = contents(rec), flight_text = contents(flight_in);
+  for (const std::string& args : {" --plot " + sq(s.file("ow")) + " " + sq(rec),
+                                  " --plot " + sq(s.file("ow")) + " " + sq(s.file("ow/../ow/errors-decoupled.csv")),
+                                  " --flight --plot " + sq(s.file("ow")) + " " + sq(flight_in) + " " + sq(other)}) {
+    std::string err;
+    const Proc r = run_split(std::string(PKM_REPORT) + args, err);
+    SCOPED_TRACE(args);
+    EXPECT_EQ(r.status, 73) << err;
+    EXPECT_TRUE(contains(err, "is the same file as the input recording")) << err;
+    EXPECT_TRUE(r.out.empty()) << r.out;
+    expect_unchanged(rec, rec_text);
+    expect_unchanged(flight_in, flight_text);
+  }
+  // Two records of one name from two directories and a third whose name is the second's
+  // figure name: three figures (the third replaced the second's).
+  for (const char* d : {"x", "y", "z"}) std::filesystem::create_directory(s.file(d));
+  const std::string a = s.write("x/fault-1.csv", flight_record({200, 0, 20}));
+  const std::string b = s.write("y/fault-1.csv", flight_record({200, 0, 20}));
+  const std::string c = s.write("z/fault-1-2.csv", flight_record({200, 0, 20}));
+  const Proc r =
+      run(std::string(PKM_REPORT) + " --plot " + sq(s.file("figs")) + " " + sq(a) + " " + sq(b) + " " + sq(c));
+  ASSERT_EQ(r.status, 0) << r.out;
+  std::vector<std::string> pngs;
+  for (const auto& e : std::filesystem::directory_iterator(s.file("figs")))
+    if (e.path().extension() == ".png") pngs.push_back(e.path().filename());
+  std::sort(pngs.begin(), pngs.end());
+  EXPECT_EQ(pngs, (std::vector<std::string>{"flight-fault-1-2-2.png", "flight-fault-1-2.png", "flight-fault-1.png"}));
+}
+
+// validate --plot DIR with the recording in DIR as force_drive1.csv replaced it by the figure's
+// data; pkm-model's --png naming the --csv replaced the data gnuplot was to read (both gone);
+// pkm-plant's --summary-json naming the config replaced it.
+TEST(ToolsOutput, IdentifyModelAndPlantNeverReplaceAnInputOrOneOutputByAnother) {
+  const Scratch s;
+  const std::string rec = simulated_recording(s);
+  std::filesystem::create_directory(s.file("plots"));
+  const std::string in_plot = s.file("plots/force_drive1.csv");
+  std::filesystem::copy_file(rec, in_plot);
+  const std::string rec_text = contents(in_plot);
+  std::string err;
+  Proc r = run_split(
+      std::string(PKM_IDENTIFY) + " validate" + kConfig + " --record " + sq(in_plot) + " --plot " + sq(s.file("plots")),
+      err);
+  EXPECT_EQ(r.status, 73) << err;
+  EXPECT_TRUE(contains(err, "is the same file as the input --record")) << err;
+  EXPECT_TRUE(r.out.empty()) << r.out;
+  expect_unchanged(in_plot, rec_text);
+
+  for (const std::string& png : {s.file("same"), s.path() + "/./same"}) {
+    r = run_split(
+        std::string(PKM_MODEL) + " inertia-path --samples 8 --csv " + sq(s.file("same")) + " --png " + sq(png), err);
+    EXPECT_EQ(r.status, 73) << err;
+    EXPECT_TRUE(contains(err, "pkm-model: --png " + png + ": is the same file as --csv")) << err;
+    EXPECT_FALSE(contains(r.out, "wrote")) << r.out;
+    EXPECT_FALSE(std::filesystem::exists(s.file("same")));
+  }
+
+  const std::string config = s.write("plant.yaml", contents(std::string(PKMD_SOURCE_DIR) + "/config/palida.yaml"));
+  const std::string config_text = contents(config);
+  std::filesystem::create_hard_link(config, s.file("plant-link.yaml"));
+  r = run_split(std::string(PKM_PLANT) + " --self-test --duration 0.2 --config " + sq(config) + " --summary-json " +
+                    sq(s.file("plant-link.yaml")),
+                err);
+  EXPECT_EQ(r.status, 73) << err;
+  EXPECT_TRUE(contains(err, "is the same file as the input --config")) << err;
+  EXPECT_TRUE(r.out.empty()) << "the run came first: " << r.out;
+  expect_unchanged(config, config_text);
+}
+
+// ---- an empty value for a path is a usage error naming the option -------------------------------
+
+// `--record ""` and others were taken as not given (exit 0, nothing recorded); pkm-model and
+// pkm-plant --config "" ran the built-in machine; pkmctl --socket "" was 69.
+TEST(ToolsOutput, AnEmptyPathIsAUsageErrorNamingTheOption) {
+  const Scratch s;
+  const std::string rec = s.write("rec.csv", recording(10));
+  const std::string sim = std::string(PKM_SIM) + kConfig, id = std::string(PKM_IDENTIFY);
+  const std::string ctl = std::string(PKMCTL) + " --socket " + sq(s.file("none.sock"));
+  struct Case {
+    std::string cmd, option;
+  };
+  const std::vector<Case> cases = {
+      {std::string(PKM_SIM) + " --config ''", "--config"},
+      {sim + " --csv ''", "--csv"},
+      {sim + " --compare --plot ''", "--plot"},
+      {sim + " --trajectory ''", "--trajectory"},
+      {sim + " --record ''", "--record"},
+      {sim + " --truth-overlay ''", "--truth-overlay"},
+      {sim + " --overlay ''", "--overlay"},
+      {std::string(PKM_MODEL) + " summary --config ''", "--config"},
+      {std::string(PKM_MODEL) + " inertia-path --samples 8 --csv ''", "--csv"},
+      {std::string(PKM_MODEL) + " inertia-path --samples 8 --png ''", "--png"},
+      {std::string(PKM_REPORT) + " ''", "recordings"},
+      {std::string(PKM_REPORT) + " --plot '' " + sq(rec), "--plot"},
+      {std::string(PKM_PLANT) + " --self-test --duration 0.1 --config ''", "--config"},
+      {std::string(PKM_PLANT) + " --self-test --duration 0.1 --summary-json ''", "--summary-json"},
+      {id + " base --states 50 --config ''", "--config"},
+      {id + " excite --duration 20 --out " + sq(s.file("e.csv")) + " --overlay ''", "--overlay"},
+      {id + " excite --duration 20 --out ''", "--out"},
+      {id + " estimate --record '' --out " + sq(s.file("i.yaml")), "--record"},
+      {id + " estimate --record " + sq(rec) + " --out ''", "--out"},
+      {id + " validate --record " + sq(rec) + " --plot ''", "--plot"},
+      {std::string(PKMCTL) + " --socket '' status", "--socket"},
+      {ctl + " run --file ''", "--file"},
+      {ctl + " record start ''", "file"},
+  };
+  for (const Case& c : cases) {
+    std::string err;
+    const Proc r = run_split(c.cmd, err);
+    SCOPED_TRACE(c.cmd);
+    EXPECT_EQ(r.status, 2) << err;
+    EXPECT_TRUE(contains(err, c.option + ": an empty value names no file")) << err;
+    EXPECT_TRUE(r.out.empty()) << "it ran: " << r.out;
+  }
+}
+
+// ---- --json is JSON, or the combination is refused; no option is accepted and ignored -----------
+
+TEST(ToolsOutput, JsonIsJsonInEveryModeThatTakesIt) {
+  const Scratch s;
+  struct Case {
+    std::string cmd, key;
+  };
+  const std::vector<Case> cases = {
+      {std::string(PKM_MODEL) + " summary --json", "inertia_variation"},
+      {std::string(PKM_MODEL) + " inertia-path --samples 8 --json --csv " + sq(s.file("p.csv")) + " --png " +
+           sq(s.file("p.png")),
+       "inertia_variation"},
+      {std::string(PKM_SIM) + kConfig + " --design --json", "rule"},
+      {std::string(PKM_SIM) + kConfig + " --truth-overlay " + sq(s.file("truth.yaml")) + " --json", "truth_overlay"},
+  };
+  for (const Case& c : cases) {
+    std::string err;
+    const Proc r = run_split(c.cmd, err);
+    SCOPED_TRACE(c.cmd);
+    ASSERT_EQ(r.status, 0) << err;
+    const json j = json::parse(r.out, nullptr, false);
+    ASSERT_TRUE(j.is_object()) << r.out;
+    EXPECT_TRUE(j.contains(c.key)) << r.out;
+  }
+  const json design = json::parse(run(std::string(PKM_SIM) + kConfig + " --design --json").out);
+  EXPECT_EQ(design["rule"].size(), 3u);
+  EXPECT_EQ(design["configured"][0]["margins"].size(), 3u);
+}
+
+// --design --csv wrote no CSV, --compare --mode pid ran every mode, validate --per-strut
+// predicted with the shared bodies, --self-test --clock wall ran lockstep: each refused (2).
+TEST(ToolsOutput, AnOptionTheRunWouldIgnoreIsAUsageError) {
+  const Scratch s;
+  const std::string x = s.file("x.csv"), traj = s.write("t.csv", excitation_file());
+  const std::string overlay = s.write("identified.yaml", "# nothing identified\n");
+  const std::string sim = std::string(PKM_SIM) + kConfig;
+  struct Case {
+    std::string cmd, says;
+  };
+  const std::vector<Case> cases = {
+      {sim + " --design --csv " + sq(x), "--csv does nothing with --design"},
+      {sim + " --design --mode pid", "--mode does nothing with --design"},
+      {sim + " --design --trajectory " + sq(traj), "--trajectory does nothing with --design"},
+      {sim + " --design --current-noise 0.01", "--current-noise does nothing with --design"},
+      {sim + " --design --budget", "--budget does nothing with --design"},
+      {sim + " --compare --mode pid", "--mode does nothing with --compare"},
+      {sim + " --truth-overlay " + sq(s.file("t.yaml")) + " --current-noise 0.01",
+       "--current-noise does nothing with --truth-overlay"},
+      {sim + " --truth-overlay " + sq(s.file("t.yaml")) + " --csv " + sq(x), "--csv does nothing with --truth-overlay"},
+      {sim + " --overlay " + sq(overlay) + " --compare-parameters --csv " + sq(x),
+       "--csv does nothing with --compare-parameters"},
+      {sim + " --budget --csv " + sq(x), "--csv does nothing with --budget"},
+      {std::string(PKM_IDENTIFY) + " validate --per-strut" + kConfig + " --record " + sq(traj), "--per-strut"},
+      {std::string(PKM_IDENTIFY) + " validate --friction-offset" + kConfig + " --record " + sq(traj),
+       "--friction-offset"},
+      {std::string(PKM_PLANT) + " --self-test --duration 0.1 --clock wall", "--clock excludes --self-test"},
+      {std::string(PKMCTL) + " --socket " + sq(s.file("none.sock")) + " watch --plain --json",
+       "--plain does nothing with --json"},
+  };
+  for (const Case& c : cases) {
+    std::string err;
+    const Proc r = run_split(c.cmd, err);
+    SCOPED_TRACE(c.cmd);
+    EXPECT_EQ(r.status, 2) << err;
+    EXPECT_TRUE(contains(err, c.says)) << err;
+    EXPECT_TRUE(r.out.empty()) << "it ran: " << r.out;
+  }
+  EXPECT_FALSE(std::filesystem::exists(x));
+  EXPECT_FALSE(std::filesystem::exists(s.file("t.yaml")));
+}
+
+// ---- pkm-plant: the summary's names and its path --------------------------------------------------
+
+// A bus name that is not UTF-8 (pkmd --check passes it) aborted --summary-json after the whole
+// run (json type_error 316, exit 70, no file); a path that cannot be written failed only at the
+// end, after a run that may last hours.
+TEST(PkmPlant, TheSummaryTakesNamesThatAreNotUtf8AndItsPathIsCheckedBeforeTheRun) {
+  const Scratch s;
+  std::string text = contents(std::string(PKMD_SOURCE_DIR) + "/config/palida.yaml");
+  for (std::size_t at; (at = text.find("can0")) != std::string::npos;) text.replace(at, 4, "c\xffn0");
+  const std::string config = s.write("ff.yaml", text);
+  std::string err;
+  Proc r = run_split(std::string(PKM_PLANT) + " --self-test --duration 0.3 --config " + sq(config) +
+                         " --summary-json " + sq(s.file("ff.json")),
+                     err);
+  ASSERT_EQ(r.status, 0) << err;
+  EXPECT_TRUE(contains(r.out, "c\\xFFn0")) << r.out;  // the text escapes it, as pkmd's messages do
+  const json j = json::parse(contents(s.file("ff.json")), nullptr, false);
+  ASSERT_TRUE(j.is_object()) << contents(s.file("ff.json"));
+  EXPECT_EQ(j["drives"][0]["bus"], "c\xef\xbf\xbdn0");  // U+FFFD
+  r = run_split(std::string(PKM_PLANT) + " --self-test --duration 0.3 --summary-json " + sq(s.file("nodir/x.json")),
+                err);
+  EXPECT_EQ(r.status, 73) << err;
+  EXPECT_TRUE(contains(err, "pkm-plant: cannot write --summary-json " + s.file("nodir/x.json") + ": no such directory"))
+      << err;
+  EXPECT_TRUE(r.out.empty()) << "the run came first: " << r.out;
+}
+
+// ---- pkm-report: a BOM, the bounds of a recording, bytes in messages ----------------------------
+
+TEST(PkmReport, ABomIsReadPastAndLongLinesNulBytesAndHugeFilesAreRefused) {
+  const Scratch s;
+  const std::string plain = s.write("plain.csv", recording(10));
+  const std::string bom = s.write("bom.csv", "\xEF\xBB\xBF" + recording(10));
+  const Proc a = run(std::string(PKM_REPORT) + " --json " + sq(plain)),
+             b = run(std::string(PKM_REPORT) + " --json " + sq(bom));
+  ASSERT_EQ(b.status, 0) << b.out;
+  EXPECT_EQ(json::parse(a.out)["runs"][0]["rms_error_um"], json::parse(b.out)["runs"][0]["rms_error_um"]);
+  struct Case {
+    std::string name, says;
+  };
+  // A header, then 64 MiB of NUL bytes (sparse: no disk space); a 20 KiB line; 5 GiB.
+  const std::string nul = s.write("nul.csv", kRecordingHeader);
+  std::filesystem::resize_file(nul, kRecordingHeader.size() + (std::uintmax_t{64} << 20));
+  s.write("long.csv", kRecordingHeader + recording_row(0) + std::string(20000, '1') + "\n");
+  const std::string huge = s.write("huge.csv", kRecordingHeader);
+  std::filesystem::resize_file(huge, std::uintmax_t{5} << 30);
+  for (const Case& c : {Case{"nul.csv", ":2: a NUL byte at byte 1 of the line"},
+                        Case{"long.csv", ":3: a line longer than 16 KiB (16384 bytes)"},
+                        Case{"huge.csv", ": 5 GiB, more than the 4 GiB a recording may have"}}) {
+    const Proc r = run(std::string(PKM_REPORT) + " " + sq(s.file(c.name)));
+    EXPECT_EQ(r.status, 1) << c.name << ": " << r.out;  // a recording refused
+    EXPECT_TRUE(contains(r.out, s.file(c.name) + c.says)) << r.out;
+  }
+  // A cell's bytes above ASCII as \xFF (the project's escaping, as pkm-sim and pkmd print them).
+  std::string row = recording_row(1);
+  row.replace(row.find(",pid,"), 5, ",p\xffid,");
+  const Proc r = run(std::string(PKM_REPORT) + " " + sq(s.write("ff.csv", kRecordingHeader + row)));
+  EXPECT_EQ(r.status, 1) << r.out;
+  EXPECT_TRUE(contains(r.out, "unknown mode 'p\\xFFid'")) << r.out;
+  EXPECT_FALSE(contains(r.out, "\xff")) << r.out;
+}
+
+// ---- messages -----------------------------------------------------------------------------------
+
+// A directory or a FIFO at --out was "exists (a file or a symlink)".
+TEST(PkmIdentify, AnExistingOutIsNamedForWhatItIs) {
+  const Scratch s;
+  std::filesystem::create_directory(s.file("d"));
+  ASSERT_EQ(::mkfifo(s.file("fifo").c_str(), 0600), 0);
+  const std::string rec = s.write("rec.csv", recording(10));
+  struct Case {
+    std::string cmd, says;
+  };
+  const std::string id = std::string(PKM_IDENTIFY);
+  for (const Case& c :
+       {Case{id + " excite" + kConfig + " --duration 20 --out " + sq(s.file("d")), "exists, a directory: refused"},
+        Case{id + " excite" + kConfig + " --duration 20 --out " + sq(s.file("fifo")), "exists, a FIFO: refused"},
+        Case{id + " estimate" + kConfig + " --record " + sq(rec) + " --out " + sq(s.file("d")),
+             "exists, a directory: refused"}}) {
+    std::string err;
+    const Proc r = run_split(c.cmd, err);
+    EXPECT_EQ(r.status, 73) << c.cmd << ": " << err;
+    EXPECT_TRUE(contains(err, c.says)) << err;
+    EXPECT_FALSE(contains(err, "a file or a symlink")) << err;
+  }
+}
+
+// 1e309 is a finite literal beyond a double: out of range, not "not a finite number".
+TEST(ToolsOutput, ALiteralTooLargeForADoubleIsOutOfRange) {
+  const Scratch s;
+  for (const std::string v : {"1e309", "-1e5000"}) {
+    std::string err;
+    Proc r = run_split(std::string(PKM_MODEL) + " mass-matrix --pose 0 " + v + " 0.8 0 0 0", err);
+    EXPECT_EQ(r.status, 2) << err;
+    EXPECT_TRUE(contains(err, "--pose: Y = " + v + " is out of range [-10, 10] m")) << err;
+    EXPECT_FALSE(contains(err, "finite")) << err;
+    r = run_split(std::string(PKMCTL) + " --socket " + sq(s.file("none.sock")) + " move 0 " + v + " 0.8 0 0 0", err);
+    EXPECT_EQ(r.status, 2) << err;
+    EXPECT_TRUE(contains(err, "pose: Y = " + v + " is out of range [-10, 10] m")) << err;
+    EXPECT_FALSE(contains(err, "finite")) << err;
+  }
+}
+
+// CLI11 answered --help and --version before it looked at what was left: `--bogus --version`
+// printed the version, exit 0, in every tool.
+TEST(ToolsOutput, AnUnknownOptionIsAUsageErrorWhateverElseIsGiven) {
+  for (const char* tool : {PKM_MODEL, PKM_SIM, PKM_REPORT, PKMCTL, PKM_PLANT, PKMD, PKM_IDENTIFY}) {
+    for (const char* args : {" --bogus --version", " --version --bogus", " --bogus --help", " --help --bogus"}) {
+      std::string err;
+      const Proc r = run_split(std::string(tool) + args, err);
+      SCOPED_TRACE(std::string(tool) + args);
+      EXPECT_EQ(r.status, 2) << r.out << err;
+      EXPECT_TRUE(contains(err, "--bogus")) << err;
+      EXPECT_TRUE(r.out.empty()) << r.out;
+    }
+    EXPECT_EQ(run(std::string(tool) + " --version").status, 0) << tool;
+  }
+}
+
+// ---- pkmctl against a stand-in that answers badly -------------------------------------------------
+
+namespace {
+
+// A stand-in pkmd on a Unix socket: to every connection, after its first request line, the
+// bytes `reply` as they are (no newline unless given), then it closes; `silent`: no answer, the
+// connection held until pkmctl gives up.
+class BadPkmd {
+ public:
+  BadPkmd(const std::string& path, std::string reply, bool silent = false) : reply_(std::move(reply)), silent_(silent) {
+    fd_ = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    sockaddr_un a{};
+    a.sun_family = AF_UNIX;
+    std::memcpy(a.sun_path, path.c_str(), path.size() + 1);
+    if (fd_ < 0 || ::bind(fd_, reinterpret_cast<const sockaddr*>(&a), sizeof a) != 0 || ::listen(fd_, 4) != 0)
+      ADD_FAILURE() << "cannot listen on " << path;
+    thread_ = std::thread([this] { serve(); });
+  }
+  ~BadPkmd() {
+    stop_ = true;
+    thread_.join();
+    ::close(fd_);
+  }
+  BadPkmd(const BadPkmd&) = delete;
+  BadPkmd& operator=(const BadPkmd&) = delete;
+
+ private:
+  // Bounded waits throughout: the test's end (stop_) is seen within 50 ms.
+  void serve() {
+    while (!stop_) {
+      pollfd p{fd_, POLLIN, 0};
+      if (::poll(&p, 1, 50) <= 0) continue;
+      const int c = ::accept4(fd_, nullptr, nullptr, SOCK_CLOEXEC);
+      if (c < 0) continue;
+      std::string in;
+      char buf[512];
+      while (!stop_ && in.find('\n') == std::string::npos) {
+        pollfd q{c, POLLIN, 0};
+        if (::poll(&q, 1, 50) <= 0) continue;
+        const ssize_t n = ::read(c, buf, sizeof buf);
+        if (n <= 0) break;
+        in.append(buf, static_cast<std::size_t>(n));
+      }
+      if (!silent_) {
+        (void)!::write(c, reply_.data(), reply_.size());
+      } else {
+        while (!stop_) {  // until pkmctl closes
+          pollfd q{c, POLLIN, 0};
+          if (::poll(&q, 1, 50) > 0 && ::read(c, buf, sizeof buf) <= 0) break;
+        }
+      }
+      ::close(c);
+    }
+  }
+
+  std::string reply_;
+  bool silent_;
+  int fd_ = -1;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
+}  // namespace
+
+TEST(Pkmctl, BadRepliesAreNamedForWhatIsWrongWithThem) {
+  const Scratch s;
+  const std::string sock = s.file("pkmd.sock");
+  const std::string ctl = std::string(PKMCTL) + " --socket " + sq(sock);
+  struct Case {
+    std::string reply, args, says;
+  };
+  const std::vector<Case> cases = {
+      // Cut off mid-line was "closed the connection without a reply".
+      {R"({"ok":true,"state":"ena)", "status", "pkmd closed the connection in the middle of a reply (23 bytes"},
+      // A byte that is not UTF-8 in an object was "not a JSON object".
+      {"{\"ok\":true,\"id\":1,\"message\":\"\xff\"}\n", "status", "not valid UTF-8 (byte 0xFF at offset 29"},
+      {"[1,2]\n", "status", "JSON but not an object (array)"},
+      {"ok\n", "status", "not JSON: 'ok'"},
+      // A status without "state" showed "state disabled" (status_from_json's default).
+      {"{\"ok\":true,\"id\":1,\"mode\":\"pid\",\"protocol\":1}\n", "status", "has no \"state\""},
+      {"{\"ok\":true,\"id\":1,\"mode\":\"pid\",\"protocol\":1}\n", "settle", "has no state (not in pkmd's reply)"},
+  };
+  for (const Case& c : cases) {
+    std::filesystem::remove(sock);
+    const BadPkmd fake(sock, c.reply);
+    std::string err;
+    const Proc r = run_split(ctl + " " + c.args, err);
+    SCOPED_TRACE(c.reply);
+    EXPECT_EQ(r.status, 69) << r.out << err;  // a reply that is not pkmd's
+    EXPECT_TRUE(contains(err, c.says)) << err;
+    EXPECT_FALSE(contains(r.out, "disabled")) << r.out;
+    EXPECT_FALSE(contains(err, "\xff")) << err;
+    if (c.args == "status" && contains(c.says, "state")) {
+      EXPECT_TRUE(contains(r.out, "(not in pkmd's reply)")) << r.out;
+    }
+  }
+  // No reply in time: the timeout as given (was "within 0.250000 s").
+  std::filesystem::remove(sock);
+  const BadPkmd silent(sock, "", true);
+  std::string err;
+  const Proc r = run_split(ctl + " --timeout 0.25 status", err);
+  EXPECT_EQ(r.status, 69) << err;
+  EXPECT_TRUE(contains(err, "no reply from pkmd within 0.25 s\n")) << err;
 }

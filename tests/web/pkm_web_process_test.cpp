@@ -514,11 +514,41 @@ TEST_F(PkmWebStart, UsageErrorsExit2) {
            {"--allow-commands"},  // without a token file
            {"--max-views", "0"},
            {"--bogus"},
+           {"--token-file", ""},  // an empty path names no file (it was taken as none given)
        }) {
     const RunResult r = run(args);
     EXPECT_EQ(r.exit_code, 2) << args[0] << "\n" << r.log;
   }
   EXPECT_EQ(run({"--help"}).exit_code, 0);
+  // The socket path is checked before anything runs: empty, or longer than a Unix socket
+  // address (107 bytes), it was logged once and pkm-web served a page that could never connect.
+  for (const std::string& s : {std::string(), dir_.file(std::string(120, 's'))}) {
+    const RunResult r =
+        run_web({"--socket", s, "--assets", PKM_WEB_ASSETS, "--js-dir", PKM_WEB_JS_DIR, "--listen", "127.0.0.1:0"},
+                dir_.file("socket" + std::to_string(++runs_) + ".log"));
+    EXPECT_EQ(r.exit_code, 2) << s.size() << " bytes\n" << r.log;
+    EXPECT_NE(r.log.find("--socket"), std::string::npos) << r.log;
+  }
+}
+
+// A --socket naming a regular file, a directory or a FIFO is said to be one, not "connection
+// refused" as for a pkmd that is not running (which is what connect() answers to all three).
+TEST_F(PkmWebStart, ASocketPathThatIsNoSocketIsNamedForWhatItIs) {
+  const std::string fifo = dir_.file("fifo");
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  for (const auto& [path, what] :
+       std::vector<std::pair<std::string, std::string>>{{dir_.write("file", "x"), "a regular file, not a socket"},
+                                                        {dir_.path(), "a directory, not a socket"},
+                                                        {fifo, "not a socket (a FIFO or a device"}}) {
+    WebProcess p({"--socket", path, "--assets", PKM_WEB_ASSETS, "--js-dir", PKM_WEB_JS_DIR, "--listen", "127.0.0.1:0"},
+                 dir_.file("nosock" + std::to_string(++runs_) + ".log"));
+    p.start();
+    ASSERT_GT(p.wait_port(), 0) << p.log();
+    EXPECT_TRUE(FakePkmd::wait_for([&] { return p.log().find(what) != std::string::npos; }, 10s)) << p.log();
+    EXPECT_EQ(p.log().find("Connection refused"), std::string::npos) << p.log();
+    p.terminate();
+    EXPECT_EQ(p.exit_code(), 0);
+  }
 }
 
 TEST_F(PkmWebStart, TheTokenFileMustBePrivateRegularAndSane) {
