@@ -14,7 +14,7 @@ else()
 endif()
 
 add_library(pkmd_plot STATIC plot.cpp)
-target_link_libraries(pkmd_plot PRIVATE pkmd_warnings)
+target_link_libraries(pkmd_plot PUBLIC pkmd::model PRIVATE pkmd_warnings)
 target_include_directories(pkmd_plot PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 
 add_executable(pkm-model pkm_model.cpp)

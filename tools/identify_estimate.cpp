@@ -71,7 +71,7 @@ int run_estimate(const EstimateArgs& a) {
     std::fprintf(stderr,
                  "pkm-identify estimate: --out %s: exists, %s: refused, identified.yaml is written to a new file "
                  "only\n",
-                 escaped(a.out).c_str(), file_kind_of(st.st_mode));
+                 escaped(a.out).c_str(), pkmd::file_kind(st.st_mode));
     return exit_code::cant_create;
   }
   if (const std::string why = check_output_file(a.out); !why.empty()) {

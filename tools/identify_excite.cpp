@@ -33,7 +33,7 @@ std::string write_new_file(const std::string& path, const std::string& text) {
     struct stat st {};
     if (err == EEXIST)
       return escaped(path) + ": exists, " +
-             (::lstat(path.c_str(), &st) == 0 ? file_kind_of(st.st_mode) : "a file or a symbolic link") +
+             (::lstat(path.c_str(), &st) == 0 ? pkmd::file_kind(st.st_mode) : "a file or a symbolic link") +
              ": refused, the excitation is written only as a new file";
     return escaped(path) + ": cannot create: " + std::strerror(err);
   }
@@ -65,7 +65,7 @@ int run_excite(const ExciteArgs& a) {
   struct stat st {};
   if (::lstat(a.out.c_str(), &st) == 0) {
     std::fprintf(stderr, "pkm-identify excite: --out %s: exists, %s: refused, --out must be a new file\n",
-                 escaped(a.out).c_str(), file_kind_of(st.st_mode));
+                 escaped(a.out).c_str(), pkmd::file_kind(st.st_mode));
     return exit_code::cant_create;
   }
   // The rest of what the write needs (its directory exists and is writable, no control character

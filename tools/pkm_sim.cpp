@@ -116,7 +116,7 @@ int create_recording(const std::string& path, std::string& why, const char* noun
     why = S_ISLNK(st.st_mode) ? std::string("it is a symbolic link (") + noun + " never follows one)"
           : S_ISREG(st.st_mode)
               ? std::string("the file exists (") + noun + " never overwrites a file: choose a new name)"
-              : std::string("it exists and is ") + tools::file_kind_of(st.st_mode) + " (" + noun + " is a new file)";
+              : std::string("it exists and is ") + pkmd::file_kind(st.st_mode) + " (" + noun + " is a new file)";
   } else {
     why = std::strerror(e);
   }

@@ -17,7 +17,7 @@
 
 // The project's one escaping of outside text for messages (header-only; this library has no
 // include path of its own to the project's headers).
-#include "../include/pkmd/common/escaped.hpp"
+#include "pkmd/common/escaped.hpp"
 
 extern char** environ;
 
@@ -188,17 +188,6 @@ std::string blocked_by_file(const std::filesystem::path& p) {
 
 }  // namespace
 
-const char* file_kind_of(unsigned mode) {
-  if (S_ISREG(mode)) return "a regular file";
-  if (S_ISDIR(mode)) return "a directory";
-  if (S_ISLNK(mode)) return "a symbolic link";
-  if (S_ISFIFO(mode)) return "a FIFO";
-  if (S_ISCHR(mode)) return "a character device";
-  if (S_ISBLK(mode)) return "a block device";
-  if (S_ISSOCK(mode)) return "a socket";
-  return "a file of an unknown type";
-}
-
 void note_input(const std::string& path, const std::string& label) {
   struct stat st {};
   if (path.empty() || ::stat(path.c_str(), &st) != 0) return;
@@ -260,7 +249,7 @@ std::string check_output_file(const std::string& path) {
     if (S_ISDIR(st.st_mode)) return "is a directory";
     if (S_ISLNK(st.st_mode)) return "is a symbolic link: refused, an output file never follows one";
     if (!S_ISREG(st.st_mode))
-      return std::string("exists and is ") + file_kind_of(st.st_mode) + ", not a regular file: refused";
+      return std::string("exists and is ") + file_kind(st.st_mode) + ", not a regular file: refused";
   }
   const fs::path parent = fs::path(path).has_parent_path() ? fs::path(path).parent_path() : fs::path(".");
   if (std::string why = blocked_by_file(parent); !why.empty()) return why;
@@ -286,7 +275,7 @@ int create_output_file(const std::string& path, std::string& why) {
     if (!S_ISREG(st.st_mode)) {
       why = S_ISDIR(st.st_mode)
                 ? std::string("is a directory")
-                : std::string("exists and is ") + file_kind_of(st.st_mode) + ", not a regular file: refused";
+                : std::string("exists and is ") + file_kind(st.st_mode) + ", not a regular file: refused";
       return -1;
     }
     if (why = taken_by({st.st_dev, st.st_ino, {}}); !why.empty()) return -1;

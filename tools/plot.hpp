@@ -7,6 +7,8 @@
 #include <utility>
 #include <vector>
 
+#include "pkmd/model/regular_file.hpp"
+
 namespace pkmd::tools {
 
 struct Series {
@@ -68,8 +70,8 @@ struct PlannedOutput {
 // write its results must not run).
 std::string planned_outputs_error(const std::vector<PlannedOutput>& planned);
 
-// What is at an existing name, for messages: "a directory", "a FIFO", "a regular file", ...
-const char* file_kind_of(unsigned mode);
+// What is at an existing name, for messages ("a directory", "a FIFO", ...): pkmd::file_kind of
+// pkmd/model/regular_file.hpp, the one every reader uses.
 
 // Why `path` is refused as an output name (a control character), or empty.
 std::string output_name_error(const std::string& path);

@@ -45,7 +45,7 @@ const char* file_kind(mode_t mode) {
   if (S_ISCHR(mode)) return "a character device";
   if (S_ISBLK(mode)) return "a block device";
   if (S_ISSOCK(mode)) return "a socket";
-  return "of an unknown file type";
+  return "a file of an unknown type";
 }
 
 RegularFileRead read_regular_file(const std::string& path, std::size_t max_bytes) {
