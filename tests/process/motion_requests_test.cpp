@@ -19,6 +19,19 @@
 namespace pkmd::process_test {
 namespace {
 
+// A file near the largest the limits allow, slow to check: 475,600 rows 0.25 ms apart, 118.9 s
+// of one pose (a motion may last 120 s).
+std::string largest_allowed_file() {
+  std::string text = "t,x,y,z,a,b,c\n";
+  text.reserve(16u << 20);
+  char row[96];
+  for (int i = 0; i < 475'600; ++i) {
+    std::snprintf(row, sizeof row, "%.5f,0,0,0.8,0,0,0\n", i * 0.00025);
+    text += row;
+  }
+  return text;
+}
+
 class PkmdMotionRequests : public PkmdTest {
  protected:
   // `pkmctl run --file F`, timed (printed, never asserted).
@@ -159,14 +172,7 @@ class PkmdMotionRequestsUnderTheWatchdog : public PkmdMotionRequests {
 
 TEST_F(PkmdMotionRequestsUnderTheWatchdog, TheWatchdogIsPingedWhileTheLargestFileIsChecked) {
   ASSERT_NO_FATAL_FAILURE(enable());
-  std::string text = "t,x,y,z,a,b,c\n";
-  text.reserve(16u << 20);
-  char row[96];
-  for (int i = 0; i < 475'600; ++i) {
-    std::snprintf(row, sizeof row, "%.5f,0,0,0.8,0,0,0\n", i * 0.00025);
-    text += row;
-  }
-  const std::string path = write_csv("largest.csv", text);
+  const std::string path = write_csv("largest.csv", largest_allowed_file());
   const auto until = Clock::now() + 10s;
   while (pings_ == 0 && Clock::now() < until) std::this_thread::sleep_for(10ms);
   ASSERT_GT(pings_.load(), 0) << "pkmd never pinged the watchdog";
@@ -292,14 +298,7 @@ TEST_F(PkmdMotionRequests, HugeFilesRefusedAtTheirFirstLineGetShortRepliesAndTak
 // 26.5 s, and a stop sent meanwhile was judged before the motion it was meant for started.)
 TEST_F(PkmdMotionRequests, AStopOrDisableDuringALongCheckIsAnsweredAndTheMotionNeverStarts) {
   ASSERT_NO_FATAL_FAILURE(enable());
-  std::string text = "t,x,y,z,a,b,c\n";
-  text.reserve(16u << 20);
-  char row[96];
-  for (int i = 0; i < 475'600; ++i) {
-    std::snprintf(row, sizeof row, "%.5f,0,0,0.8,0,0,0\n", i * 0.00025);
-    text += row;
-  }
-  const std::string path = write_csv("long-check.csv", text);
+  const std::string path = write_csv("long-check.csv", largest_allowed_file());
   for (const std::string which : {"stop", "disable"}) {
     if (which == "disable") {
       ASSERT_NO_FATAL_FAILURE(enable());
