@@ -330,12 +330,15 @@ TEST_F(PkmdSocket, AConnectAndCloseFloodTurnsNoStopAwayAndIsNotLoggedLineByLine)
     floods.clear();
   };
   std::this_thread::sleep_for(200ms);
-  int answered = 0, busy = 0;
+  // The move may be turned away while the flood's requesting connections hold every session
+  // (it is retried; only stop, disable and status are promised an answer then): its refusals
+  // are not the stops'.
+  int answered = 0, busy = 0, move_busy = 0;
   for (int k = 0; k < 4; ++k) {
     RawClient m(socket_);
     const json mv = m.request(R"({"cmd":"move","pose":[0.01,0,0.8,0,0,0],"speed_scale":0.05})");
     if (mv.value("ok", false)) break;
-    if (mv.is_object() && mv["error"].value("code", "") == "busy") ++busy;
+    if (mv.is_object() && mv["error"].value("code", "") == "busy") ++move_busy;
   }
   for (int i = 0; i < 15; ++i) {
     RawClient c(socket_);
@@ -347,7 +350,7 @@ TEST_F(PkmdSocket, AConnectAndCloseFloodTurnsNoStopAwayAndIsNotLoggedLineByLine)
   end_flood();
   std::cout << "[ measured ] " << connects.load() << " connections of the flood\n";
   EXPECT_EQ(answered, 15) << busy << " turned away busy\n" << log_excerpt().substr(0, 4000);
-  EXPECT_EQ(busy, 0);
+  EXPECT_EQ(busy, 0) << "stops turned away (and " << move_busy << " moves before them)";
   const json s = wait_status([](const json& j) { return is_state(j, "enabled") && j["motion"].is_null(); });
   EXPECT_TRUE(is_state(s, "enabled")) << s.dump();
   std::this_thread::sleep_for(200ms);
